@@ -1,0 +1,32 @@
+//! The one error type of the core. Each variant carries the offending values so that the message
+//! says what was wrong; the Python boundary maps each variant to one exception type.
+
+/// Errors returned by the core. Bad arguments (`InvalidArgument`, `ShapeMismatch`, `TooSmall`)
+/// become `ValueError` in Python.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Error {
+    /// An argument has a value outside its domain.
+    #[error("{name} must be {expected}, got {got}")]
+    InvalidArgument {
+        name: &'static str,
+        expected: String,
+        got: String,
+    },
+    /// Two arrays that must have the same shape do not.
+    #[error("{what}: shapes differ, {expected:?} vs {got:?}")]
+    ShapeMismatch {
+        what: &'static str,
+        expected: (usize, usize),
+        got: (usize, usize),
+    },
+    /// An image is too small for the requested wavelet decomposition.
+    #[error("a level-{level} decomposition needs at least {min}×{min} pixels, got {rows}×{cols}")]
+    TooSmall {
+        level: usize,
+        min: usize,
+        rows: usize,
+        cols: usize,
+    },
+}
+
+pub type Result<T> = std::result::Result<T, Error>;

@@ -1,0 +1,13 @@
+//! egocomp: ego-motion compensation of a walking robot's camera from depth images, after
+//! "Type-2 Fuzzy Sets based Ego-Motion Compensation of a Humanoid Robot for Object Recognition".
+//!
+//! One module per pipeline stage: depth → [`levels`] → [`sweep`] → [`segmentation`] →
+//! [`features`] → [`ellipse`] → [`correspondence`] → [`estimates`] → [`motion`] → [`compensation`].
+//! The numeric core is plain Rust; the Python bindings live in `python` behind the `python` feature.
+
+pub mod error;
+pub mod features;
+pub mod ellipse;
+pub mod compensation;
+
+pub use error::Error;
