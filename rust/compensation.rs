@@ -1,0 +1,780 @@
+//! Ego-motion compensation: warp the current image back onto the previous frame.
+//!
+//! Once the motion between two frames is known, the paper compensates it by undoing the rotation
+//! and then the translation. Both are one affine map, applied here by [`warp_affine`] with
+//! bilinear interpolation. The matrix maps OUTPUT pixel coordinates to INPUT coordinates, so
+//! every output pixel is defined and there are no holes.
+//!
+//! Coordinates: `x` = column, `y` = row, `y` pointing down, integer values at pixel centres.
+
+use ndarray::{Array3, ArrayView3};
+use rayon::prelude::*;
+
+/// Images with at least this many pixels (`H · W`) are warped in parallel over output rows;
+/// smaller ones serially. Both paths give bit-identical output.
+pub const PARALLEL_THRESHOLD: usize = 65_536;
+
+/// How samples outside the input image are treated. Each of the four bilinear taps is resolved
+/// separately, as OpenCV does.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Border {
+    /// Taps outside the image take this value, converted to the pixel type first (so a `u8`
+    /// fill is rounded and saturated): `cv2.BORDER_CONSTANT` with `borderValue = fill`.
+    Constant(f64),
+    /// Taps outside the image take the nearest edge pixel, `aaaa|abcdefgh|hhhh`:
+    /// `cv2.BORDER_REPLICATE`.
+    Replicate,
+    /// The image is mirrored at its edges including the edge pixel, `fedcba|abcdefgh|hgfedcb`:
+    /// `cv2.BORDER_REFLECT`.
+    Reflect,
+}
+
+/// A pixel type that [`warp_affine`] can interpolate. Interpolation is done in `f64`.
+pub trait Pixel: Copy + Send + Sync + 'static {
+    /// The value as `f64` (exact for every implementing type).
+    fn to_f64(self) -> f64;
+    /// Converts back from `f64`. Integer types round to nearest with halves away from zero and
+    /// saturate to their range (NaN becomes 0); float types convert as `as` does.
+    fn from_f64(v: f64) -> Self;
+}
+
+impl Pixel for u8 {
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+
+    fn from_f64(v: f64) -> Self {
+        // `as` saturates and maps NaN to 0; `round` rounds halves away from zero.
+        v.round() as u8
+    }
+}
+
+impl Pixel for u16 {
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+
+    fn from_f64(v: f64) -> Self {
+        v.round() as u16
+    }
+}
+
+impl Pixel for f32 {
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+
+    fn from_f64(v: f64) -> Self {
+        v as f32
+    }
+}
+
+impl Pixel for f64 {
+    fn to_f64(self) -> f64 {
+        self
+    }
+
+    fn from_f64(v: f64) -> Self {
+        v
+    }
+}
+
+/// Warps `image` by an affine map with bilinear interpolation.
+///
+/// Output pixel `(x, y)` is the bilinear sample of `image` at `(u, v) = matrix · (x, y, 1)`:
+/// `matrix` maps OUTPUT coordinates to INPUT coordinates. This is
+/// `cv2.warpAffine(image, matrix, (W, H), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+/// borderMode=..., borderValue=...)`, but with exact `f64` weights (OpenCV 5 uses `f32`
+/// arithmetic and rounds integer results half to even, so `u8` results agree within one gray
+/// level). Taps with zero weight are never read, so the identity and integer translations copy
+/// pixels exactly, even non-finite float pixels.
+///
+/// Sample coordinates that are NaN or infinite give the fill value with [`Border::Constant`];
+/// otherwise an infinite coordinate gives the nearest edge pixel and a NaN coordinate the first
+/// pixel (index 0) along that axis.
+///
+/// Rows are computed in parallel with rayon when `H · W ≥` [`PARALLEL_THRESHOLD`].
+///
+/// # Arguments
+/// * `image` — the input, shape `(H, W, C)`, any strides.
+/// * `matrix` — the 2×3 affine map from output `(x, y, 1)` to input `(u, v)`.
+/// * `border` — how taps outside the image are resolved.
+///
+/// # Returns
+/// The warped image, same shape `(H, W, C)` as the input (empty if the input is).
+///
+/// # Example
+/// ```
+/// use egocomp::compensation::{warp_affine, Border};
+/// use ndarray::Array3;
+///
+/// let image = Array3::from_shape_fn((2, 3, 1), |(y, x, _)| (10 * y + x) as u8);
+/// // Output (x, y) samples input (x + 1, y): the image moves one pixel to the left.
+/// let out = warp_affine(image.view(), &[[1.0, 0.0, 1.0], [0.0, 1.0, 0.0]], Border::Replicate);
+/// assert_eq!(out.into_raw_vec_and_offset().0, vec![1, 2, 2, 11, 12, 12]);
+/// ```
+#[must_use]
+pub fn warp_affine<T: Pixel>(
+    image: ArrayView3<T>,
+    matrix: &[[f64; 3]; 2],
+    border: Border,
+) -> Array3<T> {
+    warp_affine_with_threshold(image, matrix, border, PARALLEL_THRESHOLD)
+}
+
+/// [`warp_affine`] with the parallelisation threshold as a parameter (for testing both paths).
+fn warp_affine_with_threshold<T: Pixel>(
+    image: ArrayView3<T>,
+    matrix: &[[f64; 3]; 2],
+    border: Border,
+    parallel_threshold: usize,
+) -> Array3<T> {
+    let (h, w, c) = image.dim();
+    let zero = T::from_f64(0.0);
+    if h == 0 || w == 0 || c == 0 {
+        return Array3::from_elem((h, w, c), zero);
+    }
+    let sampler = Sampler::new(image, matrix, border);
+    let row_len = w * c;
+    let mut data = vec![zero; h * row_len];
+    if h.saturating_mul(w) >= parallel_threshold {
+        data.par_chunks_mut(row_len)
+            .enumerate()
+            .for_each(|(y, row)| sampler.fill_row(y, row));
+    } else {
+        data.chunks_mut(row_len)
+            .enumerate()
+            .for_each(|(y, row)| sampler.fill_row(y, row));
+    }
+    match Array3::from_shape_vec((h, w, c), data) {
+        Ok(out) => out,
+        // Unreachable (the buffer has exactly H·W·C elements); fall back to per-pixel sampling.
+        Err(_) => Array3::from_shape_fn((h, w, c), |(y, x, ch)| {
+            let mut px = vec![zero; c];
+            sampler.sample(x, y, &mut px);
+            px.get(ch).copied().unwrap_or(zero)
+        }),
+    }
+}
+
+/// One bilinear tap along one axis: the pixel index (`None` = outside, i.e. the fill value) and
+/// its weight.
+type Tap = (Option<usize>, f64);
+
+/// Everything needed to sample the input at the image of an output pixel.
+struct Sampler<'a, T> {
+    image: ArrayView3<'a, T>,
+    matrix: [[f64; 3]; 2],
+    border: Border,
+    /// The fill value after conversion to `T` and back (OpenCV saturate-casts `borderValue`).
+    fill: f64,
+}
+
+impl<'a, T: Pixel> Sampler<'a, T> {
+    fn new(image: ArrayView3<'a, T>, matrix: &[[f64; 3]; 2], border: Border) -> Self {
+        let fill = match border {
+            Border::Constant(v) => T::from_f64(v).to_f64(),
+            Border::Replicate | Border::Reflect => 0.0,
+        };
+        Self {
+            image,
+            matrix: *matrix,
+            border,
+            fill,
+        }
+    }
+
+    /// Fills output row `y` (`W · C` values, pixel-major).
+    fn fill_row(&self, y: usize, row: &mut [T]) {
+        let c = self.image.dim().2;
+        for (x, px) in row.chunks_mut(c).enumerate() {
+            self.sample(x, y, px);
+        }
+    }
+
+    /// Writes the `C` channels of output pixel `(x, y)` into `px`.
+    fn sample(&self, x: usize, y: usize, px: &mut [T]) {
+        let (h, w, _) = self.image.dim();
+        let (xf, yf) = (x as f64, y as f64);
+        let [[a, b, tx], [d, e, ty]] = self.matrix;
+        let u = a * xf + b * yf + tx;
+        let v = d * xf + e * yf + ty;
+        let xs = axis_taps(u, w, self.border);
+        let ys = axis_taps(v, h, self.border);
+        for (ch, out) in px.iter_mut().enumerate() {
+            let mut acc = 0.0;
+            for &(yi, wy) in &ys {
+                for &(xi, wx) in &xs {
+                    let weight = wy * wx;
+                    // Zero-weight taps are skipped so that they cannot inject NaN or ∞.
+                    if weight == 0.0 {
+                        continue;
+                    }
+                    let value = match (yi, xi) {
+                        (Some(yi), Some(xi)) => self
+                            .image
+                            .get((yi, xi, ch))
+                            .map_or(self.fill, |p| p.to_f64()),
+                        _ => self.fill,
+                    };
+                    acc += weight * value;
+                }
+            }
+            *out = T::from_f64(acc);
+        }
+    }
+}
+
+/// The two bilinear taps along an axis of length `n ≥ 1` for the sample coordinate `coord`.
+fn axis_taps(coord: f64, n: usize, border: Border) -> [Tap; 2] {
+    const NONE: Tap = (None, 0.0);
+    let last = n.saturating_sub(1);
+    let len = n as f64;
+    match border {
+        Border::Constant(_) => {
+            // Outside (−1, n) both taps are outside; this also catches NaN and ±∞.
+            if !(coord > -1.0 && coord < len) {
+                return [(None, 1.0), NONE];
+            }
+            let i0 = coord.floor();
+            let f = coord - i0;
+            let inside = |i: f64| (i >= 0.0 && i < len).then_some(i as usize);
+            [(inside(i0), 1.0 - f), (inside(i0 + 1.0), f)]
+        }
+        Border::Replicate => {
+            if coord.is_nan() {
+                return [(Some(0), 1.0), NONE];
+            }
+            if coord <= 0.0 {
+                return [(Some(0), 1.0), NONE];
+            }
+            if coord >= last as f64 {
+                return [(Some(last), 1.0), NONE];
+            }
+            let i0 = coord.floor();
+            let f = coord - i0;
+            let i = i0 as usize;
+            [(Some(i), 1.0 - f), (Some((i + 1).min(last)), f)]
+        }
+        Border::Reflect => {
+            if coord.is_nan() {
+                return [(Some(0), 1.0), NONE];
+            }
+            if coord.is_infinite() {
+                let edge = if coord > 0.0 { last } else { 0 };
+                return [(Some(edge), 1.0), NONE];
+            }
+            // Split into integer and fraction (both exact), then reduce the integer part modulo
+            // the reflection's period 2n (exact for integer-valued floats): far-away samples keep
+            // exactly the weights they would have near the image.
+            let i0 = coord.floor();
+            let f = coord - i0;
+            let i = i0.rem_euclid(2.0 * len) as usize;
+            [(Some(reflect(i, n)), 1.0 - f), (Some(reflect(i + 1, n)), f)]
+        }
+    }
+}
+
+/// `cv2.BORDER_REFLECT` index for `i ∈ [0, 2n]`: `fedcba|abcdefgh|hgfedcb`.
+fn reflect(i: usize, n: usize) -> usize {
+    let period = n.saturating_mul(2).max(1);
+    let p = i % period;
+    if p < n {
+        p
+    } else {
+        period - 1 - p
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::{s, Array3, Axis};
+
+    const IDENTITY: [[f64; 3]; 2] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+
+    fn translation(tx: f64, ty: f64) -> [[f64; 3]; 2] {
+        [[1.0, 0.0, tx], [0.0, 1.0, ty]]
+    }
+
+    /// A deterministic pseudo-random image.
+    fn pattern<T: Pixel>(h: usize, w: usize, c: usize, scale: f64) -> Array3<T> {
+        let mut state = 0x9E37_79B9_7F4A_7C15_u64;
+        Array3::from_shape_fn((h, w, c), |_| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            T::from_f64(((state >> 11) as f64 / (1_u64 << 53) as f64 * scale).floor())
+        })
+    }
+
+    fn all_borders() -> [Border; 4] {
+        [
+            Border::Constant(0.0),
+            Border::Constant(7.0),
+            Border::Replicate,
+            Border::Reflect,
+        ]
+    }
+
+    #[test]
+    fn identity_is_exact_for_every_dtype() {
+        for border in all_borders() {
+            for c in [1, 3] {
+                let a = pattern::<u8>(7, 5, c, 256.0);
+                assert_eq!(warp_affine(a.view(), &IDENTITY, border), a);
+                let a = pattern::<u16>(7, 5, c, 65_536.0);
+                assert_eq!(warp_affine(a.view(), &IDENTITY, border), a);
+                let a = pattern::<f64>(7, 5, c, 1e6).mapv(|v| v.sqrt() - 123.456);
+                assert_eq!(warp_affine(a.view(), &IDENTITY, border), a);
+                let a = a.mapv(|v| v as f32);
+                assert_eq!(warp_affine(a.view(), &IDENTITY, border), a);
+            }
+        }
+    }
+
+    #[test]
+    fn identity_keeps_non_finite_pixels_isolated() {
+        let mut a = Array3::from_elem((4, 4, 1), 1.5_f32);
+        a[[1, 1, 0]] = f32::NAN;
+        a[[2, 2, 0]] = f32::INFINITY;
+        let out = warp_affine(a.view(), &IDENTITY, Border::Reflect);
+        assert!(out[[1, 1, 0]].is_nan());
+        assert_eq!(out[[2, 2, 0]], f32::INFINITY);
+        assert_eq!(out[[1, 2, 0]], 1.5);
+        assert_eq!(out[[2, 1, 0]], 1.5);
+    }
+
+    #[test]
+    fn integer_translation_is_a_shifted_copy() {
+        let a = pattern::<u8>(6, 8, 3, 256.0);
+        let (h, w, _) = a.dim();
+        for (dx, dy) in [(2_i64, 1_i64), (-3, 2), (0, -4), (5, -1)] {
+            // out(x, y) = in(x + dx, y + dy)
+            let out = warp_affine(
+                a.view(),
+                &translation(dx as f64, dy as f64),
+                Border::Constant(9.0),
+            );
+            for ((y, x, ch), &v) in out.indexed_iter() {
+                let (u, v2) = (x as i64 + dx, y as i64 + dy);
+                let expected = if (0..w as i64).contains(&u) && (0..h as i64).contains(&v2) {
+                    a[[v2 as usize, u as usize, ch]]
+                } else {
+                    9
+                };
+                assert_eq!(v, expected, "shift ({dx}, {dy}) at ({x}, {y}, {ch})");
+            }
+        }
+    }
+
+    #[test]
+    fn rotation_by_90_degrees_is_transpose_and_flip() {
+        let n = 7;
+        let a = pattern::<f32>(n, n, 3, 1000.0);
+        // out(x, y) = in(u = y, v = n − 1 − x): a quarter turn about the image centre.
+        let m = [[0.0, 1.0, 0.0], [-1.0, 0.0, (n - 1) as f64]];
+        let out = warp_affine(a.view(), &m, Border::Constant(-1.0));
+        let expected = a.view().permuted_axes([1, 0, 2]);
+        let expected = expected.slice(s![.., ..;-1, ..]);
+        assert_eq!(out, expected);
+        // And the inverse quarter turn brings the image back.
+        let back = [[0.0, -1.0, (n - 1) as f64], [1.0, 0.0, 0.0]];
+        assert_eq!(warp_affine(out.view(), &back, Border::Replicate), a);
+    }
+
+    #[test]
+    fn half_pixel_shift_averages_neighbours() {
+        let a = pattern::<f64>(5, 6, 2, 100.0);
+        let out = warp_affine(a.view(), &translation(0.5, 0.0), Border::Replicate);
+        for y in 0..5 {
+            for x in 0..5 {
+                for ch in 0..2 {
+                    let mean = 0.5 * a[[y, x, ch]] + 0.5 * a[[y, x + 1, ch]];
+                    assert_eq!(out[[y, x, ch]], mean);
+                }
+            }
+        }
+        let out = warp_affine(a.view(), &translation(0.5, 0.5), Border::Replicate);
+        for y in 0..4 {
+            for x in 0..5 {
+                let mean = 0.25
+                    * (a[[y, x, 1]] + a[[y, x + 1, 1]] + a[[y + 1, x, 1]] + a[[y + 1, x + 1, 1]]);
+                assert!((out[[y, x, 1]] - mean).abs() < 1e-12);
+            }
+        }
+        // A quarter-pixel shift weights 3:1.
+        let out = warp_affine(a.view(), &translation(0.0, 0.25), Border::Replicate);
+        let want = 0.75 * a[[2, 3, 0]] + 0.25 * a[[3, 3, 0]];
+        assert!((out[[2, 3, 0]] - want).abs() < 1e-12);
+    }
+
+    /// `1 × n` image with values 10, 20, …, warped by `out(x) = in(x + shift)`.
+    fn row(shift: f64, border: Border) -> Vec<f64> {
+        let a = Array3::from_shape_fn((1, 5, 1), |(_, x, _)| 10.0 * (x + 1) as f64);
+        warp_affine(a.view(), &translation(shift, 0.0), border)
+            .iter()
+            .copied()
+            .collect()
+    }
+
+    #[test]
+    fn border_modes_on_a_single_row() {
+        // Input 10 20 30 40 50.
+        assert_eq!(
+            row(2.0, Border::Constant(-1.0)),
+            [30.0, 40.0, 50.0, -1.0, -1.0]
+        );
+        assert_eq!(row(2.0, Border::Replicate), [30.0, 40.0, 50.0, 50.0, 50.0]);
+        assert_eq!(row(2.0, Border::Reflect), [30.0, 40.0, 50.0, 50.0, 40.0]);
+        assert_eq!(
+            row(-3.0, Border::Constant(0.0)),
+            [0.0, 0.0, 0.0, 10.0, 20.0]
+        );
+        assert_eq!(row(-3.0, Border::Replicate), [10.0, 10.0, 10.0, 10.0, 20.0]);
+        assert_eq!(row(-3.0, Border::Reflect), [30.0, 20.0, 10.0, 10.0, 20.0]);
+        // Far away, reflection is periodic with period 2n = 10.
+        assert_eq!(row(-13.0, Border::Reflect), row(-3.0, Border::Reflect));
+        assert_eq!(row(1e6 + 2.0, Border::Reflect), row(2.0, Border::Reflect));
+        // Taps outside take the fill one by one: x = 3 samples u = −0.5 (fill 100, pixel 10).
+        assert_eq!(
+            row(-3.5, Border::Constant(100.0)),
+            [100.0, 100.0, 100.0, 55.0, 15.0]
+        );
+        assert_eq!(row(-3.5, Border::Replicate), [10.0, 10.0, 10.0, 10.0, 15.0]);
+        assert_eq!(row(-3.5, Border::Reflect), [35.0, 25.0, 15.0, 10.0, 15.0]);
+        // A vertical half-pixel shift of a single row: the other row is outside / mirrored.
+        let a = Array3::from_shape_fn((1, 5, 1), |(_, x, _)| 10.0 * (x + 1) as f64);
+        let down = translation(0.0, 0.5);
+        let out = warp_affine(a.view(), &down, Border::Constant(0.0));
+        assert_eq!(
+            out.iter().copied().collect::<Vec<_>>(),
+            [5.0, 10.0, 15.0, 20.0, 25.0]
+        );
+        assert_eq!(warp_affine(a.view(), &down, Border::Replicate), a);
+        assert_eq!(warp_affine(a.view(), &down, Border::Reflect), a);
+    }
+
+    #[test]
+    fn border_modes_on_a_single_column() {
+        // The same as the row test, transposed: an n × 1 image shifted along y.
+        for (shift, border) in [
+            (2.0, Border::Constant(-1.0)),
+            (2.0, Border::Replicate),
+            (-3.5, Border::Reflect),
+            (-3.5, Border::Constant(100.0)),
+            (1.25, Border::Reflect),
+        ] {
+            let a = Array3::from_shape_fn((5, 1, 1), |(y, _, _)| 10.0 * (y + 1) as f64);
+            let column: Vec<f64> = warp_affine(a.view(), &translation(0.0, shift), border)
+                .iter()
+                .copied()
+                .collect();
+            assert_eq!(column, row(shift, border), "{border:?} {shift}");
+        }
+        // A single pixel under Reflect and Replicate is constant everywhere.
+        let one = Array3::from_elem((1, 1, 2), 42_u8);
+        for border in [Border::Reflect, Border::Replicate] {
+            let m = [[0.3, 0.7, -5.25], [1.5, -0.2, 3.75]];
+            assert_eq!(warp_affine(one.view(), &m, border), one);
+        }
+    }
+
+    #[test]
+    fn u8_rounds_half_away_from_zero_and_saturates() {
+        assert_eq!(u8::from_f64(2.5), 3);
+        assert_eq!(u8::from_f64(2.4999), 2);
+        assert_eq!(u8::from_f64(254.5), 255);
+        assert_eq!(u8::from_f64(300.0), 255);
+        assert_eq!(u8::from_f64(-0.4), 0);
+        assert_eq!(u8::from_f64(-7.0), 0);
+        assert_eq!(u8::from_f64(f64::NAN), 0);
+        assert_eq!(u8::from_f64(f64::INFINITY), 255);
+        assert_eq!(u16::from_f64(65_535.5), 65_535);
+        assert_eq!(u16::from_f64(1.5), 2);
+        assert_eq!(u16::from_f64(-1.5), 0);
+        assert_eq!(f32::from_f64(1e300), f32::INFINITY);
+        // Interpolated values: (1 + 2) / 2 = 1.5 rounds to 2 (OpenCV rounds half to even: 2 too,
+        // but (2 + 3) / 2 = 2.5 gives 3 here and 2 in OpenCV).
+        let a = Array3::from_shape_vec((1, 3, 1), vec![1_u8, 2, 3]).unwrap();
+        let out = warp_affine(a.view(), &translation(0.5, 0.0), Border::Replicate);
+        assert_eq!(out.iter().copied().collect::<Vec<_>>(), [2, 3, 3]);
+        // The fill is converted to the pixel type first.
+        let out = warp_affine(a.view(), &translation(10.0, 0.0), Border::Constant(300.0));
+        assert!(out.iter().all(|&v| v == 255));
+        let out = warp_affine(a.view(), &translation(10.0, 0.0), Border::Constant(37.6));
+        assert!(out.iter().all(|&v| v == 38));
+        let out = warp_affine(a.view(), &translation(-0.5, 0.0), Border::Constant(37.6));
+        assert_eq!(out[[0, 0, 0]], 20); // (38 + 1) / 2 = 19.5
+    }
+
+    #[test]
+    fn channels_are_independent() {
+        let a = pattern::<f64>(6, 7, 3, 255.0);
+        let m = [[0.9, -0.2, 1.1], [0.25, 1.05, -0.6]];
+        let out = warp_affine(a.view(), &m, Border::Reflect);
+        for ch in 0..3 {
+            let plane = a.slice(s![.., .., ch..ch + 1]);
+            let single = warp_affine(plane, &m, Border::Reflect);
+            assert_eq!(single.index_axis(Axis(2), 0), out.index_axis(Axis(2), ch));
+        }
+    }
+
+    #[test]
+    fn strided_views_are_read_correctly() {
+        let a = pattern::<u16>(8, 10, 3, 4000.0);
+        let view = a.slice(s![..;2, ..;-1, 1..]);
+        let m = [[1.0, 0.1, 0.3], [-0.1, 1.0, 0.2]];
+        let owned = view.to_owned();
+        assert_eq!(
+            warp_affine(view, &m, Border::Replicate),
+            warp_affine(owned.view(), &m, Border::Replicate)
+        );
+    }
+
+    #[test]
+    fn parallel_and_serial_are_bit_identical() {
+        let a = pattern::<f32>(67, 53, 3, 1.0e4);
+        let theta = 0.3_f64;
+        let m = [
+            [theta.cos(), -theta.sin(), 4.7],
+            [theta.sin(), theta.cos(), -3.1],
+        ];
+        for border in all_borders() {
+            let serial = warp_affine_with_threshold(a.view(), &m, border, usize::MAX);
+            let parallel = warp_affine_with_threshold(a.view(), &m, border, 0);
+            let s: Vec<u32> = serial.iter().map(|v| v.to_bits()).collect();
+            let p: Vec<u32> = parallel.iter().map(|v| v.to_bits()).collect();
+            assert_eq!(s, p);
+        }
+        // The public entry point on an image above the threshold.
+        let big = pattern::<u8>(260, 256, 1, 256.0);
+        const { assert!(260 * 256 >= PARALLEL_THRESHOLD) };
+        let m = translation(0.5, 0.25);
+        assert_eq!(
+            warp_affine(big.view(), &m, Border::Reflect),
+            warp_affine_with_threshold(big.view(), &m, Border::Reflect, usize::MAX)
+        );
+    }
+
+    #[test]
+    fn empty_images_and_odd_matrices_never_panic() {
+        for shape in [(0, 0, 0), (0, 5, 1), (5, 0, 3), (3, 4, 0)] {
+            let a = Array3::<u8>::zeros(shape);
+            assert_eq!(
+                warp_affine(a.view(), &IDENTITY, Border::Reflect).dim(),
+                shape
+            );
+        }
+        let a = pattern::<u8>(4, 5, 2, 256.0);
+        let odd = [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e300,
+            -1e300,
+            1e-300,
+        ];
+        for &bad in &odd {
+            for k in 0..6 {
+                let mut m = [[0.8, 0.1, 0.5], [-0.1, 1.2, 0.25]];
+                m[k / 3][k % 3] = bad;
+                for border in all_borders() {
+                    let out = warp_affine(a.view(), &m, border);
+                    assert_eq!(out.dim(), a.dim());
+                }
+            }
+        }
+        // NaN coordinates: the fill under Constant, the first pixel otherwise.
+        let nan = [[f64::NAN, 0.0, 0.0], [0.0, f64::NAN, 0.0]];
+        let out = warp_affine(a.view(), &nan, Border::Constant(5.0));
+        assert!(out.iter().all(|&v| v == 5));
+        let out = warp_affine(a.view(), &nan, Border::Replicate);
+        for ((_, _, ch), &v) in out.indexed_iter() {
+            assert_eq!(v, a[[0, 0, ch]]);
+        }
+        // +∞ along x: the last column.
+        let inf = [[0.0, 0.0, f64::INFINITY], [0.0, 1.0, 0.0]];
+        for border in [Border::Replicate, Border::Reflect] {
+            let out = warp_affine(a.view(), &inf, border);
+            for ((y, _, ch), &v) in out.indexed_iter() {
+                assert_eq!(v, a[[y, 4, ch]]);
+            }
+        }
+        // Non-finite pixels and fills.
+        let f = Array3::from_elem((3, 3, 1), f64::NAN);
+        let out = warp_affine(
+            f.view(),
+            &translation(0.5, 0.5),
+            Border::Constant(f64::INFINITY),
+        );
+        assert!(out.iter().all(|v| v.is_nan()));
+        let f = Array3::from_elem((3, 3, 1), 1.0_f64);
+        let out = warp_affine(f.view(), &translation(5.0, 0.0), Border::Constant(f64::NAN));
+        assert!(out.iter().all(|v| v.is_nan()));
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn arbitrary_matrices_and_sizes_never_panic(
+            h in 0..5_usize,
+            w in 0..5_usize,
+            c in 0..3_usize,
+            entries in proptest::array::uniform6(proptest::num::f64::ANY),
+            border_kind in 0..3_u8,
+            fill in proptest::num::f64::ANY,
+        ) {
+            let m = [
+                [entries[0], entries[1], entries[2]],
+                [entries[3], entries[4], entries[5]],
+            ];
+            let border = match border_kind {
+                0 => Border::Constant(fill),
+                1 => Border::Replicate,
+                _ => Border::Reflect,
+            };
+            let a = pattern::<u8>(h, w, c, 256.0);
+            proptest::prop_assert_eq!(warp_affine(a.view(), &m, border).dim(), (h, w, c));
+            let f = pattern::<f32>(h, w, c, 1.0);
+            proptest::prop_assert_eq!(warp_affine(f.view(), &m, border).dim(), (h, w, c));
+        }
+
+        #[test]
+        fn results_stay_within_the_input_range(
+            entries in proptest::array::uniform6(-20.0..20.0_f64),
+            border_kind in 0..3_u8,
+        ) {
+            // Bilinear interpolation is a convex combination of taps (and the fill).
+            let m = [
+                [entries[0], entries[1], entries[2]],
+                [entries[3], entries[4], entries[5]],
+            ];
+            let border = match border_kind {
+                0 => Border::Constant(0.0),
+                1 => Border::Replicate,
+                _ => Border::Reflect,
+            };
+            let a = pattern::<f64>(5, 6, 2, 100.0);
+            let (lo, hi) = a.iter().fold((0.0_f64, 0.0_f64), |(l, h), &v| (l.min(v), h.max(v)));
+            for &v in warp_affine(a.view(), &m, border).iter() {
+                proptest::prop_assert!(v >= lo - 1e-9 && v <= hi + 1e-9);
+            }
+        }
+    }
+
+    /// One block of `rust/testdata/warp_fixture.txt`.
+    struct Block {
+        kind: String,
+        dtype: String,
+        border: String,
+        fill: f64,
+        shape: (usize, usize, usize),
+        values: Vec<f64>,
+    }
+
+    fn parse_fixture(text: &str) -> ([[f64; 3]; 2], Vec<Block>) {
+        let mut matrix = [[0.0; 3]; 2];
+        let mut blocks = Vec::new();
+        let mut lines = text
+            .lines()
+            .filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+        while let Some(line) = lines.next() {
+            let words: Vec<&str> = line.split_whitespace().collect();
+            match words[0] {
+                "matrix" => {
+                    for k in 0..6 {
+                        matrix[k / 3][k % 3] = words[k + 1].parse().unwrap();
+                    }
+                }
+                "block" => {
+                    let dim = |k: usize| words[k].parse::<usize>().unwrap();
+                    let shape = (dim(5), dim(6), dim(7));
+                    let values: Vec<f64> = lines
+                        .next()
+                        .unwrap()
+                        .split_whitespace()
+                        .map(|v| v.parse().unwrap())
+                        .collect();
+                    assert_eq!(values.len(), shape.0 * shape.1 * shape.2);
+                    blocks.push(Block {
+                        kind: words[1].to_string(),
+                        dtype: words[2].to_string(),
+                        border: words[3].to_string(),
+                        fill: words[4].parse().unwrap(),
+                        shape,
+                        values,
+                    });
+                }
+                other => panic!("unexpected fixture line starting with {other}"),
+            }
+        }
+        (matrix, blocks)
+    }
+
+    /// Maximum |egocomp − cv2| over all pixels and over the pixels whose sample lies inside the
+    /// image (all four taps in range).
+    fn compare<T: Pixel>(input: &Block, expected: &Block, matrix: &[[f64; 3]; 2]) -> (f64, f64) {
+        let border = match expected.border.as_str() {
+            "constant" => Border::Constant(expected.fill),
+            "replicate" => Border::Replicate,
+            "reflect" => Border::Reflect,
+            other => panic!("unknown border {other}"),
+        };
+        let data: Vec<T> = input.values.iter().map(|&v| T::from_f64(v)).collect();
+        let image = Array3::from_shape_vec(input.shape, data).unwrap();
+        let out = warp_affine(image.view(), matrix, border);
+        let (h, w, c) = input.shape;
+        let (mut all, mut interior) = (0.0_f64, 0.0_f64);
+        for ((y, x, ch), v) in out.indexed_iter() {
+            let want = expected.values[(y * w + x) * c + ch];
+            let diff = (v.to_f64() - want).abs();
+            all = all.max(diff);
+            let u = matrix[0][0] * x as f64 + matrix[0][1] * y as f64 + matrix[0][2];
+            let v = matrix[1][0] * x as f64 + matrix[1][1] * y as f64 + matrix[1][2];
+            if u >= 0.0 && u <= (w - 1) as f64 && v >= 0.0 && v <= (h - 1) as f64 {
+                interior = interior.max(diff);
+            }
+        }
+        (all, interior)
+    }
+
+    #[test]
+    fn matches_cv2_warp_affine_fixture() {
+        let (matrix, blocks) = parse_fixture(include_str!("testdata/warp_fixture.txt"));
+        let mut checked = 0;
+        let mut input = None;
+        for block in &blocks {
+            if block.kind == "input" {
+                input = Some(block);
+                continue;
+            }
+            let input = input.unwrap();
+            let (all, interior) = match block.dtype.as_str() {
+                "uint8" => {
+                    let (all, interior) = compare::<u8>(input, block, &matrix);
+                    // OpenCV rounds half to even, egocomp half away from zero.
+                    assert!(
+                        interior <= 1.0 && all <= 1.0,
+                        "{} {all} {interior}",
+                        block.border
+                    );
+                    (all, interior)
+                }
+                "float32" => {
+                    let (all, interior) = compare::<f32>(input, block, &matrix);
+                    // OpenCV 5 interpolates in f32 with exact (unquantised) weights.
+                    assert!(
+                        interior <= 1e-5 && all <= 1e-5,
+                        "{} {all} {interior}",
+                        block.border
+                    );
+                    (all, interior)
+                }
+                other => panic!("unknown dtype {other}"),
+            };
+            assert!(all.is_finite() && interior.is_finite());
+            checked += 1;
+        }
+        assert_eq!(checked, 6);
+    }
+}
