@@ -2,12 +2,17 @@
 //! "Type-2 Fuzzy Sets based Ego-Motion Compensation of a Humanoid Robot for Object Recognition".
 //!
 //! One module per pipeline stage: depth → [`levels`] → [`sweep`] → [`segmentation`] →
-//! [`features`] → [`ellipse`] → [`correspondence`] → [`estimates`] → [`motion`] → [`compensation`].
-//! The numeric core is plain Rust; the Python bindings live in `python` behind the `python` feature.
+//! [`features`] → [`ellipse`] → [`correspondence`] → [`estimates`] → [`rejection`] → [`motion`] →
+//! [`compensation`]. The numeric core is plain Rust; the Python bindings live in `python`, behind
+//! the `python` feature.
 
+pub mod compensation;
+pub mod config;
+pub mod ellipse;
 pub mod error;
 pub mod features;
-pub mod ellipse;
-pub mod compensation;
+pub mod levels;
+pub mod segmentation;
+pub mod sweep;
 
 pub use error::Error;

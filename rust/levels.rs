@@ -1,0 +1,317 @@
+//! Stage 1, levels: a depth frame becomes L = 256 "nearness" levels over its valid range, with
+//! optional median denoising and v-disparity ground removal (the paper removes "ground and noise"
+//! before segmentation, section 2.1).
+
+use ndarray::{Array2, ArrayView2, Zip};
+
+use crate::config::{Config, DepthKind};
+use crate::error::{Error, Result};
+
+/// Gray levels of the paper's disparity images.
+pub const L: usize = 256;
+
+/// A depth frame as the caller gave it. `uint8` is the paper's 256-level disparity image; other
+/// dtypes are range unless the configuration says disparity (CONVENTIONS, "Depth input").
+#[derive(Clone, Copy, Debug)]
+pub enum Depth<'a> {
+    U8(ArrayView2<'a, u8>),
+    U16(ArrayView2<'a, u16>),
+    F32(ArrayView2<'a, f32>),
+    F64(ArrayView2<'a, f64>),
+}
+
+/// A depth frame's levels and validity. Invalid pixels have level 0 and take part in nothing.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Levels {
+    pub levels: Array2<u8>,
+    pub valid: Array2<bool>,
+}
+
+impl Depth<'_> {
+    /// `(rows, cols)`.
+    pub fn dim(&self) -> (usize, usize) {
+        match self {
+            Depth::U8(a) => a.dim(),
+            Depth::U16(a) => a.dim(),
+            Depth::F32(a) => a.dim(),
+            Depth::F64(a) => a.dim(),
+        }
+    }
+
+    /// Whether values are disparity (larger = nearer) under `kind`.
+    pub fn is_disparity(&self, kind: DepthKind) -> bool {
+        kind == DepthKind::Disparity || (kind == DepthKind::Auto && matches!(self, Depth::U8(_)))
+    }
+
+    /// Valid pixels: non-zero in integer frames, finite in float frames, and inside `mask`.
+    ///
+    /// # Errors
+    /// `Error::ShapeMismatch` if `mask` has another shape.
+    pub fn valid(&self, mask: Option<ArrayView2<bool>>) -> Result<Array2<bool>> {
+        let mut valid = match self {
+            Depth::U8(a) => a.mapv(|v| v != 0),
+            Depth::U16(a) => a.mapv(|v| v != 0),
+            Depth::F32(a) => a.mapv(f32::is_finite),
+            Depth::F64(a) => a.mapv(f64::is_finite),
+        };
+        if let Some(mask) = mask {
+            if mask.dim() != valid.dim() {
+                return Err(Error::ShapeMismatch { what: "mask and depth", expected: valid.dim(), got: mask.dim() });
+            }
+            Zip::from(&mut valid).and(&mask).for_each(|v, &m| *v &= m);
+        }
+        Ok(valid)
+    }
+
+    /// Nearness of every pixel: disparity as it is, range negated.
+    fn nearness(&self, kind: DepthKind) -> Array2<f64> {
+        let sign = if self.is_disparity(kind) { 1.0 } else { -1.0 };
+        match self {
+            Depth::U8(a) => a.mapv(|v| sign * f64::from(v)),
+            Depth::U16(a) => a.mapv(|v| sign * f64::from(v)),
+            Depth::F32(a) => a.mapv(|v| sign * f64::from(v)),
+            Depth::F64(a) => a.mapv(|v| sign * v),
+        }
+    }
+
+    /// (min, max) nearness of the valid pixels, or `None` when no pixel is valid.
+    pub fn nearness_range(&self, valid: &Array2<bool>, kind: DepthKind) -> Option<(f64, f64)> {
+        let near = self.nearness(kind);
+        let mut range: Option<(f64, f64)> = None;
+        Zip::from(&near).and(valid).for_each(|&n, &ok| {
+            if ok {
+                range = Some(match range {
+                    None => (n, n),
+                    Some((lo, hi)) => (lo.min(n), hi.max(n)),
+                });
+            }
+        });
+        range
+    }
+
+    /// The frame's levels. A uint8 disparity frame is used as it is; any other frame is stretched
+    /// linearly, `round((n − lo) / (hi − lo) · 255)` (half up), over the nearness `range`.
+    pub fn to_levels(&self, valid: &Array2<bool>, kind: DepthKind, range: Option<(f64, f64)>) -> Array2<u8> {
+        if let (Depth::U8(a), true) = (self, self.is_disparity(kind)) {
+            let mut out = a.to_owned();
+            Zip::from(&mut out).and(valid).for_each(|v, &ok| {
+                if !ok {
+                    *v = 0;
+                }
+            });
+            return out;
+        }
+        let mut out = Array2::zeros(valid.dim());
+        let Some((lo, hi)) = range else { return out };
+        if hi > lo {
+            let near = self.nearness(kind);
+            Zip::from(&mut out).and(&near).and(valid).for_each(|o, &n, &ok| {
+                if ok {
+                    *o = ((n - lo) / (hi - lo) * 255.0 + 0.5).floor().clamp(0.0, 255.0) as u8;
+                }
+            });
+        }
+        out
+    }
+}
+
+/// Median of the valid pixels in each valid pixel's 3×3 window (the lower median for an even
+/// count). Invalid pixels stay invalid and never vote.
+pub fn median3x3(levels: &Array2<u8>, valid: &Array2<bool>) -> Array2<u8> {
+    let (h, w) = levels.dim();
+    let mut out = Array2::zeros((h, w));
+    let mut window = [0u8; 9];
+    for y in 0..h {
+        for x in 0..w {
+            if !valid[[y, x]] {
+                continue;
+            }
+            let mut n = 0;
+            for yy in y.saturating_sub(1)..(y + 2).min(h) {
+                for xx in x.saturating_sub(1)..(x + 2).min(w) {
+                    if valid[[yy, xx]] {
+                        window[n] = levels[[yy, xx]];
+                        n += 1;
+                    }
+                }
+            }
+            window[..n].sort_unstable();
+            out[[y, x]] = window[(n - 1) / 2];
+        }
+    }
+    out
+}
+
+/// The ground plane's line `level = a·row + b` in the v-disparity image, with the first row that
+/// supports it, or `None`.
+///
+/// The ground is the surface whose nearness grows steadily towards the bottom of the frame, so in
+/// the v-disparity image (a histogram of levels per row) it is a sloping line. Candidate rows are
+/// those in the lower half whose most common level (the lowest on ties) holds at least 1/8 of the
+/// row; a least-squares line through (row, mode) is refitted twice, keeping the rows within
+/// `max(tolerance, 1)` levels of it. It is the ground if its slope is positive and at least 1/8
+/// of the rows support it.
+pub fn ground_line(levels: &Array2<u8>, valid: &Array2<bool>, tolerance: f64) -> Option<(f64, f64, usize)> {
+    let (h, w) = levels.dim();
+    let mut rows: Vec<(f64, f64)> = Vec::new();
+    for y in h.div_ceil(2)..h {
+        let mut counts = [0usize; L];
+        for x in 0..w {
+            if valid[[y, x]] {
+                counts[levels[[y, x]] as usize] += 1;
+            }
+        }
+        let mut mode = 0;
+        for g in 1..L {
+            if counts[g] > counts[mode] {
+                mode = g;
+            }
+        }
+        if mode > 0 && 8 * counts[mode] >= w {
+            rows.push((y as f64, mode as f64));
+        }
+    }
+    let need = (h / 8).max(2);
+    let mut fit = None;
+    for _ in 0..3 {
+        if rows.len() < need {
+            return None;
+        }
+        let n = rows.len() as f64;
+        let (mut sy, mut sd, mut syy, mut syd) = (0.0, 0.0, 0.0, 0.0);
+        for &(y, d) in &rows {
+            sy += y;
+            sd += d;
+            syy += y * y;
+            syd += y * d;
+        }
+        let den = n * syy - sy * sy;
+        if den == 0.0 {
+            return None;
+        }
+        let a = (n * syd - sy * sd) / den;
+        let b = (sd - a * sy) / n;
+        fit = Some((a, b));
+        rows.retain(|&(y, d)| (d - (a * y + b)).abs() <= tolerance.max(1.0));
+    }
+    let (a, b) = fit?;
+    let top = rows.iter().map(|&(y, _)| y as usize).min()?;
+    (a > 0.0 && rows.len() >= need).then_some((a, b, top))
+}
+
+/// Removes the ground found by [`ground_line`] from `valid`: the pixels at or below its first
+/// row whose level is within `tolerance` of the line.
+pub fn remove_ground(levels: &Array2<u8>, valid: &mut Array2<bool>, tolerance: f64) {
+    if let Some((a, b, top)) = ground_line(levels, valid, tolerance) {
+        let (h, w) = levels.dim();
+        for y in top..h {
+            let line = a * y as f64 + b;
+            for x in 0..w {
+                if (f64::from(levels[[y, x]]) - line).abs() <= tolerance {
+                    valid[[y, x]] = false;
+                }
+            }
+        }
+    }
+}
+
+/// Stage 1 in full: the levels and validity of one frame, after optional denoising and ground
+/// removal, over the nearness `range` (shared by the two frames of a pair).
+///
+/// # Errors
+/// `Error::ShapeMismatch` if `mask` has another shape than `depth`.
+pub fn prepare(depth: &Depth, mask: Option<ArrayView2<bool>>, config: &Config, range: Option<(f64, f64)>) -> Result<Levels> {
+    let mut valid = depth.valid(mask)?;
+    let mut levels = depth.to_levels(&valid, config.depth_kind, range);
+    if config.denoise {
+        levels = median3x3(&levels, &valid);
+    }
+    if config.ground_removal {
+        remove_ground(&levels, &mut valid, config.ground_tolerance);
+        Zip::from(&mut levels).and(&valid).for_each(|l, &ok| {
+            if !ok {
+                *l = 0;
+            }
+        });
+    }
+    Ok(Levels { levels, valid })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::array;
+
+    #[test]
+    fn uint8_disparity_is_used_as_is() {
+        let d = array![[0u8, 10], [200, 255]];
+        let dep = Depth::U8(d.view());
+        let v = dep.valid(None).unwrap();
+        assert_eq!(v, array![[false, true], [true, true]]);
+        assert_eq!(dep.to_levels(&v, DepthKind::Auto, None), d);
+    }
+
+    #[test]
+    fn range_is_inverted_and_stretched() {
+        let d = array![[1000u16, 2000], [3000, 0]];
+        let dep = Depth::U16(d.view());
+        let v = dep.valid(None).unwrap();
+        let r = dep.nearness_range(&v, DepthKind::Auto);
+        assert_eq!(r, Some((-3000.0, -1000.0)));
+        // nearest (1000 mm) is level 255, farthest level 0, half-way rounds half up to 128
+        assert_eq!(dep.to_levels(&v, DepthKind::Auto, r), array![[255u8, 128], [0, 0]]);
+    }
+
+    #[test]
+    fn float_nan_and_inf_are_invalid() {
+        let d = array![[f64::NAN, 1.0], [f64::INFINITY, 2.0]];
+        let v = Depth::F64(d.view()).valid(None).unwrap();
+        assert_eq!(v, array![[false, true], [false, true]]);
+    }
+
+    #[test]
+    fn mask_shape_is_checked() {
+        let d = array![[1u8, 2]];
+        let m = array![[true], [true]];
+        assert!(matches!(Depth::U8(d.view()).valid(Some(m.view())), Err(Error::ShapeMismatch { .. })));
+    }
+
+    #[test]
+    fn median_ignores_invalid_pixels() {
+        let l = array![[10u8, 10, 10], [10, 99, 10], [10, 10, 0]];
+        let v = l.mapv(|x| x != 0);
+        let m = median3x3(&l, &v);
+        assert_eq!(m[[1, 1]], 10);
+        assert_eq!(m[[2, 2]], 0);
+        // a corner pixel with 4 valid values (10, 10, 10, 99) takes the lower median
+        assert_eq!(m[[0, 0]], 10);
+    }
+
+    #[test]
+    fn ground_ramp_is_found_and_removed() {
+        let (h, w) = (64, 40);
+        let mut l = Array2::from_elem((h, w), 30u8);
+        for y in 32..h {
+            for x in 0..w {
+                l[[y, x]] = (2 * y) as u8; // the floor: nearer further down
+            }
+        }
+        for y in 20..60 {
+            for x in 15..25 {
+                l[[y, x]] = 200; // an object standing on it
+            }
+        }
+        let mut v = Array2::from_elem((h, w), true);
+        let (a, b, top) = ground_line(&l, &v, 2.0).unwrap();
+        assert!((a - 2.0).abs() < 1e-9 && b.abs() < 1e-6 && top == 32);
+        remove_ground(&l, &mut v, 2.0);
+        assert!(!v[[50, 0]] && v[[50, 20]] && v[[10, 0]]);
+    }
+
+    #[test]
+    fn no_ground_in_a_flat_scene() {
+        let l = Array2::from_elem((32, 32), 50u8);
+        let v = Array2::from_elem((32, 32), true);
+        assert_eq!(ground_line(&l, &v, 2.0), None);
+    }
+}
