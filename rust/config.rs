@@ -45,6 +45,15 @@ pub enum FeatureInput {
     Levels,
 }
 
+/// Which wavelet coefficients make one point set.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PointSets {
+    /// One set per (level, subband), 3·level per object, as in the paper.
+    Subband,
+    /// One set per level, the union of its H, V and D subbands.
+    Level,
+}
+
 /// Every parameter of the estimator. See `egocomp.EstimatorConfig` for each field's meaning;
 /// [`Config::default`] is the paper's method.
 #[derive(Clone, Debug, PartialEq)]
@@ -64,6 +73,7 @@ pub struct Config {
     pub level: usize,
     pub mode: Mode,
     pub feature_input: FeatureInput,
+    pub point_sets: PointSets,
     pub margin: usize,
     pub rel_threshold: f64,
     pub max_axis_ratio: f64,
@@ -93,6 +103,7 @@ impl Default for Config {
             level: 2,
             mode: Mode::Zero,
             feature_input: FeatureInput::Mask,
+            point_sets: PointSets::Level,
             margin: 8,
             rel_threshold: 0.1,
             max_axis_ratio: 0.95,

@@ -8,10 +8,14 @@
 
 pub mod compensation;
 pub mod config;
+pub mod correspondence;
 pub mod ellipse;
 pub mod error;
+pub mod estimates;
 pub mod features;
 pub mod levels;
+pub mod motion;
+pub mod rejection;
 pub mod segmentation;
 pub mod sweep;
 

@@ -45,11 +45,20 @@ impl Sweep {
     /// occupied bins), the (ultra)fuzziness of the LR membership function of eq. (9) placed at T;
     /// NaN at every other T. The histogram may have any number of bins.
     pub fn curve(&self, hist: &[u64]) -> Vec<f64> {
+        match (hist.iter().position(|&h| h > 0), hist.iter().rposition(|&h| h > 0)) {
+            (Some(g_min), Some(g_max)) => self.curve_over(hist, g_min, g_max),
+            _ => vec![f64::NAN; hist.len()],
+        }
+    }
+
+    /// [`Sweep::curve`] with the membership function's ends g_min and g_max given (the outlier
+    /// rejection puts them one bin beyond the data, so that no value has membership 0).
+    pub fn curve_over(&self, hist: &[u64], g_min: usize, g_max: usize) -> Vec<f64> {
         let mut curve = vec![f64::NAN; hist.len()];
-        let (Some(g_min), Some(g_max)) = (hist.iter().position(|&h| h > 0), hist.iter().rposition(|&h| h > 0)) else {
-            return curve;
-        };
         let total: u64 = hist.iter().sum();
+        if total == 0 || g_max >= hist.len() {
+            return curve;
+        }
         let scale = 2.0 / total as f64;
         for (t, value) in curve.iter_mut().enumerate().take(g_max).skip(g_min + 1) {
             let mut sum = 0.0;

@@ -1,0 +1,63 @@
+//! Stage 6, correspondence: both frames are banded with the previous frame's thresholds, so a
+//! band means the same depth range in both; objects then match one-to-one within a band.
+
+use crate::config::Config;
+use crate::segmentation::Object;
+
+/// One-to-one matches `(index in prev, index in curr)` of complete objects (sorted by prev index):
+/// same band, mean levels within `gate_level`, area ratio min/max at least `gate_area`, centroids
+/// within `gate_distance` times the image `diagonal`. Greedy by centroid distance, then by index.
+pub fn match_objects(prev: &[Object], curr: &[Object], config: &Config, diagonal: f64) -> Vec<(usize, usize)> {
+    let mut candidates = Vec::new();
+    for (i, a) in prev.iter().enumerate() {
+        for (j, b) in curr.iter().enumerate() {
+            if !(a.complete && b.complete) || a.band != b.band {
+                continue;
+            }
+            let dist = (a.centroid[0] - b.centroid[0]).hypot(a.centroid[1] - b.centroid[1]);
+            let area_ok = a.area.min(b.area) as f64 >= config.gate_area * a.area.max(b.area) as f64;
+            if (a.mean_level - b.mean_level).abs() <= config.gate_level && area_ok && dist <= config.gate_distance * diagonal {
+                candidates.push((dist, i, j));
+            }
+        }
+    }
+    candidates.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+    let (mut used_prev, mut used_curr) = (vec![false; prev.len()], vec![false; curr.len()]);
+    let mut matches = Vec::new();
+    for (_, i, j) in candidates {
+        if !used_prev[i] && !used_curr[j] {
+            used_prev[i] = true;
+            used_curr[j] = true;
+            matches.push((i, j));
+        }
+    }
+    matches.sort_unstable();
+    matches
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn obj(band: usize, area: usize, x: f64, level: f64, complete: bool) -> Object {
+        Object { label: 1, band, area, centroid: [x, 0.0], mean_level: level, bbox: [0, 0, 1, 1], complete }
+    }
+
+    #[test]
+    fn gates_and_greedy_order() {
+        let c = Config::default();
+        let prev = [obj(1, 100, 10.0, 50.0, true), obj(1, 100, 20.0, 50.0, true), obj(2, 100, 0.0, 90.0, true)];
+        let curr = [
+            obj(1, 100, 12.0, 50.0, true),  // nearest to prev 0
+            obj(1, 100, 21.0, 50.0, true),  // nearest to prev 1
+            obj(2, 40, 0.0, 90.0, true),    // area ratio 0.4 < 0.8
+        ];
+        assert_eq!(match_objects(&prev, &curr, &c, 100.0), vec![(0, 0), (1, 1)]);
+        let far = [obj(1, 100, 40.0, 50.0, true)];
+        assert!(match_objects(&prev[..1], &far, &c, 100.0).is_empty()); // 30 px > 0.2 · 100
+        let other_level = [obj(1, 100, 10.0, 70.0, true)];
+        assert!(match_objects(&prev[..1], &other_level, &c, 100.0).is_empty());
+        let cut = [obj(1, 100, 10.0, 50.0, false)];
+        assert!(match_objects(&prev[..1], &cut, &c, 100.0).is_empty());
+    }
+}

@@ -1,0 +1,77 @@
+//! Stage 7, estimates (section 2.4): each matched (object, point set) with an ellipse fit in both
+//! frames gives a rotation (the change of the ellipse angle) and a translation by eq. (15).
+
+use crate::ellipse::Ellipse;
+
+/// An ellipse difference in degrees, modulo 180, into (−90, 90].
+pub fn wrap_angle(delta: f64) -> f64 {
+    let w = delta % 180.0;
+    if w <= -90.0 {
+        w + 180.0
+    } else if w > 90.0 {
+        w - 180.0
+    } else {
+        w
+    }
+}
+
+/// Minor/major axis ratio: 1 for a circle, whose angle is undefined.
+fn roundness(e: &Ellipse) -> f64 {
+    e.semi_minor / e.semi_major
+}
+
+/// One rotation estimate per pair whose two fits are elongated enough to have an orientation
+/// (axis ratio at most `max_axis_ratio`): `wrap(angle_curr − angle_prev)`, degrees, positive =
+/// counter-clockwise on screen.
+pub fn rotations(pairs: &[(Ellipse, Ellipse)], max_axis_ratio: f64) -> Vec<f64> {
+    pairs
+        .iter()
+        .filter(|(a, b)| roundness(a).max(roundness(b)) <= max_axis_ratio)
+        .map(|(a, b)| wrap_angle(b.angle_deg - a.angle_deg))
+        .collect()
+}
+
+/// Eq. (15): `T = R_θ (C_{i+1} − C0) − (C_i − C0)` with `R_θ = [[cos, −sin], [sin, cos]]`, the
+/// translation left once the rotation `theta_deg` about the image centre `c0` has been undone.
+pub fn translations(pairs: &[(Ellipse, Ellipse)], theta_deg: f64, c0: [f64; 2]) -> Vec<[f64; 2]> {
+    let (sin, cos) = theta_deg.to_radians().sin_cos();
+    pairs
+        .iter()
+        .map(|(a, b)| {
+            let (dx, dy) = (b.centre[0] - c0[0], b.centre[1] - c0[1]);
+            [cos * dx - sin * dy - (a.centre[0] - c0[0]), sin * dx + cos * dy - (a.centre[1] - c0[1])]
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn e(x: f64, y: f64, angle: f64) -> Ellipse {
+        Ellipse { centre: [x, y], semi_major: 10.0, semi_minor: 5.0, angle_deg: angle }
+    }
+
+    #[test]
+    fn wrap_is_half_open() {
+        assert_eq!(wrap_angle(90.0), 90.0);
+        assert_eq!(wrap_angle(-90.0), 90.0);
+        assert_eq!(wrap_angle(179.0), -1.0);
+        assert_eq!(wrap_angle(-170.0), 10.0);
+        assert_eq!(wrap_angle(5.0), 5.0);
+    }
+
+    #[test]
+    fn round_fits_give_no_rotation() {
+        let round = Ellipse { semi_minor: 9.9, ..e(0.0, 0.0, 0.0) };
+        assert_eq!(rotations(&[(e(0.0, 0.0, 170.0), e(0.0, 0.0, 5.0)), (round, round)], 0.95), vec![15.0]);
+    }
+
+    #[test]
+    fn eq15_undoes_the_rotation_about_the_centre() {
+        // a centre at (10, 0) from c0 = (0, 0), rotated by 90° counter-clockwise on screen
+        // (y down) lands at (0, −10); with no translation, T is zero.
+        let t = translations(&[(e(10.0, 0.0, 0.0), e(0.0, -10.0, 90.0))], 90.0, [0.0, 0.0]);
+        assert!(t[0][0].abs() < 1e-12 && t[0][1].abs() < 1e-12, "{t:?}");
+    }
+}

@@ -1,0 +1,103 @@
+//! Stage 7b, rejection (section 2.4): a type-2 fuzzy threshold drops the noise estimates (from
+//! objects partly out of view, say) on both sides before the rest are averaged.
+
+use crate::config::{FuzzyKind, Rejection};
+use crate::sweep::{local_maxima, Sweep};
+
+fn median(sorted: &[f64]) -> f64 {
+    let n = sorted.len();
+    if n % 2 == 1 {
+        sorted[n / 2]
+    } else {
+        0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
+    }
+}
+
+/// The inlier mask of one kind of estimate.
+///
+/// `Type2` / `Type1`: the values fill the inner bins 1..=bins−2 of a `bins`-bin histogram, in equal
+/// bins over [min, max] (the maximum in the last inner bin), and the segmentation sweep (same α and
+/// shape) runs over it with g_min = 0 and g_max = bins − 1 — one bin beyond the data, since eq. (9)
+/// gives the ends membership 0 and the extreme values, the likeliest outliers, would not count.
+/// Its local maxima cut the values into bands, and the band with the most values (the lowest on
+/// ties) is kept, so its two bounding maxima are the left and right cut-offs. `Median`: within 3 scaled
+/// MADs of the median. `None`: all. Fewer than 3 values, or all equal, are all kept.
+pub fn reject(values: &[f64], method: Rejection, sweep: &Sweep, bins: usize) -> Vec<bool> {
+    let n = values.len();
+    if method == Rejection::None || n < 3 {
+        return vec![true; n];
+    }
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    if method == Rejection::Median {
+        let med = median(&sorted);
+        let mut dev: Vec<f64> = values.iter().map(|v| (v - med).abs()).collect();
+        dev.sort_by(f64::total_cmp);
+        let mad = 1.4826 * median(&dev);
+        let limit = 3.0 * mad + 1e-12 * med.abs().max(1.0);
+        return values.iter().map(|v| (v - med).abs() <= limit).collect();
+    }
+    let (lo, hi) = (sorted[0], sorted[n - 1]);
+    if hi - lo <= 1e-12 * lo.abs().max(hi.abs()).max(1.0) {
+        return vec![true; n];
+    }
+    let inner = bins - 2;
+    let bin: Vec<usize> = values.iter().map(|v| 1 + (((v - lo) / (hi - lo) * inner as f64).floor() as usize).min(inner - 1)).collect();
+    let mut hist = vec![0u64; bins];
+    for &b in &bin {
+        hist[b] += 1;
+    }
+    let kind = if method == Rejection::Type1 { FuzzyKind::Type1 } else { FuzzyKind::Type2 };
+    let cuts = local_maxima(&Sweep { kind, ..*sweep }.curve_over(&hist, 0, bins - 1), 0.0, 1);
+    let band: Vec<usize> = bin.iter().map(|&b| cuts.partition_point(|&t| t < b)).collect();
+    let mut counts = vec![0usize; cuts.len() + 1];
+    for &b in &band {
+        counts[b] += 1;
+    }
+    let best = (0..counts.len()).fold(0, |best, k| if counts[k] > counts[best] { k } else { best });
+    band.iter().map(|&b| b == best).collect()
+}
+
+/// Mean of the kept values (NaN if none is kept).
+pub fn mean_of(values: &[f64], keep: &[bool]) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for (v, &k) in values.iter().zip(keep) {
+        if k {
+            sum += v;
+            n += 1;
+        }
+    }
+    sum / n as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const S: Sweep = Sweep { kind: FuzzyKind::Type2, alpha: 2.0, shape_left: 1.0, shape_right: 1.0 };
+
+    #[test]
+    fn median_rejects_far_values() {
+        let v = [1.0, 1.1, 0.9, 1.05, 0.95, 30.0, -20.0];
+        let k = reject(&v, Rejection::Median, &S, 256);
+        assert_eq!(k, vec![true, true, true, true, true, false, false]);
+        assert!((mean_of(&v, &k) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn fuzzy_threshold_keeps_the_main_cluster() {
+        let mut v: Vec<f64> = (0..20).map(|i| 2.0 + 0.01 * i as f64).collect();
+        v.extend([40.0, -35.0]);
+        for m in [Rejection::Type2, Rejection::Type1] {
+            let k = reject(&v, m, &S, 256);
+            assert!(k[..20].iter().all(|&x| x) && !k[20] && !k[21], "{m:?}: {k:?}");
+        }
+    }
+
+    #[test]
+    fn few_or_equal_values_are_kept() {
+        assert_eq!(reject(&[1.0, 9.0], Rejection::Type2, &S, 256), vec![true, true]);
+        assert_eq!(reject(&[3.0; 5], Rejection::Type2, &S, 256), vec![true; 5]);
+        assert_eq!(reject(&[1.0, 2.0, 100.0], Rejection::None, &S, 256), vec![true; 3]);
+    }
+}
