@@ -30,6 +30,16 @@ pub enum Border {
 }
 
 /// A pixel type that [`warp_affine`] can interpolate. Interpolation is done in `f64`.
+/// How the input is sampled between pixel centres.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Interpolation {
+    /// Bilinear, for images (`cv2.INTER_LINEAR`).
+    Bilinear,
+    /// The nearest pixel (coordinates rounded half up), for depth and label images, whose values
+    /// must not be blended.
+    Nearest,
+}
+
 pub trait Pixel: Copy + Send + Sync + 'static {
     /// The value as `f64` (exact for every implementing type).
     fn to_f64(self) -> f64;
@@ -99,18 +109,19 @@ impl Pixel for f64 {
 /// * `image` — the input, shape `(H, W, C)`, any strides.
 /// * `matrix` — the 2×3 affine map from output `(x, y, 1)` to input `(u, v)`.
 /// * `border` — how taps outside the image are resolved.
+/// * `interpolation` — bilinear, or nearest pixel.
 ///
 /// # Returns
 /// The warped image, same shape `(H, W, C)` as the input (empty if the input is).
 ///
 /// # Example
 /// ```
-/// use egocomp::compensation::{warp_affine, Border};
+/// use egocomp::compensation::{warp_affine, Border, Interpolation};
 /// use ndarray::Array3;
 ///
 /// let image = Array3::from_shape_fn((2, 3, 1), |(y, x, _)| (10 * y + x) as u8);
 /// // Output (x, y) samples input (x + 1, y): the image moves one pixel to the left.
-/// let out = warp_affine(image.view(), &[[1.0, 0.0, 1.0], [0.0, 1.0, 0.0]], Border::Replicate);
+/// let out = warp_affine(image.view(), &[[1.0, 0.0, 1.0], [0.0, 1.0, 0.0]], Border::Replicate, Interpolation::Bilinear);
 /// assert_eq!(out.into_raw_vec_and_offset().0, vec![1, 2, 2, 11, 12, 12]);
 /// ```
 #[must_use]
@@ -118,8 +129,9 @@ pub fn warp_affine<T: Pixel>(
     image: ArrayView3<T>,
     matrix: &[[f64; 3]; 2],
     border: Border,
+    interpolation: Interpolation,
 ) -> Array3<T> {
-    warp_affine_with_threshold(image, matrix, border, PARALLEL_THRESHOLD)
+    warp_affine_with_threshold(image, matrix, border, interpolation, PARALLEL_THRESHOLD)
 }
 
 /// [`warp_affine`] with the parallelisation threshold as a parameter (for testing both paths).
@@ -127,6 +139,7 @@ fn warp_affine_with_threshold<T: Pixel>(
     image: ArrayView3<T>,
     matrix: &[[f64; 3]; 2],
     border: Border,
+    interpolation: Interpolation,
     parallel_threshold: usize,
 ) -> Array3<T> {
     let (h, w, c) = image.dim();
@@ -134,7 +147,7 @@ fn warp_affine_with_threshold<T: Pixel>(
     if h == 0 || w == 0 || c == 0 {
         return Array3::from_elem((h, w, c), zero);
     }
-    let sampler = Sampler::new(image, matrix, border);
+    let sampler = Sampler::new(image, matrix, border, interpolation);
     let row_len = w * c;
     let mut data = vec![zero; h * row_len];
     if h.saturating_mul(w) >= parallel_threshold {
@@ -166,12 +179,13 @@ struct Sampler<'a, T> {
     image: ArrayView3<'a, T>,
     matrix: [[f64; 3]; 2],
     border: Border,
+    interpolation: Interpolation,
     /// The fill value after conversion to `T` and back (OpenCV saturate-casts `borderValue`).
     fill: f64,
 }
 
 impl<'a, T: Pixel> Sampler<'a, T> {
-    fn new(image: ArrayView3<'a, T>, matrix: &[[f64; 3]; 2], border: Border) -> Self {
+    fn new(image: ArrayView3<'a, T>, matrix: &[[f64; 3]; 2], border: Border, interpolation: Interpolation) -> Self {
         let fill = match border {
             Border::Constant(v) => T::from_f64(v).to_f64(),
             Border::Replicate | Border::Reflect => 0.0,
@@ -180,6 +194,7 @@ impl<'a, T: Pixel> Sampler<'a, T> {
             image,
             matrix: *matrix,
             border,
+            interpolation,
             fill,
         }
     }
@@ -197,8 +212,11 @@ impl<'a, T: Pixel> Sampler<'a, T> {
         let (h, w, _) = self.image.dim();
         let (xf, yf) = (x as f64, y as f64);
         let [[a, b, tx], [d, e, ty]] = self.matrix;
-        let u = a * xf + b * yf + tx;
-        let v = d * xf + e * yf + ty;
+        let (mut u, mut v) = (a * xf + b * yf + tx, d * xf + e * yf + ty);
+        if self.interpolation == Interpolation::Nearest {
+            // A whole coordinate gives the second tap weight 0, so one pixel is read.
+            (u, v) = ((u + 0.5).floor(), (v + 0.5).floor());
+        }
         let xs = axis_taps(u, w, self.border);
         let ys = axis_taps(v, h, self.border);
         for (ch, out) in px.iter_mut().enumerate() {
@@ -322,13 +340,13 @@ mod tests {
         for border in all_borders() {
             for c in [1, 3] {
                 let a = pattern::<u8>(7, 5, c, 256.0);
-                assert_eq!(warp_affine(a.view(), &IDENTITY, border), a);
+                assert_eq!(warp_affine(a.view(), &IDENTITY, border, Interpolation::Bilinear), a);
                 let a = pattern::<u16>(7, 5, c, 65_536.0);
-                assert_eq!(warp_affine(a.view(), &IDENTITY, border), a);
+                assert_eq!(warp_affine(a.view(), &IDENTITY, border, Interpolation::Bilinear), a);
                 let a = pattern::<f64>(7, 5, c, 1e6).mapv(|v| v.sqrt() - 123.456);
-                assert_eq!(warp_affine(a.view(), &IDENTITY, border), a);
+                assert_eq!(warp_affine(a.view(), &IDENTITY, border, Interpolation::Bilinear), a);
                 let a = a.mapv(|v| v as f32);
-                assert_eq!(warp_affine(a.view(), &IDENTITY, border), a);
+                assert_eq!(warp_affine(a.view(), &IDENTITY, border, Interpolation::Bilinear), a);
             }
         }
     }
@@ -338,7 +356,7 @@ mod tests {
         let mut a = Array3::from_elem((4, 4, 1), 1.5_f32);
         a[[1, 1, 0]] = f32::NAN;
         a[[2, 2, 0]] = f32::INFINITY;
-        let out = warp_affine(a.view(), &IDENTITY, Border::Reflect);
+        let out = warp_affine(a.view(), &IDENTITY, Border::Reflect, Interpolation::Bilinear);
         assert!(out[[1, 1, 0]].is_nan());
         assert_eq!(out[[2, 2, 0]], f32::INFINITY);
         assert_eq!(out[[1, 2, 0]], 1.5);
@@ -355,6 +373,7 @@ mod tests {
                 a.view(),
                 &translation(dx as f64, dy as f64),
                 Border::Constant(9.0),
+                Interpolation::Bilinear,
             );
             for ((y, x, ch), &v) in out.indexed_iter() {
                 let (u, v2) = (x as i64 + dx, y as i64 + dy);
@@ -374,19 +393,19 @@ mod tests {
         let a = pattern::<f32>(n, n, 3, 1000.0);
         // out(x, y) = in(u = y, v = n − 1 − x): a quarter turn about the image centre.
         let m = [[0.0, 1.0, 0.0], [-1.0, 0.0, (n - 1) as f64]];
-        let out = warp_affine(a.view(), &m, Border::Constant(-1.0));
+        let out = warp_affine(a.view(), &m, Border::Constant(-1.0), Interpolation::Bilinear);
         let expected = a.view().permuted_axes([1, 0, 2]);
         let expected = expected.slice(s![.., ..;-1, ..]);
         assert_eq!(out, expected);
         // And the inverse quarter turn brings the image back.
         let back = [[0.0, -1.0, (n - 1) as f64], [1.0, 0.0, 0.0]];
-        assert_eq!(warp_affine(out.view(), &back, Border::Replicate), a);
+        assert_eq!(warp_affine(out.view(), &back, Border::Replicate, Interpolation::Bilinear), a);
     }
 
     #[test]
     fn half_pixel_shift_averages_neighbours() {
         let a = pattern::<f64>(5, 6, 2, 100.0);
-        let out = warp_affine(a.view(), &translation(0.5, 0.0), Border::Replicate);
+        let out = warp_affine(a.view(), &translation(0.5, 0.0), Border::Replicate, Interpolation::Bilinear);
         for y in 0..5 {
             for x in 0..5 {
                 for ch in 0..2 {
@@ -395,7 +414,7 @@ mod tests {
                 }
             }
         }
-        let out = warp_affine(a.view(), &translation(0.5, 0.5), Border::Replicate);
+        let out = warp_affine(a.view(), &translation(0.5, 0.5), Border::Replicate, Interpolation::Bilinear);
         for y in 0..4 {
             for x in 0..5 {
                 let mean = 0.25
@@ -404,7 +423,7 @@ mod tests {
             }
         }
         // A quarter-pixel shift weights 3:1.
-        let out = warp_affine(a.view(), &translation(0.0, 0.25), Border::Replicate);
+        let out = warp_affine(a.view(), &translation(0.0, 0.25), Border::Replicate, Interpolation::Bilinear);
         let want = 0.75 * a[[2, 3, 0]] + 0.25 * a[[3, 3, 0]];
         assert!((out[[2, 3, 0]] - want).abs() < 1e-12);
     }
@@ -412,7 +431,7 @@ mod tests {
     /// `1 × n` image with values 10, 20, …, warped by `out(x) = in(x + shift)`.
     fn row(shift: f64, border: Border) -> Vec<f64> {
         let a = Array3::from_shape_fn((1, 5, 1), |(_, x, _)| 10.0 * (x + 1) as f64);
-        warp_affine(a.view(), &translation(shift, 0.0), border)
+        warp_affine(a.view(), &translation(shift, 0.0), border, Interpolation::Bilinear)
             .iter()
             .copied()
             .collect()
@@ -446,13 +465,13 @@ mod tests {
         // A vertical half-pixel shift of a single row: the other row is outside / mirrored.
         let a = Array3::from_shape_fn((1, 5, 1), |(_, x, _)| 10.0 * (x + 1) as f64);
         let down = translation(0.0, 0.5);
-        let out = warp_affine(a.view(), &down, Border::Constant(0.0));
+        let out = warp_affine(a.view(), &down, Border::Constant(0.0), Interpolation::Bilinear);
         assert_eq!(
             out.iter().copied().collect::<Vec<_>>(),
             [5.0, 10.0, 15.0, 20.0, 25.0]
         );
-        assert_eq!(warp_affine(a.view(), &down, Border::Replicate), a);
-        assert_eq!(warp_affine(a.view(), &down, Border::Reflect), a);
+        assert_eq!(warp_affine(a.view(), &down, Border::Replicate, Interpolation::Bilinear), a);
+        assert_eq!(warp_affine(a.view(), &down, Border::Reflect, Interpolation::Bilinear), a);
     }
 
     #[test]
@@ -466,7 +485,7 @@ mod tests {
             (1.25, Border::Reflect),
         ] {
             let a = Array3::from_shape_fn((5, 1, 1), |(y, _, _)| 10.0 * (y + 1) as f64);
-            let column: Vec<f64> = warp_affine(a.view(), &translation(0.0, shift), border)
+            let column: Vec<f64> = warp_affine(a.view(), &translation(0.0, shift), border, Interpolation::Bilinear)
                 .iter()
                 .copied()
                 .collect();
@@ -476,7 +495,7 @@ mod tests {
         let one = Array3::from_elem((1, 1, 2), 42_u8);
         for border in [Border::Reflect, Border::Replicate] {
             let m = [[0.3, 0.7, -5.25], [1.5, -0.2, 3.75]];
-            assert_eq!(warp_affine(one.view(), &m, border), one);
+            assert_eq!(warp_affine(one.view(), &m, border, Interpolation::Bilinear), one);
         }
     }
 
@@ -497,14 +516,14 @@ mod tests {
         // Interpolated values: (1 + 2) / 2 = 1.5 rounds to 2 (OpenCV rounds half to even: 2 too,
         // but (2 + 3) / 2 = 2.5 gives 3 here and 2 in OpenCV).
         let a = Array3::from_shape_vec((1, 3, 1), vec![1_u8, 2, 3]).unwrap();
-        let out = warp_affine(a.view(), &translation(0.5, 0.0), Border::Replicate);
+        let out = warp_affine(a.view(), &translation(0.5, 0.0), Border::Replicate, Interpolation::Bilinear);
         assert_eq!(out.iter().copied().collect::<Vec<_>>(), [2, 3, 3]);
         // The fill is converted to the pixel type first.
-        let out = warp_affine(a.view(), &translation(10.0, 0.0), Border::Constant(300.0));
+        let out = warp_affine(a.view(), &translation(10.0, 0.0), Border::Constant(300.0), Interpolation::Bilinear);
         assert!(out.iter().all(|&v| v == 255));
-        let out = warp_affine(a.view(), &translation(10.0, 0.0), Border::Constant(37.6));
+        let out = warp_affine(a.view(), &translation(10.0, 0.0), Border::Constant(37.6), Interpolation::Bilinear);
         assert!(out.iter().all(|&v| v == 38));
-        let out = warp_affine(a.view(), &translation(-0.5, 0.0), Border::Constant(37.6));
+        let out = warp_affine(a.view(), &translation(-0.5, 0.0), Border::Constant(37.6), Interpolation::Bilinear);
         assert_eq!(out[[0, 0, 0]], 20); // (38 + 1) / 2 = 19.5
     }
 
@@ -512,10 +531,10 @@ mod tests {
     fn channels_are_independent() {
         let a = pattern::<f64>(6, 7, 3, 255.0);
         let m = [[0.9, -0.2, 1.1], [0.25, 1.05, -0.6]];
-        let out = warp_affine(a.view(), &m, Border::Reflect);
+        let out = warp_affine(a.view(), &m, Border::Reflect, Interpolation::Bilinear);
         for ch in 0..3 {
             let plane = a.slice(s![.., .., ch..ch + 1]);
-            let single = warp_affine(plane, &m, Border::Reflect);
+            let single = warp_affine(plane, &m, Border::Reflect, Interpolation::Bilinear);
             assert_eq!(single.index_axis(Axis(2), 0), out.index_axis(Axis(2), ch));
         }
     }
@@ -527,8 +546,8 @@ mod tests {
         let m = [[1.0, 0.1, 0.3], [-0.1, 1.0, 0.2]];
         let owned = view.to_owned();
         assert_eq!(
-            warp_affine(view, &m, Border::Replicate),
-            warp_affine(owned.view(), &m, Border::Replicate)
+            warp_affine(view, &m, Border::Replicate, Interpolation::Bilinear),
+            warp_affine(owned.view(), &m, Border::Replicate, Interpolation::Bilinear)
         );
     }
 
@@ -541,8 +560,8 @@ mod tests {
             [theta.sin(), theta.cos(), -3.1],
         ];
         for border in all_borders() {
-            let serial = warp_affine_with_threshold(a.view(), &m, border, usize::MAX);
-            let parallel = warp_affine_with_threshold(a.view(), &m, border, 0);
+            let serial = warp_affine_with_threshold(a.view(), &m, border, Interpolation::Bilinear, usize::MAX);
+            let parallel = warp_affine_with_threshold(a.view(), &m, border, Interpolation::Bilinear, 0);
             let s: Vec<u32> = serial.iter().map(|v| v.to_bits()).collect();
             let p: Vec<u32> = parallel.iter().map(|v| v.to_bits()).collect();
             assert_eq!(s, p);
@@ -552,8 +571,8 @@ mod tests {
         const { assert!(260 * 256 >= PARALLEL_THRESHOLD) };
         let m = translation(0.5, 0.25);
         assert_eq!(
-            warp_affine(big.view(), &m, Border::Reflect),
-            warp_affine_with_threshold(big.view(), &m, Border::Reflect, usize::MAX)
+            warp_affine(big.view(), &m, Border::Reflect, Interpolation::Bilinear),
+            warp_affine_with_threshold(big.view(), &m, Border::Reflect, Interpolation::Bilinear, usize::MAX)
         );
     }
 
@@ -562,7 +581,7 @@ mod tests {
         for shape in [(0, 0, 0), (0, 5, 1), (5, 0, 3), (3, 4, 0)] {
             let a = Array3::<u8>::zeros(shape);
             assert_eq!(
-                warp_affine(a.view(), &IDENTITY, Border::Reflect).dim(),
+                warp_affine(a.view(), &IDENTITY, Border::Reflect, Interpolation::Bilinear).dim(),
                 shape
             );
         }
@@ -580,23 +599,23 @@ mod tests {
                 let mut m = [[0.8, 0.1, 0.5], [-0.1, 1.2, 0.25]];
                 m[k / 3][k % 3] = bad;
                 for border in all_borders() {
-                    let out = warp_affine(a.view(), &m, border);
+                    let out = warp_affine(a.view(), &m, border, Interpolation::Bilinear);
                     assert_eq!(out.dim(), a.dim());
                 }
             }
         }
         // NaN coordinates: the fill under Constant, the first pixel otherwise.
         let nan = [[f64::NAN, 0.0, 0.0], [0.0, f64::NAN, 0.0]];
-        let out = warp_affine(a.view(), &nan, Border::Constant(5.0));
+        let out = warp_affine(a.view(), &nan, Border::Constant(5.0), Interpolation::Bilinear);
         assert!(out.iter().all(|&v| v == 5));
-        let out = warp_affine(a.view(), &nan, Border::Replicate);
+        let out = warp_affine(a.view(), &nan, Border::Replicate, Interpolation::Bilinear);
         for ((_, _, ch), &v) in out.indexed_iter() {
             assert_eq!(v, a[[0, 0, ch]]);
         }
         // +∞ along x: the last column.
         let inf = [[0.0, 0.0, f64::INFINITY], [0.0, 1.0, 0.0]];
         for border in [Border::Replicate, Border::Reflect] {
-            let out = warp_affine(a.view(), &inf, border);
+            let out = warp_affine(a.view(), &inf, border, Interpolation::Bilinear);
             for ((y, _, ch), &v) in out.indexed_iter() {
                 assert_eq!(v, a[[y, 4, ch]]);
             }
@@ -607,10 +626,11 @@ mod tests {
             f.view(),
             &translation(0.5, 0.5),
             Border::Constant(f64::INFINITY),
+            Interpolation::Bilinear,
         );
         assert!(out.iter().all(|v| v.is_nan()));
         let f = Array3::from_elem((3, 3, 1), 1.0_f64);
-        let out = warp_affine(f.view(), &translation(5.0, 0.0), Border::Constant(f64::NAN));
+        let out = warp_affine(f.view(), &translation(5.0, 0.0), Border::Constant(f64::NAN), Interpolation::Bilinear);
         assert!(out.iter().all(|v| v.is_nan()));
     }
 
@@ -634,9 +654,9 @@ mod tests {
                 _ => Border::Reflect,
             };
             let a = pattern::<u8>(h, w, c, 256.0);
-            proptest::prop_assert_eq!(warp_affine(a.view(), &m, border).dim(), (h, w, c));
+            proptest::prop_assert_eq!(warp_affine(a.view(), &m, border, Interpolation::Bilinear).dim(), (h, w, c));
             let f = pattern::<f32>(h, w, c, 1.0);
-            proptest::prop_assert_eq!(warp_affine(f.view(), &m, border).dim(), (h, w, c));
+            proptest::prop_assert_eq!(warp_affine(f.view(), &m, border, Interpolation::Bilinear).dim(), (h, w, c));
         }
 
         #[test]
@@ -656,7 +676,7 @@ mod tests {
             };
             let a = pattern::<f64>(5, 6, 2, 100.0);
             let (lo, hi) = a.iter().fold((0.0_f64, 0.0_f64), |(l, h), &v| (l.min(v), h.max(v)));
-            for &v in warp_affine(a.view(), &m, border).iter() {
+            for &v in warp_affine(a.view(), &m, border, Interpolation::Bilinear).iter() {
                 proptest::prop_assert!(v >= lo - 1e-9 && v <= hi + 1e-9);
             }
         }
@@ -722,7 +742,7 @@ mod tests {
         };
         let data: Vec<T> = input.values.iter().map(|&v| T::from_f64(v)).collect();
         let image = Array3::from_shape_vec(input.shape, data).unwrap();
-        let out = warp_affine(image.view(), matrix, border);
+        let out = warp_affine(image.view(), matrix, border, Interpolation::Bilinear);
         let (h, w, c) = input.shape;
         let (mut all, mut interior) = (0.0_f64, 0.0_f64);
         for ((y, x, ch), v) in out.indexed_iter() {
@@ -776,5 +796,14 @@ mod tests {
             checked += 1;
         }
         assert_eq!(checked, 6);
+    }
+
+    #[test]
+    fn nearest_reads_one_pixel_and_rounds_half_up() {
+        let a = Array3::from_shape_fn((1, 4, 1), |(_, x, _)| (10 * x) as u8);
+        let near = |tx: f64| warp_affine(a.view(), &translation(tx, 0.0), Border::Constant(0.0), Interpolation::Nearest);
+        assert_eq!(near(0.4).into_raw_vec_and_offset().0, vec![0, 10, 20, 30]);
+        assert_eq!(near(0.5).into_raw_vec_and_offset().0, vec![10, 20, 30, 0]);
+        assert_eq!(near(-0.6).into_raw_vec_and_offset().0, vec![0, 0, 10, 20]);
     }
 }

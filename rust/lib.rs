@@ -15,6 +15,8 @@ pub mod estimates;
 pub mod features;
 pub mod levels;
 pub mod motion;
+#[cfg(feature = "python")]
+mod python;
 pub mod rejection;
 pub mod segmentation;
 pub mod sweep;

@@ -148,6 +148,16 @@ class EstimatorConfig:
         return cls(kind="type2", alpha=2.0, shape_left=1.0, shape_right=1.0, wavelet="haar",
                    level=2, rejection="type2")
 
+    def _core_config(self) -> object:
+        """The Rust core's copy of this configuration, built once (the reference never needs it)."""
+        core = self.__dict__.get("_core")
+        if core is None:
+            from . import _core
+
+            core = _core.Config(**{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+            object.__setattr__(self, "_core", core)
+        return core
+
     def replace(self, **changes: object) -> EstimatorConfig:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)

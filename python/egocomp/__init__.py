@@ -1,0 +1,39 @@
+"""egocomp: ego-motion compensation of a walking robot's camera from depth images.
+
+The paper's method ("Type-2 Fuzzy Sets based Ego-Motion Compensation of a Humanoid Robot for
+Object Recognition"): fuzzy segmentation of the depth histogram, wavelet feature points per
+object, ellipse fits, and fuzzy outlier rejection of the per-object rotation and translation
+estimates; then the camera image is warped back. The numerics run in a Rust core.
+"""
+
+from .compensation import compensate
+from .config import EstimatorConfig
+from .ellipse import Ellipse, fit_ellipse
+from .errors import EgocompError, InternalError
+from .features import dwt2
+from .motion import Motion, estimate_motion, estimate_sequence
+from .segmentation import SegmentedObject, Segmentation, segment
+from .stabilizer import StabilizedFrame, Stabilizer
+from .sweep import fuzziness_curve, local_maxima
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "EgocompError",
+    "Ellipse",
+    "EstimatorConfig",
+    "InternalError",
+    "Motion",
+    "SegmentedObject",
+    "Segmentation",
+    "StabilizedFrame",
+    "Stabilizer",
+    "compensate",
+    "dwt2",
+    "estimate_motion",
+    "estimate_sequence",
+    "fit_ellipse",
+    "fuzziness_curve",
+    "local_maxima",
+    "segment",
+]

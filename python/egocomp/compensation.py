@@ -1,0 +1,58 @@
+"""Stage 8, compensation (section 3.3): warp the current image back onto the previous frame."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+from .motion import Motion
+
+_DTYPES = (np.uint8, np.uint16, np.float32, np.float64)
+
+
+def compensate(image: np.ndarray, motion: Motion, *, border: str = "constant", fill: float = 0,
+               interpolation: str = "bilinear") -> np.ndarray:
+    """Undo ``motion`` on ``image``: undo the rotation about the image centre, then the translation.
+
+    The two steps compose into one affine map, applied with one resampling: output pixel p takes
+    the input at ``motion.matrix · p``. This agrees with
+    ``cv2.warpAffine(image, motion.inverse().matrix, (W, H))`` within one gray level.
+
+    Parameters
+    ----------
+    image : ndarray of shape (H, W) or (H, W, C)
+        uint8, uint16, float32 or float64; any memory layout.
+    motion : Motion
+        How the scene moved from the previous frame to this one. Its ``shape`` must be (H, W), or
+        (0, 0) to take the image's.
+    border : {"constant", "replicate", "reflect"}
+        Samples outside the image: ``fill``, the nearest edge pixel, or the mirror image
+        (``cv2.BORDER_REFLECT``: fedcba|abcdef).
+    fill : float
+        The constant border value (saturated to the dtype).
+    interpolation : {"bilinear", "nearest"}
+        Bilinear for images; nearest for depth or label images, whose values must not be blended.
+
+    Returns
+    -------
+    ndarray
+        Same shape and dtype as ``image``.
+    """
+    if not isinstance(image, np.ndarray):
+        raise TypeError(f"image must be a numpy.ndarray, got {type(image).__name__}")
+    if not isinstance(motion, Motion):
+        raise TypeError(f"motion must be an egocomp.Motion, got {type(motion).__name__}")
+    if image.dtype.type not in _DTYPES:
+        raise TypeError(f"image must have dtype uint8, uint16, float32 or float64, got {image.dtype}")
+    if image.ndim not in (2, 3):
+        raise ValueError(f"image must have shape (H, W) or (H, W, C), got {image.shape}")
+    if motion.shape not in ((0, 0), image.shape[:2]):
+        raise ValueError(f"motion is for frames of shape {motion.shape}, image has {image.shape[:2]}")
+    if border not in ("constant", "replicate", "reflect"):
+        raise ValueError(f"border must be 'constant', 'replicate' or 'reflect', got {border!r}")
+    if interpolation not in ("bilinear", "nearest"):
+        raise ValueError(f"interpolation must be 'bilinear' or 'nearest', got {interpolation!r}")
+    m = Motion(motion.rotation_deg, motion.tx, motion.ty, shape=image.shape[:2]).matrix
+    a = image if image.dtype.isnative else image.astype(image.dtype.newbyteorder("="))
+    out = _core.warp(a if a.ndim == 3 else a[:, :, None], m, border, float(fill), interpolation)
+    return out if image.ndim == 3 else out[:, :, 0]
