@@ -106,11 +106,11 @@ impl Default for Config {
             point_sets: PointSets::Level,
             margin: 8,
             rel_threshold: 0.1,
-            max_axis_ratio: 0.95,
+            max_axis_ratio: 0.8,
             gate_level: 12.0,
             gate_area: 0.8,
             gate_distance: 0.2,
-            rejection: Rejection::Type2,
+            rejection: Rejection::Median,
             rejection_bins: 256,
             parallel_threshold: 2,
         }

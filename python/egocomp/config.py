@@ -21,9 +21,13 @@ MODES = ("zero", "constant", "symmetric", "reflect", "periodization")
 class EstimatorConfig:
     """Every parameter of the paper's ego-motion estimator, with its default.
 
-    The defaults are the paper's method (type-2 ultrafuzziness, α = 2, a 2-level Haar transform,
-    type-2 fuzzy outlier rejection); where the paper is silent the default is the principled choice
-    documented beside the field. Construction raises ``ValueError`` naming the bad field.
+    The defaults follow the paper (type-2 ultrafuzziness, α = 2, a linear LR membership function,
+    a 2-level Haar transform) with three measured departures, each documented at its field:
+    point sets per level rather than per subband (``point_sets``), median rather than type-2 fuzzy
+    rejection (``rejection``), and no rotation estimates from near-round fits (``max_axis_ratio``).
+    :meth:`paper` gives the paper as written. Where the paper is silent the default is the
+    principled choice documented beside the field. Construction raises ``ValueError`` (or
+    ``TypeError`` for a wrong type) naming the bad field.
 
     Attributes
     ----------
@@ -70,17 +74,21 @@ class EstimatorConfig:
     rel_threshold : float
         A detail coefficient is a feature point if |coef| > rel_threshold · max|coef| of its subband.
     max_axis_ratio : float
-        A fit whose minor/major axis ratio exceeds this is too round to have an orientation and gives
-        no rotation estimate (it still gives a translation estimate).
+        A fit whose minor/major axis ratio exceeds this is too round to have a reliable orientation
+        and gives no rotation estimate (it still gives a translation estimate). The angle's error
+        grows as 1/(1 − ratio²); the paper sets no limit (``paper()`` uses 1).
     gate_level : float
         Objects match only if their mean levels differ by at most this many levels.
     gate_area : float
         ... and if min(area) / max(area) is at least this.
     gate_distance : float
         ... and if their centroids are at most this many pixels apart.
-    rejection : {"type2", "type1", "median", "none"}
-        Outlier rejection of the estimates (section 2.4): the paper's type-2 fuzzy threshold, the same
-        with type-1 fuzziness, median ± 3 MAD, or none.
+    rejection : {"median", "type2", "type1", "none"}
+        Outlier rejection of the estimates (section 2.4): median ± 3 scaled MADs (default), the
+        paper's type-2 fuzzy threshold, the same with type-1 fuzziness, or none. On simulated
+        estimate sets (a normal cluster of 6–36 values with 0–40 % wide outliers) the median rule's
+        mean error is about half the fuzzy threshold's: with so few values the fuzzy sweep's
+        histogram is sparse and its maxima split the inlier cluster.
     rejection_bins : int
         Bins of the estimate histogram that the rejection sweep runs over (over [min, max] of the values).
     parallel_threshold : int
@@ -105,11 +113,11 @@ class EstimatorConfig:
     point_sets: PointSets = "level"
     margin: int = 8
     rel_threshold: float = 0.1
-    max_axis_ratio: float = 0.95
+    max_axis_ratio: float = 0.8
     gate_level: float = 12.0
     gate_area: float = 0.8
     gate_distance: float = 0.2
-    rejection: Rejection = "type2"
+    rejection: Rejection = "median"
     rejection_bins: int = 256
     parallel_threshold: int = 2
 
@@ -143,10 +151,11 @@ class EstimatorConfig:
 
     @classmethod
     def paper(cls) -> EstimatorConfig:
-        """The paper's settings: type-2 ultrafuzziness with α = 2, a linear LR membership function,
-        a 2-level Haar transform and type-2 fuzzy rejection (these are the defaults)."""
+        """The paper as written: type-2 ultrafuzziness with α = 2, a linear LR membership function,
+        a 2-level Haar transform, one ellipse per (object, level, subband), every fit giving a
+        rotation, and type-2 fuzzy rejection."""
         return cls(kind="type2", alpha=2.0, shape_left=1.0, shape_right=1.0, wavelet="haar",
-                   level=2, rejection="type2")
+                   level=2, point_sets="subband", max_axis_ratio=1.0, rejection="type2")
 
     def _core_config(self) -> object:
         """The Rust core's copy of this configuration, built once (the reference never needs it)."""
