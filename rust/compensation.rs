@@ -185,7 +185,12 @@ struct Sampler<'a, T> {
 }
 
 impl<'a, T: Pixel> Sampler<'a, T> {
-    fn new(image: ArrayView3<'a, T>, matrix: &[[f64; 3]; 2], border: Border, interpolation: Interpolation) -> Self {
+    fn new(
+        image: ArrayView3<'a, T>,
+        matrix: &[[f64; 3]; 2],
+        border: Border,
+        interpolation: Interpolation,
+    ) -> Self {
         let fill = match border {
             Border::Constant(v) => T::from_f64(v).to_f64(),
             Border::Replicate | Border::Reflect => 0.0,
@@ -340,13 +345,25 @@ mod tests {
         for border in all_borders() {
             for c in [1, 3] {
                 let a = pattern::<u8>(7, 5, c, 256.0);
-                assert_eq!(warp_affine(a.view(), &IDENTITY, border, Interpolation::Bilinear), a);
+                assert_eq!(
+                    warp_affine(a.view(), &IDENTITY, border, Interpolation::Bilinear),
+                    a
+                );
                 let a = pattern::<u16>(7, 5, c, 65_536.0);
-                assert_eq!(warp_affine(a.view(), &IDENTITY, border, Interpolation::Bilinear), a);
+                assert_eq!(
+                    warp_affine(a.view(), &IDENTITY, border, Interpolation::Bilinear),
+                    a
+                );
                 let a = pattern::<f64>(7, 5, c, 1e6).mapv(|v| v.sqrt() - 123.456);
-                assert_eq!(warp_affine(a.view(), &IDENTITY, border, Interpolation::Bilinear), a);
+                assert_eq!(
+                    warp_affine(a.view(), &IDENTITY, border, Interpolation::Bilinear),
+                    a
+                );
                 let a = a.mapv(|v| v as f32);
-                assert_eq!(warp_affine(a.view(), &IDENTITY, border, Interpolation::Bilinear), a);
+                assert_eq!(
+                    warp_affine(a.view(), &IDENTITY, border, Interpolation::Bilinear),
+                    a
+                );
             }
         }
     }
@@ -356,7 +373,12 @@ mod tests {
         let mut a = Array3::from_elem((4, 4, 1), 1.5_f32);
         a[[1, 1, 0]] = f32::NAN;
         a[[2, 2, 0]] = f32::INFINITY;
-        let out = warp_affine(a.view(), &IDENTITY, Border::Reflect, Interpolation::Bilinear);
+        let out = warp_affine(
+            a.view(),
+            &IDENTITY,
+            Border::Reflect,
+            Interpolation::Bilinear,
+        );
         assert!(out[[1, 1, 0]].is_nan());
         assert_eq!(out[[2, 2, 0]], f32::INFINITY);
         assert_eq!(out[[1, 2, 0]], 1.5);
@@ -393,19 +415,37 @@ mod tests {
         let a = pattern::<f32>(n, n, 3, 1000.0);
         // out(x, y) = in(u = y, v = n − 1 − x): a quarter turn about the image centre.
         let m = [[0.0, 1.0, 0.0], [-1.0, 0.0, (n - 1) as f64]];
-        let out = warp_affine(a.view(), &m, Border::Constant(-1.0), Interpolation::Bilinear);
+        let out = warp_affine(
+            a.view(),
+            &m,
+            Border::Constant(-1.0),
+            Interpolation::Bilinear,
+        );
         let expected = a.view().permuted_axes([1, 0, 2]);
         let expected = expected.slice(s![.., ..;-1, ..]);
         assert_eq!(out, expected);
         // And the inverse quarter turn brings the image back.
         let back = [[0.0, -1.0, (n - 1) as f64], [1.0, 0.0, 0.0]];
-        assert_eq!(warp_affine(out.view(), &back, Border::Replicate, Interpolation::Bilinear), a);
+        assert_eq!(
+            warp_affine(
+                out.view(),
+                &back,
+                Border::Replicate,
+                Interpolation::Bilinear
+            ),
+            a
+        );
     }
 
     #[test]
     fn half_pixel_shift_averages_neighbours() {
         let a = pattern::<f64>(5, 6, 2, 100.0);
-        let out = warp_affine(a.view(), &translation(0.5, 0.0), Border::Replicate, Interpolation::Bilinear);
+        let out = warp_affine(
+            a.view(),
+            &translation(0.5, 0.0),
+            Border::Replicate,
+            Interpolation::Bilinear,
+        );
         for y in 0..5 {
             for x in 0..5 {
                 for ch in 0..2 {
@@ -414,7 +454,12 @@ mod tests {
                 }
             }
         }
-        let out = warp_affine(a.view(), &translation(0.5, 0.5), Border::Replicate, Interpolation::Bilinear);
+        let out = warp_affine(
+            a.view(),
+            &translation(0.5, 0.5),
+            Border::Replicate,
+            Interpolation::Bilinear,
+        );
         for y in 0..4 {
             for x in 0..5 {
                 let mean = 0.25
@@ -423,7 +468,12 @@ mod tests {
             }
         }
         // A quarter-pixel shift weights 3:1.
-        let out = warp_affine(a.view(), &translation(0.0, 0.25), Border::Replicate, Interpolation::Bilinear);
+        let out = warp_affine(
+            a.view(),
+            &translation(0.0, 0.25),
+            Border::Replicate,
+            Interpolation::Bilinear,
+        );
         let want = 0.75 * a[[2, 3, 0]] + 0.25 * a[[3, 3, 0]];
         assert!((out[[2, 3, 0]] - want).abs() < 1e-12);
     }
@@ -431,10 +481,15 @@ mod tests {
     /// `1 × n` image with values 10, 20, …, warped by `out(x) = in(x + shift)`.
     fn row(shift: f64, border: Border) -> Vec<f64> {
         let a = Array3::from_shape_fn((1, 5, 1), |(_, x, _)| 10.0 * (x + 1) as f64);
-        warp_affine(a.view(), &translation(shift, 0.0), border, Interpolation::Bilinear)
-            .iter()
-            .copied()
-            .collect()
+        warp_affine(
+            a.view(),
+            &translation(shift, 0.0),
+            border,
+            Interpolation::Bilinear,
+        )
+        .iter()
+        .copied()
+        .collect()
     }
 
     #[test]
@@ -465,13 +520,24 @@ mod tests {
         // A vertical half-pixel shift of a single row: the other row is outside / mirrored.
         let a = Array3::from_shape_fn((1, 5, 1), |(_, x, _)| 10.0 * (x + 1) as f64);
         let down = translation(0.0, 0.5);
-        let out = warp_affine(a.view(), &down, Border::Constant(0.0), Interpolation::Bilinear);
+        let out = warp_affine(
+            a.view(),
+            &down,
+            Border::Constant(0.0),
+            Interpolation::Bilinear,
+        );
         assert_eq!(
             out.iter().copied().collect::<Vec<_>>(),
             [5.0, 10.0, 15.0, 20.0, 25.0]
         );
-        assert_eq!(warp_affine(a.view(), &down, Border::Replicate, Interpolation::Bilinear), a);
-        assert_eq!(warp_affine(a.view(), &down, Border::Reflect, Interpolation::Bilinear), a);
+        assert_eq!(
+            warp_affine(a.view(), &down, Border::Replicate, Interpolation::Bilinear),
+            a
+        );
+        assert_eq!(
+            warp_affine(a.view(), &down, Border::Reflect, Interpolation::Bilinear),
+            a
+        );
     }
 
     #[test]
@@ -485,17 +551,25 @@ mod tests {
             (1.25, Border::Reflect),
         ] {
             let a = Array3::from_shape_fn((5, 1, 1), |(y, _, _)| 10.0 * (y + 1) as f64);
-            let column: Vec<f64> = warp_affine(a.view(), &translation(0.0, shift), border, Interpolation::Bilinear)
-                .iter()
-                .copied()
-                .collect();
+            let column: Vec<f64> = warp_affine(
+                a.view(),
+                &translation(0.0, shift),
+                border,
+                Interpolation::Bilinear,
+            )
+            .iter()
+            .copied()
+            .collect();
             assert_eq!(column, row(shift, border), "{border:?} {shift}");
         }
         // A single pixel under Reflect and Replicate is constant everywhere.
         let one = Array3::from_elem((1, 1, 2), 42_u8);
         for border in [Border::Reflect, Border::Replicate] {
             let m = [[0.3, 0.7, -5.25], [1.5, -0.2, 3.75]];
-            assert_eq!(warp_affine(one.view(), &m, border, Interpolation::Bilinear), one);
+            assert_eq!(
+                warp_affine(one.view(), &m, border, Interpolation::Bilinear),
+                one
+            );
         }
     }
 
@@ -516,14 +590,34 @@ mod tests {
         // Interpolated values: (1 + 2) / 2 = 1.5 rounds to 2 (OpenCV rounds half to even: 2 too,
         // but (2 + 3) / 2 = 2.5 gives 3 here and 2 in OpenCV).
         let a = Array3::from_shape_vec((1, 3, 1), vec![1_u8, 2, 3]).unwrap();
-        let out = warp_affine(a.view(), &translation(0.5, 0.0), Border::Replicate, Interpolation::Bilinear);
+        let out = warp_affine(
+            a.view(),
+            &translation(0.5, 0.0),
+            Border::Replicate,
+            Interpolation::Bilinear,
+        );
         assert_eq!(out.iter().copied().collect::<Vec<_>>(), [2, 3, 3]);
         // The fill is converted to the pixel type first.
-        let out = warp_affine(a.view(), &translation(10.0, 0.0), Border::Constant(300.0), Interpolation::Bilinear);
+        let out = warp_affine(
+            a.view(),
+            &translation(10.0, 0.0),
+            Border::Constant(300.0),
+            Interpolation::Bilinear,
+        );
         assert!(out.iter().all(|&v| v == 255));
-        let out = warp_affine(a.view(), &translation(10.0, 0.0), Border::Constant(37.6), Interpolation::Bilinear);
+        let out = warp_affine(
+            a.view(),
+            &translation(10.0, 0.0),
+            Border::Constant(37.6),
+            Interpolation::Bilinear,
+        );
         assert!(out.iter().all(|&v| v == 38));
-        let out = warp_affine(a.view(), &translation(-0.5, 0.0), Border::Constant(37.6), Interpolation::Bilinear);
+        let out = warp_affine(
+            a.view(),
+            &translation(-0.5, 0.0),
+            Border::Constant(37.6),
+            Interpolation::Bilinear,
+        );
         assert_eq!(out[[0, 0, 0]], 20); // (38 + 1) / 2 = 19.5
     }
 
@@ -560,8 +654,15 @@ mod tests {
             [theta.sin(), theta.cos(), -3.1],
         ];
         for border in all_borders() {
-            let serial = warp_affine_with_threshold(a.view(), &m, border, Interpolation::Bilinear, usize::MAX);
-            let parallel = warp_affine_with_threshold(a.view(), &m, border, Interpolation::Bilinear, 0);
+            let serial = warp_affine_with_threshold(
+                a.view(),
+                &m,
+                border,
+                Interpolation::Bilinear,
+                usize::MAX,
+            );
+            let parallel =
+                warp_affine_with_threshold(a.view(), &m, border, Interpolation::Bilinear, 0);
             let s: Vec<u32> = serial.iter().map(|v| v.to_bits()).collect();
             let p: Vec<u32> = parallel.iter().map(|v| v.to_bits()).collect();
             assert_eq!(s, p);
@@ -572,7 +673,13 @@ mod tests {
         let m = translation(0.5, 0.25);
         assert_eq!(
             warp_affine(big.view(), &m, Border::Reflect, Interpolation::Bilinear),
-            warp_affine_with_threshold(big.view(), &m, Border::Reflect, Interpolation::Bilinear, usize::MAX)
+            warp_affine_with_threshold(
+                big.view(),
+                &m,
+                Border::Reflect,
+                Interpolation::Bilinear,
+                usize::MAX
+            )
         );
     }
 
@@ -581,7 +688,13 @@ mod tests {
         for shape in [(0, 0, 0), (0, 5, 1), (5, 0, 3), (3, 4, 0)] {
             let a = Array3::<u8>::zeros(shape);
             assert_eq!(
-                warp_affine(a.view(), &IDENTITY, Border::Reflect, Interpolation::Bilinear).dim(),
+                warp_affine(
+                    a.view(),
+                    &IDENTITY,
+                    Border::Reflect,
+                    Interpolation::Bilinear
+                )
+                .dim(),
                 shape
             );
         }
@@ -606,7 +719,12 @@ mod tests {
         }
         // NaN coordinates: the fill under Constant, the first pixel otherwise.
         let nan = [[f64::NAN, 0.0, 0.0], [0.0, f64::NAN, 0.0]];
-        let out = warp_affine(a.view(), &nan, Border::Constant(5.0), Interpolation::Bilinear);
+        let out = warp_affine(
+            a.view(),
+            &nan,
+            Border::Constant(5.0),
+            Interpolation::Bilinear,
+        );
         assert!(out.iter().all(|&v| v == 5));
         let out = warp_affine(a.view(), &nan, Border::Replicate, Interpolation::Bilinear);
         for ((_, _, ch), &v) in out.indexed_iter() {
@@ -630,7 +748,12 @@ mod tests {
         );
         assert!(out.iter().all(|v| v.is_nan()));
         let f = Array3::from_elem((3, 3, 1), 1.0_f64);
-        let out = warp_affine(f.view(), &translation(5.0, 0.0), Border::Constant(f64::NAN), Interpolation::Bilinear);
+        let out = warp_affine(
+            f.view(),
+            &translation(5.0, 0.0),
+            Border::Constant(f64::NAN),
+            Interpolation::Bilinear,
+        );
         assert!(out.iter().all(|v| v.is_nan()));
     }
 
@@ -801,7 +924,14 @@ mod tests {
     #[test]
     fn nearest_reads_one_pixel_and_rounds_half_up() {
         let a = Array3::from_shape_fn((1, 4, 1), |(_, x, _)| (10 * x) as u8);
-        let near = |tx: f64| warp_affine(a.view(), &translation(tx, 0.0), Border::Constant(0.0), Interpolation::Nearest);
+        let near = |tx: f64| {
+            warp_affine(
+                a.view(),
+                &translation(tx, 0.0),
+                Border::Constant(0.0),
+                Interpolation::Nearest,
+            )
+        };
         assert_eq!(near(0.4).into_raw_vec_and_offset().0, vec![0, 10, 20, 30]);
         assert_eq!(near(0.5).into_raw_vec_and_offset().0, vec![10, 20, 30, 0]);
         assert_eq!(near(-0.6).into_raw_vec_and_offset().0, vec![0, 0, 10, 20]);

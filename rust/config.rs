@@ -136,20 +136,90 @@ impl Config {
     /// `Error::InvalidArgument` naming the first bad field.
     pub fn validate(&self) -> Result<()> {
         let unit = |v: f64| v.is_finite() && (0.0..=1.0).contains(&v);
-        check(self.alpha.is_finite() && self.alpha > 1.0, "alpha", "> 1", self.alpha)?;
-        check(self.shape_left.is_finite() && self.shape_left > 0.0, "shape_left", "> 0", self.shape_left)?;
-        check(self.shape_right.is_finite() && self.shape_right > 0.0, "shape_right", "> 0", self.shape_right)?;
-        check(self.ground_tolerance.is_finite() && self.ground_tolerance >= 0.0, "ground_tolerance", ">= 0", self.ground_tolerance)?;
-        check(unit(self.min_prominence) && self.min_prominence < 1.0, "min_prominence", "in [0, 1)", self.min_prominence)?;
-        check(unit(self.rel_threshold) && self.rel_threshold < 1.0, "rel_threshold", "in [0, 1)", self.rel_threshold)?;
-        check(unit(self.max_axis_ratio), "max_axis_ratio", "in [0, 1]", self.max_axis_ratio)?;
-        check(self.gate_level.is_finite() && self.gate_level >= 0.0, "gate_level", ">= 0", self.gate_level)?;
-        check(unit(self.gate_area), "gate_area", "in [0, 1]", self.gate_area)?;
-        check(self.gate_distance.is_finite() && self.gate_distance >= 0.0, "gate_distance", ">= 0", self.gate_distance)?;
-        check(self.min_separation >= 1, "min_separation", ">= 1", self.min_separation)?;
+        check(
+            self.alpha.is_finite() && self.alpha > 1.0,
+            "alpha",
+            "> 1",
+            self.alpha,
+        )?;
+        check(
+            self.shape_left.is_finite() && self.shape_left > 0.0,
+            "shape_left",
+            "> 0",
+            self.shape_left,
+        )?;
+        check(
+            self.shape_right.is_finite() && self.shape_right > 0.0,
+            "shape_right",
+            "> 0",
+            self.shape_right,
+        )?;
+        check(
+            self.ground_tolerance.is_finite() && self.ground_tolerance >= 0.0,
+            "ground_tolerance",
+            ">= 0",
+            self.ground_tolerance,
+        )?;
+        check(
+            unit(self.min_prominence) && self.min_prominence < 1.0,
+            "min_prominence",
+            "in [0, 1)",
+            self.min_prominence,
+        )?;
+        check(
+            unit(self.rel_threshold) && self.rel_threshold < 1.0,
+            "rel_threshold",
+            "in [0, 1)",
+            self.rel_threshold,
+        )?;
+        check(
+            unit(self.max_axis_ratio),
+            "max_axis_ratio",
+            "in [0, 1]",
+            self.max_axis_ratio,
+        )?;
+        check(
+            self.gate_level.is_finite() && self.gate_level >= 0.0,
+            "gate_level",
+            ">= 0",
+            self.gate_level,
+        )?;
+        check(
+            unit(self.gate_area),
+            "gate_area",
+            "in [0, 1]",
+            self.gate_area,
+        )?;
+        check(
+            self.gate_distance.is_finite() && self.gate_distance >= 0.0,
+            "gate_distance",
+            ">= 0",
+            self.gate_distance,
+        )?;
+        check(
+            self.min_separation >= 1,
+            "min_separation",
+            ">= 1",
+            self.min_separation,
+        )?;
         check(self.min_area >= 1, "min_area", ">= 1", self.min_area)?;
-        check((1..=8).contains(&self.level), "level", "in 1..=8", self.level)?;
-        check((3..=65536).contains(&self.rejection_bins), "rejection_bins", "in 3..=65536", self.rejection_bins)?;
-        check(self.parallel_threshold >= 1, "parallel_threshold", ">= 1", self.parallel_threshold)
+        check(
+            (1..=8).contains(&self.level),
+            "level",
+            "in 1..=8",
+            self.level,
+        )?;
+        check(
+            (3..=65536).contains(&self.rejection_bins),
+            "rejection_bins",
+            "in 3..=65536",
+            self.rejection_bins,
+        )?;
+        check(
+            self.parallel_threshold >= 1,
+            "parallel_threshold",
+            ">= 1",
+            self.parallel_threshold,
+        )
     }
 }

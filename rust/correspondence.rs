@@ -7,7 +7,12 @@ use crate::segmentation::Object;
 /// One-to-one matches `(index in prev, index in curr)` of complete objects (sorted by prev index):
 /// same band, mean levels within `gate_level`, area ratio min/max at least `gate_area`, centroids
 /// within `gate_distance` times the image `diagonal`. Greedy by centroid distance, then by index.
-pub fn match_objects(prev: &[Object], curr: &[Object], config: &Config, diagonal: f64) -> Vec<(usize, usize)> {
+pub fn match_objects(
+    prev: &[Object],
+    curr: &[Object],
+    config: &Config,
+    diagonal: f64,
+) -> Vec<(usize, usize)> {
     let mut candidates = Vec::new();
     for (i, a) in prev.iter().enumerate() {
         for (j, b) in curr.iter().enumerate() {
@@ -16,7 +21,10 @@ pub fn match_objects(prev: &[Object], curr: &[Object], config: &Config, diagonal
             }
             let dist = (a.centroid[0] - b.centroid[0]).hypot(a.centroid[1] - b.centroid[1]);
             let area_ok = a.area.min(b.area) as f64 >= config.gate_area * a.area.max(b.area) as f64;
-            if (a.mean_level - b.mean_level).abs() <= config.gate_level && area_ok && dist <= config.gate_distance * diagonal {
+            if (a.mean_level - b.mean_level).abs() <= config.gate_level
+                && area_ok
+                && dist <= config.gate_distance * diagonal
+            {
                 candidates.push((dist, i, j));
             }
         }
@@ -40,17 +48,29 @@ mod tests {
     use super::*;
 
     fn obj(band: usize, area: usize, x: f64, level: f64, complete: bool) -> Object {
-        Object { label: 1, band, area, centroid: [x, 0.0], mean_level: level, bbox: [0, 0, 1, 1], complete }
+        Object {
+            label: 1,
+            band,
+            area,
+            centroid: [x, 0.0],
+            mean_level: level,
+            bbox: [0, 0, 1, 1],
+            complete,
+        }
     }
 
     #[test]
     fn gates_and_greedy_order() {
         let c = Config::default();
-        let prev = [obj(1, 100, 10.0, 50.0, true), obj(1, 100, 20.0, 50.0, true), obj(2, 100, 0.0, 90.0, true)];
+        let prev = [
+            obj(1, 100, 10.0, 50.0, true),
+            obj(1, 100, 20.0, 50.0, true),
+            obj(2, 100, 0.0, 90.0, true),
+        ];
         let curr = [
-            obj(1, 100, 12.0, 50.0, true),  // nearest to prev 0
-            obj(1, 100, 21.0, 50.0, true),  // nearest to prev 1
-            obj(2, 40, 0.0, 90.0, true),    // area ratio 0.4 < 0.8
+            obj(1, 100, 12.0, 50.0, true), // nearest to prev 0
+            obj(1, 100, 21.0, 50.0, true), // nearest to prev 1
+            obj(2, 40, 0.0, 90.0, true),   // area ratio 0.4 < 0.8
         ];
         assert_eq!(match_objects(&prev, &curr, &c, 100.0), vec![(0, 0), (1, 1)]);
         let far = [obj(1, 100, 40.0, 50.0, true)];

@@ -39,7 +39,10 @@ pub fn translations(pairs: &[(Ellipse, Ellipse)], theta_deg: f64, c0: [f64; 2]) 
         .iter()
         .map(|(a, b)| {
             let (dx, dy) = (b.centre[0] - c0[0], b.centre[1] - c0[1]);
-            [cos * dx - sin * dy - (a.centre[0] - c0[0]), sin * dx + cos * dy - (a.centre[1] - c0[1])]
+            [
+                cos * dx - sin * dy - (a.centre[0] - c0[0]),
+                sin * dx + cos * dy - (a.centre[1] - c0[1]),
+            ]
         })
         .collect()
 }
@@ -49,7 +52,12 @@ mod tests {
     use super::*;
 
     fn e(x: f64, y: f64, angle: f64) -> Ellipse {
-        Ellipse { centre: [x, y], semi_major: 10.0, semi_minor: 5.0, angle_deg: angle }
+        Ellipse {
+            centre: [x, y],
+            semi_major: 10.0,
+            semi_minor: 5.0,
+            angle_deg: angle,
+        }
     }
 
     #[test]
@@ -63,15 +71,28 @@ mod tests {
 
     #[test]
     fn round_fits_give_no_rotation() {
-        let round = Ellipse { semi_minor: 9.9, ..e(0.0, 0.0, 0.0) };
-        assert_eq!(rotations(&[(e(0.0, 0.0, 170.0), e(0.0, 0.0, 5.0)), (round, round)], 0.95), vec![15.0]);
+        let round = Ellipse {
+            semi_minor: 9.9,
+            ..e(0.0, 0.0, 0.0)
+        };
+        assert_eq!(
+            rotations(
+                &[(e(0.0, 0.0, 170.0), e(0.0, 0.0, 5.0)), (round, round)],
+                0.95
+            ),
+            vec![15.0]
+        );
     }
 
     #[test]
     fn eq15_undoes_the_rotation_about_the_centre() {
         // a centre at (10, 0) from c0 = (0, 0), rotated by 90° counter-clockwise on screen
         // (y down) lands at (0, −10); with no translation, T is zero.
-        let t = translations(&[(e(10.0, 0.0, 0.0), e(0.0, -10.0, 90.0))], 90.0, [0.0, 0.0]);
+        let t = translations(
+            &[(e(10.0, 0.0, 0.0), e(0.0, -10.0, 90.0))],
+            90.0,
+            [0.0, 0.0],
+        );
         assert!(t[0][0].abs() < 1e-12 && t[0][1].abs() < 1e-12, "{t:?}");
     }
 }

@@ -595,6 +595,63 @@ pub fn subband_points(
     sets
 }
 
+/// The point sets of one object (stage 2 applied to stage 3's output): the DWT of its mask, or of
+/// its levels masked to it, over its bounding box grown by `margin` (clipped to the frame).
+///
+/// With `joint` false there is one set per (level, subband), 3·level in all, as in the paper; with
+/// `joint` true the three subbands of a level form one set (level sets in all), which turns with
+/// the object (a single subband selects edges by their orientation in the image, so its ellipse
+/// does not). A patch smaller than 2^level pixels in either direction gives empty sets.
+pub fn object_point_sets(
+    levels: &Array2<u8>,
+    labels: &Array2<u32>,
+    object: &crate::segmentation::Object,
+    config: &crate::config::Config,
+    joint: bool,
+) -> Vec<Vec<[f64; 2]>> {
+    let (h, w) = levels.dim();
+    let [r0, c0, r1, c1] = object.bbox;
+    let (r0, c0) = (
+        r0.saturating_sub(config.margin),
+        c0.saturating_sub(config.margin),
+    );
+    let (r1, c1) = ((r1 + config.margin).min(h), (c1 + config.margin).min(w));
+    let patch = Array2::from_shape_fn((r1 - r0, c1 - c0), |(y, x)| {
+        let (y, x) = (y + r0, x + c0);
+        if labels[[y, x]] != object.label {
+            0.0
+        } else if config.feature_input == crate::config::FeatureInput::Mask {
+            1.0
+        } else {
+            f64::from(levels[[y, x]])
+        }
+    });
+    let n_sets = if joint {
+        config.level
+    } else {
+        3 * config.level
+    };
+    let Ok(decomposition) = wavedec2(patch.view(), config.wavelet, config.level, config.mode)
+    else {
+        return vec![Vec::new(); n_sets];
+    };
+    let sets = subband_points(
+        &decomposition,
+        config.wavelet,
+        config.mode,
+        config.rel_threshold,
+        (r0, c0),
+    );
+    if !joint {
+        return sets.into_iter().map(|s| s.points).collect();
+    }
+    let mut out = vec![Vec::new(); n_sets];
+    for set in sets {
+        out[set.level - 1].extend(set.points);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1193,47 +1250,4 @@ mod tests {
             }
         }
     }
-}
-
-/// The point sets of one object (stage 2 applied to stage 3's output): the DWT of its mask, or of
-/// its levels masked to it, over its bounding box grown by `margin` (clipped to the frame).
-///
-/// With `joint` false there is one set per (level, subband), 3·level in all, as in the paper; with
-/// `joint` true the three subbands of a level form one set (level sets in all), which turns with
-/// the object (a single subband selects edges by their orientation in the image, so its ellipse
-/// does not). A patch smaller than 2^level pixels in either direction gives empty sets.
-pub fn object_point_sets(
-    levels: &Array2<u8>,
-    labels: &Array2<u32>,
-    object: &crate::segmentation::Object,
-    config: &crate::config::Config,
-    joint: bool,
-) -> Vec<Vec<[f64; 2]>> {
-    let (h, w) = levels.dim();
-    let [r0, c0, r1, c1] = object.bbox;
-    let (r0, c0) = (r0.saturating_sub(config.margin), c0.saturating_sub(config.margin));
-    let (r1, c1) = ((r1 + config.margin).min(h), (c1 + config.margin).min(w));
-    let patch = Array2::from_shape_fn((r1 - r0, c1 - c0), |(y, x)| {
-        let (y, x) = (y + r0, x + c0);
-        if labels[[y, x]] != object.label {
-            0.0
-        } else if config.feature_input == crate::config::FeatureInput::Mask {
-            1.0
-        } else {
-            f64::from(levels[[y, x]])
-        }
-    });
-    let n_sets = if joint { config.level } else { 3 * config.level };
-    let Ok(decomposition) = wavedec2(patch.view(), config.wavelet, config.level, config.mode) else {
-        return vec![Vec::new(); n_sets];
-    };
-    let sets = subband_points(&decomposition, config.wavelet, config.mode, config.rel_threshold, (r0, c0));
-    if !joint {
-        return sets.into_iter().map(|s| s.points).collect();
-    }
-    let mut out = vec![Vec::new(); n_sets];
-    for set in sets {
-        out[set.level - 1].extend(set.points);
-    }
-    out
 }

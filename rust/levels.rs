@@ -56,7 +56,11 @@ impl Depth<'_> {
         };
         if let Some(mask) = mask {
             if mask.dim() != valid.dim() {
-                return Err(Error::ShapeMismatch { what: "mask and depth", expected: valid.dim(), got: mask.dim() });
+                return Err(Error::ShapeMismatch {
+                    what: "mask and depth",
+                    expected: valid.dim(),
+                    got: mask.dim(),
+                });
             }
             Zip::from(&mut valid).and(&mask).for_each(|v, &m| *v &= m);
         }
@@ -91,7 +95,12 @@ impl Depth<'_> {
 
     /// The frame's levels. A uint8 disparity frame is used as it is; any other frame is stretched
     /// linearly, `round((n − lo) / (hi − lo) · 255)` (half up), over the nearness `range`.
-    pub fn to_levels(&self, valid: &Array2<bool>, kind: DepthKind, range: Option<(f64, f64)>) -> Array2<u8> {
+    pub fn to_levels(
+        &self,
+        valid: &Array2<bool>,
+        kind: DepthKind,
+        range: Option<(f64, f64)>,
+    ) -> Array2<u8> {
         if let (Depth::U8(a), true) = (self, self.is_disparity(kind)) {
             let mut out = a.to_owned();
             Zip::from(&mut out).and(valid).for_each(|v, &ok| {
@@ -105,11 +114,16 @@ impl Depth<'_> {
         let Some((lo, hi)) = range else { return out };
         if hi > lo {
             let near = self.nearness(kind);
-            Zip::from(&mut out).and(&near).and(valid).for_each(|o, &n, &ok| {
-                if ok {
-                    *o = ((n - lo) / (hi - lo) * 255.0 + 0.5).floor().clamp(0.0, 255.0) as u8;
-                }
-            });
+            Zip::from(&mut out)
+                .and(&near)
+                .and(valid)
+                .for_each(|o, &n, &ok| {
+                    if ok {
+                        *o = ((n - lo) / (hi - lo) * 255.0 + 0.5)
+                            .floor()
+                            .clamp(0.0, 255.0) as u8;
+                    }
+                });
         }
         out
     }
@@ -151,7 +165,11 @@ pub fn median3x3(levels: &Array2<u8>, valid: &Array2<bool>) -> Array2<u8> {
 /// row; a least-squares line through (row, mode) is refitted twice, keeping the rows within
 /// `max(tolerance, 1)` levels of it. It is the ground if its slope is positive and at least 1/8
 /// of the rows support it.
-pub fn ground_line(levels: &Array2<u8>, valid: &Array2<bool>, tolerance: f64) -> Option<(f64, f64, usize)> {
+pub fn ground_line(
+    levels: &Array2<u8>,
+    valid: &Array2<bool>,
+    tolerance: f64,
+) -> Option<(f64, f64, usize)> {
     let (h, w) = levels.dim();
     let mut rows: Vec<(f64, f64)> = Vec::new();
     for y in h.div_ceil(2)..h {
@@ -220,7 +238,12 @@ pub fn remove_ground(levels: &Array2<u8>, valid: &mut Array2<bool>, tolerance: f
 ///
 /// # Errors
 /// `Error::ShapeMismatch` if `mask` has another shape than `depth`.
-pub fn prepare(depth: &Depth, mask: Option<ArrayView2<bool>>, config: &Config, range: Option<(f64, f64)>) -> Result<Levels> {
+pub fn prepare(
+    depth: &Depth,
+    mask: Option<ArrayView2<bool>>,
+    config: &Config,
+    range: Option<(f64, f64)>,
+) -> Result<Levels> {
     let mut valid = depth.valid(mask)?;
     let mut levels = depth.to_levels(&valid, config.depth_kind, range);
     if config.denoise {
@@ -259,7 +282,10 @@ mod tests {
         let r = dep.nearness_range(&v, DepthKind::Auto);
         assert_eq!(r, Some((-3000.0, -1000.0)));
         // nearest (1000 mm) is level 255, farthest level 0, half-way rounds half up to 128
-        assert_eq!(dep.to_levels(&v, DepthKind::Auto, r), array![[255u8, 128], [0, 0]]);
+        assert_eq!(
+            dep.to_levels(&v, DepthKind::Auto, r),
+            array![[255u8, 128], [0, 0]]
+        );
     }
 
     #[test]
@@ -273,7 +299,10 @@ mod tests {
     fn mask_shape_is_checked() {
         let d = array![[1u8, 2]];
         let m = array![[true], [true]];
-        assert!(matches!(Depth::U8(d.view()).valid(Some(m.view())), Err(Error::ShapeMismatch { .. })));
+        assert!(matches!(
+            Depth::U8(d.view()).valid(Some(m.view())),
+            Err(Error::ShapeMismatch { .. })
+        ));
     }
 
     #[test]

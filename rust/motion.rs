@@ -41,7 +41,17 @@ pub struct Motion {
 impl Motion {
     /// A failed estimate: the identity, flagged.
     pub fn failed(reason: &'static str, n_objects: usize, n_estimates: usize) -> Motion {
-        Motion { rotation_deg: 0.0, tx: 0.0, ty: 0.0, ok: false, reason, confidence: 0.0, n_objects, n_estimates, n_inliers: 0 }
+        Motion {
+            rotation_deg: 0.0,
+            tx: 0.0,
+            ty: 0.0,
+            ok: false,
+            reason,
+            confidence: 0.0,
+            n_objects,
+            n_estimates,
+            n_inliers: 0,
+        }
     }
 }
 
@@ -55,13 +65,23 @@ pub struct Frame {
 }
 
 fn sweep_of(config: &Config) -> Sweep {
-    Sweep { kind: config.kind, alpha: config.alpha, shape_left: config.shape_left, shape_right: config.shape_right }
+    Sweep {
+        kind: config.kind,
+        alpha: config.alpha,
+        shape_left: config.shape_left,
+        shape_right: config.shape_right,
+    }
 }
 
 fn check_size(dim: (usize, usize), config: &Config) -> Result<()> {
     let min = 1usize << config.level;
     if dim.0 < min || dim.1 < min {
-        return Err(Error::TooSmall { level: config.level, min, rows: dim.0, cols: dim.1 });
+        return Err(Error::TooSmall {
+            level: config.level,
+            min,
+            rows: dim.0,
+            cols: dim.1,
+        });
     }
     Ok(())
 }
@@ -78,7 +98,13 @@ fn union(a: Option<(f64, f64)>, b: Option<(f64, f64)>) -> Option<(f64, f64)> {
 ///
 /// # Errors
 /// A mask of the wrong shape.
-pub fn analyse(depth: &Depth, mask: Option<ArrayView2<bool>>, config: &Config, range: Option<(f64, f64)>, thresholds: Option<&[usize]>) -> Result<Frame> {
+pub fn analyse(
+    depth: &Depth,
+    mask: Option<ArrayView2<bool>>,
+    config: &Config,
+    range: Option<(f64, f64)>,
+    thresholds: Option<&[usize]>,
+) -> Result<Frame> {
     let levels = prepare(depth, mask, config, range)?;
     let curve = sweep_of(config).curve(&histogram(&levels.levels, &levels.valid));
     let thresholds = match thresholds {
@@ -86,17 +112,32 @@ pub fn analyse(depth: &Depth, mask: Option<ArrayView2<bool>>, config: &Config, r
         None => local_maxima(&curve, config.min_prominence, config.min_separation),
     };
     let segmentation = segment(&levels.levels, &levels.valid, &thresholds, config.min_area);
-    Ok(Frame { levels, curve, thresholds, segmentation })
+    Ok(Frame {
+        levels,
+        curve,
+        thresholds,
+        segmentation,
+    })
 }
 
 /// Segments a single frame over its own valid range (the Python `egocomp.segment`).
 ///
 /// # Errors
 /// An invalid configuration, a frame too small for the decomposition level, or a bad mask.
-pub fn segment_frame(depth: &Depth, mask: Option<ArrayView2<bool>>, config: &Config) -> Result<Frame> {
+pub fn segment_frame(
+    depth: &Depth,
+    mask: Option<ArrayView2<bool>>,
+    config: &Config,
+) -> Result<Frame> {
     config.validate()?;
     let valid = depth.valid(mask)?;
-    analyse(depth, mask, config, depth.nearness_range(&valid, config.depth_kind), None)
+    analyse(
+        depth,
+        mask,
+        config,
+        depth.nearness_range(&valid, config.depth_kind),
+        None,
+    )
 }
 
 /// How the scene moved from `prev` to `curr`: the paper's estimator (section 2).
@@ -111,14 +152,27 @@ pub fn segment_frame(depth: &Depth, mask: Option<ArrayView2<bool>>, config: &Con
 /// `Error::ShapeMismatch` for frames (or masks) of different shapes, `Error::TooSmall` for frames
 /// smaller than the decomposition needs, `Error::InvalidArgument` for a bad configuration. A pair
 /// that cannot be estimated is not an error: it gives a [`Motion`] with `ok == false`.
-pub fn estimate_motion(prev: &Depth, curr: &Depth, prev_mask: Option<ArrayView2<bool>>, curr_mask: Option<ArrayView2<bool>>, config: &Config) -> Result<Motion> {
+pub fn estimate_motion(
+    prev: &Depth,
+    curr: &Depth,
+    prev_mask: Option<ArrayView2<bool>>,
+    curr_mask: Option<ArrayView2<bool>>,
+    config: &Config,
+) -> Result<Motion> {
     config.validate()?;
     if prev.dim() != curr.dim() {
-        return Err(Error::ShapeMismatch { what: "prev_depth and curr_depth", expected: prev.dim(), got: curr.dim() });
+        return Err(Error::ShapeMismatch {
+            what: "prev_depth and curr_depth",
+            expected: prev.dim(),
+            got: curr.dim(),
+        });
     }
     check_size(prev.dim(), config)?;
     let (pv, cv) = (prev.valid(prev_mask)?, curr.valid(curr_mask)?);
-    let range = union(prev.nearness_range(&pv, config.depth_kind), curr.nearness_range(&cv, config.depth_kind));
+    let range = union(
+        prev.nearness_range(&pv, config.depth_kind),
+        curr.nearness_range(&cv, config.depth_kind),
+    );
     let a = analyse(prev, prev_mask, config, range, None)?;
     let b = analyse(curr, curr_mask, config, range, Some(&a.thresholds))?;
     Ok(estimate_from(&a, &b, config))
@@ -131,15 +185,36 @@ fn estimate_from(a: &Frame, b: &Frame, config: &Config) -> Motion {
         return Motion::failed("no object wholly in view in the previous frame", 0, 0);
     }
     let diagonal = (w as f64).hypot(h as f64);
-    let matches = match_objects(&a.segmentation.objects, &b.segmentation.objects, config, diagonal);
+    let matches = match_objects(
+        &a.segmentation.objects,
+        &b.segmentation.objects,
+        config,
+        diagonal,
+    );
     if matches.is_empty() {
-        return Motion::failed("no object of the previous frame matched one in the current frame", 0, 0);
+        return Motion::failed(
+            "no object of the previous frame matched one in the current frame",
+            0,
+            0,
+        );
     }
     let joint = config.point_sets == crate::config::PointSets::Level;
     let mut pairs: Vec<(Ellipse, Ellipse)> = Vec::new();
     for &(i, j) in &matches {
-        let sp = object_point_sets(&a.levels.levels, &a.segmentation.labels, &a.segmentation.objects[i], config, joint);
-        let sc = object_point_sets(&b.levels.levels, &b.segmentation.labels, &b.segmentation.objects[j], config, joint);
+        let sp = object_point_sets(
+            &a.levels.levels,
+            &a.segmentation.labels,
+            &a.segmentation.objects[i],
+            config,
+            joint,
+        );
+        let sc = object_point_sets(
+            &b.levels.levels,
+            &b.segmentation.labels,
+            &b.segmentation.objects[j],
+            config,
+            joint,
+        );
         for (p, q) in sp.iter().zip(&sc) {
             if let (Some(e), Some(f)) = (fit_ellipse(p), fit_ellipse(q)) {
                 pairs.push((e, f));
@@ -148,14 +223,25 @@ fn estimate_from(a: &Frame, b: &Frame, config: &Config) -> Motion {
     }
     let n_objects = matches.len();
     if pairs.is_empty() {
-        return Motion::failed("no matched object gave an ellipse fit in both frames", n_objects, 0);
+        return Motion::failed(
+            "no matched object gave an ellipse fit in both frames",
+            n_objects,
+            0,
+        );
     }
     let sweep = sweep_of(config);
     let rot = rotations(&pairs, config.max_axis_ratio);
     if rot.is_empty() {
-        return Motion::failed("every fit is too round to give an orientation", n_objects, pairs.len());
+        return Motion::failed(
+            "every fit is too round to give an orientation",
+            n_objects,
+            pairs.len(),
+        );
     }
-    let theta = mean_of(&rot, &reject(&rot, config.rejection, &sweep, config.rejection_bins));
+    let theta = mean_of(
+        &rot,
+        &reject(&rot, config.rejection, &sweep, config.rejection_bins),
+    );
     let c0 = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
     let t = translations(&pairs, theta, c0);
     let (t_x, t_y): (Vec<f64>, Vec<f64>) = t.iter().map(|v| (v[0], v[1])).unzip();
@@ -164,7 +250,11 @@ fn estimate_from(a: &Frame, b: &Frame, config: &Config) -> Motion {
     let (mx, my) = (mean_of(&t_x, &keep_x), mean_of(&t_y, &keep_y));
     // Eq. (15)'s T is R(θ)⁻¹ (tx, ty) in the Motion convention: converted here, once.
     let (sin, cos) = theta.to_radians().sin_cos();
-    let n_inliers = keep_x.iter().zip(&keep_y).filter(|(x, y)| **x && **y).count();
+    let n_inliers = keep_x
+        .iter()
+        .zip(&keep_y)
+        .filter(|(x, y)| **x && **y)
+        .count();
     Motion {
         rotation_deg: theta,
         tx: cos * mx + sin * my,

@@ -4,7 +4,9 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use ndarray::Array3;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
@@ -18,7 +20,12 @@ use crate::levels::Depth;
 use crate::motion::{estimate_motion, estimate_sequence, segment_frame, Motion};
 use crate::sweep::{local_maxima, Sweep};
 
-create_exception!(egocomp, EgocompError, PyException, "Base class of egocomp's own errors.");
+create_exception!(
+    egocomp,
+    EgocompError,
+    PyException,
+    "Base class of egocomp's own errors."
+);
 create_exception!(
     egocomp,
     InternalError,
@@ -28,20 +35,23 @@ create_exception!(
 
 fn to_py(e: Error) -> PyErr {
     match e {
-        Error::InvalidArgument { .. } | Error::ShapeMismatch { .. } | Error::TooSmall { .. } => PyValueError::new_err(e.to_string()),
+        Error::InvalidArgument { .. } | Error::ShapeMismatch { .. } | Error::TooSmall { .. } => {
+            PyValueError::new_err(e.to_string())
+        }
     }
 }
 
 /// Runs `f` without the GIL, turning a panic into `InternalError` naming `what`.
 fn guarded<T: Send>(py: Python<'_>, what: &str, f: impl FnOnce() -> T + Send) -> PyResult<T> {
-    py.detach(|| catch_unwind(AssertUnwindSafe(f))).map_err(|panic| {
-        let msg = panic
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| panic.downcast_ref::<String>().cloned())
-            .unwrap_or_default();
-        InternalError::new_err(format!("panic in {what}: {msg}"))
-    })
+    py.detach(|| catch_unwind(AssertUnwindSafe(f)))
+        .map_err(|panic| {
+            let msg = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            InternalError::new_err(format!("panic in {what}: {msg}"))
+        })
 }
 
 fn parse<T>(name: &'static str, value: &str, f: impl Fn(&str) -> Option<T>) -> PyResult<T> {
@@ -60,11 +70,31 @@ impl PyConfig {
         rel_threshold, max_axis_ratio, gate_level, gate_area, gate_distance, rejection, rejection_bins, parallel_threshold))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        depth_kind: &str, denoise: bool, ground_removal: bool, ground_tolerance: f64, kind: &str, alpha: f64,
-        shape_left: f64, shape_right: f64, min_prominence: f64, min_separation: usize, min_area: usize,
-        wavelet: &str, level: usize, mode: &str, feature_input: &str, point_sets: &str, margin: usize,
-        rel_threshold: f64, max_axis_ratio: f64, gate_level: f64, gate_area: f64, gate_distance: f64,
-        rejection: &str, rejection_bins: usize, parallel_threshold: usize,
+        depth_kind: &str,
+        denoise: bool,
+        ground_removal: bool,
+        ground_tolerance: f64,
+        kind: &str,
+        alpha: f64,
+        shape_left: f64,
+        shape_right: f64,
+        min_prominence: f64,
+        min_separation: usize,
+        min_area: usize,
+        wavelet: &str,
+        level: usize,
+        mode: &str,
+        feature_input: &str,
+        point_sets: &str,
+        margin: usize,
+        rel_threshold: f64,
+        max_axis_ratio: f64,
+        gate_level: f64,
+        gate_area: f64,
+        gate_distance: f64,
+        rejection: &str,
+        rejection_bins: usize,
+        parallel_threshold: usize,
     ) -> PyResult<Self> {
         let config = Config {
             depth_kind: parse("depth_kind", depth_kind, |s| match s {
@@ -148,7 +178,17 @@ impl DepthArg<'_> {
 type MotionTuple = (f64, f64, f64, bool, &'static str, f64, usize, usize, usize);
 
 fn motion_tuple(m: Motion) -> MotionTuple {
-    (m.rotation_deg, m.tx, m.ty, m.ok, m.reason, m.confidence, m.n_objects, m.n_estimates, m.n_inliers)
+    (
+        m.rotation_deg,
+        m.tx,
+        m.ty,
+        m.ok,
+        m.reason,
+        m.confidence,
+        m.n_objects,
+        m.n_estimates,
+        m.n_inliers,
+    )
 }
 
 #[pyfunction(name = "estimate_motion")]
@@ -162,24 +202,57 @@ fn py_estimate_motion(
     curr_mask: Option<PyReadonlyArray2<'_, bool>>,
 ) -> PyResult<MotionTuple> {
     let (p, c) = (prev.view(), curr.view());
-    let (pm, cm) = (prev_mask.as_ref().map(|m| m.as_array()), curr_mask.as_ref().map(|m| m.as_array()));
-    let result = guarded(py, "estimate_motion", || estimate_motion(&p, &c, pm, cm, &config.0))?;
+    let (pm, cm) = (
+        prev_mask.as_ref().map(|m| m.as_array()),
+        curr_mask.as_ref().map(|m| m.as_array()),
+    );
+    let result = guarded(py, "estimate_motion", || {
+        estimate_motion(&p, &c, pm, cm, &config.0)
+    })?;
     result.map(motion_tuple).map_err(to_py)
 }
 
 #[pyfunction(name = "estimate_sequence")]
-fn py_estimate_sequence(py: Python<'_>, frames: Vec<DepthArg<'_>>, config: &PyConfig) -> PyResult<Vec<MotionTuple>> {
+fn py_estimate_sequence(
+    py: Python<'_>,
+    frames: Vec<DepthArg<'_>>,
+    config: &PyConfig,
+) -> PyResult<Vec<MotionTuple>> {
     let views: Vec<Depth> = frames.iter().map(DepthArg::view).collect();
-    let result = guarded(py, "estimate_sequence", || estimate_sequence(&views, &config.0))?;
-    result.map(|ms| ms.into_iter().map(motion_tuple).collect()).map_err(to_py)
+    let result = guarded(py, "estimate_sequence", || {
+        estimate_sequence(&views, &config.0)
+    })?;
+    result
+        .map(|ms| ms.into_iter().map(motion_tuple).collect())
+        .map_err(to_py)
 }
 
-type ObjectTuple = (u32, usize, usize, (f64, f64), f64, (usize, usize, usize, usize), bool);
-type SegmentTuple<'py> = (Bound<'py, PyArray2<u8>>, Bound<'py, PyArray2<bool>>, Bound<'py, PyArray1<f64>>, Vec<usize>, Bound<'py, PyArray2<u32>>, Vec<ObjectTuple>);
+type ObjectTuple = (
+    u32,
+    usize,
+    usize,
+    (f64, f64),
+    f64,
+    (usize, usize, usize, usize),
+    bool,
+);
+type SegmentTuple<'py> = (
+    Bound<'py, PyArray2<u8>>,
+    Bound<'py, PyArray2<bool>>,
+    Bound<'py, PyArray1<f64>>,
+    Vec<usize>,
+    Bound<'py, PyArray2<u32>>,
+    Vec<ObjectTuple>,
+);
 
 #[pyfunction(name = "segment")]
 #[pyo3(signature = (depth, config, mask=None))]
-fn py_segment<'py>(py: Python<'py>, depth: DepthArg<'py>, config: &PyConfig, mask: Option<PyReadonlyArray2<'py, bool>>) -> PyResult<SegmentTuple<'py>> {
+fn py_segment<'py>(
+    py: Python<'py>,
+    depth: DepthArg<'py>,
+    config: &PyConfig,
+    mask: Option<PyReadonlyArray2<'py, bool>>,
+) -> PyResult<SegmentTuple<'py>> {
     let d = depth.view();
     let m = mask.as_ref().map(|m| m.as_array());
     let frame = guarded(py, "segment", || segment_frame(&d, m, &config.0))?.map_err(to_py)?;
@@ -187,7 +260,17 @@ fn py_segment<'py>(py: Python<'py>, depth: DepthArg<'py>, config: &PyConfig, mas
         .segmentation
         .objects
         .iter()
-        .map(|o| (o.label, o.band, o.area, (o.centroid[0], o.centroid[1]), o.mean_level, (o.bbox[0], o.bbox[1], o.bbox[2], o.bbox[3]), o.complete))
+        .map(|o| {
+            (
+                o.label,
+                o.band,
+                o.area,
+                (o.centroid[0], o.centroid[1]),
+                o.mean_level,
+                (o.bbox[0], o.bbox[1], o.bbox[2], o.bbox[3]),
+                o.complete,
+            )
+        })
         .collect();
     Ok((
         frame.levels.levels.into_pyarray(py),
@@ -201,41 +284,99 @@ fn py_segment<'py>(py: Python<'py>, depth: DepthArg<'py>, config: &PyConfig, mas
 
 #[pyfunction(name = "fuzziness_curve")]
 #[pyo3(signature = (hist, kind, alpha, shape_left, shape_right))]
-fn py_fuzziness_curve<'py>(py: Python<'py>, hist: PyReadonlyArray1<'py, u64>, kind: &str, alpha: f64, shape_left: f64, shape_right: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let sweep = Sweep { kind: parse("kind", kind, fuzzy_kind)?, alpha, shape_left, shape_right };
+fn py_fuzziness_curve<'py>(
+    py: Python<'py>,
+    hist: PyReadonlyArray1<'py, u64>,
+    kind: &str,
+    alpha: f64,
+    shape_left: f64,
+    shape_right: f64,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let sweep = Sweep {
+        kind: parse("kind", kind, fuzzy_kind)?,
+        alpha,
+        shape_left,
+        shape_right,
+    };
     let h = hist.as_array();
     let curve = guarded(py, "fuzziness_curve", || sweep.curve(&h.to_vec()))?;
     Ok(curve.into_pyarray(py))
 }
 
 #[pyfunction(name = "local_maxima")]
-fn py_local_maxima(py: Python<'_>, curve: PyReadonlyArray1<'_, f64>, min_prominence: f64, min_separation: usize) -> PyResult<Vec<usize>> {
+fn py_local_maxima(
+    py: Python<'_>,
+    curve: PyReadonlyArray1<'_, f64>,
+    min_prominence: f64,
+    min_separation: usize,
+) -> PyResult<Vec<usize>> {
     let c = curve.as_array();
-    guarded(py, "local_maxima", || local_maxima(&c.to_vec(), min_prominence, min_separation))
+    guarded(py, "local_maxima", || {
+        local_maxima(&c.to_vec(), min_prominence, min_separation)
+    })
 }
 
-type Details<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
+type Details<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
 
 #[pyfunction(name = "wavedec2")]
-fn py_wavedec2<'py>(py: Python<'py>, image: PyReadonlyArray2<'py, f64>, wavelet: &str, level: usize, mode: &str) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<Details<'py>>)> {
-    let (w, m) = (parse("wavelet", wavelet, Wavelet::from_name)?, parse("mode", mode, Mode::from_name)?);
+fn py_wavedec2<'py>(
+    py: Python<'py>,
+    image: PyReadonlyArray2<'py, f64>,
+    wavelet: &str,
+    level: usize,
+    mode: &str,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<Details<'py>>)> {
+    let (w, m) = (
+        parse("wavelet", wavelet, Wavelet::from_name)?,
+        parse("mode", mode, Mode::from_name)?,
+    );
     let view = image.as_array();
     let dec = guarded(py, "wavedec2", || wavedec2(view, w, level, m))?.map_err(to_py)?;
-    let details = dec.details.into_iter().map(|s| (s.horizontal.into_pyarray(py), s.vertical.into_pyarray(py), s.diagonal.into_pyarray(py))).collect();
+    let details = dec
+        .details
+        .into_iter()
+        .map(|s| {
+            (
+                s.horizontal.into_pyarray(py),
+                s.vertical.into_pyarray(py),
+                s.diagonal.into_pyarray(py),
+            )
+        })
+        .collect();
     Ok((dec.approximation.into_pyarray(py), details))
 }
 
+/// (centre (x, y), semi-major, semi-minor, angle in degrees).
+type EllipseTuple = ((f64, f64), f64, f64, f64);
+
 #[pyfunction(name = "fit_ellipse")]
-fn py_fit_ellipse(py: Python<'_>, points: PyReadonlyArray2<'_, f64>) -> PyResult<Option<((f64, f64), f64, f64, f64)>> {
+fn py_fit_ellipse(
+    py: Python<'_>,
+    points: PyReadonlyArray2<'_, f64>,
+) -> PyResult<Option<EllipseTuple>> {
     let view = points.as_array();
     if view.ncols() != 2 {
-        return Err(PyValueError::new_err(format!("points must have shape (N, 2), got {:?}", view.shape())));
+        return Err(PyValueError::new_err(format!(
+            "points must have shape (N, 2), got {:?}",
+            view.shape()
+        )));
     }
     let fit = guarded(py, "fit_ellipse", || {
         let pts: Vec<[f64; 2]> = view.rows().into_iter().map(|r| [r[0], r[1]]).collect();
         fit_ellipse(&pts)
     })?;
-    Ok(fit.map(|e| ((e.centre[0], e.centre[1]), e.semi_major, e.semi_minor, e.angle_deg)))
+    Ok(fit.map(|e| {
+        (
+            (e.centre[0], e.centre[1]),
+            e.semi_major,
+            e.semi_minor,
+            e.angle_deg,
+        )
+    }))
 }
 
 #[derive(FromPyObject)]
@@ -246,29 +387,58 @@ enum ImageArg<'py> {
     F64(PyReadonlyArray3<'py, f64>),
 }
 
-fn warp_one<'py, T: Pixel + numpy::Element>(py: Python<'py>, image: &PyReadonlyArray3<'py, T>, matrix: [[f64; 3]; 2], border: Border, interpolation: Interpolation) -> PyResult<Bound<'py, PyAny>> {
+fn warp_one<'py, T: Pixel + numpy::Element>(
+    py: Python<'py>,
+    image: &PyReadonlyArray3<'py, T>,
+    matrix: [[f64; 3]; 2],
+    border: Border,
+    interpolation: Interpolation,
+) -> PyResult<Bound<'py, PyAny>> {
     let view = image.as_array();
-    let out: Array3<T> = guarded(py, "compensate", || warp_affine(view, &matrix, border, interpolation))?;
+    let out: Array3<T> = guarded(py, "compensate", || {
+        warp_affine(view, &matrix, border, interpolation)
+    })?;
     Ok(out.into_pyarray(py).into_any())
 }
 
 #[pyfunction(name = "warp")]
-fn py_warp<'py>(py: Python<'py>, image: ImageArg<'py>, matrix: PyReadonlyArray2<'py, f64>, border: &str, fill: f64, interpolation: &str) -> PyResult<Bound<'py, PyAny>> {
+fn py_warp<'py>(
+    py: Python<'py>,
+    image: ImageArg<'py>,
+    matrix: PyReadonlyArray2<'py, f64>,
+    border: &str,
+    fill: f64,
+    interpolation: &str,
+) -> PyResult<Bound<'py, PyAny>> {
     let m = matrix.as_array();
     if m.dim() != (2, 3) {
-        return Err(PyValueError::new_err(format!("matrix must have shape (2, 3), got {:?}", m.shape())));
+        return Err(PyValueError::new_err(format!(
+            "matrix must have shape (2, 3), got {:?}",
+            m.shape()
+        )));
     }
-    let matrix = [[m[[0, 0]], m[[0, 1]], m[[0, 2]]], [m[[1, 0]], m[[1, 1]], m[[1, 2]]]];
+    let matrix = [
+        [m[[0, 0]], m[[0, 1]], m[[0, 2]]],
+        [m[[1, 0]], m[[1, 1]], m[[1, 2]]],
+    ];
     let border = match border {
         "constant" => Border::Constant(fill),
         "replicate" => Border::Replicate,
         "reflect" => Border::Reflect,
-        _ => return Err(PyValueError::new_err(format!("border must be 'constant', 'replicate' or 'reflect', got {border:?}"))),
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "border must be 'constant', 'replicate' or 'reflect', got {border:?}"
+            )))
+        }
     };
     let interpolation = match interpolation {
         "bilinear" => Interpolation::Bilinear,
         "nearest" => Interpolation::Nearest,
-        _ => return Err(PyValueError::new_err(format!("interpolation must be 'bilinear' or 'nearest', got {interpolation:?}"))),
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "interpolation must be 'bilinear' or 'nearest', got {interpolation:?}"
+            )))
+        }
     };
     match &image {
         ImageArg::U8(a) => warp_one(py, a, matrix, border, interpolation),

@@ -42,14 +42,28 @@ pub fn reject(values: &[f64], method: Rejection, sweep: &Sweep, bins: usize) -> 
         return vec![true; n];
     }
     let inner = bins - 2;
-    let bin: Vec<usize> = values.iter().map(|v| 1 + (((v - lo) / (hi - lo) * inner as f64).floor() as usize).min(inner - 1)).collect();
+    let bin: Vec<usize> = values
+        .iter()
+        .map(|v| 1 + (((v - lo) / (hi - lo) * inner as f64).floor() as usize).min(inner - 1))
+        .collect();
     let mut hist = vec![0u64; bins];
     for &b in &bin {
         hist[b] += 1;
     }
-    let kind = if method == Rejection::Type1 { FuzzyKind::Type1 } else { FuzzyKind::Type2 };
-    let cuts = local_maxima(&Sweep { kind, ..*sweep }.curve_over(&hist, 0, bins - 1), 0.0, 1);
-    let band: Vec<usize> = bin.iter().map(|&b| cuts.partition_point(|&t| t < b)).collect();
+    let kind = if method == Rejection::Type1 {
+        FuzzyKind::Type1
+    } else {
+        FuzzyKind::Type2
+    };
+    let cuts = local_maxima(
+        &Sweep { kind, ..*sweep }.curve_over(&hist, 0, bins - 1),
+        0.0,
+        1,
+    );
+    let band: Vec<usize> = bin
+        .iter()
+        .map(|&b| cuts.partition_point(|&t| t < b))
+        .collect();
     let mut counts = vec![0usize; cuts.len() + 1];
     for &b in &band {
         counts[b] += 1;
@@ -74,7 +88,12 @@ pub fn mean_of(values: &[f64], keep: &[bool]) -> f64 {
 mod tests {
     use super::*;
 
-    const S: Sweep = Sweep { kind: FuzzyKind::Type2, alpha: 2.0, shape_left: 1.0, shape_right: 1.0 };
+    const S: Sweep = Sweep {
+        kind: FuzzyKind::Type2,
+        alpha: 2.0,
+        shape_left: 1.0,
+        shape_right: 1.0,
+    };
 
     #[test]
     fn median_rejects_far_values() {
@@ -90,14 +109,23 @@ mod tests {
         v.extend([40.0, -35.0]);
         for m in [Rejection::Type2, Rejection::Type1] {
             let k = reject(&v, m, &S, 256);
-            assert!(k[..20].iter().all(|&x| x) && !k[20] && !k[21], "{m:?}: {k:?}");
+            assert!(
+                k[..20].iter().all(|&x| x) && !k[20] && !k[21],
+                "{m:?}: {k:?}"
+            );
         }
     }
 
     #[test]
     fn few_or_equal_values_are_kept() {
-        assert_eq!(reject(&[1.0, 9.0], Rejection::Type2, &S, 256), vec![true, true]);
+        assert_eq!(
+            reject(&[1.0, 9.0], Rejection::Type2, &S, 256),
+            vec![true, true]
+        );
         assert_eq!(reject(&[3.0; 5], Rejection::Type2, &S, 256), vec![true; 5]);
-        assert_eq!(reject(&[1.0, 2.0, 100.0], Rejection::None, &S, 256), vec![true; 3]);
+        assert_eq!(
+            reject(&[1.0, 2.0, 100.0], Rejection::None, &S, 256),
+            vec![true; 3]
+        );
     }
 }

@@ -37,11 +37,25 @@ pub fn band_of(level: u8, thresholds: &[usize]) -> usize {
     thresholds.partition_point(|&t| t < level as usize)
 }
 
-const NEIGHBOURS: [(isize, isize); 8] = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)];
+const NEIGHBOURS: [(isize, isize); 8] = [
+    (-1, -1),
+    (-1, 0),
+    (-1, 1),
+    (0, -1),
+    (0, 1),
+    (1, -1),
+    (1, 0),
+    (1, 1),
+];
 
 /// Flood-fills the 8-connected component of `start` over the pixels for which `inside` holds,
 /// marking them in `seen` and returning them in visiting order.
-fn flood(start: (usize, usize), seen: &mut Array2<bool>, inside: impl Fn(usize, usize) -> bool, stack: &mut Vec<(usize, usize)>) -> Vec<(usize, usize)> {
+fn flood(
+    start: (usize, usize),
+    seen: &mut Array2<bool>,
+    inside: impl Fn(usize, usize) -> bool,
+    stack: &mut Vec<(usize, usize)>,
+) -> Vec<(usize, usize)> {
     let (h, w) = seen.dim();
     let mut pixels = Vec::new();
     seen[start] = true;
@@ -50,7 +64,9 @@ fn flood(start: (usize, usize), seen: &mut Array2<bool>, inside: impl Fn(usize, 
     while let Some((y, x)) = stack.pop() {
         pixels.push((y, x));
         for (dy, dx) in NEIGHBOURS {
-            let (Some(yy), Some(xx)) = (y.checked_add_signed(dy), x.checked_add_signed(dx)) else { continue };
+            let (Some(yy), Some(xx)) = (y.checked_add_signed(dy), x.checked_add_signed(dx)) else {
+                continue;
+            };
             if yy < h && xx < w && !seen[[yy, xx]] && inside(yy, xx) {
                 seen[[yy, xx]] = true;
                 stack.push((yy, xx));
@@ -88,16 +104,30 @@ pub fn unseen_margin(valid: &Array2<bool>) -> Array2<bool> {
     near
 }
 
+/// A connected component of one band: (band, raster index of its first pixel, its pixels).
+type Component = (usize, usize, Vec<(usize, usize)>);
+
 /// Segments one frame's levels with the given thresholds.
 ///
 /// Objects are numbered from 1 by band, then by the raster position of their first pixel.
-pub fn segment(levels: &Array2<u8>, valid: &Array2<bool>, thresholds: &[usize], min_area: usize) -> Segmentation {
+pub fn segment(
+    levels: &Array2<u8>,
+    valid: &Array2<bool>,
+    thresholds: &[usize],
+    min_area: usize,
+) -> Segmentation {
     let (h, w) = levels.dim();
-    let band = Array2::from_shape_fn((h, w), |(y, x)| if valid[[y, x]] { band_of(levels[[y, x]], thresholds) } else { 0 });
+    let band = Array2::from_shape_fn((h, w), |(y, x)| {
+        if valid[[y, x]] {
+            band_of(levels[[y, x]], thresholds)
+        } else {
+            0
+        }
+    });
     let margin = unseen_margin(valid);
     let mut seen = Array2::from_elem((h, w), false);
     let mut stack = Vec::new();
-    let mut found: Vec<(usize, usize, Vec<(usize, usize)>)> = Vec::new(); // (band, first pixel, pixels)
+    let mut found: Vec<Component> = Vec::new();
     for y in 0..h {
         for x in 0..w {
             let b = band[[y, x]];
@@ -125,7 +155,12 @@ pub fn segment(levels: &Array2<u8>, valid: &Array2<bool>, thresholds: &[usize], 
                 sx += x as u64;
                 sy += y as u64;
                 sl += u64::from(levels[[y, x]]);
-                bbox = [bbox[0].min(y), bbox[1].min(x), bbox[2].max(y + 1), bbox[3].max(x + 1)];
+                bbox = [
+                    bbox[0].min(y),
+                    bbox[1].min(x),
+                    bbox[2].max(y + 1),
+                    bbox[3].max(x + 1),
+                ];
                 complete &= !margin[[y, x]];
             }
             let area = pixels.len();

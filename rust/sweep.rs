@@ -45,7 +45,10 @@ impl Sweep {
     /// occupied bins), the (ultra)fuzziness of the LR membership function of eq. (9) placed at T;
     /// NaN at every other T. The histogram may have any number of bins.
     pub fn curve(&self, hist: &[u64]) -> Vec<f64> {
-        match (hist.iter().position(|&h| h > 0), hist.iter().rposition(|&h| h > 0)) {
+        match (
+            hist.iter().position(|&h| h > 0),
+            hist.iter().rposition(|&h| h > 0),
+        ) {
             (Some(g_min), Some(g_max)) => self.curve_over(hist, g_min, g_max),
             _ => vec![f64::NAN; hist.len()],
         }
@@ -67,9 +70,11 @@ impl Sweep {
                     continue;
                 }
                 let mu = if g <= t {
-                    ((g - g_min) as f64 / (t - g_min) as f64).powf(self.shape_left) // eq. (9), L(g)
+                    ((g - g_min) as f64 / (t - g_min) as f64).powf(self.shape_left)
+                // eq. (9), L(g)
                 } else {
-                    ((g_max - g) as f64 / (g_max - t) as f64).powf(self.shape_right) // eq. (9), R(g)
+                    ((g_max - g) as f64 / (g_max - t) as f64).powf(self.shape_right)
+                    // eq. (9), R(g)
                 };
                 sum += h as f64 * self.measure(mu);
             }
@@ -88,14 +93,20 @@ impl Sweep {
 /// highest first (lower position on ties), one closer than `min_separation` to a kept maximum is
 /// dropped.
 pub fn local_maxima(curve: &[f64], min_prominence: f64, min_separation: usize) -> Vec<usize> {
-    let (Some(start), Some(end)) = (curve.iter().position(|c| c.is_finite()), curve.iter().rposition(|c| c.is_finite())) else {
+    let (Some(start), Some(end)) = (
+        curve.iter().position(|c| c.is_finite()),
+        curve.iter().rposition(|c| c.is_finite()),
+    ) else {
         return Vec::new();
     };
     if end < start + 2 {
         return Vec::new();
     }
     let c = curve;
-    let top = c[start..=end].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let top = c[start..=end]
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
     let tol = 1e-12 * top.abs().max(1e-300);
     let mut peaks = Vec::new();
     let mut i = start + 1;
@@ -141,8 +152,16 @@ pub fn local_maxima(curve: &[f64], min_prominence: f64, min_separation: usize) -
 mod tests {
     use super::*;
 
-    const T2: Sweep = Sweep { kind: FuzzyKind::Type2, alpha: 2.0, shape_left: 1.0, shape_right: 1.0 };
-    const T1: Sweep = Sweep { kind: FuzzyKind::Type1, ..T2 };
+    const T2: Sweep = Sweep {
+        kind: FuzzyKind::Type2,
+        alpha: 2.0,
+        shape_left: 1.0,
+        shape_right: 1.0,
+    };
+    const T1: Sweep = Sweep {
+        kind: FuzzyKind::Type1,
+        ..T2
+    };
 
     #[test]
     fn hand_computed_curves() {
@@ -172,7 +191,10 @@ mod tests {
     #[test]
     fn maxima_exclude_the_ends_and_take_plateau_middles() {
         let n = f64::NAN;
-        assert_eq!(local_maxima(&[n, 3.0, 1.0, 2.0, 2.0, 2.0, 1.0, 5.0, n], 0.0, 1), vec![4]);
+        assert_eq!(
+            local_maxima(&[n, 3.0, 1.0, 2.0, 2.0, 2.0, 1.0, 5.0, n], 0.0, 1),
+            vec![4]
+        );
         assert_eq!(local_maxima(&[1.0, 2.0, 2.0, 1.0], 0.0, 1), vec![1]);
         assert!(local_maxima(&[1.0, 2.0, 3.0], 0.0, 1).is_empty());
         assert!(local_maxima(&[n, n], 0.0, 1).is_empty());
@@ -189,15 +211,14 @@ mod tests {
     #[test]
     fn two_clusters_fall_in_different_bands() {
         let mut h = [0u64; L];
-        for g in 40..60 {
-            h[g] = 100;
-        }
-        for g in 180..200 {
-            h[g] = 100;
-        }
+        h[40..60].fill(100);
+        h[180..200].fill(100);
         for s in [T1, T2] {
             let m = local_maxima(&s.curve(&h), 0.0, 1);
-            assert!(!m.is_empty() && m.iter().all(|&t| (59..180).contains(&t)), "{m:?}");
+            assert!(
+                !m.is_empty() && m.iter().all(|&t| (59..180).contains(&t)),
+                "{m:?}"
+            );
         }
     }
 }
