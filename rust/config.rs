@@ -89,7 +89,7 @@ impl Default for Config {
     fn default() -> Self {
         Config {
             depth_kind: DepthKind::Auto,
-            denoise: false,
+            denoise: true,
             ground_removal: false,
             ground_tolerance: 2.0,
             kind: FuzzyKind::Type2,

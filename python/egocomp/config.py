@@ -21,8 +21,8 @@ MODES = ("zero", "constant", "symmetric", "reflect", "periodization")
 class EstimatorConfig:
     """Every parameter of the paper's ego-motion estimator, with its default.
 
-    The defaults follow the paper (type-2 ultrafuzziness, α = 2, a linear LR membership function,
-    a 2-level Haar transform) with three measured departures, each documented at its field:
+    The defaults follow the paper (noise removal, type-2 ultrafuzziness, α = 2, a linear LR
+    membership function, a 2-level Haar transform) with three measured departures, each documented at its field:
     point sets per level rather than per subband (``point_sets``), median rather than type-2 fuzzy
     rejection (``rejection``), and no rotation estimates from near-round fits (``max_axis_ratio``).
     :meth:`paper` gives the paper as written. Where the paper is silent the default is the
@@ -35,8 +35,9 @@ class EstimatorConfig:
         How to read a depth frame. ``"auto"``: ``uint8`` is disparity (brighter = nearer), ``uint16``
         and floating point are range (larger = farther). See CONVENTIONS.
     denoise : bool
-        Median 3×3 over the valid pixels before segmentation (the paper removes "noise"). Default off:
-        it changes nothing on clean ground truth and costs time.
+        Median 3×3 over the valid pixels before segmentation (the paper removes "noise", section 2.1).
+        On by default: it removes the isolated pixels that resampling and sensor noise leave, which
+        otherwise change objects' outlines from frame to frame.
     ground_removal : bool
         Remove the ground plane before segmentation (the paper removes "ground") with a v-disparity
         line fit: see :func:`egocomp.levels.to_levels`. Default off.
@@ -96,7 +97,7 @@ class EstimatorConfig:
     """
 
     depth_kind: DepthKind = "auto"
-    denoise: bool = False
+    denoise: bool = True
     ground_removal: bool = False
     ground_tolerance: float = 2.0
     kind: FuzzyKind = "type2"
@@ -151,7 +152,7 @@ class EstimatorConfig:
 
     @classmethod
     def paper(cls) -> EstimatorConfig:
-        """The paper as written: type-2 ultrafuzziness with α = 2, a linear LR membership function,
+        """The paper as written: median noise removal, type-2 ultrafuzziness with α = 2, a linear LR membership function,
         a 2-level Haar transform, one ellipse per (object, level, subband), every fit giving a
         rotation, and type-2 fuzzy rejection."""
         return cls(kind="type2", alpha=2.0, shape_left=1.0, shape_right=1.0, wavelet="haar",
