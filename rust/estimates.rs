@@ -31,6 +31,26 @@ pub fn rotations(pairs: &[(Ellipse, Ellipse)], max_axis_ratio: f64) -> Vec<f64> 
         .collect()
 }
 
+/// Rotation estimates from the fits' centres, beyond the paper: a rigid motion turns the vector
+/// between any two centres by θ, so each two fits whose previous centres are more than
+/// `min_baseline` pixels apart give `wrap(direction_curr − direction_prev)` (directions counter-
+/// clockwise on screen). Over a long baseline a centre's sub-pixel error moves the direction far
+/// less than the same error moves an ellipse's axis. Pairs in order (i < j).
+pub fn centre_rotations(pairs: &[(Ellipse, Ellipse)], min_baseline: f64) -> Vec<f64> {
+    let mut out = Vec::new();
+    for (i, (a1, b1)) in pairs.iter().enumerate() {
+        for (a2, b2) in &pairs[i + 1..] {
+            let (ux, uy) = (a2.centre[0] - a1.centre[0], a2.centre[1] - a1.centre[1]);
+            let (vx, vy) = (b2.centre[0] - b1.centre[0], b2.centre[1] - b1.centre[1]);
+            if ux.hypot(uy) > min_baseline {
+                // y is down, so the on-screen direction is atan2(−y, x).
+                out.push(wrap_angle((-vy.atan2(vx) + uy.atan2(ux)).to_degrees()));
+            }
+        }
+    }
+    out
+}
+
 /// Eq. (15): `T = R_θ (C_{i+1} − C0) − (C_i − C0)` with `R_θ = [[cos, −sin], [sin, cos]]`, the
 /// translation left once the rotation `theta_deg` about the image centre `c0` has been undone.
 pub fn translations(pairs: &[(Ellipse, Ellipse)], theta_deg: f64, c0: [f64; 2]) -> Vec<[f64; 2]> {
@@ -82,6 +102,21 @@ mod tests {
             ),
             vec![15.0]
         );
+    }
+
+    #[test]
+    fn centre_directions_turn_with_the_scene() {
+        // two centres 40 px apart along +x; after a 30° counter-clockwise (on screen) turn the
+        // vector points up-right, (cos 30°, −sin 30°) in image coordinates.
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let pairs = [
+            (e(0.0, 0.0, 0.0), e(0.0, 0.0, 0.0)),
+            (e(40.0, 0.0, 0.0), e(40.0 * c, -40.0 * s, 0.0)),
+        ];
+        let r = centre_rotations(&pairs, 10.0);
+        assert_eq!(r.len(), 1);
+        assert!((r[0] - 30.0).abs() < 1e-9, "{r:?}");
+        assert!(centre_rotations(&pairs, 50.0).is_empty());
     }
 
     #[test]

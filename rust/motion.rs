@@ -8,7 +8,7 @@ use crate::config::Config;
 use crate::correspondence::match_objects;
 use crate::ellipse::{fit_ellipse, Ellipse};
 use crate::error::{Error, Result};
-use crate::estimates::{rotations, translations};
+use crate::estimates::{centre_rotations, rotations, translations};
 use crate::features::object_point_sets;
 use crate::levels::{prepare, Depth, Levels};
 use crate::rejection::{mean_of, reject};
@@ -230,7 +230,10 @@ fn estimate_from(a: &Frame, b: &Frame, config: &Config) -> Motion {
         );
     }
     let sweep = sweep_of(config);
-    let rot = rotations(&pairs, config.max_axis_ratio);
+    let mut rot = rotations(&pairs, config.max_axis_ratio);
+    if config.centre_rotations {
+        rot.extend(centre_rotations(&pairs, config.min_baseline * diagonal));
+    }
     if rot.is_empty() {
         return Motion::failed(
             "every fit is too round to give an orientation",

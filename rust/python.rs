@@ -67,7 +67,7 @@ impl PyConfig {
     #[new]
     #[pyo3(signature = (*, depth_kind, denoise, ground_removal, ground_tolerance, kind, alpha, shape_left, shape_right,
         min_prominence, min_separation, min_area, wavelet, level, mode, feature_input, point_sets, margin,
-        rel_threshold, max_axis_ratio, gate_level, gate_area, gate_distance, rejection, rejection_bins, parallel_threshold))]
+        rel_threshold, max_axis_ratio, centre_rotations, min_baseline, gate_level, gate_area, gate_distance, rejection, rejection_bins, parallel_threshold))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         depth_kind: &str,
@@ -89,6 +89,8 @@ impl PyConfig {
         margin: usize,
         rel_threshold: f64,
         max_axis_ratio: f64,
+        centre_rotations: bool,
+        min_baseline: f64,
         gate_level: f64,
         gate_area: f64,
         gate_distance: f64,
@@ -129,6 +131,8 @@ impl PyConfig {
             margin,
             rel_threshold,
             max_axis_ratio,
+            centre_rotations,
+            min_baseline,
             gate_level,
             gate_area,
             gate_distance,

@@ -78,6 +78,14 @@ class EstimatorConfig:
         A fit whose minor/major axis ratio exceeds this is too round to have a reliable orientation
         and gives no rotation estimate (it still gives a translation estimate). The angle's error
         grows as 1/(1 − ratio²); the paper sets no limit (``paper()`` uses 1).
+    centre_rotations : bool
+        Beyond the paper: also take a rotation estimate from every two fits whose centres are more
+        than ``min_baseline`` apart, since a rigid motion turns the vector between them by θ. Over
+        a long baseline a centre's sub-pixel error moves that direction far less than it moves an
+        ellipse's axis; this roughly halves the rotation error, and the translation error with
+        it (eq. (15) undoes the rotation about the image centre). ``paper()`` turns it off.
+    min_baseline : float
+        The shortest such baseline, as a fraction of the image diagonal.
     gate_level : float
         Objects match only if their mean levels differ by at most this many levels.
     gate_area : float
@@ -115,6 +123,8 @@ class EstimatorConfig:
     margin: int = 8
     rel_threshold: float = 0.1
     max_axis_ratio: float = 0.8
+    centre_rotations: bool = True
+    min_baseline: float = 0.05
     gate_level: float = 12.0
     gate_area: float = 0.8
     gate_distance: float = 0.2
@@ -130,7 +140,7 @@ class EstimatorConfig:
         _choice("feature_input", self.feature_input, ("mask", "levels"))
         _choice("point_sets", self.point_sets, ("level", "subband"))
         _choice("rejection", self.rejection, ("type2", "type1", "median", "none"))
-        for name in ("denoise", "ground_removal"):
+        for name in ("denoise", "ground_removal", "centre_rotations"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"{name} must be a bool, got {getattr(self, name)!r}")
         _number("alpha", self.alpha, low=1.0, low_open=True)
@@ -140,6 +150,7 @@ class EstimatorConfig:
         _number("min_prominence", self.min_prominence, low=0.0, high=1.0, high_open=True)
         _number("rel_threshold", self.rel_threshold, low=0.0, high=1.0, high_open=True)
         _number("max_axis_ratio", self.max_axis_ratio, low=0.0, high=1.0)
+        _number("min_baseline", self.min_baseline, low=0.0)
         _number("gate_level", self.gate_level, low=0.0)
         _number("gate_area", self.gate_area, low=0.0, high=1.0)
         _number("gate_distance", self.gate_distance, low=0.0)
@@ -156,7 +167,8 @@ class EstimatorConfig:
         a 2-level Haar transform, one ellipse per (object, level, subband), every fit giving a
         rotation, and type-2 fuzzy rejection."""
         return cls(kind="type2", alpha=2.0, shape_left=1.0, shape_right=1.0, wavelet="haar",
-                   level=2, point_sets="subband", max_axis_ratio=1.0, rejection="type2")
+                   level=2, point_sets="subband", max_axis_ratio=1.0, centre_rotations=False,
+                   rejection="type2")
 
     def _core_config(self) -> object:
         """The Rust core's copy of this configuration, built once (the reference never needs it)."""

@@ -493,6 +493,20 @@ def wrap_angle(delta: float) -> float:
     return w
 
 
+def centre_rotations(pairs: list, min_baseline: float) -> np.ndarray:
+    """Rotation estimates from the fits' centres (beyond the paper): for every two fits i < j
+    whose previous centres are more than ``min_baseline`` apart, the change of the on-screen
+    direction (atan2(−y, x)) of the vector between them, wrapped into (−90, 90]."""
+    out = []
+    for i, (a1, b1) in enumerate(pairs):
+        for a2, b2 in pairs[i + 1:]:
+            ux, uy = a2.centre[0] - a1.centre[0], a2.centre[1] - a1.centre[1]
+            vx, vy = b2.centre[0] - b1.centre[0], b2.centre[1] - b1.centre[1]
+            if math.hypot(ux, uy) > min_baseline:
+                out.append(wrap_angle(math.degrees(-math.atan2(vy, vx) + math.atan2(uy, ux))))
+    return np.array(out, np.float64)
+
+
 def reject(values: np.ndarray, config: EstimatorConfig) -> np.ndarray:
     """Inlier mask of one kind of estimate (section 2.4).
 
@@ -580,6 +594,8 @@ def estimate_motion(prev_depth: np.ndarray, curr_depth: np.ndarray, *,
     rotations = np.array([wrap_angle(b.angle_deg - a.angle_deg) for a, b in pairs
                           if max(a.semi_minor / a.semi_major, b.semi_minor / b.semi_major)
                           <= config.max_axis_ratio])
+    if config.centre_rotations:
+        rotations = np.concatenate([rotations, centre_rotations(pairs, config.min_baseline * math.hypot(w, h))])
     if len(rotations) == 0:
         return _failed("every fit is too round to give an orientation", n_objects, len(pairs))
     theta = float(np.mean(rotations[reject(rotations, config)]))
