@@ -1,0 +1,93 @@
+"""The end-to-end accuracy protocol, shared by ``test_end_to_end.py`` and the command that prints
+the per-scene table:
+
+    python tests/end_to_end.py            # default configuration
+    python tests/end_to_end.py --paper    # EstimatorConfig.paper(), the paper as written
+
+Each Middlebury ground-truth disparity is warped by a random rigid motion (rotation −10…10°,
+translation −15…15 px) with ``cv2.warpAffine(disparity, M, flags=INTER_NEAREST, borderValue=0)``
+(0 = unknown), M built as CONVENTIONS says, and the motion is estimated back.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+import egocomp
+
+SCENES = ("tsukuba", "venus", "sawtooth", "map", "barn1", "barn2", "bull", "poster", "teddy", "cones",
+          "art", "dolls", "reindeer", "cloth3", "wood2")
+PAPER_TABLE_1 = (0.45, 1.18, 0.79)  # the proposed method's mean |error|: rotation °, x px, y px
+
+
+def data_dir() -> Path:
+    """``../shared/data`` beside the repository, or ``$EGOCOMP_DATA``."""
+    path = Path(os.environ.get("EGOCOMP_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
+    if not (path / "middlebury").is_dir():
+        raise FileNotFoundError(f"shared data not found at {path}: set EGOCOMP_DATA")
+    return path
+
+
+def disparity(scene: str) -> np.ndarray:
+    d = cv2.imread(str(data_dir() / "middlebury" / scene / "disparity.png"), cv2.IMREAD_UNCHANGED)
+    if d is None:
+        raise FileNotFoundError(scene)
+    return d
+
+
+def warp(depth: np.ndarray, rotation_deg: float, tx: float, ty: float) -> np.ndarray:
+    h, w = depth.shape
+    m = cv2.getRotationMatrix2D(((w - 1) / 2, (h - 1) / 2), rotation_deg, 1.0)
+    m[:, 2] += (tx, ty)
+    return cv2.warpAffine(depth, m, (w, h), flags=cv2.INTER_NEAREST, borderValue=0)
+
+
+@dataclass
+class SceneResult:
+    scene: str
+    errors: np.ndarray  # (n_ok, 3) |error| in rotation °, x px, y px
+    failures: list[str]  # the reasons of the pairs that were not estimated
+
+
+def run_scene(scene: str, config: egocomp.EstimatorConfig, pairs: int, seed: int = 0) -> SceneResult:
+    rng = np.random.default_rng([seed, SCENES.index(scene)])
+    d = disparity(scene)
+    errors, failures = [], []
+    for _ in range(pairs):
+        rot, tx, ty = rng.uniform(-10, 10), rng.uniform(-15, 15), rng.uniform(-15, 15)
+        m = egocomp.estimate_motion(d, warp(d, rot, tx, ty), config=config)
+        if m.ok:
+            errors.append((abs(m.rotation_deg - rot), abs(m.tx - tx), abs(m.ty - ty)))
+        else:
+            failures.append(m.reason)
+    return SceneResult(scene, np.array(errors).reshape(-1, 3), failures)
+
+
+def main(argv: list[str]) -> int:
+    config = egocomp.EstimatorConfig.paper() if "--paper" in argv else egocomp.EstimatorConfig()
+    pairs = 20
+    print(f"{'scene':10} {'rot °':>7} {'x px':>7} {'y px':>7}  not estimated   ({pairs} pairs a scene)")
+    everything = []
+    for scene in SCENES:
+        r = run_scene(scene, config, pairs)
+        everything.append(r.errors)
+        if len(r.errors):
+            e = r.errors.mean(axis=0)
+            print(f"{scene:10} {e[0]:7.3f} {e[1]:7.3f} {e[2]:7.3f}  {len(r.failures):3}")
+        else:
+            print(f"{scene:10} {'-':>7} {'-':>7} {'-':>7}  {len(r.failures):3}  ({r.failures[0]})")
+    e = np.concatenate(everything)
+    mean = e.mean(axis=0)
+    print(f"{'all':10} {mean[0]:7.3f} {mean[1]:7.3f} {mean[2]:7.3f}  over {len(e)} estimated pairs; "
+          f"paper's Table 1: {PAPER_TABLE_1[0]}, {PAPER_TABLE_1[1]}, {PAPER_TABLE_1[2]}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

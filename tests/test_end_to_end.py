@@ -1,0 +1,64 @@
+"""End-to-end accuracy on the shared Middlebury scenes, against the paper's Table 1.
+
+The protocol lives in ``end_to_end.py`` (``python tests/end_to_end.py`` prints the table).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import egocomp
+from end_to_end import PAPER_TABLE_1, SCENES, run_scene
+
+PAIRS = 20
+# With the default (linear) LR membership function these scenes have objects wholly in view; the
+# others are single surfaces or bands that reach the frame's edge (see the README's limitations).
+ESTIMABLE = ("tsukuba", "venus", "art", "dolls", "reindeer")
+# A quadratic LR function (shape 2) sweeps more sharply, gives more thresholds, and so smaller
+# objects: two more scenes become estimable.
+ESTIMABLE_SHAPE2 = (*ESTIMABLE, "barn1", "cones")
+
+
+def _run(config: egocomp.EstimatorConfig, scenes) -> dict:
+    return {s: run_scene(s, config, PAIRS) for s in scenes}
+
+
+@pytest.fixture(scope="module")
+def default_results() -> dict:
+    return _run(egocomp.EstimatorConfig(), SCENES)
+
+
+def test_default_config_beats_the_papers_table_1(default_results):
+    errors = np.concatenate([default_results[s].errors for s in ESTIMABLE])
+    assert len(errors) == PAIRS * len(ESTIMABLE), "every pair of an estimable scene is estimated"
+    mean = errors.mean(axis=0)
+    assert np.all(mean < PAPER_TABLE_1), f"mean |error| {mean} vs paper {PAPER_TABLE_1}"
+    for s in ESTIMABLE:
+        e = default_results[s].errors.mean(axis=0)
+        assert e[0] < 1.0 and e[1] < 2.0 and e[2] < 2.0, (s, e)
+
+
+def test_other_scenes_fail_cleanly_rather_than_guess(default_results):
+    for s in set(SCENES) - set(ESTIMABLE):
+        r = default_results[s]
+        assert len(r.errors) == 0, f"{s} was expected to have no object wholly in view"
+        assert r.failures == ["no object wholly in view in the previous frame"] * PAIRS
+
+
+def test_quadratic_membership_covers_seven_scenes_within_table_1():
+    config = egocomp.EstimatorConfig(shape_left=2.0, shape_right=2.0)
+    results = _run(config, ESTIMABLE_SHAPE2)
+    for s, r in results.items():
+        assert len(r.errors) >= PAIRS // 2, f"{s}: {len(r.failures)} of {PAIRS} pairs not estimated"
+    mean = np.concatenate([r.errors for r in results.values()]).mean(axis=0)
+    assert np.all(mean < PAPER_TABLE_1), f"mean |error| {mean} vs paper {PAPER_TABLE_1}"
+
+
+def test_the_paper_as_written_is_measured_too():
+    # EstimatorConfig.paper(): one ellipse per subband, angles only, type-2 fuzzy rejection. It
+    # does not reach Table 1 here (measured 0.97° / 1.27 px / 1.46 px, see the README); this pins
+    # those figures with a margin, so a regression in the paper's own path shows up.
+    results = _run(egocomp.EstimatorConfig.paper(), ESTIMABLE)
+    mean = np.concatenate([r.errors for r in results.values()]).mean(axis=0)
+    assert np.all(mean < (1.2, 1.6, 1.8)), mean
