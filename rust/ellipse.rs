@@ -98,8 +98,28 @@ pub fn fit_ellipse(points: &[[f64; 2]]) -> Option<Ellipse> {
     let finite = ellipse.centre.iter().all(|v| v.is_finite())
         && ellipse.semi_major.is_finite()
         && ellipse.semi_minor.is_finite();
-    (finite && ellipse.semi_minor > 0.0 && ellipse.semi_major >= ellipse.semi_minor)
-        .then_some(ellipse)
+    (finite
+        && ellipse.semi_minor > 0.0
+        && ellipse.semi_major >= ellipse.semi_minor
+        && ellipse.semi_major <= MAX_SIZE_RATIO * extent(points))
+    .then_some(ellipse)
+}
+
+/// A fit whose semi-major axis exceeds this many times the points' largest extent is not an
+/// outline of them but a near-parabola through a degenerate set (two parallel rows of points,
+/// say): no fit.
+pub const MAX_SIZE_RATIO: f64 = 10.0;
+
+/// The larger of the points' x and y extents (max − min).
+fn extent(points: &[[f64; 2]]) -> f64 {
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in points {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    (hi[0] - lo[0]).max(hi[1] - lo[1])
 }
 
 /// The similarity transform `p' = (p − mean) / scale` applied before fitting.
@@ -767,5 +787,15 @@ mod tests {
         for (g, want) in got.iter().zip(FIXTURE_CV2) {
             assert!((g - want).abs() < 1e-4, "{got:?} vs {FIXTURE_CV2:?}");
         }
+    }
+
+    #[test]
+    fn two_parallel_rows_are_no_fit() {
+        let ys = [105.5, 109.5, 113.5, 117.5, 121.5, 125.5];
+        let p: Vec<[f64; 2]> = [47.5, 51.5]
+            .iter()
+            .flat_map(|&x| ys.iter().map(move |&y| [x, y]))
+            .collect();
+        assert_eq!(fit_ellipse(&p), None);
     }
 }

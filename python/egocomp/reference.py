@@ -408,7 +408,8 @@ class RefEllipse:
 
 def fit_ellipse(points: np.ndarray) -> RefEllipse | None:
     """Halíř & Flusser's numerically stable direct least-squares ellipse fit on normalised points
-    (mean 0, mean squared radius 2); None when there is no elliptic solution."""
+    (mean 0, mean squared radius 2); None when there is no elliptic solution, or when the ellipse's
+    semi-major axis exceeds 10 times the points' largest extent (a near-parabola)."""
     p = np.asarray(points, np.float64)
     if len(p) < 6 or not np.all(np.isfinite(p)):
         return None
@@ -454,6 +455,8 @@ def fit_ellipse(points: np.ndarray) -> RefEllipse | None:
     angle = math.degrees(math.atan2(-vy, vx)) % 180.0
     if not all(math.isfinite(v) for v in (x0, y0, major, minor)):
         return None
+    if s * major > 10.0 * float(np.ptp(p, axis=0).max()):
+        return None  # a near-parabola through a degenerate set, not an outline of the points
     return RefEllipse((m[0] + s * x0, m[1] + s * y0), s * major, s * minor, angle)
 
 
