@@ -1,0 +1,57 @@
+"""Helpers shared by the test modules: loading the real data and warping it by a known motion."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+
+def _imread(path: Path) -> np.ndarray:
+    if not path.is_file():
+        pytest.fail(f"missing data file {path}", pytrace=False)
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        pytest.fail(f"cv2 could not read {path}", pytrace=False)
+    return image
+
+
+def load_disparity(data_dir: Path, scene: str, scale: float = 1.0) -> np.ndarray:
+    """A Middlebury scene's uint8 ground-truth disparity (0 = unknown), optionally downscaled
+    with nearest-neighbour sampling (disparity values must not be blended)."""
+    d = _imread(data_dir / "middlebury" / scene / "disparity.png")
+    assert d.dtype == np.uint8 and d.ndim == 2, (scene, d.dtype, d.shape)
+    if scale != 1.0:
+        d = cv2.resize(d, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    return d
+
+
+def load_image(data_dir: Path, scene: str) -> np.ndarray:
+    """A Middlebury scene's left view (BGR, or gray for ``map``)."""
+    return _imread(data_dir / "middlebury" / scene / "image.png")
+
+
+def load_tum_depth(data_dir: Path) -> np.ndarray:
+    """The TUM RGB-D frame's uint16 depth (metres × 5000, 0 = no reading)."""
+    d = _imread(data_dir / "tum_frame" / "depth.png")
+    assert d.dtype == np.uint16 and d.ndim == 2, (d.dtype, d.shape)
+    return d
+
+
+def motion_matrix(shape: tuple[int, int], rotation_deg: float, tx: float = 0.0,
+                  ty: float = 0.0) -> np.ndarray:
+    """The CONVENTIONS matrix built from OpenCV alone: getRotationMatrix2D about
+    c = ((W − 1)/2, (H − 1)/2) with (tx, ty) added to the last column."""
+    h, w = shape
+    m = cv2.getRotationMatrix2D(((w - 1) / 2.0, (h - 1) / 2.0), rotation_deg, 1.0)
+    m[:, 2] += (tx, ty)
+    return m
+
+
+def warp_depth(depth: np.ndarray, rotation_deg: float, tx: float = 0.0, ty: float = 0.0) -> np.ndarray:
+    """Move a depth frame's scene by a known motion (nearest-neighbour, 0 = unknown outside)."""
+    h, w = depth.shape
+    return cv2.warpAffine(depth, motion_matrix((h, w), rotation_deg, tx, ty), (w, h),
+                          flags=cv2.INTER_NEAREST, borderValue=0)
