@@ -17,9 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
-import numpy as np
-
 import egocomp
+import numpy as np
 
 SCENES = ("tsukuba", "venus", "sawtooth", "map", "barn1", "barn2", "bull", "poster", "teddy", "cones",
           "art", "dolls", "reindeer", "cloth3", "wood2")

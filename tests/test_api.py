@@ -378,3 +378,11 @@ def test_public_names():
     for name in egocomp.__all__:
         assert hasattr(egocomp, name), name
     assert isinstance(egocomp.__version__, str)
+
+
+def test_frames_of_different_dtypes_are_refused():
+    a = np.full((32, 32), 100, np.uint8)
+    with pytest.raises(ValueError, match=r"same dtype, got uint8 and uint16"):
+        egocomp.estimate_motion(a, a.astype(np.uint16))
+    with pytest.raises(ValueError, match=r"depth_frames\[0\] and depth_frames\[2\].*same dtype"):
+        egocomp.estimate_sequence([a, a, a.astype(np.float32)])

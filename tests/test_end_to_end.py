@@ -5,10 +5,9 @@ The protocol lives in ``end_to_end.py`` (``python tests/end_to_end.py`` prints t
 
 from __future__ import annotations
 
+import egocomp
 import numpy as np
 import pytest
-
-import egocomp
 from end_to_end import PAPER_TABLE_1, SCENES, run_scene
 
 PAIRS = 20

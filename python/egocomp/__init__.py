@@ -12,7 +12,7 @@ from .ellipse import Ellipse, fit_ellipse
 from .errors import EgocompError, InternalError
 from .features import dwt2
 from .motion import Motion, estimate_motion, estimate_sequence
-from .segmentation import SegmentedObject, Segmentation, segment
+from .segmentation import Segmentation, SegmentedObject, segment
 from .stabilizer import StabilizedFrame, Stabilizer
 from .sweep import fuzziness_curve, local_maxima
 

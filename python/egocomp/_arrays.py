@@ -41,6 +41,10 @@ def mask(value: object, name: str, shape: tuple[int, ...]) -> np.ndarray | None:
     return value
 
 
-def same_shape(a: np.ndarray, b: np.ndarray, what: str) -> None:
+def same_frames(a: np.ndarray, b: np.ndarray, what: str) -> None:
+    """Two depth frames of one sequence: the same shape, and the same dtype (a uint8 disparity
+    and a uint16 range frame do not measure the same thing)."""
     if a.shape != b.shape:
         raise ValueError(f"{what} must have the same shape, got {a.shape} and {b.shape}")
+    if a.dtype != b.dtype:
+        raise ValueError(f"{what} must have the same dtype, got {a.dtype} and {b.dtype}")

@@ -93,5 +93,9 @@ def fit_ellipse(
     points: npt.NDArray[np.float64],
 ) -> tuple[tuple[float, float], float, float, float] | None: ...
 def warp(
-    image: npt.NDArray[np.generic], matrix: npt.NDArray[np.float64], border: str, fill: float, interpolation: str
+    image: npt.NDArray[np.generic],
+    matrix: npt.NDArray[np.float64],
+    border: str,
+    fill: float,
+    interpolation: str,
 ) -> npt.NDArray[np.generic]: ...

@@ -22,9 +22,10 @@ class EstimatorConfig:
     """Every parameter of the paper's ego-motion estimator, with its default.
 
     The defaults follow the paper (noise removal, type-2 ultrafuzziness, α = 2, a linear LR
-    membership function, a 2-level Haar transform) with three measured departures, each documented at its field:
-    point sets per level rather than per subband (``point_sets``), median rather than type-2 fuzzy
-    rejection (``rejection``), and no rotation estimates from near-round fits (``max_axis_ratio``).
+    membership function, a 2-level Haar transform) with four measured departures, each documented
+    at its field: point sets per level rather than per subband (``point_sets``), no rotation
+    estimates from near-round fits (``max_axis_ratio``), rotation estimates from the fits' centres
+    too (``centre_rotations``), and median rather than type-2 fuzzy rejection (``rejection``).
     :meth:`paper` gives the paper as written. Where the paper is silent the default is the
     principled choice documented beside the field. Construction raises ``ValueError`` (or
     ``TypeError`` for a wrong type) naming the bad field.
@@ -163,9 +164,9 @@ class EstimatorConfig:
 
     @classmethod
     def paper(cls) -> EstimatorConfig:
-        """The paper as written: median noise removal, type-2 ultrafuzziness with α = 2, a linear LR membership function,
-        a 2-level Haar transform, one ellipse per (object, level, subband), every fit giving a
-        rotation, and type-2 fuzzy rejection."""
+        """The paper as written: median noise removal, type-2 ultrafuzziness with α = 2, a linear
+        LR membership function, a 2-level Haar transform, one ellipse per (object, level,
+        subband), every fit giving a rotation, and type-2 fuzzy rejection."""
         return cls(kind="type2", alpha=2.0, shape_left=1.0, shape_right=1.0, wavelet="haar",
                    level=2, point_sets="subband", max_axis_ratio=1.0, centre_rotations=False,
                    rejection="type2")

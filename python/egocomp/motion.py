@@ -126,18 +126,20 @@ def estimate_motion(prev_depth: np.ndarray, curr_depth: np.ndarray, *, config: E
     TypeError
         A frame or mask of the wrong type or dtype.
     ValueError
-        Frames or masks of different shapes, or frames smaller than ``2**config.level``.
+        Frames of different shapes or dtypes, masks of another shape, or frames smaller than
+        ``2**config.level``.
     """
     config = config or EstimatorConfig()
     prev = _arrays.depth(prev_depth, "prev_depth")
     curr = _arrays.depth(curr_depth, "curr_depth")
-    _arrays.same_shape(prev, curr, "prev_depth and curr_depth")
+    _arrays.same_frames(prev, curr, "prev_depth and curr_depth")
     pm = _arrays.mask(prev_mask, "prev_mask", prev.shape)
     cm = _arrays.mask(curr_mask, "curr_mask", curr.shape)
     return _motion(_core.estimate_motion(prev, curr, config._core_config(), pm, cm), prev.shape)
 
 
-def estimate_sequence(depth_frames: Sequence[np.ndarray], *, config: EstimatorConfig | None = None) -> list[Motion]:
+def estimate_sequence(depth_frames: Sequence[np.ndarray], *,
+                      config: EstimatorConfig | None = None) -> list[Motion]:
     """The N − 1 inter-frame motions of a sequence of depth frames.
 
     The pairs run in parallel (rayon, with the GIL released) when there are at least
@@ -158,7 +160,7 @@ def estimate_sequence(depth_frames: Sequence[np.ndarray], *, config: EstimatorCo
     config = config or EstimatorConfig()
     frames = [_arrays.depth(f, f"depth_frames[{k}]") for k, f in enumerate(depth_frames)]
     for k, f in enumerate(frames[1:], 1):
-        _arrays.same_shape(frames[0], f, f"depth_frames[0] and depth_frames[{k}]")
+        _arrays.same_frames(frames[0], f, f"depth_frames[0] and depth_frames[{k}]")
     if len(frames) < 2:
         return []
     shape = frames[0].shape

@@ -598,7 +598,8 @@ def estimate_motion(prev_depth: np.ndarray, curr_depth: np.ndarray, *,
                           if max(a.semi_minor / a.semi_major, b.semi_minor / b.semi_major)
                           <= config.max_axis_ratio])
     if config.centre_rotations:
-        rotations = np.concatenate([rotations, centre_rotations(pairs, config.min_baseline * math.hypot(w, h))])
+        baseline = config.min_baseline * math.hypot(w, h)
+        rotations = np.concatenate([rotations, centre_rotations(pairs, baseline)])
     if len(rotations) == 0:
         return _failed("every fit is too round to give an orientation", n_objects, len(pairs))
     theta = float(np.mean(rotations[reject(rotations, config)]))
