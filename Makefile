@@ -20,6 +20,7 @@ lint:
 test: install
 	cargo test
 	$(PYTHON) -m pytest
+	$(PYTHON) -m pytest benches -q  # each benchmark once, as a smoke test
 
 bench:
 	cargo bench

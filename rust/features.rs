@@ -598,17 +598,17 @@ pub fn subband_points(
 /// The point sets of one object (stage 2 applied to stage 3's output): the DWT of its mask, or of
 /// its levels masked to it, over its bounding box grown by `margin` (clipped to the frame).
 ///
-/// With `joint` false there is one set per (level, subband), 3·level in all, as in the paper; with
-/// `joint` true the three subbands of a level form one set (level sets in all), which turns with
-/// the object (a single subband selects edges by their orientation in the image, so its ellipse
-/// does not). A patch smaller than 2^level pixels in either direction gives empty sets.
+/// With `config.point_sets` `Subband` there is one set per (level, subband), 3·level in all, as in
+/// the paper; with `Level` the three subbands of a level form one set (level sets in all), which
+/// turns with the object (a single subband selects edges by their orientation in the image, so
+/// its ellipse does not). A patch smaller than 2^level pixels in either direction gives empty sets.
 pub fn object_point_sets(
     levels: &Array2<u8>,
     labels: &Array2<u32>,
     object: &crate::segmentation::Object,
     config: &crate::config::Config,
-    joint: bool,
 ) -> Vec<Vec<[f64; 2]>> {
+    let joint = config.point_sets == crate::config::PointSets::Level;
     let (h, w) = levels.dim();
     let [r0, c0, r1, c1] = object.bbox;
     let (r0, c0) = (

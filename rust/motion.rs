@@ -64,6 +64,18 @@ pub struct Frame {
     pub segmentation: Segmentation,
 }
 
+impl Frame {
+    /// Stage 4 on one of this frame's objects.
+    fn point_sets(&self, object: usize, config: &Config) -> Vec<Vec<[f64; 2]>> {
+        object_point_sets(
+            &self.levels.levels,
+            &self.segmentation.labels,
+            &self.segmentation.objects[object],
+            config,
+        )
+    }
+}
+
 fn sweep_of(config: &Config) -> Sweep {
     Sweep {
         kind: config.kind,
@@ -198,23 +210,9 @@ fn estimate_from(a: &Frame, b: &Frame, config: &Config) -> Motion {
             0,
         );
     }
-    let joint = config.point_sets == crate::config::PointSets::Level;
     let mut pairs: Vec<(Ellipse, Ellipse)> = Vec::new();
     for &(i, j) in &matches {
-        let sp = object_point_sets(
-            &a.levels.levels,
-            &a.segmentation.labels,
-            &a.segmentation.objects[i],
-            config,
-            joint,
-        );
-        let sc = object_point_sets(
-            &b.levels.levels,
-            &b.segmentation.labels,
-            &b.segmentation.objects[j],
-            config,
-            joint,
-        );
+        let (sp, sc) = (a.point_sets(i, config), b.point_sets(j, config));
         for (p, q) in sp.iter().zip(&sc) {
             if let (Some(e), Some(f)) = (fit_ellipse(p), fit_ellipse(q)) {
                 pairs.push((e, f));
