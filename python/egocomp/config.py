@@ -40,8 +40,13 @@ class EstimatorConfig:
         On by default: it removes the isolated pixels that resampling and sensor noise leave, which
         otherwise change objects' outlines from frame to frame.
     ground_removal : bool
-        Remove the ground plane before segmentation (the paper removes "ground") with a v-disparity
-        line fit: see :func:`egocomp.levels.to_levels`. Default off.
+        Remove the ground plane before segmentation (the paper removes "ground"). The ground is the
+        one surface whose nearness grows steadily towards the bottom of the frame, a sloping line
+        in the v-disparity image (a histogram of levels per row): a least-squares line through the
+        lower half's per-row modal levels, refitted twice without the rows off it, is the ground
+        if it slopes the right way and enough rows support it; pixels within ``ground_tolerance``
+        levels of it, from its first row down, become invalid. See ``rust/levels.rs`` and
+        :func:`egocomp.reference.ground_line`. Default off.
     ground_tolerance : float
         Levels within this distance of the fitted ground line are removed.
     kind : {"type2", "type1"}
