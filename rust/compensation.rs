@@ -151,9 +151,11 @@ fn warp_affine_with_threshold<T: Pixel>(
     let row_len = w * c;
     let mut data = vec![zero; h * row_len];
     if h.saturating_mul(w) >= parallel_threshold {
-        data.par_chunks_mut(row_len)
-            .enumerate()
-            .for_each(|(y, row)| sampler.fill_row(y, row));
+        crate::parallel::run(|| {
+            data.par_chunks_mut(row_len)
+                .enumerate()
+                .for_each(|(y, row)| sampler.fill_row(y, row));
+        });
     } else {
         data.chunks_mut(row_len)
             .enumerate()

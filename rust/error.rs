@@ -1,8 +1,7 @@
 //! The one error type of the core. Each variant carries the offending values so that the message
 //! says what was wrong; the Python boundary maps each variant to one exception type.
 
-/// Errors returned by the core. Bad arguments (`InvalidArgument`, `ShapeMismatch`, `TooSmall`)
-/// become `ValueError` in Python.
+/// Errors returned by the core. All are bad arguments and become `ValueError` in Python.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Error {
     /// An argument has a value outside its domain.
@@ -24,6 +23,13 @@ pub enum Error {
     TooSmall {
         level: usize,
         min: usize,
+        rows: usize,
+        cols: usize,
+    },
+    /// A frame with more pixels than the core accepts (refused before anything is allocated).
+    #[error("a frame may have at most {max} pixels, got {rows}×{cols}")]
+    TooLarge {
+        max: usize,
         rows: usize,
         cols: usize,
     },

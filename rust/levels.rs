@@ -67,23 +67,24 @@ impl Depth<'_> {
         Ok(valid)
     }
 
-    /// Nearness of every pixel: disparity as it is, range negated.
-    fn nearness(&self, kind: DepthKind) -> Array2<f64> {
+    /// Calls `f(nearness, is_valid_index)` for every pixel in row-major order, with nearness =
+    /// disparity as it is, or range negated (no copy of the frame is made).
+    fn for_each_nearness(&self, kind: DepthKind, mut f: impl FnMut(f64)) {
         let sign = if self.is_disparity(kind) { 1.0 } else { -1.0 };
         match self {
-            Depth::U8(a) => a.mapv(|v| sign * f64::from(v)),
-            Depth::U16(a) => a.mapv(|v| sign * f64::from(v)),
-            Depth::F32(a) => a.mapv(|v| sign * f64::from(v)),
-            Depth::F64(a) => a.mapv(|v| sign * v),
+            Depth::U8(a) => a.iter().for_each(|&v| f(sign * f64::from(v))),
+            Depth::U16(a) => a.iter().for_each(|&v| f(sign * f64::from(v))),
+            Depth::F32(a) => a.iter().for_each(|&v| f(sign * f64::from(v))),
+            Depth::F64(a) => a.iter().for_each(|&v| f(sign * v)),
         }
     }
 
     /// (min, max) nearness of the valid pixels, or `None` when no pixel is valid.
     pub fn nearness_range(&self, valid: &Array2<bool>, kind: DepthKind) -> Option<(f64, f64)> {
-        let near = self.nearness(kind);
         let mut range: Option<(f64, f64)> = None;
-        Zip::from(&near).and(valid).for_each(|&n, &ok| {
-            if ok {
+        let mut ok = valid.iter();
+        self.for_each_nearness(kind, |n| {
+            if ok.next() == Some(&true) {
                 range = Some(match range {
                     None => (n, n),
                     Some((lo, hi)) => (lo.min(n), hi.max(n)),
@@ -110,22 +111,19 @@ impl Depth<'_> {
             });
             return out;
         }
-        let mut out = Array2::zeros(valid.dim());
-        let Some((lo, hi)) = range else { return out };
-        if hi > lo {
-            let near = self.nearness(kind);
-            Zip::from(&mut out)
-                .and(&near)
-                .and(valid)
-                .for_each(|o, &n, &ok| {
-                    if ok {
-                        *o = ((n - lo) / (hi - lo) * 255.0 + 0.5)
-                            .floor()
-                            .clamp(0.0, 255.0) as u8;
-                    }
-                });
-        }
-        out
+        let (h, w) = valid.dim();
+        let Some((lo, hi)) = range.filter(|(lo, hi)| hi > lo) else {
+            return Array2::zeros((h, w));
+        };
+        let mut out = Vec::with_capacity(h * w);
+        let mut ok = valid.iter();
+        self.for_each_nearness(kind, |n| {
+            let level = ((n - lo) / (hi - lo) * 255.0 + 0.5)
+                .floor()
+                .clamp(0.0, 255.0) as u8;
+            out.push(if ok.next() == Some(&true) { level } else { 0 });
+        });
+        Array2::from_shape_vec((h, w), out).unwrap_or_else(|_| Array2::zeros((h, w)))
     }
 }
 

@@ -15,6 +15,7 @@ pub mod estimates;
 pub mod features;
 pub mod levels;
 pub mod motion;
+pub mod parallel;
 #[cfg(feature = "python")]
 mod python;
 pub mod rejection;

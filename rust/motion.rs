@@ -85,7 +85,22 @@ fn sweep_of(config: &Config) -> Sweep {
     }
 }
 
+/// The most pixels a frame may have: 2^27 (about 11585 × 11585). A pair takes about 40 bytes a pixel.
+pub const MAX_PIXELS: usize = 1 << 27;
+
+fn check_pixels(dim: (usize, usize)) -> Result<()> {
+    if dim.0.saturating_mul(dim.1) > MAX_PIXELS {
+        return Err(Error::TooLarge {
+            max: MAX_PIXELS,
+            rows: dim.0,
+            cols: dim.1,
+        });
+    }
+    Ok(())
+}
+
 fn check_size(dim: (usize, usize), config: &Config) -> Result<()> {
+    check_pixels(dim)?;
     let min = 1usize << config.level;
     if dim.0 < min || dim.1 < min {
         return Err(Error::TooSmall {
@@ -135,7 +150,7 @@ pub fn analyse(
 /// Segments a single frame over its own valid range (the Python `egocomp.segment`).
 ///
 /// # Errors
-/// An invalid configuration, a frame too small for the decomposition level, or a bad mask.
+/// An invalid configuration, a frame of more than [`MAX_PIXELS`] pixels, or a bad mask.
 pub fn segment_frame(
     depth: &Depth,
     mask: Option<ArrayView2<bool>>,
@@ -278,7 +293,7 @@ pub fn estimate_sequence(frames: &[Depth], config: &Config) -> Result<Vec<Motion
     let pairs = frames.len().saturating_sub(1);
     let one = |k: usize| estimate_motion(&frames[k], &frames[k + 1], None, None, config);
     if pairs >= config.parallel_threshold {
-        (0..pairs).into_par_iter().map(one).collect()
+        crate::parallel::run(|| (0..pairs).into_par_iter().map(one).collect())
     } else {
         (0..pairs).map(one).collect()
     }

@@ -33,11 +33,13 @@ create_exception!(
     "A bug in egocomp: a panic in the Rust core, caught at the boundary. Please report it."
 );
 
+/// Every core error is a bad argument, so `ValueError`; the match keeps that a decision per variant.
 fn to_py(e: Error) -> PyErr {
     match e {
-        Error::InvalidArgument { .. } | Error::ShapeMismatch { .. } | Error::TooSmall { .. } => {
-            PyValueError::new_err(e.to_string())
-        }
+        Error::InvalidArgument { .. }
+        | Error::ShapeMismatch { .. }
+        | Error::TooSmall { .. }
+        | Error::TooLarge { .. } => PyValueError::new_err(e.to_string()),
     }
 }
 
@@ -452,6 +454,16 @@ fn py_warp<'py>(
     }
 }
 
+/// A test hook: panics inside the boundary guard, so the tests can check that a panic in the core
+/// becomes `InternalError` and the interpreter lives on.
+#[pyfunction(name = "_panic_for_tests")]
+fn py_panic_for_tests(py: Python<'_>, message: &str) -> PyResult<()> {
+    let message = message.to_string();
+    guarded(py, "_panic_for_tests", move || -> () {
+        panic!("{message}")
+    })
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("EgocompError", m.py().get_type::<EgocompError>())?;
@@ -465,5 +477,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(py_wavedec2, m)?)?;
     m.add_function(wrap_pyfunction!(py_fit_ellipse, m)?)?;
     m.add_function(wrap_pyfunction!(py_warp, m)?)?;
+    m.add_function(wrap_pyfunction!(py_panic_for_tests, m)?)?;
     Ok(())
 }

@@ -48,32 +48,34 @@ const NEIGHBOURS: [(isize, isize); 8] = [
     (1, 1),
 ];
 
-/// Flood-fills the 8-connected component of `start` over the pixels for which `inside` holds,
-/// marking them in `seen` and returning them in visiting order.
+/// Flood-fills the 8-connected component of the raster index `start` over the pixels for which
+/// `inside(y, x)` holds and `mark` is still 0, setting `mark` to `id`; calls `visit(y, x)` on each
+/// pixel. `stack` is scratch space (raster indices; frames have fewer than 2^32 pixels).
 fn flood(
-    start: (usize, usize),
-    seen: &mut Array2<bool>,
+    start: usize,
+    id: u32,
+    mark: &mut Array2<u32>,
     inside: impl Fn(usize, usize) -> bool,
-    stack: &mut Vec<(usize, usize)>,
-) -> Vec<(usize, usize)> {
-    let (h, w) = seen.dim();
-    let mut pixels = Vec::new();
-    seen[start] = true;
+    stack: &mut Vec<u32>,
+    mut visit: impl FnMut(usize, usize),
+) {
+    let (h, w) = mark.dim();
+    mark[[start / w, start % w]] = id;
     stack.clear();
-    stack.push(start);
-    while let Some((y, x)) = stack.pop() {
-        pixels.push((y, x));
+    stack.push(start as u32);
+    while let Some(p) = stack.pop() {
+        let (y, x) = (p as usize / w, p as usize % w);
+        visit(y, x);
         for (dy, dx) in NEIGHBOURS {
             let (Some(yy), Some(xx)) = (y.checked_add_signed(dy), x.checked_add_signed(dx)) else {
                 continue;
             };
-            if yy < h && xx < w && !seen[[yy, xx]] && inside(yy, xx) {
-                seen[[yy, xx]] = true;
-                stack.push((yy, xx));
+            if yy < h && xx < w && mark[[yy, xx]] == 0 && inside(yy, xx) {
+                mark[[yy, xx]] = id;
+                stack.push((yy * w + xx) as u32);
             }
         }
     }
-    pixels
 }
 
 /// Pixels that touch what the camera did not see: the frame's edge, or an invalid pixel
@@ -81,31 +83,41 @@ fn flood(
 /// such a pixel is cut by the field of view, so its shape is not rigid from frame to frame.
 pub fn unseen_margin(valid: &Array2<bool>) -> Array2<bool> {
     let (h, w) = valid.dim();
-    let mut surround = Array2::from_elem((h, w), false);
+    let mut surround = Array2::<u32>::zeros((h, w));
     let mut stack = Vec::new();
     for y in 0..h {
         for x in 0..w {
             let edge = y == 0 || x == 0 || y + 1 == h || x + 1 == w;
-            if edge && !valid[[y, x]] && !surround[[y, x]] {
-                flood((y, x), &mut surround, |yy, xx| !valid[[yy, xx]], &mut stack);
+            if edge && !valid[[y, x]] && surround[[y, x]] == 0 {
+                flood(
+                    y * w + x,
+                    1,
+                    &mut surround,
+                    |yy, xx| !valid[[yy, xx]],
+                    &mut stack,
+                    |_, _| {},
+                );
             }
         }
     }
-    let mut near = Array2::from_elem((h, w), false);
-    for y in 0..h {
-        for x in 0..w {
-            near[[y, x]] = y == 0
-                || x == 0
-                || y + 1 == h
-                || x + 1 == w
-                || (y - 1..=y + 1).any(|yy| (x - 1..=x + 1).any(|xx| surround[[yy, xx]]));
-        }
-    }
-    near
+    Array2::from_shape_fn((h, w), |(y, x)| {
+        y == 0
+            || x == 0
+            || y + 1 == h
+            || x + 1 == w
+            || (y - 1..=y + 1).any(|yy| (x - 1..=x + 1).any(|xx| surround[[yy, xx]] != 0))
+    })
 }
 
-/// A connected component of one band: (band, raster index of its first pixel, its pixels).
-type Component = (usize, usize, Vec<(usize, usize)>);
+/// What one flood fill learns about its component.
+struct Component {
+    band: usize,
+    first: usize,
+    area: usize,
+    sums: [u64; 3],
+    bbox: [usize; 4],
+    complete: bool,
+}
 
 /// Segments one frame's levels with the given thresholds.
 ///
@@ -117,61 +129,79 @@ pub fn segment(
     min_area: usize,
 ) -> Segmentation {
     let (h, w) = levels.dim();
+    // Bands fit in u16: there are at most L − 2 thresholds.
     let band = Array2::from_shape_fn((h, w), |(y, x)| {
         if valid[[y, x]] {
-            band_of(levels[[y, x]], thresholds)
+            band_of(levels[[y, x]], thresholds) as u16
         } else {
             0
         }
     });
     let margin = unseen_margin(valid);
-    let mut seen = Array2::from_elem((h, w), false);
+    // Component ids from 1, in order of their first pixel; 0 = not yet reached (or background).
+    let mut component = Array2::<u32>::zeros((h, w));
     let mut stack = Vec::new();
     let mut found: Vec<Component> = Vec::new();
     for y in 0..h {
         for x in 0..w {
             let b = band[[y, x]];
-            if b == 0 || seen[[y, x]] {
+            if b == 0 || component[[y, x]] != 0 {
                 continue;
             }
-            let pixels = flood((y, x), &mut seen, |yy, xx| band[[yy, xx]] == b, &mut stack);
-            if pixels.len() >= min_area {
-                found.push((b, y * w + x, pixels));
-            }
+            let mut c = Component {
+                band: usize::from(b),
+                first: y * w + x,
+                area: 0,
+                sums: [0; 3],
+                bbox: [usize::MAX, usize::MAX, 0, 0],
+                complete: true,
+            };
+            let id = found.len() as u32 + 1;
+            flood(
+                y * w + x,
+                id,
+                &mut component,
+                |yy, xx| band[[yy, xx]] == b,
+                &mut stack,
+                |py, px| {
+                    c.area += 1;
+                    c.sums[0] += px as u64;
+                    c.sums[1] += py as u64;
+                    c.sums[2] += u64::from(levels[[py, px]]);
+                    c.bbox = [
+                        c.bbox[0].min(py),
+                        c.bbox[1].min(px),
+                        c.bbox[2].max(py + 1),
+                        c.bbox[3].max(px + 1),
+                    ];
+                    c.complete &= !margin[[py, px]];
+                },
+            );
+            found.push(c);
         }
     }
-    found.sort_by_key(|&(b, first, _)| (b, first));
-    let mut labels = Array2::zeros((h, w));
-    let objects = found
-        .into_iter()
-        .enumerate()
-        .map(|(k, (b, _, pixels))| {
-            let label = k as u32 + 1;
-            let (mut sx, mut sy, mut sl) = (0u64, 0u64, 0u64);
-            let mut bbox = [usize::MAX, usize::MAX, 0, 0];
-            let mut complete = true;
-            for &(y, x) in &pixels {
-                labels[[y, x]] = label;
-                sx += x as u64;
-                sy += y as u64;
-                sl += u64::from(levels[[y, x]]);
-                bbox = [
-                    bbox[0].min(y),
-                    bbox[1].min(x),
-                    bbox[2].max(y + 1),
-                    bbox[3].max(x + 1),
-                ];
-                complete &= !margin[[y, x]];
-            }
-            let area = pixels.len();
+    let mut kept: Vec<usize> = (0..found.len())
+        .filter(|&k| found[k].area >= min_area)
+        .collect();
+    kept.sort_by_key(|&k| (found[k].band, found[k].first));
+    let mut label_of = vec![0u32; found.len() + 1];
+    for (n, &k) in kept.iter().enumerate() {
+        label_of[k + 1] = n as u32 + 1;
+    }
+    let labels = component.mapv(|id| label_of[id as usize]);
+    let objects = kept
+        .iter()
+        .map(|&k| {
+            let c = &found[k];
+            let area = c.area as f64;
             Object {
-                label,
-                band: b,
-                area,
-                centroid: [sx as f64 / area as f64, sy as f64 / area as f64],
-                mean_level: sl as f64 / area as f64,
-                bbox,
-                complete,
+                label: label_of[k + 1],
+                band: c.band,
+                area: c.area,
+                centroid: [c.sums[0] as f64 / area, c.sums[1] as f64 / area],
+                mean_level: c.sums[2] as f64 / area,
+                bbox: c.bbox,
+                complete: c.complete,
             }
         })
         .collect();
@@ -244,5 +274,79 @@ mod tests {
         let l = Array2::from_elem((5, 5), 200u8);
         let v = Array2::from_elem((5, 5), false);
         assert!(segment(&l, &v, &[50], 1).objects.is_empty());
+    }
+
+    // ---------------------------------------------------------------- property tests
+
+    mod proptests {
+        use super::*;
+        use proptest::prelude::*;
+
+        /// A frame of up to 24 × 24 pixels whose levels take a few values, with random validity,
+        /// and ascending thresholds drawn from a few values.
+        fn frame() -> impl Strategy<Value = (Array2<u8>, Array2<bool>, Vec<usize>)> {
+            (0usize..=24, 0usize..=24).prop_flat_map(|(h, w)| {
+                let n = h * w;
+                (
+                    prop::collection::vec(prop::sample::select(vec![0u8, 20, 60, 61, 130, 255]), n)
+                        .prop_map(move |v| Array2::from_shape_vec((h, w), v).unwrap()),
+                    prop::collection::vec(prop::bool::weighted(0.85), n)
+                        .prop_map(move |v| Array2::from_shape_vec((h, w), v).unwrap()),
+                    prop::sample::subsequence(vec![0usize, 20, 60, 100, 200], 0..=5),
+                )
+            })
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(64))]
+
+            #[test]
+            fn objects_describe_their_labelled_pixels(
+                (levels, valid, thresholds) in frame(),
+                min_area in 0usize..6,
+            ) {
+                let s = segment(&levels, &valid, &thresholds, min_area);
+                let (h, w) = levels.dim();
+                prop_assert_eq!(s.labels.dim(), (h, w));
+                for ((y, x), &l) in s.labels.indexed_iter() {
+                    prop_assert!(l as usize <= s.objects.len(), "label {} at ({}, {})", l, y, x);
+                    prop_assert!(l == 0 || valid[[y, x]], "invalid ({}, {}) has label {}", y, x, l);
+                }
+                let mut previous: Option<(usize, usize)> = None;
+                for (k, o) in s.objects.iter().enumerate() {
+                    prop_assert_eq!(o.label as usize, k + 1);
+                    let pixels: Vec<(usize, usize)> = s
+                        .labels
+                        .indexed_iter()
+                        .filter(|&(_, &l)| l == o.label)
+                        .map(|(p, _)| p)
+                        .collect();
+                    prop_assert_eq!(o.area, pixels.len(), "object {}", o.label);
+                    prop_assert!(o.area >= min_area && o.area >= 1);
+                    let tight = [
+                        pixels.iter().map(|p| p.0).min().unwrap(),
+                        pixels.iter().map(|p| p.1).min().unwrap(),
+                        pixels.iter().map(|p| p.0).max().unwrap() + 1,
+                        pixels.iter().map(|p| p.1).max().unwrap() + 1,
+                    ];
+                    prop_assert_eq!(o.bbox, tight, "object {}", o.label);
+                    let n = pixels.len() as f64;
+                    let sx: usize = pixels.iter().map(|p| p.1).sum();
+                    let sy: usize = pixels.iter().map(|p| p.0).sum();
+                    let sl: u64 = pixels.iter().map(|&p| u64::from(levels[p])).sum();
+                    prop_assert_eq!(o.centroid, [sx as f64 / n, sy as f64 / n]);
+                    prop_assert_eq!(o.mean_level, sl as f64 / n);
+                    for &p in &pixels {
+                        prop_assert_eq!(band_of(levels[p], &thresholds), o.band);
+                    }
+                    prop_assert!(o.band >= 1);
+                    let first = pixels.iter().map(|&(y, x)| y * w + x).min().unwrap();
+                    if let Some(prev) = previous {
+                        prop_assert!(prev < (o.band, first), "{:?} then {:?}", prev, (o.band, first));
+                    }
+                    previous = Some((o.band, first));
+                }
+            }
+        }
     }
 }

@@ -139,10 +139,21 @@ def test_not_2d_is_a_value_error(shape):
         egocomp.estimate_motion(np.zeros(shape, np.uint8), np.zeros(shape, np.uint8))
 
 
-@pytest.mark.parametrize("dtype", (np.complex128, object, np.int32, np.int8, np.bool_, np.uint32))
+@pytest.mark.parametrize("dtype", (np.complex128, object, np.bool_, "U3", "datetime64[s]"))
 def test_unsupported_dtype_is_a_type_error(dtype):
     with pytest.raises(TypeError, match="dtype"):
         egocomp.estimate_motion(FRAME.astype(dtype), FRAME.astype(dtype))
+
+
+@pytest.mark.parametrize("dtype", (np.int8, np.int16, np.int32, np.int64, np.uint32, np.uint64))
+def test_other_integers_are_range_with_zero_invalid(dtype):
+    # Documented conversion: float64 range, 0 → NaN; so the result equals that float64 frame's.
+    prev = np.random.default_rng(0).integers(0, 100, (40, 50)).astype(dtype)
+    curr = np.roll(prev, 3, axis=1)
+    as_float = [np.where(f == 0, np.nan, f.astype(np.float64)) for f in (prev, curr)]
+    assert egocomp.estimate_motion(prev, curr) == egocomp.estimate_motion(*as_float)
+    seg = egocomp.segment(prev)
+    assert not seg.valid[prev == 0].any() and seg.valid[prev != 0].all()
 
 
 def test_empty_frame_is_a_value_error():
@@ -254,7 +265,7 @@ def test_estimate_sequence_edge_cases(disparity):
     with pytest.raises(ValueError, match=r"depth_frames\[2\]"):
         egocomp.estimate_sequence([d, d, d[:-1]])
     with pytest.raises(TypeError, match=r"depth_frames\[1\]"):
-        egocomp.estimate_sequence([d, d.astype(np.int32)])
+        egocomp.estimate_sequence([d, d.astype(np.complex64)])
 
 
 def test_estimate_sequence_with_a_bad_frame_in_the_middle(disparity):

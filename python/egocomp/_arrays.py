@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 DEPTH_DTYPES = (np.uint8, np.uint16, np.float32, np.float64)
+MAX_PIXELS = 1 << 27  # as the core's motion::MAX_PIXELS: a pair takes about 40 bytes a pixel
 
 
 def _native(a: np.ndarray) -> np.ndarray:
@@ -13,19 +14,31 @@ def _native(a: np.ndarray) -> np.ndarray:
 
 
 def depth(value: object, name: str) -> np.ndarray:
-    """A depth frame: a 2-D uint8, uint16, float32 or float64 array (float16 is widened to
-    float32, exactly). Any memory layout or byte order is accepted."""
+    """A depth frame: a 2-D array of one of the dtypes the core reads.
+
+    uint8, uint16, float32 and float64 pass as they are (in native byte order; any memory layout).
+    float16 is widened to float32, exactly. The other integer dtypes (int8 … int64, uint32,
+    uint64) are range, as uint16 is: they become float64 with 0 → NaN, so that 0 stays invalid
+    (values beyond 2**53 round). bool, complex, object and every other dtype raise TypeError.
+    """
     if not isinstance(value, np.ndarray):
         raise TypeError(f"{name} must be a numpy.ndarray, got {type(value).__name__}")
     a = value
-    if a.dtype == np.float16:
-        a = a.astype(np.float32)
-    if a.dtype.type not in DEPTH_DTYPES:
-        raise TypeError(f"{name} must have dtype uint8, uint16, float32 or float64, got {a.dtype}")
     if a.ndim != 2:
         raise ValueError(f"{name} must be 2-D (H, W), got shape {a.shape}")
     if a.size == 0:
         raise ValueError(f"{name} must not be empty, got shape {a.shape}")
+    if a.size > MAX_PIXELS:
+        raise ValueError(f"{name} may have at most {MAX_PIXELS} pixels, got shape {a.shape}")
+    if a.dtype == np.float16:
+        return a.astype(np.float32)
+    if a.dtype.kind in "iu" and a.dtype.type not in DEPTH_DTYPES:
+        out = a.astype(np.float64)
+        out[a == 0] = np.nan
+        return out
+    if a.dtype.type not in DEPTH_DTYPES:
+        raise TypeError(f"{name} must have a real integer or float dtype (uint8, uint16, float32 or "
+                        f"float64 as they are), got {a.dtype}")
     return _native(a)
 
 

@@ -17,6 +17,7 @@ __all__ = [
     "segment",
     "warp",
     "wavedec2",
+    "_panic_for_tests",
 ]
 
 class EgocompError(Exception): ...
@@ -99,3 +100,4 @@ def warp(
     fill: float,
     interpolation: str,
 ) -> npt.NDArray[np.generic]: ...
+def _panic_for_tests(message: str) -> None: ...

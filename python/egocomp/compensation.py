@@ -46,6 +46,13 @@ def compensate(image: np.ndarray, motion: Motion, *, border: str = "constant", f
         raise TypeError(f"image must have dtype uint8, uint16, float32 or float64, got {image.dtype}")
     if image.ndim not in (2, 3):
         raise ValueError(f"image must have shape (H, W) or (H, W, C), got {image.shape}")
+    if not all(np.isfinite((motion.rotation_deg, motion.tx, motion.ty))):
+        raise ValueError(f"motion must be finite, got rotation_deg={motion.rotation_deg}, "
+                         f"tx={motion.tx}, ty={motion.ty}")
+    if isinstance(fill, bool) or not isinstance(fill, (int, float, np.integer, np.floating)):
+        raise TypeError(f"fill must be a real number, got {type(fill).__name__}")
+    if image.size == 0:
+        raise ValueError(f"image must not be empty, got shape {image.shape}")
     if motion.shape not in ((0, 0), image.shape[:2]):
         raise ValueError(f"motion is for frames of shape {motion.shape}, image has {image.shape[:2]}")
     if border not in ("constant", "replicate", "reflect"):
