@@ -1257,4 +1257,160 @@ mod tests {
             }
         }
     }
+
+    // ---------------------------------------------------------------- property tests
+
+    mod proptests {
+        use super::*;
+        use proptest::prelude::*;
+
+        /// Test-only inverse of one periodization analysis step of an even-length signal: the
+        /// transpose of `out[o] = Σ_j f[j]·x[(2o + F/2 − j) mod N]`, which for an orthogonal
+        /// wavelet is its inverse.
+        fn idwt1_periodization(a: &[f64], d: &[f64], w: Wavelet) -> Vec<f64> {
+            let (lo, hi) = (w.dec_lo(), w.dec_hi());
+            let n = 2 * a.len();
+            let mut x = vec![0.0; n];
+            for (o, (&ao, &d_o)) in a.iter().zip(d).enumerate() {
+                for (j, (&fl, &fh)) in lo.iter().zip(hi).enumerate() {
+                    let k = (2 * o as isize + (lo.len() / 2) as isize - j as isize)
+                        .rem_euclid(n as isize) as usize;
+                    x[k] += fl * ao + fh * d_o;
+                }
+            }
+            x
+        }
+
+        /// Inverse of `dwt2(·, w, Mode::Periodization)` for even sizes: undoes the axis-1 step
+        /// (aa, ad → low0; da, dd → high0), then the axis-0 step (low0, high0 → image).
+        fn idwt2_periodization(ca: &Array2<f64>, det: &Subbands, w: Wavelet) -> Array2<f64> {
+            let (half_rows, half_cols) = ca.dim();
+            let axis1 = |a: &Array2<f64>, d: &Array2<f64>| {
+                let mut out = Array2::<f64>::zeros((half_rows, 2 * half_cols));
+                for r in 0..half_rows {
+                    let ar: Vec<f64> = a.row(r).to_vec();
+                    let dr: Vec<f64> = d.row(r).to_vec();
+                    for (c, v) in idwt1_periodization(&ar, &dr, w).into_iter().enumerate() {
+                        out[[r, c]] = v;
+                    }
+                }
+                out
+            };
+            // horizontal = high-pass along axis 0 / low-pass along axis 1 ('da'), vertical = 'ad'
+            let low0 = axis1(ca, &det.vertical);
+            let high0 = axis1(&det.horizontal, &det.diagonal);
+            let mut out = Array2::<f64>::zeros((2 * half_rows, 2 * half_cols));
+            for c in 0..2 * half_cols {
+                let lc: Vec<f64> = low0.column(c).to_vec();
+                let hc: Vec<f64> = high0.column(c).to_vec();
+                for (r, v) in idwt1_periodization(&lc, &hc, w).into_iter().enumerate() {
+                    out[[r, c]] = v;
+                }
+            }
+            out
+        }
+
+        fn wavelet() -> impl Strategy<Value = Wavelet> {
+            prop::sample::select(WAVELETS.to_vec())
+        }
+
+        fn mode() -> impl Strategy<Value = Mode> {
+            prop::sample::select(MODES.to_vec())
+        }
+
+        /// An image of `rows × cols` values from `values`.
+        fn image_of(
+            rows: impl Strategy<Value = usize>,
+            cols: impl Strategy<Value = usize>,
+            values: impl Strategy<Value = f64> + Clone,
+        ) -> impl Strategy<Value = Array2<f64>> {
+            (rows, cols).prop_flat_map(move |(r, c)| {
+                prop::collection::vec(values.clone(), r * c)
+                    .prop_map(move |v| Array2::from_shape_vec((r, c), v).unwrap())
+            })
+        }
+
+        /// Random even-sized images, sides 2..=24, values in −1e3..1e3.
+        fn even_image() -> impl Strategy<Value = Array2<f64>> {
+            image_of(
+                (1usize..=12).prop_map(|k| 2 * k),
+                (1usize..=12).prop_map(|k| 2 * k),
+                -1e3..1e3f64,
+            )
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(64))]
+
+            #[test]
+            fn periodization_dwt2_round_trips(img in even_image(), w in wavelet()) {
+                let (ca, det) = dwt2(img.view(), w, Mode::Periodization);
+                let back = idwt2_periodization(&ca, &det, w);
+                prop_assert_eq!(back.dim(), img.dim());
+                let err = max_diff(&back, &img);
+                prop_assert!(err <= 1e-9, "{:?} {:?}: max error {:e}", w, img.dim(), err);
+            }
+
+            #[test]
+            fn periodization_dwt2_preserves_energy(img in even_image(), w in wavelet()) {
+                let (ca, det) = dwt2(img.view(), w, Mode::Periodization);
+                let sq = |a: &Array2<f64>| a.iter().map(|v| v * v).sum::<f64>();
+                let before = sq(&img);
+                let after =
+                    sq(&ca) + sq(&det.horizontal) + sq(&det.vertical) + sq(&det.diagonal);
+                prop_assert!(
+                    (before - after).abs() <= 1e-12 * before.max(1.0),
+                    "{:?} {:?}: Σx² = {} but Σc² = {}", w, img.dim(), before, after
+                );
+            }
+
+            #[test]
+            fn origin_shifts_points_by_exactly_the_origin(
+                (level, img) in (1usize..=3).prop_flat_map(|level| {
+                    let min = 1usize << level;
+                    (Just(level), image_of(min..=20, min..=20, -10.0..10.0f64))
+                }),
+                w in wavelet(),
+                mode in mode(),
+                thr in 0.0..1.0f64,
+                origin in (0usize..1000, 0usize..1000),
+            ) {
+                let dec = wavedec2(img.view(), w, level, mode).unwrap();
+                let at0 = subband_points(&dec, w, mode, thr, (0, 0));
+                let at = subband_points(&dec, w, mode, thr, origin);
+                prop_assert_eq!(at0.len(), at.len());
+                let (r, c) = (origin.0 as f64, origin.1 as f64);
+                for (a, b) in at0.iter().zip(&at) {
+                    prop_assert_eq!((a.level, a.subband), (b.level, b.subband));
+                    let shifted: Vec<[f64; 2]> =
+                        a.points.iter().map(|p| [p[0] + c, p[1] + r]).collect();
+                    prop_assert_eq!(&shifted, &b.points);
+                }
+            }
+
+            #[test]
+            fn wavedec2_never_panics_on_small_shapes(
+                img in image_of(0usize..12, 0usize..12, any::<f64>()),
+                level in 0usize..=4,
+                w in wavelet(),
+                mode in mode(),
+            ) {
+                let (rows, cols) = img.dim();
+                let min = 1usize << level;
+                match wavedec2(img.view(), w, level, mode) {
+                    Ok(dec) => {
+                        prop_assert!(level >= 1 && rows >= min && cols >= min);
+                        prop_assert_eq!(dec.details.len(), level);
+                    }
+                    Err(Error::InvalidArgument { name: "level", .. }) => {
+                        prop_assert_eq!(level, 0)
+                    }
+                    Err(e) => prop_assert_eq!(
+                        e,
+                        Error::TooSmall { level, min, rows, cols }
+                    ),
+                }
+            }
+        }
+    }
 }

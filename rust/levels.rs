@@ -341,4 +341,142 @@ mod tests {
         let v = Array2::from_elem((32, 32), true);
         assert_eq!(ground_line(&l, &v, 2.0), None);
     }
+
+    // ---------------------------------------------------------------- property tests
+
+    mod proptests {
+        use super::*;
+        use proptest::prelude::*;
+
+        /// An owned depth frame of any dtype.
+        #[derive(Clone, Debug)]
+        enum Frame {
+            U8(Array2<u8>),
+            U16(Array2<u16>),
+            F32(Array2<f32>),
+            F64(Array2<f64>),
+        }
+
+        impl Frame {
+            fn depth(&self) -> Depth<'_> {
+                match self {
+                    Frame::U8(a) => Depth::U8(a.view()),
+                    Frame::U16(a) => Depth::U16(a.view()),
+                    Frame::F32(a) => Depth::F32(a.view()),
+                    Frame::F64(a) => Depth::F64(a.view()),
+                }
+            }
+        }
+
+        /// A `rows × cols` array of `values`, with `rows, cols` in 0..=12.
+        fn array_of<T: std::fmt::Debug>(
+            values: impl Strategy<Value = T> + Clone,
+        ) -> impl Strategy<Value = Array2<T>> {
+            (0usize..=12, 0usize..=12).prop_flat_map(move |(h, w)| {
+                prop::collection::vec(values.clone(), h * w)
+                    .prop_map(move |v| Array2::from_shape_vec((h, w), v).unwrap())
+            })
+        }
+
+        /// uint16 range values: some invalid zeros, clusters of small values, anything.
+        fn u16_value() -> impl Strategy<Value = u16> + Clone {
+            prop_oneof![1 => Just(0u16), 3 => 1u16..40, 2 => any::<u16>()]
+        }
+
+        fn frame() -> impl Strategy<Value = Frame> {
+            prop_oneof![
+                array_of(any::<u8>()).prop_map(Frame::U8),
+                array_of(u16_value()).prop_map(Frame::U16),
+                array_of(any::<f32>()).prop_map(Frame::F32),
+                array_of(prop_oneof![3 => -1e4..1e4f64, 1 => any::<f64>()]).prop_map(Frame::F64),
+            ]
+        }
+
+        fn kind() -> impl Strategy<Value = DepthKind> {
+            prop::sample::select(vec![
+                DepthKind::Auto,
+                DepthKind::Disparity,
+                DepthKind::Range,
+            ])
+        }
+
+        /// A random mask of shape `dim` (or none).
+        fn mask(dim: (usize, usize)) -> impl Strategy<Value = Option<Array2<bool>>> {
+            prop::option::of(
+                prop::collection::vec(prop::bool::weighted(0.8), dim.0 * dim.1)
+                    .prop_map(move |v| Array2::from_shape_vec(dim, v).unwrap()),
+            )
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(64))]
+
+            #[test]
+            fn levels_are_zero_wherever_invalid(
+                (frame, mask) in frame().prop_flat_map(|f| {
+                    let dim = f.depth().dim();
+                    (Just(f), mask(dim))
+                }),
+                kind in kind(),
+                other_range in prop::option::of((any::<f64>(), any::<f64>())),
+                use_own_range in any::<bool>(),
+            ) {
+                let depth = frame.depth();
+                let valid = depth.valid(mask.as_ref().map(|m| m.view())).unwrap();
+                let range = if use_own_range {
+                    depth.nearness_range(&valid, kind)
+                } else {
+                    other_range
+                };
+                let levels = depth.to_levels(&valid, kind, range);
+                prop_assert_eq!(levels.dim(), valid.dim());
+                for (&l, &ok) in levels.iter().zip(&valid) {
+                    prop_assert!(ok || l == 0, "invalid pixel at level {}", l);
+                }
+            }
+
+            #[test]
+            fn uint16_range_levels_run_from_nearest_255_to_farthest_0(
+                (range_frame, mask) in array_of(u16_value()).prop_flat_map(|a| {
+                    let dim = a.dim();
+                    (Just(a), mask(dim))
+                }),
+                kind in prop::sample::select(vec![DepthKind::Auto, DepthKind::Range]),
+            ) {
+                let depth = Depth::U16(range_frame.view());
+                let valid = depth.valid(mask.as_ref().map(|m| m.view())).unwrap();
+                let range = depth.nearness_range(&valid, kind);
+                let levels = depth.to_levels(&valid, kind, range);
+                let pixels: Vec<(u16, u8)> = range_frame
+                    .iter()
+                    .zip(&levels)
+                    .zip(&valid)
+                    .filter(|&(_, &ok)| ok)
+                    .map(|((&d, &l), _)| (d, l))
+                    .collect();
+                let nearest = pixels.iter().map(|p| p.0).min();
+                let farthest = pixels.iter().map(|p| p.0).max();
+                if let (Some(near), Some(far)) = (nearest, farthest) {
+                    if near != far {
+                        for &(d, l) in &pixels {
+                            if d == near {
+                                prop_assert_eq!(l, 255, "nearest {} mm", d);
+                            }
+                            if d == far {
+                                prop_assert_eq!(l, 0, "farthest {} mm", d);
+                            }
+                        }
+                    }
+                }
+                for &(d, l) in &pixels {
+                    for &(e, m) in &pixels {
+                        prop_assert!(
+                            d <= e || l <= m,
+                            "{} mm at level {} but {} mm at level {}", d, l, e, m
+                        );
+                    }
+                }
+            }
+        }
+    }
 }

@@ -128,4 +128,119 @@ mod tests {
             vec![true; 3]
         );
     }
+
+    // ---------------------------------------------------------------- property tests
+
+    mod proptests {
+        use super::*;
+        use proptest::prelude::*;
+
+        const METHODS: [Rejection; 4] = [
+            Rejection::Type2,
+            Rejection::Type1,
+            Rejection::Median,
+            Rejection::None,
+        ];
+
+        fn sweep() -> impl Strategy<Value = Sweep> {
+            (
+                (1.0..=5.0f64).prop_filter("alpha > 1", |&a| a > 1.0),
+                (0.2..=4.0f64).prop_filter("shape > 0.2", |&s| s > 0.2),
+                (0.2..=4.0f64).prop_filter("shape > 0.2", |&s| s > 0.2),
+            )
+                .prop_map(|(alpha, shape_left, shape_right)| Sweep {
+                    kind: FuzzyKind::Type2,
+                    alpha,
+                    shape_left,
+                    shape_right,
+                })
+        }
+
+        /// Any finite value: mostly moderate, sometimes of any magnitude.
+        fn finite() -> impl Strategy<Value = f64> {
+            prop_oneof![
+                4 => -1e3..1e3f64,
+                1 => prop::num::f64::NORMAL | prop::num::f64::SUBNORMAL | prop::num::f64::ZERO,
+            ]
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(64))]
+
+            #[test]
+            fn mask_has_the_values_length_and_keeps_something(
+                values in prop::collection::vec(finite(), 0..40),
+                method in prop::sample::select(METHODS.to_vec()),
+                s in sweep(),
+                bins in prop_oneof![Just(256usize), 3usize..300],
+            ) {
+                let keep = reject(&values, method, &s, bins);
+                prop_assert_eq!(keep.len(), values.len());
+                if !values.is_empty() {
+                    prop_assert!(keep.iter().any(|&k| k), "{:?} kept nothing", method);
+                }
+                if method == Rejection::None {
+                    prop_assert!(keep.iter().all(|&k| k));
+                }
+            }
+
+            /// Integer-valued inputs and shifts only: with real-valued ones the property fails.
+            /// Type1/Type2 bin `(v − lo)/(hi − lo)`, and `(v + c) − (lo + c)` is not `v − lo` in
+            /// floating point, so a value on a bin edge changes bins (e.g. integers 0..=254 with
+            /// min 0 and max 254, shifted by 905.0051229867096). Median's tolerance
+            /// `1e-12 · max(|median|, 1)` grows with the shift (see
+            /// `median_mask_is_invariant_to_a_real_shift`, ignored). With these integers every
+            /// difference is exact, and Median's tolerance (at most 1e-12 · 1e6) is far smaller
+            /// than the least gap, 5e-5, between a |v − median| (a multiple of 0.5) and a limit
+            /// 3 · 1.4826 · MAD (the MAD a multiple of 0.25, below 2500).
+            #[test]
+            fn kept_set_is_invariant_to_an_integer_shift(
+                values in prop::collection::vec(
+                    // a cluster and outliers, so that every method rejects something
+                    prop_oneof![4 => -20i32..=20, 1 => -1000i32..=1000].prop_map(f64::from),
+                    0..40,
+                ),
+                shift in (-1_000_000i32..=1_000_000).prop_map(f64::from),
+                method in prop::sample::select(METHODS.to_vec()),
+                s in sweep(),
+            ) {
+                let shifted: Vec<f64> = values.iter().map(|v| v + shift).collect();
+                prop_assert_eq!(
+                    reject(&values, method, &s, 256),
+                    reject(&shifted, method, &s, 256),
+                    "{:?} shifted by {}", method, shift
+                );
+            }
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(64))]
+
+            /// FAILS on the current code (kept as a record, run with `--ignored`): minimal input
+            /// `values = [0.0, 1e-10, 0.0]`, `shift = 158.5662610871466`. The median is 0 and the
+            /// MAD 0, so the limit is the tolerance 1e-12 and 1e-10 is rejected; shifted, the
+            /// tolerance is 1e-12 · 158.6 ≈ 1.6e-10 and 1e-10 is kept.
+            #[test]
+            #[ignore = "fails: Median's tolerance scales with |median|, so a shift changes it"]
+            fn median_mask_is_invariant_to_a_real_shift(
+                values in prop::collection::vec(
+                    prop_oneof![
+                        4 => Just(0.0),
+                        2 => Just(1e-10),
+                        1 => prop::sample::select(vec![0.1, 0.2, 0.7, 1.3]),
+                    ],
+                    0..12,
+                ),
+                shift in -1e3..1e3f64,
+                s in sweep(),
+            ) {
+                let shifted: Vec<f64> = values.iter().map(|v| v + shift).collect();
+                prop_assert_eq!(
+                    reject(&values, Rejection::Median, &s, 256),
+                    reject(&shifted, Rejection::Median, &s, 256),
+                    "shifted by {}", shift
+                );
+            }
+        }
+    }
 }

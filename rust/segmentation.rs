@@ -342,7 +342,8 @@ mod tests {
                     prop_assert!(o.band >= 1);
                     let first = pixels.iter().map(|&(y, x)| y * w + x).min().unwrap();
                     if let Some(prev) = previous {
-                        prop_assert!(prev < (o.band, first), "{:?} then {:?}", prev, (o.band, first));
+                        let this = (o.band, first);
+                        prop_assert!(prev < this, "{:?} then {:?}", prev, this);
                     }
                     previous = Some((o.band, first));
                 }

@@ -221,4 +221,144 @@ mod tests {
             );
         }
     }
+
+    // ---------------------------------------------------------------- property tests
+
+    mod proptests {
+        use super::*;
+        use proptest::prelude::*;
+
+        /// A sparse histogram of 0..=64 bins (many empty bins, so g_min and g_max vary).
+        fn histogram() -> impl Strategy<Value = Vec<u64>> {
+            prop::collection::vec(prop_oneof![3 => Just(0u64), 2 => 1u64..1000], 0..=64)
+        }
+
+        fn sweep() -> impl Strategy<Value = Sweep> {
+            (
+                prop::sample::select(vec![FuzzyKind::Type1, FuzzyKind::Type2]),
+                (1.0..=5.0f64).prop_filter("alpha > 1", |&a| a > 1.0),
+                (0.2..=4.0f64).prop_filter("shape > 0.2", |&s| s > 0.2),
+                (0.2..=4.0f64).prop_filter("shape > 0.2", |&s| s > 0.2),
+            )
+                .prop_map(|(kind, alpha, shape_left, shape_right)| Sweep {
+                    kind,
+                    alpha,
+                    shape_left,
+                    shape_right,
+                })
+        }
+
+        /// Curves with plateaus (small integers), NaN, ±∞ and ordinary values.
+        fn wild_curve() -> impl Strategy<Value = Vec<f64>> {
+            prop::collection::vec(
+                prop_oneof![
+                    6 => -10.0..10.0f64,
+                    3 => (0i32..4).prop_map(f64::from),
+                    1 => Just(f64::NAN),
+                    1 => Just(f64::INFINITY),
+                    1 => Just(f64::NEG_INFINITY),
+                    1 => any::<f64>(),
+                ],
+                0..40,
+            )
+        }
+
+        /// The properties every `local_maxima` result has.
+        fn check_maxima(
+            c: &[f64],
+            maxima: &[usize],
+            min_separation: usize,
+        ) -> Result<(), TestCaseError> {
+            if maxima.is_empty() {
+                return Ok(());
+            }
+            let start = c.iter().position(|v| v.is_finite()).unwrap();
+            let end = c.iter().rposition(|v| v.is_finite()).unwrap();
+            let top = c[start..=end]
+                .iter()
+                .copied()
+                .fold(f64::NEG_INFINITY, f64::max);
+            // "values within 1e-12 · max count as equal"
+            let tol = 1e-12 * top.abs().max(1e-300);
+            for pair in maxima.windows(2) {
+                prop_assert!(pair[0] < pair[1], "not ascending: {:?}", maxima);
+                prop_assert!(
+                    pair[1] - pair[0] >= min_separation,
+                    "{:?} closer than {}",
+                    maxima,
+                    min_separation
+                );
+            }
+            for &p in maxima {
+                prop_assert!(start < p && p < end, "{} outside ({}, {})", p, start, end);
+                prop_assert!(c[p].is_finite(), "maximum {} at a non-finite value", p);
+                prop_assert!(
+                    c[p - 1] - c[p] <= tol && c[p + 1] - c[p] <= tol,
+                    "{} is below a neighbour: {:?}",
+                    p,
+                    &c[p - 1..=p + 1]
+                );
+            }
+            Ok(())
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(64))]
+
+            #[test]
+            fn curve_is_invariant_to_scaling_the_histogram(
+                h in histogram(),
+                s in sweep(),
+                k in 1u64..=50,
+            ) {
+                let hk: Vec<u64> = h.iter().map(|v| v * k).collect();
+                let (a, b) = (s.curve(&h), s.curve(&hk));
+                prop_assert_eq!(a.len(), b.len());
+                for (t, (x, y)) in a.iter().zip(&b).enumerate() {
+                    prop_assert!(
+                        (x.is_nan() && y.is_nan()) || (x - y).abs() <= 1e-12 * x.abs().max(y.abs()),
+                        "T = {}: {} vs {} (×{})", t, x, y, k
+                    );
+                }
+            }
+
+            #[test]
+            fn curve_is_nan_outside_and_finite_non_negative_inside(h in histogram(), s in sweep()) {
+                let c = s.curve(&h);
+                prop_assert_eq!(c.len(), h.len());
+                let g_min = h.iter().position(|&v| v > 0);
+                let g_max = h.iter().rposition(|&v| v > 0);
+                for (t, &v) in c.iter().enumerate() {
+                    match (g_min, g_max) {
+                        (Some(lo), Some(hi)) if lo < t && t < hi => {
+                            prop_assert!(v.is_finite() && v >= 0.0, "T = {}: {}", t, v)
+                        }
+                        _ => prop_assert!(v.is_nan(), "T = {}: {} outside the sweep", t, v),
+                    }
+                }
+            }
+
+            #[test]
+            fn maxima_of_sweep_curves_are_interior_separated_peaks(
+                h in histogram(),
+                s in sweep(),
+                min_prominence in 0.0..1.0f64,
+                min_separation in 1usize..6,
+            ) {
+                let c = s.curve(&h);
+                let m = local_maxima(&c, min_prominence, min_separation);
+                check_maxima(&c, &m, min_separation)?;
+            }
+
+            #[test]
+            fn maxima_of_arbitrary_curves_never_panic(
+                c in wild_curve(),
+                min_prominence in prop_oneof![4 => 0.0..1.0f64, 1 => any::<f64>()],
+                min_separation in 0usize..6,
+            ) {
+                let m = local_maxima(&c, min_prominence, min_separation);
+                check_maxima(&c, &m, min_separation)?;
+            }
+        }
+    }
 }
