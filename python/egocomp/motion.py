@@ -12,6 +12,9 @@ import numpy as np
 from . import _arrays, _core
 from .config import EstimatorConfig
 
+# The reason of a pair whose previous frame has nothing to track (rust/motion.rs says the same).
+NO_REFERENCE_OBJECTS = "no object wholly in view in the previous frame"
+
 
 @dataclass(frozen=True)
 class Motion:

@@ -6,9 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _arrays
 from .compensation import compensate
 from .config import EstimatorConfig
-from .motion import Motion, estimate_motion
+from .motion import NO_REFERENCE_OBJECTS, Motion, estimate_motion
 
 
 @dataclass(frozen=True)
@@ -39,9 +40,21 @@ class StabilizedFrame:
 class Stabilizer:
     """Locks a stream to its first frame: one :class:`StabilizedFrame` for every input frame.
 
-    Policy for a frame that cannot be estimated (``ok=False``): its cumulative motion is held at
-    the last good value and its image is compensated with that, and the next frame is estimated
-    against the last good frame, so one bad frame never corrupts the ones after it.
+    Policy for a frame that cannot be estimated (``ok=False``, with the reason in
+    ``frame.motion.reason``):
+
+    - its cumulative motion is held at the last good value, and its image is compensated with
+      that;
+    - the next frame is estimated against the last good frame (the reference), so one bad frame
+      (a covered sensor, a dropped packet) never corrupts the frames after it;
+    - if the reference itself has no object wholly in view (say the stream started covered), the
+      stabiliser re-locks on the current frame, holding the cumulative motion;
+    - a frame of another shape or dtype than the stream's is not estimated, and its image is
+      returned as it is; the reference stays.
+
+    Only arguments that are not depth frames or images at all raise (``TypeError`` /
+    ``ValueError``, as for :func:`egocomp.estimate_motion`), and so does an image whose (H, W)
+    differs from its depth frame's.
     """
 
     def __init__(self, config: EstimatorConfig | None = None) -> None:
@@ -64,19 +77,32 @@ class Stabilizer:
         image : ndarray of shape (H, W) or (H, W, C), optional
             The camera image of the same instant, as for :func:`egocomp.compensate`.
         """
+        frame = _arrays.depth(depth, "depth")
+        if image is not None:
+            if not isinstance(image, np.ndarray):
+                raise TypeError(f"image must be a numpy.ndarray, got {type(image).__name__}")
+            if image.shape[:2] != frame.shape:
+                raise ValueError(f"image must have the depth frame's (H, W) {frame.shape}, got {image.shape}")
         index = self._index
         if self._reference is None:
-            shape = np.shape(depth)[:2]
-            motion = Motion.identity(shape)
-            ok = True
-            self._cumulative = Motion.identity(shape)
-            self._reference = np.array(depth, copy=True)
+            motion = Motion.identity(frame.shape)
+            self._cumulative = Motion.identity(frame.shape)
+            self._reference = frame.copy()
+        elif frame.shape != self._reference.shape or frame.dtype != self._reference.dtype:
+            motion = Motion(ok=False, confidence=0.0, shape=self._reference.shape,
+                            reason=f"frame {frame.shape} {frame.dtype} differs from the stream's "
+                                   f"{self._reference.shape} {self._reference.dtype}")
         else:
-            motion = estimate_motion(self._reference, depth, config=self.config)
-            ok = motion.ok
-            if ok:
+            motion = estimate_motion(self._reference, frame, config=self.config)
+            if motion.ok:
                 self._cumulative = self._cumulative.compose(motion)
-                self._reference = np.array(depth, copy=True)
+                self._reference = frame.copy()
+            elif motion.reason == NO_REFERENCE_OBJECTS:
+                self._reference = frame.copy()
+        ok = motion.ok
         self._index += 1
-        out = None if image is None else compensate(image, self._cumulative)
+        if image is None or image.shape[:2] != self._cumulative.shape:
+            out = None if image is None else image.copy()
+        else:
+            out = compensate(image, self._cumulative)
         return StabilizedFrame(out, motion, self._cumulative, ok, index)
