@@ -268,3 +268,12 @@ def test_a_forked_child_can_use_the_parallel_paths():
     proc.join(30)
     assert proc.exitcode == 0
     assert motions == expected and total == 0.0
+
+
+def test_stabilizer_memory_stays_flat_over_a_long_stream():
+    # benches/stabilizer_rss.py runs the same stream for 100 000 frames (figures in the README).
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benches"))
+    from stabilizer_rss import run
+
+    samples = run(1500, 500)
+    assert samples[-1][1] - samples[0][1] < 2.0, samples
