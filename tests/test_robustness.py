@@ -277,3 +277,26 @@ def test_stabilizer_memory_stays_flat_over_a_long_stream():
 
     samples = run(1500, 500)
     assert samples[-1][1] - samples[0][1] < 2.0, samples
+
+
+_BIG_SCRIPT = textwrap.dedent("""
+    import resource, sys
+    import numpy as np
+    import egocomp
+    n = int(sys.argv[1])
+    yy, xx = np.mgrid[0:n, 0:n]
+    d = (1000 + (xx // (n // 8)) * 300 + (yy // (n // 6)) * 100).astype(np.uint16)
+    del yy, xx
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    m = egocomp.estimate_motion(d, d)
+    print(isinstance(m, egocomp.Motion), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before)
+""")
+
+
+def test_an_8000_square_uint16_pair_works_in_proportional_memory():
+    run = subprocess.run([sys.executable, "-c", _BIG_SCRIPT, "8000"], capture_output=True, text=True,
+                         timeout=600, check=True)
+    is_motion, grown_kib = run.stdout.split()
+    assert is_motion == "True"
+    bytes_per_pixel = int(grown_kib) * 1024 / 8000**2
+    assert bytes_per_pixel < 50, bytes_per_pixel  # measured ≈ 37 (README)
