@@ -84,6 +84,9 @@ pub struct Config {
     pub gate_distance: f64,
     pub rejection: Rejection,
     pub rejection_bins: usize,
+    pub refine: bool,
+    pub refine_pyramid: usize,
+    pub refine_iterations: usize,
     pub parallel_threshold: usize,
 }
 
@@ -116,6 +119,9 @@ impl Default for Config {
             gate_distance: 0.2,
             rejection: Rejection::Median,
             rejection_bins: 256,
+            refine: false,
+            refine_pyramid: 3,
+            refine_iterations: 30,
             parallel_threshold: 2,
         }
     }

@@ -18,6 +18,7 @@ pub mod motion;
 pub mod parallel;
 #[cfg(feature = "python")]
 mod python;
+pub mod refinement;
 pub mod rejection;
 pub mod segmentation;
 pub mod sweep;

@@ -11,6 +11,7 @@ use crate::error::{Error, Result};
 use crate::estimates::{centre_rotations, rotations, translations};
 use crate::features::object_point_sets;
 use crate::levels::{prepare, Depth, Levels};
+use crate::refinement::refine;
 use crate::rejection::{mean_of, reject};
 use crate::segmentation::{segment, Segmentation};
 use crate::sweep::{histogram, local_maxima, Sweep};
@@ -202,7 +203,20 @@ pub fn estimate_motion(
     );
     let a = analyse(prev, prev_mask, config, range, None)?;
     let b = analyse(curr, curr_mask, config, range, Some(&a.thresholds))?;
-    Ok(estimate_from(&a, &b, config))
+    let mut motion = estimate_from(&a, &b, config);
+    if config.refine && motion.ok {
+        let init = (motion.rotation_deg, motion.tx, motion.ty);
+        if let Some((theta, tx, ty)) = refine(
+            (&a.levels.levels, &a.levels.valid),
+            (&b.levels.levels, &b.levels.valid),
+            init,
+            config.refine_pyramid,
+            config.refine_iterations,
+        ) {
+            (motion.rotation_deg, motion.tx, motion.ty) = (theta, tx, ty);
+        }
+    }
+    Ok(motion)
 }
 
 /// Stages 4–7 on two analysed frames.

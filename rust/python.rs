@@ -69,7 +69,7 @@ impl PyConfig {
     #[new]
     #[pyo3(signature = (*, depth_kind, denoise, ground_removal, ground_tolerance, kind, alpha, shape_left, shape_right,
         min_prominence, min_separation, min_area, wavelet, level, mode, feature_input, point_sets, margin,
-        rel_threshold, max_axis_ratio, centre_rotations, min_baseline, gate_level, gate_area, gate_distance, rejection, rejection_bins, parallel_threshold))]
+        rel_threshold, max_axis_ratio, centre_rotations, min_baseline, gate_level, gate_area, gate_distance, rejection, rejection_bins, refine, refine_pyramid, refine_iterations, parallel_threshold))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         depth_kind: &str,
@@ -98,6 +98,9 @@ impl PyConfig {
         gate_distance: f64,
         rejection: &str,
         rejection_bins: usize,
+        refine: bool,
+        refine_pyramid: usize,
+        refine_iterations: usize,
         parallel_threshold: usize,
     ) -> PyResult<Self> {
         let config = Config {
@@ -146,6 +149,9 @@ impl PyConfig {
                 _ => None,
             })?,
             rejection_bins,
+            refine,
+            refine_pyramid,
+            refine_iterations,
             parallel_threshold,
         };
         config.validate().map_err(to_py)?;

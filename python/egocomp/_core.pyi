@@ -54,6 +54,9 @@ class Config:
         gate_distance: float,
         rejection: str,
         rejection_bins: int,
+        refine: bool,
+        refine_pyramid: int,
+        refine_iterations: int,
         parallel_threshold: int,
     ) -> Config: ...
 

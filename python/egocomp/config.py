@@ -106,6 +106,15 @@ class EstimatorConfig:
         histogram is sparse and its maxima split the inlier cluster.
     rejection_bins : int
         Bins of the estimate histogram that the rejection sweep runs over (over [min, max] of the values).
+    refine : bool
+        Beyond the paper (issue 3): refine the estimate by a direct coarse-to-fine alignment of the
+        two frames' levels over the three rigid parameters (inverse-compositional Gauss–Newton on
+        the valid pixels, Huber-weighted; ``rust/refinement.rs``). Default off. Not in
+        :mod:`egocomp.reference`.
+    refine_pyramid : int
+        Pyramid levels of the refinement (2×2 means, down to 32 px a side at the least).
+    refine_iterations : int
+        Gauss–Newton iterations per pyramid level at most.
     parallel_threshold : int
         ``estimate_sequence`` runs pairs in parallel only when there are at least this many.
     """
@@ -136,6 +145,9 @@ class EstimatorConfig:
     gate_distance: float = 0.2
     rejection: Rejection = "median"
     rejection_bins: int = 256
+    refine: bool = False
+    refine_pyramid: int = 3
+    refine_iterations: int = 30
     parallel_threshold: int = 2
 
     def __post_init__(self) -> None:
@@ -146,7 +158,7 @@ class EstimatorConfig:
         _choice("feature_input", self.feature_input, ("mask", "levels"))
         _choice("point_sets", self.point_sets, ("level", "subband"))
         _choice("rejection", self.rejection, ("type2", "type1", "median", "none"))
-        for name in ("denoise", "ground_removal", "centre_rotations"):
+        for name in ("denoise", "ground_removal", "centre_rotations", "refine"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"{name} must be a bool, got {getattr(self, name)!r}")
         _number("alpha", self.alpha, low=1.0, low_open=True)
@@ -165,6 +177,8 @@ class EstimatorConfig:
         _integer("level", self.level, low=1, high=8)
         _integer("margin", self.margin, low=0)
         _integer("rejection_bins", self.rejection_bins, low=3, high=65536)
+        _integer("refine_pyramid", self.refine_pyramid, low=1, high=8)
+        _integer("refine_iterations", self.refine_iterations, low=1, high=1000)
         _integer("parallel_threshold", self.parallel_threshold, low=1)
 
     @classmethod

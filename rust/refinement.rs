@@ -1,0 +1,292 @@
+//! Refinement, beyond the paper: a direct coarse-to-fine alignment of the two frames' levels over
+//! the three rigid parameters, started from the paper's estimate.
+//!
+//! Inverse-compositional Gauss–Newton (Baker & Matthews, 2004) on the valid pixels: the previous
+//! frame's levels are the template T, the current frame's the image I, and the warp is the Motion
+//! convention's `W(x; θ, t) = R(θ)(x − c) + c + t` (previous → current). Each iteration warps I by
+//! the current estimate, takes the residual `I(W(x)) − T(x)` on the pixels valid in both, solves
+//! the 3×3 normal equations built from T's gradients and the warp's Jacobian at the identity, and
+//! composes the inverse of the increment into the estimate. Residuals are Huber-weighted, so the
+//! parts of the scene that came into or left the view pull little. A 2×2-mean pyramid (the Haar
+//! approximation band, up to scale) carries the estimate from coarse to fine: one level down,
+//! coordinates map by `x ↦ (x − 0.5)/2`, so θ is kept and t halves.
+
+use nalgebra::{Matrix3, Vector3};
+use ndarray::Array2;
+
+/// One pyramid level: levels as f64 with validity, and the rotation centre in its coordinates.
+struct Level {
+    value: Array2<f64>,
+    valid: Array2<bool>,
+}
+
+impl Level {
+    fn new(levels: &Array2<u8>, valid: &Array2<bool>) -> Level {
+        Level {
+            value: levels.mapv(f64::from),
+            valid: valid.clone(),
+        }
+    }
+
+    /// The next coarser level: the mean of each 2×2 block whose four pixels are valid.
+    fn coarser(&self) -> Level {
+        let (h, w) = (self.value.nrows() / 2, self.value.ncols() / 2);
+        let mut value = Array2::zeros((h, w));
+        let mut valid = Array2::from_elem((h, w), false);
+        for y in 0..h {
+            for x in 0..w {
+                let (yy, xx) = (2 * y, 2 * x);
+                let block = [(yy, xx), (yy, xx + 1), (yy + 1, xx), (yy + 1, xx + 1)];
+                if block.iter().all(|&p| self.valid[p]) {
+                    value[[y, x]] = block.iter().map(|&p| self.value[p]).sum::<f64>() / 4.0;
+                    valid[[y, x]] = true;
+                }
+            }
+        }
+        Level { value, valid }
+    }
+
+    /// Bilinear sample at (x, y), if its four taps are valid.
+    fn sample(&self, x: f64, y: f64) -> Option<f64> {
+        let (h, w) = self.value.dim();
+        if !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f64 && y <= (h - 1) as f64) {
+            return None;
+        }
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let taps = [(y0, x0), (y0, x1), (y1, x0), (y1, x1)];
+        if !taps.iter().all(|&p| self.valid[p]) {
+            return None;
+        }
+        let v = |p: (usize, usize)| self.value[p];
+        Some(
+            (v(taps[0]) * (1.0 - fx) + v(taps[1]) * fx) * (1.0 - fy)
+                + (v(taps[2]) * (1.0 - fx) + v(taps[3]) * fx) * fy,
+        )
+    }
+
+    /// Central-difference gradient at a pixel whose 4-neighbours are valid.
+    fn gradient(&self, y: usize, x: usize) -> Option<(f64, f64)> {
+        let (h, w) = self.value.dim();
+        if y == 0 || x == 0 || y + 1 >= h || x + 1 >= w {
+            return None;
+        }
+        let ns = [(y, x - 1), (y, x + 1), (y - 1, x), (y + 1, x)];
+        if !self.valid[[y, x]] || !ns.iter().all(|&p| self.valid[p]) {
+            return None;
+        }
+        Some((
+            (self.value[ns[1]] - self.value[ns[0]]) / 2.0,
+            (self.value[ns[3]] - self.value[ns[2]]) / 2.0,
+        ))
+    }
+}
+
+/// A rigid warp about a centre, as the 3×3 matrix of `x ↦ R(θ)(x − c) + c + t`.
+fn warp_matrix(theta_deg: f64, t: [f64; 2], c: [f64; 2]) -> Matrix3<f64> {
+    let (s, k) = theta_deg.to_radians().sin_cos();
+    // cv2.getRotationMatrix2D's linear part: [[cos, sin], [−sin, cos]] (counter-clockwise on screen).
+    Matrix3::new(
+        k,
+        s,
+        (1.0 - k) * c[0] - s * c[1] + t[0],
+        -s,
+        k,
+        s * c[0] + (1.0 - k) * c[1] + t[1],
+        0.0,
+        0.0,
+        1.0,
+    )
+}
+
+/// (θ°, tx, ty) of a rigid matrix about `c`.
+fn parameters(m: &Matrix3<f64>, c: [f64; 2]) -> (f64, f64, f64) {
+    let theta = m[(0, 1)].atan2(m[(0, 0)]).to_degrees();
+    let linear = warp_matrix(theta, [0.0, 0.0], c);
+    (
+        theta,
+        m[(0, 2)] - linear[(0, 2)],
+        m[(1, 2)] - linear[(1, 2)],
+    )
+}
+
+/// Huber's weight at this many levels: residuals beyond it count linearly, not quadratically.
+const HUBER: f64 = 8.0;
+
+/// Refines `(θ°, tx, ty)` at one pyramid level; returns the refined matrix.
+fn refine_level(
+    template: &Level,
+    image: &Level,
+    mut m: Matrix3<f64>,
+    c: [f64; 2],
+    iterations: usize,
+) -> Matrix3<f64> {
+    let (h, w) = template.value.dim();
+    // Steepest-descent images ∇T · ∂W/∂p at p = 0, p = (θ in radians, tx, ty).
+    let mut sd: Vec<(usize, usize, Vector3<f64>)> = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            if let Some((gx, gy)) = template.gradient(y, x) {
+                let (dx, dy) = (x as f64 - c[0], y as f64 - c[1]);
+                // ∂W/∂θ at 0 = (dy, −dx) for R = [[cos, sin], [−sin, cos]].
+                let j = Vector3::new(gx * dy - gy * dx, gx, gy);
+                if j.norm_squared() > 0.0 {
+                    sd.push((y, x, j));
+                }
+            }
+        }
+    }
+    for _ in 0..iterations {
+        let mut hessian = Matrix3::zeros();
+        let mut b = Vector3::zeros();
+        let mut n = 0usize;
+        for &(y, x, j) in &sd {
+            let (xf, yf) = (x as f64, y as f64);
+            let (u, v) = (
+                m[(0, 0)] * xf + m[(0, 1)] * yf + m[(0, 2)],
+                m[(1, 0)] * xf + m[(1, 1)] * yf + m[(1, 2)],
+            );
+            let Some(i) = image.sample(u, v) else {
+                continue;
+            };
+            let e = i - template.value[[y, x]];
+            let weight = if e.abs() <= HUBER {
+                1.0
+            } else {
+                HUBER / e.abs()
+            };
+            hessian += weight * j * j.transpose();
+            b += weight * e * j;
+            n += 1;
+        }
+        if n < 16 {
+            break;
+        }
+        let Some(dp) = hessian.try_inverse().map(|inv| inv * b) else {
+            break;
+        };
+        if !dp.iter().all(|v| v.is_finite()) {
+            break;
+        }
+        // Inverse composition: W(x; p) ← W(x; p) ∘ W(x; Δp)⁻¹.
+        let delta = warp_matrix(dp[0].to_degrees(), [dp[1], dp[2]], c);
+        let Some(inverse) = delta.try_inverse() else {
+            break;
+        };
+        m *= inverse;
+        if dp[0].abs() < 1e-6 && dp[1].abs() < 1e-4 && dp[2].abs() < 1e-4 {
+            break;
+        }
+    }
+    m
+}
+
+/// Refines a motion `(θ°, tx, ty)` from the previous frame's levels to the current frame's.
+///
+/// `pyramid` levels (at least 1) are used, each coarser level halving the size while it stays at
+/// least 16 pixels on a side; `iterations` is the Gauss–Newton limit per level. Returns the
+/// refined motion, or `None` when it is not finite.
+pub fn refine(
+    prev: (&Array2<u8>, &Array2<bool>),
+    curr: (&Array2<u8>, &Array2<bool>),
+    init: (f64, f64, f64),
+    pyramid: usize,
+    iterations: usize,
+) -> Option<(f64, f64, f64)> {
+    let (h, w) = prev.0.dim();
+    let mut templates = vec![Level::new(prev.0, prev.1)];
+    let mut images = vec![Level::new(curr.0, curr.1)];
+    let mut centres = vec![[(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0]];
+    while templates.len() < pyramid.max(1) {
+        let last = &templates[templates.len() - 1];
+        if last.value.nrows() < 32 || last.value.ncols() < 32 {
+            break;
+        }
+        let coarse = (last.coarser(), images[images.len() - 1].coarser());
+        let c = centres[centres.len() - 1];
+        templates.push(coarse.0);
+        images.push(coarse.1);
+        centres.push([(c[0] - 0.5) / 2.0, (c[1] - 0.5) / 2.0]);
+    }
+    let (mut theta, mut tx, mut ty) = init;
+    for k in (0..templates.len()).rev() {
+        let scale = f64::from(1u32 << k);
+        let m = warp_matrix(theta, [tx / scale, ty / scale], centres[k]);
+        let refined = refine_level(&templates[k], &images[k], m, centres[k], iterations);
+        let (t, x, y) = parameters(&refined, centres[k]);
+        (theta, tx, ty) = (t, x * scale, y * scale);
+    }
+    [theta, tx, ty]
+        .iter()
+        .all(|v| v.is_finite())
+        .then_some((theta, tx, ty))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A smooth synthetic scene: a few tilted blobs on a ramp.
+    fn scene(h: usize, w: usize) -> Array2<u8> {
+        Array2::from_shape_fn((h, w), |(y, x)| {
+            let (xf, yf) = (x as f64, y as f64);
+            let mut v = 40.0 + 0.2 * xf;
+            for (cx, cy, r, a) in [
+                (40.0, 30.0, 14.0, 120.0),
+                (90.0, 60.0, 20.0, 90.0),
+                (60.0, 80.0, 10.0, 150.0),
+            ] {
+                let d2 = ((xf - cx) / r).powi(2) + ((yf - cy) / (0.6 * r)).powi(2);
+                v += a * (-d2).exp();
+            }
+            v.clamp(1.0, 255.0) as u8
+        })
+    }
+
+    /// The scene carried by a motion (nearest sampling of its inverse).
+    fn moved(src: &Array2<u8>, theta: f64, t: [f64; 2]) -> Array2<u8> {
+        let (h, w) = src.dim();
+        let c = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
+        let inv = warp_matrix(theta, t, c).try_inverse().unwrap();
+        Array2::from_shape_fn((h, w), |(y, x)| {
+            let (u, v) = (
+                inv[(0, 0)] * x as f64 + inv[(0, 1)] * y as f64 + inv[(0, 2)],
+                inv[(1, 0)] * x as f64 + inv[(1, 1)] * y as f64 + inv[(1, 2)],
+            );
+            let (ui, vi) = (u.round(), v.round());
+            if ui < 0.0 || vi < 0.0 || ui >= w as f64 || vi >= h as f64 {
+                0
+            } else {
+                src[[vi as usize, ui as usize]]
+            }
+        })
+    }
+
+    #[test]
+    fn matrix_and_parameters_round_trip() {
+        let c = [63.5, 47.5];
+        let (t, x, y) = parameters(&warp_matrix(7.5, [3.0, -2.0], c), c);
+        assert!((t - 7.5).abs() < 1e-12 && (x - 3.0).abs() < 1e-12 && (y + 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn recovers_a_rigid_motion_from_a_rough_start() {
+        let a = scene(96, 128);
+        let b = moved(&a, 4.0, [5.0, -3.0]);
+        let (va, vb) = (a.mapv(|v| v != 0), b.mapv(|v| v != 0));
+        let (t, x, y) = refine((&a, &va), (&b, &vb), (3.0, 4.0, -2.0), 3, 30).unwrap();
+        assert!(
+            (t - 4.0).abs() < 0.1 && (x - 5.0).abs() < 0.3 && (y + 3.0).abs() < 0.3,
+            "{t} {x} {y}"
+        );
+    }
+
+    #[test]
+    fn identity_stays_identity() {
+        let a = scene(64, 80);
+        let v = a.mapv(|x| x != 0);
+        let (t, x, y) = refine((&a, &v), (&a, &v), (0.0, 0.0, 0.0), 3, 30).unwrap();
+        assert!(t.abs() < 1e-6 && x.abs() < 1e-6 && y.abs() < 1e-6);
+    }
+}
