@@ -204,19 +204,43 @@ pub fn estimate_motion(
     let a = analyse(prev, prev_mask, config, range, None)?;
     let b = analyse(curr, curr_mask, config, range, Some(&a.thresholds))?;
     let mut motion = estimate_from(&a, &b, config);
-    if config.refine && motion.ok {
-        let init = (motion.rotation_deg, motion.tx, motion.ty);
-        if let Some((theta, tx, ty)) = refine(
-            (&a.levels.levels, &a.levels.valid),
-            (&b.levels.levels, &b.levels.valid),
-            init,
-            config.refine_pyramid,
-            config.refine_iterations,
-        ) {
-            (motion.rotation_deg, motion.tx, motion.ty) = (theta, tx, ty);
-        }
+    if config.refine {
+        refine_motion(&a, &b, &mut motion, config);
     }
     Ok(motion)
+}
+
+/// The least agreement (see [`crate::refinement::Refined::agreement`]) and overlap at which a refinement started
+/// from the identity, where the paper's estimate failed, is taken as an estimate.
+pub const MIN_AGREEMENT: f64 = 0.8;
+const MIN_OVERLAP: usize = 256;
+
+/// Refinement (beyond the paper), started from the paper's estimate, or from the identity where
+/// that failed; in the latter case the result counts only if the aligned frames agree.
+fn refine_motion(a: &Frame, b: &Frame, motion: &mut Motion, config: &Config) {
+    let init = (motion.rotation_deg, motion.tx, motion.ty);
+    let levels = (&a.levels.levels, &a.levels.valid);
+    let Some(r) = refine(
+        levels,
+        (&b.levels.levels, &b.levels.valid),
+        init,
+        config.refine_pyramid,
+        config.refine_iterations,
+    ) else {
+        return;
+    };
+    if !motion.ok {
+        if r.agreement < MIN_AGREEMENT || r.overlap < MIN_OVERLAP {
+            return;
+        }
+        *motion = Motion {
+            ok: true,
+            reason: "",
+            confidence: r.agreement,
+            ..Motion::failed("", motion.n_objects, motion.n_estimates)
+        };
+    }
+    (motion.rotation_deg, motion.tx, motion.ty) = (r.rotation_deg, r.tx, r.ty);
 }
 
 /// Stages 4–7 on two analysed frames.

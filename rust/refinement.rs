@@ -112,19 +112,26 @@ fn parameters(m: &Matrix3<f64>, c: [f64; 2]) -> (f64, f64, f64) {
 }
 
 /// Huber's weight at this many levels: residuals beyond it count linearly, not quadratically.
-const HUBER: f64 = 8.0;
+pub const HUBER: f64 = 8.0;
 
-/// Refines `(θ°, tx, ty)` at one pyramid level; returns the refined matrix.
-fn refine_level(
-    template: &Level,
-    image: &Level,
-    mut m: Matrix3<f64>,
-    c: [f64; 2],
-    iterations: usize,
-) -> Matrix3<f64> {
+/// The refined motion and how well it aligns the frames.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Refined {
+    pub rotation_deg: f64,
+    pub tx: f64,
+    pub ty: f64,
+    /// The fraction of the template's gradient pixels, valid in both frames once warped, whose
+    /// residual is at most [`HUBER`] levels.
+    pub agreement: f64,
+    /// How many pixels that fraction is of.
+    pub overlap: usize,
+}
+
+/// Steepest-descent images ∇T · ∂W/∂p at p = 0, p = (θ in radians, tx, ty), on the template's
+/// pixels with a gradient.
+fn steepest_descent(template: &Level, c: [f64; 2]) -> Vec<(usize, usize, Vector3<f64>)> {
     let (h, w) = template.value.dim();
-    // Steepest-descent images ∇T · ∂W/∂p at p = 0, p = (θ in radians, tx, ty).
-    let mut sd: Vec<(usize, usize, Vector3<f64>)> = Vec::new();
+    let mut sd = Vec::new();
     for y in 0..h {
         for x in 0..w {
             if let Some((gx, gy)) = template.gradient(y, x) {
@@ -137,20 +144,34 @@ fn refine_level(
             }
         }
     }
+    sd
+}
+
+/// The residual `I(W(x)) − T(x)` at a template pixel, if its warped position is valid in I.
+fn residual(template: &Level, image: &Level, m: &Matrix3<f64>, y: usize, x: usize) -> Option<f64> {
+    let (xf, yf) = (x as f64, y as f64);
+    let u = m[(0, 0)] * xf + m[(0, 1)] * yf + m[(0, 2)];
+    let v = m[(1, 0)] * xf + m[(1, 1)] * yf + m[(1, 2)];
+    image.sample(u, v).map(|i| i - template.value[[y, x]])
+}
+
+/// Refines the warp matrix `m` at one pyramid level.
+fn refine_level(
+    template: &Level,
+    image: &Level,
+    sd: &[(usize, usize, Vector3<f64>)],
+    mut m: Matrix3<f64>,
+    c: [f64; 2],
+    iterations: usize,
+) -> Matrix3<f64> {
     for _ in 0..iterations {
         let mut hessian = Matrix3::zeros();
         let mut b = Vector3::zeros();
         let mut n = 0usize;
-        for &(y, x, j) in &sd {
-            let (xf, yf) = (x as f64, y as f64);
-            let (u, v) = (
-                m[(0, 0)] * xf + m[(0, 1)] * yf + m[(0, 2)],
-                m[(1, 0)] * xf + m[(1, 1)] * yf + m[(1, 2)],
-            );
-            let Some(i) = image.sample(u, v) else {
+        for &(y, x, j) in sd {
+            let Some(e) = residual(template, image, &m, y, x) else {
                 continue;
             };
-            let e = i - template.value[[y, x]];
             let weight = if e.abs() <= HUBER {
                 1.0
             } else {
@@ -185,15 +206,15 @@ fn refine_level(
 /// Refines a motion `(θ°, tx, ty)` from the previous frame's levels to the current frame's.
 ///
 /// `pyramid` levels (at least 1) are used, each coarser level halving the size while it stays at
-/// least 16 pixels on a side; `iterations` is the Gauss–Newton limit per level. Returns the
-/// refined motion, or `None` when it is not finite.
+/// least 32 pixels on a side; `iterations` is the Gauss–Newton limit per level. Returns the
+/// refined motion with its agreement, or `None` when it is not finite.
 pub fn refine(
     prev: (&Array2<u8>, &Array2<bool>),
     curr: (&Array2<u8>, &Array2<bool>),
     init: (f64, f64, f64),
     pyramid: usize,
     iterations: usize,
-) -> Option<(f64, f64, f64)> {
+) -> Option<Refined> {
     let (h, w) = prev.0.dim();
     let mut templates = vec![Level::new(prev.0, prev.1)];
     let mut images = vec![Level::new(curr.0, curr.1)];
@@ -210,17 +231,37 @@ pub fn refine(
         centres.push([(c[0] - 0.5) / 2.0, (c[1] - 0.5) / 2.0]);
     }
     let (mut theta, mut tx, mut ty) = init;
+    let mut finest = Vec::new();
     for k in (0..templates.len()).rev() {
         let scale = f64::from(1u32 << k);
         let m = warp_matrix(theta, [tx / scale, ty / scale], centres[k]);
-        let refined = refine_level(&templates[k], &images[k], m, centres[k], iterations);
+        let sd = steepest_descent(&templates[k], centres[k]);
+        let refined = refine_level(&templates[k], &images[k], &sd, m, centres[k], iterations);
         let (t, x, y) = parameters(&refined, centres[k]);
         (theta, tx, ty) = (t, x * scale, y * scale);
+        finest = sd;
     }
-    [theta, tx, ty]
+    if ![theta, tx, ty].iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let m = warp_matrix(theta, [tx, ty], centres[0]);
+    let residuals: Vec<f64> = finest
         .iter()
-        .all(|v| v.is_finite())
-        .then_some((theta, tx, ty))
+        .filter_map(|&(y, x, _)| residual(&templates[0], &images[0], &m, y, x))
+        .collect();
+    let agree = residuals.iter().filter(|e| e.abs() <= HUBER).count();
+    let agreement = if residuals.is_empty() {
+        0.0
+    } else {
+        agree as f64 / residuals.len() as f64
+    };
+    Some(Refined {
+        rotation_deg: theta,
+        tx,
+        ty,
+        agreement,
+        overlap: residuals.len(),
+    })
 }
 
 #[cfg(test)]
@@ -275,18 +316,29 @@ mod tests {
         let a = scene(96, 128);
         let b = moved(&a, 4.0, [5.0, -3.0]);
         let (va, vb) = (a.mapv(|v| v != 0), b.mapv(|v| v != 0));
-        let (t, x, y) = refine((&a, &va), (&b, &vb), (3.0, 4.0, -2.0), 3, 30).unwrap();
+        let r = refine((&a, &va), (&b, &vb), (3.0, 4.0, -2.0), 3, 30).unwrap();
+        let (t, x, y) = (r.rotation_deg, r.tx, r.ty);
         assert!(
             (t - 4.0).abs() < 0.1 && (x - 5.0).abs() < 0.3 && (y + 3.0).abs() < 0.3,
-            "{t} {x} {y}"
+            "{r:?}"
         );
+        assert!(r.agreement > 0.9 && r.overlap > 1000, "{r:?}");
     }
 
     #[test]
     fn identity_stays_identity() {
         let a = scene(64, 80);
         let v = a.mapv(|x| x != 0);
-        let (t, x, y) = refine((&a, &v), (&a, &v), (0.0, 0.0, 0.0), 3, 30).unwrap();
-        assert!(t.abs() < 1e-6 && x.abs() < 1e-6 && y.abs() < 1e-6);
+        let r = refine((&a, &v), (&a, &v), (0.0, 0.0, 0.0), 3, 30).unwrap();
+        assert!(r.rotation_deg.abs() < 1e-6 && r.tx.abs() < 1e-6 && r.ty.abs() < 1e-6);
+        assert_eq!(r.agreement, 1.0);
+    }
+
+    #[test]
+    fn a_flat_frame_has_nothing_to_agree_on() {
+        let a = Array2::from_elem((64, 64), 100u8);
+        let v = Array2::from_elem((64, 64), true);
+        let r = refine((&a, &v), (&a, &v), (1.0, 2.0, 3.0), 3, 30).unwrap();
+        assert_eq!((r.overlap, r.agreement), (0, 0.0));
     }
 }

@@ -107,10 +107,12 @@ class EstimatorConfig:
     rejection_bins : int
         Bins of the estimate histogram that the rejection sweep runs over (over [min, max] of the values).
     refine : bool
-        Beyond the paper (issue 3): refine the estimate by a direct coarse-to-fine alignment of the
-        two frames' levels over the three rigid parameters (inverse-compositional Gauss–Newton on
-        the valid pixels, Huber-weighted; ``rust/refinement.rs``). Default off. Not in
-        :mod:`egocomp.reference`.
+        Beyond the paper: refine the estimate by a direct coarse-to-fine alignment of the two
+        frames' levels over the three rigid parameters (inverse-compositional Gauss–Newton on the
+        valid pixels, Huber-weighted; ``rust/refinement.rs``). It starts from the paper's estimate,
+        or from the identity where that failed; such a result counts (``ok``, confidence = the
+        agreement) only if at least 80 % of the overlapping gradient pixels then agree within 8
+        levels. Default off. Not in :mod:`egocomp.reference`.
     refine_pyramid : int
         Pyramid levels of the refinement (2×2 means, down to 32 px a side at the least).
     refine_iterations : int
