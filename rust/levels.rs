@@ -138,6 +138,23 @@ pub fn median3x3(levels: &Array2<u8>, valid: &Array2<bool>) -> Array2<u8> {
             if !valid[[y, x]] {
                 continue;
             }
+            if y > 0 && x > 0 && y + 1 < h && x + 1 < w {
+                let rows = [y - 1, y, y + 1];
+                if rows
+                    .iter()
+                    .all(|&r| valid[[r, x - 1]] && valid[[r, x]] && valid[[r, x + 1]])
+                {
+                    for (k, &r) in rows.iter().enumerate() {
+                        window[3 * k..3 * k + 3].copy_from_slice(&[
+                            levels[[r, x - 1]],
+                            levels[[r, x]],
+                            levels[[r, x + 1]],
+                        ]);
+                    }
+                    out[[y, x]] = median9(window);
+                    continue;
+                }
+            }
             let mut n = 0;
             for yy in y.saturating_sub(1)..(y + 2).min(h) {
                 for xx in x.saturating_sub(1)..(x + 2).min(w) {
@@ -152,6 +169,40 @@ pub fn median3x3(levels: &Array2<u8>, valid: &Array2<bool>) -> Array2<u8> {
         }
     }
     out
+}
+
+/// The median of nine values by a 19-exchange sorting network (Paeth's `opt_med9`): the common
+/// case of a window wholly valid, without a sort.
+fn median9(mut p: [u8; 9]) -> u8 {
+    let mut sort = |a: usize, b: usize| {
+        if p[a] > p[b] {
+            p.swap(a, b);
+        }
+    };
+    for (a, b) in [
+        (1, 2),
+        (4, 5),
+        (7, 8),
+        (0, 1),
+        (3, 4),
+        (6, 7),
+        (1, 2),
+        (4, 5),
+        (7, 8),
+        (0, 3),
+        (5, 8),
+        (4, 7),
+        (3, 6),
+        (1, 4),
+        (2, 5),
+        (4, 7),
+        (4, 2),
+        (6, 4),
+        (4, 2),
+    ] {
+        sort(a, b);
+    }
+    p[4]
 }
 
 /// The ground plane's line `level = a·row + b` in the v-disparity image, with the first row that
@@ -312,6 +363,21 @@ mod tests {
         assert_eq!(m[[2, 2]], 0);
         // a corner pixel with 4 valid values (10, 10, 10, 99) takes the lower median
         assert_eq!(m[[0, 0]], 10);
+    }
+
+    #[test]
+    fn median9_is_the_median_of_any_nine() {
+        let mut state = 7u32;
+        for _ in 0..2000 {
+            let mut p = [0u8; 9];
+            for v in &mut p {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                *v = (state >> 24) as u8 % 8; // few distinct values, many ties
+            }
+            let mut sorted = p;
+            sorted.sort_unstable();
+            assert_eq!(median9(p), sorted[4], "{p:?}");
+        }
     }
 
     #[test]

@@ -56,7 +56,8 @@ impl Motion {
     }
 }
 
-/// One frame taken through stages 1–3, with the curve and thresholds that cut it.
+/// One frame taken through stages 1–3, with the thresholds that cut it and, when they are its
+/// own, the curve they came from (empty otherwise).
 #[derive(Clone, Debug)]
 pub struct Frame {
     pub levels: Levels,
@@ -134,10 +135,14 @@ pub fn analyse(
     thresholds: Option<&[usize]>,
 ) -> Result<Frame> {
     let levels = prepare(depth, mask, config, range)?;
-    let curve = sweep_of(config).curve(&histogram(&levels.levels, &levels.valid));
-    let thresholds = match thresholds {
-        Some(t) => t.to_vec(),
-        None => local_maxima(&curve, config.min_prominence, config.min_separation),
+    // A frame banded by another's thresholds needs no curve of its own.
+    let (curve, thresholds) = match thresholds {
+        Some(t) => (Vec::new(), t.to_vec()),
+        None => {
+            let curve = sweep_of(config).curve(&histogram(&levels.levels, &levels.valid));
+            let t = local_maxima(&curve, config.min_prominence, config.min_separation);
+            (curve, t)
+        }
     };
     let segmentation = segment(&levels.levels, &levels.valid, &thresholds, config.min_area);
     Ok(Frame {
@@ -210,10 +215,10 @@ pub fn estimate_motion(
     Ok(motion)
 }
 
-/// The least agreement (see [`crate::refinement::Refined::agreement`]) and overlap at which a refinement started
-/// from the identity, where the paper's estimate failed, is taken as an estimate.
+/// The least agreement (see [`crate::refinement::Refined::agreement`]) and edge support at which
+/// a refinement started from the identity, where the paper's estimate failed, is an estimate.
 pub const MIN_AGREEMENT: f64 = 0.8;
-const MIN_OVERLAP: usize = 256;
+const MIN_SUPPORT: usize = 256;
 
 /// Refinement (beyond the paper), started from the paper's estimate, or from the identity where
 /// that failed; in the latter case the result counts only if the aligned frames agree.
@@ -230,7 +235,7 @@ fn refine_motion(a: &Frame, b: &Frame, motion: &mut Motion, config: &Config) {
         return;
     };
     if !motion.ok {
-        if r.agreement < MIN_AGREEMENT || r.overlap < MIN_OVERLAP {
+        if r.agreement < MIN_AGREEMENT || r.support < MIN_SUPPORT {
             return;
         }
         *motion = Motion {

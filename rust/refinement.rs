@@ -120,21 +120,37 @@ pub struct Refined {
     pub rotation_deg: f64,
     pub tx: f64,
     pub ty: f64,
-    /// The fraction of the template's gradient pixels, valid in both frames once warped, whose
-    /// residual is at most [`HUBER`] levels.
+    /// The fraction of the previous frame's valid pixels, valid in the current frame once warped,
+    /// whose residual is at most [`HUBER`] levels.
     pub agreement: f64,
     /// How many pixels that fraction is of.
     pub overlap: usize,
+    /// How many pixels with a gradient of at least [`MIN_GRADIENT`] (the edges that carry the
+    /// alignment) the finest level had: a flat frame has none and agrees with anything.
+    pub support: usize,
 }
 
+/// The least gradient (levels a pixel) of a template pixel that takes part at the finest level.
+/// A depth image is piecewise smooth: its edges carry the alignment, and the far more numerous
+/// pixels of gently slanted surfaces add cost, not information, once the coarser levels (which
+/// keep every pixel, for their reach) have brought the estimate close.
+const MIN_GRADIENT: f64 = 2.0;
+
 /// Steepest-descent images ∇T · ∂W/∂p at p = 0, p = (θ in radians, tx, ty), on the template's
-/// pixels with a gradient.
-fn steepest_descent(template: &Level, c: [f64; 2]) -> Vec<(usize, usize, Vector3<f64>)> {
+/// pixels with a gradient of at least `min_gradient`.
+fn steepest_descent(
+    template: &Level,
+    c: [f64; 2],
+    min_gradient: f64,
+) -> Vec<(usize, usize, Vector3<f64>)> {
     let (h, w) = template.value.dim();
     let mut sd = Vec::new();
     for y in 0..h {
         for x in 0..w {
-            if let Some((gx, gy)) = template.gradient(y, x) {
+            if let Some((gx, gy)) = template
+                .gradient(y, x)
+                .filter(|g| g.0.hypot(g.1) >= min_gradient)
+            {
                 let (dx, dy) = (x as f64 - c[0], y as f64 - c[1]);
                 // ∂W/∂θ at 0 = (dy, −dx) for R = [[cos, sin], [−sin, cos]].
                 let j = Vector3::new(gx * dy - gy * dx, gx, gy);
@@ -231,23 +247,30 @@ pub fn refine(
         centres.push([(c[0] - 0.5) / 2.0, (c[1] - 0.5) / 2.0]);
     }
     let (mut theta, mut tx, mut ty) = init;
-    let mut finest = Vec::new();
+    let mut support = 0;
     for k in (0..templates.len()).rev() {
         let scale = f64::from(1u32 << k);
         let m = warp_matrix(theta, [tx / scale, ty / scale], centres[k]);
-        let sd = steepest_descent(&templates[k], centres[k]);
+        let sd = steepest_descent(
+            &templates[k],
+            centres[k],
+            if k == 0 { MIN_GRADIENT } else { 0.0 },
+        );
         let refined = refine_level(&templates[k], &images[k], &sd, m, centres[k], iterations);
         let (t, x, y) = parameters(&refined, centres[k]);
         (theta, tx, ty) = (t, x * scale, y * scale);
-        finest = sd;
+        support = sd.len();
     }
     if ![theta, tx, ty].iter().all(|v| v.is_finite()) {
         return None;
     }
     let m = warp_matrix(theta, [tx, ty], centres[0]);
-    let residuals: Vec<f64> = finest
-        .iter()
-        .filter_map(|&(y, x, _)| residual(&templates[0], &images[0], &m, y, x))
+    let t0 = &templates[0];
+    let residuals: Vec<f64> = t0
+        .valid
+        .indexed_iter()
+        .filter(|(_, &ok)| ok)
+        .filter_map(|((y, x), _)| residual(t0, &images[0], &m, y, x))
         .collect();
     let agree = residuals.iter().filter(|e| e.abs() <= HUBER).count();
     let agreement = if residuals.is_empty() {
@@ -261,6 +284,7 @@ pub fn refine(
         ty,
         agreement,
         overlap: residuals.len(),
+        support,
     })
 }
 
@@ -339,6 +363,6 @@ mod tests {
         let a = Array2::from_elem((64, 64), 100u8);
         let v = Array2::from_elem((64, 64), true);
         let r = refine((&a, &v), (&a, &v), (1.0, 2.0, 3.0), 3, 30).unwrap();
-        assert_eq!((r.overlap, r.agreement), (0, 0.0));
+        assert_eq!(r.support, 0);
     }
 }

@@ -37,7 +37,18 @@ impl Sweep {
     fn measure(&self, mu: f64) -> f64 {
         match self.kind {
             FuzzyKind::Type1 => mu.min(1.0 - mu),
+            // The paper's α = 2 as a square root and a square: the same values, without powf.
+            FuzzyKind::Type2 if self.alpha == 2.0 => mu.sqrt() - mu * mu,
             FuzzyKind::Type2 => mu.powf(1.0 / self.alpha) - mu.powf(self.alpha),
+        }
+    }
+
+    /// `base^exponent` for eq. (9)'s shape exponents, without powf for the linear default.
+    fn shape(base: f64, exponent: f64) -> f64 {
+        if exponent == 1.0 {
+            base
+        } else {
+            base.powf(exponent)
         }
     }
 
@@ -70,10 +81,10 @@ impl Sweep {
                     continue;
                 }
                 let mu = if g <= t {
-                    ((g - g_min) as f64 / (t - g_min) as f64).powf(self.shape_left)
+                    Self::shape((g - g_min) as f64 / (t - g_min) as f64, self.shape_left)
                 // eq. (9), L(g)
                 } else {
-                    ((g_max - g) as f64 / (g_max - t) as f64).powf(self.shape_right)
+                    Self::shape((g_max - g) as f64 / (g_max - t) as f64, self.shape_right)
                     // eq. (9), R(g)
                 };
                 sum += h as f64 * self.measure(mu);
