@@ -1,10 +1,14 @@
-"""The ``egocomp`` command line: ``egocomp demo`` runs the estimator on the embedded sample scene."""
+"""The ``egocomp`` command line: ``egocomp demo`` runs the estimator on the embedded sample scene;
+``egocomp evaluate`` runs the paper's section 3 evaluation (Table 1, Figs. 5 and 8) on the shared
+Middlebury scenes."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 
@@ -52,14 +56,72 @@ def demo(config: EstimatorConfig) -> int:
     return 0
 
 
+def _list(text: str) -> list[str]:
+    return [v for v in text.split(",") if v]
+
+
+def evaluate(args: argparse.Namespace) -> int:
+    """``egocomp evaluate``: run, write table1.{md,csv,json} and the figures, print the overall tables."""
+    from . import evaluation  # needs OpenCV and matplotlib, which the estimator does not
+
+    scenes = _list(args.scenes) if args.scenes else evaluation.scene_names(data_dir=args.data)
+    scenes = scenes[:2] if args.quick else scenes
+    frames = 8 if args.quick else args.frames
+    methods = _list(args.methods) if args.methods else list(evaluation.METHODS)
+    if args.no_reference:
+        methods = [m for m in methods if m != "egocomp-reference"]
+    if args.reference_scenes == "all":
+        reference_scenes = scenes
+    elif args.reference_scenes:
+        reference_scenes = _list(args.reference_scenes)
+    else:
+        reference_scenes = scenes[:1]  # the NumPy reference takes 1–3 s a pair at native size
+    start = time.perf_counter()
+    results = evaluation.evaluate(scenes=scenes, methods=methods,
+                                  sizes=[evaluation.parse_size(v) for v in _list(args.size)],
+                                  kinds=_list(args.kinds), frames=frames, reference_scenes=reference_scenes,
+                                  workers=args.workers, progress=not args.no_progress, data_dir=args.data)
+    seconds = time.perf_counter() - start
+    out = Path(args.out)
+    paths = list(evaluation.write_results(results, out).values())
+    disparity, _ = evaluation.load_scene(scenes[0], data_dir=args.data)
+    paths.append(evaluation.plot_fig5(disparity, out / f"fig5_{scenes[0]}.png"))
+    for size in dict.fromkeys(s.size for s in results.sequences):
+        paths.append(evaluation.plot_fig8(results, out, scenes[0], size=size, kind=results.sequences[0].kind))
+    print(evaluation.markdown_tables(results, per_scene=False))
+    print(f"{len(scenes)} scenes, {frames} frames, {len(results.methods)} methods in {seconds:.0f} s; wrote "
+          + ", ".join(str(p) for p in paths))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="egocomp", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     d = sub.add_parser("demo", help="estimate known motions of the embedded sample scene")
     d.add_argument("--paper", action="store_true", help="use EstimatorConfig.paper() (the paper as written)")
+    e = sub.add_parser("evaluate", help="Table 1, Figs. 5 and 8 on ground-truth gait sequences of the shared "
+                       "Middlebury scenes")
+    e.add_argument("--scenes", help="comma-separated scenes (default: every shared scene)")
+    e.add_argument("--methods", help="comma-separated methods (default: all of egocomp.evaluation.METHODS)")
+    e.add_argument("--size", default="176x144,native",
+                   help="comma-separated WxH or 'native' (default: %(default)s)")
+    e.add_argument("--kinds", default="gait", help="comma-separated sequence kinds, gait and/or random "
+                   "(default: %(default)s)")
+    e.add_argument("--frames", type=int, default=30, help="frames per sequence (default: %(default)s)")
+    e.add_argument("--out", default="evaluation", help="output directory (default: %(default)s)")
+    e.add_argument("--no-reference", action="store_true", help="leave out the slow NumPy reference")
+    e.add_argument("--reference-scenes", help="comma-separated scenes for the reference, or 'all' "
+                   "(default: the first scene only, as it takes 1–3 s a pair)")
+    e.add_argument("--workers", type=int, help="processes (default: one per core)")
+    e.add_argument("--data", help="the shared data directory "
+                   "(default: EGOCOMP_DATA or <repo>/../shared/data)")
+    e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    e.add_argument("--quick", action="store_true", help="2 scenes, 8 frames (for tests)")
     args = parser.parse_args(argv)
     if args.command == "demo":
         return demo(EstimatorConfig.paper() if args.paper else EstimatorConfig())
+    if args.command == "evaluate":
+        return evaluate(args)
     return 2
 
 
