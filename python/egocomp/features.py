@@ -31,7 +31,7 @@ def dwt2(image: np.ndarray, *, wavelet: str = "haar", level: int = 2, mode: str 
     """
     _choice("wavelet", wavelet, WAVELETS)
     _choice("mode", mode, MODES)
-    _integer("level", level, low=1)
+    _integer("level", level, low=1, high=30)
     a = np.asarray(image)
     if a.ndim != 2:
         raise ValueError(f"image must be 2-D, got shape {a.shape}")
