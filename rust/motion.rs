@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 use crate::estimates::{centre_rotations, rotations, translations};
 use crate::features::object_point_sets;
 use crate::levels::{prepare, Depth, Levels};
-use crate::refinement::refine;
+use crate::refinement::{agreement, refine};
 use crate::rejection::{mean_of, reject};
 use crate::segmentation::{segment, Segmentation};
 use crate::sweep::{histogram, local_maxima, Sweep};
@@ -215,7 +215,7 @@ pub fn estimate_motion(
     Ok(motion)
 }
 
-/// The least agreement (see [`crate::refinement::Refined::agreement`]) and edge support at which
+/// The least agreement (see [`crate::refinement::agreement`]) and edge support at which
 /// a refinement started from the identity, where the paper's estimate failed, is an estimate.
 pub const MIN_AGREEMENT: f64 = 0.8;
 const MIN_SUPPORT: usize = 256;
@@ -224,28 +224,33 @@ const MIN_SUPPORT: usize = 256;
 /// that failed; in the latter case the result counts only if the aligned frames agree.
 fn refine_motion(a: &Frame, b: &Frame, motion: &mut Motion, config: &Config) {
     let init = (motion.rotation_deg, motion.tx, motion.ty);
-    let levels = (&a.levels.levels, &a.levels.valid);
-    let Some(r) = refine(
-        levels,
+    let (prev, curr) = (
+        (&a.levels.levels, &a.levels.valid),
         (&b.levels.levels, &b.levels.valid),
+    );
+    let Some(r) = refine(
+        prev,
+        curr,
         init,
         config.refine_pyramid,
         config.refine_iterations,
     ) else {
         return;
     };
+    let refined = (r.rotation_deg, r.tx, r.ty);
     if !motion.ok {
-        if r.agreement < MIN_AGREEMENT || r.support < MIN_SUPPORT {
+        let (agree, _) = agreement(prev, curr, refined);
+        if agree < MIN_AGREEMENT || r.support < MIN_SUPPORT {
             return;
         }
         *motion = Motion {
             ok: true,
             reason: "",
-            confidence: r.agreement,
+            confidence: agree,
             ..Motion::failed("", motion.n_objects, motion.n_estimates)
         };
     }
-    (motion.rotation_deg, motion.tx, motion.ty) = (r.rotation_deg, r.tx, r.ty);
+    (motion.rotation_deg, motion.tx, motion.ty) = refined;
 }
 
 /// Stages 4–7 on two analysed frames.

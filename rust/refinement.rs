@@ -14,72 +14,70 @@
 use nalgebra::{Matrix3, Vector3};
 use ndarray::Array2;
 
-/// One pyramid level: levels as f64 with validity, and the rotation centre in its coordinates.
+/// One pyramid level: levels as f64, row-major, NaN where invalid (so a bilinear sample or a
+/// difference that touches an invalid pixel is NaN, with no separate validity lookups).
 struct Level {
-    value: Array2<f64>,
-    valid: Array2<bool>,
+    value: Vec<f64>,
+    h: usize,
+    w: usize,
 }
 
 impl Level {
     fn new(levels: &Array2<u8>, valid: &Array2<bool>) -> Level {
-        Level {
-            value: levels.mapv(f64::from),
-            valid: valid.clone(),
-        }
+        let (h, w) = levels.dim();
+        let value = levels
+            .iter()
+            .zip(valid.iter())
+            .map(|(&l, &ok)| if ok { f64::from(l) } else { f64::NAN })
+            .collect();
+        Level { value, h, w }
     }
 
-    /// The next coarser level: the mean of each 2×2 block whose four pixels are valid.
+    fn at(&self, y: usize, x: usize) -> f64 {
+        self.value[y * self.w + x]
+    }
+
+    /// The next coarser level: the mean of each 2×2 block (NaN if any of its pixels is).
     fn coarser(&self) -> Level {
-        let (h, w) = (self.value.nrows() / 2, self.value.ncols() / 2);
-        let mut value = Array2::zeros((h, w));
-        let mut valid = Array2::from_elem((h, w), false);
+        let (h, w) = (self.h / 2, self.w / 2);
+        let mut value = Vec::with_capacity(h * w);
         for y in 0..h {
             for x in 0..w {
                 let (yy, xx) = (2 * y, 2 * x);
-                let block = [(yy, xx), (yy, xx + 1), (yy + 1, xx), (yy + 1, xx + 1)];
-                if block.iter().all(|&p| self.valid[p]) {
-                    value[[y, x]] = block.iter().map(|&p| self.value[p]).sum::<f64>() / 4.0;
-                    valid[[y, x]] = true;
-                }
+                let sum = self.at(yy, xx)
+                    + self.at(yy, xx + 1)
+                    + self.at(yy + 1, xx)
+                    + self.at(yy + 1, xx + 1);
+                value.push(sum / 4.0);
             }
         }
-        Level { value, valid }
+        Level { value, h, w }
     }
 
-    /// Bilinear sample at (x, y), if its four taps are valid.
+    /// Bilinear sample at (x, y), if it is inside and its four taps are valid.
     fn sample(&self, x: f64, y: f64) -> Option<f64> {
-        let (h, w) = self.value.dim();
-        if !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f64 && y <= (h - 1) as f64) {
+        if !(x >= 0.0 && y >= 0.0 && x <= (self.w - 1) as f64 && y <= (self.h - 1) as f64) {
             return None;
         }
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-        let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+        let (x0, y0) = (x as usize, y as usize); // non-negative, so `as` is floor
+        let (x1, y1) = ((x0 + 1).min(self.w - 1), (y0 + 1).min(self.h - 1));
         let (fx, fy) = (x - x0 as f64, y - y0 as f64);
-        let taps = [(y0, x0), (y0, x1), (y1, x0), (y1, x1)];
-        if !taps.iter().all(|&p| self.valid[p]) {
-            return None;
-        }
-        let v = |p: (usize, usize)| self.value[p];
-        Some(
-            (v(taps[0]) * (1.0 - fx) + v(taps[1]) * fx) * (1.0 - fy)
-                + (v(taps[2]) * (1.0 - fx) + v(taps[3]) * fx) * fy,
-        )
+        let top = self.at(y0, x0) * (1.0 - fx) + self.at(y0, x1) * fx;
+        let bottom = self.at(y1, x0) * (1.0 - fx) + self.at(y1, x1) * fx;
+        let v = top * (1.0 - fy) + bottom * fy;
+        (!v.is_nan()).then_some(v)
     }
 
     /// Central-difference gradient at a pixel whose 4-neighbours are valid.
     fn gradient(&self, y: usize, x: usize) -> Option<(f64, f64)> {
-        let (h, w) = self.value.dim();
-        if y == 0 || x == 0 || y + 1 >= h || x + 1 >= w {
+        if y == 0 || x == 0 || y + 1 >= self.h || x + 1 >= self.w || self.at(y, x).is_nan() {
             return None;
         }
-        let ns = [(y, x - 1), (y, x + 1), (y - 1, x), (y + 1, x)];
-        if !self.valid[[y, x]] || !ns.iter().all(|&p| self.valid[p]) {
-            return None;
-        }
-        Some((
-            (self.value[ns[1]] - self.value[ns[0]]) / 2.0,
-            (self.value[ns[3]] - self.value[ns[2]]) / 2.0,
-        ))
+        let g = (
+            (self.at(y, x + 1) - self.at(y, x - 1)) / 2.0,
+            (self.at(y + 1, x) - self.at(y - 1, x)) / 2.0,
+        );
+        (g.0.is_finite() && g.1.is_finite()).then_some(g)
     }
 }
 
@@ -114,17 +112,12 @@ fn parameters(m: &Matrix3<f64>, c: [f64; 2]) -> (f64, f64, f64) {
 /// Huber's weight at this many levels: residuals beyond it count linearly, not quadratically.
 pub const HUBER: f64 = 8.0;
 
-/// The refined motion and how well it aligns the frames.
+/// The refined motion.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Refined {
     pub rotation_deg: f64,
     pub tx: f64,
     pub ty: f64,
-    /// The fraction of the previous frame's valid pixels, valid in the current frame once warped,
-    /// whose residual is at most [`HUBER`] levels.
-    pub agreement: f64,
-    /// How many pixels that fraction is of.
-    pub overlap: usize,
     /// How many pixels with a gradient of at least [`MIN_GRADIENT`] (the edges that carry the
     /// alignment) the finest level had: a flat frame has none and agrees with anything.
     pub support: usize,
@@ -143,7 +136,7 @@ fn steepest_descent(
     c: [f64; 2],
     min_gradient: f64,
 ) -> Vec<(usize, usize, Vector3<f64>)> {
-    let (h, w) = template.value.dim();
+    let (h, w) = (template.h, template.w);
     let mut sd = Vec::new();
     for y in 0..h {
         for x in 0..w {
@@ -168,7 +161,7 @@ fn residual(template: &Level, image: &Level, m: &Matrix3<f64>, y: usize, x: usiz
     let (xf, yf) = (x as f64, y as f64);
     let u = m[(0, 0)] * xf + m[(0, 1)] * yf + m[(0, 2)];
     let v = m[(1, 0)] * xf + m[(1, 1)] * yf + m[(1, 2)];
-    image.sample(u, v).map(|i| i - template.value[[y, x]])
+    image.sample(u, v).map(|i| i - template.at(y, x))
 }
 
 /// Refines the warp matrix `m` at one pyramid level.
@@ -212,7 +205,8 @@ fn refine_level(
             break;
         };
         m *= inverse;
-        if dp[0].abs() < 1e-6 && dp[1].abs() < 1e-4 && dp[2].abs() < 1e-4 {
+        // Converged: the step is below 0.001° and 0.001 px.
+        if dp[0].abs() < 2e-5 && dp[1].abs() < 1e-3 && dp[2].abs() < 1e-3 {
             break;
         }
     }
@@ -223,7 +217,7 @@ fn refine_level(
 ///
 /// `pyramid` levels (at least 1) are used, each coarser level halving the size while it stays at
 /// least 32 pixels on a side; `iterations` is the Gauss–Newton limit per level. Returns the
-/// refined motion with its agreement, or `None` when it is not finite.
+/// refined motion, or `None` when it is not finite.
 pub fn refine(
     prev: (&Array2<u8>, &Array2<bool>),
     curr: (&Array2<u8>, &Array2<bool>),
@@ -237,7 +231,7 @@ pub fn refine(
     let mut centres = vec![[(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0]];
     while templates.len() < pyramid.max(1) {
         let last = &templates[templates.len() - 1];
-        if last.value.nrows() < 32 || last.value.ncols() < 32 {
+        if last.h < 32 || last.w < 32 {
             break;
         }
         let coarse = (last.coarser(), images[images.len() - 1].coarser());
@@ -261,31 +255,49 @@ pub fn refine(
         (theta, tx, ty) = (t, x * scale, y * scale);
         support = sd.len();
     }
-    if ![theta, tx, ty].iter().all(|v| v.is_finite()) {
-        return None;
+    [theta, tx, ty]
+        .iter()
+        .all(|v| v.is_finite())
+        .then_some(Refined {
+            rotation_deg: theta,
+            tx,
+            ty,
+            support,
+        })
+}
+
+/// How well a motion aligns two frames: the fraction of the previous frame's valid pixels, valid
+/// in the current frame once warped, whose residual is at most [`HUBER`] levels, and how many
+/// pixels that is of.
+pub fn agreement(
+    prev: (&Array2<u8>, &Array2<bool>),
+    curr: (&Array2<u8>, &Array2<bool>),
+    motion: (f64, f64, f64),
+) -> (f64, usize) {
+    let (h, w) = prev.0.dim();
+    let (template, image) = (Level::new(prev.0, prev.1), Level::new(curr.0, curr.1));
+    let m = warp_matrix(
+        motion.0,
+        [motion.1, motion.2],
+        [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0],
+    );
+    let (mut agree, mut overlap) = (0usize, 0usize);
+    for y in 0..h {
+        for x in 0..w {
+            if let Some(e) = residual(&template, &image, &m, y, x) {
+                overlap += 1;
+                agree += usize::from(e.abs() <= HUBER);
+            }
+        }
     }
-    let m = warp_matrix(theta, [tx, ty], centres[0]);
-    let t0 = &templates[0];
-    let residuals: Vec<f64> = t0
-        .valid
-        .indexed_iter()
-        .filter(|(_, &ok)| ok)
-        .filter_map(|((y, x), _)| residual(t0, &images[0], &m, y, x))
-        .collect();
-    let agree = residuals.iter().filter(|e| e.abs() <= HUBER).count();
-    let agreement = if residuals.is_empty() {
-        0.0
-    } else {
-        agree as f64 / residuals.len() as f64
-    };
-    Some(Refined {
-        rotation_deg: theta,
-        tx,
-        ty,
-        agreement,
-        overlap: residuals.len(),
-        support,
-    })
+    (
+        if overlap == 0 {
+            0.0
+        } else {
+            agree as f64 / overlap as f64
+        },
+        overlap,
+    )
 }
 
 #[cfg(test)]
@@ -346,7 +358,8 @@ mod tests {
             (t - 4.0).abs() < 0.1 && (x - 5.0).abs() < 0.3 && (y + 3.0).abs() < 0.3,
             "{r:?}"
         );
-        assert!(r.agreement > 0.9 && r.overlap > 1000, "{r:?}");
+        let (agree, overlap) = agreement((&a, &va), (&b, &vb), (r.rotation_deg, r.tx, r.ty));
+        assert!(agree > 0.9 && overlap > 1000, "{agree} {overlap}");
     }
 
     #[test]
@@ -355,7 +368,7 @@ mod tests {
         let v = a.mapv(|x| x != 0);
         let r = refine((&a, &v), (&a, &v), (0.0, 0.0, 0.0), 3, 30).unwrap();
         assert!(r.rotation_deg.abs() < 1e-6 && r.tx.abs() < 1e-6 && r.ty.abs() < 1e-6);
-        assert_eq!(r.agreement, 1.0);
+        assert_eq!(agreement((&a, &v), (&a, &v), (0.0, 0.0, 0.0)).0, 1.0);
     }
 
     #[test]
