@@ -131,77 +131,73 @@ impl Depth<'_> {
 /// count). Invalid pixels stay invalid and never vote.
 pub fn median3x3(levels: &Array2<u8>, valid: &Array2<bool>) -> Array2<u8> {
     let (h, w) = levels.dim();
-    let mut out = Array2::zeros((h, w));
+    let (levels, valid) = (levels.as_standard_layout(), valid.as_standard_layout());
+    let (Some(l), Some(v)) = (levels.as_slice(), valid.as_slice()) else {
+        return Array2::zeros((h, w));
+    };
+    let mut out = vec![0u8; h * w];
     let mut window = [0u8; 9];
     for y in 0..h {
         for x in 0..w {
-            if !valid[[y, x]] {
+            let i = y * w + x;
+            if !v[i] {
                 continue;
             }
             if y > 0 && x > 0 && y + 1 < h && x + 1 < w {
-                let rows = [y - 1, y, y + 1];
-                if rows
-                    .iter()
-                    .all(|&r| valid[[r, x - 1]] && valid[[r, x]] && valid[[r, x + 1]])
-                {
+                let rows = [i - w - 1, i - 1, i + w - 1];
+                if rows.iter().all(|&r| v[r] && v[r + 1] && v[r + 2]) {
                     for (k, &r) in rows.iter().enumerate() {
-                        window[3 * k..3 * k + 3].copy_from_slice(&[
-                            levels[[r, x - 1]],
-                            levels[[r, x]],
-                            levels[[r, x + 1]],
-                        ]);
+                        window[3 * k..3 * k + 3].copy_from_slice(&l[r..r + 3]);
                     }
-                    out[[y, x]] = median9(window);
+                    out[i] = median9(window);
                     continue;
                 }
             }
             let mut n = 0;
             for yy in y.saturating_sub(1)..(y + 2).min(h) {
                 for xx in x.saturating_sub(1)..(x + 2).min(w) {
-                    if valid[[yy, xx]] {
-                        window[n] = levels[[yy, xx]];
+                    if v[yy * w + xx] {
+                        window[n] = l[yy * w + xx];
                         n += 1;
                     }
                 }
             }
             window[..n].sort_unstable();
-            out[[y, x]] = window[(n - 1) / 2];
+            out[i] = window[(n - 1) / 2];
         }
     }
-    out
+    Array2::from_shape_vec((h, w), out).unwrap_or_else(|_| Array2::zeros((h, w)))
 }
 
 /// The median of nine values by a 19-exchange sorting network (Paeth's `opt_med9`): the common
 /// case of a window wholly valid, without a sort.
 fn median9(mut p: [u8; 9]) -> u8 {
-    let mut sort = |a: usize, b: usize| {
-        if p[a] > p[b] {
-            p.swap(a, b);
-        }
-    };
-    for (a, b) in [
-        (1, 2),
-        (4, 5),
-        (7, 8),
-        (0, 1),
-        (3, 4),
-        (6, 7),
-        (1, 2),
-        (4, 5),
-        (7, 8),
-        (0, 3),
-        (5, 8),
-        (4, 7),
-        (3, 6),
-        (1, 4),
-        (2, 5),
-        (4, 7),
-        (4, 2),
-        (6, 4),
-        (4, 2),
-    ] {
-        sort(a, b);
+    // One compare-exchange, branch-free; the calls below have constant indices and unroll.
+    #[inline(always)]
+    fn sort(p: &mut [u8; 9], a: usize, b: usize) {
+        let (lo, hi) = (p[a].min(p[b]), p[a].max(p[b]));
+        p[a] = lo;
+        p[b] = hi;
     }
+    sort(&mut p, 1, 2);
+    sort(&mut p, 4, 5);
+    sort(&mut p, 7, 8);
+    sort(&mut p, 0, 1);
+    sort(&mut p, 3, 4);
+    sort(&mut p, 6, 7);
+    sort(&mut p, 1, 2);
+    sort(&mut p, 4, 5);
+    sort(&mut p, 7, 8);
+    sort(&mut p, 0, 3);
+    sort(&mut p, 5, 8);
+    sort(&mut p, 4, 7);
+    sort(&mut p, 3, 6);
+    sort(&mut p, 1, 4);
+    sort(&mut p, 2, 5);
+    sort(&mut p, 4, 7);
+    sort(&mut p, 4, 2);
+    sort(&mut p, 6, 4);
+    sort(&mut p, 4, 2);
     p[4]
 }
 

@@ -100,12 +100,21 @@ pub fn unseen_margin(valid: &Array2<bool>) -> Array2<bool> {
             }
         }
     }
+    // Dilate the surround by one pixel (3×3): a row pass, then a column pass.
+    let mut across = Array2::from_elem((h, w), false);
+    for y in 0..h {
+        for x in 0..w {
+            across[[y, x]] = (x.saturating_sub(1)..(x + 2).min(w)).any(|xx| surround[[y, xx]] != 0);
+        }
+    }
     Array2::from_shape_fn((h, w), |(y, x)| {
         y == 0
             || x == 0
             || y + 1 == h
             || x + 1 == w
-            || (y - 1..=y + 1).any(|yy| (x - 1..=x + 1).any(|xx| surround[[yy, xx]] != 0))
+            || across[[y - 1, x]]
+            || across[[y, x]]
+            || across[[y + 1, x]]
     })
 }
 
