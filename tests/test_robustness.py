@@ -300,3 +300,13 @@ def test_an_8000_square_uint16_pair_works_in_proportional_memory():
     assert is_motion == "True"
     bytes_per_pixel = int(grown_kib) * 1024 / 8000**2
     assert bytes_per_pixel < 50, bytes_per_pixel  # measured ≈ 37 (README)
+
+
+def test_masks_with_non_canonical_bool_bytes():
+    # Found by the fuzzer: numpy reads any non-zero byte of a bool array as True; the core must too.
+    rng = np.random.default_rng(3)
+    raw = rng.integers(0, 4, (40, 36), dtype=np.uint8)
+    mask = raw.view(np.bool_)
+    depth = np.full((40, 36), 5140.0)
+    seg = egocomp.segment(depth, mask=mask, config=egocomp.EstimatorConfig(depth_kind="disparity"))
+    assert np.array_equal(seg.valid, raw != 0)

@@ -51,7 +51,9 @@ def mask(value: object, name: str, shape: tuple[int, ...]) -> np.ndarray | None:
         raise TypeError(f"{name} must be a boolean numpy.ndarray, got {got}")
     if value.shape != shape:
         raise ValueError(f"{name} must have the frame's shape {shape}, got {value.shape}")
-    return value
+    # A numpy bool may hold any byte (a view of raw bytes, say), which numpy reads as True but
+    # Rust's bool may not: the comparison makes every element exactly 0 or 1.
+    return value != 0
 
 
 def same_frames(a: np.ndarray, b: np.ndarray, what: str) -> None:
