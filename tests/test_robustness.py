@@ -80,7 +80,7 @@ def test_one_object_and_no_object():
 @pytest.mark.parametrize("shape", [(3, 3), (1, 50), (50, 1), (3, 100)])
 def test_frames_smaller_than_the_level_allows(shape):
     a = np.ones(shape, np.uint8)
-    with pytest.raises(ValueError, match=r"level-2 decomposition needs at least 4×4 pixels"):
+    with pytest.raises(ValueError, match=r"prev_depth must be at least 4×4 pixels for a level-2 decomposition"):
         egocomp.estimate_motion(a, a)
     # a shallower decomposition fits a 3×3 frame; a 1-pixel row never does
     if min(shape) >= 2:

@@ -63,3 +63,12 @@ def same_frames(a: np.ndarray, b: np.ndarray, what: str) -> None:
         raise ValueError(f"{what} must have the same shape, got {a.shape} and {b.shape}")
     if a.dtype != b.dtype:
         raise ValueError(f"{what} must have the same dtype, got {a.dtype} and {b.dtype}")
+
+
+def deep_enough(frame: np.ndarray, name: str, level: int) -> None:
+    """A frame large enough for a level-``level`` wavelet decomposition."""
+    need = 2**level
+    if min(frame.shape) < need:
+        h, w = frame.shape
+        raise ValueError(f"{name} must be at least {need}×{need} pixels for a level-{level} "
+                         f"decomposition, got {h}×{w}")

@@ -136,6 +136,7 @@ def estimate_motion(prev_depth: np.ndarray, curr_depth: np.ndarray, *, config: E
     prev = _arrays.depth(prev_depth, "prev_depth")
     curr = _arrays.depth(curr_depth, "curr_depth")
     _arrays.same_frames(prev, curr, "prev_depth and curr_depth")
+    _arrays.deep_enough(prev, "prev_depth", config.level)
     pm = _arrays.mask(prev_mask, "prev_mask", prev.shape)
     cm = _arrays.mask(curr_mask, "curr_mask", curr.shape)
     return _motion(_core.estimate_motion(prev, curr, config._core_config(), pm, cm), prev.shape)
@@ -166,5 +167,6 @@ def estimate_sequence(depth_frames: Sequence[np.ndarray], *,
         _arrays.same_frames(frames[0], f, f"depth_frames[0] and depth_frames[{k}]")
     if len(frames) < 2:
         return []
+    _arrays.deep_enough(frames[0], "depth_frames[0]", config.level)
     shape = frames[0].shape
     return [_motion(m, shape) for m in _core.estimate_sequence(frames, config._core_config())]
