@@ -1,7 +1,7 @@
 # One dev loop for developers and CI: make fmt lint test bench
 PYTHON ?= python3
 
-.PHONY: install fmt lint test bench demo
+.PHONY: install fmt lint test bench demo fuzz
 
 install:
 	$(PYTHON) -m pip install ".[test]"
@@ -21,6 +21,13 @@ test: install
 	cargo test
 	$(PYTHON) -m pytest
 	$(PYTHON) -m pytest benches -q  # each benchmark once, as a smoke test
+	$(MAKE) fuzz
+
+# The atheris fuzz target on estimate_motion's input path, for a bounded time. New inputs go to a
+# scratch directory; a crash lands in tests/fuzz/crashes/ (keep it: test_fuzz_regressions replays it).
+fuzz:
+	$(PYTHON) tests/fuzz/fuzz_estimate_motion.py -max_total_time=60 -seed=1 -timeout=30 -rss_limit_mb=4096 \
+		-artifact_prefix=tests/fuzz/crashes/ $$(mktemp -d) tests/fuzz/corpus
 
 bench:
 	cargo bench

@@ -615,7 +615,10 @@ pub fn object_point_sets(
         r0.saturating_sub(config.margin),
         c0.saturating_sub(config.margin),
     );
-    let (r1, c1) = ((r1 + config.margin).min(h), (c1 + config.margin).min(w));
+    let (r1, c1) = (
+        r1.saturating_add(config.margin).min(h),
+        c1.saturating_add(config.margin).min(w),
+    );
     let patch = Array2::from_shape_fn((r1 - r0, c1 - c0), |(y, x)| {
         let (y, x) = (y + r0, x + c0);
         if labels[[y, x]] != object.label {

@@ -69,7 +69,7 @@ impl Sweep {
     /// rejection puts them one bin beyond the data, so that no value has membership 0).
     pub fn curve_over(&self, hist: &[u64], g_min: usize, g_max: usize) -> Vec<f64> {
         let mut curve = vec![f64::NAN; hist.len()];
-        let total: u64 = hist.iter().sum();
+        let total: u128 = hist.iter().map(|&h| u128::from(h)).sum(); // u64 counts may sum past u64
         if total == 0 || g_max >= hist.len() {
             return curve;
         }

@@ -8,10 +8,9 @@ import subprocess
 import sys
 import textwrap
 
+import egocomp
 import numpy as np
 import pytest
-
-import egocomp
 from egocomp.motion import NO_REFERENCE_OBJECTS
 from end_to_end import disparity, warp
 

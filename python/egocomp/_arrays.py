@@ -30,7 +30,7 @@ def depth(value: object, name: str) -> np.ndarray:
         raise ValueError(f"{name} must not be empty, got shape {a.shape}")
     if a.size > MAX_PIXELS:
         raise ValueError(f"{name} may have at most {MAX_PIXELS} pixels, got shape {a.shape}")
-    if a.dtype == np.float16:
+    if a.dtype.kind == "f" and a.dtype.itemsize == 2:  # float16, either byte order
         return a.astype(np.float32)
     if a.dtype.kind in "iu" and a.dtype.type not in DEPTH_DTYPES:
         out = a.astype(np.float64)
@@ -72,3 +72,14 @@ def deep_enough(frame: np.ndarray, name: str, level: int) -> None:
         h, w = frame.shape
         raise ValueError(f"{name} must be at least {need}×{need} pixels for a level-{level} "
                          f"decomposition, got {h}×{w}")
+
+
+def config(value: object):
+    """The estimator configuration: ``None`` (the defaults) or an ``EstimatorConfig``."""
+    from .config import EstimatorConfig
+
+    if value is None:
+        return EstimatorConfig()
+    if not isinstance(value, EstimatorConfig):
+        raise TypeError(f"config must be an egocomp.EstimatorConfig or None, got {type(value).__name__}")
+    return value

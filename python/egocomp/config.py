@@ -216,7 +216,10 @@ def _number(name: str, value: object, *, low: float | None = None, high: float |
             low_open: bool = False, high_open: bool = False) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise TypeError(f"{name} must be a number, got {type(value).__name__} {value!r}")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:
+        v = math.inf
     bad = not math.isfinite(v)
     if low is not None:
         bad |= v <= low if low_open else v < low
@@ -229,7 +232,7 @@ def _number(name: str, value: object, *, low: float | None = None, high: float |
         raise ValueError(f"{name} must be finite and {rng}, got {value!r}")
 
 
-def _integer(name: str, value: object, *, low: int, high: int | None = None) -> None:
+def _integer(name: str, value: object, *, low: int, high: int | None = 2**64 - 1) -> None:
     if isinstance(value, bool) or not isinstance(value, int):
         raise TypeError(f"{name} must be an int, got {type(value).__name__} {value!r}")
     if value < low or (high is not None and value > high):

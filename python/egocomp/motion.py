@@ -132,7 +132,7 @@ def estimate_motion(prev_depth: np.ndarray, curr_depth: np.ndarray, *, config: E
         Frames of different shapes or dtypes, masks of another shape, or frames smaller than
         ``2**config.level``.
     """
-    config = config or EstimatorConfig()
+    config = _arrays.config(config)
     prev = _arrays.depth(prev_depth, "prev_depth")
     curr = _arrays.depth(curr_depth, "curr_depth")
     _arrays.same_frames(prev, curr, "prev_depth and curr_depth")
@@ -161,12 +161,17 @@ def estimate_sequence(depth_frames: Sequence[np.ndarray], *,
     list of Motion
         Element k is the motion from frame k to frame k + 1.
     """
-    config = config or EstimatorConfig()
+    config = _arrays.config(config)
+    if isinstance(depth_frames, np.ndarray) and depth_frames.ndim == 3:
+        depth_frames = list(depth_frames)
+    if not isinstance(depth_frames, Sequence) or isinstance(depth_frames, (str, bytes)):
+        raise TypeError(f"depth_frames must be a sequence of depth frames, got {type(depth_frames).__name__}")
     frames = [_arrays.depth(f, f"depth_frames[{k}]") for k, f in enumerate(depth_frames)]
     for k, f in enumerate(frames[1:], 1):
         _arrays.same_frames(frames[0], f, f"depth_frames[0] and depth_frames[{k}]")
+    if frames:
+        _arrays.deep_enough(frames[0], "depth_frames[0]", config.level)
     if len(frames) < 2:
         return []
-    _arrays.deep_enough(frames[0], "depth_frames[0]", config.level)
     shape = frames[0].shape
     return [_motion(m, shape) for m in _core.estimate_sequence(frames, config._core_config())]

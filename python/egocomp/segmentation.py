@@ -89,9 +89,16 @@ def segment(depth: np.ndarray, *, config: EstimatorConfig | None = None,
     -------
     Segmentation
         The number of objects follows from the curve's maxima; nobody sets it.
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`egocomp.estimate_motion` for one frame (including a frame smaller than
+        ``2**config.level``, which could not be estimated).
     """
-    config = config or EstimatorConfig()
+    config = _arrays.config(config)
     d = _arrays.depth(depth, "depth")
+    _arrays.deep_enough(d, "depth", config.level)
     m = _arrays.mask(mask, "mask", d.shape)
     levels, valid, curve, cuts, labels, objects = _core.segment(d, config._core_config(), m)
     return Segmentation(levels, valid, curve, np.array(cuts, np.int64), labels.astype(np.int32),

@@ -58,7 +58,7 @@ class Stabilizer:
     """
 
     def __init__(self, config: EstimatorConfig | None = None) -> None:
-        self.config = config or EstimatorConfig()
+        self.config = _arrays.config(config)
         self.reset()
 
     def reset(self) -> None:
@@ -78,6 +78,7 @@ class Stabilizer:
             The camera image of the same instant, as for :func:`egocomp.compensate`.
         """
         frame = _arrays.depth(depth, "depth")
+        _arrays.deep_enough(frame, "depth", self.config.level)
         if image is not None:
             if not isinstance(image, np.ndarray):
                 raise TypeError(f"image must be a numpy.ndarray, got {type(image).__name__}")

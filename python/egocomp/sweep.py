@@ -16,7 +16,7 @@ def fuzziness_curve(hist: np.ndarray, *, kind: str = "type2", alpha: float = 2.0
     Parameters
     ----------
     hist : ndarray of shape (L,)
-        Non-negative integer counts h(g) (any integer dtype, or whole floats).
+        Non-negative integer counts h(g) below 2**64 (any integer dtype, or whole floats).
     kind : {"type2", "type1"}
         Ultrafuzziness, eq. (8), with μ_upper = μ^(1/α) and μ_lower = μ^α (eq. 6), or linear
         fuzziness, eq. (7).
@@ -38,9 +38,12 @@ def fuzziness_curve(hist: np.ndarray, *, kind: str = "type2", alpha: float = 2.0
     h = np.asarray(hist)
     if h.ndim != 1:
         raise ValueError(f"hist must be 1-D, got shape {h.shape}")
-    if h.dtype.kind not in "iuf" or (h.size and (np.any(h < 0) or not np.all(np.isfinite(h))
-                                                 or np.any(h != np.round(h)))):
+    if h.dtype.kind not in "biuf":
+        raise TypeError(f"hist must hold real counts, got dtype {h.dtype}")
+    if h.size and (np.any(h < 0) or not np.all(np.isfinite(h)) or np.any(h != np.round(h))):
         raise ValueError(f"hist must hold non-negative whole counts, got dtype {h.dtype}")
+    if h.size and float(np.max(h)) >= 2.0**64:
+        raise ValueError(f"hist counts must fit 64 bits, got a count of {float(np.max(h)):.3g}")
     return _core.fuzziness_curve(h.astype(np.uint64), kind, float(alpha), float(shape_left),
                                  float(shape_right))
 
@@ -54,7 +57,10 @@ def local_maxima(curve: np.ndarray, *, min_prominence: float = 0.0, min_separati
     """
     _number("min_prominence", min_prominence, low=0.0, high=1.0, high_open=True)
     _integer("min_separation", min_separation, low=1)
-    c = np.asarray(curve, np.float64)
+    c = np.asarray(curve)
+    if c.dtype.kind not in "biuf":
+        raise TypeError(f"curve must be real, got dtype {c.dtype}")
+    c = c.astype(np.float64)
     if c.ndim != 1:
         raise ValueError(f"curve must be 1-D, got shape {c.shape}")
     return np.array(_core.local_maxima(c, float(min_prominence), int(min_separation)), np.int64)
