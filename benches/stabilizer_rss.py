@@ -11,9 +11,8 @@ import math
 import sys
 import time
 
-import numpy as np
-
 import egocomp
+import numpy as np
 from egocomp.cli import load_sample
 
 
