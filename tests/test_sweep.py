@@ -249,11 +249,15 @@ def test_fuzziness_curve_bad_parameters(kwargs, error, name):
     np.array([1.5, 2.0, 3.0]),
     np.array([1.0, NAN, 2.0]),
     np.ones((3, 3), np.int64),
-    np.array(["a", "b"]),
 ])
 def test_fuzziness_curve_bad_histograms(hist):
     with pytest.raises(ValueError, match="hist"):
         egocomp.fuzziness_curve(hist)
+
+
+def test_fuzziness_curve_refuses_a_histogram_of_the_wrong_type():
+    with pytest.raises(TypeError, match="hist must hold real counts, got dtype <U1"):
+        egocomp.fuzziness_curve(np.array(["a", "b"]))
 
 
 @pytest.mark.parametrize("kwargs,error,name", [

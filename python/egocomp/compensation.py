@@ -46,10 +46,10 @@ def compensate(image: np.ndarray, motion: Motion, *, border: str = "constant", f
         raise TypeError(f"image must have dtype uint8, uint16, float32 or float64, got {image.dtype}")
     if image.ndim not in (2, 3):
         raise ValueError(f"image must have shape (H, W) or (H, W, C), got {image.shape}")
-    try:
-        finite = all(np.isfinite(np.array((motion.rotation_deg, motion.tx, motion.ty), np.float64)))
-    except (TypeError, ValueError) as e:
-        raise TypeError(f"motion's rotation_deg, tx and ty must be real numbers: {e}") from None
+    values = (motion.rotation_deg, motion.tx, motion.ty)
+    if not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) for v in values):
+        raise TypeError(f"motion's rotation_deg, tx and ty must be real numbers, got {values!r}")
+    finite = all(np.isfinite(np.array(values, np.float64)))
     if not finite:
         raise ValueError(f"motion must be finite, got rotation_deg={motion.rotation_deg}, "
                          f"tx={motion.tx}, ty={motion.ty}")
