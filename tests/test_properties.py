@@ -61,7 +61,7 @@ BASE = settings(deadline=None, derandomize=True, database=None, print_blob=False
                 suppress_health_check=list(HealthCheck))
 # EGOCOMP_HYPOTHESIS_SCALE multiplies every example count (e.g. 20 for a deeper, slower run).
 _SCALE = float(os.environ.get("EGOCOMP_HYPOTHESIS_SCALE", "1"))
-FEW, SOME, MANY = (max(1, int(n * _SCALE)) for n in (60, 150, 300))
+FEW, SOME, MANY = (max(1, int(n * _SCALE)) for n in (100, 250, 500))
 
 # --- dtypes ------------------------------------------------------------------------------------
 

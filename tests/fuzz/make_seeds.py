@@ -1,4 +1,6 @@
-"""Write the seed corpus of fuzz_estimate_motion.py into tests/fuzz/corpus/.
+"""Write the seed corpus of fuzz_estimate_motion.py into tests/fuzz/corpus/, and into
+tests/fuzz/crashes/ one reproducer per bug the fuzzer found (re-encoded in the current input
+format, with a descriptive name; the regression test replays both directories).
 
     python tests/fuzz/make_seeds.py
 
@@ -127,16 +129,37 @@ SEEDS = [
 ]
 
 
-def main() -> None:
-    out = HERE / "corpus"
-    out.mkdir(exist_ok=True)
-    for name, data, values in SEEDS:
+# The bugs the fuzzer found, each as the smallest input of the current format that reaches it.
+CRASHES = [
+    # EstimatorConfig(min_area=2**64) was accepted and the first estimate raised OverflowError.
+    seed("config_int_beyond_u64", {"prev_dtype": dt("uint8"), "h": 40, "w": 40, "prev_content": 1,
+                                   "curr_content": 2, "dy": 9, "min_area": index(fz.MIN_AREAS, 2**64)},
+         TWO_RECTS),
+    # A big-endian float16 frame was refused with TypeError; its native copy is accepted.
+    seed("bigendian_float16_frame", {"prev_dtype": dt("float16"), "h": 40, "w": 40, "prev_content": 1,
+                                     "curr_content": 1, "prev_layout": index(fz.LAYOUTS, "byteswap")},
+         TWO_RECTS),
+    # A bool mask holding the byte 2 (True to NumPy) was read as False by the core.
+    seed("bool_mask_byte_2", {"prev_dtype": dt("uint8"), "h": 40, "w": 40, "prev_content": 1,
+                              "curr_content": 2, "dy": 9, "dx": 10, "prev_mask": index(fz.MASKS, "raw")},
+         TWO_RECTS, bytes([2]) * (40 * 40)),
+]
+
+
+def write(directory: Path, prefix: str, seeds) -> None:
+    directory.mkdir(exist_ok=True)
+    for name, data, values in seeds:
         case = fz.decode(data)
         for field, _ in fz.HEADER:
             got, want = case.header[field], values.get(field, 0)
             assert got == want, (name, field, got, want)
-        (out / f"seed_{name}").write_bytes(data)
-        print(f"{name}: {len(data)} bytes, prev {case.prev.dtype} {case.prev.shape}")
+        (directory / f"{prefix}{name}").write_bytes(data)
+        print(f"{directory.name}/{prefix}{name}: {len(data)} bytes, prev {case.prev.dtype} {case.prev.shape}")
+
+
+def main() -> None:
+    write(HERE / "corpus", "seed_", SEEDS)
+    write(HERE / "crashes", "crash_", CRASHES)
 
 
 if __name__ == "__main__":
