@@ -995,6 +995,41 @@ def test_compensate_refuses_a_non_array_naming_it(image):
         egocomp.compensate(image, Motion())
 
 
+@pytest.mark.parametrize("fill", [10**400, -(10**400), "x", None, [1.0], 1j], ids=["huge", "-huge", "str", "None",
+                                                                             "list", "complex"])
+def test_compensate_refuses_a_fill_that_is_not_a_real_float_naming_it(fill):
+    out = outcome(egocomp.compensate, np.zeros((4, 4), np.uint8), Motion(1.0, 2.0, 3.0), fill=fill)
+    check_outcome(out, [Problem((TypeError, ValueError), ("fill",))], names=True)
+
+
+HUGE = 10**400
+HUGE_INT_CALLS = {
+    # Python ints too large for a float or the core's integers: TypeError/ValueError naming the argument,
+    # never OverflowError.
+    "config-alpha": (lambda: EstimatorConfig(alpha=HUGE), "alpha"),
+    "config-min_area": (lambda: egocomp.segment(SMALL_SCENE, config=EstimatorConfig(min_area=2**64)), "min_area"),
+    "config-margin": (lambda: egocomp.estimate_motion(SMALL_SCENE, SMALL_MOVED,
+                                                      config=EstimatorConfig(margin=2**70)), "margin"),
+    "config-parallel_threshold": (lambda: egocomp.estimate_sequence(
+        [SMALL_SCENE, SMALL_MOVED], config=EstimatorConfig(parallel_threshold=2**70)), "parallel_threshold"),
+    "fuzziness_curve-alpha": (lambda: egocomp.fuzziness_curve(np.ones(5, np.int64), alpha=HUGE), "alpha"),
+    "fuzziness_curve-shape_left": (lambda: egocomp.fuzziness_curve(np.ones(5, np.int64), shape_left=HUGE),
+                                   "shape_left"),
+    "local_maxima-min_separation": (lambda: egocomp.local_maxima(np.arange(5.0), min_separation=2**70),
+                                    "min_separation"),
+    "local_maxima-min_prominence": (lambda: egocomp.local_maxima(np.arange(5.0), min_prominence=HUGE),
+                                    "min_prominence"),
+    "dwt2-level": (lambda: egocomp.dwt2(np.ones((8, 8)), level=2**70), "level"),
+    "compensate-fill": (lambda: egocomp.compensate(np.zeros((4, 4), np.uint8), Motion(), fill=HUGE), "fill"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(HUGE_INT_CALLS))
+def test_huge_python_ints_are_value_or_type_errors(case):
+    call, name = HUGE_INT_CALLS[case]
+    check_outcome(outcome(call), [Problem((TypeError, ValueError), (name,))], names=True)
+
+
 # --- Stabilizer --------------------------------------------------------------------------------
 
 @settings(BASE, max_examples=FEW)
@@ -1198,10 +1233,11 @@ def hist_problems(h: np.ndarray) -> list[Problem]:
         return [Problem((TypeError, ValueError), ("hist",), required=h.dtype.kind != "b")]
     if h.size and (not np.all(np.isfinite(h)) or np.any(h < 0) or np.any(h != np.round(h))):
         return [Problem((ValueError,), ("hist",))]
-    if h.size and h.dtype.kind == "f" and h.max() >= 2.0**64:
+    # Counts near the core's 64-bit integers may be refused (ValueError naming hist), not wrapped.
+    if h.size and h.dtype.kind == "f" and h.max() >= 2.0**63:
         return [Problem((ValueError,), ("hist",), required=False)]
     total = sum(int(v) for v in h)
-    if total >= 2**64:
+    if total >= 2**63:
         return [Problem((ValueError,), ("hist",), required=False)]
     return []
 
@@ -1245,7 +1281,7 @@ def test_fuzziness_curve_is_scale_invariant(h, scale, kind, as_float):
         big = big.astype(np.float64)
     total = sum(int(v) for v in big)
     out = outcome(egocomp.fuzziness_curve, big, kind=kind)
-    probs = [Problem((ValueError,), ("hist",), required=False)] if total >= 2**64 or as_float else []
+    probs = [Problem((ValueError,), ("hist",), required=False)] if total >= 2**63 or as_float else []
     if check_outcome(out, probs, names=True):
         want = egocomp.fuzziness_curve(h, kind=kind)
         got = out[1]
@@ -1277,9 +1313,12 @@ def test_local_maxima_contract(c, prom, sep):
         assert isinstance(m, np.ndarray) and m.dtype == np.int64 and m.ndim == 1
         f = c.astype(np.float64)
         assert np.all(np.diff(m) >= sep), (m, sep)
+        # Plateaus are found with a tolerance relative to the curve's maximum (1e-12 in the core).
+        finite = f[np.isfinite(f)]
+        tol = 1e-9 * float(np.abs(finite).max(initial=0.0))
         for i in m:
             assert 0 < i < len(f) - 1, (i, len(f))
-            assert np.isfinite(f[i]) and f[i] >= f[i - 1] and f[i] >= f[i + 1], (i, f[i - 1:i + 2])
+            assert np.isfinite(f[i]) and f[i] >= f[i - 1] - tol and f[i] >= f[i + 1] - tol, (i, f[i - 1:i + 2])
 
 
 @pytest.mark.parametrize("curve,required", [

@@ -58,7 +58,7 @@ BINS = (3, 256, 65536)
 ITERATIONS = (0, 1, 30, 1000, 1001)
 SEPARATIONS = (1, 3, 2**64 - 1)
 PROMINENCES = (0.0, 0.1, 0.999)
-FILLS = (0.0, 255.0, -1.0, 1e300, math.nan, math.inf, 7.5)
+FILLS = (0.0, 255.0, -1.0, 1e300, math.nan, math.inf, 7.5, 10**400)
 ANGLES = (0.0, 3.0, -10.0, 90.0, 1e300, math.nan, math.inf)
 CHOICES = {
     "depth_kind": ("auto", "disparity", "range"),

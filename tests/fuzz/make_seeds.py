@@ -143,6 +143,10 @@ CRASHES = [
     seed("bool_mask_byte_2", {"prev_dtype": dt("uint8"), "h": 40, "w": 40, "prev_content": 1,
                               "curr_content": 2, "dy": 9, "dx": 10, "prev_mask": index(fz.MASKS, "raw")},
          TWO_RECTS, bytes([2]) * (40 * 40)),
+    # compensate(..., fill=10**400) raised OverflowError (found by the property tests).
+    seed("compensate_fill_huge_int", {"prev_dtype": dt("uint8"), "h": 40, "w": 40, "prev_content": 1,
+                                      "curr_content": 2, "dy": 9, "fill": index(fz.FILLS, 10**400)},
+         TWO_RECTS),
 ]
 
 
