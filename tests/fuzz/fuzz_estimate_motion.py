@@ -130,6 +130,7 @@ SKIPPABLE = {
     "huge_config_int": "EstimatorConfig integers >= 2**64 (OverflowError in the core's Config)",
     "huge_frame": "frames of more than 2**28 pixels",
     "bigendian_float16": "non-native float16 frames (refused with TypeError, native ones accepted)",
+    "huge_fill": "compensate(fill=10**400) (OverflowError from float())",
 }
 SKIP = {k for k in os.environ.get("EGOCOMP_FUZZ_SKIP", "").split(",") if k}
 
@@ -414,6 +415,8 @@ def TestOneInput(data: bytes) -> None:  # noqa: N802 - atheris's name
         motion = egocomp.Motion(ANGLES[hd["rot"]], ANGLES[hd["tx"]], 1.0, shape=np.shape(case.image)[:2])
     kw = {name: CHOICES[name][hd[name]] for name in COMPENSATE_CHOICES}
     kw["fill"] = FILLS[hd["fill"]]
+    if "huge_fill" in SKIP and isinstance(kw["fill"], int):
+        kw["fill"] = 0.0
     out = outcome(egocomp.compensate, case.image, motion, **kw)
     if out[0] == "ok":
         img = case.image
