@@ -55,6 +55,10 @@ def compensate(image: np.ndarray, motion: Motion, *, border: str = "constant", f
                          f"tx={motion.tx}, ty={motion.ty}")
     if isinstance(fill, bool) or not isinstance(fill, (int, float, np.integer, np.floating)):
         raise TypeError(f"fill must be a real number, got {type(fill).__name__}")
+    try:
+        fill = float(fill)  # saturated to the dtype by the core
+    except OverflowError:
+        raise ValueError(f"fill must fit a float64, got {fill}") from None
     if image.size == 0:
         raise ValueError(f"image must not be empty, got shape {image.shape}")
     if motion.shape not in ((0, 0), image.shape[:2]):
@@ -65,5 +69,5 @@ def compensate(image: np.ndarray, motion: Motion, *, border: str = "constant", f
         raise ValueError(f"interpolation must be 'bilinear' or 'nearest', got {interpolation!r}")
     m = Motion(motion.rotation_deg, motion.tx, motion.ty, shape=image.shape[:2]).matrix
     a = image if image.dtype.isnative else image.astype(image.dtype.newbyteorder("="))
-    out = _core.warp(a if a.ndim == 3 else a[:, :, None], m, border, float(fill), interpolation)
+    out = _core.warp(a if a.ndim == 3 else a[:, :, None], m, border, fill, interpolation)
     return out if image.ndim == 3 else out[:, :, 0]
