@@ -239,16 +239,15 @@ fn refine_motion(a: &Frame, b: &Frame, motion: &mut Motion, config: &Config) {
     };
     let refined = (r.rotation_deg, r.tx, r.ty);
     if !motion.ok {
-        let (agree, _) = agreement(prev, curr, refined);
-        if agree < MIN_AGREEMENT || r.support < MIN_SUPPORT {
+        // The edge count is known already; the agreement pass over the frame is run only if needed.
+        if r.support < MIN_SUPPORT {
             return;
         }
-        *motion = Motion {
-            ok: true,
-            reason: "",
-            confidence: agree,
-            ..Motion::failed("", motion.n_objects, motion.n_estimates)
-        };
+        let (agree, _) = agreement(prev, curr, refined);
+        if agree < MIN_AGREEMENT {
+            return;
+        }
+        (motion.ok, motion.reason, motion.confidence) = (true, "", agree);
     }
     (motion.rotation_deg, motion.tx, motion.ty) = refined;
 }

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .config import EstimatorConfig
+
 DEPTH_DTYPES = (np.uint8, np.uint16, np.float32, np.float64)
 MAX_PIXELS = 1 << 27  # as the core's motion::MAX_PIXELS: a pair takes about 40 bytes a pixel
 
@@ -74,10 +76,8 @@ def deep_enough(frame: np.ndarray, name: str, level: int) -> None:
                          f"decomposition, got {h}×{w}")
 
 
-def config(value: object):
+def config(value: object) -> EstimatorConfig:
     """The estimator configuration: ``None`` (the defaults) or an ``EstimatorConfig``."""
-    from .config import EstimatorConfig
-
     if value is None:
         return EstimatorConfig()
     if not isinstance(value, EstimatorConfig):
