@@ -1,0 +1,218 @@
+//! `cargo bench`: every stage of the estimator and the whole estimate, on a real shared scene
+//! (Middlebury reindeer, 671×555) downscaled with nearest-neighbour to 176×144 (the paper's SR4000),
+//! 320×240 and 640×480. The pair is the scene and the scene moved by a known motion (4°, 6 px,
+//! −3 px); the image compensated is the scene's gray image, as in the paper. Each group holds one
+//! size, so the cost per pixel can be read across the three.
+//!
+//! The scene is read from `../shared/data/middlebury` (set `EGOCOMP_DATA` to another directory).
+
+use std::hint::black_box;
+use std::path::PathBuf;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use ndarray::{Array2, Array3};
+
+use egocomp::compensation::{warp_affine, Border, Interpolation};
+use egocomp::config::Config;
+use egocomp::ellipse::fit_ellipse;
+use egocomp::estimates::{centre_rotations, rotations, translations};
+use egocomp::features::{object_point_sets, wavedec2};
+use egocomp::levels::{prepare, Depth};
+use egocomp::motion::{analyse, estimate_motion};
+use egocomp::rejection::reject;
+use egocomp::segmentation::segment;
+use egocomp::sweep::{histogram, local_maxima, Sweep};
+
+const SIZES: [(usize, usize); 3] = [(176, 144), (320, 240), (640, 480)];
+const MOTION: (f64, f64, f64) = (4.0, 6.0, -3.0);
+
+fn data_dir() -> PathBuf {
+    std::env::var_os("EGOCOMP_DATA").map_or_else(
+        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/middlebury"),
+        PathBuf::from,
+    )
+}
+
+/// A PNG as (rows, cols, channels) bytes; 8-bit images only, as the shared Middlebury scenes are.
+fn read_png(path: &std::path::Path) -> Array3<u8> {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .expect("a PNG");
+    let mut buf = vec![0; reader.output_buffer_size().expect("a size")];
+    let info = reader.next_frame(&mut buf).expect("a frame");
+    assert_eq!(info.bit_depth, png::BitDepth::Eight, "{}", path.display());
+    let channels = info.color_type.samples();
+    buf.truncate(info.buffer_size());
+    Array3::from_shape_vec((info.height as usize, info.width as usize, channels), buf)
+        .expect("the decoded size")
+}
+
+/// Nearest-neighbour resize as `cv2.INTER_NEAREST`: output (y, x) takes input (⌊y·H/h⌋, ⌊x·W/w⌋).
+fn resize_nearest(image: &Array3<u8>, (w, h): (usize, usize)) -> Array3<u8> {
+    let (ih, iw, c) = image.dim();
+    Array3::from_shape_fn((h, w, c), |(y, x, k)| image[[y * ih / h, x * iw / w, k]])
+}
+
+/// The gray image the paper compensates: ITU-R BT.601 luma, as `cv2.COLOR_RGB2GRAY`.
+fn gray(rgb: &Array3<u8>) -> Array3<u8> {
+    let (h, w, _) = rgb.dim();
+    Array3::from_shape_fn((h, w, 1), |(y, x, _)| {
+        let [r, g, b] = [0, 1, 2].map(|k| f64::from(rgb[[y, x, k]]));
+        (0.299 * r + 0.587 * g + 0.114 * b).round() as u8
+    })
+}
+
+/// The Motion convention's matrix (prev → curr) and its inverse (curr → prev).
+fn matrices((theta, tx, ty): (f64, f64, f64), (h, w): (usize, usize)) -> [[[f64; 3]; 2]; 2] {
+    let (s, c) = theta.to_radians().sin_cos();
+    let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+    let forward = [
+        [c, s, (1.0 - c) * cx - s * cy + tx],
+        [-s, c, s * cx + (1.0 - c) * cy + ty],
+    ];
+    // The inverse of [R | t] is [Rᵀ | −Rᵀ t].
+    let (t0, t1) = (forward[0][2], forward[1][2]);
+    let inverse = [[c, -s, -(c * t0 - s * t1)], [s, c, -(s * t0 + c * t1)]];
+    [forward, inverse]
+}
+
+struct Scene {
+    prev: Array2<u8>,
+    curr: Array2<u8>,
+    image: Array3<u8>,
+    /// Input coordinates of the compensating warp (output = previous frame).
+    compensate: [[f64; 3]; 2],
+}
+
+fn scene(size: (usize, usize)) -> Scene {
+    let dir = data_dir().join("reindeer");
+    let disparity = resize_nearest(&read_png(&dir.join("disparity.png")), size);
+    let image = gray(&resize_nearest(&read_png(&dir.join("image.png")), size));
+    let prev = disparity.index_axis_move(ndarray::Axis(2), 0);
+    let [forward, inverse] = matrices(MOTION, prev.dim());
+    let moved = warp_affine(
+        prev.view().insert_axis(ndarray::Axis(2)),
+        &inverse,
+        Border::Constant(0.0),
+        Interpolation::Nearest,
+    );
+    Scene {
+        curr: moved.index_axis_move(ndarray::Axis(2), 0),
+        prev,
+        image,
+        compensate: forward,
+    }
+}
+
+fn stages(c: &mut Criterion) {
+    let config = Config::default();
+    let sweep = Sweep {
+        kind: config.kind,
+        alpha: config.alpha,
+        shape_left: config.shape_left,
+        shape_right: config.shape_right,
+    };
+    for size in SIZES {
+        let s = scene(size);
+        let (prev, curr) = (Depth::U8(s.prev.view()), Depth::U8(s.curr.view()));
+        let motion = estimate_motion(&prev, &curr, None, None, &config).expect("an estimate");
+        assert!(
+            motion.ok && (motion.rotation_deg - MOTION.0).abs() < 1.0,
+            "{size:?}: {motion:?}"
+        );
+        let mut group = c.benchmark_group(format!("{}x{}", size.0, size.1));
+        group.throughput(Throughput::Elements((size.0 * size.1) as u64));
+        let id = |name: &str| BenchmarkId::from_parameter(name);
+
+        group.bench_function(id("levels"), |b| {
+            b.iter(|| prepare(black_box(&prev), None, &config, None).expect("levels"))
+        });
+        let frame = analyse(&prev, None, &config, None, None).expect("a frame");
+        let (levels, valid) = (&frame.levels.levels, &frame.levels.valid);
+        group.bench_function(id("sweep"), |b| {
+            b.iter(|| {
+                let curve = sweep.curve(&histogram(black_box(levels), valid));
+                local_maxima(&curve, config.min_prominence, config.min_separation)
+            })
+        });
+        group.bench_function(id("segmentation"), |b| {
+            b.iter(|| segment(black_box(levels), valid, &frame.thresholds, config.min_area))
+        });
+        let levels_f64 = levels.mapv(f64::from);
+        group.bench_function(id("dwt_frame"), |b| {
+            b.iter(|| wavedec2(black_box(levels_f64.view()), config.wavelet, 2, config.mode))
+        });
+        let objects: Vec<_> = frame.segmentation.objects.iter().filter(|o| o.complete).collect();
+        group.bench_function(id("features"), |b| {
+            b.iter(|| {
+                objects
+                    .iter()
+                    .map(|o| object_point_sets(levels, &frame.segmentation.labels, o, &config))
+                    .collect::<Vec<_>>()
+            })
+        });
+        let sets: Vec<Vec<[f64; 2]>> = objects
+            .iter()
+            .flat_map(|o| object_point_sets(levels, &frame.segmentation.labels, o, &config))
+            .collect();
+        group.bench_function(id("ellipse_fit"), |b| {
+            b.iter(|| sets.iter().map(|p| fit_ellipse(black_box(p))).collect::<Vec<_>>())
+        });
+        let fits: Vec<_> = sets.iter().filter_map(|p| fit_ellipse(p)).collect();
+        let pairs: Vec<_> = fits.iter().map(|e| (e.clone(), e.clone())).collect();
+        let c0 = [(size.0 as f64 - 1.0) / 2.0, (size.1 as f64 - 1.0) / 2.0];
+        let diagonal = (size.0 as f64).hypot(size.1 as f64);
+        group.bench_function(id("estimates_rejection"), |b| {
+            b.iter(|| {
+                let mut rot = rotations(black_box(&pairs), config.max_axis_ratio);
+                rot.extend(centre_rotations(&pairs, config.min_baseline * diagonal));
+                let keep = reject(&rot, config.rejection, &sweep, config.rejection_bins);
+                let t = translations(&pairs, 0.0, c0);
+                let tx: Vec<f64> = t.iter().map(|v| v[0]).collect();
+                (keep, reject(&tx, config.rejection, &sweep, config.rejection_bins))
+            })
+        });
+        group.bench_function(id("compensation"), |b| {
+            b.iter(|| {
+                warp_affine(
+                    black_box(s.image.view()),
+                    &s.compensate,
+                    Border::Constant(0.0),
+                    Interpolation::Bilinear,
+                )
+            })
+        });
+        group.bench_function(id("estimate"), |b| {
+            b.iter(|| estimate_motion(black_box(&prev), &curr, None, None, &config))
+        });
+        group.bench_function(id("estimate_compensate"), |b| {
+            b.iter(|| {
+                let m = estimate_motion(black_box(&prev), &curr, None, None, &config);
+                let out = warp_affine(
+                    s.image.view(),
+                    &s.compensate,
+                    Border::Constant(0.0),
+                    Interpolation::Bilinear,
+                );
+                (m, out)
+            })
+        });
+        let refined = Config {
+            refine: true,
+            ..Config::default()
+        };
+        group.bench_function(id("estimate_refined"), |b| {
+            b.iter(|| estimate_motion(black_box(&prev), &curr, None, None, &refined))
+        });
+        group.finish();
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(30).warm_up_time(std::time::Duration::from_millis(500))
+        .measurement_time(std::time::Duration::from_secs(2));
+    targets = stages
+}
+criterion_main!(benches);
