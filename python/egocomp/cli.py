@@ -1,6 +1,6 @@
 """The ``egocomp`` command line: ``egocomp demo`` runs the estimator on the embedded sample scene;
 ``egocomp evaluate`` runs the paper's section 3 evaluation (Table 1, Figs. 5 and 8) on the shared
-Middlebury scenes."""
+Middlebury scenes; ``egocomp bench`` measures the processing time per frame (Table 2)."""
 
 from __future__ import annotations
 
@@ -9,12 +9,16 @@ import sys
 import time
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .compensation import compensate
 from .config import EstimatorConfig
 from .motion import Motion, estimate_motion
+
+if TYPE_CHECKING:
+    from . import benchmark
 
 # Walking-like head motions (rotation °, tx px, ty px) the demo applies to the sample scene.
 DEMO_MOTIONS = ((3.0, 6.0, -4.0), (-6.5, -9.0, 7.5), (8.0, 12.0, 10.0), (-2.0, -14.0, -12.0))
@@ -94,6 +98,41 @@ def evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def bench_settings(args: argparse.Namespace) -> benchmark.Settings:
+    """``egocomp bench``'s arguments as :class:`egocomp.benchmark.Settings` (``ValueError`` naming a bad one).
+    ``--quick`` changes the defaults of --size, --runs, --frames and --methods, not values given."""
+    from . import benchmark, evaluation
+
+    sizes: tuple[evaluation.Size, ...] = (benchmark.SR4000,) if args.quick else benchmark.SIZES
+    frames: tuple[int, ...] = benchmark.QUICK_FRAMES if args.quick else benchmark.FRAMES
+    methods: tuple[str, ...] = benchmark.QUICK_METHODS if args.quick else benchmark.DEFAULT_METHODS
+    if args.size is not None:
+        sizes = tuple(evaluation.parse_size(v) for v in _list(args.size))
+    if args.frames is not None:
+        try:
+            frames = tuple(int(v) for v in _list(args.frames))
+        except ValueError:
+            raise ValueError(f"--frames is comma-separated integers, got {args.frames!r}") from None
+    if args.methods is not None:
+        methods = tuple(_list(args.methods))
+    runs = args.runs if args.runs is not None else 1 if args.quick else benchmark.RUNS
+    return benchmark.Settings(scene=args.scene, sizes=sizes, threads=tuple(_list(args.threads)), methods=methods,
+                              frames=frames, runs=runs, reference_runs=args.reference_runs,
+                              reference_pairs=args.reference_pairs, data_dir=args.data)
+
+
+def bench(settings: benchmark.Settings, args: argparse.Namespace) -> int:
+    """``egocomp bench``: run, write bench.{json,md}, print the Markdown."""
+    from . import benchmark
+
+    result = benchmark.run(settings, progress=not args.no_progress)
+    paths = benchmark.write(result, args.out)
+    print(benchmark.markdown(result))
+    print(f"{len(settings.threads)} thread settings, {len(settings.sizes)} sizes, {len(settings.methods)} methods "
+          f"in {result.seconds:.0f} s; wrote " + ", ".join(str(p) for p in paths.values()))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="egocomp", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -117,7 +156,32 @@ def main(argv: list[str] | None = None) -> int:
                    "(default: EGOCOMP_DATA or <repo>/../shared/data)")
     e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     e.add_argument("--quick", action="store_true", help="2 scenes, 8 frames (for tests)")
+    b = sub.add_parser("bench", help="Table 2: processing time per frame (estimate + compensate) of every method "
+                       "on gait sequences, per size and thread setting")
+    b.add_argument("--scene", default="reindeer", help="the Middlebury scene (default: %(default)s)")
+    b.add_argument("--size", help="comma-separated WxH or 'native' (default: 176x144,640x480)")
+    b.add_argument("--threads", default="1,all", help="comma-separated thread settings, each 'all' (every core) "
+                   "or a count, each in a process of its own (default: %(default)s)")
+    b.add_argument("--methods", help="comma-separated methods of egocomp.benchmark.METHODS (default: egocomp, "
+                   "egocomp-sequence, egocomp-refined, egocomp-reference, sift-disparity, orb, ecc, icp)")
+    b.add_argument("--frames", help="comma-separated sequence lengths (default: 30,35, as the paper)")
+    b.add_argument("--runs", type=int, help="runs of each sequence (default: 5)")
+    b.add_argument("--reference-runs", type=int, default=1, help="runs of the slow NumPy egocomp-reference "
+                   "(default: %(default)s)")
+    b.add_argument("--reference-pairs", type=int, default=5, help="egocomp-reference times only the first this many "
+                   "frames of each sequence, 0 = all (default: %(default)s; it takes seconds a frame at 640x480)")
+    b.add_argument("--out", default="bench", help="output directory (default: %(default)s)")
+    b.add_argument("--data", help="the shared data directory (default: EGOCOMP_DATA or <repo>/../shared/data)")
+    b.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    b.add_argument("--quick", action="store_true", help="176x144, 1 run, 4 and 5 frames, egocomp, "
+                   "egocomp-sequence and sift-disparity (for tests)")
     args = parser.parse_args(argv)
+    if args.command == "bench":
+        try:
+            settings = bench_settings(args)
+        except ValueError as exc:
+            b.error(str(exc))
+        return bench(settings, args)
     if args.command == "demo":
         return demo(EstimatorConfig.paper() if args.paper else EstimatorConfig())
     if args.command == "evaluate":

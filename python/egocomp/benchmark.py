@@ -1,0 +1,568 @@
+"""Processing time per frame, the paper's Table 2, on this machine (``egocomp bench``).
+
+The paper times its estimator on image sequences of 30 and 35 frames, each run 5 times, and
+reports the minimum, maximum and average ms per frame of its MATLAB code (AMD 2.3 GHz) against
+SIFT and ICP. :func:`run` does the same with gait sequences (:func:`egocomp.evaluation.gait_sequence`)
+of a shared Middlebury scene at each size: per frame k ≥ 1 it times (``time.perf_counter``) the
+estimate of the motion from frame k − 1 to frame k and the compensation of frame k's gray image
+(:func:`egocomp.compensate`, which the paper applies to the gray image). The images are made gray
+(``cv2.COLOR_BGR2GRAY``) once, before any timing.
+
+Each (sequence, run) gives a mean ms per frame; a row of the table is the minimum, maximum,
+average and median of those means for one (size, thread setting, method), with the failures
+(``ok=False`` or an exception) and the ratio of its median to egocomp's. The methods are
+interleaved within a run (run 1: every method on every sequence, run 2: ...), so that machine
+noise hits them alike, and each method has one untimed warm-up frame per size first.
+
+Every thread setting runs in a child process of its own (``multiprocessing``'s "spawn"), started
+with ``RAYON_NUM_THREADS``, ``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` and ``MKL_NUM_THREADS``
+set to its thread count, since the core reads ``RAYON_NUM_THREADS`` when it first builds its
+pool and the BLAS libraries read theirs when they load; the child also calls
+``cv2.setNumThreads``. :func:`write` writes ``bench.json`` and ``bench.md``.
+
+Methods (:data:`METHODS`): ``"egocomp"`` (the Rust core, ``EstimatorConfig()``),
+``"egocomp-sequence"`` (the same through :func:`egocomp.estimate_sequence`, the pairs estimated in
+parallel, then each frame compensated; its time per frame is the whole sequence's over its
+frames), ``"egocomp-refined"`` (``EstimatorConfig(refine=True)``), ``"egocomp-reference"`` (the
+NumPy reference, :mod:`egocomp.reference`, the stand-in for the paper's MATLAB) and the baselines
+of :mod:`egocomp.baselines`. The reference takes seconds a pair at 640×480, so it has its own run
+count and times only the first pairs of each sequence (:class:`Settings`).
+
+This module needs OpenCV, as :mod:`egocomp.evaluation` does.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import multiprocessing
+import os
+import platform
+import statistics
+import time
+import traceback
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import asdict, dataclass
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Optional
+
+import cv2
+import numpy as np
+
+from . import __version__, baselines, evaluation
+from .compensation import compensate
+from .config import EstimatorConfig
+from .evaluation import SR4000, Size, size_label
+from .motion import Motion, estimate_sequence
+
+METHODS: tuple[str, ...] = ("egocomp", "egocomp-sequence", "egocomp-refined", "egocomp-reference",
+                            *baselines.METHODS)
+DEFAULT_METHODS = ("egocomp", "egocomp-sequence", "egocomp-refined", "egocomp-reference", "sift-disparity",
+                   "orb", "ecc", "icp")
+QUICK_METHODS = ("egocomp", "egocomp-sequence", "sift-disparity")
+SIZES: tuple[Size, ...] = (SR4000, (640, 480))
+FRAMES = (30, 35)  # the paper's Table 2 sequences
+QUICK_FRAMES = (4, 5)
+THREADS = ("1", "all")
+RUNS = 5
+REFERENCE_RUNS = 1
+REFERENCE_PAIRS = 5
+# The environment variables a thread setting fixes in its child (read when each library starts).
+THREAD_ENV = ("RAYON_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+# The paper's Table 2: minimum, maximum, average ms (MATLAB, AMD 2.3 GHz).
+PAPER_TABLE2 = {"Proposed": (151, 160, 156), "SIFT": (363, 381, 370), "ICP": (1472, 1525, 1490)}
+
+# Our methods by their names in egocomp.evaluation.estimate (the baselines keep theirs).
+_EVALUATION_NAMES = {"egocomp": "egocomp-type2", "egocomp-refined": "egocomp-refined",
+                     "egocomp-reference": "egocomp-reference"}
+
+
+def thread_count(threads: str) -> int:
+    """The threads of a setting: ``"all"`` is ``os.cpu_count()``, else a positive integer."""
+    if threads == "all":
+        return os.cpu_count() or 1
+    if threads.isdigit() and int(threads) >= 1:
+        return int(threads)
+    raise ValueError(f"a thread setting is 'all' or a positive integer, got {threads!r}")
+
+
+def _positive(name: str, value: object, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What :func:`run` measures; construction raises ``ValueError`` naming a bad value.
+
+    Attributes
+    ----------
+    scene : str
+        A shared Middlebury scene (:func:`egocomp.evaluation.scene_names`).
+    sizes : tuple of (W, H) or None
+        Frame sizes; None is the scene's native size.
+    threads : tuple of str
+        Thread settings: ``"1"`` (one thread everywhere), ``"all"`` (every core) or a count.
+    methods : tuple of str
+        Of :data:`METHODS`.
+    frames : tuple of int
+        The sequences' lengths, one gait sequence each.
+    runs : int
+        Runs of each sequence.
+    reference_runs : int
+        Runs of ``"egocomp-reference"`` (the first ones).
+    reference_pairs : int
+        ``"egocomp-reference"`` times only the first this many frames (pairs) of each sequence; 0 = all.
+    data_dir : str, optional
+        The shared data directory; :func:`egocomp.evaluation.default_data_dir` if None.
+    """
+
+    scene: str = "reindeer"
+    sizes: tuple[Size, ...] = SIZES
+    threads: tuple[str, ...] = THREADS
+    methods: tuple[str, ...] = DEFAULT_METHODS
+    frames: tuple[int, ...] = FRAMES
+    runs: int = RUNS
+    reference_runs: int = REFERENCE_RUNS
+    reference_pairs: int = REFERENCE_PAIRS
+    data_dir: Optional[str] = None
+
+    def __post_init__(self) -> None:
+        def dedup(values: Iterable) -> tuple:
+            return tuple(dict.fromkeys(values))
+
+        object.__setattr__(self, "sizes", dedup(self.sizes))
+        object.__setattr__(self, "threads", dedup(str(t).strip().lower() for t in self.threads))
+        object.__setattr__(self, "methods", dedup(self.methods))
+        object.__setattr__(self, "frames", dedup(self.frames))
+        if self.data_dir is not None:
+            object.__setattr__(self, "data_dir", str(self.data_dir))
+        for name in ("sizes", "threads", "methods", "frames"):
+            if not getattr(self, name):
+                raise ValueError(f"{name} must not be empty")
+        for size in self.sizes:
+            if size is not None:
+                evaluation.parse_size(size_label(size))  # the same checks as a size given as text
+        for t in self.threads:
+            thread_count(t)
+        for m in self.methods:
+            if m not in METHODS:
+                raise ValueError(f"unknown method {m!r}; the methods are {', '.join(METHODS)}")
+        for n in self.frames:
+            _positive("frames", n, 2)
+        _positive("runs", self.runs, 1)
+        _positive("reference_runs", self.reference_runs, 1)
+        _positive("reference_pairs", self.reference_pairs, 0)
+        scenes = evaluation.scene_names(data_dir=self.data_dir)
+        if self.scene not in scenes:
+            raise ValueError(f"unknown scene {self.scene!r}; the shared scenes are {', '.join(scenes)}")
+
+    @classmethod
+    def quick(cls, **changes: object) -> Settings:
+        """A few seconds' worth (for tests): 176×144, 1 run, sequences of 4 and 5 frames,
+        :data:`QUICK_METHODS`; ``changes`` override any field."""
+        fields: dict[str, object] = {"sizes": (SR4000,), "runs": 1, "frames": QUICK_FRAMES,
+                                     "methods": QUICK_METHODS, **changes}
+        return cls(**fields)  # type: ignore[arg-type]
+
+    def runs_of(self, method: str) -> int:
+        """Runs of a method: ``reference_runs`` for the reference, ``runs`` otherwise."""
+        return self.reference_runs if method == "egocomp-reference" else self.runs
+
+    def pairs_of(self, method: str, frames: int) -> int:
+        """Frames timed of a sequence of ``frames`` (frame 0 has nothing to estimate)."""
+        if method == "egocomp-reference" and self.reference_pairs:
+            return min(self.reference_pairs, frames - 1)
+        return frames - 1
+
+
+# --- results -----------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Sample:
+    """One method over one sequence in one run.
+
+    Attributes
+    ----------
+    size, threads, method : str
+    frames : int
+        The sequence's length.
+    run : int
+        From 1.
+    mean_ms : float
+        Mean wall time per frame (estimate + compensate).
+    pairs : int
+        Frames timed.
+    failures : int
+        Of those, the pairs whose estimate raised or was not ``ok``.
+    """
+
+    size: str
+    threads: str
+    method: str
+    frames: int
+    run: int
+    mean_ms: float
+    pairs: int
+    failures: int
+
+
+@dataclass(frozen=True)
+class Row:
+    """One line of Table 2: one (size, thread setting, method) over its samples.
+
+    Attributes
+    ----------
+    size, threads, method : str
+    n_threads : int
+    runs : int
+        Runs of each sequence.
+    samples : tuple of Sample
+        One per (sequence, run).
+    min_ms, max_ms, average_ms, median_ms : float
+        Of the samples' mean ms per frame.
+    ratio : float or None
+        ``median_ms`` over egocomp's at the same size and threads (None without egocomp).
+    failures, pairs : int
+        Summed over the samples.
+    """
+
+    size: str
+    threads: str
+    n_threads: int
+    method: str
+    runs: int
+    samples: tuple[Sample, ...]
+    min_ms: float
+    max_ms: float
+    average_ms: float
+    median_ms: float
+    ratio: Optional[float]
+    failures: int
+    pairs: int
+
+
+@dataclass(frozen=True)
+class Bench:
+    """What :func:`run` measured.
+
+    Attributes
+    ----------
+    settings : Settings
+    machine : dict
+        CPU, cores and versions.
+    children : tuple of dict
+        Per thread setting, what its process saw: the thread environment variables,
+        ``cv2.getNumThreads()`` and its threads at the end (``/proc/self/task``).
+    rows : tuple of Row
+        By size, thread setting and method, in the order of the settings.
+    seconds : float
+        Wall time.
+    """
+
+    settings: Settings
+    machine: dict
+    children: tuple[dict, ...]
+    rows: tuple[Row, ...]
+    seconds: float
+
+    def speedups(self) -> list[dict]:
+        """For egocomp and egocomp-sequence at each size: the 1-thread median over each other
+        setting's (how much faster it is; > 1 is faster). Empty without a ``"1"`` setting."""
+        by = {(r.size, r.threads, r.method): r for r in self.rows}
+        out = []
+        for r in self.rows:
+            one = by.get((r.size, "1", r.method))
+            if r.method in ("egocomp", "egocomp-sequence") and r.threads != "1" and one is not None:
+                out.append({"size": r.size, "method": r.method, "threads": r.threads, "n_threads": r.n_threads,
+                            "speedup": one.median_ms / r.median_ms})
+        return out
+
+
+def _row(samples: Sequence[Sample], *, n_threads: int, runs: int, egocomp_median: float | None) -> Row:
+    means = [s.mean_ms for s in samples]
+    median = statistics.median(means)
+    first = samples[0]
+    return Row(first.size, first.threads, n_threads, first.method, runs, tuple(samples), min(means), max(means),
+               statistics.fmean(means), median, None if egocomp_median is None else median / egocomp_median,
+               sum(s.failures for s in samples), sum(s.pairs for s in samples))
+
+
+# --- the child process -------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class _Task:
+    settings: Settings
+    threads: str
+    n_threads: int
+    progress: bool
+
+
+def _gray(image: np.ndarray) -> np.ndarray:
+    if image.ndim == 2:
+        return image
+    return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY if image.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
+
+
+def _usable(m: Motion | None, shape: tuple[int, int]) -> tuple[Motion, bool]:
+    """The motion to compensate with (the identity for a failure) and whether the estimate failed."""
+    if m is None or not (m.ok and math.isfinite(m.rotation_deg + m.tx + m.ty)):
+        return Motion.identity(shape), True
+    return m, False
+
+
+def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]) -> tuple[float, int]:
+    """One method over frames 1.. of a sequence: (mean ms per frame, failures)."""
+    shape = depths[0].shape
+    failures, total = 0, 0.0
+    if method == "egocomp-sequence":
+        start = time.perf_counter()
+        try:
+            motions: list[Motion | None] = list(estimate_sequence(depths, config=EstimatorConfig()))
+        except Exception:  # a failure to count, whatever it was
+            motions = [None] * (len(depths) - 1)
+        for k, m in enumerate(motions, 1):
+            motion, failed = _usable(m, shape)
+            compensate(grays[k], motion)
+            failures += failed
+        total = time.perf_counter() - start
+    else:
+        name = _EVALUATION_NAMES.get(method, method)
+        for k in range(1, len(depths)):
+            start = time.perf_counter()
+            try:
+                est: Motion | None = evaluation.estimate(name, depths[k - 1], depths[k], grays[k - 1], grays[k])
+            except Exception:
+                est = None
+            motion, failed = _usable(est, shape)
+            compensate(grays[k], motion)
+            total += time.perf_counter() - start
+            failures += failed
+    return total * 1e3 / (len(depths) - 1), failures
+
+
+def _measure(task: _Task) -> tuple[dict, list[Sample]]:
+    """Every size, run, sequence and method of one thread setting, in this process."""
+    s = task.settings
+    cv2.setNumThreads(task.n_threads)
+    disparity, image = evaluation.load_scene(s.scene, data_dir=s.data_dir)
+    rounds = max(s.runs_of(m) for m in s.methods)
+    total = sum(s.pairs_of(m, n) * s.runs_of(m) for m in s.methods for n in s.frames) * len(s.sizes)
+    bar = evaluation._Progress(total, enabled=task.progress)
+    samples = []
+    for size in s.sizes:
+        label = size_label(size)
+        seqs = []
+        for n in s.frames:
+            seq = evaluation.gait_sequence(disparity, image, frames=n, size=size, scene=s.scene)
+            seqs.append((n, seq.depths, [_gray(img) for img in seq.images]))
+        for m in s.methods:  # warm-up: lazy initialisation (the core's pool, OpenCV) is not timed
+            _time(m, seqs[0][1][:3], seqs[0][2][:3])
+        for r in range(1, rounds + 1):
+            for n, depths, grays in seqs:
+                for m in s.methods:
+                    if r > s.runs_of(m):
+                        continue
+                    pairs = s.pairs_of(m, n)
+                    mean_ms, failures = _time(m, depths[:pairs + 1], grays[:pairs + 1])
+                    samples.append(Sample(label, task.threads, m, n, r, mean_ms, pairs, failures))
+                    bar.step(pairs, f"thr {task.threads} {label} run {r}/{rounds} {m}")
+    tasks = Path("/proc/self/task")
+    seen = {"threads": task.threads, "n_threads": task.n_threads, "pid": os.getpid(),
+            "env": {k: os.environ.get(k) for k in THREAD_ENV}, "cv2_threads": cv2.getNumThreads(),
+            "process_threads": len(list(tasks.iterdir())) if tasks.is_dir() else None}
+    return seen, samples
+
+
+def _child(task: _Task, conn: Connection) -> None:
+    """The child's entry: send ``("ok", (seen, samples))`` or ``("error", traceback)``."""
+    try:
+        conn.send(("ok", _measure(task)))
+    except BaseException:
+        conn.send(("error", traceback.format_exc()))
+    finally:
+        conn.close()
+
+
+@contextlib.contextmanager
+def _environ(changes: dict[str, str]) -> Iterator[None]:
+    """``os.environ`` with ``changes`` within the block (a spawned child inherits it at start)."""
+    saved = {k: os.environ.get(k) for k in changes}
+    os.environ.update(changes)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _in_child(task: _Task) -> tuple[dict, list[Sample]]:
+    ctx = multiprocessing.get_context("spawn")
+    receive, send = ctx.Pipe(duplex=False)
+    process = ctx.Process(target=_child, args=(task, send), name=f"egocomp-bench-{task.threads}")
+    with _environ({k: str(task.n_threads) for k in THREAD_ENV}):
+        process.start()
+    send.close()
+    try:
+        status, payload = receive.recv()
+    except EOFError:
+        process.join()
+        raise RuntimeError(f"the benchmark process of thread setting {task.threads!r} died "
+                           f"(exit code {process.exitcode})") from None
+    finally:
+        receive.close()
+    process.join()
+    if status != "ok":
+        raise RuntimeError(f"the benchmark process of thread setting {task.threads!r} failed:\n{payload}")
+    return payload
+
+
+# --- running -----------------------------------------------------------------------------------
+
+def _cpu_model() -> str:
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace").splitlines():
+            if line.lower().startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    return platform.processor() or platform.machine()
+
+
+def machine() -> dict:
+    """The CPU model (``/proc/cpuinfo`` or ``platform.processor()``), cores and versions."""
+    return {"cpu": _cpu_model(), "cores": os.cpu_count(), "platform": platform.platform(),
+            "python": platform.python_version(), "numpy": np.__version__, "opencv": cv2.__version__,
+            "egocomp": __version__}
+
+
+def run(settings: Settings | None = None, *, progress: bool = True) -> Bench:
+    """Measure Table 2: every thread setting in a child process of its own, one after the other.
+
+    Parameters
+    ----------
+    settings : Settings, optional
+        ``Settings()`` (the full benchmark) if omitted.
+    progress : bool
+        A progress bar on stderr (written by each child).
+
+    Returns
+    -------
+    Bench
+
+    Raises
+    ------
+    RuntimeError
+        A child process failed (with its traceback) or died.
+    """
+    s = Settings() if settings is None else settings
+    start = time.perf_counter()
+    children, rows = [], []
+    for threads in s.threads:
+        n_threads = thread_count(threads)
+        seen, samples = _in_child(_Task(s, threads, n_threads, progress))
+        children.append(seen)
+        for size in s.sizes:
+            label = size_label(size)
+            by_method = {m: [x for x in samples if (x.size, x.method) == (label, m)] for m in s.methods}
+            ego = statistics.median(x.mean_ms for x in by_method["egocomp"]) if "egocomp" in by_method else None
+            rows += [_row(by_method[m], n_threads=n_threads, runs=s.runs_of(m), egocomp_median=ego)
+                     for m in s.methods]
+    order = {size_label(size): i for i, size in enumerate(s.sizes)}
+    rows.sort(key=lambda r: order[r.size])  # by size, then thread setting and method as run (a stable sort)
+    return Bench(s, machine(), tuple(children), tuple(rows), time.perf_counter() - start)
+
+
+# --- writers -----------------------------------------------------------------------------------
+
+def _threads_text(threads: str, n_threads: int) -> str:
+    if threads == "all":
+        return f"all cores ({n_threads} thread{'s' * (n_threads != 1)})"
+    return f"{n_threads} thread{'s' * (n_threads != 1)}"
+
+
+def _ms(v: float) -> str:
+    return f"{v:.1f}" if v < 1000 else f"{v:.0f}"
+
+
+def markdown(bench: Bench) -> str:
+    """Table 2 in Markdown, one per size × thread setting, then notes and the paper's Table 2."""
+    s = bench.settings
+    frames = " and ".join(str(n) for n in s.frames)
+    out = []
+    groups = dict.fromkeys((r.size, r.threads, r.n_threads) for r in bench.rows)
+    for size, threads, n_threads in groups:
+        out += [f"### Table 2 — ms per frame at {size}, {_threads_text(threads, n_threads)} "
+                f"('{s.scene}', gait sequences of {frames} frames)", "",
+                "| method | runs | min | max | average | median ms/frame | × egocomp | failures |",
+                "|---|--:|--:|--:|--:|--:|--:|--:|"]
+        for r in bench.rows:
+            if (r.size, r.threads) == (size, threads):
+                ratio = "–" if r.ratio is None else f"{r.ratio:.2f}"
+                out.append(f"| {r.method} | {r.runs} | {_ms(r.min_ms)} | {_ms(r.max_ms)} | {_ms(r.average_ms)} | "
+                           f"{_ms(r.median_ms)} | {ratio} | {r.failures}/{r.pairs} |")
+        out.append("")
+    notes = [
+        f"- Per frame k ≥ 1: estimate the motion from frame k − 1 to frame k, then compensate frame k's gray image "
+        f"(egocomp.compensate), timed with time.perf_counter. Min/max/average/median are over the mean ms per "
+        f"frame of each (sequence, run), {len(s.frames)} sequences a run. Methods interleaved within each run; "
+        "one untimed warm-up frame per method and size.",
+        "- runs = runs of each sequence; failures = pairs not estimated (ok=False or an exception) / pairs timed.",
+        "- × egocomp = the median over egocomp's median at the same size and threads.",
+    ]
+    if "egocomp-sequence" in s.methods:
+        notes.append("- egocomp-sequence: egocomp.estimate_sequence over the whole sequence (the pairs in "
+                     "parallel), then each frame compensated; the total over the frames.")
+    if "egocomp-reference" in s.methods:
+        pairs = f"the first {s.reference_pairs} frames" if s.reference_pairs else "every frame"
+        notes.append(f"- egocomp-reference (NumPy, the stand-in for the paper's MATLAB): {s.reference_runs} "
+                     f"run{'s' * (s.reference_runs != 1)}, timed on {pairs} of each sequence.")
+    for sp in bench.speedups():
+        notes.append(f"- {sp['method']} at {sp['size']}: {_threads_text(sp['threads'], sp['n_threads'])} is "
+                     f"{sp['speedup']:.2f}× the 1-thread throughput (1-thread median / its median).")
+    mc = bench.machine
+    notes.append(f"- Machine: {mc['cpu']}, {mc['cores']} cores; Python {mc['python']}, NumPy {mc['numpy']}, "
+                 f"OpenCV {mc['opencv']}, egocomp {mc['egocomp']}. Wall time {bench.seconds:.0f} s.")
+    paper = ["### The paper's Table 2, for context (MATLAB, AMD 2.3 GHz: a different machine and language)", "",
+             "| method | min | max | average ms |", "|---|--:|--:|--:|"]
+    paper += [f"| {name} | {lo} | {hi} | {avg} |" for name, (lo, hi, avg) in PAPER_TABLE2.items()]
+    paper += ["", "Sequences of 30 and 35 frames, each run 5 times (SR4000, 176×144)."]
+    return "\n".join(out + ["Notes:", "", *notes, "", *paper, ""])
+
+
+def to_json(bench: Bench) -> dict:
+    """``bench.json``'s document: the machine, the settings, what each child saw, the rows (with
+    every sample's mean) and the speed-ups."""
+    s = bench.settings
+    settings = {**asdict(s), "sizes": [size_label(v) for v in s.sizes],
+                "runs_per_method": {m: s.runs_of(m) for m in s.methods}}
+    rows = []
+    for r in bench.rows:
+        row = {k: v for k, v in asdict(r).items() if k != "samples"}
+        row["per_run"] = [{"frames": x.frames, "run": x.run, "mean_ms": x.mean_ms, "pairs": x.pairs,
+                           "failures": x.failures} for x in r.samples]
+        rows.append(row)
+    return {"machine": bench.machine, "settings": settings, "children": list(bench.children), "rows": rows,
+            "speedups": bench.speedups(), "seconds": bench.seconds, "paper_table2_ms": {
+                k: dict(zip(("min", "max", "average"), v)) for k, v in PAPER_TABLE2.items()}}
+
+
+def write(bench: Bench, out_dir: Path | str) -> dict[str, Path]:
+    """Write ``bench.json`` and ``bench.md`` to ``out_dir``.
+
+    Returns
+    -------
+    dict of str to Path
+        ``{"json": ..., "md": ...}``.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"json": out / "bench.json", "md": out / "bench.md"}
+    paths["json"].write_text(json.dumps(to_json(bench), indent=1, allow_nan=False), encoding="utf-8")
+    paths["md"].write_text(markdown(bench), encoding="utf-8")
+    return paths
+

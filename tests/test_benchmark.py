@@ -1,0 +1,156 @@
+"""``egocomp bench``: Table 2's outputs hold consistent numbers, each thread setting really runs in a
+child with its thread count, and bad arguments are refused by name."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import os
+import re
+import statistics
+
+import pytest
+from egocomp import benchmark
+from egocomp.cli import main
+
+QUICK_PAIRS = sum(n - 1 for n in benchmark.QUICK_FRAMES)
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory, data_dir):
+    """``egocomp bench --quick`` run once: (its output directory, its stdout, the parent's thread
+    environment before and after)."""
+    out = tmp_path_factory.mktemp("bench")
+    before = {k: os.environ.get(k) for k in benchmark.THREAD_ENV}
+    stdout = io.StringIO()
+    with contextlib.redirect_stdout(stdout):
+        code = main(["bench", "--quick", "--out", str(out), "--data", str(data_dir), "--no-progress"])
+    assert code == 0
+    return out, stdout.getvalue(), (before, {k: os.environ.get(k) for k in benchmark.THREAD_ENV})
+
+
+def test_quick_json_has_the_settings_machine_and_a_row_per_size_threads_method(quick):
+    out, _, _ = quick
+    doc = json.loads((out / "bench.json").read_text(encoding="utf-8"))
+    assert set(doc["machine"]) >= {"cpu", "cores", "python", "numpy", "opencv", "egocomp"}
+    assert doc["machine"]["cores"] == os.cpu_count() and doc["machine"]["cpu"]
+    s = doc["settings"]
+    assert s["sizes"] == ["176x144"] and s["threads"] == ["1", "all"] and s["frames"] == [4, 5]
+    assert s["methods"] == list(benchmark.QUICK_METHODS) and s["runs"] == 1 and s["scene"] == "reindeer"
+    assert s["runs_per_method"] == {m: 1 for m in benchmark.QUICK_METHODS}
+    keys = [(r["size"], r["threads"], r["method"]) for r in doc["rows"]]
+    assert keys == [("176x144", t, m) for t in ("1", "all") for m in benchmark.QUICK_METHODS]
+    assert doc["paper_table2_ms"]["Proposed"] == {"min": 151, "max": 160, "average": 156}
+
+
+def test_quick_rows_are_consistent_with_their_runs(quick):
+    out, _, _ = quick
+    doc = json.loads((out / "bench.json").read_text(encoding="utf-8"))
+    ego = {(r["size"], r["threads"]): r["median_ms"] for r in doc["rows"] if r["method"] == "egocomp"}
+    for r in doc["rows"]:
+        means = [x["mean_ms"] for x in r["per_run"]]
+        assert sorted((x["frames"], x["run"]) for x in r["per_run"]) == [(4, 1), (5, 1)], r["method"]
+        assert all(m > 0 and math.isfinite(m) for m in means)
+        assert r["min_ms"] == min(means) and r["max_ms"] == max(means)
+        assert r["median_ms"] == pytest.approx(statistics.median(means), rel=1e-12)
+        assert r["average_ms"] == pytest.approx(statistics.fmean(means), rel=1e-12)
+        assert r["min_ms"] <= r["median_ms"] <= r["max_ms"]
+        assert r["min_ms"] <= r["average_ms"] <= r["max_ms"]
+        assert r["pairs"] == QUICK_PAIRS == sum(x["pairs"] for x in r["per_run"])
+        assert r["failures"] == sum(x["failures"] for x in r["per_run"]) == 0, r["method"]
+        assert r["ratio"] == pytest.approx(r["median_ms"] / ego[r["size"], r["threads"]], rel=1e-12)
+        if r["method"] == "egocomp":
+            assert r["ratio"] == 1.0
+    medians = {(r["threads"], r["method"]): r["median_ms"] for r in doc["rows"]}
+    speedups = {sp["method"]: sp["speedup"] for sp in doc["speedups"]}
+    assert set(speedups) == {"egocomp", "egocomp-sequence"}
+    for method, speedup in speedups.items():
+        assert speedup == pytest.approx(medians["1", method] / medians["all", method], rel=1e-12)
+
+
+def test_each_thread_setting_ran_in_a_child_with_its_thread_count(quick):
+    out, _, (env_before, env_after) = quick
+    children = {c["threads"]: c for c in json.loads((out / "bench.json").read_text(encoding="utf-8"))["children"]}
+    assert set(children) == {"1", "all"}
+    one, every = children["1"], children["all"]
+    assert one["pid"] != os.getpid() and every["pid"] not in (os.getpid(), one["pid"])
+    assert one["env"] == {k: "1" for k in benchmark.THREAD_ENV} and one["cv2_threads"] == 1
+    cores = os.cpu_count()
+    assert every["n_threads"] == cores and every["env"] == {k: str(cores) for k in benchmark.THREAD_ENV}
+    assert every["cv2_threads"] == cores
+    if one["process_threads"] is not None:  # /proc/self/task: the main thread and one pool thread at most
+        assert one["process_threads"] <= 2, one
+    assert env_after == env_before  # the parent's environment is left as it was
+
+
+def _table(md: str, title: str) -> dict[str, list[str]]:
+    """The rows of the Markdown table under the heading that starts with ``title``, by method."""
+    lines = md.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(title))
+    assert lines[start + 2] == "| method | runs | min | max | average | median ms/frame | × egocomp | failures |"
+    rows = {}
+    for line in lines[start + 4:]:
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        rows[cells[0]] = cells[1:]
+    return rows
+
+
+def test_quick_markdown_matches_the_json_and_is_printed(quick):
+    out, stdout, _ = quick
+    md = (out / "bench.md").read_text(encoding="utf-8")
+    assert md in stdout
+    doc = json.loads((out / "bench.json").read_text(encoding="utf-8"))
+    cores = os.cpu_count()
+    titles = {"1": "### Table 2 — ms per frame at 176x144, 1 thread (",
+              "all": f"### Table 2 — ms per frame at 176x144, all cores ({cores} thread"}
+    for threads, title in titles.items():
+        table = _table(md, title)
+        assert list(table) == list(benchmark.QUICK_METHODS)
+        for r in (r for r in doc["rows"] if r["threads"] == threads):
+            runs, lo, hi, avg, median, ratio, failures = table[r["method"]]
+            assert runs == "1" and failures == f"0/{QUICK_PAIRS}"
+            for text, v in ((lo, r["min_ms"]), (hi, r["max_ms"]), (avg, r["average_ms"]), (median, r["median_ms"])):
+                assert float(text) == pytest.approx(v, abs=0.05)
+            assert float(ratio) == pytest.approx(r["ratio"], abs=0.005)
+    assert "MATLAB, AMD 2.3 GHz" in md and "| Proposed | 151 | 160 | 156 |" in md
+    assert "| SIFT | 363 | 381 | 370 |" in md and "| ICP | 1472 | 1525 | 1490 |" in md
+    assert re.search(r"egocomp-sequence at 176x144: all cores \(\d+ threads?\) is \d+\.\d\d×", md)
+
+
+def test_progress_goes_to_stderr_unless_turned_off(tmp_path, data_dir, capfd):
+    args = ["bench", "--quick", "--threads", "1", "--methods", "egocomp", "--data", str(data_dir)]
+    assert main([*args, "--out", str(tmp_path / "a")]) == 0
+    assert "pairs" in capfd.readouterr().err  # written by the child, on the inherited stderr
+    assert main([*args, "--out", str(tmp_path / "b"), "--no-progress"]) == 0
+    assert capfd.readouterr().err == ""
+    doc = json.loads((tmp_path / "b" / "bench.json").read_text(encoding="utf-8"))
+    assert [r["method"] for r in doc["rows"]] == ["egocomp"] and doc["speedups"] == []
+
+
+@pytest.mark.parametrize(("option", "value"), [("--size", "176by144"), ("--size", "4x4"),
+                                               ("--methods", "egocomp,surf"), ("--scene", "atlantis"),
+                                               ("--runs", "0"), ("--reference-runs", "-1"),
+                                               ("--reference-pairs", "-2"), ("--threads", "1,none"),
+                                               ("--threads", "0"), ("--frames", "30,1"), ("--frames", "3x")])
+def test_bad_arguments_are_usage_errors_naming_the_value(option, value, data_dir, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["bench", "--quick", option, value, "--data", str(data_dir), "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "egocomp bench: error:" in err
+    assert re.search(re.escape(value.split(",")[-1]), err), err
+    assert not (tmp_path / "bench.json").exists()
+
+
+@pytest.mark.parametrize(("changes", "named"), [({"methods": ("egocomp", "sift")}, "'sift'"),
+                                               ({"scene": "atlantis"}, "'atlantis'"), ({"runs": 0}, "runs"),
+                                               ({"runs": 1.5}, "1.5"), ({"threads": ("all", "many")}, "'many'"),
+                                               ({"frames": (1,)}, "frames"), ({"sizes": ((4, 4),)}, "4x4"),
+                                               ({"methods": ()}, "methods")])
+def test_settings_refuse_bad_values_by_name(changes, named, data_dir):
+    with pytest.raises(ValueError, match=re.escape(named)):
+        benchmark.Settings.quick(data_dir=str(data_dir), **changes)
