@@ -131,6 +131,25 @@ def test_progress_goes_to_stderr_unless_turned_off(tmp_path, data_dir, capfd):
     assert [r["method"] for r in doc["rows"]] == ["egocomp"] and doc["speedups"] == []
 
 
+def test_the_reference_has_its_own_runs_and_frames(tmp_path, data_dir):
+    args = ["bench", "--quick", "--threads", "1", "--methods", "egocomp,egocomp-reference", "--runs", "2",
+            "--reference-runs", "1", "--reference-pairs", "2", "--out", str(tmp_path), "--data", str(data_dir),
+            "--no-progress"]
+    assert main(args) == 0
+    doc = json.loads((tmp_path / "bench.json").read_text(encoding="utf-8"))
+    assert doc["settings"]["runs_per_method"] == {"egocomp": 2, "egocomp-reference": 1}
+    rows = {r["method"]: r for r in doc["rows"]}
+    assert sorted((x["frames"], x["run"]) for x in rows["egocomp"]["per_run"]) == [(4, 1), (4, 2), (5, 1), (5, 2)]
+    assert rows["egocomp"]["pairs"] == 2 * QUICK_PAIRS and rows["egocomp"]["runs"] == 2
+    ref = rows["egocomp-reference"]
+    assert [(x["frames"], x["run"], x["pairs"]) for x in ref["per_run"]] == [(4, 1, 2), (5, 1, 2)]
+    assert ref["runs"] == 1 and ref["pairs"] == 4 and ref["failures"] == 0
+    assert ref["ratio"] > 1  # NumPy is slower than the core
+    md = (tmp_path / "bench.md").read_text(encoding="utf-8")
+    assert "| egocomp-reference | 1 |" in md and "| egocomp | 2 |" in md
+    assert "egocomp-reference (NumPy, the stand-in for the paper's MATLAB): 1 run, timed on the first 2 frames" in md
+
+
 @pytest.mark.parametrize(("option", "value"), [("--size", "176by144"), ("--size", "4x4"),
                                                ("--methods", "egocomp,surf"), ("--scene", "atlantis"),
                                                ("--runs", "0"), ("--reference-runs", "-1"),

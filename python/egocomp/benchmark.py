@@ -68,7 +68,7 @@ QUICK_FRAMES = (4, 5)
 THREADS = ("1", "all")
 RUNS = 5
 REFERENCE_RUNS = 1
-REFERENCE_PAIRS = 5
+REFERENCE_PAIRS = 3  # the reference takes 5–12 s a frame at 640×480 (reference.components)
 # The environment variables a thread setting fixes in its child (read when each library starts).
 THREAD_ENV = ("RAYON_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 # The paper's Table 2: minimum, maximum, average ms (MATLAB, AMD 2.3 GHz).

@@ -5,11 +5,12 @@ Middlebury scenes; ``egocomp bench`` measures the processing time per frame (Tab
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -99,26 +100,25 @@ def evaluate(args: argparse.Namespace) -> int:
 
 
 def bench_settings(args: argparse.Namespace) -> benchmark.Settings:
-    """``egocomp bench``'s arguments as :class:`egocomp.benchmark.Settings` (``ValueError`` naming a bad one).
-    ``--quick`` changes the defaults of --size, --runs, --frames and --methods, not values given."""
+    """``egocomp bench``'s arguments as :class:`egocomp.benchmark.Settings` (``ValueError`` naming a bad one);
+    ``--quick`` starts from ``Settings.quick()`` instead of ``Settings()``."""
     from . import benchmark, evaluation
 
-    sizes: tuple[evaluation.Size, ...] = (benchmark.SR4000,) if args.quick else benchmark.SIZES
-    frames: tuple[int, ...] = benchmark.QUICK_FRAMES if args.quick else benchmark.FRAMES
-    methods: tuple[str, ...] = benchmark.QUICK_METHODS if args.quick else benchmark.DEFAULT_METHODS
+    given: dict[str, Any] = {"scene": args.scene, "threads": tuple(_list(args.threads))}
     if args.size is not None:
-        sizes = tuple(evaluation.parse_size(v) for v in _list(args.size))
+        given["sizes"] = tuple(evaluation.parse_size(v) for v in _list(args.size))
     if args.frames is not None:
         try:
-            frames = tuple(int(v) for v in _list(args.frames))
+            given["frames"] = tuple(int(v) for v in _list(args.frames))
         except ValueError:
             raise ValueError(f"--frames is comma-separated integers, got {args.frames!r}") from None
     if args.methods is not None:
-        methods = tuple(_list(args.methods))
-    runs = args.runs if args.runs is not None else 1 if args.quick else benchmark.RUNS
-    return benchmark.Settings(scene=args.scene, sizes=sizes, threads=tuple(_list(args.threads)), methods=methods,
-                              frames=frames, runs=runs, reference_runs=args.reference_runs,
-                              reference_pairs=args.reference_pairs, data_dir=args.data)
+        given["methods"] = tuple(_list(args.methods))
+    for name in ("runs", "reference_runs", "reference_pairs"):
+        if getattr(args, name) is not None:
+            given[name] = getattr(args, name)
+    base = benchmark.Settings.quick(data_dir=args.data) if args.quick else benchmark.Settings(data_dir=args.data)
+    return dataclasses.replace(base, **given)
 
 
 def bench(settings: benchmark.Settings, args: argparse.Namespace) -> int:
@@ -166,10 +166,9 @@ def main(argv: list[str] | None = None) -> int:
                    "egocomp-sequence, egocomp-refined, egocomp-reference, sift-disparity, orb, ecc, icp)")
     b.add_argument("--frames", help="comma-separated sequence lengths (default: 30,35, as the paper)")
     b.add_argument("--runs", type=int, help="runs of each sequence (default: 5)")
-    b.add_argument("--reference-runs", type=int, default=1, help="runs of the slow NumPy egocomp-reference "
-                   "(default: %(default)s)")
-    b.add_argument("--reference-pairs", type=int, default=5, help="egocomp-reference times only the first this many "
-                   "frames of each sequence, 0 = all (default: %(default)s; it takes seconds a frame at 640x480)")
+    b.add_argument("--reference-runs", type=int, help="runs of the slow NumPy egocomp-reference (default: 1)")
+    b.add_argument("--reference-pairs", type=int, help="egocomp-reference times only the first this many frames "
+                   "of each sequence, 0 = all (default: 3; it takes seconds a frame at 640x480)")
     b.add_argument("--out", default="bench", help="output directory (default: %(default)s)")
     b.add_argument("--data", help="the shared data directory (default: EGOCOMP_DATA or <repo>/../shared/data)")
     b.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
