@@ -103,13 +103,9 @@ impl Depth<'_> {
         range: Option<(f64, f64)>,
     ) -> Array2<u8> {
         if let (Depth::U8(a), true) = (self, self.is_disparity(kind)) {
-            let mut out = a.to_owned();
-            Zip::from(&mut out).and(valid).for_each(|v, &ok| {
-                if !ok {
-                    *v = 0;
-                }
-            });
-            return out;
+            return Zip::from(a)
+                .and(valid)
+                .map_collect(|&v, &ok| if ok { v } else { 0 });
         }
         let (h, w) = valid.dim();
         let Some((lo, hi)) = range.filter(|(lo, hi)| hi > lo) else {
@@ -129,76 +125,101 @@ impl Depth<'_> {
 
 /// Median of the valid pixels in each valid pixel's 3×3 window (the lower median for an even
 /// count). Invalid pixels stay invalid and never vote.
+///
+/// Every window is done alike, without branches, so that the compiler vectorises the rows: the
+/// frame is padded by one invalid pixel on each side, invalid places read as 0, and the nine
+/// values are sorted by a network. With m of the nine places invalid, the sorted window is m
+/// zeros followed by the 9 − m valid values in order (0 is the least level, so ties do not
+/// matter), and the lower median of those is at index m + (8 − m) / 2 = (8 + m) / 2.
 pub fn median3x3(levels: &Array2<u8>, valid: &Array2<bool>) -> Array2<u8> {
     let (h, w) = levels.dim();
+    let (wp, hp) = (w + 2, h + 2);
+    // The padded frame: levels (0 where invalid), and 1 where invalid.
+    let mut padded = vec![0u8; wp * hp];
+    let mut invalid = vec![1u8; wp * hp];
     let (levels, valid) = (levels.as_standard_layout(), valid.as_standard_layout());
     let (Some(l), Some(v)) = (levels.as_slice(), valid.as_slice()) else {
         return Array2::zeros((h, w));
     };
-    let mut out = vec![0u8; h * w];
-    let mut window = [0u8; 9];
     for y in 0..h {
+        let i = (y + 1) * wp + 1;
+        let (prow, irow) = (&mut padded[i..i + w], &mut invalid[i..i + w]);
+        let (lrow, vrow) = (&l[y * w..(y + 1) * w], &v[y * w..(y + 1) * w]);
         for x in 0..w {
-            let i = y * w + x;
-            if !v[i] {
-                continue;
-            }
-            if y > 0 && x > 0 && y + 1 < h && x + 1 < w {
-                let rows = [i - w - 1, i - 1, i + w - 1];
-                if rows.iter().all(|&r| v[r] && v[r + 1] && v[r + 2]) {
-                    for (k, &r) in rows.iter().enumerate() {
-                        window[3 * k..3 * k + 3].copy_from_slice(&l[r..r + 3]);
-                    }
-                    out[i] = median9(window);
-                    continue;
-                }
-            }
-            let mut n = 0;
-            for yy in y.saturating_sub(1)..(y + 2).min(h) {
-                for xx in x.saturating_sub(1)..(x + 2).min(w) {
-                    if v[yy * w + xx] {
-                        window[n] = l[yy * w + xx];
-                        n += 1;
-                    }
-                }
-            }
-            window[..n].sort_unstable();
-            out[i] = window[(n - 1) / 2];
+            // Masks rather than branches, so that the loop vectorises.
+            let ok = u8::from(vrow[x]);
+            prow[x] = lrow[x] & ok.wrapping_neg();
+            irow[x] = 1 - ok;
+        }
+    }
+    let mut out = vec![0u8; h * w];
+    let mut column = vec![0u8; wp]; // invalid places in each column of the row's windows
+    for (y, row) in out.chunks_exact_mut(w.max(1)).enumerate().take(h) {
+        let rows = [0, 1, 2].map(|k| &padded[(y + k) * wp..(y + k + 1) * wp]);
+        let inv = [0, 1, 2].map(|k| &invalid[(y + k) * wp..(y + k + 1) * wp]);
+        for (((c, &i0), &i1), &i2) in column.iter_mut().zip(inv[0]).zip(inv[1]).zip(inv[2]) {
+            *c = i0 + i1 + i2;
+        }
+        // Place (dy, dx) of the window centred on x is index x of `tap(dy, dx)`: slices of one
+        // length w, so that the loop has no bounds checks.
+        let tap = |dy: usize, dx: usize| &rows[dy][dx..dx + w];
+        let (t0, t1, t2) = (tap(0, 0), tap(0, 1), tap(0, 2));
+        let (t3, t4, t5) = (tap(1, 0), tap(1, 1), tap(1, 2));
+        let (t6, t7, t8) = (tap(2, 0), tap(2, 1), tap(2, 2));
+        let (m0, m1, m2) = (&column[..w], &column[1..=w], &column[2..w + 2]);
+        let centre_invalid = &inv[1][1..=w];
+        let row = &mut row[..w];
+        for x in 0..w {
+            let mut p = [
+                t0[x], t1[x], t2[x], t3[x], t4[x], t5[x], t6[x], t7[x], t8[x],
+            ];
+            sort9(&mut p);
+            let m = m0[x] + m1[x] + m2[x];
+            let mut median = p[4];
+            median = if m >= 2 { p[5] } else { median };
+            median = if m >= 4 { p[6] } else { median };
+            median = if m >= 6 { p[7] } else { median };
+            median = if m >= 8 { p[8] } else { median };
+            row[x] = if centre_invalid[x] != 0 { 0 } else { median };
         }
     }
     Array2::from_shape_vec((h, w), out).unwrap_or_else(|_| Array2::zeros((h, w)))
 }
 
-/// The median of nine values by a 19-exchange sorting network (Paeth's `opt_med9`): the common
-/// case of a window wholly valid, without a sort.
-fn median9(mut p: [u8; 9]) -> u8 {
-    // One compare-exchange, branch-free; the calls below have constant indices and unroll.
-    #[inline(always)]
-    fn sort(p: &mut [u8; 9], a: usize, b: usize) {
-        let (lo, hi) = (p[a].min(p[b]), p[a].max(p[b]));
-        p[a] = lo;
-        p[b] = hi;
+/// Sorts nine values in place by a 25-exchange network, each exchange branch-free, written out
+/// so that the whole network stays in registers.
+#[inline(always)]
+fn sort9(p: &mut [u8; 9]) {
+    macro_rules! x {
+        ($a:literal, $b:literal) => {
+            (p[$a], p[$b]) = (p[$a].min(p[$b]), p[$a].max(p[$b]));
+        };
     }
-    sort(&mut p, 1, 2);
-    sort(&mut p, 4, 5);
-    sort(&mut p, 7, 8);
-    sort(&mut p, 0, 1);
-    sort(&mut p, 3, 4);
-    sort(&mut p, 6, 7);
-    sort(&mut p, 1, 2);
-    sort(&mut p, 4, 5);
-    sort(&mut p, 7, 8);
-    sort(&mut p, 0, 3);
-    sort(&mut p, 5, 8);
-    sort(&mut p, 4, 7);
-    sort(&mut p, 3, 6);
-    sort(&mut p, 1, 4);
-    sort(&mut p, 2, 5);
-    sort(&mut p, 4, 7);
-    sort(&mut p, 4, 2);
-    sort(&mut p, 6, 4);
-    sort(&mut p, 4, 2);
-    p[4]
+    x!(0, 1);
+    x!(3, 4);
+    x!(6, 7);
+    x!(1, 2);
+    x!(4, 5);
+    x!(7, 8);
+    x!(0, 1);
+    x!(3, 4);
+    x!(6, 7);
+    x!(0, 3);
+    x!(3, 6);
+    x!(0, 3);
+    x!(1, 4);
+    x!(4, 7);
+    x!(1, 4);
+    x!(2, 5);
+    x!(5, 8);
+    x!(2, 5);
+    x!(1, 3);
+    x!(5, 7);
+    x!(2, 6);
+    x!(4, 6);
+    x!(2, 4);
+    x!(2, 3);
+    x!(5, 6);
 }
 
 /// The ground plane's line `level = a·row + b` in the v-disparity image, with the first row that
@@ -362,17 +383,51 @@ mod tests {
     }
 
     #[test]
-    fn median9_is_the_median_of_any_nine() {
+    fn median_is_the_sorted_median_of_every_window() {
+        // Few distinct values (many ties, and the extremes 0 and 255 that pad incomplete
+        // windows) and some invalid pixels, against a plain sort.
         let mut state = 7u32;
-        for _ in 0..2000 {
-            let mut p = [0u8; 9];
-            for v in &mut p {
-                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-                *v = (state >> 24) as u8 % 8; // few distinct values, many ties
+        let mut next = || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            state >> 24
+        };
+        for (h, w) in [(1, 1), (2, 5), (3, 3), (17, 23), (40, 9)] {
+            let l = Array2::from_shape_fn((h, w), |_| match (next() % 8) as u8 {
+                r @ 0..4 => r,
+                r => 251 + r,
+            });
+            let v = Array2::from_shape_fn((h, w), |_| next() % 10 != 0);
+            let m = median3x3(&l, &v);
+            for y in 0..h {
+                for x in 0..w {
+                    let mut win: Vec<u8> = (y.saturating_sub(1)..(y + 2).min(h))
+                        .flat_map(|yy| {
+                            (x.saturating_sub(1)..(x + 2).min(w)).map(move |xx| (yy, xx))
+                        })
+                        .filter(|&p| v[p])
+                        .map(|p| l[p])
+                        .collect();
+                    win.sort_unstable();
+                    let want = if v[[y, x]] {
+                        win[(win.len() - 1) / 2]
+                    } else {
+                        0
+                    };
+                    assert_eq!(m[[y, x]], want, "({y}, {x}) of {h}×{w}");
+                }
             }
-            let mut sorted = p;
-            sorted.sort_unstable();
-            assert_eq!(median9(p), sorted[4], "{p:?}");
+        }
+    }
+
+    #[test]
+    fn sort9_sorts_every_input() {
+        // A network that sorts every 0/1 input sorts every input (the 0–1 principle).
+        for bits in 0u32..512 {
+            let mut p: [u8; 9] = std::array::from_fn(|k| ((bits >> k) & 1) as u8);
+            let mut want = p;
+            want.sort_unstable();
+            sort9(&mut p);
+            assert_eq!(p, want, "{bits:09b}");
         }
     }
 
