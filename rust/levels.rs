@@ -81,17 +81,21 @@ impl Depth<'_> {
 
     /// (min, max) nearness of the valid pixels, or `None` when no pixel is valid.
     pub fn nearness_range(&self, valid: &Array2<bool>, kind: DepthKind) -> Option<(f64, f64)> {
-        let mut range: Option<(f64, f64)> = None;
+        // Valid values are finite, so the first one replaces the infinities exactly.
+        let (mut lo, mut hi, mut any) = (f64::INFINITY, f64::NEG_INFINITY, false);
         let mut ok = valid.iter();
         self.for_each_nearness(kind, |n| {
             if ok.next() == Some(&true) {
-                range = Some(match range {
-                    None => (n, n),
-                    Some((lo, hi)) => (lo.min(n), hi.max(n)),
-                });
+                (lo, hi, any) = (lo.min(n), hi.max(n), true);
             }
         });
-        range
+        any.then_some((lo, hi))
+    }
+
+    /// Whether [`Depth::to_levels`] reads its range: every frame but a uint8 disparity frame,
+    /// whose values are its levels.
+    pub fn uses_range(&self, kind: DepthKind) -> bool {
+        !(matches!(self, Depth::U8(_)) && self.is_disparity(kind))
     }
 
     /// The frame's levels. A uint8 disparity frame is used as it is; any other frame is stretched
@@ -102,7 +106,7 @@ impl Depth<'_> {
         kind: DepthKind,
         range: Option<(f64, f64)>,
     ) -> Array2<u8> {
-        if let (Depth::U8(a), true) = (self, self.is_disparity(kind)) {
+        if let (Depth::U8(a), false) = (self, self.uses_range(kind)) {
             return Zip::from(a)
                 .and(valid)
                 .map_collect(|&v, &ok| if ok { v } else { 0 });

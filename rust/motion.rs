@@ -201,11 +201,16 @@ pub fn estimate_motion(
         });
     }
     check_size(prev.dim(), config)?;
-    let (pv, cv) = (prev.valid(prev_mask)?, curr.valid(curr_mask)?);
-    let range = union(
-        prev.nearness_range(&pv, config.depth_kind),
-        curr.nearness_range(&cv, config.depth_kind),
-    );
+    let kind = config.depth_kind;
+    let range = if prev.uses_range(kind) || curr.uses_range(kind) {
+        let (pv, cv) = (prev.valid(prev_mask)?, curr.valid(curr_mask)?);
+        union(
+            prev.nearness_range(&pv, kind),
+            curr.nearness_range(&cv, kind),
+        )
+    } else {
+        None // (a bad mask is refused by `analyse`)
+    };
     let a = analyse(prev, prev_mask, config, range, None)?;
     let b = analyse(curr, curr_mask, config, range, Some(&a.thresholds))?;
     let mut motion = estimate_from(&a, &b, config);

@@ -2,6 +2,8 @@
 //! eq. (9) swept along the gray levels, the type-1 linear fuzziness of eq. (7) or the type-2
 //! ultrafuzziness of eq. (8) at each position, and the interior local maxima that become thresholds.
 
+use std::sync::{Arc, Mutex, PoisonError};
+
 use ndarray::{Array2, Zip};
 
 use crate::config::FuzzyKind;
@@ -67,31 +69,118 @@ impl Sweep {
 
     /// [`Sweep::curve`] with the membership function's ends g_min and g_max given (the outlier
     /// rejection puts them one bin beyond the data, so that no value has membership 0).
+    ///
+    /// The value at T is (2 / N) Σ h(g) · m(μ_T(g)) over the occupied g with g_min < g < g_max, in
+    /// ascending g, where m is the measure of eq. (7) or (8) and μ_T(g) is eq. (9): L(g) = (a / b)
+    /// with a = g − g_min, b = T − g_min for g ≤ T, R(g) with a = g_max − g, b = g_max − T above.
+    /// m(μ) depends on (a, b) only, so it is read from a table made once per sweep and histogram
+    /// length ([`Terms`]) instead of a division and a root per (T, g); and eight positions T are
+    /// summed side by side, each in its own order, so that the additions do not wait on each
+    /// other. Each value is the same, to the bit, as the plain double loop.
     pub fn curve_over(&self, hist: &[u64], g_min: usize, g_max: usize) -> Vec<f64> {
         let mut curve = vec![f64::NAN; hist.len()];
         let total: u128 = hist.iter().map(|&h| u128::from(h)).sum(); // u64 counts may sum past u64
-        if total == 0 || g_max >= hist.len() {
+        if total == 0 || g_max >= hist.len() || g_max <= g_min + 1 {
             return curve;
         }
         let scale = 2.0 / total as f64;
-        for (t, value) in curve.iter_mut().enumerate().take(g_max).skip(g_min + 1) {
-            let mut sum = 0.0;
-            for (g, &h) in hist.iter().enumerate().take(g_max).skip(g_min + 1) {
-                if h == 0 {
-                    continue;
+        let occupied: Vec<(usize, f64)> = (g_min + 1..g_max)
+            .filter(|&g| hist[g] > 0)
+            .map(|g| (g, hist[g] as f64))
+            .collect();
+        let positions: Vec<usize> = (g_min + 1..g_max).collect();
+        let mut sweep = |term: &dyn Fn(usize, usize, bool) -> f64| {
+            const LANES: usize = 8;
+            for ts in positions.chunks(LANES) {
+                let mut sum = [0.0; LANES];
+                for &(g, h) in &occupied {
+                    for (s, &t) in sum.iter_mut().zip(ts) {
+                        *s += h * if g <= t {
+                            term(g - g_min, t - g_min, true) // eq. (9), L(g)
+                        } else {
+                            term(g_max - g, g_max - t, false) // eq. (9), R(g)
+                        };
+                    }
                 }
-                let mu = if g <= t {
-                    Self::shape((g - g_min) as f64 / (t - g_min) as f64, self.shape_left)
-                // eq. (9), L(g)
-                } else {
-                    Self::shape((g_max - g) as f64 / (g_max - t) as f64, self.shape_right)
-                    // eq. (9), R(g)
-                };
-                sum += h as f64 * self.measure(mu);
+                for (s, &t) in sum.iter().zip(ts) {
+                    curve[t] = scale * s;
+                }
             }
-            *value = scale * sum;
+        };
+        if hist.len() <= Terms::MAX_LEN {
+            let terms = Terms::of(self, hist.len());
+            sweep(&|a, b, left| terms.get(a, b, left));
+        } else {
+            sweep(&|a, b, left| self.term(a, b, left));
         }
         curve
+    }
+
+    /// m(μ) for μ = (a / b) raised to eq. (9)'s left or right shape exponent.
+    fn term(&self, a: usize, b: usize, left: bool) -> f64 {
+        let exponent = if left {
+            self.shape_left
+        } else {
+            self.shape_right
+        };
+        self.measure(Self::shape(a as f64 / b as f64, exponent))
+    }
+}
+
+/// [`Sweep::term`] for every 0 ≤ a ≤ b < n, both shapes: a triangle of 2 · n(n + 1)/2 values.
+struct Terms {
+    left: Vec<f64>,
+    right: Vec<f64>,
+}
+
+impl Terms {
+    /// The longest histogram with a table (2 × 4 MB at 1024); longer ones compute each term.
+    const MAX_LEN: usize = 1024;
+
+    fn new(sweep: &Sweep, n: usize) -> Terms {
+        let mut terms = Terms {
+            left: Vec::with_capacity(n * (n + 1) / 2),
+            right: Vec::with_capacity(n * (n + 1) / 2),
+        };
+        for b in 0..n {
+            for a in 0..=b {
+                terms.left.push(sweep.term(a, b, true));
+                terms.right.push(sweep.term(a, b, false));
+            }
+        }
+        terms
+    }
+
+    #[inline(always)]
+    fn get(&self, a: usize, b: usize, left: bool) -> f64 {
+        let i = b * (b + 1) / 2 + a;
+        if left {
+            self.left[i]
+        } else {
+            self.right[i]
+        }
+    }
+
+    /// The table of `sweep` for histograms of `n` bins, made on first use and kept (the last
+    /// few sweeps are kept: one estimator uses one or two).
+    fn of(sweep: &Sweep, n: usize) -> Arc<Terms> {
+        type Key = (u8, [u64; 3], usize);
+        static CACHE: Mutex<Vec<(Key, Arc<Terms>)>> = Mutex::new(Vec::new());
+        let key: Key = (
+            sweep.kind as u8,
+            [sweep.alpha, sweep.shape_left, sweep.shape_right].map(f64::to_bits),
+            n,
+        );
+        let mut cache = CACHE.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Some((_, terms)) = cache.iter().find(|(k, _)| *k == key) {
+            return Arc::clone(terms);
+        }
+        let terms = Arc::new(Terms::new(sweep, n));
+        if cache.len() == 8 {
+            cache.remove(0);
+        }
+        cache.push((key, Arc::clone(&terms)));
+        terms
     }
 }
 
@@ -185,6 +274,71 @@ mod tests {
         assert!((c1[3] - 2.0 / 4.0 * 0.5).abs() < 1e-15);
         let c2 = T2.curve(&h);
         assert!((c2[3] - 2.0 / 4.0 * (0.5f64.sqrt() - 0.25)).abs() < 1e-15);
+    }
+
+    /// The sweep as the plain double loop over (T, g), one division and one measure per term.
+    fn plain_curve(s: &Sweep, hist: &[u64], g_min: usize, g_max: usize) -> Vec<f64> {
+        let mut curve = vec![f64::NAN; hist.len()];
+        let total: u128 = hist.iter().map(|&h| u128::from(h)).sum();
+        let scale = 2.0 / total as f64;
+        for t in g_min + 1..g_max {
+            let mut sum = 0.0;
+            for g in g_min + 1..g_max {
+                if hist[g] == 0 {
+                    continue;
+                }
+                let mu = if g <= t {
+                    Sweep::shape((g - g_min) as f64 / (t - g_min) as f64, s.shape_left)
+                } else {
+                    Sweep::shape((g_max - g) as f64 / (g_max - t) as f64, s.shape_right)
+                };
+                sum += hist[g] as f64 * s.measure(mu);
+            }
+            curve[t] = scale * sum;
+        }
+        curve
+    }
+
+    #[test]
+    fn the_tabled_sweep_is_the_plain_double_loop_to_the_bit() {
+        let mut state = 11u64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1);
+            state >> 33
+        };
+        let shapes = [(1.0, 1.0), (2.0, 0.5), (0.7, 3.0)];
+        for (n, (sl, sr), alpha) in [
+            (256, shapes[0], 2.0),
+            (256, shapes[1], 1.5),
+            (40, shapes[2], 3.0),
+            (1500, shapes[0], 2.0),
+        ] {
+            for kind in [FuzzyKind::Type1, FuzzyKind::Type2] {
+                let s = Sweep {
+                    kind,
+                    alpha,
+                    shape_left: sl,
+                    shape_right: sr,
+                };
+                // Sparse histograms, with empty bins inside the range.
+                let hist: Vec<u64> = (0..n)
+                    .map(|_| if next() % 3 == 0 { 0 } else { next() % 1000 })
+                    .collect();
+                let (g_min, g_max) = (n / 10, n - 1 - n / 20);
+                let (got, want) = (
+                    s.curve_over(&hist, g_min, g_max),
+                    plain_curve(&s, &hist, g_min, g_max),
+                );
+                for (t, (x, y)) in got.iter().zip(&want).enumerate() {
+                    assert!(
+                        x.to_bits() == y.to_bits(),
+                        "{kind:?} n={n} T={t}: {x} vs {y}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
