@@ -54,8 +54,9 @@ impl Pixel for u8 {
     }
 
     fn from_f64(v: f64) -> Self {
-        // `as` saturates and maps NaN to 0; `round` rounds halves away from zero.
-        v.round() as u8
+        // `v.round() as u8`: `as` saturates and maps NaN to 0; `round` rounds halves away from
+        // zero.
+        round_saturating(v, u8::MAX.into()) as u8
     }
 }
 
@@ -65,8 +66,19 @@ impl Pixel for u16 {
     }
 
     fn from_f64(v: f64) -> Self {
-        v.round() as u16
+        // `v.round() as u16`.
+        round_saturating(v, u16::MAX.into()) as u16
     }
+}
+
+/// `v.round() as uN` for `uN::MAX = max < u32::MAX`, bit for bit, without the (out-of-line) libm
+/// `round`: `v` clamped to `[0, max]` (NaN to 0), truncated to `t`, plus one when the fractional
+/// part `v − t` (exact) is at least one half.
+#[inline]
+fn round_saturating(v: f64, max: u32) -> u32 {
+    let v = v.max(0.0).min(f64::from(max));
+    let t = v as u32;
+    t + u32::from(v - f64::from(t) >= 0.5)
 }
 
 impl Pixel for f32 {
@@ -147,7 +159,10 @@ fn warp_affine_with_threshold<T: Pixel>(
     if h == 0 || w == 0 || c == 0 {
         return Array3::from_elem((h, w, c), zero);
     }
-    let sampler = Sampler::new(image, matrix, border, interpolation);
+    // The sampler reads a row-major, pixel-major buffer; any other layout is copied once (an exact
+    // copy, so the output does not depend on the strides).
+    let standard = image.as_standard_layout();
+    let sampler = Sampler::new(standard.view(), matrix, border, interpolation);
     let row_len = w * c;
     let mut data = vec![zero; h * row_len];
     if h.saturating_mul(w) >= parallel_threshold {
@@ -177,8 +192,22 @@ fn warp_affine_with_threshold<T: Pixel>(
 type Tap = (Option<usize>, f64);
 
 /// Everything needed to sample the input at the image of an output pixel.
+///
+/// Each output row is computed by one of two paths that give bit-identical results:
+/// * the interior path, for pixels whose taps all lie inside the image: there every border
+///   resolves the taps the same way, so the pixels are read straight from the row-major buffer;
+/// * the general path ([`Sampler::sample`]), which resolves each tap through the border.
+///
+/// Both form the sample coordinates as `a·x + b·y + tx` and `d·x + e·y + ty` (in that order), the
+/// tap weights as `(1 − f)` and `f` of the same fractions, and the sum over the taps in the same
+/// order (row of taps outer, column inner, starting from `0.0`), skipping taps of weight zero.
 struct Sampler<'a, T> {
     image: ArrayView3<'a, T>,
+    /// The image's values in row-major, pixel-major order (empty if the view were not standard;
+    /// then only the general path is used).
+    pixels: &'a [T],
+    /// `(H, W, C)`.
+    dim: (usize, usize, usize),
     matrix: [[f64; 3]; 2],
     border: Border,
     interpolation: Interpolation,
@@ -197,8 +226,15 @@ impl<'a, T: Pixel> Sampler<'a, T> {
             Border::Constant(v) => T::from_f64(v).to_f64(),
             Border::Replicate | Border::Reflect => 0.0,
         };
+        let dim = image.dim();
+        let pixels = image
+            .to_slice()
+            .filter(|p| p.len() == dim.0 * dim.1 * dim.2)
+            .unwrap_or(&[]);
         Self {
             image,
+            pixels,
+            dim,
             matrix: *matrix,
             border,
             interpolation,
@@ -208,13 +244,142 @@ impl<'a, T: Pixel> Sampler<'a, T> {
 
     /// Fills output row `y` (`W · C` values, pixel-major).
     fn fill_row(&self, y: usize, row: &mut [T]) {
-        let c = self.image.dim().2;
-        for (x, px) in row.chunks_mut(c).enumerate() {
+        let (h, w, c) = self.dim;
+        // The interior path indexes with `i32` offsets.
+        let indexable = i32::try_from(h * w * c).is_ok();
+        if self.pixels.is_empty() || !indexable {
+            for (x, px) in row.chunks_mut(c).enumerate() {
+                self.sample(x, y, px);
+            }
+            return;
+        }
+        let [[a, b, tx], [d, e, ty]] = self.matrix;
+        let yf = y as f64;
+        let at = RowCoords {
+            y,
+            a,
+            d,
+            by: b * yf,
+            ey: e * yf,
+            tx,
+            ty,
+        };
+        let (start, end) = match self.interpolation {
+            // With 0 ≤ u < W − 1 and 0 ≤ v < H − 1 all four taps are inside the image.
+            Interpolation::Bilinear => {
+                let (u_end, v_end) = ((w - 1) as f64, (h - 1) as f64);
+                interior_span(w, |x| {
+                    let (u, v) = at.uv(x as f64);
+                    u >= 0.0 && u < u_end && v >= 0.0 && v < v_end
+                })
+            }
+            // The pixel is floor(u + 0.5), inside the image for 0 ≤ u + 0.5 < W.
+            Interpolation::Nearest => {
+                let (u_end, v_end) = (w as f64, h as f64);
+                interior_span(w, |x| {
+                    let (u, v) = at.uv(x as f64);
+                    let (u, v) = (u + 0.5, v + 0.5);
+                    u >= 0.0 && u < u_end && v >= 0.0 && v < v_end
+                })
+            }
+        };
+        let (head, rest) = row.split_at_mut(start * c);
+        let (span, tail) = rest.split_at_mut((end - start) * c);
+        for (x, px) in head.chunks_mut(c).enumerate() {
             self.sample(x, y, px);
+        }
+        for (x, px) in (end..).zip(tail.chunks_mut(c)) {
+            self.sample(x, y, px);
+        }
+        // Single-channel images get their own copy of the loops (with `c` a constant).
+        match (self.interpolation, c) {
+            (Interpolation::Bilinear, 1) => self.bilinear_span(&at, start, span, 1),
+            (Interpolation::Bilinear, _) => self.bilinear_span(&at, start, span, c),
+            (Interpolation::Nearest, 1) => self.nearest_span(&at, start, span, 1),
+            (Interpolation::Nearest, _) => self.nearest_span(&at, start, span, c),
         }
     }
 
-    /// Writes the `C` channels of output pixel `(x, y)` into `px`.
+    /// Bilinear output pixels `x0, x0 + 1, …` of one row into `out`, all of whose taps are inside
+    /// the image.
+    #[inline(always)]
+    fn bilinear_span(&self, at: &RowCoords, x0: usize, out: &mut [T], c: usize) {
+        let stride = self.dim.1 * c;
+        let pixels = self.pixels;
+        // Non-finite sums can only come from non-finite pixels (the weights lie in [0, 1]).
+        let may_be_non_finite = T::from_f64(f64::NAN).to_f64().is_nan();
+        let mut cols = [0_i32; CHUNK];
+        let mut rows = [0_i32; CHUNK];
+        let mut weights = [[0.0_f64; CHUNK]; 4];
+        for (n, out) in out.chunks_mut(CHUNK * c).enumerate() {
+            let len = out.len() / c;
+            let base = (x0 + n * CHUNK) as f64;
+            // First the coordinates and weights of the chunk's pixels (a loop that vectorises).
+            for k in 0..len {
+                let (u, v) = at.uv(base + STEPS[k]);
+                // u, v ∈ [0, W − 1) × [0, H − 1): truncation is `floor`. For u = −0.0 the
+                // fraction is −0.0 rather than +0.0, but its taps have weight ±0 either way and
+                // are skipped.
+                // SAFETY: 0 ≤ u < W − 1 and 0 ≤ v < H − 1 (the span's pixels pass
+                // `interior_span`'s test), and H · W · C fits in `i32` (checked in `fill_row`).
+                let (i, j) = unsafe { (u.to_int_unchecked::<i32>(), v.to_int_unchecked::<i32>()) };
+                let (fx, fy) = (u - f64::from(i), v - f64::from(j));
+                let (wx0, wx1, wy0, wy1) = (1.0 - fx, fx, 1.0 - fy, fy);
+                weights[0][k] = wy0 * wx0;
+                weights[1][k] = wy0 * wx1;
+                weights[2][k] = wy1 * wx0;
+                weights[3][k] = wy1 * wx1;
+                cols[k] = i;
+                rows[k] = j;
+            }
+            // Then the taps.
+            for (k, px) in out.chunks_exact_mut(c).enumerate() {
+                let top = rows[k] as usize * stride + cols[k] as usize * c;
+                let w = [weights[0][k], weights[1][k], weights[2][k], weights[3][k]];
+                debug_assert!(top + stride + 2 * c <= pixels.len());
+                for (ch, out) in px.iter_mut().enumerate() {
+                    // SAFETY: the taps (i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1) are inside
+                    // the image: i ≤ W − 2 and j ≤ H − 2 (see above), so
+                    // top + stride + 2C ≤ (H − 1) · stride + W · C = H · W · C = pixels.len().
+                    let p = unsafe {
+                        [
+                            pixels.get_unchecked(top + ch).to_f64(),
+                            pixels.get_unchecked(top + c + ch).to_f64(),
+                            pixels.get_unchecked(top + stride + ch).to_f64(),
+                            pixels.get_unchecked(top + stride + c + ch).to_f64(),
+                        ]
+                    };
+                    let mut acc = 0.0 + w[0] * p[0] + w[1] * p[1] + w[2] * p[2] + w[3] * p[3];
+                    if may_be_non_finite && acc.is_nan() {
+                        acc = blend_skipping(w, p);
+                    }
+                    *out = T::from_f64(acc);
+                }
+            }
+        }
+    }
+
+    /// Nearest-pixel output pixels `x0, x0 + 1, …` of one row into `out`, all inside the image.
+    #[inline(always)]
+    fn nearest_span(&self, at: &RowCoords, x0: usize, out: &mut [T], c: usize) {
+        let stride = self.dim.1 * c;
+        let pixels = self.pixels;
+        for (x, px) in (x0..).zip(out.chunks_exact_mut(c)) {
+            let (u, v) = at.uv(x as f64);
+            let base = (v + 0.5) as usize * stride + (u + 0.5) as usize * c;
+            let Some(pixel) = pixels.get(base..base + c) else {
+                // Unreachable (the pixel is inside the image).
+                self.sample(x, at.y, px);
+                continue;
+            };
+            for (out, p) in px.iter_mut().zip(pixel) {
+                // The one tap of weight 1 · 1, summed from 0.0 as in the general path.
+                *out = T::from_f64(0.0 + 1.0 * p.to_f64());
+            }
+        }
+    }
+
+    /// Writes the `C` channels of output pixel `(x, y)` into `px` (the general path).
     fn sample(&self, x: usize, y: usize, px: &mut [T]) {
         let (h, w, _) = self.image.dim();
         let (xf, yf) = (x as f64, y as f64);
@@ -222,7 +387,7 @@ impl<'a, T: Pixel> Sampler<'a, T> {
         let (mut u, mut v) = (a * xf + b * yf + tx, d * xf + e * yf + ty);
         if self.interpolation == Interpolation::Nearest {
             // A whole coordinate gives the second tap weight 0, so one pixel is read.
-            (u, v) = ((u + 0.5).floor(), (v + 0.5).floor());
+            (u, v) = (floor(u + 0.5), floor(v + 0.5));
         }
         let xs = axis_taps(u, w, self.border);
         let ys = axis_taps(v, h, self.border);
@@ -250,6 +415,100 @@ impl<'a, T: Pixel> Sampler<'a, T> {
     }
 }
 
+/// The pixels of an interior chunk (see [`Sampler::bilinear_span`]).
+const CHUNK: usize = 64;
+
+/// `0.0, 1.0, …`: the columns of a chunk relative to its first.
+const STEPS: [f64; CHUNK] = {
+    let mut steps = [0.0; CHUNK];
+    let mut k = 0;
+    while k < CHUNK {
+        steps[k] = k as f64;
+        k += 1;
+    }
+    steps
+};
+
+/// The sample coordinates along one output row `y`.
+struct RowCoords {
+    y: usize,
+    a: f64,
+    d: f64,
+    /// `b · y` and `e · y`.
+    by: f64,
+    ey: f64,
+    tx: f64,
+    ty: f64,
+}
+
+impl RowCoords {
+    /// `(u, v) = (a·x + b·y + tx, d·x + e·y + ty)` at column `x`, summed in this order.
+    #[inline(always)]
+    fn uv(&self, x: f64) -> (f64, f64) {
+        (
+            self.a * x + self.by + self.tx,
+            self.d * x + self.ey + self.ty,
+        )
+    }
+}
+
+/// The columns `start..end` of a row of width `w` where `inside` holds, given that the columns
+/// where it holds form one run (possibly empty, then `start = end = w`).
+///
+/// The interior tests hold on one run because the sample coordinates are monotonic in `x`: each
+/// rounded operation of `a·x + b·y + tx` is monotonic in its argument, so the columns whose
+/// coordinate lies in an interval form a run, and so does the intersection of two such runs.
+fn interior_span(w: usize, inside: impl Fn(usize) -> bool) -> (usize, usize) {
+    let Some(start) = (0..w).find(|&x| inside(x)) else {
+        return (w, w);
+    };
+    // `inside(lo)` holds and fails from `hi` on.
+    let (mut lo, mut hi) = (start, w);
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if inside(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    (start, hi)
+}
+
+/// The bilinear sum over four taps with the taps of weight zero skipped, as in [`Sampler::sample`].
+///
+/// The interior path first forms the sum without skipping. A skipped tap of finite value adds
+/// ±0, which leaves the running sum unchanged (it starts at +0 and so is never −0). Only a tap of
+/// weight zero holding ±∞ or NaN would change it, and then the sum is NaN: only then is it formed
+/// again here.
+#[cold]
+#[inline(never)]
+fn blend_skipping(weights: [f64; 4], p: [f64; 4]) -> f64 {
+    let mut acc = 0.0;
+    for (weight, value) in weights.into_iter().zip(p) {
+        if weight != 0.0 {
+            acc += weight * value;
+        }
+    }
+    acc
+}
+
+/// `x.floor()`, bit for bit, without the libm call that baseline x86-64 makes for it.
+#[inline]
+fn floor(x: f64) -> f64 {
+    // From 2⁵² on every f64 is a whole number; NaN, ±∞ and ±0 are their own floor.
+    const WHOLE: f64 = 4_503_599_627_370_496.0;
+    if x.is_nan() || x.abs() >= WHOLE || x == 0.0 {
+        return x;
+    }
+    let t = x as i64 as f64;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
 /// The two bilinear taps along an axis of length `n ≥ 1` for the sample coordinate `coord`.
 fn axis_taps(coord: f64, n: usize, border: Border) -> [Tap; 2] {
     const NONE: Tap = (None, 0.0);
@@ -261,7 +520,7 @@ fn axis_taps(coord: f64, n: usize, border: Border) -> [Tap; 2] {
             if !(coord > -1.0 && coord < len) {
                 return [(None, 1.0), NONE];
             }
-            let i0 = coord.floor();
+            let i0 = floor(coord);
             let f = coord - i0;
             let inside = |i: f64| (i >= 0.0 && i < len).then_some(i as usize);
             [(inside(i0), 1.0 - f), (inside(i0 + 1.0), f)]
@@ -276,7 +535,7 @@ fn axis_taps(coord: f64, n: usize, border: Border) -> [Tap; 2] {
             if coord >= last as f64 {
                 return [(Some(last), 1.0), NONE];
             }
-            let i0 = coord.floor();
+            let i0 = floor(coord);
             let f = coord - i0;
             let i = i0 as usize;
             [(Some(i), 1.0 - f), (Some((i + 1).min(last)), f)]
@@ -292,9 +551,15 @@ fn axis_taps(coord: f64, n: usize, border: Border) -> [Tap; 2] {
             // Split into integer and fraction (both exact), then reduce the integer part modulo
             // the reflection's period 2n (exact for integer-valued floats): far-away samples keep
             // exactly the weights they would have near the image.
-            let i0 = coord.floor();
+            let i0 = floor(coord);
             let f = coord - i0;
-            let i = i0.rem_euclid(2.0 * len) as usize;
+            let period = 2.0 * len;
+            // `rem_euclid` is the identity on [0, 2n); it is only called (fmod) outside.
+            let i = if i0 >= 0.0 && i0 < period {
+                i0
+            } else {
+                i0.rem_euclid(period)
+            } as usize;
             [(Some(reflect(i, n)), 1.0 - f), (Some(reflect(i + 1, n)), f)]
         }
     }
@@ -937,5 +1202,395 @@ mod tests {
         assert_eq!(near(0.4).into_raw_vec_and_offset().0, vec![0, 10, 20, 30]);
         assert_eq!(near(0.5).into_raw_vec_and_offset().0, vec![10, 20, 30, 0]);
         assert_eq!(near(-0.6).into_raw_vec_and_offset().0, vec![0, 0, 10, 20]);
+    }
+}
+
+/// The interior path and the rewritten helpers against the original per-tap implementation.
+#[cfg(test)]
+mod fast_path_tests {
+    use super::*;
+    use ndarray::{s, Array3};
+
+    /// The original implementation of one output pixel, kept verbatim (with `f64::floor`,
+    /// `f64::rem_euclid` and `f64::round`) as the reference for bit-identical results.
+    fn reference_sample<T: Reference>(
+        image: &ArrayView3<T>,
+        m: &[[f64; 3]; 2],
+        border: Border,
+        interpolation: Interpolation,
+        (y, x, ch): (usize, usize, usize),
+    ) -> T {
+        let (h, w, _) = image.dim();
+        let fill = match border {
+            Border::Constant(v) => T::reference_from_f64(v).to_f64(),
+            Border::Replicate | Border::Reflect => 0.0,
+        };
+        let (xf, yf) = (x as f64, y as f64);
+        let [[a, b, tx], [d, e, ty]] = *m;
+        let (mut u, mut v) = (a * xf + b * yf + tx, d * xf + e * yf + ty);
+        if interpolation == Interpolation::Nearest {
+            (u, v) = ((u + 0.5).floor(), (v + 0.5).floor());
+        }
+        let xs = reference_taps(u, w, border);
+        let ys = reference_taps(v, h, border);
+        let mut acc = 0.0;
+        for &(yi, wy) in &ys {
+            for &(xi, wx) in &xs {
+                let weight = wy * wx;
+                if weight == 0.0 {
+                    continue;
+                }
+                let value = match (yi, xi) {
+                    (Some(yi), Some(xi)) => image.get((yi, xi, ch)).map_or(fill, |p| p.to_f64()),
+                    _ => fill,
+                };
+                acc += weight * value;
+            }
+        }
+        T::reference_from_f64(acc)
+    }
+
+    fn reference_taps(coord: f64, n: usize, border: Border) -> [Tap; 2] {
+        const NONE: Tap = (None, 0.0);
+        let last = n.saturating_sub(1);
+        let len = n as f64;
+        match border {
+            Border::Constant(_) => {
+                if !(coord > -1.0 && coord < len) {
+                    return [(None, 1.0), NONE];
+                }
+                let i0 = coord.floor();
+                let f = coord - i0;
+                let inside = |i: f64| (i >= 0.0 && i < len).then_some(i as usize);
+                [(inside(i0), 1.0 - f), (inside(i0 + 1.0), f)]
+            }
+            Border::Replicate => {
+                if coord.is_nan() || coord <= 0.0 {
+                    return [(Some(0), 1.0), NONE];
+                }
+                if coord >= last as f64 {
+                    return [(Some(last), 1.0), NONE];
+                }
+                let i0 = coord.floor();
+                let f = coord - i0;
+                let i = i0 as usize;
+                [(Some(i), 1.0 - f), (Some((i + 1).min(last)), f)]
+            }
+            Border::Reflect => {
+                if coord.is_nan() {
+                    return [(Some(0), 1.0), NONE];
+                }
+                if coord.is_infinite() {
+                    let edge = if coord > 0.0 { last } else { 0 };
+                    return [(Some(edge), 1.0), NONE];
+                }
+                let i0 = coord.floor();
+                let f = coord - i0;
+                let i = i0.rem_euclid(2.0 * len) as usize;
+                [(Some(reflect(i, n)), 1.0 - f), (Some(reflect(i + 1, n)), f)]
+            }
+        }
+    }
+
+    /// The original conversions, and the bits of a value.
+    ///
+    /// Every NaN has the same bits here: Rust (like LLVM) leaves the sign and payload of a NaN
+    /// result unspecified, and they depend on the operand order the compiler picks for a
+    /// commutative `+` or `·` of two NaNs, so they differ between two compilations of the same
+    /// sum (the original's NaN bits were no more reproducible).
+    trait Reference: Pixel {
+        fn reference_from_f64(v: f64) -> Self;
+        fn bits(self) -> u64;
+    }
+
+    impl Reference for u8 {
+        fn reference_from_f64(v: f64) -> Self {
+            v.round() as u8
+        }
+        fn bits(self) -> u64 {
+            self.into()
+        }
+    }
+
+    impl Reference for u16 {
+        fn reference_from_f64(v: f64) -> Self {
+            v.round() as u16
+        }
+        fn bits(self) -> u64 {
+            self.into()
+        }
+    }
+
+    impl Reference for f32 {
+        fn reference_from_f64(v: f64) -> Self {
+            v as f32
+        }
+        fn bits(self) -> u64 {
+            if self.is_nan() {
+                u64::MAX
+            } else {
+                self.to_bits().into()
+            }
+        }
+    }
+
+    impl Reference for f64 {
+        fn reference_from_f64(v: f64) -> Self {
+            v
+        }
+        fn bits(self) -> u64 {
+            if self.is_nan() {
+                u64::MAX
+            } else {
+                self.to_bits()
+            }
+        }
+    }
+
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            let x = self.0 ^ (self.0 >> 33);
+            x.wrapping_mul(0xFF51_AFD7_ED55_8CCD) ^ (x >> 29)
+        }
+
+        fn unit(&mut self) -> f64 {
+            (self.next() >> 11) as f64 / (1_u64 << 53) as f64
+        }
+
+        fn below(&mut self, n: usize) -> usize {
+            (self.next() % n as u64) as usize
+        }
+
+        /// A matrix whose samples cover the image and its edges: a rotation (sometimes none or a
+        /// quarter turn), a scale and a shift, with whole, half and arbitrary entries.
+        fn matrix(&mut self, h: usize, w: usize) -> [[f64; 3]; 2] {
+            let theta = match self.below(4) {
+                0 => 0.0,
+                1 => std::f64::consts::FRAC_PI_2 * self.below(4) as f64,
+                _ => (self.unit() - 0.5) * 0.6,
+            };
+            let scale = match self.below(3) {
+                0 => 1.0,
+                _ => 0.5 + 1.5 * self.unit(),
+            };
+            let shift = |rng: &mut Self, n: usize| match rng.below(4) {
+                0 => (rng.below(2 * n + 3) as f64) - (n as f64 + 1.0),
+                1 => (rng.below(4 * n + 6) as f64) / 2.0 - (n as f64 + 1.5),
+                _ => (rng.unit() - 0.5) * (n as f64 + 4.0),
+            };
+            let (s, c) = theta.sin_cos();
+            [
+                [scale * c, -scale * s, shift(self, w)],
+                [scale * s, scale * c, shift(self, h)],
+            ]
+        }
+
+        /// A pixel value, for float types sometimes ±0, ±∞, NaN or huge.
+        fn value<T: Reference>(&mut self, max: f64, special: bool) -> T {
+            if special && self.below(12) == 0 {
+                let v = [
+                    f64::NAN,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    -0.0,
+                    f64::MAX,
+                    -1e300,
+                    1e-310,
+                ][self.below(7)];
+                return T::reference_from_f64(v);
+            }
+            let v = self.unit() * max;
+            T::reference_from_f64(if special { v - max / 3.0 } else { v.floor() })
+        }
+    }
+
+    fn borders(rng: &mut Rng) -> [Border; 5] {
+        let odd = [f64::NAN, f64::INFINITY, 300.0, -5.5, 1e300][rng.below(5)];
+        [
+            Border::Constant(0.0),
+            Border::Constant(37.6),
+            Border::Constant(odd),
+            Border::Replicate,
+            Border::Reflect,
+        ]
+    }
+
+    /// Checks `warp_affine` against the reference on random images, matrices and views.
+    fn agrees_with_reference<T: Reference>(max: f64, special: bool, seed: u64) {
+        let mut rng = Rng(seed);
+        for round in 0..60 {
+            let (h, w, c) = (1 + rng.below(12), 1 + rng.below(14), 1 + rng.below(3));
+            let image = Array3::from_shape_fn((h + 1, w + 2, c), |_| rng.value::<T>(max, special));
+            // Every other image is a strided view (a reversed column order).
+            let view = if round % 2 == 0 {
+                image.slice(s![..h, ..w, ..])
+            } else {
+                image.slice(s![1.., ..w;-1, ..])
+            };
+            let (h, w, _) = view.dim();
+            for _ in 0..4 {
+                let m = rng.matrix(h, w);
+                for border in borders(&mut rng) {
+                    for interpolation in [Interpolation::Bilinear, Interpolation::Nearest] {
+                        let out = warp_affine(view, &m, border, interpolation);
+                        for (at, &got) in out.indexed_iter() {
+                            let want = reference_sample(&view, &m, border, interpolation, at);
+                            assert_eq!(
+                                got.bits(),
+                                want.bits(),
+                                "{m:?} {border:?} {interpolation:?} ({h}, {w}, {c}) at {at:?}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn interior_and_edges_match_the_per_tap_reference_bit_for_bit() {
+        agrees_with_reference::<u8>(256.0, false, 1);
+        agrees_with_reference::<u16>(65_536.0, false, 2);
+        agrees_with_reference::<f32>(1000.0, false, 3);
+        agrees_with_reference::<f32>(1000.0, true, 4);
+        agrees_with_reference::<f64>(1e6, false, 5);
+        agrees_with_reference::<f64>(1e6, true, 6);
+    }
+
+    #[test]
+    fn signed_zeros_tiny_and_odd_coefficients_match_the_reference() {
+        let mut rng = Rng(7);
+        let f = Array3::from_shape_fn((6, 7, 2), |_| rng.value::<f64>(10.0, true));
+        let u = Array3::from_shape_fn((6, 7, 2), |_| rng.value::<u8>(256.0, false));
+        let n0 = -0.0;
+        let matrices = [
+            [[n0, n0, n0], [n0, n0, n0]],
+            [[1.0, n0, n0], [n0, 1.0, n0]],
+            [[n0, 1.0, 2.0], [1.0, n0, n0]],
+            [[1e-300, 0.0, 5e-324], [0.0, 1.0, 1e-310]],
+            [[1.0, 0.0, 1.0 - 1e-16], [0.0, 1.0, -1e-17]],
+            [[1.0, 0.0, 5.0 - 1e-15], [0.0, 1.0, 4.999_999_999]],
+            [[-1.0, 0.0, 6.0], [0.0, -1.0, 5.0]],
+            [[1e-17, 0.0, 2.5], [0.0, 0.0, 2.5]],
+            [[1e300, 0.0, -1e300], [0.0, 1.0, 0.5]],
+            [[f64::NAN, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            [[1.0, 0.0, f64::INFINITY], [0.0, 1.0, 0.0]],
+            [
+                [0.999_999_999_999_999_9, 0.0, 0.0],
+                [0.0, 1.000_000_000_000_000_2, 0.0],
+            ],
+        ];
+        for m in &matrices {
+            for border in borders(&mut rng) {
+                for interpolation in [Interpolation::Bilinear, Interpolation::Nearest] {
+                    let out = warp_affine(f.view(), m, border, interpolation);
+                    for (at, &got) in out.indexed_iter() {
+                        let want = reference_sample(&f.view(), m, border, interpolation, at);
+                        assert_eq!(got.bits(), want.bits(), "{m:?} {border:?} {at:?}");
+                    }
+                    let out = warp_affine(u.view(), m, border, interpolation);
+                    for (at, &got) in out.indexed_iter() {
+                        let want = reference_sample(&u.view(), m, border, interpolation, at);
+                        assert_eq!(got, want, "{m:?} {border:?} {at:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn larger_images_match_the_reference_serial_and_parallel() {
+        let mut rng = Rng(8);
+        let image = Array3::from_shape_fn((37, 150, 1), |_| rng.value::<u8>(256.0, false));
+        let floats = Array3::from_shape_fn((37, 150, 3), |_| rng.value::<f32>(100.0, true));
+        for _ in 0..6 {
+            let m = rng.matrix(37, 150);
+            for border in borders(&mut rng) {
+                for interpolation in [Interpolation::Bilinear, Interpolation::Nearest] {
+                    for threshold in [0, usize::MAX] {
+                        let out = warp_affine_with_threshold(
+                            image.view(),
+                            &m,
+                            border,
+                            interpolation,
+                            threshold,
+                        );
+                        for (at, &got) in out.indexed_iter() {
+                            let want =
+                                reference_sample(&image.view(), &m, border, interpolation, at);
+                            assert_eq!(got, want, "{m:?} {border:?} {at:?}");
+                        }
+                        let out = warp_affine_with_threshold(
+                            floats.view(),
+                            &m,
+                            border,
+                            interpolation,
+                            threshold,
+                        );
+                        for (at, &got) in out.indexed_iter() {
+                            let want =
+                                reference_sample(&floats.view(), &m, border, interpolation, at);
+                            assert_eq!(got.bits(), want.bits(), "{m:?} {border:?} {at:?}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fast_rounding_and_floor_match_std_bit_for_bit() {
+        let mut rng = Rng(9);
+        let mut values = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            0.499_999_999_999_999_94,
+            1.5,
+            2.5,
+            254.5,
+            255.0,
+            255.499_999_999_999_97,
+            255.5,
+            256.0,
+            65_534.5,
+            65_535.5,
+            65_536.0,
+            4_294_967_295.5,
+            4_294_967_296.0,
+            1e300,
+            -1e300,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            5e-324,
+            -5e-324,
+            4_503_599_627_370_495.5,
+            -4_503_599_627_370_495.5,
+            4_503_599_627_370_496.0,
+            9_007_199_254_740_993.0,
+            f64::NAN,
+            -f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for k in -600..70_000 {
+            let half = f64::from(k) / 2.0;
+            values.extend([half, half.next_up(), half.next_down()]);
+        }
+        values.extend((0..20_000).map(|_| f64::from_bits(rng.next())));
+        values.extend((0..20_000).map(|_| (rng.unit() - 0.3) * 70_000.0));
+        for &v in &values {
+            assert_eq!(u8::from_f64(v), v.round() as u8, "{v:e}");
+            assert_eq!(u16::from_f64(v), v.round() as u16, "{v:e}");
+            assert_eq!(floor(v).to_bits(), v.floor().to_bits(), "{v:e}");
+        }
     }
 }
