@@ -143,7 +143,12 @@ fn stages(c: &mut Criterion) {
         group.bench_function(id("dwt_frame"), |b| {
             b.iter(|| wavedec2(black_box(levels_f64.view()), config.wavelet, 2, config.mode))
         });
-        let objects: Vec<_> = frame.segmentation.objects.iter().filter(|o| o.complete).collect();
+        let objects: Vec<_> = frame
+            .segmentation
+            .objects
+            .iter()
+            .filter(|o| o.complete)
+            .collect();
         group.bench_function(id("features"), |b| {
             b.iter(|| {
                 objects
@@ -157,10 +162,14 @@ fn stages(c: &mut Criterion) {
             .flat_map(|o| object_point_sets(levels, &frame.segmentation.labels, o, &config))
             .collect();
         group.bench_function(id("ellipse_fit"), |b| {
-            b.iter(|| sets.iter().map(|p| fit_ellipse(black_box(p))).collect::<Vec<_>>())
+            b.iter(|| {
+                sets.iter()
+                    .map(|p| fit_ellipse(black_box(p)))
+                    .collect::<Vec<_>>()
+            })
         });
         let fits: Vec<_> = sets.iter().filter_map(|p| fit_ellipse(p)).collect();
-        let pairs: Vec<_> = fits.iter().map(|e| (e.clone(), e.clone())).collect();
+        let pairs: Vec<_> = fits.iter().map(|&e| (e, e)).collect();
         let c0 = [(size.0 as f64 - 1.0) / 2.0, (size.1 as f64 - 1.0) / 2.0];
         let diagonal = (size.0 as f64).hypot(size.1 as f64);
         group.bench_function(id("estimates_rejection"), |b| {
@@ -170,7 +179,10 @@ fn stages(c: &mut Criterion) {
                 let keep = reject(&rot, config.rejection, &sweep, config.rejection_bins);
                 let t = translations(&pairs, 0.0, c0);
                 let tx: Vec<f64> = t.iter().map(|v| v[0]).collect();
-                (keep, reject(&tx, config.rejection, &sweep, config.rejection_bins))
+                (
+                    keep,
+                    reject(&tx, config.rejection, &sweep, config.rejection_bins),
+                )
             })
         });
         group.bench_function(id("compensation"), |b| {

@@ -357,37 +357,76 @@ fn analyse_axis0(
 }
 
 /// One analysis step along axis 1 (the columns index): returns the low- and high-pass outputs.
+///
+/// Each row is copied behind one zero, and a tap where the extended signal is zero reads that
+/// zero: a sum that starts at +0.0 is never −0.0, so adding ±0 leaves it as it is, and the
+/// result is the same as skipping the tap, without a branch per tap.
 fn analyse_axis1(
     input: &Array2<f64>,
     plan: &AxisPlan,
     lo: &[f64],
     hi: &[f64],
 ) -> (Array2<f64>, Array2<f64>) {
-    let rows = input.nrows();
-    let mut low = Array2::<f64>::zeros((rows, plan.out_len));
-    let mut high = Array2::<f64>::zeros((rows, plan.out_len));
-    let mut row_buf: Vec<f64> = Vec::with_capacity(input.ncols());
-    for ((row, mut lrow), mut hrow) in input
-        .rows()
-        .into_iter()
-        .zip(low.rows_mut())
-        .zip(high.rows_mut())
-    {
-        row_buf.clear();
-        row_buf.extend(row.iter().copied());
-        for (o, (l, h)) in lrow.iter_mut().zip(hrow.iter_mut()).enumerate() {
-            let (mut sl, mut sh) = (0.0, 0.0);
-            for ((&fl, &fh), tap) in lo.iter().zip(hi).zip(plan.taps_of(o)) {
-                if let Some(&x) = tap.and_then(|src| row_buf.get(src)) {
-                    sl += fl * x;
-                    sh += fh * x;
-                }
-            }
-            *l = sl;
-            *h = sh;
+    let (rows, cols) = input.dim();
+    let out_len = plan.out_len;
+    let mut low = vec![0.0; rows * out_len];
+    let mut high = vec![0.0; rows * out_len];
+    // Index into `row_buf` of each tap: the input index + 1, or 0 (the zero) where there is none.
+    let taps: Vec<usize> = plan
+        .taps
+        .iter()
+        .map(|t| t.filter(|&src| src < cols).map_or(0, |src| src + 1))
+        .collect();
+    let flen = plan.flen;
+    let mut row_buf = vec![0.0; cols + 1];
+    for (r, row) in input.rows().into_iter().enumerate() {
+        for (b, &x) in row_buf[1..].iter_mut().zip(row.iter()) {
+            *b = x;
+        }
+        let (lrow, hrow) = (
+            &mut low[r * out_len..(r + 1) * out_len],
+            &mut high[r * out_len..(r + 1) * out_len],
+        );
+        // The filter lengths of the four wavelets, unrolled; any other length, as a loop.
+        let args = (&row_buf[..], &taps[..], flen, (lo, hi));
+        match flen {
+            2 => filter_row::<2>(args.0, args.1, args.2, args.3, lrow, hrow),
+            4 => filter_row::<4>(args.0, args.1, args.2, args.3, lrow, hrow),
+            6 => filter_row::<6>(args.0, args.1, args.2, args.3, lrow, hrow),
+            8 => filter_row::<8>(args.0, args.1, args.2, args.3, lrow, hrow),
+            _ => filter_row::<0>(args.0, args.1, args.2, args.3, lrow, hrow),
         }
     }
-    (low, high)
+    let shape = (rows, out_len);
+    (
+        Array2::from_shape_vec(shape, low).unwrap_or_else(|_| Array2::zeros(shape)),
+        Array2::from_shape_vec(shape, high).unwrap_or_else(|_| Array2::zeros(shape)),
+    )
+}
+
+/// One row of [`analyse_axis1`] with a filter of length `flen`: output `o` is the sum, in tap
+/// order from +0.0, of filter tap j times `row[taps[o·flen + j]]`. `F` is `flen` when it is known
+/// at compile time (the loop over the taps is then unrolled), or 0.
+fn filter_row<const F: usize>(
+    row: &[f64],
+    taps: &[usize],
+    flen: usize,
+    (lo, hi): (&[f64], &[f64]),
+    low: &mut [f64],
+    high: &mut [f64],
+) {
+    let n = if F > 0 { F } else { flen };
+    let (lo, hi) = (&lo[..n], &hi[..n]);
+    for ((l, h), t) in low.iter_mut().zip(high).zip(taps.chunks_exact(n)) {
+        let (mut sl, mut sh) = (0.0, 0.0);
+        for j in 0..n {
+            let x = row[t[j]];
+            sl += lo[j] * x;
+            sh += hi[j] * x;
+        }
+        *l = sl;
+        *h = sh;
+    }
 }
 
 /// Single-level 2-D discrete wavelet transform of the stage-2 feature extraction, equal to

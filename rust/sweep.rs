@@ -277,6 +277,7 @@ mod tests {
     }
 
     /// The sweep as the plain double loop over (T, g), one division and one measure per term.
+    #[allow(clippy::needless_range_loop)] // written as the sum reads
     fn plain_curve(s: &Sweep, hist: &[u64], g_min: usize, g_max: usize) -> Vec<f64> {
         let mut curve = vec![f64::NAN; hist.len()];
         let total: u128 = hist.iter().map(|&h| u128::from(h)).sum();
