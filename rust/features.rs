@@ -234,6 +234,9 @@ struct AxisPlan {
     out_len: usize,
     flen: usize,
     taps: Vec<Option<usize>>,
+    /// The outputs `interior.0..interior.1` whose tap j reads input `2o + interior.2 − j`, all
+    /// inside the signal (every output but a few at each end).
+    interior: (usize, usize, usize),
 }
 
 impl AxisPlan {
@@ -244,6 +247,7 @@ impl AxisPlan {
                 out_len: 0,
                 flen: flen.max(1),
                 taps: Vec::new(),
+                interior: (0, 0, 0),
             };
         }
         // Array lengths never exceed isize::MAX, so these conversions are lossless.
@@ -275,10 +279,25 @@ impl AxisPlan {
                 (out_len, taps)
             }
         };
+        // Output o reads 2o + c − j through tap j where nothing is extended.
+        let c = match mode {
+            Mode::Periodization => flen / 2,
+            _ => 1,
+        };
+        let linear = |o: usize| {
+            (0..flen).all(|j| {
+                (2 * o + c)
+                    .checked_sub(j)
+                    .is_some_and(|i| i < n && taps[o * flen + j] == Some(i))
+            })
+        };
+        let start = (0..out_len).find(|&o| linear(o)).unwrap_or(out_len);
+        let end = (start..out_len).find(|&o| !linear(o)).unwrap_or(out_len);
         AxisPlan {
             out_len,
             flen,
             taps,
+            interior: (start, end, c),
         }
     }
 
@@ -369,8 +388,8 @@ fn analyse_axis1(
 ) -> (Array2<f64>, Array2<f64>) {
     let (rows, cols) = input.dim();
     let out_len = plan.out_len;
-    let mut low = vec![0.0; rows * out_len];
-    let mut high = vec![0.0; rows * out_len];
+    let mut low = Vec::with_capacity(rows * out_len);
+    let mut high = Vec::with_capacity(rows * out_len);
     // Index into `row_buf` of each tap: the input index + 1, or 0 (the zero) where there is none.
     let taps: Vec<usize> = plan
         .taps
@@ -379,22 +398,19 @@ fn analyse_axis1(
         .collect();
     let flen = plan.flen;
     let mut row_buf = vec![0.0; cols + 1];
-    for (r, row) in input.rows().into_iter().enumerate() {
+    for row in input.rows() {
         for (b, &x) in row_buf[1..].iter_mut().zip(row.iter()) {
             *b = x;
         }
-        let (lrow, hrow) = (
-            &mut low[r * out_len..(r + 1) * out_len],
-            &mut high[r * out_len..(r + 1) * out_len],
-        );
         // The filter lengths of the four wavelets, unrolled; any other length, as a loop.
-        let args = (&row_buf[..], &taps[..], flen, (lo, hi));
+        let (row, filters, out) = (&row_buf[..], (lo, hi), (&mut low, &mut high));
+        let taps = (&taps[..], plan.interior);
         match flen {
-            2 => filter_row::<2>(args.0, args.1, args.2, args.3, lrow, hrow),
-            4 => filter_row::<4>(args.0, args.1, args.2, args.3, lrow, hrow),
-            6 => filter_row::<6>(args.0, args.1, args.2, args.3, lrow, hrow),
-            8 => filter_row::<8>(args.0, args.1, args.2, args.3, lrow, hrow),
-            _ => filter_row::<0>(args.0, args.1, args.2, args.3, lrow, hrow),
+            2 => filter_row::<2>(row, taps, flen, filters, out),
+            4 => filter_row::<4>(row, taps, flen, filters, out),
+            6 => filter_row::<6>(row, taps, flen, filters, out),
+            8 => filter_row::<8>(row, taps, flen, filters, out),
+            _ => filter_row::<0>(row, taps, flen, filters, out),
         }
     }
     let shape = (rows, out_len);
@@ -404,28 +420,48 @@ fn analyse_axis1(
     )
 }
 
-/// One row of [`analyse_axis1`] with a filter of length `flen`: output `o` is the sum, in tap
-/// order from +0.0, of filter tap j times `row[taps[o·flen + j]]`. `F` is `flen` when it is known
-/// at compile time (the loop over the taps is then unrolled), or 0.
+/// One row of [`analyse_axis1`] with a filter of length `flen`, appended to `(low, high)`:
+/// output `o` is the sum, in tap order from +0.0, of filter tap j times `row[taps[o·flen + j]]`,
+/// which is `row[2o + c + 1 − j]` for the interior outputs. `F` is `flen` when it is known at
+/// compile time (the loop over the taps is then unrolled), or 0.
 fn filter_row<const F: usize>(
     row: &[f64],
-    taps: &[usize],
+    (taps, (start, end, c)): (&[usize], (usize, usize, usize)),
     flen: usize,
     (lo, hi): (&[f64], &[f64]),
-    low: &mut [f64],
-    high: &mut [f64],
+    (low, high): (&mut Vec<f64>, &mut Vec<f64>),
 ) {
-    let n = if F > 0 { F } else { flen };
-    let (lo, hi) = (&lo[..n], &hi[..n]);
-    for ((l, h), t) in low.iter_mut().zip(high).zip(taps.chunks_exact(n)) {
+    #[inline(always)]
+    fn put(n: usize, (lo, hi): (&[f64], &[f64]), x: impl Fn(usize) -> f64) -> (f64, f64) {
         let (mut sl, mut sh) = (0.0, 0.0);
         for j in 0..n {
-            let x = row[t[j]];
-            sl += lo[j] * x;
-            sh += hi[j] * x;
+            let v = x(j);
+            sl += lo[j] * v;
+            sh += hi[j] * v;
         }
-        *l = sl;
-        *h = sh;
+        (sl, sh)
+    }
+    let n = if F > 0 { F } else { flen };
+    let filters = (&lo[..n], &hi[..n]);
+    let by_taps = taps.chunks_exact(n);
+    for t in by_taps.clone().take(start) {
+        let (l, h) = put(n, filters, |j| row[t[j]]);
+        low.push(l);
+        high.push(h);
+    }
+    if end > start {
+        // Interior inputs 2·start + c + 1 − (n − 1) … 2·(end − 1) + c + 1 of `row`.
+        for o in start..end {
+            let base = 2 * o + c + 1; // (row[0] is the zero)
+            let (l, h) = put(n, filters, |j| row[base - j]);
+            low.push(l);
+            high.push(h);
+        }
+    }
+    for t in by_taps.skip(end) {
+        let (l, h) = put(n, filters, |j| row[t[j]]);
+        low.push(l);
+        high.push(h);
     }
 }
 
@@ -532,15 +568,19 @@ fn energy_centroid(f: &[f64]) -> f64 {
 
 /// Largest `|c|`; NaN if any coefficient is NaN (like NumPy's `abs(c).max()`), 0 if empty.
 fn max_abs(c: &Array2<f64>) -> f64 {
-    let mut max = 0.0_f64;
-    for &v in c {
+    let c = c.as_standard_layout();
+    let (mut max, mut nan) = (0.0_f64, false);
+    for &v in c.as_slice().unwrap_or(&[]) {
         let a = v.abs();
-        if a.is_nan() {
-            return f64::NAN;
-        }
-        max = max.max(a);
+        nan |= a.is_nan();
+        // (not f64::max: its NaN rule costs a branch, and NaN is handled apart)
+        max = if a > max { a } else { max };
     }
-    max
+    if nan {
+        f64::NAN
+    } else {
+        max
+    }
 }
 
 /// Image coordinate (along one axis) of each of `len` level-`level` coefficient indices whose
@@ -617,10 +657,17 @@ pub fn subband_points(
                 let ys = axis_positions(c.nrows(), level, s, tau_rows, tau_lo, row0);
                 let xs = axis_positions(c.ncols(), level, s, tau_cols, tau_lo, col0);
                 let cut = rel_threshold * max;
-                c.indexed_iter()
-                    .filter(|&(_, &v)| v.abs() > cut)
-                    .filter_map(|((r, k), _)| Some([*xs.get(k)?, *ys.get(r)?]))
-                    .collect()
+                let c = c.as_standard_layout();
+                let values = c.as_slice().unwrap_or(&[]);
+                let mut points = Vec::new();
+                for (row, &y) in values.chunks_exact(xs.len().max(1)).zip(&ys) {
+                    for (&v, &x) in row.iter().zip(&xs) {
+                        if v.abs() > cut {
+                            points.push([x, y]);
+                        }
+                    }
+                }
+                points
             } else {
                 Vec::new()
             };

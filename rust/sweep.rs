@@ -4,20 +4,30 @@
 
 use std::sync::{Arc, Mutex, PoisonError};
 
-use ndarray::{Array2, Zip};
+use ndarray::Array2;
 
 use crate::config::FuzzyKind;
 use crate::levels::L;
 
 /// h(g): the count of valid pixels at each of the L levels.
+///
+/// Four partial histograms take turns, so that consecutive pixels of one level do not wait on
+/// each other's increment, and validity is added as 0 or 1 rather than branched on.
 pub fn histogram(levels: &Array2<u8>, valid: &Array2<bool>) -> [u64; L] {
-    let mut hist = [0u64; L];
-    Zip::from(levels).and(valid).for_each(|&g, &ok| {
-        if ok {
-            hist[g as usize] += 1;
+    let (levels, valid) = (levels.as_standard_layout(), valid.as_standard_layout());
+    let mut part = [[0u64; L]; 4];
+    if let (Some(l), Some(v)) = (levels.as_slice(), valid.as_slice()) {
+        let (lc, vc) = (l.chunks_exact(4), v.chunks_exact(4));
+        for (&g, &ok) in lc.remainder().iter().zip(vc.remainder()) {
+            part[0][usize::from(g)] += u64::from(ok);
         }
-    });
-    hist
+        for (g, ok) in lc.zip(vc) {
+            for k in 0..4 {
+                part[k][usize::from(g[k])] += u64::from(ok[k]);
+            }
+        }
+    }
+    std::array::from_fn(|g| part.iter().map(|p| p[g]).sum())
 }
 
 /// The parameters of the membership function and of the fuzziness measure.
@@ -251,6 +261,7 @@ pub fn local_maxima(curve: &[f64], min_prominence: f64, min_separation: usize) -
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ndarray::Array2;
 
     const T2: Sweep = Sweep {
         kind: FuzzyKind::Type2,
@@ -339,6 +350,27 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    #[test]
+    fn histogram_counts_the_valid_pixels_of_each_level() {
+        let mut state = 5u32;
+        for (h, w) in [(1, 1), (3, 5), (17, 31), (64, 64)] {
+            let mut next = || {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                state >> 24
+            };
+            let levels = Array2::from_shape_fn((h, w), |_| (next() % 7) as u8 * 40);
+            let valid = Array2::from_shape_fn((h, w), |_| next() % 4 != 0);
+            let mut want = [0u64; L];
+            for (&g, &ok) in levels.iter().zip(&valid) {
+                want[g as usize] += u64::from(ok);
+            }
+            assert_eq!(histogram(&levels, &valid), want, "{h}×{w}");
+            // A transposed (non-standard) view counts the same.
+            let t = histogram(&levels.t().to_owned(), &valid.t().to_owned());
+            assert_eq!(t, want);
         }
     }
 
