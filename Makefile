@@ -21,6 +21,7 @@ test: install
 	cargo test
 	$(PYTHON) -m pytest
 	$(PYTHON) -m pytest benches -q  # each benchmark once, as a smoke test
+	cargo bench --bench core -- --test  # each Criterion bench once, as a smoke test
 	$(MAKE) fuzz
 
 # The atheris fuzz target on estimate_motion's input path, for a bounded time. New inputs go to a

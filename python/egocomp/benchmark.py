@@ -40,6 +40,7 @@ import multiprocessing
 import os
 import platform
 import statistics
+import threading
 import time
 import traceback
 from collections.abc import Iterable, Iterator, Sequence
@@ -55,12 +56,12 @@ from . import __version__, baselines, evaluation
 from .compensation import compensate
 from .config import EstimatorConfig
 from .evaluation import SR4000, Size, size_label
-from .motion import Motion, estimate_sequence
+from .motion import Motion, estimate_motion, estimate_sequence
 
-METHODS: tuple[str, ...] = ("egocomp", "egocomp-sequence", "egocomp-refined", "egocomp-reference",
-                            *baselines.METHODS)
-DEFAULT_METHODS = ("egocomp", "egocomp-sequence", "egocomp-refined", "egocomp-reference", "sift-disparity",
-                   "orb", "ecc", "icp")
+METHODS: tuple[str, ...] = ("egocomp", "egocomp-sequence", "egocomp-2-python-threads", "egocomp-refined",
+                            "egocomp-reference", *baselines.METHODS)
+DEFAULT_METHODS = ("egocomp", "egocomp-sequence", "egocomp-2-python-threads", "egocomp-refined",
+                   "egocomp-reference", "sift-disparity", "orb", "ecc", "icp")
 QUICK_METHODS = ("egocomp", "egocomp-sequence", "sift-disparity")
 SIZES: tuple[Size, ...] = (SR4000, (640, 480))
 FRAMES = (30, 35)  # the paper's Table 2 sequences
@@ -329,6 +330,27 @@ def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]
             compensate(grays[k], motion)
             failures += failed
         total = time.perf_counter() - start
+    elif method == "egocomp-2-python-threads":
+        # Two Python threads take the pairs in turn; the core releases the GIL while it computes.
+        failed_at = [False] * (len(depths) - 1)
+
+        def work(first: int) -> None:
+            for k in range(first, len(depths), 2):
+                try:
+                    est: Motion | None = estimate_motion(depths[k - 1], depths[k], config=EstimatorConfig())
+                except Exception:
+                    est = None
+                motion, failed_at[k - 1] = _usable(est, shape)
+                compensate(grays[k], motion)
+
+        workers = [threading.Thread(target=work, args=(first,)) for first in (1, 2)]
+        start = time.perf_counter()
+        for t in workers:
+            t.start()
+        for t in workers:
+            t.join()
+        total = time.perf_counter() - start
+        failures = sum(failed_at)
     else:
         name = _EVALUATION_NAMES.get(method, method)
         for k in range(1, len(depths)):
@@ -517,6 +539,15 @@ def markdown(bench: Bench) -> str:
     if "egocomp-sequence" in s.methods:
         notes.append("- egocomp-sequence: egocomp.estimate_sequence over the whole sequence (the pairs in "
                      "parallel), then each frame compensated; the total over the frames.")
+    if "egocomp-2-python-threads" in s.methods:
+        notes.append("- egocomp-2-python-threads: two Python threads calling egocomp.estimate_motion and "
+                     "compensate on alternate pairs; the wall time over the frames.")
+        by = {(r.size, r.threads, r.method): r for r in bench.rows}
+        for (size, threads, method), r in by.items():
+            one = by.get((size, threads, "egocomp"))
+            if method == "egocomp-2-python-threads" and one is not None:
+                notes.append(f"- At {size}, {_threads_text(threads, r.n_threads)}: two Python threads give "
+                             f"{one.median_ms / r.median_ms:.2f}× one thread's throughput.")
     if "egocomp-reference" in s.methods:
         pairs = f"the first {s.reference_pairs} frames" if s.reference_pairs else "every frame"
         notes.append(f"- egocomp-reference (NumPy, the stand-in for the paper's MATLAB): {s.reference_runs} "
