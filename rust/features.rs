@@ -388,8 +388,8 @@ fn analyse_axis1(
 ) -> (Array2<f64>, Array2<f64>) {
     let (rows, cols) = input.dim();
     let out_len = plan.out_len;
-    let mut low = Vec::with_capacity(rows * out_len);
-    let mut high = Vec::with_capacity(rows * out_len);
+    let mut low = vec![0.0; rows * out_len];
+    let mut high = vec![0.0; rows * out_len];
     // Index into `row_buf` of each tap: the input index + 1, or 0 (the zero) where there is none.
     let taps: Vec<usize> = plan
         .taps
@@ -398,12 +398,15 @@ fn analyse_axis1(
         .collect();
     let flen = plan.flen;
     let mut row_buf = vec![0.0; cols + 1];
-    for row in input.rows() {
+    let outputs = low
+        .chunks_exact_mut(out_len.max(1))
+        .zip(high.chunks_exact_mut(out_len.max(1)));
+    for (row, out) in input.rows().into_iter().zip(outputs) {
         for (b, &x) in row_buf[1..].iter_mut().zip(row.iter()) {
             *b = x;
         }
         // The filter lengths of the four wavelets, unrolled; any other length, as a loop.
-        let (row, filters, out) = (&row_buf[..], (lo, hi), (&mut low, &mut high));
+        let (row, filters) = (&row_buf[..], (lo, hi));
         let taps = (&taps[..], plan.interior);
         match flen {
             2 => filter_row::<2>(row, taps, flen, filters, out),
@@ -420,16 +423,16 @@ fn analyse_axis1(
     )
 }
 
-/// One row of [`analyse_axis1`] with a filter of length `flen`, appended to `(low, high)`:
-/// output `o` is the sum, in tap order from +0.0, of filter tap j times `row[taps[o·flen + j]]`,
-/// which is `row[2o + c + 1 − j]` for the interior outputs. `F` is `flen` when it is known at
-/// compile time (the loop over the taps is then unrolled), or 0.
+/// One row of [`analyse_axis1`] with a filter of length `flen`, into `(low, high)`: output `o`
+/// is the sum, in tap order from +0.0, of filter tap j times `row[taps[o·flen + j]]`, which is
+/// `row[2o + c + 1 − j]` for the interior outputs. `F` is `flen` when it is known at compile time
+/// (the loop over the taps is then unrolled), or 0.
 fn filter_row<const F: usize>(
     row: &[f64],
     (taps, (start, end, c)): (&[usize], (usize, usize, usize)),
     flen: usize,
     (lo, hi): (&[f64], &[f64]),
-    (low, high): (&mut Vec<f64>, &mut Vec<f64>),
+    (low, high): (&mut [f64], &mut [f64]),
 ) {
     #[inline(always)]
     fn put(n: usize, (lo, hi): (&[f64], &[f64]), x: impl Fn(usize) -> f64) -> (f64, f64) {
@@ -443,25 +446,18 @@ fn filter_row<const F: usize>(
     }
     let n = if F > 0 { F } else { flen };
     let filters = (&lo[..n], &hi[..n]);
-    let by_taps = taps.chunks_exact(n);
-    for t in by_taps.clone().take(start) {
-        let (l, h) = put(n, filters, |j| row[t[j]]);
-        low.push(l);
-        high.push(h);
-    }
-    if end > start {
-        // Interior inputs 2·start + c + 1 − (n − 1) … 2·(end − 1) + c + 1 of `row`.
-        for o in start..end {
+    for (o, ((l, h), t)) in low
+        .iter_mut()
+        .zip(high)
+        .zip(taps.chunks_exact(n))
+        .enumerate()
+    {
+        (*l, *h) = if (start..end).contains(&o) {
             let base = 2 * o + c + 1; // (row[0] is the zero)
-            let (l, h) = put(n, filters, |j| row[base - j]);
-            low.push(l);
-            high.push(h);
-        }
-    }
-    for t in by_taps.skip(end) {
-        let (l, h) = put(n, filters, |j| row[t[j]]);
-        low.push(l);
-        high.push(h);
+            put(n, filters, |j| row[base - j])
+        } else {
+            put(n, filters, |j| row[t[j]])
+        };
     }
 }
 
