@@ -3,6 +3,8 @@ what it got, and converts what it accepts into what the core reads."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .config import EstimatorConfig
@@ -76,10 +78,17 @@ def deep_enough(frame: np.ndarray, name: str, level: int) -> None:
                          f"decomposition, got {h}×{w}")
 
 
+@functools.cache
+def _default_config() -> EstimatorConfig:
+    # Frozen, so one instance (and its core copy) serves every call: validating and converting a
+    # fresh one took about 40 µs a call.
+    return EstimatorConfig()
+
+
 def config(value: object) -> EstimatorConfig:
     """The estimator configuration: ``None`` (the defaults) or an ``EstimatorConfig``."""
     if value is None:
-        return EstimatorConfig()
+        return _default_config()
     if not isinstance(value, EstimatorConfig):
         raise TypeError(f"config must be an egocomp.EstimatorConfig or None, got {type(value).__name__}")
     return value
