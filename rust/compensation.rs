@@ -46,6 +46,18 @@ pub trait Pixel: Copy + Send + Sync + 'static {
     /// Converts back from `f64`. Integer types round to nearest with halves away from zero and
     /// saturate to their range (NaN becomes 0); float types convert as `as` does.
     fn from_f64(v: f64) -> Self;
+    /// The values as bytes when `Self` is `u8` (for the byte-image fast paths), else `None`.
+    #[doc(hidden)]
+    fn as_bytes(values: &[Self]) -> Option<&[u8]> {
+        let _ = values;
+        None
+    }
+    /// [`Pixel::as_bytes`] for a mutable slice.
+    #[doc(hidden)]
+    fn as_bytes_mut(values: &mut [Self]) -> Option<&mut [u8]> {
+        let _ = values;
+        None
+    }
 }
 
 impl Pixel for u8 {
@@ -57,6 +69,14 @@ impl Pixel for u8 {
         // `v.round() as u8`: `as` saturates and maps NaN to 0; `round` rounds halves away from
         // zero.
         round_saturating(v, u8::MAX.into()) as u8
+    }
+
+    fn as_bytes(values: &[Self]) -> Option<&[u8]> {
+        Some(values)
+    }
+
+    fn as_bytes_mut(values: &mut [Self]) -> Option<&mut [u8]> {
+        Some(values)
     }
 }
 
@@ -253,17 +273,13 @@ impl<'a, T: Pixel> Sampler<'a, T> {
             }
             return;
         }
-        let [[a, b, tx], [d, e, ty]] = self.matrix;
-        let yf = y as f64;
-        let at = RowCoords {
-            y,
-            a,
-            d,
-            by: b * yf,
-            ey: e * yf,
-            tx,
-            ty,
-        };
+        let at = self.row_coords(y);
+        if let Some(src) = T::as_bytes(self.pixels) {
+            if c == 1 || c == 3 {
+                self.fill_row_bytes(&at, src, row);
+                return;
+            }
+        }
         let (start, end) = match self.interpolation {
             // With 0 ≤ u < W − 1 and 0 ≤ v < H − 1 all four taps are inside the image.
             Interpolation::Bilinear => {
@@ -297,6 +313,138 @@ impl<'a, T: Pixel> Sampler<'a, T> {
             (Interpolation::Bilinear, _) => self.bilinear_span(&at, start, span, c),
             (Interpolation::Nearest, 1) => self.nearest_span(&at, start, span, 1),
             (Interpolation::Nearest, _) => self.nearest_span(&at, start, span, c),
+        }
+    }
+
+    /// The sample coordinates along output row `y`.
+    fn row_coords(&self, y: usize) -> RowCoords {
+        let [[a, b, tx], [d, e, ty]] = self.matrix;
+        let yf = y as f64;
+        RowCoords {
+            y,
+            a,
+            d,
+            by: b * yf,
+            ey: e * yf,
+            tx,
+            ty,
+        }
+    }
+
+    /// [`Sampler::fill_row`] for a `u8` image of one or three channels (`src` = `self.pixels`).
+    ///
+    /// The row is split into five runs of columns: `[0, lo)` and `[hi, W)`, whose samples lie
+    /// entirely outside the image (only with [`Border::Constant`]; else the runs are empty),
+    /// `[start, end)`, whose taps all lie inside, and the two bands between, computed by the
+    /// general path. Outside, the general path sums the fill value `F` (a whole number in
+    /// `[0, 255]`) with weights that add up to one within a few ulps (`1·1`, or `(1 − g)·1` and
+    /// `g·1`), so it rounds to `F` exactly: those pixels are set to `F` directly.
+    fn fill_row_bytes(&self, at: &RowCoords, src: &[u8], row: &mut [T]) {
+        let (h, w, c) = self.dim;
+        let (wf, hf) = (w as f64, h as f64);
+        let nearest = self.interpolation == Interpolation::Nearest;
+        let last = (w - 1) as f64;
+        let ends = [[at.u(0.0), at.u(last)], [at.v(0.0), at.v(last)]];
+        let (start, end) = if nearest {
+            // The pixel is floor(u + 0.5), inside the image for 0 ≤ u + 0.5 < W.
+            let bounds = [
+                [Bound::AtLeast(0.0), Bound::Below(wf)],
+                [Bound::AtLeast(0.0), Bound::Below(hf)],
+            ];
+            row_run(w, at, &ends, 0.5, bounds)
+        } else {
+            // With 0 ≤ u < W − 1 and 0 ≤ v < H − 1 all four taps are inside the image.
+            let bounds = [
+                [Bound::AtLeast(0.0), Bound::Below(last)],
+                [Bound::AtLeast(0.0), Bound::Below((h - 1) as f64)],
+            ];
+            row_run(w, at, &ends, 0.0, bounds)
+        };
+        let (lo, hi) = match self.border {
+            // `axis_taps`: outside (−1, n) along either axis every tap is the fill. For the
+            // nearest pixel that axis coordinate is p = floor(u + 0.5), and −1 < p < W holds
+            // exactly when 0 ≤ u + 0.5 < W (W is whole): those columns are the interior.
+            Border::Constant(_) if nearest => (start, end),
+            Border::Constant(_) => {
+                let bounds = [
+                    [Bound::Above(-1.0), Bound::Below(wf)],
+                    [Bound::Above(-1.0), Bound::Below(hf)],
+                ];
+                row_run(w, at, &ends, 0.0, bounds)
+            }
+            Border::Replicate | Border::Reflect => (0, w),
+        };
+        // The interior lies within [lo, hi) (its samples are inside (−1, W) × (−1, H)).
+        let (start, end) = if start < end { (start, end) } else { (lo, lo) };
+        debug_assert!(lo <= start && start <= end && end <= hi && hi <= w);
+        let fill = T::from_f64(self.fill);
+        let (outside_left, rest) = row.split_at_mut(lo * c);
+        let (left, rest) = rest.split_at_mut((start - lo) * c);
+        let (span, rest) = rest.split_at_mut((end - start) * c);
+        let (right, outside_right) = rest.split_at_mut((hi - end) * c);
+        outside_left.fill(fill);
+        outside_right.fill(fill);
+        let band = |x: usize, px: &mut [T]| match self.border {
+            Border::Constant(_) if !nearest => self.constant_band(at, x, px),
+            _ => self.sample(x, at.y, px),
+        };
+        for (x, px) in (lo..).zip(left.chunks_mut(c)) {
+            band(x, px);
+        }
+        for (x, px) in (end..).zip(right.chunks_mut(c)) {
+            band(x, px);
+        }
+        let Some(out) = T::as_bytes_mut(span) else {
+            // Unreachable (`T` is `u8`).
+            for (x, px) in (start..).zip(span.chunks_mut(c)) {
+                self.sample(x, at.y, px);
+            }
+            return;
+        };
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2.
+            unsafe { interior_bytes_avx2(nearest, c, src, w, at, start, out) };
+            return;
+        }
+        interior_bytes(nearest, c, src, w, at, start, out);
+    }
+
+    /// [`Sampler::sample`] for a bilinear pixel `(x, y)` with [`Border::Constant`] whose sample
+    /// `(u, v)` lies in `(−1, W) × (−1, H)`: the same taps, weights and sum, resolved without
+    /// [`axis_taps`]'s general cases (other pixels go to [`Sampler::sample`]).
+    fn constant_band(&self, at: &RowCoords, x: usize, px: &mut [T]) {
+        let (h, w, c) = self.dim;
+        let (u, v) = at.uv(x as f64);
+        if !(u > -1.0 && u < w as f64 && v > -1.0 && v < h as f64) || self.pixels.is_empty() {
+            self.sample(x, at.y, px);
+            return;
+        }
+        let (i0, j0) = (floor(u), floor(v));
+        let (fx, fy) = (u - i0, v - j0);
+        // Whole numbers in [−1, W − 1] and [−1, H − 1].
+        let (i0, j0) = (i0 as isize, j0 as isize);
+        let xs = [(i0, 1.0 - fx), (i0 + 1, fx)];
+        let ys = [(j0, 1.0 - fy), (j0 + 1, fy)];
+        let index = |i: isize, j: isize| {
+            let (i, j) = (usize::try_from(i).ok()?, usize::try_from(j).ok()?);
+            (i < w && j < h).then_some((j * w + i) * c)
+        };
+        for (ch, out) in px.iter_mut().enumerate() {
+            let mut acc = 0.0;
+            for &(j, wy) in &ys {
+                for &(i, wx) in &xs {
+                    let weight = wy * wx;
+                    if weight == 0.0 {
+                        continue;
+                    }
+                    let value = index(i, j)
+                        .and_then(|k| self.pixels.get(k + ch))
+                        .map_or(self.fill, |p| p.to_f64());
+                    acc += weight * value;
+                }
+            }
+            *out = T::from_f64(acc);
         }
     }
 
@@ -445,10 +593,19 @@ impl RowCoords {
     /// `(u, v) = (a·x + b·y + tx, d·x + e·y + ty)` at column `x`, summed in this order.
     #[inline(always)]
     fn uv(&self, x: f64) -> (f64, f64) {
-        (
-            self.a * x + self.by + self.tx,
-            self.d * x + self.ey + self.ty,
-        )
+        (self.u(x), self.v(x))
+    }
+
+    /// `u = a·x + b·y + tx` at column `x`.
+    #[inline(always)]
+    fn u(&self, x: f64) -> f64 {
+        self.a * x + self.by + self.tx
+    }
+
+    /// `v = d·x + e·y + ty` at column `x`.
+    #[inline(always)]
+    fn v(&self, x: f64) -> f64 {
+        self.d * x + self.ey + self.ty
     }
 }
 
@@ -473,6 +630,328 @@ fn interior_span(w: usize, inside: impl Fn(usize) -> bool) -> (usize, usize) {
         }
     }
     (start, hi)
+}
+
+/// A bound on a sample coordinate `p`: `p > b`, `p ≥ b` or `p < b`.
+#[derive(Clone, Copy)]
+enum Bound {
+    Above(f64),
+    AtLeast(f64),
+    Below(f64),
+}
+
+impl Bound {
+    #[inline(always)]
+    fn holds(self, p: f64) -> bool {
+        match self {
+            Self::Above(b) => p > b,
+            Self::AtLeast(b) => p >= b,
+            Self::Below(b) => p < b,
+        }
+    }
+
+    fn value(self) -> f64 {
+        match self {
+            Self::Above(b) | Self::AtLeast(b) | Self::Below(b) => b,
+        }
+    }
+}
+
+/// The columns `start..end` of row `at` (width `w ≥ 1`) whose sample coordinates plus `shift`,
+/// `p = u + shift` and `q = v + shift`, satisfy both `bounds[0]` and both `bounds[1]`; `(0, 0)`
+/// if there are none. `ends` holds `u` and `v` at columns 0 and `W − 1`.
+///
+/// Each test holds on a run of columns that is a prefix or a suffix of the row (or all or none
+/// of it), because the coordinates are monotonic in `x` (see [`interior_span`]; a NaN coordinate
+/// fails every test, and it occurs at all columns, or only at column 0 when `a = ±∞`, followed
+/// by infinities of one sign). A test's values at the two ends of the row tell which of the four
+/// shapes it has; a prefix or suffix is then bounded by [`partition_point`], searching from where
+/// the unrounded line crosses the bound.
+#[inline(always)]
+fn row_run(
+    w: usize,
+    at: &RowCoords,
+    ends: &[[f64; 2]; 2],
+    shift: f64,
+    bounds: [[Bound; 2]; 2],
+) -> (usize, usize) {
+    let u = axis_run(w, ends[0], shift, bounds[0], (at.a, at.by + at.tx), |x| {
+        at.u(x)
+    });
+    let v = axis_run(w, ends[1], shift, bounds[1], (at.d, at.ey + at.ty), |x| {
+        at.v(x)
+    });
+    let (start, end) = (u.0.max(v.0), u.1.min(v.1));
+    if start < end {
+        (start, end)
+    } else {
+        (0, 0)
+    }
+}
+
+/// [`row_run`] along one axis: the columns where `coord(x) + shift` satisfies both bounds, as
+/// `start..end` (empty if `start ≥ end`). `line` is the coordinate's slope and offset, for the
+/// guesses.
+#[inline(always)]
+fn axis_run(
+    w: usize,
+    ends: [f64; 2],
+    shift: f64,
+    bounds: [Bound; 2],
+    (slope, offset): (f64, f64),
+    coord: impl Fn(f64) -> f64,
+) -> (usize, usize) {
+    let (mut start, mut end) = (0, w);
+    for bound in bounds {
+        let holds = |x: usize| bound.holds(coord(x as f64) + shift);
+        let guess = || (bound.value() - shift - offset) / slope;
+        match (bound.holds(ends[0] + shift), bound.holds(ends[1] + shift)) {
+            (true, true) => {}
+            (false, false) => return (0, 0),
+            // Holds on a suffix: its first column.
+            (false, true) => start = start.max(partition_point(1, w - 1, guess(), |x| !holds(x))),
+            // Holds on a prefix: its end.
+            (true, false) => end = end.min(partition_point(1, w - 1, guess(), holds)),
+        }
+    }
+    (start, end)
+}
+
+/// The first `x` in `lo..hi` where `holds` fails, given that it holds on a prefix of `lo..hi`
+/// (`hi` if it never fails): the estimate `guess` and its neighbour are tried first, then the
+/// side they leave is bisected.
+#[inline(always)]
+fn partition_point(lo: usize, hi: usize, guess: f64, holds: impl Fn(usize) -> bool) -> usize {
+    let (mut lo, mut hi) = (lo, hi.max(lo));
+    // The answer lies in [lo, hi]: `holds` is true below lo and false from hi on. The guess
+    // (saturating: NaN, ±∞ and far guesses land on lo or hi) and its neighbour narrow it first.
+    let g = ((guess + 0.5) as usize).clamp(lo, hi);
+    if g < hi && holds(g) {
+        lo = g + 1;
+        if lo < hi && !holds(lo) {
+            return lo;
+        }
+    } else {
+        hi = g;
+        if lo < hi && holds(hi - 1) {
+            return hi;
+        }
+    }
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if holds(mid) {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+/// Pixels of a row computed side by side by the `u8` interior paths.
+const LANES: usize = 8;
+
+/// `0.5` rounded down to the previous `f64`, `0.5 − 2⁻⁵⁴`.
+const BELOW_HALF: f64 = 0.499_999_999_999_999_94;
+
+/// `u8::from_f64(acc)` for a sum `acc ∈ [0, 255 + 2⁻³⁰]`, as `trunc(acc + (0.5 − 2⁻⁵⁴))`.
+///
+/// `u8::from_f64` rounds halves up here (`acc ≥ 0`) and saturates at 255, i.e. gives
+/// `⌊acc + ½⌋` for `acc ≤ 255` and 255 above. With `s = fl(acc + 0.5 − 2⁻⁵⁴)` and
+/// `N = ⌊acc + ½⌋`: if `acc + ½ = N` exactly, `acc + 0.5 − 2⁻⁵⁴ = N − 2⁻⁵⁴` rounds to `N` (for
+/// `N ≥ 2` it lies within a quarter ulp of `N`; for `N = 1` it is the tie between `1 − 2⁻⁵³` and
+/// the even `1`); otherwise `acc + ½ ≥ N + ulp(acc)` (`acc` and ½ lie on the grid of `ulp(acc)`
+/// for `acc ≥ ½`, and `N = 0` below), so `s ≥ N`. And `s < N + 1`: `acc + ½ ≤ N + 1 − ulp(acc)`,
+/// whose sum with `−2⁻⁵⁴` stays below `N + 1` minus half an ulp of the result (for `acc < ½`,
+/// `s ≤ 1 − 2⁻⁵³` exactly). Plain `acc + 0.5` would fail at `acc = 0.5 − 2⁻⁵⁴` (tested).
+/// Above 255, `s < 256` still truncates to 255.
+#[inline(always)]
+fn round_byte(acc: f64) -> u8 {
+    debug_assert!((0.0..=256.0).contains(&acc));
+    // SAFETY: `acc + BELOW_HALF` lies in [0, 256], well inside `i32`.
+    unsafe { (acc + BELOW_HALF).to_int_unchecked::<i32>() as u8 }
+}
+
+/// The interior `u8` output pixels `x0, x0 + 1, …` of one row into `out` (`c` = 1 or 3
+/// channels, all taps inside the `W`-wide image `src`).
+#[inline(always)]
+fn interior_bytes(
+    nearest: bool,
+    c: usize,
+    src: &[u8],
+    w: usize,
+    at: &RowCoords,
+    x0: usize,
+    out: &mut [u8],
+) {
+    match (nearest, c) {
+        (false, 1) => bilinear_bytes::<1>(src, w, at, x0, out),
+        (false, _) => bilinear_bytes::<3>(src, w, at, x0, out),
+        (true, 1) => nearest_bytes::<1>(src, w, at, x0, out),
+        (true, _) => nearest_bytes::<3>(src, w, at, x0, out),
+    }
+}
+
+/// [`interior_bytes`] compiled for AVX2 (the same operations, so the same results).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn interior_bytes_avx2(
+    nearest: bool,
+    c: usize,
+    src: &[u8],
+    w: usize,
+    at: &RowCoords,
+    x0: usize,
+    out: &mut [u8],
+) {
+    interior_bytes(nearest, c, src, w, at, x0, out);
+}
+
+/// Bilinear `u8` output pixels `x0, x0 + 1, …` (`C` channels) of one row into `out`, all of
+/// whose taps are inside the `W`-wide image `src`: [`Sampler::bilinear_span`] for bytes,
+/// [`LANES`] pixels at a time.
+#[inline(always)]
+fn bilinear_bytes<const C: usize>(src: &[u8], w: usize, at: &RowCoords, x0: usize, out: &mut [u8]) {
+    let stride = w * C;
+    let mut blocks = out.chunks_exact_mut(LANES * C);
+    let mut x = x0;
+    for block in &mut blocks {
+        bilinear_block::<C, LANES>(src, stride, at, x, block);
+        x += LANES;
+    }
+    for px in blocks.into_remainder().chunks_exact_mut(C) {
+        bilinear_block::<C, 1>(src, stride, at, x, px);
+        x += 1;
+    }
+}
+
+/// `N` bilinear `u8` output pixels from column `x` on (see [`bilinear_bytes`]).
+///
+/// The coordinates, fractions, weights and the sum are those of [`Sampler::bilinear_span`],
+/// formed in the same order: `acc = 0.0 + w₀·p₀ + w₁·p₁ + w₂·p₂ + w₃·p₃` with `w₀ = wy₀·wx₀`,
+/// `w₁ = wy₀·wx₁`, `w₂ = wy₁·wx₀`, `w₃ = wy₁·wx₁`.
+#[inline(always)]
+fn bilinear_block<const C: usize, const N: usize>(
+    src: &[u8],
+    stride: usize,
+    at: &RowCoords,
+    x: usize,
+    out: &mut [u8],
+) {
+    assert!(out.len() == N * C);
+    let base = x as f64;
+    let mut fx = [0.0; N];
+    let mut fy = [0.0; N];
+    let mut top = [0_usize; N];
+    let (stride_f, c_f) = (stride as f64, C as f64);
+    for k in 0..N {
+        let (u, v) = at.uv(base + k as f64);
+        // SAFETY: 0 ≤ u < W − 1 and 0 ≤ v < H − 1 (the pixel passed `row_run`'s interior
+        // tests), so truncation is `floor` and fits `i32`.
+        let (i, j) = unsafe { (u.to_int_unchecked::<i32>(), v.to_int_unchecked::<i32>()) };
+        let (i, j) = (f64::from(i), f64::from(j));
+        fx[k] = u - i;
+        fy[k] = v - j;
+        // i ≤ W − 2 and j ≤ H − 2, so j · stride + i · C < H · W · C ≤ i32::MAX: exact.
+        // SAFETY: a whole number in [0, i32::MAX].
+        top[k] = unsafe { (j * stride_f + i * c_f).to_int_unchecked::<i32>() } as u32 as usize;
+    }
+    // The taps of each channel as (left, right) pairs along the top and bottom rows, the left
+    // one in the low byte (for one channel, a pair is two adjacent bytes).
+    let mut upper = [[0_u16; N]; C];
+    let mut lower = [[0_u16; N]; C];
+    for k in 0..N {
+        let t = top[k];
+        debug_assert!(t + stride + 2 * C <= src.len());
+        for ch in 0..C {
+            // SAFETY: the taps (i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1) are inside the
+            // image (i ≤ W − 2, j ≤ H − 2), so t + stride + 2C ≤ H · W · C = src.len().
+            unsafe {
+                upper[ch][k] = u16::from_le_bytes([
+                    *src.get_unchecked(t + ch),
+                    *src.get_unchecked(t + C + ch),
+                ]);
+                lower[ch][k] = u16::from_le_bytes([
+                    *src.get_unchecked(t + stride + ch),
+                    *src.get_unchecked(t + stride + C + ch),
+                ]);
+            }
+        }
+    }
+    let mut weights = [[0.0; N]; 4];
+    for k in 0..N {
+        let (wx1, wy1) = (fx[k], fy[k]);
+        let (wx0, wy0) = (1.0 - wx1, 1.0 - wy1);
+        weights[0][k] = wy0 * wx0;
+        weights[1][k] = wy0 * wx1;
+        weights[2][k] = wy1 * wx0;
+        weights[3][k] = wy1 * wx1;
+    }
+    for ch in 0..C {
+        for k in 0..N {
+            let (q0, q1) = (upper[ch][k], lower[ch][k]);
+            let [p0, p1, p2, p3] = [q0 & 0xff, q0 >> 8, q1 & 0xff, q1 >> 8].map(f64::from);
+            let acc = 0.0
+                + weights[0][k] * p0
+                + weights[1][k] * p1
+                + weights[2][k] * p2
+                + weights[3][k] * p3;
+            out[k * C + ch] = round_byte(acc);
+        }
+    }
+}
+
+/// Nearest-pixel `u8` output pixels `x0, x0 + 1, …` (`C` channels) of one row into `out`, all
+/// inside the `W`-wide image `src`: [`Sampler::nearest_span`] for bytes (the one tap of weight
+/// 1 · 1 summed from 0.0 gives the pixel's value back).
+#[inline(always)]
+fn nearest_bytes<const C: usize>(src: &[u8], w: usize, at: &RowCoords, x0: usize, out: &mut [u8]) {
+    let stride = w * C;
+    let mut blocks = out.chunks_exact_mut(LANES * C);
+    let mut x = x0;
+    for block in &mut blocks {
+        nearest_block::<C, LANES>(src, stride, at, x, block);
+        x += LANES;
+    }
+    for px in blocks.into_remainder().chunks_exact_mut(C) {
+        nearest_block::<C, 1>(src, stride, at, x, px);
+        x += 1;
+    }
+}
+
+/// `N` nearest-pixel `u8` output pixels from column `x` on (see [`nearest_bytes`]).
+#[inline(always)]
+fn nearest_block<const C: usize, const N: usize>(
+    src: &[u8],
+    stride: usize,
+    at: &RowCoords,
+    x: usize,
+    out: &mut [u8],
+) {
+    assert!(out.len() == N * C);
+    let base = x as f64;
+    let mut top = [0_u32; N];
+    for (k, top) in top.iter_mut().enumerate() {
+        let (u, v) = at.uv(base + k as f64);
+        // SAFETY: 0 ≤ u + 0.5 < W and 0 ≤ v + 0.5 < H (the pixel passed `row_run`'s interior
+        // tests), so truncation is `floor` and fits `i32`.
+        let (i, j) = unsafe {
+            (
+                (u + 0.5).to_int_unchecked::<i32>(),
+                (v + 0.5).to_int_unchecked::<i32>(),
+            )
+        };
+        // i ≤ W − 1 and j ≤ H − 1, so top < H · W · C, which fits `i32`.
+        *top = (j as u32) * (stride as u32) + (i as u32) * (C as u32);
+    }
+    for (k, &t) in top.iter().enumerate() {
+        let t = t as usize;
+        debug_assert!(t + C <= src.len());
+        for ch in 0..C {
+            // SAFETY: the pixel (i, j) is inside the image, so t + C ≤ src.len().
+            out[k * C + ch] = unsafe { *src.get_unchecked(t + ch) };
+        }
+    }
 }
 
 /// The bilinear sum over four taps with the taps of weight zero skipped, as in [`Sampler::sample`].
@@ -1541,6 +2020,147 @@ mod fast_path_tests {
                     }
                 }
             }
+        }
+    }
+
+    /// The `u8` interior paths (portable, and AVX2 where available) and their row runs, on their
+    /// own, against the reference and a scan of every column.
+    #[test]
+    fn byte_interiors_and_runs_match_the_reference() {
+        let mut rng = Rng(10);
+        for c in [1, 3] {
+            let (h, w) = (23, 61);
+            let image = Array3::from_shape_fn((h, w, c), |_| rng.value::<u8>(256.0, false));
+            let view = image.view();
+            let src = image.as_slice().expect("standard layout");
+            for round in 0..40 {
+                let mut m = rng.matrix(h, w);
+                if round % 8 == 0 {
+                    // Lines along the pixel grid and through pixel edges and centres.
+                    m[0][0] = [1.0, -1.0, 0.5, 2.0][round / 8 % 4];
+                    m[0][2] = m[0][2].round() / 2.0;
+                }
+                for nearest in [false, true] {
+                    let interpolation = if nearest {
+                        Interpolation::Nearest
+                    } else {
+                        Interpolation::Bilinear
+                    };
+                    let sampler = Sampler::new(view, &m, Border::Replicate, interpolation);
+                    for y in 0..h {
+                        let at = sampler.row_coords(y);
+                        let inside = |x: usize| {
+                            let (u, v) = at.uv(x as f64);
+                            if nearest {
+                                let (u, v) = (u + 0.5, v + 0.5);
+                                u >= 0.0 && u < w as f64 && v >= 0.0 && v < h as f64
+                            } else {
+                                u >= 0.0 && u < (w - 1) as f64 && v >= 0.0 && v < (h - 1) as f64
+                            }
+                        };
+                        let columns: Vec<usize> = (0..w).filter(|&x| inside(x)).collect();
+                        let scanned = match (columns.first(), columns.last()) {
+                            (Some(&a), Some(&b)) => (a, b + 1),
+                            _ => (0, 0),
+                        };
+                        assert_eq!(scanned.1 - scanned.0, columns.len(), "{m:?} {y}");
+                        let ends = [
+                            [at.u(0.0), at.u((w - 1) as f64)],
+                            [at.v(0.0), at.v((w - 1) as f64)],
+                        ];
+                        let (shift, bounds) = if nearest {
+                            (
+                                0.5,
+                                [
+                                    [Bound::AtLeast(0.0), Bound::Below(w as f64)],
+                                    [Bound::AtLeast(0.0), Bound::Below(h as f64)],
+                                ],
+                            )
+                        } else {
+                            (
+                                0.0,
+                                [
+                                    [Bound::AtLeast(0.0), Bound::Below((w - 1) as f64)],
+                                    [Bound::AtLeast(0.0), Bound::Below((h - 1) as f64)],
+                                ],
+                            )
+                        };
+                        assert_eq!(row_run(w, &at, &ends, shift, bounds), scanned, "{m:?} {y}");
+                        let (start, end) = scanned;
+                        let mut portable = vec![0; (end - start) * c];
+                        interior_bytes(nearest, c, src, w, &at, start, &mut portable);
+                        let mut outputs = vec![portable];
+                        #[cfg(target_arch = "x86_64")]
+                        if std::arch::is_x86_feature_detected!("avx2") {
+                            let mut avx2 = vec![0; (end - start) * c];
+                            // SAFETY: the CPU supports AVX2.
+                            unsafe {
+                                interior_bytes_avx2(nearest, c, src, w, &at, start, &mut avx2)
+                            };
+                            outputs.push(avx2);
+                        }
+                        for out in &outputs {
+                            for (k, &got) in out.iter().enumerate() {
+                                let at = (y, start + k / c, k % c);
+                                let want = reference_sample(
+                                    &view,
+                                    &m,
+                                    Border::Replicate,
+                                    interpolation,
+                                    at,
+                                );
+                                assert_eq!(got, want, "{m:?} {nearest} {at:?}");
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn partition_point_takes_any_guess() {
+        for n in 0..12 {
+            for answer in 0..=n {
+                for guess in [
+                    f64::NAN,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    -3.0,
+                    0.4,
+                    5.5,
+                    1e300,
+                ] {
+                    let guesses = (0..=n + 1).map(|g| g as f64).chain([guess]);
+                    for g in guesses {
+                        assert_eq!(partition_point(0, n, g, |x| x < answer), answer, "{n} {g}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn byte_rounding_matches_from_f64() {
+        let mut rng = Rng(11);
+        let mut values = vec![0.0, -0.0, 0.499_999_999_999_999_94, 255.0, 255.000_000_1];
+        for k in 0..=511 {
+            let half = f64::from(k) / 2.0;
+            let mut up = half;
+            let mut down = half;
+            for _ in 0..4 {
+                (up, down) = (up.next_up(), down.next_down());
+                values.extend([up, down]);
+            }
+            values.push(half);
+        }
+        values.extend((0..100_000).map(|_| rng.unit() * 255.000_001));
+        for v in values
+            .into_iter()
+            .filter(|&v| (0.0..=255.000_001).contains(&v))
+        {
+            assert_eq!(round_byte(v), u8::from_f64(v), "{v:e}");
+            assert_eq!(round_byte(v), v.round() as u8, "{v:e}");
         }
     }
 
