@@ -508,7 +508,8 @@ def _threads_text(threads: str, n_threads: int) -> str:
 
 
 def _ms(v: float) -> str:
-    return f"{v:.1f}" if v < 1000 else f"{v:.0f}"
+    """Three significant figures (at least): 0.312, 4.85, 61.9, 1234."""
+    return f"{v:.3f}" if v < 1 else f"{v:.2f}" if v < 10 else f"{v:.1f}" if v < 1000 else f"{v:.0f}"
 
 
 def markdown(bench: Bench) -> str:
