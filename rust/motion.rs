@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 use crate::estimates::{centre_rotations, rotations, translations};
 use crate::features::object_point_sets;
 use crate::levels::{prepare, Depth, Levels};
-use crate::refinement::{agreement, refine};
+use crate::refinement::Pyramid;
 use crate::rejection::{mean_of, reject};
 use crate::segmentation::{segment, Segmentation};
 use crate::sweep::{histogram, local_maxima, Sweep};
@@ -233,13 +233,9 @@ fn refine_motion(a: &Frame, b: &Frame, motion: &mut Motion, config: &Config) {
         (&a.levels.levels, &a.levels.valid),
         (&b.levels.levels, &b.levels.valid),
     );
-    let Some(r) = refine(
-        prev,
-        curr,
-        init,
-        config.refine_pyramid,
-        config.refine_iterations,
-    ) else {
+    // Both frames' pyramids, built once for the refinement and the agreement.
+    let pyramid = Pyramid::new(prev, curr, config.refine_pyramid);
+    let Some(r) = pyramid.refine(init, config.refine_iterations) else {
         return;
     };
     let refined = (r.rotation_deg, r.tx, r.ty);
@@ -248,7 +244,7 @@ fn refine_motion(a: &Frame, b: &Frame, motion: &mut Motion, config: &Config) {
         if r.support < MIN_SUPPORT {
             return;
         }
-        let (agree, _) = agreement(prev, curr, refined);
+        let (agree, _) = pyramid.agreement(refined);
         if agree < MIN_AGREEMENT {
             return;
         }

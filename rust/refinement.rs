@@ -47,25 +47,47 @@ impl Level {
             levels.as_slice().expect("standard layout"),
             valid.as_slice().expect("standard layout"),
         );
-        let mut value = vec![0.0; levels.len().min(valid.len())];
-        for ((v, &l), &ok) in value.iter_mut().zip(levels).zip(valid) {
-            *v = if ok { f64::from(l) } else { f64::NAN };
+        let n = levels.len().min(valid.len());
+        let (levels, valid) = (&levels[..n], &valid[..n]);
+        let mut value = Vec::with_capacity(n);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 is there; `value` has room for n values.
+            unsafe { simd::convert(levels, valid, value.spare_capacity_mut()) };
+            // SAFETY: `convert` has written all n.
+            unsafe { value.set_len(n) };
+            return Level::from_values(value, h, w);
         }
+        value.extend(
+            levels
+                .iter()
+                .zip(valid)
+                .map(|(&l, &ok)| if ok { f64::from(l) } else { f64::NAN }),
+        );
         Level::from_values(value, h, w)
     }
 
     /// The next coarser level: the mean of each 2×2 block (NaN if any of its pixels is).
     fn coarser(&self) -> Level {
         let (h, w) = (self.h / 2, self.w / 2);
-        let mut value = vec![0.0; h * w];
+        let mut value = Vec::with_capacity(h * w);
         if w > 0 {
             let rows = self.value.chunks_exact(2 * self.w);
-            for (out, pair) in value.chunks_exact_mut(w).zip(rows) {
+            for pair in rows.take(h) {
                 let (top, bottom) = (&pair[..2 * w], &pair[self.w..self.w + 2 * w]);
-                for (x, v) in out.iter_mut().enumerate() {
+                #[cfg(target_arch = "x86_64")]
+                let done = if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: AVX2 is there.
+                    unsafe { simd::means(top, bottom, &mut value) }
+                } else {
+                    0
+                };
+                #[cfg(not(target_arch = "x86_64"))]
+                let done = 0;
+                value.extend((done..w).map(|x| {
                     let sum = top[2 * x] + top[2 * x + 1] + bottom[2 * x] + bottom[2 * x + 1];
-                    *v = sum / 4.0;
-                }
+                    sum / 4.0
+                }));
             }
         }
         Level::from_values(value, h, w)
@@ -202,20 +224,35 @@ fn steepest_descent(template: &Level, c: [f64; 2], min_gradient: f64) -> Descent
         } else {
             min_gradient * min_gradient * (1.0 - 1e-9)
         };
-        let mut maybe = vec![false; w];
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = std::arch::is_x86_feature_detected!("avx2");
+        let mut maybe = Vec::with_capacity(w);
         for y in 1..h - 1 {
             let row = |k: usize| &template.value[k * w..(k + 1) * w];
             let (up, mid, down) = (row(y - 1), row(y), row(y + 1));
-            for (x, m) in maybe.iter_mut().enumerate().take(w - 1).skip(1) {
+            maybe.clear();
+            #[cfg(target_arch = "x86_64")]
+            let from = if avx2 {
+                // SAFETY: AVX2 is there.
+                unsafe { simd::candidates(up, mid, down, lowest, &mut maybe) }
+            } else {
+                1
+            };
+            #[cfg(not(target_arch = "x86_64"))]
+            let from = 1;
+            for x in from..w - 1 {
                 let (gx, gy) = ((mid[x + 1] - mid[x - 1]) / 2.0, (down[x] - up[x]) / 2.0);
                 let s = gx * gx + gy * gy;
-                *m = !mid[x].is_nan()
+                if !mid[x].is_nan()
                     & (gx.abs() < f64::INFINITY)
                     & (gy.abs() < f64::INFINITY)
-                    & (s >= lowest);
+                    & (s >= lowest)
+                {
+                    maybe.push(x);
+                }
             }
             let yf = y as f64;
-            for x in (1..w - 1).filter(|&x| maybe[x]) {
+            for &x in &maybe {
                 let t = mid[x];
                 if t.is_nan() {
                     continue;
@@ -348,6 +385,7 @@ mod simd {
     use super::{Descents, Level, HUBER};
     use nalgebra::Matrix3;
     use std::arch::x86_64::*;
+    use std::mem::MaybeUninit;
 
     /// Whether the AVX2 path can run on this image: the CPU has AVX2, the image is not empty, and
     /// its indices fit the 32-bit gathers.
@@ -460,6 +498,149 @@ mod simd {
         }
     }
 
+    /// [`Level::new`]'s conversion four pixels at a time: the level as f64 where valid, NaN
+    /// elsewhere (the same NaN). `levels`, `valid` and `out` are as long.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn convert(levels: &[u8], valid: &[bool], out: &mut [MaybeUninit<f64>]) {
+        let n = levels.len().min(valid.len()).min(out.len());
+        let nan = _mm256_set1_pd(f64::NAN);
+        let zero = _mm256_setzero_si256();
+        let mut i = 0;
+        while i + 4 <= n {
+            // SAFETY: i + 4 ≤ n, so the 4 bytes of each and the 4 outputs are in bounds; a bool
+            // is one byte, 0 or 1.
+            unsafe {
+                let l = (levels.as_ptr().add(i) as *const i32).read_unaligned();
+                let v = (valid.as_ptr().add(i) as *const i32).read_unaligned();
+                let l = _mm256_cvtepi32_pd(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(l)));
+                let invalid = _mm256_cmpeq_epi64(_mm256_cvtepu8_epi64(_mm_cvtsi32_si128(v)), zero);
+                let r = _mm256_blendv_pd(l, nan, _mm256_castsi256_pd(invalid));
+                _mm256_storeu_pd(out.as_mut_ptr().add(i) as *mut f64, r);
+            }
+            i += 4;
+        }
+        for ((o, &l), &ok) in out[i..n].iter_mut().zip(&levels[i..n]).zip(&valid[i..n]) {
+            o.write(if ok { f64::from(l) } else { f64::NAN });
+        }
+    }
+
+    /// [`Level::coarser`]'s means of one pair of rows four outputs at a time, appended to
+    /// `value` (which has room for them); returns how many outputs were done.
+    ///
+    /// Each is `((t₀ + t₁) + b₀) + b₁` then `· 0.25`, which is `/ 4.0` exactly, as the scalar
+    /// code's.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn means(top: &[f64], bottom: &[f64], value: &mut Vec<f64>) -> usize {
+        let w = top.len().min(bottom.len()) / 2;
+        let quarter = _mm256_set1_pd(0.25);
+        let mut x = 0;
+        while x + 4 <= w {
+            // SAFETY: 2x + 8 ≤ 2w, within both rows.
+            let (t0, t1, b0, b1) = unsafe {
+                (
+                    _mm256_loadu_pd(top.as_ptr().add(2 * x)),
+                    _mm256_loadu_pd(top.as_ptr().add(2 * x + 4)),
+                    _mm256_loadu_pd(bottom.as_ptr().add(2 * x)),
+                    _mm256_loadu_pd(bottom.as_ptr().add(2 * x + 4)),
+                )
+            };
+            // Lanes for outputs x, x + 2, x + 1, x + 3.
+            let sum = _mm256_hadd_pd(t0, t1);
+            let sum = _mm256_add_pd(sum, _mm256_unpacklo_pd(b0, b1));
+            let sum = _mm256_add_pd(sum, _mm256_unpackhi_pd(b0, b1));
+            let mean = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_mul_pd(sum, quarter));
+            value.reserve(4);
+            // SAFETY: there is room for 4 more.
+            unsafe {
+                _mm256_storeu_pd(value.as_mut_ptr().add(value.len()), mean);
+                value.set_len(value.len() + 4);
+            }
+            x += 4;
+        }
+        x
+    }
+
+    /// The first pass of [`super::steepest_descent`] over a row four pixels at a time: appends the
+    /// pixels x ≥ 1 that may pass to `maybe`, in order, and returns the first x not looked at.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn candidates(
+        up: &[f64],
+        mid: &[f64],
+        down: &[f64],
+        lowest: f64,
+        maybe: &mut Vec<usize>,
+    ) -> usize {
+        let w = mid.len().min(up.len()).min(down.len());
+        let half = _mm256_set1_pd(2.0);
+        let inf = _mm256_set1_pd(f64::INFINITY);
+        let sign = _mm256_set1_pd(-0.0);
+        let lowest = _mm256_set1_pd(lowest);
+        let mut x = 1;
+        while x + 5 <= w {
+            // SAFETY: x − 1 ≥ 0 and x + 1 + 4 ≤ w.
+            let (left, right, centre, above, below) = unsafe {
+                (
+                    _mm256_loadu_pd(mid.as_ptr().add(x - 1)),
+                    _mm256_loadu_pd(mid.as_ptr().add(x + 1)),
+                    _mm256_loadu_pd(mid.as_ptr().add(x)),
+                    _mm256_loadu_pd(up.as_ptr().add(x)),
+                    _mm256_loadu_pd(down.as_ptr().add(x)),
+                )
+            };
+            let gx = _mm256_div_pd(_mm256_sub_pd(right, left), half);
+            let gy = _mm256_div_pd(_mm256_sub_pd(below, above), half);
+            let s = _mm256_add_pd(_mm256_mul_pd(gx, gx), _mm256_mul_pd(gy, gy));
+            let pass = _mm256_and_pd(
+                _mm256_and_pd(
+                    _mm256_cmp_pd::<_CMP_ORD_Q>(centre, centre),
+                    _mm256_cmp_pd::<_CMP_GE_OQ>(s, lowest),
+                ),
+                _mm256_and_pd(
+                    _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_andnot_pd(sign, gx), inf),
+                    _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_andnot_pd(sign, gy), inf),
+                ),
+            );
+            let mut bits = _mm256_movemask_pd(pass) as u32;
+            while bits != 0 {
+                maybe.push(x + bits.trailing_zeros() as usize);
+                bits &= bits - 1;
+            }
+            x += 4;
+        }
+        x
+    }
+
+    /// [`super::Pyramid::agreement`]'s counts over one row of the template four pixels at a time:
+    /// (agreeing, overlapping, the first x not looked at).
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn agreement_row(
+        warp: &Warp,
+        image: &Level,
+        template: &[f64],
+        y: f64,
+    ) -> (usize, usize, usize) {
+        let huber = _mm256_set1_pd(HUBER);
+        let sign = _mm256_set1_pd(-0.0);
+        let four = _mm256_set1_pd(4.0);
+        let yv = _mm256_set1_pd(y);
+        let mut xv = _mm256_setr_pd(0.0, 1.0, 2.0, 3.0);
+        let (mut agree, mut overlap) = (0u32, 0u32);
+        let mut x = 0;
+        while x + 4 <= template.len() {
+            // SAFETY: x + 4 ≤ len.
+            let t = unsafe { _mm256_loadu_pd(template.as_ptr().add(x)) };
+            let (value, inside) = unsafe { warp.sample(image, xv, yv) };
+            let valid = _mm256_and_pd(inside, _mm256_cmp_pd::<_CMP_ORD_Q>(value, value));
+            let e = _mm256_andnot_pd(sign, _mm256_sub_pd(value, t));
+            let near = _mm256_and_pd(valid, _mm256_cmp_pd::<_CMP_LE_OQ>(e, huber));
+            overlap += (_mm256_movemask_pd(valid) as u32).count_ones();
+            agree += (_mm256_movemask_pd(near) as u32).count_ones();
+            xv = _mm256_add_pd(xv, four);
+            x += 4;
+        }
+        (agree as usize, overlap as usize, x)
+    }
+
     /// [`super::normal_equations`] four pixels at a time.
     ///
     /// The 12 sums are kept in three registers, [H00 H10 H20 H01], [H11 H21 H02 H12] and
@@ -568,6 +749,133 @@ mod simd {
     }
 }
 
+/// The two frames' pyramids, built once for [`Pyramid::refine`] and [`Pyramid::agreement`]
+/// (which uses the finest level of each).
+pub struct Pyramid {
+    templates: Vec<Level>,
+    images: Vec<Level>,
+    centres: Vec<[f64; 2]>,
+}
+
+impl Pyramid {
+    /// The previous frame's levels (the templates) and the current frame's (the images), with up
+    /// to `pyramid` levels (at least 1), each coarser level halving the size while it stays at
+    /// least 32 pixels on a side.
+    pub fn new(
+        prev: (&Array2<u8>, &Array2<bool>),
+        curr: (&Array2<u8>, &Array2<bool>),
+        pyramid: usize,
+    ) -> Pyramid {
+        let (h, w) = prev.0.dim();
+        let mut templates = vec![Level::new(prev.0, prev.1)];
+        let mut images = vec![Level::new(curr.0, curr.1)];
+        let mut centres = vec![[(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0]];
+        while templates.len() < pyramid.max(1) {
+            let last = &templates[templates.len() - 1];
+            if last.h < 32 || last.w < 32 {
+                break;
+            }
+            let coarse = (last.coarser(), images[images.len() - 1].coarser());
+            let c = centres[centres.len() - 1];
+            templates.push(coarse.0);
+            images.push(coarse.1);
+            centres.push([(c[0] - 0.5) / 2.0, (c[1] - 0.5) / 2.0]);
+        }
+        Pyramid {
+            templates,
+            images,
+            centres,
+        }
+    }
+
+    /// [`refine`] on these pyramids.
+    pub fn refine(&self, init: (f64, f64, f64), iterations: usize) -> Option<Refined> {
+        let (templates, images, centres) = (&self.templates, &self.images, &self.centres);
+        let (mut theta, mut tx, mut ty) = init;
+        let mut support = 0;
+        for k in (0..templates.len()).rev() {
+            let scale = f64::from(1u32 << k);
+            let m = warp_matrix(theta, [tx / scale, ty / scale], centres[k]);
+            let sd = steepest_descent(
+                &templates[k],
+                centres[k],
+                if k == 0 { MIN_GRADIENT } else { 0.0 },
+            );
+            let refined = refine_level(&images[k], &sd, m, centres[k], iterations);
+            let (t, x, y) = parameters(&refined, centres[k]);
+            (theta, tx, ty) = (t, x * scale, y * scale);
+            support = sd.len;
+        }
+        [theta, tx, ty]
+            .iter()
+            .all(|v| v.is_finite())
+            .then_some(Refined {
+                rotation_deg: theta,
+                tx,
+                ty,
+                support,
+            })
+    }
+
+    /// [`agreement`] on the finest levels.
+    pub fn agreement(&self, motion: (f64, f64, f64)) -> (f64, usize) {
+        let (template, image) = (&self.templates[0], &self.images[0]);
+        let (h, w) = (template.h, template.w);
+        let m = warp_matrix(
+            motion.0,
+            [motion.1, motion.2],
+            [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0],
+        );
+        let (m00, m01, m02) = (m[(0, 0)], m[(0, 1)], m[(0, 2)]);
+        let (m10, m11, m12) = (m[(1, 0)], m[(1, 1)], m[(1, 2)]);
+        #[cfg(target_arch = "x86_64")]
+        let warp = simd::usable(image).then(|| {
+            // SAFETY: AVX2 is there (checked by `usable`).
+            unsafe { simd::Warp::new(image, &m) }
+        });
+        let (mut agree, mut overlap) = (0usize, 0usize);
+        if w > 0 {
+            for (y, row) in template.value.chunks_exact(w).enumerate() {
+                let yf = y as f64;
+                #[cfg(target_arch = "x86_64")]
+                let from = match &warp {
+                    Some(warp) => {
+                        // SAFETY: AVX2 is there; `warp` is this image's.
+                        let (a, o, from) = unsafe { simd::agreement_row(warp, image, row, yf) };
+                        agree += a;
+                        overlap += o;
+                        from
+                    }
+                    None => 0,
+                };
+                #[cfg(not(target_arch = "x86_64"))]
+                let from = 0;
+                // u = m00·x + m01·y + m02 as before: only the product m01·y is shared along the row.
+                let (uy, vy) = (m01 * yf, m11 * yf);
+                for (x, &t) in row.iter().enumerate().skip(from) {
+                    let xf = x as f64;
+                    let i = image.sample(m00 * xf + uy + m02, m10 * xf + vy + m12);
+                    if i.is_nan() {
+                        continue;
+                    }
+                    // The residual against an invalid (NaN) template pixel is NaN: it overlaps,
+                    // never agrees.
+                    overlap += 1;
+                    agree += usize::from((i - t).abs() <= HUBER);
+                }
+            }
+        }
+        (
+            if overlap == 0 {
+                0.0
+            } else {
+                agree as f64 / overlap as f64
+            },
+            overlap,
+        )
+    }
+}
+
 /// Refines a motion `(θ°, tx, ty)` from the previous frame's levels to the current frame's.
 ///
 /// `pyramid` levels (at least 1) are used, each coarser level halving the size while it stays at
@@ -580,45 +888,7 @@ pub fn refine(
     pyramid: usize,
     iterations: usize,
 ) -> Option<Refined> {
-    let (h, w) = prev.0.dim();
-    let mut templates = vec![Level::new(prev.0, prev.1)];
-    let mut images = vec![Level::new(curr.0, curr.1)];
-    let mut centres = vec![[(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0]];
-    while templates.len() < pyramid.max(1) {
-        let last = &templates[templates.len() - 1];
-        if last.h < 32 || last.w < 32 {
-            break;
-        }
-        let coarse = (last.coarser(), images[images.len() - 1].coarser());
-        let c = centres[centres.len() - 1];
-        templates.push(coarse.0);
-        images.push(coarse.1);
-        centres.push([(c[0] - 0.5) / 2.0, (c[1] - 0.5) / 2.0]);
-    }
-    let (mut theta, mut tx, mut ty) = init;
-    let mut support = 0;
-    for k in (0..templates.len()).rev() {
-        let scale = f64::from(1u32 << k);
-        let m = warp_matrix(theta, [tx / scale, ty / scale], centres[k]);
-        let sd = steepest_descent(
-            &templates[k],
-            centres[k],
-            if k == 0 { MIN_GRADIENT } else { 0.0 },
-        );
-        let refined = refine_level(&images[k], &sd, m, centres[k], iterations);
-        let (t, x, y) = parameters(&refined, centres[k]);
-        (theta, tx, ty) = (t, x * scale, y * scale);
-        support = sd.len;
-    }
-    [theta, tx, ty]
-        .iter()
-        .all(|v| v.is_finite())
-        .then_some(Refined {
-            rotation_deg: theta,
-            tx,
-            ty,
-            support,
-        })
+    Pyramid::new(prev, curr, pyramid).refine(init, iterations)
 }
 
 /// How well a motion aligns two frames: the fraction of the previous frame's valid pixels, valid
@@ -629,50 +899,7 @@ pub fn agreement(
     curr: (&Array2<u8>, &Array2<bool>),
     motion: (f64, f64, f64),
 ) -> (f64, usize) {
-    let (h, w) = prev.0.dim();
-    let image = Level::new(curr.0, curr.1);
-    let m = warp_matrix(
-        motion.0,
-        [motion.1, motion.2],
-        [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0],
-    );
-    let (m00, m01, m02) = (m[(0, 0)], m[(0, 1)], m[(0, 2)]);
-    let (m10, m11, m12) = (m[(1, 0)], m[(1, 1)], m[(1, 2)]);
-    let (levels, valid) = (prev.0.as_standard_layout(), prev.1.as_standard_layout());
-    let (levels, valid) = (
-        levels.as_slice().expect("standard layout"),
-        valid.as_slice().expect("standard layout"),
-    );
-    let (mut agree, mut overlap) = (0usize, 0usize);
-    if w > 0 {
-        for (y, (levels, valid)) in levels
-            .chunks_exact(w)
-            .zip(valid.chunks_exact(w))
-            .enumerate()
-        {
-            let yf = y as f64;
-            // u = m00·x + m01·y + m02 as before: only the product m01·y is shared along the row.
-            let (uy, vy) = (m01 * yf, m11 * yf);
-            for (x, (&l, &ok)) in levels.iter().zip(valid).enumerate() {
-                let xf = x as f64;
-                let i = image.sample(m00 * xf + uy + m02, m10 * xf + vy + m12);
-                if i.is_nan() {
-                    continue;
-                }
-                // The residual against an invalid template pixel is NaN: it overlaps, never agrees.
-                overlap += 1;
-                agree += usize::from(ok && (i - f64::from(l)).abs() <= HUBER);
-            }
-        }
-    }
-    (
-        if overlap == 0 {
-            0.0
-        } else {
-            agree as f64 / overlap as f64
-        },
-        overlap,
-    )
+    Pyramid::new(prev, curr, 1).agreement(motion)
 }
 
 #[cfg(test)]
