@@ -216,25 +216,32 @@ fn steepest_descent(template: &Level, c: [f64; 2], min_gradient: f64) -> Descent
         sd.y.reserve(most);
         sd.t.reserve(most);
         sd.j.reserve(most);
-        // A first, branch-free pass over each row marks the pixels that may pass: valid, with
-        // finite central differences whose sum of squares is not clearly below min_gradient²
-        // (see `at_least`); the second decides those as the per-pixel test always did.
+        // A branch-free test finds the pixels that may pass: valid, with finite central
+        // differences whose sum of squares is not clearly below min_gradient² (see `at_least`);
+        // `consider` decides those as the per-pixel test always did (or, with AVX2, the vector
+        // code where the sum of squares decides it).
         let lowest = if min_gradient <= 0.0 {
             f64::NEG_INFINITY
         } else {
             min_gradient * min_gradient * (1.0 - 1e-9)
         };
+        // Where the sum of squares decides `at_least` by itself, with no `hypot`.
+        let upper = if min_gradient <= 0.0 {
+            f64::NEG_INFINITY
+        } else {
+            min_gradient * min_gradient * (1.0 + 1e-9)
+        };
         #[cfg(target_arch = "x86_64")]
         let avx2 = std::arch::is_x86_feature_detected!("avx2");
-        let mut maybe = Vec::with_capacity(w);
         for y in 1..h - 1 {
             let row = |k: usize| &template.value[k * w..(k + 1) * w];
-            let (up, mid, down) = (row(y - 1), row(y), row(y + 1));
-            maybe.clear();
+            let rows = (row(y - 1), row(y), row(y + 1));
+            let (up, mid, down) = rows;
+            let yf = y as f64;
             #[cfg(target_arch = "x86_64")]
             let from = if avx2 {
                 // SAFETY: AVX2 is there.
-                unsafe { simd::candidates(up, mid, down, lowest, &mut maybe) }
+                unsafe { simd::descents(&mut sd, rows, yf, c, [lowest, upper], min_gradient) }
             } else {
                 1
             };
@@ -248,29 +255,7 @@ fn steepest_descent(template: &Level, c: [f64; 2], min_gradient: f64) -> Descent
                     & (gy.abs() < f64::INFINITY)
                     & (s >= lowest)
                 {
-                    maybe.push(x);
-                }
-            }
-            let yf = y as f64;
-            for &x in &maybe {
-                let t = mid[x];
-                if t.is_nan() {
-                    continue;
-                }
-                // Central differences at a pixel whose 4-neighbours are valid.
-                let (gx, gy) = ((mid[x + 1] - mid[x - 1]) / 2.0, (down[x] - up[x]) / 2.0);
-                if !(gx.is_finite() && gy.is_finite() && at_least(gx, gy, min_gradient)) {
-                    continue;
-                }
-                let xf = x as f64;
-                let (dx, dy) = (xf - c[0], yf - c[1]);
-                // ∂W/∂θ at 0 = (dy, −dx) for R = [[cos, sin], [−sin, cos]].
-                let j = Vector3::new(gx * dy - gy * dx, gx, gy);
-                if j.norm_squared() > 0.0 {
-                    sd.x.push(xf);
-                    sd.y.push(yf);
-                    sd.t.push(t);
-                    sd.j.push([j[0], j[1], j[2], 0.0]);
+                    consider(&mut sd, rows, x, yf, c, min_gradient);
                 }
             }
         }
@@ -283,6 +268,38 @@ fn steepest_descent(template: &Level, c: [f64; 2], min_gradient: f64) -> Descent
         sd.j.push([0.0; 4]);
     }
     sd
+}
+
+/// Adds the pixel x of a row (its rows above, at and below) to the steepest-descent set if it
+/// belongs: the per-pixel test.
+#[inline]
+fn consider(
+    sd: &mut Descents,
+    (up, mid, down): (&[f64], &[f64], &[f64]),
+    x: usize,
+    yf: f64,
+    c: [f64; 2],
+    min_gradient: f64,
+) {
+    let t = mid[x];
+    if t.is_nan() {
+        return;
+    }
+    // Central differences at a pixel whose 4-neighbours are valid.
+    let (gx, gy) = ((mid[x + 1] - mid[x - 1]) / 2.0, (down[x] - up[x]) / 2.0);
+    if !(gx.is_finite() && gy.is_finite() && at_least(gx, gy, min_gradient)) {
+        return;
+    }
+    let xf = x as f64;
+    let (dx, dy) = (xf - c[0], yf - c[1]);
+    // ∂W/∂θ at 0 = (dy, −dx) for R = [[cos, sin], [−sin, cos]].
+    let j = Vector3::new(gx * dy - gy * dx, gx, gy);
+    if j.norm_squared() > 0.0 {
+        sd.x.push(xf);
+        sd.y.push(yf);
+        sd.t.push(t);
+        sd.j.push([j[0], j[1], j[2], 0.0]);
+    }
 }
 
 /// The sums of one Gauss–Newton iteration: the Hessian's 9 entries `h[r][c]`, the gradient `b`,
@@ -560,21 +577,31 @@ mod simd {
         x
     }
 
-    /// The first pass of [`super::steepest_descent`] over a row four pixels at a time: appends the
-    /// pixels x ≥ 1 that may pass to `maybe`, in order, and returns the first x not looked at.
+    /// [`super::steepest_descent`] over a row four pixels at a time, from x = 1: a branch-free
+    /// test finds the pixels that may pass (valid, finite central differences whose sum of squares
+    /// is at least `lowest`); those whose sum of squares exceeds `upper`, which `at_least` passes
+    /// without `hypot`, are added here, the others by [`super::consider`], in raster order.
+    /// Returns the first x not looked at.
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn candidates(
-        up: &[f64],
-        mid: &[f64],
-        down: &[f64],
-        lowest: f64,
-        maybe: &mut Vec<usize>,
+    pub(super) unsafe fn descents(
+        sd: &mut Descents,
+        rows: (&[f64], &[f64], &[f64]),
+        yf: f64,
+        c: [f64; 2],
+        [lowest, upper]: [f64; 2],
+        min_gradient: f64,
     ) -> usize {
+        let (up, mid, down) = rows;
         let w = mid.len().min(up.len()).min(down.len());
-        let half = _mm256_set1_pd(2.0);
+        let two = _mm256_set1_pd(2.0);
         let inf = _mm256_set1_pd(f64::INFINITY);
         let sign = _mm256_set1_pd(-0.0);
-        let lowest = _mm256_set1_pd(lowest);
+        let zero = _mm256_setzero_pd();
+        let (lowest, upper) = (_mm256_set1_pd(lowest), _mm256_set1_pd(upper));
+        let (c0, dy) = (_mm256_set1_pd(c[0]), _mm256_set1_pd(yf - c[1]));
+        let mut xv = _mm256_setr_pd(1.0, 2.0, 3.0, 4.0);
+        let four = _mm256_set1_pd(4.0);
+        let (mut gxs, mut gys, mut j0s) = ([0.0f64; 4], [0.0f64; 4], [0.0f64; 4]);
         let mut x = 1;
         while x + 5 <= w {
             // SAFETY: x − 1 ≥ 0 and x + 1 + 4 ≤ w.
@@ -587,8 +614,8 @@ mod simd {
                     _mm256_loadu_pd(down.as_ptr().add(x)),
                 )
             };
-            let gx = _mm256_div_pd(_mm256_sub_pd(right, left), half);
-            let gy = _mm256_div_pd(_mm256_sub_pd(below, above), half);
+            let gx = _mm256_div_pd(_mm256_sub_pd(right, left), two);
+            let gy = _mm256_div_pd(_mm256_sub_pd(below, above), two);
             let s = _mm256_add_pd(_mm256_mul_pd(gx, gx), _mm256_mul_pd(gy, gy));
             let pass = _mm256_and_pd(
                 _mm256_and_pd(
@@ -601,10 +628,40 @@ mod simd {
                 ),
             );
             let mut bits = _mm256_movemask_pd(pass) as u32;
-            while bits != 0 {
-                maybe.push(x + bits.trailing_zeros() as usize);
-                bits &= bits - 1;
+            if bits != 0 {
+                // The sure lanes' j = (gx·dy − gy·dx, gx, gy), and whether |j|² > 0 (as nalgebra's
+                // norm_squared: 0 + j₀² + j₁² + j₂², in order).
+                let dx = _mm256_sub_pd(xv, c0);
+                let j0 = _mm256_sub_pd(_mm256_mul_pd(gx, dy), _mm256_mul_pd(gy, dx));
+                let norm = _mm256_add_pd(
+                    _mm256_add_pd(
+                        _mm256_add_pd(zero, _mm256_mul_pd(j0, j0)),
+                        _mm256_mul_pd(gx, gx),
+                    ),
+                    _mm256_mul_pd(gy, gy),
+                );
+                let sure = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(s, upper)) as u32;
+                let nonzero = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(norm, zero)) as u32;
+                // SAFETY: each array holds 4 values.
+                unsafe {
+                    _mm256_storeu_pd(gxs.as_mut_ptr(), gx);
+                    _mm256_storeu_pd(gys.as_mut_ptr(), gy);
+                    _mm256_storeu_pd(j0s.as_mut_ptr(), j0);
+                }
+                while bits != 0 {
+                    let k = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    if sure & (1 << k) == 0 {
+                        super::consider(sd, rows, x + k, yf, c, min_gradient);
+                    } else if nonzero & (1 << k) != 0 {
+                        sd.x.push((x + k) as f64);
+                        sd.y.push(yf);
+                        sd.t.push(mid[x + k]);
+                        sd.j.push([j0s[k], gxs[k], gys[k], 0.0]);
+                    }
+                }
             }
+            xv = _mm256_add_pd(xv, four);
             x += 4;
         }
         x
