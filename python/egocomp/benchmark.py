@@ -337,7 +337,7 @@ def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]
         def work(first: int) -> None:
             for k in range(first, len(depths), 2):
                 try:
-                    est: Motion | None = estimate_motion(depths[k - 1], depths[k], config=EstimatorConfig())
+                    est: Motion | None = estimate_motion(depths[k - 1], depths[k])
                 except Exception:
                     est = None
                 motion, failed_at[k - 1] = _usable(est, shape)
