@@ -785,10 +785,10 @@ fn interior_bytes(
     out: &mut [u8],
 ) {
     match (nearest, c) {
-        (false, 1) => bilinear_bytes::<1>(src, w, at, x0, out),
-        (false, _) => bilinear_bytes::<3>(src, w, at, x0, out),
-        (true, 1) => nearest_bytes::<1>(src, w, at, x0, out),
-        (true, _) => nearest_bytes::<3>(src, w, at, x0, out),
+        (false, 1) => interior_blocks::<1, false>(src, w, at, x0, out),
+        (false, _) => interior_blocks::<3, false>(src, w, at, x0, out),
+        (true, 1) => interior_blocks::<1, true>(src, w, at, x0, out),
+        (true, _) => interior_blocks::<3, true>(src, w, at, x0, out),
     }
 }
 
@@ -807,25 +807,39 @@ fn interior_bytes_avx2(
     interior_bytes(nearest, c, src, w, at, x0, out);
 }
 
-/// Bilinear `u8` output pixels `x0, x0 + 1, …` (`C` channels) of one row into `out`, all of
-/// whose taps are inside the `W`-wide image `src`: [`Sampler::bilinear_span`] for bytes,
-/// [`LANES`] pixels at a time.
+/// The interior `u8` output pixels `x0, x0 + 1, …` (`C` channels) of one row into `out`, all of
+/// whose taps are inside the `W`-wide image `src`: [`Sampler::bilinear_span`] or
+/// [`Sampler::nearest_span`] for bytes, [`LANES`] pixels at a time, then one at a time.
 #[inline(always)]
-fn bilinear_bytes<const C: usize>(src: &[u8], w: usize, at: &RowCoords, x0: usize, out: &mut [u8]) {
+fn interior_blocks<const C: usize, const NEAREST: bool>(
+    src: &[u8],
+    w: usize,
+    at: &RowCoords,
+    x0: usize,
+    out: &mut [u8],
+) {
     let stride = w * C;
     let mut blocks = out.chunks_exact_mut(LANES * C);
     let mut x = x0;
     for block in &mut blocks {
-        bilinear_block::<C, LANES>(src, stride, at, x, block);
+        if NEAREST {
+            nearest_block::<C, LANES>(src, stride, at, x, block);
+        } else {
+            bilinear_block::<C, LANES>(src, stride, at, x, block);
+        }
         x += LANES;
     }
     for px in blocks.into_remainder().chunks_exact_mut(C) {
-        bilinear_block::<C, 1>(src, stride, at, x, px);
+        if NEAREST {
+            nearest_block::<C, 1>(src, stride, at, x, px);
+        } else {
+            bilinear_block::<C, 1>(src, stride, at, x, px);
+        }
         x += 1;
     }
 }
 
-/// `N` bilinear `u8` output pixels from column `x` on (see [`bilinear_bytes`]).
+/// `N` bilinear `u8` output pixels from column `x` on (see [`interior_blocks`]).
 ///
 /// The coordinates, fractions, weights and the sum are those of [`Sampler::bilinear_span`],
 /// formed in the same order: `acc = 0.0 + w₀·p₀ + w₁·p₁ + w₂·p₂ + w₃·p₃` with `w₀ = wy₀·wx₀`,
@@ -901,25 +915,8 @@ fn bilinear_block<const C: usize, const N: usize>(
     }
 }
 
-/// Nearest-pixel `u8` output pixels `x0, x0 + 1, …` (`C` channels) of one row into `out`, all
-/// inside the `W`-wide image `src`: [`Sampler::nearest_span`] for bytes (the one tap of weight
-/// 1 · 1 summed from 0.0 gives the pixel's value back).
-#[inline(always)]
-fn nearest_bytes<const C: usize>(src: &[u8], w: usize, at: &RowCoords, x0: usize, out: &mut [u8]) {
-    let stride = w * C;
-    let mut blocks = out.chunks_exact_mut(LANES * C);
-    let mut x = x0;
-    for block in &mut blocks {
-        nearest_block::<C, LANES>(src, stride, at, x, block);
-        x += LANES;
-    }
-    for px in blocks.into_remainder().chunks_exact_mut(C) {
-        nearest_block::<C, 1>(src, stride, at, x, px);
-        x += 1;
-    }
-}
-
-/// `N` nearest-pixel `u8` output pixels from column `x` on (see [`nearest_bytes`]).
+/// `N` nearest-pixel `u8` output pixels from column `x` on (see [`interior_blocks`]): the one
+/// tap of weight 1 · 1 summed from 0.0 gives the pixel's value back.
 #[inline(always)]
 fn nearest_block<const C: usize, const N: usize>(
     src: &[u8],
