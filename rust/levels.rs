@@ -398,7 +398,7 @@ mod tests {
         for (h, w) in [(1, 1), (2, 5), (3, 3), (17, 23), (40, 9)] {
             let l = Array2::from_shape_fn((h, w), |_| match (next() % 8) as u8 {
                 r @ 0..4 => r,
-                r => 251 + r,
+                r => 248 + r, // 252 … 255
             });
             let v = Array2::from_shape_fn((h, w), |_| next() % 10 != 0);
             let m = median3x3(&l, &v);
