@@ -158,7 +158,7 @@ pub fn median3x3(levels: &Array2<u8>, valid: &Array2<bool>) -> Array2<u8> {
     }
     let mut out = vec![0u8; h * w];
     let mut column = vec![0u8; wp]; // invalid places in each column of the row's windows
-    for (y, row) in out.chunks_exact_mut(w.max(1)).enumerate().take(h) {
+    for (y, row) in out.chunks_exact_mut(w.max(1)).enumerate() {
         let rows = [0, 1, 2].map(|k| &padded[(y + k) * wp..(y + k + 1) * wp]);
         let inv = [0, 1, 2].map(|k| &invalid[(y + k) * wp..(y + k + 1) * wp]);
         for (((c, &i0), &i1), &i2) in column.iter_mut().zip(inv[0]).zip(inv[1]).zip(inv[2]) {

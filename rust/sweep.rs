@@ -98,30 +98,12 @@ impl Sweep {
             .filter(|&g| hist[g] > 0)
             .map(|g| (g, hist[g] as f64))
             .collect();
-        let positions: Vec<usize> = (g_min + 1..g_max).collect();
-        let mut sweep = |term: &dyn Fn(usize, usize, bool) -> f64| {
-            const LANES: usize = 8;
-            for ts in positions.chunks(LANES) {
-                let mut sum = [0.0; LANES];
-                for &(g, h) in &occupied {
-                    for (s, &t) in sum.iter_mut().zip(ts) {
-                        *s += h * if g <= t {
-                            term(g - g_min, t - g_min, true) // eq. (9), L(g)
-                        } else {
-                            term(g_max - g, g_max - t, false) // eq. (9), R(g)
-                        };
-                    }
-                }
-                for (s, &t) in sum.iter().zip(ts) {
-                    curve[t] = scale * s;
-                }
-            }
-        };
+        let out = (&mut curve[..], &occupied[..], (g_min, g_max), scale);
         if hist.len() <= Terms::MAX_LEN {
             let terms = Terms::of(self, hist.len());
-            sweep(&|a, b, left| terms.get(a, b, left));
+            sweep_positions(out, |a, b, left| terms.get(a, b, left));
         } else {
-            sweep(&|a, b, left| self.term(a, b, left));
+            sweep_positions(out, |a, b, left| self.term(a, b, left));
         }
         curve
     }
@@ -134,6 +116,32 @@ impl Sweep {
             self.shape_right
         };
         self.measure(Self::shape(a as f64 / b as f64, exponent))
+    }
+}
+
+/// The body of [`Sweep::curve_over`]: `curve[T] = scale · Σ h · term(a, b, left)` over the
+/// `occupied` (g, h) in ascending g, for every g_min < T < g_max, eight positions T side by side.
+/// Generic in `term` (the table or the direct formula), so that it is inlined in the inner loop.
+fn sweep_positions(
+    (curve, occupied, (g_min, g_max), scale): (&mut [f64], &[(usize, f64)], (usize, usize), f64),
+    term: impl Fn(usize, usize, bool) -> f64,
+) {
+    const LANES: usize = 8;
+    for first in (g_min + 1..g_max).step_by(LANES) {
+        let ts = first..(first + LANES).min(g_max);
+        let mut sum = [0.0; LANES];
+        for &(g, h) in occupied {
+            for (s, t) in sum.iter_mut().zip(ts.clone()) {
+                *s += h * if g <= t {
+                    term(g - g_min, t - g_min, true) // eq. (9), L(g)
+                } else {
+                    term(g_max - g, g_max - t, false) // eq. (9), R(g)
+                };
+            }
+        }
+        for (s, t) in sum.iter().zip(ts) {
+            curve[t] = scale * s;
+        }
     }
 }
 
