@@ -98,12 +98,16 @@ impl Sweep {
             .filter(|&g| hist[g] > 0)
             .map(|g| (g, hist[g] as f64))
             .collect();
-        let out = (&mut curve[..], &occupied[..], (g_min, g_max), scale);
+        let ends = (g_min, g_max);
         if hist.len() <= Terms::MAX_LEN {
             let terms = Terms::of(self, hist.len());
-            sweep_positions(out, |a, b, left| terms.get(a, b, left));
+            sweep_positions(&mut curve, &occupied, ends, scale, |a, b, left| {
+                terms.get(a, b, left)
+            });
         } else {
-            sweep_positions(out, |a, b, left| self.term(a, b, left));
+            sweep_positions(&mut curve, &occupied, ends, scale, |a, b, left| {
+                self.term(a, b, left)
+            });
         }
         curve
     }
@@ -123,7 +127,10 @@ impl Sweep {
 /// `occupied` (g, h) in ascending g, for every g_min < T < g_max, eight positions T side by side.
 /// Generic in `term` (the table or the direct formula), so that it is inlined in the inner loop.
 fn sweep_positions(
-    (curve, occupied, (g_min, g_max), scale): (&mut [f64], &[(usize, f64)], (usize, usize), f64),
+    curve: &mut [f64],
+    occupied: &[(usize, f64)],
+    (g_min, g_max): (usize, usize),
+    scale: f64,
     term: impl Fn(usize, usize, bool) -> f64,
 ) {
     const LANES: usize = 8;
