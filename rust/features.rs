@@ -234,9 +234,6 @@ struct AxisPlan {
     out_len: usize,
     flen: usize,
     taps: Vec<Option<usize>>,
-    /// The outputs `interior.0..interior.1` whose tap j reads input `2o + interior.2 − j`, all
-    /// inside the signal (every output but a few at each end).
-    interior: (usize, usize, usize),
 }
 
 impl AxisPlan {
@@ -247,7 +244,6 @@ impl AxisPlan {
                 out_len: 0,
                 flen: flen.max(1),
                 taps: Vec::new(),
-                interior: (0, 0, 0),
             };
         }
         // Array lengths never exceed isize::MAX, so these conversions are lossless.
@@ -279,25 +275,10 @@ impl AxisPlan {
                 (out_len, taps)
             }
         };
-        // Output o reads 2o + c − j through tap j where nothing is extended.
-        let c = match mode {
-            Mode::Periodization => flen / 2,
-            _ => 1,
-        };
-        let linear = |o: usize| {
-            (0..flen).all(|j| {
-                (2 * o + c)
-                    .checked_sub(j)
-                    .is_some_and(|i| i < n && taps[o * flen + j] == Some(i))
-            })
-        };
-        let start = (0..out_len).find(|&o| linear(o)).unwrap_or(out_len);
-        let end = (start..out_len).find(|&o| !linear(o)).unwrap_or(out_len);
         AxisPlan {
             out_len,
             flen,
             taps,
-            interior: (start, end, c),
         }
     }
 
@@ -407,13 +388,12 @@ fn analyse_axis1(
         }
         // The filter lengths of the four wavelets, unrolled; any other length, as a loop.
         let (row, filters) = (&row_buf[..], (lo, hi));
-        let taps = (&taps[..], plan.interior);
         match flen {
-            2 => filter_row::<2>(row, taps, flen, filters, out),
-            4 => filter_row::<4>(row, taps, flen, filters, out),
-            6 => filter_row::<6>(row, taps, flen, filters, out),
-            8 => filter_row::<8>(row, taps, flen, filters, out),
-            _ => filter_row::<0>(row, taps, flen, filters, out),
+            2 => filter_row::<2>(row, &taps, flen, filters, out),
+            4 => filter_row::<4>(row, &taps, flen, filters, out),
+            6 => filter_row::<6>(row, &taps, flen, filters, out),
+            8 => filter_row::<8>(row, &taps, flen, filters, out),
+            _ => filter_row::<0>(row, &taps, flen, filters, out),
         }
     }
     let shape = (rows, out_len);
@@ -424,40 +404,25 @@ fn analyse_axis1(
 }
 
 /// One row of [`analyse_axis1`] with a filter of length `flen`, into `(low, high)`: output `o`
-/// is the sum, in tap order from +0.0, of filter tap j times `row[taps[o·flen + j]]`, which is
-/// `row[2o + c + 1 − j]` for the interior outputs. `F` is `flen` when it is known at compile time
-/// (the loop over the taps is then unrolled), or 0.
+/// is the sum, in tap order from +0.0, of filter tap j times `row[taps[o·flen + j]]`. `F` is
+/// `flen` when it is known at compile time (the loop over the taps is then unrolled), or 0.
 fn filter_row<const F: usize>(
     row: &[f64],
-    (taps, (start, end, c)): (&[usize], (usize, usize, usize)),
+    taps: &[usize],
     flen: usize,
     (lo, hi): (&[f64], &[f64]),
     (low, high): (&mut [f64], &mut [f64]),
 ) {
-    #[inline(always)]
-    fn put(n: usize, (lo, hi): (&[f64], &[f64]), x: impl Fn(usize) -> f64) -> (f64, f64) {
+    let n = if F > 0 { F } else { flen };
+    let (lo, hi) = (&lo[..n], &hi[..n]);
+    for ((l, h), t) in low.iter_mut().zip(high).zip(taps.chunks_exact(n)) {
         let (mut sl, mut sh) = (0.0, 0.0);
         for j in 0..n {
-            let v = x(j);
-            sl += lo[j] * v;
-            sh += hi[j] * v;
+            let x = row[t[j]];
+            sl += lo[j] * x;
+            sh += hi[j] * x;
         }
-        (sl, sh)
-    }
-    let n = if F > 0 { F } else { flen };
-    let filters = (&lo[..n], &hi[..n]);
-    for (o, ((l, h), t)) in low
-        .iter_mut()
-        .zip(high)
-        .zip(taps.chunks_exact(n))
-        .enumerate()
-    {
-        (*l, *h) = if (start..end).contains(&o) {
-            let base = 2 * o + c + 1; // (row[0] is the zero)
-            put(n, filters, |j| row[base - j])
-        } else {
-            put(n, filters, |j| row[t[j]])
-        };
+        (*l, *h) = (sl, sh);
     }
 }
 
