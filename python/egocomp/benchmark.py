@@ -54,9 +54,8 @@ import numpy as np
 
 from . import __version__, baselines, evaluation
 from .compensation import compensate
-from .config import EstimatorConfig
 from .evaluation import SR4000, Size, size_label
-from .motion import Motion, estimate_motion, estimate_sequence
+from .motion import Motion, estimate_sequence
 
 METHODS: tuple[str, ...] = ("egocomp", "egocomp-sequence", "egocomp-2-python-threads", "egocomp-refined",
                             "egocomp-reference", *baselines.METHODS)
@@ -315,6 +314,18 @@ def _usable(m: Motion | None, shape: tuple[int, int]) -> tuple[Motion, bool]:
     return m, False
 
 
+def _frame(name: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray], k: int) -> bool:
+    """Estimate pair k − 1 → k with ``evaluation.estimate(name, ...)``, then compensate frame k's
+    gray image with it; whether the estimate failed."""
+    try:
+        est: Motion | None = evaluation.estimate(name, depths[k - 1], depths[k], grays[k - 1], grays[k])
+    except Exception:  # a failure to count, whatever it was
+        est = None
+    motion, failed = _usable(est, depths[0].shape)
+    compensate(grays[k], motion)
+    return failed
+
+
 def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]) -> tuple[float, int]:
     """One method over frames 1.. of a sequence: (mean ms per frame, failures)."""
     shape = depths[0].shape
@@ -322,7 +333,7 @@ def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]
     if method == "egocomp-sequence":
         start = time.perf_counter()
         try:
-            motions: list[Motion | None] = list(estimate_sequence(depths, config=EstimatorConfig()))
+            motions: list[Motion | None] = list(estimate_sequence(depths))
         except Exception:  # a failure to count, whatever it was
             motions = [None] * (len(depths) - 1)
         for k, m in enumerate(motions, 1):
@@ -331,17 +342,12 @@ def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]
             failures += failed
         total = time.perf_counter() - start
     elif method == "egocomp-2-python-threads":
-        # Two Python threads take the pairs in turn; the core releases the GIL while it computes.
+        # Two Python threads take egocomp's pairs in turn; the core releases the GIL while it computes.
         failed_at = [False] * (len(depths) - 1)
 
         def work(first: int) -> None:
             for k in range(first, len(depths), 2):
-                try:
-                    est: Motion | None = estimate_motion(depths[k - 1], depths[k])
-                except Exception:
-                    est = None
-                motion, failed_at[k - 1] = _usable(est, shape)
-                compensate(grays[k], motion)
+                failed_at[k - 1] = _frame(_EVALUATION_NAMES["egocomp"], depths, grays, k)
 
         workers = [threading.Thread(target=work, args=(first,)) for first in (1, 2)]
         start = time.perf_counter()
@@ -355,14 +361,8 @@ def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]
         name = _EVALUATION_NAMES.get(method, method)
         for k in range(1, len(depths)):
             start = time.perf_counter()
-            try:
-                est: Motion | None = evaluation.estimate(name, depths[k - 1], depths[k], grays[k - 1], grays[k])
-            except Exception:
-                est = None
-            motion, failed = _usable(est, shape)
-            compensate(grays[k], motion)
+            failures += _frame(name, depths, grays, k)
             total += time.perf_counter() - start
-            failures += failed
     return total * 1e3 / (len(depths) - 1), failures
 
 
