@@ -4,7 +4,8 @@
 //! −3 px); the image compensated is the scene's gray image, as in the paper. Each group holds one
 //! size, so the cost per pixel can be read across the three.
 //!
-//! The scene is read from `../shared/data/middlebury` (set `EGOCOMP_DATA` to another directory).
+//! The scene is read from `../shared/data/middlebury`, or from `$EGOCOMP_DATA/middlebury` (as the
+//! Python tests and tools read the shared data).
 
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -18,19 +19,21 @@ use egocomp::ellipse::fit_ellipse;
 use egocomp::estimates::{centre_rotations, rotations, translations};
 use egocomp::features::{object_point_sets, wavedec2};
 use egocomp::levels::{prepare, Depth};
-use egocomp::motion::{analyse, estimate_motion};
+use egocomp::motion::{analyse, estimate_motion, sweep_of};
 use egocomp::rejection::reject;
 use egocomp::segmentation::segment;
-use egocomp::sweep::{histogram, local_maxima, Sweep};
+use egocomp::sweep::{histogram, local_maxima};
 
 const SIZES: [(usize, usize); 3] = [(176, 144), (320, 240), (640, 480)];
 const MOTION: (f64, f64, f64) = (4.0, 6.0, -3.0);
 
 fn data_dir() -> PathBuf {
-    std::env::var_os("EGOCOMP_DATA").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/middlebury"),
-        PathBuf::from,
-    )
+    std::env::var_os("EGOCOMP_DATA")
+        .map_or_else(
+            || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"),
+            PathBuf::from,
+        )
+        .join("middlebury")
 }
 
 /// A PNG as (rows, cols, channels) bytes; 8-bit images only, as the shared Middlebury scenes are.
@@ -107,12 +110,7 @@ fn scene(size: (usize, usize)) -> Scene {
 
 fn stages(c: &mut Criterion) {
     let config = Config::default();
-    let sweep = Sweep {
-        kind: config.kind,
-        alpha: config.alpha,
-        shape_left: config.shape_left,
-        shape_right: config.shape_right,
-    };
+    let sweep = sweep_of(&config);
     for size in SIZES {
         let s = scene(size);
         let (prev, curr) = (Depth::U8(s.prev.view()), Depth::U8(s.curr.view()));

@@ -78,7 +78,8 @@ impl Frame {
     }
 }
 
-fn sweep_of(config: &Config) -> Sweep {
+/// The sweep parameters of a configuration.
+pub fn sweep_of(config: &Config) -> Sweep {
     Sweep {
         kind: config.kind,
         alpha: config.alpha,
