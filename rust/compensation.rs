@@ -431,20 +431,11 @@ impl<'a, T: Pixel> Sampler<'a, T> {
             (i < w && j < h).then_some((j * w + i) * c)
         };
         for (ch, out) in px.iter_mut().enumerate() {
-            let mut acc = 0.0;
-            for &(j, wy) in &ys {
-                for &(i, wx) in &xs {
-                    let weight = wy * wx;
-                    if weight == 0.0 {
-                        continue;
-                    }
-                    let value = index(i, j)
-                        .and_then(|k| self.pixels.get(k + ch))
-                        .map_or(self.fill, |p| p.to_f64());
-                    acc += weight * value;
-                }
-            }
-            *out = T::from_f64(acc);
+            *out = T::from_f64(blend(&ys, &xs, |j, i| {
+                index(i, j)
+                    .and_then(|k| self.pixels.get(k + ch))
+                    .map_or(self.fill, |p| p.to_f64())
+            }));
         }
     }
 
@@ -540,27 +531,36 @@ impl<'a, T: Pixel> Sampler<'a, T> {
         let xs = axis_taps(u, w, self.border);
         let ys = axis_taps(v, h, self.border);
         for (ch, out) in px.iter_mut().enumerate() {
-            let mut acc = 0.0;
-            for &(yi, wy) in &ys {
-                for &(xi, wx) in &xs {
-                    let weight = wy * wx;
-                    // Zero-weight taps are skipped so that they cannot inject NaN or ∞.
-                    if weight == 0.0 {
-                        continue;
-                    }
-                    let value = match (yi, xi) {
-                        (Some(yi), Some(xi)) => self
-                            .image
-                            .get((yi, xi, ch))
-                            .map_or(self.fill, |p| p.to_f64()),
-                        _ => self.fill,
-                    };
-                    acc += weight * value;
-                }
-            }
-            *out = T::from_f64(acc);
+            *out = T::from_f64(blend(&ys, &xs, |yi, xi| match (yi, xi) {
+                (Some(yi), Some(xi)) => self
+                    .image
+                    .get((yi, xi, ch))
+                    .map_or(self.fill, |p| p.to_f64()),
+                _ => self.fill,
+            }));
         }
     }
+}
+
+/// The bilinear sum over the 2×2 taps `(row, weight) × (column, weight)`: from 0.0, rows outer,
+/// columns inner, each tap `wy · wx · value(row, column)`. Zero-weight taps are skipped so that
+/// they cannot inject NaN or ∞.
+#[inline(always)]
+fn blend<J: Copy, I: Copy>(
+    ys: &[(J, f64); 2],
+    xs: &[(I, f64); 2],
+    value: impl Fn(J, I) -> f64,
+) -> f64 {
+    let mut acc = 0.0;
+    for &(j, wy) in ys {
+        for &(i, wx) in xs {
+            let weight = wy * wx;
+            if weight != 0.0 {
+                acc += weight * value(j, i);
+            }
+        }
+    }
+    acc
 }
 
 /// The pixels of an interior chunk (see [`Sampler::bilinear_span`]).
