@@ -6,6 +6,8 @@
 //! [`compensation`]. The numeric core is plain Rust; the Python bindings live in `python`, behind
 //! the `python` feature.
 
+#[cfg(test)]
+mod allocations;
 pub mod compensation;
 pub mod config;
 pub mod correspondence;
