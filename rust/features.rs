@@ -23,7 +23,7 @@
 //! Image coordinates are `x` = column, `y` = row, integer values at pixel centres, as in
 //! [`crate::ellipse`].
 
-use ndarray::{Array2, ArrayView2, Zip};
+use ndarray::{Array2, ArrayView2, CowArray, Ix2};
 
 use crate::error::{Error, Result};
 
@@ -227,67 +227,56 @@ pub struct Decomposition {
     pub details: Vec<Subbands>,
 }
 
-/// Where each output sample of one 1-D analysis step reads its input: `taps[o·F + j]` is the
-/// input index multiplied by filter tap `j` for output `o`, `None` where the extended signal is
-/// zero. Built once per axis and shared by the low- and high-pass filters.
+/// Where each output sample of one 1-D analysis step reads its input: `taps[o·F + j]` is 1 + the
+/// input index multiplied by filter tap `j` for output `o`, or 0 where the extended signal is
+/// zero. Built once per axis and step, and shared by the low- and high-pass filters.
+#[derive(Clone, Debug, Default)]
 struct AxisPlan {
     out_len: usize,
     flen: usize,
-    taps: Vec<Option<usize>>,
+    taps: Vec<usize>,
 }
 
 impl AxisPlan {
-    fn new(n: usize, flen: usize, mode: Mode) -> AxisPlan {
+    /// Rebuilds the plan for an input of length `n` and a filter of length `flen` in `mode`, in
+    /// place (the taps keep their capacity).
+    fn build(&mut self, n: usize, flen: usize, mode: Mode) {
+        self.taps.clear();
         if n == 0 || flen == 0 {
             // pywt rejects empty input; an empty axis simply has no coefficients here.
-            return AxisPlan {
-                out_len: 0,
-                flen: flen.max(1),
-                taps: Vec::new(),
-            };
+            self.out_len = 0;
+            self.flen = flen.max(1);
+            return;
         }
+        self.flen = flen;
         // Array lengths never exceed isize::MAX, so these conversions are lossless.
         let ni = n as isize;
         let fi = flen as isize;
-        let (out_len, taps) = match mode {
+        match mode {
             Mode::Periodization => {
                 let n_even = n + n % 2;
                 let ne = n_even as isize;
-                let out_len = n_even / 2;
-                let mut taps = Vec::with_capacity(out_len * flen);
-                for o in 0..out_len as isize {
+                self.out_len = n_even / 2;
+                self.taps.reserve(self.out_len * flen);
+                for o in 0..self.out_len as isize {
                     for j in 0..fi {
                         let k = (2 * o + fi / 2 - j).rem_euclid(ne) as usize;
                         // index n of an odd-length signal is its repeated last sample
-                        taps.push(Some(k.min(n - 1)));
+                        self.taps.push(k.min(n - 1) + 1);
                     }
                 }
-                (out_len, taps)
             }
             _ => {
-                let out_len = (n + flen - 1) / 2;
-                let mut taps = Vec::with_capacity(out_len * flen);
-                for o in 0..out_len as isize {
+                self.out_len = (n + flen - 1) / 2;
+                self.taps.reserve(self.out_len * flen);
+                for o in 0..self.out_len as isize {
                     for j in 0..fi {
-                        taps.push(extended_index(2 * o + 1 - j, ni, mode));
+                        let k = extended_index(2 * o + 1 - j, ni, mode);
+                        self.taps.push(k.map_or(0, |k| k + 1));
                     }
                 }
-                (out_len, taps)
             }
-        };
-        AxisPlan {
-            out_len,
-            flen,
-            taps,
         }
-    }
-
-    /// The taps of output `o`, an empty slice past the end.
-    fn taps_of(&self, o: usize) -> &[Option<usize>] {
-        let start = o.saturating_mul(self.flen);
-        self.taps
-            .get(start..start.saturating_add(self.flen))
-            .unwrap_or(&[])
     }
 }
 
@@ -328,79 +317,78 @@ fn extended_index(i: isize, n: isize, mode: Mode) -> Option<usize> {
     Some(k as usize)
 }
 
-/// One analysis step along axis 0 (the rows index): returns the low- and high-pass outputs.
+/// One analysis step along axis 0 (the rows index) of the row-major `image` with `cols` columns,
+/// into `low` and `high` (`plan.out_len × cols` each, refilled in place). Output row `o` starts
+/// at 0 and adds filter tap `j` times input row `taps[o·F + j] − 1`, in tap order, skipping the
+/// taps where the extended signal is zero.
 fn analyse_axis0(
-    image: ArrayView2<f64>,
+    image: &[f64],
+    cols: usize,
     plan: &AxisPlan,
-    lo: &[f64],
-    hi: &[f64],
-) -> (Array2<f64>, Array2<f64>) {
-    let cols = image.ncols();
-    let mut low = Array2::<f64>::zeros((plan.out_len, cols));
-    let mut high = Array2::<f64>::zeros((plan.out_len, cols));
-    for (o, (mut lrow, mut hrow)) in low.rows_mut().into_iter().zip(high.rows_mut()).enumerate() {
-        for ((&fl, &fh), tap) in lo.iter().zip(hi).zip(plan.taps_of(o)) {
-            let Some(src) = *tap else { continue };
-            if src >= image.nrows() {
+    (lo, hi): (&[f64], &[f64]),
+    (low, high): (&mut Vec<f64>, &mut Vec<f64>),
+) {
+    for out in [&mut *low, &mut *high] {
+        out.clear();
+        out.resize(plan.out_len * cols, 0.0);
+    }
+    let width = cols.max(1);
+    let outputs = low
+        .chunks_exact_mut(width)
+        .zip(high.chunks_exact_mut(width));
+    for ((lrow, hrow), taps) in outputs.zip(plan.taps.chunks_exact(plan.flen)) {
+        for ((&fl, &fh), &tap) in lo.iter().zip(hi).zip(taps) {
+            let Some(src) = tap.checked_sub(1) else {
                 continue;
+            };
+            let Some(row) = image.get(src * cols..(src + 1) * cols) else {
+                continue;
+            };
+            for ((l, h), &x) in lrow.iter_mut().zip(hrow.iter_mut()).zip(row) {
+                *l += fl * x;
+                *h += fh * x;
             }
-            Zip::from(&mut lrow)
-                .and(&mut hrow)
-                .and(image.row(src))
-                .for_each(|l, h, &x| {
-                    *l += fl * x;
-                    *h += fh * x;
-                });
         }
     }
-    (low, high)
 }
 
-/// One analysis step along axis 1 (the columns index): returns the low- and high-pass outputs.
+/// One analysis step along axis 1 (the columns index) of the row-major `input` of shape
+/// `(rows, cols)`, into `low` and `high` (`rows × plan.out_len` each, refilled in place).
 ///
-/// Each row is copied behind one zero, and a tap where the extended signal is zero reads that
-/// zero: a sum that starts at +0.0 is never −0.0, so adding ±0 leaves it as it is, and the
-/// result is the same as skipping the tap, without a branch per tap.
+/// Each row is copied into `row_buf` behind one zero, which the taps where the extended signal
+/// is zero read: a sum that starts at +0.0 is never −0.0, so adding ±0 leaves it as it is, and
+/// the result is the same as skipping the tap, without a branch per tap.
 fn analyse_axis1(
-    input: &Array2<f64>,
+    input: &[f64],
+    (rows, cols): (usize, usize),
     plan: &AxisPlan,
-    lo: &[f64],
-    hi: &[f64],
-) -> (Array2<f64>, Array2<f64>) {
-    let (rows, cols) = input.dim();
+    filters: (&[f64], &[f64]),
+    row_buf: &mut Vec<f64>,
+    (low, high): (&mut Vec<f64>, &mut Vec<f64>),
+) {
     let out_len = plan.out_len;
-    let mut low = vec![0.0; rows * out_len];
-    let mut high = vec![0.0; rows * out_len];
-    // Index into `row_buf` of each tap: the input index + 1, or 0 (the zero) where there is none.
-    let taps: Vec<usize> = plan
-        .taps
-        .iter()
-        .map(|t| t.filter(|&src| src < cols).map_or(0, |src| src + 1))
-        .collect();
-    let flen = plan.flen;
-    let mut row_buf = vec![0.0; cols + 1];
+    for out in [&mut *low, &mut *high] {
+        out.clear();
+        out.resize(rows * out_len, 0.0);
+    }
+    row_buf.clear();
+    row_buf.resize(cols + 1, 0.0);
+    let (taps, flen) = (&plan.taps[..], plan.flen);
     let outputs = low
         .chunks_exact_mut(out_len.max(1))
         .zip(high.chunks_exact_mut(out_len.max(1)));
-    for (row, out) in input.rows().into_iter().zip(outputs) {
-        for (b, &x) in row_buf[1..].iter_mut().zip(row.iter()) {
-            *b = x;
-        }
+    for (row, out) in input.chunks_exact(cols.max(1)).zip(outputs) {
+        row_buf[1..].copy_from_slice(row);
         // The filter lengths of the four wavelets, unrolled; any other length, as a loop.
-        let (row, filters) = (&row_buf[..], (lo, hi));
+        let row = &row_buf[..];
         match flen {
-            2 => filter_row::<2>(row, &taps, flen, filters, out),
-            4 => filter_row::<4>(row, &taps, flen, filters, out),
-            6 => filter_row::<6>(row, &taps, flen, filters, out),
-            8 => filter_row::<8>(row, &taps, flen, filters, out),
-            _ => filter_row::<0>(row, &taps, flen, filters, out),
+            2 => filter_row::<2>(row, taps, flen, filters, out),
+            4 => filter_row::<4>(row, taps, flen, filters, out),
+            6 => filter_row::<6>(row, taps, flen, filters, out),
+            8 => filter_row::<8>(row, taps, flen, filters, out),
+            _ => filter_row::<0>(row, taps, flen, filters, out),
         }
     }
-    let shape = (rows, out_len);
-    (
-        Array2::from_shape_vec(shape, low).unwrap_or_else(|_| Array2::zeros(shape)),
-        Array2::from_shape_vec(shape, high).unwrap_or_else(|_| Array2::zeros(shape)),
-    )
 }
 
 /// One row of [`analyse_axis1`] with a filter of length `flen`, into `(low, high)`: output `o`
@@ -426,6 +414,131 @@ fn filter_row<const F: usize>(
     }
 }
 
+/// The coefficients of one level of the transform, row-major, all four of shape `dim`.
+#[derive(Clone, Debug, Default)]
+struct Level {
+    dim: (usize, usize),
+    approximation: Vec<f64>,
+    horizontal: Vec<f64>,
+    vertical: Vec<f64>,
+    diagonal: Vec<f64>,
+}
+
+impl Level {
+    /// The approximation and the detail subbands as arrays (the buffers move into them).
+    fn into_arrays(self) -> (Array2<f64>, Subbands) {
+        let Level {
+            dim,
+            approximation,
+            horizontal,
+            vertical,
+            diagonal,
+        } = self;
+        let array = |v| Array2::from_shape_vec(dim, v).unwrap_or_else(|_| Array2::zeros(dim));
+        (
+            array(approximation),
+            Subbands {
+                horizontal: array(horizontal),
+                vertical: array(vertical),
+                diagonal: array(diagonal),
+            },
+        )
+    }
+}
+
+/// The buffers of one level's step of the transform: the tap plans of the two axes, the axis-0
+/// step's outputs and the axis-1 step's row.
+#[derive(Clone, Debug, Default)]
+struct Step {
+    rows: AxisPlan,
+    cols: AxisPlan,
+    low: Vec<f64>,
+    high: Vec<f64>,
+    row: Vec<f64>,
+}
+
+impl Step {
+    /// One level of the transform of the row-major `image` of shape `(rows, cols)`, into `out`:
+    /// along axis 0, then along axis 1 of each of the two outputs.
+    fn run(
+        &mut self,
+        image: &[f64],
+        (rows, cols): (usize, usize),
+        wavelet: Wavelet,
+        mode: Mode,
+        out: &mut Level,
+    ) {
+        let filters = (wavelet.dec_lo(), wavelet.dec_hi());
+        let flen = filters.0.len();
+        self.rows.build(rows, flen, mode);
+        self.cols.build(cols, flen, mode);
+        analyse_axis0(
+            image,
+            cols,
+            &self.rows,
+            filters,
+            (&mut self.low, &mut self.high),
+        );
+        let dim = (self.rows.out_len, cols);
+        analyse_axis1(
+            &self.low,
+            dim,
+            &self.cols,
+            filters,
+            &mut self.row,
+            (&mut out.approximation, &mut out.vertical),
+        );
+        analyse_axis1(
+            &self.high,
+            dim,
+            &self.cols,
+            filters,
+            &mut self.row,
+            (&mut out.horizontal, &mut out.diagonal),
+        );
+        out.dim = (self.rows.out_len, self.cols.out_len);
+    }
+}
+
+/// The buffers of a multi-level transform: those of its steps, and each level's coefficients.
+/// `levels` only grows, so a shallower transform leaves the deeper levels' buffers for later.
+#[derive(Clone, Debug, Default)]
+struct Dwt {
+    step: Step,
+    levels: Vec<Level>,
+}
+
+impl Dwt {
+    /// `depth` levels of the transform of the row-major `image` of shape `dim`, each level of
+    /// the one before's approximation, without the checks of [`wavedec2`]. Returns the levels,
+    /// level 1 (the finest) first.
+    fn run(
+        &mut self,
+        image: &[f64],
+        dim: (usize, usize),
+        wavelet: Wavelet,
+        mode: Mode,
+        depth: usize,
+    ) -> &[Level] {
+        if self.levels.len() < depth {
+            self.levels.resize_with(depth, Level::default);
+        }
+        for k in 0..depth {
+            let (done, rest) = self.levels.split_at_mut(k);
+            let (input, dim) = done
+                .last()
+                .map_or((image, dim), |finer| (&finer.approximation[..], finer.dim));
+            self.step.run(input, dim, wavelet, mode, &mut rest[0]);
+        }
+        &self.levels[..depth]
+    }
+}
+
+/// The row-major values of `image` and its shape, for [`Dwt::run`].
+fn row_major<'a>(image: &'a CowArray<'_, f64, Ix2>) -> (&'a [f64], (usize, usize)) {
+    (image.as_slice().unwrap_or(&[]), image.dim())
+}
+
 /// Single-level 2-D discrete wavelet transform of the stage-2 feature extraction, equal to
 /// `pywt.dwt2(image, wavelet, mode=mode)`: returns `(cA, Subbands { cH, cV, cD })`.
 ///
@@ -434,22 +547,39 @@ fn filter_row<const F: usize>(
 /// axis in reflect mode is treated as a repeated sample (pywt raises). Non-finite inputs
 /// propagate into the coefficients.
 pub fn dwt2(image: ArrayView2<f64>, wavelet: Wavelet, mode: Mode) -> (Array2<f64>, Subbands) {
-    let lo = wavelet.dec_lo();
-    let hi = wavelet.dec_hi();
-    let (rows, cols) = image.dim();
-    let row_plan = AxisPlan::new(rows, lo.len(), mode);
-    let col_plan = AxisPlan::new(cols, lo.len(), mode);
-    let (low0, high0) = analyse_axis0(image, &row_plan, lo, hi);
-    let (aa, ad) = analyse_axis1(&low0, &col_plan, lo, hi);
-    let (da, dd) = analyse_axis1(&high0, &col_plan, lo, hi);
-    (
-        aa,
-        Subbands {
-            horizontal: da,
-            vertical: ad,
-            diagonal: dd,
-        },
-    )
+    let image = image.as_standard_layout();
+    let (values, dim) = row_major(&image);
+    let mut dwt = Dwt::default();
+    dwt.run(values, dim, wavelet, mode, 1);
+    dwt.levels
+        .into_iter()
+        .next()
+        .unwrap_or_default()
+        .into_arrays()
+}
+
+/// The checks of [`wavedec2`] on an image of shape `(rows, cols)`.
+fn check_size(level: usize, (rows, cols): (usize, usize)) -> Result<()> {
+    if level == 0 {
+        return Err(Error::InvalidArgument {
+            name: "level",
+            expected: "at least 1".to_string(),
+            got: level.to_string(),
+        });
+    }
+    let min = u32::try_from(level)
+        .ok()
+        .and_then(|l| 2usize.checked_pow(l))
+        .unwrap_or(usize::MAX);
+    if rows < min || cols < min {
+        return Err(Error::TooSmall {
+            level,
+            min,
+            rows,
+            cols,
+        });
+    }
+    Ok(())
 }
 
 /// Multi-level 2-D discrete wavelet decomposition of the stage-2 feature extraction (the paper
@@ -465,31 +595,15 @@ pub fn wavedec2(
     level: usize,
     mode: Mode,
 ) -> Result<Decomposition> {
-    if level == 0 {
-        return Err(Error::InvalidArgument {
-            name: "level",
-            expected: "at least 1".to_string(),
-            got: level.to_string(),
-        });
-    }
-    let min = u32::try_from(level)
-        .ok()
-        .and_then(|l| 2usize.checked_pow(l))
-        .unwrap_or(usize::MAX);
-    let (rows, cols) = image.dim();
-    if rows < min || cols < min {
-        return Err(Error::TooSmall {
-            level,
-            min,
-            rows,
-            cols,
-        });
-    }
+    check_size(level, image.dim())?;
+    let image = image.as_standard_layout();
+    let (values, dim) = row_major(&image);
+    let mut dwt = Dwt::default();
+    dwt.run(values, dim, wavelet, mode, level);
+    let mut approximation = Array2::zeros((0, 0));
     let mut details = Vec::with_capacity(level);
-    let (mut approximation, finest) = dwt2(image, wavelet, mode);
-    details.push(finest);
-    for _ in 1..level {
-        let (a, d) = dwt2(approximation.view(), wavelet, mode);
+    for finer in dwt.levels {
+        let (a, d) = finer.into_arrays();
         approximation = a;
         details.push(d);
     }
@@ -528,10 +642,9 @@ fn energy_centroid(f: &[f64]) -> f64 {
 }
 
 /// Largest `|c|`; NaN if any coefficient is NaN (like NumPy's `abs(c).max()`), 0 if empty.
-fn max_abs(c: &Array2<f64>) -> f64 {
-    let c = c.as_standard_layout();
+fn max_abs(c: &[f64]) -> f64 {
     let (mut max, mut nan) = (0.0_f64, false);
-    for &v in c.as_slice().unwrap_or(&[]) {
+    for &v in c {
         let a = v.abs();
         nan |= a.is_nan();
         // (not f64::max: its NaN rule costs a branch, and NaN is handled apart)
@@ -545,24 +658,103 @@ fn max_abs(c: &Array2<f64>) -> f64 {
 }
 
 /// Image coordinate (along one axis) of each of `len` level-`level` coefficient indices whose
-/// level filter along that axis has energy centroid `tau_f`; `offset` is the patch origin.
+/// level filter along that axis has energy centroid `tau_f`, into `out` (refilled in place);
+/// `offset` is the patch origin.
 fn axis_positions(
+    out: &mut Vec<f64>,
     len: usize,
     level: usize,
     s: f64,
     tau_f: f64,
     tau_lo: f64,
     offset: f64,
-) -> Vec<f64> {
-    (0..len)
-        .map(|o| {
-            let mut q = 2.0 * o as f64 + s - tau_f;
-            for _ in 1..level {
-                q = 2.0 * q + s - tau_lo;
+) {
+    out.clear();
+    out.extend((0..len).map(|o| {
+        let mut q = 2.0 * o as f64 + s - tau_f;
+        for _ in 1..level {
+            q = 2.0 * q + s - tau_lo;
+        }
+        q + offset
+    }));
+}
+
+/// The image coordinates of the coefficients of one subband, rows (`ys`) and columns (`xs`).
+#[derive(Clone, Debug, Default)]
+struct Positions {
+    ys: Vec<f64>,
+    xs: Vec<f64>,
+}
+
+/// Where the coefficients of a decomposition sit in the image, and which are significant: the
+/// rule of [`subband_points`] for one wavelet, mode, threshold and patch origin.
+struct Placement {
+    s: f64,
+    tau_lo: f64,
+    tau_hi: f64,
+    row0: f64,
+    col0: f64,
+    rel_threshold: f64,
+}
+
+impl Placement {
+    fn new(wavelet: Wavelet, mode: Mode, rel_threshold: f64, origin: (usize, usize)) -> Placement {
+        let lo = wavelet.dec_lo();
+        // Output `o` of a step reads x̃[2o + s − j] through tap j (s = 1, or F/2 in
+        // periodization). The filter's energy centroid τ is where its response to an edge (or
+        // any localised feature) is centred, so a coefficient is placed at input position
+        // 2o + s − τ; with this choice the point clouds of every subband of a centred shape
+        // centre on that shape instead of being shifted by the filter's (asymmetric, for
+        // Daubechies) delay. A coarser level's position is carried to the finer grid through
+        // the low-pass step that produced it. This centring is only approximate: decimation
+        // makes which coefficients pass the threshold depend on the shape's sub-sampling phase,
+        // so a set's mean can be off by a few pixels.
+        let s = match mode {
+            Mode::Periodization => (lo.len() / 2) as f64,
+            _ => 1.0,
+        };
+        Placement {
+            s,
+            tau_lo: energy_centroid(lo),
+            tau_hi: energy_centroid(wavelet.dec_hi()),
+            row0: origin.0 as f64,
+            col0: origin.1 as f64,
+            rel_threshold,
+        }
+    }
+
+    /// Appends to `points` the significant coefficients of `subband` at `level`, whose
+    /// coefficients are `values`, row-major of shape `(rows, cols)`, in their row-major order;
+    /// nothing if `max|c|` is 0 or not finite. `positions` is scratch.
+    fn append(
+        &self,
+        level: usize,
+        subband: Subband,
+        (values, (rows, cols)): (&[f64], (usize, usize)),
+        positions: &mut Positions,
+        points: &mut Vec<[f64; 2]>,
+    ) {
+        let (tau_rows, tau_cols) = match subband {
+            Subband::Horizontal => (self.tau_hi, self.tau_lo),
+            Subband::Vertical => (self.tau_lo, self.tau_hi),
+            Subband::Diagonal => (self.tau_hi, self.tau_hi),
+        };
+        let max = max_abs(values);
+        if max.is_finite() && max > 0.0 {
+            let Positions { ys, xs } = positions;
+            let (s, tau_lo) = (self.s, self.tau_lo);
+            axis_positions(ys, rows, level, s, tau_rows, tau_lo, self.row0);
+            axis_positions(xs, cols, level, s, tau_cols, tau_lo, self.col0);
+            let cut = self.rel_threshold * max;
+            for (row, &y) in values.chunks_exact(cols.max(1)).zip(ys.iter()) {
+                for (&v, &x) in row.iter().zip(xs.iter()) {
+                    if v.abs() > cut {
+                        points.push([x, y]);
+                    }
+                }
             }
-            q + offset
-        })
-        .collect()
+        }
+    }
 }
 
 /// The feature point sets of stage 2 (section 2.3, Fig. 6 of the paper): for every level and
@@ -586,52 +778,21 @@ pub fn subband_points(
     rel_threshold: f64,
     origin: (usize, usize),
 ) -> Vec<PointSet> {
-    let lo = wavelet.dec_lo();
-    let hi = wavelet.dec_hi();
-    // Output `o` of a step reads x̃[2o + s − j] through tap j (s = 1, or F/2 in periodization).
-    // The filter's energy centroid τ is where its response to an edge (or any localised
-    // feature) is centred, so a coefficient is placed at input position 2o + s − τ; with this
-    // choice the point clouds of every subband of a centred shape centre on that shape instead
-    // of being shifted by the filter's (asymmetric, for Daubechies) delay. A coarser level's
-    // position is carried to the finer grid through the low-pass step that produced it.
-    // This centring is only approximate: decimation makes which coefficients pass the threshold
-    // depend on the shape's sub-sampling phase, so a set's mean can be off by a few pixels.
-    let s = match mode {
-        Mode::Periodization => (lo.len() / 2) as f64,
-        _ => 1.0,
-    };
-    let tau_lo = energy_centroid(lo);
-    let tau_hi = energy_centroid(hi);
-    let (row0, col0) = (origin.0 as f64, origin.1 as f64);
+    let placement = Placement::new(wavelet, mode, rel_threshold, origin);
+    let mut positions = Positions::default();
     let levels = decomposition.details.len();
     let mut sets = Vec::with_capacity(3 * levels);
     for (idx, bands) in decomposition.details.iter().enumerate().rev() {
         let level = levels - idx;
         let per_band = [
-            (Subband::Horizontal, &bands.horizontal, tau_hi, tau_lo),
-            (Subband::Vertical, &bands.vertical, tau_lo, tau_hi),
-            (Subband::Diagonal, &bands.diagonal, tau_hi, tau_hi),
+            (Subband::Horizontal, &bands.horizontal),
+            (Subband::Vertical, &bands.vertical),
+            (Subband::Diagonal, &bands.diagonal),
         ];
-        for (subband, c, tau_rows, tau_cols) in per_band {
-            let max = max_abs(c);
-            let points = if max.is_finite() && max > 0.0 {
-                let ys = axis_positions(c.nrows(), level, s, tau_rows, tau_lo, row0);
-                let xs = axis_positions(c.ncols(), level, s, tau_cols, tau_lo, col0);
-                let cut = rel_threshold * max;
-                let c = c.as_standard_layout();
-                let values = c.as_slice().unwrap_or(&[]);
-                let mut points = Vec::new();
-                for (row, &y) in values.chunks_exact(xs.len().max(1)).zip(&ys) {
-                    for (&v, &x) in row.iter().zip(&xs) {
-                        if v.abs() > cut {
-                            points.push([x, y]);
-                        }
-                    }
-                }
-                points
-            } else {
-                Vec::new()
-            };
+        for (subband, c) in per_band {
+            let c = c.as_standard_layout();
+            let mut points = Vec::new();
+            placement.append(level, subband, row_major(&c), &mut positions, &mut points);
             sets.push(PointSet {
                 level,
                 subband,
@@ -640,6 +801,16 @@ pub fn subband_points(
         }
     }
     sets
+}
+
+/// Reusable buffers of stage 2 (the patch, the DWT's intermediate and output arrays, its tap
+/// plans, the coefficient positions) for [`object_point_sets_into`], which writes the point sets
+/// straight into its caller's vectors.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    patch: Vec<f64>,
+    dwt: Dwt,
+    positions: Positions,
 }
 
 /// The point sets of one object (stage 2 applied to stage 3's output): the DWT of its mask, or of
@@ -655,7 +826,31 @@ pub fn object_point_sets(
     object: &crate::segmentation::Object,
     config: &crate::config::Config,
 ) -> Vec<Vec<[f64; 2]>> {
+    let mut out = Vec::new();
+    object_point_sets_into(
+        levels,
+        labels,
+        object,
+        config,
+        &mut Scratch::default(),
+        &mut out,
+    );
+    out
+}
+
+/// [`object_point_sets`] into `out`, reusing `scratch` and `out`'s vectors: `out` is resized to
+/// the number of sets and each set is cleared and refilled (so it keeps its capacity). Once the
+/// buffers have grown to the largest object seen, it allocates nothing.
+pub fn object_point_sets_into(
+    levels: &Array2<u8>,
+    labels: &Array2<u32>,
+    object: &crate::segmentation::Object,
+    config: &crate::config::Config,
+    scratch: &mut Scratch,
+    out: &mut Vec<Vec<[f64; 2]>>,
+) {
     let joint = config.point_sets == crate::config::PointSets::Level;
+    let mask = config.feature_input == crate::config::FeatureInput::Mask;
     let (h, w) = levels.dim();
     let [r0, c0, r1, c1] = object.bbox;
     let (r0, c0) = (
@@ -666,40 +861,50 @@ pub fn object_point_sets(
         r1.saturating_add(config.margin).min(h),
         c1.saturating_add(config.margin).min(w),
     );
-    let patch = Array2::from_shape_fn((r1 - r0, c1 - c0), |(y, x)| {
-        let (y, x) = (y + r0, x + c0);
-        if labels[[y, x]] != object.label {
-            0.0
-        } else if config.feature_input == crate::config::FeatureInput::Mask {
-            1.0
-        } else {
-            f64::from(levels[[y, x]])
-        }
-    });
+    let patch = &mut scratch.patch;
+    patch.clear();
+    for y in r0..r1 {
+        patch.extend((c0..c1).map(|x| {
+            if labels[[y, x]] != object.label {
+                0.0
+            } else if mask {
+                1.0
+            } else {
+                f64::from(levels[[y, x]])
+            }
+        }));
+    }
     let n_sets = if joint {
         config.level
     } else {
         3 * config.level
     };
-    let Ok(decomposition) = wavedec2(patch.view(), config.wavelet, config.level, config.mode)
-    else {
-        return vec![Vec::new(); n_sets];
-    };
-    let sets = subband_points(
-        &decomposition,
-        config.wavelet,
-        config.mode,
-        config.rel_threshold,
-        (r0, c0),
-    );
-    if !joint {
-        return sets.into_iter().map(|s| s.points).collect();
+    out.resize_with(n_sets, Vec::new);
+    for set in out.iter_mut() {
+        set.clear();
     }
-    let mut out = vec![Vec::new(); n_sets];
-    for set in sets {
-        out[set.level - 1].extend(set.points);
+    let dim = (r1.saturating_sub(r0), c1.saturating_sub(c0));
+    if check_size(config.level, dim).is_err() {
+        return;
     }
-    out
+    let (wavelet, mode) = (config.wavelet, config.mode);
+    let placement = Placement::new(wavelet, mode, config.rel_threshold, (r0, c0));
+    let decomposition = scratch
+        .dwt
+        .run(&scratch.patch, dim, wavelet, mode, config.level);
+    for (k, bands) in decomposition.iter().enumerate() {
+        let per_band = [
+            (Subband::Horizontal, &bands.horizontal),
+            (Subband::Vertical, &bands.vertical),
+            (Subband::Diagonal, &bands.diagonal),
+        ];
+        for (i, (subband, c)) in per_band.into_iter().enumerate() {
+            // (joint: the level's three subbands one after the other, in one set)
+            let set = &mut out[if joint { k } else { 3 * k + i }];
+            let band = (&c[..], bands.dim);
+            placement.append(k + 1, subband, band, &mut scratch.positions, set);
+        }
+    }
 }
 
 #[cfg(test)]
@@ -1459,6 +1664,805 @@ mod tests {
                         e,
                         Error::TooSmall { level, min, rows, cols }
                     ),
+                }
+            }
+        }
+    }
+
+    // ---------------------------------------------------------------- the oracle
+
+    /// The stage-2 code before its buffers moved into [`Scratch`], verbatim: the bit-identity
+    /// oracle that the buffer-reusing code (and the wrappers over it) must match bit for bit.
+    mod oracle {
+        use super::super::{Decomposition, Mode, PointSet, Subband, Subbands, Wavelet};
+        use crate::error::{Error, Result};
+        use ndarray::{Array2, ArrayView2, Zip};
+
+        /// Where each output sample of one 1-D analysis step reads its input: `taps[o·F + j]` is the
+        /// input index multiplied by filter tap `j` for output `o`, `None` where the extended signal is
+        /// zero. Built once per axis and shared by the low- and high-pass filters.
+        struct AxisPlan {
+            out_len: usize,
+            flen: usize,
+            taps: Vec<Option<usize>>,
+        }
+
+        impl AxisPlan {
+            fn new(n: usize, flen: usize, mode: Mode) -> AxisPlan {
+                if n == 0 || flen == 0 {
+                    // pywt rejects empty input; an empty axis simply has no coefficients here.
+                    return AxisPlan {
+                        out_len: 0,
+                        flen: flen.max(1),
+                        taps: Vec::new(),
+                    };
+                }
+                // Array lengths never exceed isize::MAX, so these conversions are lossless.
+                let ni = n as isize;
+                let fi = flen as isize;
+                let (out_len, taps) = match mode {
+                    Mode::Periodization => {
+                        let n_even = n + n % 2;
+                        let ne = n_even as isize;
+                        let out_len = n_even / 2;
+                        let mut taps = Vec::with_capacity(out_len * flen);
+                        for o in 0..out_len as isize {
+                            for j in 0..fi {
+                                let k = (2 * o + fi / 2 - j).rem_euclid(ne) as usize;
+                                // index n of an odd-length signal is its repeated last sample
+                                taps.push(Some(k.min(n - 1)));
+                            }
+                        }
+                        (out_len, taps)
+                    }
+                    _ => {
+                        let out_len = (n + flen - 1) / 2;
+                        let mut taps = Vec::with_capacity(out_len * flen);
+                        for o in 0..out_len as isize {
+                            for j in 0..fi {
+                                taps.push(extended_index(2 * o + 1 - j, ni, mode));
+                            }
+                        }
+                        (out_len, taps)
+                    }
+                };
+                AxisPlan {
+                    out_len,
+                    flen,
+                    taps,
+                }
+            }
+
+            /// The taps of output `o`, an empty slice past the end.
+            fn taps_of(&self, o: usize) -> &[Option<usize>] {
+                let start = o.saturating_mul(self.flen);
+                self.taps
+                    .get(start..start.saturating_add(self.flen))
+                    .unwrap_or(&[])
+            }
+        }
+
+        /// The input index that sample `i` of the mode-extended signal of length `n ≥ 1` copies, `None`
+        /// if it is zero. Symmetric and reflect extensions are periodic index maps, so any `i`, however
+        /// far outside the signal, is handled (a signal shorter than the filter is mirrored repeatedly,
+        /// as pywt does).
+        fn extended_index(i: isize, n: isize, mode: Mode) -> Option<usize> {
+            if (0..n).contains(&i) {
+                return Some(i as usize);
+            }
+            let k = match mode {
+                Mode::Zero => return None,
+                Mode::Constant | Mode::Periodization => i.clamp(0, n - 1),
+                Mode::Symmetric => {
+                    let p = 2 * n;
+                    let m = i.rem_euclid(p);
+                    if m < n {
+                        m
+                    } else {
+                        p - 1 - m
+                    }
+                }
+                Mode::Reflect => {
+                    if n == 1 {
+                        0
+                    } else {
+                        let p = 2 * n - 2;
+                        let m = i.rem_euclid(p);
+                        if m < n {
+                            m
+                        } else {
+                            p - m
+                        }
+                    }
+                }
+            };
+            Some(k as usize)
+        }
+
+        /// One analysis step along axis 0 (the rows index): returns the low- and high-pass outputs.
+        fn analyse_axis0(
+            image: ArrayView2<f64>,
+            plan: &AxisPlan,
+            lo: &[f64],
+            hi: &[f64],
+        ) -> (Array2<f64>, Array2<f64>) {
+            let cols = image.ncols();
+            let mut low = Array2::<f64>::zeros((plan.out_len, cols));
+            let mut high = Array2::<f64>::zeros((plan.out_len, cols));
+            for (o, (mut lrow, mut hrow)) in
+                low.rows_mut().into_iter().zip(high.rows_mut()).enumerate()
+            {
+                for ((&fl, &fh), tap) in lo.iter().zip(hi).zip(plan.taps_of(o)) {
+                    let Some(src) = *tap else { continue };
+                    if src >= image.nrows() {
+                        continue;
+                    }
+                    Zip::from(&mut lrow)
+                        .and(&mut hrow)
+                        .and(image.row(src))
+                        .for_each(|l, h, &x| {
+                            *l += fl * x;
+                            *h += fh * x;
+                        });
+                }
+            }
+            (low, high)
+        }
+
+        /// One analysis step along axis 1 (the columns index): returns the low- and high-pass outputs.
+        ///
+        /// Each row is copied behind one zero, and a tap where the extended signal is zero reads that
+        /// zero: a sum that starts at +0.0 is never −0.0, so adding ±0 leaves it as it is, and the
+        /// result is the same as skipping the tap, without a branch per tap.
+        fn analyse_axis1(
+            input: &Array2<f64>,
+            plan: &AxisPlan,
+            lo: &[f64],
+            hi: &[f64],
+        ) -> (Array2<f64>, Array2<f64>) {
+            let (rows, cols) = input.dim();
+            let out_len = plan.out_len;
+            let mut low = vec![0.0; rows * out_len];
+            let mut high = vec![0.0; rows * out_len];
+            // Index into `row_buf` of each tap: the input index + 1, or 0 (the zero) where there is none.
+            let taps: Vec<usize> = plan
+                .taps
+                .iter()
+                .map(|t| t.filter(|&src| src < cols).map_or(0, |src| src + 1))
+                .collect();
+            let flen = plan.flen;
+            let mut row_buf = vec![0.0; cols + 1];
+            let outputs = low
+                .chunks_exact_mut(out_len.max(1))
+                .zip(high.chunks_exact_mut(out_len.max(1)));
+            for (row, out) in input.rows().into_iter().zip(outputs) {
+                for (b, &x) in row_buf[1..].iter_mut().zip(row.iter()) {
+                    *b = x;
+                }
+                // The filter lengths of the four wavelets, unrolled; any other length, as a loop.
+                let (row, filters) = (&row_buf[..], (lo, hi));
+                match flen {
+                    2 => filter_row::<2>(row, &taps, flen, filters, out),
+                    4 => filter_row::<4>(row, &taps, flen, filters, out),
+                    6 => filter_row::<6>(row, &taps, flen, filters, out),
+                    8 => filter_row::<8>(row, &taps, flen, filters, out),
+                    _ => filter_row::<0>(row, &taps, flen, filters, out),
+                }
+            }
+            let shape = (rows, out_len);
+            (
+                Array2::from_shape_vec(shape, low).unwrap_or_else(|_| Array2::zeros(shape)),
+                Array2::from_shape_vec(shape, high).unwrap_or_else(|_| Array2::zeros(shape)),
+            )
+        }
+
+        /// One row of [`analyse_axis1`] with a filter of length `flen`, into `(low, high)`: output `o`
+        /// is the sum, in tap order from +0.0, of filter tap j times `row[taps[o·flen + j]]`. `F` is
+        /// `flen` when it is known at compile time (the loop over the taps is then unrolled), or 0.
+        fn filter_row<const F: usize>(
+            row: &[f64],
+            taps: &[usize],
+            flen: usize,
+            (lo, hi): (&[f64], &[f64]),
+            (low, high): (&mut [f64], &mut [f64]),
+        ) {
+            let n = if F > 0 { F } else { flen };
+            let (lo, hi) = (&lo[..n], &hi[..n]);
+            for ((l, h), t) in low.iter_mut().zip(high).zip(taps.chunks_exact(n)) {
+                let (mut sl, mut sh) = (0.0, 0.0);
+                for j in 0..n {
+                    let x = row[t[j]];
+                    sl += lo[j] * x;
+                    sh += hi[j] * x;
+                }
+                (*l, *h) = (sl, sh);
+            }
+        }
+
+        /// Single-level 2-D discrete wavelet transform of the stage-2 feature extraction, equal to
+        /// `pywt.dwt2(image, wavelet, mode=mode)`: returns `(cA, Subbands { cH, cV, cD })`.
+        ///
+        /// Each axis of length `N` gives `⌊(N + F − 1)/2⌋` coefficients (`⌈N/2⌉` in periodization
+        /// mode). Never panics: an axis of length 0 gives 0 coefficients (pywt raises), and a length-1
+        /// axis in reflect mode is treated as a repeated sample (pywt raises). Non-finite inputs
+        /// propagate into the coefficients.
+        pub fn dwt2(
+            image: ArrayView2<f64>,
+            wavelet: Wavelet,
+            mode: Mode,
+        ) -> (Array2<f64>, Subbands) {
+            let lo = wavelet.dec_lo();
+            let hi = wavelet.dec_hi();
+            let (rows, cols) = image.dim();
+            let row_plan = AxisPlan::new(rows, lo.len(), mode);
+            let col_plan = AxisPlan::new(cols, lo.len(), mode);
+            let (low0, high0) = analyse_axis0(image, &row_plan, lo, hi);
+            let (aa, ad) = analyse_axis1(&low0, &col_plan, lo, hi);
+            let (da, dd) = analyse_axis1(&high0, &col_plan, lo, hi);
+            (
+                aa,
+                Subbands {
+                    horizontal: da,
+                    vertical: ad,
+                    diagonal: dd,
+                },
+            )
+        }
+
+        /// Multi-level 2-D discrete wavelet decomposition of the stage-2 feature extraction (the paper
+        /// uses `level = 2`), equal to `pywt.wavedec2(image, wavelet, mode=mode, level=level)`.
+        ///
+        /// # Errors
+        /// * [`Error::InvalidArgument`] (`name: "level"`) if `level == 0`;
+        /// * [`Error::TooSmall`] if the image has fewer than `2^level` rows or columns (`min` saturates
+        ///   at `usize::MAX` for absurd levels).
+        pub fn wavedec2(
+            image: ArrayView2<f64>,
+            wavelet: Wavelet,
+            level: usize,
+            mode: Mode,
+        ) -> Result<Decomposition> {
+            if level == 0 {
+                return Err(Error::InvalidArgument {
+                    name: "level",
+                    expected: "at least 1".to_string(),
+                    got: level.to_string(),
+                });
+            }
+            let min = u32::try_from(level)
+                .ok()
+                .and_then(|l| 2usize.checked_pow(l))
+                .unwrap_or(usize::MAX);
+            let (rows, cols) = image.dim();
+            if rows < min || cols < min {
+                return Err(Error::TooSmall {
+                    level,
+                    min,
+                    rows,
+                    cols,
+                });
+            }
+            let mut details = Vec::with_capacity(level);
+            let (mut approximation, finest) = dwt2(image, wavelet, mode);
+            details.push(finest);
+            for _ in 1..level {
+                let (a, d) = dwt2(approximation.view(), wavelet, mode);
+                approximation = a;
+                details.push(d);
+            }
+            details.reverse();
+            Ok(Decomposition {
+                approximation,
+                details,
+            })
+        }
+
+        /// Energy centroid `τ_f = Σ_j j·f[j]² / Σ_j f[j]²` of a filter.
+        fn energy_centroid(f: &[f64]) -> f64 {
+            let (mut moment, mut energy) = (0.0, 0.0);
+            for (j, &v) in f.iter().enumerate() {
+                moment += j as f64 * v * v;
+                energy += v * v;
+            }
+            if energy > 0.0 {
+                moment / energy
+            } else {
+                0.0
+            }
+        }
+
+        /// Largest `|c|`; NaN if any coefficient is NaN (like NumPy's `abs(c).max()`), 0 if empty.
+        fn max_abs(c: &Array2<f64>) -> f64 {
+            let c = c.as_standard_layout();
+            let (mut max, mut nan) = (0.0_f64, false);
+            for &v in c.as_slice().unwrap_or(&[]) {
+                let a = v.abs();
+                nan |= a.is_nan();
+                // (not f64::max: its NaN rule costs a branch, and NaN is handled apart)
+                max = if a > max { a } else { max };
+            }
+            if nan {
+                f64::NAN
+            } else {
+                max
+            }
+        }
+
+        /// Image coordinate (along one axis) of each of `len` level-`level` coefficient indices whose
+        /// level filter along that axis has energy centroid `tau_f`; `offset` is the patch origin.
+        fn axis_positions(
+            len: usize,
+            level: usize,
+            s: f64,
+            tau_f: f64,
+            tau_lo: f64,
+            offset: f64,
+        ) -> Vec<f64> {
+            (0..len)
+                .map(|o| {
+                    let mut q = 2.0 * o as f64 + s - tau_f;
+                    for _ in 1..level {
+                        q = 2.0 * q + s - tau_lo;
+                    }
+                    q + offset
+                })
+                .collect()
+        }
+
+        /// The feature point sets of stage 2 (section 2.3, Fig. 6 of the paper): for every level and
+        /// every detail subband of `decomposition` (computed with `wavelet` and `mode` from a patch whose
+        /// top-left pixel is `origin = (row0, col0)` of the full image), the coefficients with
+        /// `|c| > rel_threshold · max|c|`, as `[x, y]` full-image coordinates.
+        ///
+        /// Order: level 1 (finest) first up to the deepest level; within a level Horizontal, Vertical,
+        /// Diagonal. Within a set, the coefficients' row-major order. A subband whose `max|c|` is 0 or
+        /// not finite (including any NaN) gives an empty set.
+        ///
+        /// Coordinates: with `s = F/2` in periodization mode and `s = 1` otherwise (`F` the filter
+        /// length), and `τ_f` the energy centroid of filter `f`, index `o` of a level-`l` subband along an
+        /// axis filtered at level `l` by `f` (dec_hi along the high-pass axes of the subband, dec_lo
+        /// along the others) sits at `q = 2o + s − τ_f` in level-`(l−1)` samples; each further step to a
+        /// finer level maps `q ← 2q + s − τ_lo`. Then `y = q_rows + row0`, `x = q_cols + col0`.
+        pub fn subband_points(
+            decomposition: &Decomposition,
+            wavelet: Wavelet,
+            mode: Mode,
+            rel_threshold: f64,
+            origin: (usize, usize),
+        ) -> Vec<PointSet> {
+            let lo = wavelet.dec_lo();
+            let hi = wavelet.dec_hi();
+            // Output `o` of a step reads x̃[2o + s − j] through tap j (s = 1, or F/2 in periodization).
+            // The filter's energy centroid τ is where its response to an edge (or any localised
+            // feature) is centred, so a coefficient is placed at input position 2o + s − τ; with this
+            // choice the point clouds of every subband of a centred shape centre on that shape instead
+            // of being shifted by the filter's (asymmetric, for Daubechies) delay. A coarser level's
+            // position is carried to the finer grid through the low-pass step that produced it.
+            // This centring is only approximate: decimation makes which coefficients pass the threshold
+            // depend on the shape's sub-sampling phase, so a set's mean can be off by a few pixels.
+            let s = match mode {
+                Mode::Periodization => (lo.len() / 2) as f64,
+                _ => 1.0,
+            };
+            let tau_lo = energy_centroid(lo);
+            let tau_hi = energy_centroid(hi);
+            let (row0, col0) = (origin.0 as f64, origin.1 as f64);
+            let levels = decomposition.details.len();
+            let mut sets = Vec::with_capacity(3 * levels);
+            for (idx, bands) in decomposition.details.iter().enumerate().rev() {
+                let level = levels - idx;
+                let per_band = [
+                    (Subband::Horizontal, &bands.horizontal, tau_hi, tau_lo),
+                    (Subband::Vertical, &bands.vertical, tau_lo, tau_hi),
+                    (Subband::Diagonal, &bands.diagonal, tau_hi, tau_hi),
+                ];
+                for (subband, c, tau_rows, tau_cols) in per_band {
+                    let max = max_abs(c);
+                    let points = if max.is_finite() && max > 0.0 {
+                        let ys = axis_positions(c.nrows(), level, s, tau_rows, tau_lo, row0);
+                        let xs = axis_positions(c.ncols(), level, s, tau_cols, tau_lo, col0);
+                        let cut = rel_threshold * max;
+                        let c = c.as_standard_layout();
+                        let values = c.as_slice().unwrap_or(&[]);
+                        let mut points = Vec::new();
+                        for (row, &y) in values.chunks_exact(xs.len().max(1)).zip(&ys) {
+                            for (&v, &x) in row.iter().zip(&xs) {
+                                if v.abs() > cut {
+                                    points.push([x, y]);
+                                }
+                            }
+                        }
+                        points
+                    } else {
+                        Vec::new()
+                    };
+                    sets.push(PointSet {
+                        level,
+                        subband,
+                        points,
+                    });
+                }
+            }
+            sets
+        }
+
+        /// The point sets of one object (stage 2 applied to stage 3's output): the DWT of its mask, or of
+        /// its levels masked to it, over its bounding box grown by `margin` (clipped to the frame).
+        ///
+        /// With `config.point_sets` `Subband` there is one set per (level, subband), 3·level in all, as in
+        /// the paper; with `Level` the three subbands of a level form one set (level sets in all), which
+        /// turns with the object (a single subband selects edges by their orientation in the image, so
+        /// its ellipse does not). A patch smaller than 2^level pixels in either direction gives empty sets.
+        pub fn object_point_sets(
+            levels: &Array2<u8>,
+            labels: &Array2<u32>,
+            object: &crate::segmentation::Object,
+            config: &crate::config::Config,
+        ) -> Vec<Vec<[f64; 2]>> {
+            let joint = config.point_sets == crate::config::PointSets::Level;
+            let (h, w) = levels.dim();
+            let [r0, c0, r1, c1] = object.bbox;
+            let (r0, c0) = (
+                r0.saturating_sub(config.margin),
+                c0.saturating_sub(config.margin),
+            );
+            let (r1, c1) = (
+                r1.saturating_add(config.margin).min(h),
+                c1.saturating_add(config.margin).min(w),
+            );
+            let patch = Array2::from_shape_fn((r1 - r0, c1 - c0), |(y, x)| {
+                let (y, x) = (y + r0, x + c0);
+                if labels[[y, x]] != object.label {
+                    0.0
+                } else if config.feature_input == crate::config::FeatureInput::Mask {
+                    1.0
+                } else {
+                    f64::from(levels[[y, x]])
+                }
+            });
+            let n_sets = if joint {
+                config.level
+            } else {
+                3 * config.level
+            };
+            let Ok(decomposition) =
+                wavedec2(patch.view(), config.wavelet, config.level, config.mode)
+            else {
+                return vec![Vec::new(); n_sets];
+            };
+            let sets = subband_points(
+                &decomposition,
+                config.wavelet,
+                config.mode,
+                config.rel_threshold,
+                (r0, c0),
+            );
+            if !joint {
+                return sets.into_iter().map(|s| s.points).collect();
+            }
+            let mut out = vec![Vec::new(); n_sets];
+            for set in sets {
+                out[set.level - 1].extend(set.points);
+            }
+            out
+        }
+    }
+
+    mod against_the_oracle {
+        use super::*;
+        use crate::allocations::count;
+        use crate::config::{Config, FeatureInput, PointSets};
+        use crate::segmentation::Object;
+        use proptest::prelude::*;
+
+        /// An object labelled `label` with bounding box `bbox` (the only fields stage 2 reads).
+        fn object(label: u32, bbox: [usize; 4]) -> Object {
+            Object {
+                label,
+                band: 1,
+                area: 0,
+                centroid: [0.0; 2],
+                mean_level: 0.0,
+                bbox,
+                complete: true,
+            }
+        }
+
+        /// The objects of `labels` 1..=`n`, with their tight bounding boxes.
+        fn objects_of(labels: &Array2<u32>, n: u32) -> Vec<Object> {
+            (1..=n)
+                .map(|label| {
+                    let mut bbox = [usize::MAX, usize::MAX, 0, 0];
+                    for ((y, x), &l) in labels.indexed_iter() {
+                        if l == label {
+                            let [r0, c0, r1, c1] = bbox;
+                            bbox = [r0.min(y), c0.min(x), r1.max(y + 1), c1.max(x + 1)];
+                        }
+                    }
+                    object(label, bbox)
+                })
+                .collect()
+        }
+
+        /// Levels that vary from pixel to pixel, for `FeatureInput::Levels`.
+        fn levels_of(dim: (usize, usize)) -> Array2<u8> {
+            Array2::from_shape_fn(dim, |(y, x)| ((y * 37 + x * 11) % 251) as u8)
+        }
+
+        /// A 41 × 38 frame of objects with odd and even sides: a disk of radius 8 (label 1, 17 ×
+        /// 17), a rectangle with a hole (2, 12 × 16), a strip (3, 3 × 10), a single pixel (4)
+        /// and a triangle (5, 19 × 13); and an object whose box is empty.
+        fn scene() -> (Array2<u8>, Array2<u32>, Vec<Object>) {
+            let labels = Array2::from_shape_fn((41, 38), |(y, x)| {
+                let (dy, dx) = (y as f64 - 12.0, x as f64 - 13.0);
+                if dy * dy + dx * dx <= 64.0 {
+                    1
+                } else if (25..37).contains(&y) && (3..19).contains(&x) {
+                    if (29..32).contains(&y) && (8..12).contains(&x) {
+                        0
+                    } else {
+                        2
+                    }
+                } else if (2..5).contains(&y) && (26..36).contains(&x) {
+                    3
+                } else if (y, x) == (38, 2) {
+                    4
+                } else if (20..39).contains(&y) && (24..37).contains(&x) && x - 24 <= y - 20 {
+                    5
+                } else {
+                    0
+                }
+            });
+            let mut objects = objects_of(&labels, 5);
+            objects.push(object(1, [10, 10, 10, 10]));
+            (levels_of(labels.dim()), labels, objects)
+        }
+
+        /// A previous caller's sets: more of them than any configuration here has, with points.
+        fn stale_sets() -> Vec<Vec<[f64; 2]>> {
+            vec![vec![[1.5, -2.0]; 40]; 11]
+        }
+
+        /// The bits of every coordinate of `sets`, to compare bit for bit.
+        fn bits(sets: &[Vec<[f64; 2]>]) -> Vec<Vec<[u64; 2]>> {
+            sets.iter()
+                .map(|s| s.iter().map(|p| p.map(f64::to_bits)).collect())
+                .collect()
+        }
+
+        /// An array's shape and the bits of its values, any NaN as `None` (which NaN an
+        /// operation on NaNs returns is the hardware's choice, not the code's).
+        type ArrayBits = ((usize, usize), Vec<Option<u64>>);
+
+        fn array_bits<'a>(arrays: impl IntoIterator<Item = &'a Array2<f64>>) -> Vec<ArrayBits> {
+            let value = |v: &f64| (!v.is_nan()).then(|| v.to_bits());
+            arrays
+                .into_iter()
+                .map(|a| (a.dim(), a.iter().map(value).collect()))
+                .collect()
+        }
+
+        fn bands(s: &Subbands) -> [&Array2<f64>; 3] {
+            [&s.horizontal, &s.vertical, &s.diagonal]
+        }
+
+        fn decomposition_bits(d: &Decomposition) -> Vec<ArrayBits> {
+            array_bits(std::iter::once(&d.approximation).chain(d.details.iter().flat_map(bands)))
+        }
+
+        fn point_set_bits(sets: &[PointSet]) -> Vec<(usize, Subband, Vec<[u64; 2]>)> {
+            sets.iter()
+                .map(|s| {
+                    let points = s.points.iter().map(|p| p.map(f64::to_bits)).collect();
+                    (s.level, s.subband, points)
+                })
+                .collect()
+        }
+
+        #[test]
+        fn object_point_sets_into_matches_the_oracle_for_every_setting() {
+            let (levels, labels, objects) = scene();
+            // One scratch and one `out` for every call: each call sees what the one before left.
+            let (mut scratch, mut out) = (Scratch::default(), stale_sets());
+            let mut calls = 0;
+            for wavelet in WAVELETS {
+                for mode in MODES {
+                    for point_sets in [PointSets::Level, PointSets::Subband] {
+                        for feature_input in [FeatureInput::Mask, FeatureInput::Levels] {
+                            for level in 1..=3 {
+                                for (margin, rel_threshold) in [(0, 0.1), (5, 0.0), (3, 0.45)] {
+                                    let config = Config {
+                                        wavelet,
+                                        mode,
+                                        point_sets,
+                                        feature_input,
+                                        level,
+                                        margin,
+                                        rel_threshold,
+                                        ..Config::default()
+                                    };
+                                    for o in &objects {
+                                        let want =
+                                            oracle::object_point_sets(&levels, &labels, o, &config);
+                                        object_point_sets_into(
+                                            &levels,
+                                            &labels,
+                                            o,
+                                            &config,
+                                            &mut scratch,
+                                            &mut out,
+                                        );
+                                        assert_eq!(bits(&out), bits(&want), "{config:?} {o:?}");
+                                        let fresh = object_point_sets(&levels, &labels, o, &config);
+                                        assert_eq!(bits(&fresh), bits(&want));
+                                        calls += 1;
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            assert_eq!(calls, 4 * 5 * 2 * 2 * 3 * 3 * objects.len());
+        }
+
+        /// After one call has grown the buffers, the same object again, a smaller one, one too
+        /// small for the transform and one with an empty box allocate nothing.
+        #[test]
+        fn object_point_sets_into_allocates_nothing_once_warm() {
+            // Disks of radius 14 (label 1) and 6 (label 2), a 3 × 3 square (3).
+            let labels = Array2::from_shape_fn((64, 64), |(y, x)| {
+                let d2 = |cy: f64, cx: f64| (y as f64 - cy).powi(2) + (x as f64 - cx).powi(2);
+                if d2(20.0, 20.0) <= 196.0 {
+                    1
+                } else if d2(48.0, 46.0) <= 36.0 {
+                    2
+                } else if (2..5).contains(&y) && (58..61).contains(&x) {
+                    3
+                } else {
+                    0
+                }
+            });
+            let levels = levels_of(labels.dim());
+            let mut objects = objects_of(&labels, 3);
+            objects.push(object(2, [50, 50, 50, 50]));
+            let subband = Config {
+                point_sets: PointSets::Subband,
+                ..Config::default()
+            };
+            let tiny = Config {
+                margin: 0,
+                ..Config::default()
+            };
+            for config in [Config::default(), subband, tiny] {
+                let (mut scratch, mut out) = (Scratch::default(), Vec::new());
+                let big = &objects[0];
+                object_point_sets_into(&levels, &labels, big, &config, &mut scratch, &mut out);
+                assert!(out.iter().all(|s| !s.is_empty()), "{config:?}");
+                for o in [big, &objects[1], &objects[2], &objects[3], big] {
+                    let ((), n) = count(|| {
+                        object_point_sets_into(&levels, &labels, o, &config, &mut scratch, &mut out)
+                    });
+                    assert_eq!(n, 0, "{config:?} {o:?}");
+                    let want = oracle::object_point_sets(&levels, &labels, o, &config);
+                    assert_eq!(bits(&out), bits(&want));
+                }
+            }
+        }
+
+        fn config() -> impl Strategy<Value = Config> {
+            (
+                prop::sample::select(WAVELETS.to_vec()),
+                prop::sample::select(MODES.to_vec()),
+                prop::sample::select(vec![PointSets::Level, PointSets::Subband]),
+                prop::sample::select(vec![FeatureInput::Mask, FeatureInput::Levels]),
+                1usize..=3,
+                0usize..6,
+                prop_oneof![Just(0.0), 0.0..1.0f64],
+            )
+                .prop_map(
+                    |(wavelet, mode, point_sets, feature_input, level, margin, rel_threshold)| {
+                        Config {
+                            wavelet,
+                            mode,
+                            point_sets,
+                            feature_input,
+                            level,
+                            margin,
+                            rel_threshold,
+                            ..Config::default()
+                        }
+                    },
+                )
+        }
+
+        /// A frame's levels and labels, and the calls to make on it.
+        type Case = (Array2<u8>, Array2<u32>, Vec<(Object, Config)>);
+
+        /// A frame up to 32 × 32 of random levels and labels (below 1, 2 or 3), and up to 6
+        /// calls: an object (any label, any box in the frame, empty ones too) and a
+        /// configuration.
+        fn frame_and_calls() -> impl Strategy<Value = Case> {
+            (1usize..=32, 1usize..=32, 1u32..4).prop_flat_map(|(h, w, labels)| {
+                let call = (0..labels, 0..=h, 0..=h, 0..=w, 0..=w, config()).prop_map(
+                    |(label, ya, yb, xa, xb, config)| {
+                        let bbox = [ya.min(yb), xa.min(xb), ya.max(yb), xa.max(xb)];
+                        (object(label, bbox), config)
+                    },
+                );
+                (
+                    prop::collection::vec(any::<u8>(), h * w),
+                    prop::collection::vec(0..labels, h * w),
+                    prop::collection::vec(call, 1..=6),
+                )
+                    .prop_map(move |(levels, labels, calls)| {
+                        (
+                            Array2::from_shape_vec((h, w), levels).unwrap(),
+                            Array2::from_shape_vec((h, w), labels).unwrap(),
+                            calls,
+                        )
+                    })
+            })
+        }
+
+        /// An image up to 20 × 20, mostly of moderate values but with any `f64` (NaN, ±∞, huge,
+        /// subnormal) among them.
+        fn image() -> impl Strategy<Value = Array2<f64>> {
+            (0usize..=20, 0usize..=20).prop_flat_map(|(r, c)| {
+                let value = prop_oneof![8 => -1e3..1e3f64, 1 => any::<f64>()];
+                prop::collection::vec(value, r * c)
+                    .prop_map(move |v| Array2::from_shape_vec((r, c), v).unwrap())
+            })
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(256))]
+
+            #[test]
+            fn object_point_sets_into_matches_the_oracle(
+                (levels, labels, calls) in frame_and_calls(),
+            ) {
+                let (mut scratch, mut out) = (Scratch::default(), stale_sets());
+                for (o, config) in &calls {
+                    let want = oracle::object_point_sets(&levels, &labels, o, config);
+                    object_point_sets_into(&levels, &labels, o, config, &mut scratch, &mut out);
+                    prop_assert_eq!(bits(&out), bits(&want), "{:?} {:?}", config, o);
+                    // the same call again finds every buffer big enough
+                    let ((), n) = count(|| {
+                        object_point_sets_into(&levels, &labels, o, config, &mut scratch, &mut out)
+                    });
+                    prop_assert_eq!(n, 0);
+                    prop_assert_eq!(bits(&out), bits(&want));
+                }
+            }
+
+            #[test]
+            fn transforms_and_points_match_the_oracle(
+                img in image(),
+                transposed in any::<bool>(),
+                level in 0usize..=4,
+                w in prop::sample::select(WAVELETS.to_vec()),
+                mode in prop::sample::select(MODES.to_vec()),
+                thr in prop_oneof![Just(0.0), 0.0..1.0f64],
+                origin in (0usize..100, 0usize..100),
+            ) {
+                let view = if transposed { img.t() } else { img.view() };
+                let (a, d) = dwt2(view, w, mode);
+                let (want_a, want_d) = oracle::dwt2(view, w, mode);
+                prop_assert_eq!(
+                    array_bits(std::iter::once(&a).chain(bands(&d))),
+                    array_bits(std::iter::once(&want_a).chain(bands(&want_d)))
+                );
+                match (wavedec2(view, w, level, mode), oracle::wavedec2(view, w, level, mode)) {
+                    (Ok(got), Ok(want)) => {
+                        prop_assert_eq!(decomposition_bits(&got), decomposition_bits(&want));
+                        prop_assert_eq!(
+                            point_set_bits(&subband_points(&got, w, mode, thr, origin)),
+                            point_set_bits(&oracle::subband_points(&want, w, mode, thr, origin))
+                        );
+                    }
+                    (Err(got), Err(want)) => prop_assert_eq!(got, want),
+                    (got, want) => prop_assert!(false, "{:?} vs {:?}", got, want),
                 }
             }
         }
