@@ -172,11 +172,11 @@ fn stages(c: &mut Criterion) {
         let diagonal = (size.0 as f64).hypot(size.1 as f64);
         group.bench_function(id("estimates_rejection"), |b| {
             b.iter(|| {
-                let mut rot = rotations(black_box(&pairs), config.max_axis_ratio);
+                let mut rot: Vec<f64> =
+                    rotations(black_box(&pairs), config.max_axis_ratio).collect();
                 rot.extend(centre_rotations(&pairs, config.min_baseline * diagonal));
                 let keep = reject(&rot, config.rejection, &sweep, config.rejection_bins);
-                let t = translations(&pairs, 0.0, c0);
-                let tx: Vec<f64> = t.iter().map(|v| v[0]).collect();
+                let tx: Vec<f64> = translations(&pairs, 0.0, c0).map(|v| v[0]).collect();
                 (
                     keep,
                     reject(&tx, config.rejection, &sweep, config.rejection_bins),

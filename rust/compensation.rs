@@ -166,6 +166,28 @@ pub fn warp_affine<T: Pixel>(
     warp_affine_with_threshold(image, matrix, border, interpolation, PARALLEL_THRESHOLD)
 }
 
+/// [`warp_affine`] into `out`: the `H · W · C` values of the output in row-major, pixel-major
+/// order (a buffer kept from frame to frame, so that nothing is allocated).
+///
+/// # Panics
+/// If `out` does not hold exactly `H · W · C` values.
+pub fn warp_affine_into<T: Pixel>(
+    image: ArrayView3<T>,
+    matrix: &[[f64; 3]; 2],
+    border: Border,
+    interpolation: Interpolation,
+    out: &mut [T],
+) {
+    warp_into_with_threshold(
+        image,
+        matrix,
+        border,
+        interpolation,
+        PARALLEL_THRESHOLD,
+        out,
+    );
+}
+
 /// [`warp_affine`] with the parallelisation threshold as a parameter (for testing both paths).
 fn warp_affine_with_threshold<T: Pixel>(
     image: ArrayView3<T>,
@@ -175,16 +197,38 @@ fn warp_affine_with_threshold<T: Pixel>(
     parallel_threshold: usize,
 ) -> Array3<T> {
     let (h, w, c) = image.dim();
-    let zero = T::from_f64(0.0);
+    let mut out = Array3::from_elem((h, w, c), T::from_f64(0.0));
+    let data = out.as_slice_mut().expect("a new array is row-major");
+    warp_into_with_threshold(
+        image,
+        matrix,
+        border,
+        interpolation,
+        parallel_threshold,
+        data,
+    );
+    out
+}
+
+/// [`warp_affine_into`] with the parallelisation threshold as a parameter.
+fn warp_into_with_threshold<T: Pixel>(
+    image: ArrayView3<T>,
+    matrix: &[[f64; 3]; 2],
+    border: Border,
+    interpolation: Interpolation,
+    parallel_threshold: usize,
+    data: &mut [T],
+) {
+    let (h, w, c) = image.dim();
+    assert_eq!(data.len(), h * w * c, "the output holds H · W · C values");
     if h == 0 || w == 0 || c == 0 {
-        return Array3::from_elem((h, w, c), zero);
+        return;
     }
     // The sampler reads a row-major, pixel-major buffer; any other layout is copied once (an exact
     // copy, so the output does not depend on the strides).
     let standard = image.as_standard_layout();
     let sampler = Sampler::new(standard.view(), matrix, border, interpolation);
     let row_len = w * c;
-    let mut data = vec![zero; h * row_len];
     if h.saturating_mul(w) >= parallel_threshold {
         crate::parallel::run(|| {
             data.par_chunks_mut(row_len)
@@ -195,15 +239,6 @@ fn warp_affine_with_threshold<T: Pixel>(
         data.chunks_mut(row_len)
             .enumerate()
             .for_each(|(y, row)| sampler.fill_row(y, row));
-    }
-    match Array3::from_shape_vec((h, w, c), data) {
-        Ok(out) => out,
-        // Unreachable (the buffer has exactly H·W·C elements); fall back to per-pixel sampling.
-        Err(_) => Array3::from_shape_fn((h, w, c), |(y, x, ch)| {
-            let mut px = vec![zero; c];
-            sampler.sample(x, y, &mut px);
-            px.get(ch).copied().unwrap_or(zero)
-        }),
     }
 }
 
@@ -1386,6 +1421,46 @@ mod tests {
             warp_affine(view, &m, Border::Replicate, Interpolation::Bilinear),
             warp_affine(owned.view(), &m, Border::Replicate, Interpolation::Bilinear)
         );
+    }
+
+    #[test]
+    fn a_warp_into_a_used_buffer_writes_every_value_and_allocates_nothing() {
+        let theta = 0.2_f64;
+        let m = [
+            [theta.cos(), -theta.sin(), 3.3],
+            [theta.sin(), theta.cos(), -2.6],
+        ];
+        // Below and above the parallel threshold; one, three and four channels.
+        for (h, w, c) in [(37, 41, 1), (29, 23, 3), (17, 19, 4), (260, 256, 1)] {
+            let a = pattern::<u8>(h, w, c, 256.0);
+            for border in all_borders() {
+                for interpolation in [Interpolation::Bilinear, Interpolation::Nearest] {
+                    let fresh = warp_affine(a.view(), &m, border, interpolation);
+                    let mut out = vec![0xa5_u8; h * w * c];
+                    let ((), n) = crate::allocations::count(|| {
+                        warp_affine_into(a.view(), &m, border, interpolation, &mut out)
+                    });
+                    assert_eq!(out, fresh.as_slice().unwrap(), "{h}×{w}×{c} {border:?}");
+                    if h * w < PARALLEL_THRESHOLD {
+                        assert_eq!(n, 0, "{h}×{w}×{c} {border:?} {interpolation:?}");
+                    }
+                }
+            }
+        }
+        let f = pattern::<f64>(31, 33, 2, 1.0);
+        let mut out = vec![f64::NAN; 31 * 33 * 2];
+        warp_affine_into(
+            f.view(),
+            &m,
+            Border::Reflect,
+            Interpolation::Bilinear,
+            &mut out,
+        );
+        let fresh = warp_affine(f.view(), &m, Border::Reflect, Interpolation::Bilinear);
+        assert!(out
+            .iter()
+            .zip(fresh.iter())
+            .all(|(a, b)| a.to_bits() == b.to_bits()));
     }
 
     #[test]

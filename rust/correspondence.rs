@@ -13,7 +13,37 @@ pub fn match_objects(
     config: &Config,
     diagonal: f64,
 ) -> Vec<(usize, usize)> {
-    let mut candidates = Vec::new();
+    let mut matches = Vec::new();
+    match_objects_into(
+        prev,
+        curr,
+        config,
+        diagonal,
+        &mut matches,
+        &mut Scratch::default(),
+    );
+    matches
+}
+
+/// Reusable buffers of [`match_objects_into`].
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    candidates: Vec<(f64, usize, usize)>,
+    used_prev: Vec<bool>,
+    used_curr: Vec<bool>,
+}
+
+/// [`match_objects`] into `matches`, reusing its buffer and `scratch`'s.
+pub fn match_objects_into(
+    prev: &[Object],
+    curr: &[Object],
+    config: &Config,
+    diagonal: f64,
+    matches: &mut Vec<(usize, usize)>,
+    scratch: &mut Scratch,
+) {
+    let candidates = &mut scratch.candidates;
+    candidates.clear();
     for (i, a) in prev.iter().enumerate() {
         for (j, b) in curr.iter().enumerate() {
             if !(a.complete && b.complete) || a.band != b.band {
@@ -29,10 +59,15 @@ pub fn match_objects(
             }
         }
     }
-    candidates.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
-    let (mut used_prev, mut used_curr) = (vec![false; prev.len()], vec![false; curr.len()]);
-    let mut matches = Vec::new();
-    for (_, i, j) in candidates {
+    // (i, j) breaks every tie, so an unstable sort (which never allocates) gives the one order.
+    candidates.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+    let (used_prev, used_curr) = (&mut scratch.used_prev, &mut scratch.used_curr);
+    used_prev.clear();
+    used_prev.resize(prev.len(), false);
+    used_curr.clear();
+    used_curr.resize(curr.len(), false);
+    matches.clear();
+    for &(_, i, j) in candidates.iter() {
         if !used_prev[i] && !used_curr[j] {
             used_prev[i] = true;
             used_curr[j] = true;
@@ -40,7 +75,6 @@ pub fn match_objects(
         }
     }
     matches.sort_unstable();
-    matches
 }
 
 #[cfg(test)]

@@ -23,12 +23,14 @@ fn roundness(e: &Ellipse) -> f64 {
 /// One rotation estimate per pair whose two fits are elongated enough to have an orientation
 /// (axis ratio at most `max_axis_ratio`): `wrap(angle_curr − angle_prev)`, degrees, positive =
 /// counter-clockwise on screen.
-pub fn rotations(pairs: &[(Ellipse, Ellipse)], max_axis_ratio: f64) -> Vec<f64> {
+pub fn rotations(
+    pairs: &[(Ellipse, Ellipse)],
+    max_axis_ratio: f64,
+) -> impl Iterator<Item = f64> + '_ {
     pairs
         .iter()
-        .filter(|(a, b)| roundness(a).max(roundness(b)) <= max_axis_ratio)
+        .filter(move |(a, b)| roundness(a).max(roundness(b)) <= max_axis_ratio)
         .map(|(a, b)| wrap_angle(b.angle_deg - a.angle_deg))
-        .collect()
 }
 
 /// Rotation estimates from the fits' centres, beyond the paper: a rigid motion turns the vector
@@ -36,35 +38,36 @@ pub fn rotations(pairs: &[(Ellipse, Ellipse)], max_axis_ratio: f64) -> Vec<f64> 
 /// `min_baseline` pixels apart give `wrap(direction_curr − direction_prev)` (directions counter-
 /// clockwise on screen). Over a long baseline a centre's sub-pixel error moves the direction far
 /// less than the same error moves an ellipse's axis. Pairs in order (i < j).
-pub fn centre_rotations(pairs: &[(Ellipse, Ellipse)], min_baseline: f64) -> Vec<f64> {
-    let mut out = Vec::new();
-    for (i, (a1, b1)) in pairs.iter().enumerate() {
-        for (a2, b2) in &pairs[i + 1..] {
+pub fn centre_rotations(
+    pairs: &[(Ellipse, Ellipse)],
+    min_baseline: f64,
+) -> impl Iterator<Item = f64> + '_ {
+    pairs.iter().enumerate().flat_map(move |(i, (a1, b1))| {
+        pairs[i + 1..].iter().filter_map(move |(a2, b2)| {
             let (ux, uy) = (a2.centre[0] - a1.centre[0], a2.centre[1] - a1.centre[1]);
             let (vx, vy) = (b2.centre[0] - b1.centre[0], b2.centre[1] - b1.centre[1]);
-            if ux.hypot(uy) > min_baseline {
-                // y is down, so the on-screen direction is atan2(−y, x).
-                out.push(wrap_angle((-vy.atan2(vx) + uy.atan2(ux)).to_degrees()));
-            }
-        }
-    }
-    out
+            // y is down, so the on-screen direction is atan2(−y, x).
+            (ux.hypot(uy) > min_baseline)
+                .then(|| wrap_angle((-vy.atan2(vx) + uy.atan2(ux)).to_degrees()))
+        })
+    })
 }
 
 /// Eq. (15): `T = R_θ (C_{i+1} − C0) − (C_i − C0)` with `R_θ = [[cos, −sin], [sin, cos]]`, the
 /// translation left once the rotation `theta_deg` about the image centre `c0` has been undone.
-pub fn translations(pairs: &[(Ellipse, Ellipse)], theta_deg: f64, c0: [f64; 2]) -> Vec<[f64; 2]> {
+pub fn translations(
+    pairs: &[(Ellipse, Ellipse)],
+    theta_deg: f64,
+    c0: [f64; 2],
+) -> impl Iterator<Item = [f64; 2]> + '_ {
     let (sin, cos) = theta_deg.to_radians().sin_cos();
-    pairs
-        .iter()
-        .map(|(a, b)| {
-            let (dx, dy) = (b.centre[0] - c0[0], b.centre[1] - c0[1]);
-            [
-                cos * dx - sin * dy - (a.centre[0] - c0[0]),
-                sin * dx + cos * dy - (a.centre[1] - c0[1]),
-            ]
-        })
-        .collect()
+    pairs.iter().map(move |(a, b)| {
+        let (dx, dy) = (b.centre[0] - c0[0], b.centre[1] - c0[1]);
+        [
+            cos * dx - sin * dy - (a.centre[0] - c0[0]),
+            sin * dx + cos * dy - (a.centre[1] - c0[1]),
+        ]
+    })
 }
 
 #[cfg(test)]
@@ -99,7 +102,8 @@ mod tests {
             rotations(
                 &[(e(0.0, 0.0, 170.0), e(0.0, 0.0, 5.0)), (round, round)],
                 0.95
-            ),
+            )
+            .collect::<Vec<_>>(),
             vec![15.0]
         );
     }
@@ -113,10 +117,10 @@ mod tests {
             (e(0.0, 0.0, 0.0), e(0.0, 0.0, 0.0)),
             (e(40.0, 0.0, 0.0), e(40.0 * c, -40.0 * s, 0.0)),
         ];
-        let r = centre_rotations(&pairs, 10.0);
+        let r: Vec<f64> = centre_rotations(&pairs, 10.0).collect();
         assert_eq!(r.len(), 1);
         assert!((r[0] - 30.0).abs() < 1e-9, "{r:?}");
-        assert!(centre_rotations(&pairs, 50.0).is_empty());
+        assert_eq!(centre_rotations(&pairs, 50.0).count(), 0);
     }
 
     #[test]
@@ -127,7 +131,8 @@ mod tests {
             &[(e(10.0, 0.0, 0.0), e(0.0, -10.0, 90.0))],
             90.0,
             [0.0, 0.0],
-        );
+        )
+        .collect::<Vec<_>>();
         assert!(t[0][0].abs() < 1e-12 && t[0][1].abs() < 1e-12, "{t:?}");
     }
 }

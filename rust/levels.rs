@@ -21,7 +21,7 @@ pub enum Depth<'a> {
 }
 
 /// A depth frame's levels and validity. Invalid pixels have level 0 and take part in nothing.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Levels {
     pub levels: Array2<u8>,
     pub valid: Array2<bool>,
@@ -48,23 +48,45 @@ impl Depth<'_> {
     /// # Errors
     /// `Error::ShapeMismatch` if `mask` has another shape.
     pub fn valid(&self, mask: Option<ArrayView2<bool>>) -> Result<Array2<bool>> {
-        let mut valid = match self {
-            Depth::U8(a) => a.mapv(|v| v != 0),
-            Depth::U16(a) => a.mapv(|v| v != 0),
-            Depth::F32(a) => a.mapv(f32::is_finite),
-            Depth::F64(a) => a.mapv(f64::is_finite),
-        };
+        let mut valid = Array2::default((0, 0));
+        self.valid_into(mask, &mut valid)?;
+        Ok(valid)
+    }
+
+    /// [`Depth::valid`] into `valid`, whose buffer is reused when it has the frame's shape.
+    ///
+    /// # Errors
+    /// As [`Depth::valid`].
+    pub fn valid_into(
+        &self,
+        mask: Option<ArrayView2<bool>>,
+        valid: &mut Array2<bool>,
+    ) -> Result<()> {
+        let dim = self.dim();
         if let Some(mask) = mask {
-            if mask.dim() != valid.dim() {
+            if mask.dim() != dim {
                 return Err(Error::ShapeMismatch {
                     what: "mask and depth",
-                    expected: valid.dim(),
+                    expected: dim,
                     got: mask.dim(),
                 });
             }
-            Zip::from(&mut valid).and(&mask).for_each(|v, &m| *v &= m);
         }
-        Ok(valid)
+        reshape(valid, dim, false);
+        match self {
+            Depth::U8(a) => Zip::from(&mut *valid).and(a).for_each(|o, &v| *o = v != 0),
+            Depth::U16(a) => Zip::from(&mut *valid).and(a).for_each(|o, &v| *o = v != 0),
+            Depth::F32(a) => Zip::from(&mut *valid)
+                .and(a)
+                .for_each(|o, &v| *o = v.is_finite()),
+            Depth::F64(a) => Zip::from(&mut *valid)
+                .and(a)
+                .for_each(|o, &v| *o = v.is_finite()),
+        }
+        if let Some(mask) = mask {
+            Zip::from(&mut *valid).and(&mask).for_each(|v, &m| *v &= m);
+        }
+        Ok(())
     }
 
     /// Calls `f(nearness, is_valid_index)` for every pixel in row-major order, with nearness =
@@ -106,25 +128,60 @@ impl Depth<'_> {
         kind: DepthKind,
         range: Option<(f64, f64)>,
     ) -> Array2<u8> {
+        let mut levels = Array2::default((0, 0));
+        self.to_levels_into(valid, kind, range, &mut levels);
+        levels
+    }
+
+    /// [`Depth::to_levels`] into `levels`, whose buffer is reused when it has the frame's shape.
+    pub fn to_levels_into(
+        &self,
+        valid: &Array2<bool>,
+        kind: DepthKind,
+        range: Option<(f64, f64)>,
+        levels: &mut Array2<u8>,
+    ) {
+        reshape(levels, valid.dim(), 0);
         if let (Depth::U8(a), false) = (self, self.uses_range(kind)) {
-            return Zip::from(a)
+            Zip::from(&mut *levels)
+                .and(a)
                 .and(valid)
-                .map_collect(|&v, &ok| if ok { v } else { 0 });
+                .for_each(|o, &v, &ok| *o = if ok { v } else { 0 });
+            return;
         }
-        let (h, w) = valid.dim();
         let Some((lo, hi)) = range.filter(|(lo, hi)| hi > lo) else {
-            return Array2::zeros((h, w));
+            levels.fill(0);
+            return;
         };
-        let mut out = Vec::with_capacity(h * w);
         let mut ok = valid.iter();
+        let mut out = levels.iter_mut();
         self.for_each_nearness(kind, |n| {
             let level = ((n - lo) / (hi - lo) * 255.0 + 0.5)
                 .floor()
                 .clamp(0.0, 255.0) as u8;
-            out.push(if ok.next() == Some(&true) { level } else { 0 });
+            if let Some(o) = out.next() {
+                *o = if ok.next() == Some(&true) { level } else { 0 };
+            }
         });
-        Array2::from_shape_vec((h, w), out).unwrap_or_else(|_| Array2::zeros((h, w)))
     }
+}
+
+/// Gives `a` the shape `dim`, reusing its buffer when it has that shape already (its values are
+/// then left as they were, for the caller to overwrite), else a new one filled with `fill`.
+pub fn reshape<T: Clone>(a: &mut Array2<T>, dim: (usize, usize), fill: T) {
+    if a.dim() != dim || !a.is_standard_layout() {
+        *a = Array2::from_elem(dim, fill);
+    }
+}
+
+/// Reusable buffers of stage 1: the median's padded frame and result, the ground's rows.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    padded: Vec<u8>,
+    invalid: Vec<u8>,
+    column: Vec<u8>,
+    median: Array2<u8>,
+    rows: Vec<(f64, f64)>,
 }
 
 /// Median of the valid pixels in each valid pixel's 3×3 window (the lower median for an even
@@ -136,15 +193,41 @@ impl Depth<'_> {
 /// zeros followed by the 9 − m valid values in order (0 is the least level, so ties do not
 /// matter), and the lower median of those is at index m + (8 − m) / 2 = (8 + m) / 2.
 pub fn median3x3(levels: &Array2<u8>, valid: &Array2<bool>) -> Array2<u8> {
+    let mut out = Array2::zeros((0, 0));
+    median3x3_into(levels, valid, &mut out, &mut Scratch::default());
+    out
+}
+
+/// [`median3x3`] into `out` (reused when it has the frame's shape), with `scratch`'s buffers.
+pub fn median3x3_into(
+    levels: &Array2<u8>,
+    valid: &Array2<bool>,
+    out: &mut Array2<u8>,
+    scratch: &mut Scratch,
+) {
     let (h, w) = levels.dim();
     let (wp, hp) = (w + 2, h + 2);
-    // The padded frame: levels (0 where invalid), and 1 where invalid.
-    let mut padded = vec![0u8; wp * hp];
-    let mut invalid = vec![1u8; wp * hp];
+    reshape(out, (h, w), 0);
+    // The padded frame: levels (0 where invalid), and 1 where invalid. Every place is written
+    // below (the border here, the inside row by row), so the reused buffers start dirty.
+    let (padded, invalid) = (&mut scratch.padded, &mut scratch.invalid);
+    padded.resize(wp * hp, 0);
+    invalid.resize(wp * hp, 1);
     let (levels, valid) = (levels.as_standard_layout(), valid.as_standard_layout());
-    let (Some(l), Some(v)) = (levels.as_slice(), valid.as_slice()) else {
-        return Array2::zeros((h, w));
+    let (Some(l), Some(v), Some(o)) = (levels.as_slice(), valid.as_slice(), out.as_slice_mut())
+    else {
+        out.fill(0);
+        return;
     };
+    for y in [0, hp - 1] {
+        padded[y * wp..(y + 1) * wp].fill(0);
+        invalid[y * wp..(y + 1) * wp].fill(1);
+    }
+    for y in 1..hp - 1 {
+        for x in [y * wp, y * wp + wp - 1] {
+            (padded[x], invalid[x]) = (0, 1);
+        }
+    }
     for y in 0..h {
         let i = (y + 1) * wp + 1;
         let (prow, irow) = (&mut padded[i..i + w], &mut invalid[i..i + w]);
@@ -156,9 +239,10 @@ pub fn median3x3(levels: &Array2<u8>, valid: &Array2<bool>) -> Array2<u8> {
             irow[x] = 1 - ok;
         }
     }
-    let mut out = vec![0u8; h * w];
-    let mut column = vec![0u8; wp]; // invalid places in each column of the row's windows
-    for (y, row) in out.chunks_exact_mut(w.max(1)).enumerate() {
+    let (padded, invalid) = (&scratch.padded, &scratch.invalid);
+    let column = &mut scratch.column; // invalid places in each column of the row's windows
+    column.resize(wp, 0);
+    for (y, row) in o.chunks_exact_mut(w.max(1)).enumerate() {
         let rows = [0, 1, 2].map(|k| &padded[(y + k) * wp..(y + k + 1) * wp]);
         let inv = [0, 1, 2].map(|k| &invalid[(y + k) * wp..(y + k + 1) * wp]);
         for (((c, &i0), &i1), &i2) in column.iter_mut().zip(inv[0]).zip(inv[1]).zip(inv[2]) {
@@ -187,7 +271,6 @@ pub fn median3x3(levels: &Array2<u8>, valid: &Array2<bool>) -> Array2<u8> {
             row[x] = if centre_invalid[x] != 0 { 0 } else { median };
         }
     }
-    Array2::from_shape_vec((h, w), out).unwrap_or_else(|_| Array2::zeros((h, w)))
 }
 
 /// Sorts nine values in place by a 25-exchange network, each exchange branch-free, written out
@@ -240,8 +323,18 @@ pub fn ground_line(
     valid: &Array2<bool>,
     tolerance: f64,
 ) -> Option<(f64, f64, usize)> {
+    ground_line_with(levels, valid, tolerance, &mut Vec::new())
+}
+
+/// [`ground_line`] with a reused buffer for the candidate rows.
+fn ground_line_with(
+    levels: &Array2<u8>,
+    valid: &Array2<bool>,
+    tolerance: f64,
+    rows: &mut Vec<(f64, f64)>,
+) -> Option<(f64, f64, usize)> {
     let (h, w) = levels.dim();
-    let mut rows: Vec<(f64, f64)> = Vec::new();
+    rows.clear();
     for y in h.div_ceil(2)..h {
         let mut counts = [0usize; L];
         for x in 0..w {
@@ -267,7 +360,7 @@ pub fn ground_line(
         }
         let n = rows.len() as f64;
         let (mut sy, mut sd, mut syy, mut syd) = (0.0, 0.0, 0.0, 0.0);
-        for &(y, d) in &rows {
+        for &(y, d) in rows.iter() {
             sy += y;
             sd += d;
             syy += y * y;
@@ -290,7 +383,17 @@ pub fn ground_line(
 /// Removes the ground found by [`ground_line`] from `valid`: the pixels at or below its first
 /// row whose level is within `tolerance` of the line.
 pub fn remove_ground(levels: &Array2<u8>, valid: &mut Array2<bool>, tolerance: f64) {
-    if let Some((a, b, top)) = ground_line(levels, valid, tolerance) {
+    remove_ground_with(levels, valid, tolerance, &mut Vec::new());
+}
+
+/// [`remove_ground`] with a reused buffer for [`ground_line`]'s rows.
+fn remove_ground_with(
+    levels: &Array2<u8>,
+    valid: &mut Array2<bool>,
+    tolerance: f64,
+    rows: &mut Vec<(f64, f64)>,
+) {
+    if let Some((a, b, top)) = ground_line_with(levels, valid, tolerance, rows) {
         let (h, w) = levels.dim();
         for y in top..h {
             let line = a * y as f64 + b;
@@ -314,20 +417,39 @@ pub fn prepare(
     config: &Config,
     range: Option<(f64, f64)>,
 ) -> Result<Levels> {
-    let mut valid = depth.valid(mask)?;
-    let mut levels = depth.to_levels(&valid, config.depth_kind, range);
+    let mut out = Levels::default();
+    depth.valid_into(mask, &mut out.valid)?;
+    levels_into(depth, config, range, &mut out, &mut Scratch::default());
+    Ok(out)
+}
+
+/// [`prepare`] after its first step: `out.valid` holds the frame's validity ([`Depth::valid`]),
+/// and the levels are made into `out.levels`, reusing its array and `scratch`'s buffers (once
+/// they have the frame's shape, nothing is allocated).
+pub fn levels_into(
+    depth: &Depth,
+    config: &Config,
+    range: Option<(f64, f64)>,
+    out: &mut Levels,
+    scratch: &mut Scratch,
+) {
+    let Levels { levels, valid } = out;
+    depth.to_levels_into(valid, config.depth_kind, range, levels);
     if config.denoise {
-        levels = median3x3(&levels, &valid);
+        let mut median = std::mem::take(&mut scratch.median);
+        median3x3_into(levels, valid, &mut median, scratch);
+        // The median becomes the levels; the old levels' buffer is the next median's.
+        std::mem::swap(levels, &mut median);
+        scratch.median = median;
     }
     if config.ground_removal {
-        remove_ground(&levels, &mut valid, config.ground_tolerance);
-        Zip::from(&mut levels).and(&valid).for_each(|l, &ok| {
+        remove_ground_with(levels, valid, config.ground_tolerance, &mut scratch.rows);
+        Zip::from(levels).and(&*valid).for_each(|l, &ok| {
             if !ok {
                 *l = 0;
             }
         });
     }
-    Ok(Levels { levels, valid })
 }
 
 #[cfg(test)]

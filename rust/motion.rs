@@ -5,16 +5,16 @@ use ndarray::ArrayView2;
 use rayon::prelude::*;
 
 use crate::config::Config;
-use crate::correspondence::match_objects;
+use crate::correspondence::{self, match_objects_into};
 use crate::ellipse::{fit_ellipse, Ellipse};
 use crate::error::{Error, Result};
 use crate::estimates::{centre_rotations, rotations, translations};
-use crate::features::object_point_sets;
-use crate::levels::{prepare, Depth, Levels};
+use crate::features::{self, object_point_sets_into};
+use crate::levels::{self, levels_into, Depth, Levels};
 use crate::refinement::Pyramid;
-use crate::rejection::{mean_of, reject};
-use crate::segmentation::{segment, Segmentation};
-use crate::sweep::{histogram, local_maxima, Sweep};
+use crate::rejection::{self, mean_of, reject_into};
+use crate::segmentation::{self, segment_into, Segmentation};
+use crate::sweep::{self, histogram, local_maxima_into, Sweep};
 
 /// A rotation about the image centre, then a translation; see CONVENTIONS.
 #[derive(Clone, Debug, PartialEq)]
@@ -58,7 +58,7 @@ impl Motion {
 
 /// One frame taken through stages 1–3, with the thresholds that cut it and, when they are its
 /// own, the curve they came from (empty otherwise).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct Frame {
     pub levels: Levels,
     pub curve: Vec<f64>,
@@ -67,15 +67,54 @@ pub struct Frame {
 }
 
 impl Frame {
-    /// Stage 4 on one of this frame's objects.
-    fn point_sets(&self, object: usize, config: &Config) -> Vec<Vec<[f64; 2]>> {
-        object_point_sets(
+    /// Stage 4 on one of this frame's objects, into `sets`.
+    fn point_sets(
+        &self,
+        object: usize,
+        config: &Config,
+        scratch: &mut features::Scratch,
+        sets: &mut Vec<Vec<[f64; 2]>>,
+    ) {
+        object_point_sets_into(
             &self.levels.levels,
             &self.segmentation.labels,
             &self.segmentation.objects[object],
             config,
-        )
+            scratch,
+            sets,
+        );
     }
+}
+
+/// The reusable buffers of every stage of an estimate.
+#[derive(Clone, Debug, Default)]
+struct Buffers {
+    levels: levels::Scratch,
+    sweep: sweep::Scratch,
+    segmentation: segmentation::Scratch,
+    matching: correspondence::Scratch,
+    matches: Vec<(usize, usize)>,
+    features: features::Scratch,
+    sets_prev: Vec<Vec<[f64; 2]>>,
+    sets_curr: Vec<Vec<[f64; 2]>>,
+    pairs: Vec<(Ellipse, Ellipse)>,
+    rotations: Vec<f64>,
+    t_x: Vec<f64>,
+    t_y: Vec<f64>,
+    keep: Vec<bool>,
+    keep_x: Vec<bool>,
+    keep_y: Vec<bool>,
+    rejection: rejection::Scratch,
+}
+
+/// The buffers of [`estimate_motion`], kept from one call to the next: an estimator for a stream
+/// (or for one thread's share of a sequence) reuses them, and once they have grown to the frames'
+/// needs an estimate without refinement allocates nothing.
+#[derive(Clone, Debug, Default)]
+pub struct Workspace {
+    prev: Frame,
+    curr: Frame,
+    buffers: Buffers,
 }
 
 /// The sweep parameters of a configuration.
@@ -135,23 +174,60 @@ pub fn analyse(
     range: Option<(f64, f64)>,
     thresholds: Option<&[usize]>,
 ) -> Result<Frame> {
-    let levels = prepare(depth, mask, config, range)?;
-    // A frame banded by another's thresholds needs no curve of its own.
-    let (curve, thresholds) = match thresholds {
-        Some(t) => (Vec::new(), t.to_vec()),
-        None => {
-            let curve = sweep_of(config).curve(&histogram(&levels.levels, &levels.valid));
-            let t = local_maxima(&curve, config.min_prominence, config.min_separation);
-            (curve, t)
-        }
-    };
-    let segmentation = segment(&levels.levels, &levels.valid, &thresholds, config.min_area);
-    Ok(Frame {
+    let mut frame = Frame::default();
+    depth.valid_into(mask, &mut frame.levels.valid)?;
+    analyse_into(
+        &mut frame,
+        depth,
+        config,
+        range,
+        thresholds,
+        &mut Buffers::default(),
+    );
+    Ok(frame)
+}
+
+/// [`analyse`] into `frame`, whose `levels.valid` already holds the frame's validity.
+fn analyse_into(
+    frame: &mut Frame,
+    depth: &Depth,
+    config: &Config,
+    range: Option<(f64, f64)>,
+    thresholds: Option<&[usize]>,
+    buffers: &mut Buffers,
+) {
+    levels_into(depth, config, range, &mut frame.levels, &mut buffers.levels);
+    let Frame {
         levels,
         curve,
-        thresholds,
+        thresholds: own,
         segmentation,
-    })
+    } = frame;
+    own.clear();
+    curve.clear();
+    match thresholds {
+        // A frame banded by another's thresholds needs no curve of its own.
+        Some(t) => own.extend_from_slice(t),
+        None => {
+            let hist = histogram(&levels.levels, &levels.valid);
+            sweep_of(config).curve_into(&hist, curve, &mut buffers.sweep);
+            local_maxima_into(
+                curve,
+                config.min_prominence,
+                config.min_separation,
+                own,
+                &mut buffers.sweep,
+            );
+        }
+    }
+    segment_into(
+        &levels.levels,
+        &levels.valid,
+        own,
+        config.min_area,
+        segmentation,
+        &mut buffers.segmentation,
+    );
 }
 
 /// Segments a single frame over its own valid range (the Python `egocomp.segment`).
@@ -164,14 +240,18 @@ pub fn segment_frame(
     config: &Config,
 ) -> Result<Frame> {
     config.validate()?;
-    let valid = depth.valid(mask)?;
-    analyse(
+    let mut frame = Frame::default();
+    depth.valid_into(mask, &mut frame.levels.valid)?;
+    let range = depth.nearness_range(&frame.levels.valid, config.depth_kind);
+    analyse_into(
+        &mut frame,
         depth,
-        mask,
         config,
-        depth.nearness_range(&valid, config.depth_kind),
+        range,
         None,
-    )
+        &mut Buffers::default(),
+    );
+    Ok(frame)
 }
 
 /// How the scene moved from `prev` to `curr`: the paper's estimator (section 2).
@@ -193,32 +273,55 @@ pub fn estimate_motion(
     curr_mask: Option<ArrayView2<bool>>,
     config: &Config,
 ) -> Result<Motion> {
-    config.validate()?;
-    if prev.dim() != curr.dim() {
-        return Err(Error::ShapeMismatch {
-            what: "prev_depth and curr_depth",
-            expected: prev.dim(),
-            got: curr.dim(),
+    Workspace::default().estimate(prev, curr, prev_mask, curr_mask, config)
+}
+
+impl Workspace {
+    /// [`estimate_motion`] with this workspace's buffers.
+    ///
+    /// # Errors
+    /// As [`estimate_motion`].
+    pub fn estimate(
+        &mut self,
+        prev: &Depth,
+        curr: &Depth,
+        prev_mask: Option<ArrayView2<bool>>,
+        curr_mask: Option<ArrayView2<bool>>,
+        config: &Config,
+    ) -> Result<Motion> {
+        config.validate()?;
+        if prev.dim() != curr.dim() {
+            return Err(Error::ShapeMismatch {
+                what: "prev_depth and curr_depth",
+                expected: prev.dim(),
+                got: curr.dim(),
+            });
+        }
+        check_size(prev.dim(), config)?;
+        let Workspace {
+            prev: a,
+            curr: b,
+            buffers,
+        } = self;
+        prev.valid_into(prev_mask, &mut a.levels.valid)?;
+        curr.valid_into(curr_mask, &mut b.levels.valid)?;
+        let kind = config.depth_kind;
+        // A uint8 disparity pair never reads the range.
+        let range = (prev.uses_range(kind) || curr.uses_range(kind)).then(|| {
+            union(
+                prev.nearness_range(&a.levels.valid, kind),
+                curr.nearness_range(&b.levels.valid, kind),
+            )
         });
+        let range = range.flatten();
+        analyse_into(a, prev, config, range, None, buffers);
+        analyse_into(b, curr, config, range, Some(&a.thresholds), buffers);
+        let mut motion = estimate_from(a, b, config, buffers);
+        if config.refine {
+            refine_motion(a, b, &mut motion, config);
+        }
+        Ok(motion)
     }
-    check_size(prev.dim(), config)?;
-    let kind = config.depth_kind;
-    let range = if prev.uses_range(kind) || curr.uses_range(kind) {
-        let (pv, cv) = (prev.valid(prev_mask)?, curr.valid(curr_mask)?);
-        union(
-            prev.nearness_range(&pv, kind),
-            curr.nearness_range(&cv, kind),
-        )
-    } else {
-        None // (a bad mask is refused by `analyse`)
-    };
-    let a = analyse(prev, prev_mask, config, range, None)?;
-    let b = analyse(curr, curr_mask, config, range, Some(&a.thresholds))?;
-    let mut motion = estimate_from(&a, &b, config);
-    if config.refine {
-        refine_motion(&a, &b, &mut motion, config);
-    }
-    Ok(motion)
 }
 
 /// The least agreement (see [`crate::refinement::agreement`]) and edge support at which
@@ -255,17 +358,35 @@ fn refine_motion(a: &Frame, b: &Frame, motion: &mut Motion, config: &Config) {
 }
 
 /// Stages 4–7 on two analysed frames.
-fn estimate_from(a: &Frame, b: &Frame, config: &Config) -> Motion {
+fn estimate_from(a: &Frame, b: &Frame, config: &Config, buffers: &mut Buffers) -> Motion {
+    let Buffers {
+        matching,
+        matches,
+        features,
+        sets_prev,
+        sets_curr,
+        pairs,
+        rotations: rot,
+        t_x,
+        t_y,
+        keep,
+        keep_x,
+        keep_y,
+        rejection,
+        ..
+    } = buffers;
     let (h, w) = a.levels.levels.dim();
     if !a.segmentation.objects.iter().any(|o| o.complete) {
         return Motion::failed("no object wholly in view in the previous frame", 0, 0);
     }
     let diagonal = (w as f64).hypot(h as f64);
-    let matches = match_objects(
+    match_objects_into(
         &a.segmentation.objects,
         &b.segmentation.objects,
         config,
         diagonal,
+        matches,
+        matching,
     );
     if matches.is_empty() {
         return Motion::failed(
@@ -274,10 +395,11 @@ fn estimate_from(a: &Frame, b: &Frame, config: &Config) -> Motion {
             0,
         );
     }
-    let mut pairs: Vec<(Ellipse, Ellipse)> = Vec::new();
-    for &(i, j) in &matches {
-        let (sp, sc) = (a.point_sets(i, config), b.point_sets(j, config));
-        for (p, q) in sp.iter().zip(&sc) {
+    pairs.clear();
+    for &(i, j) in matches.iter() {
+        a.point_sets(i, config, features, sets_prev);
+        b.point_sets(j, config, features, sets_curr);
+        for (p, q) in sets_prev.iter().zip(sets_curr.iter()) {
             if let (Some(e), Some(f)) = (fit_ellipse(p), fit_ellipse(q)) {
                 pairs.push((e, f));
             }
@@ -292,9 +414,10 @@ fn estimate_from(a: &Frame, b: &Frame, config: &Config) -> Motion {
         );
     }
     let sweep = sweep_of(config);
-    let mut rot = rotations(&pairs, config.max_axis_ratio);
+    rot.clear();
+    rot.extend(rotations(pairs, config.max_axis_ratio));
     if config.centre_rotations {
-        rot.extend(centre_rotations(&pairs, config.min_baseline * diagonal));
+        rot.extend(centre_rotations(pairs, config.min_baseline * diagonal));
     }
     if rot.is_empty() {
         return Motion::failed(
@@ -303,21 +426,24 @@ fn estimate_from(a: &Frame, b: &Frame, config: &Config) -> Motion {
             pairs.len(),
         );
     }
-    let theta = mean_of(
-        &rot,
-        &reject(&rot, config.rejection, &sweep, config.rejection_bins),
-    );
+    let bins = config.rejection_bins;
+    reject_into(rot, config.rejection, &sweep, bins, keep, rejection);
+    let theta = mean_of(rot, keep);
     let c0 = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
-    let t = translations(&pairs, theta, c0);
-    let (t_x, t_y): (Vec<f64>, Vec<f64>) = t.iter().map(|v| (v[0], v[1])).unzip();
-    let keep_x = reject(&t_x, config.rejection, &sweep, config.rejection_bins);
-    let keep_y = reject(&t_y, config.rejection, &sweep, config.rejection_bins);
-    let (mx, my) = (mean_of(&t_x, &keep_x), mean_of(&t_y, &keep_y));
+    t_x.clear();
+    t_y.clear();
+    for [x, y] in translations(pairs, theta, c0) {
+        t_x.push(x);
+        t_y.push(y);
+    }
+    reject_into(t_x, config.rejection, &sweep, bins, keep_x, rejection);
+    reject_into(t_y, config.rejection, &sweep, bins, keep_y, rejection);
+    let (mx, my) = (mean_of(t_x, keep_x), mean_of(t_y, keep_y));
     // Eq. (15)'s T is R(θ)⁻¹ (tx, ty) in the Motion convention: converted here, once.
     let (sin, cos) = theta.to_radians().sin_cos();
     let n_inliers = keep_x
         .iter()
-        .zip(&keep_y)
+        .zip(keep_y.iter())
         .filter(|(x, y)| **x && **y)
         .count();
     Motion {
@@ -340,10 +466,112 @@ fn estimate_from(a: &Frame, b: &Frame, config: &Config) -> Motion {
 /// As [`estimate_motion`], for the first pair that has one.
 pub fn estimate_sequence(frames: &[Depth], config: &Config) -> Result<Vec<Motion>> {
     let pairs = frames.len().saturating_sub(1);
-    let one = |k: usize| estimate_motion(&frames[k], &frames[k + 1], None, None, config);
+    // One workspace for each share of the pairs that a thread takes.
+    let one =
+        |w: &mut Workspace, k: usize| w.estimate(&frames[k], &frames[k + 1], None, None, config);
     if pairs >= config.parallel_threshold {
-        crate::parallel::run(|| (0..pairs).into_par_iter().map(one).collect())
+        crate::parallel::run(|| {
+            (0..pairs)
+                .into_par_iter()
+                .map_init(Workspace::default, one)
+                .collect()
+        })
     } else {
-        (0..pairs).map(one).collect()
+        let mut w = Workspace::default();
+        (0..pairs).map(|k| one(&mut w, k)).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::allocations::count;
+    use ndarray::Array2;
+
+    /// A disparity frame of three elliptical objects at three depths in front of a far wall, the
+    /// camera turned by `theta` degrees and moved by (tx, ty) pixels (the Motion convention,
+    /// about the image centre); a band of invalid pixels along the top.
+    fn frame((h, w): (usize, usize), (theta, tx, ty): (f64, f64, f64)) -> Array2<u8> {
+        let (s, c) = theta.to_radians().sin_cos();
+        let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+        // (centre x, centre y, semi-axes, angle, level), as fractions of the frame
+        let objects = [
+            (0.3, 0.4, 0.14, 0.08, 20.0, 200u8),
+            (0.7, 0.35, 0.1, 0.18, -35.0, 150),
+            (0.5, 0.72, 0.2, 0.09, 70.0, 110),
+        ];
+        Array2::from_shape_fn((h, w), |(y, x)| {
+            if y < 3 {
+                return 0;
+            }
+            // The scene point that this pixel sees: the motion undone.
+            let (dx, dy) = (x as f64 - cx - tx, y as f64 - cy - ty);
+            let (u, v) = (c * dx - s * dy + cx, s * dx + c * dy + cy);
+            let mut level = 40;
+            for &(ox, oy, a, b, angle, l) in &objects {
+                let (sa, ca) = f64::to_radians(angle).sin_cos();
+                let (px, py) = (u - ox * w as f64, v - oy * h as f64);
+                let (p, q) = (ca * px + sa * py, -sa * px + ca * py);
+                if (p / (a * w as f64)).powi(2) + (q / (b * h as f64)).powi(2) <= 1.0 {
+                    level = level.max(l);
+                }
+            }
+            level
+        })
+    }
+
+    /// A walking gait: sway and roll at the step rate, bob at twice that.
+    fn gait(k: usize) -> (f64, f64, f64) {
+        let phase = k as f64 / 30.0 * std::f64::consts::TAU;
+        (
+            3.0 * phase.sin(),
+            4.0 * phase.sin(),
+            2.5 * (2.0 * phase).sin(),
+        )
+    }
+
+    #[test]
+    fn a_workspace_estimates_a_stream_without_allocating_and_as_a_fresh_estimate_does() {
+        for dim in [(144, 176), (240, 320)] {
+            let frames: Vec<Array2<u8>> = (0..61).map(|k| frame(dim, gait(k))).collect();
+            let config = Config::default();
+            let mut workspace = Workspace::default();
+            let mut allocations = Vec::new();
+            let mut ok = 0;
+            for (k, pair) in frames.windows(2).enumerate() {
+                let (p, c) = (Depth::U8(pair[0].view()), Depth::U8(pair[1].view()));
+                let (motion, n) = count(|| workspace.estimate(&p, &c, None, None, &config));
+                let motion = motion.expect("an estimate");
+                assert_eq!(
+                    motion,
+                    estimate_motion(&p, &c, None, None, &config).unwrap()
+                );
+                ok += usize::from(motion.ok);
+                if k >= 30 {
+                    allocations.push(n); // the second gait cycle: buffers have grown
+                }
+            }
+            assert!(ok >= 55, "{dim:?}: only {ok} of 60 pairs estimated");
+            assert!(
+                allocations.iter().all(|&n| n == 0),
+                "{dim:?}: allocations per pair in steady state {allocations:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_fresh_estimate_allocates_so_the_count_can_fail() {
+        let (a, b) = (frame((144, 176), gait(0)), frame((144, 176), gait(1)));
+        let (motion, n) = count(|| {
+            estimate_motion(
+                &Depth::U8(a.view()),
+                &Depth::U8(b.view()),
+                None,
+                None,
+                &Config::default(),
+            )
+        });
+        assert!(motion.unwrap().ok);
+        assert!(n > 20, "{n} allocations");
     }
 }

@@ -2,22 +2,23 @@
 //! with the GIL released and panics caught, results or one mapped exception out. No numerics.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::Mutex;
 
-use ndarray::Array3;
 use numpy::{
-    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyReadonlyArray3,
 };
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 
-use crate::compensation::{warp_affine, Border, Interpolation, Pixel};
+use crate::compensation::{warp_affine_into, Border, Interpolation, Pixel};
 use crate::config::{Config, DepthKind, FeatureInput, FuzzyKind, PointSets, Rejection};
 use crate::ellipse::fit_ellipse;
 use crate::error::Error;
 use crate::features::{wavedec2, Mode, Wavelet};
 use crate::levels::Depth;
-use crate::motion::{estimate_motion, estimate_sequence, segment_frame, Motion};
+use crate::motion::{estimate_motion, estimate_sequence, segment_frame, Motion, Workspace};
 use crate::sweep::{local_maxima, Sweep};
 
 create_exception!(
@@ -224,6 +225,47 @@ fn py_estimate_motion(
     result.map(motion_tuple).map_err(to_py)
 }
 
+/// The buffers of `estimate_motion`, kept from call to call (one per stream: `Stabilizer`).
+/// Calls from several threads take turns.
+#[pyclass(name = "Workspace", frozen, module = "egocomp._core")]
+#[derive(Default)]
+pub struct PyWorkspace(Mutex<Workspace>);
+
+#[pymethods]
+impl PyWorkspace {
+    #[new]
+    fn new() -> Self {
+        Self::default()
+    }
+
+    /// `estimate_motion` with this workspace's buffers.
+    #[pyo3(signature = (prev, curr, config, prev_mask=None, curr_mask=None))]
+    fn estimate(
+        &self,
+        py: Python<'_>,
+        prev: DepthArg<'_>,
+        curr: DepthArg<'_>,
+        config: &PyConfig,
+        prev_mask: Option<PyReadonlyArray2<'_, bool>>,
+        curr_mask: Option<PyReadonlyArray2<'_, bool>>,
+    ) -> PyResult<MotionTuple> {
+        let (p, c) = (prev.view(), curr.view());
+        let (pm, cm) = (
+            prev_mask.as_ref().map(|m| m.as_array()),
+            curr_mask.as_ref().map(|m| m.as_array()),
+        );
+        let result = guarded(py, "Workspace.estimate", || {
+            // A panic mid-estimate leaves buffers that the next estimate overwrites anyway.
+            let mut workspace = self
+                .0
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner());
+            workspace.estimate(&p, &c, pm, cm, &config.0)
+        })?;
+        result.map(motion_tuple).map_err(to_py)
+    }
+}
+
 #[pyfunction(name = "estimate_sequence")]
 fn py_estimate_sequence(
     py: Python<'_>,
@@ -407,10 +449,17 @@ fn warp_one<'py, T: Pixel + numpy::Element>(
     interpolation: Interpolation,
 ) -> PyResult<Bound<'py, PyAny>> {
     let view = image.as_array();
-    let out: Array3<T> = guarded(py, "compensate", || {
-        warp_affine(view, &matrix, border, interpolation)
-    })?;
-    Ok(out.into_pyarray(py).into_any())
+    // NumPy allocates the output; the warp writes every value of it.
+    // SAFETY: the array is not visible to Python before every element has been written.
+    let out = unsafe { PyArray3::<T>::new(py, view.dim(), false) };
+    {
+        let mut data = out.readwrite();
+        let data = data.as_slice_mut()?;
+        guarded(py, "compensate", || {
+            warp_affine_into(view, &matrix, border, interpolation, data)
+        })?;
+    }
+    Ok(out.into_any())
 }
 
 #[pyfunction(name = "warp")]
@@ -475,6 +524,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("EgocompError", m.py().get_type::<EgocompError>())?;
     m.add("InternalError", m.py().get_type::<InternalError>())?;
     m.add_class::<PyConfig>()?;
+    m.add_class::<PyWorkspace>()?;
     m.add_function(wrap_pyfunction!(py_estimate_motion, m)?)?;
     m.add_function(wrap_pyfunction!(py_estimate_sequence, m)?)?;
     m.add_function(wrap_pyfunction!(py_segment, m)?)?;

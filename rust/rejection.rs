@@ -2,7 +2,7 @@
 //! objects partly out of view, say) on both sides before the rest are averaged.
 
 use crate::config::{FuzzyKind, Rejection};
-use crate::sweep::{local_maxima, Sweep};
+use crate::sweep::{local_maxima_into, Sweep};
 
 fn median(sorted: &[f64]) -> f64 {
     let n = sorted.len();
@@ -23,31 +23,78 @@ fn median(sorted: &[f64]) -> f64 {
 /// ties) is kept, so its two bounding maxima are the left and right cut-offs. `Median`: within 3 scaled
 /// MADs of the median. `None`: all. Fewer than 3 values, or all equal, are all kept.
 pub fn reject(values: &[f64], method: Rejection, sweep: &Sweep, bins: usize) -> Vec<bool> {
+    let mut keep = Vec::new();
+    reject_into(
+        values,
+        method,
+        sweep,
+        bins,
+        &mut keep,
+        &mut Scratch::default(),
+    );
+    keep
+}
+
+/// Reusable buffers of [`reject_into`].
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    sorted: Vec<f64>,
+    bin: Vec<usize>,
+    hist: Vec<u64>,
+    curve: Vec<f64>,
+    cuts: Vec<usize>,
+    counts: Vec<usize>,
+    sweep: crate::sweep::Scratch,
+}
+
+/// [`reject`] into `keep`, reusing its buffer and `scratch`'s.
+pub fn reject_into(
+    values: &[f64],
+    method: Rejection,
+    sweep: &Sweep,
+    bins: usize,
+    keep: &mut Vec<bool>,
+    scratch: &mut Scratch,
+) {
     let n = values.len();
+    keep.clear();
     if method == Rejection::None || n < 3 {
-        return vec![true; n];
+        keep.resize(n, true);
+        return;
     }
-    let mut sorted = values.to_vec();
-    sorted.sort_by(f64::total_cmp);
+    // Values equal under total_cmp are the same bits, so an unstable sort (which never
+    // allocates) gives the one order.
+    let sorted = &mut scratch.sorted;
+    sorted.clear();
+    sorted.extend_from_slice(values);
+    sorted.sort_unstable_by(f64::total_cmp);
     if method == Rejection::Median {
-        let med = median(&sorted);
-        let mut dev: Vec<f64> = values.iter().map(|v| (v - med).abs()).collect();
-        dev.sort_by(f64::total_cmp);
-        let mad = 1.4826 * median(&dev);
+        let med = median(sorted);
+        sorted.clear();
+        sorted.extend(values.iter().map(|v| (v - med).abs()));
+        sorted.sort_unstable_by(f64::total_cmp);
+        let mad = 1.4826 * median(sorted);
         let limit = 3.0 * mad + 1e-12 * med.abs().max(1.0);
-        return values.iter().map(|v| (v - med).abs() <= limit).collect();
+        keep.extend(values.iter().map(|v| (v - med).abs() <= limit));
+        return;
     }
     let (lo, hi) = (sorted[0], sorted[n - 1]);
     if hi - lo <= 1e-12 * lo.abs().max(hi.abs()).max(1.0) {
-        return vec![true; n];
+        keep.resize(n, true);
+        return;
     }
     let inner = bins - 2;
-    let bin: Vec<usize> = values
-        .iter()
-        .map(|v| 1 + (((v - lo) / (hi - lo) * inner as f64).floor() as usize).min(inner - 1))
-        .collect();
-    let mut hist = vec![0u64; bins];
-    for &b in &bin {
+    let bin = &mut scratch.bin;
+    bin.clear();
+    bin.extend(
+        values
+            .iter()
+            .map(|v| 1 + (((v - lo) / (hi - lo) * inner as f64).floor() as usize).min(inner - 1)),
+    );
+    let hist = &mut scratch.hist;
+    hist.clear();
+    hist.resize(bins, 0);
+    for &b in bin.iter() {
         hist[b] += 1;
     }
     let kind = if method == Rejection::Type1 {
@@ -55,21 +102,25 @@ pub fn reject(values: &[f64], method: Rejection, sweep: &Sweep, bins: usize) -> 
     } else {
         FuzzyKind::Type2
     };
-    let cuts = local_maxima(
-        &Sweep { kind, ..*sweep }.curve_over(&hist, 0, bins - 1),
-        0.0,
-        1,
+    Sweep { kind, ..*sweep }.curve_over_into(
+        hist,
+        0,
+        bins - 1,
+        &mut scratch.curve,
+        &mut scratch.sweep,
     );
-    let band: Vec<usize> = bin
-        .iter()
-        .map(|&b| cuts.partition_point(|&t| t < b))
-        .collect();
-    let mut counts = vec![0usize; cuts.len() + 1];
-    for &b in &band {
-        counts[b] += 1;
+    let cuts = &mut scratch.cuts;
+    local_maxima_into(&scratch.curve, 0.0, 1, cuts, &mut scratch.sweep);
+    // Each value's band: the number of cuts below its bin.
+    let band = |b: usize| cuts.partition_point(|&t| t < b);
+    let counts = &mut scratch.counts;
+    counts.clear();
+    counts.resize(cuts.len() + 1, 0);
+    for &b in bin.iter() {
+        counts[band(b)] += 1;
     }
     let best = (0..counts.len()).fold(0, |best, k| if counts[k] > counts[best] { k } else { best });
-    band.iter().map(|&b| b == best).collect()
+    keep.extend(bin.iter().map(|&b| band(b) == best));
 }
 
 /// Mean of the kept values (NaN if none is kept).

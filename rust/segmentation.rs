@@ -29,7 +29,7 @@ pub struct Object {
 }
 
 /// A segmented frame.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Segmentation {
     /// 0 where there is no object, else the object's label.
     pub labels: Array2<u32>,
@@ -51,6 +51,15 @@ trait Code: Copy + Eq + Default {
     fn wide(self) -> u16;
     /// The first index from `x` on whose code is not `c` (or the row's length).
     fn run_end(codes: &[Self], x: usize, c: Self) -> usize;
+    /// This code's row buffer in `scratch`.
+    fn row_buffer(scratch: &mut Codes) -> &mut Vec<Self>;
+}
+
+/// The reusable row buffers of the two code widths.
+#[derive(Clone, Debug, Default)]
+struct Codes {
+    bytes: Vec<u8>,
+    words: Vec<u16>,
 }
 
 impl Code for u8 {
@@ -61,6 +70,9 @@ impl Code for u8 {
         } else {
             u16::from(self)
         }
+    }
+    fn row_buffer(scratch: &mut Codes) -> &mut Vec<u8> {
+        &mut scratch.bytes
     }
     fn run_end(codes: &[u8], mut x: usize, c: u8) -> usize {
         // Eight codes at a time: the first nonzero byte of their xor with c is the first other.
@@ -84,6 +96,9 @@ impl Code for u16 {
     fn wide(self) -> u16 {
         self
     }
+    fn row_buffer(scratch: &mut Codes) -> &mut Vec<u16> {
+        &mut scratch.words
+    }
     fn run_end(codes: &[u16], x: usize, c: u16) -> usize {
         x + codes[x..]
             .iter()
@@ -96,7 +111,7 @@ impl Code for u16 {
 const INVALID: u16 = u16::MAX;
 
 /// One run: the pixels `start..end` of one row, all of one code (never 0).
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 struct Run {
     start: u32,
     end: u32,
@@ -105,7 +120,7 @@ struct Run {
 
 /// Runs of a frame, row by row, and the union-find forest over them. Frames have fewer than 2^32
 /// pixels, so run indices and columns fit in u32.
-#[derive(Default)]
+#[derive(Clone, Debug, Default)]
 struct Runs {
     runs: Vec<Run>,
     /// Sum of the levels of each run (object runs only; 0 for invalid runs).
@@ -164,14 +179,23 @@ fn union(parent: &mut [u32], a: u32, b: u32) {
 }
 
 impl Runs {
-    /// Cuts the frame into runs and joins 8-connected runs of one code. `fill(y, codes)` writes
-    /// row `y`'s codes; with `levels` (row-major, `w` a row), object runs sum their levels.
+    /// Cuts the frame into runs and joins 8-connected runs of one code, into `self` (its buffers
+    /// reused). `fill(y, codes)` writes row `y`'s codes; with `levels` (row-major, `w` a row),
+    /// object runs sum their levels.
     fn build<T: Code>(
+        &mut self,
         (h, w): (usize, usize),
         mut fill: impl FnMut(usize, &mut [T]),
         levels: Option<&[u8]>,
-    ) -> Runs {
-        let mut r = Runs::default();
+        codes: &mut Codes,
+    ) {
+        let r = self;
+        for v in [&mut r.rows, &mut r.parent] {
+            v.clear();
+        }
+        r.runs.clear();
+        r.level_sums.clear();
+        r.touching.clear();
         // A guess at the number of runs (a smooth depth frame has a few a row), to spare regrowing.
         let guess = (h * 16).min(h * w);
         r.runs.reserve(guess);
@@ -179,15 +203,17 @@ impl Runs {
         r.parent.reserve(guess);
         r.rows.reserve(h + 1);
         r.rows.push(0);
-        let mut codes = vec![T::default(); w];
+        let codes = T::row_buffer(codes);
+        codes.clear();
+        codes.resize(w, T::default());
         for y in 0..h {
-            fill(y, &mut codes);
+            fill(y, codes);
             let first = r.runs.len();
             let mut x = 0;
             while x < w {
                 let c = codes[x];
                 let start = x;
-                x = T::run_end(&codes, x + 1, c);
+                x = T::run_end(codes, x + 1, c);
                 if c == T::default() {
                     continue;
                 }
@@ -220,7 +246,6 @@ impl Runs {
             }
             r.rows.push(last as u32);
         }
-        r
     }
 
     /// Joins the runs `first..last` of a row with the runs `prev..first` of the row above.
@@ -291,7 +316,8 @@ pub fn unseen_margin(valid: &Array2<bool>) -> Array2<bool> {
     let (h, w) = valid.dim();
     let valid = valid.as_standard_layout();
     let v = valid.as_slice().expect("standard layout");
-    let mut runs = Runs::build::<u8>(
+    let mut runs = Runs::default();
+    runs.build::<u8>(
         (h, w),
         |y, codes| {
             for (c, &ok) in codes.iter_mut().zip(&v[y * w..(y + 1) * w]) {
@@ -299,6 +325,7 @@ pub fn unseen_margin(valid: &Array2<bool>) -> Array2<bool> {
             }
         },
         None,
+        &mut Codes::default(),
     );
     let n = runs.components();
     let mut surround = vec![false; n];
@@ -354,7 +381,7 @@ fn padded<const N: usize>(steps: &[u8]) -> [u8; N] {
 }
 
 /// What the runs of one component add up to.
-#[derive(Clone)]
+#[derive(Clone, Debug)]
 struct Component {
     code: u16,
     area: u64,
@@ -375,6 +402,39 @@ pub fn segment(
     thresholds: &[usize],
     min_area: usize,
 ) -> Segmentation {
+    let mut out = Segmentation::default();
+    segment_into(
+        levels,
+        valid,
+        thresholds,
+        min_area,
+        &mut out,
+        &mut Scratch::default(),
+    );
+    out
+}
+
+/// Reusable buffers of the segmentation: the runs and their union-find forest, the row codes,
+/// the components.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    runs: Runs,
+    codes: Codes,
+    found: Vec<Component>,
+    kept: Vec<u32>,
+    label_of: Vec<u32>,
+}
+
+/// [`segment`] into `out`, reusing its label image and object list and `scratch`'s buffers:
+/// once they have grown to the frame's needs, it allocates nothing.
+pub fn segment_into(
+    levels: &Array2<u8>,
+    valid: &Array2<bool>,
+    thresholds: &[usize],
+    min_area: usize,
+    out: &mut Segmentation,
+    scratch: &mut Scratch,
+) {
     let (h, w) = levels.dim();
     assert_eq!(valid.dim(), (h, w), "levels and valid differ in shape");
     let levels = levels.as_standard_layout();
@@ -387,26 +447,41 @@ pub fn segment(
     // Codes are ranks of bands. Band 0, the background, is level 0's band and (as a count) the
     // lowest, so it has rank 0.
     let bands: [usize; 256] = std::array::from_fn(|k| band_of(k as u8, thresholds));
-    let mut distinct = bands.to_vec();
+    let mut distinct = bands;
     distinct.sort_unstable();
-    distinct.dedup();
+    let mut n_distinct = 0;
+    for k in 0..distinct.len() {
+        if k == 0 || distinct[k] != distinct[n_distinct - 1] {
+            distinct[n_distinct] = distinct[k];
+            n_distinct += 1;
+        }
+    }
+    let distinct = &distinct[..n_distinct];
     debug_assert_eq!(distinct[0], 0);
-    let mut runs = if bands.windows(2).all(|p| p[0] <= p[1]) {
+    let (runs, codes) = (&mut scratch.runs, &mut scratch.codes);
+    if bands.windows(2).all(|p| p[0] <= p[1]) {
         // Ascending thresholds: the rank of a level's band is the number of steps below it (the
         // levels after which the band rises).
-        let steps: Vec<u8> = (0..255u8)
-            .filter(|&t| bands[usize::from(t)] < bands[usize::from(t) + 1])
-            .collect();
+        let mut steps = [0u8; 255];
+        let mut n_steps = 0;
+        for t in 0..255u8 {
+            if bands[usize::from(t)] < bands[usize::from(t) + 1] {
+                steps[n_steps] = t;
+                n_steps += 1;
+            }
+        }
+        let steps = &steps[..n_steps];
         macro_rules! by_steps {
             ($n:literal) => {{
-                let s = padded::<$n>(&steps);
-                Runs::build::<u8>(
+                let s = padded::<$n>(steps);
+                runs.build::<u8>(
                     (h, w),
                     |y, codes| {
                         let (lr, vr) = row(y);
                         step_codes(codes, lr, vr, &s)
                     },
                     Some(l),
+                    codes,
                 )
             }};
         }
@@ -414,22 +489,24 @@ pub fn segment(
             0..=4 => by_steps!(4),
             5..=8 => by_steps!(8),
             9..=16 => by_steps!(16),
-            _ => by_table(&bands, &distinct, (h, w), row, l),
+            _ => by_table(&bands, distinct, (h, w), row, l, runs, codes),
         }
     } else {
-        by_table(&bands, &distinct, (h, w), row, l)
+        by_table(&bands, distinct, (h, w), row, l, runs, codes)
     };
     let n = runs.components();
-    let mut found = vec![
+    let found = &mut scratch.found;
+    found.clear();
+    found.resize(
+        n,
         Component {
             code: 0,
             area: 0,
             sums: [0; 3],
             bbox: [u32::MAX, u32::MAX, 0, 0],
             cut: false,
-        };
-        n
-    ];
+        },
+    );
     for y in 0..h {
         for (i, r) in runs.row(y) {
             let c = &mut found[runs.parent[i] as usize];
@@ -457,48 +534,52 @@ pub fn segment(
             found[runs.parent[o as usize] as usize].cut = true;
         }
     }
-    // Components are already in raster order of their first pixel; a stable sort by band.
-    let mut kept: Vec<u32> = (0..n as u32)
-        .filter(|&k| {
-            let c = &found[k as usize];
-            c.code != INVALID && c.area as usize >= min_area
-        })
-        .collect();
-    kept.sort_by_key(|&k| found[k as usize].code);
-    let mut label_of = vec![0u32; n];
+    // Components are already in raster order of their first pixel; sorted by band, then by that
+    // order (the index breaks ties, so an unstable sort, which never allocates, gives the order).
+    let kept = &mut scratch.kept;
+    kept.clear();
+    kept.extend((0..n as u32).filter(|&k| {
+        let c = &found[k as usize];
+        c.code != INVALID && c.area as usize >= min_area
+    }));
+    kept.sort_unstable_by_key(|&k| (found[k as usize].code, k));
+    let label_of = &mut scratch.label_of;
+    label_of.clear();
+    label_of.resize(n, 0);
     for (m, &k) in kept.iter().enumerate() {
         label_of[k as usize] = m as u32 + 1;
     }
     // The label image, each pixel written once.
-    let mut out: Vec<u32> = Vec::with_capacity(h * w);
+    crate::levels::reshape(&mut out.labels, (h, w), 0);
+    let labels = out.labels.as_slice_mut().expect("standard layout");
+    let mut at = 0;
     for y in 0..h {
         for (i, r) in runs.row(y) {
             let label = label_of[runs.parent[i] as usize];
             if r.code != INVALID && label != 0 {
-                out.extend(std::iter::repeat_n(0, y * w + r.start as usize - out.len()));
-                out.extend(std::iter::repeat_n(label, (r.end - r.start) as usize));
+                let (start, end) = (y * w + r.start as usize, y * w + r.end as usize);
+                labels[at..start].fill(0);
+                labels[start..end].fill(label);
+                at = end;
             }
         }
-        out.extend(std::iter::repeat_n(0, (y + 1) * w - out.len()));
+        labels[at..(y + 1) * w].fill(0);
+        at = (y + 1) * w;
     }
-    let labels = Array2::from_shape_vec((h, w), out).expect("h × w labels");
-    let objects = kept
-        .iter()
-        .map(|&k| {
-            let c = &found[k as usize];
-            let area = c.area as f64;
-            Object {
-                label: label_of[k as usize],
-                band: distinct[usize::from(c.code)],
-                area: c.area as usize,
-                centroid: [c.sums[0] as f64 / area, c.sums[1] as f64 / area],
-                mean_level: c.sums[2] as f64 / area,
-                bbox: c.bbox.map(|b| b as usize),
-                complete: !c.cut,
-            }
-        })
-        .collect();
-    Segmentation { labels, objects }
+    out.objects.clear();
+    out.objects.extend(kept.iter().map(|&k| {
+        let c = &found[k as usize];
+        let area = c.area as f64;
+        Object {
+            label: label_of[k as usize],
+            band: distinct[usize::from(c.code)],
+            area: c.area as usize,
+            centroid: [c.sums[0] as f64 / area, c.sums[1] as f64 / area],
+            mean_level: c.sums[2] as f64 / area,
+            bbox: c.bbox.map(|b| b as usize),
+            complete: !c.cut,
+        }
+    }));
 }
 
 /// Runs with codes looked up level by level (any thresholds); `distinct` are the bands of the 256
@@ -509,11 +590,13 @@ fn by_table<'a>(
     (h, w): (usize, usize),
     row: impl Fn(usize) -> (&'a [u8], &'a [bool]),
     l: &[u8],
-) -> Runs {
+    runs: &mut Runs,
+    codes: &mut Codes,
+) {
     let rank = |k: usize| distinct.binary_search(&bands[k]).expect("a band");
     if distinct.len() <= 255 {
         let lut: [u8; 256] = std::array::from_fn(|k| rank(k) as u8);
-        Runs::build::<u8>(
+        runs.build::<u8>(
             (h, w),
             |y, codes| {
                 let (lr, vr) = row(y);
@@ -523,10 +606,11 @@ fn by_table<'a>(
                 }
             },
             Some(l),
+            codes,
         )
     } else {
         let lut: [u16; 256] = std::array::from_fn(|k| rank(k) as u16);
-        Runs::build::<u16>(
+        runs.build::<u16>(
             (h, w),
             |y, codes| {
                 let (lr, vr) = row(y);
@@ -535,6 +619,7 @@ fn by_table<'a>(
                 }
             },
             Some(l),
+            codes,
         )
     }
 }

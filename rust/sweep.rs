@@ -68,12 +68,22 @@ impl Sweep {
     /// occupied bins), the (ultra)fuzziness of the LR membership function of eq. (9) placed at T;
     /// NaN at every other T. The histogram may have any number of bins.
     pub fn curve(&self, hist: &[u64]) -> Vec<f64> {
+        let mut curve = Vec::new();
+        self.curve_into(hist, &mut curve, &mut Scratch::default());
+        curve
+    }
+
+    /// [`Sweep::curve`] into `curve`, reusing its buffer and `scratch`'s.
+    pub fn curve_into(&self, hist: &[u64], curve: &mut Vec<f64>, scratch: &mut Scratch) {
         match (
             hist.iter().position(|&h| h > 0),
             hist.iter().rposition(|&h| h > 0),
         ) {
-            (Some(g_min), Some(g_max)) => self.curve_over(hist, g_min, g_max),
-            _ => vec![f64::NAN; hist.len()],
+            (Some(g_min), Some(g_max)) => self.curve_over_into(hist, g_min, g_max, curve, scratch),
+            _ => {
+                curve.clear();
+                curve.resize(hist.len(), f64::NAN);
+            }
         }
     }
 
@@ -88,28 +98,45 @@ impl Sweep {
     /// summed side by side, each in its own order, so that the additions do not wait on each
     /// other. Each value is the same, to the bit, as the plain double loop.
     pub fn curve_over(&self, hist: &[u64], g_min: usize, g_max: usize) -> Vec<f64> {
-        let mut curve = vec![f64::NAN; hist.len()];
+        let mut curve = Vec::new();
+        self.curve_over_into(hist, g_min, g_max, &mut curve, &mut Scratch::default());
+        curve
+    }
+
+    /// [`Sweep::curve_over`] into `curve`, reusing its buffer and `scratch`'s.
+    pub fn curve_over_into(
+        &self,
+        hist: &[u64],
+        g_min: usize,
+        g_max: usize,
+        curve: &mut Vec<f64>,
+        scratch: &mut Scratch,
+    ) {
+        curve.clear();
+        curve.resize(hist.len(), f64::NAN);
         let total: u128 = hist.iter().map(|&h| u128::from(h)).sum(); // u64 counts may sum past u64
         if total == 0 || g_max >= hist.len() || g_max <= g_min + 1 {
-            return curve;
+            return;
         }
         let scale = 2.0 / total as f64;
-        let occupied: Vec<(usize, f64)> = (g_min + 1..g_max)
-            .filter(|&g| hist[g] > 0)
-            .map(|g| (g, hist[g] as f64))
-            .collect();
+        let terms = (hist.len() <= Terms::MAX_LEN).then(|| scratch.terms_of(self, hist.len()));
+        let occupied = &mut scratch.occupied;
+        occupied.clear();
+        occupied.extend(
+            (g_min + 1..g_max)
+                .filter(|&g| hist[g] > 0)
+                .map(|g| (g, hist[g] as f64)),
+        );
         let ends = (g_min, g_max);
-        if hist.len() <= Terms::MAX_LEN {
-            let terms = Terms::of(self, hist.len());
-            sweep_positions(&mut curve, &occupied, ends, scale, |a, b, left| {
+        if let Some(terms) = terms {
+            sweep_positions(curve, occupied, ends, scale, |a, b, left| {
                 terms.get(a, b, left)
             });
         } else {
-            sweep_positions(&mut curve, &occupied, ends, scale, |a, b, left| {
+            sweep_positions(curve, occupied, ends, scale, |a, b, left| {
                 self.term(a, b, left)
             });
         }
-        curve
     }
 
     /// m(μ) for μ = (a / b) raised to eq. (9)'s left or right shape exponent.
@@ -158,6 +185,14 @@ struct Terms {
     right: Vec<f64>,
 }
 
+impl std::fmt::Debug for Terms {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Terms")
+            .field("values", &self.left.len())
+            .finish_non_exhaustive()
+    }
+}
+
 impl Terms {
     /// The longest histogram with a table (2 × 4 MB at 1024); longer ones compute each term.
     const MAX_LEN: usize = 1024;
@@ -189,13 +224,8 @@ impl Terms {
     /// The table of `sweep` for histograms of `n` bins, made on first use and kept (the last
     /// few sweeps are kept: one estimator uses one or two).
     fn of(sweep: &Sweep, n: usize) -> Arc<Terms> {
-        type Key = (u8, [u64; 3], usize);
-        static CACHE: Mutex<Vec<(Key, Arc<Terms>)>> = Mutex::new(Vec::new());
-        let key: Key = (
-            sweep.kind as u8,
-            [sweep.alpha, sweep.shape_left, sweep.shape_right].map(f64::to_bits),
-            n,
-        );
+        static CACHE: Mutex<Vec<(TermsKey, Arc<Terms>)>> = Mutex::new(Vec::new());
+        let key = terms_key(sweep, n);
         let mut cache = CACHE.lock().unwrap_or_else(PoisonError::into_inner);
         if let Some((_, terms)) = cache.iter().find(|(k, _)| *k == key) {
             return Arc::clone(terms);
@@ -218,14 +248,34 @@ impl Terms {
 /// highest first (lower position on ties), one closer than `min_separation` to a kept maximum is
 /// dropped.
 pub fn local_maxima(curve: &[f64], min_prominence: f64, min_separation: usize) -> Vec<usize> {
+    let mut maxima = Vec::new();
+    local_maxima_into(
+        curve,
+        min_prominence,
+        min_separation,
+        &mut maxima,
+        &mut Scratch::default(),
+    );
+    maxima
+}
+
+/// [`local_maxima`] into `maxima`, reusing its buffer and `scratch`'s.
+pub fn local_maxima_into(
+    curve: &[f64],
+    min_prominence: f64,
+    min_separation: usize,
+    maxima: &mut Vec<usize>,
+    scratch: &mut Scratch,
+) {
+    maxima.clear();
     let (Some(start), Some(end)) = (
         curve.iter().position(|c| c.is_finite()),
         curve.iter().rposition(|c| c.is_finite()),
     ) else {
-        return Vec::new();
+        return;
     };
     if end < start + 2 {
-        return Vec::new();
+        return;
     }
     let c = curve;
     let top = c[start..=end]
@@ -233,7 +283,8 @@ pub fn local_maxima(curve: &[f64], min_prominence: f64, min_separation: usize) -
         .copied()
         .fold(f64::NEG_INFINITY, f64::max);
     let tol = 1e-12 * top.abs().max(1e-300);
-    let mut peaks = Vec::new();
+    let peaks = &mut scratch.peaks;
+    peaks.clear();
     let mut i = start + 1;
     while i < end {
         let mut j = i;
@@ -245,32 +296,65 @@ pub fn local_maxima(curve: &[f64], min_prominence: f64, min_separation: usize) -
         }
         i = j + 1;
     }
-    let mut kept: Vec<usize> = peaks
-        .into_iter()
-        .filter(|&p| {
-            let h = c[p];
-            let mut lo = p;
-            while lo > start && c[lo - 1] <= h + tol {
-                lo -= 1;
-            }
-            let mut hi = p;
-            while hi < end && c[hi + 1] <= h + tol {
-                hi += 1;
-            }
-            let left = c[lo..=p].iter().copied().fold(f64::INFINITY, f64::min);
-            let right = c[p..=hi].iter().copied().fold(f64::INFINITY, f64::min);
-            h - left.max(right) >= min_prominence * top
-        })
-        .collect();
-    kept.sort_by(|&a, &b| c[b].total_cmp(&c[a]).then(a.cmp(&b)));
-    let mut chosen: Vec<usize> = Vec::new();
-    for p in kept {
-        if chosen.iter().all(|&q| p.abs_diff(q) >= min_separation) {
-            chosen.push(p);
+    peaks.retain(|&p| {
+        let h = c[p];
+        let mut lo = p;
+        while lo > start && c[lo - 1] <= h + tol {
+            lo -= 1;
+        }
+        let mut hi = p;
+        while hi < end && c[hi + 1] <= h + tol {
+            hi += 1;
+        }
+        let left = c[lo..=p].iter().copied().fold(f64::INFINITY, f64::min);
+        let right = c[p..=hi].iter().copied().fold(f64::INFINITY, f64::min);
+        h - left.max(right) >= min_prominence * top
+    });
+    // Highest first, the lower position on ties: no two peaks compare equal, so an unstable sort
+    // (which never allocates) gives the one order.
+    peaks.sort_unstable_by(|&a, &b| c[b].total_cmp(&c[a]).then(a.cmp(&b)));
+    for &p in peaks.iter() {
+        if maxima.iter().all(|&q| p.abs_diff(q) >= min_separation) {
+            maxima.push(p);
         }
     }
-    chosen.sort_unstable();
-    chosen
+    maxima.sort_unstable();
+}
+
+/// What a table of terms is for: the sweep's kind and exponents (as bits) and the bins.
+type TermsKey = (u8, [u64; 3], usize);
+
+fn terms_key(sweep: &Sweep, n: usize) -> TermsKey {
+    (
+        sweep.kind as u8,
+        [sweep.alpha, sweep.shape_left, sweep.shape_right].map(f64::to_bits),
+        n,
+    )
+}
+
+/// Reusable buffers of the sweep and its maxima, and the last table of terms it used (so that a
+/// workspace keeps its own even when other sweeps have pushed it out of the shared cache).
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    occupied: Vec<(usize, f64)>,
+    peaks: Vec<usize>,
+    terms: Option<(TermsKey, Arc<Terms>)>,
+}
+
+impl Scratch {
+    /// The table of `sweep` for `n` bins: this scratch's own if it is that one, else the shared
+    /// cache's (which this scratch then keeps).
+    fn terms_of(&mut self, sweep: &Sweep, n: usize) -> Arc<Terms> {
+        let key = terms_key(sweep, n);
+        match &self.terms {
+            Some((k, terms)) if *k == key => Arc::clone(terms),
+            _ => {
+                let terms = Terms::of(sweep, n);
+                self.terms = Some((key, Arc::clone(&terms)));
+                terms
+            }
+        }
+    }
 }
 
 #[cfg(test)]

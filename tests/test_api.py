@@ -348,6 +348,25 @@ def test_stabilizer_keeps_its_own_copy_of_the_reference(disparity):
     assert out.ok and out.motion.tx == pytest.approx(3.0, abs=1e-9)
 
 
+def test_stabilizer_estimates_as_estimate_motion_does_across_sizes_and_dtypes(disparity):
+    # The stabiliser keeps its buffers from frame to frame (and across resets, when the frames
+    # change size or dtype); each motion is still exactly estimate_motion's of the same pair.
+    stab = egocomp.Stabilizer()
+    streams = [_sequence(disparity("art"))[0], _sequence(disparity("tsukuba", 0.5))[0],
+               [(f.astype(np.uint16) * 40) for f in _sequence(disparity("venus", 0.5))[0]],
+               _sequence(disparity("art"))[0]]
+    for frames in streams:
+        stab.reset()
+        reference = frames[0]
+        stab.process(reference)
+        for f in frames[1:]:
+            out = stab.process(f)
+            assert out.motion == egocomp.estimate_motion(reference, f), out
+            if out.ok:
+                reference = f
+        assert out.ok
+
+
 # --- threads -----------------------------------------------------------------------------------
 
 def test_concurrent_calls_equal_serial(disparity):

@@ -150,17 +150,22 @@ def test_the_reference_has_its_own_runs_and_frames(tmp_path, data_dir):
     assert "egocomp-reference (NumPy, the stand-in for the paper's MATLAB): 1 run, timed on the first 2 frames" in md
 
 
-def test_two_python_threads_estimate_every_pair_and_say_their_throughput(tmp_path, data_dir):
-    args = ["bench", "--quick", "--threads", "1", "--methods", "egocomp,egocomp-2-python-threads",
+def test_the_threads_sequence_and_stream_methods_estimate_every_pair_and_say_so(tmp_path, data_dir):
+    args = ["bench", "--quick", "--threads", "1", "--methods",
+            "egocomp,egocomp-2-python-threads,egocomp-sequence-estimate,egocomp-stabilizer",
             "--out", str(tmp_path), "--data", str(data_dir), "--no-progress"]
     assert main(args) == 0
     doc = json.loads((tmp_path / "bench.json").read_text(encoding="utf-8"))
     rows = {r["method"]: r for r in doc["rows"]}
     two = rows["egocomp-2-python-threads"]
-    assert two["pairs"] == QUICK_PAIRS and two["failures"] == 0  # both threads' pairs, all estimated
+    assert two["pairs"] == QUICK_PAIRS and two["failures"] == 0  # every pair, in both threads
+    for method in ("egocomp-sequence-estimate", "egocomp-stabilizer"):
+        assert rows[method]["pairs"] == QUICK_PAIRS and rows[method]["failures"] == 0, method
     md = (tmp_path / "bench.md").read_text(encoding="utf-8")
     ratio = rows["egocomp"]["median_ms"] / two["median_ms"]
     assert f"two Python threads give {ratio:.2f}× one thread's throughput" in md
+    assert "- egocomp-sequence-estimate: egocomp.estimate_sequence alone, without compensating" in md
+    assert "- egocomp-stabilizer: egocomp.Stabilizer.process(depth, gray) frame by frame" in md
 
 
 @pytest.mark.parametrize(("option", "value"), [("--size", "176by144"), ("--size", "4x4"),

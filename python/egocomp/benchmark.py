@@ -21,9 +21,15 @@ pool and the BLAS libraries read theirs when they load; the child also calls
 ``cv2.setNumThreads``. :func:`write` writes ``bench.json`` and ``bench.md``.
 
 Methods (:data:`METHODS`): ``"egocomp"`` (the Rust core, ``EstimatorConfig()``),
+``"egocomp-stabilizer"`` (the same as a stream: :meth:`egocomp.Stabilizer.process` on each frame
+with its gray image, which it compensates onto the first frame; frame 0 starts the stream untimed),
 ``"egocomp-sequence"`` (the same through :func:`egocomp.estimate_sequence`, the pairs estimated in
 parallel, then each frame compensated; its time per frame is the whole sequence's over its
-frames), ``"egocomp-refined"`` (``EstimatorConfig(refine=True)``), ``"egocomp-reference"`` (the
+frames), ``"egocomp-sequence-estimate"`` (:func:`egocomp.estimate_sequence` alone, without the
+compensation: the one row that is not estimate + compensate, for the sequence's own thread
+scaling), ``"egocomp-2-python-threads"`` (two Python threads each estimating and compensating the
+whole sequence pair by pair, started together: the wall time over the two threads' frames, so its
+ratio to egocomp is the throughput two threads give with the GIL released), ``"egocomp-refined"`` (``EstimatorConfig(refine=True)``), ``"egocomp-reference"`` (the
 NumPy reference, :mod:`egocomp.reference`, the stand-in for the paper's MATLAB) and the baselines
 of :mod:`egocomp.baselines`. The reference takes seconds a pair at 640×480, so it has its own run
 count and times only the first pairs of each sequence (:class:`Settings`).
@@ -56,11 +62,13 @@ from . import __version__, baselines, evaluation
 from .compensation import compensate
 from .evaluation import SR4000, Size, size_label
 from .motion import Motion, estimate_sequence
+from .stabilizer import Stabilizer
 
-METHODS: tuple[str, ...] = ("egocomp", "egocomp-sequence", "egocomp-2-python-threads", "egocomp-refined",
-                            "egocomp-reference", *baselines.METHODS)
-DEFAULT_METHODS = ("egocomp", "egocomp-sequence", "egocomp-2-python-threads", "egocomp-refined",
-                   "egocomp-reference", "sift-disparity", "orb", "ecc", "icp")
+METHODS: tuple[str, ...] = ("egocomp", "egocomp-stabilizer", "egocomp-sequence", "egocomp-sequence-estimate",
+                            "egocomp-2-python-threads", "egocomp-refined", "egocomp-reference", *baselines.METHODS)
+DEFAULT_METHODS = ("egocomp", "egocomp-stabilizer", "egocomp-sequence", "egocomp-sequence-estimate",
+                   "egocomp-2-python-threads", "egocomp-refined", "egocomp-reference", "sift-disparity", "orb",
+                   "ecc", "icp")
 QUICK_METHODS = ("egocomp", "egocomp-sequence", "sift-disparity")
 SIZES: tuple[Size, ...] = (SR4000, (640, 480))
 FRAMES = (30, 35)  # the paper's Table 2 sequences
@@ -270,13 +278,15 @@ class Bench:
     seconds: float
 
     def speedups(self) -> list[dict]:
-        """For egocomp and egocomp-sequence at each size: the 1-thread median over each other
-        setting's (how much faster it is; > 1 is faster). Empty without a ``"1"`` setting."""
+        """For egocomp, egocomp-sequence and egocomp-sequence-estimate at each size: the 1-thread
+        median over each other setting's (how much faster it is; > 1 is faster). Empty without a
+        ``"1"`` setting."""
         by = {(r.size, r.threads, r.method): r for r in self.rows}
         out = []
         for r in self.rows:
             one = by.get((r.size, "1", r.method))
-            if r.method in ("egocomp", "egocomp-sequence") and r.threads != "1" and one is not None:
+            if (r.method in ("egocomp", "egocomp-sequence", "egocomp-sequence-estimate") and r.threads != "1"
+                    and one is not None):
                 out.append({"size": r.size, "method": r.method, "threads": r.threads, "n_threads": r.n_threads,
                             "speedup": one.median_ms / r.median_ms})
         return out
@@ -330,7 +340,7 @@ def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]
     """One method over frames 1.. of a sequence: (mean ms per frame, failures)."""
     shape = depths[0].shape
     failures, total = 0, 0.0
-    if method == "egocomp-sequence":
+    if method in ("egocomp-sequence", "egocomp-sequence-estimate"):
         start = time.perf_counter()
         try:
             motions: list[Motion | None] = list(estimate_sequence(depths))
@@ -338,25 +348,38 @@ def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]
             motions = [None] * (len(depths) - 1)
         for k, m in enumerate(motions, 1):
             motion, failed = _usable(m, shape)
-            compensate(grays[k], motion)
+            if method == "egocomp-sequence":
+                compensate(grays[k], motion)
             failures += failed
         total = time.perf_counter() - start
+    elif method == "egocomp-stabilizer":
+        stabilizer = Stabilizer()
+        stabilizer.process(depths[0], grays[0])
+        for k in range(1, len(depths)):
+            start = time.perf_counter()
+            frame = stabilizer.process(depths[k], grays[k])
+            total += time.perf_counter() - start
+            failures += not frame.ok
     elif method == "egocomp-2-python-threads":
-        # Two Python threads take egocomp's pairs in turn; the core releases the GIL while it computes.
-        failed_at = [False] * (len(depths) - 1)
+        # Two Python threads each take every pair, started together; the core releases the GIL while
+        # it computes, so they overlap. Their frames are twice the sequence's.
+        failed_at = [[False] * (len(depths) - 1) for _ in range(2)]
+        ready = threading.Barrier(3)
 
-        def work(first: int) -> None:
-            for k in range(first, len(depths), 2):
-                failed_at[k - 1] = _frame(_EVALUATION_NAMES["egocomp"], depths, grays, k)
+        def work(mine: list[bool]) -> None:
+            ready.wait()
+            for k in range(1, len(depths)):
+                mine[k - 1] = _frame(_EVALUATION_NAMES["egocomp"], depths, grays, k)
 
-        workers = [threading.Thread(target=work, args=(first,)) for first in (1, 2)]
-        start = time.perf_counter()
+        workers = [threading.Thread(target=work, args=(mine,)) for mine in failed_at]
         for t in workers:
             t.start()
+        ready.wait()
+        start = time.perf_counter()
         for t in workers:
             t.join()
-        total = time.perf_counter() - start
-        failures = sum(failed_at)
+        total = (time.perf_counter() - start) / 2
+        failures = sum(a or b for a, b in zip(*failed_at))
     else:
         name = _EVALUATION_NAMES.get(method, method)
         for k in range(1, len(depths)):
@@ -537,12 +560,19 @@ def markdown(bench: Bench) -> str:
         "- runs = runs of each sequence; failures = pairs not estimated (ok=False or an exception) / pairs timed.",
         "- × egocomp = the median over egocomp's median at the same size and threads.",
     ]
+    if "egocomp-stabilizer" in s.methods:
+        notes.append("- egocomp-stabilizer: egocomp.Stabilizer.process(depth, gray) frame by frame (the gray image "
+                     "compensated onto the first frame); frame 0 starts the stream, untimed.")
     if "egocomp-sequence" in s.methods:
         notes.append("- egocomp-sequence: egocomp.estimate_sequence over the whole sequence (the pairs in "
                      "parallel), then each frame compensated; the total over the frames.")
+    if "egocomp-sequence-estimate" in s.methods:
+        notes.append("- egocomp-sequence-estimate: egocomp.estimate_sequence alone, without compensating (the one "
+                     "row that is not estimate + compensate); the total over the frames.")
     if "egocomp-2-python-threads" in s.methods:
-        notes.append("- egocomp-2-python-threads: two Python threads calling egocomp.estimate_motion and "
-                     "compensate on alternate pairs; the wall time over the frames.")
+        notes.append("- egocomp-2-python-threads: two Python threads, started together, each calling "
+                     "egocomp.estimate_motion and compensate on every pair; the wall time over both threads' "
+                     "frames.")
         by = {(r.size, r.threads, r.method): r for r in bench.rows}
         for (size, threads, method), r in by.items():
             one = by.get((size, threads, "egocomp"))

@@ -162,8 +162,9 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("--size", help="comma-separated WxH or 'native' (default: 176x144,640x480)")
     b.add_argument("--threads", default="1,all", help="comma-separated thread settings, each 'all' (every core) "
                    "or a count, each in a process of its own (default: %(default)s)")
-    b.add_argument("--methods", help="comma-separated methods of egocomp.benchmark.METHODS (default: egocomp, "
-                   "egocomp-sequence, egocomp-refined, egocomp-reference, sift-disparity, orb, ecc, icp)")
+    b.add_argument("--methods", help="comma-separated methods of egocomp.benchmark.METHODS (default: "
+                   "egocomp, egocomp-sequence, egocomp-sequence-estimate, egocomp-2-python-threads, egocomp-refined, "
+                   "egocomp-reference, sift-disparity, orb, ecc, icp)")
     b.add_argument("--frames", help="comma-separated sequence lengths (default: 30,35, as the paper)")
     b.add_argument("--runs", type=int, help="runs of each sequence (default: 5)")
     b.add_argument("--reference-runs", type=int, help="runs of the slow NumPy egocomp-reference (default: 1)")

@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _arrays
+from . import _arrays, _core
 from .compensation import compensate
 from .config import EstimatorConfig
-from .motion import NO_REFERENCE_OBJECTS, Motion, estimate_motion
+from .motion import NO_REFERENCE_OBJECTS, Motion, _motion
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,9 @@ class Stabilizer:
 
     def __init__(self, config: EstimatorConfig | None = None) -> None:
         self.config = _arrays.config(config)
+        # The estimator's buffers, reused frame after frame: in steady state an estimate without
+        # refinement makes no heap allocation in the core.
+        self._workspace = _core.Workspace()
         self.reset()
 
     def reset(self) -> None:
@@ -94,7 +97,8 @@ class Stabilizer:
                             reason=f"frame {frame.shape} {frame.dtype} differs from the stream's "
                                    f"{self._reference.shape} {self._reference.dtype}")
         else:
-            motion = estimate_motion(self._reference, frame, config=self.config)
+            motion = _motion(self._workspace.estimate(self._reference, frame, self.config._core_config()),
+                             frame.shape)
             if motion.ok:
                 self._cumulative = self._cumulative.compose(motion)
                 self._reference = frame.copy()
