@@ -135,7 +135,8 @@ impl Pixel for f64 {
 /// otherwise an infinite coordinate gives the nearest edge pixel and a NaN coordinate the first
 /// pixel (index 0) along that axis.
 ///
-/// Rows are computed in parallel with rayon when `H · W ≥` [`PARALLEL_THRESHOLD`].
+/// Rows are computed in parallel with rayon when `H · W ≥` [`PARALLEL_THRESHOLD`] and the pool
+/// has more than one thread.
 ///
 /// # Arguments
 /// * `image` — the input, shape `(H, W, C)`, any strides.
@@ -229,7 +230,7 @@ fn warp_into_with_threshold<T: Pixel>(
     let standard = image.as_standard_layout();
     let sampler = Sampler::new(standard.view(), matrix, border, interpolation);
     let row_len = w * c;
-    if h.saturating_mul(w) >= parallel_threshold {
+    if h.saturating_mul(w) >= parallel_threshold && crate::parallel::threads() > 1 {
         crate::parallel::run(|| {
             data.par_chunks_mut(row_len)
                 .enumerate()

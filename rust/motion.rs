@@ -107,9 +107,9 @@ struct Buffers {
     rejection: rejection::Scratch,
 }
 
-/// The buffers of [`estimate_motion`], kept from one call to the next: an estimator for a stream
-/// (or for one thread's share of a sequence) reuses them, and once they have grown to the frames'
-/// needs an estimate without refinement allocates nothing.
+/// The buffers of an estimate, kept from one call to the next: once they have grown to the
+/// frames' needs, an estimate without refinement allocates nothing. [`estimate_motion`] keeps one
+/// for each thread; a caller may keep its own.
 #[derive(Clone, Debug, Default)]
 pub struct Workspace {
     prev: Frame,
@@ -273,7 +273,26 @@ pub fn estimate_motion(
     curr_mask: Option<ArrayView2<bool>>,
     config: &Config,
 ) -> Result<Motion> {
-    Workspace::default().estimate(prev, curr, prev_mask, curr_mask, config)
+    WORKSPACE.with(|workspace| {
+        let mut workspace = workspace.borrow_mut();
+        let motion = workspace.estimate(prev, curr, prev_mask, curr_mask, config);
+        if prev.dim().0.saturating_mul(prev.dim().1) > KEEP_PIXELS {
+            *workspace = Workspace::default();
+        }
+        motion
+    })
+}
+
+/// The largest frames (pixels) whose buffers [`estimate_motion`] keeps for the thread's next call:
+/// 2^21, a little over 1920 × 1080, about 40 MB of buffers. Larger frames get fresh buffers,
+/// freed after the call.
+pub const KEEP_PIXELS: usize = 1 << 21;
+
+thread_local! {
+    /// The buffers of this thread's [`estimate_motion`] calls. Made fresh for every call, they
+    /// cost more than the estimate's arithmetic at 640 × 480: the allocator hands the large ones
+    /// back to the system when they are freed, and the next call faults them in again.
+    static WORKSPACE: std::cell::RefCell<Workspace> = std::cell::RefCell::new(Workspace::default());
 }
 
 impl Workspace {
@@ -460,25 +479,18 @@ fn estimate_from(a: &Frame, b: &Frame, config: &Config, buffers: &mut Buffers) -
 }
 
 /// The N − 1 inter-frame motions of a sequence, in parallel over the pairs when there are at
-/// least `config.parallel_threshold` of them; the result is the same either way.
+/// least `config.parallel_threshold` of them and the pool has more than one thread; the result is
+/// the same either way.
 ///
 /// # Errors
 /// As [`estimate_motion`], for the first pair that has one.
 pub fn estimate_sequence(frames: &[Depth], config: &Config) -> Result<Vec<Motion>> {
     let pairs = frames.len().saturating_sub(1);
-    // One workspace for each share of the pairs that a thread takes.
-    let one =
-        |w: &mut Workspace, k: usize| w.estimate(&frames[k], &frames[k + 1], None, None, config);
-    if pairs >= config.parallel_threshold {
-        crate::parallel::run(|| {
-            (0..pairs)
-                .into_par_iter()
-                .map_init(Workspace::default, one)
-                .collect()
-        })
+    let one = |k: usize| estimate_motion(&frames[k], &frames[k + 1], None, None, config);
+    if pairs >= config.parallel_threshold && crate::parallel::threads() > 1 {
+        crate::parallel::run(|| (0..pairs).into_par_iter().map(one).collect())
     } else {
-        let mut w = Workspace::default();
-        (0..pairs).map(|k| one(&mut w, k)).collect()
+        (0..pairs).map(one).collect()
     }
 }
 
@@ -531,39 +543,39 @@ mod tests {
     }
 
     #[test]
-    fn a_workspace_estimates_a_stream_without_allocating_and_as_a_fresh_estimate_does() {
+    fn estimates_of_a_stream_allocate_nothing_in_steady_state_and_equal_fresh_ones() {
         for dim in [(144, 176), (240, 320)] {
             let frames: Vec<Array2<u8>> = (0..61).map(|k| frame(dim, gait(k))).collect();
             let config = Config::default();
-            let mut workspace = Workspace::default();
-            let mut allocations = Vec::new();
-            let mut ok = 0;
+            let mut kept = Workspace::default();
+            let (mut ok, mut allocations) = (0, Vec::new());
             for (k, pair) in frames.windows(2).enumerate() {
                 let (p, c) = (Depth::U8(pair[0].view()), Depth::U8(pair[1].view()));
-                let (motion, n) = count(|| workspace.estimate(&p, &c, None, None, &config));
-                let motion = motion.expect("an estimate");
-                assert_eq!(
-                    motion,
-                    estimate_motion(&p, &c, None, None, &config).unwrap()
-                );
-                ok += usize::from(motion.ok);
+                let fresh = Workspace::default().estimate(&p, &c, None, None, &config);
+                let fresh = fresh.expect("an estimate");
+                // A workspace of one's own, and the one estimate_motion keeps for this thread.
+                let (motion, n) = count(|| kept.estimate(&p, &c, None, None, &config));
+                let (same, m) = count(|| estimate_motion(&p, &c, None, None, &config));
+                assert_eq!(motion.unwrap(), fresh);
+                assert_eq!(same.unwrap(), fresh);
+                ok += usize::from(fresh.ok);
                 if k >= 30 {
-                    allocations.push(n); // the second gait cycle: buffers have grown
+                    allocations.push((n, m)); // the second gait cycle: the buffers have grown
                 }
             }
             assert!(ok >= 55, "{dim:?}: only {ok} of 60 pairs estimated");
             assert!(
-                allocations.iter().all(|&n| n == 0),
+                allocations.iter().all(|&n| n == (0, 0)),
                 "{dim:?}: allocations per pair in steady state {allocations:?}"
             );
         }
     }
 
     #[test]
-    fn a_fresh_estimate_allocates_so_the_count_can_fail() {
+    fn a_fresh_workspace_allocates_so_the_count_can_fail() {
         let (a, b) = (frame((144, 176), gait(0)), frame((144, 176), gait(1)));
         let (motion, n) = count(|| {
-            estimate_motion(
+            Workspace::default().estimate(
                 &Depth::U8(a.view()),
                 &Depth::U8(b.view()),
                 None,

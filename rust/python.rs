@@ -2,7 +2,6 @@
 //! with the GIL released and panics caught, results or one mapped exception out. No numerics.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::Mutex;
 
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
@@ -18,7 +17,7 @@ use crate::ellipse::fit_ellipse;
 use crate::error::Error;
 use crate::features::{wavedec2, Mode, Wavelet};
 use crate::levels::Depth;
-use crate::motion::{estimate_motion, estimate_sequence, segment_frame, Motion, Workspace};
+use crate::motion::{estimate_motion, estimate_sequence, segment_frame, Motion};
 use crate::sweep::{local_maxima, Sweep};
 
 create_exception!(
@@ -223,47 +222,6 @@ fn py_estimate_motion(
         estimate_motion(&p, &c, pm, cm, &config.0)
     })?;
     result.map(motion_tuple).map_err(to_py)
-}
-
-/// The buffers of `estimate_motion`, kept from call to call (one per stream: `Stabilizer`).
-/// Calls from several threads take turns.
-#[pyclass(name = "Workspace", frozen, module = "egocomp._core")]
-#[derive(Default)]
-pub struct PyWorkspace(Mutex<Workspace>);
-
-#[pymethods]
-impl PyWorkspace {
-    #[new]
-    fn new() -> Self {
-        Self::default()
-    }
-
-    /// `estimate_motion` with this workspace's buffers.
-    #[pyo3(signature = (prev, curr, config, prev_mask=None, curr_mask=None))]
-    fn estimate(
-        &self,
-        py: Python<'_>,
-        prev: DepthArg<'_>,
-        curr: DepthArg<'_>,
-        config: &PyConfig,
-        prev_mask: Option<PyReadonlyArray2<'_, bool>>,
-        curr_mask: Option<PyReadonlyArray2<'_, bool>>,
-    ) -> PyResult<MotionTuple> {
-        let (p, c) = (prev.view(), curr.view());
-        let (pm, cm) = (
-            prev_mask.as_ref().map(|m| m.as_array()),
-            curr_mask.as_ref().map(|m| m.as_array()),
-        );
-        let result = guarded(py, "Workspace.estimate", || {
-            // A panic mid-estimate leaves buffers that the next estimate overwrites anyway.
-            let mut workspace = self
-                .0
-                .lock()
-                .unwrap_or_else(|poisoned| poisoned.into_inner());
-            workspace.estimate(&p, &c, pm, cm, &config.0)
-        })?;
-        result.map(motion_tuple).map_err(to_py)
-    }
 }
 
 #[pyfunction(name = "estimate_sequence")]
@@ -524,7 +482,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("EgocompError", m.py().get_type::<EgocompError>())?;
     m.add("InternalError", m.py().get_type::<InternalError>())?;
     m.add_class::<PyConfig>()?;
-    m.add_class::<PyWorkspace>()?;
     m.add_function(wrap_pyfunction!(py_estimate_motion, m)?)?;
     m.add_function(wrap_pyfunction!(py_estimate_sequence, m)?)?;
     m.add_function(wrap_pyfunction!(py_segment, m)?)?;

@@ -9,7 +9,6 @@ __all__ = [
     "Config",
     "EgocompError",
     "InternalError",
-    "Workspace",
     "estimate_motion",
     "estimate_sequence",
     "fit_ellipse",
@@ -73,18 +72,6 @@ def estimate_motion(
     prev_mask: npt.NDArray[np.bool_] | None = None,
     curr_mask: npt.NDArray[np.bool_] | None = None,
 ) -> _MotionTuple: ...
-
-@final
-class Workspace:
-    def __new__(cls) -> Workspace: ...
-    def estimate(
-        self,
-        prev: npt.NDArray[np.generic],
-        curr: npt.NDArray[np.generic],
-        config: Config,
-        prev_mask: npt.NDArray[np.bool_] | None = None,
-        curr_mask: npt.NDArray[np.bool_] | None = None,
-    ) -> _MotionTuple: ...
 
 def estimate_sequence(frames: list[npt.NDArray[np.generic]], config: Config) -> list[_MotionTuple]: ...
 def segment(

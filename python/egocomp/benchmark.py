@@ -12,7 +12,10 @@ Each (sequence, run) gives a mean ms per frame; a row of the table is the minimu
 average and median of those means for one (size, thread setting, method), with the failures
 (``ok=False`` or an exception) and the ratio of its median to egocomp's. The methods are
 interleaved within a run (run 1: every method on every sequence, run 2: ...), so that machine
-noise hits them alike, and each method has one untimed warm-up frame per size first.
+noise hits them alike, and each method has one untimed warm-up frame per size first. The methods
+that run on two threads at once also have an untimed run of the same sequence just before each
+timed run, so that both cores are awake when the timing starts (an idle core of the development
+VM took milliseconds to wake).
 
 Every thread setting runs in a child process of its own (``multiprocessing``'s "spawn"), started
 with ``RAYON_NUM_THREADS``, ``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` and ``MKL_NUM_THREADS``
@@ -81,6 +84,12 @@ REFERENCE_PAIRS = 3  # the reference takes 5–12 s a frame at 640×480 (referen
 THREAD_ENV = ("RAYON_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 # The paper's Table 2: minimum, maximum, average ms (MATLAB, AMD 2.3 GHz).
 PAPER_TABLE2 = {"Proposed": (151, 160, 156), "SIFT": (363, 381, 370), "ICP": (1472, 1525, 1490)}
+
+# The methods that run on two threads at once. Each timed run of one follows an untimed run of the
+# same: on the development VM a core left idle for 20 ms or more takes
+# milliseconds to wake, and a 176×144 sequence ran at one thread's speed after such a pause
+# (0.19–0.20 ms a pair on 2 threads against 0.10 back to back).
+_PARALLEL = ("egocomp-sequence", "egocomp-sequence-estimate", "egocomp-2-python-threads")
 
 # Our methods by their names in egocomp.evaluation.estimate (the baselines keep theirs).
 _EVALUATION_NAMES = {"egocomp": "egocomp-type2", "egocomp-refined": "egocomp-refined",
@@ -412,6 +421,8 @@ def _measure(task: _Task) -> tuple[dict, list[Sample]]:
                     if r > s.runs_of(m):
                         continue
                     pairs = s.pairs_of(m, n)
+                    if m in _PARALLEL:
+                        _time(m, depths[:pairs + 1], grays[:pairs + 1])  # wakes the cores (untimed)
                     mean_ms, failures = _time(m, depths[:pairs + 1], grays[:pairs + 1])
                     samples.append(Sample(label, task.threads, m, n, r, mean_ms, pairs, failures))
                     bar.step(pairs, f"thr {task.threads} {label} run {r}/{rounds} {m}")
@@ -556,7 +567,9 @@ def markdown(bench: Bench) -> str:
         f"- Per frame k ≥ 1: estimate the motion from frame k − 1 to frame k, then compensate frame k's gray image "
         f"(egocomp.compensate), timed with time.perf_counter. Min/max/average/median are over the mean ms per "
         f"frame of each (sequence, run), {len(s.frames)} sequences a run. Methods interleaved within each run; "
-        "one untimed warm-up frame per method and size.",
+        "one untimed warm-up frame per method and size, and an untimed run of the same sequence just before "
+        "each timed run of the methods that use two threads (egocomp-sequence, egocomp-sequence-estimate, "
+        "egocomp-2-python-threads), so that both cores are awake when it starts.",
         "- runs = runs of each sequence; failures = pairs not estimated (ok=False or an exception) / pairs timed.",
         "- × egocomp = the median over egocomp's median at the same size and threads.",
     ]

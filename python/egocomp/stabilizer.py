@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _arrays, _core
+from . import _arrays
 from .compensation import compensate
 from .config import EstimatorConfig
-from .motion import NO_REFERENCE_OBJECTS, Motion, _motion
+from .motion import NO_REFERENCE_OBJECTS, Motion, estimate_motion
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,9 @@ class Stabilizer:
     - a frame of another shape or dtype than the stream's is not estimated, and its image is
       returned as it is; the reference stays.
 
+    Every estimate reuses the buffers the core keeps for the calling thread, and the warp writes
+    into a NumPy array, so in steady state a frame makes no heap allocation in the Rust core.
+
     Only arguments that are not depth frames or images at all raise (``TypeError`` /
     ``ValueError``, as for :func:`egocomp.estimate_motion`), and so does an image whose (H, W)
     differs from its depth frame's.
@@ -59,9 +62,6 @@ class Stabilizer:
 
     def __init__(self, config: EstimatorConfig | None = None) -> None:
         self.config = _arrays.config(config)
-        # The estimator's buffers, reused frame after frame: in steady state an estimate without
-        # refinement makes no heap allocation in the core.
-        self._workspace = _core.Workspace()
         self.reset()
 
     def reset(self) -> None:
@@ -97,8 +97,7 @@ class Stabilizer:
                             reason=f"frame {frame.shape} {frame.dtype} differs from the stream's "
                                    f"{self._reference.shape} {self._reference.dtype}")
         else:
-            motion = _motion(self._workspace.estimate(self._reference, frame, self.config._core_config()),
-                             frame.shape)
+            motion = estimate_motion(self._reference, frame, config=self.config)
             if motion.ok:
                 self._cumulative = self._cumulative.compose(motion)
                 self._reference = frame.copy()
