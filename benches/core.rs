@@ -26,6 +26,8 @@ use egocomp::sweep::{histogram, local_maxima};
 
 const SIZES: [(usize, usize); 3] = [(176, 144), (320, 240), (640, 480)];
 const MOTION: (f64, f64, f64) = (4.0, 6.0, -3.0);
+/// The step between the frames of the stream benches.
+const STEP: (f64, f64, f64) = (1.0, 1.5, -1.0);
 
 fn data_dir() -> PathBuf {
     std::env::var_os("EGOCOMP_DATA")
@@ -83,6 +85,8 @@ fn matrices((theta, tx, ty): (f64, f64, f64), (h, w): (usize, usize)) -> [[[f64;
 struct Scene {
     prev: Array2<u8>,
     curr: Array2<u8>,
+    /// A stream: the scene moved by k · STEP, k = 0..4.
+    stream: Vec<Array2<u8>>,
     image: Array3<u8>,
     /// Input coordinates of the compensating warp (output = previous frame).
     compensate: [[f64; 3]; 2],
@@ -100,9 +104,23 @@ fn scene(size: (usize, usize)) -> Scene {
         Border::Constant(0.0),
         Interpolation::Nearest,
     );
+    let stream = (0..4)
+        .map(|k| {
+            let step = (STEP.0 * k as f64, STEP.1 * k as f64, STEP.2 * k as f64);
+            let [_, inverse] = matrices(step, prev.dim());
+            let moved = warp_affine(
+                prev.view().insert_axis(ndarray::Axis(2)),
+                &inverse,
+                Border::Constant(0.0),
+                Interpolation::Nearest,
+            );
+            moved.index_axis_move(ndarray::Axis(2), 0)
+        })
+        .collect();
     Scene {
         curr: moved.index_axis_move(ndarray::Axis(2), 0),
         prev,
+        stream,
         image,
         compensate: forward,
     }
@@ -193,12 +211,37 @@ fn stages(c: &mut Criterion) {
                 )
             })
         });
+        // Whole estimates, each on a pair of its own: two pairs of the stream taken in turn, which
+        // share no frame, so that no frame's levels are taken from the call before.
+        let stream: Vec<Depth> = s.stream.iter().map(|f| Depth::U8(f.view())).collect();
+        let mut turn = 0;
+        let mut next_pair = || {
+            turn = (turn + 2) % 4;
+            (&stream[turn], &stream[turn + 1])
+        };
         group.bench_function(id("estimate"), |b| {
-            b.iter(|| estimate_motion(black_box(&prev), &curr, None, None, &config))
-        });
-        group.bench_function(id("estimate_compensate"), |b| {
             b.iter(|| {
-                let m = estimate_motion(black_box(&prev), &curr, None, None, &config);
+                let (p, c) = next_pair();
+                estimate_motion(black_box(p), c, None, None, &config)
+            })
+        });
+        // A stream: each pair's previous frame is the last pair's current one, as for a
+        // Stabilizer, whose estimate takes that frame's levels again; then the warp.
+        let mut at = 0;
+        let mut next_in_stream = || {
+            at = (at + 1) % 4;
+            (&stream[at], &stream[(at + 1) % 4])
+        };
+        group.bench_function(id("estimate_stream"), |b| {
+            b.iter(|| {
+                let (p, c) = next_in_stream();
+                estimate_motion(black_box(p), c, None, None, &config)
+            })
+        });
+        group.bench_function(id("estimate_stream_compensate"), |b| {
+            b.iter(|| {
+                let (p, c) = next_in_stream();
+                let m = estimate_motion(black_box(p), c, None, None, &config);
                 let out = warp_affine(
                     s.image.view(),
                     &s.compensate,
@@ -213,7 +256,10 @@ fn stages(c: &mut Criterion) {
             ..Config::default()
         };
         group.bench_function(id("estimate_refined"), |b| {
-            b.iter(|| estimate_motion(black_box(&prev), &curr, None, None, &refined))
+            b.iter(|| {
+                let (p, c) = next_pair();
+                estimate_motion(black_box(p), c, None, None, &refined)
+            })
         });
         group.finish();
     }

@@ -90,6 +90,7 @@ impl Frame {
 #[derive(Clone, Debug, Default)]
 struct Buffers {
     levels: levels::Scratch,
+    thresholds: Vec<usize>,
     sweep: sweep::Scratch,
     segmentation: segmentation::Scratch,
     matching: correspondence::Scratch,
@@ -110,11 +111,58 @@ struct Buffers {
 /// The buffers of an estimate, kept from one call to the next: once they have grown to the
 /// frames' needs, an estimate without refinement allocates nothing. [`estimate_motion`] keeps one
 /// for each thread; a caller may keep its own.
+///
+/// In a stream, each call's previous frame is the last call's current frame. When both are uint8
+/// disparity frames without masks, their levels do not depend on the pair, so the workspace keeps
+/// the last call's frames and takes such a frame's levels (and, if its own thresholds are the ones
+/// it was banded with, its segmentation) from the last call instead of making them again. The
+/// result is the same, to the bit: they are the same function of the same frame.
 #[derive(Clone, Debug, Default)]
 pub struct Workspace {
     prev: Frame,
     curr: Frame,
     buffers: Buffers,
+    seen: Seen,
+}
+
+/// The frames of a workspace's last estimate, when they may be taken again.
+#[derive(Clone, Debug, Default)]
+struct Seen {
+    /// The configuration that analysed them, if `prev` and `curr` hold the last estimate's frames
+    /// and those were uint8 disparity without masks.
+    config: Option<Config>,
+    prev: Vec<u8>,
+    curr: Vec<u8>,
+}
+
+/// A uint8 disparity frame's values in row-major order, if `depth` is one (under `config`) and
+/// has no mask: the frames whose levels a workspace may take again.
+fn reusable<'a>(
+    depth: &'a Depth,
+    mask: Option<ArrayView2<bool>>,
+    config: &Config,
+) -> Option<ArrayView2<'a, u8>> {
+    match depth {
+        Depth::U8(a) if mask.is_none() && !depth.uses_range(config.depth_kind) => Some(*a),
+        _ => None,
+    }
+}
+
+/// Whether `seen` holds the values of `frame`.
+fn holds(seen: &[u8], frame: ArrayView2<u8>) -> bool {
+    match frame.as_slice() {
+        Some(values) => values == seen,
+        None => seen.len() == frame.len() && frame.iter().eq(seen),
+    }
+}
+
+/// Keeps the values of `frame` in `seen`.
+fn keep(seen: &mut Vec<u8>, frame: ArrayView2<u8>) {
+    seen.clear();
+    match frame.as_slice() {
+        Some(values) => seen.extend_from_slice(values),
+        None => seen.extend(frame.iter()),
+    }
 }
 
 /// The sweep parameters of a configuration.
@@ -197,37 +245,52 @@ fn analyse_into(
     buffers: &mut Buffers,
 ) {
     levels_into(depth, config, range, &mut frame.levels, &mut buffers.levels);
-    let Frame {
-        levels,
-        curve,
-        thresholds: own,
-        segmentation,
-    } = frame;
-    own.clear();
-    curve.clear();
     match thresholds {
         // A frame banded by another's thresholds needs no curve of its own.
-        Some(t) => own.extend_from_slice(t),
-        None => {
-            let hist = histogram(&levels.levels, &levels.valid);
-            sweep_of(config).curve_into(&hist, curve, &mut buffers.sweep);
-            local_maxima_into(
-                curve,
-                config.min_prominence,
-                config.min_separation,
-                own,
-                &mut buffers.sweep,
-            );
+        Some(t) => {
+            frame.curve.clear();
+            frame.thresholds.clear();
+            frame.thresholds.extend_from_slice(t);
         }
+        None => own_thresholds(frame, config, buffers),
     }
+    segment_levels(frame, config, buffers);
+}
+
+/// Stage 2 on a frame's levels: its sweep curve and the thresholds at its maxima.
+fn own_thresholds(frame: &mut Frame, config: &Config, buffers: &mut Buffers) {
+    let hist = histogram(&frame.levels.levels, &frame.levels.valid);
+    sweep_of(config).curve_into(&hist, &mut frame.curve, &mut buffers.sweep);
+    local_maxima_into(
+        &frame.curve,
+        config.min_prominence,
+        config.min_separation,
+        &mut frame.thresholds,
+        &mut buffers.sweep,
+    );
+}
+
+/// Stage 3 on a frame's levels, with its thresholds.
+fn segment_levels(frame: &mut Frame, config: &Config, buffers: &mut Buffers) {
     segment_into(
-        &levels.levels,
-        &levels.valid,
-        own,
+        &frame.levels.levels,
+        &frame.levels.valid,
+        &frame.thresholds,
         config.min_area,
-        segmentation,
+        &mut frame.segmentation,
         &mut buffers.segmentation,
     );
+}
+
+/// A frame banded with another's thresholds, made its own: its curve and thresholds, and its
+/// segmentation again only if the thresholds differ.
+fn rethreshold(frame: &mut Frame, config: &Config, buffers: &mut Buffers) {
+    // The banding thresholds go to the spare buffer, whose room takes the frame's own.
+    std::mem::swap(&mut frame.thresholds, &mut buffers.thresholds);
+    own_thresholds(frame, config, buffers);
+    if frame.thresholds != buffers.thresholds {
+        segment_levels(frame, config, buffers);
+    }
 }
 
 /// Segments a single frame over its own valid range (the Python `egocomp.segment`).
@@ -321,8 +384,26 @@ impl Workspace {
             prev: a,
             curr: b,
             buffers,
+            seen,
         } = self;
-        prev.valid_into(prev_mask, &mut a.levels.valid)?;
+        // What the last estimate left is taken again only if this one ends well.
+        let last = seen.config.take().is_some_and(|c| c == *config);
+        let frames = reusable(prev, prev_mask, config).zip(reusable(curr, curr_mask, config));
+        // Whether `a` holds the analysis of `prev` already.
+        let ready = match frames {
+            Some((p, _)) if last && holds(&seen.prev, p) => true,
+            Some((p, _)) if last && holds(&seen.curr, p) => {
+                // `b` holds this frame's levels, banded with the last previous frame's thresholds.
+                std::mem::swap(a, b);
+                std::mem::swap(&mut seen.prev, &mut seen.curr);
+                rethreshold(a, config, buffers);
+                true
+            }
+            _ => false,
+        };
+        if !ready {
+            prev.valid_into(prev_mask, &mut a.levels.valid)?;
+        }
         curr.valid_into(curr_mask, &mut b.levels.valid)?;
         let kind = config.depth_kind;
         // A uint8 disparity pair never reads the range.
@@ -333,8 +414,17 @@ impl Workspace {
             )
         });
         let range = range.flatten();
-        analyse_into(a, prev, config, range, None, buffers);
+        if !ready {
+            analyse_into(a, prev, config, range, None, buffers);
+        }
         analyse_into(b, curr, config, range, Some(&a.thresholds), buffers);
+        if let Some((p, c)) = frames {
+            if !ready {
+                keep(&mut seen.prev, p);
+            }
+            keep(&mut seen.curr, c);
+            seen.config = Some(config.clone());
+        }
         let mut motion = estimate_from(a, b, config, buffers);
         if config.refine {
             refine_motion(a, b, &mut motion, config);
@@ -503,13 +593,18 @@ mod tests {
     /// A disparity frame of three elliptical objects at three depths in front of a far wall, the
     /// camera turned by `theta` degrees and moved by (tx, ty) pixels (the Motion convention,
     /// about the image centre); a band of invalid pixels along the top.
-    fn frame((h, w): (usize, usize), (theta, tx, ty): (f64, f64, f64)) -> Array2<u8> {
+    fn frame(dim: (usize, usize), motion: (f64, f64, f64)) -> Array2<u8> {
+        scene(dim, motion, 0)
+    }
+
+    /// [`frame`] with the middle object `nearer` levels nearer.
+    fn scene((h, w): (usize, usize), (theta, tx, ty): (f64, f64, f64), nearer: i16) -> Array2<u8> {
         let (s, c) = theta.to_radians().sin_cos();
         let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
         // (centre x, centre y, semi-axes, angle, level), as fractions of the frame
         let objects = [
             (0.3, 0.4, 0.14, 0.08, 20.0, 200u8),
-            (0.7, 0.35, 0.1, 0.18, -35.0, 150),
+            (0.7, 0.35, 0.1, 0.18, -35.0, (150 + nearer) as u8),
             (0.5, 0.72, 0.2, 0.09, 70.0, 110),
         ];
         Array2::from_shape_fn((h, w), |(y, x)| {
@@ -569,6 +664,104 @@ mod tests {
                 "{dim:?}: allocations per pair in steady state {allocations:?}"
             );
         }
+    }
+
+    #[test]
+    fn a_kept_workspace_gives_what_a_fresh_one_gives_whatever_the_order_of_pairs() {
+        // Pairs in stream order, a previous frame kept (after failures), frames seen before,
+        // another size, range frames, masks, bad masks and a change of configuration: the kept
+        // workspace takes levels again only where they are the same.
+        let dim = (144, 176);
+        // The middle object comes nearer and goes back, so that the thresholds change.
+        let frames: Vec<Array2<u8>> = (0..8)
+            .map(|k| scene(dim, gait(3 * k), [0, 0, 25, 25, 0, 40, -20, 0][k]))
+            .collect();
+        let small: Vec<Array2<u8>> = (0..3).map(|k| frame((96, 120), gait(k))).collect();
+        let range: Vec<Array2<u16>> = frames
+            .iter()
+            .map(|f| f.mapv(|v| if v == 0 { 0 } else { 60_000 / u16::from(v) }))
+            .collect();
+        let mut mask = Array2::from_elem(dim, true);
+        mask.slice_mut(ndarray::s![40..60, 50..90]).fill(false);
+        let bad_mask = Array2::from_elem((10, 10), true);
+        let configs = [
+            Config::default(),
+            Config {
+                kind: crate::config::FuzzyKind::Type1,
+                denoise: false,
+                ..Config::default()
+            },
+        ];
+        let u8s = |k: usize| Depth::U8(frames[k].view());
+        let schedule: Vec<(Depth, Depth, Option<ArrayView2<bool>>, usize)> = vec![
+            (u8s(0), u8s(1), None, 0),
+            (u8s(1), u8s(2), None, 0),
+            (u8s(2), u8s(3), None, 0),
+            (u8s(2), u8s(4), None, 0), // the previous frame kept
+            (u8s(2), u8s(4), None, 0), // the same pair again
+            (u8s(4), u8s(5), None, 0), // its own thresholds cut it otherwise than 2's
+            (u8s(5), u8s(6), None, 1), // another configuration
+            (u8s(5), u8s(7), None, 0), // and back, with the same previous frame
+            (u8s(7), u8s(6), None, 0),
+            (u8s(6), u8s(7), None, 0),
+            (u8s(7), u8s(0), Some(bad_mask.view()), 0), // an error
+            (u8s(7), u8s(0), None, 0),
+            (u8s(0), u8s(1), Some(mask.view()), 0), // a mask on the current frame
+            (u8s(1), u8s(2), None, 0),
+            (
+                Depth::U8(small[0].view()),
+                Depth::U8(small[1].view()),
+                None,
+                0,
+            ),
+            (
+                Depth::U8(small[1].view()),
+                Depth::U8(small[2].view()),
+                None,
+                0,
+            ),
+            (
+                Depth::U16(range[2].view()),
+                Depth::U16(range[3].view()),
+                None,
+                0,
+            ),
+            (
+                Depth::U16(range[3].view()),
+                Depth::U16(range[4].view()),
+                None,
+                0,
+            ),
+            (u8s(3), u8s(4), None, 0),
+            (u8s(4), u8s(3), None, 0), // back: the current frame was the last previous one
+            (u8s(3), u8s(4), None, 0),
+        ];
+        let mut kept = Workspace::default();
+        let mut ok = 0;
+        // Both frames as the estimate left them (the curve by its bits: it holds NaN).
+        let state = |w: &Workspace| {
+            [&w.prev, &w.curr].map(|f| {
+                let curve: Vec<u64> = f.curve.iter().map(|c| c.to_bits()).collect();
+                (
+                    f.levels.clone(),
+                    curve,
+                    f.thresholds.clone(),
+                    f.segmentation.clone(),
+                )
+            })
+        };
+        for (k, (p, c, m, cfg)) in schedule.iter().enumerate() {
+            let config = &configs[*cfg];
+            let mut fresh = Workspace::default();
+            let expected = fresh.estimate(p, c, None, *m, config);
+            let again = kept.estimate(p, c, None, *m, config);
+            assert_eq!(again, expected, "pair {k}");
+            if expected.is_ok() {
+                assert!(state(&kept) == state(&fresh), "pair {k}: the frames differ");
+            }
+            ok += usize::from(expected.is_ok_and(|m| m.ok));
+        }
+        assert!(ok >= 15, "{ok} pairs estimated");
     }
 
     #[test]

@@ -349,18 +349,22 @@ def test_stabilizer_keeps_its_own_copy_of_the_reference(disparity):
 
 
 def test_stabilizer_estimates_as_estimate_motion_does_across_sizes_and_dtypes(disparity):
-    # The stabiliser keeps its buffers from frame to frame (and across resets, when the frames
-    # change size or dtype); each motion is still exactly estimate_motion's of the same pair.
-    stab = egocomp.Stabilizer()
+    # The core keeps its buffers from frame to frame (and across resets, when the frames change
+    # size or dtype), and takes a frame's levels again when it comes back as the previous frame.
+    # Each motion is still exactly estimate_motion's of the same pair made from scratch: that one
+    # follows an estimate of an unrelated pair, which leaves the core nothing to take again.
+    flush = (disparity("venus", 0.5), disparity("venus", 0.5)[::-1].copy())
     streams = [_sequence(disparity("art"))[0], _sequence(disparity("tsukuba", 0.5))[0],
                [(f.astype(np.uint16) * 40) for f in _sequence(disparity("venus", 0.5))[0]],
                _sequence(disparity("art"))[0]]
+    stab = egocomp.Stabilizer()
     for frames in streams:
         stab.reset()
         reference = frames[0]
         stab.process(reference)
         for f in frames[1:]:
             out = stab.process(f)
+            egocomp.estimate_motion(*flush)
             assert out.motion == egocomp.estimate_motion(reference, f), out
             if out.ok:
                 reference = f
