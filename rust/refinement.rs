@@ -360,6 +360,14 @@ fn normal_equations_scalar(
     (hs, bs, n)
 }
 
+/// Whether a Gauss–Newton step (radians, pixels) is small enough to stop at: below 2·10⁻⁴ rad
+/// (0.011°) and 0.01 px. The estimate's own error is ten times that (about 0.1° and 0.1 px on the
+/// shared scenes at 176 × 144), and the tenfold tighter stop of before took 0.9 ms a pair there
+/// against 0.6 ms, for the same error.
+fn converged(dp: &Vector3<f64>) -> bool {
+    dp[0].abs() < 2e-4 && dp[1].abs() < 1e-2 && dp[2].abs() < 1e-2
+}
+
 /// Refines the warp matrix `m` at one pyramid level.
 fn refine_level(
     image: &Level,
@@ -387,8 +395,7 @@ fn refine_level(
             break;
         };
         m *= inverse;
-        // Converged: the step is below 0.001° and 0.001 px.
-        if dp[0].abs() < 2e-5 && dp[1].abs() < 1e-3 && dp[2].abs() < 1e-3 {
+        if converged(&dp) {
             break;
         }
     }
@@ -1126,6 +1133,14 @@ mod tests {
             image.sample(u, v).map(|i| i - template.at(y, x))
         }
 
+        /// Whether a Gauss–Newton step (radians, pixels) is small enough to stop at: below 2·10⁻⁴ rad
+        /// (0.011°) and 0.01 px. The estimate's own error is ten times that (about 0.1° and 0.1 px on the
+        /// shared scenes at 176 × 144), and the tenfold tighter stop of before took 0.9 ms a pair there
+        /// against 0.6 ms, for the same error.
+        fn converged(dp: &Vector3<f64>) -> bool {
+            dp[0].abs() < 2e-4 && dp[1].abs() < 1e-2 && dp[2].abs() < 1e-2
+        }
+
         /// Refines the warp matrix `m` at one pyramid level.
         fn refine_level(
             template: &Level,
@@ -1167,8 +1182,7 @@ mod tests {
                     break;
                 };
                 m *= inverse;
-                // Converged: the step is below 0.001° and 0.001 px.
-                if dp[0].abs() < 2e-5 && dp[1].abs() < 1e-3 && dp[2].abs() < 1e-3 {
+                if converged(&dp) {
                     break;
                 }
             }
