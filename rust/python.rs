@@ -408,56 +408,43 @@ fn warp_one<'py, T: Pixel + numpy::Element>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let view = image.as_array();
     // NumPy allocates the output; the warp writes every value of it.
-    // SAFETY: the array is not visible to Python before every element has been written.
+    // SAFETY: the array is new, and no one else sees it before every element has been written, so
+    // the slice is its only reference.
     let out = unsafe { PyArray3::<T>::new(py, view.dim(), false) };
-    {
-        let mut data = out.readwrite();
-        let data = data.as_slice_mut()?;
-        guarded(py, "compensate", || {
-            warp_affine_into(view, &matrix, border, interpolation, data)
-        })?;
-    }
+    let data = unsafe { out.as_slice_mut() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
+    guarded(py, "compensate", || {
+        warp_affine_into(view, &matrix, border, interpolation, data)
+    })?;
     Ok(out.into_any())
 }
 
+/// Warps `image` by `matrix` (its two rows, from output to input coordinates). The border comes as
+/// its index in `egocomp.compensation._BORDERS` (constant, replicate, reflect) and the
+/// interpolation as a flag, and the matrix as numbers, so that a call converts no string and
+/// borrows no array but the image.
 #[pyfunction(name = "warp")]
 fn py_warp<'py>(
     py: Python<'py>,
     image: ImageArg<'py>,
-    matrix: PyReadonlyArray2<'py, f64>,
-    border: &str,
+    matrix: [[f64; 3]; 2],
+    border: usize,
     fill: f64,
-    interpolation: &str,
+    nearest: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let m = matrix.as_array();
-    if m.dim() != (2, 3) {
-        return Err(PyValueError::new_err(format!(
-            "matrix must have shape (2, 3), got {:?}",
-            m.shape()
-        )));
-    }
-    let matrix = [
-        [m[[0, 0]], m[[0, 1]], m[[0, 2]]],
-        [m[[1, 0]], m[[1, 1]], m[[1, 2]]],
-    ];
     let border = match border {
-        "constant" => Border::Constant(fill),
-        "replicate" => Border::Replicate,
-        "reflect" => Border::Reflect,
+        0 => Border::Constant(fill),
+        1 => Border::Replicate,
+        2 => Border::Reflect,
         _ => {
             return Err(PyValueError::new_err(format!(
-                "border must be 'constant', 'replicate' or 'reflect', got {border:?}"
+                "border must be 0 (constant), 1 (replicate) or 2 (reflect), got {border}"
             )))
         }
     };
-    let interpolation = match interpolation {
-        "bilinear" => Interpolation::Bilinear,
-        "nearest" => Interpolation::Nearest,
-        _ => {
-            return Err(PyValueError::new_err(format!(
-                "interpolation must be 'bilinear' or 'nearest', got {interpolation:?}"
-            )))
-        }
+    let interpolation = if nearest {
+        Interpolation::Nearest
+    } else {
+        Interpolation::Bilinear
     };
     match &image {
         ImageArg::U8(a) => warp_one(py, a, matrix, border, interpolation),

@@ -99,9 +99,9 @@ def fit_ellipse(
 ) -> tuple[tuple[float, float], float, float, float] | None: ...
 def warp(
     image: npt.NDArray[np.generic],
-    matrix: npt.NDArray[np.float64],
-    border: str,
+    matrix: list[list[float]],
+    border: int,
     fill: float,
-    interpolation: str,
+    nearest: bool,
 ) -> npt.NDArray[np.generic]: ...
 def _panic_for_tests(message: str) -> None: ...

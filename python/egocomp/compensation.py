@@ -8,6 +8,7 @@ from . import _core
 from .motion import Motion
 
 _DTYPES = (np.uint8, np.uint16, np.float32, np.float64)
+_BORDERS = ("constant", "replicate", "reflect")  # the core's order
 
 
 def compensate(image: np.ndarray, motion: Motion, *, border: str = "constant", fill: float = 0,
@@ -63,11 +64,12 @@ def compensate(image: np.ndarray, motion: Motion, *, border: str = "constant", f
         raise ValueError(f"image must not be empty, got shape {image.shape}")
     if motion.shape not in ((0, 0), image.shape[:2]):
         raise ValueError(f"motion is for frames of shape {motion.shape}, image has {image.shape[:2]}")
-    if border not in ("constant", "replicate", "reflect"):
+    if border not in _BORDERS:
         raise ValueError(f"border must be 'constant', 'replicate' or 'reflect', got {border!r}")
     if interpolation not in ("bilinear", "nearest"):
         raise ValueError(f"interpolation must be 'bilinear' or 'nearest', got {interpolation!r}")
     m = Motion(motion.rotation_deg, motion.tx, motion.ty, shape=image.shape[:2]).matrix
     a = image if image.dtype.isnative else image.astype(image.dtype.newbyteorder("="))
-    out = _core.warp(a if a.ndim == 3 else a[:, :, None], m, border, fill, interpolation)
+    out = _core.warp(a if a.ndim == 3 else a[:, :, None], m.tolist(), _BORDERS.index(border), fill,
+                     interpolation == "nearest")
     return out if image.ndim == 3 else out[:, :, 0]
