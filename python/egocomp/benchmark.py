@@ -32,9 +32,10 @@ frames), ``"egocomp-sequence-estimate"`` (:func:`egocomp.estimate_sequence` alon
 compensation: the one row that is not estimate + compensate, for the sequence's own thread
 scaling), ``"egocomp-2-python-threads"`` (two Python threads each estimating and compensating the
 whole sequence pair by pair, started together: the wall time over the two threads' frames, so its
-ratio to egocomp is the throughput two threads give with the GIL released), ``"egocomp-refined"`` (``EstimatorConfig(refine=True)``), ``"egocomp-reference"`` (the
-NumPy reference, :mod:`egocomp.reference`, the stand-in for the paper's MATLAB) and the baselines
-of :mod:`egocomp.baselines`. The reference takes seconds a pair at 640×480, so it has its own run
+ratio to egocomp is the throughput two threads give with the GIL released),
+``"egocomp-refined"`` (``EstimatorConfig(refine=True)``), ``"egocomp-reference"`` (the NumPy
+reference, :mod:`egocomp.reference`, the stand-in for the paper's MATLAB) and the baselines of
+:mod:`egocomp.baselines`. The reference takes seconds a pair at 640×480, so it has its own run
 count and times only the first pairs of each sequence (:class:`Settings`).
 
 This module needs OpenCV, as :mod:`egocomp.evaluation` does.
