@@ -116,9 +116,11 @@ class EstimatorConfig:
     refine_pyramid : int
         Pyramid levels of the refinement (2×2 means, down to 32 px a side at the least).
     refine_iterations : int
-        Gauss–Newton iterations per pyramid level at most.
+        Gauss–Newton iterations per pyramid level at most; a level stops sooner at a step below
+        0.011° and 0.01 px.
     parallel_threshold : int
-        ``estimate_sequence`` runs pairs in parallel only when there are at least this many.
+        ``estimate_sequence`` runs pairs in parallel only when there are at least this many (and
+        the pool has more than one thread).
     """
 
     depth_kind: DepthKind = "auto"
