@@ -693,6 +693,8 @@ mod tests {
             },
         ];
         let u8s = |k: usize| Depth::U8(frames[k].view());
+        let small8 = |k: usize| Depth::U8(small[k].view());
+        let range16 = |k: usize| Depth::U16(range[k].view());
         let schedule: Vec<(Depth, Depth, Option<ArrayView2<bool>>, usize)> = vec![
             (u8s(0), u8s(1), None, 0),
             (u8s(1), u8s(2), None, 0),
@@ -708,30 +710,10 @@ mod tests {
             (u8s(7), u8s(0), None, 0),
             (u8s(0), u8s(1), Some(mask.view()), 0), // a mask on the current frame
             (u8s(1), u8s(2), None, 0),
-            (
-                Depth::U8(small[0].view()),
-                Depth::U8(small[1].view()),
-                None,
-                0,
-            ),
-            (
-                Depth::U8(small[1].view()),
-                Depth::U8(small[2].view()),
-                None,
-                0,
-            ),
-            (
-                Depth::U16(range[2].view()),
-                Depth::U16(range[3].view()),
-                None,
-                0,
-            ),
-            (
-                Depth::U16(range[3].view()),
-                Depth::U16(range[4].view()),
-                None,
-                0,
-            ),
+            (small8(0), small8(1), None, 0),
+            (small8(1), small8(2), None, 0),
+            (range16(2), range16(3), None, 0),
+            (range16(3), range16(4), None, 0),
             (u8s(3), u8s(4), None, 0),
             (u8s(4), u8s(3), None, 0), // back: the current frame was the last previous one
             (u8s(3), u8s(4), None, 0),
