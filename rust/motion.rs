@@ -106,6 +106,7 @@ struct Buffers {
     keep_x: Vec<bool>,
     keep_y: Vec<bool>,
     rejection: rejection::Scratch,
+    pyramid: Pyramid,
 }
 
 /// The buffers of an estimate, kept from one call to the next: once they have grown to the
@@ -427,7 +428,7 @@ impl Workspace {
         }
         let mut motion = estimate_from(a, b, config, buffers);
         if config.refine {
-            refine_motion(a, b, &mut motion, config);
+            refine_motion(a, b, &mut motion, config, &mut buffers.pyramid);
         }
         Ok(motion)
     }
@@ -440,14 +441,20 @@ const MIN_SUPPORT: usize = 256;
 
 /// Refinement (beyond the paper), started from the paper's estimate, or from the identity where
 /// that failed; in the latter case the result counts only if the aligned frames agree.
-fn refine_motion(a: &Frame, b: &Frame, motion: &mut Motion, config: &Config) {
+fn refine_motion(
+    a: &Frame,
+    b: &Frame,
+    motion: &mut Motion,
+    config: &Config,
+    pyramid: &mut Pyramid,
+) {
     let init = (motion.rotation_deg, motion.tx, motion.ty);
     let (prev, curr) = (
         (&a.levels.levels, &a.levels.valid),
         (&b.levels.levels, &b.levels.valid),
     );
     // Both frames' pyramids, built once for the refinement and the agreement.
-    let pyramid = Pyramid::new(prev, curr, config.refine_pyramid);
+    pyramid.build(prev, curr, config.refine_pyramid);
     let Some(r) = pyramid.refine(init, config.refine_iterations) else {
         return;
     };
@@ -639,9 +646,16 @@ mod tests {
 
     #[test]
     fn estimates_of_a_stream_allocate_nothing_in_steady_state_and_equal_fresh_ones() {
-        for dim in [(144, 176), (240, 320)] {
+        let refined = Config {
+            refine: true,
+            ..Config::default()
+        };
+        for (dim, config) in [
+            ((144, 176), Config::default()),
+            ((240, 320), Config::default()),
+            ((144, 176), refined),
+        ] {
             let frames: Vec<Array2<u8>> = (0..61).map(|k| frame(dim, gait(k))).collect();
-            let config = Config::default();
             let mut kept = Workspace::default();
             let (mut ok, mut allocations) = (0, Vec::new());
             for (k, pair) in frames.windows(2).enumerate() {

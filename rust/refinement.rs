@@ -18,6 +18,7 @@ use ndarray::Array2;
 /// difference that touches an invalid pixel is NaN, with no separate validity lookups).
 ///
 /// `value.len() == h * w` always; [`Level::sample`] relies on it.
+#[derive(Clone, Debug, Default)]
 struct Level {
     value: Vec<f64>,
     h: usize,
@@ -28,19 +29,23 @@ struct Level {
 }
 
 impl Level {
-    fn from_values(value: Vec<f64>, h: usize, w: usize) -> Level {
-        assert_eq!(value.len(), h * w);
-        Level {
-            value,
-            h,
-            w,
-            // (w − 1) as f64 for w ≥ 1; with w = 0 no sample is inside.
-            x_max: w as f64 - 1.0,
-            y_max: h as f64 - 1.0,
-        }
+    /// Takes `value` (already filled) as an `h × w` level.
+    fn set(&mut self, h: usize, w: usize) {
+        assert_eq!(self.value.len(), h * w);
+        (self.h, self.w) = (h, w);
+        // (w − 1) as f64 for w ≥ 1; with w = 0 no sample is inside.
+        (self.x_max, self.y_max) = (w as f64 - 1.0, h as f64 - 1.0);
     }
 
+    #[cfg(test)]
     fn new(levels: &Array2<u8>, valid: &Array2<bool>) -> Level {
+        let mut level = Level::default();
+        level.fill(levels, valid);
+        level
+    }
+
+    /// A frame's levels as this level, its buffer reused.
+    fn fill(&mut self, levels: &Array2<u8>, valid: &Array2<bool>) {
         let (h, w) = levels.dim();
         let (levels, valid) = (levels.as_standard_layout(), valid.as_standard_layout());
         let (levels, valid) = (
@@ -49,14 +54,17 @@ impl Level {
         );
         let n = levels.len().min(valid.len());
         let (levels, valid) = (&levels[..n], &valid[..n]);
-        let mut value = Vec::with_capacity(n);
+        let value = &mut self.value;
+        value.clear();
+        value.reserve(n);
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: AVX2 is there; `value` has room for n values.
             unsafe { simd::convert(levels, valid, value.spare_capacity_mut()) };
             // SAFETY: `convert` has written all n.
             unsafe { value.set_len(n) };
-            return Level::from_values(value, h, w);
+            self.set(h, w);
+            return;
         }
         value.extend(
             levels
@@ -64,13 +72,16 @@ impl Level {
                 .zip(valid)
                 .map(|(&l, &ok)| if ok { f64::from(l) } else { f64::NAN }),
         );
-        Level::from_values(value, h, w)
+        self.set(h, w);
     }
 
-    /// The next coarser level: the mean of each 2×2 block (NaN if any of its pixels is).
-    fn coarser(&self) -> Level {
+    /// The next coarser level, into `out` (its buffer reused): the mean of each 2×2 block (NaN if
+    /// any of its pixels is).
+    fn coarser_into(&self, out: &mut Level) {
         let (h, w) = (self.h / 2, self.w / 2);
-        let mut value = Vec::with_capacity(h * w);
+        let value = &mut out.value;
+        value.clear();
+        value.reserve(h * w);
         if w > 0 {
             let rows = self.value.chunks_exact(2 * self.w);
             for pair in rows.take(h) {
@@ -78,7 +89,7 @@ impl Level {
                 #[cfg(target_arch = "x86_64")]
                 let done = if std::arch::is_x86_feature_detected!("avx2") {
                     // SAFETY: AVX2 is there.
-                    unsafe { simd::means(top, bottom, &mut value) }
+                    unsafe { simd::means(top, bottom, value) }
                 } else {
                     0
                 };
@@ -90,7 +101,7 @@ impl Level {
                 }));
             }
         }
-        Level::from_values(value, h, w)
+        out.set(h, w);
     }
 
     /// Bilinear sample at (x, y): NaN if it is outside or one of its four taps is invalid.
@@ -194,7 +205,7 @@ fn at_least(gx: f64, gy: f64, min_gradient: f64) -> bool {
 /// The steepest-descent set as columns, in raster order: each pixel's position and level, and
 /// its steepest-descent image `j` (with a 0 after it, to fill 4 lanes). The columns are padded to
 /// a multiple of 4 with pixels at x = NaN, which are outside every image.
-#[derive(Default)]
+#[derive(Clone, Debug, Default)]
 struct Descents {
     x: Vec<f64>,
     y: Vec<f64>,
@@ -206,9 +217,20 @@ struct Descents {
 
 /// Steepest-descent images ∇T · ∂W/∂p at p = 0, p = (θ in radians, tx, ty), on the template's
 /// pixels with a gradient of at least `min_gradient`, in raster order.
+#[cfg(test)]
 fn steepest_descent(template: &Level, c: [f64; 2], min_gradient: f64) -> Descents {
-    let (h, w) = (template.h, template.w);
     let mut sd = Descents::default();
+    steepest_descent_into(template, c, min_gradient, &mut sd);
+    sd
+}
+
+/// [`steepest_descent`] into `sd`, its buffers reused.
+fn steepest_descent_into(template: &Level, c: [f64; 2], min_gradient: f64, sd: &mut Descents) {
+    let (h, w) = (template.h, template.w);
+    sd.x.clear();
+    sd.y.clear();
+    sd.t.clear();
+    sd.j.clear();
     if h >= 3 && w >= 3 {
         // At most every inner pixel, and the padding.
         let most = (h - 2) * (w - 2) + 3;
@@ -241,7 +263,7 @@ fn steepest_descent(template: &Level, c: [f64; 2], min_gradient: f64) -> Descent
             #[cfg(target_arch = "x86_64")]
             let from = if avx2 {
                 // SAFETY: AVX2 is there.
-                unsafe { simd::descents(&mut sd, rows, yf, c, [lowest, upper], min_gradient) }
+                unsafe { simd::descents(sd, rows, yf, c, [lowest, upper], min_gradient) }
             } else {
                 1
             };
@@ -255,7 +277,7 @@ fn steepest_descent(template: &Level, c: [f64; 2], min_gradient: f64) -> Descent
                     & (gy.abs() < f64::INFINITY)
                     & (s >= lowest)
                 {
-                    consider(&mut sd, rows, x, yf, c, min_gradient);
+                    consider(sd, rows, x, yf, c, min_gradient);
                 }
             }
         }
@@ -267,7 +289,6 @@ fn steepest_descent(template: &Level, c: [f64; 2], min_gradient: f64) -> Descent
         sd.t.push(0.0);
         sd.j.push([0.0; 4]);
     }
-    sd
 }
 
 /// Adds the pixel x of a row (its rows above, at and below) to the steepest-descent set if it
@@ -814,11 +835,14 @@ mod simd {
 }
 
 /// The two frames' pyramids, built once for [`Pyramid::refine`] and [`Pyramid::agreement`]
-/// (which uses the finest level of each).
+/// (which uses the finest level of each), and the steepest-descent images of the refinement. A
+/// pyramid kept from pair to pair ([`Pyramid::build`]) reuses its buffers.
+#[derive(Clone, Debug, Default)]
 pub struct Pyramid {
     templates: Vec<Level>,
     images: Vec<Level>,
     centres: Vec<[f64; 2]>,
+    descents: Descents,
 }
 
 impl Pyramid {
@@ -830,42 +854,65 @@ impl Pyramid {
         curr: (&Array2<u8>, &Array2<bool>),
         pyramid: usize,
     ) -> Pyramid {
+        let mut p = Pyramid::default();
+        p.build(prev, curr, pyramid);
+        p
+    }
+
+    /// [`Pyramid::new`] in this pyramid, its buffers reused.
+    pub fn build(
+        &mut self,
+        prev: (&Array2<u8>, &Array2<bool>),
+        curr: (&Array2<u8>, &Array2<bool>),
+        pyramid: usize,
+    ) {
         let (h, w) = prev.0.dim();
-        let mut templates = vec![Level::new(prev.0, prev.1)];
-        let mut images = vec![Level::new(curr.0, curr.1)];
-        let mut centres = vec![[(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0]];
-        while templates.len() < pyramid.max(1) {
-            let last = &templates[templates.len() - 1];
+        let (templates, images, centres) =
+            (&mut self.templates, &mut self.images, &mut self.centres);
+        // The levels made, of the ones these vectors hold (the others keep their buffers).
+        let mut made = 1;
+        for v in [&mut *templates, &mut *images] {
+            if v.is_empty() {
+                v.push(Level::default());
+            }
+        }
+        templates[0].fill(prev.0, prev.1);
+        images[0].fill(curr.0, curr.1);
+        centres.clear();
+        centres.push([(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0]);
+        while made < pyramid.max(1) {
+            let last = &templates[made - 1];
             if last.h < 32 || last.w < 32 {
                 break;
             }
-            let coarse = (last.coarser(), images[images.len() - 1].coarser());
-            let c = centres[centres.len() - 1];
-            templates.push(coarse.0);
-            images.push(coarse.1);
+            for v in [&mut *templates, &mut *images] {
+                if v.len() == made {
+                    v.push(Level::default());
+                }
+                let (finer, coarser) = v.split_at_mut(made);
+                finer[made - 1].coarser_into(&mut coarser[0]);
+            }
+            let c = centres[made - 1];
             centres.push([(c[0] - 0.5) / 2.0, (c[1] - 0.5) / 2.0]);
+            made += 1;
         }
-        Pyramid {
-            templates,
-            images,
-            centres,
-        }
+        // Levels beyond `made` are left from a larger pyramid: their buffers stay, unused.
+        debug_assert_eq!(centres.len(), made);
     }
 
     /// [`refine`] on these pyramids.
-    pub fn refine(&self, init: (f64, f64, f64), iterations: usize) -> Option<Refined> {
+    pub fn refine(&mut self, init: (f64, f64, f64), iterations: usize) -> Option<Refined> {
         let (templates, images, centres) = (&self.templates, &self.images, &self.centres);
+        let sd = &mut self.descents;
         let (mut theta, mut tx, mut ty) = init;
         let mut support = 0;
-        for k in (0..templates.len()).rev() {
+        // The levels built: `centres` has one for each (the vectors may hold more, unused).
+        for k in (0..centres.len()).rev() {
             let scale = f64::from(1u32 << k);
             let m = warp_matrix(theta, [tx / scale, ty / scale], centres[k]);
-            let sd = steepest_descent(
-                &templates[k],
-                centres[k],
-                if k == 0 { MIN_GRADIENT } else { 0.0 },
-            );
-            let refined = refine_level(&images[k], &sd, m, centres[k], iterations);
+            let min_gradient = if k == 0 { MIN_GRADIENT } else { 0.0 };
+            steepest_descent_into(&templates[k], centres[k], min_gradient, sd);
+            let refined = refine_level(&images[k], sd, m, centres[k], iterations);
             let (t, x, y) = parameters(&refined, centres[k]);
             (theta, tx, ty) = (t, x * scale, y * scale);
             support = sd.len;
