@@ -1671,9 +1671,12 @@ mod tests {
 
     // ---------------------------------------------------------------- the oracle
 
-    /// The stage-2 code before its buffers moved into [`Scratch`], verbatim: the bit-identity
-    /// oracle that the buffer-reusing code (and the wrappers over it) must match bit for bit.
+    /// The stage-2 code before its buffers moved into [`Scratch`], verbatim but for the helpers the
+    /// change left as they were: the oracle that the buffer-reusing code (and the wrappers over
+    /// it) must match bit for bit.
     mod oracle {
+        // The helpers the change left as they were.
+        use super::super::{energy_centroid, extended_index};
         use super::super::{Decomposition, Mode, PointSet, Subband, Subbands, Wavelet};
         use crate::error::{Error, Result};
         use ndarray::{Array2, ArrayView2, Zip};
@@ -1740,43 +1743,6 @@ mod tests {
                     .get(start..start.saturating_add(self.flen))
                     .unwrap_or(&[])
             }
-        }
-
-        /// The input index that sample `i` of the mode-extended signal of length `n ≥ 1` copies, `None`
-        /// if it is zero. Symmetric and reflect extensions are periodic index maps, so any `i`, however
-        /// far outside the signal, is handled (a signal shorter than the filter is mirrored repeatedly,
-        /// as pywt does).
-        fn extended_index(i: isize, n: isize, mode: Mode) -> Option<usize> {
-            if (0..n).contains(&i) {
-                return Some(i as usize);
-            }
-            let k = match mode {
-                Mode::Zero => return None,
-                Mode::Constant | Mode::Periodization => i.clamp(0, n - 1),
-                Mode::Symmetric => {
-                    let p = 2 * n;
-                    let m = i.rem_euclid(p);
-                    if m < n {
-                        m
-                    } else {
-                        p - 1 - m
-                    }
-                }
-                Mode::Reflect => {
-                    if n == 1 {
-                        0
-                    } else {
-                        let p = 2 * n - 2;
-                        let m = i.rem_euclid(p);
-                        if m < n {
-                            m
-                        } else {
-                            p - m
-                        }
-                    }
-                }
-            };
-            Some(k as usize)
         }
 
         /// One analysis step along axis 0 (the rows index): returns the low- and high-pass outputs.
@@ -1955,20 +1921,6 @@ mod tests {
                 approximation,
                 details,
             })
-        }
-
-        /// Energy centroid `τ_f = Σ_j j·f[j]² / Σ_j f[j]²` of a filter.
-        fn energy_centroid(f: &[f64]) -> f64 {
-            let (mut moment, mut energy) = (0.0, 0.0);
-            for (j, &v) in f.iter().enumerate() {
-                moment += j as f64 * v * v;
-                energy += v * v;
-            }
-            if energy > 0.0 {
-                moment / energy
-            } else {
-                0.0
-            }
         }
 
         /// Largest `|c|`; NaN if any coefficient is NaN (like NumPy's `abs(c).max()`), 0 if empty.

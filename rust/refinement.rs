@@ -1017,9 +1017,11 @@ pub fn agreement(
 mod tests {
     use super::*;
 
-    /// The implementation before the speed-up (commit 4802ddb), verbatim: the oracle the current
-    /// one must match to the bit.
+    /// The implementation before the speed-up (commit 4802ddb), verbatim but for the helpers the
+    /// speed-up left as they were: the oracle the current one must match to the bit.
     mod oracle {
+        // The helpers the speed-up left as they were, and the one stopping rule.
+        use super::super::{converged, parameters, warp_matrix};
         use nalgebra::{Matrix3, Vector3};
         use ndarray::Array2;
 
@@ -1091,34 +1093,6 @@ mod tests {
             }
         }
 
-        /// A rigid warp about a centre, as the 3×3 matrix of `x ↦ R(θ)(x − c) + c + t`.
-        fn warp_matrix(theta_deg: f64, t: [f64; 2], c: [f64; 2]) -> Matrix3<f64> {
-            let (s, k) = theta_deg.to_radians().sin_cos();
-            // cv2.getRotationMatrix2D's linear part: [[cos, sin], [−sin, cos]] (counter-clockwise on screen).
-            Matrix3::new(
-                k,
-                s,
-                (1.0 - k) * c[0] - s * c[1] + t[0],
-                -s,
-                k,
-                s * c[0] + (1.0 - k) * c[1] + t[1],
-                0.0,
-                0.0,
-                1.0,
-            )
-        }
-
-        /// (θ°, tx, ty) of a rigid matrix about `c`.
-        fn parameters(m: &Matrix3<f64>, c: [f64; 2]) -> (f64, f64, f64) {
-            let theta = m[(0, 1)].atan2(m[(0, 0)]).to_degrees();
-            let linear = warp_matrix(theta, [0.0, 0.0], c);
-            (
-                theta,
-                m[(0, 2)] - linear[(0, 2)],
-                m[(1, 2)] - linear[(1, 2)],
-            )
-        }
-
         /// Huber's weight at this many levels: residuals beyond it count linearly, not quadratically.
         const HUBER: f64 = 8.0;
 
@@ -1178,14 +1152,6 @@ mod tests {
             let u = m[(0, 0)] * xf + m[(0, 1)] * yf + m[(0, 2)];
             let v = m[(1, 0)] * xf + m[(1, 1)] * yf + m[(1, 2)];
             image.sample(u, v).map(|i| i - template.at(y, x))
-        }
-
-        /// Whether a Gauss–Newton step (radians, pixels) is small enough to stop at: below 2·10⁻⁴ rad
-        /// (0.011°) and 0.01 px. The estimate's own error is ten times that (about 0.1° and 0.1 px on the
-        /// shared scenes at 176 × 144), and the tenfold tighter stop of before took 0.9 ms a pair there
-        /// against 0.6 ms, for the same error.
-        fn converged(dp: &Vector3<f64>) -> bool {
-            dp[0].abs() < 2e-4 && dp[1].abs() < 1e-2 && dp[2].abs() < 1e-2
         }
 
         /// Refines the warp matrix `m` at one pyramid level.
