@@ -230,16 +230,21 @@ fn warp_into_with_threshold<T: Pixel>(
     let standard = image.as_standard_layout();
     let sampler = Sampler::new(standard.view(), matrix, border, interpolation);
     let row_len = w * c;
-    if h.saturating_mul(w) >= parallel_threshold && crate::parallel::threads() > 1 {
-        crate::parallel::run(|| {
+    let pool = if h.saturating_mul(w) >= parallel_threshold {
+        crate::parallel::several()
+    } else {
+        None
+    };
+    match pool {
+        Some(pool) => pool.install(|| {
             data.par_chunks_mut(row_len)
                 .enumerate()
                 .for_each(|(y, row)| sampler.fill_row(y, row));
-        });
-    } else {
-        data.chunks_mut(row_len)
+        }),
+        None => data
+            .chunks_mut(row_len)
             .enumerate()
-            .for_each(|(y, row)| sampler.fill_row(y, row));
+            .for_each(|(y, row)| sampler.fill_row(y, row)),
     }
 }
 

@@ -584,10 +584,14 @@ fn estimate_from(a: &Frame, b: &Frame, config: &Config, buffers: &mut Buffers) -
 pub fn estimate_sequence(frames: &[Depth], config: &Config) -> Result<Vec<Motion>> {
     let pairs = frames.len().saturating_sub(1);
     let one = |k: usize| estimate_motion(&frames[k], &frames[k + 1], None, None, config);
-    if pairs >= config.parallel_threshold && crate::parallel::threads() > 1 {
-        crate::parallel::run(|| (0..pairs).into_par_iter().map(one).collect())
+    let pool = if pairs >= config.parallel_threshold {
+        crate::parallel::several()
     } else {
-        (0..pairs).map(one).collect()
+        None
+    };
+    match pool {
+        Some(pool) => pool.install(|| (0..pairs).into_par_iter().map(one).collect()),
+        None => (0..pairs).map(one).collect(),
     }
 }
 

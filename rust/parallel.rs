@@ -28,18 +28,10 @@ fn pool() -> Option<Arc<ThreadPool>> {
     Some(pool)
 }
 
-/// The threads of this process's pool (1 if none can be built). With one, work is better done on
-/// the caller's thread: a one-thread pool only adds a hand-over, and makes the callers of several
-/// threads (two Python threads, say) wait for each other's work.
-pub fn threads() -> usize {
-    pool().map_or(1, |pool| pool.current_num_threads())
-}
-
-/// Runs `work` in this process's pool (so its `par_iter`s use it), or on this thread if no pool
-/// can be built.
-pub fn run<T: Send>(work: impl FnOnce() -> T + Send) -> T {
-    match pool() {
-        Some(pool) => pool.install(work),
-        None => work(),
-    }
+/// This process's pool, if one can be built and it has more than one thread; run parallel work
+/// in it (`install`, so that its `par_iter`s use it). Otherwise the work is better done serially
+/// on the caller's thread: a one-thread pool only adds a hand-over, and makes the callers of
+/// several threads (two Python threads, say) wait for each other's work.
+pub fn several() -> Option<Arc<ThreadPool>> {
+    pool().filter(|pool| pool.current_num_threads() > 1)
 }
