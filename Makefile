@@ -8,13 +8,14 @@ install:
 
 fmt:
 	cargo fmt
-	$(PYTHON) -m ruff format python tests
+	$(PYTHON) -m ruff format python tests benches rust/testdata
 
 lint:
 	cargo fmt --check
 	cargo clippy --all-targets -- -D warnings
 	cargo clippy --all-targets --features python -- -D warnings
-	$(PYTHON) -m ruff check python tests
+	$(PYTHON) -m ruff check python tests benches rust/testdata
+	$(PYTHON) -m ruff format --check python tests benches rust/testdata
 
 # The README's test command: installs the package with its test extra, then runs every test.
 test: install

@@ -51,8 +51,10 @@ def main() -> int:
     samples = run(n, max(n // 10, 1))
     for i, rss in samples:
         print(f"{i:8d} frames  RSS {rss:7.1f} MiB")
-    print(f"growth after the first tenth: {samples[-1][1] - samples[0][1]:+.1f} MiB; "
-          f"{(time.perf_counter() - t) / n * 1e3:.2f} ms a frame")
+    print(
+        f"growth after the first tenth: {samples[-1][1] - samples[0][1]:+.1f} MiB; "
+        f"{(time.perf_counter() - t) / n * 1e3:.2f} ms a frame"
+    )
     return 0
 
 

@@ -20,8 +20,23 @@ import cv2
 import egocomp
 import numpy as np
 
-SCENES = ("tsukuba", "venus", "sawtooth", "map", "barn1", "barn2", "bull", "poster", "teddy", "cones",
-          "art", "dolls", "reindeer", "cloth3", "wood2")
+SCENES = (
+    "tsukuba",
+    "venus",
+    "sawtooth",
+    "map",
+    "barn1",
+    "barn2",
+    "bull",
+    "poster",
+    "teddy",
+    "cones",
+    "art",
+    "dolls",
+    "reindeer",
+    "cloth3",
+    "wood2",
+)
 PAPER_TABLE_1 = (0.45, 1.18, 0.79)  # the proposed method's mean |error|: rotation °, x px, y px
 
 
@@ -83,8 +98,10 @@ def main(argv: list[str]) -> int:
             print(f"{scene:10} {'-':>7} {'-':>7} {'-':>7}  {len(r.failures):3}  ({r.failures[0]})")
     e = np.concatenate(everything)
     mean = e.mean(axis=0)
-    print(f"{'all':10} {mean[0]:7.3f} {mean[1]:7.3f} {mean[2]:7.3f}  over {len(e)} estimated pairs; "
-          f"paper's Table 1: {PAPER_TABLE_1[0]}, {PAPER_TABLE_1[1]}, {PAPER_TABLE_1[2]}")
+    print(
+        f"{'all':10} {mean[0]:7.3f} {mean[1]:7.3f} {mean[2]:7.3f}  over {len(e)} estimated pairs; "
+        f"paper's Table 1: {PAPER_TABLE_1[0]}, {PAPER_TABLE_1[1]}, {PAPER_TABLE_1[2]}"
+    )
     return 0
 
 

@@ -40,8 +40,7 @@ def load_tum_depth(data_dir: Path) -> np.ndarray:
     return d
 
 
-def motion_matrix(shape: tuple[int, int], rotation_deg: float, tx: float = 0.0,
-                  ty: float = 0.0) -> np.ndarray:
+def motion_matrix(shape: tuple[int, int], rotation_deg: float, tx: float = 0.0, ty: float = 0.0) -> np.ndarray:
     """The CONVENTIONS matrix built from OpenCV alone: getRotationMatrix2D about
     c = ((W − 1)/2, (H − 1)/2) with (tx, ty) added to the last column."""
     h, w = shape
@@ -53,5 +52,6 @@ def motion_matrix(shape: tuple[int, int], rotation_deg: float, tx: float = 0.0,
 def warp_depth(depth: np.ndarray, rotation_deg: float, tx: float = 0.0, ty: float = 0.0) -> np.ndarray:
     """Move a depth frame's scene by a known motion (nearest-neighbour, 0 = unknown outside)."""
     h, w = depth.shape
-    return cv2.warpAffine(depth, motion_matrix((h, w), rotation_deg, tx, ty), (w, h),
-                          flags=cv2.INTER_NEAREST, borderValue=0)
+    return cv2.warpAffine(
+        depth, motion_matrix((h, w), rotation_deg, tx, ty), (w, h), flags=cv2.INTER_NEAREST, borderValue=0
+    )

@@ -19,52 +19,64 @@ E = EstimatorConfig
 
 # --- EstimatorConfig ---------------------------------------------------------------------------
 
-@pytest.mark.parametrize("field,value,error", [
-    ("alpha", 1, ValueError),
-    ("alpha", 1.0, ValueError),
-    ("alpha", 0.5, ValueError),
-    ("alpha", math.nan, ValueError),
-    ("alpha", "2", TypeError),
-    ("level", 0, ValueError),
-    ("level", 9, ValueError),
-    ("level", 2.0, TypeError),
-    ("wavelet", "db9", ValueError),
-    ("wavelet", "sym4", ValueError),
-    ("min_area", -1, ValueError),
-    ("min_area", 0, ValueError),
-    ("rejection", "x", ValueError),
-    ("mode", "x", ValueError),
-    ("kind", "type3", ValueError),
-    ("depth_kind", "depth", ValueError),
-    ("feature_input", "image", ValueError),
-    ("point_sets", "all", ValueError),
-    ("shape_left", 0.0, ValueError),
-    ("shape_right", -2.0, ValueError),
-    ("min_prominence", 1.0, ValueError),
-    ("min_separation", 0, ValueError),
-    ("rel_threshold", 1.0, ValueError),
-    ("max_axis_ratio", 1.5, ValueError),
-    ("gate_area", 2.0, ValueError),
-    ("gate_distance", -0.1, ValueError),
-    ("margin", -1, ValueError),
-    ("rejection_bins", 2, ValueError),
-    ("parallel_threshold", 0, ValueError),
-    ("denoise", "yes", TypeError),
-    ("ground_removal", 1, TypeError),
-    ("centre_rotations", "yes", TypeError),
-    ("min_baseline", -0.1, ValueError),
-    ("min_baseline", math.inf, ValueError),
-    ("min_area", True, TypeError),
-    ("alpha", True, TypeError),
-])
+
+@pytest.mark.parametrize(
+    "field,value,error",
+    [
+        ("alpha", 1, ValueError),
+        ("alpha", 1.0, ValueError),
+        ("alpha", 0.5, ValueError),
+        ("alpha", math.nan, ValueError),
+        ("alpha", "2", TypeError),
+        ("level", 0, ValueError),
+        ("level", 9, ValueError),
+        ("level", 2.0, TypeError),
+        ("wavelet", "db9", ValueError),
+        ("wavelet", "sym4", ValueError),
+        ("min_area", -1, ValueError),
+        ("min_area", 0, ValueError),
+        ("rejection", "x", ValueError),
+        ("mode", "x", ValueError),
+        ("kind", "type3", ValueError),
+        ("depth_kind", "depth", ValueError),
+        ("feature_input", "image", ValueError),
+        ("point_sets", "all", ValueError),
+        ("shape_left", 0.0, ValueError),
+        ("shape_right", -2.0, ValueError),
+        ("min_prominence", 1.0, ValueError),
+        ("min_separation", 0, ValueError),
+        ("rel_threshold", 1.0, ValueError),
+        ("max_axis_ratio", 1.5, ValueError),
+        ("gate_area", 2.0, ValueError),
+        ("gate_distance", -0.1, ValueError),
+        ("margin", -1, ValueError),
+        ("rejection_bins", 2, ValueError),
+        ("parallel_threshold", 0, ValueError),
+        ("denoise", "yes", TypeError),
+        ("ground_removal", 1, TypeError),
+        ("centre_rotations", "yes", TypeError),
+        ("min_baseline", -0.1, ValueError),
+        ("min_baseline", math.inf, ValueError),
+        ("min_area", True, TypeError),
+        ("alpha", True, TypeError),
+    ],
+)
 def test_config_rejects_bad_fields_naming_them(field, value, error):
     with pytest.raises(error, match=field):
         E(**{field: value})
 
 
 def test_config_accepts_the_boundaries():
-    for kwargs in (dict(alpha=1.0001), dict(level=1), dict(level=8), dict(min_area=1),
-                   dict(max_axis_ratio=1.0), dict(margin=0), dict(rejection_bins=3), dict(alpha=3)):
+    for kwargs in (
+        dict(alpha=1.0001),
+        dict(level=1),
+        dict(level=8),
+        dict(min_area=1),
+        dict(max_axis_ratio=1.0),
+        dict(margin=0),
+        dict(rejection_bins=3),
+        dict(alpha=3),
+    ):
         cfg = E(**kwargs)
         for k, v in kwargs.items():
             assert getattr(cfg, k) == v
@@ -190,14 +202,18 @@ def _assert_failed(m: Motion, shape):
     assert m.shape == shape
 
 
-@pytest.mark.parametrize("frame", [
-    np.zeros((60, 80), np.uint8),
-    np.full((60, 80), 90, np.uint8),
-    np.zeros((60, 80), np.uint16),
-    np.full((60, 80), 1234, np.uint16),
-    np.full((60, 80), np.nan, np.float32),
-    np.full((60, 80), 2.5, np.float64),
-], ids=("zero-u8", "constant-u8", "zero-u16", "constant-u16", "nan-f32", "constant-f64"))
+@pytest.mark.parametrize(
+    "frame",
+    [
+        np.zeros((60, 80), np.uint8),
+        np.full((60, 80), 90, np.uint8),
+        np.zeros((60, 80), np.uint16),
+        np.full((60, 80), 1234, np.uint16),
+        np.full((60, 80), np.nan, np.float32),
+        np.full((60, 80), 2.5, np.float64),
+    ],
+    ids=("zero-u8", "constant-u8", "zero-u16", "constant-u16", "nan-f32", "constant-f64"),
+)
 def test_hopeless_frames_give_ok_false_not_an_exception(frame):
     _assert_failed(egocomp.estimate_motion(frame, frame), frame.shape)
 
@@ -279,6 +295,7 @@ def test_estimate_sequence_with_a_bad_frame_in_the_middle(disparity):
 
 # --- Stabilizer --------------------------------------------------------------------------------
 
+
 def test_stabilizer_one_output_per_input_and_holds_on_garbage(disparity):
     d = disparity("art")
     frames, truths = _sequence(d)
@@ -354,9 +371,12 @@ def test_stabilizer_estimates_as_estimate_motion_does_across_sizes_and_dtypes(di
     # Each motion is still exactly estimate_motion's of the same pair made from scratch: that one
     # follows an estimate of an unrelated pair, which leaves the core nothing to take again.
     flush = (disparity("venus", 0.5), disparity("venus", 0.5)[::-1].copy())
-    streams = [_sequence(disparity("art"))[0], _sequence(disparity("tsukuba", 0.5))[0],
-               [(f.astype(np.uint16) * 40) for f in _sequence(disparity("venus", 0.5))[0]],
-               _sequence(disparity("art"))[0]]
+    streams = [
+        _sequence(disparity("art"))[0],
+        _sequence(disparity("tsukuba", 0.5))[0],
+        [(f.astype(np.uint16) * 40) for f in _sequence(disparity("venus", 0.5))[0]],
+        _sequence(disparity("art"))[0],
+    ]
     stab = egocomp.Stabilizer()
     for frames in streams:
         stab.reset()
@@ -372,6 +392,7 @@ def test_stabilizer_estimates_as_estimate_motion_does_across_sizes_and_dtypes(di
 
 
 # --- threads -----------------------------------------------------------------------------------
+
 
 def test_concurrent_calls_equal_serial(disparity):
     prev = disparity("art")
@@ -400,6 +421,7 @@ def test_concurrent_sequences_equal_serial(disparity):
 
 
 # --- exceptions --------------------------------------------------------------------------------
+
 
 def test_exception_hierarchy():
     assert issubclass(egocomp.InternalError, egocomp.EgocompError)

@@ -32,8 +32,10 @@ def scenes(data_dir):
 def moved(depth: np.ndarray, image: np.ndarray, m: Motion):
     """The scene moved by ``m``: depth nearest-neighbour (0 outside), image bilinear."""
     h, w = depth.shape
-    return (cv2.warpAffine(depth, m.matrix, (w, h), flags=cv2.INTER_NEAREST, borderValue=0),
-            cv2.warpAffine(image, m.matrix, (w, h), flags=cv2.INTER_LINEAR, borderValue=0))
+    return (
+        cv2.warpAffine(depth, m.matrix, (w, h), flags=cv2.INTER_NEAREST, borderValue=0),
+        cv2.warpAffine(image, m.matrix, (w, h), flags=cv2.INTER_LINEAR, borderValue=0),
+    )
 
 
 def run(method: str, scenes, scene: str, rot: float, tx: float, ty: float):
@@ -52,6 +54,7 @@ def assert_close(est: Motion, truth: Motion, deg: float, px: float) -> None:
 
 # --- Recovery of a known motion ----------------------------------------------------------------
 
+
 @pytest.mark.parametrize("scene", ["art", "teddy"])
 @pytest.mark.parametrize("method", FEATURE_METHODS)
 def test_feature_methods_recover_motion(method, scene, scenes):
@@ -67,8 +70,9 @@ def test_feature_methods_recover_the_opposite_motion(method, scenes):
     assert_close(est, truth, 0.3, 1.0)
 
 
-@pytest.mark.parametrize(("scene", "motion"), [("art", (2.0, 3.0, -2.0)), ("teddy", (2.0, 3.0, -2.0)),
-                                               ("art", (-2.0, -3.0, 2.0))])
+@pytest.mark.parametrize(
+    ("scene", "motion"), [("art", (2.0, 3.0, -2.0)), ("teddy", (2.0, 3.0, -2.0)), ("art", (-2.0, -3.0, 2.0))]
+)
 def test_icp_recovers_motion(scene, motion, scenes):
     truth, est = run("icp", scenes, scene, *motion)
     assert_close(est, truth, 1.0, 2.0)
@@ -76,8 +80,7 @@ def test_icp_recovers_motion(scene, motion, scenes):
     assert est.confidence == pytest.approx(est.n_inliers / est.n_estimates)
 
 
-@pytest.mark.parametrize(("scene", "shift"), [("art", (8.0, -6.0)), ("teddy", (-5.0, 7.0)),
-                                              ("art", (3.5, 2.25))])
+@pytest.mark.parametrize(("scene", "shift"), [("art", (8.0, -6.0)), ("teddy", (-5.0, 7.0)), ("art", (3.5, 2.25))])
 def test_phase_correlation_recovers_translation(scene, shift, scenes):
     truth, est = run("phase-correlation", scenes, scene, 0.0, *shift)
     assert_close(est, truth, 0.0, 0.5)
@@ -108,12 +111,14 @@ def test_deterministic(scenes):
 def test_gray_and_bgr_inputs_agree(scenes):
     d, im = scenes("teddy")
     cd, ci = moved(d, im, Motion(5.0, 8.0, -6.0, shape=d.shape))
-    gray = baselines.estimate("orb", None, None, cv2.cvtColor(im, cv2.COLOR_BGR2GRAY),
-                              cv2.cvtColor(ci, cv2.COLOR_BGR2GRAY))
+    gray = baselines.estimate(
+        "orb", None, None, cv2.cvtColor(im, cv2.COLOR_BGR2GRAY), cv2.cvtColor(ci, cv2.COLOR_BGR2GRAY)
+    )
     assert gray == baselines.estimate("orb", d, cd, im, ci)
 
 
 # --- Failures ------------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("method", baselines.METHODS)
 def test_constant_frames_fail_softly(method):
@@ -152,6 +157,7 @@ def test_methods():
 
 
 # --- The rigid fit and the Motion conversion ----------------------------------------------------
+
 
 def rotation(phi: float) -> np.ndarray:
     return np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])

@@ -91,7 +91,7 @@ def _table(md: str, title: str) -> dict[str, list[str]]:
     start = next(i for i, line in enumerate(lines) if line.startswith(title))
     assert lines[start + 2] == "| method | runs | min | max | average | median ms/frame | × egocomp | failures |"
     rows = {}
-    for line in lines[start + 4:]:
+    for line in lines[start + 4 :]:
         if not line.startswith("|"):
             break
         cells = [c.strip() for c in line.strip("|").split("|")]
@@ -105,8 +105,10 @@ def test_quick_markdown_matches_the_json_and_is_printed(quick):
     assert md in stdout
     doc = json.loads((out / "bench.json").read_text(encoding="utf-8"))
     cores = os.cpu_count()
-    titles = {"1": "### Table 2 — ms per frame at 176x144, 1 thread (",
-              "all": f"### Table 2 — ms per frame at 176x144, all cores ({cores} thread"}
+    titles = {
+        "1": "### Table 2 — ms per frame at 176x144, 1 thread (",
+        "all": f"### Table 2 — ms per frame at 176x144, all cores ({cores} thread",
+    }
     for threads, title in titles.items():
         table = _table(md, title)
         assert list(table) == list(benchmark.QUICK_METHODS)
@@ -132,9 +134,25 @@ def test_progress_goes_to_stderr_unless_turned_off(tmp_path, data_dir, capfd):
 
 
 def test_the_reference_has_its_own_runs_and_frames(tmp_path, data_dir):
-    args = ["bench", "--quick", "--threads", "1", "--methods", "egocomp,egocomp-reference", "--runs", "2",
-            "--reference-runs", "1", "--reference-pairs", "2", "--out", str(tmp_path), "--data", str(data_dir),
-            "--no-progress"]
+    args = [
+        "bench",
+        "--quick",
+        "--threads",
+        "1",
+        "--methods",
+        "egocomp,egocomp-reference",
+        "--runs",
+        "2",
+        "--reference-runs",
+        "1",
+        "--reference-pairs",
+        "2",
+        "--out",
+        str(tmp_path),
+        "--data",
+        str(data_dir),
+        "--no-progress",
+    ]
     assert main(args) == 0
     doc = json.loads((tmp_path / "bench.json").read_text(encoding="utf-8"))
     assert doc["settings"]["runs_per_method"] == {"egocomp": 2, "egocomp-reference": 1}
@@ -151,9 +169,19 @@ def test_the_reference_has_its_own_runs_and_frames(tmp_path, data_dir):
 
 
 def test_the_threads_sequence_and_stream_methods_estimate_every_pair_and_say_so(tmp_path, data_dir):
-    args = ["bench", "--quick", "--threads", "1", "--methods",
-            "egocomp,egocomp-2-python-threads,egocomp-sequence-estimate,egocomp-stabilizer",
-            "--out", str(tmp_path), "--data", str(data_dir), "--no-progress"]
+    args = [
+        "bench",
+        "--quick",
+        "--threads",
+        "1",
+        "--methods",
+        "egocomp,egocomp-2-python-threads,egocomp-sequence-estimate,egocomp-stabilizer",
+        "--out",
+        str(tmp_path),
+        "--data",
+        str(data_dir),
+        "--no-progress",
+    ]
     assert main(args) == 0
     doc = json.loads((tmp_path / "bench.json").read_text(encoding="utf-8"))
     rows = {r["method"]: r for r in doc["rows"]}
@@ -168,11 +196,22 @@ def test_the_threads_sequence_and_stream_methods_estimate_every_pair_and_say_so(
     assert "- egocomp-stabilizer: egocomp.Stabilizer.process(depth, gray) frame by frame" in md
 
 
-@pytest.mark.parametrize(("option", "value"), [("--size", "176by144"), ("--size", "4x4"),
-                                               ("--methods", "egocomp,surf"), ("--scene", "atlantis"),
-                                               ("--runs", "0"), ("--reference-runs", "-1"),
-                                               ("--reference-pairs", "-2"), ("--threads", "1,none"),
-                                               ("--threads", "0"), ("--frames", "30,1"), ("--frames", "3x")])
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [
+        ("--size", "176by144"),
+        ("--size", "4x4"),
+        ("--methods", "egocomp,surf"),
+        ("--scene", "atlantis"),
+        ("--runs", "0"),
+        ("--reference-runs", "-1"),
+        ("--reference-pairs", "-2"),
+        ("--threads", "1,none"),
+        ("--threads", "0"),
+        ("--frames", "30,1"),
+        ("--frames", "3x"),
+    ],
+)
 def test_bad_arguments_are_usage_errors_naming_the_value(option, value, data_dir, tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["bench", "--quick", option, value, "--data", str(data_dir), "--out", str(tmp_path)])
@@ -183,11 +222,19 @@ def test_bad_arguments_are_usage_errors_naming_the_value(option, value, data_dir
     assert not (tmp_path / "bench.json").exists()
 
 
-@pytest.mark.parametrize(("changes", "named"), [({"methods": ("egocomp", "sift")}, "'sift'"),
-                                               ({"scene": "atlantis"}, "'atlantis'"), ({"runs": 0}, "runs"),
-                                               ({"runs": 1.5}, "1.5"), ({"threads": ("all", "many")}, "'many'"),
-                                               ({"frames": (1,)}, "frames"), ({"sizes": ((4, 4),)}, "4x4"),
-                                               ({"methods": ()}, "methods")])
+@pytest.mark.parametrize(
+    ("changes", "named"),
+    [
+        ({"methods": ("egocomp", "sift")}, "'sift'"),
+        ({"scene": "atlantis"}, "'atlantis'"),
+        ({"runs": 0}, "runs"),
+        ({"runs": 1.5}, "1.5"),
+        ({"threads": ("all", "many")}, "'many'"),
+        ({"frames": (1,)}, "frames"),
+        ({"sizes": ((4, 4),)}, "4x4"),
+        ({"methods": ()}, "methods"),
+    ],
+)
 def test_settings_refuse_bad_values_by_name(changes, named, data_dir):
     with pytest.raises(ValueError, match=re.escape(named)):
         benchmark.Settings.quick(data_dir=str(data_dir), **changes)

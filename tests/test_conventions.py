@@ -13,8 +13,16 @@ from egocomp import Motion
 from helpers import load_image, motion_matrix, warp_depth
 from scipy import ndimage
 
-MOTIONS = [(0.0, 0.0, 0.0), (5.0, 3.3, -2.7), (-12.0, 10.25, 4.5), (0.0, 0.5, 0.25), (30.0, 0.0, 0.0),
-           (179.0, -7.0, 2.0), (-90.0, 1.0, -1.0), (361.5, 0.0, 0.0)]
+MOTIONS = [
+    (0.0, 0.0, 0.0),
+    (5.0, 3.3, -2.7),
+    (-12.0, 10.25, 4.5),
+    (0.0, 0.5, 0.25),
+    (30.0, 0.0, 0.0),
+    (179.0, -7.0, 2.0),
+    (-90.0, 1.0, -1.0),
+    (361.5, 0.0, 0.0),
+]
 SHAPES = [(370, 463), (144, 176), (5, 4), (1, 1), (64, 64)]
 
 
@@ -23,6 +31,7 @@ def as3x3(m):
 
 
 # --- the matrix --------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("shape", SHAPES, ids=str)
 @pytest.mark.parametrize("rot,tx,ty", MOTIONS)
@@ -76,6 +85,7 @@ def test_paper_translation_is_the_inverse_rotation_of_t():
 
 # --- inverse and composition -------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("rot,tx,ty", MOTIONS)
 def test_inverse_matrix_is_the_matrix_inverse(rot, tx, ty):
     m = Motion(rot, tx, ty, shape=(240, 320))
@@ -126,8 +136,7 @@ def test_compose_status_and_shapes():
 
 # --- compensate against OpenCV -----------------------------------------------------------------
 
-CV_BORDERS = {"constant": cv2.BORDER_CONSTANT, "replicate": cv2.BORDER_REPLICATE,
-              "reflect": cv2.BORDER_REFLECT}
+CV_BORDERS = {"constant": cv2.BORDER_CONSTANT, "replicate": cv2.BORDER_REPLICATE, "reflect": cv2.BORDER_REFLECT}
 
 
 @pytest.fixture(scope="module")
@@ -187,8 +196,11 @@ def test_compensate_float64_is_exact_bilinear(art_image):
         a = m.matrix
         sx = a[0, 0] * x + a[0, 1] * y + a[0, 2]
         sy = a[1, 0] * x + a[1, 1] * y + a[1, 2]
-        for border, mode, fill in (("constant", "grid-constant", 12.5), ("replicate", "nearest", 0.0),
-                                   ("reflect", "reflect", 0.0)):
+        for border, mode, fill in (
+            ("constant", "grid-constant", 12.5),
+            ("replicate", "nearest", 0.0),
+            ("reflect", "reflect", 0.0),
+        ):
             ours = egocomp.compensate(gray, m, border=border, fill=fill)
             exact = ndimage.map_coordinates(gray, [sy, sx], order=1, mode=mode, cval=fill)
             np.testing.assert_allclose(ours, exact, atol=1e-9, err_msg=f"{border} {rot}")
@@ -210,8 +222,7 @@ def test_compensate_identity_is_exact():
     for image in (rng.integers(0, 256, (20, 30), dtype=np.uint8), rng.random((20, 30, 3)).astype(np.float32)):
         for border in ("constant", "replicate", "reflect"):
             for interpolation in ("bilinear", "nearest"):
-                out = egocomp.compensate(image, Motion.identity((20, 30)), border=border,
-                                         interpolation=interpolation)
+                out = egocomp.compensate(image, Motion.identity((20, 30)), border=border, interpolation=interpolation)
                 np.testing.assert_array_equal(out, image)
 
 
@@ -247,8 +258,7 @@ def test_nearest_never_invents_values(art_image, kind):
         # ... and it picks the same pixel as OpenCV's nearest-neighbour warp. Away from the border:
         # on an exact half-pixel tie at the last column (x = W − 0.5) OpenCV takes pixel W − 1 and
         # the package the fill; both are nearest.
-        theirs = cv2.warpAffine(image, m.inverse().matrix, (w, h), flags=cv2.INTER_NEAREST,
-                                borderValue=(fill,) * 4)
+        theirs = cv2.warpAffine(image, m.inverse().matrix, (w, h), flags=cv2.INTER_NEAREST, borderValue=(fill,) * 4)
         np.testing.assert_array_equal(out[2:-2, 2:-2], theirs[2:-2, 2:-2])
 
 
@@ -299,6 +309,7 @@ def test_compensate_bad_arguments():
 
 
 # --- the sign of real estimates ----------------------------------------------------------------
+
 
 @pytest.mark.parametrize("rotation", (5.0, -5.0))
 def test_estimated_rotation_has_opencv_sign(disparity, rotation):

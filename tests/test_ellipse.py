@@ -206,6 +206,7 @@ def test_integer_points_are_accepted():
 
 # --- no fit ------------------------------------------------------------------------------------
 
+
 def test_fewer_than_six_points_is_no_fit():
     p = ellipse_points(3.0, 4.0, 5.0, 2.0, 10.0, n=6)
     assert egocomp.fit_ellipse(p) is not None

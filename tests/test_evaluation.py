@@ -20,11 +20,13 @@ def art(data_dir):
 
 
 def close(a: Motion, b: Motion, tol: float = 1e-9) -> bool:
-    return all(math.isclose(x, y, abs_tol=tol) for x, y in
-               ((a.rotation_deg, b.rotation_deg), (a.tx, b.tx), (a.ty, b.ty)))
+    return all(
+        math.isclose(x, y, abs_tol=tol) for x, y in ((a.rotation_deg, b.rotation_deg), (a.tx, b.tx), (a.ty, b.ty))
+    )
 
 
 # --- the generator -----------------------------------------------------------------------------
+
 
 def test_gait_motions_compose_exactly(art):
     seq = evaluation.gait_sequence(*art, frames=30, size=evaluation.SR4000)
@@ -38,8 +40,9 @@ def test_gait_motions_compose_exactly(art):
         m = seq.inter[k - 1]
         assert close(seq.absolute[k - 1].compose(m), seq.absolute[k])
         assert close(m.compose(m.inverse()), Motion.identity())
-        assert np.allclose(m.matrix @ np.append(seq.absolute[k - 1].matrix, [[0, 0, 1]], axis=0),
-                           seq.absolute[k].matrix, atol=1e-9)
+        assert np.allclose(
+            m.matrix @ np.append(seq.absolute[k - 1].matrix, [[0, 0, 1]], axis=0), seq.absolute[k].matrix, atol=1e-9
+        )
 
 
 @pytest.mark.parametrize("size", [None, evaluation.SR4000])
@@ -100,6 +103,7 @@ def test_sizes_parse():
 
 # --- metrics -----------------------------------------------------------------------------------
 
+
 def test_metrics_mean_population_variance_and_failures():
     nan = math.nan
     m = metrics(np.array([[1.0, 0.0, 2.0], [3.0, 2.0, 2.0], [nan, nan, nan], [2.0, 4.0, 2.0]]))
@@ -147,8 +151,15 @@ def test_evaluate_reports_exceptions_as_failures(monkeypatch, data_dir):
         return real(method, prev_depth, curr_depth, prev_image, curr_image)
 
     monkeypatch.setattr(evaluation, "estimate", flaky)
-    res = evaluation.evaluate(scenes=["art"], methods=["egocomp-type2", "orb"], sizes=[evaluation.SR4000],
-                              frames=6, workers=1, progress=False, data_dir=data_dir)
+    res = evaluation.evaluate(
+        scenes=["art"],
+        methods=["egocomp-type2", "orb"],
+        sizes=[evaluation.SR4000],
+        frames=6,
+        workers=1,
+        progress=False,
+        data_dir=data_dir,
+    )
     run = res.sequences[0].runs["orb"]
     n_failed = int(run.failed.sum())
     assert len(run.estimates) == 5 and n_failed >= 2
@@ -164,9 +175,24 @@ def test_evaluate_reports_exceptions_as_failures(monkeypatch, data_dir):
 
 # --- the command line --------------------------------------------------------------------------
 
+
 def test_cli_evaluate_quick_writes_tables_and_figures(tmp_path, data_dir, capsys):
-    assert main(["evaluate", "--quick", "--size", "176x144", "--out", str(tmp_path), "--data", str(data_dir),
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--quick",
+                "--size",
+                "176x144",
+                "--out",
+                str(tmp_path),
+                "--data",
+                str(data_dir),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     for name in ("table1.md", "table1.csv", "table1.json"):
         assert (tmp_path / name).stat().st_size > 0

@@ -82,8 +82,9 @@ def test_dwt2_level3():
     rng = np.random.default_rng(11)
     image = rng.normal(size=(37, 29))
     for wavelet, mode in (("haar", "zero"), ("db4", "periodization"), ("db2", "reflect")):
-        _assert_same_decomposition(egocomp.dwt2(image, wavelet=wavelet, level=3, mode=mode),
-                                   _wavedec2(image, wavelet, mode, 3))
+        _assert_same_decomposition(
+            egocomp.dwt2(image, wavelet=wavelet, level=3, mode=mode), _wavedec2(image, wavelet, mode, 3)
+        )
 
 
 def test_dwt2_does_not_modify_its_input():
@@ -127,6 +128,7 @@ def test_dwt2_bad_image():
 
 
 # --- phase: where the point sets of a shape sit ------------------------------------------------
+
 
 def _disk(cx: float, cy: float, r: float, n: int = 64) -> np.ndarray:
     """A filled binary disk of radius r centred at (cx, cy) (pixel centres at integers)."""

@@ -14,8 +14,7 @@ from pathlib import Path
 import pytest
 
 FUZZ = Path(__file__).resolve().parent / "fuzz"
-INPUTS = sorted(p for d in ("corpus", "crashes") for p in (FUZZ / d).glob("*")
-                if p.is_file() and p.name != "README.md")
+INPUTS = sorted(p for d in ("corpus", "crashes") for p in (FUZZ / d).glob("*") if p.is_file() and p.name != "README.md")
 
 
 def _target():

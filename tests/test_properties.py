@@ -57,8 +57,14 @@ with warnings.catch_warnings():
 PHASES = [Phase.explicit, Phase.reuse, Phase.generate, Phase.target]
 if os.environ.get("EGOCOMP_HYPOTHESIS_SHRINK"):
     PHASES += [Phase.shrink, Phase.explain]
-BASE = settings(deadline=None, derandomize=True, database=None, print_blob=False, phases=PHASES,
-                suppress_health_check=list(HealthCheck))
+BASE = settings(
+    deadline=None,
+    derandomize=True,
+    database=None,
+    print_blob=False,
+    phases=PHASES,
+    suppress_health_check=list(HealthCheck),
+)
 # EGOCOMP_HYPOTHESIS_SCALE multiplies every example count (e.g. 20 for a deeper, slower run).
 _SCALE = float(os.environ.get("EGOCOMP_HYPOTHESIS_SCALE", "1"))
 FEW, SOME, MANY = (max(1, int(n * _SCALE)) for n in (100, 250, 500))
@@ -94,8 +100,19 @@ def native_copy(x: np.ndarray) -> np.ndarray:
 
 # --- frames ------------------------------------------------------------------------------------
 
-PATTERNS = ("scene", "scene", "scene", "scene_holes", "random", "constant", "zero", "nan_inf",
-            "extremes", "negative", "scene_extremes")
+PATTERNS = (
+    "scene",
+    "scene",
+    "scene",
+    "scene_holes",
+    "random",
+    "constant",
+    "zero",
+    "nan_inf",
+    "extremes",
+    "negative",
+    "scene_extremes",
+)
 LAYOUTS = ("fortran", "step", "flip", "readonly", "byteswap", "unaligned", "broadcast", "transpose2")
 
 
@@ -163,8 +180,20 @@ def _values(dt: np.dtype, shape: tuple, pattern: str, seed: int, motion: tuple |
     else:
         info = np.finfo(dt)
         lo, hi = 0.2, 20.0
-        extremes = [info.max, -info.max, info.tiny, -info.tiny, info.smallest_subnormal, 0.0, -0.0, 1.0,
-                    info.eps, np.nan, np.inf, -np.inf]
+        extremes = [
+            info.max,
+            -info.max,
+            info.tiny,
+            -info.tiny,
+            info.smallest_subnormal,
+            0.0,
+            -0.0,
+            1.0,
+            info.eps,
+            np.nan,
+            np.inf,
+            -np.inf,
+        ]
     flat = len(shape) != 2
     if flat or pattern == "random":
         if kind in "iu":
@@ -278,8 +307,13 @@ motions = st.one_of(st.none(), st.tuples(st.floats(-20, 20), st.integers(-4, 4),
 
 @st.composite
 def frame_specs(draw, dtypes, shape=None):
-    return FrameSpec(draw(st.sampled_from(dtypes)), draw(shapes()) if shape is None else shape,
-                     draw(st.sampled_from(PATTERNS)), draw(st.integers(0, 2**32 - 1)), draw(layouts))
+    return FrameSpec(
+        draw(st.sampled_from(dtypes)),
+        draw(shapes()) if shape is None else shape,
+        draw(st.sampled_from(PATTERNS)),
+        draw(st.integers(0, 2**32 - 1)),
+        draw(layouts),
+    )
 
 
 @st.composite
@@ -299,6 +333,7 @@ def frame_pairs(draw, dtypes):
 
 
 # --- masks -------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class MaskSpec:
@@ -331,17 +366,23 @@ def build_mask(spec: MaskSpec | None, shape: tuple) -> object:
 
 
 mask_specs = st.one_of(
-    st.none(), st.none(),
-    st.builds(MaskSpec, st.just("good"), st.sampled_from([1.0, 0.97, 0.5, 0.0]), st.integers(0, 2**16),
-              layouts),
-    st.builds(MaskSpec, st.sampled_from(["wrong_shape", "list", "scalar"]), st.just(0.9),
-              st.integers(0, 2**16)),
-    st.builds(MaskSpec, st.just("wrong_dtype"), st.just(0.9), st.integers(0, 2**16), st.just(()),
-              st.sampled_from(["uint8", "int64", "float64", "complex128", "object"])),
+    st.none(),
+    st.none(),
+    st.builds(MaskSpec, st.just("good"), st.sampled_from([1.0, 0.97, 0.5, 0.0]), st.integers(0, 2**16), layouts),
+    st.builds(MaskSpec, st.sampled_from(["wrong_shape", "list", "scalar"]), st.just(0.9), st.integers(0, 2**16)),
+    st.builds(
+        MaskSpec,
+        st.just("wrong_dtype"),
+        st.just(0.9),
+        st.integers(0, 2**16),
+        st.just(()),
+        st.sampled_from(["uint8", "int64", "float64", "complex128", "object"]),
+    ),
 )
 
 
 # --- configs -----------------------------------------------------------------------------------
+
 
 def _big(*values: int) -> st.SearchStrategy[int]:
     return st.sampled_from(values)
@@ -381,19 +422,51 @@ VALID_FIELDS = {
 }
 config_kwargs = st.fixed_dictionaries({}, optional=VALID_FIELDS)
 
-_NUM = ("ground_tolerance", "alpha", "shape_left", "shape_right", "min_prominence", "rel_threshold",
-        "max_axis_ratio", "min_baseline", "gate_level", "gate_area", "gate_distance")
-_INT = ("min_separation", "min_area", "level", "margin", "rejection_bins", "parallel_threshold",
-        "refine_pyramid", "refine_iterations")
+_NUM = (
+    "ground_tolerance",
+    "alpha",
+    "shape_left",
+    "shape_right",
+    "min_prominence",
+    "rel_threshold",
+    "max_axis_ratio",
+    "min_baseline",
+    "gate_level",
+    "gate_area",
+    "gate_distance",
+)
+_INT = (
+    "min_separation",
+    "min_area",
+    "level",
+    "margin",
+    "rejection_bins",
+    "parallel_threshold",
+    "refine_pyramid",
+    "refine_iterations",
+)
 _BOOL = ("denoise", "ground_removal", "centre_rotations", "refine")
 _CHOICE = ("depth_kind", "kind", "wavelet", "mode", "feature_input", "point_sets", "rejection")
 _OUT_OF_RANGE = {
-    "ground_tolerance": [-1e-9, -1.0], "alpha": [1, 1.0, 0.5, -3.0, 0.0], "shape_left": [0.0, -1.0, 0],
-    "shape_right": [0.0, -1e-300], "min_prominence": [1.0, -0.1, 2], "rel_threshold": [1.0, -0.5],
-    "max_axis_ratio": [1.5, -0.1], "min_baseline": [-0.1], "gate_level": [-1.0], "gate_area": [1.01, -0.1],
-    "gate_distance": [-0.1], "min_separation": [0, -1], "min_area": [0, -5], "level": [0, 9, -1, 100],
-    "margin": [-1], "rejection_bins": [2, 0, 65537], "parallel_threshold": [0, -2],
-    "refine_pyramid": [0, 9], "refine_iterations": [0, 1001],
+    "ground_tolerance": [-1e-9, -1.0],
+    "alpha": [1, 1.0, 0.5, -3.0, 0.0],
+    "shape_left": [0.0, -1.0, 0],
+    "shape_right": [0.0, -1e-300],
+    "min_prominence": [1.0, -0.1, 2],
+    "rel_threshold": [1.0, -0.5],
+    "max_axis_ratio": [1.5, -0.1],
+    "min_baseline": [-0.1],
+    "gate_level": [-1.0],
+    "gate_area": [1.01, -0.1],
+    "gate_distance": [-0.1],
+    "min_separation": [0, -1],
+    "min_area": [0, -5],
+    "level": [0, 9, -1, 100],
+    "margin": [-1],
+    "rejection_bins": [2, 0, 65537],
+    "parallel_threshold": [0, -2],
+    "refine_pyramid": [0, 9],
+    "refine_iterations": [0, 1001],
 }
 
 
@@ -408,10 +481,12 @@ def _bad_values(field: str) -> list:
 
 
 bad_config = st.sampled_from(sorted(_OUT_OF_RANGE) + list(_BOOL) + list(_CHOICE)).flatmap(
-    lambda f: st.tuples(st.just(f), st.sampled_from(_bad_values(f))))
+    lambda f: st.tuples(st.just(f), st.sampled_from(_bad_values(f)))
+)
 
 
 # --- outcomes ----------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Problem:
@@ -553,12 +628,13 @@ def make_config(kwargs: dict) -> EstimatorConfig:
 
 # --- estimate_motion ---------------------------------------------------------------------------
 
+
 def _estimate_motion_case(prev_spec, curr_spec, pm_spec, cm_spec, kwargs, names):
     cfg = make_config(kwargs)
     prev, curr = build_frame(prev_spec), build_frame(curr_spec)
     pm = build_mask(pm_spec, np.shape(prev))
     cm = build_mask(cm_spec, np.shape(curr))
-    probs = (frame_problems(prev, "prev_depth", cfg.level) + frame_problems(curr, "curr_depth", cfg.level))
+    probs = frame_problems(prev, "prev_depth", cfg.level) + frame_problems(curr, "curr_depth", cfg.level)
     if not [p for p in probs if p.required]:
         probs += pair_problems(prev, curr, ("prev_depth", "curr_depth"))
     probs += mask_problems(pm, "prev_mask", np.shape(prev)) + mask_problems(cm, "curr_mask", np.shape(curr))
@@ -576,8 +652,14 @@ def _estimate_motion_case(prev_spec, curr_spec, pm_spec, cm_spec, kwargs, names)
 @given(data=st.data())
 def test_estimate_motion_contract(group, data):
     prev, curr = data.draw(frame_pairs(GROUPS[group]), "frames")
-    _estimate_motion_case(prev, curr, data.draw(mask_specs, "prev_mask"), data.draw(mask_specs, "curr_mask"),
-                          data.draw(config_kwargs, "config"), names=False)
+    _estimate_motion_case(
+        prev,
+        curr,
+        data.draw(mask_specs, "prev_mask"),
+        data.draw(mask_specs, "curr_mask"),
+        data.draw(config_kwargs, "config"),
+        names=False,
+    )
 
 
 @pytest.mark.parametrize("group", sorted(GROUPS))
@@ -585,8 +667,14 @@ def test_estimate_motion_contract(group, data):
 @given(data=st.data())
 def test_estimate_motion_errors_name_the_argument(group, data):
     prev, curr = data.draw(frame_pairs(GROUPS[group]), "frames")
-    _estimate_motion_case(prev, curr, data.draw(mask_specs, "prev_mask"), data.draw(mask_specs, "curr_mask"),
-                          data.draw(config_kwargs, "config"), names=True)
+    _estimate_motion_case(
+        prev,
+        curr,
+        data.draw(mask_specs, "prev_mask"),
+        data.draw(mask_specs, "curr_mask"),
+        data.draw(config_kwargs, "config"),
+        names=True,
+    )
 
 
 @pytest.mark.parametrize("group", sorted(GROUPS))
@@ -600,14 +688,17 @@ def test_estimate_motion_layout_invariance(group, data):
     if len(shape) == 2:
         curr_spec = dataclasses.replace(curr_spec, shape=shape)
     prev, curr = build_frame(prev_spec), build_frame(curr_spec)
-    good_masks = st.none() | st.builds(MaskSpec, st.just("good"), st.sampled_from([1.0, 0.9, 0.5]),
-                                       st.integers(0, 99), layouts)
+    good_masks = st.none() | st.builds(
+        MaskSpec, st.just("good"), st.sampled_from([1.0, 0.9, 0.5]), st.integers(0, 99), layouts
+    )
     pm = build_mask(data.draw(good_masks, "prev_mask"), prev.shape)
     cm = build_mask(data.draw(good_masks, "curr_mask"), curr.shape)
     cfg = make_config(data.draw(config_kwargs, "config"))
     ref = [None if a is None else native_copy(a) for a in (prev, curr, pm, cm)]
-    same(outcome(egocomp.estimate_motion, prev, curr, config=cfg, prev_mask=pm, curr_mask=cm),
-         outcome(egocomp.estimate_motion, *ref[:2], config=cfg, prev_mask=ref[2], curr_mask=ref[3]))
+    same(
+        outcome(egocomp.estimate_motion, prev, curr, config=cfg, prev_mask=pm, curr_mask=cm),
+        outcome(egocomp.estimate_motion, *ref[:2], config=cfg, prev_mask=ref[2], curr_mask=ref[3]),
+    )
 
 
 def test_estimate_motion_layout_invariance_big_endian_scene():
@@ -624,10 +715,15 @@ def test_estimate_motion_layout_invariance_big_endian_scene():
 
 # --- masks given as bool arrays holding bytes other than 0 and 1 -----------------------------
 
+
 @settings(BASE, max_examples=FEW)
-@given(spec=frame_specs(("uint8", "uint16", "float32"), shape=(32, 32)),
-       curr_motion=motions, byte=st.sampled_from([2, 3, 128, 255]), p=st.sampled_from([1.0, 0.9]),
-       seed=st.integers(0, 99))
+@given(
+    spec=frame_specs(("uint8", "uint16", "float32"), shape=(32, 32)),
+    curr_motion=motions,
+    byte=st.sampled_from([2, 3, 128, 255]),
+    p=st.sampled_from([1.0, 0.9]),
+    seed=st.integers(0, 99),
+)
 def test_masks_are_read_as_numpy_reads_bool(spec, curr_motion, byte, p, seed):
     """NumPy reads any non-zero byte of a bool array as True (``np.frombuffer(b, bool)``,
     ``u8.view(bool)``); the masks must mean what NumPy says they hold."""
@@ -636,12 +732,15 @@ def test_masks_are_read_as_numpy_reads_bool(spec, curr_motion, byte, p, seed):
     truth = np.random.default_rng(seed).random(prev.shape) < p
     raw = (truth * np.uint8(byte)).view(np.bool_)
     assert np.array_equal(raw, truth)  # NumPy's reading
-    same(outcome(egocomp.estimate_motion, prev, curr, prev_mask=raw, curr_mask=raw),
-         outcome(egocomp.estimate_motion, prev, curr, prev_mask=truth, curr_mask=truth))
+    same(
+        outcome(egocomp.estimate_motion, prev, curr, prev_mask=raw, curr_mask=raw),
+        outcome(egocomp.estimate_motion, prev, curr, prev_mask=truth, curr_mask=truth),
+    )
     same(outcome(egocomp.segment, prev, mask=raw), outcome(egocomp.segment, prev, mask=truth))
 
 
 # --- segment -----------------------------------------------------------------------------------
+
 
 def check_segmentation(s, x: np.ndarray, mask, cfg: EstimatorConfig) -> None:
     assert type(s) is egocomp.Segmentation
@@ -704,8 +803,13 @@ def test_segment_errors_name_the_argument(group, m, kwargs, data):
 
 
 @settings(BASE, max_examples=FEW)
-@given(h=st.integers(1, 20), w=st.integers(1, 20), level=st.integers(1, 5),
-       dtype=st.sampled_from(["uint8", "uint16", "float32"]), seed=st.integers(0, 99))
+@given(
+    h=st.integers(1, 20),
+    w=st.integers(1, 20),
+    level=st.integers(1, 5),
+    dtype=st.sampled_from(["uint8", "uint16", "float32"]),
+    seed=st.integers(0, 99),
+)
 def test_segment_refuses_frames_smaller_than_the_decomposition(h, w, level, dtype, seed):
     """The contract's depth-frame rule: smaller than 2**config.level in either dimension ->
     ValueError naming the frame (as estimate_motion does)."""
@@ -724,12 +828,14 @@ def test_segment_layout_invariance(group, m, kwargs, data):
     x = build_frame(data.draw(frame_specs(GROUPS[group]), "depth"))
     mask = build_mask(m, np.shape(x)) if m is not None and m.kind == "good" else None
     cfg = make_config(kwargs)
-    same(outcome(egocomp.segment, x, config=cfg, mask=mask),
-         outcome(egocomp.segment, native_copy(x), config=cfg,
-                 mask=None if mask is None else native_copy(mask)))
+    same(
+        outcome(egocomp.segment, x, config=cfg, mask=mask),
+        outcome(egocomp.segment, native_copy(x), config=cfg, mask=None if mask is None else native_copy(mask)),
+    )
 
 
 # --- estimate_sequence -------------------------------------------------------------------------
+
 
 @st.composite
 def sequences(draw, dtypes):
@@ -738,8 +844,11 @@ def sequences(draw, dtypes):
     specs = [first]
     for _ in range(n - 1):
         how = draw(st.sampled_from(["moved"] * 6 + ["other"]))
-        specs.append(dataclasses.replace(first, layout=draw(layouts), motion=draw(motions))
-                     if how == "moved" else draw(frame_specs(dtypes)))
+        specs.append(
+            dataclasses.replace(first, layout=draw(layouts), motion=draw(motions))
+            if how == "moved"
+            else draw(frame_specs(dtypes))
+        )
     return specs[:n]
 
 
@@ -798,8 +907,8 @@ def test_estimate_sequence_refuses_a_non_sequence_naming_it(arg):
 
 # --- the config argument -----------------------------------------------------------------------
 
-@pytest.mark.parametrize("config", ["type2", 0, {"alpha": 2.0}, EstimatorConfig],
-                         ids=["str", "zero", "dict", "class"])
+
+@pytest.mark.parametrize("config", ["type2", 0, {"alpha": 2.0}, EstimatorConfig], ids=["str", "zero", "dict", "class"])
 @pytest.mark.parametrize("fn", ["estimate_motion", "segment", "estimate_sequence", "Stabilizer"])
 def test_a_config_that_is_not_an_estimator_config_is_a_type_error(fn, config):
     x = build_frame(FrameSpec("uint8", (16, 16), "scene", 1))
@@ -828,8 +937,7 @@ def test_valid_configs_construct_and_run(kwargs):
     assert cfg == EstimatorConfig(**kwargs) and hash(cfg) == hash(EstimatorConfig(**kwargs))
     assert cfg.replace() == cfg
     out = outcome(egocomp.estimate_motion, SMALL_SCENE, SMALL_MOVED, config=cfg)
-    probs = frame_problems(SMALL_SCENE, "prev_depth", cfg.level) + frame_problems(SMALL_MOVED, "curr_depth",
-                                                                                  cfg.level)
+    probs = frame_problems(SMALL_SCENE, "prev_depth", cfg.level) + frame_problems(SMALL_MOVED, "curr_depth", cfg.level)
     if check_outcome(out, probs):
         check_motion(out[1], SMALL_SCENE.shape)
 
@@ -847,10 +955,26 @@ def test_invalid_configs_raise_naming_the_field(base, bad):
 
 
 ANYTHING = st.one_of(
-    st.integers(-(2**80), 2**80), st.sampled_from([2**64, 2**64 + 1, 2**100, 10**400, -(2**64)]),
-    st.floats(allow_nan=True, allow_infinity=True), st.booleans(), st.none(), st.text(max_size=6),
-    st.sampled_from([np.float64(2.5), np.float32(0.5), np.int64(3), np.uint8(4), np.bool_(True),
-                     np.float64(np.nan), 2 + 0j, [1], (1,), b"x"]),
+    st.integers(-(2**80), 2**80),
+    st.sampled_from([2**64, 2**64 + 1, 2**100, 10**400, -(2**64)]),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.booleans(),
+    st.none(),
+    st.text(max_size=6),
+    st.sampled_from(
+        [
+            np.float64(2.5),
+            np.float32(0.5),
+            np.int64(3),
+            np.uint8(4),
+            np.bool_(True),
+            np.float64(np.nan),
+            2 + 0j,
+            [1],
+            (1,),
+            b"x",
+        ]
+    ),
 )
 
 
@@ -865,8 +989,11 @@ def test_any_field_value_is_refused_at_construction_or_works(field, value):
         return
     cfg = out[1]
     probs = frame_problems(SMALL_SCENE, "prev_depth", cfg.level if isinstance(cfg.level, int) else 2)
-    for fn, args in ((egocomp.estimate_motion, (SMALL_SCENE, SMALL_MOVED)), (egocomp.segment, (SMALL_SCENE,)),
-                     (egocomp.estimate_sequence, ([SMALL_SCENE, SMALL_MOVED, SMALL_SCENE],))):
+    for fn, args in (
+        (egocomp.estimate_motion, (SMALL_SCENE, SMALL_MOVED)),
+        (egocomp.segment, (SMALL_SCENE,)),
+        (egocomp.estimate_sequence, ([SMALL_SCENE, SMALL_MOVED, SMALL_SCENE],)),
+    ):
         res = outcome(fn, *args, config=cfg)
         check_outcome(res, probs if fn is not egocomp.segment else [], names=True)
 
@@ -877,6 +1004,7 @@ def test_unknown_config_field_is_a_type_error_naming_it():
 
 
 # --- compensate --------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class MotionSpec:
@@ -889,21 +1017,30 @@ class MotionSpec:
     shape: str
 
 
-FLOATS = st.one_of(st.floats(-30, 30), st.floats(-30, 30), st.floats(allow_nan=True, allow_infinity=True),
-                   st.sampled_from([0.0, -0.0, 90.0, 180.0, -270.0, 1e300, 1e-300, 2**53]),
-                   st.sampled_from(["1", None]))
-motion_specs = st.builds(MotionSpec, FLOATS, FLOATS, FLOATS,
-                         st.sampled_from(["image", "image", "none", "wrong", "bad3"]))
+FLOATS = st.one_of(
+    st.floats(-30, 30),
+    st.floats(-30, 30),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([0.0, -0.0, 90.0, 180.0, -270.0, 1e300, 1e-300, 2**53]),
+    st.sampled_from(["1", None]),
+)
+motion_specs = st.builds(
+    MotionSpec, FLOATS, FLOATS, FLOATS, st.sampled_from(["image", "image", "none", "wrong", "bad3"])
+)
 
 
 def build_motion(spec: MotionSpec, shape: tuple) -> Motion:
-    s = {"image": tuple(shape[:2]), "none": (0, 0), "wrong": (shape[0] + 1, 7) if shape else (3, 3),
-         "bad3": (1, 2, 3)}[spec.shape]
+    s = {"image": tuple(shape[:2]), "none": (0, 0), "wrong": (shape[0] + 1, 7) if shape else (3, 3), "bad3": (1, 2, 3)}[
+        spec.shape
+    ]
     return Motion(spec.rotation_deg, spec.tx, spec.ty, shape=s)
 
 
-fills = st.one_of(st.integers(-1000, 70000), st.floats(allow_nan=True, allow_infinity=True),
-                  st.sampled_from([0, True, np.float32(3.5), np.uint8(7), 10**400, "x", None, [1.0]]))
+fills = st.one_of(
+    st.integers(-1000, 70000),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([0, True, np.float32(3.5), np.uint8(7), 10**400, "x", None, [1.0]]),
+)
 
 
 def _compensate_case(img_spec, mspec, border, interpolation, fill, names):
@@ -946,15 +1083,28 @@ def _compensate_case(img_spec, mspec, border, interpolation, fill, names):
         finite = all(math.isfinite(v) for v in values)
         if motion.rotation_deg == 0 and motion.tx == 0 and motion.ty == 0:
             assert np.array_equal(res, image, equal_nan=True), "the identity must not change the image"
-        if finite and border == "constant" and image.size and isinstance(fill, (int, np.integer)) \
-                and res.dtype.kind in "ui" and (abs(motion.tx) > 1e4 or abs(motion.ty) > 1e4) \
-                and abs(motion.tx) < 1e15 and abs(motion.ty) < 1e15:
+        if (
+            finite
+            and border == "constant"
+            and image.size
+            and isinstance(fill, (int, np.integer))
+            and res.dtype.kind in "ui"
+            and (abs(motion.tx) > 1e4 or abs(motion.ty) > 1e4)
+            and abs(motion.tx) < 1e15
+            and abs(motion.ty) < 1e15
+        ):
             info = np.iinfo(res.dtype)
             assert np.all(res == min(max(int(fill), info.min), info.max)), "fill must be saturated"
 
 
-image_specs = st.builds(FrameSpec, st.sampled_from(COMPENSATE_DTYPES * 3 + ESTABLISHED + NEW_INT + REFUSED),
-                        shapes(24), st.sampled_from(PATTERNS), st.integers(0, 2**32 - 1), layouts)
+image_specs = st.builds(
+    FrameSpec,
+    st.sampled_from(COMPENSATE_DTYPES * 3 + ESTABLISHED + NEW_INT + REFUSED),
+    shapes(24),
+    st.sampled_from(PATTERNS),
+    st.integers(0, 2**32 - 1),
+    layouts,
+)
 borders = st.sampled_from(["constant", "constant", "replicate", "reflect", "wrap", "", "CONSTANT"])
 interpolations = st.sampled_from(["bilinear", "bilinear", "nearest", "cubic", ""])
 
@@ -972,18 +1122,25 @@ def test_compensate_errors_name_the_argument(img, m, border, interpolation, fill
 
 
 @settings(BASE, max_examples=SOME)
-@given(img=image_specs, m=motion_specs, border=borders, interpolation=interpolations,
-       fill=st.floats(-1e3, 1e5) | st.integers(-5, 300))
+@given(
+    img=image_specs,
+    m=motion_specs,
+    border=borders,
+    interpolation=interpolations,
+    fill=st.floats(-1e3, 1e5) | st.integers(-5, 300),
+)
 def test_compensate_layout_invariance(img, m, border, interpolation, fill):
     image = build_frame(img)
     motion = build_motion(m, np.shape(image))
-    same(outcome(egocomp.compensate, image, motion, border=border, fill=fill, interpolation=interpolation),
-         outcome(egocomp.compensate, native_copy(image), motion, border=border, fill=fill,
-                 interpolation=interpolation))
+    same(
+        outcome(egocomp.compensate, image, motion, border=border, fill=fill, interpolation=interpolation),
+        outcome(egocomp.compensate, native_copy(image), motion, border=border, fill=fill, interpolation=interpolation),
+    )
 
 
-@pytest.mark.parametrize("motion", ["not a motion", None, (0.0, 1.0, 2.0), np.eye(2, 3)],
-                         ids=["str", "None", "tuple", "matrix"])
+@pytest.mark.parametrize(
+    "motion", ["not a motion", None, (0.0, 1.0, 2.0), np.eye(2, 3)], ids=["str", "None", "tuple", "matrix"]
+)
 def test_compensate_refuses_a_non_motion_naming_it(motion):
     with pytest.raises(TypeError, match="motion"):
         egocomp.compensate(np.zeros((4, 4), np.uint8), motion)
@@ -995,8 +1152,9 @@ def test_compensate_refuses_a_non_array_naming_it(image):
         egocomp.compensate(image, Motion())
 
 
-@pytest.mark.parametrize("fill", [10**400, -(10**400), "x", None, [1.0], 1j], ids=["huge", "-huge", "str", "None",
-                                                                             "list", "complex"])
+@pytest.mark.parametrize(
+    "fill", [10**400, -(10**400), "x", None, [1.0], 1j], ids=["huge", "-huge", "str", "None", "list", "complex"]
+)
 def test_compensate_refuses_a_fill_that_is_not_a_real_float_naming_it(fill):
     out = outcome(egocomp.compensate, np.zeros((4, 4), np.uint8), Motion(1.0, 2.0, 3.0), fill=fill)
     check_outcome(out, [Problem((TypeError, ValueError), ("fill",))], names=True)
@@ -1008,17 +1166,27 @@ HUGE_INT_CALLS = {
     # never OverflowError.
     "config-alpha": (lambda: EstimatorConfig(alpha=HUGE), "alpha"),
     "config-min_area": (lambda: egocomp.segment(SMALL_SCENE, config=EstimatorConfig(min_area=2**64)), "min_area"),
-    "config-margin": (lambda: egocomp.estimate_motion(SMALL_SCENE, SMALL_MOVED,
-                                                      config=EstimatorConfig(margin=2**70)), "margin"),
-    "config-parallel_threshold": (lambda: egocomp.estimate_sequence(
-        [SMALL_SCENE, SMALL_MOVED], config=EstimatorConfig(parallel_threshold=2**70)), "parallel_threshold"),
+    "config-margin": (
+        lambda: egocomp.estimate_motion(SMALL_SCENE, SMALL_MOVED, config=EstimatorConfig(margin=2**70)),
+        "margin",
+    ),
+    "config-parallel_threshold": (
+        lambda: egocomp.estimate_sequence([SMALL_SCENE, SMALL_MOVED], config=EstimatorConfig(parallel_threshold=2**70)),
+        "parallel_threshold",
+    ),
     "fuzziness_curve-alpha": (lambda: egocomp.fuzziness_curve(np.ones(5, np.int64), alpha=HUGE), "alpha"),
-    "fuzziness_curve-shape_left": (lambda: egocomp.fuzziness_curve(np.ones(5, np.int64), shape_left=HUGE),
-                                   "shape_left"),
-    "local_maxima-min_separation": (lambda: egocomp.local_maxima(np.arange(5.0), min_separation=2**70),
-                                    "min_separation"),
-    "local_maxima-min_prominence": (lambda: egocomp.local_maxima(np.arange(5.0), min_prominence=HUGE),
-                                    "min_prominence"),
+    "fuzziness_curve-shape_left": (
+        lambda: egocomp.fuzziness_curve(np.ones(5, np.int64), shape_left=HUGE),
+        "shape_left",
+    ),
+    "local_maxima-min_separation": (
+        lambda: egocomp.local_maxima(np.arange(5.0), min_separation=2**70),
+        "min_separation",
+    ),
+    "local_maxima-min_prominence": (
+        lambda: egocomp.local_maxima(np.arange(5.0), min_prominence=HUGE),
+        "min_prominence",
+    ),
     "dwt2-level": (lambda: egocomp.dwt2(np.ones((8, 8)), level=2**70), "level"),
     "compensate-fill": (lambda: egocomp.compensate(np.zeros((4, 4), np.uint8), Motion(), fill=HUGE), "fill"),
 }
@@ -1031,6 +1199,7 @@ def test_huge_python_ints_are_value_or_type_errors(case):
 
 
 # --- Stabilizer --------------------------------------------------------------------------------
+
 
 @settings(BASE, max_examples=FEW)
 @given(specs=sequences(GROUPS["established"]), with_image=st.booleans(), kwargs=config_kwargs)
@@ -1091,10 +1260,16 @@ HUGE_SCRIPT = textwrap.dedent("""
 def test_huge_frames_are_refused_before_allocating():
     """NEW: a frame of more than 2**28 pixels is a ValueError naming it, raised at once (under a
     2 GiB address-space limit and a 20 s timeout, in subprocesses run side by side)."""
-    procs = {name: subprocess.Popen([sys.executable, "-c", HUGE_SCRIPT.format(call=call)],
-                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                    env={**os.environ, "RAYON_NUM_THREADS": "2"})
-             for name, call in HUGE_CASES.items()}
+    procs = {
+        name: subprocess.Popen(
+            [sys.executable, "-c", HUGE_SCRIPT.format(call=call)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env={**os.environ, "RAYON_NUM_THREADS": "2"},
+        )
+        for name, call in HUGE_CASES.items()
+    }
     failures = []
     for name, p in procs.items():
         try:
@@ -1112,6 +1287,7 @@ def test_huge_frames_are_refused_before_allocating():
 
 # --- fit_ellipse -------------------------------------------------------------------------------
 
+
 def check_ellipse(e) -> None:
     if e is None:
         return
@@ -1122,8 +1298,11 @@ def check_ellipse(e) -> None:
     assert 0 <= e.angle_deg < 180, e
 
 
-point_values = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-1e3, 1e3),
-                         st.sampled_from([0.0, 1e308, -1e308, 5e-324, 1e-300, 1e154, 2**53 + 1.0]))
+point_values = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(-1e3, 1e3),
+    st.sampled_from([0.0, 1e308, -1e308, 5e-324, 1e-300, 1e154, 2**53 + 1.0]),
+)
 
 
 @st.composite
@@ -1138,8 +1317,12 @@ def noisy_ellipse_points(draw):
     x = a * np.cos(t)
     y = b * np.sin(t)
     noise = draw(st.sampled_from([0.0, 1e-9, 1e-3, 0.1])) * a
-    p = np.stack([cx + x * math.cos(theta) - y * math.sin(theta),
-                  cy + x * math.sin(theta) + y * math.cos(theta)], axis=1) + rng.normal(0, 1, (n, 2)) * noise
+    p = (
+        np.stack(
+            [cx + x * math.cos(theta) - y * math.sin(theta), cy + x * math.sin(theta) + y * math.cos(theta)], axis=1
+        )
+        + rng.normal(0, 1, (n, 2)) * noise
+    )
     k = draw(st.integers(0, 3))
     if k and n:
         p[rng.integers(0, n, k)] = draw(point_values)
@@ -1147,12 +1330,16 @@ def noisy_ellipse_points(draw):
 
 
 @settings(BASE, max_examples=MANY)
-@given(points=st.one_of(
-    hnp.arrays(np.float64, st.tuples(st.integers(0, 50), st.just(2)), elements=point_values),
-    hnp.arrays(st.sampled_from([np.float32, np.float16, np.int64, np.uint8, np.int8]),
-               st.tuples(st.integers(0, 50), st.just(2))),
-    noisy_ellipse_points(),
-))
+@given(
+    points=st.one_of(
+        hnp.arrays(np.float64, st.tuples(st.integers(0, 50), st.just(2)), elements=point_values),
+        hnp.arrays(
+            st.sampled_from([np.float32, np.float16, np.int64, np.uint8, np.int8]),
+            st.tuples(st.integers(0, 50), st.just(2)),
+        ),
+        noisy_ellipse_points(),
+    )
+)
 def test_fit_ellipse_gives_a_valid_ellipse_or_none(points):
     before = points.copy()
     out = outcome(egocomp.fit_ellipse, points)
@@ -1162,8 +1349,14 @@ def test_fit_ellipse_gives_a_valid_ellipse_or_none(points):
 
 
 @settings(BASE, max_examples=SOME)
-@given(cx=st.floats(-1e3, 1e3), cy=st.floats(-1e3, 1e3), a=st.floats(1, 1e3), ratio=st.floats(0.2, 0.9),
-       angle=st.floats(0, 179.9), n=st.integers(8, 50))
+@given(
+    cx=st.floats(-1e3, 1e3),
+    cy=st.floats(-1e3, 1e3),
+    a=st.floats(1, 1e3),
+    ratio=st.floats(0.2, 0.9),
+    angle=st.floats(0, 179.9),
+    n=st.integers(8, 50),
+)
 def test_fit_ellipse_recovers_exact_points(cx, cy, a, ratio, angle, n):
     b = a * ratio
     t = np.linspace(0, 2 * math.pi, n, endpoint=False)
@@ -1181,12 +1374,22 @@ def test_fit_ellipse_recovers_exact_points(cx, cy, a, ratio, angle, n):
     assert abs(d) < 1e-4, (e, angle)
 
 
-@pytest.mark.parametrize("points,error", [
-    (np.zeros((10, 3)), ValueError), (np.zeros(10), ValueError), (np.zeros((10, 2, 1)), ValueError),
-    (np.zeros(()), ValueError), (np.zeros((10, 2), complex), TypeError),
-    (np.zeros((10, 2), object), TypeError), (np.full((10, 2), "1"), TypeError),
-    ([[1, 2]] * 3, None), ("points", None), (None, None),
-], ids=["N3", "1d", "3d", "0d", "complex", "object", "str", "list", "string", "None"])
+@pytest.mark.parametrize(
+    "points,error",
+    [
+        (np.zeros((10, 3)), ValueError),
+        (np.zeros(10), ValueError),
+        (np.zeros((10, 2, 1)), ValueError),
+        (np.zeros(()), ValueError),
+        (np.zeros((10, 2), complex), TypeError),
+        (np.zeros((10, 2), object), TypeError),
+        (np.full((10, 2), "1"), TypeError),
+        ([[1, 2]] * 3, None),
+        ("points", None),
+        (None, None),
+    ],
+    ids=["N3", "1d", "3d", "0d", "complex", "object", "str", "list", "string", "None"],
+)
 def test_fit_ellipse_bad_points_are_named(points, error):
     out = outcome(egocomp.fit_ellipse, points)
     probs = [Problem((error,) if error else (TypeError, ValueError), ("points",), required=error is not None)]
@@ -1197,22 +1400,30 @@ def test_fit_ellipse_bad_points_are_named(points, error):
 # --- fuzziness_curve / local_maxima ------------------------------------------------------------
 
 hist_arrays = st.one_of(
-    hnp.arrays(st.sampled_from([np.int64, np.uint8, np.uint16, np.int32, np.uint64]), st.integers(0, 300),
-               elements=st.integers(0, 50)),
+    hnp.arrays(
+        st.sampled_from([np.int64, np.uint8, np.uint16, np.int32, np.uint64]),
+        st.integers(0, 300),
+        elements=st.integers(0, 50),
+    ),
     hnp.arrays(np.int64, st.integers(0, 300), elements=st.integers(0, 2**20) | st.integers(-3, 0)),
-    hnp.arrays(np.float64, st.integers(0, 300),
-               elements=st.integers(0, 100).map(float) | st.floats(allow_nan=True, allow_infinity=True)),
+    hnp.arrays(
+        np.float64,
+        st.integers(0, 300),
+        elements=st.integers(0, 100).map(float) | st.floats(allow_nan=True, allow_infinity=True),
+    ),
     hnp.arrays(np.uint64, st.integers(0, 300), elements=st.integers(0, 2**64 - 1)),
     hnp.arrays(st.sampled_from([np.bool_, np.complex128, np.float16]), st.integers(0, 20)),
     hnp.arrays(np.int64, st.tuples(st.integers(0, 5), st.integers(0, 5)), elements=st.integers(0, 9)),
 )
-sweep_kwargs = st.fixed_dictionaries({}, optional={
-    "kind": st.sampled_from(["type1", "type2"]) | st.sampled_from(["type3", "", None]),
-    "alpha": st.floats(1, 10, exclude_min=True) | st.sampled_from([1.0, 0.5, math.nan, math.inf, "2",
-                                                                    10**400]),
-    "shape_left": st.floats(0, 10, exclude_min=True) | st.sampled_from([0.0, -1.0, math.nan, None]),
-    "shape_right": st.floats(0, 10, exclude_min=True) | st.sampled_from([0.0, math.inf, "1", 10**400]),
-})
+sweep_kwargs = st.fixed_dictionaries(
+    {},
+    optional={
+        "kind": st.sampled_from(["type1", "type2"]) | st.sampled_from(["type3", "", None]),
+        "alpha": st.floats(1, 10, exclude_min=True) | st.sampled_from([1.0, 0.5, math.nan, math.inf, "2", 10**400]),
+        "shape_left": st.floats(0, 10, exclude_min=True) | st.sampled_from([0.0, -1.0, math.nan, None]),
+        "shape_right": st.floats(0, 10, exclude_min=True) | st.sampled_from([0.0, math.inf, "1", 10**400]),
+    },
+)
 
 
 def _sweep_problems(kwargs: dict) -> list[Problem]:
@@ -1247,7 +1458,7 @@ def check_curve(c: np.ndarray, h: np.ndarray) -> None:
     occ = np.flatnonzero(h)
     inside = np.zeros(h.shape, bool)
     if occ.size:
-        inside[occ[0] + 1:occ[-1]] = True
+        inside[occ[0] + 1 : occ[-1]] = True
     assert np.all(np.isnan(c[~inside])), "NaN outside the sweep"
     assert np.all(np.isfinite(c[inside])), "finite inside the sweep"
     assert np.all((c[inside] >= -1e-12) & (c[inside] <= 2 + 1e-12)), c[inside]
@@ -1268,9 +1479,12 @@ def test_fuzziness_curve_contract(h, kwargs):
 
 
 @settings(BASE, max_examples=SOME)
-@given(h=hnp.arrays(np.uint64, st.integers(3, 256), elements=st.integers(0, 9)),
-       scale=st.integers(1, 2**63) | st.sampled_from([2**32, 2**56, 2**60]),
-       kind=st.sampled_from(["type1", "type2"]), as_float=st.booleans())
+@given(
+    h=hnp.arrays(np.uint64, st.integers(3, 256), elements=st.integers(0, 9)),
+    scale=st.integers(1, 2**63) | st.sampled_from([2**32, 2**56, 2**60]),
+    kind=st.sampled_from(["type1", "type2"]),
+    as_float=st.booleans(),
+)
 def test_fuzziness_curve_is_scale_invariant(h, scale, kind, as_float):
     """The curve is normalised by the pixel count: k·h gives h's curve. Counts whose sum does not
     fit the core's integers must be refused (ValueError naming hist), not wrapped around."""
@@ -1297,8 +1511,11 @@ curves = st.one_of(
 
 
 @settings(BASE, max_examples=MANY)
-@given(c=curves, prom=st.floats(0, 1, exclude_max=True) | st.sampled_from([1.0, -0.1, math.nan, "0", None]),
-       sep=st.integers(1, 50) | st.sampled_from([0, -1, 2**63, 2**64, 2**70, 1.5, None]))
+@given(
+    c=curves,
+    prom=st.floats(0, 1, exclude_max=True) | st.sampled_from([1.0, -0.1, math.nan, "0", None]),
+    sep=st.integers(1, 50) | st.sampled_from([0, -1, 2**63, 2**64, 2**70, 1.5, None]),
+)
 def test_local_maxima_contract(c, prom, sep):
     probs = []
     if not isinstance(prom, float) or not (0 <= prom < 1):
@@ -1318,14 +1535,22 @@ def test_local_maxima_contract(c, prom, sep):
         tol = 1e-9 * float(np.abs(finite).max(initial=0.0))
         for i in m:
             assert 0 < i < len(f) - 1, (i, len(f))
-            assert np.isfinite(f[i]) and f[i] >= f[i - 1] - tol and f[i] >= f[i + 1] - tol, (i, f[i - 1:i + 2])
+            assert np.isfinite(f[i]) and f[i] >= f[i - 1] - tol and f[i] >= f[i + 1] - tol, (i, f[i - 1 : i + 2])
 
 
-@pytest.mark.parametrize("curve,required", [
-    (np.zeros((3, 3)), True), (np.zeros(()), True), (np.array([1j, 2j, 1j]), True),
-    (np.array(["a", "b", "c"]), True), ("curve", True), (None, False),
-    (np.array([None, 1, 2], object), False),
-], ids=["2d", "0d", "complex", "str", "string", "None", "object"])
+@pytest.mark.parametrize(
+    "curve,required",
+    [
+        (np.zeros((3, 3)), True),
+        (np.zeros(()), True),
+        (np.array([1j, 2j, 1j]), True),
+        (np.array(["a", "b", "c"]), True),
+        ("curve", True),
+        (None, False),
+        (np.array([None, 1, 2], object), False),
+    ],
+    ids=["2d", "0d", "complex", "str", "string", "None", "object"],
+)
 def test_local_maxima_bad_curves_are_named(curve, required):
     """Refused naming curve; None and object arrays NumPy reads as NaN may also be a result."""
     out = outcome(egocomp.local_maxima, curve)
@@ -1334,18 +1559,29 @@ def test_local_maxima_bad_curves_are_named(curve, required):
 
 # --- dwt2 --------------------------------------------------------------------------------------
 
+
 @settings(BASE, max_examples=SOME)
-@given(image=st.one_of(
-    hnp.arrays(np.float64, st.tuples(st.integers(0, 40), st.integers(0, 40)), elements=st.floats(-1e3, 1e3)),
-    hnp.arrays(st.sampled_from([np.uint8, np.int16, np.float32, np.bool_]),
-               st.tuples(st.integers(1, 24), st.integers(1, 24))),
-    hnp.arrays(np.float64, st.tuples(st.integers(2, 24), st.integers(2, 24)),
-               elements=st.floats(allow_nan=True, allow_infinity=True)),
-    hnp.arrays(st.sampled_from([np.complex128, np.dtype("<U2"), np.float64]),
-               hnp.array_shapes(min_dims=0, max_dims=3, max_side=6)),
-), wavelet=st.sampled_from(["haar", "db1", "db2", "db3", "db4", "sym2", ""]),
-   level=st.integers(1, 5) | st.sampled_from([0, -1, 64, 2**63, 2**64, 2**70, 2.0]),
-   mode=st.sampled_from(["zero", "constant", "symmetric", "reflect", "periodization", "smooth"]))
+@given(
+    image=st.one_of(
+        hnp.arrays(np.float64, st.tuples(st.integers(0, 40), st.integers(0, 40)), elements=st.floats(-1e3, 1e3)),
+        hnp.arrays(
+            st.sampled_from([np.uint8, np.int16, np.float32, np.bool_]),
+            st.tuples(st.integers(1, 24), st.integers(1, 24)),
+        ),
+        hnp.arrays(
+            np.float64,
+            st.tuples(st.integers(2, 24), st.integers(2, 24)),
+            elements=st.floats(allow_nan=True, allow_infinity=True),
+        ),
+        hnp.arrays(
+            st.sampled_from([np.complex128, np.dtype("<U2"), np.float64]),
+            hnp.array_shapes(min_dims=0, max_dims=3, max_side=6),
+        ),
+    ),
+    wavelet=st.sampled_from(["haar", "db1", "db2", "db3", "db4", "sym2", ""]),
+    level=st.integers(1, 5) | st.sampled_from([0, -1, 64, 2**63, 2**64, 2**70, 2.0]),
+    mode=st.sampled_from(["zero", "constant", "symmetric", "reflect", "periodization", "smooth"]),
+)
 def test_dwt2_contract(image, wavelet, level, mode):
     probs = []
     if wavelet not in ("haar", "db1", "db2", "db3", "db4"):

@@ -76,6 +76,7 @@ def with_floor(disparity: np.ndarray, start: float = 0.7, slope: float = 1.0) ->
 
 # --- segmentation ------------------------------------------------------------------------------
 
+
 def reference_segmentation(depth: np.ndarray, cfg: E):
     valid = reference.valid_mask(depth)
     # A uint8 disparity frame is used as it is; any other frame is stretched over its own range.
@@ -102,8 +103,13 @@ def assert_same_segmentation(seg: egocomp.Segmentation, expected) -> None:
     assert len(seg.objects) == len(objects)
     for got, ref in zip(seg.objects, objects):
         assert isinstance(got, egocomp.SegmentedObject)
-        assert (got.label, got.band, got.area, got.bbox, got.complete) == \
-               (ref.label, ref.band, ref.area, ref.bbox, ref.complete), (got, ref)
+        assert (got.label, got.band, got.area, got.bbox, got.complete) == (
+            ref.label,
+            ref.band,
+            ref.area,
+            ref.bbox,
+            ref.complete,
+        ), (got, ref)
         assert got.centroid == pytest.approx(ref.centroid, rel=1e-12, abs=1e-12)
         assert got.mean_level == pytest.approx(ref.mean_level, rel=1e-12)
 
@@ -136,7 +142,8 @@ def test_segment_equals_reference(disparity, scene, scale, config):
     expected = reference_segmentation(d, cfg)
     # The brief's form of the thresholds, spelled out for uint8 frames:
     np.testing.assert_array_equal(
-        expected[3], reference.thresholds(reference.histogram(*reference.prepare(d, None, cfg, None)), cfg))
+        expected[3], reference.thresholds(reference.histogram(*reference.prepare(d, None, cfg, None)), cfg)
+    )
     assert_same_segmentation(egocomp.segment(d, config=cfg), expected)
 
 
@@ -191,6 +198,7 @@ def test_segment_with_mask_equals_reference(disparity):
 
 
 # --- motion ------------------------------------------------------------------------------------
+
 
 def assert_same_motion(m: egocomp.Motion, r) -> None:
     assert isinstance(m, egocomp.Motion)
@@ -250,7 +258,8 @@ def test_motion_parity_cases_are_not_vacuous(disparity):
     for scene, scale, motion, config in MOTION_CASES:
         prev = disparity(scene, scale)
         results[scene, scale, motion, config] = egocomp.estimate_motion(
-            prev, warp_depth(prev, *MOTIONS[motion]), config=CONFIGS[config])
+            prev, warp_depth(prev, *MOTIONS[motion]), config=CONFIGS[config]
+        )
     good = [k for k, m in results.items() if m.ok and m.n_estimates >= 2]
     assert len(good) >= len(MOTION_CASES) - 3, [k for k in results if k not in good]
     assert len({k[3] for k in good}) >= 10

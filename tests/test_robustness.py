@@ -31,6 +31,7 @@ def pair(rot=4.0, tx=6.0, ty=-5.0):
 
 # --- values -------------------------------------------------------------------------------------
 
+
 def test_nan_inf_and_negative_depths():
     prev, curr = (f.astype(np.float64) for f in pair())
     for f in (prev, curr):
@@ -44,15 +45,18 @@ def test_nan_inf_and_negative_depths():
     assert m.ok and abs(m.rotation_deg - ref.rotation_deg) < 0.5  # ±inf are invalid, not extremes
     # Negative values are valid numbers (CONVENTIONS invalidates only 0 / non-finite): a shifted
     # disparity gives the same levels, so the same motion.
-    assert egocomp.estimate_motion(prev - 500, curr - 500,
-                                   config=egocomp.EstimatorConfig(depth_kind="disparity")) == ref
+    assert (
+        egocomp.estimate_motion(prev - 500, curr - 500, config=egocomp.EstimatorConfig(depth_kind="disparity")) == ref
+    )
 
 
 @pytest.mark.parametrize("frame", ["zeros", "nan", "constant"])
 def test_frames_without_anything_to_track_are_ok_false(frame):
-    make = {"zeros": lambda: np.zeros((60, 80), np.uint16),
-            "nan": lambda: np.full((60, 80), np.nan, np.float32),
-            "constant": lambda: np.full((60, 80), 77, np.uint8)}[frame]
+    make = {
+        "zeros": lambda: np.zeros((60, 80), np.uint16),
+        "nan": lambda: np.full((60, 80), np.nan, np.float32),
+        "constant": lambda: np.full((60, 80), 77, np.uint8),
+    }[frame]
     m = egocomp.estimate_motion(make(), make())
     assert not m.ok and m.reason == NO_REFERENCE_OBJECTS
     assert (m.rotation_deg, m.tx, m.ty, m.confidence) == (0.0, 0.0, 0.0, 0.0)
@@ -76,6 +80,7 @@ def test_one_object_and_no_object():
 
 # --- shapes -------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("shape", [(3, 3), (1, 50), (50, 1), (3, 100)])
 def test_frames_smaller_than_the_level_allows(shape):
     a = np.ones(shape, np.uint8)
@@ -83,8 +88,7 @@ def test_frames_smaller_than_the_level_allows(shape):
         egocomp.estimate_motion(a, a)
     # a shallower decomposition fits a 3×3 frame; a 1-pixel row never does
     if min(shape) >= 2:
-        assert isinstance(egocomp.estimate_motion(a, a, config=egocomp.EstimatorConfig(level=1)),
-                          egocomp.Motion)
+        assert isinstance(egocomp.estimate_motion(a, a, config=egocomp.EstimatorConfig(level=1)), egocomp.Motion)
 
 
 @pytest.mark.parametrize("shape", [(0, 0), (0, 5), (5, 0)])
@@ -122,10 +126,12 @@ def test_three_channel_depth_is_refused():
 
 # --- dtypes -------------------------------------------------------------------------------------
 
+
 def test_float16_is_widened_exactly():
     prev, curr = (f.astype(np.float16) for f in pair())
-    assert egocomp.estimate_motion(prev, curr) == egocomp.estimate_motion(prev.astype(np.float32),
-                                                                          curr.astype(np.float32))
+    assert egocomp.estimate_motion(prev, curr) == egocomp.estimate_motion(
+        prev.astype(np.float32), curr.astype(np.float32)
+    )
 
 
 @pytest.mark.parametrize("dtype", [np.bool_, np.complex64, object])
@@ -136,6 +142,7 @@ def test_refused_dtypes_name_the_argument_and_dtype(dtype):
 
 
 # --- layouts ------------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("layout", ["strided", "negative", "fortran", "readonly", "bigendian"])
 def test_memory_layouts_give_identical_results(layout):
@@ -167,10 +174,12 @@ def test_negative_strides_reach_the_core():
     flipped = curr[:, ::-1]
     assert flipped.strides[1] < 0
     assert egocomp.estimate_motion(prev[:, ::-1], flipped) == egocomp.estimate_motion(
-        np.ascontiguousarray(prev[:, ::-1]), np.ascontiguousarray(flipped))
+        np.ascontiguousarray(prev[:, ::-1]), np.ascontiguousarray(flipped)
+    )
 
 
 # --- the boundary -------------------------------------------------------------------------------
+
 
 def test_a_panic_becomes_internal_error_and_the_process_lives_on():
     with pytest.raises(egocomp.InternalError, match="panic in _panic_for_tests: boom"):
@@ -181,15 +190,23 @@ def test_a_panic_becomes_internal_error_and_the_process_lives_on():
 
 # --- the Stabilizer -----------------------------------------------------------------------------
 
+
 def test_stabilizer_survives_garbage_and_recovers():
     d = art()
     truths = [(1.0, 2.0, -1.0), (2.0, 4.0, 1.0), (3.0, 6.0, 2.0), (4.0, 8.0, 4.0)]
     frames = [d] + [warp(d, *t) for t in truths]
     garbage = [np.zeros_like(d), np.full(d.shape, 255, np.uint8), d[:-3]]
     stab = egocomp.Stabilizer()
-    outs = [stab.process(frames[0]), stab.process(frames[1]), stab.process(garbage[0]),
-            stab.process(garbage[1]), stab.process(garbage[2]), stab.process(frames[2]),
-            stab.process(frames[3]), stab.process(frames[4])]
+    outs = [
+        stab.process(frames[0]),
+        stab.process(frames[1]),
+        stab.process(garbage[0]),
+        stab.process(garbage[1]),
+        stab.process(garbage[2]),
+        stab.process(frames[2]),
+        stab.process(frames[3]),
+        stab.process(frames[4]),
+    ]
     assert [o.index for o in outs] == list(range(8))
     assert [o.ok for o in outs] == [True, True, False, False, False, True, True, True]
     held = outs[1].cumulative
@@ -238,8 +255,9 @@ def test_results_are_identical_for_every_thread_count():
     outputs = set()
     for threads in ("1", "2", "8"):
         env = dict(os.environ, RAYON_NUM_THREADS=threads)
-        run = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True,
-                             timeout=300, check=True)
+        run = subprocess.run(
+            [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300, check=True
+        )
         outputs.add(run.stdout)
     assert len(outputs) == 1 and "ok=True" in outputs.pop()
 
@@ -293,8 +311,9 @@ _BIG_SCRIPT = textwrap.dedent("""
 
 
 def test_an_8000_square_uint16_pair_works_in_proportional_memory():
-    run = subprocess.run([sys.executable, "-c", _BIG_SCRIPT, "8000"], capture_output=True, text=True,
-                         timeout=600, check=True)
+    run = subprocess.run(
+        [sys.executable, "-c", _BIG_SCRIPT, "8000"], capture_output=True, text=True, timeout=600, check=True
+    )
     is_motion, grown_kib = run.stdout.split()
     assert is_motion == "True"
     bytes_per_pixel = int(grown_kib) * 1024 / 8000**2

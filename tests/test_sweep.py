@@ -11,8 +11,21 @@ import pytest
 from egocomp import reference
 from helpers import load_disparity, load_tum_depth
 
-SCENES = ("art", "barn1", "bull", "cones", "dolls", "map", "poster", "reindeer", "sawtooth", "teddy",
-          "tsukuba", "venus", "wood2")
+SCENES = (
+    "art",
+    "barn1",
+    "bull",
+    "cones",
+    "dolls",
+    "map",
+    "poster",
+    "reindeer",
+    "sawtooth",
+    "teddy",
+    "tsukuba",
+    "venus",
+    "wood2",
+)
 NAN = math.nan
 
 
@@ -26,6 +39,7 @@ def _curve_equal(got, expected, rel=1e-12):
 
 
 # --- by hand -----------------------------------------------------------------------------------
+
 
 def test_type1_by_hand_small_histogram():
     # h = [0, 2, 1, 0, 1]: occupied bins 1, 2, 4, so g_min = 1, g_max = 4, MN = 4, and the sweep
@@ -110,8 +124,9 @@ def test_too_narrow_histograms_are_all_nan(hist):
 
 
 def test_invariant_to_scaling_the_histogram(data_dir):
-    h = reference.histogram(*reference.prepare(load_disparity(data_dir, "tsukuba"), None,
-                                               egocomp.EstimatorConfig(), None))
+    h = reference.histogram(
+        *reference.prepare(load_disparity(data_dir, "tsukuba"), None, egocomp.EstimatorConfig(), None)
+    )
     for kind in ("type1", "type2"):
         base = egocomp.fuzziness_curve(h, kind=kind)
         for k in (2, 7, 1000):
@@ -128,15 +143,20 @@ def test_accepts_integer_and_whole_float_counts():
 
 # --- parity with the reference on the real scenes ----------------------------------------------
 
-PARAMS = [("type1", 2.0, 1.0, 1.0), ("type2", 2.0, 1.0, 1.0), ("type2", 1.5, 1.0, 1.0),
-          ("type2", 3.0, 2.0, 0.5), ("type2", 1.01, 0.5, 3.0), ("type1", 2.0, 3.0, 0.7)]
+PARAMS = [
+    ("type1", 2.0, 1.0, 1.0),
+    ("type2", 2.0, 1.0, 1.0),
+    ("type2", 1.5, 1.0, 1.0),
+    ("type2", 3.0, 2.0, 0.5),
+    ("type2", 1.01, 0.5, 3.0),
+    ("type1", 2.0, 3.0, 0.7),
+]
 
 
 @pytest.fixture(scope="module")
 def scene_histograms(data_dir):
     cfg = egocomp.EstimatorConfig()
-    hists = {s: reference.histogram(*reference.prepare(load_disparity(data_dir, s), None, cfg, None))
-             for s in SCENES}
+    hists = {s: reference.histogram(*reference.prepare(load_disparity(data_dir, s), None, cfg, None)) for s in SCENES}
     tum = load_tum_depth(data_dir)
     valid = reference.valid_mask(tum)
     levels, valid = reference.prepare(tum, None, cfg, reference.nearness_range(tum, valid, "auto"))
@@ -147,8 +167,7 @@ def scene_histograms(data_dir):
 @pytest.mark.parametrize("kind,alpha,shape_left,shape_right", PARAMS)
 def test_curve_equals_reference_on_scenes(scene_histograms, kind, alpha, shape_left, shape_right):
     for scene, h in scene_histograms.items():
-        got = egocomp.fuzziness_curve(h, kind=kind, alpha=alpha, shape_left=shape_left,
-                                      shape_right=shape_right)
+        got = egocomp.fuzziness_curve(h, kind=kind, alpha=alpha, shape_left=shape_left, shape_right=shape_right)
         expected = reference.fuzziness_curve(h, kind, alpha, shape_left, shape_right)
         assert np.isfinite(expected).sum() > 50, scene
         _curve_equal(got, expected, rel=1e-12)
@@ -170,21 +189,25 @@ def test_thresholds_equal_reference_on_scenes(scene_histograms, kind, alpha, sha
 
 # --- local maxima ------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("curve,expected", [
-    ([NAN, 1, 3, 2, NAN], [2]),
-    ([0, 1, 2, 3], []),  # monotonic: the last position is never a maximum
-    ([3, 2, 1, 2, 3], []),  # endpoints never
-    ([NAN, NAN, 5, 1, 2, 1, 7, NAN], [4]),  # the first and last finite positions are ends too
-    ([0, 1, 5, 5, 5, 1, 0], [3]),  # plateau of odd length: its middle
-    ([0, 1, 5, 5, 5, 5, 1, 0], [3]),  # even length: the lower middle
-    ([0, 1, 5, 5], []),  # a plateau that never falls is not a maximum
-    ([0, 2, 2, 3, 0], [3]),  # a shoulder is not a maximum
-    ([0, 1, 5 + 1e-14, 5, 5, 1, 0], [3]),  # values within 1e-12·max are equal: one plateau
-    ([0, 1, 5 + 1e-8, 5, 5, 1, 0], [2]),  # ... but 1e-9·max above it is a peak of its own
-    ([0, 5, 0, 4, 0, 3, 0], [1, 3, 5]),
-    ([1, 1, 1, 1], []),
-    ([NAN, NAN], []),
-])
+
+@pytest.mark.parametrize(
+    "curve,expected",
+    [
+        ([NAN, 1, 3, 2, NAN], [2]),
+        ([0, 1, 2, 3], []),  # monotonic: the last position is never a maximum
+        ([3, 2, 1, 2, 3], []),  # endpoints never
+        ([NAN, NAN, 5, 1, 2, 1, 7, NAN], [4]),  # the first and last finite positions are ends too
+        ([0, 1, 5, 5, 5, 1, 0], [3]),  # plateau of odd length: its middle
+        ([0, 1, 5, 5, 5, 5, 1, 0], [3]),  # even length: the lower middle
+        ([0, 1, 5, 5], []),  # a plateau that never falls is not a maximum
+        ([0, 2, 2, 3, 0], [3]),  # a shoulder is not a maximum
+        ([0, 1, 5 + 1e-14, 5, 5, 1, 0], [3]),  # values within 1e-12·max are equal: one plateau
+        ([0, 1, 5 + 1e-8, 5, 5, 1, 0], [2]),  # ... but 1e-9·max above it is a peak of its own
+        ([0, 5, 0, 4, 0, 3, 0], [1, 3, 5]),
+        ([1, 1, 1, 1], []),
+        ([NAN, NAN], []),
+    ],
+)
 def test_local_maxima_cases(curve, expected):
     c = np.array(curve, np.float64)
     got = egocomp.local_maxima(c)
@@ -220,36 +243,45 @@ def test_local_maxima_equals_reference_on_random_curves():
         c = rng.integers(0, 6, size=n).astype(np.float64)  # few levels: many plateaus
         lo, hi = sorted(rng.integers(0, n, size=2))
         c[:lo] = NAN
-        c[hi + 1:] = NAN
+        c[hi + 1 :] = NAN
         prominence = float(rng.choice([0.0, 0.1, 0.3]))
         separation = int(rng.choice([1, 2, 5]))
         np.testing.assert_array_equal(
             egocomp.local_maxima(c, min_prominence=prominence, min_separation=separation),
-            reference.local_maxima(c, prominence, separation), err_msg=f"case {k}: {c}")
+            reference.local_maxima(c, prominence, separation),
+            err_msg=f"case {k}: {c}",
+        )
 
 
 # --- bad arguments -----------------------------------------------------------------------------
 
-@pytest.mark.parametrize("kwargs,error,name", [
-    (dict(alpha=1.0), ValueError, "alpha"),
-    (dict(alpha=0.5), ValueError, "alpha"),
-    (dict(alpha=math.inf), ValueError, "alpha"),
-    (dict(alpha="2"), TypeError, "alpha"),
-    (dict(kind="type3"), ValueError, "kind"),
-    (dict(shape_left=0.0), ValueError, "shape_left"),
-    (dict(shape_right=-1.0), ValueError, "shape_right"),
-])
+
+@pytest.mark.parametrize(
+    "kwargs,error,name",
+    [
+        (dict(alpha=1.0), ValueError, "alpha"),
+        (dict(alpha=0.5), ValueError, "alpha"),
+        (dict(alpha=math.inf), ValueError, "alpha"),
+        (dict(alpha="2"), TypeError, "alpha"),
+        (dict(kind="type3"), ValueError, "kind"),
+        (dict(shape_left=0.0), ValueError, "shape_left"),
+        (dict(shape_right=-1.0), ValueError, "shape_right"),
+    ],
+)
 def test_fuzziness_curve_bad_parameters(kwargs, error, name):
     with pytest.raises(error, match=name):
         egocomp.fuzziness_curve(np.array([1, 2, 3, 4]), **kwargs)
 
 
-@pytest.mark.parametrize("hist", [
-    np.array([1, -1, 2]),
-    np.array([1.5, 2.0, 3.0]),
-    np.array([1.0, NAN, 2.0]),
-    np.ones((3, 3), np.int64),
-])
+@pytest.mark.parametrize(
+    "hist",
+    [
+        np.array([1, -1, 2]),
+        np.array([1.5, 2.0, 3.0]),
+        np.array([1.0, NAN, 2.0]),
+        np.ones((3, 3), np.int64),
+    ],
+)
 def test_fuzziness_curve_bad_histograms(hist):
     with pytest.raises(ValueError, match="hist"):
         egocomp.fuzziness_curve(hist)
@@ -260,13 +292,16 @@ def test_fuzziness_curve_refuses_a_histogram_of_the_wrong_type():
         egocomp.fuzziness_curve(np.array(["a", "b"]))
 
 
-@pytest.mark.parametrize("kwargs,error,name", [
-    (dict(curve=np.ones((3, 3))), ValueError, "curve"),
-    (dict(curve=np.ones(5), min_prominence=1.0), ValueError, "min_prominence"),
-    (dict(curve=np.ones(5), min_prominence=-0.1), ValueError, "min_prominence"),
-    (dict(curve=np.ones(5), min_separation=0), ValueError, "min_separation"),
-    (dict(curve=np.ones(5), min_separation=1.5), TypeError, "min_separation"),
-])
+@pytest.mark.parametrize(
+    "kwargs,error,name",
+    [
+        (dict(curve=np.ones((3, 3))), ValueError, "curve"),
+        (dict(curve=np.ones(5), min_prominence=1.0), ValueError, "min_prominence"),
+        (dict(curve=np.ones(5), min_prominence=-0.1), ValueError, "min_prominence"),
+        (dict(curve=np.ones(5), min_separation=0), ValueError, "min_separation"),
+        (dict(curve=np.ones(5), min_separation=1.5), TypeError, "min_separation"),
+    ],
+)
 def test_local_maxima_bad_arguments(kwargs, error, name):
     with pytest.raises(error, match=name):
         egocomp.local_maxima(**kwargs)

@@ -41,8 +41,10 @@ def depth(value: object, name: str) -> np.ndarray:
         out[a == 0] = np.nan
         return out
     if a.dtype.type not in DEPTH_DTYPES:
-        raise TypeError(f"{name} must have a real integer or float dtype (uint8, uint16, float32 or "
-                        f"float64 as they are), got {a.dtype}")
+        raise TypeError(
+            f"{name} must have a real integer or float dtype (uint8, uint16, float32 or "
+            f"float64 as they are), got {a.dtype}"
+        )
     return _native(a)
 
 
@@ -74,8 +76,7 @@ def deep_enough(frame: np.ndarray, name: str, level: int) -> None:
     need = 2**level
     if min(frame.shape) < need:
         h, w = frame.shape
-        raise ValueError(f"{name} must be at least {need}×{need} pixels for a level-{level} "
-                         f"decomposition, got {h}×{w}")
+        raise ValueError(f"{name} must be at least {need}×{need} pixels for a level-{level} decomposition, got {h}×{w}")
 
 
 @functools.cache

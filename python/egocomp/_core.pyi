@@ -72,7 +72,6 @@ def estimate_motion(
     prev_mask: npt.NDArray[np.bool_] | None = None,
     curr_mask: npt.NDArray[np.bool_] | None = None,
 ) -> _MotionTuple: ...
-
 def estimate_sequence(frames: list[npt.NDArray[np.generic]], config: Config) -> list[_MotionTuple]: ...
 def segment(
     depth: npt.NDArray[np.generic], config: Config, mask: npt.NDArray[np.bool_] | None = None

@@ -117,6 +117,7 @@ Rigid = tuple[np.ndarray, np.ndarray]  # (R 2×2, t0 2): q = R p + t0
 
 # --- The rigid fit -----------------------------------------------------------------------------
 
+
 def _rotation(phi: float) -> np.ndarray:
     """The 2×2 matrix turning (x, y) by ``phi`` radians in array coordinates (x → y)."""
     a, b = math.cos(phi), math.sin(phi)
@@ -159,9 +160,14 @@ def _residuals(r: np.ndarray, t0: np.ndarray, src: np.ndarray, dst: np.ndarray) 
     return np.hypot(*(src @ r.T + t0 - dst).T)
 
 
-def ransac_rigid(src: np.ndarray, dst: np.ndarray, *, iterations: int = RANSAC_ITERATIONS,
-                 threshold: float = RANSAC_THRESHOLD, seed: int = RANSAC_SEED,
-                 ) -> Optional[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def ransac_rigid(
+    src: np.ndarray,
+    dst: np.ndarray,
+    *,
+    iterations: int = RANSAC_ITERATIONS,
+    threshold: float = RANSAC_THRESHOLD,
+    seed: int = RANSAC_SEED,
+) -> Optional[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Deterministic RANSAC of a rigid ``dst ≈ R src + t0``.
 
     ``iterations`` two-point hypotheses drawn by ``numpy.random.default_rng(seed)``; the one with
@@ -208,8 +214,8 @@ def ransac_rigid(src: np.ndarray, dst: np.ndarray, *, iterations: int = RANSAC_I
         ex = c * src[None, :, 0] - si * src[None, :, 1] + x - dst[None, :, 0]
         ey = si * src[None, :, 0] + c * src[None, :, 1] + y - dst[None, :, 1]
         e2 = ex * ex + ey * ey
-        count[s:s + block] = np.sum(e2 <= t2, axis=1)
-        cost[s:s + block] = np.sum(np.minimum(e2, t2), axis=1)
+        count[s : s + block] = np.sum(e2 <= t2, axis=1)
+        cost[s : s + block] = np.sum(np.minimum(e2, t2), axis=1)
     best = int(np.lexsort((cost, -count))[0])
     r, t0 = _rotation(float(phi[best])), np.array([tx[best], ty[best]])
     inliers = _residuals(r, t0, src, dst) <= threshold
@@ -247,6 +253,7 @@ def rigid_to_motion(r: np.ndarray, t0: np.ndarray, shape: tuple[int, int], **fie
 
 # --- Inputs ------------------------------------------------------------------------------------
 
+
 def _fail(shape: tuple[int, int], reason: str, **fields: object) -> Motion:
     return Motion(ok=False, confidence=0.0, reason=reason, shape=shape, **fields)  # type: ignore[arg-type]
 
@@ -283,6 +290,7 @@ def _check_gray(value: object, name: str) -> np.ndarray:
 
 # --- Feature methods ---------------------------------------------------------------------------
 
+
 def _ratio_matches(matcher: cv2.DescriptorMatcher, d1: np.ndarray, d2: np.ndarray) -> list:
     good = []
     for pair in matcher.knnMatch(d1, d2, k=2):
@@ -292,8 +300,15 @@ def _ratio_matches(matcher: cv2.DescriptorMatcher, d1: np.ndarray, d2: np.ndarra
     return good
 
 
-def _features(detector: cv2.Feature2D, norm: int, prev: np.ndarray, curr: np.ndarray,
-              prev_mask: Optional[np.ndarray], curr_mask: Optional[np.ndarray], what: str) -> Motion:
+def _features(
+    detector: cv2.Feature2D,
+    norm: int,
+    prev: np.ndarray,
+    curr: np.ndarray,
+    prev_mask: Optional[np.ndarray],
+    curr_mask: Optional[np.ndarray],
+    what: str,
+) -> Motion:
     shape = (int(prev.shape[0]), int(prev.shape[1]))
     kp1, d1 = detector.detectAndCompute(prev, prev_mask)
     kp2, d2 = detector.detectAndCompute(curr, curr_mask)
@@ -303,18 +318,19 @@ def _features(detector: cv2.Feature2D, norm: int, prev: np.ndarray, curr: np.nda
         return _fail(shape, f"too few keypoints in the {what} ({n1} previous, {n2} current)")
     matches = _ratio_matches(cv2.BFMatcher(norm), d1, d2)
     if len(matches) < MIN_CORRESPONDENCES:
-        return _fail(shape, f"too few matches after the ratio test ({len(matches)})",
-                     n_estimates=len(matches))
+        return _fail(shape, f"too few matches after the ratio test ({len(matches)})", n_estimates=len(matches))
     src = np.array([kp1[m.queryIdx].pt for m in matches], dtype=np.float64)
     dst = np.array([kp2[m.trainIdx].pt for m in matches], dtype=np.float64)
     fit = ransac_rigid(src, dst)
     if fit is None:
-        return _fail(shape, f"RANSAC found no rigid motion with {MIN_CORRESPONDENCES} or more inliers "
-                     f"among {len(matches)} matches", n_estimates=len(matches))
+        return _fail(
+            shape,
+            f"RANSAC found no rigid motion with {MIN_CORRESPONDENCES} or more inliers among {len(matches)} matches",
+            n_estimates=len(matches),
+        )
     r, t0, inliers = fit
     k = int(inliers.sum())
-    return rigid_to_motion(r, t0, shape, ok=True, confidence=k / len(matches), n_estimates=len(matches),
-                           n_inliers=k)
+    return rigid_to_motion(r, t0, shape, ok=True, confidence=k / len(matches), n_estimates=len(matches), n_inliers=k)
 
 
 def _sift_disparity(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
@@ -342,6 +358,7 @@ def _orb(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
 
 # --- Area-based methods ------------------------------------------------------------------------
 
+
 def _constant(*images: np.ndarray) -> bool:
     return any(int(a.min()) == int(a.max()) for a in images)
 
@@ -356,8 +373,8 @@ def _ecc(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, ECC_ITERATIONS, ECC_EPS)
     try:
         cc, warp = cv2.findTransformECC(  # type: ignore[call-overload]
-            prev.astype(np.float32), curr.astype(np.float32), warp, cv2.MOTION_EUCLIDEAN, criteria, None,
-            ECC_GAUSS)
+            prev.astype(np.float32), curr.astype(np.float32), warp, cv2.MOTION_EUCLIDEAN, criteria, None, ECC_GAUSS
+        )
     except cv2.error as exc:
         return _fail(shape, "ECC did not converge: " + str(exc).strip().splitlines()[-1])
     w = warp.astype(np.float64)
@@ -393,11 +410,11 @@ def _phase_correlation(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
     (dx, dy), response = cv2.phaseCorrelate(a, b)
     if not (math.isfinite(dx) and math.isfinite(dy) and math.isfinite(response)):
         return _fail(shape, "phase correlation returned a non-finite shift")
-    return Motion(0.0, float(dx), float(dy), ok=True, confidence=min(max(float(response), 0.0), 1.0),
-                  shape=shape)
+    return Motion(0.0, float(dx), float(dy), ok=True, confidence=min(max(float(response), 0.0), 1.0), shape=shape)
 
 
 # --- ICP ---------------------------------------------------------------------------------------
+
 
 def _edge_points(depth: np.ndarray) -> np.ndarray:
     """(x, y) of the Canny edges of a disparity frame, without those next to unknown disparity or
@@ -419,25 +436,27 @@ def _icp(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
     shape = (int(prev.shape[0]), int(prev.shape[1]))
     p, q = _edge_points(prev), _edge_points(curr)
     if len(p) < ICP_MIN_PAIRS or len(q) < ICP_MIN_PAIRS:
-        return _fail(shape, f"too few depth edge points ({len(p)} previous, {len(q)} current)",
-                     n_estimates=len(p))
+        return _fail(shape, f"too few depth edge points ({len(p)} previous, {len(q)} current)", n_estimates=len(p))
     tree = cKDTree(q)
     r, t0 = np.eye(2), np.zeros(2)
     matched = np.zeros(len(p), dtype=bool)
     for k in range(ICP_ITERATIONS):
-        limit = max(ICP_MIN_DISTANCE, ICP_START_DISTANCE * ICP_SHRINK ** k)
+        limit = max(ICP_MIN_DISTANCE, ICP_START_DISTANCE * ICP_SHRINK**k)
         dist, idx = tree.query(p @ r.T + t0, distance_upper_bound=limit)
         matched = np.isfinite(dist)
         if int(matched.sum()) < ICP_MIN_PAIRS:
-            return _fail(shape, f"ICP lost its correspondences ({int(matched.sum())} pairs within "
-                         f"{limit:.1f} px)", n_estimates=len(p))
+            return _fail(
+                shape,
+                f"ICP lost its correspondences ({int(matched.sum())} pairs within {limit:.1f} px)",
+                n_estimates=len(p),
+            )
         fit = fit_rigid(p[matched], q[idx[matched]])
         if fit is None:
             return _fail(shape, "degenerate ICP fit (matched edge points coincide)", n_estimates=len(p))
         r_new, t_new = fit
-        step = (abs(math.atan2(r_new[1, 0] * r[0, 0] - r_new[0, 0] * r[1, 0],
-                               r_new[0, 0] * r[0, 0] + r_new[1, 0] * r[1, 0]))
-                + float(np.hypot(*(t_new - t0))))
+        step = abs(
+            math.atan2(r_new[1, 0] * r[0, 0] - r_new[0, 0] * r[1, 0], r_new[0, 0] * r[0, 0] + r_new[1, 0] * r[1, 0])
+        ) + float(np.hypot(*(t_new - t0)))
         r, t0 = r_new, t_new
         if step < ICP_TOLERANCE and limit == ICP_MIN_DISTANCE:
             break
@@ -447,10 +466,10 @@ def _icp(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
 
 # --- Dispatch ----------------------------------------------------------------------------------
 
+
 def _same_shape(a: np.ndarray, b: np.ndarray) -> None:
     if a.shape[:2] != b.shape[:2]:
-        raise ValueError(f"the previous and current frames must have one shape, got {a.shape[:2]} "
-                         f"and {b.shape[:2]}")
+        raise ValueError(f"the previous and current frames must have one shape, got {a.shape[:2]} and {b.shape[:2]}")
 
 
 _METHODS: dict[str, Callable[..., Motion]] = {
@@ -463,8 +482,13 @@ _METHODS: dict[str, Callable[..., Motion]] = {
 }
 
 
-def estimate(method: str, prev_depth: Optional[np.ndarray], curr_depth: Optional[np.ndarray],
-             prev_image: Optional[np.ndarray], curr_image: Optional[np.ndarray]) -> Motion:
+def estimate(
+    method: str,
+    prev_depth: Optional[np.ndarray],
+    curr_depth: Optional[np.ndarray],
+    prev_image: Optional[np.ndarray],
+    curr_image: Optional[np.ndarray],
+) -> Motion:
     """Estimate how the scene moved from the previous frame to the current one with a baseline.
 
     Parameters
@@ -496,8 +520,7 @@ def estimate(method: str, prev_depth: Optional[np.ndarray], curr_depth: Optional
     fn = _METHODS.get(method) if isinstance(method, str) else None
     if fn is None:
         raise ValueError(f"unknown baseline method {method!r}; expected one of {', '.join(METHODS)}")
-    shapes = {tuple(a.shape[:2]) for a in (prev_depth, curr_depth, prev_image, curr_image)
-              if isinstance(a, np.ndarray)}
+    shapes = {tuple(a.shape[:2]) for a in (prev_depth, curr_depth, prev_image, curr_image) if isinstance(a, np.ndarray)}
     if len(shapes) > 1:
         raise ValueError(f"all frames must have one shape (H, W), got {sorted(shapes)}")
     return fn(prev_depth, curr_depth, prev_image, curr_image)

@@ -68,11 +68,29 @@ from .evaluation import SR4000, Size, size_label
 from .motion import Motion, estimate_sequence
 from .stabilizer import Stabilizer
 
-METHODS: tuple[str, ...] = ("egocomp", "egocomp-stabilizer", "egocomp-sequence", "egocomp-sequence-estimate",
-                            "egocomp-2-python-threads", "egocomp-refined", "egocomp-reference", *baselines.METHODS)
-DEFAULT_METHODS = ("egocomp", "egocomp-stabilizer", "egocomp-sequence", "egocomp-sequence-estimate",
-                   "egocomp-2-python-threads", "egocomp-refined", "egocomp-reference", "sift-disparity", "orb",
-                   "ecc", "icp")
+METHODS: tuple[str, ...] = (
+    "egocomp",
+    "egocomp-stabilizer",
+    "egocomp-sequence",
+    "egocomp-sequence-estimate",
+    "egocomp-2-python-threads",
+    "egocomp-refined",
+    "egocomp-reference",
+    *baselines.METHODS,
+)
+DEFAULT_METHODS = (
+    "egocomp",
+    "egocomp-stabilizer",
+    "egocomp-sequence",
+    "egocomp-sequence-estimate",
+    "egocomp-2-python-threads",
+    "egocomp-refined",
+    "egocomp-reference",
+    "sift-disparity",
+    "orb",
+    "ecc",
+    "icp",
+)
 QUICK_METHODS = ("egocomp", "egocomp-sequence", "sift-disparity")
 SIZES: tuple[Size, ...] = (SR4000, (640, 480))
 FRAMES = (30, 35)  # the paper's Table 2 sequences
@@ -93,8 +111,11 @@ PAPER_TABLE2 = {"Proposed": (151, 160, 156), "SIFT": (363, 381, 370), "ICP": (14
 _PARALLEL = ("egocomp-sequence", "egocomp-sequence-estimate", "egocomp-2-python-threads")
 
 # Our methods by their names in egocomp.evaluation.estimate (the baselines keep theirs).
-_EVALUATION_NAMES = {"egocomp": "egocomp-type2", "egocomp-refined": "egocomp-refined",
-                     "egocomp-reference": "egocomp-reference"}
+_EVALUATION_NAMES = {
+    "egocomp": "egocomp-type2",
+    "egocomp-refined": "egocomp-refined",
+    "egocomp-reference": "egocomp-reference",
+}
 
 
 def thread_count(threads: str) -> int:
@@ -182,8 +203,13 @@ class Settings:
     def quick(cls, **changes: object) -> Settings:
         """A few seconds' worth (for tests): 176×144, 1 run, sequences of 4 and 5 frames,
         :data:`QUICK_METHODS`; ``changes`` override any field."""
-        fields: dict[str, object] = {"sizes": (SR4000,), "runs": 1, "frames": QUICK_FRAMES,
-                                     "methods": QUICK_METHODS, **changes}
+        fields: dict[str, object] = {
+            "sizes": (SR4000,),
+            "runs": 1,
+            "frames": QUICK_FRAMES,
+            "methods": QUICK_METHODS,
+            **changes,
+        }
         return cls(**fields)  # type: ignore[arg-type]
 
     def runs_of(self, method: str) -> int:
@@ -198,6 +224,7 @@ class Settings:
 
 
 # --- results -----------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Sample:
@@ -295,10 +322,20 @@ class Bench:
         out = []
         for r in self.rows:
             one = by.get((r.size, "1", r.method))
-            if (r.method in ("egocomp", "egocomp-sequence", "egocomp-sequence-estimate") and r.threads != "1"
-                    and one is not None):
-                out.append({"size": r.size, "method": r.method, "threads": r.threads, "n_threads": r.n_threads,
-                            "speedup": one.median_ms / r.median_ms})
+            if (
+                r.method in ("egocomp", "egocomp-sequence", "egocomp-sequence-estimate")
+                and r.threads != "1"
+                and one is not None
+            ):
+                out.append(
+                    {
+                        "size": r.size,
+                        "method": r.method,
+                        "threads": r.threads,
+                        "n_threads": r.n_threads,
+                        "speedup": one.median_ms / r.median_ms,
+                    }
+                )
         return out
 
 
@@ -306,12 +343,25 @@ def _row(samples: Sequence[Sample], *, n_threads: int, runs: int, egocomp_median
     means = [s.mean_ms for s in samples]
     median = statistics.median(means)
     first = samples[0]
-    return Row(first.size, first.threads, n_threads, first.method, runs, tuple(samples), min(means), max(means),
-               statistics.fmean(means), median, None if egocomp_median is None else median / egocomp_median,
-               sum(s.failures for s in samples), sum(s.pairs for s in samples))
+    return Row(
+        first.size,
+        first.threads,
+        n_threads,
+        first.method,
+        runs,
+        tuple(samples),
+        min(means),
+        max(means),
+        statistics.fmean(means),
+        median,
+        None if egocomp_median is None else median / egocomp_median,
+        sum(s.failures for s in samples),
+        sum(s.pairs for s in samples),
+    )
 
 
 # --- the child process -------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class _Task:
@@ -423,14 +473,19 @@ def _measure(task: _Task) -> tuple[dict, list[Sample]]:
                         continue
                     pairs = s.pairs_of(m, n)
                     if m in _PARALLEL:
-                        _time(m, depths[:pairs + 1], grays[:pairs + 1])  # wakes the cores (untimed)
-                    mean_ms, failures = _time(m, depths[:pairs + 1], grays[:pairs + 1])
+                        _time(m, depths[: pairs + 1], grays[: pairs + 1])  # wakes the cores (untimed)
+                    mean_ms, failures = _time(m, depths[: pairs + 1], grays[: pairs + 1])
                     samples.append(Sample(label, task.threads, m, n, r, mean_ms, pairs, failures))
                     bar.step(pairs, f"thr {task.threads} {label} run {r}/{rounds} {m}")
     tasks = Path("/proc/self/task")
-    seen = {"threads": task.threads, "n_threads": task.n_threads, "pid": os.getpid(),
-            "env": {k: os.environ.get(k) for k in THREAD_ENV}, "cv2_threads": cv2.getNumThreads(),
-            "process_threads": len(list(tasks.iterdir())) if tasks.is_dir() else None}
+    seen = {
+        "threads": task.threads,
+        "n_threads": task.n_threads,
+        "pid": os.getpid(),
+        "env": {k: os.environ.get(k) for k in THREAD_ENV},
+        "cv2_threads": cv2.getNumThreads(),
+        "process_threads": len(list(tasks.iterdir())) if tasks.is_dir() else None,
+    }
     return seen, samples
 
 
@@ -470,8 +525,9 @@ def _in_child(task: _Task) -> tuple[dict, list[Sample]]:
         status, payload = receive.recv()
     except EOFError:
         process.join()
-        raise RuntimeError(f"the benchmark process of thread setting {task.threads!r} died "
-                           f"(exit code {process.exitcode})") from None
+        raise RuntimeError(
+            f"the benchmark process of thread setting {task.threads!r} died (exit code {process.exitcode})"
+        ) from None
     finally:
         receive.close()
     process.join()
@@ -481,6 +537,7 @@ def _in_child(task: _Task) -> tuple[dict, list[Sample]]:
 
 
 # --- running -----------------------------------------------------------------------------------
+
 
 def _cpu_model() -> str:
     with contextlib.suppress(OSError):
@@ -492,9 +549,15 @@ def _cpu_model() -> str:
 
 def machine() -> dict:
     """The CPU model (``/proc/cpuinfo`` or ``platform.processor()``), cores and versions."""
-    return {"cpu": _cpu_model(), "cores": os.cpu_count(), "platform": platform.platform(),
-            "python": platform.python_version(), "numpy": np.__version__, "opencv": cv2.__version__,
-            "egocomp": __version__}
+    return {
+        "cpu": _cpu_model(),
+        "cores": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "opencv": cv2.__version__,
+        "egocomp": __version__,
+    }
 
 
 def run(settings: Settings | None = None, *, progress: bool = True) -> Bench:
@@ -527,14 +590,14 @@ def run(settings: Settings | None = None, *, progress: bool = True) -> Bench:
             label = size_label(size)
             by_method = {m: [x for x in samples if (x.size, x.method) == (label, m)] for m in s.methods}
             ego = statistics.median(x.mean_ms for x in by_method["egocomp"]) if "egocomp" in by_method else None
-            rows += [_row(by_method[m], n_threads=n_threads, runs=s.runs_of(m), egocomp_median=ego)
-                     for m in s.methods]
+            rows += [_row(by_method[m], n_threads=n_threads, runs=s.runs_of(m), egocomp_median=ego) for m in s.methods]
     order = {size_label(size): i for i, size in enumerate(s.sizes)}
     rows.sort(key=lambda r: order[r.size])  # by size, then thread setting and method as run (a stable sort)
     return Bench(s, machine(), tuple(children), tuple(rows), time.perf_counter() - start)
 
 
 # --- writers -----------------------------------------------------------------------------------
+
 
 def _threads_text(threads: str, n_threads: int) -> str:
     if threads == "all":
@@ -554,15 +617,20 @@ def markdown(bench: Bench) -> str:
     out = []
     groups = dict.fromkeys((r.size, r.threads, r.n_threads) for r in bench.rows)
     for size, threads, n_threads in groups:
-        out += [f"### Table 2 — ms per frame at {size}, {_threads_text(threads, n_threads)} "
-                f"('{s.scene}', gait sequences of {frames} frames)", "",
-                "| method | runs | min | max | average | median ms/frame | × egocomp | failures |",
-                "|---|--:|--:|--:|--:|--:|--:|--:|"]
+        out += [
+            f"### Table 2 — ms per frame at {size}, {_threads_text(threads, n_threads)} "
+            f"('{s.scene}', gait sequences of {frames} frames)",
+            "",
+            "| method | runs | min | max | average | median ms/frame | × egocomp | failures |",
+            "|---|--:|--:|--:|--:|--:|--:|--:|",
+        ]
         for r in bench.rows:
             if (r.size, r.threads) == (size, threads):
                 ratio = "–" if r.ratio is None else f"{r.ratio:.2f}"
-                out.append(f"| {r.method} | {r.runs} | {_ms(r.min_ms)} | {_ms(r.max_ms)} | {_ms(r.average_ms)} | "
-                           f"{_ms(r.median_ms)} | {ratio} | {r.failures}/{r.pairs} |")
+                out.append(
+                    f"| {r.method} | {r.runs} | {_ms(r.min_ms)} | {_ms(r.max_ms)} | {_ms(r.average_ms)} | "
+                    f"{_ms(r.median_ms)} | {ratio} | {r.failures}/{r.pairs} |"
+                )
         out.append("")
     notes = [
         f"- Per frame k ≥ 1: estimate the motion from frame k − 1 to frame k, then compensate frame k's gray image "
@@ -575,36 +643,56 @@ def markdown(bench: Bench) -> str:
         "- × egocomp = the median over egocomp's median at the same size and threads.",
     ]
     if "egocomp-stabilizer" in s.methods:
-        notes.append("- egocomp-stabilizer: egocomp.Stabilizer.process(depth, gray) frame by frame (the gray image "
-                     "compensated onto the first frame); frame 0 starts the stream, untimed.")
+        notes.append(
+            "- egocomp-stabilizer: egocomp.Stabilizer.process(depth, gray) frame by frame (the gray image "
+            "compensated onto the first frame); frame 0 starts the stream, untimed."
+        )
     if "egocomp-sequence" in s.methods:
-        notes.append("- egocomp-sequence: egocomp.estimate_sequence over the whole sequence (the pairs in "
-                     "parallel), then each frame compensated; the total over the frames.")
+        notes.append(
+            "- egocomp-sequence: egocomp.estimate_sequence over the whole sequence (the pairs in "
+            "parallel), then each frame compensated; the total over the frames."
+        )
     if "egocomp-sequence-estimate" in s.methods:
-        notes.append("- egocomp-sequence-estimate: egocomp.estimate_sequence alone, without compensating (the one "
-                     "row that is not estimate + compensate); the total over the frames.")
+        notes.append(
+            "- egocomp-sequence-estimate: egocomp.estimate_sequence alone, without compensating (the one "
+            "row that is not estimate + compensate); the total over the frames."
+        )
     if "egocomp-2-python-threads" in s.methods:
-        notes.append("- egocomp-2-python-threads: two Python threads, started together, each calling "
-                     "egocomp.estimate_motion and compensate on every pair; the wall time over both threads' "
-                     "frames.")
+        notes.append(
+            "- egocomp-2-python-threads: two Python threads, started together, each calling "
+            "egocomp.estimate_motion and compensate on every pair; the wall time over both threads' "
+            "frames."
+        )
         by = {(r.size, r.threads, r.method): r for r in bench.rows}
         for (size, threads, method), r in by.items():
             one = by.get((size, threads, "egocomp"))
             if method == "egocomp-2-python-threads" and one is not None:
-                notes.append(f"- At {size}, {_threads_text(threads, r.n_threads)}: two Python threads give "
-                             f"{one.median_ms / r.median_ms:.2f}× one thread's throughput.")
+                notes.append(
+                    f"- At {size}, {_threads_text(threads, r.n_threads)}: two Python threads give "
+                    f"{one.median_ms / r.median_ms:.2f}× one thread's throughput."
+                )
     if "egocomp-reference" in s.methods:
         pairs = f"the first {s.reference_pairs} frames" if s.reference_pairs else "every frame"
-        notes.append(f"- egocomp-reference (NumPy, the stand-in for the paper's MATLAB): {s.reference_runs} "
-                     f"run{'s' * (s.reference_runs != 1)}, timed on {pairs} of each sequence.")
+        notes.append(
+            f"- egocomp-reference (NumPy, the stand-in for the paper's MATLAB): {s.reference_runs} "
+            f"run{'s' * (s.reference_runs != 1)}, timed on {pairs} of each sequence."
+        )
     for sp in bench.speedups():
-        notes.append(f"- {sp['method']} at {sp['size']}: {_threads_text(sp['threads'], sp['n_threads'])} is "
-                     f"{sp['speedup']:.2f}× the 1-thread throughput (1-thread median / its median).")
+        notes.append(
+            f"- {sp['method']} at {sp['size']}: {_threads_text(sp['threads'], sp['n_threads'])} is "
+            f"{sp['speedup']:.2f}× the 1-thread throughput (1-thread median / its median)."
+        )
     mc = bench.machine
-    notes.append(f"- Machine: {mc['cpu']}, {mc['cores']} cores; Python {mc['python']}, NumPy {mc['numpy']}, "
-                 f"OpenCV {mc['opencv']}, egocomp {mc['egocomp']}. Wall time {bench.seconds:.0f} s.")
-    paper = ["### The paper's Table 2, for context (MATLAB, AMD 2.3 GHz: a different machine and language)", "",
-             "| method | min | max | average ms |", "|---|--:|--:|--:|"]
+    notes.append(
+        f"- Machine: {mc['cpu']}, {mc['cores']} cores; Python {mc['python']}, NumPy {mc['numpy']}, "
+        f"OpenCV {mc['opencv']}, egocomp {mc['egocomp']}. Wall time {bench.seconds:.0f} s."
+    )
+    paper = [
+        "### The paper's Table 2, for context (MATLAB, AMD 2.3 GHz: a different machine and language)",
+        "",
+        "| method | min | max | average ms |",
+        "|---|--:|--:|--:|",
+    ]
     paper += [f"| {name} | {lo} | {hi} | {avg} |" for name, (lo, hi, avg) in PAPER_TABLE2.items()]
     paper += ["", "Sequences of 30 and 35 frames, each run 5 times (SR4000, 176×144)."]
     return "\n".join(out + ["Notes:", "", *notes, "", *paper, ""])
@@ -614,17 +702,28 @@ def to_json(bench: Bench) -> dict:
     """``bench.json``'s document: the machine, the settings, what each child saw, the rows (with
     every sample's mean) and the speed-ups."""
     s = bench.settings
-    settings = {**asdict(s), "sizes": [size_label(v) for v in s.sizes],
-                "runs_per_method": {m: s.runs_of(m) for m in s.methods}}
+    settings = {
+        **asdict(s),
+        "sizes": [size_label(v) for v in s.sizes],
+        "runs_per_method": {m: s.runs_of(m) for m in s.methods},
+    }
     rows = []
     for r in bench.rows:
         row = {k: v for k, v in asdict(r).items() if k != "samples"}
-        row["per_run"] = [{"frames": x.frames, "run": x.run, "mean_ms": x.mean_ms, "pairs": x.pairs,
-                           "failures": x.failures} for x in r.samples]
+        row["per_run"] = [
+            {"frames": x.frames, "run": x.run, "mean_ms": x.mean_ms, "pairs": x.pairs, "failures": x.failures}
+            for x in r.samples
+        ]
         rows.append(row)
-    return {"machine": bench.machine, "settings": settings, "children": list(bench.children), "rows": rows,
-            "speedups": bench.speedups(), "seconds": bench.seconds, "paper_table2_ms": {
-                k: dict(zip(("min", "max", "average"), v)) for k, v in PAPER_TABLE2.items()}}
+    return {
+        "machine": bench.machine,
+        "settings": settings,
+        "children": list(bench.children),
+        "rows": rows,
+        "speedups": bench.speedups(),
+        "seconds": bench.seconds,
+        "paper_table2_ms": {k: dict(zip(("min", "max", "average"), v)) for k, v in PAPER_TABLE2.items()},
+    }
 
 
 def write(bench: Bench, out_dir: Path | str) -> dict[str, Path]:
@@ -641,4 +740,3 @@ def write(bench: Bench, out_dir: Path | str) -> dict[str, Path]:
     paths["json"].write_text(json.dumps(to_json(bench), indent=1, allow_nan=False), encoding="utf-8")
     paths["md"].write_text(markdown(bench), encoding="utf-8")
     return paths
-

@@ -36,8 +36,10 @@ def demo(config: EstimatorConfig) -> int:
     disparity, image = load_sample()
     h, w = disparity.shape
     print(f"egocomp demo: Middlebury 'Art' disparity, {w}x{h} (Scharstein & Pal, CVPR 2007)")
-    print(f"{'true rot°':>10} {'tx':>7} {'ty':>7} | {'estimated rot°':>14} {'tx':>7} {'ty':>7} | "
-          f"{'|err| rot°':>10} {'tx':>6} {'ty':>6} | image |diff| before → after")
+    print(
+        f"{'true rot°':>10} {'tx':>7} {'ty':>7} | {'estimated rot°':>14} {'tx':>7} {'ty':>7} | "
+        f"{'|err| rot°':>10} {'tx':>6} {'ty':>6} | image |diff| before → after"
+    )
     errors = []
     for rot, tx, ty in DEMO_MOTIONS:
         truth = Motion(rot, tx, ty, shape=(h, w))
@@ -53,11 +55,15 @@ def demo(config: EstimatorConfig) -> int:
         err = (abs(est.rotation_deg - rot), abs(est.tx - tx), abs(est.ty - ty))
         errors.append(err)
         flag = "" if est.ok else f"  (not estimated: {est.reason})"
-        print(f"{rot:10.2f} {tx:7.2f} {ty:7.2f} | {est.rotation_deg:14.2f} {est.tx:7.2f} {est.ty:7.2f} | "
-              f"{err[0]:10.2f} {err[1]:6.2f} {err[2]:6.2f} | {before:5.1f} → {after:4.1f} gray levels{flag}")
+        print(
+            f"{rot:10.2f} {tx:7.2f} {ty:7.2f} | {est.rotation_deg:14.2f} {est.tx:7.2f} {est.ty:7.2f} | "
+            f"{err[0]:10.2f} {err[1]:6.2f} {err[2]:6.2f} | {before:5.1f} → {after:4.1f} gray levels{flag}"
+        )
     mean = np.mean(errors, axis=0)
-    print(f"mean |error|: rotation {mean[0]:.2f}°, x {mean[1]:.2f} px, y {mean[2]:.2f} px "
-          "(paper, Table 1: 0.45°, 1.18 px, 0.79 px)")
+    print(
+        f"mean |error|: rotation {mean[0]:.2f}°, x {mean[1]:.2f} px, y {mean[2]:.2f} px "
+        "(paper, Table 1: 0.45°, 1.18 px, 0.79 px)"
+    )
     return 0
 
 
@@ -82,10 +88,17 @@ def evaluate(args: argparse.Namespace) -> int:
     else:
         reference_scenes = scenes[:1]  # the NumPy reference takes 1–3 s a pair at native size
     start = time.perf_counter()
-    results = evaluation.evaluate(scenes=scenes, methods=methods,
-                                  sizes=[evaluation.parse_size(v) for v in _list(args.size)],
-                                  kinds=_list(args.kinds), frames=frames, reference_scenes=reference_scenes,
-                                  workers=args.workers, progress=not args.no_progress, data_dir=args.data)
+    results = evaluation.evaluate(
+        scenes=scenes,
+        methods=methods,
+        sizes=[evaluation.parse_size(v) for v in _list(args.size)],
+        kinds=_list(args.kinds),
+        frames=frames,
+        reference_scenes=reference_scenes,
+        workers=args.workers,
+        progress=not args.no_progress,
+        data_dir=args.data,
+    )
     seconds = time.perf_counter() - start
     out = Path(args.out)
     paths = list(evaluation.write_results(results, out).values())
@@ -94,8 +107,10 @@ def evaluate(args: argparse.Namespace) -> int:
     for size in dict.fromkeys(s.size for s in results.sequences):
         paths.append(evaluation.plot_fig8(results, out, scenes[0], size=size, kind=results.sequences[0].kind))
     print(evaluation.markdown_tables(results, per_scene=False))
-    print(f"{len(scenes)} scenes, {frames} frames, {len(results.methods)} methods in {seconds:.0f} s; wrote "
-          + ", ".join(str(p) for p in paths))
+    print(
+        f"{len(scenes)} scenes, {frames} frames, {len(results.methods)} methods in {seconds:.0f} s; wrote "
+        + ", ".join(str(p) for p in paths)
+    )
     return 0
 
 
@@ -128,8 +143,10 @@ def bench(settings: benchmark.Settings, args: argparse.Namespace) -> int:
     result = benchmark.run(settings, progress=not args.no_progress)
     paths = benchmark.write(result, args.out)
     print(benchmark.markdown(result))
-    print(f"{len(settings.threads)} thread settings, {len(settings.sizes)} sizes, {len(settings.methods)} methods "
-          f"in {result.seconds:.0f} s; wrote " + ", ".join(str(p) for p in paths.values()))
+    print(
+        f"{len(settings.threads)} thread settings, {len(settings.sizes)} sizes, {len(settings.methods)} methods "
+        f"in {result.seconds:.0f} s; wrote " + ", ".join(str(p) for p in paths.values())
+    )
     return 0
 
 
@@ -138,43 +155,63 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     d = sub.add_parser("demo", help="estimate known motions of the embedded sample scene")
     d.add_argument("--paper", action="store_true", help="use EstimatorConfig.paper() (the paper as written)")
-    e = sub.add_parser("evaluate", help="Table 1, Figs. 5 and 8 on ground-truth gait sequences of the shared "
-                       "Middlebury scenes")
+    e = sub.add_parser(
+        "evaluate", help="Table 1, Figs. 5 and 8 on ground-truth gait sequences of the shared Middlebury scenes"
+    )
     e.add_argument("--scenes", help="comma-separated scenes (default: every shared scene)")
     e.add_argument("--methods", help="comma-separated methods (default: all of egocomp.evaluation.METHODS)")
-    e.add_argument("--size", default="176x144,native",
-                   help="comma-separated WxH or 'native' (default: %(default)s)")
-    e.add_argument("--kinds", default="gait", help="comma-separated sequence kinds, gait and/or random "
-                   "(default: %(default)s)")
+    e.add_argument("--size", default="176x144,native", help="comma-separated WxH or 'native' (default: %(default)s)")
+    e.add_argument(
+        "--kinds", default="gait", help="comma-separated sequence kinds, gait and/or random (default: %(default)s)"
+    )
     e.add_argument("--frames", type=int, default=30, help="frames per sequence (default: %(default)s)")
     e.add_argument("--out", default="evaluation", help="output directory (default: %(default)s)")
     e.add_argument("--no-reference", action="store_true", help="leave out the slow NumPy reference")
-    e.add_argument("--reference-scenes", help="comma-separated scenes for the reference, or 'all' "
-                   "(default: the first scene only, as it takes 1–3 s a pair)")
+    e.add_argument(
+        "--reference-scenes",
+        help="comma-separated scenes for the reference, or 'all' "
+        "(default: the first scene only, as it takes 1–3 s a pair)",
+    )
     e.add_argument("--workers", type=int, help="processes (default: one per core)")
-    e.add_argument("--data", help="the shared data directory "
-                   "(default: EGOCOMP_DATA or <repo>/../shared/data)")
+    e.add_argument("--data", help="the shared data directory (default: EGOCOMP_DATA or <repo>/../shared/data)")
     e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     e.add_argument("--quick", action="store_true", help="2 scenes, 8 frames (for tests)")
-    b = sub.add_parser("bench", help="Table 2: processing time per frame (estimate + compensate) of every method "
-                       "on gait sequences, per size and thread setting")
+    b = sub.add_parser(
+        "bench",
+        help="Table 2: processing time per frame (estimate + compensate) of every method "
+        "on gait sequences, per size and thread setting",
+    )
     b.add_argument("--scene", default="reindeer", help="the Middlebury scene (default: %(default)s)")
     b.add_argument("--size", help="comma-separated WxH or 'native' (default: 176x144,640x480)")
-    b.add_argument("--threads", default="1,all", help="comma-separated thread settings, each 'all' (every core) "
-                   "or a count, each in a process of its own (default: %(default)s)")
-    b.add_argument("--methods", help="comma-separated methods of egocomp.benchmark.METHODS (default: "
-                   "egocomp, egocomp-sequence, egocomp-sequence-estimate, egocomp-2-python-threads, egocomp-refined, "
-                   "egocomp-reference, sift-disparity, orb, ecc, icp)")
+    b.add_argument(
+        "--threads",
+        default="1,all",
+        help="comma-separated thread settings, each 'all' (every core) "
+        "or a count, each in a process of its own (default: %(default)s)",
+    )
+    b.add_argument(
+        "--methods",
+        help="comma-separated methods of egocomp.benchmark.METHODS (default: "
+        "egocomp, egocomp-sequence, egocomp-sequence-estimate, egocomp-2-python-threads, egocomp-refined, "
+        "egocomp-reference, sift-disparity, orb, ecc, icp)",
+    )
     b.add_argument("--frames", help="comma-separated sequence lengths (default: 30,35, as the paper)")
     b.add_argument("--runs", type=int, help="runs of each sequence (default: 5)")
     b.add_argument("--reference-runs", type=int, help="runs of the slow NumPy egocomp-reference (default: 1)")
-    b.add_argument("--reference-pairs", type=int, help="egocomp-reference times only the first this many frames "
-                   "of each sequence, 0 = all (default: 3; it takes seconds a frame at 640x480)")
+    b.add_argument(
+        "--reference-pairs",
+        type=int,
+        help="egocomp-reference times only the first this many frames "
+        "of each sequence, 0 = all (default: 3; it takes seconds a frame at 640x480)",
+    )
     b.add_argument("--out", default="bench", help="output directory (default: %(default)s)")
     b.add_argument("--data", help="the shared data directory (default: EGOCOMP_DATA or <repo>/../shared/data)")
     b.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    b.add_argument("--quick", action="store_true", help="176x144, 1 run, 4 and 5 frames, egocomp, "
-                   "egocomp-sequence and sift-disparity (for tests)")
+    b.add_argument(
+        "--quick",
+        action="store_true",
+        help="176x144, 1 run, 4 and 5 frames, egocomp, egocomp-sequence and sift-disparity (for tests)",
+    )
     args = parser.parse_args(argv)
     if args.command == "bench":
         try:

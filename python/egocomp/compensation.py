@@ -11,8 +11,9 @@ _DTYPES = (np.uint8, np.uint16, np.float32, np.float64)
 _BORDERS = ("constant", "replicate", "reflect")  # the core's order
 
 
-def compensate(image: np.ndarray, motion: Motion, *, border: str = "constant", fill: float = 0,
-               interpolation: str = "bilinear") -> np.ndarray:
+def compensate(
+    image: np.ndarray, motion: Motion, *, border: str = "constant", fill: float = 0, interpolation: str = "bilinear"
+) -> np.ndarray:
     """Undo ``motion`` on ``image``: undo the rotation about the image centre, then the translation.
 
     The two steps compose into one affine map, applied with one resampling: output pixel p takes
@@ -52,8 +53,9 @@ def compensate(image: np.ndarray, motion: Motion, *, border: str = "constant", f
         raise TypeError(f"motion's rotation_deg, tx and ty must be real numbers, got {values!r}")
     finite = all(np.isfinite(np.array(values, np.float64)))
     if not finite:
-        raise ValueError(f"motion must be finite, got rotation_deg={motion.rotation_deg}, "
-                         f"tx={motion.tx}, ty={motion.ty}")
+        raise ValueError(
+            f"motion must be finite, got rotation_deg={motion.rotation_deg}, tx={motion.tx}, ty={motion.ty}"
+        )
     if isinstance(fill, bool) or not isinstance(fill, (int, float, np.integer, np.floating)):
         raise TypeError(f"fill must be a real number, got {type(fill).__name__}")
     try:
@@ -70,6 +72,7 @@ def compensate(image: np.ndarray, motion: Motion, *, border: str = "constant", f
         raise ValueError(f"interpolation must be 'bilinear' or 'nearest', got {interpolation!r}")
     m = Motion(motion.rotation_deg, motion.tx, motion.ty, shape=image.shape[:2]).matrix
     a = image if image.dtype.isnative else image.astype(image.dtype.newbyteorder("="))
-    out = _core.warp(a if a.ndim == 3 else a[:, :, None], m.tolist(), _BORDERS.index(border), fill,
-                     interpolation == "nearest")
+    out = _core.warp(
+        a if a.ndim == 3 else a[:, :, None], m.tolist(), _BORDERS.index(border), fill, interpolation == "nearest"
+    )
     return out if image.ndim == 3 else out[:, :, 0]

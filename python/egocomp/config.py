@@ -190,9 +190,18 @@ class EstimatorConfig:
         """The paper as written: median noise removal, type-2 ultrafuzziness with α = 2, a linear
         LR membership function, a 2-level Haar transform, one ellipse per (object, level,
         subband), every fit giving a rotation, and type-2 fuzzy rejection."""
-        return cls(kind="type2", alpha=2.0, shape_left=1.0, shape_right=1.0, wavelet="haar",
-                   level=2, point_sets="subband", max_axis_ratio=1.0, centre_rotations=False,
-                   rejection="type2")
+        return cls(
+            kind="type2",
+            alpha=2.0,
+            shape_left=1.0,
+            shape_right=1.0,
+            wavelet="haar",
+            level=2,
+            point_sets="subband",
+            max_axis_ratio=1.0,
+            centre_rotations=False,
+            rejection="type2",
+        )
 
     def _core_config(self) -> object:
         """The Rust core's copy of this configuration, built once (the reference never needs it)."""
@@ -214,8 +223,15 @@ def _choice(name: str, value: object, allowed: tuple[str, ...]) -> None:
         raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}, got {value!r}")
 
 
-def _number(name: str, value: object, *, low: float | None = None, high: float | None = None,
-            low_open: bool = False, high_open: bool = False) -> None:
+def _number(
+    name: str,
+    value: object,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise TypeError(f"{name} must be a number, got {type(value).__name__} {value!r}")
     try:

@@ -49,9 +49,11 @@ KINDS = ("gait", "random")
 MOTION_KINDS = ("inter", "to-first")  # inter-frame motion, and the motion to the first frame
 VARIABLES = ("rotation_deg", "x_px", "y_px")
 # The paper's Table 1 (mean, variance of the absolute errors: rotation °, x px, y px).
-PAPER_TABLE1 = {"Proposed": ((0.45, 0.33), (1.18, 0.79), (0.79, 0.59)),
-                "SIFT": ((0.83, 0.48), (1.12, 0.37), (1.40, 1.23)),
-                "ICP": ((2.14, 1.52), (3.92, 2.73), (6.84, 3.96))}
+PAPER_TABLE1 = {
+    "Proposed": ((0.45, 0.33), (1.18, 0.79), (0.79, 0.59)),
+    "SIFT": ((0.83, 0.48), (1.12, 0.37), (1.40, 1.23)),
+    "ICP": ((2.14, 1.52), (3.92, 2.73), (6.84, 3.96)),
+}
 
 _CONFIGS: dict[str, Callable[[], EstimatorConfig]] = {
     "egocomp-type2": EstimatorConfig,
@@ -63,6 +65,7 @@ _CONFIGS: dict[str, Callable[[], EstimatorConfig]] = {
 
 
 # --- data --------------------------------------------------------------------------------------
+
 
 def default_data_dir() -> Path:
     """``EGOCOMP_DATA`` if set, else the shared data beside the repository (``<repo>/../shared/data``)."""
@@ -94,8 +97,7 @@ def load_scene(scene: str, *, data_dir: Path | str | None = None) -> tuple[np.nd
         out.append(a)
     disparity, image = out
     if disparity.dtype != np.uint8 or disparity.ndim != 2:
-        raise ValueError(f"{folder / 'disparity.png'} must be 8-bit gray, "
-                         f"got {disparity.dtype} {disparity.shape}")
+        raise ValueError(f"{folder / 'disparity.png'} must be 8-bit gray, got {disparity.dtype} {disparity.shape}")
     return disparity, image
 
 
@@ -118,6 +120,7 @@ def size_label(size: Size) -> str:
 
 
 # --- sequences ---------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class SensorEffects:
@@ -188,12 +191,22 @@ class Sequence:
 def _resized(disparity: np.ndarray, image: np.ndarray, size: Size) -> tuple[np.ndarray, np.ndarray]:
     if size is None:
         return disparity, image
-    return (cv2.resize(disparity, size, interpolation=cv2.INTER_NEAREST),
-            cv2.resize(image, size, interpolation=cv2.INTER_AREA))
+    return (
+        cv2.resize(disparity, size, interpolation=cv2.INTER_NEAREST),
+        cv2.resize(image, size, interpolation=cv2.INTER_AREA),
+    )
 
 
-def _sequence(disparity: np.ndarray, image: np.ndarray, motions: Iterable[tuple[float, float, float]], *,
-              scene: str, size: Size, sensor: SensorEffects | None, rng: np.random.Generator) -> Sequence:
+def _sequence(
+    disparity: np.ndarray,
+    image: np.ndarray,
+    motions: Iterable[tuple[float, float, float]],
+    *,
+    scene: str,
+    size: Size,
+    sensor: SensorEffects | None,
+    rng: np.random.Generator,
+) -> Sequence:
     d, img = _resized(disparity, image, size)
     shape = d.shape
     absolute = [Motion(rot, tx, ty, shape=shape) for rot, tx, ty in motions]
@@ -206,9 +219,20 @@ def _sequence(disparity: np.ndarray, image: np.ndarray, motions: Iterable[tuple[
     return Sequence(scene, depths, images, absolute, inter)
 
 
-def gait_sequence(disparity: np.ndarray, image: np.ndarray, *, frames: int = 30, period: float | None = None,
-                  sway_px: float = 8.0, bob_px: float = 4.0, roll_deg: float = 3.0, size: Size = None,
-                  sensor: SensorEffects | None = None, seed: int = 0, scene: str = "") -> Sequence:
+def gait_sequence(
+    disparity: np.ndarray,
+    image: np.ndarray,
+    *,
+    frames: int = 30,
+    period: float | None = None,
+    sway_px: float = 8.0,
+    bob_px: float = 4.0,
+    roll_deg: float = 3.0,
+    size: Size = None,
+    sensor: SensorEffects | None = None,
+    seed: int = 0,
+    scene: str = "",
+) -> Sequence:
     """A walking humanoid's head: sway and roll at the step rate, bob at twice that rate.
 
     Frame k's motion from the first frame is ``Motion(roll·sin φ, sway·sin φ, bob·sin 2φ)`` with
@@ -245,13 +269,21 @@ def gait_sequence(disparity: np.ndarray, image: np.ndarray, *, frames: int = 30,
     cycle = float(frames if period is None else period)
     phases = [2.0 * math.pi * k / cycle for k in range(frames)]
     motions = [(roll_deg * math.sin(p), sway_px * math.sin(p), bob_px * math.sin(2.0 * p)) for p in phases]
-    return _sequence(disparity, image, motions, scene=scene, size=size, sensor=sensor,
-                     rng=np.random.default_rng(seed))
+    return _sequence(disparity, image, motions, scene=scene, size=size, sensor=sensor, rng=np.random.default_rng(seed))
 
 
-def random_sequence(disparity: np.ndarray, image: np.ndarray, *, frames: int = 30,
-                    max_rotation_deg: float = 10.0, max_translation_px: float = 15.0, size: Size = None,
-                    sensor: SensorEffects | None = None, seed: int = 0, scene: str = "") -> Sequence:
+def random_sequence(
+    disparity: np.ndarray,
+    image: np.ndarray,
+    *,
+    frames: int = 30,
+    max_rotation_deg: float = 10.0,
+    max_translation_px: float = 15.0,
+    size: Size = None,
+    sensor: SensorEffects | None = None,
+    seed: int = 0,
+    scene: str = "",
+) -> Sequence:
     """Frames at random motions from the first frame: rotation uniform in ±max_rotation_deg, each
     translation uniform in ±max_translation_px (frame 0 is the first frame itself).
 
@@ -268,13 +300,15 @@ def random_sequence(disparity: np.ndarray, image: np.ndarray, *, frames: int = 3
 
 # --- methods -----------------------------------------------------------------------------------
 
+
 @functools.cache
 def _config(method: str) -> EstimatorConfig:
     return _CONFIGS[method]()
 
 
-def estimate(method: str, prev_depth: np.ndarray, curr_depth: np.ndarray, prev_image: np.ndarray,
-             curr_image: np.ndarray) -> Motion:
+def estimate(
+    method: str, prev_depth: np.ndarray, curr_depth: np.ndarray, prev_image: np.ndarray, curr_image: np.ndarray
+) -> Motion:
     """One method's estimate of the motion from the previous frame to the current one.
 
     Parameters
@@ -292,8 +326,18 @@ def estimate(method: str, prev_depth: np.ndarray, curr_depth: np.ndarray, prev_i
     """
     if method == "egocomp-reference":
         r = reference.estimate_motion(prev_depth, curr_depth, config=_config(method))
-        return Motion(r.rotation_deg, r.tx, r.ty, r.ok, r.confidence, r.n_objects, r.n_estimates,
-                      r.n_inliers, r.reason, prev_depth.shape)
+        return Motion(
+            r.rotation_deg,
+            r.tx,
+            r.ty,
+            r.ok,
+            r.confidence,
+            r.n_objects,
+            r.n_estimates,
+            r.n_inliers,
+            r.reason,
+            prev_depth.shape,
+        )
     if method in _CONFIGS:
         return estimate_motion(prev_depth, curr_depth, config=_config(method))
     if method in baselines.METHODS:
@@ -302,6 +346,7 @@ def estimate(method: str, prev_depth: np.ndarray, curr_depth: np.ndarray, prev_i
 
 
 # --- results -----------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class MethodRun:
@@ -324,8 +369,9 @@ class MethodRun:
     @property
     def failed(self) -> np.ndarray:
         """Per pair: the method raised, returned ``ok=False`` or a non-finite motion."""
-        return np.array([not (m.ok and math.isfinite(m.rotation_deg + m.tx + m.ty)) for m in self.estimates],
-                        dtype=bool)
+        return np.array(
+            [not (m.ok and math.isfinite(m.rotation_deg + m.tx + m.ty)) for m in self.estimates], dtype=bool
+        )
 
     def to_first(self) -> list[Motion]:
         """The estimates composed into the motion to the first frame, one per frame from frame 1; a
@@ -379,8 +425,10 @@ class SequenceResult:
 
 
 def _abs_errors(estimates: Iterable[Motion], truth: Iterable[Motion]) -> np.ndarray:
-    rows = [((e.rotation_deg - t.rotation_deg + 180.0) % 360.0 - 180.0, e.tx - t.tx, e.ty - t.ty)
-            for e, t in zip(estimates, truth)]
+    rows = [
+        ((e.rotation_deg - t.rotation_deg + 180.0) % 360.0 - 180.0, e.tx - t.tx, e.ty - t.ty)
+        for e, t in zip(estimates, truth)
+    ]
     return np.abs(np.array(rows, dtype=np.float64).reshape(-1, 3))
 
 
@@ -424,8 +472,7 @@ def metrics(errors: np.ndarray) -> Metrics:
         nan = (math.nan,) * 3
         return Metrics(nan, nan, 0, int(failed.sum()))
     (m0, m1, m2), (v0, v1, v2) = good.mean(axis=0), good.var(axis=0)
-    return Metrics((float(m0), float(m1), float(m2)), (float(v0), float(v1), float(v2)), len(good),
-                   int(failed.sum()))
+    return Metrics((float(m0), float(m1), float(m2)), (float(v0), float(v1), float(v2)), len(good), int(failed.sum()))
 
 
 @dataclass(frozen=True)
@@ -486,8 +533,7 @@ class Results:
                             continue
                         m = metrics(np.concatenate([s.errors(method, motion_kind) for s in subset]))
                         if motion_kind == "to-first":
-                            m = dataclasses.replace(m, failures=sum(int(s.runs[method].failed.sum())
-                                                                    for s in subset))
+                            m = dataclasses.replace(m, failures=sum(int(s.runs[method].failed.sum()) for s in subset))
                         ms = float(np.mean([t for s in subset for t in s.runs[method].ms]))
                         out.append(Row(method, size, kind, scene, motion_kind, m, ms))
         return out
@@ -507,8 +553,10 @@ class _Progress:
             return
         filled = self.width * self.done // max(self.total, 1)
         elapsed = time.perf_counter() - self.start
-        self.stream.write(f"\r[{'#' * filled}{'.' * (self.width - filled)}] {self.done}/{self.total} pairs "
-                          f"{elapsed:6.1f} s  {what:<40.40}")
+        self.stream.write(
+            f"\r[{'#' * filled}{'.' * (self.width - filled)}] {self.done}/{self.total} pairs "
+            f"{elapsed:6.1f} s  {what:<40.40}"
+        )
         if self.done >= self.total:
             self.stream.write("\n")
         self.stream.flush()
@@ -531,8 +579,9 @@ class _Spec:
 def _generated(spec: _Spec) -> Sequence:
     disparity, image = load_scene(spec.scene, data_dir=spec.data_dir)
     make = gait_sequence if spec.kind == "gait" else random_sequence
-    return make(disparity, image, frames=spec.frames, size=spec.size, sensor=spec.sensor, seed=spec.seed,
-                scene=spec.scene)
+    return make(
+        disparity, image, frames=spec.frames, size=spec.size, sensor=spec.sensor, seed=spec.seed, scene=spec.scene
+    )
 
 
 def _run(spec: _Spec, method: str) -> SequenceResult:
@@ -553,15 +602,31 @@ def _run(spec: _Spec, method: str) -> SequenceResult:
             estimates.append(est)
     finally:
         cv2.setNumThreads(threads)
-    return SequenceResult(spec.scene, size_label(spec.size), spec.kind, shape, tuple(seq.inter),
-                          tuple(seq.absolute), {method: MethodRun(method, tuple(estimates), tuple(ms))})
+    return SequenceResult(
+        spec.scene,
+        size_label(spec.size),
+        spec.kind,
+        shape,
+        tuple(seq.inter),
+        tuple(seq.absolute),
+        {method: MethodRun(method, tuple(estimates), tuple(ms))},
+    )
 
 
-def evaluate(*, scenes: Iterable[str] | None = None, methods: Iterable[str] | None = None,
-             sizes: Iterable[Size] = (SR4000, None), kinds: Iterable[str] = ("gait",), frames: int = 30,
-             reference_scenes: Iterable[str] | None = None, sensor: SensorEffects | None = None,
-             seed: int = 0, workers: int | None = None, progress: bool = True,
-             data_dir: Path | str | None = None) -> Results:
+def evaluate(
+    *,
+    scenes: Iterable[str] | None = None,
+    methods: Iterable[str] | None = None,
+    sizes: Iterable[Size] = (SR4000, None),
+    kinds: Iterable[str] = ("gait",),
+    frames: int = 30,
+    reference_scenes: Iterable[str] | None = None,
+    sensor: SensorEffects | None = None,
+    seed: int = 0,
+    workers: int | None = None,
+    progress: bool = True,
+    data_dir: Path | str | None = None,
+) -> Results:
     """Run every method on every inter-frame pair of every sequence.
 
     Parameters
@@ -611,13 +676,15 @@ def evaluate(*, scenes: Iterable[str] | None = None, methods: Iterable[str] | No
     notes = []
     if "egocomp-reference" in methods and not set(scenes) <= ref_scenes:
         only = [s for s in scenes if s in ref_scenes]
-        notes.append(f"egocomp-reference (NumPy, slow) ran on {', '.join(only) or 'no scene'} only; "
-                     "its 'all' rows cover those scenes.")
+        notes.append(
+            f"egocomp-reference (NumPy, slow) ran on {', '.join(only) or 'no scene'} only; "
+            "its 'all' rows cover those scenes."
+        )
     root = None if data_dir is None else str(data_dir)
-    specs = [_Spec(scene, size, kind, frames, seed, sensor, root) for size in sizes for scene in scenes
-             for kind in kinds]
-    tasks = [(spec, m) for spec in specs for m in methods
-             if m != "egocomp-reference" or spec.scene in ref_scenes]
+    specs = [
+        _Spec(scene, size, kind, frames, seed, sensor, root) for size in sizes for scene in scenes for kind in kinds
+    ]
+    tasks = [(spec, m) for spec in specs for m in methods if m != "egocomp-reference" or spec.scene in ref_scenes]
     tasks.sort(key=lambda t: t[1] != "egocomp-reference")  # the longest first (a stable sort)
     bar = _Progress(len(tasks) * (frames - 1), enabled=progress)
     done: dict[tuple[_Spec, str], SequenceResult] = {}
@@ -656,8 +723,18 @@ def _fmt(v: float) -> str:
 
 
 def _markdown(rows: list[Row], *, with_scene: bool) -> list[str]:
-    head = ["scene"] * with_scene + ["method", "rot ° mean", "rot ° var", "x px mean", "x px var",
-                                     "y px mean", "y px var", "pairs", "failures", "ms/pair"]
+    head = ["scene"] * with_scene + [
+        "method",
+        "rot ° mean",
+        "rot ° var",
+        "x px mean",
+        "x px var",
+        "y px mean",
+        "y px var",
+        "pairs",
+        "failures",
+        "ms/pair",
+    ]
     rule = ["---"] * with_scene + ["---"] + ["--:"] * 9
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(rule) + "|"]
     for r in rows:
@@ -676,22 +753,28 @@ def markdown_tables(results: Results, *, per_scene: bool = True) -> str:
     for size, kind in results.groups():
         for motion_kind in MOTION_KINDS:
             sel = [r for r in rows if (r.size, r.kind, r.motion_kind) == (size, kind, motion_kind)]
-            title = (f"Table 1 — {kind} sequences ({results.frames} frames) at {size}, "
-                     f"{_MOTION_TITLES[motion_kind]}")
-            out += [f"### {title}, all scenes", "", *_markdown([r for r in sel if r.scene == "all"],
-                                                                with_scene=False), ""]
+            title = f"Table 1 — {kind} sequences ({results.frames} frames) at {size}, {_MOTION_TITLES[motion_kind]}"
+            out += [
+                f"### {title}, all scenes",
+                "",
+                *_markdown([r for r in sel if r.scene == "all"], with_scene=False),
+                "",
+            ]
             if per_scene:
                 order = {s.scene: i for i, s in enumerate(results.sequences)}
                 by_scene = sorted((r for r in sel if r.scene != "all"), key=lambda r: order[r.scene])
                 out += [f"### {title}, per scene", "", *_markdown(by_scene, with_scene=True), ""]
-    paper = "; ".join(f"{name} " + ", ".join(f"{v} {mean:.2f}/{var:.2f}" for v, (mean, var)
-                                              in zip(("rot", "x", "y"), stats))
-                      for name, stats in PAPER_TABLE1.items())
+    paper = "; ".join(
+        f"{name} " + ", ".join(f"{v} {mean:.2f}/{var:.2f}" for v, (mean, var) in zip(("rot", "x", "y"), stats))
+        for name, stats in PAPER_TABLE1.items()
+    )
     notes = [f"- {n}" for n in results.notes]
-    notes += ["- Absolute errors; variance = population variance; failed pairs (an exception or ok=False) "
-              "are counted, not averaged; to-first errors compose the inter-frame estimates (a failed pair "
-              "enters as the identity).",
-              f"- The paper's Table 1 (mean/variance): {paper}."]
+    notes += [
+        "- Absolute errors; variance = population variance; failed pairs (an exception or ok=False) "
+        "are counted, not averaged; to-first errors compose the inter-frame estimates (a failed pair "
+        "enters as the identity).",
+        f"- The paper's Table 1 (mean/variance): {paper}.",
+    ]
     return "\n".join(out + ["Notes:", "", *notes, ""])
 
 
@@ -715,12 +798,38 @@ def write_results(results: Results, out_dir: Path | str) -> dict[str, Path]:
     paths["md"].write_text(markdown_tables(results), encoding="utf-8")
     with open(paths["csv"], "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
-        w.writerow(["method", "size", "kind", "scene", "motion_kind", "variable", "mean", "variance", "pairs",
-                    "failures", "ms"])
+        w.writerow(
+            [
+                "method",
+                "size",
+                "kind",
+                "scene",
+                "motion_kind",
+                "variable",
+                "mean",
+                "variance",
+                "pairs",
+                "failures",
+                "ms",
+            ]
+        )
         for r in rows:
             for i, variable in enumerate(VARIABLES):
-                w.writerow([r.method, r.size, r.kind, r.scene, r.motion_kind, variable, r.metrics.mean[i],
-                            r.metrics.variance[i], r.metrics.pairs, r.metrics.failures, r.ms])
+                w.writerow(
+                    [
+                        r.method,
+                        r.size,
+                        r.kind,
+                        r.scene,
+                        r.motion_kind,
+                        variable,
+                        r.metrics.mean[i],
+                        r.metrics.variance[i],
+                        r.metrics.pairs,
+                        r.metrics.failures,
+                        r.ms,
+                    ]
+                )
 
     def motions(ms: Iterable[Motion]) -> list[list[float | None]]:
         return [[_number(m.rotation_deg), _number(m.tx), _number(m.ty)] for m in ms]
@@ -729,16 +838,43 @@ def write_results(results: Results, out_dir: Path | str) -> dict[str, Path]:
         "methods": list(results.methods),
         "frames": results.frames,
         "notes": list(results.notes),
-        "rows": [{"method": r.method, "size": r.size, "kind": r.kind, "scene": r.scene,
-                  "motion_kind": r.motion_kind, "pairs": r.metrics.pairs, "failures": r.metrics.failures,
-                  "ms": r.ms, **{v: {"mean": _number(mean), "variance": _number(var)}
-                                for v, mean, var in zip(VARIABLES, r.metrics.mean, r.metrics.variance)}}
-                 for r in rows],
-        "sequences": [{"scene": s.scene, "size": s.size, "kind": s.kind, "shape": list(s.shape),
-                       "inter": motions(s.inter), "absolute": motions(s.absolute),
-                       "runs": {m: {"estimates": motions(run.estimates), "ok": (~run.failed).tolist(),
-                                    "reasons": [e.reason for e in run.estimates], "ms": list(run.ms)}
-                                for m, run in s.runs.items()}} for s in results.sequences],
+        "rows": [
+            {
+                "method": r.method,
+                "size": r.size,
+                "kind": r.kind,
+                "scene": r.scene,
+                "motion_kind": r.motion_kind,
+                "pairs": r.metrics.pairs,
+                "failures": r.metrics.failures,
+                "ms": r.ms,
+                **{
+                    v: {"mean": _number(mean), "variance": _number(var)}
+                    for v, mean, var in zip(VARIABLES, r.metrics.mean, r.metrics.variance)
+                },
+            }
+            for r in rows
+        ],
+        "sequences": [
+            {
+                "scene": s.scene,
+                "size": s.size,
+                "kind": s.kind,
+                "shape": list(s.shape),
+                "inter": motions(s.inter),
+                "absolute": motions(s.absolute),
+                "runs": {
+                    m: {
+                        "estimates": motions(run.estimates),
+                        "ok": (~run.failed).tolist(),
+                        "reasons": [e.reason for e in run.estimates],
+                        "ms": list(run.ms),
+                    }
+                    for m, run in s.runs.items()
+                },
+            }
+            for s in results.sequences
+        ],
     }
     paths["json"].write_text(json.dumps(doc, indent=1, allow_nan=False), encoding="utf-8")
     return paths
@@ -746,14 +882,16 @@ def write_results(results: Results, out_dir: Path | str) -> dict[str, Path]:
 
 # --- figures -----------------------------------------------------------------------------------
 
+
 def _figure(**kwargs: object) -> Figure:
     from matplotlib.figure import Figure  # only the figures need matplotlib
 
     return Figure(**kwargs)
 
 
-def plot_fig8(results: Results, out_dir: Path | str, scene: str, *, size: str | None = None,
-              kind: str = "gait") -> Path:
+def plot_fig8(
+    results: Results, out_dir: Path | str, scene: str, *, size: str | None = None, kind: str = "gait"
+) -> Path:
     """The paper's Fig. 8 for one sequence: every method's inter-frame estimates against the
     ideal (left) and their errors, estimate − true (right), in rotation °, x px and y px.
 
@@ -788,8 +926,7 @@ def plot_fig8(results: Results, out_dir: Path | str, scene: str, *, size: str | 
         for i, (method, run) in enumerate(seq.runs.items()):
             est = np.array([[m.rotation_deg, m.tx, m.ty] for m in run.estimates])
             est[run.failed] = np.nan  # a failed pair is a gap
-            style = {"color": colours[2 * i % 20 + 2 * i // 20 % 2], "marker": ".", "linewidth": 1,
-                     "label": method}
+            style = {"color": colours[2 * i % 20 + 2 * i // 20 % 2], "marker": ".", "linewidth": 1, "label": method}
             axes[row, 0].plot(pairs, est[:, row], **style)
             axes[row, 1].plot(pairs, est[:, row] - truth[:, row], **style)
         axes[row, 0].set_ylabel(label)
@@ -831,8 +968,9 @@ def plot_fig5(disparity: np.ndarray, out_path: Path | str, *, config: EstimatorC
     config = config or EstimatorConfig()
     fig = _figure(figsize=(11, 8), layout="constrained")
     axes = fig.subplots(2, 2)
-    for col, (kind, name) in enumerate((("type1", "type-1 fuzziness, eq. (7)"),
-                                        ("type2", "type-2 ultrafuzziness, eq. (8)"))):
+    for col, (kind, name) in enumerate(
+        (("type1", "type-1 fuzziness, eq. (7)"), ("type2", "type-2 ultrafuzziness, eq. (8)"))
+    ):
         seg = segment(disparity, config=config.replace(kind=kind))
         levels = np.arange(len(seg.curve))
         ax = axes[0, col]
@@ -845,8 +983,9 @@ def plot_fig5(disparity: np.ndarray, out_path: Path | str, *, config: EstimatorC
         ax = axes[1, col]
         n = int(seg.labels.max())
         shown = np.where(seg.labels > 0, seg.labels.astype(np.float64), np.nan)
-        ax.imshow(shown, cmap=colormaps["tab20"].with_extremes(bad="black"), interpolation="nearest",
-                  vmin=1, vmax=max(n, 2))
+        ax.imshow(
+            shown, cmap=colormaps["tab20"].with_extremes(bad="black"), interpolation="nearest", vmin=1, vmax=max(n, 2)
+        )
         complete = sum(o.complete for o in seg.objects)
         ax.set_title(f"{kind}: {len(seg.objects)} objects ({complete} wholly in view)")
         ax.set_xticks([])

@@ -68,16 +68,22 @@ class Motion:
         cx, cy = (w - 1) / 2.0, (h - 1) / 2.0
         a = math.cos(math.radians(self.rotation_deg))
         b = math.sin(math.radians(self.rotation_deg))
-        return np.array([[a, b, (1 - a) * cx - b * cy + self.tx],
-                         [-b, a, b * cx + (1 - a) * cy + self.ty]])
+        return np.array([[a, b, (1 - a) * cx - b * cy + self.tx], [-b, a, b * cx + (1 - a) * cy + self.ty]])
 
     def inverse(self) -> Motion:
         """The motion that undoes this one (from the current frame back to the previous)."""
         a = math.cos(math.radians(self.rotation_deg))
         b = math.sin(math.radians(self.rotation_deg))
         # p = R⁻¹(q − c − t) + c: rotation −θ and translation −R⁻¹t, R⁻¹ = [[a, −b], [b, a]].
-        return Motion(-self.rotation_deg, -(a * self.tx - b * self.ty), -(b * self.tx + a * self.ty),
-                      ok=self.ok, confidence=self.confidence, reason=self.reason, shape=self.shape)
+        return Motion(
+            -self.rotation_deg,
+            -(a * self.tx - b * self.ty),
+            -(b * self.tx + a * self.ty),
+            ok=self.ok,
+            confidence=self.confidence,
+            reason=self.reason,
+            shape=self.shape,
+        )
 
     def compose(self, other: Motion) -> Motion:
         """This motion followed by ``other`` (its matrix is ``other.matrix ∘ self.matrix``).
@@ -94,8 +100,15 @@ class Motion:
         tx = a * self.tx + b * self.ty + other.tx
         ty = -b * self.tx + a * self.ty + other.ty
         reason = "; ".join(r for r in (self.reason, other.reason) if r)
-        return Motion(self.rotation_deg + other.rotation_deg, tx, ty, ok=self.ok and other.ok,
-                      confidence=min(self.confidence, other.confidence), reason=reason, shape=shape)
+        return Motion(
+            self.rotation_deg + other.rotation_deg,
+            tx,
+            ty,
+            ok=self.ok and other.ok,
+            confidence=min(self.confidence, other.confidence),
+            reason=reason,
+            shape=shape,
+        )
 
 
 def _motion(values: tuple, shape: tuple[int, int]) -> Motion:
@@ -103,8 +116,14 @@ def _motion(values: tuple, shape: tuple[int, int]) -> Motion:
     return Motion(rot, tx, ty, ok, confidence, n_objects, n_estimates, n_inliers, reason, shape)
 
 
-def estimate_motion(prev_depth: np.ndarray, curr_depth: np.ndarray, *, config: EstimatorConfig | None = None,
-                    prev_mask: np.ndarray | None = None, curr_mask: np.ndarray | None = None) -> Motion:
+def estimate_motion(
+    prev_depth: np.ndarray,
+    curr_depth: np.ndarray,
+    *,
+    config: EstimatorConfig | None = None,
+    prev_mask: np.ndarray | None = None,
+    curr_mask: np.ndarray | None = None,
+) -> Motion:
     """Estimate how the scene moved from ``prev_depth`` to ``curr_depth`` (the paper's method).
 
     Parameters
@@ -142,8 +161,7 @@ def estimate_motion(prev_depth: np.ndarray, curr_depth: np.ndarray, *, config: E
     return _motion(_core.estimate_motion(prev, curr, config._core_config(), pm, cm), prev.shape)
 
 
-def estimate_sequence(depth_frames: Sequence[np.ndarray], *,
-                      config: EstimatorConfig | None = None) -> list[Motion]:
+def estimate_sequence(depth_frames: Sequence[np.ndarray], *, config: EstimatorConfig | None = None) -> list[Motion]:
     """The N − 1 inter-frame motions of a sequence of depth frames.
 
     The pairs run in parallel (rayon, with the GIL released) when there are at least

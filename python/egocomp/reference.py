@@ -21,6 +21,7 @@ _SUBBANDS = ("H", "V", "D")
 
 # --- stage 1: levels ---------------------------------------------------------------------------
 
+
 def valid_mask(depth: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
     """Valid pixels: non-zero in integer frames, finite in float frames, and inside ``mask``."""
     valid = np.isfinite(depth) if depth.dtype.kind == "f" else depth != 0
@@ -46,8 +47,9 @@ def nearness_range(depth: np.ndarray, valid: np.ndarray, depth_kind: str) -> tup
     return float(n.min()), float(n.max())
 
 
-def to_levels(depth: np.ndarray, valid: np.ndarray, depth_kind: str,
-              value_range: tuple[float, float] | None) -> np.ndarray:
+def to_levels(
+    depth: np.ndarray, valid: np.ndarray, depth_kind: str, value_range: tuple[float, float] | None
+) -> np.ndarray:
     """L = 256 nearness levels (uint8; 0 where invalid).
 
     A uint8 disparity frame is already the paper's 256-level image and is used as it is. Any other
@@ -73,7 +75,7 @@ def median3x3(levels: np.ndarray, valid: np.ndarray) -> np.ndarray:
     h, w = levels.shape
     big = np.int32(L)  # sorts after every level
     padded = np.pad(np.where(valid, levels.astype(np.int32), big), 1, constant_values=big)
-    stack = np.stack([padded[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)])
+    stack = np.stack([padded[dy : dy + h, dx : dx + w] for dy in range(3) for dx in range(3)])
     count = (stack < big).sum(axis=0)
     stack.sort(axis=0)
     pick = np.take_along_axis(stack, np.maximum(count - 1, 0)[None] // 2, axis=0)[0]
@@ -132,8 +134,9 @@ def remove_ground(levels: np.ndarray, valid: np.ndarray, tolerance: float) -> np
     return valid & ~ground
 
 
-def prepare(depth: np.ndarray, mask: np.ndarray | None, config: EstimatorConfig,
-            value_range: tuple[float, float] | None) -> tuple[np.ndarray, np.ndarray]:
+def prepare(
+    depth: np.ndarray, mask: np.ndarray | None, config: EstimatorConfig, value_range: tuple[float, float] | None
+) -> tuple[np.ndarray, np.ndarray]:
     """Stage 1 in full: (levels, valid) after optional denoising and ground removal."""
     valid = valid_mask(depth, mask)
     levels = to_levels(depth, valid, config.depth_kind, value_range)
@@ -147,13 +150,20 @@ def prepare(depth: np.ndarray, mask: np.ndarray | None, config: EstimatorConfig,
 
 # --- stage 2: fuzziness sweep ------------------------------------------------------------------
 
+
 def histogram(levels: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """h(g): the count of valid pixels at each of the L levels."""
     return np.bincount(levels[valid], minlength=L).astype(np.int64)
 
 
-def fuzziness_curve(hist: np.ndarray, kind: str, alpha: float, shape_left: float = 1.0,
-                    shape_right: float = 1.0, g_range: tuple[int, int] | None = None) -> np.ndarray:
+def fuzziness_curve(
+    hist: np.ndarray,
+    kind: str,
+    alpha: float,
+    shape_left: float = 1.0,
+    shape_right: float = 1.0,
+    g_range: tuple[int, int] | None = None,
+) -> np.ndarray:
     """The type-1 fuzziness, eq. (7), or type-2 ultrafuzziness, eq. (8), of the LR membership
     function, eq. (9), placed at every T with g_min < T < g_max; NaN at every other T.
 
@@ -177,7 +187,7 @@ def fuzziness_curve(hist: np.ndarray, kind: str, alpha: float, shape_left: float
         if kind == "type1":
             measure = np.minimum(mu, 1.0 - mu)  # eq. (7)
         else:
-            measure = mu ** (1.0 / alpha) - mu ** alpha  # eq. (8) with eq. (6)
+            measure = mu ** (1.0 / alpha) - mu**alpha  # eq. (8) with eq. (6)
         curve[t] = 2.0 / total * float(np.dot(hist, measure))
     return curve
 
@@ -196,7 +206,7 @@ def local_maxima(curve: np.ndarray, min_prominence: float = 0.0, min_separation:
         return np.zeros(0, np.int64)
     start, end = int(finite[0]), int(finite[-1])
     c = curve
-    top = float(np.max(c[start:end + 1]))
+    top = float(np.max(c[start : end + 1]))
     tol = 1e-12 * max(abs(top), 1e-300)
     peaks = []
     i = start + 1
@@ -216,7 +226,7 @@ def local_maxima(curve: np.ndarray, min_prominence: float = 0.0, min_separation:
         hi = p
         while hi < end and c[hi + 1] <= h + tol:
             hi += 1
-        base = max(np.min(c[lo:p + 1]), np.min(c[p:hi + 1]))
+        base = max(np.min(c[lo : p + 1]), np.min(c[p : hi + 1]))
         if h - base >= min_prominence * top:
             kept.append(p)
     chosen: list[int] = []
@@ -233,6 +243,7 @@ def thresholds(hist: np.ndarray, config: EstimatorConfig) -> np.ndarray:
 
 
 # --- stage 3: segmentation ---------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class RefObject:
@@ -265,7 +276,7 @@ def components(foreground: np.ndarray) -> np.ndarray:
         new = label.copy()
         for dy in range(3):
             for dx in range(3):
-                np.minimum(new, padded[dy:dy + h, dx:dx + w], out=new)
+                np.minimum(new, padded[dy : dy + h, dx : dx + w], out=new)
         new = np.where(foreground, new, none)
         flat = np.append(new.ravel(), none)
         while True:  # pointer jumping: a label names a pixel of the same component
@@ -292,12 +303,13 @@ def unseen_margin(valid: np.ndarray) -> np.ndarray:
     near = np.zeros((h, w), bool)
     for dy in range(3):
         for dx in range(3):
-            near |= padded[dy:dy + h, dx:dx + w]
+            near |= padded[dy : dy + h, dx : dx + w]
     return near
 
 
-def segment_levels(levels: np.ndarray, valid: np.ndarray, cuts: np.ndarray,
-                   min_area: int) -> tuple[np.ndarray, list[RefObject]]:
+def segment_levels(
+    levels: np.ndarray, valid: np.ndarray, cuts: np.ndarray, min_area: int
+) -> tuple[np.ndarray, list[RefObject]]:
     """Stage 3: the objects of every band above the background, and their label image.
 
     Objects are the 8-connected components of one band with at least ``min_area`` pixels,
@@ -318,20 +330,26 @@ def segment_levels(levels: np.ndarray, valid: np.ndarray, cuts: np.ndarray,
             ys, xs = np.nonzero(comp == root)
             n = len(objects) + 1
             label_image[ys, xs] = n
-            objects.append(RefObject(
-                label=n, band=b, area=int(area),
-                centroid=(float(xs.sum()) / area, float(ys.sum()) / area),
-                mean_level=float(levels[ys, xs].astype(np.int64).sum()) / area,
-                bbox=(int(ys.min()), int(xs.min()), int(ys.max()) + 1, int(xs.max()) + 1),
-                complete=not bool(margin[ys, xs].any())))
+            objects.append(
+                RefObject(
+                    label=n,
+                    band=b,
+                    area=int(area),
+                    centroid=(float(xs.sum()) / area, float(ys.sum()) / area),
+                    mean_level=float(levels[ys, xs].astype(np.int64).sum()) / area,
+                    bbox=(int(ys.min()), int(xs.min()), int(ys.max()) + 1, int(xs.max()) + 1),
+                    complete=not bool(margin[ys, xs].any()),
+                )
+            )
     return label_image, objects
 
 
 # --- stage 4: wavelet features -----------------------------------------------------------------
 
+
 def _energy_centroid(taps) -> float:
     taps = np.asarray(taps, np.float64)
-    return float(np.dot(np.arange(len(taps)), taps ** 2) / np.dot(taps, taps))
+    return float(np.dot(np.arange(len(taps)), taps**2) / np.dot(taps, taps))
 
 
 def _position(index: np.ndarray, level: int, last_taps, lo_taps, mode: str) -> np.ndarray:
@@ -348,8 +366,9 @@ def _position(index: np.ndarray, level: int, last_taps, lo_taps, mode: str) -> n
     return q
 
 
-def subband_points(coeffs: list, wavelet: str, mode: str, rel_threshold: float,
-                   origin: tuple[int, int]) -> list[tuple[int, str, np.ndarray]]:
+def subband_points(
+    coeffs: list, wavelet: str, mode: str, rel_threshold: float, origin: tuple[int, int]
+) -> list[tuple[int, str, np.ndarray]]:
     """Stage 4's point sets: per level (finest first) and subband H, V, D, the (x, y) image
     coordinates of the coefficients with |c| > rel_threshold · max|c| (row-major order)."""
     w = pywt.Wavelet(wavelet)
@@ -371,8 +390,9 @@ def subband_points(coeffs: list, wavelet: str, mode: str, rel_threshold: float,
     return out
 
 
-def object_points(levels: np.ndarray, label_image: np.ndarray, obj: RefObject,
-                  config: EstimatorConfig) -> list[tuple[int, str, np.ndarray]]:
+def object_points(
+    levels: np.ndarray, label_image: np.ndarray, obj: RefObject, config: EstimatorConfig
+) -> list[tuple[int, str, np.ndarray]]:
     """The point sets of one object: the DWT of its mask (or masked levels) over its bounding box
     grown by ``margin``; 3·level sets (per level and subband), or with ``point_sets="level"`` one
     per level (H ∪ V ∪ D). A patch too small for the level gives empty sets."""
@@ -385,18 +405,18 @@ def object_points(levels: np.ndarray, label_image: np.ndarray, obj: RefObject,
         patch = inside.astype(np.float64)
     else:
         patch = np.where(inside, levels[r0:r1, c0:c1], 0).astype(np.float64)
-    if min(patch.shape) < 2 ** config.level:
+    if min(patch.shape) < 2**config.level:
         sets = [(lv, s, np.zeros((0, 2))) for lv in range(1, config.level + 1) for s in _SUBBANDS]
     else:
         coeffs = pywt.wavedec2(patch, config.wavelet, mode=config.mode, level=config.level)
         sets = subband_points(coeffs, config.wavelet, config.mode, config.rel_threshold, (r0, c0))
     if config.point_sets == "subband":
         return sets
-    return [(lv, "HVD", np.concatenate([p for (k, _, p) in sets if k == lv]))
-            for lv in range(1, config.level + 1)]
+    return [(lv, "HVD", np.concatenate([p for (k, _, p) in sets if k == lv])) for lv in range(1, config.level + 1)]
 
 
 # --- stage 5: ellipse fit ----------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class RefEllipse:
@@ -462,8 +482,10 @@ def fit_ellipse(points: np.ndarray) -> RefEllipse | None:
 
 # --- stages 6-7: correspondence, estimates, rejection ------------------------------------------
 
-def match_objects(prev: list[RefObject], curr: list[RefObject], config: EstimatorConfig,
-                  diagonal: float) -> list[tuple[int, int]]:
+
+def match_objects(
+    prev: list[RefObject], curr: list[RefObject], config: EstimatorConfig, diagonal: float
+) -> list[tuple[int, int]]:
     """One-to-one matches (index in prev, index in curr) of complete objects: same band, mean levels within
     ``gate_level``, area ratio at least ``gate_area``, centroids within ``gate_distance`` times
     the image diagonal; greedily by centroid distance (then index)."""
@@ -473,9 +495,12 @@ def match_objects(prev: list[RefObject], curr: list[RefObject], config: Estimato
             if not (a.complete and b.complete):
                 continue
             dist = math.hypot(a.centroid[0] - b.centroid[0], a.centroid[1] - b.centroid[1])
-            if (a.band == b.band and abs(a.mean_level - b.mean_level) <= config.gate_level
-                    and min(a.area, b.area) >= config.gate_area * max(a.area, b.area)
-                    and dist <= config.gate_distance * diagonal):
+            if (
+                a.band == b.band
+                and abs(a.mean_level - b.mean_level) <= config.gate_level
+                and min(a.area, b.area) >= config.gate_area * max(a.area, b.area)
+                and dist <= config.gate_distance * diagonal
+            ):
                 candidates.append((dist, i, j))
     used_prev, used_curr, matches = set(), set(), []
     for _, i, j in sorted(candidates):
@@ -502,7 +527,7 @@ def centre_rotations(pairs: list, min_baseline: float) -> np.ndarray:
     direction (atan2(−y, x)) of the vector between them, wrapped into (−90, 90]."""
     out = []
     for i, (a1, b1) in enumerate(pairs):
-        for a2, b2 in pairs[i + 1:]:
+        for a2, b2 in pairs[i + 1 :]:
             ux, uy = a2.centre[0] - a1.centre[0], a2.centre[1] - a1.centre[1]
             vx, vy = b2.centre[0] - b1.centre[0], b2.centre[1] - b1.centre[1]
             if math.hypot(ux, uy) > min_baseline:
@@ -536,8 +561,9 @@ def reject(values: np.ndarray, config: EstimatorConfig) -> np.ndarray:
     inner = nbins - 2
     idx = 1 + np.minimum(np.floor((v - lo) / (hi - lo) * inner).astype(np.int64), inner - 1)
     hist = np.bincount(idx, minlength=nbins)
-    curve = fuzziness_curve(hist, config.rejection, config.alpha, config.shape_left, config.shape_right,
-                            g_range=(0, nbins - 1))
+    curve = fuzziness_curve(
+        hist, config.rejection, config.alpha, config.shape_left, config.shape_right, g_range=(0, nbins - 1)
+    )
     cuts = local_maxima(curve)
     band = np.searchsorted(cuts, idx, side="left")
     counts = np.bincount(band, minlength=len(cuts) + 1)
@@ -561,9 +587,14 @@ def _failed(reason: str, n_objects: int = 0, n_estimates: int = 0) -> RefMotion:
     return RefMotion(0.0, 0.0, 0.0, False, reason, 0.0, n_objects, n_estimates, 0)
 
 
-def estimate_motion(prev_depth: np.ndarray, curr_depth: np.ndarray, *,
-                    config: EstimatorConfig | None = None, prev_mask: np.ndarray | None = None,
-                    curr_mask: np.ndarray | None = None) -> RefMotion:
+def estimate_motion(
+    prev_depth: np.ndarray,
+    curr_depth: np.ndarray,
+    *,
+    config: EstimatorConfig | None = None,
+    prev_mask: np.ndarray | None = None,
+    curr_mask: np.ndarray | None = None,
+) -> RefMotion:
     """The paper's estimate of how the scene moved from ``prev_depth`` to ``curr_depth``."""
     config = config or EstimatorConfig()
     if config.refine:
@@ -571,8 +602,14 @@ def estimate_motion(prev_depth: np.ndarray, curr_depth: np.ndarray, *,
     h, w = prev_depth.shape
     prev_valid = valid_mask(prev_depth, prev_mask)
     curr_valid = valid_mask(curr_depth, curr_mask)
-    ranges = [r for r in (nearness_range(prev_depth, prev_valid, config.depth_kind),
-                          nearness_range(curr_depth, curr_valid, config.depth_kind)) if r]
+    ranges = [
+        r
+        for r in (
+            nearness_range(prev_depth, prev_valid, config.depth_kind),
+            nearness_range(curr_depth, curr_valid, config.depth_kind),
+        )
+        if r
+    ]
     joint = (min(r[0] for r in ranges), max(r[1] for r in ranges)) if ranges else None
     prev_levels, prev_valid = prepare(prev_depth, prev_mask, config, joint)
     curr_levels, curr_valid = prepare(curr_depth, curr_mask, config, joint)
@@ -596,9 +633,13 @@ def estimate_motion(prev_depth: np.ndarray, curr_depth: np.ndarray, *,
     n_objects = len(matches)
     if not pairs:
         return _failed("no matched object gave an ellipse fit in both frames", n_objects)
-    rotations = np.array([wrap_angle(b.angle_deg - a.angle_deg) for a, b in pairs
-                          if max(a.semi_minor / a.semi_major, b.semi_minor / b.semi_major)
-                          <= config.max_axis_ratio])
+    rotations = np.array(
+        [
+            wrap_angle(b.angle_deg - a.angle_deg)
+            for a, b in pairs
+            if max(a.semi_minor / a.semi_major, b.semi_minor / b.semi_major) <= config.max_axis_ratio
+        ]
+    )
     if config.centre_rotations:
         baseline = config.min_baseline * math.hypot(w, h)
         rotations = np.concatenate([rotations, centre_rotations(pairs, baseline)])
@@ -608,9 +649,15 @@ def estimate_motion(prev_depth: np.ndarray, curr_depth: np.ndarray, *,
     cx, cy = (w - 1) / 2.0, (h - 1) / 2.0
     cos, sin = math.cos(math.radians(theta)), math.sin(math.radians(theta))
     # eq. (15): T = R_θ (C_{i+1} − C0) − (C_i − C0), R_θ = [[cos, −sin], [sin, cos]].
-    tr = np.array([[cos * (b.centre[0] - cx) - sin * (b.centre[1] - cy) - (a.centre[0] - cx),
-                    sin * (b.centre[0] - cx) + cos * (b.centre[1] - cy) - (a.centre[1] - cy)]
-                   for a, b in pairs])
+    tr = np.array(
+        [
+            [
+                cos * (b.centre[0] - cx) - sin * (b.centre[1] - cy) - (a.centre[0] - cx),
+                sin * (b.centre[0] - cx) + cos * (b.centre[1] - cy) - (a.centre[1] - cy),
+            ]
+            for a, b in pairs
+        ]
+    )
     keep_x, keep_y = reject(tr[:, 0], config), reject(tr[:, 1], config)
     t_x, t_y = float(np.mean(tr[keep_x, 0])), float(np.mean(tr[keep_y, 1]))
     # eq. (15)'s T is R(θ)⁻¹ (tx, ty) in the Motion convention: convert here, once.

@@ -71,8 +71,9 @@ class Segmentation:
     objects: list[SegmentedObject]
 
 
-def segment(depth: np.ndarray, *, config: EstimatorConfig | None = None,
-            mask: np.ndarray | None = None) -> Segmentation:
+def segment(
+    depth: np.ndarray, *, config: EstimatorConfig | None = None, mask: np.ndarray | None = None
+) -> Segmentation:
     """Segment one depth frame with the paper's fuzzy sweep.
 
     Parameters
@@ -101,5 +102,6 @@ def segment(depth: np.ndarray, *, config: EstimatorConfig | None = None,
     _arrays.deep_enough(d, "depth", config.level)
     m = _arrays.mask(mask, "mask", d.shape)
     levels, valid, curve, cuts, labels, objects = _core.segment(d, config._core_config(), m)
-    return Segmentation(levels, valid, curve, np.array(cuts, np.int64), labels.astype(np.int32),
-                        [SegmentedObject(*o) for o in objects])
+    return Segmentation(
+        levels, valid, curve, np.array(cuts, np.int64), labels.astype(np.int32), [SegmentedObject(*o) for o in objects]
+    )

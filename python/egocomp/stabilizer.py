@@ -93,9 +93,13 @@ class Stabilizer:
             self._cumulative = Motion.identity(frame.shape)
             self._reference = frame.copy()
         elif frame.shape != self._reference.shape or frame.dtype != self._reference.dtype:
-            motion = Motion(ok=False, confidence=0.0, shape=self._reference.shape,
-                            reason=f"frame {frame.shape} {frame.dtype} differs from the stream's "
-                                   f"{self._reference.shape} {self._reference.dtype}")
+            motion = Motion(
+                ok=False,
+                confidence=0.0,
+                shape=self._reference.shape,
+                reason=f"frame {frame.shape} {frame.dtype} differs from the stream's "
+                f"{self._reference.shape} {self._reference.dtype}",
+            )
         else:
             motion = estimate_motion(self._reference, frame, config=self.config)
             if motion.ok:

@@ -9,8 +9,9 @@ from . import _core
 from .config import _choice, _integer, _number
 
 
-def fuzziness_curve(hist: np.ndarray, *, kind: str = "type2", alpha: float = 2.0,
-                    shape_left: float = 1.0, shape_right: float = 1.0) -> np.ndarray:
+def fuzziness_curve(
+    hist: np.ndarray, *, kind: str = "type2", alpha: float = 2.0, shape_left: float = 1.0, shape_right: float = 1.0
+) -> np.ndarray:
     """The sweep curve of a histogram.
 
     Parameters
@@ -44,8 +45,7 @@ def fuzziness_curve(hist: np.ndarray, *, kind: str = "type2", alpha: float = 2.0
         raise ValueError(f"hist must hold non-negative whole counts, got dtype {h.dtype}")
     if h.size and float(np.max(h)) >= 2.0**64:
         raise ValueError(f"hist counts must fit 64 bits, got a count of {float(np.max(h)):.3g}")
-    return _core.fuzziness_curve(h.astype(np.uint64), kind, float(alpha), float(shape_left),
-                                 float(shape_right))
+    return _core.fuzziness_curve(h.astype(np.uint64), kind, float(alpha), float(shape_left), float(shape_right))
 
 
 def local_maxima(curve: np.ndarray, *, min_prominence: float = 0.0, min_separation: int = 1) -> np.ndarray:

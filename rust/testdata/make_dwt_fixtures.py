@@ -16,6 +16,7 @@ Format: one record per line, whitespace separated, `#` starts a comment line.
                                           the NumPy reference of `subband_points`, followed by
                                           NSETS lines `set L SUBBAND N x0 y0 x1 y1 ...`
 """
+
 import os
 import warnings
 
@@ -56,16 +57,14 @@ def subband_points(coeffs, wavelet, mode, thr, origin):
     out = []
     for lev in range(1, levels + 1):
         det = coeffs[levels - lev + 1]
-        for name, c, (tr, tc) in zip(
-            ["Horizontal", "Vertical", "Diagonal"], det, [(th, tl), (tl, th), (th, th)]
-        ):
+        for name, c, (tr, tc) in zip(["Horizontal", "Vertical", "Diagonal"], det, [(th, tl), (tl, th), (th, th)]):
             m = np.abs(c).max()
             if not np.isfinite(m) or m == 0:
                 out.append((lev, name, np.zeros((0, 2))))
                 continue
             r, k = np.nonzero(np.abs(c) > thr * m)
 
-            def pos(o, t):
+            def pos(o, t, lev=lev):
                 q = 2.0 * o + s - t
                 for _ in range(lev - 1, 0, -1):
                     q = 2.0 * q + s - tl

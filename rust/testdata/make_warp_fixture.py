@@ -38,9 +38,7 @@ img_f32 = rng.random((8, 10, 1), dtype=np.float32)
 theta = np.deg2rad(17.0)
 # Output -> input: rotate by 17° and translate by (1.3, -0.7) px; a good part of the output
 # samples outside the input, so every border mode matters.
-A = np.array(
-    [[np.cos(theta), -np.sin(theta), 1.3], [np.sin(theta), np.cos(theta), -0.7]], dtype=np.float64
-)
+A = np.array([[np.cos(theta), -np.sin(theta), 1.3], [np.sin(theta), np.cos(theta), -0.7]], dtype=np.float64)
 
 BORDERS = {
     "constant": cv2.BORDER_CONSTANT,

@@ -38,9 +38,31 @@ if __name__ == "__main__":
 else:
     import egocomp
 
-DTYPES = ("uint8", "uint16", "float16", "float32", "float64", "int8", "int16", "int32", "int64", "uint32",
-          "uint64", ">u2", ">f4", ">f8", ">i4", "bool", "complex64", "complex128", "object", "<U3", "|S3",
-          "datetime64[s]", "longdouble")
+DTYPES = (
+    "uint8",
+    "uint16",
+    "float16",
+    "float32",
+    "float64",
+    "int8",
+    "int16",
+    "int32",
+    "int64",
+    "uint32",
+    "uint64",
+    ">u2",
+    ">f4",
+    ">f8",
+    ">i4",
+    "bool",
+    "complex64",
+    "complex128",
+    "object",
+    "<U3",
+    "|S3",
+    "datetime64[s]",
+    "longdouble",
+)
 IMAGE_DTYPES = ("uint8", "uint16", "float32", "float64", ">u2", ">f4", "float16", "int32", "bool")
 LAYOUTS = ("none", "fortran", "step", "flip", "readonly", "byteswap", "unaligned", "broadcast", "transpose")
 MASKS = ("none", "raw", "true", "false", "wrong_shape", "wrong_dtype", "list")
@@ -196,7 +218,7 @@ def render_scene(b: bytes, dt: np.dtype, shape: tuple, motion=None) -> np.ndarra
     if b[0] == 0:
         codes[:] = 0
     for i in range(b[2] % 5):
-        y0, x0, rh, rw, value = b[3 + 5 * i:8 + 5 * i]
+        y0, x0, rh, rw, value = b[3 + 5 * i : 8 + 5 * i]
         y0, x0 = y0 % max(h, 1), x0 % max(w, 1)
         rh, rw = 1 + rh % max(h, 1), 1 + rw % max(w, 1)
         inside = (yy >= y0) & (yy < y0 + rh) & (xx >= x0) & (xx < x0 + rw)
@@ -321,25 +343,38 @@ def _decode(data: bytes) -> Case:
     curr = apply_layout(curr, LAYOUTS[hd["curr_layout"]])
     pm = apply_layout(pm, LAYOUTS[hd["mask_layout"]])
     if "bigendian_float16" in SKIP:
-        prev, curr = (x.astype(np.float16) if isinstance(x, np.ndarray) and x.dtype == np.dtype(">f2") else x
-                      for x in (prev, curr))
+        prev, curr = (
+            x.astype(np.float16) if isinstance(x, np.ndarray) and x.dtype == np.dtype(">f2") else x
+            for x in (prev, curr)
+        )
 
     kwargs = {
-        "level": LEVELS[hd["level"]], "min_area": MIN_AREAS[hd["min_area"]], "margin": MARGINS[hd["margin"]],
-        "denoise": bool(hd["denoise"]), "ground_removal": bool(hd["ground_removal"]),
-        "centre_rotations": bool(hd["centre_rotations"]), "alpha": ALPHAS[hd["alpha"]],
-        "shape_left": SHAPES[hd["shape_left"]], "shape_right": SHAPES[hd["shape_right"]],
-        "rel_threshold": REL[hd["rel_threshold"]], "max_axis_ratio": RATIOS[hd["max_axis_ratio"]],
-        "gate_level": GATES[hd["gate_level"]], "gate_area": FRACTIONS[hd["gate_area"]],
-        "gate_distance": DISTANCES[hd["gate_distance"]], "rejection_bins": BINS[hd["rejection_bins"]],
+        "level": LEVELS[hd["level"]],
+        "min_area": MIN_AREAS[hd["min_area"]],
+        "margin": MARGINS[hd["margin"]],
+        "denoise": bool(hd["denoise"]),
+        "ground_removal": bool(hd["ground_removal"]),
+        "centre_rotations": bool(hd["centre_rotations"]),
+        "alpha": ALPHAS[hd["alpha"]],
+        "shape_left": SHAPES[hd["shape_left"]],
+        "shape_right": SHAPES[hd["shape_right"]],
+        "rel_threshold": REL[hd["rel_threshold"]],
+        "max_axis_ratio": RATIOS[hd["max_axis_ratio"]],
+        "gate_level": GATES[hd["gate_level"]],
+        "gate_area": FRACTIONS[hd["gate_area"]],
+        "gate_distance": DISTANCES[hd["gate_distance"]],
+        "rejection_bins": BINS[hd["rejection_bins"]],
         "min_separation": SEPARATIONS[hd["min_separation"]],
-        "min_prominence": PROMINENCES[hd["min_prominence"]], "refine": bool(hd["refine"]),
-        "refine_pyramid": hd["refine_pyramid"], "refine_iterations": ITERATIONS[hd["refine_iterations"]],
+        "min_prominence": PROMINENCES[hd["min_prominence"]],
+        "refine": bool(hd["refine"]),
+        "refine_pyramid": hd["refine_pyramid"],
+        "refine_iterations": ITERATIONS[hd["refine_iterations"]],
         **{name: values[hd[name]] for name, values in CHOICES.items() if name not in COMPENSATE_CHOICES},
     }
     if "huge_config_int" in SKIP:
-        kwargs = {k: min(v, 2**64 - 1) if isinstance(v, int) and not isinstance(v, bool) else v
-                  for k, v in kwargs.items()}
+        kwargs = {
+            k: min(v, 2**64 - 1) if isinstance(v, int) and not isinstance(v, bool) else v for k, v in kwargs.items()
+        }
 
     idt = np.dtype(IMAGE_DTYPES[hd["image_dtype"]])
     ishape = (prev.shape[:2] if prev.ndim >= 2 else (h, w)) + ((hd["channels"],) if hd["channels"] else ())
@@ -369,11 +404,14 @@ def check_motion(m, shape) -> None:
 
 def _equal(a, b) -> bool:
     if isinstance(a, np.ndarray):
-        return (isinstance(b, np.ndarray) and a.dtype == b.dtype and a.shape == b.shape
-                and np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"))
+        return (
+            isinstance(b, np.ndarray)
+            and a.dtype == b.dtype
+            and a.shape == b.shape
+            and np.array_equal(a, b, equal_nan=a.dtype.kind in "fc")
+        )
     if dataclasses.is_dataclass(a):
-        return type(a) is type(b) and all(_equal(getattr(a, f.name), getattr(b, f.name))
-                                          for f in dataclasses.fields(a))
+        return type(a) is type(b) and all(_equal(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
     if isinstance(a, (list, tuple)):
         return type(a) is type(b) and len(a) == len(b) and all(_equal(x, y) for x, y in zip(a, b))
     if isinstance(a, float) and math.isnan(a):
@@ -383,7 +421,8 @@ def _equal(a, b) -> bool:
 
 def assert_same(got, want, what: str) -> None:
     assert got[0] == want[0] and (_equal(got[1], want[1]) if got[0] == "ok" else got[1] is want[1]), (
-        f"{what}: a layout changed the outcome: {got!r} vs {want!r} on the native copies")
+        f"{what}: a layout changed the outcome: {got!r} vs {want!r} on the native copies"
+    )
 
 
 def TestOneInput(data: bytes) -> None:  # noqa: N802 - atheris's name
@@ -398,15 +437,17 @@ def TestOneInput(data: bytes) -> None:  # noqa: N802 - atheris's name
     args = (case.prev, case.curr)
     masks = {"prev_mask": case.prev_mask, "curr_mask": case.curr_mask}
     got = outcome(egocomp.estimate_motion, *args, config=cfg, **masks)
-    want = outcome(egocomp.estimate_motion, *map(native_copy, args), config=cfg,
-                   **{k: native_copy(v) for k, v in masks.items()})
+    want = outcome(
+        egocomp.estimate_motion, *map(native_copy, args), config=cfg, **{k: native_copy(v) for k, v in masks.items()}
+    )
     if got[0] == "ok":
         check_motion(got[1], np.shape(case.prev))
     assert_same(got, want, "estimate_motion")
 
     seg = outcome(egocomp.segment, case.prev, config=cfg, mask=case.prev_mask)
-    assert_same(seg, outcome(egocomp.segment, native_copy(case.prev), config=cfg,
-                             mask=native_copy(case.prev_mask)), "segment")
+    assert_same(
+        seg, outcome(egocomp.segment, native_copy(case.prev), config=cfg, mask=native_copy(case.prev_mask)), "segment"
+    )
 
     hd = case.header
     if got[0] == "ok" and not hd["own_motion"]:
