@@ -4,7 +4,7 @@ PYTHON ?= python3
 .PHONY: install fmt lint test bench demo fuzz
 
 install:
-	$(PYTHON) -m pip install ".[test]"
+	MATURIN_PEP517_ARGS="--features test-hooks" $(PYTHON) -m pip install ".[test]"
 
 fmt:
 	cargo fmt

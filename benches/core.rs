@@ -17,9 +17,10 @@ use egocomp::compensation::{warp_affine, Border, Interpolation};
 use egocomp::config::Config;
 use egocomp::ellipse::fit_ellipse;
 use egocomp::estimates::{centre_rotations, rotations, translations};
+use egocomp::estimator::{estimate_motion, Estimator};
 use egocomp::features::{object_point_sets, wavedec2};
 use egocomp::levels::{prepare, Depth};
-use egocomp::motion::{analyse, estimate_motion, sweep_of};
+use egocomp::motion::{analyse, sweep_of};
 use egocomp::rejection::reject;
 use egocomp::segmentation::segment;
 use egocomp::sweep::{histogram, local_maxima};
@@ -134,7 +135,7 @@ fn stages(c: &mut Criterion) {
         let (prev, curr) = (Depth::U8(s.prev.view()), Depth::U8(s.curr.view()));
         let motion = estimate_motion(&prev, &curr, None, None, &config).expect("an estimate");
         assert!(
-            motion.ok && (motion.rotation_deg - MOTION.0).abs() < 1.0,
+            motion.ok() && (motion.rotation_deg - MOTION.0).abs() < 1.0,
             "{size:?}: {motion:?}"
         );
         let mut group = c.benchmark_group(format!("{}x{}", size.0, size.1));
@@ -226,7 +227,8 @@ fn stages(c: &mut Criterion) {
             })
         });
         // A stream: each pair's previous frame is the last pair's current one, as for a
-        // Stabilizer, whose estimate takes that frame's levels again; then the warp.
+        // Stabilizer, whose estimator takes that frame's levels again; then the warp.
+        let mut estimator = Estimator::new(config.clone(), true).expect("a valid configuration");
         let mut at = 0;
         let mut next_in_stream = || {
             at = (at + 1) % 4;
@@ -235,13 +237,13 @@ fn stages(c: &mut Criterion) {
         group.bench_function(id("estimate_stream"), |b| {
             b.iter(|| {
                 let (p, c) = next_in_stream();
-                estimate_motion(black_box(p), c, None, None, &config)
+                estimator.estimate(black_box(p), c, None, None)
             })
         });
         group.bench_function(id("estimate_stream_compensate"), |b| {
             b.iter(|| {
                 let (p, c) = next_in_stream();
-                let m = estimate_motion(black_box(p), c, None, None, &config);
+                let m = estimator.estimate(black_box(p), c, None, None);
                 let out = warp_affine(
                     s.image.view(),
                     &s.compensate,

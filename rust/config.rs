@@ -54,8 +54,64 @@ pub enum PointSets {
     Level,
 }
 
+/// A choice among named values: the names the configuration's fields take in Python.
+pub trait Named: Sized + Copy + 'static {
+    /// Every accepted name, in the order error messages list them.
+    const NAMES: &'static [&'static str];
+    /// The value of a name; `None` for an unknown one.
+    fn from_name(name: &str) -> Option<Self>;
+    /// The value's name.
+    fn name(self) -> &'static str;
+}
+
+/// Implements [`Named`] from a table of (name, value); the first name of a value is its own.
+macro_rules! named {
+    ($type:ty { $($name:literal => $value:expr),+ $(,)? }) => {
+        impl Named for $type {
+            const NAMES: &'static [&'static str] = &[$($name),+];
+            fn from_name(name: &str) -> Option<Self> {
+                match name {
+                    $($name => Some($value),)+
+                    _ => None,
+                }
+            }
+            fn name(self) -> &'static str {
+                [$(($value, $name)),+]
+                    .into_iter()
+                    .find(|(value, _)| *value == self)
+                    .map_or("", |(_, name)| name)
+            }
+        }
+    };
+}
+
+named!(DepthKind { "auto" => DepthKind::Auto, "disparity" => DepthKind::Disparity, "range" => DepthKind::Range });
+named!(FuzzyKind { "type2" => FuzzyKind::Type2, "type1" => FuzzyKind::Type1 });
+named!(Rejection {
+    "median" => Rejection::Median,
+    "type2" => Rejection::Type2,
+    "type1" => Rejection::Type1,
+    "none" => Rejection::None,
+});
+named!(FeatureInput { "mask" => FeatureInput::Mask, "levels" => FeatureInput::Levels });
+named!(PointSets { "level" => PointSets::Level, "subband" => PointSets::Subband });
+named!(Wavelet {
+    "haar" => Wavelet::Haar,
+    "db1" => Wavelet::Haar,
+    "db2" => Wavelet::Db2,
+    "db3" => Wavelet::Db3,
+    "db4" => Wavelet::Db4,
+});
+named!(Mode {
+    "zero" => Mode::Zero,
+    "constant" => Mode::Constant,
+    "symmetric" => Mode::Symmetric,
+    "reflect" => Mode::Reflect,
+    "periodization" => Mode::Periodization,
+});
+
 /// Every parameter of the estimator. See `egocomp.EstimatorConfig` for each field's meaning;
-/// [`Config::default`] is the paper's method.
+/// [`Config::default`] is egocomp's default, not the paper as written (`EstimatorConfig.paper()`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Config {
     pub depth_kind: DepthKind,
@@ -140,7 +196,8 @@ fn check(ok: bool, name: &'static str, expected: &str, got: impl std::fmt::Displ
 }
 
 impl Config {
-    /// Checks every field's range (the Python dataclass checks the same on construction).
+    /// Checks every field's range, naming a bad field by its public name (the field of
+    /// `egocomp.EstimatorConfig`, whose construction runs this check).
     ///
     /// # Errors
     /// `Error::InvalidArgument` naming the first bad field.
@@ -178,7 +235,7 @@ impl Config {
         )?;
         check(
             unit(self.rel_threshold) && self.rel_threshold < 1.0,
-            "rel_threshold",
+            "point_threshold",
             "in [0, 1)",
             self.rel_threshold,
         )?;
@@ -190,19 +247,19 @@ impl Config {
         )?;
         check(
             self.gate_level.is_finite() && self.gate_level >= 0.0,
-            "gate_level",
+            "match_level_gap",
             ">= 0",
             self.gate_level,
         )?;
         check(
             unit(self.gate_area),
-            "gate_area",
+            "match_area_ratio",
             "in [0, 1]",
             self.gate_area,
         )?;
         check(
             self.gate_distance.is_finite() && self.gate_distance >= 0.0,
-            "gate_distance",
+            "match_distance",
             ">= 0",
             self.gate_distance,
         )?;
@@ -215,7 +272,7 @@ impl Config {
         check(self.min_area >= 1, "min_area", ">= 1", self.min_area)?;
         check(
             (1..=8).contains(&self.level),
-            "level",
+            "wavelet_levels",
             "in 1..=8",
             self.level,
         )?;
@@ -224,6 +281,24 @@ impl Config {
             "rejection_bins",
             "in 3..=65536",
             self.rejection_bins,
+        )?;
+        check(
+            self.min_baseline.is_finite() && self.min_baseline >= 0.0,
+            "min_baseline",
+            ">= 0",
+            self.min_baseline,
+        )?;
+        check(
+            (1..=8).contains(&self.refine_pyramid),
+            "refine_pyramid",
+            "in 1..=8",
+            self.refine_pyramid,
+        )?;
+        check(
+            (1..=1000).contains(&self.refine_iterations),
+            "refine_iterations",
+            "in 1..=1000",
+            self.refine_iterations,
         )?;
         check(
             self.parallel_threshold >= 1,

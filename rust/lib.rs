@@ -3,7 +3,8 @@
 //!
 //! One module per pipeline stage: depth → [`levels`] → [`sweep`] → [`segmentation`] →
 //! [`features`] → [`ellipse`] → [`correspondence`] → [`estimates`] → [`rejection`] → [`motion`] →
-//! [`compensation`]. The numeric core is plain Rust; the Python bindings live in `python`, behind
+//! [`compensation`]. An [`estimator::Estimator`] holds a stream's state: the configuration, the
+//! stages' buffers and the last pair's frames. The numeric core is plain Rust; the Python bindings live in `python`, behind
 //! the `python` feature.
 
 #[cfg(test)]
@@ -14,6 +15,7 @@ pub mod correspondence;
 pub mod ellipse;
 pub mod error;
 pub mod estimates;
+pub mod estimator;
 pub mod features;
 pub mod levels;
 pub mod motion;

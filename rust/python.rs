@@ -1,24 +1,27 @@
 //! The Python bindings, `egocomp._core`. This layer only converts: arrays in, the core function
-//! with the GIL released and panics caught, results or one mapped exception out. No numerics.
+//! with the GIL released and panics caught, named results or one mapped exception out. No
+//! numerics.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::{Mutex, PoisonError};
 
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
     PyReadonlyArray3,
 };
 use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::exceptions::{PyException, PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
 
-use crate::compensation::{warp_affine_into, Border, Interpolation, Pixel};
-use crate::config::{Config, DepthKind, FeatureInput, FuzzyKind, PointSets, Rejection};
-use crate::ellipse::fit_ellipse;
+use crate::compensation::{self, warp_affine_into, Pixel};
+use crate::config::{Config, Named};
 use crate::error::Error;
-use crate::features::{wavedec2, Mode, Wavelet};
+use crate::estimator::{self, estimate_sequence};
+use crate::features::{self, wavedec2};
 use crate::levels::Depth;
-use crate::motion::{estimate_motion, estimate_sequence, segment_frame, Motion};
-use crate::sweep::{local_maxima, Sweep};
+use crate::motion::{self, segment_frame};
+use crate::sweep::{self, local_maxima};
 
 create_exception!(
     egocomp,
@@ -56,114 +59,317 @@ fn guarded<T: Send>(py: Python<'_>, what: &str, f: impl FnOnce() -> T + Send) ->
         })
 }
 
-fn parse<T>(name: &'static str, value: &str, f: impl Fn(&str) -> Option<T>) -> PyResult<T> {
-    f(value).ok_or_else(|| PyValueError::new_err(format!("unknown {name} {value:?}")))
+/// `value` as one of `T`'s names, for the argument or field `name`.
+fn choice<T: Named>(name: &str, value: &Bound<'_, PyAny>) -> PyResult<T> {
+    let text: String = value.extract().map_err(|_| {
+        PyTypeError::new_err(format!("{name} must be a str, got {}", describe(value)))
+    })?;
+    T::from_name(&text).ok_or_else(|| {
+        let names: Vec<String> = T::NAMES.iter().map(|n| format!("{n:?}")).collect();
+        PyValueError::new_err(format!(
+            "{name} must be one of {}, got {text:?}",
+            names.join(", ")
+        ))
+    })
 }
 
-/// The core's configuration, built once from an `EstimatorConfig` (which validates it first).
+/// A value's type and repr, for a message.
+fn describe(value: &Bound<'_, PyAny>) -> String {
+    let kind = value
+        .get_type()
+        .name()
+        .map_or_else(|_| "?".to_string(), |n| n.to_string());
+    let repr = value
+        .repr()
+        .map_or_else(|_| "?".to_string(), |r| r.to_string());
+    format!("{kind} {repr}")
+}
+
+/// How a configuration field converts from and to Python: bools, real numbers, counts and
+/// named choices, with the exact type asked (a bool is not a number here).
+trait Field: Sized {
+    fn extract(name: &str, value: &Bound<'_, PyAny>) -> PyResult<Self>;
+    fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>>;
+}
+
+impl Field for bool {
+    fn extract(name: &str, value: &Bound<'_, PyAny>) -> PyResult<Self> {
+        match value.cast::<PyBool>() {
+            Ok(b) => Ok(b.is_true()),
+            Err(_) => Err(PyTypeError::new_err(format!(
+                "{name} must be a bool, got {}",
+                describe(value)
+            ))),
+        }
+    }
+    fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        Ok(PyBool::new(py, *self).to_owned().into_any())
+    }
+}
+
+impl Field for f64 {
+    fn extract(name: &str, value: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let number = !value.is_instance_of::<PyBool>()
+            && (value.is_instance_of::<PyFloat>() || value.is_instance_of::<PyInt>());
+        if !number {
+            return Err(PyTypeError::new_err(format!(
+                "{name} must be a number, got {}",
+                describe(value)
+            )));
+        }
+        // An int too large for a float is infinite, which the range check refuses.
+        Ok(value.extract::<f64>().unwrap_or(f64::INFINITY))
+    }
+    fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        Ok(PyFloat::new(py, *self).into_any())
+    }
+}
+
+impl Field for usize {
+    fn extract(name: &str, value: &Bound<'_, PyAny>) -> PyResult<Self> {
+        if value.is_instance_of::<PyBool>() || !value.is_instance_of::<PyInt>() {
+            return Err(PyTypeError::new_err(format!(
+                "{name} must be an int, got {}",
+                describe(value)
+            )));
+        }
+        value.extract::<usize>().map_err(|_| {
+            PyValueError::new_err(format!(
+                "{name} must be an int in 0..={}, got {}",
+                usize::MAX,
+                describe(value)
+            ))
+        })
+    }
+    fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        Ok(self.into_pyobject(py)?.into_any())
+    }
+}
+
+/// [`Field`] for the named choices.
+macro_rules! choice_fields {
+    ($($type:ty),*) => {$(
+        impl Field for $type {
+            fn extract(name: &str, value: &Bound<'_, PyAny>) -> PyResult<Self> {
+                choice(name, value)
+            }
+            fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+                Ok(PyString::new(py, self.name()).into_any())
+            }
+        }
+    )*};
+}
+
+choice_fields!(
+    crate::config::DepthKind,
+    crate::config::FuzzyKind,
+    crate::config::Rejection,
+    crate::config::FeatureInput,
+    crate::config::PointSets,
+    features::Wavelet,
+    features::Mode
+);
+
+/// The configuration's fields by their public names (those of `egocomp.EstimatorConfig`), in
+/// its order, each with its place in [`Config`].
+macro_rules! config_fields {
+    ($($name:literal => $($field:ident).+;)*) => {
+        /// Every field's public name.
+        const FIELDS: &[&str] = &[$($name),*];
+
+        /// Sets the field `name` of `config` from a Python value.
+        fn set_field(config: &mut Config, name: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+            match name {
+                $($name => config.$($field).+ = Field::extract(name, value)?,)*
+                _ => {
+                    return Err(PyTypeError::new_err(format!(
+                        "unknown configuration field {name:?}; the fields are {}",
+                        FIELDS.join(", ")
+                    )))
+                }
+            }
+            Ok(())
+        }
+
+        /// Every field as a Python value, by its public name.
+        fn field_dict<'py>(py: Python<'py>, config: &Config) -> PyResult<Bound<'py, PyDict>> {
+            let dict = PyDict::new(py);
+            $(dict.set_item($name, config.$($field).+.to_py(py)?)?;)*
+            Ok(dict)
+        }
+    };
+}
+
+config_fields! {
+    "depth_kind" => depth_kind;
+    "denoise" => denoise;
+    "ground_removal" => ground_removal;
+    "ground_tolerance" => ground_tolerance;
+    "fuzziness" => kind;
+    "alpha" => alpha;
+    "shape_left" => shape_left;
+    "shape_right" => shape_right;
+    "min_prominence" => min_prominence;
+    "min_separation" => min_separation;
+    "min_area" => min_area;
+    "wavelet" => wavelet;
+    "wavelet_levels" => level;
+    "wavelet_mode" => mode;
+    "feature_input" => feature_input;
+    "point_sets" => point_sets;
+    "patch_margin" => margin;
+    "point_threshold" => rel_threshold;
+    "max_axis_ratio" => max_axis_ratio;
+    "centre_rotations" => centre_rotations;
+    "min_baseline" => min_baseline;
+    "match_level_gap" => gate_level;
+    "match_area_ratio" => gate_area;
+    "match_distance" => gate_distance;
+    "rejection" => rejection;
+    "rejection_bins" => rejection_bins;
+    "refine" => refine;
+    "refine_pyramid" => refine_pyramid;
+    "refine_iterations" => refine_iterations;
+    "parallel_threshold" => parallel_threshold;
+}
+
+/// The estimator's configuration, owned by the core: its defaults, its names and its
+/// validation. `Config(**fields)` starts from the defaults and raises `TypeError` or
+/// `ValueError` naming a bad field; `egocomp.EstimatorConfig` builds one on construction.
 #[pyclass(name = "Config", frozen, module = "egocomp._core")]
 pub struct PyConfig(Config);
 
 #[pymethods]
 impl PyConfig {
     #[new]
-    #[pyo3(signature = (*, depth_kind, denoise, ground_removal, ground_tolerance, kind, alpha, shape_left, shape_right,
-        min_prominence, min_separation, min_area, wavelet, level, mode, feature_input, point_sets, margin,
-        rel_threshold, max_axis_ratio, centre_rotations, min_baseline, gate_level, gate_area, gate_distance, rejection, rejection_bins, refine, refine_pyramid, refine_iterations, parallel_threshold))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        depth_kind: &str,
-        denoise: bool,
-        ground_removal: bool,
-        ground_tolerance: f64,
-        kind: &str,
-        alpha: f64,
-        shape_left: f64,
-        shape_right: f64,
-        min_prominence: f64,
-        min_separation: usize,
-        min_area: usize,
-        wavelet: &str,
-        level: usize,
-        mode: &str,
-        feature_input: &str,
-        point_sets: &str,
-        margin: usize,
-        rel_threshold: f64,
-        max_axis_ratio: f64,
-        centre_rotations: bool,
-        min_baseline: f64,
-        gate_level: f64,
-        gate_area: f64,
-        gate_distance: f64,
-        rejection: &str,
-        rejection_bins: usize,
-        refine: bool,
-        refine_pyramid: usize,
-        refine_iterations: usize,
-        parallel_threshold: usize,
-    ) -> PyResult<Self> {
-        let config = Config {
-            depth_kind: parse("depth_kind", depth_kind, |s| match s {
-                "auto" => Some(DepthKind::Auto),
-                "disparity" => Some(DepthKind::Disparity),
-                "range" => Some(DepthKind::Range),
-                _ => None,
-            })?,
-            denoise,
-            ground_removal,
-            ground_tolerance,
-            kind: parse("kind", kind, fuzzy_kind)?,
-            alpha,
-            shape_left,
-            shape_right,
-            min_prominence,
-            min_separation,
-            min_area,
-            wavelet: parse("wavelet", wavelet, Wavelet::from_name)?,
-            level,
-            mode: parse("mode", mode, Mode::from_name)?,
-            feature_input: parse("feature_input", feature_input, |s| match s {
-                "mask" => Some(FeatureInput::Mask),
-                "levels" => Some(FeatureInput::Levels),
-                _ => None,
-            })?,
-            point_sets: parse("point_sets", point_sets, |s| match s {
-                "level" => Some(PointSets::Level),
-                "subband" => Some(PointSets::Subband),
-                _ => None,
-            })?,
-            margin,
-            rel_threshold,
-            max_axis_ratio,
-            centre_rotations,
-            min_baseline,
-            gate_level,
-            gate_area,
-            gate_distance,
-            rejection: parse("rejection", rejection, |s| match s {
-                "type2" => Some(Rejection::Type2),
-                "type1" => Some(Rejection::Type1),
-                "median" => Some(Rejection::Median),
-                "none" => Some(Rejection::None),
-                _ => None,
-            })?,
-            rejection_bins,
-            refine,
-            refine_pyramid,
-            refine_iterations,
-            parallel_threshold,
-        };
+    #[pyo3(signature = (**fields))]
+    fn new(fields: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let mut config = Config::default();
+        for (name, value) in fields.into_iter().flatten() {
+            set_field(&mut config, &name.extract::<String>()?, &value)?;
+        }
         config.validate().map_err(to_py)?;
         Ok(PyConfig(config))
     }
+
+    /// The default configuration.
+    #[staticmethod]
+    fn default() -> Self {
+        PyConfig(Config::default())
+    }
+
+    /// Every field by its public name.
+    fn as_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        field_dict(py, &self.0)
+    }
+
+    /// Every field's public name, in order.
+    #[staticmethod]
+    fn fields() -> Vec<&'static str> {
+        FIELDS.to_vec()
+    }
+
+    /// The accepted names of a choice field (`fuzziness`, `wavelet`, …), or `None` for a field
+    /// that is not a choice.
+    #[staticmethod]
+    fn choices(field: &str) -> Option<Vec<&'static str>> {
+        use crate::config::{DepthKind, FeatureInput, FuzzyKind, PointSets, Rejection};
+        let names: &[&str] = match field {
+            "depth_kind" => DepthKind::NAMES,
+            "fuzziness" => FuzzyKind::NAMES,
+            "wavelet" => features::Wavelet::NAMES,
+            "wavelet_mode" => features::Mode::NAMES,
+            "feature_input" => FeatureInput::NAMES,
+            "point_sets" => PointSets::NAMES,
+            "rejection" => Rejection::NAMES,
+            _ => return None,
+        };
+        Some(names.to_vec())
+    }
 }
 
-fn fuzzy_kind(s: &str) -> Option<FuzzyKind> {
-    match s {
-        "type1" => Some(FuzzyKind::Type1),
-        "type2" => Some(FuzzyKind::Type2),
-        _ => None,
+/// Why a pair of frames could not be estimated (the core's side of `egocomp.Failure`).
+#[pyclass(name = "Failure", eq, eq_int, frozen, hash, module = "egocomp._core")]
+#[derive(Clone, Copy, PartialEq, Eq, Hash)]
+#[allow(non_camel_case_types)]
+pub enum PyFailure {
+    NO_REFERENCE_OBJECTS,
+    INVALID_FRAME,
+    NO_CURRENT_OBJECTS,
+    NO_MATCH,
+    NO_FIT,
+    TOO_ROUND,
+}
+
+impl PyFailure {
+    fn of(failure: motion::Failure) -> PyFailure {
+        use motion::Failure as F;
+        match failure {
+            F::NoReferenceObjects => PyFailure::NO_REFERENCE_OBJECTS,
+            F::InvalidFrame => PyFailure::INVALID_FRAME,
+            F::NoCurrentObjects => PyFailure::NO_CURRENT_OBJECTS,
+            F::NoMatch => PyFailure::NO_MATCH,
+            F::NoFit => PyFailure::NO_FIT,
+            F::TooRound => PyFailure::TOO_ROUND,
+        }
+    }
+
+    fn failure(self) -> motion::Failure {
+        use motion::Failure as F;
+        match self {
+            PyFailure::NO_REFERENCE_OBJECTS => F::NoReferenceObjects,
+            PyFailure::INVALID_FRAME => F::InvalidFrame,
+            PyFailure::NO_CURRENT_OBJECTS => F::NoCurrentObjects,
+            PyFailure::NO_MATCH => F::NoMatch,
+            PyFailure::NO_FIT => F::NoFit,
+            PyFailure::TOO_ROUND => F::TooRound,
+        }
+    }
+}
+
+#[pymethods]
+impl PyFailure {
+    /// What went wrong, in words.
+    #[getter]
+    fn text(&self) -> &'static str {
+        self.failure().text()
+    }
+
+    /// Every failure the core reports.
+    #[staticmethod]
+    fn all() -> Vec<PyFailure> {
+        motion::Failure::ALL
+            .into_iter()
+            .map(PyFailure::of)
+            .collect()
+    }
+}
+
+/// One estimate, by name: the motion, or the failure and the identity.
+#[pyclass(name = "Motion", frozen, get_all, module = "egocomp._core")]
+pub struct PyMotion {
+    rotation_deg: f64,
+    tx: f64,
+    ty: f64,
+    failure: Option<PyFailure>,
+    confidence: f64,
+    n_objects: usize,
+    n_estimates: usize,
+    n_inliers: usize,
+}
+
+impl From<motion::Motion> for PyMotion {
+    fn from(m: motion::Motion) -> PyMotion {
+        PyMotion {
+            rotation_deg: m.rotation_deg,
+            tx: m.tx,
+            ty: m.ty,
+            failure: m.failure.map(PyFailure::of),
+            confidence: m.confidence,
+            n_objects: m.n_objects,
+            n_estimates: m.n_estimates,
+            n_inliers: m.n_inliers,
+        }
     }
 }
 
@@ -187,84 +393,137 @@ impl DepthArg<'_> {
     }
 }
 
-type MotionTuple = (f64, f64, f64, bool, &'static str, f64, usize, usize, usize);
+/// The estimator of a stream (`egocomp.Estimator`'s core): a configuration, the stages'
+/// buffers and, with `reuse`, the last pair's frames. Calls from several threads take turns.
+#[pyclass(name = "Estimator", frozen, module = "egocomp._core")]
+pub struct PyEstimator(Mutex<estimator::Estimator>);
 
-fn motion_tuple(m: Motion) -> MotionTuple {
-    (
-        m.rotation_deg,
-        m.tx,
-        m.ty,
-        m.ok,
-        m.reason,
-        m.confidence,
-        m.n_objects,
-        m.n_estimates,
-        m.n_inliers,
-    )
+impl PyEstimator {
+    fn with<T>(&self, f: impl FnOnce(&mut estimator::Estimator) -> T) -> T {
+        f(&mut self.0.lock().unwrap_or_else(PoisonError::into_inner))
+    }
 }
 
-#[pyfunction(name = "estimate_motion")]
-#[pyo3(signature = (prev, curr, config, prev_mask=None, curr_mask=None))]
-fn py_estimate_motion(
+#[pymethods]
+impl PyEstimator {
+    #[new]
+    #[pyo3(signature = (config, reuse = true))]
+    fn new(config: &PyConfig, reuse: bool) -> PyResult<Self> {
+        let estimator = estimator::Estimator::new(config.0.clone(), reuse).map_err(to_py)?;
+        Ok(PyEstimator(Mutex::new(estimator)))
+    }
+
+    /// How the scene moved from `prev` to `curr` (frames of one shape and dtype; masks mark
+    /// further invalid pixels with False).
+    #[pyo3(signature = (prev, curr, prev_mask = None, curr_mask = None))]
+    fn estimate(
+        &self,
+        py: Python<'_>,
+        prev: DepthArg<'_>,
+        curr: DepthArg<'_>,
+        prev_mask: Option<PyReadonlyArray2<'_, bool>>,
+        curr_mask: Option<PyReadonlyArray2<'_, bool>>,
+    ) -> PyResult<PyMotion> {
+        let (p, c) = (prev.view(), curr.view());
+        let (pm, cm) = (
+            prev_mask.as_ref().map(|m| m.as_array()),
+            curr_mask.as_ref().map(|m| m.as_array()),
+        );
+        let result = guarded(py, "Estimator.estimate", || {
+            self.with(|e| e.estimate(&p, &c, pm, cm))
+        })?;
+        result.map(PyMotion::from).map_err(to_py)
+    }
+
+    /// Whether it keeps the last pair's frames to take their analysis again.
+    #[getter]
+    fn reuse(&self) -> bool {
+        self.with(|e| e.reuse())
+    }
+
+    /// Whether the last estimate took its previous frame's analysis from the call before.
+    #[getter]
+    fn reused(&self) -> bool {
+        self.with(|e| e.reused())
+    }
+
+    /// Forgets the frames and frees every buffer.
+    fn reset(&self) {
+        self.with(estimator::Estimator::reset)
+    }
+}
+
+/// How the scene moved from `prev` to `curr`: one pair, with the thread's buffers and no frames
+/// kept (see `egocomp.estimate_motion`).
+#[pyfunction]
+#[pyo3(signature = (prev, curr, config, prev_mask = None, curr_mask = None))]
+fn estimate_motion(
     py: Python<'_>,
     prev: DepthArg<'_>,
     curr: DepthArg<'_>,
     config: &PyConfig,
     prev_mask: Option<PyReadonlyArray2<'_, bool>>,
     curr_mask: Option<PyReadonlyArray2<'_, bool>>,
-) -> PyResult<MotionTuple> {
+) -> PyResult<PyMotion> {
     let (p, c) = (prev.view(), curr.view());
     let (pm, cm) = (
         prev_mask.as_ref().map(|m| m.as_array()),
         curr_mask.as_ref().map(|m| m.as_array()),
     );
     let result = guarded(py, "estimate_motion", || {
-        estimate_motion(&p, &c, pm, cm, &config.0)
+        estimator::estimate_motion(&p, &c, pm, cm, &config.0)
     })?;
-    result.map(motion_tuple).map_err(to_py)
+    result.map(PyMotion::from).map_err(to_py)
 }
 
+/// The N − 1 inter-frame motions of a sequence, in parallel over the pairs.
 #[pyfunction(name = "estimate_sequence")]
 fn py_estimate_sequence(
     py: Python<'_>,
     frames: Vec<DepthArg<'_>>,
     config: &PyConfig,
-) -> PyResult<Vec<MotionTuple>> {
+) -> PyResult<Vec<PyMotion>> {
     let views: Vec<Depth> = frames.iter().map(DepthArg::view).collect();
     let result = guarded(py, "estimate_sequence", || {
         estimate_sequence(&views, &config.0)
     })?;
     result
-        .map(|ms| ms.into_iter().map(motion_tuple).collect())
+        .map(|ms| ms.into_iter().map(PyMotion::from).collect())
         .map_err(to_py)
 }
 
-type ObjectTuple = (
-    u32,
-    usize,
-    usize,
-    (f64, f64),
-    f64,
-    (usize, usize, usize, usize),
-    bool,
-);
-type SegmentTuple<'py> = (
-    Bound<'py, PyArray2<u8>>,
-    Bound<'py, PyArray2<bool>>,
-    Bound<'py, PyArray1<f64>>,
-    Vec<usize>,
-    Bound<'py, PyArray2<u32>>,
-    Vec<ObjectTuple>,
-);
+/// One object of a segmentation.
+#[pyclass(name = "Object", frozen, get_all, module = "egocomp._core")]
+pub struct PyObject {
+    label: u32,
+    band: usize,
+    area: usize,
+    centroid: (f64, f64),
+    mean_level: f64,
+    bbox: (usize, usize, usize, usize),
+    complete: bool,
+}
 
-#[pyfunction(name = "segment")]
-#[pyo3(signature = (depth, config, mask=None))]
-fn py_segment<'py>(
-    py: Python<'py>,
-    depth: DepthArg<'py>,
+/// One frame through stages 1–3.
+#[pyclass(name = "Segmentation", frozen, get_all, module = "egocomp._core")]
+pub struct PySegmentation {
+    levels: Py<PyArray2<u8>>,
+    valid: Py<PyArray2<bool>>,
+    curve: Py<PyArray1<f64>>,
+    thresholds: Vec<usize>,
+    labels: Py<PyArray2<u32>>,
+    objects: Vec<Py<PyObject>>,
+}
+
+/// Stages 1–3 on one frame, over its own valid range.
+#[pyfunction]
+#[pyo3(signature = (depth, config, mask = None))]
+fn segment(
+    py: Python<'_>,
+    depth: DepthArg<'_>,
     config: &PyConfig,
-    mask: Option<PyReadonlyArray2<'py, bool>>,
-) -> PyResult<SegmentTuple<'py>> {
+    mask: Option<PyReadonlyArray2<'_, bool>>,
+) -> PyResult<PySegmentation> {
     let d = depth.view();
     let m = mask.as_ref().map(|m| m.as_array());
     let frame = guarded(py, "segment", || segment_frame(&d, m, &config.0))?.map_err(to_py)?;
@@ -273,39 +532,41 @@ fn py_segment<'py>(
         .objects
         .iter()
         .map(|o| {
-            (
-                o.label,
-                o.band,
-                o.area,
-                (o.centroid[0], o.centroid[1]),
-                o.mean_level,
-                (o.bbox[0], o.bbox[1], o.bbox[2], o.bbox[3]),
-                o.complete,
-            )
+            let object = PyObject {
+                label: o.label,
+                band: o.band,
+                area: o.area,
+                centroid: (o.centroid[0], o.centroid[1]),
+                mean_level: o.mean_level,
+                bbox: (o.bbox[0], o.bbox[1], o.bbox[2], o.bbox[3]),
+                complete: o.complete,
+            };
+            Py::new(py, object)
         })
-        .collect();
-    Ok((
-        frame.levels.levels.into_pyarray(py),
-        frame.levels.valid.into_pyarray(py),
-        frame.curve.into_pyarray(py),
-        frame.thresholds,
-        frame.segmentation.labels.into_pyarray(py),
+        .collect::<PyResult<_>>()?;
+    Ok(PySegmentation {
+        levels: frame.levels.levels.into_pyarray(py).unbind(),
+        valid: frame.levels.valid.into_pyarray(py).unbind(),
+        curve: frame.curve.into_pyarray(py).unbind(),
+        thresholds: frame.thresholds,
+        labels: frame.segmentation.labels.into_pyarray(py).unbind(),
         objects,
-    ))
+    })
 }
 
-#[pyfunction(name = "fuzziness_curve")]
-#[pyo3(signature = (hist, kind, alpha, shape_left, shape_right))]
-fn py_fuzziness_curve<'py>(
+/// The fuzziness (type 1, eq. (7)) or ultrafuzziness (type 2, eq. (8)) curve of a histogram,
+/// swept with the LR membership function of eq. (9).
+#[pyfunction]
+fn fuzziness_curve<'py>(
     py: Python<'py>,
     hist: PyReadonlyArray1<'py, u64>,
-    kind: &str,
+    fuzziness: &Bound<'py, PyAny>,
     alpha: f64,
     shape_left: f64,
     shape_right: f64,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let sweep = Sweep {
-        kind: parse("kind", kind, fuzzy_kind)?,
+    let sweep = sweep::Sweep {
+        kind: choice("fuzziness", fuzziness)?,
         alpha,
         shape_left,
         shape_right,
@@ -315,6 +576,7 @@ fn py_fuzziness_curve<'py>(
     Ok(curve.into_pyarray(py))
 }
 
+/// The interior local maxima of a curve: the thresholds of the sweep.
 #[pyfunction(name = "local_maxima")]
 fn py_local_maxima(
     py: Python<'_>,
@@ -328,24 +590,24 @@ fn py_local_maxima(
     })
 }
 
+/// The detail subbands of one level: horizontal, vertical and diagonal.
 type Details<'py> = (
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray2<f64>>,
 );
 
+/// A multi-level 2-D discrete wavelet transform, equal to `pywt.wavedec2`: the coarsest
+/// approximation and the details from the coarsest level to the finest.
 #[pyfunction(name = "wavedec2")]
 fn py_wavedec2<'py>(
     py: Python<'py>,
     image: PyReadonlyArray2<'py, f64>,
-    wavelet: &str,
+    wavelet: &Bound<'py, PyAny>,
     level: usize,
-    mode: &str,
+    mode: &Bound<'py, PyAny>,
 ) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<Details<'py>>)> {
-    let (w, m) = (
-        parse("wavelet", wavelet, Wavelet::from_name)?,
-        parse("mode", mode, Mode::from_name)?,
-    );
+    let (w, m) = (choice("wavelet", wavelet)?, choice("mode", mode)?);
     let view = image.as_array();
     let dec = guarded(py, "wavedec2", || wavedec2(view, w, level, m))?.map_err(to_py)?;
     let details = dec
@@ -362,14 +624,21 @@ fn py_wavedec2<'py>(
     Ok((dec.approximation.into_pyarray(py), details))
 }
 
-/// (centre (x, y), semi-major, semi-minor, angle in degrees).
-type EllipseTuple = ((f64, f64), f64, f64, f64);
+/// An ellipse fit.
+#[pyclass(name = "Ellipse", frozen, get_all, module = "egocomp._core")]
+pub struct PyEllipse {
+    centre: (f64, f64),
+    semi_major: f64,
+    semi_minor: f64,
+    angle_deg: f64,
+}
 
+/// The Halíř–Flusser ellipse fit of `(N, 2)` points `(x, y)`, or `None` when there is none.
 #[pyfunction(name = "fit_ellipse")]
 fn py_fit_ellipse(
     py: Python<'_>,
     points: PyReadonlyArray2<'_, f64>,
-) -> PyResult<Option<EllipseTuple>> {
+) -> PyResult<Option<PyEllipse>> {
     let view = points.as_array();
     if view.ncols() != 2 {
         return Err(PyValueError::new_err(format!(
@@ -379,16 +648,33 @@ fn py_fit_ellipse(
     }
     let fit = guarded(py, "fit_ellipse", || {
         let pts: Vec<[f64; 2]> = view.rows().into_iter().map(|r| [r[0], r[1]]).collect();
-        fit_ellipse(&pts)
+        crate::ellipse::fit_ellipse(&pts)
     })?;
-    Ok(fit.map(|e| {
-        (
-            (e.centre[0], e.centre[1]),
-            e.semi_major,
-            e.semi_minor,
-            e.angle_deg,
-        )
+    Ok(fit.map(|e| PyEllipse {
+        centre: (e.centre[0], e.centre[1]),
+        semi_major: e.semi_major,
+        semi_minor: e.semi_minor,
+        angle_deg: e.angle_deg,
     }))
+}
+
+/// Samples outside the image (the core's side of `compensate`'s `border`).
+#[pyclass(name = "Border", eq, eq_int, frozen, module = "egocomp._core")]
+#[derive(Clone, Copy, PartialEq, Eq)]
+#[allow(non_camel_case_types)]
+pub enum PyBorder {
+    CONSTANT,
+    REPLICATE,
+    REFLECT,
+}
+
+/// How samples between pixels are read (the core's side of `compensate`'s `interpolation`).
+#[pyclass(name = "Interpolation", eq, eq_int, frozen, module = "egocomp._core")]
+#[derive(Clone, Copy, PartialEq, Eq)]
+#[allow(non_camel_case_types)]
+pub enum PyInterpolation {
+    BILINEAR,
+    NEAREST,
 }
 
 #[derive(FromPyObject)]
@@ -403,8 +689,8 @@ fn warp_one<'py, T: Pixel + numpy::Element>(
     py: Python<'py>,
     image: &PyReadonlyArray3<'py, T>,
     matrix: [[f64; 3]; 2],
-    border: Border,
-    interpolation: Interpolation,
+    border: compensation::Border,
+    interpolation: compensation::Interpolation,
 ) -> PyResult<Bound<'py, PyAny>> {
     let view = image.as_array();
     // NumPy allocates the output; the warp writes every value of it.
@@ -418,33 +704,26 @@ fn warp_one<'py, T: Pixel + numpy::Element>(
     Ok(out.into_any())
 }
 
-/// Warps `image` by `matrix` (its two rows, from output to input coordinates). The border comes as
-/// its index in `egocomp.compensation._BORDERS` (constant, replicate, reflect) and the
-/// interpolation as a flag, and the matrix as numbers, so that a call converts no string and
-/// borrows no array but the image.
-#[pyfunction(name = "warp")]
-fn py_warp<'py>(
+/// Warps an `(H, W, C)` image by `matrix` (its two rows, from output to input coordinates) into
+/// a new array.
+#[pyfunction]
+fn warp<'py>(
     py: Python<'py>,
     image: ImageArg<'py>,
     matrix: [[f64; 3]; 2],
-    border: usize,
+    border: PyRef<'py, PyBorder>,
     fill: f64,
-    nearest: bool,
+    interpolation: PyRef<'py, PyInterpolation>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let border = match border {
-        0 => Border::Constant(fill),
-        1 => Border::Replicate,
-        2 => Border::Reflect,
-        _ => {
-            return Err(PyValueError::new_err(format!(
-                "border must be 0 (constant), 1 (replicate) or 2 (reflect), got {border}"
-            )))
-        }
+    use compensation::{Border, Interpolation};
+    let border = match *border {
+        PyBorder::CONSTANT => Border::Constant(fill),
+        PyBorder::REPLICATE => Border::Replicate,
+        PyBorder::REFLECT => Border::Reflect,
     };
-    let interpolation = if nearest {
-        Interpolation::Nearest
-    } else {
-        Interpolation::Bilinear
+    let interpolation = match *interpolation {
+        PyInterpolation::BILINEAR => Interpolation::Bilinear,
+        PyInterpolation::NEAREST => Interpolation::Nearest,
     };
     match &image {
         ImageArg::U8(a) => warp_one(py, a, matrix, border, interpolation),
@@ -454,29 +733,36 @@ fn py_warp<'py>(
     }
 }
 
-/// A test hook: panics inside the boundary guard, so the tests can check that a panic in the core
-/// becomes `InternalError` and the interpreter lives on.
-#[pyfunction(name = "_panic_for_tests")]
-fn py_panic_for_tests(py: Python<'_>, message: &str) -> PyResult<()> {
+/// A test hook, built only with the `test-hooks` feature: panics inside the boundary guard, so
+/// the tests can check that a panic in the core becomes `InternalError` and the interpreter
+/// lives on.
+#[cfg(feature = "test-hooks")]
+#[pyfunction]
+fn panic_for_tests(py: Python<'_>, message: &str) -> PyResult<()> {
     let message = message.to_string();
-    guarded(py, "_panic_for_tests", move || -> () {
-        panic!("{message}")
-    })
+    guarded(py, "panic_for_tests", move || -> () { panic!("{message}") })
 }
 
-#[pymodule]
-fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add("EgocompError", m.py().get_type::<EgocompError>())?;
-    m.add("InternalError", m.py().get_type::<InternalError>())?;
-    m.add_class::<PyConfig>()?;
-    m.add_function(wrap_pyfunction!(py_estimate_motion, m)?)?;
-    m.add_function(wrap_pyfunction!(py_estimate_sequence, m)?)?;
-    m.add_function(wrap_pyfunction!(py_segment, m)?)?;
-    m.add_function(wrap_pyfunction!(py_fuzziness_curve, m)?)?;
-    m.add_function(wrap_pyfunction!(py_local_maxima, m)?)?;
-    m.add_function(wrap_pyfunction!(py_wavedec2, m)?)?;
-    m.add_function(wrap_pyfunction!(py_fit_ellipse, m)?)?;
-    m.add_function(wrap_pyfunction!(py_warp, m)?)?;
-    m.add_function(wrap_pyfunction!(py_panic_for_tests, m)?)?;
-    Ok(())
+/// egocomp's compiled core (private: use the `egocomp` package).
+#[pymodule(name = "_core")]
+mod core_module {
+    #[pymodule_export]
+    use super::{
+        estimate_motion, fuzziness_curve, py_estimate_sequence, py_fit_ellipse, py_local_maxima,
+        py_wavedec2, segment, warp, PyBorder, PyConfig, PyEllipse, PyEstimator, PyFailure,
+        PyInterpolation, PyMotion, PyObject, PySegmentation,
+    };
+
+    #[cfg(feature = "test-hooks")]
+    #[pymodule_export]
+    use super::panic_for_tests;
+
+    use pyo3::prelude::*;
+
+    #[pymodule_init]
+    fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
+        m.add("EgocompError", m.py().get_type::<super::EgocompError>())?;
+        m.add("InternalError", m.py().get_type::<super::InternalError>())?;
+        Ok(())
+    }
 }

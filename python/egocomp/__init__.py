@@ -6,22 +6,27 @@ object, ellipse fits, and fuzzy outlier rejection of the per-object rotation and
 estimates; then the camera image is warped back. The numerics run in a Rust core.
 """
 
+from importlib.metadata import version as _version
+
 from .compensation import compensate
 from .config import EstimatorConfig
 from .ellipse import Ellipse, fit_ellipse
 from .errors import EgocompError, InternalError
+from .estimator import Estimator, estimate_motion, estimate_sequence
 from .features import dwt2
-from .motion import Motion, estimate_motion, estimate_sequence
+from .motion import Failure, Motion
 from .segmentation import Segmentation, SegmentedObject, segment
 from .stabilizer import StabilizedFrame, Stabilizer
 from .sweep import fuzziness_curve, local_maxima
 
-__version__ = "0.1.0"
+__version__ = _version("egocomp")
 
 __all__ = [
     "EgocompError",
     "Ellipse",
+    "Estimator",
     "EstimatorConfig",
+    "Failure",
     "InternalError",
     "Motion",
     "SegmentedObject",

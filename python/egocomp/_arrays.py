@@ -4,6 +4,7 @@ what it got, and converts what it accepts into what the core reads."""
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
@@ -93,3 +94,43 @@ def config(value: object) -> EstimatorConfig:
     if not isinstance(value, EstimatorConfig):
         raise TypeError(f"config must be an egocomp.EstimatorConfig or None, got {type(value).__name__}")
     return value
+
+
+def choice(name: str, value: object, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+
+
+def number(
+    name: str,
+    value: object,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__} {value!r}")
+    try:
+        v = float(value)
+    except OverflowError:
+        v = math.inf
+    bad = not math.isfinite(v)
+    if low is not None:
+        bad |= v <= low if low_open else v < low
+    if high is not None:
+        bad |= v >= high if high_open else v > high
+    if bad:
+        lo = "" if low is None else ("> " if low_open else ">= ") + f"{low:g}"
+        hi = "" if high is None else ("< " if high_open else "<= ") + f"{high:g}"
+        rng = " and ".join(x for x in (lo, hi) if x)
+        raise ValueError(f"{name} must be finite and {rng}, got {value!r}")
+
+
+def integer(name: str, value: object, *, low: int, high: int | None = 2**64 - 1) -> None:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TypeError(f"{name} must be an int, got {type(value).__name__} {value!r}")
+    if value < low or (high is not None and value > high):
+        rng = f">= {low}" + ("" if high is None else f" and <= {high}")
+        raise ValueError(f"{name} must be {rng}, got {value!r}")

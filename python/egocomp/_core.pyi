@@ -1,14 +1,22 @@
 """Type stubs of the compiled core, ``egocomp._core`` (private: use the ``egocomp`` API)."""
 
-from typing import final
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "Border",
     "Config",
     "EgocompError",
+    "Ellipse",
+    "Estimator",
+    "Failure",
+    "Interpolation",
     "InternalError",
+    "Motion",
+    "Object",
+    "Segmentation",
     "estimate_motion",
     "estimate_sequence",
     "fit_ellipse",
@@ -17,7 +25,6 @@ __all__ = [
     "segment",
     "warp",
     "wavedec2",
-    "_panic_for_tests",
 ]
 
 class EgocompError(Exception): ...
@@ -25,45 +32,120 @@ class InternalError(EgocompError): ...
 
 @final
 class Config:
-    def __new__(
-        cls,
-        *,
-        depth_kind: str,
-        denoise: bool,
-        ground_removal: bool,
-        ground_tolerance: float,
-        kind: str,
-        alpha: float,
-        shape_left: float,
-        shape_right: float,
-        min_prominence: float,
-        min_separation: int,
-        min_area: int,
-        wavelet: str,
-        level: int,
-        mode: str,
-        feature_input: str,
-        point_sets: str,
-        margin: int,
-        rel_threshold: float,
-        max_axis_ratio: float,
-        centre_rotations: bool,
-        min_baseline: float,
-        gate_level: float,
-        gate_area: float,
-        gate_distance: float,
-        rejection: str,
-        rejection_bins: int,
-        refine: bool,
-        refine_pyramid: int,
-        refine_iterations: int,
-        parallel_threshold: int,
-    ) -> Config: ...
+    def __new__(cls, **fields: Any) -> Config: ...
+    @staticmethod
+    def default() -> Config: ...
+    def as_dict(self) -> dict[str, Any]: ...
+    @staticmethod
+    def fields() -> list[str]: ...
+    @staticmethod
+    def choices(field: str) -> list[str] | None: ...
 
-# (rotation_deg, tx, ty, ok, reason, confidence, n_objects, n_estimates, n_inliers)
-_MotionTuple = tuple[float, float, float, bool, str, float, int, int, int]
-# (label, band, area, (cx, cy), mean_level, (min_row, min_col, max_row, max_col), complete)
-_ObjectTuple = tuple[int, int, int, tuple[float, float], float, tuple[int, int, int, int], bool]
+@final
+class Failure:
+    NO_REFERENCE_OBJECTS: Failure
+    INVALID_FRAME: Failure
+    NO_CURRENT_OBJECTS: Failure
+    NO_MATCH: Failure
+    NO_FIT: Failure
+    TOO_ROUND: Failure
+    @property
+    def text(self) -> str: ...
+    @staticmethod
+    def all() -> list[Failure]: ...
+    def __int__(self) -> int: ...
+    def __hash__(self) -> int: ...
+
+@final
+class Motion:
+    @property
+    def rotation_deg(self) -> float: ...
+    @property
+    def tx(self) -> float: ...
+    @property
+    def ty(self) -> float: ...
+    @property
+    def failure(self) -> Failure | None: ...
+    @property
+    def confidence(self) -> float: ...
+    @property
+    def n_objects(self) -> int: ...
+    @property
+    def n_estimates(self) -> int: ...
+    @property
+    def n_inliers(self) -> int: ...
+
+@final
+class Estimator:
+    def __new__(cls, config: Config, reuse: bool = True) -> Estimator: ...
+    def estimate(
+        self,
+        prev: npt.NDArray[np.generic],
+        curr: npt.NDArray[np.generic],
+        prev_mask: npt.NDArray[np.bool_] | None = None,
+        curr_mask: npt.NDArray[np.bool_] | None = None,
+    ) -> Motion: ...
+    @property
+    def reuse(self) -> bool: ...
+    @property
+    def reused(self) -> bool: ...
+    def reset(self) -> None: ...
+
+@final
+class Object:
+    @property
+    def label(self) -> int: ...
+    @property
+    def band(self) -> int: ...
+    @property
+    def area(self) -> int: ...
+    @property
+    def centroid(self) -> tuple[float, float]: ...
+    @property
+    def mean_level(self) -> float: ...
+    @property
+    def bbox(self) -> tuple[int, int, int, int]: ...
+    @property
+    def complete(self) -> bool: ...
+
+@final
+class Segmentation:
+    @property
+    def levels(self) -> npt.NDArray[np.uint8]: ...
+    @property
+    def valid(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def curve(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def thresholds(self) -> list[int]: ...
+    @property
+    def labels(self) -> npt.NDArray[np.uint32]: ...
+    @property
+    def objects(self) -> list[Object]: ...
+
+@final
+class Ellipse:
+    @property
+    def centre(self) -> tuple[float, float]: ...
+    @property
+    def semi_major(self) -> float: ...
+    @property
+    def semi_minor(self) -> float: ...
+    @property
+    def angle_deg(self) -> float: ...
+
+@final
+class Border:
+    CONSTANT: Border
+    REPLICATE: Border
+    REFLECT: Border
+    def __int__(self) -> int: ...
+
+@final
+class Interpolation:
+    BILINEAR: Interpolation
+    NEAREST: Interpolation
+    def __int__(self) -> int: ...
 
 def estimate_motion(
     prev: npt.NDArray[np.generic],
@@ -71,20 +153,13 @@ def estimate_motion(
     config: Config,
     prev_mask: npt.NDArray[np.bool_] | None = None,
     curr_mask: npt.NDArray[np.bool_] | None = None,
-) -> _MotionTuple: ...
-def estimate_sequence(frames: list[npt.NDArray[np.generic]], config: Config) -> list[_MotionTuple]: ...
+) -> Motion: ...
+def estimate_sequence(frames: list[npt.NDArray[np.generic]], config: Config) -> list[Motion]: ...
 def segment(
     depth: npt.NDArray[np.generic], config: Config, mask: npt.NDArray[np.bool_] | None = None
-) -> tuple[
-    npt.NDArray[np.uint8],
-    npt.NDArray[np.bool_],
-    npt.NDArray[np.float64],
-    list[int],
-    npt.NDArray[np.uint32],
-    list[_ObjectTuple],
-]: ...
+) -> Segmentation: ...
 def fuzziness_curve(
-    hist: npt.NDArray[np.uint64], kind: str, alpha: float, shape_left: float, shape_right: float
+    hist: npt.NDArray[np.uint64], fuzziness: str, alpha: float, shape_left: float, shape_right: float
 ) -> npt.NDArray[np.float64]: ...
 def local_maxima(curve: npt.NDArray[np.float64], min_prominence: float, min_separation: int) -> list[int]: ...
 def wavedec2(
@@ -93,14 +168,11 @@ def wavedec2(
     npt.NDArray[np.float64],
     list[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]],
 ]: ...
-def fit_ellipse(
-    points: npt.NDArray[np.float64],
-) -> tuple[tuple[float, float], float, float, float] | None: ...
+def fit_ellipse(points: npt.NDArray[np.float64]) -> Ellipse | None: ...
 def warp(
     image: npt.NDArray[np.generic],
     matrix: list[list[float]],
-    border: int,
+    border: Border,
     fill: float,
-    nearest: bool,
+    interpolation: Interpolation,
 ) -> npt.NDArray[np.generic]: ...
-def _panic_for_tests(message: str) -> None: ...

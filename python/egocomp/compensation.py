@@ -8,7 +8,8 @@ from . import _core
 from .motion import Motion
 
 _DTYPES = (np.uint8, np.uint16, np.float32, np.float64)
-_BORDERS = ("constant", "replicate", "reflect")  # the core's order
+_BORDERS = {"constant": _core.Border.CONSTANT, "replicate": _core.Border.REPLICATE, "reflect": _core.Border.REFLECT}
+_INTERPOLATIONS = {"bilinear": _core.Interpolation.BILINEAR, "nearest": _core.Interpolation.NEAREST}
 
 
 def compensate(
@@ -66,13 +67,12 @@ def compensate(
         raise ValueError(f"image must not be empty, got shape {image.shape}")
     if motion.shape not in ((0, 0), image.shape[:2]):
         raise ValueError(f"motion is for frames of shape {motion.shape}, image has {image.shape[:2]}")
-    if border not in _BORDERS:
+    if not isinstance(border, str) or border not in _BORDERS:
         raise ValueError(f"border must be 'constant', 'replicate' or 'reflect', got {border!r}")
-    if interpolation not in ("bilinear", "nearest"):
+    if not isinstance(interpolation, str) or interpolation not in _INTERPOLATIONS:
         raise ValueError(f"interpolation must be 'bilinear' or 'nearest', got {interpolation!r}")
     m = Motion(motion.rotation_deg, motion.tx, motion.ty, shape=image.shape[:2]).matrix
     a = image if image.dtype.isnative else image.astype(image.dtype.newbyteorder("="))
-    out = _core.warp(
-        a if a.ndim == 3 else a[:, :, None], m.tolist(), _BORDERS.index(border), fill, interpolation == "nearest"
-    )
+    out = _core.warp(a if a.ndim == 3 else a[:, :, None], m.tolist(), _BORDERS[border], fill,
+                     _INTERPOLATIONS[interpolation])
     return out if image.ndim == 3 else out[:, :, 0]

@@ -1,25 +1,56 @@
-"""The estimator's parameters: one frozen dataclass, validated on construction."""
+"""The estimator's parameters: one frozen dataclass whose defaults, names and validation are the
+core's (``egocomp._core.Config``), so that the two cannot differ."""
 
 from __future__ import annotations
 
 import dataclasses
-import math
+import inspect
+import warnings
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
+
+from . import _core
 
 DepthKind = Literal["auto", "disparity", "range"]
-FuzzyKind = Literal["type1", "type2"]
+Fuzziness = Literal["type1", "type2"]
 Rejection = Literal["type2", "type1", "median", "none"]
 FeatureInput = Literal["mask", "levels"]
 PointSets = Literal["level", "subband"]
 
-WAVELETS = ("haar", "db1", "db2", "db3", "db4")
-MODES = ("zero", "constant", "symmetric", "reflect", "periodization")
+# The core's defaults, by field: the dataclass's defaults are read from here.
+_DEFAULTS: dict[str, Any] = _core.Config.default().as_dict()
+
+# Fields renamed for clarity; the old keywords still work, with a DeprecationWarning, for one release.
+RENAMED = {
+    "kind": "fuzziness",
+    "level": "wavelet_levels",
+    "mode": "wavelet_mode",
+    "rel_threshold": "point_threshold",
+    "margin": "patch_margin",
+    "gate_level": "match_level_gap",
+    "gate_area": "match_area_ratio",
+    "gate_distance": "match_distance",
+}
 
 
-@dataclass(frozen=True)
+def _renamed(changes: dict[str, Any]) -> dict[str, Any]:
+    """``changes`` with the deprecated field names replaced by the new ones (with a warning)."""
+    out = {}
+    for name, value in changes.items():
+        new = RENAMED.get(name)
+        if new is not None:
+            warnings.warn(f"EstimatorConfig's {name!r} is renamed {new!r}; {name!r} will be removed in the next "
+                          "release", DeprecationWarning, stacklevel=3)
+            if new in changes:
+                raise TypeError(f"EstimatorConfig got both {name!r} and its new name {new!r}")
+            name = new
+        out[name] = value
+    return out
+
+
+@dataclass(frozen=True, kw_only=True)
 class EstimatorConfig:
-    """Every parameter of the paper's ego-motion estimator, with its default.
+    """Every parameter of the ego-motion estimator, with its default.
 
     The defaults follow the paper (noise removal, type-2 ultrafuzziness, α = 2, a linear LR
     membership function, a 2-level Haar transform) with four measured departures, each documented
@@ -27,8 +58,11 @@ class EstimatorConfig:
     estimates from near-round fits (``max_axis_ratio``), rotation estimates from the fits' centres
     too (``centre_rotations``), and median rather than type-2 fuzzy rejection (``rejection``).
     :meth:`paper` gives the paper as written. Where the paper is silent the default is the
-    principled choice documented beside the field. Construction raises ``ValueError`` (or
-    ``TypeError`` for a wrong type) naming the bad field.
+    principled choice documented beside the field.
+
+    The fields are keyword-only. Construction validates them in the core and raises ``ValueError``
+    (or ``TypeError`` for a wrong type) naming the bad field. A config pickles, deep-copies and
+    compares by its fields.
 
     Attributes
     ----------
@@ -49,7 +83,7 @@ class EstimatorConfig:
         :func:`egocomp.reference.ground_line`. Default off.
     ground_tolerance : float
         Levels within this distance of the fitted ground line are removed.
-    kind : {"type2", "type1"}
+    fuzziness : {"type2", "type1"}
         Segmentation measure: type-2 ultrafuzziness, eq. (8), or type-1 linear fuzziness, eq. (7).
     alpha : float
         The hedge exponent of eq. (6), μ_upper = μ^(1/α), μ_lower = μ^α; must be > 1.
@@ -64,9 +98,9 @@ class EstimatorConfig:
         The smallest object, in pixels (an 8-connected component of one band).
     wavelet : {"haar", "db1", "db2", "db3", "db4"}
         The feature wavelet (section 2.3).
-    level : int
+    wavelet_levels : int
         Decomposition depth; the paper uses 2.
-    mode : {"zero", "constant", "symmetric", "reflect", "periodization"}
+    wavelet_mode : {"zero", "constant", "symmetric", "reflect", "periodization"}
         Signal extension, as in PyWavelets. "zero" suits a mask on a zero margin.
     feature_input : {"mask", "levels"}
         Transform each object's binary mask, or its levels masked to the object.
@@ -75,11 +109,12 @@ class EstimatorConfig:
         ``"level"`` (default): the union of a level's H, V and D points. A single subband keeps the
         edges of one orientation *in the image*, so its ellipse does not turn with the object and
         biases the rotation towards 0; the union is the object's whole outline and does turn.
-    margin : int
+    patch_margin : int
         Pixels added around each object's bounding box before the transform, so the object's edges
         are not cut by the patch border.
-    rel_threshold : float
-        A detail coefficient is a feature point if |coef| > rel_threshold · max|coef| of its subband.
+    point_threshold : float
+        A detail coefficient is a feature point if |coef| > point_threshold · max|coef| of its
+        subband.
     max_axis_ratio : float
         A fit whose minor/major axis ratio exceeds this is too round to have a reliable orientation
         and gives no rotation estimate (it still gives a translation estimate). The angle's error
@@ -92,12 +127,12 @@ class EstimatorConfig:
         it (eq. (15) undoes the rotation about the image centre). ``paper()`` turns it off.
     min_baseline : float
         The shortest such baseline, as a fraction of the image diagonal.
-    gate_level : float
+    match_level_gap : float
         Objects match only if their mean levels differ by at most this many levels.
-    gate_area : float
+    match_area_ratio : float
         ... and if min(area) / max(area) is at least this.
-    gate_distance : float
-        ... and if their centroids are at most this many pixels apart.
+    match_distance : float
+        ... and if their centroids are at most this fraction of the image diagonal apart.
     rejection : {"median", "type2", "type1", "none"}
         Outlier rejection of the estimates (section 2.4): median ± 3 scaled MADs (default), the
         paper's type-2 fuzzy threshold, the same with type-1 fuzziness, or none. On simulated
@@ -123,136 +158,88 @@ class EstimatorConfig:
         the pool has more than one thread).
     """
 
-    depth_kind: DepthKind = "auto"
-    denoise: bool = True
-    ground_removal: bool = False
-    ground_tolerance: float = 2.0
-    kind: FuzzyKind = "type2"
-    alpha: float = 2.0
-    shape_left: float = 1.0
-    shape_right: float = 1.0
-    min_prominence: float = 0.0
-    min_separation: int = 1
-    min_area: int = 200
-    wavelet: str = "haar"
-    level: int = 2
-    mode: str = "zero"
-    feature_input: FeatureInput = "mask"
-    point_sets: PointSets = "level"
-    margin: int = 8
-    rel_threshold: float = 0.1
-    max_axis_ratio: float = 0.8
-    centre_rotations: bool = True
-    min_baseline: float = 0.05
-    gate_level: float = 12.0
-    gate_area: float = 0.8
-    gate_distance: float = 0.2
-    rejection: Rejection = "median"
-    rejection_bins: int = 256
-    refine: bool = False
-    refine_pyramid: int = 3
-    refine_iterations: int = 30
-    parallel_threshold: int = 2
+    depth_kind: DepthKind = _DEFAULTS["depth_kind"]
+    denoise: bool = _DEFAULTS["denoise"]
+    ground_removal: bool = _DEFAULTS["ground_removal"]
+    ground_tolerance: float = _DEFAULTS["ground_tolerance"]
+    fuzziness: Fuzziness = _DEFAULTS["fuzziness"]
+    alpha: float = _DEFAULTS["alpha"]
+    shape_left: float = _DEFAULTS["shape_left"]
+    shape_right: float = _DEFAULTS["shape_right"]
+    min_prominence: float = _DEFAULTS["min_prominence"]
+    min_separation: int = _DEFAULTS["min_separation"]
+    min_area: int = _DEFAULTS["min_area"]
+    wavelet: str = _DEFAULTS["wavelet"]
+    wavelet_levels: int = _DEFAULTS["wavelet_levels"]
+    wavelet_mode: str = _DEFAULTS["wavelet_mode"]
+    feature_input: FeatureInput = _DEFAULTS["feature_input"]
+    point_sets: PointSets = _DEFAULTS["point_sets"]
+    patch_margin: int = _DEFAULTS["patch_margin"]
+    point_threshold: float = _DEFAULTS["point_threshold"]
+    max_axis_ratio: float = _DEFAULTS["max_axis_ratio"]
+    centre_rotations: bool = _DEFAULTS["centre_rotations"]
+    min_baseline: float = _DEFAULTS["min_baseline"]
+    match_level_gap: float = _DEFAULTS["match_level_gap"]
+    match_area_ratio: float = _DEFAULTS["match_area_ratio"]
+    match_distance: float = _DEFAULTS["match_distance"]
+    rejection: Rejection = _DEFAULTS["rejection"]
+    rejection_bins: int = _DEFAULTS["rejection_bins"]
+    refine: bool = _DEFAULTS["refine"]
+    refine_pyramid: int = _DEFAULTS["refine_pyramid"]
+    refine_iterations: int = _DEFAULTS["refine_iterations"]
+    parallel_threshold: int = _DEFAULTS["parallel_threshold"]
 
     def __post_init__(self) -> None:
-        _choice("depth_kind", self.depth_kind, ("auto", "disparity", "range"))
-        _choice("kind", self.kind, ("type1", "type2"))
-        _choice("wavelet", self.wavelet, WAVELETS)
-        _choice("mode", self.mode, MODES)
-        _choice("feature_input", self.feature_input, ("mask", "levels"))
-        _choice("point_sets", self.point_sets, ("level", "subband"))
-        _choice("rejection", self.rejection, ("type2", "type1", "median", "none"))
-        for name in ("denoise", "ground_removal", "centre_rotations", "refine"):
-            if not isinstance(getattr(self, name), bool):
-                raise TypeError(f"{name} must be a bool, got {getattr(self, name)!r}")
-        _number("alpha", self.alpha, low=1.0, low_open=True)
-        _number("shape_left", self.shape_left, low=0.0, low_open=True)
-        _number("shape_right", self.shape_right, low=0.0, low_open=True)
-        _number("ground_tolerance", self.ground_tolerance, low=0.0)
-        _number("min_prominence", self.min_prominence, low=0.0, high=1.0, high_open=True)
-        _number("rel_threshold", self.rel_threshold, low=0.0, high=1.0, high_open=True)
-        _number("max_axis_ratio", self.max_axis_ratio, low=0.0, high=1.0)
-        _number("min_baseline", self.min_baseline, low=0.0)
-        _number("gate_level", self.gate_level, low=0.0)
-        _number("gate_area", self.gate_area, low=0.0, high=1.0)
-        _number("gate_distance", self.gate_distance, low=0.0)
-        _integer("min_separation", self.min_separation, low=1)
-        _integer("min_area", self.min_area, low=1)
-        _integer("level", self.level, low=1, high=8)
-        _integer("margin", self.margin, low=0)
-        _integer("rejection_bins", self.rejection_bins, low=3, high=65536)
-        _integer("refine_pyramid", self.refine_pyramid, low=1, high=8)
-        _integer("refine_iterations", self.refine_iterations, low=1, high=1000)
-        _integer("parallel_threshold", self.parallel_threshold, low=1)
+        # The core validates every field (and keeps its copy, which the estimates read).
+        object.__setattr__(self, "_core", _core.Config(**self._fields()))
+
+    def _fields(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def _core_config(self) -> _core.Config:
+        """The core's copy of this configuration (made on construction or on unpickling)."""
+        core = self.__dict__.get("_core")
+        if core is None:
+            core = _core.Config(**self._fields())
+            object.__setattr__(self, "_core", core)
+        return core
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The fields only: the core's copy is rebuilt from them where the config arrives.
+        return self._fields()
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+
+    def __getattr__(self, name: str) -> Any:
+        # Only called for names that are not attributes: the deprecated field names.
+        new = RENAMED.get(name)
+        if new is None:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        warnings.warn(f"EstimatorConfig.{name} is renamed {new}", DeprecationWarning, stacklevel=2)
+        return getattr(self, new)
 
     @classmethod
     def paper(cls) -> EstimatorConfig:
         """The paper as written: median noise removal, type-2 ultrafuzziness with α = 2, a linear
         LR membership function, a 2-level Haar transform, one ellipse per (object, level,
         subband), every fit giving a rotation, and type-2 fuzzy rejection."""
-        return cls(
-            kind="type2",
-            alpha=2.0,
-            shape_left=1.0,
-            shape_right=1.0,
-            wavelet="haar",
-            level=2,
-            point_sets="subband",
-            max_axis_ratio=1.0,
-            centre_rotations=False,
-            rejection="type2",
-        )
+        return cls(fuzziness="type2", alpha=2.0, shape_left=1.0, shape_right=1.0, wavelet="haar",
+                   wavelet_levels=2, point_sets="subband", max_axis_ratio=1.0, centre_rotations=False,
+                   rejection="type2")
 
-    def _core_config(self) -> object:
-        """The Rust core's copy of this configuration, built once (the reference never needs it)."""
-        core = self.__dict__.get("_core")
-        if core is None:
-            from . import _core
-
-            core = _core.Config(**{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
-            object.__setattr__(self, "_core", core)
-        return core
-
-    def replace(self, **changes: object) -> EstimatorConfig:
+    def replace(self, **changes: Any) -> EstimatorConfig:
         """A copy with some fields changed (validated again)."""
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(self, **_renamed(changes))
 
 
-def _choice(name: str, value: object, allowed: tuple[str, ...]) -> None:
-    if value not in allowed:
-        raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+_generated_init = EstimatorConfig.__init__
 
 
-def _number(
-    name: str,
-    value: object,
-    *,
-    low: float | None = None,
-    high: float | None = None,
-    low_open: bool = False,
-    high_open: bool = False,
-) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__} {value!r}")
-    try:
-        v = float(value)
-    except OverflowError:
-        v = math.inf
-    bad = not math.isfinite(v)
-    if low is not None:
-        bad |= v <= low if low_open else v < low
-    if high is not None:
-        bad |= v >= high if high_open else v > high
-    if bad:
-        lo = "" if low is None else ("> " if low_open else ">= ") + f"{low:g}"
-        hi = "" if high is None else ("< " if high_open else "<= ") + f"{high:g}"
-        rng = " and ".join(x for x in (lo, hi) if x)
-        raise ValueError(f"{name} must be finite and {rng}, got {value!r}")
+def _init(self: EstimatorConfig, **fields: Any) -> None:
+    _generated_init(self, **_renamed(fields))
 
 
-def _integer(name: str, value: object, *, low: int, high: int | None = 2**64 - 1) -> None:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise TypeError(f"{name} must be an int, got {type(value).__name__} {value!r}")
-    if value < low or (high is not None and value > high):
-        rng = f">= {low}" + ("" if high is None else f" and <= {high}")
-        raise ValueError(f"{name} must be {rng}, got {value!r}")
+_init.__doc__ = _generated_init.__doc__
+_init.__signature__ = inspect.signature(_generated_init)  # type: ignore[attr-defined]
+EstimatorConfig.__init__ = _init  # type: ignore[method-assign]

@@ -51,4 +51,6 @@ def fit_ellipse(points: np.ndarray) -> Ellipse | None:
     if p.dtype.kind not in "biuf":
         raise TypeError(f"points must be real, got dtype {p.dtype}")
     fit = _core.fit_ellipse(p.astype(np.float64))
-    return None if fit is None else Ellipse(*fit)
+    if fit is None:
+        return None
+    return Ellipse(centre=fit.centre, semi_major=fit.semi_major, semi_minor=fit.semi_minor, angle_deg=fit.angle_deg)

@@ -6,7 +6,10 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
-from .config import MODES, WAVELETS, _choice, _integer
+from ._arrays import choice, integer
+
+WAVELETS = tuple(_core.Config.choices("wavelet") or ())
+MODES = tuple(_core.Config.choices("wavelet_mode") or ())
 
 
 def dwt2(image: np.ndarray, *, wavelet: str = "haar", level: int = 2, mode: str = "symmetric") -> list:
@@ -29,9 +32,9 @@ def dwt2(image: np.ndarray, *, wavelet: str = "haar", level: int = 2, mode: str 
         horizontal, vertical and diagonal details from the coarsest level to the finest, as
         PyWavelets orders them.
     """
-    _choice("wavelet", wavelet, WAVELETS)
-    _choice("mode", mode, MODES)
-    _integer("level", level, low=1, high=30)
+    choice("wavelet", wavelet, WAVELETS)
+    choice("mode", mode, MODES)
+    integer("level", level, low=1, high=30)
     a = np.asarray(image)
     if a.ndim != 2:
         raise ValueError(f"image must be 2-D, got shape {a.shape}")

@@ -1,19 +1,43 @@
-"""How the scene moved between two depth frames: the Motion convention (CONVENTIONS, "Motion")
-and the paper's estimator (section 2), for a pair and for a sequence."""
+"""How the scene moved between two depth frames (CONVENTIONS, "Motion"), and why a pair could
+not be estimated (:class:`Failure`)."""
 
 from __future__ import annotations
 
+import enum
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 
 import numpy as np
 
-from . import _arrays, _core
-from .config import EstimatorConfig
+from . import _core
 
-# The reason of a pair whose previous frame has nothing to track (rust/motion.rs says the same).
-NO_REFERENCE_OBJECTS = "no object wholly in view in the previous frame"
+
+class Failure(enum.Enum):
+    """Why a pair of frames could not be estimated; its value is the text of ``Motion.reason``.
+
+    The core reports every member but ``FRAME_MISMATCH``, which :class:`~egocomp.Stabilizer`
+    reports for a frame unlike its stream's.
+    """
+
+    NO_REFERENCE_OBJECTS = "no object wholly in view in the previous frame"
+    """The previous frame has no object wholly in view (or no valid pixel): nothing to track."""
+    INVALID_FRAME = "the current frame has no valid pixel"
+    """The current frame has no valid pixel (a covered sensor, a dropped frame)."""
+    NO_CURRENT_OBJECTS = "no object wholly in view in the current frame"
+    """The current frame has no object wholly in view."""
+    NO_MATCH = "no object of the previous frame matched one in the current frame"
+    """No object of the previous frame matched one of the current frame."""
+    NO_FIT = "no matched object gave an ellipse fit in both frames"
+    """No matched object gave an ellipse fit in both frames."""
+    TOO_ROUND = "every fit is too round to give an orientation"
+    """Every fit is too round to have an orientation (see ``EstimatorConfig.max_axis_ratio``)."""
+    FRAME_MISMATCH = "the frame differs from the stream's shape or dtype"
+    """A :class:`~egocomp.Stabilizer` frame of another shape or dtype than its stream's."""
+
+    @property
+    def text(self) -> str:
+        """What went wrong, in words."""
+        return str(self.value)
 
 
 @dataclass(frozen=True)
@@ -27,37 +51,56 @@ class Motion:
         Degrees, positive = counter-clockwise as seen on screen (as ``cv2.getRotationMatrix2D``).
     tx, ty : float
         Pixels along x (columns) and y (rows, down).
-    ok : bool
-        False when the pair could not be estimated; the motion is then the identity.
     confidence : float
-        In [0, 1]: the fraction of the translation estimates kept as inliers.
+        In [0, 1]: the fraction of the translation estimates kept as inliers (0 when not ok).
     n_objects : int
         Objects matched between the frames.
     n_estimates : int
         (object, point set) pairs with an ellipse fit in both frames.
     n_inliers : int
         Estimates kept by the outlier rejection in both x and y.
+    failure : Failure or None
+        Why the pair could not be estimated; ``None`` when it was. A failed motion is the identity.
     reason : str
-        Why ``ok`` is False; empty otherwise.
+        The failure in words (``failure.text`` unless a more specific text is given); empty when ok.
     shape : tuple of int
         The frames' ``(H, W)``, which fixes the rotation centre ``c = ((W − 1)/2, (H − 1)/2)``.
+
+    The fields after ``ty`` are keyword-only.
     """
 
     rotation_deg: float = 0.0
     tx: float = 0.0
     ty: float = 0.0
-    ok: bool = True
+    _: KW_ONLY
     confidence: float = 1.0
     n_objects: int = 0
     n_estimates: int = 0
     n_inliers: int = 0
+    failure: Failure | None = None
     reason: str = ""
     shape: tuple[int, int] = (0, 0)
+
+    def __post_init__(self) -> None:
+        if self.failure is not None and not isinstance(self.failure, Failure):
+            raise TypeError(f"failure must be an egocomp.Failure or None, got {type(self.failure).__name__}")
+        if self.failure is not None and not self.reason:
+            object.__setattr__(self, "reason", self.failure.text)
+
+    @property
+    def ok(self) -> bool:
+        """Whether the pair was estimated (``failure is None``)."""
+        return self.failure is None
 
     @classmethod
     def identity(cls, shape: tuple[int, int] = (0, 0)) -> Motion:
         """No motion."""
-        return cls(shape=tuple(shape))
+        return cls(shape=(int(shape[0]), int(shape[1])))
+
+    @classmethod
+    def failed(cls, failure: Failure, shape: tuple[int, int] = (0, 0), *, reason: str = "") -> Motion:
+        """The identity, flagged with ``failure`` (and a more specific ``reason``, if given)."""
+        return cls(confidence=0.0, failure=failure, reason=reason, shape=(int(shape[0]), int(shape[1])))
 
     @property
     def matrix(self) -> np.ndarray:
@@ -79,8 +122,8 @@ class Motion:
             -self.rotation_deg,
             -(a * self.tx - b * self.ty),
             -(b * self.tx + a * self.ty),
-            ok=self.ok,
             confidence=self.confidence,
+            failure=self.failure,
             reason=self.reason,
             shape=self.shape,
         )
@@ -88,8 +131,9 @@ class Motion:
     def compose(self, other: Motion) -> Motion:
         """This motion followed by ``other`` (its matrix is ``other.matrix ∘ self.matrix``).
 
-        Both must be about the same image centre. The result is ``ok`` only if both are, with the
-        lower confidence; the per-estimate counts are not carried over.
+        Both must be about the same image centre. The result is ``ok`` only if both are (it takes
+        the first failure), with the lower confidence; the per-estimate counts are not carried
+        over.
         """
         shape = self.shape if self.shape != (0, 0) else other.shape
         if (0, 0) not in (self.shape, other.shape) and self.shape != other.shape:
@@ -99,97 +143,25 @@ class Motion:
         # R2(R1(p − c) + t1) + c + t2: rotation θ1 + θ2, translation R2·t1 + t2.
         tx = a * self.tx + b * self.ty + other.tx
         ty = -b * self.tx + a * self.ty + other.ty
-        reason = "; ".join(r for r in (self.reason, other.reason) if r)
+        failed = other if self.ok else self
         return Motion(
             self.rotation_deg + other.rotation_deg,
             tx,
             ty,
-            ok=self.ok and other.ok,
             confidence=min(self.confidence, other.confidence),
-            reason=reason,
+            failure=failed.failure,
+            reason=failed.reason,
             shape=shape,
         )
 
 
-def _motion(values: tuple, shape: tuple[int, int]) -> Motion:
-    rot, tx, ty, ok, reason, confidence, n_objects, n_estimates, n_inliers = values
-    return Motion(rot, tx, ty, ok, confidence, n_objects, n_estimates, n_inliers, reason, shape)
+
+# The core's failures by text: importing fails if a text of the core's and one of Failure's differ.
+_FAILURES = {f: Failure(f.text) for f in _core.Failure.all()}
 
 
-def estimate_motion(
-    prev_depth: np.ndarray,
-    curr_depth: np.ndarray,
-    *,
-    config: EstimatorConfig | None = None,
-    prev_mask: np.ndarray | None = None,
-    curr_mask: np.ndarray | None = None,
-) -> Motion:
-    """Estimate how the scene moved from ``prev_depth`` to ``curr_depth`` (the paper's method).
-
-    Parameters
-    ----------
-    prev_depth, curr_depth : ndarray of shape (H, W)
-        Depth frames of one dtype each: uint8 disparity (brighter = nearer), uint16 range, or float
-        range in metres (``config.depth_kind`` overrides). 0 (integer) and NaN/±inf (float) are
-        invalid and take part in nothing. Both frames take levels over their joint valid range.
-    config : EstimatorConfig, optional
-        The parameters; ``EstimatorConfig()`` if omitted.
-    prev_mask, curr_mask : ndarray of shape (H, W), bool, optional
-        False marks further invalid pixels.
-
-    Returns
-    -------
-    Motion
-        With ``ok=False``, a ``reason`` and the identity when the pair cannot be estimated (no
-        object wholly in view, none matched, no ellipse fits). That is not an exception.
-
-    Raises
-    ------
-    TypeError
-        A frame or mask of the wrong type or dtype.
-    ValueError
-        Frames of different shapes or dtypes, masks of another shape, or frames smaller than
-        ``2**config.level``.
-    """
-    config = _arrays.config(config)
-    prev = _arrays.depth(prev_depth, "prev_depth")
-    curr = _arrays.depth(curr_depth, "curr_depth")
-    _arrays.same_frames(prev, curr, "prev_depth and curr_depth")
-    _arrays.deep_enough(prev, "prev_depth", config.level)
-    pm = _arrays.mask(prev_mask, "prev_mask", prev.shape)
-    cm = _arrays.mask(curr_mask, "curr_mask", curr.shape)
-    return _motion(_core.estimate_motion(prev, curr, config._core_config(), pm, cm), prev.shape)
-
-
-def estimate_sequence(depth_frames: Sequence[np.ndarray], *, config: EstimatorConfig | None = None) -> list[Motion]:
-    """The N − 1 inter-frame motions of a sequence of depth frames.
-
-    The pairs run in parallel (rayon, with the GIL released) when there are at least
-    ``config.parallel_threshold`` of them; the result is identical to estimating each pair with
-    :func:`estimate_motion`. Thread count: ``RAYON_NUM_THREADS``.
-
-    Parameters
-    ----------
-    depth_frames : sequence of ndarray of shape (H, W)
-        All of one shape.
-    config : EstimatorConfig, optional
-
-    Returns
-    -------
-    list of Motion
-        Element k is the motion from frame k to frame k + 1.
-    """
-    config = _arrays.config(config)
-    if isinstance(depth_frames, np.ndarray) and depth_frames.ndim == 3:
-        depth_frames = list(depth_frames)
-    if not isinstance(depth_frames, Sequence) or isinstance(depth_frames, (str, bytes)):
-        raise TypeError(f"depth_frames must be a sequence of depth frames, got {type(depth_frames).__name__}")
-    frames = [_arrays.depth(f, f"depth_frames[{k}]") for k, f in enumerate(depth_frames)]
-    for k, f in enumerate(frames[1:], 1):
-        _arrays.same_frames(frames[0], f, f"depth_frames[0] and depth_frames[{k}]")
-    if frames:
-        _arrays.deep_enough(frames[0], "depth_frames[0]", config.level)
-    if len(frames) < 2:
-        return []
-    shape = frames[0].shape
-    return [_motion(m, shape) for m in _core.estimate_sequence(frames, config._core_config())]
+def from_core(m: _core.Motion, shape: tuple[int, int]) -> Motion:
+    """A :class:`Motion` from the core's named result."""
+    return Motion(m.rotation_deg, m.tx, m.ty, confidence=m.confidence, n_objects=m.n_objects,
+                  n_estimates=m.n_estimates, n_inliers=m.n_inliers,
+                  failure=None if m.failure is None else _FAILURES[m.failure], shape=shape)

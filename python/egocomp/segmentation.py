@@ -95,13 +95,14 @@ def segment(
     ------
     TypeError, ValueError
         As :func:`egocomp.estimate_motion` for one frame (including a frame smaller than
-        ``2**config.level``, which could not be estimated).
+        ``2**config.wavelet_levels``, which could not be estimated).
     """
     config = _arrays.config(config)
     d = _arrays.depth(depth, "depth")
-    _arrays.deep_enough(d, "depth", config.level)
+    _arrays.deep_enough(d, "depth", config.wavelet_levels)
     m = _arrays.mask(mask, "mask", d.shape)
-    levels, valid, curve, cuts, labels, objects = _core.segment(d, config._core_config(), m)
-    return Segmentation(
-        levels, valid, curve, np.array(cuts, np.int64), labels.astype(np.int32), [SegmentedObject(*o) for o in objects]
-    )
+    s = _core.segment(d, config._core_config(), m)
+    objects = [SegmentedObject(label=o.label, band=o.band, area=o.area, centroid=o.centroid,
+                               mean_level=o.mean_level, bbox=o.bbox, complete=o.complete) for o in s.objects]
+    return Segmentation(levels=s.levels, valid=s.valid, curve=s.curve, thresholds=np.array(s.thresholds, np.int64),
+                        labels=s.labels.astype(np.int32), objects=objects)

@@ -9,7 +9,8 @@ import numpy as np
 from . import _arrays
 from .compensation import compensate
 from .config import EstimatorConfig
-from .motion import NO_REFERENCE_OBJECTS, Motion, estimate_motion
+from .estimator import Estimator
+from .motion import Failure, Motion
 
 
 @dataclass(frozen=True)
@@ -40,20 +41,22 @@ class StabilizedFrame:
 class Stabilizer:
     """Locks a stream to its first frame: one :class:`StabilizedFrame` for every input frame.
 
-    Policy for a frame that cannot be estimated (``ok=False``, with the reason in
-    ``frame.motion.reason``):
+    Policy for a frame that cannot be estimated (``ok=False``, with the cause in
+    ``frame.motion.failure``):
 
     - its cumulative motion is held at the last good value, and its image is compensated with
       that;
     - the next frame is estimated against the last good frame (the reference), so one bad frame
       (a covered sensor, a dropped packet) never corrupts the frames after it;
-    - if the reference itself has no object wholly in view (say the stream started covered), the
-      stabiliser re-locks on the current frame, holding the cumulative motion;
-    - a frame of another shape or dtype than the stream's is not estimated, and its image is
-      returned as it is; the reference stays.
+    - if the reference itself has nothing to track (``Failure.NO_REFERENCE_OBJECTS``: say the
+      stream started covered), the stabiliser re-locks on the current frame, holding the
+      cumulative motion;
+    - a frame of another shape or dtype than the stream's is not estimated
+      (``Failure.FRAME_MISMATCH``), and its image is returned as it is; the reference stays.
 
-    Every estimate reuses the buffers the core keeps for the calling thread, and the warp writes
-    into a NumPy array, so in steady state a frame makes no heap allocation in the Rust core.
+    It holds an :class:`Estimator` (:attr:`estimator`), which keeps the buffers and takes each
+    reference frame's analysis from the pair before; the warp writes into a new NumPy array, so
+    in steady state a frame makes no heap allocation in the Rust core.
 
     Only arguments that are not depth frames or images at all raise (``TypeError`` /
     ``ValueError``, as for :func:`egocomp.estimate_motion`), and so does an image whose (H, W)
@@ -61,8 +64,13 @@ class Stabilizer:
     """
 
     def __init__(self, config: EstimatorConfig | None = None) -> None:
-        self.config = _arrays.config(config)
+        self.estimator = Estimator(config)
         self.reset()
+
+    @property
+    def config(self) -> EstimatorConfig:
+        """The estimator's configuration."""
+        return self.estimator.config
 
     def reset(self) -> None:
         """Forget the stream: the next frame becomes the new reference."""
@@ -81,7 +89,7 @@ class Stabilizer:
             The camera image of the same instant, as for :func:`egocomp.compensate`.
         """
         frame = _arrays.depth(depth, "depth")
-        _arrays.deep_enough(frame, "depth", self.config.level)
+        _arrays.deep_enough(frame, "depth", self.config.wavelet_levels)
         if image is not None:
             if not isinstance(image, np.ndarray):
                 raise TypeError(f"image must be a numpy.ndarray, got {type(image).__name__}")
@@ -93,24 +101,19 @@ class Stabilizer:
             self._cumulative = Motion.identity(frame.shape)
             self._reference = frame.copy()
         elif frame.shape != self._reference.shape or frame.dtype != self._reference.dtype:
-            motion = Motion(
-                ok=False,
-                confidence=0.0,
-                shape=self._reference.shape,
-                reason=f"frame {frame.shape} {frame.dtype} differs from the stream's "
-                f"{self._reference.shape} {self._reference.dtype}",
-            )
+            motion = Motion.failed(Failure.FRAME_MISMATCH, self._reference.shape,
+                                   reason=f"frame {frame.shape} {frame.dtype} differs from the stream's "
+                                          f"{self._reference.shape} {self._reference.dtype}")
         else:
-            motion = estimate_motion(self._reference, frame, config=self.config)
+            motion = self.estimator.estimate(self._reference, frame)
             if motion.ok:
                 self._cumulative = self._cumulative.compose(motion)
                 self._reference = frame.copy()
-            elif motion.reason == NO_REFERENCE_OBJECTS:
+            elif motion.failure is Failure.NO_REFERENCE_OBJECTS:
                 self._reference = frame.copy()
-        ok = motion.ok
         self._index += 1
         if image is None or image.shape[:2] != self._cumulative.shape:
             out = None if image is None else image.copy()
         else:
             out = compensate(image, self._cumulative)
-        return StabilizedFrame(out, motion, self._cumulative, ok, index)
+        return StabilizedFrame(out, motion, self._cumulative, motion.ok, index)

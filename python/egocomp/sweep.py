@@ -5,12 +5,20 @@ from __future__ import annotations
 
 import numpy as np
 
+import warnings
+
 from . import _core
-from .config import _choice, _integer, _number
+from ._arrays import choice, integer, number
 
 
 def fuzziness_curve(
-    hist: np.ndarray, *, kind: str = "type2", alpha: float = 2.0, shape_left: float = 1.0, shape_right: float = 1.0
+    hist: np.ndarray,
+    *,
+    fuzziness: str = "type2",
+    alpha: float = 2.0,
+    shape_left: float = 1.0,
+    shape_right: float = 1.0,
+    kind: str | None = None,
 ) -> np.ndarray:
     """The sweep curve of a histogram.
 
@@ -18,13 +26,15 @@ def fuzziness_curve(
     ----------
     hist : ndarray of shape (L,)
         Non-negative integer counts h(g) below 2**64 (any integer dtype, or whole floats).
-    kind : {"type2", "type1"}
+    fuzziness : {"type2", "type1"}
         Ultrafuzziness, eq. (8), with μ_upper = μ^(1/α) and μ_lower = μ^α (eq. 6), or linear
         fuzziness, eq. (7).
     alpha : float
         The hedge exponent of eq. (6), > 1 (unused for type 1).
     shape_left, shape_right : float
         The exponents of L(g) and R(g) in eq. (9), > 0.
+    kind : {"type2", "type1"}, optional
+        Deprecated: the old name of ``fuzziness``.
 
     Returns
     -------
@@ -32,10 +42,13 @@ def fuzziness_curve(
         At every T with g_min < T < g_max (the lowest and highest occupied bins) the measure of
         the membership function placed at T, ``2/MN · Σ_g h(g) · m(μ_T(g))``; NaN elsewhere.
     """
-    _choice("kind", kind, ("type1", "type2"))
-    _number("alpha", alpha, low=1.0, low_open=True)
-    _number("shape_left", shape_left, low=0.0, low_open=True)
-    _number("shape_right", shape_right, low=0.0, low_open=True)
+    if kind is not None:
+        warnings.warn("fuzziness_curve's 'kind' is renamed 'fuzziness'", DeprecationWarning, stacklevel=2)
+        fuzziness = kind
+    choice("fuzziness", fuzziness, ("type1", "type2"))
+    number("alpha", alpha, low=1.0, low_open=True)
+    number("shape_left", shape_left, low=0.0, low_open=True)
+    number("shape_right", shape_right, low=0.0, low_open=True)
     h = np.asarray(hist)
     if h.ndim != 1:
         raise ValueError(f"hist must be 1-D, got shape {h.shape}")
@@ -45,7 +58,7 @@ def fuzziness_curve(
         raise ValueError(f"hist must hold non-negative whole counts, got dtype {h.dtype}")
     if h.size and float(np.max(h)) >= 2.0**64:
         raise ValueError(f"hist counts must fit 64 bits, got a count of {float(np.max(h)):.3g}")
-    return _core.fuzziness_curve(h.astype(np.uint64), kind, float(alpha), float(shape_left), float(shape_right))
+    return _core.fuzziness_curve(h.astype(np.uint64), fuzziness, float(alpha), float(shape_left), float(shape_right))
 
 
 def local_maxima(curve: np.ndarray, *, min_prominence: float = 0.0, min_separation: int = 1) -> np.ndarray:
@@ -55,8 +68,8 @@ def local_maxima(curve: np.ndarray, *, min_prominence: float = 0.0, min_separati
     ``min_prominence`` (a fraction of the curve's maximum) and ``min_separation`` (levels) drop
     noise maxima. Returns an int64 array.
     """
-    _number("min_prominence", min_prominence, low=0.0, high=1.0, high_open=True)
-    _integer("min_separation", min_separation, low=1)
+    number("min_prominence", min_prominence, low=0.0, high=1.0, high_open=True)
+    integer("min_separation", min_separation, low=1)
     c = np.asarray(curve)
     if c.dtype.kind not in "biuf":
         raise TypeError(f"curve must be real, got dtype {c.dtype}")

@@ -1,0 +1,563 @@
+//! The estimator a caller holds: a configuration, the buffers of every stage, and, in a stream,
+//! the last pair's frames; and the two conveniences built on it, one pair ([`estimate_motion`])
+//! and a recorded sequence in parallel ([`estimate_sequence`]).
+
+use ndarray::ArrayView2;
+use rayon::prelude::*;
+
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::levels::Depth;
+use crate::motion::{
+    analyse_into, check_size, estimate_from, refine_motion, rethreshold, union, Buffers, Frame,
+    Motion,
+};
+
+/// The paper's estimator (section 2) with the state of a stream.
+///
+/// Once its buffers have grown to the frames' needs, an estimate without refinement allocates
+/// nothing. With `reuse` on, it also keeps the last pair's frames: in a stream each pair's
+/// previous frame is the last pair's current frame, and when both are uint8 disparity frames
+/// without masks their levels do not depend on the pair, so that frame's levels (and, if its own
+/// thresholds are the ones it was banded with, its segmentation) are taken from the last call
+/// instead of being made again. The result is the same to the bit: they are the same function of
+/// the same frame. [`Estimator::reused`] tells whether the last estimate did so.
+///
+/// What it keeps: about 20 bytes a pixel of the largest frame it has seen (40 with refinement),
+/// and with `reuse` a copy of the last pair's two uint8 frames; [`Estimator::reset`] frees it all.
+#[derive(Clone, Debug)]
+pub struct Estimator {
+    config: Config,
+    reuse: bool,
+    prev: Frame,
+    curr: Frame,
+    buffers: Buffers,
+    seen: Seen,
+    reused: bool,
+}
+
+/// The values of the last estimate's frames, kept while they may be taken again: when `prev` and
+/// `curr` hold the analysis of the last estimate's frames and those were uint8 disparity frames
+/// without masks.
+#[derive(Clone, Debug, Default)]
+struct Seen {
+    valid: bool,
+    prev: Vec<u8>,
+    curr: Vec<u8>,
+}
+
+/// A uint8 disparity frame's values, if `depth` is one (under `config`) and has no mask: the
+/// frames whose levels an estimator may take again.
+fn reusable<'a>(
+    depth: &'a Depth,
+    mask: Option<ArrayView2<bool>>,
+    config: &Config,
+) -> Option<ArrayView2<'a, u8>> {
+    match depth {
+        Depth::U8(a) if mask.is_none() && !depth.uses_range(config.depth_kind) => Some(*a),
+        _ => None,
+    }
+}
+
+/// Whether `seen` holds the values of `frame`.
+fn holds(seen: &[u8], frame: ArrayView2<u8>) -> bool {
+    match frame.as_slice() {
+        Some(values) => values == seen,
+        None => seen.len() == frame.len() && frame.iter().eq(seen),
+    }
+}
+
+/// Keeps the values of `frame` in `seen`.
+fn keep(seen: &mut Vec<u8>, frame: ArrayView2<u8>) {
+    seen.clear();
+    match frame.as_slice() {
+        Some(values) => seen.extend_from_slice(values),
+        None => seen.extend(frame.iter()),
+    }
+}
+
+impl Estimator {
+    /// An estimator of this configuration, reusing a stream's frames when `reuse` is true.
+    ///
+    /// # Errors
+    /// `Error::InvalidArgument` naming the first bad field of `config`.
+    pub fn new(config: Config, reuse: bool) -> Result<Estimator> {
+        config.validate()?;
+        Ok(Estimator {
+            config,
+            reuse,
+            prev: Frame::default(),
+            curr: Frame::default(),
+            buffers: Buffers::default(),
+            seen: Seen::default(),
+            reused: false,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// Whether it keeps the last pair's frames to take their analysis again.
+    pub fn reuse(&self) -> bool {
+        self.reuse
+    }
+
+    /// Whether the last estimate took its previous frame's analysis from the call before.
+    pub fn reused(&self) -> bool {
+        self.reused
+    }
+
+    /// Takes another configuration, keeping the buffers (and forgetting the frames, which the
+    /// old one analysed).
+    ///
+    /// # Errors
+    /// As [`Estimator::new`]; the estimator is then unchanged.
+    pub fn set_config(&mut self, config: Config) -> Result<()> {
+        if config != self.config {
+            config.validate()?;
+            self.config = config;
+            self.seen.valid = false;
+        }
+        Ok(())
+    }
+
+    /// Forgets the frames and frees every buffer.
+    pub fn reset(&mut self) {
+        *self = Estimator {
+            config: self.config.clone(),
+            reuse: self.reuse,
+            prev: Frame::default(),
+            curr: Frame::default(),
+            buffers: Buffers::default(),
+            seen: Seen::default(),
+            reused: false,
+        };
+    }
+
+    /// How the scene moved from `prev` to `curr`.
+    ///
+    /// Both frames take levels over their joint nearness range; both are banded with the previous
+    /// frame's thresholds (stage 6), so that bands correspond; complete objects are matched; each
+    /// matched (object, point set) with an ellipse fit in both frames gives one rotation and one
+    /// translation estimate; outliers are rejected and the rest averaged. The rotation is
+    /// estimated first, and each translation is taken by eq. (15) with that rotation undone.
+    ///
+    /// # Errors
+    /// `Error::ShapeMismatch` for frames (or masks) of different shapes, `Error::TooSmall` for
+    /// frames smaller than the decomposition needs, `Error::TooLarge` for frames of more than
+    /// [`crate::motion::MAX_PIXELS`]. A pair that cannot be estimated is not an error: it gives a
+    /// [`Motion`] with a [`crate::motion::Failure`].
+    pub fn estimate(
+        &mut self,
+        prev: &Depth,
+        curr: &Depth,
+        prev_mask: Option<ArrayView2<bool>>,
+        curr_mask: Option<ArrayView2<bool>>,
+    ) -> Result<Motion> {
+        self.reused = false;
+        if prev.dim() != curr.dim() {
+            return Err(Error::ShapeMismatch {
+                what: "prev_depth and curr_depth",
+                expected: prev.dim(),
+                got: curr.dim(),
+            });
+        }
+        let config = &self.config;
+        check_size(prev.dim(), config)?;
+        let (a, b, buffers, seen) = (
+            &mut self.prev,
+            &mut self.curr,
+            &mut self.buffers,
+            &mut self.seen,
+        );
+        // What the last estimate left is taken again only if this one ends well.
+        let last = std::mem::take(&mut seen.valid);
+        let frames = if self.reuse {
+            reusable(prev, prev_mask, config).zip(reusable(curr, curr_mask, config))
+        } else {
+            None
+        };
+        // Whether `a` holds the analysis of `prev` already.
+        let ready = match frames {
+            Some((p, _)) if last && holds(&seen.prev, p) => true,
+            Some((p, _)) if last && holds(&seen.curr, p) => {
+                // `b` holds this frame's levels, banded with the last previous frame's thresholds.
+                std::mem::swap(a, b);
+                std::mem::swap(&mut seen.prev, &mut seen.curr);
+                rethreshold(a, config, buffers);
+                true
+            }
+            _ => false,
+        };
+        if !ready {
+            prev.valid_into(prev_mask, &mut a.levels.valid)?;
+        }
+        curr.valid_into(curr_mask, &mut b.levels.valid)?;
+        let kind = config.depth_kind;
+        // A uint8 disparity pair never reads the range.
+        let range = (prev.uses_range(kind) || curr.uses_range(kind)).then(|| {
+            union(
+                prev.nearness_range(&a.levels.valid, kind),
+                curr.nearness_range(&b.levels.valid, kind),
+            )
+        });
+        let range = range.flatten();
+        if !ready {
+            analyse_into(a, prev, config, range, None, buffers);
+        }
+        analyse_into(b, curr, config, range, Some(&a.thresholds), buffers);
+        if let Some((p, c)) = frames {
+            if !ready {
+                keep(&mut seen.prev, p);
+            }
+            keep(&mut seen.curr, c);
+            seen.valid = true;
+        }
+        self.reused = ready;
+        let mut motion = estimate_from(a, b, config, buffers);
+        if config.refine {
+            refine_motion(a, b, &mut motion, config, &mut buffers.pyramid);
+        }
+        Ok(motion)
+    }
+}
+
+/// The largest frames (pixels) whose buffers [`estimate_motion`] keeps for the thread's next
+/// call: 2^19, a little over 640 × 480 × 1.7, so at most about 10 MB a thread (20 MB with
+/// refinement). Larger frames get fresh buffers, freed after the call.
+pub const KEEP_PIXELS: usize = 1 << 19;
+
+thread_local! {
+    /// The buffers of this thread's [`estimate_motion`] calls, without frames. Made fresh for
+    /// every call they cost more than the estimate's arithmetic at 640 × 480: the allocator hands
+    /// the large ones back to the system when they are freed, and the next call faults them in
+    /// again.
+    static BUFFERS: std::cell::RefCell<Option<Estimator>> = const { std::cell::RefCell::new(None) };
+}
+
+/// How the scene moved from `prev` to `curr`: one pair, with no stream kept.
+///
+/// The thread keeps the estimate's buffers (not its frames) for its next call, for frames of up
+/// to [`KEEP_PIXELS`] pixels. A stream is faster through an [`Estimator`] of its own, which also
+/// takes each frame's analysis from the pair before.
+///
+/// # Errors
+/// As [`Estimator::estimate`], and `Error::InvalidArgument` for a bad configuration.
+pub fn estimate_motion(
+    prev: &Depth,
+    curr: &Depth,
+    prev_mask: Option<ArrayView2<bool>>,
+    curr_mask: Option<ArrayView2<bool>>,
+    config: &Config,
+) -> Result<Motion> {
+    BUFFERS.with(|slot| {
+        let mut slot = slot.borrow_mut();
+        let estimator = match slot.as_mut() {
+            Some(estimator) => {
+                estimator.set_config(config.clone())?;
+                estimator
+            }
+            None => slot.insert(Estimator::new(config.clone(), false)?),
+        };
+        let motion = estimator.estimate(prev, curr, prev_mask, curr_mask);
+        if prev.dim().0.saturating_mul(prev.dim().1) > KEEP_PIXELS {
+            *slot = None;
+        }
+        motion
+    })
+}
+
+/// The N − 1 inter-frame motions of a sequence, in parallel over the pairs when there are at
+/// least `config.parallel_threshold` of them and the pool has more than one thread; the result is
+/// the same either way. Each share of consecutive pairs has an [`Estimator`] of its own, freed at
+/// the end.
+///
+/// # Errors
+/// As [`Estimator::estimate`], for the first pair that has one.
+pub fn estimate_sequence(frames: &[Depth], config: &Config) -> Result<Vec<Motion>> {
+    let estimator = Estimator::new(config.clone(), true)?;
+    let pairs = frames.len().saturating_sub(1);
+    let one = |e: &mut Estimator, k: usize| e.estimate(&frames[k], &frames[k + 1], None, None);
+    let pool = if pairs >= config.parallel_threshold {
+        crate::parallel::several()
+    } else {
+        None
+    };
+    match pool {
+        Some(pool) => {
+            // About two shares a thread: long runs of consecutive pairs reuse their frames, and
+            // a share that ends early still leaves work to take.
+            let share = pairs.div_ceil(2 * pool.current_num_threads()).max(1);
+            pool.install(|| {
+                (0..pairs)
+                    .into_par_iter()
+                    .with_min_len(share)
+                    .map_init(|| estimator.clone(), one)
+                    .collect()
+            })
+        }
+        None => {
+            let mut estimator = estimator;
+            (0..pairs).map(|k| one(&mut estimator, k)).collect()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::allocations::count;
+    use ndarray::Array2;
+
+    /// A disparity frame of three elliptical objects at three depths in front of a far wall, the
+    /// camera turned by `theta` degrees and moved by (tx, ty) pixels (the Motion convention,
+    /// about the image centre); a band of invalid pixels along the top.
+    fn frame(dim: (usize, usize), motion: (f64, f64, f64)) -> Array2<u8> {
+        scene(dim, motion, 0)
+    }
+
+    /// [`frame`] with the middle object `nearer` levels nearer.
+    fn scene((h, w): (usize, usize), (theta, tx, ty): (f64, f64, f64), nearer: i16) -> Array2<u8> {
+        let (s, c) = theta.to_radians().sin_cos();
+        let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+        // (centre x, centre y, semi-axes, angle, level), as fractions of the frame
+        let objects = [
+            (0.3, 0.4, 0.14, 0.08, 20.0, 200u8),
+            (0.7, 0.35, 0.1, 0.18, -35.0, (150 + nearer) as u8),
+            (0.5, 0.72, 0.2, 0.09, 70.0, 110),
+        ];
+        Array2::from_shape_fn((h, w), |(y, x)| {
+            if y < 3 {
+                return 0;
+            }
+            // The scene point that this pixel sees: the motion undone.
+            let (dx, dy) = (x as f64 - cx - tx, y as f64 - cy - ty);
+            let (u, v) = (c * dx - s * dy + cx, s * dx + c * dy + cy);
+            let mut level = 40;
+            for &(ox, oy, a, b, angle, l) in &objects {
+                let (sa, ca) = f64::to_radians(angle).sin_cos();
+                let (px, py) = (u - ox * w as f64, v - oy * h as f64);
+                let (p, q) = (ca * px + sa * py, -sa * px + ca * py);
+                if (p / (a * w as f64)).powi(2) + (q / (b * h as f64)).powi(2) <= 1.0 {
+                    level = level.max(l);
+                }
+            }
+            level
+        })
+    }
+
+    /// A walking gait: sway and roll at the step rate, bob at twice that.
+    fn gait(k: usize) -> (f64, f64, f64) {
+        let phase = k as f64 / 30.0 * std::f64::consts::TAU;
+        (
+            3.0 * phase.sin(),
+            4.0 * phase.sin(),
+            2.5 * (2.0 * phase).sin(),
+        )
+    }
+
+    #[test]
+    fn estimates_of_a_stream_allocate_nothing_in_steady_state_and_equal_fresh_ones() {
+        let refined = Config {
+            refine: true,
+            ..Config::default()
+        };
+        for (dim, config) in [
+            ((144, 176), Config::default()),
+            ((240, 320), Config::default()),
+            ((144, 176), refined),
+        ] {
+            let frames: Vec<Array2<u8>> = (0..61).map(|k| frame(dim, gait(k))).collect();
+            let mut kept = Estimator::new(config.clone(), true).unwrap();
+            let (mut ok, mut allocations) = (0, Vec::new());
+            for (k, pair) in frames.windows(2).enumerate() {
+                let (p, c) = (Depth::U8(pair[0].view()), Depth::U8(pair[1].view()));
+                let fresh = Estimator::new(config.clone(), true).unwrap();
+                let fresh = { fresh }.estimate(&p, &c, None, None).expect("an estimate");
+                // An estimator of one's own, and the buffers estimate_motion keeps for this thread.
+                let (motion, n) = count(|| kept.estimate(&p, &c, None, None));
+                let (same, m) = count(|| estimate_motion(&p, &c, None, None, &config));
+                assert_eq!(motion.unwrap(), fresh);
+                assert_eq!(same.unwrap(), fresh);
+                ok += usize::from(fresh.ok());
+                if k >= 30 {
+                    allocations.push((n, m)); // the second gait cycle: the buffers have grown
+                }
+            }
+            assert!(ok >= 55, "{dim:?}: only {ok} of 60 pairs estimated");
+            assert!(
+                allocations.iter().all(|&n| n == (0, 0)),
+                "{dim:?}: allocations per pair in steady state {allocations:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_kept_workspace_gives_what_a_fresh_one_gives_whatever_the_order_of_pairs() {
+        // Pairs in stream order, a previous frame kept (after failures), frames seen before,
+        // another size, range frames, masks, bad masks and a change of configuration: the kept
+        // estimator takes levels again only where they are the same.
+        let dim = (144, 176);
+        // The middle object comes nearer and goes back, so that the thresholds change.
+        let frames: Vec<Array2<u8>> = (0..8)
+            .map(|k| scene(dim, gait(3 * k), [0, 0, 25, 25, 0, 40, -20, 0][k]))
+            .collect();
+        let small: Vec<Array2<u8>> = (0..3).map(|k| frame((96, 120), gait(k))).collect();
+        let range: Vec<Array2<u16>> = frames
+            .iter()
+            .map(|f| f.mapv(|v| if v == 0 { 0 } else { 60_000 / u16::from(v) }))
+            .collect();
+        let mut mask = Array2::from_elem(dim, true);
+        mask.slice_mut(ndarray::s![40..60, 50..90]).fill(false);
+        let bad_mask = Array2::from_elem((10, 10), true);
+        let configs = [
+            Config::default(),
+            Config {
+                kind: crate::config::FuzzyKind::Type1,
+                denoise: false,
+                ..Config::default()
+            },
+        ];
+        let u8s = |k: usize| Depth::U8(frames[k].view());
+        let small8 = |k: usize| Depth::U8(small[k].view());
+        let range16 = |k: usize| Depth::U16(range[k].view());
+        let schedule: Vec<(Depth, Depth, Option<ArrayView2<bool>>, usize)> = vec![
+            (u8s(0), u8s(1), None, 0),
+            (u8s(1), u8s(2), None, 0),
+            (u8s(2), u8s(3), None, 0),
+            (u8s(2), u8s(4), None, 0), // the previous frame kept
+            (u8s(2), u8s(4), None, 0), // the same pair again
+            (u8s(4), u8s(5), None, 0), // its own thresholds cut it otherwise than 2's
+            (u8s(5), u8s(6), None, 1), // another configuration
+            (u8s(5), u8s(7), None, 0), // and back, with the same previous frame
+            (u8s(7), u8s(6), None, 0),
+            (u8s(6), u8s(7), None, 0),
+            (u8s(7), u8s(0), Some(bad_mask.view()), 0), // an error
+            (u8s(7), u8s(0), None, 0),
+            (u8s(0), u8s(1), Some(mask.view()), 0), // a mask on the current frame
+            (u8s(1), u8s(2), None, 0),
+            (small8(0), small8(1), None, 0),
+            (small8(1), small8(2), None, 0),
+            (range16(2), range16(3), None, 0),
+            (range16(3), range16(4), None, 0),
+            (u8s(3), u8s(4), None, 0),
+            (u8s(4), u8s(3), None, 0), // back: the current frame was the last previous one
+            (u8s(3), u8s(4), None, 0),
+        ];
+        let mut kept = Estimator::new(Config::default(), true).unwrap();
+        let mut ok = 0;
+        // Both frames as the estimate left them (the curve by its bits: it holds NaN).
+        let state = |w: &Estimator| {
+            [&w.prev, &w.curr].map(|f| {
+                let curve: Vec<u64> = f.curve.iter().map(|c| c.to_bits()).collect();
+                (
+                    f.levels.clone(),
+                    curve,
+                    f.thresholds.clone(),
+                    f.segmentation.clone(),
+                )
+            })
+        };
+        for (k, (p, c, m, cfg)) in schedule.iter().enumerate() {
+            let config = &configs[*cfg];
+            let mut fresh = Estimator::new(config.clone(), true).unwrap();
+            let expected = fresh.estimate(p, c, None, *m);
+            kept.set_config(config.clone()).unwrap();
+            let again = kept.estimate(p, c, None, *m);
+            assert_eq!(again, expected, "pair {k}");
+            if expected.is_ok() {
+                assert!(state(&kept) == state(&fresh), "pair {k}: the frames differ");
+            }
+            ok += usize::from(expected.is_ok_and(|m| m.ok()));
+        }
+        assert!(ok >= 15, "{ok} pairs estimated");
+    }
+
+    #[test]
+    fn a_fresh_estimator_allocates_so_the_count_can_fail() {
+        let (a, b) = (frame((144, 176), gait(0)), frame((144, 176), gait(1)));
+        let (motion, n) = count(|| {
+            Estimator::new(Config::default(), true).unwrap().estimate(
+                &Depth::U8(a.view()),
+                &Depth::U8(b.view()),
+                None,
+                None,
+            )
+        });
+        assert!(motion.unwrap().ok());
+        assert!(n > 20, "{n} allocations");
+    }
+}
+
+#[cfg(test)]
+mod state_tests {
+    use super::*;
+    use ndarray::Array2;
+
+    fn stream(k: usize) -> Array2<u8> {
+        // A disk that moves right by a pixel a frame in front of a far wall.
+        Array2::from_shape_fn((64, 80), |(y, x)| {
+            let (dx, dy) = (x as f64 - 30.0 - k as f64, y as f64 - 30.0);
+            if dx.hypot(dy) < 14.0 {
+                200
+            } else {
+                40
+            }
+        })
+    }
+
+    #[test]
+    fn a_stream_reuses_its_frames_only_when_asked() {
+        let frames: Vec<Array2<u8>> = (0..4).map(stream).collect();
+        for reuse in [true, false] {
+            let mut estimator = Estimator::new(Config::default(), reuse).unwrap();
+            let mut reused = Vec::new();
+            for pair in frames.windows(2) {
+                let (p, c) = (Depth::U8(pair[0].view()), Depth::U8(pair[1].view()));
+                estimator.estimate(&p, &c, None, None).unwrap();
+                reused.push(estimator.reused());
+            }
+            assert_eq!(reused, [false, reuse, reuse], "reuse = {reuse}");
+        }
+    }
+
+    #[test]
+    fn estimate_motion_keeps_buffers_but_no_frames_and_nothing_for_large_frames() {
+        let (a, b) = (stream(0), stream(1));
+        let config = Config::default();
+        estimate_motion(
+            &Depth::U8(a.view()),
+            &Depth::U8(b.view()),
+            None,
+            None,
+            &config,
+        )
+        .unwrap();
+        BUFFERS.with(|slot| {
+            let slot = slot.borrow();
+            let kept = slot.as_ref().expect("the thread's buffers");
+            assert!(!kept.reuse && kept.seen.prev.is_empty() && kept.seen.curr.is_empty());
+        });
+        let side = (KEEP_PIXELS as f64).sqrt() as usize + 1;
+        let big = Array2::from_elem((side, side), 9u8);
+        let big = Depth::U8(big.view());
+        estimate_motion(&big, &big, None, None, &config).unwrap();
+        BUFFERS.with(|slot| assert!(slot.borrow().is_none()));
+    }
+
+    #[test]
+    fn a_sequence_equals_its_pairs_estimated_one_by_one() {
+        let frames: Vec<Array2<u8>> = (0..9).map(stream).collect();
+        let depths: Vec<Depth> = frames.iter().map(|f| Depth::U8(f.view())).collect();
+        let config = Config::default();
+        let sequence = estimate_sequence(&depths, &config).unwrap();
+        let pairs: Vec<Motion> = depths
+            .windows(2)
+            .map(|p| estimate_motion(&p[0], &p[1], None, None, &config).unwrap())
+            .collect();
+        assert_eq!(sequence, pairs);
+        assert!(sequence.iter().all(Motion::ok));
+    }
+}
