@@ -489,28 +489,10 @@ mod tests {
         assert!(motion.unwrap().ok());
         assert!(n > 20, "{n} allocations");
     }
-}
-
-#[cfg(test)]
-mod state_tests {
-    use super::*;
-    use ndarray::Array2;
-
-    fn stream(k: usize) -> Array2<u8> {
-        // A disk that moves right by a pixel a frame in front of a far wall.
-        Array2::from_shape_fn((64, 80), |(y, x)| {
-            let (dx, dy) = (x as f64 - 30.0 - k as f64, y as f64 - 30.0);
-            if dx.hypot(dy) < 14.0 {
-                200
-            } else {
-                40
-            }
-        })
-    }
 
     #[test]
     fn a_stream_reuses_its_frames_only_when_asked() {
-        let frames: Vec<Array2<u8>> = (0..4).map(stream).collect();
+        let frames: Vec<Array2<u8>> = (0..4).map(|k| frame((96, 120), gait(k))).collect();
         for reuse in [true, false] {
             let mut estimator = Estimator::new(Config::default(), reuse).unwrap();
             let mut reused = Vec::new();
@@ -525,7 +507,7 @@ mod state_tests {
 
     #[test]
     fn estimate_motion_keeps_buffers_but_no_frames_and_nothing_for_large_frames() {
-        let (a, b) = (stream(0), stream(1));
+        let (a, b) = (frame((96, 120), gait(0)), frame((96, 120), gait(1)));
         let config = Config::default();
         estimate_motion(
             &Depth::U8(a.view()),
@@ -549,7 +531,7 @@ mod state_tests {
 
     #[test]
     fn a_sequence_equals_its_pairs_estimated_one_by_one() {
-        let frames: Vec<Array2<u8>> = (0..9).map(stream).collect();
+        let frames: Vec<Array2<u8>> = (0..9).map(|k| frame((96, 120), gait(k))).collect();
         let depths: Vec<Depth> = frames.iter().map(|f| Depth::U8(f.view())).collect();
         let config = Config::default();
         let sequence = estimate_sequence(&depths, &config).unwrap();

@@ -99,9 +99,9 @@ def test_inverse_matrix_is_the_matrix_inverse(rot, tx, ty):
 
 
 def test_inverse_keeps_status():
-    m = Motion(3.0, 1.0, 2.0, ok=False, confidence=0.25, reason="why", shape=(10, 20))
+    m = Motion(3.0, 1.0, 2.0, failure=egocomp.Failure.NO_FIT, confidence=0.25, reason="why", shape=(10, 20))
     inv = m.inverse()
-    assert (inv.ok, inv.confidence, inv.reason) == (False, 0.25, "why")
+    assert (inv.ok, inv.failure, inv.confidence, inv.reason) == (False, egocomp.Failure.NO_FIT, 0.25, "why")
 
 
 def test_compose_is_the_matrix_product():
@@ -122,10 +122,15 @@ def test_compose_is_associative():
 
 
 def test_compose_status_and_shapes():
-    a = Motion(1.0, 2.0, 3.0, ok=True, confidence=0.9, shape=(10, 20))
-    b = Motion(2.0, 0.0, 1.0, ok=False, confidence=0.4, reason="no fit", shape=(10, 20))
+    a = Motion(1.0, 2.0, 3.0, confidence=0.9, shape=(10, 20))
+    b = Motion(2.0, 0.0, 1.0, failure=egocomp.Failure.NO_FIT, confidence=0.4, shape=(10, 20))
     ab = a.compose(b)
-    assert (ab.ok, ab.confidence, ab.reason) == (False, 0.4, "no fit")
+    assert (ab.ok, ab.failure, ab.confidence, ab.reason) == (
+        False,
+        egocomp.Failure.NO_FIT,
+        0.4,
+        egocomp.Failure.NO_FIT.text,
+    )
     assert a.compose(a).ok
     # an unshaped motion takes the other's shape
     assert Motion(1.0).compose(a).shape == (10, 20)

@@ -23,15 +23,15 @@ CONFIGS = {
     "denoise": E(denoise=True),
     "no_denoise": E(denoise=False),
     "ground": E(ground_removal=True),
-    "type1": E(kind="type1"),
+    "type1": E(fuzziness="type1"),
     "alpha3": E(alpha=3.0, shape_left=2.0, shape_right=0.5),
     "prominence": E(min_prominence=0.05, min_separation=8),
     "subband": E(point_sets="subband"),
-    "db2_levels": E(wavelet="db2", mode="symmetric", feature_input="levels"),
-    "db4_periodization": E(wavelet="db4", mode="periodization", rejection="type1"),
+    "db2_levels": E(wavelet="db2", wavelet_mode="symmetric", feature_input="levels"),
+    "db4_periodization": E(wavelet="db4", wavelet_mode="periodization", rejection="type1"),
     "median": E(rejection="median"),
     "type2_rejection": E(rejection="type2", max_axis_ratio=0.95),
-    "no_rejection": E(rejection="none", margin=4, rel_threshold=0.2),
+    "no_rejection": E(rejection="none", patch_margin=4, point_threshold=0.2),
     "small_objects": E(min_area=50),
     "no_centre_rotations": E(centre_rotations=False),
     "long_baseline": E(centre_rotations=True, min_baseline=0.3),
@@ -85,7 +85,7 @@ def reference_segmentation(depth: np.ndarray, cfg: E):
     hist = reference.histogram(levels, valid)
     cuts = reference.thresholds(hist, cfg)
     labels, objects = reference.segment_levels(levels, valid, cuts, cfg.min_area)
-    curve = reference.fuzziness_curve(hist, cfg.kind, cfg.alpha, cfg.shape_left, cfg.shape_right)
+    curve = reference.fuzziness_curve(hist, cfg.fuzziness, cfg.alpha, cfg.shape_left, cfg.shape_right)
     return levels, valid, curve, cuts, labels, objects
 
 
@@ -190,7 +190,7 @@ def test_segment_with_mask_equals_reference(disparity):
     hist = reference.histogram(levels, valid)
     cuts = reference.thresholds(hist, cfg)
     labels, objects = reference.segment_levels(levels, valid, cuts, cfg.min_area)
-    curve = reference.fuzziness_curve(hist, cfg.kind, cfg.alpha)
+    curve = reference.fuzziness_curve(hist, cfg.fuzziness, cfg.alpha)
     seg = egocomp.segment(d, mask=mask)
     assert_same_segmentation(seg, (levels, valid, curve, cuts, labels, objects))
     assert not seg.valid[40:90, 60:140].any()
@@ -202,7 +202,7 @@ def test_segment_with_mask_equals_reference(disparity):
 
 def assert_same_motion(m: egocomp.Motion, r) -> None:
     assert isinstance(m, egocomp.Motion)
-    assert (m.ok, m.reason) == (r.ok, r.reason), (m, r)
+    assert (m.ok, m.failure) == (r.ok, r.failure), (m, r)
     assert (m.n_objects, m.n_estimates, m.n_inliers) == (r.n_objects, r.n_estimates, r.n_inliers), (m, r)
     assert m.rotation_deg == pytest.approx(r.rotation_deg, abs=1e-6), (m, r)
     assert m.tx == pytest.approx(r.tx, abs=1e-6), (m, r)

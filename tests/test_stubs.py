@@ -2,10 +2,17 @@
 
 import subprocess
 import sys
+from pathlib import Path
+
+# The test build's hooks are in the module but not in the stubs.
+ALLOWLIST = Path(__file__).with_name("stubtest_allowlist.txt")
 
 
 def test_core_stubs_match_the_compiled_module():
     run = subprocess.run(
-        [sys.executable, "-m", "mypy.stubtest", "egocomp._core"], capture_output=True, text=True, timeout=300
+        [sys.executable, "-m", "mypy.stubtest", "egocomp._core", "--allowlist", str(ALLOWLIST)],
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert run.returncode == 0, run.stdout + run.stderr

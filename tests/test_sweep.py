@@ -49,7 +49,7 @@ def test_type1_by_hand_small_histogram():
     #   T = 2: μ(2) = L = 1, μ(3) = R = 1/2.  Eq. (7): min(μ, 1 − μ) = 0 at g = 2, 1/2 at g = 3
     #          (h(3) = 0), so γ = 2/4 · (1·0 + 0·1/2) = 0.
     #   T = 3: μ(2) = L = 1/2, μ(3) = 1. min = 1/2 at g = 2 (h = 1): γ = 2/4 · 1/2 = 1/4.
-    curve = egocomp.fuzziness_curve(np.array([0, 2, 1, 0, 1]), kind="type1")
+    curve = egocomp.fuzziness_curve(np.array([0, 2, 1, 0, 1]), fuzziness="type1")
     _curve_equal(curve, [NAN, NAN, 0.0, 0.25, NAN])
 
 
@@ -57,10 +57,10 @@ def test_type2_by_hand_small_histogram():
     # Same histogram, eq. (8) with eq. (6), α = 2: m(μ) = μ^(1/2) − μ^2.
     #   T = 2: μ(2) = 1 → m = 1 − 1 = 0; h(3) = 0, so the ultrafuzziness is 0.
     #   T = 3: μ(2) = 1/2 → m = √(1/2) − 1/4, times h(2) = 1 and 2/MN = 1/2.
-    curve = egocomp.fuzziness_curve(np.array([0, 2, 1, 0, 1]), kind="type2", alpha=2.0)
+    curve = egocomp.fuzziness_curve(np.array([0, 2, 1, 0, 1]), fuzziness="type2", alpha=2.0)
     _curve_equal(curve, [NAN, NAN, 0.0, 0.5 * (math.sqrt(0.5) - 0.25), NAN])
     # α = 3: m(μ) = μ^(1/3) − μ^3
-    curve = egocomp.fuzziness_curve(np.array([0, 2, 1, 0, 1]), kind="type2", alpha=3.0)
+    curve = egocomp.fuzziness_curve(np.array([0, 2, 1, 0, 1]), fuzziness="type2", alpha=3.0)
     _curve_equal(curve, [NAN, NAN, 0.0, 0.5 * (0.5 ** (1 / 3) - 0.125), NAN])
 
 
@@ -71,7 +71,7 @@ def test_flat_histogram_by_hand():
     #   T = 3: mirror of T = 1.
     # Type 1, eq. (7): T = 1: 0 + 1/3 + 1/3 → 2/5 · 2/3 = 4/15; T = 2: 1/2 + 0 + 1/2 → 2/5.
     h = np.ones(5, np.int64)
-    _curve_equal(egocomp.fuzziness_curve(h, kind="type1"), [NAN, 4 / 15, 2 / 5, 4 / 15, NAN])
+    _curve_equal(egocomp.fuzziness_curve(h, fuzziness="type1"), [NAN, 4 / 15, 2 / 5, 4 / 15, NAN])
 
     # Type 2, α = 2: m(μ) = √μ − μ².
     def m(mu):
@@ -79,7 +79,7 @@ def test_flat_histogram_by_hand():
 
     t1 = 2 / 5 * (m(1.0) + m(2 / 3) + m(1 / 3))
     t2 = 2 / 5 * (m(0.5) + m(1.0) + m(0.5))
-    _curve_equal(egocomp.fuzziness_curve(h, kind="type2", alpha=2.0), [NAN, t1, t2, t1, NAN])
+    _curve_equal(egocomp.fuzziness_curve(h, fuzziness="type2", alpha=2.0), [NAN, t1, t2, t1, NAN])
     # The peak is the middle, and it is the only threshold.
     np.testing.assert_array_equal(egocomp.local_maxima(egocomp.fuzziness_curve(h)), [2])
 
@@ -90,9 +90,9 @@ def test_shape_exponents_by_hand():
     #   T = 2: L(1) = (1/2)² = 1/4, L(2) = 1, R(3) = 1/2 → 1/4 + 0 + 1/2 = 3/4 → 2/5 · 3/4 = 3/10.
     #   T = 3: L(1) = (1/3)² = 1/9, L(2) = (2/3)² = 4/9, L(3) = 1 → 1/9 + 4/9 + 0 → 2/5 · 5/9 = 2/9.
     h = np.ones(5, np.int64)
-    _curve_equal(egocomp.fuzziness_curve(h, kind="type1", shape_left=2.0), [NAN, 4 / 15, 3 / 10, 2 / 9, NAN])
+    _curve_equal(egocomp.fuzziness_curve(h, fuzziness="type1", shape_left=2.0), [NAN, 4 / 15, 3 / 10, 2 / 9, NAN])
     # and β = shape_right = 2 mirrors it
-    _curve_equal(egocomp.fuzziness_curve(h, kind="type1", shape_right=2.0), [NAN, 2 / 9, 3 / 10, 4 / 15, NAN])
+    _curve_equal(egocomp.fuzziness_curve(h, fuzziness="type1", shape_right=2.0), [NAN, 2 / 9, 3 / 10, 4 / 15, NAN])
 
 
 def test_counts_outside_the_lr_support_do_not_count_but_normalise():
@@ -100,7 +100,7 @@ def test_counts_outside_the_lr_support_do_not_count_but_normalise():
     # h = [5, 0, 1, 0, 5]: MN = 11, T = 1, 2, 3. Only g = 2 contributes.
     #   T = 1: μ(2) = R = (4 − 2)/(4 − 1) = 2/3 → type 1: 1/3 → 2/11 · 1/3.
     #   T = 2: μ(2) = 1 → 0.  T = 3: μ(2) = L = 2/3 → 2/11 · 1/3.
-    curve = egocomp.fuzziness_curve(np.array([5, 0, 1, 0, 5]), kind="type1")
+    curve = egocomp.fuzziness_curve(np.array([5, 0, 1, 0, 5]), fuzziness="type1")
     _curve_equal(curve, [NAN, 2 / 33, 0.0, 2 / 33, NAN])
 
 
@@ -108,7 +108,7 @@ def test_nan_outside_the_occupied_range():
     h = np.zeros(256, np.int64)
     h[[40, 41, 90, 200]] = (7, 3, 12, 1)
     for kind in ("type1", "type2"):
-        curve = egocomp.fuzziness_curve(h, kind=kind)
+        curve = egocomp.fuzziness_curve(h, fuzziness=kind)
         assert curve.shape == (256,)
         assert np.all(np.isnan(curve[:41])) and np.all(np.isnan(curve[200:]))
         assert np.all(np.isfinite(curve[41:200]))
@@ -128,9 +128,9 @@ def test_invariant_to_scaling_the_histogram(data_dir):
         *reference.prepare(load_disparity(data_dir, "tsukuba"), None, egocomp.EstimatorConfig(), None)
     )
     for kind in ("type1", "type2"):
-        base = egocomp.fuzziness_curve(h, kind=kind)
+        base = egocomp.fuzziness_curve(h, fuzziness=kind)
         for k in (2, 7, 1000):
-            _curve_equal(egocomp.fuzziness_curve(h * k, kind=kind), base, rel=1e-12)
+            _curve_equal(egocomp.fuzziness_curve(h * k, fuzziness=kind), base, rel=1e-12)
 
 
 def test_accepts_integer_and_whole_float_counts():
@@ -167,7 +167,7 @@ def scene_histograms(data_dir):
 @pytest.mark.parametrize("kind,alpha,shape_left,shape_right", PARAMS)
 def test_curve_equals_reference_on_scenes(scene_histograms, kind, alpha, shape_left, shape_right):
     for scene, h in scene_histograms.items():
-        got = egocomp.fuzziness_curve(h, kind=kind, alpha=alpha, shape_left=shape_left, shape_right=shape_right)
+        got = egocomp.fuzziness_curve(h, fuzziness=kind, alpha=alpha, shape_left=shape_left, shape_right=shape_right)
         expected = reference.fuzziness_curve(h, kind, alpha, shape_left, shape_right)
         assert np.isfinite(expected).sum() > 50, scene
         _curve_equal(got, expected, rel=1e-12)
@@ -263,7 +263,7 @@ def test_local_maxima_equals_reference_on_random_curves():
         (dict(alpha=0.5), ValueError, "alpha"),
         (dict(alpha=math.inf), ValueError, "alpha"),
         (dict(alpha="2"), TypeError, "alpha"),
-        (dict(kind="type3"), ValueError, "kind"),
+        (dict(fuzziness="type3"), ValueError, "fuzziness"),
         (dict(shape_left=0.0), ValueError, "shape_left"),
         (dict(shape_right=-1.0), ValueError, "shape_right"),
     ],

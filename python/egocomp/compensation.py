@@ -73,6 +73,7 @@ def compensate(
         raise ValueError(f"interpolation must be 'bilinear' or 'nearest', got {interpolation!r}")
     m = Motion(motion.rotation_deg, motion.tx, motion.ty, shape=image.shape[:2]).matrix
     a = image if image.dtype.isnative else image.astype(image.dtype.newbyteorder("="))
-    out = _core.warp(a if a.ndim == 3 else a[:, :, None], m.tolist(), _BORDERS[border], fill,
-                     _INTERPOLATIONS[interpolation])
+    out = _core.warp(
+        a if a.ndim == 3 else a[:, :, None], m.tolist(), _BORDERS[border], fill, _INTERPOLATIONS[interpolation]
+    )
     return out if image.ndim == 3 else out[:, :, 0]

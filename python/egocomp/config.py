@@ -39,8 +39,11 @@ def _renamed(changes: dict[str, Any]) -> dict[str, Any]:
     for name, value in changes.items():
         new = RENAMED.get(name)
         if new is not None:
-            warnings.warn(f"EstimatorConfig's {name!r} is renamed {new!r}; {name!r} will be removed in the next "
-                          "release", DeprecationWarning, stacklevel=3)
+            warnings.warn(
+                f"EstimatorConfig's {name!r} is renamed {new!r}; {name!r} will be removed in the next release",
+                DeprecationWarning,
+                stacklevel=3,
+            )
             if new in changes:
                 raise TypeError(f"EstimatorConfig got both {name!r} and its new name {new!r}")
             name = new
@@ -224,9 +227,18 @@ class EstimatorConfig:
         """The paper as written: median noise removal, type-2 ultrafuzziness with α = 2, a linear
         LR membership function, a 2-level Haar transform, one ellipse per (object, level,
         subband), every fit giving a rotation, and type-2 fuzzy rejection."""
-        return cls(fuzziness="type2", alpha=2.0, shape_left=1.0, shape_right=1.0, wavelet="haar",
-                   wavelet_levels=2, point_sets="subband", max_axis_ratio=1.0, centre_rotations=False,
-                   rejection="type2")
+        return cls(
+            fuzziness="type2",
+            alpha=2.0,
+            shape_left=1.0,
+            shape_right=1.0,
+            wavelet="haar",
+            wavelet_levels=2,
+            point_sets="subband",
+            max_axis_ratio=1.0,
+            centre_rotations=False,
+            rejection="type2",
+        )
 
     def replace(self, **changes: Any) -> EstimatorConfig:
         """A copy with some fields changed (validated again)."""

@@ -72,8 +72,14 @@ class Estimator:
         """Forget the frames and free every buffer."""
         self._core.reset()
 
-    def estimate(self, prev_depth: np.ndarray, curr_depth: np.ndarray, *, prev_mask: np.ndarray | None = None,
-                 curr_mask: np.ndarray | None = None) -> Motion:
+    def estimate(
+        self,
+        prev_depth: np.ndarray,
+        curr_depth: np.ndarray,
+        *,
+        prev_mask: np.ndarray | None = None,
+        curr_mask: np.ndarray | None = None,
+    ) -> Motion:
         """Estimate how the scene moved from ``prev_depth`` to ``curr_depth``.
 
         Parameters
@@ -114,8 +120,9 @@ def _rebuild(config: EstimatorConfig, reuse: bool) -> Estimator:
     return Estimator(config, reuse=reuse)
 
 
-def _pair(prev_depth: object, curr_depth: object, prev_mask: object, curr_mask: object,
-          config: EstimatorConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+def _pair(
+    prev_depth: object, curr_depth: object, prev_mask: object, curr_mask: object, config: EstimatorConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
     """The checked arrays of one pair."""
     prev = _arrays.depth(prev_depth, "prev_depth")
     curr = _arrays.depth(curr_depth, "curr_depth")
@@ -126,8 +133,14 @@ def _pair(prev_depth: object, curr_depth: object, prev_mask: object, curr_mask: 
     return prev, curr, pm, cm
 
 
-def estimate_motion(prev_depth: np.ndarray, curr_depth: np.ndarray, *, config: EstimatorConfig | None = None,
-                    prev_mask: np.ndarray | None = None, curr_mask: np.ndarray | None = None) -> Motion:
+def estimate_motion(
+    prev_depth: np.ndarray,
+    curr_depth: np.ndarray,
+    *,
+    config: EstimatorConfig | None = None,
+    prev_mask: np.ndarray | None = None,
+    curr_mask: np.ndarray | None = None,
+) -> Motion:
     """Estimate how the scene moved from ``prev_depth`` to ``curr_depth``: one pair, no state.
 
     The arguments, result and errors are those of :meth:`Estimator.estimate`. Nothing of the pair
@@ -142,8 +155,9 @@ def estimate_motion(prev_depth: np.ndarray, curr_depth: np.ndarray, *, config: E
     return from_core(_core.estimate_motion(prev, curr, config._core_config(), pm, cm), prev.shape)
 
 
-def estimate_sequence(depth_frames: Sequence[np.ndarray] | np.ndarray, *,
-                      config: EstimatorConfig | None = None) -> list[Motion]:
+def estimate_sequence(
+    depth_frames: Sequence[np.ndarray] | np.ndarray, *, config: EstimatorConfig | None = None
+) -> list[Motion]:
     """The N − 1 inter-frame motions of a sequence of depth frames.
 
     The pairs run in parallel (rayon, with the GIL released) when there are at least

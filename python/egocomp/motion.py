@@ -155,13 +155,20 @@ class Motion:
         )
 
 
-
 # The core's failures by text: importing fails if a text of the core's and one of Failure's differ.
 _FAILURES = {f: Failure(f.text) for f in _core.Failure.all()}
 
 
 def from_core(m: _core.Motion, shape: tuple[int, int]) -> Motion:
     """A :class:`Motion` from the core's named result."""
-    return Motion(m.rotation_deg, m.tx, m.ty, confidence=m.confidence, n_objects=m.n_objects,
-                  n_estimates=m.n_estimates, n_inliers=m.n_inliers,
-                  failure=None if m.failure is None else _FAILURES[m.failure], shape=shape)
+    return Motion(
+        m.rotation_deg,
+        m.tx,
+        m.ty,
+        confidence=m.confidence,
+        n_objects=m.n_objects,
+        n_estimates=m.n_estimates,
+        n_inliers=m.n_inliers,
+        failure=None if m.failure is None else _FAILURES[m.failure],
+        shape=shape,
+    )

@@ -14,6 +14,7 @@ import numpy as np
 import pywt
 
 from .config import EstimatorConfig
+from .motion import Failure
 
 L = 256  # gray levels, as in the paper
 _SUBBANDS = ("H", "V", "D")
@@ -238,7 +239,7 @@ def local_maxima(curve: np.ndarray, min_prominence: float = 0.0, min_separation:
 
 def thresholds(hist: np.ndarray, config: EstimatorConfig) -> np.ndarray:
     """Stage 2 in full: the segmentation thresholds of one histogram."""
-    curve = fuzziness_curve(hist, config.kind, config.alpha, config.shape_left, config.shape_right)
+    curve = fuzziness_curve(hist, config.fuzziness, config.alpha, config.shape_left, config.shape_right)
     return local_maxima(curve, config.min_prominence, config.min_separation)
 
 
@@ -398,21 +399,23 @@ def object_points(
     per level (H ∪ V ∪ D). A patch too small for the level gives empty sets."""
     h, w = levels.shape
     r0, c0, r1, c1 = obj.bbox
-    r0, c0 = max(r0 - config.margin, 0), max(c0 - config.margin, 0)
-    r1, c1 = min(r1 + config.margin, h), min(c1 + config.margin, w)
+    r0, c0 = max(r0 - config.patch_margin, 0), max(c0 - config.patch_margin, 0)
+    r1, c1 = min(r1 + config.patch_margin, h), min(c1 + config.patch_margin, w)
     inside = label_image[r0:r1, c0:c1] == obj.label
     if config.feature_input == "mask":
         patch = inside.astype(np.float64)
     else:
         patch = np.where(inside, levels[r0:r1, c0:c1], 0).astype(np.float64)
-    if min(patch.shape) < 2**config.level:
-        sets = [(lv, s, np.zeros((0, 2))) for lv in range(1, config.level + 1) for s in _SUBBANDS]
+    if min(patch.shape) < 2**config.wavelet_levels:
+        sets = [(lv, s, np.zeros((0, 2))) for lv in range(1, config.wavelet_levels + 1) for s in _SUBBANDS]
     else:
-        coeffs = pywt.wavedec2(patch, config.wavelet, mode=config.mode, level=config.level)
-        sets = subband_points(coeffs, config.wavelet, config.mode, config.rel_threshold, (r0, c0))
+        coeffs = pywt.wavedec2(patch, config.wavelet, mode=config.wavelet_mode, level=config.wavelet_levels)
+        sets = subband_points(coeffs, config.wavelet, config.wavelet_mode, config.point_threshold, (r0, c0))
     if config.point_sets == "subband":
         return sets
-    return [(lv, "HVD", np.concatenate([p for (k, _, p) in sets if k == lv])) for lv in range(1, config.level + 1)]
+    return [
+        (lv, "HVD", np.concatenate([p for (k, _, p) in sets if k == lv])) for lv in range(1, config.wavelet_levels + 1)
+    ]
 
 
 # --- stage 5: ellipse fit ----------------------------------------------------------------------
@@ -497,9 +500,9 @@ def match_objects(
             dist = math.hypot(a.centroid[0] - b.centroid[0], a.centroid[1] - b.centroid[1])
             if (
                 a.band == b.band
-                and abs(a.mean_level - b.mean_level) <= config.gate_level
-                and min(a.area, b.area) >= config.gate_area * max(a.area, b.area)
-                and dist <= config.gate_distance * diagonal
+                and abs(a.mean_level - b.mean_level) <= config.match_level_gap
+                and min(a.area, b.area) >= config.match_area_ratio * max(a.area, b.area)
+                and dist <= config.match_distance * diagonal
             ):
                 candidates.append((dist, i, j))
     used_prev, used_curr, matches = set(), set(), []
@@ -576,15 +579,15 @@ class RefMotion:
     tx: float
     ty: float
     ok: bool
-    reason: str
+    failure: Failure | None
     confidence: float
     n_objects: int
     n_estimates: int
     n_inliers: int
 
 
-def _failed(reason: str, n_objects: int = 0, n_estimates: int = 0) -> RefMotion:
-    return RefMotion(0.0, 0.0, 0.0, False, reason, 0.0, n_objects, n_estimates, 0)
+def _failed(failure: Failure, n_objects: int = 0, n_estimates: int = 0) -> RefMotion:
+    return RefMotion(0.0, 0.0, 0.0, False, failure, 0.0, n_objects, n_estimates, 0)
 
 
 def estimate_motion(
@@ -618,10 +621,14 @@ def estimate_motion(
     prev_labels, prev_objects = segment_levels(prev_levels, prev_valid, cuts, config.min_area)
     curr_labels, curr_objects = segment_levels(curr_levels, curr_valid, cuts, config.min_area)
     if not any(o.complete for o in prev_objects):
-        return _failed("no object wholly in view in the previous frame")
+        return _failed(Failure.NO_REFERENCE_OBJECTS)
     matches = match_objects(prev_objects, curr_objects, config, math.hypot(w, h))
     if not matches:
-        return _failed("no object of the previous frame matched one in the current frame")
+        if not curr_valid.any():
+            return _failed(Failure.INVALID_FRAME)
+        if not any(o.complete for o in curr_objects):
+            return _failed(Failure.NO_CURRENT_OBJECTS)
+        return _failed(Failure.NO_MATCH)
     pairs = []  # (prev ellipse, curr ellipse) per (object, level, subband)
     for i, j in matches:
         sets_prev = object_points(prev_levels, prev_labels, prev_objects[i], config)
@@ -632,7 +639,7 @@ def estimate_motion(
                 pairs.append((e_prev, e_curr))
     n_objects = len(matches)
     if not pairs:
-        return _failed("no matched object gave an ellipse fit in both frames", n_objects)
+        return _failed(Failure.NO_FIT, n_objects)
     rotations = np.array(
         [
             wrap_angle(b.angle_deg - a.angle_deg)
@@ -644,7 +651,7 @@ def estimate_motion(
         baseline = config.min_baseline * math.hypot(w, h)
         rotations = np.concatenate([rotations, centre_rotations(pairs, baseline)])
     if len(rotations) == 0:
-        return _failed("every fit is too round to give an orientation", n_objects, len(pairs))
+        return _failed(Failure.TOO_ROUND, n_objects, len(pairs))
     theta = float(np.mean(rotations[reject(rotations, config)]))
     cx, cy = (w - 1) / 2.0, (h - 1) / 2.0
     cos, sin = math.cos(math.radians(theta)), math.sin(math.radians(theta))
@@ -663,4 +670,4 @@ def estimate_motion(
     # eq. (15)'s T is R(θ)⁻¹ (tx, ty) in the Motion convention: convert here, once.
     tx, ty = cos * t_x + sin * t_y, -sin * t_x + cos * t_y
     n_inliers = int(np.sum(keep_x & keep_y))
-    return RefMotion(theta, tx, ty, True, "", n_inliers / len(pairs), n_objects, len(pairs), n_inliers)
+    return RefMotion(theta, tx, ty, True, None, n_inliers / len(pairs), n_objects, len(pairs), n_inliers)

@@ -102,7 +102,23 @@ def segment(
     _arrays.deep_enough(d, "depth", config.wavelet_levels)
     m = _arrays.mask(mask, "mask", d.shape)
     s = _core.segment(d, config._core_config(), m)
-    objects = [SegmentedObject(label=o.label, band=o.band, area=o.area, centroid=o.centroid,
-                               mean_level=o.mean_level, bbox=o.bbox, complete=o.complete) for o in s.objects]
-    return Segmentation(levels=s.levels, valid=s.valid, curve=s.curve, thresholds=np.array(s.thresholds, np.int64),
-                        labels=s.labels.astype(np.int32), objects=objects)
+    objects = [
+        SegmentedObject(
+            label=o.label,
+            band=o.band,
+            area=o.area,
+            centroid=o.centroid,
+            mean_level=o.mean_level,
+            bbox=o.bbox,
+            complete=o.complete,
+        )
+        for o in s.objects
+    ]
+    return Segmentation(
+        levels=s.levels,
+        valid=s.valid,
+        curve=s.curve,
+        thresholds=np.array(s.thresholds, np.int64),
+        labels=s.labels.astype(np.int32),
+        objects=objects,
+    )

@@ -101,9 +101,12 @@ class Stabilizer:
             self._cumulative = Motion.identity(frame.shape)
             self._reference = frame.copy()
         elif frame.shape != self._reference.shape or frame.dtype != self._reference.dtype:
-            motion = Motion.failed(Failure.FRAME_MISMATCH, self._reference.shape,
-                                   reason=f"frame {frame.shape} {frame.dtype} differs from the stream's "
-                                          f"{self._reference.shape} {self._reference.dtype}")
+            motion = Motion.failed(
+                Failure.FRAME_MISMATCH,
+                self._reference.shape,
+                reason=f"frame {frame.shape} {frame.dtype} differs from the stream's "
+                f"{self._reference.shape} {self._reference.dtype}",
+            )
         else:
             motion = self.estimator.estimate(self._reference, frame)
             if motion.ok:
