@@ -13,7 +13,7 @@ import time
 
 import egocomp
 import numpy as np
-from egocomp.cli import load_sample
+from egocomp.data import load_sample
 
 
 def rss_mib() -> float:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import egocomp
 import numpy as np
 import pytest
-from egocomp.cli import load_sample
+from egocomp.data import load_sample
 
 
 @pytest.fixture(scope="module")

@@ -1,28 +1,33 @@
 """Shared fixtures: where the real data lives, and a cached loader of its scenes.
 
-The shared data sits beside the repository (``<root>/shared/data``, the repository being
-``<root>/main``); ``EGOCOMP_DATA`` overrides that. A missing data directory is an error, not a
-skip: the suite's oracles need the real scenes.
+The data directory is :func:`egocomp.data.data_dir`'s, and ``$EGOCOMP_DATA`` defaults to the shared
+data beside the checkout (``<root>/shared/data``) for the whole session, the processes the tools
+spawn included. A missing data directory is an error, not a skip: the suite's oracles need the real
+scenes.
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import load_disparity
+from egocomp.data import DATA_ENV
+from egocomp.data import data_dir as shared_data_dir
+from helpers import default_to_sibling_data, load_disparity
 
-DEFAULT_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+default_to_sibling_data()
 
 
 def _data_dir() -> Path:
-    root = Path(os.environ.get("EGOCOMP_DATA", str(DEFAULT_DATA)))
+    try:
+        root = shared_data_dir()
+    except FileNotFoundError as exc:
+        pytest.fail(f"egocomp test data not found: {exc}", pytrace=False)
     if not (root / "middlebury").is_dir():
         pytest.fail(
             f"egocomp test data not found at {root} (expected {root / 'middlebury'}/<scene>/disparity.png); "
-            "check out the shared data beside the repository or set EGOCOMP_DATA to its directory",
+            f"check out the shared data beside the repository or set {DATA_ENV} to its directory",
             pytrace=False,
         )
     return root
@@ -30,7 +35,7 @@ def _data_dir() -> Path:
 
 @pytest.fixture(scope="session")
 def data_dir() -> Path:
-    """The shared data directory (``EGOCOMP_DATA`` or ``../shared/data``)."""
+    """The shared data directory (``$EGOCOMP_DATA``, by default ``../shared/data``)."""
     return _data_dir()
 
 

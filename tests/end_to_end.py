@@ -11,7 +11,6 @@ translation −15…15 px) with ``cv2.warpAffine(disparity, M, flags=INTER_NEARE
 
 from __future__ import annotations
 
-import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +18,8 @@ from pathlib import Path
 import cv2
 import egocomp
 import numpy as np
+from egocomp.data import data_dir as shared_data_dir
+from helpers import default_to_sibling_data
 
 SCENES = (
     "tsukuba",
@@ -41,10 +42,10 @@ PAPER_TABLE_1 = (0.45, 1.18, 0.79)  # the proposed method's mean |error|: rotati
 
 
 def data_dir() -> Path:
-    """``../shared/data`` beside the repository, or ``$EGOCOMP_DATA``."""
-    path = Path(os.environ.get("EGOCOMP_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
+    """The shared data (:func:`egocomp.data.data_dir`), which must hold the Middlebury scenes."""
+    path = shared_data_dir()
     if not (path / "middlebury").is_dir():
-        raise FileNotFoundError(f"shared data not found at {path}: set EGOCOMP_DATA")
+        raise FileNotFoundError(f"no Middlebury scenes at {path / 'middlebury'}")
     return path
 
 
@@ -106,4 +107,5 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
+    default_to_sibling_data()
     sys.exit(main(sys.argv[1:]))

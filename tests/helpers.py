@@ -1,12 +1,24 @@
-"""Helpers shared by the test modules: loading the real data and warping it by a known motion."""
+"""Helpers shared by the test modules: finding and loading the real data, and warping it by a known
+motion."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from egocomp.data import DATA_ENV
+
+# The shared data beside the checkout (``<root>/shared/data``, the checkout being ``<root>/<name>``):
+# the tests' default, so that ``pytest`` works from a clean clone. The package itself has no default.
+SIBLING_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+
+
+def default_to_sibling_data() -> None:
+    """Set ``$EGOCOMP_DATA`` to :data:`SIBLING_DATA` unless it is set already (children inherit it)."""
+    os.environ.setdefault(DATA_ENV, str(SIBLING_DATA))
 
 
 def _imread(path: Path) -> np.ndarray:

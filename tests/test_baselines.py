@@ -1,4 +1,4 @@
-"""The baseline estimators (egocomp.baselines): each recovers a known motion of a real Middlebury
+"""The baseline estimators (egocomp.lab.baselines): each recovers a known motion of a real Middlebury
 scene in the project's Motion convention, fails softly on a pair it cannot estimate, and the
 rigid fit and its conversion to a Motion are exact."""
 
@@ -9,7 +9,7 @@ import math
 import cv2
 import numpy as np
 import pytest
-from egocomp import baselines
+from egocomp.lab import baselines
 from egocomp.motion import Motion
 from helpers import load_disparity, load_image
 

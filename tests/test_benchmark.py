@@ -12,8 +12,8 @@ import re
 import statistics
 
 import pytest
-from egocomp import benchmark
 from egocomp.cli import main
+from egocomp.lab import benchmark
 
 QUICK_PAIRS = sum(n - 1 for n in benchmark.QUICK_FRAMES)
 

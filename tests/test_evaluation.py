@@ -9,9 +9,10 @@ import math
 import cv2
 import numpy as np
 import pytest
-from egocomp import Motion, evaluation
+from egocomp import Motion
 from egocomp.cli import main
-from egocomp.evaluation import MethodRun, SensorEffects, SequenceResult, metrics
+from egocomp.lab import evaluation, methods
+from egocomp.lab.evaluation import MethodRun, SensorEffects, SequenceResult, metrics
 
 
 @pytest.fixture(scope="module")
@@ -142,7 +143,7 @@ def test_failed_pairs_are_counted_not_averaged_and_enter_to_first_as_identity():
 
 
 def test_evaluate_reports_exceptions_as_failures(monkeypatch, data_dir):
-    real, calls = evaluation.estimate, []
+    real, calls = methods.estimate, []
 
     def flaky(method, prev_depth, curr_depth, prev_image, curr_image):
         calls.append(method)
@@ -150,10 +151,10 @@ def test_evaluate_reports_exceptions_as_failures(monkeypatch, data_dir):
             raise RuntimeError("flaky baseline")
         return real(method, prev_depth, curr_depth, prev_image, curr_image)
 
-    monkeypatch.setattr(evaluation, "estimate", flaky)
+    monkeypatch.setattr(methods, "estimate", flaky)
     res = evaluation.evaluate(
         scenes=["art"],
-        methods=["egocomp-type2", "orb"],
+        methods=["egocomp-type2", "orb"],  # the alias of "egocomp"
         sizes=[evaluation.SR4000],
         frames=6,
         workers=1,
@@ -168,7 +169,8 @@ def test_evaluate_reports_exceptions_as_failures(monkeypatch, data_dir):
     assert rows["orb", "inter", "all"].metrics.failures == n_failed
     assert rows["orb", "inter", "all"].metrics.pairs == 5 - n_failed
     assert rows["orb", "to-first", "art"].metrics.pairs == 5
-    assert rows["egocomp-type2", "inter", "all"].metrics.failures == 0
+    assert res.methods == ("egocomp", "orb")
+    assert rows["egocomp", "inter", "all"].metrics.failures == 0
     with pytest.raises(ValueError, match="unknown method"):
         evaluation.evaluate(scenes=["art"], methods=["nope"], data_dir=data_dir)
 
@@ -200,11 +202,11 @@ def test_cli_evaluate_quick_writes_tables_and_figures(tmp_path, data_dir, capsys
     assert (tmp_path / f"fig5_{scenes[0]}.png").stat().st_size > 0
     assert (tmp_path / f"fig8_{scenes[0]}_176x144.png").stat().st_size > 0
     doc = json.loads((tmp_path / "table1.json").read_text())
-    assert doc["methods"] == list(evaluation.METHODS) and doc["frames"] == 8
-    assert {r["method"] for r in doc["rows"]} == set(evaluation.METHODS)
+    assert doc["methods"] == list(methods.EVALUATION) and doc["frames"] == 8
+    assert {r["method"] for r in doc["rows"]} == set(methods.EVALUATION)
     assert {s["scene"] for s in doc["sequences"]} == set(scenes)
     assert any("egocomp-reference" in n for n in doc["notes"])  # the reference ran on the first scene only
-    for method in evaluation.METHODS:
+    for method in methods.EVALUATION:
         assert f"| {method} |" in printed
     md = (tmp_path / "table1.md").read_text()
     assert "per scene" in md and "motion to the first frame" in md

@@ -1,6 +1,8 @@
 """The ``egocomp`` command line: ``egocomp demo`` runs the estimator on the embedded sample scene;
 ``egocomp evaluate`` runs the paper's section 3 evaluation (Table 1, Figs. 5 and 8) on the shared
-Middlebury scenes; ``egocomp bench`` measures the processing time per frame (Table 2)."""
+Middlebury scenes; ``egocomp bench`` measures the processing time per frame (Table 2). The last two
+are the lab's (:mod:`egocomp.lab`), need the ``eval`` extra and read the shared data (``--data DIR``
+or ``$EGOCOMP_DATA``)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,6 @@ import argparse
 import dataclasses
 import sys
 import time
-from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -16,20 +17,14 @@ import numpy as np
 
 from .compensation import compensate
 from .config import EstimatorConfig
+from .data import DATA_ENV, load_sample
 from .motion import Motion, estimate_motion
 
 if TYPE_CHECKING:
-    from . import benchmark
+    from .lab import benchmark
 
 # Walking-like head motions (rotation °, tx px, ty px) the demo applies to the sample scene.
 DEMO_MOTIONS = ((3.0, 6.0, -4.0), (-6.5, -9.0, 7.5), (8.0, 12.0, 10.0), (-2.0, -14.0, -12.0))
-
-
-def load_sample() -> tuple[np.ndarray, np.ndarray]:
-    """The embedded Middlebury "Art" scene: (disparity uint8 (H, W), image uint8 (H, W, 3)).
-    See ``egocomp/data/ATTRIBUTION.md``."""
-    with resources.files("egocomp").joinpath("data/art.npz").open("rb") as f, np.load(f) as z:
-        return z["disparity"], z["image"]
 
 
 def demo(config: EstimatorConfig) -> int:
@@ -71,16 +66,28 @@ def _list(text: str) -> list[str]:
     return [v for v in text.split(",") if v]
 
 
+def _fail(message: str) -> int:
+    """One line on stderr, no traceback, and the usage-error status."""
+    print(message, file=sys.stderr)
+    return 2
+
+
 def evaluate(args: argparse.Namespace) -> int:
     """``egocomp evaluate``: run, write table1.{md,csv,json} and the figures, print the overall tables."""
-    from . import evaluation  # needs OpenCV and matplotlib, which the estimator does not
+    from .lab import evaluation
+    from .lab import methods as registry
 
-    scenes = _list(args.scenes) if args.scenes else evaluation.scene_names(data_dir=args.data)
+    try:
+        all_scenes = evaluation.scene_names(data_dir=args.data)
+        methods = registry.resolve(_list(args.methods), per_pair=True) if args.methods else registry.EVALUATION
+        sizes = [evaluation.parse_size(v) for v in _list(args.size)]
+    except (FileNotFoundError, ValueError) as exc:
+        return _fail(f"egocomp evaluate: {exc}")
+    scenes = _list(args.scenes) if args.scenes else all_scenes
     scenes = scenes[:2] if args.quick else scenes
     frames = 8 if args.quick else args.frames
-    methods = _list(args.methods) if args.methods else list(evaluation.METHODS)
     if args.no_reference:
-        methods = [m for m in methods if m != "egocomp-reference"]
+        methods = tuple(m for m in methods if m != "egocomp-reference")
     if args.reference_scenes == "all":
         reference_scenes = scenes
     elif args.reference_scenes:
@@ -91,7 +98,7 @@ def evaluate(args: argparse.Namespace) -> int:
     results = evaluation.evaluate(
         scenes=scenes,
         methods=methods,
-        sizes=[evaluation.parse_size(v) for v in _list(args.size)],
+        sizes=sizes,
         kinds=_list(args.kinds),
         frames=frames,
         reference_scenes=reference_scenes,
@@ -115,9 +122,10 @@ def evaluate(args: argparse.Namespace) -> int:
 
 
 def bench_settings(args: argparse.Namespace) -> benchmark.Settings:
-    """``egocomp bench``'s arguments as :class:`egocomp.benchmark.Settings` (``ValueError`` naming a bad one);
-    ``--quick`` starts from ``Settings.quick()`` instead of ``Settings()``."""
-    from . import benchmark, evaluation
+    """``egocomp bench``'s arguments as :class:`egocomp.lab.benchmark.Settings` (``ValueError`` naming a
+    bad one, ``FileNotFoundError`` without the shared data); ``--quick`` starts from ``Settings.quick()``
+    instead of ``Settings()``."""
+    from .lab import benchmark, evaluation
 
     given: dict[str, Any] = {"scene": args.scene, "threads": tuple(_list(args.threads))}
     if args.size is not None:
@@ -138,7 +146,7 @@ def bench_settings(args: argparse.Namespace) -> benchmark.Settings:
 
 def bench(settings: benchmark.Settings, args: argparse.Namespace) -> int:
     """``egocomp bench``: run, write bench.{json,md}, print the Markdown."""
-    from . import benchmark
+    from .lab import benchmark
 
     result = benchmark.run(settings, progress=not args.no_progress)
     paths = benchmark.write(result, args.out)
@@ -151,6 +159,8 @@ def bench(settings: benchmark.Settings, args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .lab import methods as registry  # names only: no OpenCV
+
     parser = argparse.ArgumentParser(prog="egocomp", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     d = sub.add_parser("demo", help="estimate known motions of the embedded sample scene")
@@ -159,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
         "evaluate", help="Table 1, Figs. 5 and 8 on ground-truth gait sequences of the shared Middlebury scenes"
     )
     e.add_argument("--scenes", help="comma-separated scenes (default: every shared scene)")
-    e.add_argument("--methods", help="comma-separated methods (default: all of egocomp.evaluation.METHODS)")
+    e.add_argument("--methods", help=f"comma-separated methods (default: all of {', '.join(registry.EVALUATION)})")
     e.add_argument("--size", default="176x144,native", help="comma-separated WxH or 'native' (default: %(default)s)")
     e.add_argument(
         "--kinds", default="gait", help="comma-separated sequence kinds, gait and/or random (default: %(default)s)"
@@ -173,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
         "(default: the first scene only, as it takes 1–3 s a pair)",
     )
     e.add_argument("--workers", type=int, help="processes (default: one per core)")
-    e.add_argument("--data", help="the shared data directory (default: EGOCOMP_DATA or <repo>/../shared/data)")
+    e.add_argument("--data", help=f"the shared data directory (default: ${DATA_ENV})")
     e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     e.add_argument("--quick", action="store_true", help="2 scenes, 8 frames (for tests)")
     b = sub.add_parser(
@@ -191,9 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     b.add_argument(
         "--methods",
-        help="comma-separated methods of egocomp.benchmark.METHODS (default: "
-        "egocomp, egocomp-sequence, egocomp-sequence-estimate, egocomp-2-python-threads, egocomp-refined, "
-        "egocomp-reference, sift-disparity, orb, ecc, icp)",
+        help=f"comma-separated methods, any of {', '.join(registry.METHODS)} (default: {', '.join(registry.BENCH)})",
     )
     b.add_argument("--frames", help="comma-separated sequence lengths (default: 30,35, as the paper)")
     b.add_argument("--runs", type=int, help="runs of each sequence (default: 5)")
@@ -205,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
         "of each sequence, 0 = all (default: 3; it takes seconds a frame at 640x480)",
     )
     b.add_argument("--out", default="bench", help="output directory (default: %(default)s)")
-    b.add_argument("--data", help="the shared data directory (default: EGOCOMP_DATA or <repo>/../shared/data)")
+    b.add_argument("--data", help=f"the shared data directory (default: ${DATA_ENV})")
     b.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     b.add_argument(
         "--quick",
@@ -213,14 +221,22 @@ def main(argv: list[str] | None = None) -> int:
         help="176x144, 1 run, 4 and 5 frames, egocomp, egocomp-sequence and sift-disparity (for tests)",
     )
     args = parser.parse_args(argv)
+    if args.command == "demo":
+        return demo(EstimatorConfig.paper() if args.paper else EstimatorConfig())
+    from . import lab
+
+    try:
+        lab.require(args.command)
+    except lab.MissingExtra as exc:
+        return _fail(str(exc))
     if args.command == "bench":
         try:
             settings = bench_settings(args)
+        except FileNotFoundError as exc:
+            return _fail(f"egocomp bench: {exc}")
         except ValueError as exc:
             b.error(str(exc))
         return bench(settings, args)
-    if args.command == "demo":
-        return demo(EstimatorConfig.paper() if args.paper else EstimatorConfig())
     if args.command == "evaluate":
         return evaluate(args)
     return 2

@@ -2,13 +2,14 @@
 
 A walking humanoid's head sways, bobs and rolls: :func:`gait_sequence` carries a Middlebury
 scene's disparity and image by exactly known motions, so every method (the paper's estimator in
-its variants, the NumPy reference and the baselines of :mod:`egocomp.baselines`) can be scored on
+its variants, the NumPy reference and the baselines: :mod:`egocomp.lab.methods`) can be scored on
 identical frames. :func:`evaluate` runs them all, :func:`metrics` gives Table 1's mean and
 (population) variance of the absolute errors in rotation °, x px and y px, :func:`write_results`
 writes the tables, and :func:`plot_fig5` and :func:`plot_fig8` draw the paper's figures.
 
 This module needs OpenCV (reading and resizing the scenes) and, for the figures, matplotlib;
-the estimator itself needs neither.
+the estimator itself needs neither. The scenes are read from the shared data directory
+(:func:`egocomp.data.data_dir`: ``data_dir=``, else ``$EGOCOMP_DATA``).
 """
 
 from __future__ import annotations
@@ -26,16 +27,17 @@ from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Optional, TextIO
+from typing import TYPE_CHECKING, Optional, TextIO
 
 import cv2
 import numpy as np
 
-from . import baselines, reference
-from .compensation import compensate
-from .config import EstimatorConfig
-from .motion import Motion, estimate_motion
-from .segmentation import segment
+from .. import data
+from ..compensation import compensate
+from ..config import EstimatorConfig
+from ..motion import Motion
+from ..segmentation import segment
+from . import methods as registry
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -43,8 +45,6 @@ if TYPE_CHECKING:
 Size = Optional[tuple[int, int]]  # (W, H), or None for a scene's native size
 
 SR4000 = (176, 144)  # the paper's camera, W × H
-EGOCOMP_METHODS = ("egocomp-type2", "egocomp-type1", "egocomp-paper", "egocomp-refined", "egocomp-reference")
-METHODS = EGOCOMP_METHODS + tuple(baselines.METHODS)
 KINDS = ("gait", "random")
 MOTION_KINDS = ("inter", "to-first")  # inter-frame motion, and the motion to the first frame
 VARIABLES = ("rotation_deg", "x_px", "y_px")
@@ -55,28 +55,16 @@ PAPER_TABLE1 = {
     "ICP": ((2.14, 1.52), (3.92, 2.73), (6.84, 3.96)),
 }
 
-_CONFIGS: dict[str, Callable[[], EstimatorConfig]] = {
-    "egocomp-type2": EstimatorConfig,
-    "egocomp-type1": lambda: EstimatorConfig(kind="type1"),
-    "egocomp-paper": EstimatorConfig.paper,
-    "egocomp-refined": lambda: EstimatorConfig(refine=True),
-    "egocomp-reference": EstimatorConfig,
-}
-
 
 # --- data --------------------------------------------------------------------------------------
 
 
-def default_data_dir() -> Path:
-    """``EGOCOMP_DATA`` if set, else the shared data beside the repository (``<repo>/../shared/data``)."""
-    env = os.environ.get("EGOCOMP_DATA")
-    return Path(env) if env else Path(__file__).resolve().parents[3] / "shared" / "data"
-
-
 def _middlebury(data_dir: Path | str | None) -> Path:
-    root = (default_data_dir() if data_dir is None else Path(data_dir)) / "middlebury"
+    root = data.data_dir(data_dir) / "middlebury"
     if not root.is_dir():
-        raise FileNotFoundError(f"no Middlebury scenes at {root}: set EGOCOMP_DATA or pass data_dir")
+        raise FileNotFoundError(
+            f"no Middlebury scenes at {root}: pass --data DIR (data_dir=...) or set ${data.DATA_ENV}"
+        )
     return root
 
 
@@ -296,53 +284,6 @@ def random_sequence(
     draws = rng.uniform(-1.0, 1.0, (frames - 1, 3)) * scale
     motions = [(0.0, 0.0, 0.0)] + [tuple(map(float, m)) for m in draws]
     return _sequence(disparity, image, motions, scene=scene, size=size, sensor=sensor, rng=rng)
-
-
-# --- methods -----------------------------------------------------------------------------------
-
-
-@functools.cache
-def _config(method: str) -> EstimatorConfig:
-    return _CONFIGS[method]()
-
-
-def estimate(
-    method: str, prev_depth: np.ndarray, curr_depth: np.ndarray, prev_image: np.ndarray, curr_image: np.ndarray
-) -> Motion:
-    """One method's estimate of the motion from the previous frame to the current one.
-
-    Parameters
-    ----------
-    method : str
-        One of :data:`METHODS`.
-    prev_depth, curr_depth : ndarray (H, W), uint8
-    prev_image, curr_image : ndarray
-        The matching images (only image-based baselines read them).
-
-    Returns
-    -------
-    Motion
-        Whatever the method raises propagates.
-    """
-    if method == "egocomp-reference":
-        r = reference.estimate_motion(prev_depth, curr_depth, config=_config(method))
-        return Motion(
-            r.rotation_deg,
-            r.tx,
-            r.ty,
-            r.ok,
-            r.confidence,
-            r.n_objects,
-            r.n_estimates,
-            r.n_inliers,
-            r.reason,
-            prev_depth.shape,
-        )
-    if method in _CONFIGS:
-        return estimate_motion(prev_depth, curr_depth, config=_config(method))
-    if method in baselines.METHODS:
-        return baselines.estimate(method, prev_depth, curr_depth, prev_image, curr_image)
-    raise ValueError(f"unknown method {method!r}; the methods are {', '.join(METHODS)}")
 
 
 # --- results -----------------------------------------------------------------------------------
@@ -595,7 +536,7 @@ def _run(spec: _Spec, method: str) -> SequenceResult:
         for k in range(1, len(seq.depths)):
             start = time.perf_counter()
             try:
-                est = estimate(method, seq.depths[k - 1], seq.depths[k], seq.images[k - 1], seq.images[k])
+                est = registry.estimate(method, seq.depths[k - 1], seq.depths[k], seq.images[k - 1], seq.images[k])
             except Exception as exc:  # a failure to report, whatever the method raised
                 est = Motion(ok=False, confidence=0.0, reason=f"{type(exc).__name__}: {exc}", shape=shape)
             ms.append((time.perf_counter() - start) * 1e3)
@@ -634,7 +575,7 @@ def evaluate(
     scenes : iterable of str, optional
         Middlebury scenes; all of :func:`scene_names` if omitted.
     methods : iterable of str, optional
-        Of :data:`METHODS` (all if omitted).
+        Of :data:`egocomp.lab.methods.EVALUATION` (all if omitted; aliases resolved).
     sizes : iterable of (W, H) or None
         Frame sizes; None is each scene's native size.
     kinds : iterable of {"gait", "random"}
@@ -654,7 +595,7 @@ def evaluate(
     progress : bool
         Show a progress bar on stderr.
     data_dir : path, optional
-        The shared data directory; :func:`default_data_dir` if omitted.
+        The shared data directory; ``$EGOCOMP_DATA`` if omitted (:func:`egocomp.data.data_dir`).
 
     Returns
     -------
@@ -662,11 +603,8 @@ def evaluate(
         A method's failure on a pair (an exception or ``ok=False``) is kept as a failed estimate.
     """
     scenes = list(scene_names(data_dir=data_dir) if scenes is None else scenes)
-    methods = tuple(METHODS if methods is None else methods)
+    methods = registry.EVALUATION if methods is None else registry.resolve(methods, per_pair=True)
     sizes, kinds = list(sizes), list(kinds)
-    for m in methods:
-        if m not in METHODS:
-            raise ValueError(f"unknown method {m!r}; the methods are {', '.join(METHODS)}")
     for k in kinds:
         if k not in KINDS:
             raise ValueError(f"unknown sequence kind {k!r}; the kinds are {', '.join(KINDS)}")

@@ -67,8 +67,9 @@ converging, a constant image, no depth edges) gives ``Motion(ok=False, confidenc
 with the identity motion; it never raises for data. An unknown method raises ``ValueError``;
 inputs of the wrong type, dtype or shape raise ``TypeError``/``ValueError``.
 
-OpenCV (``opencv-python-headless``) is needed to import this module, SciPy for ``"icp"``; the
-core package depends on neither.
+OpenCV (``opencv-python-headless``) is needed to import this module, SciPy for ``"icp"``: the
+``eval`` extra. The core package depends on neither. :mod:`egocomp.lab.methods` names these
+methods for the evaluation and the benchmark.
 """
 
 from __future__ import annotations
@@ -81,13 +82,11 @@ import numpy as np
 try:
     import cv2
 except ImportError as exc:  # pragma: no cover - depends on the environment
-    raise ImportError("egocomp.baselines needs OpenCV: pip install opencv-python-headless") from exc
+    raise ImportError("egocomp.lab.baselines needs OpenCV: pip install 'egocomp[eval]'") from exc
 
-from .motion import Motion
+from ..motion import Motion
 
 __all__ = ["METHODS", "estimate", "fit_rigid", "ransac_rigid", "rigid_to_motion"]
-
-METHODS: tuple[str, ...] = ("sift-disparity", "sift-gray", "orb", "ecc", "icp", "phase-correlation")
 
 # Feature matching and RANSAC.
 RATIO = 0.75
@@ -430,7 +429,7 @@ def _icp(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
     try:
         from scipy.spatial import cKDTree  # type: ignore[import-untyped]
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError("the 'icp' baseline needs SciPy: pip install scipy") from exc
+        raise ImportError("the 'icp' baseline needs SciPy: pip install 'egocomp[eval]'") from exc
     prev, curr = _check_depth(pd, "prev_depth"), _check_depth(cd, "curr_depth")
     _same_shape(prev, curr)
     shape = (int(prev.shape[0]), int(prev.shape[1]))
@@ -480,6 +479,7 @@ _METHODS: dict[str, Callable[..., Motion]] = {
     "icp": _icp,
     "phase-correlation": _phase_correlation,
 }
+METHODS: tuple[str, ...] = tuple(_METHODS)
 
 
 def estimate(

@@ -2,7 +2,7 @@
 
 The paper times its estimator on image sequences of 30 and 35 frames, each run 5 times, and
 reports the minimum, maximum and average ms per frame of its MATLAB code (AMD 2.3 GHz) against
-SIFT and ICP. :func:`run` does the same with gait sequences (:func:`egocomp.evaluation.gait_sequence`)
+SIFT and ICP. :func:`run` does the same with gait sequences (:func:`egocomp.lab.evaluation.gait_sequence`)
 of a shared Middlebury scene at each size: per frame k ≥ 1 it times (``time.perf_counter``) the
 estimate of the motion from frame k − 1 to frame k and the compensation of frame k's gray image
 (:func:`egocomp.compensate`, which the paper applies to the gray image). The images are made gray
@@ -23,22 +23,23 @@ set to its thread count, since the core reads ``RAYON_NUM_THREADS`` when it firs
 pool and the BLAS libraries read theirs when they load; the child also calls
 ``cv2.setNumThreads``. :func:`write` writes ``bench.json`` and ``bench.md``.
 
-Methods (:data:`METHODS`): ``"egocomp"`` (the Rust core, ``EstimatorConfig()``),
-``"egocomp-stabilizer"`` (the same as a stream: :meth:`egocomp.Stabilizer.process` on each frame
-with its gray image, which it compensates onto the first frame; frame 0 starts the stream untimed),
-``"egocomp-sequence"`` (the same through :func:`egocomp.estimate_sequence`, the pairs estimated in
-parallel, then each frame compensated; its time per frame is the whole sequence's over its
-frames), ``"egocomp-sequence-estimate"`` (:func:`egocomp.estimate_sequence` alone, without the
-compensation: the one row that is not estimate + compensate, for the sequence's own thread
-scaling), ``"egocomp-2-python-threads"`` (two Python threads each estimating and compensating the
-whole sequence pair by pair, started together: the wall time over the two threads' frames, so its
-ratio to egocomp is the throughput two threads give with the GIL released),
-``"egocomp-refined"`` (``EstimatorConfig(refine=True)``), ``"egocomp-reference"`` (the NumPy
-reference, :mod:`egocomp.reference`, the stand-in for the paper's MATLAB) and the baselines of
-:mod:`egocomp.baselines`. The reference takes seconds a pair at 640×480, so it has its own run
-count and times only the first pairs of each sequence (:class:`Settings`).
+The methods are those of :mod:`egocomp.lab.methods` (:data:`egocomp.lab.methods.BENCH` by
+default); each method's ``run`` says how a sequence is timed. ``"pairs"``: per frame, the method's
+estimate and the compensation. ``"stream"`` (``"egocomp-stabilizer"``):
+:meth:`egocomp.Stabilizer.process` on each frame with its gray image, which it compensates onto the
+first frame; frame 0 starts the stream untimed. ``"sequence"`` (``"egocomp-sequence"``):
+:func:`egocomp.estimate_sequence`, the pairs estimated in parallel, then each frame compensated;
+its time per frame is the whole sequence's over its frames. ``"sequence-estimate"``
+(``"egocomp-sequence-estimate"``): :func:`egocomp.estimate_sequence` alone, without the
+compensation (the one row that is not estimate + compensate, for the sequence's own thread
+scaling). ``"two-threads"`` (``"egocomp-2-python-threads"``): two Python threads each estimating
+and compensating the whole sequence pair by pair, started together; the wall time over the two
+threads' frames, so its ratio to egocomp is the throughput two threads give with the GIL released.
+The NumPy reference (``"egocomp-reference"``, the stand-in for the paper's MATLAB) takes seconds a
+pair at 640×480, so it has its own run count and times only the first pairs of each sequence
+(:class:`Settings`).
 
-This module needs OpenCV, as :mod:`egocomp.evaluation` does.
+This module needs OpenCV, as :mod:`egocomp.lab.evaluation` does.
 """
 
 from __future__ import annotations
@@ -62,35 +63,14 @@ from typing import Optional
 import cv2
 import numpy as np
 
-from . import __version__, baselines, evaluation
-from .compensation import compensate
+from .. import __version__
+from ..compensation import compensate
+from ..motion import Motion, estimate_sequence
+from ..stabilizer import Stabilizer
+from . import evaluation
+from . import methods as registry
 from .evaluation import SR4000, Size, size_label
-from .motion import Motion, estimate_sequence
-from .stabilizer import Stabilizer
 
-METHODS: tuple[str, ...] = (
-    "egocomp",
-    "egocomp-stabilizer",
-    "egocomp-sequence",
-    "egocomp-sequence-estimate",
-    "egocomp-2-python-threads",
-    "egocomp-refined",
-    "egocomp-reference",
-    *baselines.METHODS,
-)
-DEFAULT_METHODS = (
-    "egocomp",
-    "egocomp-stabilizer",
-    "egocomp-sequence",
-    "egocomp-sequence-estimate",
-    "egocomp-2-python-threads",
-    "egocomp-refined",
-    "egocomp-reference",
-    "sift-disparity",
-    "orb",
-    "ecc",
-    "icp",
-)
 QUICK_METHODS = ("egocomp", "egocomp-sequence", "sift-disparity")
 SIZES: tuple[Size, ...] = (SR4000, (640, 480))
 FRAMES = (30, 35)  # the paper's Table 2 sequences
@@ -103,19 +83,6 @@ REFERENCE_PAIRS = 3  # the reference takes 5–12 s a frame at 640×480 (referen
 THREAD_ENV = ("RAYON_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 # The paper's Table 2: minimum, maximum, average ms (MATLAB, AMD 2.3 GHz).
 PAPER_TABLE2 = {"Proposed": (151, 160, 156), "SIFT": (363, 381, 370), "ICP": (1472, 1525, 1490)}
-
-# The methods that run on two threads at once. Each timed run of one follows an untimed run of the
-# same: on the development VM a core left idle for 20 ms or more takes
-# milliseconds to wake, and a 176×144 sequence ran at one thread's speed after such a pause
-# (0.19–0.20 ms a pair on 2 threads against 0.10 back to back).
-_PARALLEL = ("egocomp-sequence", "egocomp-sequence-estimate", "egocomp-2-python-threads")
-
-# Our methods by their names in egocomp.evaluation.estimate (the baselines keep theirs).
-_EVALUATION_NAMES = {
-    "egocomp": "egocomp-type2",
-    "egocomp-refined": "egocomp-refined",
-    "egocomp-reference": "egocomp-reference",
-}
 
 
 def thread_count(threads: str) -> int:
@@ -140,13 +107,13 @@ class Settings:
     Attributes
     ----------
     scene : str
-        A shared Middlebury scene (:func:`egocomp.evaluation.scene_names`).
+        A shared Middlebury scene (:func:`egocomp.lab.evaluation.scene_names`).
     sizes : tuple of (W, H) or None
         Frame sizes; None is the scene's native size.
     threads : tuple of str
         Thread settings: ``"1"`` (one thread everywhere), ``"all"`` (every core) or a count.
     methods : tuple of str
-        Of :data:`METHODS`.
+        Of :data:`egocomp.lab.methods.METHODS` (aliases resolved).
     frames : tuple of int
         The sequences' lengths, one gait sequence each.
     runs : int
@@ -156,13 +123,13 @@ class Settings:
     reference_pairs : int
         ``"egocomp-reference"`` times only the first this many frames (pairs) of each sequence; 0 = all.
     data_dir : str, optional
-        The shared data directory; :func:`egocomp.evaluation.default_data_dir` if None.
+        The shared data directory; ``$EGOCOMP_DATA`` if None (:func:`egocomp.data.data_dir`).
     """
 
     scene: str = "reindeer"
     sizes: tuple[Size, ...] = SIZES
     threads: tuple[str, ...] = THREADS
-    methods: tuple[str, ...] = DEFAULT_METHODS
+    methods: tuple[str, ...] = registry.BENCH
     frames: tuple[int, ...] = FRAMES
     runs: int = RUNS
     reference_runs: int = REFERENCE_RUNS
@@ -175,7 +142,7 @@ class Settings:
 
         object.__setattr__(self, "sizes", dedup(self.sizes))
         object.__setattr__(self, "threads", dedup(str(t).strip().lower() for t in self.threads))
-        object.__setattr__(self, "methods", dedup(self.methods))
+        object.__setattr__(self, "methods", registry.resolve(self.methods))
         object.__setattr__(self, "frames", dedup(self.frames))
         if self.data_dir is not None:
             object.__setattr__(self, "data_dir", str(self.data_dir))
@@ -187,9 +154,6 @@ class Settings:
                 evaluation.parse_size(size_label(size))  # the same checks as a size given as text
         for t in self.threads:
             thread_count(t)
-        for m in self.methods:
-            if m not in METHODS:
-                raise ValueError(f"unknown method {m!r}; the methods are {', '.join(METHODS)}")
         for n in self.frames:
             _positive("frames", n, 2)
         _positive("runs", self.runs, 1)
@@ -385,10 +349,10 @@ def _usable(m: Motion | None, shape: tuple[int, int]) -> tuple[Motion, bool]:
 
 
 def _frame(name: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray], k: int) -> bool:
-    """Estimate pair k − 1 → k with ``evaluation.estimate(name, ...)``, then compensate frame k's
-    gray image with it; whether the estimate failed."""
+    """Estimate pair k − 1 → k with ``egocomp.lab.methods.estimate(name, ...)``, then compensate
+    frame k's gray image with it; whether the estimate failed."""
     try:
-        est: Motion | None = evaluation.estimate(name, depths[k - 1], depths[k], grays[k - 1], grays[k])
+        est: Motion | None = registry.estimate(name, depths[k - 1], depths[k], grays[k - 1], grays[k])
     except Exception:  # a failure to count, whatever it was
         est = None
     motion, failed = _usable(est, depths[0].shape)
@@ -397,30 +361,32 @@ def _frame(name: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray],
 
 
 def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]) -> tuple[float, int]:
-    """One method over frames 1.. of a sequence: (mean ms per frame, failures)."""
+    """One method over frames 1.. of a sequence, driven as its ``run`` says: (mean ms per frame,
+    failures)."""
     shape = depths[0].shape
+    run = registry.get(method).run
     failures, total = 0, 0.0
-    if method in ("egocomp-sequence", "egocomp-sequence-estimate"):
+    if run in (registry.SEQUENCE, registry.SEQUENCE_ESTIMATE):
         start = time.perf_counter()
         try:
-            motions: list[Motion | None] = list(estimate_sequence(depths))
+            motions: list[Motion | None] = list(estimate_sequence(depths, config=registry.config(method)))
         except Exception:  # a failure to count, whatever it was
             motions = [None] * (len(depths) - 1)
         for k, m in enumerate(motions, 1):
             motion, failed = _usable(m, shape)
-            if method == "egocomp-sequence":
+            if run == registry.SEQUENCE:
                 compensate(grays[k], motion)
             failures += failed
         total = time.perf_counter() - start
-    elif method == "egocomp-stabilizer":
-        stabilizer = Stabilizer()
+    elif run == registry.STREAM:
+        stabilizer = Stabilizer(registry.config(method))
         stabilizer.process(depths[0], grays[0])
         for k in range(1, len(depths)):
             start = time.perf_counter()
             frame = stabilizer.process(depths[k], grays[k])
             total += time.perf_counter() - start
             failures += not frame.ok
-    elif method == "egocomp-2-python-threads":
+    elif run == registry.TWO_THREADS:
         # Two Python threads each take every pair, started together; the core releases the GIL while
         # it computes, so they overlap. Their frames are twice the sequence's.
         failed_at = [[False] * (len(depths) - 1) for _ in range(2)]
@@ -429,7 +395,7 @@ def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]
         def work(mine: list[bool]) -> None:
             ready.wait()
             for k in range(1, len(depths)):
-                mine[k - 1] = _frame(_EVALUATION_NAMES["egocomp"], depths, grays, k)
+                mine[k - 1] = _frame(method, depths, grays, k)
 
         workers = [threading.Thread(target=work, args=(mine,)) for mine in failed_at]
         for t in workers:
@@ -441,10 +407,9 @@ def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]
         total = (time.perf_counter() - start) / 2
         failures = sum(a or b for a, b in zip(*failed_at))
     else:
-        name = _EVALUATION_NAMES.get(method, method)
         for k in range(1, len(depths)):
             start = time.perf_counter()
-            failures += _frame(name, depths, grays, k)
+            failures += _frame(method, depths, grays, k)
             total += time.perf_counter() - start
     return total * 1e3 / (len(depths) - 1), failures
 
@@ -472,8 +437,12 @@ def _measure(task: _Task) -> tuple[dict, list[Sample]]:
                     if r > s.runs_of(m):
                         continue
                     pairs = s.pairs_of(m, n)
-                    if m in _PARALLEL:
-                        _time(m, depths[: pairs + 1], grays[: pairs + 1])  # wakes the cores (untimed)
+                    if registry.get(m).parallel:
+                        # On the development VM a core left idle for 20 ms or more takes milliseconds
+                        # to wake, and a 176×144 sequence ran at one thread's speed after such a pause
+                        # (0.19–0.20 ms a pair on 2 threads against 0.10 back to back): an untimed run
+                        # of the same sequence first.
+                        _time(m, depths[: pairs + 1], grays[: pairs + 1])
                     mean_ms, failures = _time(m, depths[: pairs + 1], grays[: pairs + 1])
                     samples.append(Sample(label, task.threads, m, n, r, mean_ms, pairs, failures))
                     bar.step(pairs, f"thr {task.threads} {label} run {r}/{rounds} {m}")

@@ -1,0 +1,52 @@
+"""The lab: the tools that measure egocomp against the paper, not part of the estimator's API.
+
+:mod:`egocomp.lab.methods` names every method once (egocomp's configurations and ways of running,
+the NumPy reference, the OpenCV baselines); :mod:`egocomp.lab.evaluation` scores them on
+ground-truth sequences (the paper's Table 1, Figs. 5 and 8, ``egocomp evaluate``);
+:mod:`egocomp.lab.benchmark` times them (Table 2, ``egocomp bench``); :mod:`egocomp.lab.baselines`
+holds the baselines.
+
+The tools need OpenCV, SciPy and matplotlib, the ``eval`` extra (``pip install 'egocomp[eval]'``);
+the estimator needs none of them, so ``import egocomp`` never imports them. This package's own
+import and :mod:`egocomp.lab.methods` do not either: :func:`require` checks for them first, so that
+a command can say what is missing in one line.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+__all__ = ["EXTRA", "LIBRARIES", "NEEDS", "MissingExtra", "require"]
+
+EXTRA = "eval"
+# What the extra installs: the import name, and the name a user knows it by.
+LIBRARIES = {"cv2": "OpenCV", "scipy": "SciPy", "matplotlib": "matplotlib"}
+# What each command imports: the evaluation plots (matplotlib); both run the baselines (OpenCV,
+# SciPy's KD-tree for ICP), and both make their sequences with OpenCV.
+NEEDS = {"evaluate": ("cv2", "scipy", "matplotlib"), "bench": ("cv2", "scipy")}
+
+
+class MissingExtra(ImportError):
+    """A lab command's libraries are not installed; the message names the extra that installs them."""
+
+
+def _and(names: list[str]) -> str:
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def require(command: str) -> None:
+    """Check that ``egocomp <command>`` can import the libraries it needs (:data:`NEEDS`).
+
+    Raises
+    ------
+    MissingExtra
+        One of them cannot be imported; the message is one line, e.g.
+        ``egocomp evaluate needs OpenCV, SciPy and matplotlib: pip install 'egocomp[eval]'``.
+    """
+    needs = NEEDS[command]
+    for module in needs:
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            names = _and([LIBRARIES[m] for m in needs])
+            raise MissingExtra(f"egocomp {command} needs {names}: pip install 'egocomp[{EXTRA}]'") from None
