@@ -100,10 +100,10 @@ def test_data_dir_takes_the_argument_then_the_environment(tmp_path, monkeypatch)
     monkeypatch.delenv(data.DATA_ENV)
     with pytest.raises(FileNotFoundError, match=r"--data DIR.*EGOCOMP_DATA"):
         data.data_dir()
-    with pytest.raises(FileNotFoundError, match=r"'.*nowhere' is not a directory.*--data DIR.*EGOCOMP_DATA"):
+    with pytest.raises(FileNotFoundError, match=r"'.*nowhere' \(given\) is not a directory: .*--data DIR.*EGOCOMP"):
         data.data_dir(tmp_path / "nowhere")
     monkeypatch.setenv(data.DATA_ENV, str(tmp_path / "gone"))
-    with pytest.raises(FileNotFoundError, match=r"\$EGOCOMP_DATA '.*gone' is not a directory"):
+    with pytest.raises(FileNotFoundError, match=r"'.*gone' \(from \$EGOCOMP_DATA\) is not a directory"):
         data.data_dir()
 
 

@@ -54,14 +54,13 @@ def data_dir(path: PathLike | None = None) -> Path:
     FileNotFoundError
         Neither is given, or the one given is not a directory; the message names both ways.
     """
+    how = f"pass --data DIR (data_dir=...) or set ${DATA_ENV}"
     if path is not None and str(path) != "":
-        root, source = Path(path), "the given data directory"
+        root, source = Path(path), "given"
     elif os.environ.get(DATA_ENV):
-        root, source = Path(os.environ[DATA_ENV]), f"${DATA_ENV}"
+        root, source = Path(os.environ[DATA_ENV]), f"from ${DATA_ENV}"
     else:
-        raise FileNotFoundError(f"no shared data directory: pass --data DIR (data_dir=...) or set {DATA_ENV}")
+        raise FileNotFoundError(f"no shared data directory: {how}")
     if not root.is_dir():
-        raise FileNotFoundError(
-            f"{source} {str(root)!r} is not a directory: pass --data DIR (data_dir=...) or set {DATA_ENV}"
-        )
+        raise FileNotFoundError(f"the data directory {str(root)!r} ({source}) is not a directory: {how}")
     return root
