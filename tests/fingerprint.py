@@ -26,6 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from end_to_end import SCENES, data_dir, warp  # noqa: E402
+from helpers import default_to_sibling_data  # noqa: E402
 
 # Configurations by the field names both builds accept (the older names are deprecated, not gone).
 CONFIGS = {
@@ -177,4 +178,5 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    default_to_sibling_data()
     sys.exit(main())
