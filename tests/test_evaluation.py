@@ -9,7 +9,7 @@ import math
 import cv2
 import numpy as np
 import pytest
-from egocomp import Motion
+from egocomp import Failure, Motion
 from egocomp.cli import main
 from egocomp.lab import evaluation, methods
 from egocomp.lab.evaluation import MethodRun, SensorEffects, SequenceResult, metrics
@@ -127,7 +127,7 @@ def _result(truth: list[Motion], estimates: list[Motion]) -> SequenceResult:
 
 def test_failed_pairs_are_counted_not_averaged_and_enter_to_first_as_identity():
     truth = [Motion(1.0, 2.0, 0.0), Motion(-0.5, 1.0, 1.0), Motion(0.0, 0.0, 3.0)]
-    failed = Motion(ok=False, reason="boom")
+    failed = Motion.failed(Failure.NO_FIT, reason="boom")
     r = _result(truth, [Motion(1.5, 2.0, 0.5), failed, truth[2]])
     inter = r.errors("x", "inter")
     assert np.isnan(inter[1]).all() and inter[0] == pytest.approx([0.5, 0.0, 0.5])

@@ -18,7 +18,8 @@ import numpy as np
 from .compensation import compensate
 from .config import EstimatorConfig
 from .data import DATA_ENV, load_sample
-from .motion import Motion, estimate_motion
+from .estimator import estimate_motion
+from .motion import Motion
 
 if TYPE_CHECKING:
     from .lab import benchmark

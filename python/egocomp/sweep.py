@@ -3,9 +3,9 @@ ultrafuzziness of the LR membership function of eq. (9), swept along the gray le
 
 from __future__ import annotations
 
-import numpy as np
-
 import warnings
+
+import numpy as np
 
 from . import _core
 from ._arrays import choice, integer, number

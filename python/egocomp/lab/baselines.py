@@ -63,9 +63,10 @@ the RANSAC inliers (ICP: the pairs matched in the last iteration), ``confidence`
 peak response, clipped to [0, 1].
 
 A pair a method cannot estimate (too few keypoints or matches, a degenerate fit, ECC not
-converging, a constant image, no depth edges) gives ``Motion(ok=False, confidence=0, reason=…)``
-with the identity motion; it never raises for data. An unknown method raises ``ValueError``;
-inputs of the wrong type, dtype or shape raise ``TypeError``/``ValueError``.
+converging, a constant image, no depth edges) gives a failed ``Motion``: the identity with
+``confidence=0``, the closest ``failure`` and the method's own ``reason``; it never raises for
+data. An unknown method raises ``ValueError``; inputs of the wrong type, dtype or shape raise
+``TypeError``/``ValueError``.
 
 OpenCV (``opencv-python-headless``) is needed to import this module, SciPy for ``"icp"``: the
 ``eval`` extra. The core package depends on neither. :mod:`egocomp.lab.methods` names these
@@ -75,7 +76,8 @@ methods for the evaluation and the benchmark.
 from __future__ import annotations
 
 import math
-from typing import Callable, Optional
+from collections.abc import Callable
+from typing import Optional
 
 import numpy as np
 
@@ -84,7 +86,7 @@ try:
 except ImportError as exc:  # pragma: no cover - depends on the environment
     raise ImportError("egocomp.lab.baselines needs OpenCV: pip install 'egocomp[eval]'") from exc
 
-from ..motion import Motion
+from ..motion import Failure, Motion
 
 __all__ = ["METHODS", "estimate", "fit_rigid", "ransac_rigid", "rigid_to_motion"]
 
@@ -253,8 +255,9 @@ def rigid_to_motion(r: np.ndarray, t0: np.ndarray, shape: tuple[int, int], **fie
 # --- Inputs ------------------------------------------------------------------------------------
 
 
-def _fail(shape: tuple[int, int], reason: str, **fields: object) -> Motion:
-    return Motion(ok=False, confidence=0.0, reason=reason, shape=shape, **fields)  # type: ignore[arg-type]
+def _fail(shape: tuple[int, int], failure: Failure, reason: str, **fields: object) -> Motion:
+    """A failed estimate: the egocomp failure closest in kind, and the method's own words."""
+    return Motion(confidence=0.0, failure=failure, reason=reason, shape=shape, **fields)  # type: ignore[arg-type]
 
 
 def _check_depth(value: object, name: str) -> np.ndarray:
@@ -314,22 +317,27 @@ def _features(
     n1 = 0 if d1 is None else len(kp1)
     n2 = 0 if d2 is None else len(kp2)
     if n1 < MIN_CORRESPONDENCES or n2 < 2:
-        return _fail(shape, f"too few keypoints in the {what} ({n1} previous, {n2} current)")
+        return _fail(
+            shape, Failure.NO_REFERENCE_OBJECTS, f"too few keypoints in the {what} ({n1} previous, {n2} current)"
+        )
     matches = _ratio_matches(cv2.BFMatcher(norm), d1, d2)
     if len(matches) < MIN_CORRESPONDENCES:
-        return _fail(shape, f"too few matches after the ratio test ({len(matches)})", n_estimates=len(matches))
+        return _fail(
+            shape, Failure.NO_MATCH, f"too few matches after the ratio test ({len(matches)})", n_estimates=len(matches)
+        )
     src = np.array([kp1[m.queryIdx].pt for m in matches], dtype=np.float64)
     dst = np.array([kp2[m.trainIdx].pt for m in matches], dtype=np.float64)
     fit = ransac_rigid(src, dst)
     if fit is None:
         return _fail(
             shape,
+            Failure.NO_FIT,
             f"RANSAC found no rigid motion with {MIN_CORRESPONDENCES} or more inliers among {len(matches)} matches",
             n_estimates=len(matches),
         )
     r, t0, inliers = fit
     k = int(inliers.sum())
-    return rigid_to_motion(r, t0, shape, ok=True, confidence=k / len(matches), n_estimates=len(matches), n_inliers=k)
+    return rigid_to_motion(r, t0, shape, confidence=k / len(matches), n_estimates=len(matches), n_inliers=k)
 
 
 def _sift_disparity(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
@@ -367,7 +375,7 @@ def _ecc(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
     _same_shape(prev, curr)
     shape = (int(prev.shape[0]), int(prev.shape[1]))
     if _constant(prev, curr):
-        return _fail(shape, "constant image: ECC has no gradient to follow")
+        return _fail(shape, Failure.NO_REFERENCE_OBJECTS, "constant image: ECC has no gradient to follow")
     warp = np.eye(2, 3, dtype=np.float32)
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, ECC_ITERATIONS, ECC_EPS)
     try:
@@ -375,12 +383,12 @@ def _ecc(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
             prev.astype(np.float32), curr.astype(np.float32), warp, cv2.MOTION_EUCLIDEAN, criteria, None, ECC_GAUSS
         )
     except cv2.error as exc:
-        return _fail(shape, "ECC did not converge: " + str(exc).strip().splitlines()[-1])
+        return _fail(shape, Failure.NO_FIT, "ECC did not converge: " + str(exc).strip().splitlines()[-1])
     w = warp.astype(np.float64)
     if not np.all(np.isfinite(w)) or not math.isfinite(cc):
-        return _fail(shape, "ECC returned a non-finite warp")
+        return _fail(shape, Failure.NO_FIT, "ECC returned a non-finite warp")
     # W maps template (previous) coordinates to input (current) coordinates: q = A p + b.
-    return rigid_to_motion(w[:, :2], w[:, 2], shape, ok=True, confidence=min(max(float(cc), 0.0), 1.0))
+    return rigid_to_motion(w[:, :2], w[:, 2], shape, confidence=min(max(float(cc), 0.0), 1.0))
 
 
 def _even_dft_size(n: int) -> int:
@@ -396,9 +404,11 @@ def _phase_correlation(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
     h, w = prev.shape
     shape = (int(h), int(w))
     if _constant(prev, curr):
-        return _fail(shape, "constant image: phase correlation has no spectrum to compare")
+        return _fail(
+            shape, Failure.NO_REFERENCE_OBJECTS, "constant image: phase correlation has no spectrum to compare"
+        )
     if h < 2 or w < 2:
-        return _fail(shape, "image too small for phase correlation")
+        return _fail(shape, Failure.NO_FIT, "image too small for phase correlation")
     window = cv2.createHanningWindow((w, h), cv2.CV_32F)
     # Window, then zero-pad to even DFT sizes (OpenCV 5.1 is 0.5 px off along odd padded sizes).
     hp, wp = _even_dft_size(h), _even_dft_size(w)
@@ -408,8 +418,8 @@ def _phase_correlation(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
     b[:h, :w] = curr.astype(np.float32) * window
     (dx, dy), response = cv2.phaseCorrelate(a, b)
     if not (math.isfinite(dx) and math.isfinite(dy) and math.isfinite(response)):
-        return _fail(shape, "phase correlation returned a non-finite shift")
-    return Motion(0.0, float(dx), float(dy), ok=True, confidence=min(max(float(response), 0.0), 1.0), shape=shape)
+        return _fail(shape, Failure.NO_FIT, "phase correlation returned a non-finite shift")
+    return Motion(0.0, float(dx), float(dy), confidence=min(max(float(response), 0.0), 1.0), shape=shape)
 
 
 # --- ICP ---------------------------------------------------------------------------------------
@@ -435,7 +445,12 @@ def _icp(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
     shape = (int(prev.shape[0]), int(prev.shape[1]))
     p, q = _edge_points(prev), _edge_points(curr)
     if len(p) < ICP_MIN_PAIRS or len(q) < ICP_MIN_PAIRS:
-        return _fail(shape, f"too few depth edge points ({len(p)} previous, {len(q)} current)", n_estimates=len(p))
+        return _fail(
+            shape,
+            Failure.NO_REFERENCE_OBJECTS,
+            f"too few depth edge points ({len(p)} previous, {len(q)} current)",
+            n_estimates=len(p),
+        )
     tree = cKDTree(q)
     r, t0 = np.eye(2), np.zeros(2)
     matched = np.zeros(len(p), dtype=bool)
@@ -446,12 +461,13 @@ def _icp(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
         if int(matched.sum()) < ICP_MIN_PAIRS:
             return _fail(
                 shape,
+                Failure.NO_MATCH,
                 f"ICP lost its correspondences ({int(matched.sum())} pairs within {limit:.1f} px)",
                 n_estimates=len(p),
             )
         fit = fit_rigid(p[matched], q[idx[matched]])
         if fit is None:
-            return _fail(shape, "degenerate ICP fit (matched edge points coincide)", n_estimates=len(p))
+            return _fail(shape, Failure.NO_FIT, "degenerate ICP fit (matched edge points coincide)", n_estimates=len(p))
         r_new, t_new = fit
         step = abs(
             math.atan2(r_new[1, 0] * r[0, 0] - r_new[0, 0] * r[1, 0], r_new[0, 0] * r[0, 0] + r_new[1, 0] * r[1, 0])
@@ -460,7 +476,7 @@ def _icp(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
         if step < ICP_TOLERANCE and limit == ICP_MIN_DISTANCE:
             break
     n = int(matched.sum())
-    return rigid_to_motion(r, t0, shape, ok=True, confidence=n / len(p), n_estimates=len(p), n_inliers=n)
+    return rigid_to_motion(r, t0, shape, confidence=n / len(p), n_estimates=len(p), n_inliers=n)
 
 
 # --- Dispatch ----------------------------------------------------------------------------------
@@ -507,7 +523,7 @@ def estimate(
     -------
     Motion
         In the project convention (rotation about the image centre, then translation), with
-        ``shape = (H, W)``; ``ok=False``, ``confidence=0`` and a ``reason`` when the method cannot
+        ``shape = (H, W)``; a ``failure``, ``confidence=0`` and a ``reason`` when the method cannot
         estimate the pair.
 
     Raises

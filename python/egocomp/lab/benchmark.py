@@ -65,7 +65,8 @@ import numpy as np
 
 from .. import __version__
 from ..compensation import compensate
-from ..motion import Motion, estimate_sequence
+from ..estimator import Estimator, estimate_sequence
+from ..motion import Motion
 from ..stabilizer import Stabilizer
 from . import evaluation
 from . import methods as registry
@@ -348,11 +349,21 @@ def _usable(m: Motion | None, shape: tuple[int, int]) -> tuple[Motion, bool]:
     return m, False
 
 
-def _frame(name: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray], k: int) -> bool:
-    """Estimate pair k − 1 → k with ``egocomp.lab.methods.estimate(name, ...)``, then compensate
-    frame k's gray image with it; whether the estimate failed."""
+def _estimator(name: str) -> Estimator | None:
+    """An estimator of the method's configuration for one stream, if the Rust core runs it."""
+    return Estimator(registry.config(name)) if registry.get(name).estimator == "egocomp" else None
+
+
+def _frame(
+    name: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray], k: int, estimator: Estimator | None
+) -> bool:
+    """Estimate pair k − 1 → k with ``egocomp.lab.methods.estimate(name, ...)`` (on the stream's
+    ``estimator``, for the Rust core), then compensate frame k's gray image with it; whether the
+    estimate failed."""
     try:
-        est: Motion | None = registry.estimate(name, depths[k - 1], depths[k], grays[k - 1], grays[k])
+        est: Motion | None = registry.estimate(
+            name, depths[k - 1], depths[k], grays[k - 1], grays[k], estimator=estimator
+        )
     except Exception:  # a failure to count, whatever it was
         est = None
     motion, failed = _usable(est, depths[0].shape)
@@ -393,9 +404,10 @@ def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]
         ready = threading.Barrier(3)
 
         def work(mine: list[bool]) -> None:
+            estimator = _estimator(method)
             ready.wait()
             for k in range(1, len(depths)):
-                mine[k - 1] = _frame(method, depths, grays, k)
+                mine[k - 1] = _frame(method, depths, grays, k, estimator)
 
         workers = [threading.Thread(target=work, args=(mine,)) for mine in failed_at]
         for t in workers:
@@ -407,9 +419,10 @@ def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]
         total = (time.perf_counter() - start) / 2
         failures = sum(a or b for a, b in zip(*failed_at))
     else:
+        estimator = _estimator(method)
         for k in range(1, len(depths)):
             start = time.perf_counter()
-            failures += _frame(method, depths, grays, k)
+            failures += _frame(method, depths, grays, k, estimator)
             total += time.perf_counter() - start
     return total * 1e3 / (len(depths) - 1), failures
 

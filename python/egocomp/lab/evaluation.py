@@ -35,7 +35,7 @@ import numpy as np
 from .. import data
 from ..compensation import compensate
 from ..config import EstimatorConfig
-from ..motion import Motion
+from ..motion import Failure, Motion
 from ..segmentation import segment
 from . import methods as registry
 
@@ -538,7 +538,7 @@ def _run(spec: _Spec, method: str) -> SequenceResult:
             try:
                 est = registry.estimate(method, seq.depths[k - 1], seq.depths[k], seq.images[k - 1], seq.images[k])
             except Exception as exc:  # a failure to report, whatever the method raised
-                est = Motion(ok=False, confidence=0.0, reason=f"{type(exc).__name__}: {exc}", shape=shape)
+                est = Motion.failed(Failure.NO_FIT, shape, reason=f"{type(exc).__name__}: {exc}")
             ms.append((time.perf_counter() - start) * 1e3)
             estimates.append(est)
     finally:
@@ -909,7 +909,7 @@ def plot_fig5(disparity: np.ndarray, out_path: Path | str, *, config: EstimatorC
     for col, (kind, name) in enumerate(
         (("type1", "type-1 fuzziness, eq. (7)"), ("type2", "type-2 ultrafuzziness, eq. (8)"))
     ):
-        seg = segment(disparity, config=config.replace(kind=kind))
+        seg = segment(disparity, config=config.replace(fuzziness=kind))
         levels = np.arange(len(seg.curve))
         ax = axes[0, col]
         ax.plot(levels, seg.curve, color="tab:blue")

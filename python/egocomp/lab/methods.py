@@ -16,14 +16,15 @@ Importing this module needs neither OpenCV nor SciPy: a baseline imports them wh
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Optional
 
 import numpy as np
 
 from ..config import EstimatorConfig
-from ..motion import Motion, estimate_motion
+from ..estimator import Estimator, estimate_motion
+from ..motion import Motion
 
 __all__ = ["ALIASES", "BENCH", "EVALUATION", "METHODS", "Method", "config", "estimate", "get", "resolve"]
 
@@ -91,7 +92,9 @@ def _register(*methods: Method) -> dict[str, Method]:
 
 METHODS: dict[str, Method] = _register(
     Method("egocomp", "the Rust core, EstimatorConfig() (type 2)", "egocomp", EstimatorConfig, bench=True),
-    Method("egocomp-type1", "EstimatorConfig(kind='type1')", "egocomp", lambda: EstimatorConfig(kind="type1")),
+    Method(
+        "egocomp-type1", "EstimatorConfig(fuzziness='type1')", "egocomp", lambda: EstimatorConfig(fuzziness="type1")
+    ),
     Method("egocomp-paper", "EstimatorConfig.paper(), the paper as written", "egocomp", EstimatorConfig.paper),
     Method(
         "egocomp-stabilizer",
@@ -199,7 +202,13 @@ def config(name: str) -> EstimatorConfig:
 
 
 def estimate(
-    name: str, prev_depth: np.ndarray, curr_depth: np.ndarray, prev_image: np.ndarray, curr_image: np.ndarray
+    name: str,
+    prev_depth: np.ndarray,
+    curr_depth: np.ndarray,
+    prev_image: np.ndarray,
+    curr_image: np.ndarray,
+    *,
+    estimator: Estimator | None = None,
 ) -> Motion:
     """One method's estimate of the motion from the previous frame to the current one.
 
@@ -210,6 +219,9 @@ def estimate(
     prev_depth, curr_depth : ndarray of shape (H, W), uint8
     prev_image, curr_image : ndarray of shape (H, W) or (H, W, 3), uint8
         The matching images (only image-based baselines read them).
+    estimator : Estimator, optional
+        For the Rust core's methods: the estimator of the stream the pair belongs to (its
+        configuration must be the method's); without one, :func:`egocomp.estimate_motion`.
 
     Returns
     -------
@@ -218,6 +230,8 @@ def estimate(
     """
     method = get(name)
     if method.estimator == "egocomp":
+        if estimator is not None:
+            return estimator.estimate(prev_depth, curr_depth)
         return estimate_motion(prev_depth, curr_depth, config=_config(method.name))
     if method.estimator == "reference":
         from .. import reference
@@ -227,12 +241,11 @@ def estimate(
             r.rotation_deg,
             r.tx,
             r.ty,
-            ok=r.ok,
             confidence=r.confidence,
             n_objects=r.n_objects,
             n_estimates=r.n_estimates,
             n_inliers=r.n_inliers,
-            reason=r.reason,
+            failure=r.failure,
             shape=prev_depth.shape,
         )
     from . import baselines  # OpenCV, and SciPy for ICP, only when a baseline runs
