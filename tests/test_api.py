@@ -4,13 +4,13 @@ the streaming Stabilizer, thread safety and the exception hierarchy."""
 from __future__ import annotations
 
 import dataclasses
-import math
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import egocomp
 import numpy as np
 import pytest
+from contract import CONFIG_FIELDS, FUZZINESS, LEVEL, bad_values, check_motion
 from egocomp import EstimatorConfig, Motion
 from helpers import warp_depth
 
@@ -20,66 +20,47 @@ E = EstimatorConfig
 # --- EstimatorConfig ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(
-    "field,value,error",
-    [
-        ("alpha", 1, ValueError),
-        ("alpha", 1.0, ValueError),
-        ("alpha", 0.5, ValueError),
-        ("alpha", math.nan, ValueError),
-        ("alpha", "2", TypeError),
-        ("level", 0, ValueError),
-        ("level", 9, ValueError),
-        ("level", 2.0, TypeError),
-        ("wavelet", "db9", ValueError),
-        ("wavelet", "sym4", ValueError),
-        ("min_area", -1, ValueError),
-        ("min_area", 0, ValueError),
-        ("rejection", "x", ValueError),
-        ("mode", "x", ValueError),
-        ("kind", "type3", ValueError),
-        ("depth_kind", "depth", ValueError),
-        ("feature_input", "image", ValueError),
-        ("point_sets", "all", ValueError),
-        ("shape_left", 0.0, ValueError),
-        ("shape_right", -2.0, ValueError),
-        ("min_prominence", 1.0, ValueError),
-        ("min_separation", 0, ValueError),
-        ("rel_threshold", 1.0, ValueError),
-        ("max_axis_ratio", 1.5, ValueError),
-        ("gate_area", 2.0, ValueError),
-        ("gate_distance", -0.1, ValueError),
-        ("margin", -1, ValueError),
-        ("rejection_bins", 2, ValueError),
-        ("parallel_threshold", 0, ValueError),
-        ("denoise", "yes", TypeError),
-        ("ground_removal", 1, TypeError),
-        ("centre_rotations", "yes", TypeError),
-        ("min_baseline", -0.1, ValueError),
-        ("min_baseline", math.inf, ValueError),
-        ("min_area", True, TypeError),
-        ("alpha", True, TypeError),
-    ],
-)
+def test_the_config_table_names_every_field():
+    """tests/contract.py's table is the tests' one list of EstimatorConfig fields."""
+    assert sorted(CONFIG_FIELDS) == sorted(f.name for f in dataclasses.fields(E))
+    for name, field in CONFIG_FIELDS.items():
+        assert field.examples[0] == getattr(E(), name), f"{name}: the table's first example is not the default"
+
+
+CASES = [(name, value, error) for name in CONFIG_FIELDS for value, error in bad_values(name)]
+
+
+@pytest.mark.parametrize("field,value,error", CASES, ids=[f"{n}={v!r}"[:40] for n, v, _ in CASES])
 def test_config_rejects_bad_fields_naming_them(field, value, error):
     with pytest.raises(error, match=field):
         E(**{field: value})
+    with pytest.raises(error, match=field):
+        E().replace(**{field: value})
 
 
 def test_config_accepts_the_boundaries():
-    for kwargs in (
-        dict(alpha=1.0001),
-        dict(level=1),
-        dict(level=8),
-        dict(min_area=1),
-        dict(max_axis_ratio=1.0),
-        dict(margin=0),
-        dict(rejection_bins=3),
-        dict(alpha=3),
-    ):
-        cfg = E(**kwargs)
-        for k, v in kwargs.items():
-            assert getattr(cfg, k) == v
+    for name, field in CONFIG_FIELDS.items():
+        for value in field.examples:
+            assert getattr(E(**{name: value}), name) == value
+
+
+def test_unknown_config_field_is_a_type_error_naming_it():
+    with pytest.raises(TypeError, match="alhpa"):
+        E(alhpa=2.0)
+
+
+@pytest.mark.parametrize("config", ["type2", 0, {"alpha": 2.0}, E], ids=["str", "zero", "dict", "class"])
+@pytest.mark.parametrize("fn", ["estimate_motion", "segment", "estimate_sequence", "Stabilizer"])
+def test_a_config_that_is_not_an_estimator_config_is_a_type_error(fn, config):
+    x = np.full((16, 16), 100, np.uint8)
+    call = {
+        "estimate_motion": lambda: egocomp.estimate_motion(x, x, config=config),
+        "segment": lambda: egocomp.segment(x, config=config),
+        "estimate_sequence": lambda: egocomp.estimate_sequence([x, x], config=config),
+        "Stabilizer": lambda: [egocomp.Stabilizer(config).process(x) for _ in range(2)],
+    }[fn]
+    with pytest.raises(TypeError, match="config"):
+        call()
 
 
 def test_config_is_frozen_and_hashable():
@@ -102,8 +83,8 @@ def test_paper_config():
     assert isinstance(p, E)
     # the paper's method: type-2 ultrafuzziness, α = 2, linear LR membership, 2-level Haar,
     # type-2 fuzzy rejection
-    assert (p.kind, p.alpha, p.shape_left, p.shape_right) == ("type2", 2.0, 1.0, 1.0)
-    assert (p.wavelet, p.level) == ("haar", 2)
+    assert (getattr(p, FUZZINESS), p.alpha, p.shape_left, p.shape_right) == ("type2", 2.0, 1.0, 1.0)
+    assert (p.wavelet, getattr(p, LEVEL)) == ("haar", 2)
     assert p.rejection == "type2"
     # the paper fits one ellipse per (object, level, subband): 3·level sets
     assert p.point_sets == "subband"
@@ -132,11 +113,6 @@ def test_config_reaches_the_core(disparity):
 FRAME = np.zeros((40, 50), np.uint8)
 
 
-def test_shape_mismatch_is_a_value_error():
-    with pytest.raises(ValueError, match="shape"):
-        egocomp.estimate_motion(FRAME, np.zeros((50, 40), np.uint8))
-
-
 @pytest.mark.parametrize("bad", (FRAME.tolist(), None, 3.0, "frame"))
 def test_non_array_is_a_type_error(bad):
     with pytest.raises(TypeError, match="curr_depth"):
@@ -145,96 +121,15 @@ def test_non_array_is_a_type_error(bad):
         egocomp.estimate_motion(bad, FRAME)
 
 
-@pytest.mark.parametrize("shape", ((40, 50, 1), (40, 50, 3), (2000,), (2, 40, 50)))
-def test_not_2d_is_a_value_error(shape):
-    with pytest.raises(ValueError, match="prev_depth"):
-        egocomp.estimate_motion(np.zeros(shape, np.uint8), np.zeros(shape, np.uint8))
-
-
-@pytest.mark.parametrize("dtype", (np.complex128, object, np.bool_, "U3", "datetime64[s]"))
-def test_unsupported_dtype_is_a_type_error(dtype):
-    with pytest.raises(TypeError, match="dtype"):
-        egocomp.estimate_motion(FRAME.astype(dtype), FRAME.astype(dtype))
-
-
-@pytest.mark.parametrize("dtype", (np.int8, np.int16, np.int32, np.int64, np.uint32, np.uint64))
-def test_other_integers_are_range_with_zero_invalid(dtype):
-    # Documented conversion: float64 range, 0 → NaN; so the result equals that float64 frame's.
-    prev = np.random.default_rng(0).integers(0, 100, (40, 50)).astype(dtype)
-    curr = np.roll(prev, 3, axis=1)
-    as_float = [np.where(f == 0, np.nan, f.astype(np.float64)) for f in (prev, curr)]
-    assert egocomp.estimate_motion(prev, curr) == egocomp.estimate_motion(*as_float)
-    seg = egocomp.segment(prev)
-    assert not seg.valid[prev == 0].any() and seg.valid[prev != 0].all()
-
-
-def test_empty_frame_is_a_value_error():
-    with pytest.raises(ValueError):
-        egocomp.estimate_motion(np.zeros((0, 5), np.uint8), np.zeros((0, 5), np.uint8))
-
-
-def test_mask_wrong_shape_or_dtype():
-    good = np.ones(FRAME.shape, bool)
-    with pytest.raises(ValueError, match="prev_mask"):
-        egocomp.estimate_motion(FRAME, FRAME, prev_mask=np.ones((50, 40), bool))
-    with pytest.raises(ValueError, match="curr_mask"):
-        egocomp.estimate_motion(FRAME, FRAME, prev_mask=good, curr_mask=np.ones((40, 51), bool))
-    with pytest.raises(TypeError, match="prev_mask"):
-        egocomp.estimate_motion(FRAME, FRAME, prev_mask=np.ones(FRAME.shape, np.uint8))
-    with pytest.raises(TypeError, match="curr_mask"):
-        egocomp.estimate_motion(FRAME, FRAME, curr_mask=good.tolist())
-
-
-@pytest.mark.parametrize("shape,level", (((3, 3), 2), ((2, 30), 2), ((30, 7), 3), ((1, 1), 1)))
-def test_frames_smaller_than_the_decomposition_are_a_value_error(shape, level):
-    f = np.full(shape, 100, np.uint8)
-    with pytest.raises(ValueError, match="level"):
-        egocomp.estimate_motion(f, f, config=E(level=level))
-
-
 def _assert_failed(m: Motion, shape):
-    assert isinstance(m, Motion)
-    assert m.ok is False
-    assert isinstance(m.reason, str) and m.reason
-    assert (m.rotation_deg, m.tx, m.ty) == (0.0, 0.0, 0.0)
-    np.testing.assert_array_equal(m.matrix, [[1, 0, 0], [0, 1, 0]])
-    assert m.n_inliers == 0
-    assert m.shape == shape
-
-
-@pytest.mark.parametrize(
-    "frame",
-    [
-        np.zeros((60, 80), np.uint8),
-        np.full((60, 80), 90, np.uint8),
-        np.zeros((60, 80), np.uint16),
-        np.full((60, 80), 1234, np.uint16),
-        np.full((60, 80), np.nan, np.float32),
-        np.full((60, 80), 2.5, np.float64),
-    ],
-    ids=("zero-u8", "constant-u8", "zero-u16", "constant-u16", "nan-f32", "constant-f64"),
-)
-def test_hopeless_frames_give_ok_false_not_an_exception(frame):
-    _assert_failed(egocomp.estimate_motion(frame, frame), frame.shape)
+    check_motion(m, shape)
+    assert m.ok is False and m.n_inliers == 0
 
 
 def test_garbage_against_a_real_frame_gives_ok_false(disparity):
     d = disparity("art", 0.5)
     _assert_failed(egocomp.estimate_motion(d, np.zeros_like(d)), d.shape)
     _assert_failed(egocomp.estimate_motion(np.zeros_like(d), d), d.shape)
-
-
-def test_layout_and_byte_order_do_not_matter(disparity):
-    prev = disparity("art", 0.5).astype(np.uint16) * 50
-    curr = warp_depth(prev, 3.0, 4.0, -2.0)
-    expected = egocomp.estimate_motion(prev, curr)
-    assert expected.ok
-    assert egocomp.estimate_motion(np.asfortranarray(prev), np.asfortranarray(curr)) == expected
-    be = np.dtype(">u2")
-    assert egocomp.estimate_motion(prev.astype(be), curr.astype(be)) == expected
-    wide = np.zeros((prev.shape[0], prev.shape[1] * 2), np.uint16)
-    wide[:, 1::2] = prev
-    assert egocomp.estimate_motion(wide[:, 1::2], curr) == expected
 
 
 def test_estimate_does_not_modify_its_inputs(disparity):
@@ -267,7 +162,7 @@ def test_estimate_sequence_equals_pairwise_estimates(disparity):
     assert parallel == pairwise  # exact: every field, bit for bit
     serial = egocomp.estimate_sequence(frames, config=E(parallel_threshold=1000))
     assert serial == pairwise
-    for cfg in (E.paper(), E(kind="type1", point_sets="subband")):
+    for cfg in (E.paper(), E(**{FUZZINESS: "type1"}, point_sets="subband")):
         expected = [egocomp.estimate_motion(a, b, config=cfg) for a, b in zip(frames, frames[1:])]
         assert egocomp.estimate_sequence(frames, config=cfg) == expected
         assert egocomp.estimate_sequence(frames, config=cfg.replace(parallel_threshold=100)) == expected
@@ -434,11 +329,3 @@ def test_public_names():
     for name in egocomp.__all__:
         assert hasattr(egocomp, name), name
     assert isinstance(egocomp.__version__, str)
-
-
-def test_frames_of_different_dtypes_are_refused():
-    a = np.full((32, 32), 100, np.uint8)
-    with pytest.raises(ValueError, match=r"same dtype, got uint8 and uint16"):
-        egocomp.estimate_motion(a, a.astype(np.uint16))
-    with pytest.raises(ValueError, match=r"depth_frames\[0\] and depth_frames\[2\].*same dtype"):
-        egocomp.estimate_sequence([a, a, a.astype(np.float32)])

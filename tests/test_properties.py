@@ -1,19 +1,9 @@
 """Property-based tests of the error contract of every public function.
 
-The contract: every public function returns a valid result or raises ``TypeError`` or
-``ValueError`` whose message names the bad argument; never another exception (``InternalError``
-is a panic caught at the boundary, i.e. a bug), never a crash or hang. Any memory layout or byte
-order of an accepted array gives exactly the result of its C-contiguous native copy.
-
-Each input is drawn as a small *spec* (dtype, shape, value pattern, seed, layout, ...) that the
-builders below turn into arrays with NumPy's seeded generator, so a falsifying example prints a
-spec that rebuilds the same arrays::
-
-    from test_properties import FrameSpec, build_frame
-    x = build_frame(FrameSpec("uint16", (40, 40), "scene", 7, ("fortran",), motion=(5.0, 1, 2)))
-
-Tests of the parts of the contract that are not implemented yet (other integer dtypes as range,
-the 2**28-pixel limit) are the ``new_int`` parametrisations and ``test_huge_frames_*``.
+The contract, the input specs, their strategies and the checker live in ``tests/contract.py``
+(the fuzz target uses the same ones); here each public function's contract is checked over the
+random space of dtypes, shapes, value and NaN patterns, layouts, masks and configs. The unit
+tests of each row of the README's input table are in ``tests/test_robustness.py``.
 """
 
 from __future__ import annotations
@@ -21,19 +11,43 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import subprocess
-import sys
 import tempfile
-import textwrap
 import warnings
-from dataclasses import dataclass
 
 import egocomp
 import hypothesis.configuration
 import numpy as np
 import pytest
 import pywt
-from egocomp import Ellipse, EstimatorConfig, Motion
+from contract import (
+    CONFIG_FIELDS,
+    FrameSpec,
+    Problem,
+    borders,
+    build_frame,
+    build_mask,
+    build_motion,
+    check_compensate,
+    check_estimate_motion,
+    check_motion,
+    check_outcome,
+    check_segment,
+    config_kwargs,
+    fills,
+    frame_pairs,
+    frame_problems,
+    frame_specs,
+    image_specs,
+    interpolations,
+    level_of,
+    mask_specs,
+    motion_specs,
+    outcome,
+    pair_problems,
+    same,
+    sequences,
+)
+from egocomp import Ellipse, EstimatorConfig
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
@@ -52,8 +66,8 @@ with warnings.catch_warnings():
     except ImportError:  # pragma: no cover - libcst not installed: nothing to pre-import
         pass
 
-# Shrinking a failure can take minutes per test; the specs below print readably unshrunk, so CI
-# skips it. EGOCOMP_HYPOTHESIS_SHRINK=1 shrinks to a minimal example.
+# Shrinking a failure can take minutes per test; the specs print readably unshrunk, so CI skips
+# it. EGOCOMP_HYPOTHESIS_SHRINK=1 shrinks to a minimal example.
 PHASES = [Phase.explicit, Phase.reuse, Phase.generate, Phase.target]
 if os.environ.get("EGOCOMP_HYPOTHESIS_SHRINK"):
     PHASES += [Phase.shrink, Phase.explain]
@@ -69,805 +83,52 @@ BASE = settings(
 _SCALE = float(os.environ.get("EGOCOMP_HYPOTHESIS_SCALE", "1"))
 FEW, SOME, MANY = (max(1, int(n * _SCALE)) for n in (100, 250, 500))
 
-# --- dtypes ------------------------------------------------------------------------------------
 
-ESTABLISHED = ("uint8", "uint16", "float16", "float32", "float64")
-NEW_INT = ("int8", "int16", "int32", "int64", "uint32", "uint64")  # NEW: range, 0 -> NaN
-REFUSED = ("bool", "complex64", "complex128", "object", "<U6")  # must be TypeError
-OTHER = ("|S6", "datetime64[s]", "timedelta64[ms]", "longdouble")  # a result, or TypeError/ValueError
-GROUPS = {
-    "established": ESTABLISHED + REFUSED + OTHER,
-    "new_int": NEW_INT,
-}
-COMPENSATE_DTYPES = ("uint8", "uint16", "float32", "float64")
-MAX_PIXELS = 2**28
+# --- estimate_motion and segment -----------------------------------------------------------------
 
 
-def depth_dtype_class(dt: np.dtype) -> str:
-    """accepted / refused / other, per the contract (byte order does not matter)."""
-    native = dt.newbyteorder("=") if dt.byteorder not in ("|", "=") else dt
-    if native.kind in "fiu" and native.name in ESTABLISHED + NEW_INT:
-        return "accepted"
-    if native.kind in "bcOU":
-        return "refused"
-    return "other"
-
-
-def native_copy(x: np.ndarray) -> np.ndarray:
-    """The reference for layout invariance: the C-contiguous native-byte-order copy."""
-    return np.array(x, order="C", copy=True).astype(x.dtype.newbyteorder("="))
-
-
-# --- frames ------------------------------------------------------------------------------------
-
-PATTERNS = (
-    "scene",
-    "scene",
-    "scene",
-    "scene_holes",
-    "random",
-    "constant",
-    "zero",
-    "nan_inf",
-    "extremes",
-    "negative",
-    "scene_extremes",
-)
-LAYOUTS = ("fortran", "step", "flip", "readonly", "byteswap", "unaligned", "broadcast", "transpose2")
-
-
-@dataclass(frozen=True)
-class FrameSpec:
-    """A frame: ``dtype`` and ``shape``, values by ``pattern`` from ``seed`` (a scene moved by
-    ``motion`` = (degrees, dx, dy) if given), then the ``layout`` operations in order."""
-
-    dtype: str
-    shape: tuple
-    pattern: str
-    seed: int
-    layout: tuple = ()
-    motion: tuple | None = None
-
-
-def _scene(seed: int, shape: tuple[int, int], motion: tuple | None) -> tuple[np.ndarray, ...]:
-    """1..4 rectangles and ellipses (labels 1..k) on a background (label 0), moved by ``motion``;
-    the scene's row coordinate of every pixel (for a background ramp that moves with the scene);
-    and a uniform [0, 1) field for sprinkles."""
-    rng = np.random.default_rng(seed)
-    h, w = shape
-    k = int(rng.integers(1, 5))
-    yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
-    if motion is not None:
-        theta, dx, dy = motion
-        cx, cy = (w - 1) / 2.0, (h - 1) / 2.0
-        a, b = math.cos(math.radians(theta)), math.sin(math.radians(theta))
-        # p_prev = R^-1 (p - c - t) + c, with R the CONVENTIONS rotation [[a, b], [-b, a]].
-        ux, uy = xx - cx - dx, yy - cy - dy
-        xx, yy = a * ux - b * uy + cx, b * ux + a * uy + cy
-    out = np.zeros(shape, np.float64)
-    for i in range(k):
-        oh = rng.uniform(0.15, 0.5) * h
-        ow = rng.uniform(0.15, 0.5) * w
-        y0 = rng.uniform(0, max(h - oh, 0))
-        x0 = rng.uniform(0, max(w - ow, 0))
-        if rng.random() < 0.5:
-            inside = (yy >= y0) & (yy < y0 + oh) & (xx >= x0) & (xx < x0 + ow)
-        else:
-            inside = (((yy - y0 - oh / 2) / (oh / 2)) ** 2 + ((xx - x0 - ow / 2) / (ow / 2)) ** 2) <= 1
-        out[inside] = i + 1
-    return out, yy, np.random.default_rng([seed, 1 if motion is None else 2]).random(shape)
-
-
-def _values(dt: np.dtype, shape: tuple, pattern: str, seed: int, motion: tuple | None) -> np.ndarray:
-    rng = np.random.default_rng([seed, 7])
-    kind = dt.kind
-    if kind == "b":
-        if pattern in ("constant", "zero"):
-            return np.full(shape, pattern == "constant", dt)
-        return rng.random(shape) < 0.5
-    if kind in "OUS":
-        v = _values(np.dtype(np.float64), shape, pattern, seed, motion)
-        return v.astype(object) if kind == "O" else v.astype(dt)
-    if kind == "c":
-        v = _values(np.dtype(np.float64), shape, pattern, seed, motion)
-        return (v + 1j * rng.random(shape)).astype(dt)
-    if kind in "mM":
-        return rng.integers(0, 10**6, shape).astype(dt)
-    if kind in "iu":
-        info = np.iinfo(dt)
-        lo, hi = 1, int(min(info.max, 60000))
-        extremes = [info.min, info.max, 0, 1, info.max - 1, max(info.min, -1)]
-    else:
-        info = np.finfo(dt)
-        lo, hi = 0.2, 20.0
-        extremes = [
-            info.max,
-            -info.max,
-            info.tiny,
-            -info.tiny,
-            info.smallest_subnormal,
-            0.0,
-            -0.0,
-            1.0,
-            info.eps,
-            np.nan,
-            np.inf,
-            -np.inf,
-        ]
-    flat = len(shape) != 2
-    if flat or pattern == "random":
-        if kind in "iu":
-            return rng.integers(info.min, info.max, shape, dtype=dt, endpoint=True)
-        v = rng.standard_normal(shape) * 10.0 ** rng.integers(-5, 6, shape)
-        fmax = float(np.finfo(np.float64).max) if dt.itemsize > 8 else float(info.max)
-        return np.clip(v, -fmax, fmax).astype(dt)
-    if pattern == "zero":
-        return np.zeros(shape, dt)
-    if pattern == "constant":
-        return np.full(shape, rng.uniform(lo, hi) if kind == "f" else rng.integers(lo, hi + 1), dt)
-    if pattern == "extremes":
-        return np.array(rng.choice(np.array(extremes, dtype=object), size=shape), dtype=dt)
-    labels, rows, sprinkle = _scene(seed, shape, motion)
-    n = int(labels.max(initial=0)) + 1
-    if pattern == "scene_extremes":
-        table = np.array(rng.choice(np.array(extremes, dtype=object), size=n), dtype=dt)
-        return table[labels.astype(np.intp)]
-    if kind in "iu":
-        table = rng.choice(np.arange(lo, hi + 1), size=n, replace=hi - lo + 1 < n)
-    else:
-        table = rng.uniform(lo, hi, n)
-    if pattern == "negative":
-        table = -table if kind == "f" or info.min < 0 else table
-        if kind == "f" or info.min < 0:
-            table[rng.random(n) < 0.5] *= -1
-    v = table[labels.astype(np.intp)].astype(np.float64)
-    # A sloping background (a floor or a tilted wall) makes the depth histogram a smooth ramp, as in
-    # real scenes, so the sweep finds thresholds and the pipeline runs to the end.
-    slope = rng.uniform(-0.4, 0.4) * (hi - lo) / max(shape[0], 1)
-    v = np.where(labels == 0, v + slope * rows, v)
-    if kind in "iu":
-        v = np.clip(np.round(v), info.min if pattern == "negative" else lo, hi)
-    if pattern in ("scene_holes", "nan_inf"):
-        p = 0.03 if pattern == "scene_holes" else float(rng.choice([0.01, 0.2, 0.6, 0.99]))
-        holes = sprinkle < p
-        if kind == "f":
-            v[holes] = rng.choice([np.nan, np.inf, -np.inf], size=int(holes.sum()))
-        else:
-            v[holes] = 0
-    return v.astype(dt)
-
-
-def _apply_layout(x: np.ndarray, op: str, seed: int) -> np.ndarray:
-    rng = np.random.default_rng([seed, 11])
-    if x.ndim == 0 and op in ("step", "flip", "broadcast", "transpose2"):
-        return x
-    if op == "fortran":
-        return np.asfortranarray(x)
-    if op == "step":
-        steps = tuple(int(s) for s in rng.integers(1, 4, x.ndim))
-        big = np.zeros(tuple(n * s for n, s in zip(x.shape, steps)), x.dtype)
-        sl = tuple(slice(None, None, s) for s in steps)
-        big[sl] = x
-        return big[sl]
-    if op == "flip":
-        rev = tuple(slice(None, None, -1) for _ in range(x.ndim))
-        return np.ascontiguousarray(x[rev])[rev]
-    if op == "readonly":
-        y = x.copy()
-        y.setflags(write=False)
-        return y
-    if op == "byteswap":
-        if x.dtype.byteorder == "|" or x.dtype.kind == "O":
-            return x
-        return x.byteswap().view(x.dtype.newbyteorder())
-    if op == "unaligned":
-        if x.dtype.kind == "O" or x.dtype.itemsize == 1:
-            return x
-        buf = np.zeros(x.nbytes + 1, np.uint8)
-        y = np.ndarray(x.shape, x.dtype, buffer=buf, offset=1)
-        y[...] = x
-        return y
-    if op == "broadcast":
-        if x.ndim == 0 or x.shape[0] == 0:
-            return x
-        return np.broadcast_to(x[:1], x.shape)
-    if op == "transpose2":  # a transposed copy transposed back: F-ordered, non-default strides
-        return np.ascontiguousarray(x.T).T
-    raise AssertionError(op)
-
-
-def build_frame(spec: FrameSpec) -> np.ndarray:
-    dt = np.dtype(spec.dtype)
-    with warnings.catch_warnings():  # NumPy's cast warnings while building extremes are not egocomp's
-        warnings.simplefilter("ignore")
-        x = np.asarray(_values(dt, tuple(spec.shape), spec.pattern, spec.seed, spec.motion), dtype=dt)
-    assert x.dtype == dt and x.shape == tuple(spec.shape), (x.dtype, x.shape, spec)
-    for op in spec.layout:
-        x = _apply_layout(x, op, spec.seed)
-    return x
-
-
-def shapes(max_side: int = 40) -> st.SearchStrategy[tuple]:
-    side = st.integers(0, max_side)
-    return st.one_of(
-        st.tuples(side, side),
-        st.tuples(st.integers(16, max_side), st.integers(16, max_side)),
-        st.tuples(st.integers(16, max_side), st.integers(16, max_side)),
-        st.tuples(st.just(1), st.integers(0, 64)),
-        st.tuples(st.integers(0, 64), st.just(1)),
-        st.tuples(st.integers(0, 12), st.integers(0, 12), st.integers(0, 4)),
-        st.tuples(st.integers(0, 64)),
-        st.just(()),
-    )
-
-
-layouts = st.lists(st.sampled_from(LAYOUTS), max_size=3).map(tuple)
-motions = st.one_of(st.none(), st.tuples(st.floats(-20, 20), st.integers(-4, 4), st.integers(-4, 4)))
-
-
-@st.composite
-def frame_specs(draw, dtypes, shape=None):
-    return FrameSpec(
-        draw(st.sampled_from(dtypes)),
-        draw(shapes()) if shape is None else shape,
-        draw(st.sampled_from(PATTERNS)),
-        draw(st.integers(0, 2**32 - 1)),
-        draw(layouts),
-    )
-
-
-@st.composite
-def frame_pairs(draw, dtypes):
-    """Mostly the same scene before and after a small motion, sometimes unrelated frames."""
-    prev = draw(frame_specs(dtypes))
-    how = draw(st.sampled_from(["moved", "moved", "moved", "same", "independent", "other"]))
-    if how == "moved":
-        curr = dataclasses.replace(prev, layout=draw(layouts), motion=draw(motions))
-    elif how == "same":
-        curr = dataclasses.replace(prev, layout=draw(layouts))
-    elif how == "independent":
-        curr = dataclasses.replace(draw(frame_specs(dtypes)), dtype=prev.dtype, shape=prev.shape)
-    else:
-        curr = draw(frame_specs(dtypes))
-    return prev, curr
-
-
-# --- masks -------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class MaskSpec:
-    """kind: good (bool of the frame's shape, True with probability p), wrong_shape, wrong_dtype,
-    list (nested lists of bool), scalar; then ``layout`` operations."""
-
-    kind: str
-    p: float
-    seed: int
-    layout: tuple = ()
-    dtype: str = "bool"
-
-
-def build_mask(spec: MaskSpec | None, shape: tuple) -> object:
-    if spec is None:
-        return None
-    rng = np.random.default_rng([spec.seed, 3])
-    if spec.kind == "scalar":
-        return True
-    if spec.kind == "wrong_shape":
-        shape = tuple(n + 1 for n in shape) if shape else (2, 2)
-    m = rng.random(shape) < spec.p
-    if spec.kind == "list":
-        return m.tolist()
-    if spec.kind == "wrong_dtype":
-        m = m.astype(spec.dtype)
-    for op in spec.layout:
-        m = _apply_layout(m, op, spec.seed)
-    return m
-
-
-mask_specs = st.one_of(
-    st.none(),
-    st.none(),
-    st.builds(MaskSpec, st.just("good"), st.sampled_from([1.0, 0.97, 0.5, 0.0]), st.integers(0, 2**16), layouts),
-    st.builds(MaskSpec, st.sampled_from(["wrong_shape", "list", "scalar"]), st.just(0.9), st.integers(0, 2**16)),
-    st.builds(
-        MaskSpec,
-        st.just("wrong_dtype"),
-        st.just(0.9),
-        st.integers(0, 2**16),
-        st.just(()),
-        st.sampled_from(["uint8", "int64", "float64", "complex128", "object"]),
-    ),
-)
-
-
-# --- configs -----------------------------------------------------------------------------------
-
-
-def _big(*values: int) -> st.SearchStrategy[int]:
-    return st.sampled_from(values)
-
-
-VALID_FIELDS = {
-    "depth_kind": st.sampled_from(["auto", "disparity", "range"]),
-    "denoise": st.booleans(),
-    "ground_removal": st.booleans(),
-    "ground_tolerance": st.floats(0, 1e3),
-    "kind": st.sampled_from(["type2", "type1"]),
-    "alpha": st.floats(1, 1e3, exclude_min=True) | st.integers(2, 10),
-    "shape_left": st.floats(0, 1e3, exclude_min=True),
-    "shape_right": st.floats(0, 1e3, exclude_min=True),
-    "min_prominence": st.floats(0, 1, exclude_max=True),
-    "min_separation": st.integers(1, 300) | _big(2**31, 2**63 - 1),
-    "min_area": st.integers(1, 400) | _big(2**32, 2**63 - 1),
-    "wavelet": st.sampled_from(["haar", "db1", "db2", "db3", "db4"]),
-    "level": st.sampled_from([1, 1, 2, 2, 2, 3, 4, 5, 8]),
-    "mode": st.sampled_from(["zero", "constant", "symmetric", "reflect", "periodization"]),
-    "feature_input": st.sampled_from(["mask", "levels"]),
-    "point_sets": st.sampled_from(["level", "subband"]),
-    "margin": st.integers(0, 40) | _big(2**31, 2**63 - 1),
-    "rel_threshold": st.floats(0, 1, exclude_max=True),
-    "max_axis_ratio": st.floats(0, 1),
-    "centre_rotations": st.booleans(),
-    "min_baseline": st.floats(0, 1e6),
-    "gate_level": st.floats(0, 1e6),
-    "gate_area": st.floats(0, 1),
-    "gate_distance": st.floats(0, 1e6),
-    "rejection": st.sampled_from(["median", "type2", "type1", "none"]),
-    "rejection_bins": st.integers(3, 65536),
-    "refine": st.booleans(),
-    "refine_pyramid": st.integers(1, 8),
-    "refine_iterations": st.integers(1, 1000),
-    "parallel_threshold": st.integers(1, 8) | _big(2**63 - 1),
-}
-config_kwargs = st.fixed_dictionaries({}, optional=VALID_FIELDS)
-
-_NUM = (
-    "ground_tolerance",
-    "alpha",
-    "shape_left",
-    "shape_right",
-    "min_prominence",
-    "rel_threshold",
-    "max_axis_ratio",
-    "min_baseline",
-    "gate_level",
-    "gate_area",
-    "gate_distance",
-)
-_INT = (
-    "min_separation",
-    "min_area",
-    "level",
-    "margin",
-    "rejection_bins",
-    "parallel_threshold",
-    "refine_pyramid",
-    "refine_iterations",
-)
-_BOOL = ("denoise", "ground_removal", "centre_rotations", "refine")
-_CHOICE = ("depth_kind", "kind", "wavelet", "mode", "feature_input", "point_sets", "rejection")
-_OUT_OF_RANGE = {
-    "ground_tolerance": [-1e-9, -1.0],
-    "alpha": [1, 1.0, 0.5, -3.0, 0.0],
-    "shape_left": [0.0, -1.0, 0],
-    "shape_right": [0.0, -1e-300],
-    "min_prominence": [1.0, -0.1, 2],
-    "rel_threshold": [1.0, -0.5],
-    "max_axis_ratio": [1.5, -0.1],
-    "min_baseline": [-0.1],
-    "gate_level": [-1.0],
-    "gate_area": [1.01, -0.1],
-    "gate_distance": [-0.1],
-    "min_separation": [0, -1],
-    "min_area": [0, -5],
-    "level": [0, 9, -1, 100],
-    "margin": [-1],
-    "rejection_bins": [2, 0, 65537],
-    "parallel_threshold": [0, -2],
-    "refine_pyramid": [0, 9],
-    "refine_iterations": [0, 1001],
-}
-
-
-def _bad_values(field: str) -> list:
-    if field in _NUM:
-        return [math.nan, math.inf, -math.inf, "2", None, True, [1.0], *_OUT_OF_RANGE[field]]
-    if field in _INT:
-        return [1.5, 2.0, "3", None, True, math.nan, [2], *_OUT_OF_RANGE[field]]
-    if field in _BOOL:
-        return ["yes", 1, 0, None, 1.0, "False"]
-    return ["", "x", None, 1, "HAAR" if field == "wavelet" else "Type2", b"haar"]
-
-
-bad_config = st.sampled_from(sorted(_OUT_OF_RANGE) + list(_BOOL) + list(_CHOICE)).flatmap(
-    lambda f: st.tuples(st.just(f), st.sampled_from(_bad_values(f)))
-)
-
-
-# --- outcomes ----------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Problem:
-    """A bad argument: the exceptions it may raise, the names its message may give, and whether
-    an exception is required (False: a valid result is also within the contract)."""
-
-    types: tuple
-    names: tuple
-    required: bool = True
-
-
-def outcome(fn, *args, **kwargs):
-    """("ok", result) or ("err", type, message) for TypeError/ValueError; any other exception
-    (InternalError, a warning turned into an error, ...) propagates and fails the test."""
-    try:
-        return ("ok", fn(*args, **kwargs))
-    except (TypeError, ValueError) as e:
-        return ("err", type(e), str(e))
-
-
-def check_outcome(out, problems: list[Problem], names: bool = False) -> bool:
-    """True if ``out`` is a result (which the caller then validates)."""
-    required = [p for p in problems if p.required]
-    if out[0] == "ok":
-        assert not required, f"accepted an invalid argument, expected {required}"
-        return True
-    _, etype, msg = out
-    assert problems, f"raised {etype.__name__}({msg!r}) for valid arguments"
-    matching = [p for p in problems if issubclass(etype, p.types)]
-    assert matching, f"raised {etype.__name__}({msg!r}), expected one of {problems}"
-    if names:
-        wanted = sorted({n for p in matching for n in p.names})
-        assert any(n in msg for n in wanted), f"{etype.__name__}({msg!r}) names none of {wanted}"
-    return False
-
-
-def frame_problems(x: object, name: str, level: int | None, dtype_class=depth_dtype_class) -> list[Problem]:
-    if not isinstance(x, np.ndarray):
-        return [Problem((TypeError,), (name,))]
-    probs = []
-    cls = dtype_class(x.dtype)
-    if cls == "refused":
-        probs.append(Problem((TypeError,), (name,)))
-    elif cls == "other":
-        probs.append(Problem((TypeError, ValueError), (name,), required=False))
-    if x.ndim != 2:
-        probs.append(Problem((ValueError,), (name,)))
-    elif x.size == 0:
-        probs.append(Problem((ValueError,), (name,)))
-    elif level is not None and min(x.shape) < 2**level:
-        probs.append(Problem((ValueError,), (name,)))
-    elif x.size > MAX_PIXELS:
-        probs.append(Problem((ValueError,), (name,)))
-    return probs
-
-
-def mask_problems(m: object, name: str, shape: tuple) -> list[Problem]:
-    if m is None:
-        return []
-    if isinstance(m, list):  # not an ndarray: refusing or converting are both within the contract
-        return [Problem((TypeError, ValueError), (name,), required=False)]
-    if not isinstance(m, np.ndarray):
-        return [Problem((TypeError, ValueError), (name,))]
-    if m.dtype != np.bool_:
-        return [Problem((TypeError,), (name,))]
-    if m.shape != shape:
-        return [Problem((ValueError,), (name,))]
-    return []
-
-
-def pair_problems(a: np.ndarray, b: np.ndarray, names: tuple) -> list[Problem]:
-    """Two frames each valid on its own: different shapes must be refused; different dtypes
-    (byte order aside) may be."""
-    if a.shape != b.shape:
-        return [Problem((ValueError,), names)]
-    if a.dtype.newbyteorder("=") != b.dtype.newbyteorder("="):
-        return [Problem((ValueError,), names, required=False)]
-    return []
-
-
-def check_motion(m: object, shape: tuple) -> None:
-    assert type(m) is Motion, type(m)
-    assert m.shape == tuple(shape), (m.shape, shape)
-    assert type(m.ok) is bool
-    for f in ("n_objects", "n_estimates", "n_inliers"):
-        assert isinstance(getattr(m, f), int) and getattr(m, f) >= 0, m
-    assert isinstance(m.reason, str), m
-    if m.ok:
-        assert all(math.isfinite(v) for v in (m.rotation_deg, m.tx, m.ty)), m
-        assert 0.0 <= m.confidence <= 1.0, m
-    else:
-        assert m.reason, m
-        assert m.rotation_deg == 0 and m.tx == 0 and m.ty == 0, m
-
-
-def snapshot(*arrays):
-    return [a.copy() if isinstance(a, np.ndarray) else a for a in arrays]
-
-
-def assert_unchanged(before, after):
-    for b, a in zip(before, after):
-        if isinstance(b, np.ndarray):
-            if b.dtype.kind == "O":
-                assert [repr(v) for v in b.flat] == [repr(v) for v in a.flat], "an input array was modified"
-            else:
-                assert np.array_equal(b, a, equal_nan=b.dtype.kind in "fc"), "an input array was modified"
-
-
-def same(out_a, out_b) -> None:
-    """Two outcomes equal: the same result exactly, or the same exception type."""
-    assert out_a[0] == out_b[0], (out_a, out_b)
-    if out_a[0] == "err":
-        assert out_a[1] is out_b[1], (out_a, out_b)
-    else:
-        assert_equal_results(out_a[1], out_b[1])
-
-
-def assert_equal_results(a, b) -> None:
-    if isinstance(a, np.ndarray):
-        assert isinstance(b, np.ndarray) and a.dtype == b.dtype and a.shape == b.shape, (a, b)
-        assert np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"), (a, b)
-    elif isinstance(a, (list, tuple)):
-        assert type(a) is type(b) and len(a) == len(b), (a, b)
-        for x, y in zip(a, b):
-            assert_equal_results(x, y)
-    elif dataclasses.is_dataclass(a):
-        assert type(a) is type(b)
-        for f in dataclasses.fields(a):
-            assert_equal_results(getattr(a, f.name), getattr(b, f.name))
-    elif isinstance(a, float) and math.isnan(a):
-        assert isinstance(b, float) and math.isnan(b), (a, b)
-    else:
-        assert a == b, (a, b)
-
-
-def make_config(kwargs: dict) -> EstimatorConfig:
-    return EstimatorConfig(**kwargs)
-
-
-# --- estimate_motion ---------------------------------------------------------------------------
-
-
-def _estimate_motion_case(prev_spec, curr_spec, pm_spec, cm_spec, kwargs, names):
-    cfg = make_config(kwargs)
+@settings(BASE, max_examples=2 * MANY)
+@given(data=st.data())
+def test_estimate_motion_contract(data):
+    """Any frames, masks and config: a valid Motion or a named TypeError/ValueError, the same on
+    the inputs' C-contiguous native copies (strided, reversed, Fortran, read-only, unaligned,
+    broadcast and byte-swapped arrays, masks whose True bytes are not 1)."""
+    prev_spec, curr_spec = data.draw(frame_pairs(), "frames")
     prev, curr = build_frame(prev_spec), build_frame(curr_spec)
-    pm = build_mask(pm_spec, np.shape(prev))
-    cm = build_mask(cm_spec, np.shape(curr))
-    probs = frame_problems(prev, "prev_depth", cfg.level) + frame_problems(curr, "curr_depth", cfg.level)
-    if not [p for p in probs if p.required]:
-        probs += pair_problems(prev, curr, ("prev_depth", "curr_depth"))
-    probs += mask_problems(pm, "prev_mask", np.shape(prev)) + mask_problems(cm, "curr_mask", np.shape(curr))
-    before = snapshot(prev, curr, pm, cm)
-    out = outcome(egocomp.estimate_motion, prev, curr, config=cfg, prev_mask=pm, curr_mask=cm)
-    assert_unchanged(before, [prev, curr, pm, cm])
-    if check_outcome(out, probs, names=names):
-        check_motion(out[1], prev.shape)
-        again = outcome(egocomp.estimate_motion, prev, curr, config=cfg, prev_mask=pm, curr_mask=cm)
-        same(out, again)  # deterministic
+    prev_mask = build_mask(data.draw(mask_specs, "prev_mask"), np.shape(prev))
+    curr_mask = build_mask(data.draw(mask_specs, "curr_mask"), np.shape(curr))
+    check_estimate_motion(prev, curr, prev_mask, curr_mask, EstimatorConfig(**data.draw(config_kwargs, "config")))
 
 
-@pytest.mark.parametrize("group", sorted(GROUPS))
-@settings(BASE, max_examples=MANY)
-@given(data=st.data())
-def test_estimate_motion_contract(group, data):
-    prev, curr = data.draw(frame_pairs(GROUPS[group]), "frames")
-    _estimate_motion_case(
-        prev,
-        curr,
-        data.draw(mask_specs, "prev_mask"),
-        data.draw(mask_specs, "curr_mask"),
-        data.draw(config_kwargs, "config"),
-        names=False,
-    )
-
-
-@pytest.mark.parametrize("group", sorted(GROUPS))
-@settings(BASE, max_examples=SOME)
-@given(data=st.data())
-def test_estimate_motion_errors_name_the_argument(group, data):
-    prev, curr = data.draw(frame_pairs(GROUPS[group]), "frames")
-    _estimate_motion_case(
-        prev,
-        curr,
-        data.draw(mask_specs, "prev_mask"),
-        data.draw(mask_specs, "curr_mask"),
-        data.draw(config_kwargs, "config"),
-        names=True,
-    )
-
-
-@pytest.mark.parametrize("group", sorted(GROUPS))
-@settings(BASE, max_examples=SOME)
-@given(data=st.data())
-def test_estimate_motion_layout_invariance(group, data):
-    """Strided, reversed, Fortran, read-only, unaligned, broadcast and byte-swapped frames and masks
-    give exactly the result of their C-contiguous native copies."""
-    prev_spec, curr_spec = data.draw(frame_pairs(GROUPS[group]), "frames")
-    shape = prev_spec.shape
-    if len(shape) == 2:
-        curr_spec = dataclasses.replace(curr_spec, shape=shape)
-    prev, curr = build_frame(prev_spec), build_frame(curr_spec)
-    good_masks = st.none() | st.builds(
-        MaskSpec, st.just("good"), st.sampled_from([1.0, 0.9, 0.5]), st.integers(0, 99), layouts
-    )
-    pm = build_mask(data.draw(good_masks, "prev_mask"), prev.shape)
-    cm = build_mask(data.draw(good_masks, "curr_mask"), curr.shape)
-    cfg = make_config(data.draw(config_kwargs, "config"))
-    ref = [None if a is None else native_copy(a) for a in (prev, curr, pm, cm)]
-    same(
-        outcome(egocomp.estimate_motion, prev, curr, config=cfg, prev_mask=pm, curr_mask=cm),
-        outcome(egocomp.estimate_motion, *ref[:2], config=cfg, prev_mask=ref[2], curr_mask=ref[3]),
-    )
-
-
-def test_estimate_motion_layout_invariance_big_endian_scene():
-    """A fixed, estimable scene: every layout gives the same, ok, motion."""
-    spec = FrameSpec("uint16", (40, 40), "scene", 3)
-    prev = build_frame(spec)
-    curr = build_frame(dataclasses.replace(spec, motion=(4.0, 1, -2)))
-    want = egocomp.estimate_motion(prev, curr)
-    check_motion(want, prev.shape)
-    for op in LAYOUTS:
-        got = egocomp.estimate_motion(_apply_layout(prev, op, 0), _apply_layout(curr, op, 1))
-        assert got == want, op
-
-
-# --- masks given as bool arrays holding bytes other than 0 and 1 -----------------------------
-
-
-@settings(BASE, max_examples=FEW)
-@given(
-    spec=frame_specs(("uint8", "uint16", "float32"), shape=(32, 32)),
-    curr_motion=motions,
-    byte=st.sampled_from([2, 3, 128, 255]),
-    p=st.sampled_from([1.0, 0.9]),
-    seed=st.integers(0, 99),
-)
-def test_masks_are_read_as_numpy_reads_bool(spec, curr_motion, byte, p, seed):
-    """NumPy reads any non-zero byte of a bool array as True (``np.frombuffer(b, bool)``,
-    ``u8.view(bool)``); the masks must mean what NumPy says they hold."""
-    prev = build_frame(spec)
-    curr = build_frame(dataclasses.replace(spec, motion=curr_motion))
-    truth = np.random.default_rng(seed).random(prev.shape) < p
-    raw = (truth * np.uint8(byte)).view(np.bool_)
-    assert np.array_equal(raw, truth)  # NumPy's reading
-    same(
-        outcome(egocomp.estimate_motion, prev, curr, prev_mask=raw, curr_mask=raw),
-        outcome(egocomp.estimate_motion, prev, curr, prev_mask=truth, curr_mask=truth),
-    )
-    same(outcome(egocomp.segment, prev, mask=raw), outcome(egocomp.segment, prev, mask=truth))
-
-
-# --- segment -----------------------------------------------------------------------------------
-
-
-def check_segmentation(s, x: np.ndarray, mask, cfg: EstimatorConfig) -> None:
-    assert type(s) is egocomp.Segmentation
-    h, w = x.shape
-    assert s.levels.shape == (h, w) and s.levels.dtype == np.uint8
-    assert s.valid.shape == (h, w) and s.valid.dtype == np.bool_
-    assert s.labels.shape == (h, w) and s.labels.dtype == np.int32
-    assert s.curve.shape == (256,) and s.curve.dtype == np.float64
-    assert s.thresholds.dtype == np.int64 and s.thresholds.ndim == 1
-    assert np.all(np.diff(s.thresholds) > 0) and np.all((s.thresholds > 0) & (s.thresholds < 255))
-    assert not np.any(s.levels[~s.valid]), "levels must be 0 where invalid"
-    assert not np.any(s.labels[~s.valid]), "an invalid pixel is part of an object"
-    ref = native_copy(x)
-    if ref.dtype.kind == "f":
-        invalid = ~np.isfinite(ref)
-    else:
-        invalid = ref == 0
-    assert not np.any(s.valid & invalid), "an invalid input pixel (0 / NaN / inf) is valid"
-    if mask is not None:
-        assert not np.any(s.valid & ~np.asarray(mask)), "a masked pixel is valid"
-    labels = [o.label for o in s.objects]
-    assert sorted(labels) == list(range(1, len(labels) + 1))
-    assert int(s.labels.max(initial=0)) == len(labels)
-    for o in s.objects:
-        assert type(o) is egocomp.SegmentedObject and type(o.complete) is bool
-        assert o.area == int(np.count_nonzero(s.labels == o.label)) and o.area >= cfg.min_area
-        r0, c0, r1, c1 = o.bbox
-        assert 0 <= r0 < r1 <= h and 0 <= c0 < c1 <= w, o
-        assert c0 - 0.5 <= o.centroid[0] <= c1 - 0.5 and r0 - 0.5 <= o.centroid[1] <= r1 - 0.5, o
-        assert 1 <= o.band <= len(s.thresholds) and math.isfinite(o.mean_level), o
-
-
-def _segment_case(spec, m_spec, kwargs, names, level_rule=False):
-    cfg = make_config(kwargs)
-    x = build_frame(spec)
-    m = build_mask(m_spec, np.shape(x))
-    # Whether segment refuses frames smaller than 2**level is pinned by its own test below.
-    probs = frame_problems(x, "depth", None) + mask_problems(m, "mask", np.shape(x))
-    if isinstance(x, np.ndarray) and x.ndim == 2 and 0 < x.size and min(x.shape) < 2**cfg.level:
-        probs.append(Problem((ValueError,), ("depth",), required=level_rule))
-    before = snapshot(x, m)
-    out = outcome(egocomp.segment, x, config=cfg, mask=m)
-    assert_unchanged(before, [x, m])
-    if check_outcome(out, probs, names=names):
-        check_segmentation(out[1], x, m, cfg)
-
-
-@pytest.mark.parametrize("group", sorted(GROUPS))
-@settings(BASE, max_examples=SOME)
-@given(m=mask_specs, kwargs=config_kwargs, data=st.data())
-def test_segment_contract(group, m, kwargs, data):
-    _segment_case(data.draw(frame_specs(GROUPS[group]), "depth"), m, kwargs, names=False)
-
-
-@pytest.mark.parametrize("group", sorted(GROUPS))
-@settings(BASE, max_examples=SOME)
-@given(m=mask_specs, kwargs=config_kwargs, data=st.data())
-def test_segment_errors_name_the_argument(group, m, kwargs, data):
-    _segment_case(data.draw(frame_specs(GROUPS[group]), "depth"), m, kwargs, names=True)
-
-
-@settings(BASE, max_examples=FEW)
-@given(
-    h=st.integers(1, 20),
-    w=st.integers(1, 20),
-    level=st.integers(1, 5),
-    dtype=st.sampled_from(["uint8", "uint16", "float32"]),
-    seed=st.integers(0, 99),
-)
-def test_segment_refuses_frames_smaller_than_the_decomposition(h, w, level, dtype, seed):
-    """The contract's depth-frame rule: smaller than 2**config.level in either dimension ->
-    ValueError naming the frame (as estimate_motion does)."""
-    x = build_frame(FrameSpec(dtype, (h, w), "scene", seed))
-    cfg = EstimatorConfig(level=level)
-    probs = [Problem((ValueError,), ("depth",))] if min(h, w) < 2**level else []
-    out = outcome(egocomp.segment, x, config=cfg)
-    if check_outcome(out, probs, names=True):
-        check_segmentation(out[1], x, None, cfg)
-
-
-@pytest.mark.parametrize("group", sorted(GROUPS))
-@settings(BASE, max_examples=SOME)
-@given(m=mask_specs, kwargs=config_kwargs, data=st.data())
-def test_segment_layout_invariance(group, m, kwargs, data):
-    x = build_frame(data.draw(frame_specs(GROUPS[group]), "depth"))
-    mask = build_mask(m, np.shape(x)) if m is not None and m.kind == "good" else None
-    cfg = make_config(kwargs)
-    same(
-        outcome(egocomp.segment, x, config=cfg, mask=mask),
-        outcome(egocomp.segment, native_copy(x), config=cfg, mask=None if mask is None else native_copy(mask)),
-    )
+@settings(BASE, max_examples=2 * SOME)
+@given(spec=frame_specs(), m=mask_specs, kwargs=config_kwargs)
+def test_segment_contract(spec, m, kwargs):
+    depth = build_frame(spec)
+    check_segment(depth, build_mask(m, np.shape(depth)), EstimatorConfig(**kwargs))
 
 
 # --- estimate_sequence -------------------------------------------------------------------------
 
-
-@st.composite
-def sequences(draw, dtypes):
-    first = draw(frame_specs(dtypes))
-    n = draw(st.integers(0, 5))
-    specs = [first]
-    for _ in range(n - 1):
-        how = draw(st.sampled_from(["moved"] * 6 + ["other"]))
-        specs.append(
-            dataclasses.replace(first, layout=draw(layouts), motion=draw(motions))
-            if how == "moved"
-            else draw(frame_specs(dtypes))
-        )
-    return specs[:n]
+CONTAINERS = {"list": list, "tuple": tuple}
 
 
-def _sequence_case(specs, kwargs, container, names):
-    cfg = make_config(kwargs)
+@settings(BASE, max_examples=2 * SOME)
+@given(specs=sequences(), kwargs=config_kwargs, container=st.sampled_from(sorted(CONTAINERS)))
+def test_estimate_sequence_contract(specs, kwargs, container):
+    cfg = EstimatorConfig(**kwargs)
     frames = [build_frame(s) for s in specs]
     probs = []
     for f in frames:
         # A lone frame is never estimated; that it is refused when too small is pinned separately.
-        level = cfg.level if len(frames) >= 2 else None
+        level = level_of(cfg) if len(frames) >= 2 else None
         probs += [dataclasses.replace(p, names=("depth_frames",)) for p in frame_problems(f, "", level)]
-        if level is None and f.ndim == 2 and f.size and min(f.shape) < 2**cfg.level:
+        if level is None and f.ndim == 2 and f.size and min(f.shape) < 2 ** level_of(cfg):
             probs.append(Problem((ValueError,), ("depth_frames",), required=False))
     if not [p for p in probs if p.required]:
         for f in frames[1:]:
             probs += pair_problems(frames[0], f, ("depth_frames",))
-    arg = container(frames)
-    out = outcome(egocomp.estimate_sequence, arg, config=cfg)
-    if check_outcome(out, probs, names=names):
+    out = outcome(egocomp.estimate_sequence, CONTAINERS[container](frames), config=cfg)
+    if check_outcome(out, probs):
         ms = out[1]
         assert type(ms) is list and len(ms) == max(0, len(frames) - 1), ms
         for k, m in enumerate(ms):
@@ -876,50 +137,16 @@ def _sequence_case(specs, kwargs, container, names):
             same(("ok", m), pair)  # identical to the pairwise estimate, in parallel or not
 
 
-CONTAINERS = {"list": list, "tuple": tuple}
-
-
-@pytest.mark.parametrize("group", sorted(GROUPS))
-@settings(BASE, max_examples=SOME)
-@given(kwargs=config_kwargs, container=st.sampled_from(sorted(CONTAINERS)), data=st.data())
-def test_estimate_sequence_contract(group, kwargs, container, data):
-    specs = data.draw(sequences(GROUPS[group]), "depth_frames")
-    _sequence_case(specs, kwargs, CONTAINERS[container], names=False)
-
-
-@settings(BASE, max_examples=SOME)
-@given(specs=sequences(GROUPS["established"]), kwargs=config_kwargs)
-def test_estimate_sequence_errors_name_the_argument(specs, kwargs):
-    _sequence_case(specs, kwargs, list, names=True)
-
-
 def test_estimate_sequence_refuses_a_lone_frame_too_small_for_the_config():
     """The depth-frame rules hold for every frame of a sequence, even when there is no pair."""
     with pytest.raises(ValueError, match="depth_frames"):
-        egocomp.estimate_sequence([np.ones((2, 40), np.uint8)], config=EstimatorConfig(level=2))
+        egocomp.estimate_sequence([np.ones((2, 40), np.uint8)])
 
 
 @pytest.mark.parametrize("arg", [5, None, 3.0, object()], ids=["int", "None", "float", "object"])
 def test_estimate_sequence_refuses_a_non_sequence_naming_it(arg):
     with pytest.raises(TypeError, match="depth_frames"):
         egocomp.estimate_sequence(arg)
-
-
-# --- the config argument -----------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("config", ["type2", 0, {"alpha": 2.0}, EstimatorConfig], ids=["str", "zero", "dict", "class"])
-@pytest.mark.parametrize("fn", ["estimate_motion", "segment", "estimate_sequence", "Stabilizer"])
-def test_a_config_that_is_not_an_estimator_config_is_a_type_error(fn, config):
-    x = build_frame(FrameSpec("uint8", (16, 16), "scene", 1))
-    call = {
-        "estimate_motion": lambda: egocomp.estimate_motion(x, x, config=config),
-        "segment": lambda: egocomp.segment(x, config=config),
-        "estimate_sequence": lambda: egocomp.estimate_sequence([x, x], config=config),
-        "Stabilizer": lambda: [egocomp.Stabilizer(config).process(x) for _ in range(2)],
-    }[fn]
-    with pytest.raises(TypeError, match="config"):
-        call()
 
 
 # --- EstimatorConfig ---------------------------------------------------------------------------
@@ -936,22 +163,7 @@ def test_valid_configs_construct_and_run(kwargs):
         assert getattr(cfg, k) == v
     assert cfg == EstimatorConfig(**kwargs) and hash(cfg) == hash(EstimatorConfig(**kwargs))
     assert cfg.replace() == cfg
-    out = outcome(egocomp.estimate_motion, SMALL_SCENE, SMALL_MOVED, config=cfg)
-    probs = frame_problems(SMALL_SCENE, "prev_depth", cfg.level) + frame_problems(SMALL_MOVED, "curr_depth", cfg.level)
-    if check_outcome(out, probs):
-        check_motion(out[1], SMALL_SCENE.shape)
-
-
-@settings(BASE, max_examples=SOME)
-@given(base=config_kwargs, bad=bad_config)
-def test_invalid_configs_raise_naming_the_field(base, bad):
-    field, value = bad
-    kwargs = {**base, field: value}
-    out = outcome(EstimatorConfig, **kwargs)
-    assert out[0] == "err", f"EstimatorConfig({field}={value!r}) was accepted"
-    check_outcome(out, [Problem((TypeError, ValueError), (field,))], names=True)
-    ok = EstimatorConfig(**base)
-    assert outcome(ok.replace, **{field: value})[0] == "err"
+    check_estimate_motion(SMALL_SCENE, SMALL_MOVED, None, None, cfg)
 
 
 ANYTHING = st.one_of(
@@ -979,163 +191,32 @@ ANYTHING = st.one_of(
 
 
 @settings(BASE, max_examples=MANY)
-@given(field=st.sampled_from([f.name for f in dataclasses.fields(EstimatorConfig)]), value=ANYTHING)
+@given(field=st.sampled_from(sorted(CONFIG_FIELDS)), value=ANYTHING)
 def test_any_field_value_is_refused_at_construction_or_works(field, value):
     """Construction validates every field: a value it accepts (huge integers, NumPy scalars, ...)
     must also work in the core; one it does not must be TypeError/ValueError naming the field.
     (Not an OverflowError at construction or at the first estimate.)"""
     out = outcome(EstimatorConfig, **{field: value})
-    if not check_outcome(out, [Problem((TypeError, ValueError), (field,), required=False)], names=True):
+    if not check_outcome(out, [Problem((TypeError, ValueError), (field,), required=False)]):
         return
     cfg = out[1]
-    probs = frame_problems(SMALL_SCENE, "prev_depth", cfg.level if isinstance(cfg.level, int) else 2)
-    for fn, args in (
-        (egocomp.estimate_motion, (SMALL_SCENE, SMALL_MOVED)),
-        (egocomp.segment, (SMALL_SCENE,)),
-        (egocomp.estimate_sequence, ([SMALL_SCENE, SMALL_MOVED, SMALL_SCENE],)),
-    ):
-        res = outcome(fn, *args, config=cfg)
-        check_outcome(res, probs if fn is not egocomp.segment else [], names=True)
-
-
-def test_unknown_config_field_is_a_type_error_naming_it():
-    with pytest.raises(TypeError, match="alhpa"):
-        EstimatorConfig(alhpa=2.0)
+    check_estimate_motion(SMALL_SCENE, SMALL_MOVED, None, None, cfg)
+    check_segment(SMALL_SCENE, None, cfg)
+    frames = [SMALL_SCENE, SMALL_MOVED, SMALL_SCENE]
+    check_outcome(
+        outcome(egocomp.estimate_sequence, frames, config=cfg),
+        frame_problems(SMALL_SCENE, "depth_frames", level_of(cfg)),
+    )
 
 
 # --- compensate --------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class MotionSpec:
-    """rotation/tx/ty values (any floats, or a non-number), shape: "image", "none" (0, 0) or a
-    wrong one."""
-
-    rotation_deg: object
-    tx: object
-    ty: object
-    shape: str
-
-
-FLOATS = st.one_of(
-    st.floats(-30, 30),
-    st.floats(-30, 30),
-    st.floats(allow_nan=True, allow_infinity=True),
-    st.sampled_from([0.0, -0.0, 90.0, 180.0, -270.0, 1e300, 1e-300, 2**53]),
-    st.sampled_from(["1", None]),
-)
-motion_specs = st.builds(
-    MotionSpec, FLOATS, FLOATS, FLOATS, st.sampled_from(["image", "image", "none", "wrong", "bad3"])
-)
-
-
-def build_motion(spec: MotionSpec, shape: tuple) -> Motion:
-    s = {"image": tuple(shape[:2]), "none": (0, 0), "wrong": (shape[0] + 1, 7) if shape else (3, 3), "bad3": (1, 2, 3)}[
-        spec.shape
-    ]
-    return Motion(spec.rotation_deg, spec.tx, spec.ty, shape=s)
-
-
-fills = st.one_of(
-    st.integers(-1000, 70000),
-    st.floats(allow_nan=True, allow_infinity=True),
-    st.sampled_from([0, True, np.float32(3.5), np.uint8(7), 10**400, "x", None, [1.0]]),
-)
-
-
-def _compensate_case(img_spec, mspec, border, interpolation, fill, names):
-    image = build_frame(img_spec)
-    motion = build_motion(mspec, np.shape(image))
-    probs = []
-    values = (motion.rotation_deg, motion.tx, motion.ty)
-    if any(isinstance(v, (str, type(None))) for v in values):
-        probs.append(Problem((TypeError, ValueError), ("motion",)))
-    elif any(isinstance(v, int) and abs(v) > 2**1000 for v in values):
-        probs.append(Problem((TypeError, ValueError), ("motion",), required=False))
-    elif not all(math.isfinite(v) for v in values):  # refusing a NaN/inf motion is within the contract
-        probs.append(Problem((ValueError,), ("motion",), required=False))
-    if isinstance(image, np.ndarray):
-        dt = image.dtype.newbyteorder("=") if image.dtype.byteorder not in "|=" else image.dtype
-        if dt.name not in COMPENSATE_DTYPES:
-            probs.append(Problem((TypeError,), ("image",)))
-        if image.ndim not in (2, 3):
-            probs.append(Problem((ValueError,), ("image",)))
-        elif image.size == 0:  # refusing an empty image, as empty frames are, is within the contract
-            probs.append(Problem((ValueError,), ("image",), required=False))
-        if image.ndim in (2, 3) and motion.shape not in ((0, 0), image.shape[:2]):
-            probs.append(Problem((ValueError,), ("motion",)))
-    if border not in ("constant", "replicate", "reflect"):
-        probs.append(Problem((ValueError,), ("border",)))
-    if interpolation not in ("bilinear", "nearest"):
-        probs.append(Problem((ValueError,), ("interpolation",)))
-    if isinstance(fill, (str, list, type(None))):
-        probs.append(Problem((TypeError, ValueError), ("fill",)))
-    elif isinstance(fill, (bool, np.bool_)) or (isinstance(fill, int) and abs(fill) > 2**1000):
-        probs.append(Problem((TypeError, ValueError), ("fill",), required=False))
-    before = snapshot(image)
-    out = outcome(egocomp.compensate, image, motion, border=border, fill=fill, interpolation=interpolation)
-    assert_unchanged(before, [image])
-    if check_outcome(out, probs, names=names):
-        res = out[1]
-        assert isinstance(res, np.ndarray) and res.shape == image.shape, (res.shape, image.shape)
-        assert res.dtype in (image.dtype, image.dtype.newbyteorder("=")), (res.dtype, image.dtype)
-        assert res is not image and not np.shares_memory(res, image)
-        finite = all(math.isfinite(v) for v in values)
-        if motion.rotation_deg == 0 and motion.tx == 0 and motion.ty == 0:
-            assert np.array_equal(res, image, equal_nan=True), "the identity must not change the image"
-        if (
-            finite
-            and border == "constant"
-            and image.size
-            and isinstance(fill, (int, np.integer))
-            and res.dtype.kind in "ui"
-            and (abs(motion.tx) > 1e4 or abs(motion.ty) > 1e4)
-            and abs(motion.tx) < 1e15
-            and abs(motion.ty) < 1e15
-        ):
-            info = np.iinfo(res.dtype)
-            assert np.all(res == min(max(int(fill), info.min), info.max)), "fill must be saturated"
-
-
-image_specs = st.builds(
-    FrameSpec,
-    st.sampled_from(COMPENSATE_DTYPES * 3 + ESTABLISHED + NEW_INT + REFUSED),
-    shapes(24),
-    st.sampled_from(PATTERNS),
-    st.integers(0, 2**32 - 1),
-    layouts,
-)
-borders = st.sampled_from(["constant", "constant", "replicate", "reflect", "wrap", "", "CONSTANT"])
-interpolations = st.sampled_from(["bilinear", "bilinear", "nearest", "cubic", ""])
-
-
 @settings(BASE, max_examples=MANY)
 @given(img=image_specs, m=motion_specs, border=borders, interpolation=interpolations, fill=fills)
 def test_compensate_contract(img, m, border, interpolation, fill):
-    _compensate_case(img, m, border, interpolation, fill, names=False)
-
-
-@settings(BASE, max_examples=SOME)
-@given(img=image_specs, m=motion_specs, border=borders, interpolation=interpolations, fill=fills)
-def test_compensate_errors_name_the_argument(img, m, border, interpolation, fill):
-    _compensate_case(img, m, border, interpolation, fill, names=True)
-
-
-@settings(BASE, max_examples=SOME)
-@given(
-    img=image_specs,
-    m=motion_specs,
-    border=borders,
-    interpolation=interpolations,
-    fill=st.floats(-1e3, 1e5) | st.integers(-5, 300),
-)
-def test_compensate_layout_invariance(img, m, border, interpolation, fill):
     image = build_frame(img)
-    motion = build_motion(m, np.shape(image))
-    same(
-        outcome(egocomp.compensate, image, motion, border=border, fill=fill, interpolation=interpolation),
-        outcome(egocomp.compensate, native_copy(image), motion, border=border, fill=fill, interpolation=interpolation),
-    )
+    check_compensate(image, build_motion(m, np.shape(image)), border, interpolation, fill)
 
 
 @pytest.mark.parametrize(
@@ -1149,31 +230,21 @@ def test_compensate_refuses_a_non_motion_naming_it(motion):
 @pytest.mark.parametrize("image", [[[1, 2], [3, 4]], None, 3.0], ids=["list", "None", "float"])
 def test_compensate_refuses_a_non_array_naming_it(image):
     with pytest.raises(TypeError, match="image"):
-        egocomp.compensate(image, Motion())
+        egocomp.compensate(image, egocomp.Motion())
 
 
 @pytest.mark.parametrize(
     "fill", [10**400, -(10**400), "x", None, [1.0], 1j], ids=["huge", "-huge", "str", "None", "list", "complex"]
 )
 def test_compensate_refuses_a_fill_that_is_not_a_real_float_naming_it(fill):
-    out = outcome(egocomp.compensate, np.zeros((4, 4), np.uint8), Motion(1.0, 2.0, 3.0), fill=fill)
-    check_outcome(out, [Problem((TypeError, ValueError), ("fill",))], names=True)
+    out = outcome(egocomp.compensate, np.zeros((4, 4), np.uint8), egocomp.Motion(1.0, 2.0, 3.0), fill=fill)
+    check_outcome(out, [Problem((TypeError, ValueError), ("fill",))])
 
 
 HUGE = 10**400
 HUGE_INT_CALLS = {
     # Python ints too large for a float or the core's integers: TypeError/ValueError naming the argument,
-    # never OverflowError.
-    "config-alpha": (lambda: EstimatorConfig(alpha=HUGE), "alpha"),
-    "config-min_area": (lambda: egocomp.segment(SMALL_SCENE, config=EstimatorConfig(min_area=2**64)), "min_area"),
-    "config-margin": (
-        lambda: egocomp.estimate_motion(SMALL_SCENE, SMALL_MOVED, config=EstimatorConfig(margin=2**70)),
-        "margin",
-    ),
-    "config-parallel_threshold": (
-        lambda: egocomp.estimate_sequence([SMALL_SCENE, SMALL_MOVED], config=EstimatorConfig(parallel_threshold=2**70)),
-        "parallel_threshold",
-    ),
+    # never OverflowError. (EstimatorConfig's fields: contract.bad_values.)
     "fuzziness_curve-alpha": (lambda: egocomp.fuzziness_curve(np.ones(5, np.int64), alpha=HUGE), "alpha"),
     "fuzziness_curve-shape_left": (
         lambda: egocomp.fuzziness_curve(np.ones(5, np.int64), shape_left=HUGE),
@@ -1188,37 +259,36 @@ HUGE_INT_CALLS = {
         "min_prominence",
     ),
     "dwt2-level": (lambda: egocomp.dwt2(np.ones((8, 8)), level=2**70), "level"),
-    "compensate-fill": (lambda: egocomp.compensate(np.zeros((4, 4), np.uint8), Motion(), fill=HUGE), "fill"),
 }
 
 
 @pytest.mark.parametrize("case", sorted(HUGE_INT_CALLS))
 def test_huge_python_ints_are_value_or_type_errors(case):
     call, name = HUGE_INT_CALLS[case]
-    check_outcome(outcome(call), [Problem((TypeError, ValueError), (name,))], names=True)
+    check_outcome(outcome(call), [Problem((TypeError, ValueError), (name,))])
 
 
 # --- Stabilizer --------------------------------------------------------------------------------
 
 
 @settings(BASE, max_examples=FEW)
-@given(specs=sequences(GROUPS["established"]), with_image=st.booleans(), kwargs=config_kwargs)
+@given(specs=sequences(), with_image=st.booleans(), kwargs=config_kwargs)
 def test_stabilizer_contract(specs, with_image, kwargs):
     """Every frame, the first included, is validated as estimate_motion's frames are."""
-    cfg = make_config(kwargs)
+    cfg = EstimatorConfig(**kwargs)
     stab = egocomp.Stabilizer(cfg)
     index = 0
     reference = None  # the frame the next one is estimated against: the first, then the last ok one
     for spec in specs:
         depth = build_frame(spec)
         image = build_frame(dataclasses.replace(spec, dtype="uint8")) if with_image else None
-        probs = frame_problems(depth, "depth", cfg.level)
+        probs = frame_problems(depth, "depth", level_of(cfg))
         if not [p for p in probs if p.required] and reference is not None:
             probs += pair_problems(reference, depth, ("depth",))
         if with_image and image.ndim not in (2, 3):
             probs.append(Problem((ValueError,), ("image",)))
         out = outcome(stab.process, depth, image)
-        if check_outcome(out, probs):
+        if check_outcome(out, probs, names=False):
             f = out[1]
             assert type(f) is egocomp.StabilizedFrame and f.index == index and type(f.ok) is bool
             check_motion(f.motion, depth.shape)
@@ -1228,61 +298,6 @@ def test_stabilizer_contract(specs, with_image, kwargs):
             index += 1
             if reference is None or f.ok:
                 reference = depth
-
-
-# --- frames too large to allocate (NEW) ----------------------------------------------------------
-
-HUGE_CASES = {
-    # Zero-stride views: 2**28 + 2**14 pixels without the memory behind them.
-    "estimate_motion-uint8": "x = big(np.uint8, (2**14 + 1, 2**14)); egocomp.estimate_motion(x, x)",
-    "estimate_motion-1xN": "x = big(np.float32, (1, 2**28 + 1)); egocomp.estimate_motion(x, x)",
-    "estimate_motion-int32": "x = big(np.int32, (2**14, 2**14 + 1)); egocomp.estimate_motion(x, x)",
-    "segment-uint16": "x = big(np.uint16, (2**15, 2**13 + 1)); egocomp.segment(x)",
-    "estimate_sequence-float64": "x = big(np.float64, (2**14 + 1, 2**14)); egocomp.estimate_sequence([x, x])",
-}
-HUGE_NAMES = {"estimate_motion": "prev_depth", "segment": "depth", "estimate_sequence": "depth_frames"}
-HUGE_SCRIPT = textwrap.dedent("""
-    import resource, sys
-    resource.setrlimit(resource.RLIMIT_AS, (2 << 30, 2 << 30))
-    import numpy as np
-    import egocomp
-    def big(dtype, shape):
-        return np.broadcast_to(np.ones((1, 1), dtype), shape)
-    try:
-        {call}
-    except (TypeError, ValueError) as e:
-        print("RAISED", type(e).__name__, e)
-        sys.exit(0)
-    print("RETURNED")
-""")
-
-
-def test_huge_frames_are_refused_before_allocating():
-    """NEW: a frame of more than 2**28 pixels is a ValueError naming it, raised at once (under a
-    2 GiB address-space limit and a 20 s timeout, in subprocesses run side by side)."""
-    procs = {
-        name: subprocess.Popen(
-            [sys.executable, "-c", HUGE_SCRIPT.format(call=call)],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            env={**os.environ, "RAYON_NUM_THREADS": "2"},
-        )
-        for name, call in HUGE_CASES.items()
-    }
-    failures = []
-    for name, p in procs.items():
-        try:
-            out, err = p.communicate(timeout=20)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.communicate()
-            failures.append(f"{name}: still running after 20 s")
-            continue
-        want = HUGE_NAMES[name.split("-")[0]]
-        if not (p.returncode == 0 and out.startswith("RAISED ValueError") and want in out):
-            failures.append(f"{name}: rc={p.returncode} out={out.strip()[:200]!r} err={err.strip()[-300:]!r}")
-    assert not failures, "\n".join(failures)
 
 
 # --- fit_ellipse -------------------------------------------------------------------------------

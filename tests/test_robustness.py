@@ -1,9 +1,12 @@
-"""Hostile input, failure and concurrency (issue 5): each input class with its documented outcome."""
+"""Hostile input, failure and concurrency: one unit test for each row of the README's input
+table, stated with the documented outcome and message. The random space of the same rows is
+covered by tests/test_properties.py and the fuzz target, through tests/contract.py."""
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -11,6 +14,7 @@ import textwrap
 import egocomp
 import numpy as np
 import pytest
+from contract import LAYOUTS, LEVEL, apply_layout, check_motion
 from egocomp.motion import NO_REFERENCE_OBJECTS
 from end_to_end import disparity, warp
 
@@ -50,16 +54,24 @@ def test_nan_inf_and_negative_depths():
     )
 
 
-@pytest.mark.parametrize("frame", ["zeros", "nan", "constant"])
+@pytest.mark.parametrize(
+    "frame",
+    [
+        np.zeros((60, 80), np.uint8),
+        np.full((60, 80), 90, np.uint8),
+        np.zeros((60, 80), np.uint16),
+        np.full((60, 80), 1234, np.uint16),
+        np.full((60, 80), np.nan, np.float32),
+        np.full((60, 80), 2.5, np.float64),
+    ],
+    ids=("zero-u8", "constant-u8", "zero-u16", "constant-u16", "nan-f32", "constant-f64"),
+)
 def test_frames_without_anything_to_track_are_ok_false(frame):
-    make = {
-        "zeros": lambda: np.zeros((60, 80), np.uint16),
-        "nan": lambda: np.full((60, 80), np.nan, np.float32),
-        "constant": lambda: np.full((60, 80), 77, np.uint8),
-    }[frame]
-    m = egocomp.estimate_motion(make(), make())
-    assert not m.ok and m.reason == NO_REFERENCE_OBJECTS
+    m = egocomp.estimate_motion(frame, frame)
+    check_motion(m, frame.shape)
+    assert not m.ok and m.reason == NO_REFERENCE_OBJECTS and m.n_inliers == 0
     assert (m.rotation_deg, m.tx, m.ty, m.confidence) == (0.0, 0.0, 0.0, 0.0)
+    np.testing.assert_array_equal(m.matrix, [[1, 0, 0], [0, 1, 0]])
 
 
 def test_one_object_and_no_object():
@@ -81,14 +93,22 @@ def test_one_object_and_no_object():
 # --- shapes -------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("shape", [(3, 3), (1, 50), (50, 1), (3, 100)])
-def test_frames_smaller_than_the_level_allows(shape):
+@pytest.mark.parametrize("shape", [(3, 3), (1, 50), (50, 1), (3, 100), (2, 30)])
+@pytest.mark.parametrize("name", ["prev_depth", "depth"])
+def test_frames_smaller_than_the_level_allows(name, shape):
     a = np.ones(shape, np.uint8)
-    with pytest.raises(ValueError, match=r"prev_depth must be at least 4×4 pixels for a level-2 decomposition"):
-        egocomp.estimate_motion(a, a)
+
+    def call(**kw):
+        return egocomp.estimate_motion(a, a, **kw) if name == "prev_depth" else egocomp.segment(a, **kw)
+
+    got = f"{shape[0]}×{shape[1]}"
+    with pytest.raises(ValueError, match=rf"{name} must be at least 4×4 pixels for a level-2 decomposition, got {got}"):
+        call()
+    with pytest.raises(ValueError, match=rf"{name} must be at least 8×8 pixels for a level-3 decomposition"):
+        call(config=egocomp.EstimatorConfig(**{LEVEL: 3}))
     # a shallower decomposition fits a 3×3 frame; a 1-pixel row never does
     if min(shape) >= 2:
-        assert isinstance(egocomp.estimate_motion(a, a, config=egocomp.EstimatorConfig(level=1)), egocomp.Motion)
+        assert call(config=egocomp.EstimatorConfig(**{LEVEL: 1})) is not None
 
 
 @pytest.mark.parametrize("shape", [(0, 0), (0, 5), (5, 0)])
@@ -99,28 +119,91 @@ def test_empty_arrays(shape):
         egocomp.compensate(np.zeros(shape, np.uint8), egocomp.Motion())
 
 
+HUGE_CASES = {
+    # Zero-stride views: 2**27 + 1 pixels and more, without the memory behind them.
+    "estimate_motion-uint8": "x = big(np.uint8, (2**14, 2**13 + 1)); egocomp.estimate_motion(x, x)",
+    "estimate_motion-1xN": "x = big(np.float32, (1, 2**27 + 1)); egocomp.estimate_motion(x, x)",
+    "estimate_motion-int32": "x = big(np.int32, (2**14 + 1, 2**13)); egocomp.estimate_motion(x, x)",
+    "segment-uint16": "x = big(np.uint16, (2**15, 2**12 + 1)); egocomp.segment(x)",
+    "estimate_sequence-float64": "x = big(np.float64, (2**14 + 1, 2**14)); egocomp.estimate_sequence([x, x])",
+}
+HUGE_NAMES = {"estimate_motion": "prev_depth", "segment": "depth", "estimate_sequence": "depth_frames"}
+HUGE_SCRIPT = textwrap.dedent("""
+    import resource, sys
+    resource.setrlimit(resource.RLIMIT_AS, (2 << 30, 2 << 30))
+    import numpy as np
+    import egocomp
+    def big(dtype, shape):
+        return np.broadcast_to(np.ones((1, 1), dtype), shape)
+    try:
+        {call}
+    except (TypeError, ValueError) as e:
+        print("RAISED", type(e).__name__, e)
+        sys.exit(0)
+    print("RETURNED")
+""")
+
+
 def test_too_large_is_refused_before_allocating():
-    # A zero-stride view: 2^27 + 1 pixels that take 1 byte of memory. Refused without a copy.
-    huge = np.broadcast_to(np.uint8(1), (1 << 14, (1 << 13) + 1))
-    with pytest.raises(ValueError, match=r"at most 134217728 pixels"):
-        egocomp.estimate_motion(huge, huge)
+    """More than 2**27 pixels is a ValueError naming the frame, raised at once: under a 2 GiB
+    address-space limit and a 20 s timeout, in subprocesses run side by side."""
+    procs = {
+        name: subprocess.Popen(
+            [sys.executable, "-c", HUGE_SCRIPT.format(call=call)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env={**os.environ, "RAYON_NUM_THREADS": "2"},
+        )
+        for name, call in HUGE_CASES.items()
+    }
+    failures = []
+    for name, p in procs.items():
+        try:
+            out, err = p.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.communicate()
+            failures.append(f"{name}: still running after 20 s")
+            continue
+        want = f"{HUGE_NAMES[name.split('-')[0]]}"
+        ok = out.startswith("RAISED ValueError") and want in out and "at most 134217728 pixels" in out
+        if not (p.returncode == 0 and ok):
+            failures.append(f"{name}: rc={p.returncode} out={out.strip()[:200]!r} err={err.strip()[-300:]!r}")
+    assert not failures, "\n".join(failures)
 
 
-def test_mismatched_shapes():
+def test_mismatched_shapes_and_dtypes():
     d = np.ones((40, 50), np.uint8)
     with pytest.raises(ValueError, match=r"same shape, got \(40, 50\) and \(40, 49\)"):
         egocomp.estimate_motion(d, d[:, :-1])
-    with pytest.raises(ValueError, match=r"prev_mask must have the frame's shape \(40, 50\), got \(40, 49\)"):
-        egocomp.estimate_motion(d, d, prev_mask=np.ones((40, 49), bool))
+    with pytest.raises(ValueError, match=r"same dtype, got uint8 and uint16"):
+        egocomp.estimate_motion(d, d.astype(np.uint16))
+    with pytest.raises(ValueError, match=r"depth_frames\[0\] and depth_frames\[2\].*same dtype"):
+        egocomp.estimate_sequence([d, d, d.astype(np.float32)])
     with pytest.raises(ValueError, match=r"image must have the depth frame's \(H, W\)"):
         egocomp.Stabilizer().process(d, np.zeros((41, 50), np.uint8))
     with pytest.raises(ValueError, match=r"motion is for frames of shape"):
         egocomp.compensate(np.zeros((41, 50), np.uint8), egocomp.Motion(shape=(40, 50)))
 
 
-def test_three_channel_depth_is_refused():
-    d = np.ones((40, 50, 3), np.uint8)
-    with pytest.raises(ValueError, match=r"prev_depth must be 2-D \(H, W\), got shape \(40, 50, 3\)"):
+def test_masks_of_another_shape_or_dtype():
+    d = np.ones((40, 50), np.uint8)
+    good = np.ones(d.shape, bool)
+    with pytest.raises(ValueError, match=r"prev_mask must have the frame's shape \(40, 50\), got \(40, 49\)"):
+        egocomp.estimate_motion(d, d, prev_mask=np.ones((40, 49), bool))
+    with pytest.raises(ValueError, match="curr_mask must have the frame's shape"):
+        egocomp.estimate_motion(d, d, prev_mask=good, curr_mask=np.ones((40, 51), bool))
+    with pytest.raises(TypeError, match="prev_mask must be a boolean numpy.ndarray, got uint8"):
+        egocomp.estimate_motion(d, d, prev_mask=np.ones(d.shape, np.uint8))
+    with pytest.raises(TypeError, match="curr_mask must be a boolean numpy.ndarray, got list"):
+        egocomp.estimate_motion(d, d, curr_mask=good.tolist())
+
+
+@pytest.mark.parametrize("shape", [(40, 50, 3), (40, 50, 1), (2, 40, 50), (2000,), ()])
+def test_depth_that_is_not_2d_is_refused(shape):
+    d = np.ones(shape, np.uint8)
+    with pytest.raises(ValueError, match=rf"prev_depth must be 2-D \(H, W\), got shape {re.escape(str(shape))}"):
         egocomp.estimate_motion(d, d)
 
 
@@ -134,48 +217,52 @@ def test_float16_is_widened_exactly():
     )
 
 
-@pytest.mark.parametrize("dtype", [np.bool_, np.complex64, object])
+@pytest.mark.parametrize("dtype", (np.int8, np.int16, np.int32, np.int64, np.uint32, np.uint64))
+def test_other_integers_are_range_with_zero_invalid(dtype):
+    # Documented conversion: float64 range, 0 → NaN; so the result equals that float64 frame's.
+    prev = np.random.default_rng(0).integers(0, 100, (40, 50)).astype(dtype)
+    curr = np.roll(prev, 3, axis=1)
+    as_float = [np.where(f == 0, np.nan, f.astype(np.float64)) for f in (prev, curr)]
+    assert egocomp.estimate_motion(prev, curr) == egocomp.estimate_motion(*as_float)
+    seg = egocomp.segment(prev)
+    assert not seg.valid[prev == 0].any() and seg.valid[prev != 0].all()
+
+
+@pytest.mark.parametrize("dtype", [np.bool_, np.complex64, np.complex128, object, "<U3", "datetime64[s]"])
 def test_refused_dtypes_name_the_argument_and_dtype(dtype):
     a = np.ones((20, 20), dtype)
-    with pytest.raises(TypeError, match=rf"curr_depth must have a real integer or float dtype.*got {np.dtype(dtype)}"):
+    with pytest.raises(
+        TypeError, match=rf"curr_depth must have a real integer or float dtype.*got {re.escape(str(np.dtype(dtype)))}"
+    ):
         egocomp.estimate_motion(np.ones((20, 20), np.uint8), a)
 
 
 # --- layouts ------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("layout", ["strided", "negative", "fortran", "readonly", "bigendian"])
-def test_memory_layouts_give_identical_results(layout):
-    prev, curr = pair()
+@pytest.mark.parametrize("layout", LAYOUTS)
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16, np.float32])
+def test_memory_layouts_give_identical_results(dtype, layout):
+    """Strided, negative-stride, Fortran, read-only, byte-swapped (big-endian), unaligned,
+    broadcast and transposed frames: the motion of the C-contiguous native pair, to the bit."""
+    prev, curr = (f.astype(dtype) * (50 if dtype == np.uint16 else 1) for f in pair())
     ref = egocomp.estimate_motion(prev, curr)
-    if layout == "strided":
-        big = np.zeros((prev.shape[0], 2 * prev.shape[1]), np.uint8)
-        big[:, ::2] = curr
-        view = big[:, ::2]
-    elif layout == "negative":
-        view = curr[::-1, ::-1][::-1, ::-1]
-        assert view.strides[0] < 0 or view.base is not None
-        view = np.flipud(np.flipud(curr))
-    elif layout == "fortran":
-        view = np.asfortranarray(curr)
-    elif layout == "readonly":
-        view = curr.copy()
-        view.setflags(write=False)
-    else:
-        view = curr.astype(curr.dtype.newbyteorder(">")) if curr.dtype.itemsize > 1 else curr
-        view = curr.astype(np.uint16).astype(">u2")
-        ref = egocomp.estimate_motion(prev.astype(np.uint16), curr.astype(np.uint16))
-        prev = prev.astype(">u2")
-    assert egocomp.estimate_motion(prev, view) == ref
+    assert ref.ok
+    views = [apply_layout(f, layout, seed) for seed, f in enumerate((prev, curr))]
+    if layout == "flip":
+        assert all(v.strides[0] < 0 for v in views)
+    if layout == "byteswap":
+        assert all(not v.dtype.isnative for v in views) or dtype == np.uint8
+    if layout == "broadcast":  # every row the first row: a pair of its own, compared as such
+        ref = egocomp.estimate_motion(*(np.ascontiguousarray(v) for v in views))
+    assert egocomp.estimate_motion(*views) == ref
 
 
-def test_negative_strides_reach_the_core():
-    prev, curr = pair()
-    flipped = curr[:, ::-1]
-    assert flipped.strides[1] < 0
-    assert egocomp.estimate_motion(prev[:, ::-1], flipped) == egocomp.estimate_motion(
-        np.ascontiguousarray(prev[:, ::-1]), np.ascontiguousarray(flipped)
-    )
+def test_a_non_finite_motion_is_refused_by_compensate():
+    image = np.zeros((8, 8), np.uint8)
+    for bad in (egocomp.Motion(np.nan, 0.0, 0.0), egocomp.Motion(0.0, np.inf, 0.0), egocomp.Motion(0.0, 0.0, -np.inf)):
+        with pytest.raises(ValueError, match="motion must be finite"):
+            egocomp.compensate(image, bad)
 
 
 # --- the boundary -------------------------------------------------------------------------------
