@@ -1,8 +1,8 @@
 """Replays the fuzz corpus and every saved crash through the fuzz target's TestOneInput.
 
-Each input must end in a result or a TypeError/ValueError, with the target's invariants holding
-(a valid Motion, a compensated image of the input's shape and dtype, layout invariance); any other
-exception fails. The target is imported from its file without starting the fuzzer.
+Each input must pass the contract's checker (tests/contract.py) as the fuzzer runs it: a valid
+result or a TypeError/ValueError naming the argument, and the same outcome on the native copies;
+any other exception fails. The target is imported from its file without starting the fuzzer.
 """
 
 from __future__ import annotations
