@@ -27,7 +27,7 @@ from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Optional, TextIO
+from typing import TYPE_CHECKING, Any, Optional, TextIO
 
 import cv2
 import numpy as np
@@ -282,7 +282,7 @@ def random_sequence(
     rng = np.random.default_rng(seed)
     scale = [max_rotation_deg, max_translation_px, max_translation_px]
     draws = rng.uniform(-1.0, 1.0, (frames - 1, 3)) * scale
-    motions = [(0.0, 0.0, 0.0)] + [tuple(map(float, m)) for m in draws]
+    motions = [(0.0, 0.0, 0.0)] + [(float(r), float(x), float(y)) for r, x, y in draws]
     return _sequence(disparity, image, motions, scene=scene, size=size, sensor=sensor, rng=rng)
 
 
@@ -821,7 +821,7 @@ def write_results(results: Results, out_dir: Path | str) -> dict[str, Path]:
 # --- figures -----------------------------------------------------------------------------------
 
 
-def _figure(**kwargs: object) -> Figure:
+def _figure(**kwargs: Any) -> Figure:
     from matplotlib.figure import Figure  # only the figures need matplotlib
 
     return Figure(**kwargs)
@@ -857,7 +857,7 @@ def plot_fig8(
     axes = fig.subplots(3, 2, sharex=True)
     from matplotlib import colormaps
 
-    colours = colormaps["tab20"].colors
+    colours = [colormaps["tab20"](k) for k in range(20)]
     for row, label in enumerate(("rotation (°)", "x (px)", "y (px)")):
         axes[row, 0].plot(pairs, truth[:, row], "k--", linewidth=2.5, label="ideal", zorder=3)
         axes[row, 1].axhline(0.0, color="black", linestyle="--", linewidth=1.5)
