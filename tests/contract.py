@@ -422,8 +422,8 @@ def _flag(default: bool) -> Field:
     return Field(BOOL, st.booleans(), (default, not default))
 
 
-LEVEL = "level"  # the decomposition depth: frames smaller than 2**level are refused
-FUZZINESS = "kind"  # the sweep's measure, type-2 or type-1
+LEVEL = "wavelet_levels"  # the decomposition depth: frames smaller than 2**level are refused
+FUZZINESS = "fuzziness"  # the sweep's measure, type-2 or type-1
 CONFIG_FIELDS = {
     "depth_kind": _choice("auto", "disparity", "range", bad=("depth",)),
     "denoise": _flag(True),
@@ -447,17 +447,19 @@ CONFIG_FIELDS = {
     ),
     "wavelet": _choice("haar", "db1", "db2", "db3", "db4", bad=("db9", "sym4", "HAAR")),
     LEVEL: Field(INTEGER, st.sampled_from([1, 1, 2, 2, 2, 3, 4, 5, 8]), (2, 1, 3, 4, 8), (0, 9, -1, 100)),
-    "mode": _choice("zero", "constant", "symmetric", "reflect", "periodization", bad=("smooth",)),
+    "wavelet_mode": _choice("zero", "constant", "symmetric", "reflect", "periodization", bad=("smooth",)),
     "feature_input": _choice("mask", "levels", bad=("image",)),
     "point_sets": _choice("level", "subband", bad=("all",)),
-    "margin": Field(INTEGER, st.integers(0, 40) | st.sampled_from([2**31, 2**63 - 1]), (8, 0, 1, 2**63 - 1), (-1,)),
-    "rel_threshold": Field(NUMBER, st.floats(0, 1, exclude_max=True), (0.1, 0.0, 0.5, 0.999), (1.0, -0.5)),
+    "patch_margin": Field(
+        INTEGER, st.integers(0, 40) | st.sampled_from([2**31, 2**63 - 1]), (8, 0, 1, 2**63 - 1), (-1,)
+    ),
+    "point_threshold": Field(NUMBER, st.floats(0, 1, exclude_max=True), (0.1, 0.0, 0.5, 0.999), (1.0, -0.5)),
     "max_axis_ratio": Field(NUMBER, st.floats(0, 1), (0.8, 0.0, 1.0), (1.5, -0.1)),
     "centre_rotations": _flag(True),
     "min_baseline": Field(NUMBER, st.floats(0, 1e6), (0.05, 0.0, 1e6), (-0.1,)),
-    "gate_level": Field(NUMBER, st.floats(0, 1e6), (12.0, 0.0, 1e308), (-1.0,)),
-    "gate_area": Field(NUMBER, st.floats(0, 1), (0.8, 0.0, 0.2, 1.0), (1.01, -0.1, 2.0)),
-    "gate_distance": Field(NUMBER, st.floats(0, 1e6), (0.2, 0.0, 1e308), (-0.1,)),
+    "match_level_gap": Field(NUMBER, st.floats(0, 1e6), (12.0, 0.0, 1e308), (-1.0,)),
+    "match_area_ratio": Field(NUMBER, st.floats(0, 1), (0.8, 0.0, 0.2, 1.0), (1.01, -0.1, 2.0)),
+    "match_distance": Field(NUMBER, st.floats(0, 1e6), (0.2, 0.0, 1e308), (-0.1,)),
     "rejection": _choice("median", "type2", "type1", "none", bad=("x",)),
     "rejection_bins": Field(INTEGER, st.integers(3, 65536), (256, 3, 65536), (2, 0, 65537)),
     "refine": _flag(False),
@@ -468,8 +470,9 @@ CONFIG_FIELDS = {
 
 
 def bad_values(name: str) -> list[tuple[object, type]]:
-    """(value, the exception it raises) for values a field refuses: the wrong type (TypeError), a
-    non-finite number or an unknown choice or one out of range (ValueError)."""
+    """(value, the exception it raises) for values a field refuses: the wrong type (TypeError, also
+    a choice that is not a str), a non-finite number or an unknown choice or one out of range
+    (ValueError)."""
     f = CONFIG_FIELDS[name]
     out = [(v, ValueError) for v in f.out_of_range]
     if f.kind == NUMBER:
@@ -481,7 +484,8 @@ def bad_values(name: str) -> list[tuple[object, type]]:
     elif f.kind == BOOL:
         out += [(v, TypeError) for v in ("yes", 1, 0, None, 1.0, "False")]
     else:
-        out += [(v, ValueError) for v in ("", "x", None, 1, b"haar")]
+        out += [(v, ValueError) for v in ("", "x")]
+        out += [(v, TypeError) for v in (None, 1, b"haar")]
     return out
 
 

@@ -433,7 +433,7 @@ hist_arrays = st.one_of(
 sweep_kwargs = st.fixed_dictionaries(
     {},
     optional={
-        "kind": st.sampled_from(["type1", "type2"]) | st.sampled_from(["type3", "", None]),
+        "fuzziness": st.sampled_from(["type1", "type2"]) | st.sampled_from(["type3", "", None]),
         "alpha": st.floats(1, 10, exclude_min=True) | st.sampled_from([1.0, 0.5, math.nan, math.inf, "2", 10**400]),
         "shape_left": st.floats(0, 10, exclude_min=True) | st.sampled_from([0.0, -1.0, math.nan, None]),
         "shape_right": st.floats(0, 10, exclude_min=True) | st.sampled_from([0.0, math.inf, "1", 10**400]),
@@ -443,8 +443,8 @@ sweep_kwargs = st.fixed_dictionaries(
 
 def _sweep_problems(kwargs: dict) -> list[Problem]:
     probs = []
-    if kwargs.get("kind", "type2") not in ("type1", "type2"):
-        probs.append(Problem((ValueError, TypeError), ("kind",)))
+    if kwargs.get("fuzziness", "type2") not in ("type1", "type2"):
+        probs.append(Problem((ValueError, TypeError), ("fuzziness",)))
     for f, low in (("alpha", 1.0), ("shape_left", 0.0), ("shape_right", 0.0)):
         v = kwargs.get(f, 2.0)
         if not isinstance(v, float) or not math.isfinite(v) or v <= low:
@@ -509,10 +509,10 @@ def test_fuzziness_curve_is_scale_invariant(h, scale, kind, as_float):
     if as_float:
         big = big.astype(np.float64)
     total = sum(int(v) for v in big)
-    out = outcome(egocomp.fuzziness_curve, big, kind=kind)
+    out = outcome(egocomp.fuzziness_curve, big, fuzziness=kind)
     probs = [Problem((ValueError,), ("hist",), required=False)] if total >= 2**63 or as_float else []
     if check_outcome(out, probs, names=True):
-        want = egocomp.fuzziness_curve(h, kind=kind)
+        want = egocomp.fuzziness_curve(h, fuzziness=kind)
         got = out[1]
         assert np.array_equal(np.isnan(got), np.isnan(want))
         assert np.allclose(got[~np.isnan(got)], want[~np.isnan(want)], rtol=1e-9, atol=1e-12), (got, want)

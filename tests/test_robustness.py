@@ -15,7 +15,7 @@ import egocomp
 import numpy as np
 import pytest
 from contract import LAYOUTS, LEVEL, apply_layout, check_motion
-from egocomp.motion import NO_REFERENCE_OBJECTS
+from egocomp import Failure
 from end_to_end import disparity, warp
 
 ART = None
@@ -69,7 +69,7 @@ def test_nan_inf_and_negative_depths():
 def test_frames_without_anything_to_track_are_ok_false(frame):
     m = egocomp.estimate_motion(frame, frame)
     check_motion(m, frame.shape)
-    assert not m.ok and m.reason == NO_REFERENCE_OBJECTS and m.n_inliers == 0
+    assert not m.ok and m.failure is Failure.NO_REFERENCE_OBJECTS and m.n_inliers == 0
     assert (m.rotation_deg, m.tx, m.ty, m.confidence) == (0.0, 0.0, 0.0, 0.0)
     np.testing.assert_array_equal(m.matrix, [[1, 0, 0], [0, 1, 0]])
 
@@ -87,7 +87,7 @@ def test_one_object_and_no_object():
     assert abs(m.tx + 4) < 1 and abs(m.ty - 3) < 1
     d2 = np.full((120, 160), 40, np.uint8)
     d2[:, 80:] = 200  # two halves, both touching the edge: nothing wholly in view
-    assert egocomp.estimate_motion(d2, d2).reason == NO_REFERENCE_OBJECTS
+    assert egocomp.estimate_motion(d2, d2).failure is Failure.NO_REFERENCE_OBJECTS
 
 
 # --- shapes -------------------------------------------------------------------------------------
@@ -269,8 +269,8 @@ def test_a_non_finite_motion_is_refused_by_compensate():
 
 
 def test_a_panic_becomes_internal_error_and_the_process_lives_on():
-    with pytest.raises(egocomp.InternalError, match="panic in _panic_for_tests: boom"):
-        egocomp._core._panic_for_tests("boom")
+    with pytest.raises(egocomp.InternalError, match="panic in panic_for_tests: boom"):
+        egocomp._core.panic_for_tests("boom")
     prev, curr = pair()
     assert egocomp.estimate_motion(prev, curr).ok
 
@@ -298,7 +298,7 @@ def test_stabilizer_survives_garbage_and_recovers():
     assert [o.ok for o in outs] == [True, True, False, False, False, True, True, True]
     held = outs[1].cumulative
     assert all(o.cumulative == held for o in outs[2:5])  # held through the bad frames
-    assert "differs from the stream's" in outs[4].motion.reason
+    assert outs[4].motion.failure is Failure.FRAME_MISMATCH and "differs from the stream's" in outs[4].motion.reason
     for o, t in zip(outs[5:], truths[1:]):  # estimated against the last good frame, frame 1
         assert abs(o.cumulative.rotation_deg - t[0]) < 0.6
         assert abs(o.cumulative.tx - t[1]) < 1.5 and abs(o.cumulative.ty - t[2]) < 1.5
@@ -309,7 +309,7 @@ def test_stabilizer_relocks_when_the_stream_starts_covered():
     stab = egocomp.Stabilizer()
     assert stab.process(np.zeros_like(d)).ok  # the first frame is the lock, whatever it is
     second = stab.process(d)
-    assert not second.ok and second.motion.reason == NO_REFERENCE_OBJECTS
+    assert not second.ok and second.motion.failure is Failure.NO_REFERENCE_OBJECTS
     third = stab.process(warp(d, 3.0, 5.0, -2.0))  # now estimated against the re-lock, d
     assert third.ok and abs(third.cumulative.rotation_deg - 3.0) < 0.6
 
@@ -346,7 +346,7 @@ def test_results_are_identical_for_every_thread_count():
             [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300, check=True
         )
         outputs.add(run.stdout)
-    assert len(outputs) == 1 and "ok=True" in outputs.pop()
+    assert len(outputs) == 1 and "failure=None" in outputs.pop()
 
 
 def _child(conn):
