@@ -1,0 +1,207 @@
+"""The estimator a caller holds, the failures as a type, and the configuration the core owns."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import multiprocessing
+import pickle
+import threading
+
+import egocomp
+import numpy as np
+import pytest
+from egocomp import _core
+from egocomp.config import RENAMED
+from egocomp.motion import Failure
+from helpers import warp_depth
+
+E = egocomp.EstimatorConfig
+
+
+def _stream(disparity, n: int = 6) -> list[np.ndarray]:
+    d = disparity("art", 0.5)
+    return [d] + [warp_depth(d, 1.0 * k, 1.5 * k, -1.0 * k) for k in range(1, n)]
+
+
+# --- the configuration ---------------------------------------------------------------------------
+
+
+def test_the_defaults_and_field_names_are_the_cores():
+    assert [f.name for f in dataclasses.fields(E)] == _core.Config.fields()
+    assert dataclasses.asdict(E()) == _core.Config.default().as_dict()
+    for name, value in _core.Config.default().as_dict().items():
+        assert getattr(E(), name) == value, name
+
+
+def test_the_choices_are_the_cores():
+    for field in ("depth_kind", "fuzziness", "wavelet", "wavelet_mode", "feature_input", "point_sets", "rejection"):
+        names = _core.Config.choices(field)
+        assert names and getattr(E(), field) in names
+        for name in names:
+            assert getattr(E(**{field: name}), field) == name
+    assert _core.Config.choices("alpha") is None
+
+
+def test_a_used_config_pickles_deep_copies_and_compares_equal(disparity):
+    d = disparity("art", 0.5)
+    cfg = E(fuzziness="type1", refine=True)
+    before = pickle.dumps(cfg)
+    egocomp.estimate_motion(d, warp_depth(d, 2.0, 3.0, -1.0), config=cfg)
+    egocomp.Estimator(cfg)
+    again = pickle.loads(pickle.dumps(cfg))
+    assert again == cfg and copy.deepcopy(cfg) == cfg and copy.copy(cfg) == cfg
+    assert pickle.dumps(cfg) == before
+    assert hash(again) == hash(cfg)
+    # The unpickled config estimates as the original does.
+    m = egocomp.estimate_motion(d, warp_depth(d, 2.0, 3.0, -1.0), config=again)
+    assert m == egocomp.estimate_motion(d, warp_depth(d, 2.0, 3.0, -1.0), config=cfg)
+
+
+def _estimate_in_child(config: egocomp.EstimatorConfig, prev: np.ndarray, curr: np.ndarray) -> egocomp.Motion:
+    return egocomp.Estimator(config).estimate(prev, curr)
+
+
+def test_a_config_and_an_estimator_ship_to_a_spawned_process(disparity):
+    d = disparity("art", 0.5)
+    curr = warp_depth(d, 2.0, 3.0, -1.0)
+    cfg = E(fuzziness="type1")
+    egocomp.estimate_motion(d, curr, config=cfg)  # used before it ships
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        there = pool.apply(_estimate_in_child, (cfg, d, curr))
+        estimator = pool.apply(pickle.loads, (pickle.dumps(egocomp.Estimator(cfg, reuse=False)),))
+    assert there == egocomp.estimate_motion(d, curr, config=cfg)
+    assert estimator.config == cfg and estimator.reuse is False
+
+
+@pytest.mark.parametrize(("old", "new"), sorted(RENAMED.items()))
+def test_old_field_names_are_accepted_and_deprecated(old, new):
+    value = getattr(E(), new)
+    with pytest.warns(DeprecationWarning, match=repr(new)):
+        cfg = E(**{old: value})
+    assert cfg == E(**{new: value})
+    with pytest.warns(DeprecationWarning, match=new):
+        assert getattr(cfg, old) == value
+    with pytest.warns(DeprecationWarning, match=repr(new)):
+        assert E().replace(**{old: value}) == cfg
+    with pytest.raises(TypeError, match=new), pytest.warns(DeprecationWarning):
+        E(**{old: value, new: value})
+
+
+def test_fields_are_keyword_only_and_unknown_ones_are_refused():
+    with pytest.raises(TypeError):
+        E("auto")  # type: ignore[misc]
+    with pytest.raises(TypeError, match="gate"):
+        E(gate=1.0)  # type: ignore[call-arg]
+    with pytest.raises(AttributeError, match="nothing"):
+        E().nothing  # noqa: B018
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "expected"),
+    [
+        ("min_baseline", float("nan"), ValueError),
+        ("refine_pyramid", 0, ValueError),
+        ("refine_pyramid", 60, ValueError),
+        ("refine_iterations", 0, ValueError),
+        ("fuzziness", None, TypeError),
+        ("alpha", True, TypeError),
+    ],
+)
+def test_the_core_validates_what_it_once_accepted(field, value, expected):
+    with pytest.raises(expected, match=field):
+        E(**{field: value})
+    with pytest.raises(expected, match=field):
+        _core.Config(**{field: value})
+
+
+# --- the estimator -------------------------------------------------------------------------------
+
+
+def test_an_estimator_gives_what_estimate_motion_gives_and_says_when_it_reused(disparity):
+    frames = _stream(disparity)
+    estimator = egocomp.Estimator()
+    once = egocomp.Estimator(reuse=False)
+    reused = []
+    for prev, curr in zip(frames, frames[1:]):
+        m = estimator.estimate(prev, curr)
+        assert m == egocomp.estimate_motion(prev, curr) == once.estimate(prev, curr)
+        assert m.ok, m.reason
+        reused.append(estimator.reused)
+        assert not once.reused
+    assert reused == [False] + [True] * (len(frames) - 2)
+    estimator.reset()
+    assert estimator.estimate(frames[0], frames[1]) == egocomp.estimate_motion(frames[0], frames[1])
+    assert not estimator.reused
+
+
+def test_an_estimator_refuses_bad_arguments_by_name(disparity):
+    d = disparity("art", 0.5)
+    with pytest.raises(TypeError, match="config"):
+        egocomp.Estimator(config="default")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="reuse"):
+        egocomp.Estimator(reuse=1)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="prev_depth and curr_depth"):
+        egocomp.Estimator().estimate(d, d[:-1])
+    with pytest.raises(TypeError, match="curr_mask"):
+        egocomp.Estimator().estimate(d, d, curr_mask=np.ones(d.shape))
+
+
+def test_threads_sharing_one_estimator_take_turns_and_agree(disparity):
+    frames = _stream(disparity, 5)
+    expected = [egocomp.estimate_motion(p, c) for p, c in zip(frames, frames[1:])]
+    shared = egocomp.Estimator()
+    got: list[list[egocomp.Motion]] = [[], [], [], []]
+
+    def work(out: list[egocomp.Motion]) -> None:
+        for p, c in zip(frames, frames[1:]):
+            out.append(shared.estimate(p, c))
+
+    threads = [threading.Thread(target=work, args=(out,)) for out in got]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(out == expected for out in got)
+
+
+def test_a_stabilizer_holds_an_estimator_of_its_config():
+    cfg = E(fuzziness="type1")
+    stab = egocomp.Stabilizer(cfg)
+    assert isinstance(stab.estimator, egocomp.Estimator) and stab.config == cfg == stab.estimator.config
+
+
+# --- failures ------------------------------------------------------------------------------------
+
+
+def test_every_core_failure_is_a_failure_with_the_same_text():
+    assert {Failure(f.text) for f in _core.Failure.all()} == set(Failure) - {Failure.FRAME_MISMATCH}
+    assert len(_core.Failure.all()) == len(Failure) - 1
+
+
+def test_a_failed_motion_has_a_failure_and_an_estimated_one_none(disparity):
+    d = disparity("art", 0.5)
+    ok = egocomp.estimate_motion(d, warp_depth(d, 2.0, 3.0, -1.0))
+    assert ok.ok and ok.failure is None and ok.reason == ""
+    flat = np.full_like(d, 90)
+    cases = {
+        Failure.NO_REFERENCE_OBJECTS: (flat, d),
+        Failure.INVALID_FRAME: (d, np.zeros_like(d)),
+        Failure.NO_CURRENT_OBJECTS: (d, flat),
+    }
+    for failure, (prev, curr) in cases.items():
+        m = egocomp.estimate_motion(prev, curr)
+        assert m.failure is failure and not m.ok, m
+        assert m.reason == failure.text and m.confidence == 0.0
+        assert (m.rotation_deg, m.tx, m.ty) == (0.0, 0.0, 0.0)
+
+
+def test_composing_keeps_the_first_failure():
+    a = egocomp.Motion(1.0, 2.0, 3.0, shape=(10, 20))
+    b = egocomp.Motion.failed(Failure.NO_MATCH, (10, 20))
+    c = egocomp.Motion.failed(Failure.NO_FIT, (10, 20), reason="a fit of its own")
+    assert a.compose(b).failure is Failure.NO_MATCH
+    assert c.compose(b).failure is Failure.NO_FIT and c.compose(b).reason == "a fit of its own"
+    assert a.compose(a).ok
+    with pytest.raises(TypeError, match="failure"):
+        egocomp.Motion(failure="no match")  # type: ignore[arg-type]
