@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Write `dwt_fixtures.txt`, the PyWavelets parity fixture for `rust/features.rs`.
+"""Write `dwt_fixtures.txt`, the PyWavelets parity fixture for `rust/features/`.
 
 Run from anywhere: `python3 rust/testdata/make_dwt_fixtures.py` (needs numpy and PyWavelets).
 
