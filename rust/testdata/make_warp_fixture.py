@@ -1,4 +1,4 @@
-"""Reference outputs of cv2.warpAffine for the `fixture_*` tests in rust/compensation.rs.
+"""Reference outputs of cv2.warpAffine for the `fixture_*` tests in rust/compensation/tests.rs.
 
 Warps a small seeded uint8 image (9×11×3) and float32 image (8×10×1) with one rotation +
 translation matrix that maps OUTPUT to INPUT coordinates (flags = INTER_LINEAR | WARP_INVERSE_MAP),
