@@ -767,11 +767,11 @@ mod tests {
         }
     }
 
-    // ---------------------------------------------------------------- the oracle
+    // ---------------------------------------------------------------- the plain reference
 
-    /// The pixel-by-pixel flood fill the run-based labelling replaced, kept as the
-    /// obviously-correct reference it must match bit for bit.
-    mod oracle {
+    /// Segmentation by a pixel-by-pixel flood fill: a different algorithm from the run-based
+    /// labelling, and an obviously correct one, which the labelling must match bit for bit.
+    mod flood_fill {
         use super::super::{band_of, Object, Segmentation};
         use ndarray::Array2;
 
@@ -958,7 +958,7 @@ mod tests {
         }
     }
 
-    mod against_the_oracle {
+    mod against_the_flood_fill {
         use super::*;
         use proptest::prelude::*;
 
@@ -1017,10 +1017,10 @@ mod tests {
         }
 
         fn same(levels: &Array2<u8>, valid: &Array2<bool>, thresholds: &[usize], min_area: usize) {
-            assert_eq!(unseen_margin(valid), oracle::unseen_margin(valid));
+            assert_eq!(unseen_margin(valid), flood_fill::unseen_margin(valid));
             assert_eq!(
                 segment(levels, valid, thresholds, min_area),
-                oracle::segment(levels, valid, thresholds, min_area)
+                flood_fill::segment(levels, valid, thresholds, min_area)
             );
         }
 

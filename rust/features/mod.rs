@@ -23,7 +23,7 @@
 //! Image coordinates are `x` = column, `y` = row, integer values at pixel centres, as in
 //! [`crate::ellipse`].
 //!
-//! The module's rooms: [`dwt`] holds the transform on reusable buffers, `points` where each
+//! The module's rooms: `dwt` holds the transform on reusable buffers, `points` where each
 //! coefficient sits in the image and which ones are significant; this file holds the API.
 
 mod dwt;

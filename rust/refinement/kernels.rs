@@ -1,0 +1,657 @@
+//! The refinement's loops over pixels. Each kernel has a scalar form, which is the reference,
+//! and an AVX2 form that does the scalar code's operations in each lane (IEEE-exact, and never
+//! fused: no FMA), so the values are the same; one dispatcher per kernel picks the AVX2 form
+//! where the CPU has it. The tests hold each dispatcher to its scalar form, bit for bit.
+
+use nalgebra::Matrix3;
+
+use super::level::Level;
+use super::{consider, Descents, HUBER};
+
+/// Whether the CPU has AVX2 (detected once, then a cached flag).
+#[cfg(target_arch = "x86_64")]
+fn has_avx2() -> bool {
+    std::arch::is_x86_feature_detected!("avx2")
+}
+
+/// A frame's levels as f64 where `valid`, NaN elsewhere, into `value` (refilled in place).
+/// `levels` and `valid` are as long.
+pub(super) fn convert(levels: &[u8], valid: &[bool], value: &mut Vec<f64>) {
+    let n = levels.len().min(valid.len());
+    value.clear();
+    value.reserve(n);
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: AVX2 is there; `value` has room for n values.
+        unsafe { avx2::convert(levels, valid, value.spare_capacity_mut()) };
+        // SAFETY: `convert` has written all n.
+        unsafe { value.set_len(n) };
+        return;
+    }
+    convert_scalar(levels, valid, value);
+}
+
+/// [`convert`] one pixel at a time, appended to `value`.
+pub(super) fn convert_scalar(levels: &[u8], valid: &[bool], value: &mut Vec<f64>) {
+    value.extend(
+        levels
+            .iter()
+            .zip(valid)
+            .map(|(&l, &ok)| if ok { f64::from(l) } else { f64::NAN }),
+    );
+}
+
+/// The means of the 2×2 blocks of one pair of rows `top` and `bottom` (as long, of even length)
+/// appended to `value`: `((t₀ + t₁) + b₀) + b₁`, then `/ 4` (NaN if any of the four is).
+pub(super) fn means(top: &[f64], bottom: &[f64], value: &mut Vec<f64>) {
+    #[cfg(target_arch = "x86_64")]
+    let done = if has_avx2() {
+        // SAFETY: AVX2 is there.
+        unsafe { avx2::means(top, bottom, value) }
+    } else {
+        0
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let done = 0;
+    means_scalar(top, bottom, done, value);
+}
+
+/// [`means`] one output at a time, from output `from` on.
+pub(super) fn means_scalar(top: &[f64], bottom: &[f64], from: usize, value: &mut Vec<f64>) {
+    let w = top.len().min(bottom.len()) / 2;
+    value.extend((from..w).map(|x| {
+        let sum = top[2 * x] + top[2 * x + 1] + bottom[2 * x] + bottom[2 * x + 1];
+        sum / 4.0
+    }));
+}
+
+/// Adds to `sd` the pixels x = 1 … W − 2 of the template row `rows.1` (between `rows.0` and
+/// `rows.2`, at y = `yf`, W ≥ 3) that belong to the steepest-descent set, in order. `bounds` are
+/// `[lowest, upper]`: a pixel whose central differences' sum of squares is below `lowest` cannot
+/// pass, one above `upper` passes without `hypot`; the others are decided by `consider`.
+pub(super) fn descents(
+    sd: &mut Descents,
+    rows: (&[f64], &[f64], &[f64]),
+    yf: f64,
+    c: [f64; 2],
+    bounds: [f64; 2],
+    min_gradient: f64,
+) {
+    #[cfg(target_arch = "x86_64")]
+    let from = if has_avx2() {
+        // SAFETY: AVX2 is there.
+        unsafe { avx2::descents(sd, rows, yf, c, bounds, min_gradient) }
+    } else {
+        1
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let from = 1;
+    descents_scalar(sd, rows, from, yf, c, bounds[0], min_gradient);
+}
+
+/// [`descents`] one pixel at a time, from x = `from` on: a branch-free test finds the pixels that
+/// may pass, and `consider` decides them.
+pub(super) fn descents_scalar(
+    sd: &mut Descents,
+    rows: (&[f64], &[f64], &[f64]),
+    from: usize,
+    yf: f64,
+    c: [f64; 2],
+    lowest: f64,
+    min_gradient: f64,
+) {
+    let (up, mid, down) = rows;
+    for x in from..mid.len().saturating_sub(1) {
+        let (gx, gy) = ((mid[x + 1] - mid[x - 1]) / 2.0, (down[x] - up[x]) / 2.0);
+        let s = gx * gx + gy * gy;
+        if !mid[x].is_nan()
+            & (gx.abs() < f64::INFINITY)
+            & (gy.abs() < f64::INFINITY)
+            & (s >= lowest)
+        {
+            consider(sd, rows, x, yf, c, min_gradient);
+        }
+    }
+}
+
+/// The sums of one Gauss–Newton iteration: the Hessian's 9 entries `h[r][c]`, the gradient `b`,
+/// and how many pixels took part.
+///
+/// They are those of `hessian += weight * j * j.transpose(); b += weight * e * j` over the pixels
+/// in order, written out: nalgebra forms entry (r, c) of the outer product as `(weight · j_r) · j_c`
+/// and the gradient's as `(weight · e) · j_k`, and so do these.
+pub(super) fn normal_equations(
+    image: &Level,
+    sd: &Descents,
+    m: &Matrix3<f64>,
+) -> ([[f64; 3]; 3], [f64; 3], usize) {
+    #[cfg(target_arch = "x86_64")]
+    if avx2::usable(image) {
+        // SAFETY: AVX2 is there (checked by `usable`).
+        return unsafe { avx2::normal_equations(image, sd, m) };
+    }
+    normal_equations_scalar(image, sd, m)
+}
+
+/// [`normal_equations`] one pixel at a time.
+pub(super) fn normal_equations_scalar(
+    image: &Level,
+    sd: &Descents,
+    m: &Matrix3<f64>,
+) -> ([[f64; 3]; 3], [f64; 3], usize) {
+    let (m00, m01, m02) = (m[(0, 0)], m[(0, 1)], m[(0, 2)]);
+    let (m10, m11, m12) = (m[(1, 0)], m[(1, 1)], m[(1, 2)]);
+    let mut hs = [[0.0f64; 3]; 3];
+    let mut bs = [0.0f64; 3];
+    let mut n = 0usize;
+    for (((&x, &y), &t), j) in sd.x.iter().zip(&sd.y).zip(&sd.t).zip(&sd.j).take(sd.len) {
+        // The residual I(W(x)) − T(x); NaN where the warped position is not valid in I.
+        let u = m00 * x + m01 * y + m02;
+        let v = m10 * x + m11 * y + m12;
+        let e = image.sample(u, v) - t;
+        if e.is_nan() {
+            continue;
+        }
+        let weight = if e.abs() <= HUBER {
+            1.0
+        } else {
+            HUBER / e.abs()
+        };
+        let wj = [weight * j[0], weight * j[1], weight * j[2]];
+        for (row, &wjr) in hs.iter_mut().zip(&wj) {
+            for (h, &jc) in row.iter_mut().zip(j) {
+                *h += wjr * jc;
+            }
+        }
+        let we = weight * e;
+        for (b, &jk) in bs.iter_mut().zip(j) {
+            *b += we * jk;
+        }
+        n += 1;
+    }
+    (hs, bs, n)
+}
+
+/// How many of the template's pixels, warped by `m`, land where the image is valid (overlap),
+/// and of those how many have a residual of at most [`HUBER`] levels (agree): `(agree, overlap)`.
+/// A residual against an invalid (NaN) template pixel is NaN: it overlaps, never agrees.
+pub(super) fn agreement(template: &Level, image: &Level, m: &Matrix3<f64>) -> (usize, usize) {
+    #[cfg(target_arch = "x86_64")]
+    if avx2::usable(image) {
+        // SAFETY: AVX2 is there (checked by `usable`).
+        return unsafe { avx2::agreement(template, image, m) };
+    }
+    agreement_scalar(template, image, m)
+}
+
+/// [`agreement`] one pixel at a time.
+pub(super) fn agreement_scalar(
+    template: &Level,
+    image: &Level,
+    m: &Matrix3<f64>,
+) -> (usize, usize) {
+    let mut counts = (0, 0);
+    if template.w > 0 {
+        for (y, row) in template.value.chunks_exact(template.w).enumerate() {
+            agreement_row(image, m, (row, y as f64), 0, &mut counts);
+        }
+    }
+    counts
+}
+
+/// Adds the counts of [`agreement`] over the template row `row` (at y), from x = `from` on, to
+/// `(agree, overlap)`.
+fn agreement_row(
+    image: &Level,
+    m: &Matrix3<f64>,
+    (row, yf): (&[f64], f64),
+    from: usize,
+    (agree, overlap): &mut (usize, usize),
+) {
+    let (m00, m01, m02) = (m[(0, 0)], m[(0, 1)], m[(0, 2)]);
+    let (m10, m11, m12) = (m[(1, 0)], m[(1, 1)], m[(1, 2)]);
+    // u = (m00·x + m01·y) + m02, with the product m01·y shared along the row.
+    let (uy, vy) = (m01 * yf, m11 * yf);
+    for (x, &t) in row.iter().enumerate().skip(from) {
+        let xf = x as f64;
+        let i = image.sample(m00 * xf + uy + m02, m10 * xf + vy + m12);
+        if i.is_nan() {
+            continue;
+        }
+        *overlap += 1;
+        *agree += usize::from((i - t).abs() <= HUBER);
+    }
+}
+
+/// The AVX2 forms, four pixels at a time.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::super::level::Level;
+    use super::super::{consider, Descents, HUBER};
+    use nalgebra::Matrix3;
+    use std::arch::x86_64::*;
+    use std::mem::MaybeUninit;
+
+    /// Whether the AVX2 path can run on this image: the CPU has AVX2, the image is not empty, and
+    /// its indices fit the 32-bit gathers.
+    pub(super) fn usable(image: &Level) -> bool {
+        !image.value.is_empty()
+            && image.value.len() < i32::MAX as usize
+            && std::arch::is_x86_feature_detected!("avx2")
+    }
+
+    /// The sampler's constants: the warp's rows and the image's bounds.
+    pub(super) struct Warp {
+        m: [__m256d; 6],
+        x_max: __m256d,
+        y_max: __m256d,
+        w: __m128i,
+        w_1: __m128i,
+        h_1: __m128i,
+    }
+
+    impl Warp {
+        #[target_feature(enable = "avx2")]
+        pub(super) unsafe fn new(image: &Level, m: &Matrix3<f64>) -> Warp {
+            let k = |r: usize, c: usize| _mm256_set1_pd(m[(r, c)]);
+            // `usable` has checked that w and h fit an i32.
+            let (w, h) = (image.w as i32, image.h as i32);
+            Warp {
+                m: [k(0, 0), k(0, 1), k(0, 2), k(1, 0), k(1, 1), k(1, 2)],
+                x_max: _mm256_set1_pd(image.x_max),
+                y_max: _mm256_set1_pd(image.y_max),
+                w: _mm_set1_epi32(w),
+                w_1: _mm_set1_epi32(w - 1),
+                h_1: _mm_set1_epi32(h - 1),
+            }
+        }
+
+        /// [`Level::sample`] at the warped positions of four pixels, with `u = m00·x + m01·y + m02`
+        /// (`v` alike) as in the scalar code; and the lanes that are inside the image (in the
+        /// others, the value is of no use).
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        pub(super) unsafe fn sample(
+            &self,
+            image: &Level,
+            x: __m256d,
+            y: __m256d,
+        ) -> (__m256d, __m256d) {
+            let [m00, m01, m02, m10, m11, m12] = self.m;
+            let u = _mm256_add_pd(
+                _mm256_add_pd(_mm256_mul_pd(m00, x), _mm256_mul_pd(m01, y)),
+                m02,
+            );
+            let v = _mm256_add_pd(
+                _mm256_add_pd(_mm256_mul_pd(m10, x), _mm256_mul_pd(m11, y)),
+                m12,
+            );
+            self.sample_at(image, u, v)
+        }
+
+        /// [`Level::sample`] at four positions, and the lanes that are inside the image.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        pub(super) unsafe fn sample_at(
+            &self,
+            image: &Level,
+            u: __m256d,
+            v: __m256d,
+        ) -> (__m256d, __m256d) {
+            let zero = _mm256_setzero_pd();
+            let one = _mm256_set1_pd(1.0);
+            // Ordered comparisons, false on NaN, as the scalar test.
+            let inside = _mm256_and_pd(
+                _mm256_and_pd(
+                    _mm256_cmp_pd::<_CMP_GE_OQ>(u, zero),
+                    _mm256_cmp_pd::<_CMP_GE_OQ>(v, zero),
+                ),
+                _mm256_and_pd(
+                    _mm256_cmp_pd::<_CMP_LE_OQ>(u, self.x_max),
+                    _mm256_cmp_pd::<_CMP_LE_OQ>(v, self.y_max),
+                ),
+            );
+            // Outside lanes sample (0, 0) instead, so every gathered index is in the image.
+            let (us, vs) = (_mm256_and_pd(u, inside), _mm256_and_pd(v, inside));
+            // Truncation of non-negative values: the floor, as the scalar code's conversion.
+            let (x0, y0) = (_mm256_cvttpd_epi32(us), _mm256_cvttpd_epi32(vs));
+            let fx = _mm256_sub_pd(us, _mm256_cvtepi32_pd(x0));
+            let fy = _mm256_sub_pd(vs, _mm256_cvtepi32_pd(y0));
+            // Steps to the taps at min(x0 + 1, w − 1) and min(y0 + 1, h − 1).
+            let dx = _mm_and_si128(_mm_cmplt_epi32(x0, self.w_1), _mm_set1_epi32(1));
+            let dy = _mm_and_si128(_mm_cmplt_epi32(y0, self.h_1), self.w);
+            let i = _mm_add_epi32(_mm_mullo_epi32(y0, self.w), x0);
+            let base = image.value.as_ptr();
+            // SAFETY: every lane's (x0, y0) is inside the image (outside lanes read (0, 0)), so the
+            // four taps are, as in `Level::sample`; and h·w < 2³¹ (`usable`), so no index wraps.
+            let [a, b, c, d] = unsafe {
+                [
+                    _mm256_i32gather_pd::<8>(base, i),
+                    _mm256_i32gather_pd::<8>(base, _mm_add_epi32(i, dx)),
+                    _mm256_i32gather_pd::<8>(base, _mm_add_epi32(i, dy)),
+                    _mm256_i32gather_pd::<8>(base, _mm_add_epi32(_mm_add_epi32(i, dy), dx)),
+                ]
+            };
+            let gx = _mm256_sub_pd(one, fx);
+            let top = _mm256_add_pd(_mm256_mul_pd(a, gx), _mm256_mul_pd(b, fx));
+            let bottom = _mm256_add_pd(_mm256_mul_pd(c, gx), _mm256_mul_pd(d, fx));
+            let value = _mm256_add_pd(
+                _mm256_mul_pd(top, _mm256_sub_pd(one, fy)),
+                _mm256_mul_pd(bottom, fy),
+            );
+            (value, inside)
+        }
+    }
+
+    /// [`super::convert`] four pixels at a time: the level as f64 where valid, NaN
+    /// elsewhere (the same NaN). `levels`, `valid` and `out` are as long.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn convert(levels: &[u8], valid: &[bool], out: &mut [MaybeUninit<f64>]) {
+        let n = levels.len().min(valid.len()).min(out.len());
+        let nan = _mm256_set1_pd(f64::NAN);
+        let zero = _mm256_setzero_si256();
+        let mut i = 0;
+        while i + 4 <= n {
+            // SAFETY: i + 4 ≤ n, so the 4 bytes of each and the 4 outputs are in bounds; a bool
+            // is one byte, 0 or 1.
+            unsafe {
+                let l = (levels.as_ptr().add(i) as *const i32).read_unaligned();
+                let v = (valid.as_ptr().add(i) as *const i32).read_unaligned();
+                let l = _mm256_cvtepi32_pd(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(l)));
+                let invalid = _mm256_cmpeq_epi64(_mm256_cvtepu8_epi64(_mm_cvtsi32_si128(v)), zero);
+                let r = _mm256_blendv_pd(l, nan, _mm256_castsi256_pd(invalid));
+                _mm256_storeu_pd(out.as_mut_ptr().add(i) as *mut f64, r);
+            }
+            i += 4;
+        }
+        for ((o, &l), &ok) in out[i..n].iter_mut().zip(&levels[i..n]).zip(&valid[i..n]) {
+            o.write(if ok { f64::from(l) } else { f64::NAN });
+        }
+    }
+
+    /// [`super::means`] four outputs at a time, appended to `value`; returns how many outputs
+    /// were done.
+    ///
+    /// Each is `((t₀ + t₁) + b₀) + b₁` then `· 0.25`, which is `/ 4.0` exactly, as the scalar
+    /// code's.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn means(top: &[f64], bottom: &[f64], value: &mut Vec<f64>) -> usize {
+        let w = top.len().min(bottom.len()) / 2;
+        let quarter = _mm256_set1_pd(0.25);
+        let mut x = 0;
+        while x + 4 <= w {
+            // SAFETY: 2x + 8 ≤ 2w, within both rows.
+            let (t0, t1, b0, b1) = unsafe {
+                (
+                    _mm256_loadu_pd(top.as_ptr().add(2 * x)),
+                    _mm256_loadu_pd(top.as_ptr().add(2 * x + 4)),
+                    _mm256_loadu_pd(bottom.as_ptr().add(2 * x)),
+                    _mm256_loadu_pd(bottom.as_ptr().add(2 * x + 4)),
+                )
+            };
+            // Lanes for outputs x, x + 2, x + 1, x + 3.
+            let sum = _mm256_hadd_pd(t0, t1);
+            let sum = _mm256_add_pd(sum, _mm256_unpacklo_pd(b0, b1));
+            let sum = _mm256_add_pd(sum, _mm256_unpackhi_pd(b0, b1));
+            let mean = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_mul_pd(sum, quarter));
+            value.reserve(4);
+            // SAFETY: there is room for 4 more.
+            unsafe {
+                _mm256_storeu_pd(value.as_mut_ptr().add(value.len()), mean);
+                value.set_len(value.len() + 4);
+            }
+            x += 4;
+        }
+        x
+    }
+
+    /// [`super::descents`] over a row four pixels at a time, from x = 1: a branch-free
+    /// test finds the pixels that may pass (valid, finite central differences whose sum of squares
+    /// is at least `lowest`); those whose sum of squares exceeds `upper`, which `at_least` passes
+    /// without `hypot`, are added here, the others by `consider`, in raster order.
+    /// Returns the first x not looked at.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn descents(
+        sd: &mut Descents,
+        rows: (&[f64], &[f64], &[f64]),
+        yf: f64,
+        c: [f64; 2],
+        [lowest, upper]: [f64; 2],
+        min_gradient: f64,
+    ) -> usize {
+        let (up, mid, down) = rows;
+        let w = mid.len().min(up.len()).min(down.len());
+        let two = _mm256_set1_pd(2.0);
+        let inf = _mm256_set1_pd(f64::INFINITY);
+        let sign = _mm256_set1_pd(-0.0);
+        let zero = _mm256_setzero_pd();
+        let (lowest, upper) = (_mm256_set1_pd(lowest), _mm256_set1_pd(upper));
+        let (c0, dy) = (_mm256_set1_pd(c[0]), _mm256_set1_pd(yf - c[1]));
+        let mut xv = _mm256_setr_pd(1.0, 2.0, 3.0, 4.0);
+        let four = _mm256_set1_pd(4.0);
+        let (mut gxs, mut gys, mut j0s) = ([0.0f64; 4], [0.0f64; 4], [0.0f64; 4]);
+        let mut x = 1;
+        while x + 5 <= w {
+            // SAFETY: x − 1 ≥ 0 and x + 1 + 4 ≤ w.
+            let (left, right, centre, above, below) = unsafe {
+                (
+                    _mm256_loadu_pd(mid.as_ptr().add(x - 1)),
+                    _mm256_loadu_pd(mid.as_ptr().add(x + 1)),
+                    _mm256_loadu_pd(mid.as_ptr().add(x)),
+                    _mm256_loadu_pd(up.as_ptr().add(x)),
+                    _mm256_loadu_pd(down.as_ptr().add(x)),
+                )
+            };
+            let gx = _mm256_div_pd(_mm256_sub_pd(right, left), two);
+            let gy = _mm256_div_pd(_mm256_sub_pd(below, above), two);
+            let s = _mm256_add_pd(_mm256_mul_pd(gx, gx), _mm256_mul_pd(gy, gy));
+            let pass = _mm256_and_pd(
+                _mm256_and_pd(
+                    _mm256_cmp_pd::<_CMP_ORD_Q>(centre, centre),
+                    _mm256_cmp_pd::<_CMP_GE_OQ>(s, lowest),
+                ),
+                _mm256_and_pd(
+                    _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_andnot_pd(sign, gx), inf),
+                    _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_andnot_pd(sign, gy), inf),
+                ),
+            );
+            let mut bits = _mm256_movemask_pd(pass) as u32;
+            if bits != 0 {
+                // The sure lanes' j = (gx·dy − gy·dx, gx, gy), and whether |j|² > 0 (as nalgebra's
+                // norm_squared: 0 + j₀² + j₁² + j₂², in order).
+                let dx = _mm256_sub_pd(xv, c0);
+                let j0 = _mm256_sub_pd(_mm256_mul_pd(gx, dy), _mm256_mul_pd(gy, dx));
+                let norm = _mm256_add_pd(
+                    _mm256_add_pd(
+                        _mm256_add_pd(zero, _mm256_mul_pd(j0, j0)),
+                        _mm256_mul_pd(gx, gx),
+                    ),
+                    _mm256_mul_pd(gy, gy),
+                );
+                let sure = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(s, upper)) as u32;
+                let nonzero = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(norm, zero)) as u32;
+                // SAFETY: each array holds 4 values.
+                unsafe {
+                    _mm256_storeu_pd(gxs.as_mut_ptr(), gx);
+                    _mm256_storeu_pd(gys.as_mut_ptr(), gy);
+                    _mm256_storeu_pd(j0s.as_mut_ptr(), j0);
+                }
+                while bits != 0 {
+                    let k = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    if sure & (1 << k) == 0 {
+                        consider(sd, rows, x + k, yf, c, min_gradient);
+                    } else if nonzero & (1 << k) != 0 {
+                        sd.x.push((x + k) as f64);
+                        sd.y.push(yf);
+                        sd.t.push(mid[x + k]);
+                        sd.j.push([j0s[k], gxs[k], gys[k], 0.0]);
+                    }
+                }
+            }
+            xv = _mm256_add_pd(xv, four);
+            x += 4;
+        }
+        x
+    }
+
+    /// [`super::agreement`]'s counts over one row of the template four pixels at a time:
+    /// (agreeing, overlapping, the first x not looked at).
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn agreement_row(
+        warp: &Warp,
+        image: &Level,
+        template: &[f64],
+        y: f64,
+    ) -> (usize, usize, usize) {
+        let huber = _mm256_set1_pd(HUBER);
+        let sign = _mm256_set1_pd(-0.0);
+        let four = _mm256_set1_pd(4.0);
+        let yv = _mm256_set1_pd(y);
+        let mut xv = _mm256_setr_pd(0.0, 1.0, 2.0, 3.0);
+        let (mut agree, mut overlap) = (0u32, 0u32);
+        let mut x = 0;
+        while x + 4 <= template.len() {
+            // SAFETY: x + 4 ≤ len.
+            let t = unsafe { _mm256_loadu_pd(template.as_ptr().add(x)) };
+            let (value, inside) = unsafe { warp.sample(image, xv, yv) };
+            let valid = _mm256_and_pd(inside, _mm256_cmp_pd::<_CMP_ORD_Q>(value, value));
+            let e = _mm256_andnot_pd(sign, _mm256_sub_pd(value, t));
+            let near = _mm256_and_pd(valid, _mm256_cmp_pd::<_CMP_LE_OQ>(e, huber));
+            overlap += (_mm256_movemask_pd(valid) as u32).count_ones();
+            agree += (_mm256_movemask_pd(near) as u32).count_ones();
+            xv = _mm256_add_pd(xv, four);
+            x += 4;
+        }
+        (agree as usize, overlap as usize, x)
+    }
+
+    /// [`super::agreement`] with each row four pixels at a time, its last few one at a time.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn agreement(
+        template: &Level,
+        image: &Level,
+        m: &Matrix3<f64>,
+    ) -> (usize, usize) {
+        // SAFETY: AVX2 is there (the caller's promise).
+        let warp = unsafe { Warp::new(image, m) };
+        let mut counts = (0, 0);
+        if template.w > 0 {
+            for (y, row) in template.value.chunks_exact(template.w).enumerate() {
+                let yf = y as f64;
+                // SAFETY: AVX2 is there; `warp` is this image's.
+                let (agree, overlap, from) = unsafe { agreement_row(&warp, image, row, yf) };
+                counts = (counts.0 + agree, counts.1 + overlap);
+                super::agreement_row(image, m, (row, yf), from, &mut counts);
+            }
+        }
+        counts
+    }
+
+    /// [`super::normal_equations`] four pixels at a time.
+    ///
+    /// The 12 sums are kept in three registers, [H00 H10 H20 H01], [H11 H21 H02 H12] and
+    /// [H22 b0 b1 b2], each pixel adding its terms in order. A pixel that takes no part adds zeros
+    /// (weight 0 and residual 0), which leave every sum as it is: a sum started at +0 is never −0,
+    /// and s + ±0 = s for every other s (NaN and ±∞ included).
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn normal_equations(
+        image: &Level,
+        sd: &Descents,
+        m: &Matrix3<f64>,
+    ) -> ([[f64; 3]; 3], [f64; 3], usize) {
+        let warp = Warp::new(image, m);
+        let one = _mm256_set1_pd(1.0);
+        let huber = _mm256_set1_pd(HUBER);
+        let sign = _mm256_set1_pd(-0.0);
+        let (mut s0, mut s1, mut s2) = (
+            _mm256_setzero_pd(),
+            _mm256_setzero_pd(),
+            _mm256_setzero_pd(),
+        );
+        let mut n = 0usize;
+        let mut weights = [0.0f64; 4];
+        let mut scaled = [0.0f64; 4];
+        let chunks =
+            sd.x.chunks_exact(4)
+                .zip(sd.y.chunks_exact(4))
+                .zip(sd.t.chunks_exact(4));
+        for (((x, y), t), j) in chunks.zip(sd.j.chunks_exact(4)) {
+            // SAFETY: each chunk has 4 elements.
+            let (x, y, t) = unsafe {
+                (
+                    _mm256_loadu_pd(x.as_ptr()),
+                    _mm256_loadu_pd(y.as_ptr()),
+                    _mm256_loadu_pd(t.as_ptr()),
+                )
+            };
+            let (value, inside) = warp.sample(image, x, y);
+            let e = _mm256_sub_pd(value, t);
+            let valid = _mm256_and_pd(inside, _mm256_cmp_pd::<_CMP_ORD_Q>(e, e));
+            let mask = _mm256_movemask_pd(valid);
+            if mask == 0 {
+                continue;
+            }
+            n += mask.count_ones() as usize;
+            let abs = _mm256_andnot_pd(sign, e);
+            // 1 where |e| ≤ HUBER, else HUBER / |e|.
+            let weight = _mm256_blendv_pd(
+                _mm256_div_pd(huber, abs),
+                one,
+                _mm256_cmp_pd::<_CMP_LE_OQ>(abs, huber),
+            );
+            let weight = _mm256_and_pd(weight, valid);
+            let we = _mm256_and_pd(_mm256_mul_pd(weight, e), valid);
+            // SAFETY: both arrays hold 4 values.
+            unsafe {
+                _mm256_storeu_pd(weights.as_mut_ptr(), weight);
+                _mm256_storeu_pd(scaled.as_mut_ptr(), we);
+            }
+            for ((j, &w), &we) in j.iter().zip(&weights).zip(&scaled) {
+                // SAFETY: j holds 4 values.
+                let j = unsafe { _mm256_loadu_pd(j.as_ptr()) };
+                let wj = _mm256_mul_pd(_mm256_set1_pd(w), j); // [w·j0 w·j1 w·j2 0]
+                                                              // [w·j0 w·j1 w·j2 w·j0] · [j0 j0 j0 j1]
+                s0 = _mm256_add_pd(
+                    s0,
+                    _mm256_mul_pd(
+                        _mm256_permute4x64_pd::<0b00_10_01_00>(wj),
+                        _mm256_permute4x64_pd::<0b01_00_00_00>(j),
+                    ),
+                );
+                // [w·j1 w·j2 w·j0 w·j1] · [j1 j1 j2 j2]
+                s1 = _mm256_add_pd(
+                    s1,
+                    _mm256_mul_pd(
+                        _mm256_permute4x64_pd::<0b01_00_10_01>(wj),
+                        _mm256_permute4x64_pd::<0b10_10_01_01>(j),
+                    ),
+                );
+                // [w·j2 we we we] · [j2 j0 j1 j2]
+                s2 = _mm256_add_pd(
+                    s2,
+                    _mm256_mul_pd(
+                        _mm256_blend_pd::<0b1110>(
+                            _mm256_permute4x64_pd::<0b00_00_00_10>(wj),
+                            _mm256_set1_pd(we),
+                        ),
+                        _mm256_permute4x64_pd::<0b10_01_00_10>(j),
+                    ),
+                );
+            }
+        }
+        let mut out = [[0.0f64; 4]; 3];
+        // SAFETY: each row holds 4 values.
+        unsafe {
+            _mm256_storeu_pd(out[0].as_mut_ptr(), s0);
+            _mm256_storeu_pd(out[1].as_mut_ptr(), s1);
+            _mm256_storeu_pd(out[2].as_mut_ptr(), s2);
+        }
+        let [[h00, h10, h20, h01], [h11, h21, h02, h12], [h22, b0, b1, b2]] = out;
+        (
+            [[h00, h01, h02], [h10, h11, h12], [h20, h21, h22]],
+            [b0, b1, b2],
+            n,
+        )
+    }
+}

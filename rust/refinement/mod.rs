@@ -1,0 +1,372 @@
+//! Refinement, beyond the paper: a direct coarse-to-fine alignment of the two frames' levels over
+//! the three rigid parameters, started from the paper's estimate.
+//!
+//! Inverse-compositional Gauss–Newton (Baker & Matthews, 2004) on the valid pixels: the previous
+//! frame's levels are the template T, the current frame's the image I, and the warp is the Motion
+//! convention's `W(x; θ, t) = R(θ)(x − c) + c + t` (previous → current). Each iteration warps I by
+//! the current estimate, takes the residual `I(W(x)) − T(x)` on the pixels valid in both, solves
+//! the 3×3 normal equations built from T's gradients and the warp's Jacobian at the identity, and
+//! composes the inverse of the increment into the estimate. Residuals are Huber-weighted, so the
+//! parts of the scene that came into or left the view pull little. A 2×2-mean pyramid (the Haar
+//! approximation band, up to scale) carries the estimate from coarse to fine: one level down,
+//! coordinates map by `x ↦ (x − 0.5)/2`, so θ is kept and t halves.//!
+//! The module's rooms: `level` holds a pyramid level and its bilinear sample, `kernels` the
+//! loops over pixels (each in its scalar form, and with AVX2 behind one dispatcher); this file
+//! holds the API, the steepest-descent images and the Gauss–Newton iterations.
+
+mod kernels;
+mod level;
+#[cfg(test)]
+mod tests;
+
+use nalgebra::{Matrix3, Vector3};
+use ndarray::Array2;
+
+use level::Level;
+
+/// A rigid warp about a centre, as the 3×3 matrix of `x ↦ R(θ)(x − c) + c + t`.
+fn warp_matrix(theta_deg: f64, t: [f64; 2], c: [f64; 2]) -> Matrix3<f64> {
+    let (s, k) = theta_deg.to_radians().sin_cos();
+    // cv2.getRotationMatrix2D's linear part: [[cos, sin], [−sin, cos]] (counter-clockwise on screen).
+    Matrix3::new(
+        k,
+        s,
+        (1.0 - k) * c[0] - s * c[1] + t[0],
+        -s,
+        k,
+        s * c[0] + (1.0 - k) * c[1] + t[1],
+        0.0,
+        0.0,
+        1.0,
+    )
+}
+
+/// (θ°, tx, ty) of a rigid matrix about `c`.
+fn parameters(m: &Matrix3<f64>, c: [f64; 2]) -> (f64, f64, f64) {
+    let theta = m[(0, 1)].atan2(m[(0, 0)]).to_degrees();
+    let linear = warp_matrix(theta, [0.0, 0.0], c);
+    (
+        theta,
+        m[(0, 2)] - linear[(0, 2)],
+        m[(1, 2)] - linear[(1, 2)],
+    )
+}
+
+/// Huber's weight at this many levels: residuals beyond it count linearly, not quadratically.
+pub const HUBER: f64 = 8.0;
+
+/// The refined motion.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Refined {
+    /// The rotation, degrees, in the Motion convention.
+    pub rotation_deg: f64,
+    /// The translation along `x`, pixels.
+    pub tx: f64,
+    /// The translation along `y`, pixels.
+    pub ty: f64,
+    /// How many pixels with a gradient of at least 2 levels a pixel (the edges that carry the
+    /// alignment) the finest level had: a flat frame has none and agrees with anything.
+    pub support: usize,
+}
+
+/// The least gradient (levels a pixel) of a template pixel that takes part at the finest level.
+/// A depth image is piecewise smooth: its edges carry the alignment, and the far more numerous
+/// pixels of gently slanted surfaces add cost, not information, once the coarser levels (which
+/// keep every pixel, for their reach) have brought the estimate close.
+const MIN_GRADIENT: f64 = 2.0;
+
+/// Whether `gx.hypot(gy) >= min_gradient`, mostly without the (slow) `hypot`: the sum of squares
+/// is within a few ulps of the square of the hypotenuse, and so decides it outside a narrow band
+/// about `min_gradient²`, where `hypot` itself is asked. (Exact for the finite gradients given.)
+fn at_least(gx: f64, gy: f64, min_gradient: f64) -> bool {
+    if min_gradient <= 0.0 {
+        return true; // hypot of finite values is never NaN or negative
+    }
+    let (s, t) = (gx * gx + gy * gy, min_gradient * min_gradient);
+    if s > t * (1.0 + 1e-9) {
+        true
+    } else if s < t * (1.0 - 1e-9) {
+        false
+    } else {
+        gx.hypot(gy) >= min_gradient
+    }
+}
+
+/// The steepest-descent set as columns, in raster order: each pixel's position and level, and
+/// its steepest-descent image `j` (with a 0 after it, to fill 4 lanes). The columns are padded to
+/// a multiple of 4 with pixels at x = NaN, which are outside every image.
+#[derive(Clone, Debug, Default)]
+struct Descents {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    t: Vec<f64>,
+    j: Vec<[f64; 4]>,
+    /// The pixels, without the padding.
+    len: usize,
+}
+
+/// Steepest-descent images ∇T · ∂W/∂p at p = 0, p = (θ in radians, tx, ty), on the template's
+/// pixels with a gradient of at least `min_gradient`, in raster order.
+#[cfg(test)]
+fn steepest_descent(template: &Level, c: [f64; 2], min_gradient: f64) -> Descents {
+    let mut sd = Descents::default();
+    steepest_descent_into(template, c, min_gradient, &mut sd);
+    sd
+}
+
+/// `steepest_descent` into `sd`, its buffers reused.
+fn steepest_descent_into(template: &Level, c: [f64; 2], min_gradient: f64, sd: &mut Descents) {
+    let (h, w) = (template.h, template.w);
+    sd.x.clear();
+    sd.y.clear();
+    sd.t.clear();
+    sd.j.clear();
+    if h >= 3 && w >= 3 {
+        // At most every inner pixel, and the padding.
+        let most = (h - 2) * (w - 2) + 3;
+        sd.x.reserve(most);
+        sd.y.reserve(most);
+        sd.t.reserve(most);
+        sd.j.reserve(most);
+        let bounds = descent_bounds(min_gradient);
+        for y in 1..h - 1 {
+            let row = |k: usize| &template.value[k * w..(k + 1) * w];
+            let rows = (row(y - 1), row(y), row(y + 1));
+            kernels::descents(sd, rows, y as f64, c, bounds, min_gradient);
+        }
+    }
+    sd.len = sd.x.len();
+    while sd.x.len() % 4 != 0 {
+        sd.x.push(f64::NAN);
+        sd.y.push(f64::NAN);
+        sd.t.push(0.0);
+        sd.j.push([0.0; 4]);
+    }
+}
+
+/// `[lowest, upper]` for [`kernels::descents`]: a branch-free test finds the pixels that may pass
+/// (valid, with finite central differences whose sum of squares is not clearly below
+/// min_gradient², see `at_least`), and `consider` decides those by the per-pixel test (or, with
+/// AVX2, the vector code where the sum of squares above `upper` decides it, with no `hypot`).
+fn descent_bounds(min_gradient: f64) -> [f64; 2] {
+    if min_gradient <= 0.0 {
+        return [f64::NEG_INFINITY; 2];
+    }
+    let square = min_gradient * min_gradient;
+    [square * (1.0 - 1e-9), square * (1.0 + 1e-9)]
+}
+
+/// Adds the pixel x of a row (its rows above, at and below) to the steepest-descent set if it
+/// belongs: the per-pixel test.
+#[inline]
+fn consider(
+    sd: &mut Descents,
+    (up, mid, down): (&[f64], &[f64], &[f64]),
+    x: usize,
+    yf: f64,
+    c: [f64; 2],
+    min_gradient: f64,
+) {
+    let t = mid[x];
+    if t.is_nan() {
+        return;
+    }
+    // Central differences at a pixel whose 4-neighbours are valid.
+    let (gx, gy) = ((mid[x + 1] - mid[x - 1]) / 2.0, (down[x] - up[x]) / 2.0);
+    if !(gx.is_finite() && gy.is_finite() && at_least(gx, gy, min_gradient)) {
+        return;
+    }
+    let xf = x as f64;
+    let (dx, dy) = (xf - c[0], yf - c[1]);
+    // ∂W/∂θ at 0 = (dy, −dx) for R = [[cos, sin], [−sin, cos]].
+    let j = Vector3::new(gx * dy - gy * dx, gx, gy);
+    if j.norm_squared() > 0.0 {
+        sd.x.push(xf);
+        sd.y.push(yf);
+        sd.t.push(t);
+        sd.j.push([j[0], j[1], j[2], 0.0]);
+    }
+}
+
+/// Whether a Gauss–Newton step (radians, pixels) is small enough to stop at: below 2·10⁻⁴ rad
+/// (0.011°) and 0.01 px. The estimate's own error is ten times that (about 0.1° and 0.1 px on the
+/// shared scenes at 176 × 144), and a tenfold tighter stop takes 0.9 ms a pair there
+/// against 0.6 ms, for the same error.
+fn converged(dp: &Vector3<f64>) -> bool {
+    dp[0].abs() < 2e-4 && dp[1].abs() < 1e-2 && dp[2].abs() < 1e-2
+}
+
+/// Refines the warp matrix `m` at one pyramid level.
+fn refine_level(
+    image: &Level,
+    sd: &Descents,
+    mut m: Matrix3<f64>,
+    c: [f64; 2],
+    iterations: usize,
+) -> Matrix3<f64> {
+    for _ in 0..iterations {
+        let (hs, bs, n) = kernels::normal_equations(image, sd, &m);
+        if n < 16 {
+            break;
+        }
+        let hessian = Matrix3::from_fn(|r, c| hs[r][c]);
+        let b = Vector3::from(bs);
+        let Some(dp) = hessian.try_inverse().map(|inv| inv * b) else {
+            break;
+        };
+        if !dp.iter().all(|v| v.is_finite()) {
+            break;
+        }
+        // Inverse composition: W(x; p) ← W(x; p) ∘ W(x; Δp)⁻¹.
+        let delta = warp_matrix(dp[0].to_degrees(), [dp[1], dp[2]], c);
+        let Some(inverse) = delta.try_inverse() else {
+            break;
+        };
+        m *= inverse;
+        if converged(&dp) {
+            break;
+        }
+    }
+    m
+}
+
+/// The two frames' pyramids, built once for [`Pyramid::refine`] and [`Pyramid::agreement`]
+/// (which uses the finest level of each), and the steepest-descent images of the refinement. A
+/// pyramid kept from pair to pair ([`Pyramid::build`]) reuses its buffers.
+#[derive(Clone, Debug, Default)]
+pub struct Pyramid {
+    templates: Vec<Level>,
+    images: Vec<Level>,
+    centres: Vec<[f64; 2]>,
+    descents: Descents,
+}
+
+impl Pyramid {
+    /// The previous frame's levels (the templates) and the current frame's (the images), with up
+    /// to `pyramid` levels (at least 1), each coarser level halving the size while it stays at
+    /// least 32 pixels on a side.
+    pub fn new(
+        prev: (&Array2<u8>, &Array2<bool>),
+        curr: (&Array2<u8>, &Array2<bool>),
+        pyramid: usize,
+    ) -> Pyramid {
+        let mut p = Pyramid::default();
+        p.build(prev, curr, pyramid);
+        p
+    }
+
+    /// [`Pyramid::new`] in this pyramid, its buffers reused.
+    pub fn build(
+        &mut self,
+        prev: (&Array2<u8>, &Array2<bool>),
+        curr: (&Array2<u8>, &Array2<bool>),
+        pyramid: usize,
+    ) {
+        let (h, w) = prev.0.dim();
+        let (templates, images, centres) =
+            (&mut self.templates, &mut self.images, &mut self.centres);
+        // The levels made, of the ones these vectors hold (the others keep their buffers).
+        let mut made = 1;
+        for v in [&mut *templates, &mut *images] {
+            if v.is_empty() {
+                v.push(Level::default());
+            }
+        }
+        templates[0].fill(prev.0, prev.1);
+        images[0].fill(curr.0, curr.1);
+        centres.clear();
+        centres.push([(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0]);
+        while made < pyramid.max(1) {
+            let last = &templates[made - 1];
+            if last.h < 32 || last.w < 32 {
+                break;
+            }
+            for v in [&mut *templates, &mut *images] {
+                if v.len() == made {
+                    v.push(Level::default());
+                }
+                let (finer, coarser) = v.split_at_mut(made);
+                finer[made - 1].coarser_into(&mut coarser[0]);
+            }
+            let c = centres[made - 1];
+            centres.push([(c[0] - 0.5) / 2.0, (c[1] - 0.5) / 2.0]);
+            made += 1;
+        }
+        // Levels beyond `made` are left from a larger pyramid: their buffers stay, unused.
+        debug_assert_eq!(centres.len(), made);
+    }
+
+    /// [`refine`] on these pyramids.
+    pub fn refine(&mut self, init: (f64, f64, f64), iterations: usize) -> Option<Refined> {
+        let (templates, images, centres) = (&self.templates, &self.images, &self.centres);
+        let sd = &mut self.descents;
+        let (mut theta, mut tx, mut ty) = init;
+        let mut support = 0;
+        // The levels built: `centres` has one for each (the vectors may hold more, unused).
+        for k in (0..centres.len()).rev() {
+            let scale = f64::from(1u32 << k);
+            let m = warp_matrix(theta, [tx / scale, ty / scale], centres[k]);
+            let min_gradient = if k == 0 { MIN_GRADIENT } else { 0.0 };
+            steepest_descent_into(&templates[k], centres[k], min_gradient, sd);
+            let refined = refine_level(&images[k], sd, m, centres[k], iterations);
+            let (t, x, y) = parameters(&refined, centres[k]);
+            (theta, tx, ty) = (t, x * scale, y * scale);
+            support = sd.len;
+        }
+        [theta, tx, ty]
+            .iter()
+            .all(|v| v.is_finite())
+            .then_some(Refined {
+                rotation_deg: theta,
+                tx,
+                ty,
+                support,
+            })
+    }
+
+    /// [`agreement`] on the finest levels.
+    pub fn agreement(&self, motion: (f64, f64, f64)) -> (f64, usize) {
+        let (template, image) = (&self.templates[0], &self.images[0]);
+        let (h, w) = (template.h, template.w);
+        let m = warp_matrix(
+            motion.0,
+            [motion.1, motion.2],
+            [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0],
+        );
+        let (agree, overlap) = kernels::agreement(template, image, &m);
+        (
+            if overlap == 0 {
+                0.0
+            } else {
+                agree as f64 / overlap as f64
+            },
+            overlap,
+        )
+    }
+}
+
+/// Refines a motion `(θ°, tx, ty)` from the previous frame's levels to the current frame's.
+///
+/// `pyramid` levels (at least 1) are used, each coarser level halving the size while it stays at
+/// least 32 pixels on a side; `iterations` is the Gauss–Newton limit per level. Returns the
+/// refined motion, or `None` when it is not finite.
+pub fn refine(
+    prev: (&Array2<u8>, &Array2<bool>),
+    curr: (&Array2<u8>, &Array2<bool>),
+    init: (f64, f64, f64),
+    pyramid: usize,
+    iterations: usize,
+) -> Option<Refined> {
+    Pyramid::new(prev, curr, pyramid).refine(init, iterations)
+}
+
+/// How well a motion aligns two frames: the fraction of the previous frame's valid pixels, valid
+/// in the current frame once warped, whose residual is at most [`HUBER`] levels, and how many
+/// pixels that is of.
+pub fn agreement(
+    prev: (&Array2<u8>, &Array2<bool>),
+    curr: (&Array2<u8>, &Array2<bool>),
+    motion: (f64, f64, f64),
+) -> (f64, usize) {
+    Pyramid::new(prev, curr, 1).agreement(motion)
+}
