@@ -20,7 +20,7 @@ use egocomp::estimates::{centre_rotations, rotations, translations};
 use egocomp::estimator::{estimate_motion, Estimator};
 use egocomp::features::{object_point_sets, wavedec2};
 use egocomp::levels::{prepare, Depth};
-use egocomp::motion::{analyse, sweep_of};
+use egocomp::motion::analyse;
 use egocomp::rejection::reject;
 use egocomp::segmentation::segment;
 use egocomp::sweep::{histogram, local_maxima};
@@ -129,7 +129,7 @@ fn scene(size: (usize, usize)) -> Scene {
 
 fn stages(c: &mut Criterion) {
     let config = Config::default();
-    let sweep = sweep_of(&config);
+    let sweep = config.sweep.sweep;
     for size in SIZES {
         let s = scene(size);
         let (prev, curr) = (Depth::U8(s.prev.view()), Depth::U8(s.curr.view()));
@@ -143,22 +143,40 @@ fn stages(c: &mut Criterion) {
         let id = |name: &str| BenchmarkId::from_parameter(name);
 
         group.bench_function(id("levels"), |b| {
-            b.iter(|| prepare(black_box(&prev), None, &config, None).expect("levels"))
+            b.iter(|| prepare(black_box(&prev), None, &config.levels, None).expect("levels"))
         });
         let frame = analyse(&prev, None, &config, None, None).expect("a frame");
         let (levels, valid) = (&frame.levels.levels, &frame.levels.valid);
         group.bench_function(id("sweep"), |b| {
             b.iter(|| {
                 let curve = sweep.curve(&histogram(black_box(levels), valid));
-                local_maxima(&curve, config.min_prominence, config.min_separation)
+                local_maxima(
+                    &curve,
+                    config.sweep.min_prominence,
+                    config.sweep.min_separation,
+                )
             })
         });
         group.bench_function(id("segmentation"), |b| {
-            b.iter(|| segment(black_box(levels), valid, &frame.thresholds, config.min_area))
+            b.iter(|| {
+                segment(
+                    black_box(levels),
+                    valid,
+                    &frame.thresholds,
+                    config.segmentation.min_area,
+                )
+            })
         });
         let levels_f64 = levels.mapv(f64::from);
         group.bench_function(id("dwt_frame"), |b| {
-            b.iter(|| wavedec2(black_box(levels_f64.view()), config.wavelet, 2, config.mode))
+            b.iter(|| {
+                wavedec2(
+                    black_box(levels_f64.view()),
+                    config.features.wavelet,
+                    2,
+                    config.features.mode,
+                )
+            })
         });
         let objects: Vec<_> = frame
             .segmentation
@@ -170,13 +188,17 @@ fn stages(c: &mut Criterion) {
             b.iter(|| {
                 objects
                     .iter()
-                    .map(|o| object_point_sets(levels, &frame.segmentation.labels, o, &config))
+                    .map(|o| {
+                        object_point_sets(levels, &frame.segmentation.labels, o, &config.features)
+                    })
                     .collect::<Vec<_>>()
             })
         });
         let sets: Vec<Vec<[f64; 2]>> = objects
             .iter()
-            .flat_map(|o| object_point_sets(levels, &frame.segmentation.labels, o, &config))
+            .flat_map(|o| {
+                object_point_sets(levels, &frame.segmentation.labels, o, &config.features)
+            })
             .collect();
         group.bench_function(id("ellipse_fit"), |b| {
             b.iter(|| {
@@ -192,13 +214,16 @@ fn stages(c: &mut Criterion) {
         group.bench_function(id("estimates_rejection"), |b| {
             b.iter(|| {
                 let mut rot: Vec<f64> =
-                    rotations(black_box(&pairs), config.max_axis_ratio).collect();
-                rot.extend(centre_rotations(&pairs, config.min_baseline * diagonal));
-                let keep = reject(&rot, config.rejection, &sweep, config.rejection_bins);
+                    rotations(black_box(&pairs), config.estimates.max_axis_ratio).collect();
+                rot.extend(centre_rotations(
+                    &pairs,
+                    config.estimates.min_baseline * diagonal,
+                ));
+                let keep = reject(&rot, config.rejection.method, &sweep, config.rejection.bins);
                 let tx: Vec<f64> = translations(&pairs, 0.0, c0).map(|v| v[0]).collect();
                 (
                     keep,
-                    reject(&tx, config.rejection, &sweep, config.rejection_bins),
+                    reject(&tx, config.rejection.method, &sweep, config.rejection.bins),
                 )
             })
         });
@@ -253,10 +278,8 @@ fn stages(c: &mut Criterion) {
                 (m, out)
             })
         });
-        let refined = Config {
-            refine: true,
-            ..Config::default()
-        };
+        let mut refined = Config::default();
+        refined.refinement.enabled = true;
         group.bench_function(id("estimate_refined"), |b| {
             b.iter(|| {
                 let (p, c) = next_pair();

@@ -1,23 +1,70 @@
 //! Stage 6, correspondence: both frames are banded with the previous frame's thresholds, so a
 //! band means the same depth range in both; objects then match one-to-one within a band.
 
-use crate::config::Config;
+use crate::error::{at_least, check, fraction, Result};
 use crate::segmentation::Object;
 
+/// Stage 6's gates: which objects of the two frames may be the same (`EstimatorConfig`'s
+/// `match_level_gap`, `match_area_ratio`, `match_distance`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Params {
+    /// Objects match only if their mean levels differ by at most this many levels…
+    pub level_gap: f64,
+    /// … if min(area) / max(area) is at least this…
+    pub area_ratio: f64,
+    /// … and if their centroids are at most this fraction of the image diagonal apart.
+    pub distance: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            level_gap: 12.0,
+            area_ratio: 0.8,
+            distance: 0.2,
+        }
+    }
+}
+
+impl Params {
+    /// # Errors
+    /// `Error::InvalidArgument` naming a bad field.
+    pub fn validate(&self) -> Result<()> {
+        check(
+            at_least(self.level_gap, 0.0),
+            "match_level_gap",
+            ">= 0",
+            self.level_gap,
+        )?;
+        check(
+            fraction(self.area_ratio, false),
+            "match_area_ratio",
+            "in [0, 1]",
+            self.area_ratio,
+        )?;
+        check(
+            at_least(self.distance, 0.0),
+            "match_distance",
+            ">= 0",
+            self.distance,
+        )
+    }
+}
+
 /// One-to-one matches `(index in prev, index in curr)` of complete objects (sorted by prev index):
-/// same band, mean levels within `gate_level`, area ratio min/max at least `gate_area`, centroids
-/// within `gate_distance` times the image `diagonal`. Greedy by centroid distance, then by index.
+/// same band, mean levels within `level_gap`, area ratio min/max at least `area_ratio`, centroids
+/// within `distance` times the image `diagonal`. Greedy by centroid distance, then by index.
 pub fn match_objects(
     prev: &[Object],
     curr: &[Object],
-    config: &Config,
+    params: &Params,
     diagonal: f64,
 ) -> Vec<(usize, usize)> {
     let mut matches = Vec::new();
     match_objects_into(
         prev,
         curr,
-        config,
+        params,
         diagonal,
         &mut matches,
         &mut Scratch::default(),
@@ -37,7 +84,7 @@ pub struct Scratch {
 pub fn match_objects_into(
     prev: &[Object],
     curr: &[Object],
-    config: &Config,
+    params: &Params,
     diagonal: f64,
     matches: &mut Vec<(usize, usize)>,
     scratch: &mut Scratch,
@@ -50,10 +97,11 @@ pub fn match_objects_into(
                 continue;
             }
             let dist = (a.centroid[0] - b.centroid[0]).hypot(a.centroid[1] - b.centroid[1]);
-            let area_ok = a.area.min(b.area) as f64 >= config.gate_area * a.area.max(b.area) as f64;
-            if (a.mean_level - b.mean_level).abs() <= config.gate_level
+            let area_ok =
+                a.area.min(b.area) as f64 >= params.area_ratio * a.area.max(b.area) as f64;
+            if (a.mean_level - b.mean_level).abs() <= params.level_gap
                 && area_ok
-                && dist <= config.gate_distance * diagonal
+                && dist <= params.distance * diagonal
             {
                 candidates.push((dist, i, j));
             }
@@ -95,7 +143,7 @@ mod tests {
 
     #[test]
     fn gates_and_greedy_order() {
-        let c = Config::default();
+        let c = Params::default();
         let prev = [
             obj(1, 100, 10.0, 50.0, true),
             obj(1, 100, 20.0, 50.0, true),

@@ -36,3 +36,31 @@ pub enum Error {
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// `Ok(())` if `ok`, else `Error::InvalidArgument` saying that `name` must be `expected`.
+pub(crate) fn check(
+    ok: bool,
+    name: &'static str,
+    expected: &str,
+    got: impl std::fmt::Display,
+) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::InvalidArgument {
+            name,
+            expected: expected.to_string(),
+            got: got.to_string(),
+        })
+    }
+}
+
+/// Whether `v` is finite and at least `low`.
+pub(crate) fn at_least(v: f64, low: f64) -> bool {
+    v.is_finite() && v >= low
+}
+
+/// Whether `v` is in [0, 1], or in [0, 1) if `open`.
+pub(crate) fn fraction(v: f64, open: bool) -> bool {
+    v.is_finite() && v >= 0.0 && if open { v < 1.0 } else { v <= 1.0 }
+}

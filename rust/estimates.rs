@@ -2,6 +2,48 @@
 //! frames gives a rotation (the change of the ellipse angle) and a translation by eq. (15).
 
 use crate::ellipse::Ellipse;
+use crate::error::{at_least, check, fraction, Result};
+
+/// Stage 7's parameters: which fits give rotation estimates (`EstimatorConfig`'s
+/// `max_axis_ratio`, `centre_rotations`, `min_baseline`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Params {
+    /// A fit rounder than this (minor/major axis ratio) gives no rotation estimate.
+    pub max_axis_ratio: f64,
+    /// Also take rotation estimates from the directions between fit centres.
+    pub centre_rotations: bool,
+    /// The shortest such baseline, as a fraction of the image diagonal.
+    pub min_baseline: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            max_axis_ratio: 0.8,
+            centre_rotations: true,
+            min_baseline: 0.05,
+        }
+    }
+}
+
+impl Params {
+    /// # Errors
+    /// `Error::InvalidArgument` naming a bad field.
+    pub fn validate(&self) -> Result<()> {
+        check(
+            fraction(self.max_axis_ratio, false),
+            "max_axis_ratio",
+            "in [0, 1]",
+            self.max_axis_ratio,
+        )?;
+        check(
+            at_least(self.min_baseline, 0.0),
+            "min_baseline",
+            ">= 0",
+            self.min_baseline,
+        )
+    }
+}
 
 /// An ellipse difference in degrees, modulo 180, into (−90, 90].
 pub fn wrap_angle(delta: f64) -> f64 {

@@ -54,7 +54,7 @@ fn reusable<'a>(
     config: &Config,
 ) -> Option<ArrayView2<'a, u8>> {
     match depth {
-        Depth::U8(a) if mask.is_none() && !depth.uses_range(config.depth_kind) => Some(*a),
+        Depth::U8(a) if mask.is_none() && !depth.uses_range(config.levels.depth_kind) => Some(*a),
         _ => None,
     }
 }
@@ -195,7 +195,7 @@ impl Estimator {
             prev.valid_into(prev_mask, &mut a.levels.valid)?;
         }
         curr.valid_into(curr_mask, &mut b.levels.valid)?;
-        let kind = config.depth_kind;
+        let kind = config.levels.depth_kind;
         // A uint8 disparity pair never reads the range.
         let range = (prev.uses_range(kind) || curr.uses_range(kind)).then(|| {
             union(
@@ -217,7 +217,7 @@ impl Estimator {
         }
         self.reused = ready;
         let mut motion = estimate_from(a, b, config, buffers);
-        if config.refine {
+        if config.refinement.enabled {
             refine_motion(a, b, &mut motion, config, &mut buffers.pyramid);
         }
         Ok(motion)
@@ -360,10 +360,8 @@ mod tests {
 
     #[test]
     fn estimates_of_a_stream_allocate_nothing_in_steady_state_and_equal_fresh_ones() {
-        let refined = Config {
-            refine: true,
-            ..Config::default()
-        };
+        let mut refined = Config::default();
+        refined.refinement.enabled = true;
         for (dim, config) in [
             ((144, 176), Config::default()),
             ((240, 320), Config::default()),
@@ -395,7 +393,7 @@ mod tests {
     }
 
     #[test]
-    fn a_kept_workspace_gives_what_a_fresh_one_gives_whatever_the_order_of_pairs() {
+    fn a_kept_estimator_gives_what_a_fresh_one_gives_whatever_the_order_of_pairs() {
         // Pairs in stream order, a previous frame kept (after failures), frames seen before,
         // another size, range frames, masks, bad masks and a change of configuration: the kept
         // estimator takes levels again only where they are the same.
@@ -412,14 +410,12 @@ mod tests {
         let mut mask = Array2::from_elem(dim, true);
         mask.slice_mut(ndarray::s![40..60, 50..90]).fill(false);
         let bad_mask = Array2::from_elem((10, 10), true);
-        let configs = [
-            Config::default(),
-            Config {
-                kind: crate::config::FuzzyKind::Type1,
-                denoise: false,
-                ..Config::default()
-            },
-        ];
+        let configs = [Config::default(), {
+            let mut c = Config::default();
+            c.sweep.sweep.fuzziness = crate::sweep::Fuzziness::Type1;
+            c.levels.denoise = false;
+            c
+        }];
         let u8s = |k: usize| Depth::U8(frames[k].view());
         let small8 = |k: usize| Depth::U8(small[k].view());
         let range16 = |k: usize| Depth::U16(range[k].view());

@@ -4,8 +4,59 @@
 
 use ndarray::{Array2, ArrayView2, Zip};
 
-use crate::config::{Config, DepthKind};
-use crate::error::{Error, Result};
+use crate::error::{at_least, check, Error, Result};
+use crate::names::named;
+
+/// How a depth frame's values are read (CONVENTIONS, "Depth input").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DepthKind {
+    /// `uint8` is disparity, every other dtype is range.
+    Auto,
+    /// Larger = nearer.
+    Disparity,
+    /// Larger = farther.
+    Range,
+}
+
+named!(DepthKind { "auto" => DepthKind::Auto, "disparity" => DepthKind::Disparity, "range" => DepthKind::Range });
+
+/// Stage 1's parameters (`EstimatorConfig`'s `depth_kind`, `denoise`, `ground_removal`,
+/// `ground_tolerance`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Params {
+    /// How to read the frames' values.
+    pub depth_kind: DepthKind,
+    /// Median 3×3 over the valid pixels.
+    pub denoise: bool,
+    /// Remove the ground plane found in the v-disparity image.
+    pub ground_removal: bool,
+    /// Levels within this distance of the ground line are removed.
+    pub ground_tolerance: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            depth_kind: DepthKind::Auto,
+            denoise: true,
+            ground_removal: false,
+            ground_tolerance: 2.0,
+        }
+    }
+}
+
+impl Params {
+    /// # Errors
+    /// `Error::InvalidArgument` naming a bad field.
+    pub fn validate(&self) -> Result<()> {
+        check(
+            at_least(self.ground_tolerance, 0.0),
+            "ground_tolerance",
+            ">= 0",
+            self.ground_tolerance,
+        )
+    }
+}
 
 /// Gray levels of the paper's disparity images.
 pub const L: usize = 256;
@@ -414,12 +465,12 @@ fn remove_ground_with(
 pub fn prepare(
     depth: &Depth,
     mask: Option<ArrayView2<bool>>,
-    config: &Config,
+    params: &Params,
     range: Option<(f64, f64)>,
 ) -> Result<Levels> {
     let mut out = Levels::default();
     depth.valid_into(mask, &mut out.valid)?;
-    levels_into(depth, config, range, &mut out, &mut Scratch::default());
+    levels_into(depth, params, range, &mut out, &mut Scratch::default());
     Ok(out)
 }
 
@@ -428,22 +479,22 @@ pub fn prepare(
 /// they have the frame's shape, nothing is allocated).
 pub fn levels_into(
     depth: &Depth,
-    config: &Config,
+    params: &Params,
     range: Option<(f64, f64)>,
     out: &mut Levels,
     scratch: &mut Scratch,
 ) {
     let Levels { levels, valid } = out;
-    depth.to_levels_into(valid, config.depth_kind, range, levels);
-    if config.denoise {
+    depth.to_levels_into(valid, params.depth_kind, range, levels);
+    if params.denoise {
         let mut median = std::mem::take(&mut scratch.median);
         median3x3_into(levels, valid, &mut median, scratch);
         // The median becomes the levels; the old levels' buffer is the next median's.
         std::mem::swap(levels, &mut median);
         scratch.median = median;
     }
-    if config.ground_removal {
-        remove_ground_with(levels, valid, config.ground_tolerance, &mut scratch.rows);
+    if params.ground_removal {
+        remove_ground_with(levels, valid, params.ground_tolerance, &mut scratch.rows);
         Zip::from(levels).and(&*valid).for_each(|l, &ok| {
             if !ok {
                 *l = 0;

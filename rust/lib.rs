@@ -19,6 +19,7 @@ pub mod estimator;
 pub mod features;
 pub mod levels;
 pub mod motion;
+pub mod names;
 pub mod parallel;
 #[cfg(feature = "python")]
 mod python;

@@ -14,7 +14,7 @@ use crate::levels::{self, levels_into, Depth, Levels};
 use crate::refinement::Pyramid;
 use crate::rejection::{self, mean_of, reject_into};
 use crate::segmentation::{self, segment_into, Segmentation};
-use crate::sweep::{self, histogram, local_maxima_into, Sweep};
+use crate::sweep::{self, histogram, local_maxima_into};
 
 /// Why a pair of frames could not be estimated. A failed [`Motion`] is the identity.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -129,7 +129,7 @@ impl Frame {
             &self.levels.levels,
             &self.segmentation.labels,
             &self.segmentation.objects[object],
-            config,
+            &config.features,
             scratch,
             sets,
         );
@@ -159,16 +159,6 @@ pub(crate) struct Buffers {
     pub(crate) pyramid: Pyramid,
 }
 
-/// The sweep parameters of a configuration.
-pub fn sweep_of(config: &Config) -> Sweep {
-    Sweep {
-        kind: config.kind,
-        alpha: config.alpha,
-        shape_left: config.shape_left,
-        shape_right: config.shape_right,
-    }
-}
-
 /// The most pixels a frame may have: 2^27 (about 11585 × 11585). A pair takes about 40 bytes a pixel.
 pub const MAX_PIXELS: usize = 1 << 27;
 
@@ -185,10 +175,10 @@ fn check_pixels(dim: (usize, usize)) -> Result<()> {
 
 pub(crate) fn check_size(dim: (usize, usize), config: &Config) -> Result<()> {
     check_pixels(dim)?;
-    let min = 1usize << config.level;
+    let min = 1usize << config.features.levels;
     if dim.0 < min || dim.1 < min {
         return Err(Error::TooSmall {
-            level: config.level,
+            level: config.features.levels,
             min,
             rows: dim.0,
             cols: dim.1,
@@ -238,7 +228,13 @@ pub(crate) fn analyse_into(
     thresholds: Option<&[usize]>,
     buffers: &mut Buffers,
 ) {
-    levels_into(depth, config, range, &mut frame.levels, &mut buffers.levels);
+    levels_into(
+        depth,
+        &config.levels,
+        range,
+        &mut frame.levels,
+        &mut buffers.levels,
+    );
     match thresholds {
         // A frame banded by another's thresholds needs no curve of its own.
         Some(t) => {
@@ -254,11 +250,14 @@ pub(crate) fn analyse_into(
 /// Stage 2 on a frame's levels: its sweep curve and the thresholds at its maxima.
 fn own_thresholds(frame: &mut Frame, config: &Config, buffers: &mut Buffers) {
     let hist = histogram(&frame.levels.levels, &frame.levels.valid);
-    sweep_of(config).curve_into(&hist, &mut frame.curve, &mut buffers.sweep);
+    let sweep = &config.sweep;
+    sweep
+        .sweep
+        .curve_into(&hist, &mut frame.curve, &mut buffers.sweep);
     local_maxima_into(
         &frame.curve,
-        config.min_prominence,
-        config.min_separation,
+        sweep.min_prominence,
+        sweep.min_separation,
         &mut frame.thresholds,
         &mut buffers.sweep,
     );
@@ -270,7 +269,7 @@ fn segment_levels(frame: &mut Frame, config: &Config, buffers: &mut Buffers) {
         &frame.levels.levels,
         &frame.levels.valid,
         &frame.thresholds,
-        config.min_area,
+        config.segmentation.min_area,
         &mut frame.segmentation,
         &mut buffers.segmentation,
     );
@@ -299,7 +298,7 @@ pub fn segment_frame(
     config.validate()?;
     let mut frame = Frame::default();
     depth.valid_into(mask, &mut frame.levels.valid)?;
-    let range = depth.nearness_range(&frame.levels.valid, config.depth_kind);
+    let range = depth.nearness_range(&frame.levels.valid, config.levels.depth_kind);
     analyse_into(
         &mut frame,
         depth,
@@ -331,8 +330,8 @@ pub(crate) fn refine_motion(
         (&b.levels.levels, &b.levels.valid),
     );
     // Both frames' pyramids, built once for the refinement and the agreement.
-    pyramid.build(prev, curr, config.refine_pyramid);
-    let Some(r) = pyramid.refine(init, config.refine_iterations) else {
+    pyramid.build(prev, curr, config.refinement.pyramid);
+    let Some(r) = pyramid.refine(init, config.refinement.iterations) else {
         return;
     };
     let refined = (r.rotation_deg, r.tx, r.ty);
@@ -381,7 +380,7 @@ pub(crate) fn estimate_from(
     match_objects_into(
         &a.segmentation.objects,
         &b.segmentation.objects,
-        config,
+        &config.correspondence,
         diagonal,
         matches,
         matching,
@@ -411,17 +410,18 @@ pub(crate) fn estimate_from(
     if pairs.is_empty() {
         return Motion::failed(Failure::NoFit, n_objects, 0);
     }
-    let sweep = sweep_of(config);
+    let sweep = &config.sweep.sweep;
+    let estimates = &config.estimates;
     rot.clear();
-    rot.extend(rotations(pairs, config.max_axis_ratio));
-    if config.centre_rotations {
-        rot.extend(centre_rotations(pairs, config.min_baseline * diagonal));
+    rot.extend(rotations(pairs, estimates.max_axis_ratio));
+    if estimates.centre_rotations {
+        rot.extend(centre_rotations(pairs, estimates.min_baseline * diagonal));
     }
     if rot.is_empty() {
         return Motion::failed(Failure::TooRound, n_objects, pairs.len());
     }
-    let bins = config.rejection_bins;
-    reject_into(rot, config.rejection, &sweep, bins, keep, rejection);
+    let (method, bins) = (config.rejection.method, config.rejection.bins);
+    reject_into(rot, method, sweep, bins, keep, rejection);
     let theta = mean_of(rot, keep);
     let c0 = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
     t_x.clear();
@@ -430,8 +430,8 @@ pub(crate) fn estimate_from(
         t_x.push(x);
         t_y.push(y);
     }
-    reject_into(t_x, config.rejection, &sweep, bins, keep_x, rejection);
-    reject_into(t_y, config.rejection, &sweep, bins, keep_y, rejection);
+    reject_into(t_x, method, sweep, bins, keep_x, rejection);
+    reject_into(t_y, method, sweep, bins, keep_y, rejection);
     let (mx, my) = (mean_of(t_x, keep_x), mean_of(t_y, keep_y));
     // Eq. (15)'s T is R(θ)⁻¹ (tx, ty) in the Motion convention: converted here, once.
     let (sin, cos) = theta.to_radians().sin_cos();

@@ -15,12 +15,13 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
 
 use crate::compensation::{self, warp_affine_into, Pixel};
-use crate::config::{Config, Named};
+use crate::config::Config;
 use crate::error::Error;
 use crate::estimator::{self, estimate_sequence};
 use crate::features::{self, wavedec2};
 use crate::levels::Depth;
 use crate::motion::{self, segment_frame};
+use crate::names::Named;
 use crate::sweep::{self, local_maxima};
 
 create_exception!(
@@ -161,11 +162,11 @@ macro_rules! choice_fields {
 }
 
 choice_fields!(
-    crate::config::DepthKind,
-    crate::config::FuzzyKind,
-    crate::config::Rejection,
-    crate::config::FeatureInput,
-    crate::config::PointSets,
+    crate::levels::DepthKind,
+    sweep::Fuzziness,
+    crate::rejection::Method,
+    features::FeatureInput,
+    features::PointSets,
     features::Wavelet,
     features::Mode
 );
@@ -201,35 +202,35 @@ macro_rules! config_fields {
 }
 
 config_fields! {
-    "depth_kind" => depth_kind;
-    "denoise" => denoise;
-    "ground_removal" => ground_removal;
-    "ground_tolerance" => ground_tolerance;
-    "fuzziness" => kind;
-    "alpha" => alpha;
-    "shape_left" => shape_left;
-    "shape_right" => shape_right;
-    "min_prominence" => min_prominence;
-    "min_separation" => min_separation;
-    "min_area" => min_area;
-    "wavelet" => wavelet;
-    "wavelet_levels" => level;
-    "wavelet_mode" => mode;
-    "feature_input" => feature_input;
-    "point_sets" => point_sets;
-    "patch_margin" => margin;
-    "point_threshold" => rel_threshold;
-    "max_axis_ratio" => max_axis_ratio;
-    "centre_rotations" => centre_rotations;
-    "min_baseline" => min_baseline;
-    "match_level_gap" => gate_level;
-    "match_area_ratio" => gate_area;
-    "match_distance" => gate_distance;
-    "rejection" => rejection;
-    "rejection_bins" => rejection_bins;
-    "refine" => refine;
-    "refine_pyramid" => refine_pyramid;
-    "refine_iterations" => refine_iterations;
+    "depth_kind" => levels.depth_kind;
+    "denoise" => levels.denoise;
+    "ground_removal" => levels.ground_removal;
+    "ground_tolerance" => levels.ground_tolerance;
+    "fuzziness" => sweep.sweep.fuzziness;
+    "alpha" => sweep.sweep.alpha;
+    "shape_left" => sweep.sweep.shape_left;
+    "shape_right" => sweep.sweep.shape_right;
+    "min_prominence" => sweep.min_prominence;
+    "min_separation" => sweep.min_separation;
+    "min_area" => segmentation.min_area;
+    "wavelet" => features.wavelet;
+    "wavelet_levels" => features.levels;
+    "wavelet_mode" => features.mode;
+    "feature_input" => features.input;
+    "point_sets" => features.point_sets;
+    "patch_margin" => features.margin;
+    "point_threshold" => features.threshold;
+    "max_axis_ratio" => estimates.max_axis_ratio;
+    "centre_rotations" => estimates.centre_rotations;
+    "min_baseline" => estimates.min_baseline;
+    "match_level_gap" => correspondence.level_gap;
+    "match_area_ratio" => correspondence.area_ratio;
+    "match_distance" => correspondence.distance;
+    "rejection" => rejection.method;
+    "rejection_bins" => rejection.bins;
+    "refine" => refinement.enabled;
+    "refine_pyramid" => refinement.pyramid;
+    "refine_iterations" => refinement.iterations;
     "parallel_threshold" => parallel_threshold;
 }
 
@@ -273,15 +274,14 @@ impl PyConfig {
     /// that is not a choice.
     #[staticmethod]
     fn choices(field: &str) -> Option<Vec<&'static str>> {
-        use crate::config::{DepthKind, FeatureInput, FuzzyKind, PointSets, Rejection};
         let names: &[&str] = match field {
-            "depth_kind" => DepthKind::NAMES,
-            "fuzziness" => FuzzyKind::NAMES,
+            "depth_kind" => crate::levels::DepthKind::NAMES,
+            "fuzziness" => sweep::Fuzziness::NAMES,
             "wavelet" => features::Wavelet::NAMES,
             "wavelet_mode" => features::Mode::NAMES,
-            "feature_input" => FeatureInput::NAMES,
-            "point_sets" => PointSets::NAMES,
-            "rejection" => Rejection::NAMES,
+            "feature_input" => features::FeatureInput::NAMES,
+            "point_sets" => features::PointSets::NAMES,
+            "rejection" => crate::rejection::Method::NAMES,
             _ => return None,
         };
         Some(names.to_vec())
@@ -291,38 +291,43 @@ impl PyConfig {
 /// Why a pair of frames could not be estimated (the core's side of `egocomp.Failure`).
 #[pyclass(name = "Failure", eq, eq_int, frozen, hash, module = "egocomp._core")]
 #[derive(Clone, Copy, PartialEq, Eq, Hash)]
-#[allow(non_camel_case_types)]
 pub enum PyFailure {
-    NO_REFERENCE_OBJECTS,
-    INVALID_FRAME,
-    NO_CURRENT_OBJECTS,
-    NO_MATCH,
-    NO_FIT,
-    TOO_ROUND,
+    #[pyo3(name = "NO_REFERENCE_OBJECTS")]
+    NoReferenceObjects,
+    #[pyo3(name = "INVALID_FRAME")]
+    InvalidFrame,
+    #[pyo3(name = "NO_CURRENT_OBJECTS")]
+    NoCurrentObjects,
+    #[pyo3(name = "NO_MATCH")]
+    NoMatch,
+    #[pyo3(name = "NO_FIT")]
+    NoFit,
+    #[pyo3(name = "TOO_ROUND")]
+    TooRound,
 }
 
 impl PyFailure {
     fn of(failure: motion::Failure) -> PyFailure {
         use motion::Failure as F;
         match failure {
-            F::NoReferenceObjects => PyFailure::NO_REFERENCE_OBJECTS,
-            F::InvalidFrame => PyFailure::INVALID_FRAME,
-            F::NoCurrentObjects => PyFailure::NO_CURRENT_OBJECTS,
-            F::NoMatch => PyFailure::NO_MATCH,
-            F::NoFit => PyFailure::NO_FIT,
-            F::TooRound => PyFailure::TOO_ROUND,
+            F::NoReferenceObjects => PyFailure::NoReferenceObjects,
+            F::InvalidFrame => PyFailure::InvalidFrame,
+            F::NoCurrentObjects => PyFailure::NoCurrentObjects,
+            F::NoMatch => PyFailure::NoMatch,
+            F::NoFit => PyFailure::NoFit,
+            F::TooRound => PyFailure::TooRound,
         }
     }
 
     fn failure(self) -> motion::Failure {
         use motion::Failure as F;
         match self {
-            PyFailure::NO_REFERENCE_OBJECTS => F::NoReferenceObjects,
-            PyFailure::INVALID_FRAME => F::InvalidFrame,
-            PyFailure::NO_CURRENT_OBJECTS => F::NoCurrentObjects,
-            PyFailure::NO_MATCH => F::NoMatch,
-            PyFailure::NO_FIT => F::NoFit,
-            PyFailure::TOO_ROUND => F::TooRound,
+            PyFailure::NoReferenceObjects => F::NoReferenceObjects,
+            PyFailure::InvalidFrame => F::InvalidFrame,
+            PyFailure::NoCurrentObjects => F::NoCurrentObjects,
+            PyFailure::NoMatch => F::NoMatch,
+            PyFailure::NoFit => F::NoFit,
+            PyFailure::TooRound => F::TooRound,
         }
     }
 }
@@ -566,7 +571,7 @@ fn fuzziness_curve<'py>(
     shape_right: f64,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let sweep = sweep::Sweep {
-        kind: choice("fuzziness", fuzziness)?,
+        fuzziness: choice("fuzziness", fuzziness)?,
         alpha,
         shape_left,
         shape_right,
@@ -661,20 +666,23 @@ fn py_fit_ellipse(
 /// Samples outside the image (the core's side of `compensate`'s `border`).
 #[pyclass(name = "Border", eq, eq_int, frozen, module = "egocomp._core")]
 #[derive(Clone, Copy, PartialEq, Eq)]
-#[allow(non_camel_case_types)]
 pub enum PyBorder {
-    CONSTANT,
-    REPLICATE,
-    REFLECT,
+    #[pyo3(name = "CONSTANT")]
+    Constant,
+    #[pyo3(name = "REPLICATE")]
+    Replicate,
+    #[pyo3(name = "REFLECT")]
+    Reflect,
 }
 
 /// How samples between pixels are read (the core's side of `compensate`'s `interpolation`).
 #[pyclass(name = "Interpolation", eq, eq_int, frozen, module = "egocomp._core")]
 #[derive(Clone, Copy, PartialEq, Eq)]
-#[allow(non_camel_case_types)]
 pub enum PyInterpolation {
-    BILINEAR,
-    NEAREST,
+    #[pyo3(name = "BILINEAR")]
+    Bilinear,
+    #[pyo3(name = "NEAREST")]
+    Nearest,
 }
 
 #[derive(FromPyObject)]
@@ -717,13 +725,13 @@ fn warp<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     use compensation::{Border, Interpolation};
     let border = match *border {
-        PyBorder::CONSTANT => Border::Constant(fill),
-        PyBorder::REPLICATE => Border::Replicate,
-        PyBorder::REFLECT => Border::Reflect,
+        PyBorder::Constant => Border::Constant(fill),
+        PyBorder::Replicate => Border::Replicate,
+        PyBorder::Reflect => Border::Reflect,
     };
     let interpolation = match *interpolation {
-        PyInterpolation::BILINEAR => Interpolation::Bilinear,
-        PyInterpolation::NEAREST => Interpolation::Nearest,
+        PyInterpolation::Bilinear => Interpolation::Bilinear,
+        PyInterpolation::Nearest => Interpolation::Nearest,
     };
     match &image {
         ImageArg::U8(a) => warp_one(py, a, matrix, border, interpolation),

@@ -1,8 +1,59 @@
 //! Stage 7b, rejection (section 2.4): a type-2 fuzzy threshold drops the noise estimates (from
 //! objects partly out of view, say) on both sides before the rest are averaged.
 
-use crate::config::{FuzzyKind, Rejection};
-use crate::sweep::{local_maxima_into, Sweep};
+use crate::error::{check, Result};
+use crate::names::named;
+use crate::sweep::{local_maxima_into, Fuzziness, Sweep};
+
+/// How outlier estimates are rejected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// The paper's type-2 fuzzy threshold.
+    Type2,
+    /// The same sweep with type-1 fuzziness.
+    Type1,
+    /// Median ± 3 scaled median absolute deviations.
+    Median,
+    /// Keep every estimate.
+    None,
+}
+
+named!(Method {
+    "median" => Method::Median,
+    "type2" => Method::Type2,
+    "type1" => Method::Type1,
+    "none" => Method::None,
+});
+
+/// Stage 7b's parameters (`EstimatorConfig`'s `rejection`, `rejection_bins`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Params {
+    pub method: Method,
+    /// Bins of the estimate histogram that the fuzzy sweep runs over.
+    pub bins: usize,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            method: Method::Median,
+            bins: 256,
+        }
+    }
+}
+
+impl Params {
+    /// # Errors
+    /// `Error::InvalidArgument` naming a bad field.
+    pub fn validate(&self) -> Result<()> {
+        check(
+            (3..=65536).contains(&self.bins),
+            "rejection_bins",
+            "in 3..=65536",
+            self.bins,
+        )
+    }
+}
 
 fn median(sorted: &[f64]) -> f64 {
     let n = sorted.len();
@@ -22,7 +73,7 @@ fn median(sorted: &[f64]) -> f64 {
 /// Its local maxima cut the values into bands, and the band with the most values (the lowest on
 /// ties) is kept, so its two bounding maxima are the left and right cut-offs. `Median`: within 3 scaled
 /// MADs of the median. `None`: all. Fewer than 3 values, or all equal, are all kept.
-pub fn reject(values: &[f64], method: Rejection, sweep: &Sweep, bins: usize) -> Vec<bool> {
+pub fn reject(values: &[f64], method: Method, sweep: &Sweep, bins: usize) -> Vec<bool> {
     let mut keep = Vec::new();
     reject_into(
         values,
@@ -50,7 +101,7 @@ pub struct Scratch {
 /// [`reject`] into `keep`, reusing its buffer and `scratch`'s.
 pub fn reject_into(
     values: &[f64],
-    method: Rejection,
+    method: Method,
     sweep: &Sweep,
     bins: usize,
     keep: &mut Vec<bool>,
@@ -58,7 +109,7 @@ pub fn reject_into(
 ) {
     let n = values.len();
     keep.clear();
-    if method == Rejection::None || n < 3 {
+    if method == Method::None || n < 3 {
         keep.resize(n, true);
         return;
     }
@@ -68,7 +119,7 @@ pub fn reject_into(
     sorted.clear();
     sorted.extend_from_slice(values);
     sorted.sort_unstable_by(f64::total_cmp);
-    if method == Rejection::Median {
+    if method == Method::Median {
         let med = median(sorted);
         sorted.clear();
         sorted.extend(values.iter().map(|v| (v - med).abs()));
@@ -97,18 +148,16 @@ pub fn reject_into(
     for &b in bin.iter() {
         hist[b] += 1;
     }
-    let kind = if method == Rejection::Type1 {
-        FuzzyKind::Type1
+    let fuzziness = if method == Method::Type1 {
+        Fuzziness::Type1
     } else {
-        FuzzyKind::Type2
+        Fuzziness::Type2
     };
-    Sweep { kind, ..*sweep }.curve_over_into(
-        hist,
-        0,
-        bins - 1,
-        &mut scratch.curve,
-        &mut scratch.sweep,
-    );
+    Sweep {
+        fuzziness,
+        ..*sweep
+    }
+    .curve_over_into(hist, 0, bins - 1, &mut scratch.curve, &mut scratch.sweep);
     let cuts = &mut scratch.cuts;
     local_maxima_into(&scratch.curve, 0.0, 1, cuts, &mut scratch.sweep);
     // Each value's band: the number of cuts below its bin.
@@ -140,7 +189,7 @@ mod tests {
     use super::*;
 
     const S: Sweep = Sweep {
-        kind: FuzzyKind::Type2,
+        fuzziness: Fuzziness::Type2,
         alpha: 2.0,
         shape_left: 1.0,
         shape_right: 1.0,
@@ -149,7 +198,7 @@ mod tests {
     #[test]
     fn median_rejects_far_values() {
         let v = [1.0, 1.1, 0.9, 1.05, 0.95, 30.0, -20.0];
-        let k = reject(&v, Rejection::Median, &S, 256);
+        let k = reject(&v, Method::Median, &S, 256);
         assert_eq!(k, vec![true, true, true, true, true, false, false]);
         assert!((mean_of(&v, &k) - 1.0).abs() < 1e-12);
     }
@@ -158,7 +207,7 @@ mod tests {
     fn fuzzy_threshold_keeps_the_main_cluster() {
         let mut v: Vec<f64> = (0..20).map(|i| 2.0 + 0.01 * i as f64).collect();
         v.extend([40.0, -35.0]);
-        for m in [Rejection::Type2, Rejection::Type1] {
+        for m in [Method::Type2, Method::Type1] {
             let k = reject(&v, m, &S, 256);
             assert!(
                 k[..20].iter().all(|&x| x) && !k[20] && !k[21],
@@ -170,12 +219,12 @@ mod tests {
     #[test]
     fn few_or_equal_values_are_kept() {
         assert_eq!(
-            reject(&[1.0, 9.0], Rejection::Type2, &S, 256),
+            reject(&[1.0, 9.0], Method::Type2, &S, 256),
             vec![true, true]
         );
-        assert_eq!(reject(&[3.0; 5], Rejection::Type2, &S, 256), vec![true; 5]);
+        assert_eq!(reject(&[3.0; 5], Method::Type2, &S, 256), vec![true; 5]);
         assert_eq!(
-            reject(&[1.0, 2.0, 100.0], Rejection::None, &S, 256),
+            reject(&[1.0, 2.0, 100.0], Method::None, &S, 256),
             vec![true; 3]
         );
     }
@@ -186,12 +235,7 @@ mod tests {
         use super::*;
         use proptest::prelude::*;
 
-        const METHODS: [Rejection; 4] = [
-            Rejection::Type2,
-            Rejection::Type1,
-            Rejection::Median,
-            Rejection::None,
-        ];
+        const METHODS: [Method; 4] = [Method::Type2, Method::Type1, Method::Median, Method::None];
 
         fn sweep() -> impl Strategy<Value = Sweep> {
             (
@@ -200,7 +244,7 @@ mod tests {
                 (0.2..=4.0f64).prop_filter("shape > 0.2", |&s| s > 0.2),
             )
                 .prop_map(|(alpha, shape_left, shape_right)| Sweep {
-                    kind: FuzzyKind::Type2,
+                    fuzziness: Fuzziness::Type2,
                     alpha,
                     shape_left,
                     shape_right,
@@ -230,7 +274,7 @@ mod tests {
                 if !values.is_empty() {
                     prop_assert!(keep.iter().any(|&k| k), "{:?} kept nothing", method);
                 }
-                if method == Rejection::None {
+                if method == Method::None {
                     prop_assert!(keep.iter().all(|&k| k));
                 }
             }

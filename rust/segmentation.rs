@@ -9,6 +9,29 @@
 
 use ndarray::Array2;
 
+use crate::error::{check, Result};
+
+/// Stage 3's parameters (`EstimatorConfig.min_area`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Params {
+    /// The smallest object, in pixels.
+    pub min_area: usize,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params { min_area: 200 }
+    }
+}
+
+impl Params {
+    /// # Errors
+    /// `Error::InvalidArgument` naming a bad field.
+    pub fn validate(&self) -> Result<()> {
+        check(self.min_area >= 1, "min_area", ">= 1", self.min_area)
+    }
+}
+
 /// One segmented object.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Object {

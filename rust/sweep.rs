@@ -6,8 +6,68 @@ use std::sync::{Arc, Mutex, PoisonError};
 
 use ndarray::Array2;
 
-use crate::config::FuzzyKind;
+use crate::error::{check, fraction, Result};
 use crate::levels::L;
+use crate::names::named;
+
+/// The fuzziness measure of the sweep.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fuzziness {
+    /// Linear index of fuzziness, eq. (7).
+    Type1,
+    /// Ultrafuzziness, eq. (8), with the bounds of eq. (6).
+    Type2,
+}
+
+named!(Fuzziness { "type2" => Fuzziness::Type2, "type1" => Fuzziness::Type1 });
+
+/// Stage 2's parameters: the sweep's membership function and measure, and which of the curve's
+/// maxima become thresholds (`EstimatorConfig`'s `fuzziness`, `alpha`, `shape_left`,
+/// `shape_right`, `min_prominence`, `min_separation`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Params {
+    pub sweep: Sweep,
+    /// A maximum is a threshold only if its prominence is at least this fraction of the curve's
+    /// maximum.
+    pub min_prominence: f64,
+    /// Thresholds closer than this many levels to a higher one are dropped.
+    pub min_separation: usize,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            sweep: Sweep {
+                fuzziness: Fuzziness::Type2,
+                alpha: 2.0,
+                shape_left: 1.0,
+                shape_right: 1.0,
+            },
+            min_prominence: 0.0,
+            min_separation: 1,
+        }
+    }
+}
+
+impl Params {
+    /// # Errors
+    /// `Error::InvalidArgument` naming a bad field.
+    pub fn validate(&self) -> Result<()> {
+        self.sweep.validate()?;
+        check(
+            fraction(self.min_prominence, true),
+            "min_prominence",
+            "in [0, 1)",
+            self.min_prominence,
+        )?;
+        check(
+            self.min_separation >= 1,
+            "min_separation",
+            ">= 1",
+            self.min_separation,
+        )
+    }
+}
 
 /// h(g): the count of valid pixels at each of the L levels.
 ///
@@ -34,7 +94,7 @@ pub fn histogram(levels: &Array2<u8>, valid: &Array2<bool>) -> [u64; L] {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sweep {
     /// Type-1 fuzziness, eq. (7), or type-2 ultrafuzziness, eq. (8).
-    pub kind: FuzzyKind,
+    pub fuzziness: Fuzziness,
     /// The hedge of eq. (6): μ_upper = μ^(1/α), μ_lower = μ^α.
     pub alpha: f64,
     /// The exponent of L(g) in eq. (9).
@@ -44,14 +104,37 @@ pub struct Sweep {
 }
 
 impl Sweep {
+    /// # Errors
+    /// `Error::InvalidArgument` naming a bad field.
+    pub fn validate(&self) -> Result<()> {
+        check(
+            self.alpha.is_finite() && self.alpha > 1.0,
+            "alpha",
+            "> 1",
+            self.alpha,
+        )?;
+        check(
+            self.shape_left.is_finite() && self.shape_left > 0.0,
+            "shape_left",
+            "> 0",
+            self.shape_left,
+        )?;
+        check(
+            self.shape_right.is_finite() && self.shape_right > 0.0,
+            "shape_right",
+            "> 0",
+            self.shape_right,
+        )
+    }
+
     /// The fuzziness contributed by one gray level of membership μ: min(μ, 1 − μ) for eq. (7),
     /// μ_upper − μ_lower for eq. (8). This is the only place the two kinds differ.
     fn measure(&self, mu: f64) -> f64 {
-        match self.kind {
-            FuzzyKind::Type1 => mu.min(1.0 - mu),
+        match self.fuzziness {
+            Fuzziness::Type1 => mu.min(1.0 - mu),
             // The paper's α = 2 as a square root and a square: the same values, without powf.
-            FuzzyKind::Type2 if self.alpha == 2.0 => mu.sqrt() - mu * mu,
-            FuzzyKind::Type2 => mu.powf(1.0 / self.alpha) - mu.powf(self.alpha),
+            Fuzziness::Type2 if self.alpha == 2.0 => mu.sqrt() - mu * mu,
+            Fuzziness::Type2 => mu.powf(1.0 / self.alpha) - mu.powf(self.alpha),
         }
     }
 
@@ -321,19 +404,19 @@ pub fn local_maxima_into(
     maxima.sort_unstable();
 }
 
-/// What a table of terms is for: the sweep's kind and exponents (as bits) and the bins.
+/// What a table of terms is for: the sweep's measure and exponents (as bits) and the bins.
 type TermsKey = (u8, [u64; 3], usize);
 
 fn terms_key(sweep: &Sweep, n: usize) -> TermsKey {
     (
-        sweep.kind as u8,
+        sweep.fuzziness as u8,
         [sweep.alpha, sweep.shape_left, sweep.shape_right].map(f64::to_bits),
         n,
     )
 }
 
 /// Reusable buffers of the sweep and its maxima, and the last table of terms it used (so that a
-/// workspace keeps its own even when other sweeps have pushed it out of the shared cache).
+/// estimator keeps its own even when other sweeps have pushed it out of the shared cache).
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {
     occupied: Vec<(usize, f64)>,
@@ -363,13 +446,13 @@ mod tests {
     use ndarray::Array2;
 
     const T2: Sweep = Sweep {
-        kind: FuzzyKind::Type2,
+        fuzziness: Fuzziness::Type2,
         alpha: 2.0,
         shape_left: 1.0,
         shape_right: 1.0,
     };
     const T1: Sweep = Sweep {
-        kind: FuzzyKind::Type1,
+        fuzziness: Fuzziness::Type1,
         ..T2
     };
 
@@ -426,9 +509,9 @@ mod tests {
             (40, shapes[2], 3.0),
             (1500, shapes[0], 2.0),
         ] {
-            for kind in [FuzzyKind::Type1, FuzzyKind::Type2] {
+            for fuzziness in [Fuzziness::Type1, Fuzziness::Type2] {
                 let s = Sweep {
-                    kind,
+                    fuzziness,
                     alpha,
                     shape_left: sl,
                     shape_right: sr,
@@ -445,7 +528,7 @@ mod tests {
                 for (t, (x, y)) in got.iter().zip(&want).enumerate() {
                     assert!(
                         x.to_bits() == y.to_bits(),
-                        "{kind:?} n={n} T={t}: {x} vs {y}"
+                        "{fuzziness:?} n={n} T={t}: {x} vs {y}"
                     );
                 }
             }
@@ -532,13 +615,13 @@ mod tests {
 
         fn sweep() -> impl Strategy<Value = Sweep> {
             (
-                prop::sample::select(vec![FuzzyKind::Type1, FuzzyKind::Type2]),
+                prop::sample::select(vec![Fuzziness::Type1, Fuzziness::Type2]),
                 (1.0..=5.0f64).prop_filter("alpha > 1", |&a| a > 1.0),
                 (0.2..=4.0f64).prop_filter("shape > 0.2", |&s| s > 0.2),
                 (0.2..=4.0f64).prop_filter("shape > 0.2", |&s| s > 0.2),
             )
-                .prop_map(|(kind, alpha, shape_left, shape_right)| Sweep {
-                    kind,
+                .prop_map(|(fuzziness, alpha, shape_left, shape_right)| Sweep {
+                    fuzziness,
                     alpha,
                     shape_left,
                     shape_right,
@@ -565,7 +648,7 @@ mod tests {
             c: &[f64],
             maxima: &[usize],
             min_separation: usize,
-        ) -> Result<(), TestCaseError> {
+        ) -> std::result::Result<(), TestCaseError> {
             if maxima.is_empty() {
                 return Ok(());
             }

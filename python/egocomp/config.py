@@ -147,7 +147,7 @@ class EstimatorConfig:
     refine : bool
         Beyond the paper: refine the estimate by a direct coarse-to-fine alignment of the two
         frames' levels over the three rigid parameters (inverse-compositional Gauss–Newton on the
-        valid pixels, Huber-weighted; ``rust/refinement.rs``). It starts from the paper's estimate,
+        valid pixels, Huber-weighted; ``rust/refinement/``). It starts from the paper's estimate,
         or from the identity where that failed; such a result counts (``ok``, confidence = the
         agreement) only if at least 80 % of the overlapping gradient pixels then agree within 8
         levels. Default off. Not in :mod:`egocomp.reference`.

@@ -601,7 +601,7 @@ def estimate_motion(
     """The paper's estimate of how the scene moved from ``prev_depth`` to ``curr_depth``."""
     config = config or EstimatorConfig()
     if config.refine:
-        raise ValueError("refine=True is beyond the paper and not in the reference (rust/refinement.rs)")
+        raise ValueError("refine=True is beyond the paper and not in the reference (rust/refinement/)")
     h, w = prev_depth.shape
     prev_valid = valid_mask(prev_depth, prev_mask)
     curr_valid = valid_mask(curr_depth, curr_mask)

@@ -33,9 +33,99 @@ mod tests;
 
 use ndarray::{Array2, ArrayView2};
 
-use crate::error::{Error, Result};
+use crate::error::{check, fraction, Error, Result};
+use crate::names::named;
 use dwt::{row_major, Dwt};
 use points::{Placement, Positions};
+
+/// What the wavelet transform of an object sees.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FeatureInput {
+    /// The object's binary mask.
+    Mask,
+    /// The object's levels, zero outside it.
+    Levels,
+}
+
+named!(FeatureInput { "mask" => FeatureInput::Mask, "levels" => FeatureInput::Levels });
+
+/// Which wavelet coefficients make one point set.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PointSets {
+    /// One set per (level, subband), 3·level per object, as in the paper.
+    Subband,
+    /// One set per level, the union of its H, V and D subbands.
+    Level,
+}
+
+named!(PointSets { "level" => PointSets::Level, "subband" => PointSets::Subband });
+
+/// The wavelet features' parameters (`EstimatorConfig`'s `wavelet`, `wavelet_levels`,
+/// `wavelet_mode`, `feature_input`, `point_sets`, `patch_margin`, `point_threshold`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Params {
+    pub wavelet: Wavelet,
+    /// Decomposition depth.
+    pub levels: usize,
+    /// Signal extension.
+    pub mode: Mode,
+    /// The object's mask or its levels.
+    pub input: FeatureInput,
+    pub point_sets: PointSets,
+    /// Pixels added around an object's bounding box before the transform.
+    pub margin: usize,
+    /// A detail coefficient is a point if |coef| > threshold · max |coef| of its subband.
+    pub threshold: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            wavelet: Wavelet::Haar,
+            levels: 2,
+            mode: Mode::Zero,
+            input: FeatureInput::Mask,
+            point_sets: PointSets::Level,
+            margin: 8,
+            threshold: 0.1,
+        }
+    }
+}
+
+impl Params {
+    /// # Errors
+    /// `Error::InvalidArgument` naming a bad field.
+    pub fn validate(&self) -> Result<()> {
+        check(
+            (1..=8).contains(&self.levels),
+            "wavelet_levels",
+            "in 1..=8",
+            self.levels,
+        )?;
+        check(
+            fraction(self.threshold, true),
+            "point_threshold",
+            "in [0, 1)",
+            self.threshold,
+        )
+    }
+}
+
+named!(Wavelet {
+    "haar" => Wavelet::Haar,
+    "db1" => Wavelet::Haar,
+    "db2" => Wavelet::Db2,
+    "db3" => Wavelet::Db3,
+    "db4" => Wavelet::Db4,
+});
+
+named!(Mode {
+    "zero" => Mode::Zero,
+    "constant" => Mode::Constant,
+    "symmetric" => Mode::Symmetric,
+    "reflect" => Mode::Reflect,
+    "periodization" => Mode::Periodization,
+});
 
 /// The mother wavelet of the stage-2 wavelet transform (section 2.3 of the paper).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -51,28 +141,6 @@ pub enum Wavelet {
 }
 
 impl Wavelet {
-    /// The wavelet with PyWavelets name `name`: `"haar"`, `"db1"` (= Haar), `"db2"`, `"db3"`
-    /// or `"db4"`; `None` for any other name.
-    pub fn from_name(name: &str) -> Option<Wavelet> {
-        match name {
-            "haar" | "db1" => Some(Wavelet::Haar),
-            "db2" => Some(Wavelet::Db2),
-            "db3" => Some(Wavelet::Db3),
-            "db4" => Some(Wavelet::Db4),
-            _ => None,
-        }
-    }
-
-    /// The PyWavelets name: `"haar"`, `"db2"`, `"db3"` or `"db4"`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Wavelet::Haar => "haar",
-            Wavelet::Db2 => "db2",
-            Wavelet::Db3 => "db3",
-            Wavelet::Db4 => "db4",
-        }
-    }
-
     /// The decomposition low-pass filter, exactly `pywt.Wavelet(name).dec_lo`.
     pub fn dec_lo(self) -> &'static [f64] {
         match self {
@@ -110,32 +178,6 @@ pub enum Mode {
     /// `periodization`: periodic extension with `⌈N/2⌉` outputs per step, an odd-length signal
     /// being first extended by its last sample.
     Periodization,
-}
-
-impl Mode {
-    /// The mode with PyWavelets name `name`: `"zero"`, `"constant"`, `"symmetric"`, `"reflect"`
-    /// or `"periodization"`; `None` for any other name.
-    pub fn from_name(name: &str) -> Option<Mode> {
-        match name {
-            "zero" => Some(Mode::Zero),
-            "constant" => Some(Mode::Constant),
-            "symmetric" => Some(Mode::Symmetric),
-            "reflect" => Some(Mode::Reflect),
-            "periodization" => Some(Mode::Periodization),
-            _ => None,
-        }
-    }
-
-    /// The PyWavelets name of the mode.
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Zero => "zero",
-            Mode::Constant => "constant",
-            Mode::Symmetric => "symmetric",
-            Mode::Reflect => "reflect",
-            Mode::Periodization => "periodization",
-        }
-    }
 }
 
 /// One of the three detail subbands of the stage-2 wavelet transform (Fig. 6 of the paper).
@@ -319,7 +361,7 @@ pub struct Scratch {
 /// The point sets of one object (stage 2 applied to stage 3's output): the DWT of its mask, or of
 /// its levels masked to it, over its bounding box grown by `margin` (clipped to the frame).
 ///
-/// With `config.point_sets` `Subband` there is one set per (level, subband), 3·level in all, as in
+/// With `params.point_sets` `Subband` there is one set per (level, subband), 3·level in all, as in
 /// the paper; with `Level` the three subbands of a level form one set (level sets in all), which
 /// turns with the object (a single subband selects edges by their orientation in the image, so
 /// its ellipse does not). A patch smaller than 2^level pixels in either direction gives empty sets.
@@ -327,14 +369,14 @@ pub fn object_point_sets(
     levels: &Array2<u8>,
     labels: &Array2<u32>,
     object: &crate::segmentation::Object,
-    config: &crate::config::Config,
+    params: &Params,
 ) -> Vec<Vec<[f64; 2]>> {
     let mut out = Vec::new();
     object_point_sets_into(
         levels,
         labels,
         object,
-        config,
+        params,
         &mut Scratch::default(),
         &mut out,
     );
@@ -348,21 +390,21 @@ pub fn object_point_sets_into(
     levels: &Array2<u8>,
     labels: &Array2<u32>,
     object: &crate::segmentation::Object,
-    config: &crate::config::Config,
+    params: &Params,
     scratch: &mut Scratch,
     out: &mut Vec<Vec<[f64; 2]>>,
 ) {
-    let joint = config.point_sets == crate::config::PointSets::Level;
-    let mask = config.feature_input == crate::config::FeatureInput::Mask;
+    let joint = params.point_sets == PointSets::Level;
+    let mask = params.input == FeatureInput::Mask;
     let (h, w) = levels.dim();
     let [r0, c0, r1, c1] = object.bbox;
     let (r0, c0) = (
-        r0.saturating_sub(config.margin),
-        c0.saturating_sub(config.margin),
+        r0.saturating_sub(params.margin),
+        c0.saturating_sub(params.margin),
     );
     let (r1, c1) = (
-        r1.saturating_add(config.margin).min(h),
-        c1.saturating_add(config.margin).min(w),
+        r1.saturating_add(params.margin).min(h),
+        c1.saturating_add(params.margin).min(w),
     );
     let patch = &mut scratch.patch;
     patch.clear();
@@ -378,23 +420,23 @@ pub fn object_point_sets_into(
         }));
     }
     let n_sets = if joint {
-        config.level
+        params.levels
     } else {
-        3 * config.level
+        3 * params.levels
     };
     out.resize_with(n_sets, Vec::new);
     for set in out.iter_mut() {
         set.clear();
     }
     let dim = (r1.saturating_sub(r0), c1.saturating_sub(c0));
-    if check_size(config.level, dim).is_err() {
+    if check_size(params.levels, dim).is_err() {
         return;
     }
-    let (wavelet, mode) = (config.wavelet, config.mode);
-    let placement = Placement::new(wavelet, mode, config.rel_threshold, (r0, c0));
+    let (wavelet, mode) = (params.wavelet, params.mode);
+    let placement = Placement::new(wavelet, mode, params.threshold, (r0, c0));
     let decomposition = scratch
         .dwt
-        .run(&scratch.patch, dim, wavelet, mode, config.level);
+        .run(&scratch.patch, dim, wavelet, mode, params.levels);
     for (k, bands) in decomposition.iter().enumerate() {
         let per_band = [
             (Subband::Horizontal, &bands.horizontal),

@@ -1,4 +1,5 @@
 use super::*;
+use crate::names::Named;
 use ndarray::{array, s, Array2};
 use std::collections::HashMap;
 
@@ -769,8 +770,9 @@ mod proptests {
 /// left out (the order of the fast code's sums, so the bits agree); each point sits where its
 /// formula says. NaN is compared as NaN, whatever its bits.
 mod plain {
-    use super::super::{Decomposition, Mode, PointSet, Subband, Subbands, Wavelet};
-    use crate::config::{Config, FeatureInput, PointSets};
+    use super::super::{
+        Decomposition, FeatureInput, Mode, Params, PointSet, PointSets, Subband, Subbands, Wavelet,
+    };
     use crate::error::{Error, Result};
     use crate::segmentation::Object;
     use ndarray::{Array2, ArrayView1, ArrayView2, Axis};
@@ -969,44 +971,44 @@ mod plain {
         levels: &Array2<u8>,
         labels: &Array2<u32>,
         object: &Object,
-        config: &Config,
+        params: &Params,
     ) -> Vec<Vec<[f64; 2]>> {
         let (h, w) = levels.dim();
         let [r0, c0, r1, c1] = object.bbox;
         let (r0, c0) = (
-            r0.saturating_sub(config.margin),
-            c0.saturating_sub(config.margin),
+            r0.saturating_sub(params.margin),
+            c0.saturating_sub(params.margin),
         );
         let (r1, c1) = (
-            r1.saturating_add(config.margin).min(h),
-            c1.saturating_add(config.margin).min(w),
+            r1.saturating_add(params.margin).min(h),
+            c1.saturating_add(params.margin).min(w),
         );
         let patch = Array2::from_shape_fn((r1 - r0, c1 - c0), |(y, x)| {
             let (y, x) = (y + r0, x + c0);
-            match (labels[[y, x]] == object.label, config.feature_input) {
+            match (labels[[y, x]] == object.label, params.input) {
                 (false, _) => 0.0,
                 (true, FeatureInput::Mask) => 1.0,
                 (true, FeatureInput::Levels) => f64::from(levels[[y, x]]),
             }
         });
-        let joint = config.point_sets == PointSets::Level;
+        let joint = params.point_sets == PointSets::Level;
         let mut out = vec![
             Vec::new();
             if joint {
-                config.level
+                params.levels
             } else {
-                3 * config.level
+                3 * params.levels
             }
         ];
-        let Ok(decomposition) = wavedec2(patch.view(), config.wavelet, config.level, config.mode)
+        let Ok(decomposition) = wavedec2(patch.view(), params.wavelet, params.levels, params.mode)
         else {
             return out;
         };
         let sets = subband_points(
             &decomposition,
-            config.wavelet,
-            config.mode,
-            config.rel_threshold,
+            params.wavelet,
+            params.mode,
+            params.threshold,
             (r0, c0),
         );
         for (k, set) in sets.into_iter().enumerate() {
@@ -1019,7 +1021,6 @@ mod plain {
 mod against_the_plain_reference {
     use super::*;
     use crate::allocations::count;
-    use crate::config::{Config, FeatureInput, PointSets};
     use crate::segmentation::Object;
     use proptest::prelude::*;
 
@@ -1139,15 +1140,14 @@ mod against_the_plain_reference {
                     for feature_input in [FeatureInput::Mask, FeatureInput::Levels] {
                         for level in 1..=3 {
                             for (margin, rel_threshold) in [(0, 0.1), (5, 0.0), (3, 0.45)] {
-                                let config = Config {
+                                let config = Params {
                                     wavelet,
                                     mode,
                                     point_sets,
-                                    feature_input,
-                                    level,
+                                    input: feature_input,
+                                    levels: level,
                                     margin,
-                                    rel_threshold,
-                                    ..Config::default()
+                                    threshold: rel_threshold,
                                 };
                                 for o in &objects {
                                     let want =
@@ -1194,15 +1194,15 @@ mod against_the_plain_reference {
         let levels = levels_of(labels.dim());
         let mut objects = objects_of(&labels, 3);
         objects.push(object(2, [50, 50, 50, 50]));
-        let subband = Config {
+        let subband = Params {
             point_sets: PointSets::Subband,
-            ..Config::default()
+            ..Params::default()
         };
-        let tiny = Config {
+        let tiny = Params {
             margin: 0,
-            ..Config::default()
+            ..Params::default()
         };
-        for config in [Config::default(), subband, tiny] {
+        for config in [Params::default(), subband, tiny] {
             let (mut scratch, mut out) = (Scratch::default(), Vec::new());
             let big = &objects[0];
             object_point_sets_into(&levels, &labels, big, &config, &mut scratch, &mut out);
@@ -1218,7 +1218,7 @@ mod against_the_plain_reference {
         }
     }
 
-    fn config() -> impl Strategy<Value = Config> {
+    fn config() -> impl Strategy<Value = Params> {
         (
             prop::sample::select(WAVELETS.to_vec()),
             prop::sample::select(MODES.to_vec()),
@@ -1229,21 +1229,20 @@ mod against_the_plain_reference {
             prop_oneof![Just(0.0), 0.0..1.0f64],
         )
             .prop_map(
-                |(wavelet, mode, point_sets, feature_input, level, margin, rel_threshold)| Config {
+                |(wavelet, mode, point_sets, input, levels, margin, threshold)| Params {
                     wavelet,
                     mode,
                     point_sets,
-                    feature_input,
-                    level,
+                    input,
+                    levels,
                     margin,
-                    rel_threshold,
-                    ..Config::default()
+                    threshold,
                 },
             )
     }
 
     /// A frame's levels and labels, and the calls to make on it.
-    type Case = (Array2<u8>, Array2<u32>, Vec<(Object, Config)>);
+    type Case = (Array2<u8>, Array2<u32>, Vec<(Object, Params)>);
 
     /// A frame up to 32 × 32 of random levels and labels (below 1, 2 or 3), and up to 6
     /// calls: an object (any label, any box in the frame, empty ones too) and a

@@ -22,7 +22,49 @@ mod tests;
 use nalgebra::{Matrix3, Vector3};
 use ndarray::Array2;
 
+use crate::error::{check, Result};
 use level::Level;
+
+/// The refinement's parameters (`EstimatorConfig`'s `refine`, `refine_pyramid`,
+/// `refine_iterations`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Params {
+    /// Whether the paper's estimate is refined at all.
+    pub enabled: bool,
+    /// Pyramid levels (each coarser one halves the size while it stays at least 32 pixels).
+    pub pyramid: usize,
+    /// Gauss–Newton iterations per pyramid level at most.
+    pub iterations: usize,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            enabled: false,
+            pyramid: 3,
+            iterations: 30,
+        }
+    }
+}
+
+impl Params {
+    /// # Errors
+    /// `Error::InvalidArgument` naming a bad field.
+    pub fn validate(&self) -> Result<()> {
+        check(
+            (1..=8).contains(&self.pyramid),
+            "refine_pyramid",
+            "in 1..=8",
+            self.pyramid,
+        )?;
+        check(
+            (1..=1000).contains(&self.iterations),
+            "refine_iterations",
+            "in 1..=1000",
+            self.iterations,
+        )
+    }
+}
 
 /// A rigid warp about a centre, as the 3×3 matrix of `x ↦ R(θ)(x − c) + c + t`.
 fn warp_matrix(theta_deg: f64, t: [f64; 2], c: [f64; 2]) -> Matrix3<f64> {
