@@ -1,23 +1,47 @@
-# One dev loop for developers and CI: make fmt lint test bench
+# One dev loop for developers and CI: make dev fmt lint docs test bench
 PYTHON ?= python3
+# What ruff checks and formats (it also formats the Python examples in docs/*.md).
+PY_PATHS = python tests benches rust/testdata docs
 
-.PHONY: install fmt lint test bench demo fuzz
+.PHONY: install dev fmt lint docs results figures test bench demo fuzz
 
+# Everything the dev loop needs, from the repo's own files: the package with its dev extra
+# (ruff, mypy, maturin, and the test and docs extras).
 install:
-	$(PYTHON) -m pip install ".[test]"
+	$(PYTHON) -m pip install ".[dev]"
+
+# The quick loop: rebuild the Rust core into the current environment (a virtualenv) in place.
+dev:
+	VIRTUAL_ENV="$$($(PYTHON) -c 'import sys; print(sys.prefix)')" $(PYTHON) -m maturin develop --release
 
 fmt:
 	cargo fmt
-	$(PYTHON) -m ruff format python tests benches rust/testdata
+	$(PYTHON) -m ruff format $(PY_PATHS)
 
+# Needs the package installed (stubtest and mypy import it): make install or make dev first.
 lint:
+	$(PYTHON) -m ruff check $(PY_PATHS)
+	$(PYTHON) -m ruff format --check $(PY_PATHS)
 	cargo fmt --check
 	cargo clippy --all-targets -- -D warnings
 	cargo clippy --all-targets --features python -- -D warnings
-	$(PYTHON) -m ruff check python tests benches rust/testdata
-	$(PYTHON) -m ruff format --check python tests benches rust/testdata
+	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps
+	$(PYTHON) -m mypy.stubtest egocomp._core
+	$(PYTHON) -m mypy python/egocomp
 
-# The README's test command: installs the package with its test extra, then runs every test.
+# The site, from the installed package's docstrings; warnings are errors.
+docs:
+	$(PYTHON) -m sphinx -W --keep-going -b html docs docs/_build/html
+
+# Regenerate docs/results/*.md (a few minutes; see docs/results/make_results.py --help).
+results:
+	$(PYTHON) docs/results/make_results.py
+
+# Regenerate the README's picture, docs/_static/before_after.png.
+figures:
+	$(PYTHON) docs/make_figures.py
+
+# The README's test command: installs the package with its extras, then runs every test.
 test: install
 	cargo test
 	$(PYTHON) -m pytest

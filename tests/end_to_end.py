@@ -4,6 +4,9 @@ the per-scene table:
     python tests/end_to_end.py            # default configuration
     python tests/end_to_end.py --paper    # EstimatorConfig.paper(), the paper as written
 
+``--pairs N`` sets the pairs a scene (20 by default) and ``--json FILE`` also writes the table
+to FILE (``docs/results/make_results.py`` reads it to write the accuracy page).
+
 Each Middlebury ground-truth disparity is warped by a random rigid motion (rotation −10…10°,
 translation −15…15 px) with ``cv2.warpAffine(disparity, M, flags=INTER_NEAREST, borderValue=0)``
 (0 = unknown), M built as CONVENTIONS says, and the motion is estimated back.
@@ -11,6 +14,8 @@ translation −15…15 px) with ``cv2.warpAffine(disparity, M, flags=INTER_NEARE
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
 import sys
 from dataclasses import dataclass
@@ -83,25 +88,58 @@ def run_scene(scene: str, config: egocomp.EstimatorConfig, pairs: int, seed: int
     return SceneResult(scene, np.array(errors).reshape(-1, 3), failures)
 
 
+def as_json(results: list[SceneResult], *, config: str, pairs: int) -> dict:
+    """The table as a JSON document: per scene and over all pairs, the mean |error| (rotation °,
+    x px, y px) of the estimated pairs and the reasons of the others."""
+
+    def mean(errors: np.ndarray) -> list[float] | None:
+        return [float(v) for v in errors.mean(axis=0)] if len(errors) else None
+
+    everything = np.concatenate([r.errors for r in results])
+    return {
+        "config": config,
+        "pairs_per_scene": pairs,
+        "scenes": [
+            {
+                "scene": r.scene,
+                "estimated": len(r.errors),
+                "mean": mean(r.errors),
+                "failures": {reason: r.failures.count(reason) for reason in dict.fromkeys(r.failures)},
+            }
+            for r in results
+        ],
+        "all": {"estimated": len(everything), "mean": mean(everything)},
+        "paper_table_1": list(PAPER_TABLE_1),
+    }
+
+
 def main(argv: list[str]) -> int:
-    config = egocomp.EstimatorConfig.paper() if "--paper" in argv else egocomp.EstimatorConfig()
-    pairs = 20
+    parser = argparse.ArgumentParser(description="the end-to-end accuracy protocol, per scene")
+    parser.add_argument("--paper", action="store_true", help="EstimatorConfig.paper(), the paper as written")
+    parser.add_argument("--pairs", type=int, default=20, help="pairs a scene (default: %(default)s)")
+    parser.add_argument("--json", metavar="FILE", help="also write the table to FILE as JSON")
+    args = parser.parse_args(argv)
+    config = egocomp.EstimatorConfig.paper() if args.paper else egocomp.EstimatorConfig()
+    pairs = args.pairs
     print(f"{'scene':10} {'rot °':>7} {'x px':>7} {'y px':>7}  not estimated   ({pairs} pairs a scene)")
-    everything = []
+    results = []
     for scene in SCENES:
         r = run_scene(scene, config, pairs)
-        everything.append(r.errors)
+        results.append(r)
         if len(r.errors):
             e = r.errors.mean(axis=0)
             print(f"{scene:10} {e[0]:7.3f} {e[1]:7.3f} {e[2]:7.3f}  {len(r.failures):3}")
         else:
             print(f"{scene:10} {'-':>7} {'-':>7} {'-':>7}  {len(r.failures):3}  ({r.failures[0]})")
-    e = np.concatenate(everything)
+    e = np.concatenate([r.errors for r in results])
     mean = e.mean(axis=0)
     print(
         f"{'all':10} {mean[0]:7.3f} {mean[1]:7.3f} {mean[2]:7.3f}  over {len(e)} estimated pairs; "
         f"paper's Table 1: {PAPER_TABLE_1[0]}, {PAPER_TABLE_1[1]}, {PAPER_TABLE_1[2]}"
     )
+    if args.json:
+        doc = as_json(results, config="paper" if args.paper else "default", pairs=pairs)
+        Path(args.json).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     return 0
 
 

@@ -53,8 +53,16 @@ def _h(v: float) -> str:
 
 
 def _motion(m: egocomp.Motion) -> tuple[list, str]:
-    values = [_h(m.rotation_deg), _h(m.tx), _h(m.ty), bool(m.ok), _h(m.confidence), m.n_objects, m.n_estimates,
-              m.n_inliers]
+    values = [
+        _h(m.rotation_deg),
+        _h(m.tx),
+        _h(m.ty),
+        bool(m.ok),
+        _h(m.confidence),
+        m.n_objects,
+        m.n_estimates,
+        m.n_inliers,
+    ]
     return values, m.reason
 
 
@@ -64,8 +72,11 @@ def _digest(a: np.ndarray) -> str:
 
 
 def _tum_clip(root: Path, n: int) -> list[np.ndarray]:
-    names = [line.split()[1] for line in (root / "tum_fr1_rpy" / "depth.txt").read_text().splitlines()
-             if line and not line.startswith("#")]
+    names = [
+        line.split()[1]
+        for line in (root / "tum_fr1_rpy" / "depth.txt").read_text().splitlines()
+        if line and not line.startswith("#")
+    ]
     return [cv2.imread(str(root / "tum_fr1_rpy" / name), cv2.IMREAD_UNCHANGED) for name in names[:n]]
 
 
@@ -80,9 +91,13 @@ def fingerprint() -> tuple[dict, dict]:
             d = full if size is None else cv2.resize(full, size, interpolation=cv2.INTER_NEAREST)
             label = "native" if size is None else f"{size[0]}x{size[1]}"
             seg = egocomp.segment(d)
-            values[f"segment/{scene}/{label}"] = [_digest(seg.levels), _digest(seg.valid), _digest(seg.labels),
-                                                 [int(t) for t in seg.thresholds],
-                                                 [repr(o) for o in seg.objects]]
+            values[f"segment/{scene}/{label}"] = [
+                _digest(seg.levels),
+                _digest(seg.valid),
+                _digest(seg.labels),
+                [int(t) for t in seg.thresholds],
+                [repr(o) for o in seg.objects],
+            ]
             for k, motion in enumerate(MOTIONS):
                 curr = warp(d, *motion)
                 for name, config in configs.items():
@@ -101,8 +116,11 @@ def fingerprint() -> tuple[dict, dict]:
             key = f"clip/{k}/{name}"
             values[key], texts[key] = _motion(m)
     # A stream through the Stabilizer (the estimates it reuses between frames).
-    reindeer = cv2.resize(cv2.imread(str(root / "middlebury" / "reindeer" / "disparity.png"), cv2.IMREAD_UNCHANGED),
-                          (176, 144), interpolation=cv2.INTER_NEAREST)
+    reindeer = cv2.resize(
+        cv2.imread(str(root / "middlebury" / "reindeer" / "disparity.png"), cv2.IMREAD_UNCHANGED),
+        (176, 144),
+        interpolation=cv2.INTER_NEAREST,
+    )
     stab = egocomp.Stabilizer()
     for k in range(12):
         phase = k / 12 * 2 * np.pi
@@ -116,8 +134,9 @@ def fingerprint() -> tuple[dict, dict]:
         values[f"dwt2/{wavelet}/{mode}"] = [_digest(coeffs[0])] + [[_digest(c) for c in d] for d in coeffs[1:]]
     ys, xs = np.nonzero(patch > patch.mean())
     fit = egocomp.fit_ellipse(np.stack([xs, ys], axis=1).astype(np.float64))
-    values["fit_ellipse"] = None if fit is None else [_h(v) for v in (*fit.centre, fit.semi_major, fit.semi_minor,
-                                                                       fit.angle_deg)]
+    values["fit_ellipse"] = (
+        None if fit is None else [_h(v) for v in (*fit.centre, fit.semi_major, fit.semi_minor, fit.angle_deg)]
+    )
     image = cv2.imread(str(root / "middlebury" / "reindeer" / "image.png"), cv2.IMREAD_COLOR)
     motion = egocomp.Motion(5.5, -7.25, 3.5, shape=image.shape[:2])
     for dtype in (np.uint8, np.uint16, np.float32, np.float64):
@@ -127,7 +146,8 @@ def fingerprint() -> tuple[dict, dict]:
                 out = egocomp.compensate(img, motion, border=border, fill=17, interpolation=interpolation)
                 values[f"compensate/{np.dtype(dtype).name}/{border}/{interpolation}"] = _digest(out)
                 values[f"compensate-gray/{np.dtype(dtype).name}/{border}/{interpolation}"] = _digest(
-                    egocomp.compensate(img[:, :, 1], motion, border=border, interpolation=interpolation))
+                    egocomp.compensate(img[:, :, 1], motion, border=border, interpolation=interpolation)
+                )
     return values, texts
 
 
@@ -144,8 +164,9 @@ def main(argv: list[str] | None = None) -> int:
         before = json.loads(Path(args.compare).read_text())
         old, old_texts = before["values"], before["texts"]
         differ = sorted(k for k in old.keys() | values.keys() if json.dumps(old.get(k)) != json.dumps(values.get(k)))
-        reworded = sorted({(old_texts[k], texts[k]) for k in old_texts.keys() & texts.keys()
-                           if old_texts[k] != texts[k]})
+        reworded = sorted(
+            {(old_texts[k], texts[k]) for k in old_texts.keys() & texts.keys() if old_texts[k] != texts[k]}
+        )
         for before_text, after_text in reworded:
             print(f"failure text: {before_text!r} → {after_text!r}")
         for k in differ[:40]:

@@ -1,0 +1,87 @@
+"""Make the README's picture, ``docs/_static/before_after.png``:
+
+    python docs/make_figures.py
+
+The embedded sample scene (Middlebury "Art", ``egocomp/data/art.npz``) is moved by a known head
+motion, as a walking camera would see it: the depth nearest-neighbour (0 where the view is new)
+and the image bilinearly. egocomp estimates the motion from the two depth frames alone and warps
+the current image back. The figure shows the previous image, the current one, and the current one
+compensated (top), the two depth frames egocomp reads, and what is left of the difference to the
+previous image after compensation (bottom).
+"""
+
+from __future__ import annotations
+
+import argparse
+from importlib import resources
+from pathlib import Path
+
+import egocomp
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+# A walking-like head motion: roll 6°, sway 12 px, bob −8 px.
+MOTION = (6.0, 12.0, -8.0)
+
+
+def load_sample() -> tuple[np.ndarray, np.ndarray]:
+    """The embedded sample: disparity uint8 (H, W) and image uint8 (H, W, 3), BGR."""
+    with resources.files("egocomp").joinpath("data/art.npz").open("rb") as f, np.load(f) as z:
+        return z["disparity"], z["image"]
+
+
+def before_after(out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    disparity, image = load_sample()
+    h, w = disparity.shape
+    truth = egocomp.Motion(*MOTION, shape=(h, w))
+    # The scene moved by `truth`: the current frame is the previous one carried by it.
+    curr_depth = egocomp.compensate(disparity, truth.inverse(), interpolation="nearest")
+    curr_image = egocomp.compensate(image, truth.inverse())
+    motion = egocomp.estimate_motion(disparity, curr_depth)
+    if not motion.ok:
+        raise RuntimeError(f"the sample pair was not estimated: {motion}")
+    steady = egocomp.compensate(curr_image, motion)
+
+    def diff(a: np.ndarray) -> np.ndarray:
+        return np.abs(a.astype(np.float64) - image.astype(np.float64)).mean(axis=2)
+
+    fig = Figure(figsize=(10.5, 5.6), layout="constrained")
+    axes = fig.subplots(2, 3)
+    titles = (
+        "previous frame",
+        f"current frame: moved by {MOTION[0]:g}°, ({MOTION[1]:g}, {MOTION[2]:g}) px",
+        f"compensated: estimated {motion.rotation_deg:.2f}°, ({motion.tx:.2f}, {motion.ty:.2f}) px",
+    )
+    for ax, picture, title in zip(axes[0], (image, curr_image, steady), titles):
+        ax.imshow(picture[..., ::-1])  # BGR, as OpenCV reads it
+        ax.set_title(title, fontsize=9)
+    seen = egocomp.compensate(np.ones((h, w)), truth.inverse().compose(motion)) > 0.999  # in view in both
+    before, after = diff(curr_image)[seen].mean(), diff(steady)[seen].mean()
+    axes[1][0].imshow(disparity, cmap="gray")
+    axes[1][0].set_title("previous depth (disparity): the input", fontsize=9)
+    axes[1][1].imshow(curr_depth, cmap="gray")
+    axes[1][1].set_title("current depth: the input", fontsize=9)
+    axes[1][2].imshow(np.where(seen, diff(steady), 0), cmap="magma", vmin=0, vmax=64)
+    axes[1][2].set_title(f"|compensated − previous|: {before:.1f} → {after:.1f} gray levels", fontsize=9)
+    for ax in axes.flat:
+        ax.set_axis_off()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=80, metadata={"Software": None})
+    return out
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", default=str(HERE / "_static" / "before_after.png"), help="the PNG to write")
+    args = parser.parse_args()
+    print(before_after(Path(args.out)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
