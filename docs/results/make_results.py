@@ -1,0 +1,701 @@
+"""Regenerate the results pages, ``docs/results/{accuracy,evaluation,speed}.md``:
+
+    python docs/results/make_results.py                       # every part, a few minutes each
+    python docs/results/make_results.py --only accuracy,evaluation
+    python docs/results/make_results.py --quick               # a smoke run, into docs/_build/results-quick
+
+The parts, and the command each runs (from the repository's root):
+
+- ``accuracy``: ``python tests/end_to_end.py --json FILE`` and the same with ``--paper``, the
+  per-scene accuracy on the shared Middlebury scenes (about 1 min);
+- ``evaluation``: ``egocomp evaluate --out DIR``, the paper's Table 1 against the baselines
+  (about 2 min); it also refreshes the README's results table;
+- ``speed``: ``egocomp bench --out DIR``, the paper's Table 2 (about 4 min);
+- ``criterion``: ``RAYON_NUM_THREADS=1 cargo bench --bench core``, each stage on its own
+  (about 5 min).
+
+``speed`` and ``criterion`` share ``speed.md``, each in a section of its own, so either can be
+regenerated alone. The commands' own outputs (JSON, logs, figures) go to ``--work`` (``out/results``
+by default); ``--reuse`` writes the pages from the outputs already there instead of running the
+commands again. Each page says which command produced it, on which machine (CPU model, cores) and
+when. Timings are worth something only on a quiet machine: run ``speed`` and ``criterion`` with
+nothing else running.
+
+The commands are run as the user would run them, through the ``egocomp`` command line and the JSON
+files it writes, never by importing egocomp's evaluation code, so that this script does not depend
+on where that code lives in the package.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import os
+import platform
+import re
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+PARTS = ("accuracy", "evaluation", "speed", "criterion")
+
+# The paper's Table 1: mean and variance of the absolute errors (rotation °, x px, y px), and its
+# Table 2: minimum, maximum and average ms a frame (MATLAB, AMD 2.3 GHz). The evaluation and the
+# benchmark print them too; they are the paper's, so they are written down here and not measured.
+PAPER_TABLE1 = {
+    "proposed": ((0.45, 0.33), (1.18, 0.79), (0.79, 0.59)),
+    "SIFT": ((0.83, 0.48), (1.12, 0.37), (1.40, 1.23)),
+    "ICP": ((2.14, 1.52), (3.92, 2.73), (6.84, 3.96)),
+}
+
+# How the pages name the methods of `egocomp evaluate` and `egocomp bench` (others keep their name).
+LABELS = {
+    "egocomp-type2": "egocomp (default)",
+    "egocomp-type1": "egocomp, type-1 sweep",
+    "egocomp-paper": "egocomp `paper()`",
+    "egocomp-refined": "egocomp `refine=True`",
+    "egocomp-reference": "egocomp.reference (NumPy)",
+    "sift-disparity": "SIFT on disparity",
+    "sift-gray": "SIFT on gray",
+    "orb": "ORB",
+    "ecc": "ECC",
+    "icp": "ICP",
+    "phase-correlation": "phase correlation (no rotation)",
+}
+# The Criterion benches of benches/core.rs, in the order of the pipeline.
+STAGES = (
+    "levels",
+    "sweep",
+    "segmentation",
+    "dwt_frame",
+    "features",
+    "ellipse_fit",
+    "estimates_rejection",
+    "compensation",
+    "estimate",
+    "estimate_stream",
+    "estimate_stream_compensate",
+    "estimate_refined",
+)
+README_BEGIN = "<!-- results table: written by docs/results/make_results.py -->"
+README_END = "<!-- end of results table -->"
+
+
+# --- running the commands ----------------------------------------------------------------------
+
+
+@dataclass
+class Run:
+    """What produced a page: the command as a user types it, where, when and how long it took."""
+
+    command: str
+    seconds: float
+    date: str
+    machine: str
+    version: str
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace").splitlines():
+            if line.lower().startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine() -> str:
+    system = f"{platform.system()} {platform.machine()}, Python {platform.python_version()}"
+    return f"{cpu_model()}, {os.cpu_count()} cores, {system}"
+
+
+def egocomp_version() -> str:
+    """The installed egocomp's version, and the checkout's commit (``+`` when it has local changes)."""
+    from importlib import metadata
+
+    version = metadata.version("egocomp")
+    git = shutil.which("git")
+    if git is None:
+        return version
+    head = subprocess.run([git, "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+    dirty = subprocess.run([git, "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True)
+    if head.returncode:
+        return version
+    return f"{version}, commit {head.stdout.strip()}{'+' if dirty.stdout.strip() else ''}"
+
+
+def egocomp_command() -> list[str]:
+    beside = Path(sys.executable).with_name("egocomp")
+    found = str(beside) if beside.exists() else shutil.which("egocomp")
+    if found is None:
+        sys.exit("the egocomp command is not installed: pip install '.[eval]' first")
+    return [found]
+
+
+def run(argv: list[str], shown: str, log: Path, env: dict[str, str] | None = None) -> Run:
+    """Run ``argv`` from the repository's root, its output to ``log``; stop with its tail if it fails."""
+    log.parent.mkdir(parents=True, exist_ok=True)
+    print(f"$ {shown}", flush=True)
+    start = time.perf_counter()
+    with open(log, "w", encoding="utf-8") as f:
+        done = subprocess.run(argv, cwd=ROOT, stdout=f, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})})
+    seconds = time.perf_counter() - start
+    if done.returncode:
+        tail = "".join(log.read_text(encoding="utf-8", errors="replace").splitlines(keepends=True)[-30:])
+        sys.exit(f"{shown} failed ({done.returncode}); the end of {log}:\n{tail}")
+    print(f"  done in {seconds:.0f} s", flush=True)
+    return Run(shown, seconds, today(), machine(), egocomp_version())
+
+
+def today() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+
+
+def save_run(path: Path, runs: list[Run]) -> None:
+    path.write_text(json.dumps([r.__dict__ for r in runs], indent=1) + "\n", encoding="utf-8")
+
+
+def load_run(path: Path) -> list[Run]:
+    if not path.exists():
+        sys.exit(f"--reuse: {path} is missing; run this part without --reuse first")
+    return [Run(**r) for r in json.loads(path.read_text(encoding="utf-8"))]
+
+
+# --- page text ---------------------------------------------------------------------------------
+
+
+def provenance(runs: list[Run], *, regenerate: str, quick: bool) -> list[str]:
+    """The lines that say what produced a page: commands, machine, date, version."""
+    first = runs[0]
+    lines = []
+    if quick:
+        lines += [
+            "```{warning}",
+            "A quick smoke run of the generator (`--quick`), made to check it works: these figures are not results.",
+            "```",
+            "",
+        ]
+    commands = "; ".join(f"`{r.command}` ({duration(r.seconds)})" for r in runs)
+    lines += [
+        f"Produced by {commands} on {first.machine}, {first.date}, egocomp {first.version}. "
+        f"Regenerate with `{regenerate}`.",
+        "",
+    ]
+    return lines
+
+
+def duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 90 else f"{int(seconds // 60)} min {round(seconds % 60)} s"
+
+
+def table(head: list[str], rows: list[list[str]], align: list[str] | None = None) -> list[str]:
+    rule = align or ["---"] * len(head)
+    return [
+        "| " + " | ".join(head) + " |",
+        "| " + " | ".join(rule) + " |",
+        *("| " + " | ".join(r) + " |" for r in rows),
+    ]
+
+
+def f3(v: float | None) -> str:
+    return "–" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.3f}"
+
+
+def f2(v: float | None) -> str:
+    return "–" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.2f}"
+
+
+def label(method: str) -> str:
+    return LABELS.get(method, method)
+
+
+def write(path: Path, lines: list[str]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = "\n".join(lines).rstrip() + "\n"
+    path.write_text(text, encoding="utf-8")
+    print(f"  wrote {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
+
+
+# --- accuracy ----------------------------------------------------------------------------------
+
+
+def accuracy(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
+    pairs = ["--pairs", "2"] if quick else []
+    files = {"default": work / "accuracy-default.json", "paper": work / "accuracy-paper.json"}
+    if reuse:
+        runs = load_run(work / "accuracy-run.json")
+    else:
+        runs = []
+        for name, path in files.items():
+            flag = ["--paper"] if name == "paper" else []
+            shown = " ".join(["python tests/end_to_end.py", *flag, *pairs])
+            argv = [sys.executable, "tests/end_to_end.py", *flag, *pairs, "--json", str(path)]
+            runs.append(run(argv, shown, work / f"accuracy-{name}.log"))
+        save_run(work / "accuracy-run.json", runs)
+    docs = {name: json.loads(path.read_text(encoding="utf-8")) for name, path in files.items()}
+    default, paper = docs["default"], docs["paper"]
+    n = default["pairs_per_scene"]
+
+    rows = []
+    for d, p in zip(default["scenes"], paper["scenes"]):
+        dm, pm = d["mean"] or [None] * 3, p["mean"] or [None] * 3
+        rows.append([d["scene"], *map(f3, dm), str(n - d["estimated"]), *map(f3, pm), str(n - p["estimated"])])
+    da, pa = default["all"], paper["all"]
+    rows.append(
+        [
+            "**all estimated pairs**",
+            *(f"**{f3(v)}**" for v in da["mean"] or [None] * 3),
+            f"{da['estimated']} estimated",
+            *map(f3, pa["mean"] or [None] * 3),
+            f"{pa['estimated']} estimated",
+        ]
+    )
+    t1 = default["paper_table_1"]
+    rows.append(["*the paper's Table 1*", *(f"*{v}*" for v in t1), "", "", "", "", ""])
+
+    def reasons(doc: dict, config: str) -> list[str]:
+        where: dict[str, list[str]] = {}
+        for scene in doc["scenes"]:
+            for reason, count in scene["failures"].items():
+                where.setdefault(reason, []).append(f"{scene['scene']} {count}")
+        return [f'- {config}: "{reason}" ({", ".join(scenes)})' for reason, scenes in where.items()]
+
+    by_config = [*reasons(default, "default"), *reasons(paper, "`paper()`")]
+    lines = [
+        "# Accuracy on the shared scenes",
+        "",
+        *provenance(runs, regenerate="python docs/results/make_results.py --only accuracy", quick=quick),
+        "Each of the 15 shared Middlebury ground-truth disparities is warped with "
+        "`cv2.warpAffine(d, M, flags=INTER_NEAREST, borderValue=0)` by a random rotation of −10…10° and a "
+        f"random translation of −15…15 px, {n} pairs a scene (seeded), and the motion is estimated back "
+        "from the two depth frames. The figures are the mean absolute errors of the pairs that were "
+        'estimated; a pair that was not counts under "not est.". Accuracy does not depend on the machine.',
+        "",
+        *table(
+            ["scene", "default: rot °", "x px", "y px", "not est.", "`paper()`: rot °", "x px", "y px", "not est."],
+            rows,
+            ["---", "--:", "--:", "--:", "--:", "--:", "--:", "--:", "--:"],
+        ),
+        "",
+        "The default is `EstimatorConfig()`; `paper()` is `EstimatorConfig.paper()`, the paper as written. "
+        "Why pairs were not estimated, and where:",
+        "",
+        *(by_config or ["- every pair was estimated"]),
+        "",
+        "A scene whose pairs are all not estimated is a slanted plane or a cluttered surface: the sweep "
+        "finds only a few thresholds there, every band then reaches the frame's edge, and egocomp reports "
+        "that it has nothing to track rather than guess. `tests/test_end_to_end.py` pins these figures "
+        "against the paper's Table 1.",
+    ]
+    write(out / "accuracy.md", lines)
+
+
+# --- evaluation --------------------------------------------------------------------------------
+
+
+def evaluation(work: Path, out: Path, *, quick: bool, reuse: bool, readme: bool) -> None:
+    dest = work / "evaluation"
+    if reuse:
+        runs = load_run(work / "evaluation-run.json")
+    else:
+        flags = ["--quick"] if quick else []
+        shown = " ".join(["egocomp evaluate", *flags, "--out", "DIR"])
+        argv = [*egocomp_command(), "evaluate", *flags, "--out", str(dest), "--no-progress"]
+        runs = [run(argv, shown, work / "evaluation.log")]
+        save_run(work / "evaluation-run.json", runs)
+    doc = json.loads((dest / "table1.json").read_text(encoding="utf-8"))
+    rows = doc["rows"]
+    groups = list(dict.fromkeys((r["size"], r["kind"]) for r in rows))
+    sizes = list(dict.fromkeys(size for size, _ in groups))
+
+    def stat(r: dict, v: str) -> str:
+        return f"{f2(r[v]['mean'])}/{f2(r[v]['variance'])}"
+
+    def overall(size: str, kind: str, motion_kind: str) -> list[str]:
+        sel = [
+            r for r in rows if (r["size"], r["kind"], r["motion_kind"], r["scene"]) == (size, kind, motion_kind, "all")
+        ]
+        body = [
+            [
+                label(r["method"]),
+                stat(r, "rotation_deg"),
+                stat(r, "x_px"),
+                stat(r, "y_px"),
+                str(r["pairs"]),
+                str(r["failures"]),
+                f"{r['ms']:.1f}",
+            ]
+            for r in sel
+        ]
+        if motion_kind == "inter":
+            body += [
+                [f"*paper: {name}*", *(f"*{m:.2f}/{v:.2f}*" for m, v in stats), "", "", ""]
+                for name, stats in PAPER_TABLE1.items()
+            ]
+        return table(
+            ["method", "rot °", "x px", "y px", "pairs", "failures", "ms/pair"],
+            body,
+            ["---", "--:", "--:", "--:", "--:", "--:", "--:"],
+        )
+
+    def per_scene(size: str, kind: str) -> list[str]:
+        sel = [
+            r for r in rows if (r["size"], r["kind"], r["motion_kind"]) == (size, kind, "inter") and r["scene"] != "all"
+        ]
+        order = {name: i for i, name in enumerate(dict.fromkeys(r["scene"] for r in sel))}
+        sel.sort(key=lambda r: order[r["scene"]])  # stable: methods keep their order within a scene
+        body = [
+            [
+                r["scene"],
+                label(r["method"]),
+                f2(r["rotation_deg"]["mean"]),
+                f2(r["x_px"]["mean"]),
+                f2(r["y_px"]["mean"]),
+                str(r["failures"]),
+            ]
+            for r in sel
+        ]
+        return table(
+            ["scene", "method", "rot °", "x px", "y px", "failures"], body, ["---", "---", "--:", "--:", "--:", "--:"]
+        )
+
+    figures = out / "figures"
+    shown_figures = []
+    for png in sorted(dest.glob("fig*.png")):
+        figures.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(png, figures / png.name)
+        shown_figures.append(png.name)
+
+    lines = [
+        "# Evaluation against baselines",
+        "",
+        *provenance(runs, regenerate="python docs/results/make_results.py --only evaluation", quick=quick),
+        "The paper's Table 1 and Figs. 5 and 8, on ground-truth sequences of the shared scenes. "
+        '`pip install ".[eval]"` installs the tools; `egocomp evaluate --out DIR` writes `table1.md`, '
+        "`table1.csv` and `table1.json` (per scene and overall, every estimate and every failure's reason) "
+        "and the figures.",
+        "",
+        f"- **The sequences.** Each scene gets a gait cycle of {doc['frames']} frames: sway 8 px and roll 3° at the "
+        "step rate, bob 4 px at twice it. The depth is warped nearest-neighbour (out of view = 0) and the "
+        "image bilinearly, at each size below (176×144 is the paper's SR4000).",
+        "- **The methods.** The egocomp variants and the NumPy reference run on identical frames with "
+        "OpenCV's SIFT on the disparity and on the gray image, ORB, ECC, 2-D point-to-point ICP on depth "
+        "edges, and phase correlation. The feature methods use a seeded rigid 2-point RANSAC and a Kabsch "
+        "fit, because `cv2.estimateAffinePartial2D` also fits scale.",
+        "- **The figures.** Mean/variance of the absolute error, over the pairs that were estimated; a "
+        'failed pair (an exception or `ok=False`) is counted under "failures" and not averaged. The ms '
+        "are the estimate alone, each method single-threaded, so they compare within the run.",
+        *(f"- {note}" for note in doc["notes"]),
+        "",
+    ]
+    for size, kind in groups:
+        for motion_kind, title in (("inter", "inter-frame motion"), ("to-first", "motion to the first frame")):
+            lines += [f"## {size}, {kind} sequences: {title}", "", *overall(size, kind, motion_kind), ""]
+    if shown_figures:
+        lines += ["## Figures", ""]
+        for name in shown_figures:
+            lines += [f"![{name}](figures/{name})", ""]
+    lines += ["## Per scene", ""]
+    for size, kind in groups:
+        lines += [f"### {size}, {kind} sequences: inter-frame motion", "", *per_scene(size, kind), ""]
+    write(out / "evaluation.md", lines)
+    if readme and not quick:
+        readme_table(rows, sizes, groups)
+
+
+def readme_table(rows: list[dict], sizes: list[str], groups: list[tuple[str, str]]) -> None:
+    """The README's one results table: inter-frame accuracy, every method, over all scenes."""
+    kind = groups[0][1]
+    by = {
+        (r["method"], r["size"]): r for r in rows if (r["kind"], r["motion_kind"], r["scene"]) == (kind, "inter", "all")
+    }
+    methods = list(dict.fromkeys(m for m, _ in by))
+    head = ["method"] + [
+        f"{size}: {v}" if i == 0 else v for size in sizes for i, v in enumerate(("rot °", "x px", "y px", "fail"))
+    ]
+    body = []
+    for m in methods:
+        cells = [label(m)]
+        for size in sizes:
+            r = by.get((m, size))
+            cells += (
+                [f2(r[v]["mean"]) for v in ("rotation_deg", "x_px", "y_px")] + [str(r["failures"])] if r else ["–"] * 4
+            )
+        body.append(cells)
+    for name, stats in PAPER_TABLE1.items():
+        body.append([f"*paper: {name}*", *(f"*{m:.2f}*" for m, _ in stats), "", *[""] * 4 * (len(sizes) - 1)])
+    pairs = {size: by[(methods[0], size)]["pairs"] + by[(methods[0], size)]["failures"] for size in sizes}
+    text = [
+        README_BEGIN,
+        *table(head, body, ["---"] + ["--:"] * 4 * len(sizes)),
+        "",
+        f"Mean absolute error of the inter-frame motion over {', '.join(f'{pairs[s]} pairs at {s}' for s in sizes)} "
+        f'({kind} sequences of the 15 shared Middlebury scenes); "fail" counts the pairs not estimated, which are '
+        "not averaged. The paper's rows are its Table 1 (SR4000 data).",
+        README_END,
+    ]
+    path = ROOT / "README.md"
+    old = path.read_text(encoding="utf-8")
+    if README_BEGIN not in old or README_END not in old:
+        print(f"  README.md has no {README_BEGIN!r} … {README_END!r} block: left as it is")
+        return
+    start, end = old.index(README_BEGIN), old.index(README_END) + len(README_END)
+    path.write_text(old[:start] + "\n".join(text) + old[end:], encoding="utf-8")
+    print("  wrote README.md's results table")
+
+
+# --- speed -------------------------------------------------------------------------------------
+
+
+def set_section(path: Path, part: str, lines: list[str], header: list[str]) -> None:
+    """Replace ``part``'s section of a page shared by two parts, keeping the other's."""
+    begin, end = f"<!-- section {part} -->", f"<!-- end of section {part} -->"
+    old = path.read_text(encoding="utf-8") if path.exists() else ""
+    sections = {}
+    for name in ("speed", "criterion"):
+        b, e = f"<!-- section {name} -->", f"<!-- end of section {name} -->"
+        if b in old and e in old:
+            sections[name] = old[old.index(b) : old.index(e) + len(e)]
+    sections[part] = "\n".join([begin, *lines, end])
+    placeholder = {
+        "speed": "<!-- section speed -->\n## Table 2: time a frame\n\nTo be regenerated: "
+        "`python docs/results/make_results.py --only speed` on a quiet machine.\n<!-- end of section speed -->",
+        "criterion": "<!-- section criterion -->\n## Each stage\n\nTo be regenerated: "
+        "`python docs/results/make_results.py --only criterion` on a quiet machine.\n<!-- end of section criterion -->",
+    }
+    body = [
+        *header,
+        sections.get("speed", placeholder["speed"]),
+        "",
+        sections.get("criterion", placeholder["criterion"]),
+    ]
+    write(path, body)
+
+
+SPEED_HEADER = [
+    "# Speed",
+    "",
+    "Two suites, each in its section below with the command, the machine and the date that produced it. "
+    "Timings depend on the machine and on what else runs on it, so both are taken with nothing else running.",
+    "",
+    "- `egocomp bench --out DIR`: the paper's Table 2, the time a frame of estimating and compensating a "
+    "gait sequence, for egocomp and the baselines, on one thread and on all.",
+    "- `RAYON_NUM_THREADS=1 cargo bench --bench core` (Criterion, `benches/core.rs`): every stage and the "
+    "whole estimate on their own, at three sizes. `make test` runs each bench once as a smoke test.",
+    "",
+]
+
+
+def speed(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
+    dest = work / "bench"
+    if reuse:
+        runs = load_run(work / "speed-run.json")
+    else:
+        flags = ["--quick"] if quick else []
+        shown = " ".join(["egocomp bench", *flags, "--out", "DIR"])
+        runs = [
+            run([*egocomp_command(), "bench", *flags, "--out", str(dest), "--no-progress"], shown, work / "speed.log")
+        ]
+        save_run(work / "speed-run.json", runs)
+    doc = json.loads((dest / "bench.json").read_text(encoding="utf-8"))
+    s = doc["settings"]
+    mc = doc["machine"]
+    runs = [Run(r.command, r.seconds, r.date, f"{mc['cpu']}, {mc['cores']} cores", r.version) for r in runs]
+    rows = doc["rows"]
+    threads = list(dict.fromkeys((r["threads"], r["n_threads"]) for r in rows))
+
+    def ms(v: float) -> str:
+        return f"{v:.3f}" if v < 1 else f"{v:.2f}" if v < 10 else f"{v:.1f}" if v < 1000 else f"{v:.0f}"
+
+    def setting(t: str, n: int) -> str:
+        return f"all cores ({n})" if t == "all" else f"{n} thread{'s' * (n != 1)}"
+
+    lines = [
+        "## Table 2: time a frame",
+        "",
+        *provenance(runs, regenerate="python docs/results/make_results.py --only speed", quick=quick),
+        f"The '{s['scene']}' scene, gait sequences of {' and '.join(map(str, s['frames']))} frames, "
+        f"{s['runs']} run{'s' * (s['runs'] != 1)} each; every method interleaved within a run, and each thread "
+        "setting in a process of "
+        "its own. A frame is the estimate of its motion from the frame before plus the compensation of its gray "
+        "image; min, max, average and median are over the mean ms a frame of each (sequence, run).",
+        "",
+    ]
+    for size in dict.fromkeys(r["size"] for r in rows):
+        by = {(r["threads"], r["method"]): r for r in rows if r["size"] == size}
+        methods = list(dict.fromkeys(m for _, m in by))
+        first_t = threads[0][0]
+        head = ["method", f"{setting(*threads[0])}: min", "max", "average", "median", "× egocomp"]
+        for t, n in threads[1:]:
+            head += [f"{setting(t, n)}: median", "× egocomp"]
+        head.append("failures")
+        body = []
+        for m in methods:
+            r = by[(first_t, m)]
+            ratio = lambda x: "–" if x["ratio"] is None else f"{x['ratio']:.2f}"  # noqa: E731
+            cells = [
+                f"**{m}**" if m == "egocomp" else m,
+                ms(r["min_ms"]),
+                ms(r["max_ms"]),
+                ms(r["average_ms"]),
+                ms(r["median_ms"]),
+                ratio(r),
+            ]
+            failures, pairs = r["failures"], r["pairs"]
+            for t, _ in threads[1:]:
+                x = by.get((t, m))
+                cells += [ms(x["median_ms"]), ratio(x)] if x else ["–", "–"]
+                if x:
+                    failures, pairs = failures + x["failures"], pairs + x["pairs"]
+            cells.append(f"{failures}/{pairs}")
+            body.append(cells)
+        lines += [f"### {size}, ms a frame", "", *table(head, body, ["---"] + ["--:"] * (len(head) - 1)), ""]
+    if doc["speedups"]:
+        lines += ["Thread scaling (the 1-thread median over the other setting's; above 1 is faster):", ""]
+        lines += [
+            f"- {x['method']} at {x['size']}, {setting(x['threads'], x['n_threads'])}: {x['speedup']:.2f}×"
+            for x in doc["speedups"]
+        ]
+        lines.append("")
+    lines += [
+        "The methods: `egocomp` estimates each pair with `estimate_motion` and compensates it; "
+        "`egocomp-stabilizer` runs `Stabilizer.process(depth, gray)` frame by frame; `egocomp-sequence` is "
+        "`estimate_sequence` (the pairs in parallel) and then the compensations, `egocomp-sequence-estimate` "
+        "the same without compensating; `egocomp-2-python-threads` is two Python threads each doing "
+        "`egocomp`'s work on every pair, its ms the wall time over both threads' frames; `egocomp-refined` is "
+        "`EstimatorConfig(refine=True)`; `egocomp-reference` is the NumPy reference "
+        f"({s['reference_runs']} run, on the first {s['reference_pairs']} frames of each sequence, as it takes "
+        "seconds a frame); the rest are the baselines of the evaluation.",
+        "",
+        "The paper's own Table 2, for context only (MATLAB on an AMD 2.3 GHz: another machine and language), "
+        "ms a frame:",
+        "",
+        *table(
+            ["method", "min", "max", "average"],
+            [[name, str(v["min"]), str(v["max"]), str(v["average"])] for name, v in doc["paper_table2_ms"].items()],
+            ["---", "--:", "--:", "--:"],
+        ),
+    ]
+    set_section(out / "speed.md", "speed", lines, SPEED_HEADER)
+
+
+def criterion(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
+    cargo = shutil.which("cargo")
+    if cargo is None:
+        sys.exit("cargo is not installed")
+    meta = subprocess.run(
+        [cargo, "metadata", "--format-version", "1", "--no-deps"], cwd=ROOT, capture_output=True, text=True, check=True
+    )
+    results = Path(json.loads(meta.stdout)["target_directory"]) / "criterion"
+    if reuse:
+        runs = load_run(work / "criterion-run.json")
+    else:
+        extra = ["--", "--warm-up-time", "0.1", "--measurement-time", "0.2", "--sample-size", "10"] if quick else []
+        shown = " ".join(["RAYON_NUM_THREADS=1 cargo bench --bench core", *extra])
+        runs = [
+            run(
+                [cargo, "bench", "--bench", "core", *extra],
+                shown,
+                work / "criterion.log",
+                env={"RAYON_NUM_THREADS": "1"},
+            )
+        ]
+        save_run(work / "criterion-run.json", runs)
+    sizes = sorted(
+        (p.name for p in results.iterdir() if re.fullmatch(r"\d+x\d+", p.name)), key=lambda v: int(v.split("x")[0])
+    )
+    if not sizes:
+        sys.exit(f"no Criterion results under {results}")
+
+    def median(size: str, stage: str) -> tuple[float, int] | None:
+        d = results / size / stage / "new"
+        if not (d / "estimates.json").exists():
+            return None
+        ns = json.loads((d / "estimates.json").read_text(encoding="utf-8"))["median"]["point_estimate"]
+        bench = json.loads((d / "benchmark.json").read_text(encoding="utf-8"))
+        pixels = (bench.get("throughput") or {}).get("Elements") or math.prod(map(int, size.split("x")))
+        return ns, pixels
+
+    found = {p.name for size in sizes for p in (results / size).iterdir() if (p / "new" / "estimates.json").exists()}
+    stages = [s for s in STAGES if s in found] + sorted(found - set(STAGES))
+
+    def cell(v: tuple[float, int] | None) -> str:
+        if v is None:
+            return "–"
+        ns, pixels = v
+        us = ns / 1000
+        return f"{us:,.1f} ({ns / pixels:.2f})" if us < 1000 else f"{us:,.0f} ({ns / pixels:.2f})"
+
+    body = [[stage, *(cell(median(size, stage)) for size in sizes)] for stage in stages]
+    lines = [
+        "## Each stage",
+        "",
+        *provenance(runs, regenerate="python docs/results/make_results.py --only criterion", quick=quick),
+        "The shared reindeer scene, downscaled nearest-neighbour to each size and moved by a known motion; "
+        "Criterion's median µs, and ns a pixel in brackets, on one thread.",
+        "",
+        *table(["stage", *(f"{size} µs (ns/px)" for size in sizes)], body, ["---"] + ["--:"] * len(sizes)),
+        "",
+        "Each stage row is one frame: `levels` (validity, levels, 3×3 median), `sweep` (histogram, type-2 "
+        "curve, maxima), `segmentation`, `features` (the wavelet point sets of the frame's complete objects), "
+        "`ellipse_fit` (their fits), `estimates_rejection`, and `compensation` (the bilinear warp of the gray "
+        "image). `dwt_frame` is a 2-level DWT of the whole frame with fresh buffers, for scale only: the "
+        "pipeline transforms object boxes, into kept buffers. The whole-estimate rows run on a four-frame "
+        "stream of the scene moving by (1°, 1.5 px, −1 px) a frame: `estimate` takes two pairs that share no "
+        "frame in turn, so each pair is made from scratch; `estimate_stream` takes the pairs in stream order, "
+        "as a `Stabilizer` does, so each frame's levels are made once; `estimate_stream_compensate` adds the "
+        "warp; `estimate_refined` is `estimate` with `refine=True`.",
+    ]
+    set_section(out / "speed.md", "criterion", lines, SPEED_HEADER)
+
+
+# --- main --------------------------------------------------------------------------------------
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--only", default=",".join(PARTS), help="comma-separated parts of %(default)s")
+    parser.add_argument("--quick", action="store_true", help="a fast smoke run of each part (not results)")
+    parser.add_argument("--reuse", action="store_true", help="write the pages from the outputs already in --work")
+    parser.add_argument(
+        "--work", default=str(ROOT / "out" / "results"), help="the commands' outputs (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--out", help="where the pages go (default: docs/results, or docs/_build/results-quick with --quick)"
+    )
+    parser.add_argument("--no-readme", action="store_true", help="leave the README's results table as it is")
+    args = parser.parse_args(argv)
+    parts = [p for p in args.only.split(",") if p]
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown:
+        parser.error(f"--only takes parts of {', '.join(PARTS)}, got {', '.join(unknown)}")
+    work = Path(args.work) / ("quick" if args.quick else "full")
+    out = Path(args.out) if args.out else (ROOT / "docs" / "_build" / "results-quick" if args.quick else HERE)
+    work.mkdir(parents=True, exist_ok=True)
+    for part in PARTS:
+        if part not in parts:
+            continue
+        print(f"[{part}]", flush=True)
+        if part == "accuracy":
+            accuracy(work, out, quick=args.quick, reuse=args.reuse)
+        elif part == "evaluation":
+            evaluation(work, out, quick=args.quick, reuse=args.reuse, readme=not args.no_readme)
+        elif part == "speed":
+            speed(work, out, quick=args.quick, reuse=args.reuse)
+        else:
+            criterion(work, out, quick=args.quick, reuse=args.reuse)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
