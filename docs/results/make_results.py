@@ -408,10 +408,10 @@ def evaluation(work: Path, out: Path, *, quick: bool, reuse: bool, readme: bool)
         lines += [f"### {size}, {kind} sequences: inter-frame motion", "", *per_scene(size, kind), ""]
     write(out / "evaluation.md", lines)
     if readme and not quick:
-        readme_table(rows, sizes, groups)
+        readme_table(rows, sizes, groups, doc["notes"])
 
 
-def readme_table(rows: list[dict], sizes: list[str], groups: list[tuple[str, str]]) -> None:
+def readme_table(rows: list[dict], sizes: list[str], groups: list[tuple[str, str]], notes: list[str]) -> None:
     """The README's one results table: inter-frame accuracy, every method, over all scenes."""
     kind = groups[0][1]
     by = {
@@ -440,6 +440,7 @@ def readme_table(rows: list[dict], sizes: list[str], groups: list[tuple[str, str
         f"Mean absolute error of the inter-frame motion over {', '.join(f'{pairs[s]} pairs at {s}' for s in sizes)} "
         f'({kind} sequences of the 15 shared Middlebury scenes); "fail" counts the pairs not estimated, which are '
         "not averaged. The paper's rows are its Table 1 (SR4000 data).",
+        *notes,
         README_END,
     ]
     path = ROOT / "README.md"
