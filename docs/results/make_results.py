@@ -126,7 +126,22 @@ def egocomp_version() -> str:
     if git is None:
         return version
     head = subprocess.run([git, "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-    dirty = subprocess.run([git, "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True)
+    # Local changes, leaving out the pages this script writes itself.
+    dirty = subprocess.run(
+        [
+            git,
+            "status",
+            "--porcelain",
+            "--untracked-files=no",
+            "--",
+            ".",
+            ":!docs/results/*.md",
+            ":!docs/results/figures",
+            ":!README.md",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+    )
     if head.returncode:
         return version
     return f"{version}, commit {head.stdout.strip()}{'+' if dirty.stdout.strip() else ''}"
