@@ -62,22 +62,3 @@ html_theme_options = {
     "show_toc_level": 2,
 }
 html_show_sourcelink = False
-
-
-# The docstrings write an absolute value as |x|, which reST would read as a substitution.
-_ABSOLUTE = re.compile(r"(?:^|(?<=\s))\|(\w+)\|")
-
-
-def _outside_literals(line: str) -> str:
-    parts = line.split("``")
-    parts[::2] = [_ABSOLUTE.sub(r"\\|\1|", part) for part in parts[::2]]
-    return "``".join(parts)
-
-
-def _absolute_values(app, what, name, obj, options, lines) -> None:
-    lines[:] = [_outside_literals(line) for line in lines]
-
-
-def setup(app) -> dict:
-    app.connect("autodoc-process-docstring", _absolute_values)
-    return {"parallel_read_safe": True}

@@ -116,7 +116,7 @@ class EstimatorConfig:
         Pixels added around each object's bounding box before the transform, so the object's edges
         are not cut by the patch border.
     point_threshold : float
-        A detail coefficient is a feature point if |coef| > point_threshold · max|coef| of its
+        A detail coefficient is a feature point if ``abs(coef) > point_threshold * max(abs(coef))`` in its
         subband.
     max_axis_ratio : float
         A fit whose minor/major axis ratio exceeds this is too round to have a reliable orientation

@@ -371,7 +371,7 @@ def subband_points(
     coeffs: list, wavelet: str, mode: str, rel_threshold: float, origin: tuple[int, int]
 ) -> list[tuple[int, str, np.ndarray]]:
     """Stage 4's point sets: per level (finest first) and subband H, V, D, the (x, y) image
-    coordinates of the coefficients with |c| > rel_threshold · max|c| (row-major order)."""
+    coordinates of the coefficients with ``abs(c) > rel_threshold * max(abs(c))`` (row-major order)."""
     w = pywt.Wavelet(wavelet)
     depth = len(coeffs) - 1
     out = []
