@@ -34,6 +34,8 @@ pub struct Estimator {
     buffers: Buffers,
     seen: Seen,
     reused: bool,
+    /// The last estimate's motion, if it was estimated: the prior of the next.
+    last: Option<(f64, f64, f64)>,
 }
 
 /// The values of the last estimate's frames, kept while they may be taken again: when `prev` and
@@ -91,6 +93,7 @@ impl Estimator {
             buffers: Buffers::default(),
             seen: Seen::default(),
             reused: false,
+            last: None,
         })
     }
 
@@ -119,6 +122,7 @@ impl Estimator {
             config.validate()?;
             self.config = config;
             self.seen.valid = false;
+            self.last = None;
         }
         Ok(())
     }
@@ -133,6 +137,7 @@ impl Estimator {
             buffers: Buffers::default(),
             seen: Seen::default(),
             reused: false,
+            last: None,
         };
     }
 
@@ -218,8 +223,15 @@ impl Estimator {
         self.reused = ready;
         let mut motion = estimate_from(a, b, config, buffers);
         if config.refinement.enabled {
-            refine_motion(a, b, &mut motion, config, &mut buffers.pyramid);
+            // The prior is a stream's: an estimator that keeps no frames keeps no motion either.
+            let prior = (self.reuse && config.refinement.prior)
+                .then_some(self.last)
+                .flatten();
+            refine_motion(a, b, &mut motion, config, &mut buffers.pyramid, prior);
         }
+        self.last = motion
+            .ok()
+            .then_some((motion.rotation_deg, motion.tx, motion.ty));
         Ok(motion)
     }
 }
@@ -537,5 +549,82 @@ mod tests {
             .collect();
         assert_eq!(sequence, pairs);
         assert!(sequence.iter().all(Motion::ok));
+    }
+
+    fn refining(finest: usize, prior: bool, never_worse: bool) -> Config {
+        let mut c = Config::default();
+        c.refinement = crate::refinement::Params {
+            enabled: true,
+            finest,
+            prior,
+            never_worse,
+            ..c.refinement
+        };
+        c
+    }
+
+    #[test]
+    fn a_refined_motion_worse_than_the_identity_is_refused() {
+        use crate::motion::{analyse, refine_motion, Failure};
+        let (a, b) = (frame((96, 120), gait(0)), frame((96, 120), gait(1)));
+        let (a, b) = (Depth::U8(a.view()), Depth::U8(b.view()));
+        for never_worse in [false, true] {
+            let mut config = refining(0, false, never_worse);
+            config.refinement.iterations = 1; // one step cannot undo a start 40° off
+            let pa = analyse(&a, None, &config, None, None).unwrap();
+            let pb = analyse(&b, None, &config, None, Some(&pa.thresholds)).unwrap();
+            let mut motion = Motion {
+                rotation_deg: 40.0,
+                ..estimator_motion(&a, &b, &config)
+            };
+            let mut pyramid = crate::refinement::Pyramid::default();
+            refine_motion(&pa, &pb, &mut motion, &config, &mut pyramid, None);
+            if never_worse {
+                assert_eq!(motion.failure, Some(Failure::NotImproved), "{motion:?}");
+                assert_eq!((motion.rotation_deg, motion.tx, motion.ty), (0.0, 0.0, 0.0));
+            } else {
+                assert!(motion.ok() && motion.rotation_deg > 20.0, "{motion:?}");
+            }
+        }
+    }
+
+    fn estimator_motion(a: &Depth, b: &Depth, config: &Config) -> Motion {
+        Estimator::new(config.clone(), false)
+            .unwrap()
+            .estimate(a, b, None, None)
+            .unwrap()
+    }
+
+    #[test]
+    fn a_repeated_frame_is_motion_zero_and_estimated() {
+        let a = frame((96, 120), gait(3));
+        let a = Depth::U8(a.view());
+        for finest in [0, 1] {
+            let m = estimator_motion(&a, &a, &refining(finest, true, true));
+            assert!(m.ok(), "{m:?}");
+            assert!(m.rotation_deg.abs() < 1e-6 && m.tx.abs() < 1e-6 && m.ty.abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn the_prior_is_the_last_motion_of_a_stream_and_only_of_a_stream() {
+        let frames: Vec<Array2<u8>> = (0..3).map(|k| frame((96, 120), gait(4 * k))).collect();
+        let depths: Vec<Depth> = frames.iter().map(|f| Depth::U8(f.view())).collect();
+        let config = refining(1, true, true);
+        for reuse in [true, false] {
+            let mut e = Estimator::new(config.clone(), reuse).unwrap();
+            let m = e.estimate(&depths[0], &depths[1], None, None).unwrap();
+            assert!(m.ok());
+            assert_eq!(e.last, Some((m.rotation_deg, m.tx, m.ty)));
+            e.set_config(refining(1, true, false)).unwrap();
+            assert_eq!(e.last, None, "a new configuration forgets the prior");
+        }
+        // A stream's estimate equals one from a fresh estimator wherever the paper's estimate
+        // exists (the prior is only the start of the pairs it fails on).
+        let mut stream = Estimator::new(config.clone(), true).unwrap();
+        for pair in depths.windows(2) {
+            let m = stream.estimate(&pair[0], &pair[1], None, None).unwrap();
+            assert_eq!(m, estimator_motion(&pair[0], &pair[1], &config));
+        }
     }
 }

@@ -32,17 +32,20 @@ pub enum Failure {
     NoFit,
     /// Every fit is too round to have an orientation.
     TooRound,
+    /// The estimate aligned the frames worse than the identity does.
+    NotImproved,
 }
 
 impl Failure {
     /// Every failure, in the order of the checks that find them.
-    pub const ALL: [Failure; 6] = [
+    pub const ALL: [Failure; 7] = [
         Failure::NoReferenceObjects,
         Failure::InvalidFrame,
         Failure::NoCurrentObjects,
         Failure::NoMatch,
         Failure::NoFit,
         Failure::TooRound,
+        Failure::NotImproved,
     ];
 
     /// What went wrong, in words (a failed motion's `reason`).
@@ -54,6 +57,7 @@ impl Failure {
             Failure::NoMatch => "no object of the previous frame matched one in the current frame",
             Failure::NoFit => "no matched object gave an ellipse fit in both frames",
             Failure::TooRound => "every fit is too round to give an orientation",
+            Failure::NotImproved => "the estimate aligned the frames worse than the identity",
         }
     }
 }
@@ -315,23 +319,32 @@ pub fn segment_frame(
 pub const MIN_AGREEMENT: f64 = 0.8;
 const MIN_SUPPORT: usize = 256;
 
-/// Refinement (beyond the paper), started from the paper's estimate, or from the identity where
-/// that failed; in the latter case the result counts only if the aligned frames agree.
+/// Refinement (beyond the paper), started from the paper's estimate, or where that failed from
+/// `prior` (the last pair's motion, in a stream that asks for it) or the identity; in the latter
+/// case the result counts only if the aligned frames agree. With `never_worse`, a motion that
+/// aligns the frames worse than the identity is refused.
 pub(crate) fn refine_motion(
     a: &Frame,
     b: &Frame,
     motion: &mut Motion,
     config: &Config,
     pyramid: &mut Pyramid,
+    prior: Option<(f64, f64, f64)>,
 ) {
-    let init = (motion.rotation_deg, motion.tx, motion.ty);
+    let params = &config.refinement;
+    let init = if motion.ok() {
+        (motion.rotation_deg, motion.tx, motion.ty)
+    } else {
+        prior.unwrap_or((0.0, 0.0, 0.0))
+    };
     let (prev, curr) = (
         (&a.levels.levels, &a.levels.valid),
         (&b.levels.levels, &b.levels.valid),
     );
     // Both frames' pyramids, built once for the refinement and the agreement.
-    pyramid.build(prev, curr, config.refinement.pyramid);
-    let Some(r) = pyramid.refine(init, config.refinement.iterations) else {
+    pyramid.build(prev, curr, params.pyramid);
+    let finest = pyramid.finest(params.finest);
+    let Some(r) = pyramid.refine(init, params.iterations, finest) else {
         return;
     };
     let refined = (r.rotation_deg, r.tx, r.ty);
@@ -340,11 +353,22 @@ pub(crate) fn refine_motion(
         if r.support < MIN_SUPPORT {
             return;
         }
-        let (agree, _) = pyramid.agreement(refined);
+        let (agree, _) = pyramid.agreement_at(finest, refined);
         if agree < MIN_AGREEMENT {
             return;
         }
         (motion.failure, motion.confidence) = (None, agree);
+    }
+    if params.never_worse {
+        // Not worse rather than better: a repeated frame is aligned as well by both.
+        let (cost, identity) = (
+            pyramid.cost_at(finest, refined),
+            pyramid.cost_at(finest, (0.0, 0.0, 0.0)),
+        );
+        if !matches!((cost, identity), (Some(c), Some(i)) if c <= i) {
+            *motion = Motion::failed(Failure::NotImproved, motion.n_objects, motion.n_estimates);
+            return;
+        }
     }
     (motion.rotation_deg, motion.tx, motion.ty) = refined;
 }

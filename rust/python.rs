@@ -231,6 +231,9 @@ config_fields! {
     "refine" => refinement.enabled;
     "refine_pyramid" => refinement.pyramid;
     "refine_iterations" => refinement.iterations;
+    "refine_finest" => refinement.finest;
+    "refine_prior" => refinement.prior;
+    "refine_never_worse" => refinement.never_worse;
     "parallel_threshold" => parallel_threshold;
 }
 
@@ -304,6 +307,8 @@ pub enum PyFailure {
     NoFit,
     #[pyo3(name = "TOO_ROUND")]
     TooRound,
+    #[pyo3(name = "NOT_IMPROVED")]
+    NotImproved,
 }
 
 impl PyFailure {
@@ -316,6 +321,7 @@ impl PyFailure {
             F::NoMatch => PyFailure::NoMatch,
             F::NoFit => PyFailure::NoFit,
             F::TooRound => PyFailure::TooRound,
+            F::NotImproved => PyFailure::NotImproved,
         }
     }
 
@@ -328,6 +334,7 @@ impl PyFailure {
             PyFailure::NoMatch => F::NoMatch,
             PyFailure::NoFit => F::NoFit,
             PyFailure::TooRound => F::TooRound,
+            PyFailure::NotImproved => F::NotImproved,
         }
     }
 }

@@ -254,7 +254,8 @@ def native_copy(x):
     if not isinstance(x, np.ndarray):
         return x
     if x.dtype == np.bool_:
-        return np.array(x, order="C", copy=True).view(np.uint8) != 0
+        # asarray: on a 0-d array the comparison gives a NumPy scalar, which is no array at all.
+        return np.asarray(np.array(x, order="C", copy=True).view(np.uint8) != 0)
     return np.array(x, order="C", copy=True).astype(x.dtype.newbyteorder("="))
 
 
@@ -465,6 +466,10 @@ CONFIG_FIELDS = {
     "refine": _flag(False),
     "refine_pyramid": Field(INTEGER, st.integers(1, 8), (3, 1, 2, 8), (0, 9)),
     "refine_iterations": Field(INTEGER, st.integers(1, 1000), (30, 1, 1000), (0, 1001)),
+    # Below refine_pyramid (3 by default): random configs keep 0, which any pyramid allows.
+    "refine_finest": Field(INTEGER, st.just(0), (0, 1, 2), (3, 9)),
+    "refine_prior": _flag(False),
+    "refine_never_worse": _flag(False),
     "parallel_threshold": Field(INTEGER, st.integers(1, 8) | st.sampled_from([2**63 - 1]), (2, 1, 2**63 - 1), (0, -2)),
 }
 

@@ -49,6 +49,7 @@ class Failure:
     NO_MATCH: Failure
     NO_FIT: Failure
     TOO_ROUND: Failure
+    NOT_IMPROVED: Failure
     @property
     def text(self) -> str: ...
     @staticmethod

@@ -156,6 +156,19 @@ class EstimatorConfig:
     refine_iterations : int
         Gauss–Newton iterations per pyramid level at most; a level stops sooner at a step below
         0.011° and 0.01 px.
+    refine_finest : int
+        The finest pyramid level the refinement runs at, below ``refine_pyramid``: 0 is the frame
+        itself, 1 half its size. On the shared real recording (640×480) aligning down to half
+        size gave the same gain as the full size in under a third of the time.
+    refine_prior : bool
+        In a stream (an :class:`~egocomp.Estimator` with ``reuse``), start the refinement from the
+        last pair's motion where the paper's estimate fails, instead of from the identity: a
+        walking or hand-held camera moves much as it did a frame before. :func:`estimate_motion`
+        keeps no motion, so it starts from the identity.
+    refine_never_worse : bool
+        Return the identity with ``Failure.NOT_IMPROVED`` unless the refined motion aligns the
+        frames at least as well as the identity does, on the residual the refinement minimises
+        (the mean Huber loss over the pixels valid in both, at ``refine_finest``).
     parallel_threshold : int
         ``estimate_sequence`` runs pairs in parallel only when there are at least this many (and
         the pool has more than one thread).
@@ -190,6 +203,9 @@ class EstimatorConfig:
     refine: bool = _DEFAULTS["refine"]
     refine_pyramid: int = _DEFAULTS["refine_pyramid"]
     refine_iterations: int = _DEFAULTS["refine_iterations"]
+    refine_finest: int = _DEFAULTS["refine_finest"]
+    refine_prior: bool = _DEFAULTS["refine_prior"]
+    refine_never_worse: bool = _DEFAULTS["refine_never_worse"]
     parallel_threshold: int = _DEFAULTS["parallel_threshold"]
 
     def __post_init__(self) -> None:

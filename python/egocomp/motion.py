@@ -31,6 +31,9 @@ class Failure(enum.Enum):
     """No matched object gave an ellipse fit in both frames."""
     TOO_ROUND = "every fit is too round to give an orientation"
     """Every fit is too round to have an orientation (see ``EstimatorConfig.max_axis_ratio``)."""
+    NOT_IMPROVED = "the estimate aligned the frames worse than the identity"
+    """The refined motion aligned the frames worse than the identity (see
+    ``EstimatorConfig.refine_never_worse``): the identity is returned instead."""
     FRAME_MISMATCH = "the frame differs from the stream's shape or dtype"
     """A :class:`~egocomp.Stabilizer` frame of another shape or dtype than its stream's."""
 

@@ -26,7 +26,7 @@ use crate::error::{check, Result};
 use level::Level;
 
 /// The refinement's parameters (`EstimatorConfig`'s `refine`, `refine_pyramid`,
-/// `refine_iterations`).
+/// `refine_iterations`, `refine_finest`, `refine_prior`, `refine_never_worse`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Params {
     /// Whether the paper's estimate is refined at all.
@@ -35,6 +35,16 @@ pub struct Params {
     pub pyramid: usize,
     /// Gauss–Newton iterations per pyramid level at most.
     pub iterations: usize,
+    /// The finest pyramid level the alignment runs at: 0 is the frame itself, 1 half its size.
+    /// A coarser finest level costs a quarter of the pixels a level and, on real recordings,
+    /// nothing measurable of the alignment.
+    pub finest: usize,
+    /// In a stream, start from the last pair's motion (a constant-velocity prior) where the
+    /// paper's estimate fails, rather than from the identity.
+    pub prior: bool,
+    /// Return the identity with `Failure::NotImproved` unless the motion aligns the frames better
+    /// than the identity does, on the residual the alignment minimises.
+    pub never_worse: bool,
 }
 
 impl Default for Params {
@@ -43,6 +53,9 @@ impl Default for Params {
             enabled: false,
             pyramid: 3,
             iterations: 30,
+            finest: 0,
+            prior: false,
+            never_worse: false,
         }
     }
 }
@@ -62,6 +75,12 @@ impl Params {
             "refine_iterations",
             "in 1..=1000",
             self.iterations,
+        )?;
+        check(
+            self.finest < self.pyramid,
+            "refine_finest",
+            "below refine_pyramid",
+            self.finest,
         )
     }
 }
@@ -338,14 +357,26 @@ impl Pyramid {
         debug_assert_eq!(centres.len(), made);
     }
 
-    /// [`refine`] on these pyramids.
-    pub fn refine(&mut self, init: (f64, f64, f64), iterations: usize) -> Option<Refined> {
+    /// The finest level built that is no finer than `finest`.
+    pub fn finest(&self, finest: usize) -> usize {
+        finest.min(self.centres.len() - 1)
+    }
+
+    /// [`refine`] on these pyramids, from the coarsest level down to level `finest` (the
+    /// coarsest built, if there are fewer).
+    pub fn refine(
+        &mut self,
+        init: (f64, f64, f64),
+        iterations: usize,
+        finest: usize,
+    ) -> Option<Refined> {
+        let finest = self.finest(finest);
         let (templates, images, centres) = (&self.templates, &self.images, &self.centres);
         let sd = &mut self.descents;
         let (mut theta, mut tx, mut ty) = init;
         let mut support = 0;
         // The levels built: `centres` has one for each (the vectors may hold more, unused).
-        for k in (0..centres.len()).rev() {
+        for k in (finest..centres.len()).rev() {
             let scale = f64::from(1u32 << k);
             let m = warp_matrix(theta, [tx / scale, ty / scale], centres[k]);
             let min_gradient = if k == 0 { MIN_GRADIENT } else { 0.0 };
@@ -366,16 +397,21 @@ impl Pyramid {
             })
     }
 
+    /// The warp of `motion` (of the frames) at pyramid level `k`.
+    fn warp_at(&self, k: usize, (theta, tx, ty): (f64, f64, f64)) -> Matrix3<f64> {
+        let scale = f64::from(1u32 << k);
+        warp_matrix(theta, [tx / scale, ty / scale], self.centres[k])
+    }
+
     /// [`agreement`] on the finest levels.
     pub fn agreement(&self, motion: (f64, f64, f64)) -> (f64, usize) {
-        let (template, image) = (&self.templates[0], &self.images[0]);
-        let (h, w) = (template.h, template.w);
-        let m = warp_matrix(
-            motion.0,
-            [motion.1, motion.2],
-            [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0],
-        );
-        let (agree, overlap) = kernels::agreement(template, image, &m);
+        self.agreement_at(0, motion)
+    }
+
+    /// [`agreement`] at pyramid level `k` (one that was built).
+    pub fn agreement_at(&self, k: usize, motion: (f64, f64, f64)) -> (f64, usize) {
+        let m = self.warp_at(k, motion);
+        let (agree, overlap) = kernels::agreement(&self.templates[k], &self.images[k], &m);
         (
             if overlap == 0 {
                 0.0
@@ -384,6 +420,38 @@ impl Pyramid {
             },
             overlap,
         )
+    }
+}
+
+impl Pyramid {
+    /// The residual the alignment minimises, at pyramid level `k` (one that was built): the mean
+    /// Huber loss of `I(W(x)) − T(x)` over the template's pixels whose warped sample is valid, or
+    /// `None` when no pixel overlaps.
+    pub fn cost_at(&self, k: usize, motion: (f64, f64, f64)) -> Option<f64> {
+        let m = self.warp_at(k, motion);
+        let (template, image) = (&self.templates[k], &self.images[k]);
+        let (mut sum, mut n) = (0.0, 0usize);
+        for (y, row) in template.value.chunks_exact(template.w.max(1)).enumerate() {
+            let (uy, vy) = (m[(0, 1)] * y as f64, m[(1, 1)] * y as f64);
+            for (x, &t) in row.iter().enumerate() {
+                let xf = x as f64;
+                let e = image.sample(
+                    m[(0, 0)] * xf + uy + m[(0, 2)],
+                    m[(1, 0)] * xf + vy + m[(1, 2)],
+                ) - t;
+                if e.is_nan() {
+                    continue;
+                }
+                let a = e.abs();
+                sum += if a <= HUBER {
+                    0.5 * a * a
+                } else {
+                    HUBER * (a - 0.5 * HUBER)
+                };
+                n += 1;
+            }
+        }
+        (n > 0).then(|| sum / n as f64)
     }
 }
 
@@ -399,7 +467,7 @@ pub fn refine(
     pyramid: usize,
     iterations: usize,
 ) -> Option<Refined> {
-    Pyramid::new(prev, curr, pyramid).refine(init, iterations)
+    Pyramid::new(prev, curr, pyramid).refine(init, iterations, 0)
 }
 
 /// How well a motion aligns two frames: the fraction of the previous frame's valid pixels, valid
