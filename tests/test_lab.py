@@ -129,6 +129,7 @@ def test_the_registry_keeps_every_method_and_each_tools_defaults():
         "egocomp-type1",
         "egocomp-paper",
         "egocomp-refined",
+        "egocomp-stream",
         "egocomp-reference",
         *baselines.METHODS,
     )

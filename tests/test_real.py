@@ -1,85 +1,83 @@
 """The estimator on a real recording: the shared hand-held Kinect clip (TUM RGB-D freiburg1_rpy,
-the first 120 frames, uint16 range), scored by ITF (the mean PSNR of consecutive gray frames over
-their common valid area) as a stabiliser is."""
+the first 120 frames, uint16 range), scored by ITF (``egocomp.lab.real``) as a stabiliser is; and
+the scoring itself."""
 
 from __future__ import annotations
 
-from pathlib import Path
+import json
 
 import cv2
 import egocomp
 import numpy as np
 import pytest
-
-E = egocomp.EstimatorConfig
-# Refined from the paper's estimate, or from the last pair's motion where it fails, at half size,
-# and never worse than the identity.
-STREAM = E(refine=True, refine_finest=1, refine_prior=True, refine_never_worse=True)
-HARMED_DB = 0.5  # a pair is harmed if its PSNR falls this far below doing nothing
-
-
-def _entries(path: Path) -> list[tuple[float, str]]:
-    rows = [line.split() for line in path.read_text().splitlines() if line.strip() and not line.startswith("#")]
-    return [(float(t), name) for t, name in rows]
+from egocomp.cli import main
+from egocomp.lab import real
 
 
 @pytest.fixture(scope="module")
-def clip(data_dir) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """The clip's depth and gray frames, paired by nearest timestamp within 20 ms (as the
-    benchmark's associate.py), the first 40 of them."""
-    root = data_dir / "tum_fr1_rpy"
-    depths = _entries(root / "depth.txt")
-    pairs = []
-    for t, rgb in _entries(root / "rgb.txt"):
-        td, depth = min(depths, key=lambda e: abs(e[0] - t))
-        if abs(td - t) < 0.02:
-            pairs.append((depth, rgb))
-    pairs = pairs[:40]
-    depth = [cv2.imread(str(root / d), cv2.IMREAD_UNCHANGED) for d, _ in pairs]
-    gray = [cv2.imread(str(root / g), cv2.IMREAD_GRAYSCALE) for _, g in pairs]
-    assert all(d is not None and d.dtype == np.uint16 for d in depth) and all(g is not None for g in gray)
-    return depth, gray
+def clip(data_dir) -> real.Recording:
+    """The first 40 frames of the shared clip."""
+    return real.load_recording(data_dir / "tum_fr1_rpy", frames=40)
 
 
-def _psnr(a: np.ndarray, b: np.ndarray, where: np.ndarray) -> float:
-    d = a.astype(np.float64)[where] - b.astype(np.float64)[where]
-    return float(10 * np.log10(255.0**2 / max(float(np.mean(d * d)), 1e-12)))
+def test_the_tum_layout_pairs_colour_and_depth_by_timestamp(data_dir):
+    rec = real.load_recording(data_dir / "tum_fr1_rpy")
+    # The data's README: 120 colour frames, each with a depth frame within 20 ms.
+    assert len(rec.depth) == len(rec.gray) == 120
+    assert all(d.dtype == np.uint16 and d.shape == (480, 640) for d in rec.depth)
+    assert all(g.dtype == np.uint8 and g.shape == (480, 640) for g in rec.gray)
 
 
-def _gains(motions: list[egocomp.Motion], gray: list[np.ndarray]) -> np.ndarray:
-    """Per pair: PSNR after compensation minus PSNR of doing nothing."""
-    ones = np.ones(gray[0].shape, np.float32)
-    everywhere = np.ones(gray[0].shape, bool)
-    out = []
-    for k, m in enumerate(motions):
-        covered = egocomp.compensate(ones, m) > 0.999
-        back = egocomp.compensate(gray[k + 1], m)
-        out.append(_psnr(gray[k], back, covered) - _psnr(gray[k], gray[k + 1], everywhere))
-    return np.array(out)
+def test_a_folder_of_frames_reads_as_the_same_recording(clip, tmp_path):
+    for k in range(3):
+        cv2.imwrite(str(tmp_path / f"frame-{k:06d}.depth.png"), clip.depth[k])
+        cv2.imwrite(str(tmp_path / f"frame-{k:06d}.color.png"), clip.gray[k])
+    rec = real.load_recording(tmp_path)
+    assert len(rec.depth) == 3
+    assert all(np.array_equal(a, b) for a, b in zip(rec.depth, clip.depth[:3]))
+    assert all(np.array_equal(a, b) for a, b in zip(rec.gray, clip.gray[:3]))
+    with pytest.raises(FileNotFoundError, match="depth.txt and rgb.txt"):
+        real.load_recording(tmp_path / "nothing")
+
+
+def test_range_frames_become_joint_nearness_for_the_disparity_baselines():
+    prev = np.array([[0, 1000], [2000, 3000]], np.uint16)
+    curr = np.array([[1000, 0], [4000, 3000]], np.uint16)
+    p, c = real.nearness_u8(prev, curr)
+    assert p.dtype == c.dtype == np.uint8
+    assert (p[0, 0], c[0, 1]) == (0, 0)  # no reading
+    assert p[0, 1] == c[0, 0] == 255 and c[1, 0] == 1  # the nearest and the farthest of the pair
+    assert p[1, 0] > p[1, 1] == c[1, 1]
 
 
 def test_a_stream_estimates_every_real_pair_and_harms_none(clip):
-    depth, gray = clip
-    estimator = egocomp.Estimator(STREAM)
-    motions = [estimator.estimate(p, c) for p, c in zip(depth, depth[1:])]
-    assert all(m.ok for m in motions), [m.reason for m in motions if not m.ok]
-    gains = _gains(motions, gray)
-    assert (gains > -HARMED_DB).all(), gains.round(2)
-    # Measured: +9.12 dB over these 39 pairs (refine=True alone, at full size: +9.42).
-    assert gains.mean() > 7.0, gains.mean()
+    (row,) = real.score(clip, ["egocomp-stream"], [1])
+    assert (row.pairs, row.not_ok, row.harmed) == (39, 0.0, 0.0), row
+    # Measured: +9.12 dB over these 39 pairs (raw ITF 14.5 dB); refine=True at full size: +9.42.
+    assert row.gain > 7.0, row
 
 
 def test_the_paper_default_fails_most_real_pairs(clip):
     # Why the refinement is there: walls and desks reach the frame's edge, so the paper's
     # estimate has no object wholly in view in most real pairs.
-    depth, _ = clip
-    motions = [egocomp.estimate_motion(p, c) for p, c in zip(depth, depth[1:])]
+    motions = [egocomp.estimate_motion(p, c) for p, c in zip(clip.depth, clip.depth[1:])]
     failed = [m.failure for m in motions if not m.ok]
     assert len(failed) > len(motions) / 2
-    assert set(failed) <= {
-        egocomp.Failure.NO_REFERENCE_OBJECTS,
-        egocomp.Failure.NO_CURRENT_OBJECTS,
-        egocomp.Failure.NO_MATCH,
-        egocomp.Failure.NO_FIT,
-        egocomp.Failure.TOO_ROUND,
-    }
+    assert egocomp.Failure.NOT_IMPROVED not in failed
+
+
+def test_egocomp_evaluate_real_writes_the_itf_table(data_dir, tmp_path, capsys):
+    args = ["evaluate", "--real", str(data_dir / "tum_fr1_rpy"), "--quick", "--strides", "1,2"]
+    assert main([*args, "--methods", "egocomp-stream,ecc", "--out", str(tmp_path)]) == 0
+    rows = json.loads((tmp_path / "real.json").read_text())
+    assert [(r["method"], r["stride"]) for r in rows] == [
+        ("egocomp-stream", 1),
+        ("ecc", 1),
+        ("egocomp-stream", 2),
+        ("ecc", 2),
+    ]
+    assert all(r["pairs"] == (11 if r["stride"] == 1 else 5) for r in rows)
+    assert all(r["gain"] > 3.0 for r in rows), rows  # both align a real hand-held pair
+    assert "| tum_fr1_rpy | 1 | ecc |" in capsys.readouterr().out
+    assert main(["evaluate", "--real", str(tmp_path), "--out", str(tmp_path)]) == 2
+    assert main([*args, "--strides", "0", "--out", str(tmp_path)]) == 2

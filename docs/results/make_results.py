@@ -44,7 +44,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
-PARTS = ("accuracy", "evaluation", "speed", "criterion")
+PARTS = ("accuracy", "evaluation", "real", "speed", "criterion")
 
 # The paper's Table 1: mean and variance of the absolute errors (rotation °, x px, y px), and its
 # Table 2: minimum, maximum and average ms a frame (MATLAB, AMD 2.3 GHz). The evaluation and the
@@ -57,7 +57,9 @@ PAPER_TABLE1 = {
 
 # How the pages name the methods of `egocomp evaluate` and `egocomp bench` (others keep their name).
 LABELS = {
+    "egocomp": "egocomp (default)",
     "egocomp-type2": "egocomp (default)",
+    "egocomp-stream": "egocomp stream (refined at half size, prior, never worse)",
     "egocomp-type1": "egocomp, type-1 sweep",
     "egocomp-paper": "egocomp `paper()`",
     "egocomp-refined": "egocomp `refine=True`",
@@ -676,6 +678,59 @@ def criterion(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
 # --- main --------------------------------------------------------------------------------------
 
 
+def real(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
+    """The shared real recording scored by ITF (``egocomp evaluate --real``)."""
+    from egocomp.data import data_dir
+
+    recording = data_dir() / "tum_fr1_rpy"
+    flags = ["--quick"] if quick else []
+    if reuse:
+        runs = load_run(work / "real-run.json")
+    else:
+        shown = " ".join(["egocomp evaluate --real ../shared/data/tum_fr1_rpy --strides 1,3", *flags])
+        argv = [*egocomp_command(), "evaluate", "--real", str(recording), "--strides", "1,3", *flags]
+        runs = [run([*argv, "--out", str(work / "real")], shown, work / "real.log")]
+        save_run(work / "real-run.json", runs)
+    rows = json.loads((work / "real" / "real.json").read_text(encoding="utf-8"))
+    body = [
+        [
+            str(r["stride"]),
+            label(r["method"]),
+            str(r["pairs"]),
+            f2(r["raw_itf"]),
+            f"{r['gain']:+.2f}",
+            f"{r['not_ok']:.1%}",
+            f"{r['harmed']:.1%}",
+            f"{r['helped']:.1%}",
+            f2(r["ms_per_pair"]),
+        ]
+        for r in rows
+    ]
+    lines = [
+        "# A real recording",
+        "",
+        *provenance(runs, regenerate="python docs/results/make_results.py --only real", quick=quick),
+        "The shared hand-held Kinect clip (TUM RGB-D `freiburg1_rpy`, its first 120 frames: 640×480, uint16 "
+        "range in metres × 5000, colour and depth paired by timestamp within 20 ms) at frame strides 1 and 3. "
+        "ITF is the mean PSNR of consecutive gray frames; the gain is each pair's PSNR after compensation, over "
+        "the area both frames cover, minus its PSNR before, averaged over the pairs. A pair is harmed if its "
+        "gain is below −0.5 dB and helped if above +0.5 dB. egocomp's modes run on an `Estimator` held for the "
+        "recording; the baselines that read disparity get each pair's range as 8-bit nearness over the pair's "
+        "range. The times were taken with other work on the machine: see the speed page for timings.",
+        "",
+        *table(
+            ["stride", "method", "pairs", "raw ITF dB", "gain dB", "not ok", "harmed", "helped", "ms a pair"],
+            body,
+            ["--:", "---", "--:", "--:", "--:", "--:", "--:", "--:", "--:"],
+        ),
+        "",
+        "ECC on the gray image reads the texture that the depth-only methods do not have: it is the most "
+        "accurate here and the slowest. egocomp's paper-derived default fails most pairs, because the walls "
+        "and desks of a room reach the frame's edge, so no object is wholly in view.",
+    ]
+    write(out / "real.md", lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
@@ -706,6 +761,8 @@ def main(argv: list[str] | None = None) -> int:
             accuracy(work, out, quick=args.quick, reuse=args.reuse)
         elif part == "evaluation":
             evaluation(work, out, quick=args.quick, reuse=args.reuse, readme=not args.no_readme)
+        elif part == "real":
+            real(work, out, quick=args.quick, reuse=args.reuse)
         elif part == "speed":
             speed(work, out, quick=args.quick, reuse=args.reuse)
         else:

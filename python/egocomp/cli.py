@@ -73,8 +73,34 @@ def _fail(message: str) -> int:
     return 2
 
 
+def evaluate_real(args: argparse.Namespace) -> int:
+    """``egocomp evaluate --real DIR``: ITF of every method on a real recording, written as
+    real.{md,json}."""
+    from .lab import methods as registry
+    from .lab import real
+
+    try:
+        strides = [int(v) for v in _list(args.strides)]
+        methods = registry.resolve(_list(args.methods), per_pair=True) if args.methods else real.DEFAULT_METHODS
+        recording = real.load_recording(args.real, frames=12 if args.quick else None)
+        start = time.perf_counter()
+        rows = real.score(recording, methods, strides)
+    except (FileNotFoundError, ValueError) as exc:
+        return _fail(f"egocomp evaluate: {exc}")
+    paths = real.write(rows, args.out)
+    print(real.markdown(rows))
+    print(
+        f"{recording.name}: {len(recording.depth)} frames, strides {','.join(map(str, strides))}, "
+        f"{len(methods)} methods in {time.perf_counter() - start:.0f} s; wrote "
+        + ", ".join(str(p) for p in paths.values())
+    )
+    return 0
+
+
 def evaluate(args: argparse.Namespace) -> int:
     """``egocomp evaluate``: run, write table1.{md,csv,json} and the figures, print the overall tables."""
+    if args.real:
+        return evaluate_real(args)
     from .lab import evaluation
     from .lab import methods as registry
 
@@ -185,6 +211,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     e.add_argument("--workers", type=int, help="processes (default: one per core)")
     e.add_argument("--data", help=f"the shared data directory (default: ${DATA_ENV})")
+    e.add_argument(
+        "--real",
+        metavar="DIR",
+        help="score a real recording instead (the TUM RGB-D layout, or "
+        "frame-XXXXXX.color.* / .depth.png files) by ITF: real.md and real.json in --out",
+    )
+    e.add_argument("--strides", default="1,3", help="with --real: comma-separated frame strides (default: %(default)s)")
     e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     e.add_argument("--quick", action="store_true", help="2 scenes, 8 frames (for tests)")
     b = sub.add_parser(

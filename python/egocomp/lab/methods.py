@@ -136,6 +136,13 @@ METHODS: dict[str, Method] = _register(
         bench=True,
     ),
     Method(
+        "egocomp-stream",
+        "refined at half size, from the last pair's motion where the paper's estimate fails, never "
+        "worse than the identity",
+        "egocomp",
+        lambda: EstimatorConfig(refine=True, refine_finest=1, refine_prior=True, refine_never_worse=True),
+    ),
+    Method(
         "egocomp-reference",
         "the NumPy reference (egocomp.reference), EstimatorConfig()",
         "reference",

@@ -1,0 +1,212 @@
+"""Real recordings, scored as a stabiliser is: ITF, the interframe transformation fidelity (the mean
+PSNR of consecutive gray frames over their common valid area), before and after each method's
+compensation, with the fractions of pairs not estimated, harmed and helped, and the time a pair.
+
+A recording is a folder in the TUM RGB-D layout (``depth.txt`` and ``rgb.txt`` listing timestamped
+PNGs, paired by nearest timestamp within 20 ms as the benchmark's ``associate.py`` does; depth is
+uint16 metres × 5000) or a folder of ``frame-XXXXXX.color.*`` and ``frame-XXXXXX.depth.png`` pairs.
+``egocomp evaluate --real DIR`` runs it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..compensation import compensate
+from ..estimator import Estimator
+from ..motion import Motion
+from . import methods as registry
+
+HARMED_DB = 0.5  # a pair is harmed if its PSNR falls this far below doing nothing, helped if above
+TUM_TOLERANCE = 0.02  # s: the benchmark's association of colour and depth
+# The methods a real recording is scored with by default: egocomp's modes and the baselines that
+# read depth or the gray image (phase correlation estimates no rotation; ORB is SIFT's cheaper twin).
+DEFAULT_METHODS = ("egocomp", "egocomp-refined", "egocomp-stream", "sift-disparity", "ecc", "icp")
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A real recording: depth frames (uint16 range) and the gray frames of the same instants."""
+
+    name: str
+    depth: list[np.ndarray]
+    gray: list[np.ndarray]
+
+
+def _listing(path: Path) -> list[tuple[float, str]]:
+    rows = [line.split() for line in path.read_text().splitlines() if line.strip() and not line.startswith("#")]
+    return [(float(t), name) for t, name, *_ in rows]
+
+
+def _read(path: Path, flags: int) -> np.ndarray:
+    image = cv2.imread(str(path), flags)
+    if image is None:
+        raise FileNotFoundError(f"cannot read the frame {path}")
+    return image
+
+
+def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
+    """A recording in the TUM RGB-D layout or a folder of ``frame-XXXXXX.{color.*,depth.png}``.
+
+    Parameters
+    ----------
+    path : path
+        The recording's folder.
+    frames : int, optional
+        Only the first this many frames.
+
+    Raises
+    ------
+    FileNotFoundError
+        A folder in neither layout (naming what was looked for), or a frame that cannot be read.
+    """
+    root = Path(path)
+    pairs: list[tuple[str, str]] = []
+    if (root / "depth.txt").is_file() and (root / "rgb.txt").is_file():
+        listed = _listing(root / "depth.txt")
+        for t, rgb in _listing(root / "rgb.txt"):
+            td, depth = min(listed, key=lambda e: abs(e[0] - t))
+            if abs(td - t) < TUM_TOLERANCE:
+                pairs.append((depth, rgb))
+    else:
+        for frame in sorted(root.glob("frame-*.depth.png")):
+            stem = frame.name[: -len(".depth.png")]
+            colour = sorted(root.glob(f"{stem}.color.*"))
+            if colour:
+                pairs.append((frame.name, colour[0].name))
+        if not pairs:
+            raise FileNotFoundError(
+                f"{root} holds no recording: expected depth.txt and rgb.txt (the TUM RGB-D layout) or "
+                "frame-XXXXXX.depth.png with frame-XXXXXX.color.* files"
+            )
+    pairs = pairs[:frames] if frames else pairs
+    depths = [_read(root / d, cv2.IMREAD_UNCHANGED) for d, _ in pairs]
+    grays = [_read(root / g, cv2.IMREAD_GRAYSCALE) for _, g in pairs]
+    return Recording(root.name, depths, grays)
+
+
+def nearness_u8(prev: np.ndarray, curr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two range frames as 8-bit nearness over their joint valid range (1…255, 0 = no reading),
+    for the baselines that read uint8 disparity."""
+    valid = (prev > 0, curr > 0)
+    values = np.concatenate([prev[valid[0]], curr[valid[1]]]).astype(np.float64)
+    if values.size == 0:
+        return np.zeros(prev.shape, np.uint8), np.zeros(curr.shape, np.uint8)
+    lo, hi = float(values.min()), float(values.max())
+    span = max(hi - lo, 1e-9)
+    out = []
+    for frame, ok in zip((prev, curr), valid):
+        n = 1.0 + (hi - frame.astype(np.float64)) / span * 254.0  # nearer is brighter
+        out.append(np.where(ok, np.rint(n), 0).astype(np.uint8))
+    return out[0], out[1]
+
+
+def psnr(a: np.ndarray, b: np.ndarray, where: np.ndarray) -> float:
+    """The PSNR of two 8-bit images over the pixels ``where`` is true."""
+    d = a.astype(np.float64)[where] - b.astype(np.float64)[where]
+    return float(10.0 * math.log10(255.0**2 / max(float(np.mean(d * d)) if d.size else 0.0, 1e-12)))
+
+
+@dataclass(frozen=True)
+class Row:
+    """One method at one stride on one recording.
+
+    ``raw_itf`` is the ITF of doing nothing, ``gain`` the mean of each pair's PSNR after
+    compensation (over the area both frames cover) minus its PSNR before; ``not_ok``, ``harmed``
+    and ``helped`` are fractions of the pairs.
+    """
+
+    recording: str
+    method: str
+    stride: int
+    pairs: int
+    raw_itf: float
+    gain: float
+    not_ok: float
+    harmed: float
+    helped: float
+    ms_per_pair: float
+
+
+def _estimates(method: str, rec: Recording, stride: int) -> tuple[list[Motion], list[float]]:
+    pairs = [(k, k + stride) for k in range(0, len(rec.depth) - stride, stride)]
+    estimator = Estimator(registry.config(method)) if registry.get(method).estimator == "egocomp" else None
+    motions, ms = [], []
+    for i, j in pairs:
+        prev, curr = rec.depth[i], rec.depth[j]
+        if registry.get(method).estimator == "baseline":
+            prev, curr = nearness_u8(prev, curr)
+        start = time.perf_counter()
+        m = registry.estimate(method, prev, curr, rec.gray[i], rec.gray[j], estimator=estimator)
+        ms.append((time.perf_counter() - start) * 1e3)
+        motions.append(m)
+    return motions, ms
+
+
+def score(rec: Recording, methods: Iterable[str] = DEFAULT_METHODS, strides: Sequence[int] = (1, 3)) -> list[Row]:
+    """Every method at every stride on a recording (egocomp's on an :class:`Estimator` held for
+    each run, as a stream's caller would)."""
+    shape = rec.gray[0].shape
+    ones = np.ones(shape, np.float32)
+    everywhere = np.ones(shape, bool)
+    rows = []
+    for stride in strides:
+        if stride < 1 or stride >= len(rec.depth):
+            raise ValueError(f"stride must be in 1..{len(rec.depth) - 1}, got {stride}")
+        idx = list(range(0, len(rec.depth) - stride, stride))
+        raw = [psnr(rec.gray[k], rec.gray[k + stride], everywhere) for k in idx]
+        for method in registry.resolve(methods, per_pair=True):
+            motions, ms = _estimates(method, rec, stride)
+            gains = np.array(
+                [
+                    psnr(rec.gray[k], compensate(rec.gray[k + stride], m), compensate(ones, m) > 0.999) - r
+                    for k, m, r in zip(idx, motions, raw)
+                ]
+            )
+            rows.append(
+                Row(
+                    rec.name,
+                    method,
+                    stride,
+                    len(idx),
+                    float(np.mean(raw)),
+                    float(gains.mean()),
+                    float(np.mean([not m.ok for m in motions])),
+                    float(np.mean(gains < -HARMED_DB)),
+                    float(np.mean(gains > HARMED_DB)),
+                    float(np.median(ms)),
+                )
+            )
+    return rows
+
+
+def markdown(rows: Sequence[Row]) -> str:
+    """The rows as a Markdown table."""
+    lines = [
+        "| recording | stride | method | pairs | raw ITF dB | gain dB | not ok | harmed | helped | ms a pair |",
+        "| --- | --: | --- | --: | --: | --: | --: | --: | --: | --: |",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r.recording} | {r.stride} | {r.method} | {r.pairs} | {r.raw_itf:.2f} | {r.gain:+.2f} | "
+            f"{r.not_ok:.1%} | {r.harmed:.1%} | {r.helped:.1%} | {r.ms_per_pair:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def write(rows: Sequence[Row], out_dir: Path | str) -> dict[str, Path]:
+    """``real.md`` and ``real.json`` in ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"md": out / "real.md", "json": out / "real.json"}
+    paths["md"].write_text(markdown(rows) + "\n")
+    paths["json"].write_text(json.dumps([asdict(r) for r in rows], indent=1) + "\n")
+    return paths
