@@ -81,3 +81,28 @@ def test_egocomp_evaluate_real_writes_the_itf_table(data_dir, tmp_path, capsys):
     assert "| tum_fr1_rpy | 1 | ecc |" in capsys.readouterr().out
     assert main(["evaluate", "--real", str(tmp_path), "--out", str(tmp_path)]) == 2
     assert main([*args, "--strides", "0", "--out", str(tmp_path)]) == 2
+    assert main([*args, "--intrinsics", "1,2", "--out", str(tmp_path)]) == 2
+
+
+FREIBURG1 = real.Camera(517.3, 516.5, 318.6, 255.3)  # the shared data's README
+
+
+def test_a_6dof_motion_projects_onto_the_in_plane_model():
+    depth = np.full((480, 640), 2.0)  # a wall 2 m away
+    c, s = np.cos(np.radians(5.0)), np.sin(np.radians(5.0))
+    roll = np.eye(4)
+    roll[:2, :2] = [[c, -s], [s, c]]  # about the optical axis: clockwise on screen (y is down)
+    m = real.in_plane(roll, depth, FREIBURG1)
+    assert m.ok and abs(m.rotation_deg + 5.0) < 0.01, m  # fx and fy differ a little: not a rigid map
+    shift = np.eye(4)
+    shift[0, 3] = 0.1  # 10 cm along x at 2 m: fx · 0.1 / 2 pixels
+    m = real.in_plane(shift, depth, FREIBURG1)
+    assert abs(m.rotation_deg) < 1e-9 and abs(m.tx - 517.3 * 0.05) < 1e-6 and abs(m.ty) < 1e-6, m
+
+
+def test_opencv_odometry_aligns_the_real_pairs(clip):
+    rec = real.Recording(clip.name, clip.depth[:8], clip.gray[:8])
+    rows = real.score(rec, ["odometry-depth", "odometry-rgbd"], [1], FREIBURG1)
+    assert all(r.not_ok == 0.0 and r.gain > 5.0 for r in rows), rows
+    with pytest.raises(ValueError, match="intrinsics"):
+        real.score(rec, ["odometry-depth"], [1])

@@ -60,6 +60,8 @@ LABELS = {
     "egocomp": "egocomp (default)",
     "egocomp-type2": "egocomp (default)",
     "egocomp-stream": "egocomp stream (refined at half size, prior, never worse)",
+    "odometry-depth": "OpenCV RGB-D odometry, depth only",
+    "odometry-rgbd": "OpenCV RGB-D odometry, depth and image",
     "egocomp-type1": "egocomp, type-1 sweep",
     "egocomp-paper": "egocomp `paper()`",
     "egocomp-refined": "egocomp `refine=True`",
@@ -687,8 +689,10 @@ def real(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
     if reuse:
         runs = load_run(work / "real-run.json")
     else:
-        shown = " ".join(["egocomp evaluate --real ../shared/data/tum_fr1_rpy --strides 1,3", *flags])
-        argv = [*egocomp_command(), "evaluate", "--real", str(recording), "--strides", "1,3", *flags]
+        # freiburg1's intrinsics, as the shared data's README gives them.
+        camera = ["--intrinsics", "517.3,516.5,318.6,255.3"]
+        shown = " ".join(["egocomp evaluate --real ../shared/data/tum_fr1_rpy --strides 1,3", *camera, *flags])
+        argv = [*egocomp_command(), "evaluate", "--real", str(recording), "--strides", "1,3", *camera, *flags]
         runs = [run([*argv, "--out", str(work / "real")], shown, work / "real.log")]
         save_run(work / "real-run.json", runs)
     rows = json.loads((work / "real" / "real.json").read_text(encoding="utf-8"))

@@ -76,15 +76,22 @@ def _fail(message: str) -> int:
 def evaluate_real(args: argparse.Namespace) -> int:
     """``egocomp evaluate --real DIR``: ITF of every method on a real recording, written as
     real.{md,json}."""
-    from .lab import methods as registry
     from .lab import real
 
     try:
         strides = [int(v) for v in _list(args.strides)]
-        methods = registry.resolve(_list(args.methods), per_pair=True) if args.methods else real.DEFAULT_METHODS
+        camera = None
+        if args.intrinsics:
+            values = [float(v) for v in _list(args.intrinsics)]
+            if len(values) != 4:
+                raise ValueError(f"--intrinsics is FX,FY,CX,CY, got {args.intrinsics!r}")
+            fx, fy, cx, cy = values
+            camera = real.Camera(fx, fy, cx, cy, args.depth_scale)
+        default = real.DEFAULT_METHODS + (tuple(real.ODOMETRY) if camera else ())
+        methods = real.resolve(_list(args.methods)) if args.methods else default
         recording = real.load_recording(args.real, frames=12 if args.quick else None)
         start = time.perf_counter()
-        rows = real.score(recording, methods, strides)
+        rows = real.score(recording, methods, strides, camera)
     except (FileNotFoundError, ValueError) as exc:
         return _fail(f"egocomp evaluate: {exc}")
     paths = real.write(rows, args.out)
@@ -218,6 +225,15 @@ def main(argv: list[str] | None = None) -> int:
         "frame-XXXXXX.color.* / .depth.png files) by ITF: real.md and real.json in --out",
     )
     e.add_argument("--strides", default="1,3", help="with --real: comma-separated frame strides (default: %(default)s)")
+    e.add_argument(
+        "--intrinsics",
+        metavar="FX,FY,CX,CY",
+        help="with --real: the depth camera's intrinsics in pixels, which OpenCV's RGB-D odometry "
+        "(odometry-depth, odometry-rgbd) needs",
+    )
+    e.add_argument(
+        "--depth-scale", type=float, default=5000.0, help="with --real: depth units a metre (default: %(default)s)"
+    )
     e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     e.add_argument("--quick", action="store_true", help="2 scenes, 8 frames (for tests)")
     b = sub.add_parser(

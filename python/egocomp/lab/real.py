@@ -22,7 +22,7 @@ import numpy as np
 
 from ..compensation import compensate
 from ..estimator import Estimator
-from ..motion import Motion
+from ..motion import Failure, Motion
 from . import methods as registry
 
 HARMED_DB = 0.5  # a pair is harmed if its PSNR falls this far below doing nothing, helped if above
@@ -39,6 +39,70 @@ class Recording:
     name: str
     depth: list[np.ndarray]
     gray: list[np.ndarray]
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera's intrinsics, in pixels, and its depth unit (TUM RGB-D: metres × 5000)."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    depth_scale: float = 5000.0
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+
+# The peers a robotics user would pick, which need the camera: OpenCV's RGB-D odometry, depth only
+# and with the image, its 6-DoF result projected onto the in-plane model.
+ODOMETRY = {"odometry-depth": cv2.OdometryType_DEPTH, "odometry-rgbd": cv2.OdometryType_RGB_DEPTH}
+
+
+def _odometry(kind: int, camera: Camera) -> cv2.Odometry:
+    settings = cv2.OdometrySettings()
+    settings.setCameraMatrix(camera.matrix.astype(np.float32))
+    return cv2.Odometry(kind, settings, cv2.OdometryAlgoType_COMMON)
+
+
+def in_plane(rt: np.ndarray, depth_m: np.ndarray, camera: Camera, *, step: int = 16) -> Motion:
+    """The in-plane motion closest to a 6-DoF one: a grid of the previous frame's points (every
+    ``step`` pixels with a depth reading) moved by ``rt`` (previous → current camera coordinates),
+    projected, and a rigid 2-D transform fitted to where they land."""
+    from .baselines import fit_rigid, rigid_to_motion
+
+    h, w = depth_m.shape
+    v, u = np.mgrid[step // 2 : h : step, step // 2 : w : step]
+    z = depth_m[v, u]
+    ok = np.isfinite(z) & (z > 0)
+    u, v, z = u[ok].astype(np.float64), v[ok].astype(np.float64), z[ok].astype(np.float64)
+    points = np.stack([(u - camera.cx) / camera.fx * z, (v - camera.cy) / camera.fy * z, z])
+    moved = rt[:3, :3] @ points + rt[:3, 3:4]
+    front = moved[2] > 1e-6
+    du = camera.fx * moved[0, front] / moved[2, front] + camera.cx
+    dv = camera.fy * moved[1, front] / moved[2, front] + camera.cy
+    fit = fit_rigid(np.stack([u[front], v[front]], axis=1), np.stack([du, dv], axis=1))
+    if fit is None:
+        return Motion.failed(Failure.NO_FIT, (h, w), reason="too few points to project the odometry")
+    return rigid_to_motion(fit[0], fit[1], (h, w))
+
+
+def odometry(
+    kind: int, camera: Camera, prev: np.ndarray, curr: np.ndarray, prev_gray: np.ndarray, curr_gray: np.ndarray
+) -> Motion:
+    """OpenCV's RGB-D odometry (depth only, or depth and image) between two range frames."""
+    d0, d1 = (np.where(d > 0, d / camera.depth_scale, np.nan).astype(np.float32) for d in (prev, curr))
+    odo = _odometry(kind, camera)
+    if kind == cv2.OdometryType_DEPTH:
+        ok, rt = odo.compute(d0, d1)
+    else:
+        colour = [cv2.cvtColor(g, cv2.COLOR_GRAY2BGR) for g in (prev_gray, curr_gray)]
+        ok, rt = odo.compute(d0, colour[0], d1, colour[1])
+    if not ok:
+        return Motion.failed(Failure.NO_FIT, prev.shape, reason="OpenCV's odometry found no motion")
+    return in_plane(np.asarray(rt, np.float64), d0, camera)
 
 
 def _listing(path: Path) -> list[tuple[float, str]]:
@@ -136,10 +200,18 @@ class Row:
     ms_per_pair: float
 
 
-def _estimates(method: str, rec: Recording, stride: int) -> tuple[list[Motion], list[float]]:
+def _estimates(method: str, rec: Recording, stride: int, camera: Camera | None) -> tuple[list[Motion], list[float]]:
     pairs = [(k, k + stride) for k in range(0, len(rec.depth) - stride, stride)]
-    estimator = Estimator(registry.config(method)) if registry.get(method).estimator == "egocomp" else None
     motions, ms = [], []
+    if method in ODOMETRY:
+        if camera is None:
+            raise ValueError(f"{method} needs the camera's intrinsics (--intrinsics fx,fy,cx,cy)")
+        for i, j in pairs:
+            start = time.perf_counter()
+            motions.append(odometry(ODOMETRY[method], camera, rec.depth[i], rec.depth[j], rec.gray[i], rec.gray[j]))
+            ms.append((time.perf_counter() - start) * 1e3)
+        return motions, ms
+    estimator = Estimator(registry.config(method)) if registry.get(method).estimator == "egocomp" else None
     for i, j in pairs:
         prev, curr = rec.depth[i], rec.depth[j]
         if registry.get(method).estimator == "baseline":
@@ -151,9 +223,21 @@ def _estimates(method: str, rec: Recording, stride: int) -> tuple[list[Motion], 
     return motions, ms
 
 
-def score(rec: Recording, methods: Iterable[str] = DEFAULT_METHODS, strides: Sequence[int] = (1, 3)) -> list[Row]:
+def resolve(names: Iterable[str]) -> tuple[str, ...]:
+    """The methods' names (the registry's per-pair methods and :data:`ODOMETRY`), each once;
+    ``ValueError`` naming an unknown one."""
+    out = [n if n in ODOMETRY else registry.resolve([n], per_pair=True)[0] for n in names]
+    return tuple(dict.fromkeys(out))
+
+
+def score(
+    rec: Recording,
+    methods: Iterable[str] = DEFAULT_METHODS,
+    strides: Sequence[int] = (1, 3),
+    camera: Camera | None = None,
+) -> list[Row]:
     """Every method at every stride on a recording (egocomp's on an :class:`Estimator` held for
-    each run, as a stream's caller would)."""
+    each run, as a stream's caller would); the odometry needs the ``camera``."""
     shape = rec.gray[0].shape
     ones = np.ones(shape, np.float32)
     everywhere = np.ones(shape, bool)
@@ -163,8 +247,8 @@ def score(rec: Recording, methods: Iterable[str] = DEFAULT_METHODS, strides: Seq
             raise ValueError(f"stride must be in 1..{len(rec.depth) - 1}, got {stride}")
         idx = list(range(0, len(rec.depth) - stride, stride))
         raw = [psnr(rec.gray[k], rec.gray[k + stride], everywhere) for k in idx]
-        for method in registry.resolve(methods, per_pair=True):
-            motions, ms = _estimates(method, rec, stride)
+        for method in resolve(methods):
+            motions, ms = _estimates(method, rec, stride, camera)
             gains = np.array(
                 [
                     psnr(rec.gray[k], compensate(rec.gray[k + stride], m), compensate(ones, m) > 0.999) - r
