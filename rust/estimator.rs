@@ -599,7 +599,7 @@ mod tests {
     fn a_repeated_frame_is_motion_zero_and_estimated() {
         let a = frame((96, 120), gait(3));
         let a = Depth::U8(a.view());
-        for finest in [0, 1] {
+        for finest in [0, 1, 7] {
             let m = estimator_motion(&a, &a, &refining(finest, true, true));
             assert!(m.ok(), "{m:?}");
             assert!(m.rotation_deg.abs() < 1e-6 && m.tx.abs() < 1e-6 && m.ty.abs() < 1e-6);

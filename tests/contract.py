@@ -466,8 +466,8 @@ CONFIG_FIELDS = {
     "refine": _flag(False),
     "refine_pyramid": Field(INTEGER, st.integers(1, 8), (3, 1, 2, 8), (0, 9)),
     "refine_iterations": Field(INTEGER, st.integers(1, 1000), (30, 1, 1000), (0, 1001)),
-    # Below refine_pyramid (3 by default): random configs keep 0, which any pyramid allows.
-    "refine_finest": Field(INTEGER, st.just(0), (0, 1, 2), (3, 9)),
+    # Beyond the pyramid built, the coarsest level: any value in 0..=7 is valid with any pyramid.
+    "refine_finest": Field(INTEGER, st.integers(0, 7), (0, 1, 2, 7), (8, 9)),
     "refine_prior": _flag(False),
     "refine_never_worse": _flag(False),
     "parallel_threshold": Field(INTEGER, st.integers(1, 8) | st.sampled_from([2**63 - 1]), (2, 1, 2**63 - 1), (0, -2)),

@@ -157,9 +157,9 @@ class EstimatorConfig:
         Gauss–Newton iterations per pyramid level at most; a level stops sooner at a step below
         0.011° and 0.01 px.
     refine_finest : int
-        The finest pyramid level the refinement runs at, below ``refine_pyramid``: 0 is the frame
-        itself, 1 half its size. On the shared real recording (640×480) aligning down to half
-        size gave the same gain as the full size in under a third of the time.
+        The finest pyramid level the refinement runs at, 0–7: 0 is the frame itself, 1 half its
+        size (the coarsest level built, if the pyramid has fewer). On the shared real recording
+        (640×480) aligning down to half size gave 0.2 dB less ITF gain than the full size.
     refine_prior : bool
         In a stream (an :class:`~egocomp.Estimator` with ``reuse``), start the refinement from the
         last pair's motion where the paper's estimate fails, instead of from the identity: a

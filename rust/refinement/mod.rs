@@ -35,9 +35,9 @@ pub struct Params {
     pub pyramid: usize,
     /// Gauss–Newton iterations per pyramid level at most.
     pub iterations: usize,
-    /// The finest pyramid level the alignment runs at: 0 is the frame itself, 1 half its size.
-    /// A coarser finest level costs a quarter of the pixels a level and, on real recordings,
-    /// nothing measurable of the alignment.
+    /// The finest pyramid level the alignment runs at: 0 is the frame itself, 1 half its size (the
+    /// coarsest level built, if the pyramid has fewer). Each level coarser costs a quarter of the
+    /// pixels.
     pub finest: usize,
     /// In a stream, start from the last pair's motion (a constant-velocity prior) where the
     /// paper's estimate fails, rather than from the identity.
@@ -76,12 +76,7 @@ impl Params {
             "in 1..=1000",
             self.iterations,
         )?;
-        check(
-            self.finest < self.pyramid,
-            "refine_finest",
-            "below refine_pyramid",
-            self.finest,
-        )
+        check(self.finest <= 7, "refine_finest", "in 0..=7", self.finest)
     }
 }
 
