@@ -405,6 +405,11 @@ impl DepthArg<'_> {
     }
 }
 
+/// An optional mask's view.
+fn view<'a>(mask: &'a Option<PyReadonlyArray2<'_, bool>>) -> Option<ndarray::ArrayView2<'a, bool>> {
+    mask.as_ref().map(|m| m.as_array())
+}
+
 /// The estimator of a stream (`egocomp.Estimator`'s core): a configuration, the stages'
 /// buffers and, with `reuse`, the last pair's frames. Calls from several threads take turns.
 #[pyclass(name = "Estimator", frozen, module = "egocomp._core")]
@@ -437,10 +442,7 @@ impl PyEstimator {
         curr_mask: Option<PyReadonlyArray2<'_, bool>>,
     ) -> PyResult<PyMotion> {
         let (p, c) = (prev.view(), curr.view());
-        let (pm, cm) = (
-            prev_mask.as_ref().map(|m| m.as_array()),
-            curr_mask.as_ref().map(|m| m.as_array()),
-        );
+        let (pm, cm) = (view(&prev_mask), view(&curr_mask));
         let result = guarded(py, "Estimator.estimate", || {
             self.with(|e| e.estimate(&p, &c, pm, cm))
         })?;
@@ -478,10 +480,7 @@ fn estimate_motion(
     curr_mask: Option<PyReadonlyArray2<'_, bool>>,
 ) -> PyResult<PyMotion> {
     let (p, c) = (prev.view(), curr.view());
-    let (pm, cm) = (
-        prev_mask.as_ref().map(|m| m.as_array()),
-        curr_mask.as_ref().map(|m| m.as_array()),
-    );
+    let (pm, cm) = (view(&prev_mask), view(&curr_mask));
     let result = guarded(py, "estimate_motion", || {
         estimator::estimate_motion(&p, &c, pm, cm, &config.0)
     })?;
@@ -537,7 +536,7 @@ fn segment(
     mask: Option<PyReadonlyArray2<'_, bool>>,
 ) -> PyResult<PySegmentation> {
     let d = depth.view();
-    let m = mask.as_ref().map(|m| m.as_array());
+    let m = view(&mask);
     let frame = guarded(py, "segment", || segment_frame(&d, m, &config.0))?.map_err(to_py)?;
     let objects = frame
         .segmentation

@@ -349,11 +349,6 @@ def _usable(m: Motion | None, shape: tuple[int, int]) -> tuple[Motion, bool]:
     return m, False
 
 
-def _estimator(name: str) -> Estimator | None:
-    """An estimator of the method's configuration for one stream, if the Rust core runs it."""
-    return Estimator(registry.config(name)) if registry.get(name).estimator == "egocomp" else None
-
-
 def _frame(
     name: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray], k: int, estimator: Estimator | None
 ) -> bool:
@@ -404,7 +399,7 @@ def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]
         ready = threading.Barrier(3)
 
         def work(mine: list[bool]) -> None:
-            estimator = _estimator(method)
+            estimator = registry.estimator(method)
             ready.wait()
             for k in range(1, len(depths)):
                 mine[k - 1] = _frame(method, depths, grays, k, estimator)
@@ -419,7 +414,7 @@ def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]
         total = (time.perf_counter() - start) / 2
         failures = sum(a or b for a, b in zip(*failed_at))
     else:
-        estimator = _estimator(method)
+        estimator = registry.estimator(method)
         for k in range(1, len(depths)):
             start = time.perf_counter()
             failures += _frame(method, depths, grays, k, estimator)

@@ -208,6 +208,11 @@ def config(name: str) -> EstimatorConfig:
     return _config(get(name).name)
 
 
+def estimator(name: str) -> Estimator | None:
+    """An estimator of the method's configuration for one stream, if the Rust core runs it."""
+    return Estimator(config(name)) if get(name).estimator == "egocomp" else None
+
+
 def estimate(
     name: str,
     prev_depth: np.ndarray,

@@ -21,7 +21,6 @@ import cv2
 import numpy as np
 
 from ..compensation import compensate
-from ..estimator import Estimator
 from ..motion import Failure, Motion
 from . import methods as registry
 
@@ -211,10 +210,11 @@ def _estimates(method: str, rec: Recording, stride: int, camera: Camera | None) 
             motions.append(odometry(ODOMETRY[method], camera, rec.depth[i], rec.depth[j], rec.gray[i], rec.gray[j]))
             ms.append((time.perf_counter() - start) * 1e3)
         return motions, ms
-    estimator = Estimator(registry.config(method)) if registry.get(method).estimator == "egocomp" else None
+    estimator = registry.estimator(method)
+    disparity = registry.get(method).estimator == "baseline"
     for i, j in pairs:
         prev, curr = rec.depth[i], rec.depth[j]
-        if registry.get(method).estimator == "baseline":
+        if disparity:
             prev, curr = nearness_u8(prev, curr)
         start = time.perf_counter()
         m = registry.estimate(method, prev, curr, rec.gray[i], rec.gray[j], estimator=estimator)
