@@ -4,7 +4,8 @@
 
 use crate::error::{check, Result};
 use crate::{
-    correspondence, estimates, features, levels, refinement, rejection, segmentation, sweep,
+    correspondence, estimates, features, levels, refinement, rejection, resolution, segmentation,
+    sweep,
 };
 
 /// Every parameter of the estimator, by stage. See `egocomp.EstimatorConfig` for each field's
@@ -12,6 +13,7 @@ use crate::{
 /// (`EstimatorConfig.paper()`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Config {
+    pub resolution: resolution::Params,
     pub levels: levels::Params,
     pub sweep: sweep::Params,
     pub segmentation: segmentation::Params,
@@ -27,6 +29,7 @@ pub struct Config {
 impl Default for Config {
     fn default() -> Self {
         Config {
+            resolution: resolution::Params::default(),
             levels: levels::Params::default(),
             sweep: sweep::Params::default(),
             segmentation: segmentation::Params::default(),

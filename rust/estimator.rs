@@ -12,6 +12,10 @@ use crate::motion::{
     analyse_into, check_size, estimate_from, refine_motion, rethreshold, union, Buffers, Frame,
     Motion,
 };
+use crate::resolution::{self, reduce_into, Reduced};
+
+/// A motion's parameters: (θ°, tx, ty).
+type Rigid = (f64, f64, f64);
 
 /// The paper's estimator (section 2) with the state of a stream.
 ///
@@ -34,8 +38,11 @@ pub struct Estimator {
     buffers: Buffers,
     seen: Seen,
     reused: bool,
-    /// The last estimate's motion, if it was estimated: the prior of the next.
-    last: Option<(f64, f64, f64)>,
+    /// The last estimate's motion, if it was estimated, and the frames' shape: the prior of the
+    /// next (of frames of that shape).
+    last: Option<(Rigid, (usize, usize))>,
+    /// The working frames of a pair that is halved, and their buffers.
+    reduced: Box<[(Reduced, resolution::Scratch); 2]>,
 }
 
 /// The values of the last estimate's frames, kept while they may be taken again: when `prev` and
@@ -94,6 +101,7 @@ impl Estimator {
             seen: Seen::default(),
             reused: false,
             last: None,
+            reduced: Box::default(),
         })
     }
 
@@ -138,6 +146,7 @@ impl Estimator {
             seen: Seen::default(),
             reused: false,
             last: None,
+            reduced: Box::default(),
         };
     }
 
@@ -169,8 +178,45 @@ impl Estimator {
                 got: curr.dim(),
             });
         }
+        check_size(prev.dim(), &self.config)?;
+        let dim = prev.dim();
+        let k = self
+            .config
+            .resolution
+            .halvings(dim, 1 << self.config.features.levels);
+        let prior = self
+            .last
+            .filter(|&(_, shape)| shape == dim)
+            .map(|(m, _)| resolution::to_reduced(m, k, dim));
+        let mut motion = if k == 0 {
+            self.estimate_at(prev, curr, prev_mask, curr_mask, prior)?
+        } else {
+            let mut reduced = std::mem::take(&mut self.reduced);
+            let [(a, sa), (b, sb)] = &mut *reduced;
+            reduce_into(prev, prev_mask, k, a, sa)?;
+            reduce_into(curr, curr_mask, k, b, sb)?;
+            let motion = self.estimate_at(&a.depth(), &b.depth(), None, None, prior);
+            self.reduced = reduced;
+            motion?
+        };
+        (motion.rotation_deg, motion.tx, motion.ty) =
+            resolution::to_frame((motion.rotation_deg, motion.tx, motion.ty), k, dim);
+        self.last = motion
+            .ok()
+            .then_some(((motion.rotation_deg, motion.tx, motion.ty), dim));
+        Ok(motion)
+    }
+
+    /// [`Estimator::estimate`] on the working frames, from the `prior` in their pixels.
+    fn estimate_at(
+        &mut self,
+        prev: &Depth,
+        curr: &Depth,
+        prev_mask: Option<ArrayView2<bool>>,
+        curr_mask: Option<ArrayView2<bool>>,
+        prior: Option<(f64, f64, f64)>,
+    ) -> Result<Motion> {
         let config = &self.config;
-        check_size(prev.dim(), config)?;
         let (a, b, buffers, seen) = (
             &mut self.prev,
             &mut self.curr,
@@ -225,13 +271,10 @@ impl Estimator {
         if config.refinement.enabled {
             // The prior is a stream's: an estimator that keeps no frames keeps no motion either.
             let prior = (self.reuse && config.refinement.prior)
-                .then_some(self.last)
+                .then_some(prior)
                 .flatten();
             refine_motion(a, b, &mut motion, config, &mut buffers.pyramid, prior);
         }
-        self.last = motion
-            .ok()
-            .then_some((motion.rotation_deg, motion.tx, motion.ty));
         Ok(motion)
     }
 }
@@ -564,27 +607,36 @@ mod tests {
     }
 
     #[test]
-    fn a_refined_motion_worse_than_the_identity_is_refused() {
-        use crate::motion::{analyse, refine_motion, Failure};
+    fn a_motion_worse_than_the_identity_fails_the_check_and_a_bad_seed_gives_way() {
+        use crate::motion::{analyse, no_worse, refine_motion};
         let (a, b) = (frame((96, 120), gait(0)), frame((96, 120), gait(1)));
         let (a, b) = (Depth::U8(a.view()), Depth::U8(b.view()));
+        let truth = gait(1);
         for never_worse in [false, true] {
-            let mut config = refining(0, false, never_worse);
-            config.refinement.iterations = 1; // one step cannot undo a start 40° off
+            let config = refining(0, false, never_worse);
             let pa = analyse(&a, None, &config, None, None).unwrap();
             let pb = analyse(&b, None, &config, None, Some(&pa.thresholds)).unwrap();
+            let mut pyramid = crate::refinement::Pyramid::default();
+            pyramid.build(
+                (&pa.levels.levels, &pa.levels.valid),
+                (&pb.levels.levels, &pb.levels.valid),
+                3,
+            );
+            assert!(!no_worse(&pyramid, 0, (40.0, 0.0, 0.0)));
+            assert!(no_worse(&pyramid, 0, truth));
+            assert!(no_worse(&pyramid, 0, (0.0, 0.0, 0.0)));
+            // A seed 40° off aligns the coarsest level worse than the identity: the refinement
+            // starts from the identity instead, and aligns the frames at least as well as the
+            // scene's motion does (the scene's hard edges, drawn per pixel, are not its exact warp).
             let mut motion = Motion {
                 rotation_deg: 40.0,
                 ..estimator_motion(&a, &b, &config)
             };
-            let mut pyramid = crate::refinement::Pyramid::default();
             refine_motion(&pa, &pb, &mut motion, &config, &mut pyramid, None);
-            if never_worse {
-                assert_eq!(motion.failure, Some(Failure::NotImproved), "{motion:?}");
-                assert_eq!((motion.rotation_deg, motion.tx, motion.ty), (0.0, 0.0, 0.0));
-            } else {
-                assert!(motion.ok() && motion.rotation_deg > 20.0, "{motion:?}");
-            }
+            assert!(motion.ok(), "{motion:?}");
+            let refined = (motion.rotation_deg, motion.tx, motion.ty);
+            assert!(motion.rotation_deg.abs() < 2.0, "{motion:?}");
+            assert!(pyramid.cost_at(0, refined) <= pyramid.cost_at(0, truth));
         }
     }
 
@@ -615,7 +667,7 @@ mod tests {
             let mut e = Estimator::new(config.clone(), reuse).unwrap();
             let m = e.estimate(&depths[0], &depths[1], None, None).unwrap();
             assert!(m.ok());
-            assert_eq!(e.last, Some((m.rotation_deg, m.tx, m.ty)));
+            assert_eq!(e.last.map(|l| l.0), Some((m.rotation_deg, m.tx, m.ty)));
             e.set_config(refining(1, true, false)).unwrap();
             assert_eq!(e.last, None, "a new configuration forgets the prior");
         }

@@ -140,29 +140,19 @@ impl Depth<'_> {
         Ok(())
     }
 
-    /// Calls `f(nearness, is_valid_index)` for every pixel in row-major order, with nearness =
-    /// disparity as it is, or range negated (no copy of the frame is made).
-    fn for_each_nearness(&self, kind: DepthKind, mut f: impl FnMut(f64)) {
-        let sign = if self.is_disparity(kind) { 1.0 } else { -1.0 };
-        match self {
-            Depth::U8(a) => a.iter().for_each(|&v| f(sign * f64::from(v))),
-            Depth::U16(a) => a.iter().for_each(|&v| f(sign * f64::from(v))),
-            Depth::F32(a) => a.iter().for_each(|&v| f(sign * f64::from(v))),
-            Depth::F64(a) => a.iter().for_each(|&v| f(sign * v)),
-        }
-    }
-
     /// (min, max) nearness of the valid pixels, or `None` when no pixel is valid.
     pub fn nearness_range(&self, valid: &Array2<bool>, kind: DepthKind) -> Option<(f64, f64)> {
-        // Valid values are finite, so the first one replaces the infinities exactly.
-        let (mut lo, mut hi, mut any) = (f64::INFINITY, f64::NEG_INFINITY, false);
-        let mut ok = valid.iter();
-        self.for_each_nearness(kind, |n| {
-            if ok.next() == Some(&true) {
-                (lo, hi, any) = (lo.min(n), hi.max(n), true);
-            }
-        });
-        any.then_some((lo, hi))
+        let (lo, hi) = match self {
+            Depth::U8(a) => extremes(a, valid, f64::from),
+            Depth::U16(a) => extremes(a, valid, f64::from),
+            Depth::F32(a) => extremes(a, valid, f64::from),
+            Depth::F64(a) => extremes(a, valid, |v| v),
+        }?;
+        Some(if self.is_disparity(kind) {
+            (lo, hi)
+        } else {
+            (-hi, -lo)
+        })
     }
 
     /// Whether [`Depth::to_levels`] reads its range: every frame but a uint8 disparity frame,
@@ -204,17 +194,44 @@ impl Depth<'_> {
             levels.fill(0);
             return;
         };
-        let mut ok = valid.iter();
-        let mut out = levels.iter_mut();
-        self.for_each_nearness(kind, |n| {
-            let level = ((n - lo) / (hi - lo) * 255.0 + 0.5)
-                .floor()
-                .clamp(0.0, 255.0) as u8;
-            if let Some(o) = out.next() {
-                *o = if ok.next() == Some(&true) { level } else { 0 };
-            }
-        });
+        let sign = if self.is_disparity(kind) { 1.0 } else { -1.0 };
+        // `round((n − lo) / (hi − lo) · 255)` half up, clamped to 0…255: a saturating conversion
+        // truncates, which is the floor here (below 0 it gives 0, as the clamp would; NaN too).
+        let level = |n: f64| ((n - lo) / (hi - lo) * 255.0 + 0.5) as u8;
+        macro_rules! stretch {
+            ($a:expr, $to:expr) => {
+                Zip::from(&mut *levels)
+                    .and($a)
+                    .and(valid)
+                    .for_each(|o, &v, &ok| *o = if ok { level(sign * $to(v)) } else { 0 })
+            };
+        }
+        match self {
+            Depth::U8(a) => stretch!(a, f64::from),
+            Depth::U16(a) => stretch!(a, f64::from),
+            Depth::F32(a) => stretch!(a, f64::from),
+            Depth::F64(a) => stretch!(a, |v: f64| v),
+        }
     }
+}
+
+/// The least and greatest of the values where `valid`, as f64, or `None` when none is valid.
+/// Valid values are finite (CONVENTIONS, "Depth input"), so they order.
+fn extremes<T: Copy + PartialOrd>(
+    values: &ArrayView2<T>,
+    valid: &Array2<bool>,
+    to: impl Fn(T) -> f64,
+) -> Option<(f64, f64)> {
+    let mut seen: Option<(T, T)> = None;
+    Zip::from(values).and(valid).for_each(|&v, &ok| {
+        if ok {
+            seen = Some(match seen {
+                None => (v, v),
+                Some((lo, hi)) => (if v < lo { v } else { lo }, if v > hi { v } else { hi }),
+            });
+        }
+    });
+    seen.map(|(lo, hi)| (to(lo), to(hi)))
 }
 
 /// Gives `a` the shape `dim`, reusing its buffer when it has that shape already (its values are

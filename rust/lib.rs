@@ -25,6 +25,7 @@ pub mod parallel;
 mod python;
 pub mod refinement;
 pub mod rejection;
+pub mod resolution;
 pub mod segmentation;
 pub mod sweep;
 

@@ -314,15 +314,18 @@ pub fn segment_frame(
     Ok(frame)
 }
 
-/// The least agreement (see [`crate::refinement::agreement`]) and edge support at which
-/// a refinement started from the identity, where the paper's estimate failed, is an estimate.
-pub const MIN_AGREEMENT: f64 = 0.8;
+/// The least edge support (pixels with a gradient, see [`crate::refinement::Refined`]) at which a
+/// refinement is an estimate where the paper's estimate failed: a flat frame agrees with any
+/// motion.
 const MIN_SUPPORT: usize = 256;
 
-/// Refinement (beyond the paper), started from the paper's estimate, or where that failed from
-/// `prior` (the last pair's motion, in a stream that asks for it) or the identity; in the latter
-/// case the result counts only if the aligned frames agree. With `never_worse`, a motion that
-/// aligns the frames worse than the identity is refused.
+/// Refinement (beyond the paper). It starts from whichever of the paper's estimate, `prior` (the
+/// last pair's motion, in a stream that asks for it), the identity and the frames' profile shift
+/// aligns the coarsest level best (the first of equals), and its motion is an estimate where the
+/// paper's failed if the frames have edges to carry it and it aligns them no worse than the
+/// identity. With `never_worse`, that test is made of every motion, and one that fails it is
+/// refused with [`Failure::NotImproved`]. The motion's confidence is its agreement: the fraction
+/// of the overlapping pixels whose residual is within Huber's scale.
 pub(crate) fn refine_motion(
     a: &Frame,
     b: &Frame,
@@ -332,45 +335,50 @@ pub(crate) fn refine_motion(
     prior: Option<(f64, f64, f64)>,
 ) {
     let params = &config.refinement;
-    let init = if motion.ok() {
-        (motion.rotation_deg, motion.tx, motion.ty)
-    } else {
-        prior.unwrap_or((0.0, 0.0, 0.0))
-    };
     let (prev, curr) = (
         (&a.levels.levels, &a.levels.valid),
         (&b.levels.levels, &b.levels.valid),
     );
-    // Both frames' pyramids, built once for the refinement and the agreement.
+    // Both frames' pyramids, built once for the starts, the refinement and the checks.
     pyramid.build(prev, curr, params.pyramid);
-    let finest = pyramid.finest(params.finest);
+    let (finest, coarsest) = (pyramid.finest(params.finest), pyramid.coarsest());
+    let identity = (0.0, 0.0, 0.0);
+    let seed = motion
+        .ok()
+        .then_some((motion.rotation_deg, motion.tx, motion.ty));
+    let shift = pyramid.profile_shift(coarsest);
+    let starts = [seed, prior, Some(identity), Some((0.0, shift.0, shift.1))];
+    let mut init = identity;
+    let mut least = f64::INFINITY;
+    for start in starts.into_iter().flatten() {
+        if let Some(cost) = pyramid.cost_at(coarsest, start).filter(|&c| c < least) {
+            (init, least) = (start, cost);
+        }
+    }
     let Some(r) = pyramid.refine(init, params.iterations, finest) else {
         return;
     };
     let refined = (r.rotation_deg, r.tx, r.ty);
-    if !motion.ok() {
-        // The edge count is known already; the agreement pass over the frame is run only if needed.
-        if r.support < MIN_SUPPORT {
-            return;
-        }
-        let (agree, _) = pyramid.agreement_at(finest, refined);
-        if agree < MIN_AGREEMENT {
-            return;
-        }
-        (motion.failure, motion.confidence) = (None, agree);
+    if !motion.ok() && r.support < MIN_SUPPORT {
+        return; // the paper's failure stands
     }
-    if params.never_worse {
-        // Not worse rather than better: a repeated frame is aligned as well by both.
-        let (cost, identity) = (
-            pyramid.cost_at(finest, refined),
-            pyramid.cost_at(finest, (0.0, 0.0, 0.0)),
-        );
-        if !matches!((cost, identity), (Some(c), Some(i)) if c <= i) {
+    if (params.never_worse || !motion.ok()) && !no_worse(pyramid, finest, refined) {
+        if params.never_worse {
             *motion = Motion::failed(Failure::NotImproved, motion.n_objects, motion.n_estimates);
-            return;
         }
+        return; // else the paper's failure stands
     }
+    motion.failure = None;
+    motion.confidence = pyramid.agreement_at(finest, refined).0;
     (motion.rotation_deg, motion.tx, motion.ty) = refined;
+}
+
+/// Whether `motion` aligns the frames at pyramid level `k` no worse than the identity does, on the
+/// residual the alignment minimises. Not worse rather than better: a repeated frame is aligned as
+/// well by both.
+pub(crate) fn no_worse(pyramid: &Pyramid, k: usize, motion: (f64, f64, f64)) -> bool {
+    let cost = pyramid.cost_at(k, motion);
+    matches!((cost, pyramid.cost_at(k, (0.0, 0.0, 0.0))), (Some(c), Some(i)) if c <= i)
 }
 
 /// Stages 4–7 on two analysed frames.

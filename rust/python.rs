@@ -202,6 +202,7 @@ macro_rules! config_fields {
 }
 
 config_fields! {
+    "max_pixels" => resolution.max_pixels;
     "depth_kind" => levels.depth_kind;
     "denoise" => levels.denoise;
     "ground_removal" => levels.ground_removal;

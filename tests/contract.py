@@ -426,6 +426,9 @@ def _flag(default: bool) -> Field:
 LEVEL = "wavelet_levels"  # the decomposition depth: frames smaller than 2**level are refused
 FUZZINESS = "fuzziness"  # the sweep's measure, type-2 or type-1
 CONFIG_FIELDS = {
+    "max_pixels": Field(
+        INTEGER, st.integers(0, 1 << 20) | st.sampled_from([2**63 - 1]), (0, 1, 80_000, 2**64 - 1), (-1,)
+    ),
     "depth_kind": _choice("auto", "disparity", "range", bad=("depth",)),
     "denoise": _flag(True),
     "ground_removal": _flag(False),

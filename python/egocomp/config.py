@@ -69,6 +69,12 @@ class EstimatorConfig:
 
     Attributes
     ----------
+    max_pixels : int
+        Beyond the paper: a frame with more pixels than this is estimated at a working
+        resolution, the means of its valid pixels over 2×2 blocks, halved again while it is still
+        too large (both sides stay at least 32 pixels, and at least what ``wavelet_levels``
+        needs); the motion is carried back to the frame's pixels exactly. 0 estimates every frame
+        as it is.
     depth_kind : {"auto", "disparity", "range"}
         How to read a depth frame. ``"auto"``: ``uint8`` is disparity (brighter = nearer), ``uint16``
         and floating point are range (larger = farther). See CONVENTIONS.
@@ -174,6 +180,7 @@ class EstimatorConfig:
         the pool has more than one thread).
     """
 
+    max_pixels: int = _DEFAULTS["max_pixels"]
     depth_kind: DepthKind = _DEFAULTS["depth_kind"]
     denoise: bool = _DEFAULTS["denoise"]
     ground_removal: bool = _DEFAULTS["ground_removal"]

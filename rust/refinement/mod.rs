@@ -295,6 +295,8 @@ pub struct Pyramid {
     images: Vec<Level>,
     centres: Vec<[f64; 2]>,
     descents: Descents,
+    /// The profiles of [`Pyramid::profile_shift`]: the template's and the image's.
+    profiles: [Vec<f64>; 2],
 }
 
 impl Pyramid {
@@ -392,6 +394,34 @@ impl Pyramid {
             })
     }
 
+    /// The coarsest level built.
+    pub fn coarsest(&self) -> usize {
+        self.centres.len() - 1
+    }
+
+    /// The translation (in the frames' pixels) that best aligns the two frames' column and row
+    /// profiles at pyramid level `k` (one that was built): a start for motions beyond the reach
+    /// of the Gauss–Newton iterations. A profile is the mean of each column (row) over its valid
+    /// pixels; the shift is the whole number of pixels, up to a third of the side, whose
+    /// overlapping half or more of the profiles differ least on average.
+    pub fn profile_shift(&mut self, k: usize) -> (f64, f64) {
+        let (t, i) = (&self.templates[k], &self.images[k]);
+        let [p, q] = &mut self.profiles;
+        let scale = f64::from(1u32 << k);
+        let mut shift = [0.0; 2];
+        for (axis, s) in shift.iter_mut().enumerate() {
+            for (level, out) in [(t, &mut *p), (i, &mut *q)] {
+                if axis == 0 {
+                    profile(level, |y, x| y * level.w + x, (level.h, level.w), out);
+                } else {
+                    profile(level, |x, y| y * level.w + x, (level.w, level.h), out);
+                }
+            }
+            *s = best_shift(p, q) * scale;
+        }
+        (shift[0], shift[1])
+    }
+
     /// The warp of `motion` (of the frames) at pyramid level `k`.
     fn warp_at(&self, k: usize, (theta, tx, ty): (f64, f64, f64)) -> Matrix3<f64> {
         let scale = f64::from(1u32 << k);
@@ -448,6 +478,53 @@ impl Pyramid {
         }
         (n > 0).then(|| sum / n as f64)
     }
+}
+
+/// The means over their valid pixels of the `n` lines of a level along which `index(along,
+/// line)` runs for `along < len` (NaN for a line with none), into `out`.
+fn profile(
+    level: &Level,
+    index: impl Fn(usize, usize) -> usize,
+    (len, n): (usize, usize),
+    out: &mut Vec<f64>,
+) {
+    out.clear();
+    out.extend((0..n).map(|line| {
+        let (mut sum, mut count) = (0.0, 0u32);
+        for along in 0..len {
+            let v = level.value[index(along, line)];
+            if !v.is_nan() {
+                (sum, count) = (sum + v, count + 1);
+            }
+        }
+        if count == 0 {
+            f64::NAN
+        } else {
+            sum / f64::from(count)
+        }
+    }));
+}
+
+/// The whole shift `d`, `|d| ≤ n/3`, with the least mean absolute difference `|a[x] − b[x + d]|`
+/// over the places both profiles hold a value, at least half of them; 0 if none qualifies. Ties
+/// go to the smaller shift.
+fn best_shift(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len()) as i64;
+    let reach = n / 3;
+    let mut best = (f64::INFINITY, 0i64);
+    for d in (0..=reach).flat_map(|d| [d, -d]) {
+        let (mut sum, mut count) = (0.0, 0i64);
+        for x in 0.max(-d)..n.min(n - d) {
+            let e = a[x as usize] - b[(x + d) as usize];
+            if !e.is_nan() {
+                (sum, count) = (sum + e.abs(), count + 1);
+            }
+        }
+        if 2 * count >= n && count > 0 && sum / (count as f64) < best.0 {
+            best = (sum / count as f64, d);
+        }
+    }
+    best.1 as f64
 }
 
 /// Refines a motion `(θ°, tx, ty)` from the previous frame's levels to the current frame's.
