@@ -8,6 +8,7 @@ estimates; then the camera image is warped back. The numerics run in a Rust core
 
 from importlib.metadata import version as _version
 
+from .camera import Intrinsics
 from .compensation import compensate
 from .config import EstimatorConfig
 from .ellipse import Ellipse, fit_ellipse
@@ -28,6 +29,7 @@ __all__ = [
     "EstimatorConfig",
     "Failure",
     "InternalError",
+    "Intrinsics",
     "Motion",
     "SegmentedObject",
     "Segmentation",

@@ -20,6 +20,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .._arrays import number
+from ..camera import Intrinsics
 from ..compensation import compensate
 from ..motion import Failure, Motion
 from . import methods as registry
@@ -41,18 +43,15 @@ class Recording:
 
 
 @dataclass(frozen=True)
-class Camera:
-    """A pinhole camera's intrinsics, in pixels, and its depth unit (TUM RGB-D: metres × 5000)."""
+class Camera(Intrinsics):
+    """A depth camera: its :class:`~egocomp.Intrinsics`, and its depth unit (TUM RGB-D: metres ×
+    5000), finite and > 0."""
 
-    fx: float
-    fy: float
-    cx: float
-    cy: float
     depth_scale: float = 5000.0
 
-    @property
-    def matrix(self) -> np.ndarray:
-        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        number("Camera.depth_scale", self.depth_scale, low=0.0, low_open=True)
 
 
 # The peers a robotics user would pick, which need the camera: OpenCV's RGB-D odometry, depth only

@@ -1,0 +1,51 @@
+"""A pinhole camera's intrinsics."""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _arrays
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """A pinhole camera's intrinsics, in pixels.
+
+    Lens distortion is not modelled: the images are taken to be undistorted. Construction checks
+    the values and raises ``TypeError`` for a value that is not a real number and ``ValueError``
+    for one out of range, naming the field. NumPy scalars are accepted and stored as ``float``.
+
+    Attributes
+    ----------
+    fx, fy : float
+        The focal lengths along x (columns) and y (rows): finite and > 0.
+    cx, cy : float
+        The principal point, where the optical axis meets the image: finite, in the coordinates
+        of the conventions (integer values at pixel centres, as for OpenCV's camera matrix).
+    """
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    def __post_init__(self) -> None:
+        owner = type(self).__name__
+        for name in ("fx", "fy", "cx", "cy"):
+            value = getattr(self, name)
+            if isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
+                try:
+                    value = float(value)  # NumPy scalars too
+                except OverflowError:
+                    pass  # an int beyond float64: the check below refuses it as not finite
+            positive = name in ("fx", "fy")
+            _arrays.number(f"{owner}.{name}", value, low=0.0 if positive else None, low_open=positive)
+            object.__setattr__(self, name, value)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """The 3×3 float64 camera matrix ``K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
