@@ -1,4 +1,5 @@
-"""A pinhole camera's intrinsics."""
+"""A pinhole camera's intrinsics: what moves a motion measured in one camera's pixels to another's
+(:meth:`egocomp.Motion.to_camera`), for a depth camera that is not registered to the colour camera."""
 
 from __future__ import annotations
 

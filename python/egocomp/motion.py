@@ -3,6 +3,7 @@ not be estimated (:class:`Failure`)."""
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from dataclasses import KW_ONLY, dataclass
@@ -10,6 +11,7 @@ from dataclasses import KW_ONLY, dataclass
 import numpy as np
 
 from . import _core
+from .camera import Intrinsics
 
 
 class Failure(enum.Enum):
@@ -156,6 +158,94 @@ class Motion:
             reason=failed.reason,
             shape=shape,
         )
+
+    def to_camera(self, from_intrinsics: Intrinsics, to_intrinsics: Intrinsics, shape: tuple[int, int]) -> Motion:
+        """This motion, measured in one camera's pixels, in the pixels of another camera of the
+        same rig: the depth camera's motion moved to a colour camera that is not registered to it.
+
+        The in-plane model's motion is the image of a camera rotation (a roll about the optical
+        axis, and a small pan and tilt that shift the image by about ``f · angle``), whose map
+        between pixels is ``K R K⁻¹``. The two cameras are taken to turn together and to look
+        the same way, so this motion's map ``H`` (:attr:`matrix` as 3×3, about the centre of
+        this motion's ``shape``) is taken to normalised coordinates with ``from_intrinsics`` and
+        back to pixels with ``to_intrinsics``: ``K_to K_from⁻¹ H K_from K_to⁻¹``. A roll keeps
+        its angle, now about the target camera's principal point; an image translation (from a
+        pan or tilt, or ``f · step / depth`` from a sideways step) scales by ``fx_to / fx_from``
+        along x and ``fy_to / fy_from`` along y; and the result is expressed about the centre of
+        the target frame of ``shape``.
+
+        When those two ratios are equal (even with ``fx ≠ fy`` in both cameras) the result is
+        exact. When they differ, the exact map is an affine map that is not rigid, and the result
+        is its least-squares rigid fit over the target frame's pixels, whose translation maps
+        the target frame's centre exactly. The rotation keeps this motion's whole turns.
+
+        The baseline between the cameras is not modelled: as the rig turns by θ, a camera offset
+        by ``b`` from the other moves by about ``θ · b`` as well, which shifts a point at depth
+        ``Z`` by about ``f_to · θ · b / Z`` pixels more than this model says (about 1.6 px for
+        f = 600 px, θ = 3°, b = 5 cm and Z = 1 m).
+
+        Parameters
+        ----------
+        from_intrinsics : Intrinsics
+            The camera this motion was measured in (the depth camera).
+        to_intrinsics : Intrinsics
+            The camera to move it to (the colour camera).
+        shape : tuple of int
+            The target frame's ``(H, W)``, which fixes the result's rotation centre.
+
+        Returns
+        -------
+        Motion
+            Of ``shape``. The confidence, counts and failure are this motion's: a failed motion
+            (the identity) stays failed and the identity.
+
+        Raises
+        ------
+        TypeError
+            An intrinsics argument that is not an :class:`Intrinsics`, or a ``shape`` that is not
+            two integers.
+        ValueError
+            A ``shape`` that is not positive, or a rotation about an unknown centre (this
+            motion's ``shape`` is ``(0, 0)`` and ``rotation_deg`` is not 0).
+        """
+        for name, value in (("from_intrinsics", from_intrinsics), ("to_intrinsics", to_intrinsics)):
+            if not isinstance(value, Intrinsics):
+                raise TypeError(f"{name} must be an egocomp.Intrinsics, got {type(value).__name__}")
+        target = _shape("shape", shape)
+        if not self.ok:  # the identity in every camera
+            return dataclasses.replace(self, rotation_deg=0.0, tx=0.0, ty=0.0, shape=target)
+        if self.shape == (0, 0) and self.rotation_deg != 0:
+            raise ValueError(
+                f"the motion's shape is (0, 0): its rotation of {self.rotation_deg}° has no known centre to move"
+            )
+        h = np.eye(3)
+        # About the source frame's centre; with no rotation the centre makes no difference.
+        h[:2] = self.matrix if self.shape != (0, 0) else [[1.0, 0.0, self.tx], [0.0, 1.0, self.ty]]
+        to_target = to_intrinsics.matrix @ np.linalg.inv(from_intrinsics.matrix)
+        moved = to_target @ h @ np.linalg.inv(to_target)
+        linear, offset = moved[:2, :2], moved[:2, 2]
+        rows, cols = target
+        centre = np.array([(cols - 1) / 2.0, (rows - 1) / 2.0])
+        # The least-squares rigid fit over the target's pixel grid, which is symmetric about the
+        # centre: the centre's image fixes the translation, and the rotation is Kabsch's for the
+        # cross-covariance linear · diag(var x, var y), the grid's variances being (n² − 1) / 12.
+        # [[cos, sin], [−sin, cos]] is the conventions' rotation.
+        cross = linear * np.array([(cols * cols - 1) / 12.0, (rows * rows - 1) / 12.0])
+        fitted = math.degrees(math.atan2(cross[0, 1] - cross[1, 0], cross[0, 0] + cross[1, 1]))
+        tx, ty = linear @ centre + offset - centre
+        rotation = self.rotation_deg + math.remainder(fitted - self.rotation_deg, 360.0)
+        return dataclasses.replace(self, rotation_deg=rotation, tx=float(tx), ty=float(ty), shape=target)
+
+
+def _shape(name: str, value: object) -> tuple[int, int]:
+    """A frame's ``(H, W)``: two positive integers."""
+    if not isinstance(value, (tuple, list)) or len(value) != 2:
+        raise TypeError(f"{name} must be a frame's (H, W), two integers, got {value!r}")
+    if not all(isinstance(n, (int, np.integer)) and not isinstance(n, (bool, np.bool_)) for n in value):
+        raise TypeError(f"{name} must be a frame's (H, W), two integers, got {value!r}")
+    if min(value) < 1:
+        raise ValueError(f"{name} must be a frame's (H, W), both at least 1, got {tuple(value)}")
+    return int(value[0]), int(value[1])
 
 
 # The core's failures by text: importing fails if a text of the core's and one of Failure's differ.
