@@ -1,14 +1,23 @@
-"""Two cameras on one rig: the intrinsics that describe each, and the depth camera's motion moved to
-a colour camera that is not registered to it (``Motion.to_camera``)."""
+"""Two cameras on one rig: the depth camera's motion moved to a colour camera that is not registered
+to it (``Motion.to_camera``), and ``compensate`` and ``Stabilizer`` with both cameras' intrinsics.
+
+The oracle is a synthetic rig: a texture on the plane at infinity seen by camera A (640×480,
+f = 600) and camera B (320×240, f = 250, its principal point elsewhere), both turned by one camera
+rotation R, which moves each camera's image by its homography ``K R K⁻¹`` (``cv2.warpPerspective``).
+Each camera's true in-plane motion is the least-squares rigid fit of its homography over its own
+pixels (``egocomp.lab.baselines.fit_rigid``, a point fit independent of ``to_camera``'s algebra).
+"""
 
 from __future__ import annotations
 
 import math
 
 import cv2
+import egocomp
 import numpy as np
 import pytest
 from egocomp import Failure, Intrinsics, Motion
+from egocomp.lab.baselines import fit_rigid, rigid_to_motion
 from egocomp.lab.real import Camera
 
 # The principal points are exact in float32, which cv2.getRotationMatrix2D takes its centre in.
@@ -17,6 +26,57 @@ SHAPE_A = (480, 640)
 B = Intrinsics(250.0, 250.0, 165.0, 112.5)
 B_ANISOTROPIC = Intrinsics(250.0, 265.0, 165.0, 112.5)  # fy/fx differs from A's: the rigid fit
 SHAPE_B = (240, 320)
+# The PSNR is taken inside a margin of 15 % a side, which no warp here brings the border into.
+MARGIN = 0.15
+
+
+def _texture(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Gray levels on the plane at infinity, at normalised coordinates (X/Z, Y/Z): 24 gratings of
+    wavelength 0.03 to 0.15 (7 to 90 px in these cameras), smooth enough to resample."""
+    rng = np.random.default_rng(3)
+    out = np.zeros_like(x)
+    for _ in range(24):
+        angle, wavelength, phase = rng.uniform(0, math.pi), rng.uniform(0.03, 0.15), rng.uniform(0, 2 * math.pi)
+        out += np.cos(2 * math.pi * (x * math.cos(angle) + y * math.sin(angle)) / wavelength + phase)
+    return (128 + 110 * out / np.abs(out).max()).astype(np.float32)
+
+
+def _render(camera: Intrinsics, shape: tuple[int, int]) -> np.ndarray:
+    """What ``camera`` sees of the texture, unturned."""
+    rows, cols = np.mgrid[0 : shape[0], 0 : shape[1]].astype(np.float64)
+    rays = np.linalg.inv(camera.matrix) @ np.stack([cols.ravel(), rows.ravel(), np.ones(cols.size)])
+    return _texture((rays[0] / rays[2]).reshape(shape), (rays[1] / rays[2]).reshape(shape))
+
+
+def _rotation(roll_deg: float, pan_deg: float, tilt_deg: float) -> np.ndarray:
+    """The camera rotation: a roll about the optical axis (z), a pan about y and a tilt about x."""
+    r, p, t = map(math.radians, (roll_deg, pan_deg, tilt_deg))
+    roll = np.array([[math.cos(r), -math.sin(r), 0], [math.sin(r), math.cos(r), 0], [0, 0, 1]])
+    pan = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
+    tilt = np.array([[1, 0, 0], [0, math.cos(t), -math.sin(t)], [0, math.sin(t), math.cos(t)]])
+    return roll @ pan @ tilt
+
+
+def _homography(camera: Intrinsics, rotation: np.ndarray) -> np.ndarray:
+    return camera.matrix @ rotation @ np.linalg.inv(camera.matrix)
+
+
+def _true_motion(homography: np.ndarray, shape: tuple[int, int], step: int = 4) -> Motion:
+    """The rigid motion closest to the homography over the frame's pixels (every ``step``-th)."""
+    rows, cols = np.mgrid[0 : shape[0] : step, 0 : shape[1] : step].astype(np.float64)
+    src = np.stack([cols.ravel(), rows.ravel(), np.ones(cols.size)])
+    dst = homography @ src
+    fit = fit_rigid(src[:2].T, (dst[:2] / dst[2]).T)
+    assert fit is not None
+    return rigid_to_motion(fit[0], fit[1], shape)
+
+
+def _psnr(a: np.ndarray, b: np.ndarray) -> float:
+    """PSNR (peak 255) over the frame inside the margin."""
+    h, w = a.shape[:2]
+    dy, dx = int(MARGIN * h), int(MARGIN * w)
+    d = a[dy : h - dy, dx : w - dx].astype(np.float64) - b[dy : h - dy, dx : w - dx].astype(np.float64)
+    return 10.0 * math.log10(255.0**2 / max(float(np.mean(d * d)), 1e-12))
 
 
 def _same(m: Motion, n: Motion, abs: float = 1e-9) -> None:
@@ -152,3 +212,108 @@ def test_to_camera_argument_errors():
             m.to_camera(A, B, shape)
     with pytest.raises(ValueError, match=r"shape is \(0, 0\): its rotation of 2\.0° has no known centre"):
         Motion(2.0, 1.0, 1.0).to_camera(A, B, SHAPE_B)
+
+
+# --- the rig: a camera rotation seen by both cameras ---------------------------------------------
+
+
+# (roll, pan, tilt) in degrees, and how far the moved motion may be from B's own: the rigid fit of a
+# homography over a frame depends a little on its field of view (A's 56°, B's 65° across), which
+# grows with pan and tilt.
+TURNS = [((4.0, 0.8, -0.5), 0.05, 0.3), ((3.0, 0.0, 0.0), 0.005, 0.05), ((-2.0, 1.5, 1.0), 0.05, 0.5)]
+
+
+@pytest.mark.parametrize("target", [B, B_ANISOTROPIC], ids=["square", "anisotropic"])
+@pytest.mark.parametrize(("turn", "tol_deg", "tol_px"), TURNS, ids=[str(t) for t, _, _ in TURNS])
+def test_a_camera_rotation_measured_in_one_camera_compensates_the_other(target, turn, tol_deg, tol_px):
+    rotation = _rotation(*turn)
+    truth_a = _true_motion(_homography(A, rotation), SHAPE_A)
+    truth_b = _true_motion(_homography(target, rotation), SHAPE_B)
+    moved = truth_a.to_camera(A, target, SHAPE_B)
+    assert moved.rotation_deg == pytest.approx(truth_b.rotation_deg, abs=tol_deg)
+    assert (moved.tx, moved.ty) == pytest.approx((truth_b.tx, truth_b.ty), abs=tol_px)
+    # The move matters: A's pixels are not B's.
+    assert math.hypot(truth_a.tx - truth_b.tx, truth_a.ty - truth_b.ty) > 5 * tol_px or turn[1:] == (0.0, 0.0)
+
+    still = _render(target, SHAPE_B)
+    turned = cv2.warpPerspective(still, _homography(target, rotation), SHAPE_B[::-1], flags=cv2.INTER_LINEAR)
+    steady = egocomp.compensate(turned, truth_a, depth_intrinsics=A, image_intrinsics=target)
+    np.testing.assert_array_equal(steady, egocomp.compensate(turned, moved))
+    unmoved = egocomp.compensate(turned, Motion(truth_a.rotation_deg, truth_a.tx, truth_a.ty, shape=SHAPE_B))
+    psnr, before, own, wrong = (_psnr(x, still) for x in (steady, turned, egocomp.compensate(turned, truth_b), unmoved))
+    # About as good as B's own true motion, and far better than doing nothing or than A's pixels.
+    assert psnr > 33.0 and psnr > own - 1.0, (psnr, own)
+    assert psnr > before + 12.0 and psnr > wrong + 6.0, (psnr, before, wrong)
+
+
+# --- compensate and Stabilizer with two cameras --------------------------------------------------
+
+
+def test_compensate_needs_both_intrinsics_or_neither():
+    image = np.zeros(SHAPE_B, np.uint8)
+    m = Motion(1.0, 2.0, 3.0, shape=SHAPE_A)
+    with pytest.raises(ValueError, match="image_intrinsics is missing"):
+        egocomp.compensate(image, m, depth_intrinsics=A)
+    with pytest.raises(ValueError, match="depth_intrinsics is missing"):
+        egocomp.compensate(image, m, image_intrinsics=B)
+    with pytest.raises(TypeError, match="depth_intrinsics must be an egocomp.Intrinsics or None, got tuple"):
+        egocomp.compensate(image, m, depth_intrinsics=(600.0, 600.0, 320.0, 240.0), image_intrinsics=B)
+    with pytest.raises(TypeError, match="image_intrinsics must be an egocomp.Intrinsics or None, got ndarray"):
+        egocomp.compensate(image, m, depth_intrinsics=A, image_intrinsics=B.matrix)
+    with pytest.raises(ValueError, match=r"motion is for frames of shape \(480, 640\), image has \(240, 320\)"):
+        egocomp.compensate(image, m)  # without intrinsics the shapes must agree, as before
+    with pytest.raises(ValueError, match=r"shape is \(0, 0\)"):
+        egocomp.compensate(image, Motion(1.0, 2.0, 3.0), depth_intrinsics=A, image_intrinsics=B)
+    with pytest.raises(ValueError, match="motion must be finite"):
+        egocomp.compensate(image, Motion(math.nan, 0.0, 0.0, shape=SHAPE_A), depth_intrinsics=A, image_intrinsics=B)
+
+
+def test_stabilizer_needs_both_intrinsics_or_neither():
+    with pytest.raises(ValueError, match="image_intrinsics is missing"):
+        egocomp.Stabilizer(depth_intrinsics=A)
+    with pytest.raises(ValueError, match="depth_intrinsics is missing"):
+        egocomp.Stabilizer(image_intrinsics=B)
+    with pytest.raises(TypeError, match="image_intrinsics must be an egocomp.Intrinsics or None, got dict"):
+        egocomp.Stabilizer(depth_intrinsics=A, image_intrinsics={"fx": 250.0})
+    stab = egocomp.Stabilizer(depth_intrinsics=A, image_intrinsics=B)
+    assert (stab.depth_intrinsics, stab.image_intrinsics) == (A, B)
+    assert egocomp.Stabilizer().depth_intrinsics is None and egocomp.Stabilizer().image_intrinsics is None
+    with pytest.raises(ValueError, match=r"image must have a non-empty shape \(H, W\) or \(H, W, C\), got \(5,\)"):
+        stab.process(np.ones((64, 64), np.uint8), np.zeros(5, np.uint8))
+
+
+# The depth stream's steps (degrees, px in the depth camera) about the depth camera's principal point.
+STEPS = [(1.0, 2.0, -1.5), (1.5, -1.0, 2.0), (-1.0, 3.0, 1.0), (2.0, 1.0, -2.0)]
+
+
+def test_stabilizer_steadies_the_other_cameras_images(disparity):
+    # The model by construction, with OpenCV alone: the rig rolls about the optical axis and pans
+    # and tilts, so each camera's image turns about its own principal point by the same angle and
+    # shifts by the depth camera's shift times the focal-length ratio.
+    depth = disparity("art")
+    camera = Intrinsics(420.0, 420.0, 236.0, 180.0)  # the depth camera, its principal point off the centre
+    still = _render(B, SHAPE_B)
+    stab = egocomp.Stabilizer(depth_intrinsics=camera, image_intrinsics=B)
+    first = stab.process(depth, still)
+    np.testing.assert_array_equal(first.image, still)  # the identity, exactly
+    roll, shift = 0.0, np.zeros(2)
+    for step in STEPS:
+        roll += step[0]
+        shift += step[1:]
+        in_depth = cv2.getRotationMatrix2D((camera.cx, camera.cy), roll, 1.0)
+        in_depth[:, 2] += shift
+        in_image = cv2.getRotationMatrix2D((B.cx, B.cy), roll, 1.0)
+        in_image[:, 2] += shift * B.fx / camera.fx
+        frame = cv2.warpAffine(depth, in_depth, depth.shape[::-1], flags=cv2.INTER_NEAREST, borderValue=0)
+        image = cv2.warpAffine(still, in_image, SHAPE_B[::-1], flags=cv2.INTER_LINEAR)
+        out = stab.process(frame, image)
+        assert out.ok and out.cumulative.shape == depth.shape, out.motion
+        assert out.cumulative.rotation_deg == pytest.approx(roll, abs=0.5)
+        np.testing.assert_array_equal(
+            out.image, egocomp.compensate(image, out.cumulative, depth_intrinsics=camera, image_intrinsics=B)
+        )
+        assert _psnr(out.image, still) > max(32.0, _psnr(image, still) + 8.0), (step, _psnr(image, still))
+    # A frame unlike the stream's is not estimated, and its image passes through.
+    odd = stab.process(depth[:-3], image)
+    assert odd.motion.failure is Failure.FRAME_MISMATCH
+    np.testing.assert_array_equal(odd.image, image)

@@ -50,3 +50,18 @@ class Intrinsics:
     def matrix(self) -> np.ndarray:
         """The 3×3 float64 camera matrix ``K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+
+def pair(depth_intrinsics: object, image_intrinsics: object) -> tuple[Intrinsics, Intrinsics] | None:
+    """The two cameras of :func:`egocomp.compensate` and :class:`egocomp.Stabilizer`: both
+    :class:`Intrinsics`, or neither (``None``: the image is the depth frame's camera)."""
+    for name, value in (("depth_intrinsics", depth_intrinsics), ("image_intrinsics", image_intrinsics)):
+        if value is not None and not isinstance(value, Intrinsics):
+            raise TypeError(f"{name} must be an egocomp.Intrinsics or None, got {type(value).__name__}")
+    if depth_intrinsics is None and image_intrinsics is None:
+        return None
+    if not isinstance(image_intrinsics, Intrinsics):
+        raise ValueError("image_intrinsics is missing: give it with depth_intrinsics, or neither")
+    if not isinstance(depth_intrinsics, Intrinsics):
+        raise ValueError("depth_intrinsics is missing: give it with image_intrinsics, or neither")
+    return depth_intrinsics, image_intrinsics

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
+from .camera import Intrinsics, pair
 from .motion import Motion
 
 _DTYPES = (np.uint8, np.uint16, np.float32, np.float64)
@@ -13,7 +14,14 @@ _INTERPOLATIONS = {"bilinear": _core.Interpolation.BILINEAR, "nearest": _core.In
 
 
 def compensate(
-    image: np.ndarray, motion: Motion, *, border: str = "constant", fill: float = 0, interpolation: str = "bilinear"
+    image: np.ndarray,
+    motion: Motion,
+    *,
+    border: str = "constant",
+    fill: float = 0,
+    interpolation: str = "bilinear",
+    depth_intrinsics: Intrinsics | None = None,
+    image_intrinsics: Intrinsics | None = None,
 ) -> np.ndarray:
     """Undo ``motion`` on ``image``: undo the rotation about the image centre, then the translation.
 
@@ -21,13 +29,19 @@ def compensate(
     the input at ``motion.matrix · p``. This agrees with
     ``cv2.warpAffine(image, motion.inverse().matrix, (W, H))`` within one gray level.
 
+    When the image comes from another camera than the depth frames (a colour camera not
+    registered to the depth camera), give both cameras' intrinsics: the motion is first moved to
+    the image's camera with ``motion.to_camera(depth_intrinsics, image_intrinsics, (H, W))``
+    (see :meth:`Motion.to_camera` for the model and what it leaves out), and the image may then
+    have another shape than the depth frames.
+
     Parameters
     ----------
     image : ndarray of shape (H, W) or (H, W, C)
         uint8, uint16, float32 or float64; any memory layout.
     motion : Motion
         How the scene moved from the previous frame to this one. Its ``shape`` must be (H, W), or
-        (0, 0) to take the image's.
+        (0, 0) to take the image's; with intrinsics, it is the depth frames' shape.
     border : {"constant", "replicate", "reflect"}
         Samples outside the image: ``fill``, the nearest edge pixel, or the mirror image
         (``cv2.BORDER_REFLECT``: fedcba|abcdef).
@@ -35,6 +49,9 @@ def compensate(
         The constant border value (saturated to the dtype).
     interpolation : {"bilinear", "nearest"}
         Bilinear for images; nearest for depth or label images, whose values must not be blended.
+    depth_intrinsics, image_intrinsics : Intrinsics, optional
+        The camera ``motion`` was measured in and the image's camera: both or neither (giving
+        only one is a ``ValueError`` naming the other).
 
     Returns
     -------
@@ -65,12 +82,15 @@ def compensate(
         raise ValueError(f"fill must fit a float64, got {fill}") from None
     if image.size == 0:
         raise ValueError(f"image must not be empty, got shape {image.shape}")
-    if motion.shape not in ((0, 0), image.shape[:2]):
+    cameras = pair(depth_intrinsics, image_intrinsics)
+    if cameras is None and motion.shape not in ((0, 0), image.shape[:2]):
         raise ValueError(f"motion is for frames of shape {motion.shape}, image has {image.shape[:2]}")
     if not isinstance(border, str) or border not in _BORDERS:
         raise ValueError(f"border must be 'constant', 'replicate' or 'reflect', got {border!r}")
     if not isinstance(interpolation, str) or interpolation not in _INTERPOLATIONS:
         raise ValueError(f"interpolation must be 'bilinear' or 'nearest', got {interpolation!r}")
+    if cameras is not None:
+        motion = motion.to_camera(*cameras, image.shape[:2])
     m = Motion(motion.rotation_deg, motion.tx, motion.ty, shape=image.shape[:2]).matrix
     a = image if image.dtype.isnative else image.astype(image.dtype.newbyteorder("="))
     out = _core.warp(

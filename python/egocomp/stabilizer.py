@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _arrays
+from .camera import Intrinsics, pair
 from .compensation import compensate
 from .config import EstimatorConfig
 from .estimator import Estimator
@@ -22,9 +23,12 @@ class StabilizedFrame:
     image : ndarray or None
         The input image warped onto the first frame (None if no image was given).
     motion : Motion
-        The inter-frame motion from the last good frame to this one (identity for the first).
+        The inter-frame motion from the last good frame to this one (identity for the first), in
+        the depth frames' pixels.
     cumulative : Motion
-        The motion from the first frame to this one; the image is compensated with it.
+        The motion from the first frame to this one, in the depth frames' pixels; the image is
+        compensated with it (moved to the image's camera first, if the stabiliser has
+        intrinsics).
     ok : bool
         Whether this frame's motion was estimated.
     index : int
@@ -60,10 +64,27 @@ class Stabilizer:
 
     Only arguments that are not depth frames or images at all raise (``TypeError`` /
     ``ValueError``, as for :func:`egocomp.estimate_motion`), and so does an image whose (H, W)
-    differs from its depth frame's.
+    differs from its depth frame's when the stabiliser has no intrinsics.
+
+    Parameters
+    ----------
+    config : EstimatorConfig, optional
+        The estimator's configuration (the defaults if None).
+    depth_intrinsics, image_intrinsics : Intrinsics, optional
+        For images from another camera than the depth frames (a colour camera not registered to
+        the depth camera): both cameras' intrinsics, or neither. With them, each image is
+        compensated with the cumulative motion moved to its camera
+        (:meth:`Motion.to_camera`), and may have another (H, W) than the depth frames.
     """
 
-    def __init__(self, config: EstimatorConfig | None = None) -> None:
+    def __init__(
+        self,
+        config: EstimatorConfig | None = None,
+        *,
+        depth_intrinsics: Intrinsics | None = None,
+        image_intrinsics: Intrinsics | None = None,
+    ) -> None:
+        self._cameras = pair(depth_intrinsics, image_intrinsics)
         self.estimator = Estimator(config)
         self.reset()
 
@@ -71,6 +92,16 @@ class Stabilizer:
     def config(self) -> EstimatorConfig:
         """The estimator's configuration."""
         return self.estimator.config
+
+    @property
+    def depth_intrinsics(self) -> Intrinsics | None:
+        """The depth camera's intrinsics (None: the images are the depth camera's)."""
+        return None if self._cameras is None else self._cameras[0]
+
+    @property
+    def image_intrinsics(self) -> Intrinsics | None:
+        """The image camera's intrinsics (None: the images are the depth camera's)."""
+        return None if self._cameras is None else self._cameras[1]
 
     def reset(self) -> None:
         """Forget the stream: the next frame becomes the new reference."""
@@ -86,15 +117,18 @@ class Stabilizer:
         depth : ndarray of shape (H, W)
             As for :func:`egocomp.estimate_motion`.
         image : ndarray of shape (H, W) or (H, W, C), optional
-            The camera image of the same instant, as for :func:`egocomp.compensate`.
+            The camera image of the same instant, as for :func:`egocomp.compensate`; of any
+            (H, W) if the stabiliser has intrinsics.
         """
         frame = _arrays.depth(depth, "depth")
         _arrays.deep_enough(frame, "depth", self.config.wavelet_levels)
         if image is not None:
             if not isinstance(image, np.ndarray):
                 raise TypeError(f"image must be a numpy.ndarray, got {type(image).__name__}")
-            if image.shape[:2] != frame.shape:
+            if self._cameras is None and image.shape[:2] != frame.shape:
                 raise ValueError(f"image must have the depth frame's (H, W) {frame.shape}, got {image.shape}")
+            if self._cameras is not None and (image.ndim not in (2, 3) or image.size == 0):
+                raise ValueError(f"image must have a non-empty shape (H, W) or (H, W, C), got {image.shape}")
         index = self._index
         if self._reference is None:
             motion = Motion.identity(frame.shape)
@@ -115,8 +149,15 @@ class Stabilizer:
             elif motion.failure is Failure.NO_REFERENCE_OBJECTS:
                 self._reference = frame.copy()
         self._index += 1
-        if image is None or image.shape[:2] != self._cumulative.shape:
+        # A frame unlike the stream's passes its image through. Without intrinsics the image's
+        # (H, W) is the frame's.
+        if image is None or frame.shape != self._cumulative.shape:
             out = None if image is None else image.copy()
         else:
-            out = compensate(image, self._cumulative)
+            out = compensate(
+                image,
+                self._cumulative,
+                depth_intrinsics=self.depth_intrinsics,
+                image_intrinsics=self.image_intrinsics,
+            )
         return StabilizedFrame(out, motion, self._cumulative, motion.ok, index)
