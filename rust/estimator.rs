@@ -273,9 +273,33 @@ impl Estimator {
             let prior = (self.reuse && config.refinement.prior)
                 .then_some(prior)
                 .flatten();
-            refine_motion(a, b, &mut motion, config, &mut buffers.pyramid, prior);
+            build_pyramid(prev, curr, (a, b), range, config, buffers);
+            refine_motion(&mut motion, config, &mut buffers.pyramid, prior);
         }
         Ok(motion)
+    }
+}
+
+/// The refinement's pyramids of two analysed frames: of a range pair's inverse (see
+/// [`Depth::inverse_range_into`]), else of their levels.
+fn build_pyramid(
+    prev: &Depth,
+    curr: &Depth,
+    (a, b): (&Frame, &Frame),
+    range: Option<(f64, f64)>,
+    config: &Config,
+    buffers: &mut Buffers,
+) {
+    let (kind, pyramid) = (config.levels.depth_kind, config.refinement.pyramid);
+    let [p, c] = &mut buffers.inverse;
+    if prev.inverse_range_into(&a.levels.valid, kind, range, p)
+        && curr.inverse_range_into(&b.levels.valid, kind, range, c)
+    {
+        buffers.pyramid.build_values(p, c, a.levels.valid.dim(), pyramid);
+    } else {
+        let (la, lb) = (&a.levels, &b.levels);
+        let (prev, curr) = ((&la.levels, &la.valid), (&lb.levels, &lb.valid));
+        buffers.pyramid.build(prev, curr, pyramid);
     }
 }
 
@@ -632,7 +656,7 @@ mod tests {
                 rotation_deg: 40.0,
                 ..estimator_motion(&a, &b, &config)
             };
-            refine_motion(&pa, &pb, &mut motion, &config, &mut pyramid, None);
+            refine_motion(&mut motion, &config, &mut pyramid, None);
             assert!(motion.ok(), "{motion:?}");
             let refined = (motion.rotation_deg, motion.tx, motion.ty);
             assert!(motion.rotation_deg.abs() < 2.0, "{motion:?}");

@@ -215,6 +215,43 @@ impl Depth<'_> {
     }
 }
 
+impl Depth<'_> {
+    /// A range frame's inverse (its disparity, what a structured-light or stereo sensor measures
+    /// with an even error) where `valid`, stretched to 0…255 over the inverse of the nearness
+    /// `range` and NaN elsewhere, into `out` (row-major); false, leaving `out` alone, for a
+    /// disparity frame or a range that reaches 0 or below.
+    pub fn inverse_range_into(
+        &self,
+        valid: &Array2<bool>,
+        kind: DepthKind,
+        range: Option<(f64, f64)>,
+        out: &mut Vec<f64>,
+    ) -> bool {
+        // Nearness is −range: the range runs from −hi to −lo.
+        let Some((lo, hi)) = range.filter(|&(_, hi)| !self.is_disparity(kind) && hi < 0.0) else {
+            return false;
+        };
+        let (near, far) = (-1.0 / hi, -1.0 / lo);
+        let span = if near > far { near - far } else { 1.0 };
+        let value = |d: f64| (1.0 / d - far) / span * 255.0;
+        out.clear();
+        macro_rules! inverse {
+            ($a:expr, $to:expr) => {
+                Zip::from($a).and(valid).for_each(|&v, &ok| {
+                    out.push(if ok { value($to(v)) } else { f64::NAN })
+                })
+            };
+        }
+        match self {
+            Depth::U8(a) => inverse!(a, f64::from),
+            Depth::U16(a) => inverse!(a, f64::from),
+            Depth::F32(a) => inverse!(a, f64::from),
+            Depth::F64(a) => inverse!(a, |v: f64| v),
+        }
+        true
+    }
+}
+
 /// The least and greatest of the values where `valid`, as f64, or `None` when none is valid.
 /// Valid values are finite (CONVENTIONS, "Depth input"), so they order.
 fn extremes<T: Copy + PartialOrd>(
@@ -546,6 +583,25 @@ mod tests {
             dep.to_levels(&v, DepthKind::Auto, r),
             array![[255u8, 128], [0, 0]]
         );
+    }
+
+    #[test]
+    fn range_is_aligned_on_its_inverse_and_disparity_is_not() {
+        let a: Array2<u16> = array![[1000, 2000], [0, 4000]];
+        let d = Depth::U16(a.view());
+        let valid = d.valid(None).unwrap();
+        let range = d.nearness_range(&valid, DepthKind::Auto);
+        let mut out = Vec::new();
+        assert!(d.inverse_range_into(&valid, DepthKind::Auto, range, &mut out));
+        // 1/1000 is the nearest (255), 1/4000 the farthest (0), 1/2000 a third of the way up.
+        assert_eq!(out[0], 255.0);
+        assert!((out[1] - 255.0 / 3.0).abs() < 1e-9 && out[2].is_nan() && out[3] == 0.0);
+        assert!(!d.inverse_range_into(&valid, DepthKind::Disparity, range, &mut out));
+        let f: Array2<f64> = array![[-1.0, 2.0]];
+        let d = Depth::F64(f.view());
+        let valid = d.valid(None).unwrap();
+        let range = d.nearness_range(&valid, DepthKind::Auto);
+        assert!(!d.inverse_range_into(&valid, DepthKind::Auto, range, &mut out));
     }
 
     #[test]

@@ -161,6 +161,8 @@ pub(crate) struct Buffers {
     keep_y: Vec<bool>,
     rejection: rejection::Scratch,
     pub(crate) pyramid: Pyramid,
+    /// The two frames' inverse range, for the pyramid.
+    pub(crate) inverse: [Vec<f64>; 2],
 }
 
 /// The most pixels a frame may have: 2^27 (about 11585 × 11585). A pair takes about 40 bytes a pixel.
@@ -326,21 +328,14 @@ const MIN_SUPPORT: usize = 256;
 /// identity. With `never_worse`, that test is made of every motion, and one that fails it is
 /// refused with [`Failure::NotImproved`]. The motion's confidence is its agreement: the fraction
 /// of the overlapping pixels whose residual is within Huber's scale.
+/// `pyramid` holds the two frames', built once for the starts, the refinement and the checks.
 pub(crate) fn refine_motion(
-    a: &Frame,
-    b: &Frame,
     motion: &mut Motion,
     config: &Config,
     pyramid: &mut Pyramid,
     prior: Option<(f64, f64, f64)>,
 ) {
     let params = &config.refinement;
-    let (prev, curr) = (
-        (&a.levels.levels, &a.levels.valid),
-        (&b.levels.levels, &b.levels.valid),
-    );
-    // Both frames' pyramids, built once for the starts, the refinement and the checks.
-    pyramid.build(prev, curr, params.pyramid);
     let (finest, coarsest) = (pyramid.finest(params.finest), pyramid.coarsest());
     let identity = (0.0, 0.0, 0.0);
     let seed = motion

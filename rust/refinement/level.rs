@@ -48,6 +48,14 @@ impl Level {
         self.set(h, w);
     }
 
+    /// An `h × w` frame's values (NaN where invalid, row-major) as this level, its buffer reused.
+    pub(super) fn fill_values(&mut self, values: &[f64], (h, w): (usize, usize)) {
+        assert_eq!(values.len(), h * w);
+        self.value.clear();
+        self.value.extend_from_slice(values);
+        self.set(h, w);
+    }
+
     /// The next coarser level, into `out` (its buffer reused): the mean of each 2×2 block (NaN if
     /// any of its pixels is).
     pub(super) fn coarser_into(&self, out: &mut Level) {

@@ -320,18 +320,42 @@ impl Pyramid {
         curr: (&Array2<u8>, &Array2<bool>),
         pyramid: usize,
     ) {
-        let (h, w) = prev.0.dim();
-        let (templates, images, centres) =
-            (&mut self.templates, &mut self.images, &mut self.centres);
-        // The levels made, of the ones these vectors hold (the others keep their buffers).
-        let mut made = 1;
-        for v in [&mut *templates, &mut *images] {
+        self.finest_levels();
+        self.templates[0].fill(prev.0, prev.1);
+        self.images[0].fill(curr.0, curr.1);
+        self.build_coarser(prev.0.dim(), pyramid);
+    }
+
+    /// [`Pyramid::build`] from two `dim` frames' values on the levels' scale (row-major, NaN
+    /// where invalid) rather than their levels.
+    pub fn build_values(
+        &mut self,
+        prev: &[f64],
+        curr: &[f64],
+        dim: (usize, usize),
+        pyramid: usize,
+    ) {
+        self.finest_levels();
+        self.templates[0].fill_values(prev, dim);
+        self.images[0].fill_values(curr, dim);
+        self.build_coarser(dim, pyramid);
+    }
+
+    /// Makes sure the finest levels exist.
+    fn finest_levels(&mut self) {
+        for v in [&mut self.templates, &mut self.images] {
             if v.is_empty() {
                 v.push(Level::default());
             }
         }
-        templates[0].fill(prev.0, prev.1);
-        images[0].fill(curr.0, curr.1);
+    }
+
+    /// The coarser levels, from the finest ones (filled).
+    fn build_coarser(&mut self, (h, w): (usize, usize), pyramid: usize) {
+        let (templates, images, centres) =
+            (&mut self.templates, &mut self.images, &mut self.centres);
+        // The levels made, of the ones these vectors hold (the others keep their buffers).
+        let mut made = 1;
         centres.clear();
         centres.push([(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0]);
         while made < pyramid.max(1) {
