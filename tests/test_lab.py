@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 import pytest
-from egocomp import data
+from egocomp import data, lab
 from egocomp.cli import main
 from egocomp.lab import baselines, methods
 
@@ -64,6 +64,12 @@ def test_a_lab_command_without_the_extra_says_so_in_one_line(missing, command, l
     assert r.returncode == 2
     assert r.stderr == line + "\n"
     assert r.stdout == ""
+
+
+def test_a_method_without_its_library_says_so_in_one_line(monkeypatch):
+    monkeypatch.setitem(sys.modules, "cv2", None)  # cannot be imported
+    with pytest.raises(lab.MissingExtra, match=r"^odometry-rgbd needs OpenCV: pip install 'egocomp\[eval\]'$"):
+        lab.load("cv2", "odometry-rgbd")
 
 
 def test_bench_does_not_need_matplotlib_to_start(data_dir, tmp_path):

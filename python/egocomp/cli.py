@@ -75,8 +75,8 @@ def _fail(message: str) -> int:
 
 def evaluate_real(args: argparse.Namespace) -> int:
     """``egocomp evaluate --real DIR``: ITF of every method on a real recording, written as
-    real.{md,json}."""
-    from .lab import real
+    real.{md,json}. A method whose library is missing fails the command, naming the extra."""
+    from .lab import MissingExtra, real
 
     try:
         strides = [int(v) for v in _list(args.strides)]
@@ -92,7 +92,7 @@ def evaluate_real(args: argparse.Namespace) -> int:
         recording = real.load_recording(args.real, frames=12 if args.quick else None)
         start = time.perf_counter()
         rows = real.score(recording, methods, strides, camera)
-    except (FileNotFoundError, ValueError) as exc:
+    except (FileNotFoundError, ValueError, MissingExtra) as exc:
         return _fail(f"egocomp evaluate: {exc}")
     paths = real.write(rows, args.out)
     print(real.markdown(rows))

@@ -9,18 +9,22 @@ holds the baselines.
 The tools need OpenCV, SciPy and matplotlib, the ``eval`` extra (``pip install 'egocomp[eval]'``);
 the estimator needs none of them, so ``import egocomp`` never imports them. This package's own
 import and :mod:`egocomp.lab.methods` do not either: :func:`require` checks for them first, so that
-a command can say what is missing in one line.
+a command can say what is missing in one line; a method imports its library by :func:`load`,
+which says the same.
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.util
+from types import ModuleType
 
-__all__ = ["EXTRA", "LIBRARIES", "NEEDS", "MissingExtra", "require"]
+__all__ = ["EXTRA", "EXTRAS", "LIBRARIES", "NEEDS", "MissingExtra", "load", "require"]
 
 EXTRA = "eval"
-# What the extra installs: the import name, and the name a user knows it by.
+# What the extras install: the import name, the name a user knows it by, and the extra.
 LIBRARIES = {"cv2": "OpenCV", "scipy": "SciPy", "matplotlib": "matplotlib"}
+EXTRAS = {"cv2": EXTRA, "scipy": EXTRA, "matplotlib": EXTRA}
 # What each command imports: the evaluation plots (matplotlib); both run the baselines (OpenCV,
 # SciPy's KD-tree for ICP), and both make their sequences with OpenCV.
 NEEDS = {"evaluate": ("cv2", "scipy", "matplotlib"), "bench": ("cv2", "scipy")}
@@ -48,5 +52,28 @@ def require(command: str) -> None:
         try:
             importlib.import_module(module)
         except ImportError:
-            names = _and([LIBRARIES[m] for m in needs])
-            raise MissingExtra(f"egocomp {command} needs {names}: pip install 'egocomp[{EXTRA}]'") from None
+            raise MissingExtra(_message(f"egocomp {command}", needs)) from None
+
+
+def _message(who: str, modules: tuple[str, ...]) -> str:
+    extras = ",".join(dict.fromkeys(EXTRAS[m] for m in modules))
+    return f"{who} needs {_and([LIBRARIES[m] for m in modules])}: pip install 'egocomp[{extras}]'"
+
+
+def load(module: str, who: str) -> ModuleType:
+    """Import one of :data:`LIBRARIES` for ``who`` (a method's name, say).
+
+    Raises
+    ------
+    MissingExtra
+        It cannot be imported: one line naming the extra, e.g. ``odometry-rgbd needs OpenCV: pip
+        install 'egocomp[eval]'``, and, if it is installed but does not load (a system library it
+        links is missing), why not.
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        message = _message(who, (module,))
+        if importlib.util.find_spec(module) is not None:
+            message += f" (it is installed, but importing it failed: {exc})"
+        raise MissingExtra(message) from exc

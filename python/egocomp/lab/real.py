@@ -13,15 +13,18 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from types import ModuleType
+from typing import Optional
 
 import cv2
 import numpy as np
 
 from ..compensation import compensate
 from ..motion import Failure, Motion
+from . import load
 from . import methods as registry
 
 HARMED_DB = 0.5  # a pair is harmed if its PSNR falls this far below doing nothing, helped if above
@@ -55,15 +58,53 @@ class Camera:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
 
-# The peers a robotics user would pick, which need the camera: OpenCV's RGB-D odometry, depth only
-# and with the image, its 6-DoF result projected onto the in-plane model.
-ODOMETRY = {"odometry-depth": cv2.OdometryType_DEPTH, "odometry-rgbd": cv2.OdometryType_RGB_DEPTH}
+def metres(depth: np.ndarray, camera: Camera) -> np.ndarray:
+    """A range frame in metres, float32, NaN where there is no reading."""
+    return np.where(depth > 0, depth / camera.depth_scale, np.nan).astype(np.float32)
 
 
-def _odometry(kind: int, camera: Camera) -> cv2.Odometry:
-    settings = cv2.OdometrySettings()
-    settings.setCameraMatrix(camera.matrix.astype(np.float32))
-    return cv2.Odometry(kind, settings, cv2.OdometryAlgoType_COMMON)
+# A 6-DoF odometry: (its library, the camera, the previous and current range frames as read, their
+# gray frames) → the previous → current camera transform (4×4), or None where it found no motion.
+Solve = Callable[[ModuleType, Camera, np.ndarray, np.ndarray, np.ndarray, np.ndarray], Optional[np.ndarray]]
+
+
+@dataclass(frozen=True)
+class Odometry:
+    """A peer a robotics user would pick, which needs the camera: a library's RGB-D odometry, whose
+    6-DoF result :func:`in_plane` projects onto the in-plane model.
+
+    ``library`` is the import it needs (one of :data:`egocomp.lab.LIBRARIES`, imported by
+    :func:`egocomp.lab.load` when the method runs) and ``solve`` the call, given that module.
+    """
+
+    summary: str
+    library: str
+    solve: Solve
+
+
+def _opencv(kind: int) -> Solve:
+    def solve(
+        cv: ModuleType, camera: Camera, prev: np.ndarray, curr: np.ndarray, prev_gray: np.ndarray, curr_gray: np.ndarray
+    ) -> Optional[np.ndarray]:
+        settings = cv.OdometrySettings()
+        settings.setCameraMatrix(camera.matrix.astype(np.float32))
+        odo = cv.Odometry(kind, settings, cv.OdometryAlgoType_COMMON)
+        d0, d1 = metres(prev, camera), metres(curr, camera)
+        if kind == cv.OdometryType_DEPTH:
+            ok, rt = odo.compute(d0, d1)
+        else:
+            colour = [cv.cvtColor(g, cv.COLOR_GRAY2BGR) for g in (prev_gray, curr_gray)]
+            ok, rt = odo.compute(d0, colour[0], d1, colour[1])
+        return np.asarray(rt, np.float64) if ok else None
+
+    return solve
+
+
+# Each estimates the camera's motion from the previous frame to the current one.
+ODOMETRY = {
+    "odometry-depth": Odometry("OpenCV's RGB-D odometry, depth only", "cv2", _opencv(cv2.OdometryType_DEPTH)),
+    "odometry-rgbd": Odometry("OpenCV's RGB-D odometry, depth and image", "cv2", _opencv(cv2.OdometryType_RGB_DEPTH)),
+}
 
 
 def in_plane(rt: np.ndarray, depth_m: np.ndarray, camera: Camera, *, step: int = 16) -> Motion:
@@ -89,19 +130,21 @@ def in_plane(rt: np.ndarray, depth_m: np.ndarray, camera: Camera, *, step: int =
 
 
 def odometry(
-    kind: int, camera: Camera, prev: np.ndarray, curr: np.ndarray, prev_gray: np.ndarray, curr_gray: np.ndarray
+    name: str, camera: Camera, prev: np.ndarray, curr: np.ndarray, prev_gray: np.ndarray, curr_gray: np.ndarray
 ) -> Motion:
-    """OpenCV's RGB-D odometry (depth only, or depth and image) between two range frames."""
-    d0, d1 = (np.where(d > 0, d / camera.depth_scale, np.nan).astype(np.float32) for d in (prev, curr))
-    odo = _odometry(kind, camera)
-    if kind == cv2.OdometryType_DEPTH:
-        ok, rt = odo.compute(d0, d1)
-    else:
-        colour = [cv2.cvtColor(g, cv2.COLOR_GRAY2BGR) for g in (prev_gray, curr_gray)]
-        ok, rt = odo.compute(d0, colour[0], d1, colour[1])
-    if not ok:
-        return Motion.failed(Failure.NO_FIT, prev.shape, reason="OpenCV's odometry found no motion")
-    return in_plane(np.asarray(rt, np.float64), d0, camera)
+    """One of :data:`ODOMETRY` between two range frames (as read: uint16, ``camera.depth_scale`` a
+    metre) and their gray frames, projected onto the in-plane model.
+
+    Raises
+    ------
+    egocomp.lab.MissingExtra
+        The method's library is not installed (the message names the extra).
+    """
+    peer = ODOMETRY[name]
+    rt = peer.solve(load(peer.library, name), camera, prev, curr, prev_gray, curr_gray)
+    if rt is None:
+        return Motion.failed(Failure.NO_FIT, prev.shape, reason=f"{peer.summary} found no motion")
+    return in_plane(rt, metres(prev, camera), camera)
 
 
 def _listing(path: Path) -> list[tuple[float, str]]:
@@ -203,11 +246,10 @@ def _estimates(method: str, rec: Recording, stride: int, camera: Camera | None) 
     pairs = [(k, k + stride) for k in range(0, len(rec.depth) - stride, stride)]
     motions, ms = [], []
     if method in ODOMETRY:
-        if camera is None:
-            raise ValueError(f"{method} needs the camera's intrinsics (--intrinsics fx,fy,cx,cy)")
+        assert camera is not None  # score checks
         for i, j in pairs:
             start = time.perf_counter()
-            motions.append(odometry(ODOMETRY[method], camera, rec.depth[i], rec.depth[j], rec.gray[i], rec.gray[j]))
+            motions.append(odometry(method, camera, rec.depth[i], rec.depth[j], rec.gray[i], rec.gray[j]))
             ms.append((time.perf_counter() - start) * 1e3)
         return motions, ms
     estimator = registry.estimator(method)
@@ -237,7 +279,21 @@ def score(
     camera: Camera | None = None,
 ) -> list[Row]:
     """Every method at every stride on a recording (egocomp's on an :class:`Estimator` held for
-    each run, as a stream's caller would); the odometry needs the ``camera``."""
+    each run, as a stream's caller would); the odometry needs the ``camera``.
+
+    Raises
+    ------
+    ValueError
+        An unknown method, a stride out of range, or an odometry without the ``camera``.
+    egocomp.lab.MissingExtra
+        An odometry whose library is not installed (before any method runs).
+    """
+    methods = resolve(methods)
+    for method in methods:
+        if method in ODOMETRY:
+            if camera is None:
+                raise ValueError(f"{method} needs the camera's intrinsics (--intrinsics fx,fy,cx,cy)")
+            load(ODOMETRY[method].library, method)
     shape = rec.gray[0].shape
     ones = np.ones(shape, np.float32)
     everywhere = np.ones(shape, bool)
@@ -247,7 +303,7 @@ def score(
             raise ValueError(f"stride must be in 1..{len(rec.depth) - 1}, got {stride}")
         idx = list(range(0, len(rec.depth) - stride, stride))
         raw = [psnr(rec.gray[k], rec.gray[k + stride], everywhere) for k in idx]
-        for method in resolve(methods):
+        for method in methods:
             motions, ms = _estimates(method, rec, stride, camera)
             gains = np.array(
                 [
