@@ -13,7 +13,7 @@ from egocomp import data, lab
 from egocomp.cli import main
 from egocomp.lab import baselines, methods
 
-EXTRA = ("cv2", "scipy", "matplotlib")
+EXTRA = ("cv2", "scipy", "matplotlib", "open3d")
 EVALUATE_NEEDS = "egocomp evaluate needs OpenCV, SciPy and matplotlib: pip install 'egocomp[eval]'"
 BENCH_NEEDS = "egocomp bench needs OpenCV and SciPy: pip install 'egocomp[eval]'"
 

@@ -5,11 +5,13 @@ the scoring itself."""
 from __future__ import annotations
 
 import json
+import sys
 
 import cv2
 import egocomp
 import numpy as np
 import pytest
+from egocomp import lab
 from egocomp.cli import main
 from egocomp.lab import real
 
@@ -106,3 +108,70 @@ def test_opencv_odometry_aligns_the_real_pairs(clip):
     assert all(r.not_ok == 0.0 and r.gain > 5.0 for r in rows), rows
     with pytest.raises(ValueError, match="intrinsics"):
         real.score(rec, ["odometry-depth"], [1])
+
+
+OPEN3D = ("open3d-depth", "open3d-rgbd")
+
+
+def rolled_scene(angle: float) -> tuple[real.Camera, np.ndarray, list[np.ndarray], list[np.ndarray]]:
+    """A made-up room (a wavy wall 2 m away, six boxes half a metre nearer, a blurred-noise texture)
+    before and after the camera rolls about its optical axis: the scene turns by ``angle`` about the
+    principal point, which is off the image centre. Returns the camera, the scene's motion as a
+    2×3 matrix, and the range and gray frames."""
+    h, w = 480, 640
+    camera = real.Camera(525.0, 525.0, (w - 1) / 2 + 10.0, (h - 1) / 2 - 6.0)  # fx = fy: a roll is rigid
+    y, x = np.mgrid[0:h, 0:w].astype(np.float64)
+    rng = np.random.default_rng(7)
+    metres = 2.0 + 0.4 * np.sin(x / 70.0) * np.cos(y / 50.0) + 0.0008 * x
+    for _ in range(6):
+        x0, y0 = rng.integers(0, w - 120), rng.integers(0, h - 100)
+        metres[y0 : y0 + 100, x0 : x0 + 120] -= 0.5
+    depth = np.rint(metres * camera.depth_scale).astype(np.uint16)
+    gray = cv2.normalize(cv2.GaussianBlur(rng.uniform(0, 255, (h, w)), (0, 0), 3.0), None, 0, 255, cv2.NORM_MINMAX)
+    gray = gray.astype(np.uint8)
+    scene = cv2.getRotationMatrix2D((camera.cx, camera.cy), angle, 1.0)
+    # A roll keeps every point's depth: the range frame moves as the image does (0 = newly in view).
+    rolled = [
+        cv2.warpAffine(f, scene, (w, h), flags=flags)
+        for f, flags in ((depth, cv2.INTER_NEAREST), (gray, cv2.INTER_LINEAR))
+    ]
+    return camera, scene, [depth, rolled[0]], [gray, rolled[1]]
+
+
+@pytest.mark.parametrize("method", OPEN3D)
+@pytest.mark.parametrize("angle", [3.0, -5.0])
+def test_open3d_odometry_recovers_a_roll_about_the_optical_axis(method, angle):
+    camera, scene, depth, gray = rolled_scene(angle)
+    m = real.odometry(method, camera, depth[0], depth[1], gray[0], gray[1])
+    # Measured: within 0.002° and 0.03 px of the truth (the rotation about the principal point is
+    # the image centre's rotation and a translation of up to 0.9 px here).
+    assert m.ok and abs(m.rotation_deg - angle) < 0.05, m
+    assert np.abs(m.matrix[:, 2] - scene[:, 2]).max() < 0.2, (m.matrix, scene)
+
+
+def test_open3d_odometry_helps_on_the_first_real_pairs(clip):
+    rec = real.Recording(clip.name, clip.depth[:10], clip.gray[:10])
+    rows = real.score(rec, OPEN3D, [1], FREIBURG1)
+    assert [r.method for r in rows] == list(OPEN3D)
+    # Measured over these 9 pairs: +7.42 dB depth only, +9.48 dB hybrid (OpenCV's: +7.44, +9.82).
+    assert all(r.not_ok == 0.0 and r.harmed == 0.0 and r.gain > 5.0 for r in rows), rows
+
+
+def test_open3d_missing_names_the_extra(data_dir, tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "open3d", None)  # cannot be imported
+    camera, _, depth, gray = rolled_scene(1.0)
+    with pytest.raises(lab.MissingExtra, match=r"^open3d-rgbd needs Open3D: pip install 'egocomp\[peers\]'$"):
+        real.odometry("open3d-rgbd", camera, depth[0], depth[1], gray[0], gray[1])
+    # The command fails at once, in one line, rather than leaving the method out.
+    args = ["evaluate", "--real", str(data_dir / "tum_fr1_rpy"), "--quick", "--strides", "1", "--out", str(tmp_path)]
+    assert main([*args, "--intrinsics", "517.3,516.5,318.6,255.3"]) == 2
+    err = capsys.readouterr().err
+    assert err == "egocomp evaluate: open3d-depth needs Open3D: pip install 'egocomp[peers]'\n", err
+    assert not (tmp_path / "real.json").exists()
+    # Installed but not loadable (Open3D's Linux wheel links libusb-1.0, which a bare system lacks).
+    (tmp_path / "open3d").mkdir()
+    (tmp_path / "open3d" / "__init__.py").write_text("raise ImportError('libusb-1.0.so.0: cannot open shared object')")
+    monkeypatch.delitem(sys.modules, "open3d")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(lab.MissingExtra, match=r"\[peers\]' \(it is installed, but importing it failed: libusb"):
+        lab.load("open3d", "open3d-rgbd")

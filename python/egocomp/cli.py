@@ -228,8 +228,8 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument(
         "--intrinsics",
         metavar="FX,FY,CX,CY",
-        help="with --real: the depth camera's intrinsics in pixels, which OpenCV's RGB-D odometry "
-        "(odometry-depth, odometry-rgbd) needs",
+        help="with --real: the depth camera's intrinsics in pixels, which the RGB-D odometry of OpenCV "
+        "(odometry-depth, odometry-rgbd) and of Open3D (open3d-depth, open3d-rgbd, the peers extra) needs",
     )
     e.add_argument(
         "--depth-scale", type=float, default=5000.0, help="with --real: depth units a metre (default: %(default)s)"

@@ -9,8 +9,9 @@ holds the baselines.
 The tools need OpenCV, SciPy and matplotlib, the ``eval`` extra (``pip install 'egocomp[eval]'``);
 the estimator needs none of them, so ``import egocomp`` never imports them. This package's own
 import and :mod:`egocomp.lab.methods` do not either: :func:`require` checks for them first, so that
-a command can say what is missing in one line; a method imports its library by :func:`load`,
-which says the same.
+a command can say what is missing in one line. The peers from other libraries (Open3D's RGB-D
+odometry in :mod:`egocomp.lab.real`) are the ``peers`` extra, imported by :func:`load` when such a
+method first runs.
 """
 
 from __future__ import annotations
@@ -23,8 +24,8 @@ __all__ = ["EXTRA", "EXTRAS", "LIBRARIES", "NEEDS", "MissingExtra", "load", "req
 
 EXTRA = "eval"
 # What the extras install: the import name, the name a user knows it by, and the extra.
-LIBRARIES = {"cv2": "OpenCV", "scipy": "SciPy", "matplotlib": "matplotlib"}
-EXTRAS = {"cv2": EXTRA, "scipy": EXTRA, "matplotlib": EXTRA}
+LIBRARIES = {"cv2": "OpenCV", "scipy": "SciPy", "matplotlib": "matplotlib", "open3d": "Open3D"}
+EXTRAS = {"cv2": EXTRA, "scipy": EXTRA, "matplotlib": EXTRA, "open3d": "peers"}
 # What each command imports: the evaluation plots (matplotlib); both run the baselines (OpenCV,
 # SciPy's KD-tree for ICP), and both make their sequences with OpenCV.
 NEEDS = {"evaluate": ("cv2", "scipy", "matplotlib"), "bench": ("cv2", "scipy")}
@@ -66,8 +67,8 @@ def load(module: str, who: str) -> ModuleType:
     Raises
     ------
     MissingExtra
-        It cannot be imported: one line naming the extra, e.g. ``odometry-rgbd needs OpenCV: pip
-        install 'egocomp[eval]'``, and, if it is installed but does not load (a system library it
+        It cannot be imported: one line naming the extra, e.g. ``open3d-rgbd needs Open3D: pip
+        install 'egocomp[peers]'``, and, if it is installed but does not load (a system library it
         links is missing), why not.
     """
     try:

@@ -100,10 +100,61 @@ def _opencv(kind: int) -> Solve:
     return solve
 
 
+def _open3d_rgbd(
+    o3d: ModuleType, camera: Camera, prev: np.ndarray, curr: np.ndarray, prev_gray: np.ndarray, curr_gray: np.ndarray
+) -> Optional[np.ndarray]:
+    """``open3d.pipelines.odometry.compute_rgbd_odometry`` with the hybrid (depth and intensity)
+    term, the gray frames as the intensity, and Open3D's defaults (readings up to 3 m)."""
+    h, w = prev.shape
+    intrinsic = o3d.camera.PinholeCameraIntrinsic(w, h, camera.fx, camera.fy, camera.cx, camera.cy)
+    source, target = (
+        o3d.geometry.RGBDImage.create_from_color_and_depth(
+            o3d.geometry.Image(np.ascontiguousarray(g)),
+            o3d.geometry.Image(np.ascontiguousarray(d)),
+            depth_scale=camera.depth_scale,
+            convert_rgb_to_intensity=True,
+        )
+        for d, g in ((prev, prev_gray), (curr, curr_gray))
+    )
+    od = o3d.pipelines.odometry
+    hybrid = od.RGBDOdometryJacobianFromHybridTerm()
+    ok, rt, _ = od.compute_rgbd_odometry(source, target, intrinsic, np.eye(4), hybrid, od.OdometryOption())
+    return np.asarray(rt, np.float64) if ok else None
+
+
+def _open3d_depth(
+    o3d: ModuleType, camera: Camera, prev: np.ndarray, curr: np.ndarray, prev_gray: np.ndarray, curr_gray: np.ndarray
+) -> Optional[np.ndarray]:
+    """``open3d.t.pipelines.odometry.rgbd_odometry_multi_scale`` point to plane, which reads depth
+    only (the legacy ``compute_rgbd_odometry`` has no depth-only term), with Open3D's defaults
+    (readings up to 3 m)."""
+    source, target = (
+        o3d.t.geometry.RGBDImage(
+            o3d.t.geometry.Image(np.ascontiguousarray(g)), o3d.t.geometry.Image(np.ascontiguousarray(d))
+        )
+        for d, g in ((prev, prev_gray), (curr, curr_gray))
+    )
+    od = o3d.t.pipelines.odometry
+    try:
+        result = od.rgbd_odometry_multi_scale(
+            source,
+            target,
+            o3d.core.Tensor(camera.matrix),
+            o3d.core.Tensor(np.eye(4)),
+            depth_scale=camera.depth_scale,
+            method=od.Method.PointToPlane,
+        )
+    except RuntimeError:  # "Singular 6x6 linear system detected, tracking failed": too few points
+        return None
+    return result.transformation.numpy().astype(np.float64) if result.fitness > 0 else None
+
+
 # Each estimates the camera's motion from the previous frame to the current one.
 ODOMETRY = {
     "odometry-depth": Odometry("OpenCV's RGB-D odometry, depth only", "cv2", _opencv(cv2.OdometryType_DEPTH)),
     "odometry-rgbd": Odometry("OpenCV's RGB-D odometry, depth and image", "cv2", _opencv(cv2.OdometryType_RGB_DEPTH)),
+    "open3d-depth": Odometry("Open3D's RGB-D odometry, depth only (point to plane)", "open3d", _open3d_depth),
+    "open3d-rgbd": Odometry("Open3D's RGB-D odometry, depth and image (hybrid term)", "open3d", _open3d_rgbd),
 }
 
 
