@@ -62,6 +62,8 @@ LABELS = {
     "egocomp-stream": "egocomp stream (refined at half size, prior, never worse)",
     "odometry-depth": "OpenCV RGB-D odometry, depth only",
     "odometry-rgbd": "OpenCV RGB-D odometry, depth and image",
+    "open3d-depth": "Open3D RGB-D odometry, depth only (point to plane)",
+    "open3d-rgbd": "Open3D RGB-D odometry, hybrid (depth and image)",
     "egocomp-type1": "egocomp, type-1 sweep",
     "egocomp-paper": "egocomp `paper()`",
     "egocomp-refined": "egocomp `refine=True`",
