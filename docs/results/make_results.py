@@ -731,8 +731,11 @@ def real(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         ),
         "",
         "ECC on the gray image reads the texture that the depth-only methods do not have: it is the most "
-        "accurate here and the slowest. egocomp's paper-derived default fails most pairs, because the walls "
-        "and desks of a room reach the frame's edge, so no object is wholly in view.",
+        "accurate here. egocomp's paper-derived default fails most pairs, because the walls and desks of a "
+        "room reach the frame's edge, so no object is wholly in view. Open3D's odometry estimates every pair "
+        "at both strides. Depth only (its tensor pipeline's point-to-plane odometry) it is on a par with "
+        "OpenCV's; its hybrid term gains little from the image, unlike OpenCV's, and is the slowest method "
+        "here.",
     ]
     write(out / "real.md", lines)
 
