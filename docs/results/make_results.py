@@ -62,6 +62,8 @@ LABELS = {
     "egocomp-stream": "egocomp stream (refined at half size, prior, never worse)",
     "odometry-depth": "OpenCV RGB-D odometry, depth only",
     "odometry-rgbd": "OpenCV RGB-D odometry, depth and image",
+    "open3d-depth": "Open3D RGB-D odometry, depth only (point to plane)",
+    "open3d-rgbd": "Open3D RGB-D odometry, hybrid (depth and image)",
     "egocomp-type1": "egocomp, type-1 sweep",
     "egocomp-paper": "egocomp `paper()`",
     "egocomp-refined": "egocomp `refine=True`",
@@ -729,8 +731,11 @@ def real(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         ),
         "",
         "ECC on the gray image reads the texture that the depth-only methods do not have: it is the most "
-        "accurate here and the slowest. egocomp's paper-derived default fails most pairs, because the walls "
-        "and desks of a room reach the frame's edge, so no object is wholly in view.",
+        "accurate here. egocomp's paper-derived default fails most pairs, because the walls and desks of a "
+        "room reach the frame's edge, so no object is wholly in view. Open3D's odometry estimates every pair "
+        "at both strides. Depth only (its tensor pipeline's point-to-plane odometry) it is on a par with "
+        "OpenCV's; its hybrid term gains little from the image, unlike OpenCV's, and is the slowest method "
+        "here.",
     ]
     write(out / "real.md", lines)
 

@@ -75,8 +75,8 @@ def _fail(message: str) -> int:
 
 def evaluate_real(args: argparse.Namespace) -> int:
     """``egocomp evaluate --real DIR``: ITF of every method on a real recording, written as
-    real.{md,json}."""
-    from .lab import real
+    real.{md,json}. A method whose library is missing fails the command, naming the extra."""
+    from .lab import MissingExtra, real
 
     try:
         strides = [int(v) for v in _list(args.strides)]
@@ -92,7 +92,7 @@ def evaluate_real(args: argparse.Namespace) -> int:
         recording = real.load_recording(args.real, frames=12 if args.quick else None)
         start = time.perf_counter()
         rows = real.score(recording, methods, strides, camera)
-    except (FileNotFoundError, ValueError) as exc:
+    except (FileNotFoundError, ValueError, MissingExtra) as exc:
         return _fail(f"egocomp evaluate: {exc}")
     paths = real.write(rows, args.out)
     print(real.markdown(rows))
@@ -228,8 +228,8 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument(
         "--intrinsics",
         metavar="FX,FY,CX,CY",
-        help="with --real: the depth camera's intrinsics in pixels, which OpenCV's RGB-D odometry "
-        "(odometry-depth, odometry-rgbd) needs",
+        help="with --real: the depth camera's intrinsics in pixels, which the RGB-D odometry of OpenCV "
+        "(odometry-depth, odometry-rgbd) and of Open3D (open3d-depth, open3d-rgbd, the peers extra) needs",
     )
     e.add_argument(
         "--depth-scale", type=float, default=5000.0, help="with --real: depth units a metre (default: %(default)s)"
