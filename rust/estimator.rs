@@ -295,7 +295,9 @@ fn build_pyramid(
     if prev.inverse_range_into(&a.levels.valid, kind, range, p)
         && curr.inverse_range_into(&b.levels.valid, kind, range, c)
     {
-        buffers.pyramid.build_values(p, c, a.levels.valid.dim(), pyramid);
+        buffers
+            .pyramid
+            .build_values(p, c, a.levels.valid.dim(), pyramid);
     } else {
         let (la, lb) = (&a.levels, &b.levels);
         let (prev, curr) = ((&la.levels, &la.valid), (&lb.levels, &lb.valid));
@@ -351,11 +353,16 @@ pub fn estimate_motion(
 /// The N − 1 inter-frame motions of a sequence, in parallel over the pairs when there are at
 /// least `config.parallel_threshold` of them and the pool has more than one thread; the result is
 /// the same either way. Each share of consecutive pairs has an [`Estimator`] of its own, freed at
-/// the end.
+/// the end; no pair starts from the motion of the one before (`refine_prior` is not used).
 ///
 /// # Errors
 /// As [`Estimator::estimate`], for the first pair that has one.
 pub fn estimate_sequence(frames: &[Depth], config: &Config) -> Result<Vec<Motion>> {
+    // Shares start afresh, so no pair starts from the one before: the result is the same for any
+    // number of threads.
+    let mut config = config.clone();
+    config.refinement.prior = false;
+    let config = &config;
     let estimator = Estimator::new(config.clone(), true)?;
     let pairs = frames.len().saturating_sub(1);
     let one = |e: &mut Estimator, k: usize| e.estimate(&frames[k], &frames[k + 1], None, None);
@@ -393,6 +400,14 @@ mod tests {
     /// A disparity frame of three elliptical objects at three depths in front of a far wall, the
     /// camera turned by `theta` degrees and moved by (tx, ty) pixels (the Motion convention,
     /// about the image centre); a band of invalid pixels along the top.
+    /// The default configuration without the prior, so that an estimate is a function of its
+    /// pair alone.
+    fn unprimed() -> Config {
+        let mut c = Config::default();
+        c.refinement.prior = false;
+        c
+    }
+
     fn frame(dim: (usize, usize), motion: (f64, f64, f64)) -> Array2<u8> {
         scene(dim, motion, 0)
     }
@@ -439,11 +454,11 @@ mod tests {
 
     #[test]
     fn estimates_of_a_stream_allocate_nothing_in_steady_state_and_equal_fresh_ones() {
-        let mut refined = Config::default();
+        let mut refined = unprimed();
         refined.refinement.enabled = true;
         for (dim, config) in [
-            ((144, 176), Config::default()),
-            ((240, 320), Config::default()),
+            ((144, 176), unprimed()),
+            ((240, 320), unprimed()),
             ((144, 176), refined),
         ] {
             let frames: Vec<Array2<u8>> = (0..61).map(|k| frame(dim, gait(k))).collect();
@@ -489,8 +504,8 @@ mod tests {
         let mut mask = Array2::from_elem(dim, true);
         mask.slice_mut(ndarray::s![40..60, 50..90]).fill(false);
         let bad_mask = Array2::from_elem((10, 10), true);
-        let configs = [Config::default(), {
-            let mut c = Config::default();
+        let configs = [unprimed(), {
+            let mut c = unprimed();
             c.sweep.sweep.fuzziness = crate::sweep::Fuzziness::Type1;
             c.levels.denoise = false;
             c
@@ -521,7 +536,7 @@ mod tests {
             (u8s(4), u8s(3), None, 0), // back: the current frame was the last previous one
             (u8s(3), u8s(4), None, 0),
         ];
-        let mut kept = Estimator::new(Config::default(), true).unwrap();
+        let mut kept = Estimator::new(unprimed(), true).unwrap();
         let mut ok = 0;
         // Both frames as the estimate left them (the curve by its bits: it holds NaN).
         let state = |w: &Estimator| {
@@ -554,7 +569,7 @@ mod tests {
     fn a_fresh_estimator_allocates_so_the_count_can_fail() {
         let (a, b) = (frame((144, 176), gait(0)), frame((144, 176), gait(1)));
         let (motion, n) = count(|| {
-            Estimator::new(Config::default(), true).unwrap().estimate(
+            Estimator::new(unprimed(), true).unwrap().estimate(
                 &Depth::U8(a.view()),
                 &Depth::U8(b.view()),
                 None,
@@ -569,7 +584,7 @@ mod tests {
     fn a_stream_reuses_its_frames_only_when_asked() {
         let frames: Vec<Array2<u8>> = (0..4).map(|k| frame((96, 120), gait(k))).collect();
         for reuse in [true, false] {
-            let mut estimator = Estimator::new(Config::default(), reuse).unwrap();
+            let mut estimator = Estimator::new(unprimed(), reuse).unwrap();
             let mut reused = Vec::new();
             for pair in frames.windows(2) {
                 let (p, c) = (Depth::U8(pair[0].view()), Depth::U8(pair[1].view()));

@@ -237,9 +237,9 @@ impl Depth<'_> {
         out.clear();
         macro_rules! inverse {
             ($a:expr, $to:expr) => {
-                Zip::from($a).and(valid).for_each(|&v, &ok| {
-                    out.push(if ok { value($to(v)) } else { f64::NAN })
-                })
+                Zip::from($a)
+                    .and(valid)
+                    .for_each(|&v, &ok| out.push(if ok { value($to(v)) } else { f64::NAN }))
             };
         }
         match self {

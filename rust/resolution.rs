@@ -13,11 +13,18 @@ use crate::error::Result;
 use crate::levels::{reshape, Depth};
 
 /// The working resolution's parameter (`EstimatorConfig`'s `max_pixels`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Params {
     /// Frames are halved while they have more pixels than this (and both sides stay at least 32,
     /// and at least what the wavelet decomposition needs); 0 never halves them.
     pub max_pixels: usize,
+}
+
+impl Default for Params {
+    /// A VGA frame (640 × 480) is estimated at 320 × 240.
+    fn default() -> Self {
+        Params { max_pixels: 80_000 }
+    }
 }
 
 impl Params {
@@ -44,7 +51,7 @@ trait Value: Copy {
     type Sum: Copy + Default + std::ops::AddAssign;
     fn valid(self) -> bool;
     fn add(self) -> Self::Sum;
-    /// The mean of `n > 0` values summing to `sum`.
+    /// The mean of `n` values summing to `sum` (invalid for none).
     fn mean(sum: Self::Sum, n: u32) -> Self;
     const INVALID: Self;
 }
@@ -60,8 +67,15 @@ macro_rules! integer_value {
                 u32::from(self)
             }
             fn mean(sum: u32, n: u32) -> $t {
-                // Rounded half up; a mean of values that fit the type fits it.
-                ((sum + n / 2) / n) as $t
+                // Rounded half up (a mean of values that fit the type fits it); division by
+                // constants, which compile to multiplications.
+                (match n {
+                    1 => sum,
+                    2 => (sum + 1) / 2,
+                    3 => (sum + 1) / 3,
+                    4 => (sum + 2) / 4,
+                    _ => 0,
+                }) as $t
             }
             const INVALID: $t = 0;
         }
@@ -81,8 +95,12 @@ macro_rules! float_value {
                 f64::from(self)
             }
             fn mean(sum: f64, n: u32) -> $t {
-                // A mean too large for the type is not finite, and so invalid.
-                (sum / f64::from(n)) as $t
+                // A mean too large for the type is not finite, and so invalid; so is none.
+                if n == 0 {
+                    <$t>::NAN
+                } else {
+                    (sum / f64::from(n)) as $t
+                }
             }
             const INVALID: $t = <$t>::NAN;
         }
@@ -96,24 +114,25 @@ float_value!(f64);
 fn halve<T: Value>(src: ArrayView2<T>, valid: Option<&Array2<bool>>, out: &mut Array2<T>) {
     let (h, w) = (src.nrows() / 2, src.ncols() / 2);
     reshape(out, (h, w), T::INVALID);
-    let ok = |y: usize, x: usize| match valid {
-        Some(v) => v[(y, x)],
-        None => src[(y, x)].valid(),
+    let src = src.as_standard_layout();
+    let cols = src.ncols();
+    let (Some(values), Some(o)) = (src.as_slice(), out.as_slice_mut()) else {
+        unreachable!("standard layout");
     };
-    for ((y, x), o) in out.indexed_iter_mut() {
-        let (mut sum, mut n) = (T::Sum::default(), 0u32);
-        for (yy, xx) in [
-            (2 * y, 2 * x),
-            (2 * y, 2 * x + 1),
-            (2 * y + 1, 2 * x),
-            (2 * y + 1, 2 * x + 1),
-        ] {
-            if ok(yy, xx) {
-                sum += src[(yy, xx)].add();
-                n += 1;
+    let valid = valid.map(|v| v.as_slice().expect("an estimator's own array"));
+    for (y, o) in o.chunks_exact_mut(w.max(1)).take(h).enumerate() {
+        let rows = [2 * y * cols, (2 * y + 1) * cols];
+        for (x, o) in o.iter_mut().enumerate() {
+            let (mut sum, mut n) = (T::Sum::default(), 0u32);
+            for i in rows.iter().flat_map(|&r| [r + 2 * x, r + 2 * x + 1]) {
+                let v = values[i];
+                if valid.map_or_else(|| v.valid(), |valid| valid[i]) {
+                    sum += v.add();
+                    n += 1;
+                }
             }
+            *o = T::mean(sum, n);
         }
-        *o = if n == 0 { T::INVALID } else { T::mean(sum, n) };
     }
 }
 

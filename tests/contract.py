@@ -427,7 +427,7 @@ LEVEL = "wavelet_levels"  # the decomposition depth: frames smaller than 2**leve
 FUZZINESS = "fuzziness"  # the sweep's measure, type-2 or type-1
 CONFIG_FIELDS = {
     "max_pixels": Field(
-        INTEGER, st.integers(0, 1 << 20) | st.sampled_from([2**63 - 1]), (0, 1, 80_000, 2**64 - 1), (-1,)
+        INTEGER, st.integers(0, 1 << 20) | st.sampled_from([2**63 - 1]), (80_000, 0, 1, 2**64 - 1), (-1,)
     ),
     "depth_kind": _choice("auto", "disparity", "range", bad=("depth",)),
     "denoise": _flag(True),
@@ -466,13 +466,13 @@ CONFIG_FIELDS = {
     "match_distance": Field(NUMBER, st.floats(0, 1e6), (0.2, 0.0, 1e308), (-0.1,)),
     "rejection": _choice("median", "type2", "type1", "none", bad=("x",)),
     "rejection_bins": Field(INTEGER, st.integers(3, 65536), (256, 3, 65536), (2, 0, 65537)),
-    "refine": _flag(False),
+    "refine": _flag(True),
     "refine_pyramid": Field(INTEGER, st.integers(1, 8), (3, 1, 2, 8), (0, 9)),
     "refine_iterations": Field(INTEGER, st.integers(1, 1000), (30, 1, 1000), (0, 1001)),
     # Beyond the pyramid built, the coarsest level: any value in 0..=7 is valid with any pyramid.
     "refine_finest": Field(INTEGER, st.integers(0, 7), (0, 1, 2, 7), (8, 9)),
-    "refine_prior": _flag(False),
-    "refine_never_worse": _flag(False),
+    "refine_prior": _flag(True),
+    "refine_never_worse": _flag(True),
     "parallel_threshold": Field(INTEGER, st.integers(1, 8) | st.sampled_from([2**63 - 1]), (2, 1, 2**63 - 1), (0, -2)),
 }
 

@@ -98,8 +98,11 @@ def test_config_reaches_the_core(disparity):
     prev = disparity("art", 0.5)
     curr = warp_depth(prev, 3.0, 4.0, -2.0)
     assert egocomp.estimate_motion(prev, curr).ok
-    huge = egocomp.estimate_motion(prev, curr, config=E(min_area=10**6))
+    huge = egocomp.estimate_motion(prev, curr, config=E(min_area=10**6, refine=False))
     assert not huge.ok and huge.reason
+    # With no object at all, the alignment stands in for the paper's estimate.
+    aligned = egocomp.estimate_motion(prev, curr, config=E(min_area=10**6))
+    assert aligned.ok and aligned.n_objects == 0 and aligned.tx == pytest.approx(4.0, abs=0.1)
     # 3·level point sets per object with "subband", level with "level"
     sub = egocomp.estimate_motion(prev, curr, config=E(point_sets="subband"))
     lev = egocomp.estimate_motion(prev, curr, config=E(point_sets="level"))
@@ -223,11 +226,12 @@ def test_stabilizer_one_output_per_input_and_holds_on_garbage(disparity):
 
 
 def test_stabilizer_cumulative_is_the_composition_of_exact_shifts(disparity):
-    # Whole-pixel shifts are estimated exactly, so the cumulative motion is their composition.
+    # The paper's estimate gives whole-pixel shifts exactly, so the cumulative motion is their
+    # composition.
     d = disparity("venus")
     shifts = [(3.0, -2.0), (-5.0, 1.0), (2.0, 4.0)]
     truth = Motion.identity(d.shape)
-    stab = egocomp.Stabilizer()
+    stab = egocomp.Stabilizer(E(max_pixels=0, refine=False))
     assert stab.process(d).image is None
     for tx, ty in shifts:
         truth = truth.compose(Motion(0.0, tx, ty, shape=d.shape))
@@ -257,7 +261,7 @@ def test_stabilizer_keeps_its_own_copy_of_the_reference(disparity):
     stab.process(frame)
     frame[:] = 0  # the caller reuses its buffer
     out = stab.process(warp_depth(d, 0.0, 3.0, 0.0))
-    assert out.ok and out.motion.tx == pytest.approx(3.0, abs=1e-9)
+    assert out.ok and out.motion.tx == pytest.approx(3.0, abs=0.01)
 
 
 def test_stabilizer_estimates_as_estimate_motion_does_across_sizes_and_dtypes(disparity):

@@ -327,12 +327,14 @@ def test_estimated_rotation_has_opencv_sign(disparity, rotation):
 
 @pytest.mark.parametrize("scene", ("art", "venus", "tsukuba"))
 def test_estimated_translation_has_the_matrix_sign(disparity, scene):
-    # A whole-pixel shift moves every object rigidly, so the estimate is exact.
+    # A whole-pixel shift moves every object rigidly: the paper's estimate is exact, the default
+    # (aligned at half size) within the alignment's stopping step.
     d = disparity(scene)
-    m = egocomp.estimate_motion(d, warp_depth(d, 0.0, 6.0, -4.0))
-    assert m.ok, m.reason
-    assert m.rotation_deg == pytest.approx(0.0, abs=1e-9)
-    assert (m.tx, m.ty) == pytest.approx((6.0, -4.0), abs=1e-9)
+    for config, tolerance in ((egocomp.EstimatorConfig(max_pixels=0, refine=False), 1e-9), (None, 0.01)):
+        m = egocomp.estimate_motion(d, warp_depth(d, 0.0, 6.0, -4.0), config=config)
+        assert m.ok, m.reason
+        assert m.rotation_deg == pytest.approx(0.0, abs=tolerance)
+        assert (m.tx, m.ty) == pytest.approx((6.0, -4.0), abs=tolerance)
     assert m.shape == d.shape
 
 

@@ -23,30 +23,50 @@ def _run(config: egocomp.EstimatorConfig, scenes) -> dict:
     return {s: run_scene(s, config, PAIRS) for s in scenes}
 
 
+# The default's paper-derived estimate alone: no working resolution, no alignment.
+SEED = egocomp.EstimatorConfig(max_pixels=0, refine=False)
+
+
 @pytest.fixture(scope="module")
 def default_results() -> dict:
     return _run(egocomp.EstimatorConfig(), SCENES)
 
 
-def test_default_config_beats_the_papers_table_1(default_results):
-    errors = np.concatenate([default_results[s].errors for s in ESTIMABLE])
+@pytest.fixture(scope="module")
+def seed_results() -> dict:
+    return _run(SEED, SCENES)
+
+
+def test_default_config_estimates_every_scene_within_the_papers_table_1(default_results):
+    # The alignment carries the scenes whose objects all reach the frame's edge too.
+    errors = np.concatenate([default_results[s].errors for s in SCENES])
+    assert len(errors) == PAIRS * len(SCENES), "every pair of every scene is estimated"
+    mean = errors.mean(axis=0)
+    assert np.all(mean < PAPER_TABLE_1), f"mean |error| {mean} vs paper {PAPER_TABLE_1}"
+    for s in SCENES:
+        e = default_results[s].errors.mean(axis=0)
+        assert e[0] < 0.5 and e[1] < 1.0 and e[2] < 1.0, (s, e)
+
+
+def test_the_paper_derived_estimate_beats_the_papers_table_1(seed_results):
+    errors = np.concatenate([seed_results[s].errors for s in ESTIMABLE])
     assert len(errors) == PAIRS * len(ESTIMABLE), "every pair of an estimable scene is estimated"
     mean = errors.mean(axis=0)
     assert np.all(mean < PAPER_TABLE_1), f"mean |error| {mean} vs paper {PAPER_TABLE_1}"
     for s in ESTIMABLE:
-        e = default_results[s].errors.mean(axis=0)
+        e = seed_results[s].errors.mean(axis=0)
         assert e[0] < 1.0 and e[1] < 2.0 and e[2] < 2.0, (s, e)
 
 
-def test_other_scenes_fail_cleanly_rather_than_guess(default_results):
+def test_the_paper_derived_estimate_fails_cleanly_on_other_scenes_rather_than_guess(seed_results):
     for s in set(SCENES) - set(ESTIMABLE):
-        r = default_results[s]
+        r = seed_results[s]
         assert len(r.errors) == 0, f"{s} was expected to have no object wholly in view"
         assert r.failures == ["no object wholly in view in the previous frame"] * PAIRS
 
 
 def test_quadratic_membership_covers_seven_scenes_within_table_1():
-    config = egocomp.EstimatorConfig(shape_left=2.0, shape_right=2.0)
+    config = SEED.replace(shape_left=2.0, shape_right=2.0)
     results = _run(config, ESTIMABLE_SHAPE2)
     for s, r in results.items():
         assert len(r.errors) >= PAIRS // 2, f"{s}: {len(r.failures)} of {PAIRS} pairs not estimated"

@@ -134,8 +134,9 @@ def test_the_registry_keeps_every_method_and_each_tools_defaults():
         "egocomp",
         "egocomp-type1",
         "egocomp-paper",
-        "egocomp-refined",
-        "egocomp-stream",
+        "egocomp-seed",
+        "egocomp-full-size",
+        "egocomp-no-prior",
         "egocomp-reference",
         *baselines.METHODS,
     )
@@ -145,7 +146,7 @@ def test_the_registry_keeps_every_method_and_each_tools_defaults():
         "egocomp-sequence",
         "egocomp-sequence-estimate",
         "egocomp-2-python-threads",
-        "egocomp-refined",
+        "egocomp-seed",
         "egocomp-reference",
         "sift-disparity",
         "orb",
@@ -171,7 +172,7 @@ def test_names_resolve_with_the_alias_and_refuse_by_name():
     with pytest.raises(ValueError, match="baseline"):
         methods.config("orb")
     assert methods.config("egocomp-paper") == methods.config("egocomp-paper")
-    assert methods.config("egocomp-refined").refine
+    assert methods.config("egocomp").refine and not methods.config("egocomp-seed").refine
 
 
 def test_evaluate_refuses_a_method_it_cannot_score_in_one_line(data_dir, tmp_path, capsys):

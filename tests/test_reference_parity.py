@@ -15,11 +15,17 @@ import pytest
 from egocomp import reference
 from helpers import load_tum_depth, warp_depth
 
-E = egocomp.EstimatorConfig
+# The paper-derived estimate of the default: the reference has no working resolution or alignment.
+SEED = {"max_pixels": 0, "refine": False}
+
+
+def E(**fields):
+    return egocomp.EstimatorConfig(**{**SEED, **fields})
+
 
 CONFIGS = {
     "default": E(),
-    "paper": E.paper(),
+    "paper": egocomp.EstimatorConfig.paper(),
     "denoise": E(denoise=True),
     "no_denoise": E(denoise=False),
     "ground": E(ground_removal=True),
@@ -265,7 +271,9 @@ def test_motion_parity_cases_are_not_vacuous(disparity):
     assert len({k[3] for k in good}) >= 10
     prev = disparity("art", 0.5)
     curr = warp_depth(prev, *MOTIONS["c"])
-    assert egocomp.estimate_motion(prev, curr) != egocomp.estimate_motion(prev, curr, config=E.paper())
+    assert egocomp.estimate_motion(prev, curr, config=E()) != egocomp.estimate_motion(
+        prev, curr, config=egocomp.EstimatorConfig.paper()
+    )
 
 
 def test_estimate_motion_ground_removal_equals_reference(disparity):
@@ -290,7 +298,7 @@ def test_estimate_motion_range_images_equals_reference(disparity, make, scene, s
     assert prev.dtype == curr.dtype
     r = reference.estimate_motion(prev, curr)
     assert r.ok, r
-    assert_same_motion(egocomp.estimate_motion(prev, curr), r)
+    assert_same_motion(egocomp.estimate_motion(prev, curr, config=E()), r)
 
 
 def test_estimate_motion_tum_frame_equals_reference(data_dir):
@@ -311,4 +319,4 @@ def test_estimate_motion_with_masks_equals_reference(disparity):
     cm[100:, 150:] = False
     r = reference.estimate_motion(prev, curr, prev_mask=pm, curr_mask=cm)
     assert r.ok
-    assert_same_motion(egocomp.estimate_motion(prev, curr, prev_mask=pm, curr_mask=cm), r)
+    assert_same_motion(egocomp.estimate_motion(prev, curr, prev_mask=pm, curr_mask=cm, config=E()), r)

@@ -59,14 +59,15 @@ PAPER_TABLE1 = {
 LABELS = {
     "egocomp": "egocomp (default)",
     "egocomp-type2": "egocomp (default)",
-    "egocomp-stream": "egocomp stream (refined at half size, prior, never worse)",
+    "egocomp-seed": "egocomp's paper-derived estimate alone",
+    "egocomp-full-size": "egocomp at full size (`max_pixels=0`)",
+    "egocomp-no-prior": "egocomp without the prior (`refine_prior=False`)",
     "odometry-depth": "OpenCV RGB-D odometry, depth only",
     "odometry-rgbd": "OpenCV RGB-D odometry, depth and image",
     "open3d-depth": "Open3D RGB-D odometry, depth only (point to plane)",
     "open3d-rgbd": "Open3D RGB-D odometry, hybrid (depth and image)",
     "egocomp-type1": "egocomp, type-1 sweep",
     "egocomp-paper": "egocomp `paper()`",
-    "egocomp-refined": "egocomp `refine=True`",
     "egocomp-reference": "egocomp.reference (NumPy)",
     "sift-disparity": "SIFT on disparity",
     "sift-gray": "SIFT on gray",
@@ -592,8 +593,9 @@ def speed(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         "`egocomp-stabilizer` runs `Stabilizer.process(depth, gray)` frame by frame; `egocomp-sequence` is "
         "`estimate_sequence` (the pairs in parallel) and then the compensations, `egocomp-sequence-estimate` "
         "the same without compensating; `egocomp-2-python-threads` is two Python threads each doing "
-        "`egocomp`'s work on every pair, its ms the wall time over both threads' frames; `egocomp-refined` is "
-        "`EstimatorConfig(refine=True)`; `egocomp-reference` is the NumPy reference "
+        "`egocomp`'s work on every pair, its ms the wall time over both threads' frames; `egocomp-seed` is "
+        "the default's paper-derived estimate alone (full size, no alignment); `egocomp-reference` is the "
+        "NumPy reference of that "
         f"({s['reference_runs']} run, on the first {s['reference_pairs']} frames of each sequence, as it takes "
         "seconds a frame); the rest are the baselines of the evaluation.",
         "",

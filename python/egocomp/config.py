@@ -55,13 +55,15 @@ def _renamed(changes: dict[str, Any]) -> dict[str, Any]:
 class EstimatorConfig:
     """Every parameter of the ego-motion estimator, with its default.
 
-    The defaults follow the paper (noise removal, type-2 ultrafuzziness, α = 2, a linear LR
-    membership function, a 2-level Haar transform) with four measured departures, each documented
-    at its field: point sets per level rather than per subband (``point_sets``), no rotation
+    The defaults are the paper's method (noise removal, type-2 ultrafuzziness, α = 2, a linear LR
+    membership function, a 2-level Haar transform) with measured departures, each documented at
+    its field: point sets per level rather than per subband (``point_sets``), no rotation
     estimates from near-round fits (``max_axis_ratio``), rotation estimates from the fits' centres
-    too (``centre_rotations``), and median rather than type-2 fuzzy rejection (``rejection``).
-    :meth:`paper` gives the paper as written. Where the paper is silent the default is the
-    principled choice documented beside the field.
+    too (``centre_rotations``), median rather than type-2 fuzzy rejection (``rejection``), and,
+    for real sensor streams, a working resolution (``max_pixels``) and a direct alignment of the
+    frames that refines the paper's estimate, or stands in for it where it fails (``refine``,
+    ``refine_prior``, ``refine_never_worse``). :meth:`paper` gives the paper as written. Where the
+    paper is silent the default is the principled choice documented beside the field.
 
     The fields are keyword-only. Construction validates them in the core and raises ``ValueError``
     (or ``TypeError`` for a wrong type) naming the bad field. A config pickles, deep-copies and
@@ -152,29 +154,35 @@ class EstimatorConfig:
         Bins of the estimate histogram that the rejection sweep runs over (over [min, max] of the values).
     refine : bool
         Beyond the paper: refine the estimate by a direct coarse-to-fine alignment of the two
-        frames' levels over the three rigid parameters (inverse-compositional Gauss–Newton on the
-        valid pixels, Huber-weighted; ``rust/refinement/``). It starts from the paper's estimate,
-        or from the identity where that failed; such a result counts (``ok``, confidence = the
-        agreement) only if at least 80 % of the overlapping gradient pixels then agree within 8
-        levels. Default off. Not in :mod:`egocomp.reference`.
+        frames over the three rigid parameters (inverse-compositional Gauss–Newton on the valid
+        pixels, Huber-weighted; ``rust/refinement/``). A range pair is aligned on its inverse
+        range (the disparity a Kinect or stereo camera measures, whose error is even across the
+        frame), a disparity pair on its levels. The alignment starts from whichever of the paper's
+        estimate, the stream's last motion (``refine_prior``), the identity and the translation
+        that best aligns the frames' row and column profiles fits the coarsest pyramid level best.
+        Where the paper's estimate failed (on real rooms, walls and floors leave few objects
+        wholly in view), the alignment is the estimate if the frames have edges to carry it and it
+        aligns them no worse than the identity; ``confidence`` is then the fraction of the
+        overlapping pixels whose residual is within the Huber scale. Default on; ``paper()`` turns
+        it off. Not in :mod:`egocomp.reference`.
     refine_pyramid : int
         Pyramid levels of the refinement (2×2 means, down to 32 px a side at the least).
     refine_iterations : int
         Gauss–Newton iterations per pyramid level at most; a level stops sooner at a step below
         0.011° and 0.01 px.
     refine_finest : int
-        The finest pyramid level the refinement runs at, 0–7: 0 is the frame itself, 1 half its
-        size (the coarsest level built, if the pyramid has fewer). On the shared real recording
-        (640×480) aligning down to half size gave 0.2 dB less ITF gain than the full size.
+        The finest pyramid level the refinement runs at, 0–7: 0 is the (working) frame itself, 1
+        half its size (the coarsest level built, if the pyramid has fewer). Each level coarser
+        costs a quarter of the pixels and some accuracy.
     refine_prior : bool
-        In a stream (an :class:`~egocomp.Estimator` with ``reuse``), start the refinement from the
-        last pair's motion where the paper's estimate fails, instead of from the identity: a
-        walking or hand-held camera moves much as it did a frame before. :func:`estimate_motion`
-        keeps no motion, so it starts from the identity.
+        In a stream (an :class:`~egocomp.Estimator` with ``reuse``), the last pair's motion is
+        one of the refinement's starts: a walking or hand-held camera moves much as it did a frame
+        before. :func:`estimate_motion` and :func:`estimate_sequence` (whose pairs are estimated
+        independently, in parallel) keep no motion.
     refine_never_worse : bool
         Return the identity with ``Failure.NOT_IMPROVED`` unless the refined motion aligns the
         frames at least as well as the identity does, on the residual the refinement minimises
-        (the mean Huber loss over the pixels valid in both, at ``refine_finest``).
+        (the mean Huber loss over the pixels valid in both, at ``refine_finest``). Default on.
     parallel_threshold : int
         ``estimate_sequence`` runs pairs in parallel only when there are at least this many (and
         the pool has more than one thread).
@@ -249,7 +257,8 @@ class EstimatorConfig:
     def paper(cls) -> EstimatorConfig:
         """The paper as written: median noise removal, type-2 ultrafuzziness with α = 2, a linear
         LR membership function, a 2-level Haar transform, one ellipse per (object, level,
-        subband), every fit giving a rotation, and type-2 fuzzy rejection."""
+        subband), every fit giving a rotation, and type-2 fuzzy rejection, on the frame as it
+        comes and with no alignment."""
         return cls(
             fuzziness="type2",
             alpha=2.0,
@@ -261,6 +270,10 @@ class EstimatorConfig:
             max_axis_ratio=1.0,
             centre_rotations=False,
             rejection="type2",
+            max_pixels=0,
+            refine=False,
+            refine_prior=False,
+            refine_never_worse=False,
         )
 
     def replace(self, **changes: Any) -> EstimatorConfig:

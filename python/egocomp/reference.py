@@ -599,9 +599,14 @@ def estimate_motion(
     curr_mask: np.ndarray | None = None,
 ) -> RefMotion:
     """The paper's estimate of how the scene moved from ``prev_depth`` to ``curr_depth``."""
-    config = config or EstimatorConfig()
+    config = config or EstimatorConfig(max_pixels=0, refine=False)
     if config.refine:
         raise ValueError("refine=True is beyond the paper and not in the reference (rust/refinement/)")
+    if config.max_pixels:
+        raise ValueError(
+            f"max_pixels={config.max_pixels} (the working resolution) is beyond the paper and not in the "
+            "reference: pass max_pixels=0"
+        )
     h, w = prev_depth.shape
     prev_valid = valid_mask(prev_depth, prev_mask)
     curr_valid = valid_mask(curr_depth, curr_mask)

@@ -50,12 +50,12 @@ pub struct Params {
 impl Default for Params {
     fn default() -> Self {
         Params {
-            enabled: false,
+            enabled: true,
             pyramid: 3,
             iterations: 30,
             finest: 0,
-            prior: false,
-            never_worse: false,
+            prior: true,
+            never_worse: true,
         }
     }
 }
@@ -475,22 +475,13 @@ impl Pyramid {
 impl Pyramid {
     /// The residual the alignment minimises, at pyramid level `k` (one that was built): the mean
     /// Huber loss of `I(W(x)) − T(x)` over the template's pixels whose warped sample is valid, or
-    /// `None` when no pixel overlaps.
+    /// `None` when no pixel overlaps. At the identity, `I(x) − T(x)` over the pixels valid in
+    /// both, with no sampling.
     pub fn cost_at(&self, k: usize, motion: (f64, f64, f64)) -> Option<f64> {
-        let m = self.warp_at(k, motion);
         let (template, image) = (&self.templates[k], &self.images[k]);
         let (mut sum, mut n) = (0.0, 0usize);
-        for (y, row) in template.value.chunks_exact(template.w.max(1)).enumerate() {
-            let (uy, vy) = (m[(0, 1)] * y as f64, m[(1, 1)] * y as f64);
-            for (x, &t) in row.iter().enumerate() {
-                let xf = x as f64;
-                let e = image.sample(
-                    m[(0, 0)] * xf + uy + m[(0, 2)],
-                    m[(1, 0)] * xf + vy + m[(1, 2)],
-                ) - t;
-                if e.is_nan() {
-                    continue;
-                }
+        let mut add = |e: f64| {
+            if !e.is_nan() {
                 let a = e.abs();
                 sum += if a <= HUBER {
                     0.5 * a * a
@@ -498,6 +489,26 @@ impl Pyramid {
                     HUBER * (a - 0.5 * HUBER)
                 };
                 n += 1;
+            }
+        };
+        if motion == (0.0, 0.0, 0.0) {
+            template
+                .value
+                .iter()
+                .zip(&image.value)
+                .for_each(|(t, i)| add(i - t));
+        } else {
+            let m = self.warp_at(k, motion);
+            for (y, row) in template.value.chunks_exact(template.w.max(1)).enumerate() {
+                let (uy, vy) = (m[(0, 1)] * y as f64, m[(1, 1)] * y as f64);
+                for (x, &t) in row.iter().enumerate() {
+                    let xf = x as f64;
+                    let i = image.sample(
+                        m[(0, 0)] * xf + uy + m[(0, 2)],
+                        m[(1, 0)] * xf + vy + m[(1, 2)],
+                    );
+                    add(i - t);
+                }
             }
         }
         (n > 0).then(|| sum / n as f64)

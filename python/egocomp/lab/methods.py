@@ -91,7 +91,7 @@ def _register(*methods: Method) -> dict[str, Method]:
 
 
 METHODS: dict[str, Method] = _register(
-    Method("egocomp", "the Rust core, EstimatorConfig() (type 2)", "egocomp", EstimatorConfig, bench=True),
+    Method("egocomp", "the Rust core, EstimatorConfig()", "egocomp", EstimatorConfig, bench=True),
     Method(
         "egocomp-type1", "EstimatorConfig(fuzziness='type1')", "egocomp", lambda: EstimatorConfig(fuzziness="type1")
     ),
@@ -129,24 +129,29 @@ METHODS: dict[str, Method] = _register(
         bench=True,
     ),
     Method(
-        "egocomp-refined",
-        "EstimatorConfig(refine=True)",
+        "egocomp-seed",
+        "the default's paper-derived estimate alone: full size, no alignment",
         "egocomp",
-        lambda: EstimatorConfig(refine=True),
+        lambda: EstimatorConfig(max_pixels=0, refine=False),
         bench=True,
     ),
     Method(
-        "egocomp-stream",
-        "refined at half size, from the last pair's motion where the paper's estimate fails, never "
-        "worse than the identity",
+        "egocomp-full-size",
+        "EstimatorConfig(max_pixels=0): estimated and aligned on the frame itself",
         "egocomp",
-        lambda: EstimatorConfig(refine=True, refine_finest=1, refine_prior=True, refine_never_worse=True),
+        lambda: EstimatorConfig(max_pixels=0),
+    ),
+    Method(
+        "egocomp-no-prior",
+        "EstimatorConfig(refine_prior=False): no start from the last pair's motion",
+        "egocomp",
+        lambda: EstimatorConfig(refine_prior=False),
     ),
     Method(
         "egocomp-reference",
-        "the NumPy reference (egocomp.reference), EstimatorConfig()",
+        "the NumPy reference (egocomp.reference) of the default's paper-derived estimate",
         "reference",
-        EstimatorConfig,
+        lambda: EstimatorConfig(max_pixels=0, refine=False),
         bench=True,
     ),
     Method("sift-disparity", "OpenCV SIFT on the disparity, rigid RANSAC", "baseline", bench=True),
