@@ -661,9 +661,10 @@ mod tests {
                 (&pb.levels.levels, &pb.levels.valid),
                 3,
             );
-            assert!(!no_worse(&pyramid, 0, (40.0, 0.0, 0.0)));
-            assert!(no_worse(&pyramid, 0, truth));
-            assert!(no_worse(&pyramid, 0, (0.0, 0.0, 0.0)));
+            assert_eq!(no_worse(&pyramid, 0, (40.0, 0.0, 0.0)), Some(false));
+            assert_eq!(no_worse(&pyramid, 0, truth), Some(true));
+            assert_eq!(no_worse(&pyramid, 0, (0.0, 0.0, 0.0)), Some(true));
+            assert_eq!(no_worse(&pyramid, 0, (0.0, 1e4, 0.0)), None);
             // A seed 40° off aligns the coarsest level worse than the identity: the refinement
             // starts from the identity instead, and aligns the frames at least as well as the
             // scene's motion does (the scene's hard edges, drawn per pixel, are not its exact warp).

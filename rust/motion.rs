@@ -316,15 +316,15 @@ pub fn segment_frame(
     Ok(frame)
 }
 
-/// The least edge support (pixels with a gradient, see [`crate::refinement::Refined`]) at which a
-/// refinement is an estimate where the paper's estimate failed: a flat frame agrees with any
-/// motion.
+/// The least edge support (pixels with a gradient, see [`crate::refinement::Refined`]) of each
+/// frame at which a refinement is an estimate where the paper's estimate failed: a flat frame
+/// agrees with any motion.
 const MIN_SUPPORT: usize = 256;
 
 /// Refinement (beyond the paper). It starts from whichever of the paper's estimate, `prior` (the
 /// last pair's motion, in a stream that asks for it), the identity and the frames' profile shift
 /// aligns the coarsest level best (the first of equals), and its motion is an estimate where the
-/// paper's failed if the frames have edges to carry it and it aligns them no worse than the
+/// paper's failed if both frames have edges to carry it and it aligns them no worse than the
 /// identity. With `never_worse`, that test is made of every motion, and one that fails it is
 /// refused with [`Failure::NotImproved`]. The motion's confidence is its agreement: the fraction
 /// of the overlapping pixels whose residual is within Huber's scale.
@@ -354,11 +354,13 @@ pub(crate) fn refine_motion(
         return;
     };
     let refined = (r.rotation_deg, r.tx, r.ty);
-    if !motion.ok() && r.support < MIN_SUPPORT {
+    if !motion.ok() && (r.support < MIN_SUPPORT || !pyramid.image_has_edges(finest, MIN_SUPPORT)) {
         return; // the paper's failure stands
     }
-    if (params.never_worse || !motion.ok()) && !no_worse(pyramid, finest, refined) {
-        if params.never_worse {
+    let judged = (params.never_worse || !motion.ok()).then(|| no_worse(pyramid, finest, refined));
+    if let Some(verdict) = judged.filter(|&verdict| verdict != Some(true)) {
+        // A pair with nothing in common cannot be judged: the paper's failure says why.
+        if params.never_worse && (motion.ok() || verdict.is_some()) {
             *motion = Motion::failed(Failure::NotImproved, motion.n_objects, motion.n_estimates);
         }
         return; // else the paper's failure stands
@@ -369,11 +371,11 @@ pub(crate) fn refine_motion(
 }
 
 /// Whether `motion` aligns the frames at pyramid level `k` no worse than the identity does, on the
-/// residual the alignment minimises. Not worse rather than better: a repeated frame is aligned as
-/// well by both.
-pub(crate) fn no_worse(pyramid: &Pyramid, k: usize, motion: (f64, f64, f64)) -> bool {
-    let cost = pyramid.cost_at(k, motion);
-    matches!((cost, pyramid.cost_at(k, (0.0, 0.0, 0.0))), (Some(c), Some(i)) if c <= i)
+/// residual the alignment minimises, or `None` when either leaves no pixel in common. Not worse
+/// rather than better: a repeated frame is aligned as well by both.
+pub(crate) fn no_worse(pyramid: &Pyramid, k: usize, motion: (f64, f64, f64)) -> Option<bool> {
+    let cost = pyramid.cost_at(k, motion)?;
+    Some(cost <= pyramid.cost_at(k, (0.0, 0.0, 0.0))?)
 }
 
 /// Stages 4–7 on two analysed frames.

@@ -119,19 +119,21 @@ def test_the_core_validates_what_it_once_accepted(field, value, expected):
 
 
 def test_an_estimator_gives_what_estimate_motion_gives_and_says_when_it_reused(disparity):
+    # Without the prior, a stream's estimate is a function of its pair alone.
+    cfg = E(refine_prior=False)
     frames = _stream(disparity)
-    estimator = egocomp.Estimator()
-    once = egocomp.Estimator(reuse=False)
+    estimator = egocomp.Estimator(cfg)
+    once = egocomp.Estimator(cfg, reuse=False)
     reused = []
     for prev, curr in zip(frames, frames[1:]):
         m = estimator.estimate(prev, curr)
-        assert m == egocomp.estimate_motion(prev, curr) == once.estimate(prev, curr)
+        assert m == egocomp.estimate_motion(prev, curr, config=cfg) == once.estimate(prev, curr)
         assert m.ok, m.reason
         reused.append(estimator.reused)
         assert not once.reused
     assert reused == [False] + [True] * (len(frames) - 2)
     estimator.reset()
-    assert estimator.estimate(frames[0], frames[1]) == egocomp.estimate_motion(frames[0], frames[1])
+    assert estimator.estimate(frames[0], frames[1]) == egocomp.estimate_motion(frames[0], frames[1], config=cfg)
     assert not estimator.reused
 
 
@@ -148,9 +150,11 @@ def test_an_estimator_refuses_bad_arguments_by_name(disparity):
 
 
 def test_threads_sharing_one_estimator_take_turns_and_agree(disparity):
+    # Without the prior, so that the order the threads take their turns in does not matter.
+    cfg = E(refine_prior=False)
     frames = _stream(disparity, 5)
-    expected = [egocomp.estimate_motion(p, c) for p, c in zip(frames, frames[1:])]
-    shared = egocomp.Estimator()
+    expected = [egocomp.estimate_motion(p, c, config=cfg) for p, c in zip(frames, frames[1:])]
+    shared = egocomp.Estimator(cfg)
     got: list[list[egocomp.Motion]] = [[], [], [], []]
 
     def work(out: list[egocomp.Motion]) -> None:

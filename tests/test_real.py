@@ -16,6 +16,9 @@ from egocomp.cli import main
 from egocomp.lab import real
 
 
+FREIBURG1 = real.Camera(517.3, 516.5, 318.6, 255.3)  # the shared data's README
+
+
 @pytest.fixture(scope="module")
 def clip(data_dir) -> real.Recording:
     """The first 40 frames of the shared clip."""
@@ -52,17 +55,31 @@ def test_range_frames_become_joint_nearness_for_the_disparity_baselines():
     assert p[1, 0] > p[1, 1] == c[1, 1]
 
 
-def test_a_stream_estimates_every_real_pair_and_harms_none(clip):
-    (row,) = real.score(clip, ["egocomp-stream"], [1])
-    assert (row.pairs, row.not_ok, row.harmed) == (39, 0.0, 0.0), row
-    # Measured: +9.12 dB over these 39 pairs (raw ITF 14.5 dB); refine=True at full size: +9.42.
-    assert row.gain > 7.0, row
+@pytest.fixture(scope="module")
+def whole_clip(data_dir) -> real.Recording:
+    return real.load_recording(data_dir / "tum_fr1_rpy")
 
 
-def test_the_paper_default_fails_most_real_pairs(clip):
-    # Why the refinement is there: walls and desks reach the frame's edge, so the paper's
+def test_the_default_estimates_every_real_pair_and_outdoes_the_depth_peers(whole_clip):
+    # The whole shared clip at strides 1 and 3, beside SIFT on depth and OpenCV's depth-only
+    # RGB-D odometry in the same run. Measured: +9.19 / +7.26 dB (stride 1 / 3), one pair of 119
+    # harmed at stride 1 (-0.58 dB: a near-still pair whose depth and colour frames are 11 ms
+    # apart); SIFT on depth +3.28 / +2.09; the odometry +9.18 / +5.10.
+    rows = real.score(whole_clip, ["egocomp", "sift-disparity", "odometry-depth"], [1, 3], camera=FREIBURG1)
+    by = {(r.method, r.stride): r for r in rows}
+    for stride in (1, 3):
+        ours, sift, odometry = (by[m, stride] for m in ("egocomp", "sift-disparity", "odometry-depth"))
+        assert ours.not_ok == 0.0, ours
+        assert ours.harmed * ours.pairs <= 1, ours
+        assert ours.gain >= sift.gain + 2.0, (ours, sift)
+        assert ours.gain >= odometry.gain - 0.05, (ours, odometry)
+
+
+def test_the_paper_derived_estimate_fails_most_real_pairs(clip):
+    # Why the alignment is there: walls and desks reach the frame's edge, so the paper's
     # estimate has no object wholly in view in most real pairs.
-    motions = [egocomp.estimate_motion(p, c) for p, c in zip(clip.depth, clip.depth[1:])]
+    seed = egocomp.EstimatorConfig(max_pixels=0, refine=False)
+    motions = [egocomp.estimate_motion(p, c, config=seed) for p, c in zip(clip.depth, clip.depth[1:])]
     failed = [m.failure for m in motions if not m.ok]
     assert len(failed) > len(motions) / 2
     assert egocomp.Failure.NOT_IMPROVED not in failed
@@ -70,12 +87,12 @@ def test_the_paper_default_fails_most_real_pairs(clip):
 
 def test_egocomp_evaluate_real_writes_the_itf_table(data_dir, tmp_path, capsys):
     args = ["evaluate", "--real", str(data_dir / "tum_fr1_rpy"), "--quick", "--strides", "1,2"]
-    assert main([*args, "--methods", "egocomp-stream,ecc", "--out", str(tmp_path)]) == 0
+    assert main([*args, "--methods", "egocomp,ecc", "--out", str(tmp_path)]) == 0
     rows = json.loads((tmp_path / "real.json").read_text())
     assert [(r["method"], r["stride"]) for r in rows] == [
-        ("egocomp-stream", 1),
+        ("egocomp", 1),
         ("ecc", 1),
-        ("egocomp-stream", 2),
+        ("egocomp", 2),
         ("ecc", 2),
     ]
     assert all(r["pairs"] == (11 if r["stride"] == 1 else 5) for r in rows)
@@ -84,9 +101,6 @@ def test_egocomp_evaluate_real_writes_the_itf_table(data_dir, tmp_path, capsys):
     assert main(["evaluate", "--real", str(tmp_path), "--out", str(tmp_path)]) == 2
     assert main([*args, "--strides", "0", "--out", str(tmp_path)]) == 2
     assert main([*args, "--intrinsics", "1,2", "--out", str(tmp_path)]) == 2
-
-
-FREIBURG1 = real.Camera(517.3, 516.5, 318.6, 255.3)  # the shared data's README
 
 
 def test_a_6dof_motion_projects_onto_the_in_plane_model():

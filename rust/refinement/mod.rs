@@ -418,6 +418,31 @@ impl Pyramid {
             })
     }
 
+    /// Whether the current frame's level `k` (one that was built) has at least `n` pixels whose
+    /// gradient, as the template's is taken, is at least the finest level's least one.
+    pub fn image_has_edges(&self, k: usize, n: usize) -> bool {
+        let level = &self.images[k];
+        let (h, w) = (level.h, level.w);
+        let v = |y: usize, x: usize| level.value[y * w + x];
+        let mut count = 0;
+        for y in 1..h.saturating_sub(1) {
+            for x in 1..w.saturating_sub(1) {
+                let (gx, gy) = (
+                    (v(y, x + 1) - v(y, x - 1)) / 2.0,
+                    (v(y + 1, x) - v(y - 1, x)) / 2.0,
+                );
+                // NaN (an invalid neighbour) fails the test.
+                if gx.hypot(gy) >= MIN_GRADIENT {
+                    count += 1;
+                    if count >= n {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    }
+
     /// The coarsest level built.
     pub fn coarsest(&self) -> usize {
         self.centres.len() - 1
