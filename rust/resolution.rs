@@ -71,7 +71,7 @@ macro_rules! integer_value {
                 // constants, which compile to multiplications.
                 (match n {
                     1 => sum,
-                    2 => (sum + 1) / 2,
+                    2 => sum.div_ceil(2),
                     3 => (sum + 1) / 3,
                     4 => (sum + 2) / 4,
                     _ => 0,

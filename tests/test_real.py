@@ -15,7 +15,6 @@ from egocomp import lab
 from egocomp.cli import main
 from egocomp.lab import real
 
-
 FREIBURG1 = real.Camera(517.3, 516.5, 318.6, 255.3)  # the shared data's README
 
 
