@@ -50,7 +50,8 @@ trait Value: Copy {
     /// The sum of block values is kept in this.
     type Sum: Copy + Default + std::ops::AddAssign;
     fn valid(self) -> bool;
-    fn add(self) -> Self::Sum;
+    /// The value to sum where `ok`, else nothing (0).
+    fn masked(self, ok: bool) -> Self::Sum;
     /// The mean of `n` values summing to `sum` (invalid for none).
     fn mean(sum: Self::Sum, n: u32) -> Self;
     const INVALID: Self;
@@ -63,8 +64,8 @@ macro_rules! integer_value {
             fn valid(self) -> bool {
                 self != 0
             }
-            fn add(self) -> u32 {
-                u32::from(self)
+            fn masked(self, ok: bool) -> u32 {
+                u32::from(self) * u32::from(ok)
             }
             fn mean(sum: u32, n: u32) -> $t {
                 // Rounded half up (a mean of values that fit the type fits it); division by
@@ -91,8 +92,12 @@ macro_rules! float_value {
             fn valid(self) -> bool {
                 self.is_finite()
             }
-            fn add(self) -> f64 {
-                f64::from(self)
+            fn masked(self, ok: bool) -> f64 {
+                if ok {
+                    f64::from(self)
+                } else {
+                    0.0
+                }
             }
             fn mean(sum: f64, n: u32) -> $t {
                 // A mean too large for the type is not finite, and so invalid; so is none.
@@ -109,9 +114,9 @@ macro_rules! float_value {
 float_value!(f32);
 float_value!(f64);
 
-/// `src` halved into `out`: each 2×2 block's mean over the pixels where `valid` (or, without it,
-/// where the value is valid).
-fn halve<T: Value>(src: ArrayView2<T>, valid: Option<&Array2<bool>>, out: &mut Array2<T>) {
+/// `src` halved into `out`: each 2×2 block's mean over the pixels where `valid` (as long as
+/// `src`, row-major).
+fn halve<T: Value>(src: ArrayView2<T>, valid: &[bool], out: &mut Array2<T>) {
     let (h, w) = (src.nrows() / 2, src.ncols() / 2);
     reshape(out, (h, w), T::INVALID);
     let src = src.as_standard_layout();
@@ -119,35 +124,36 @@ fn halve<T: Value>(src: ArrayView2<T>, valid: Option<&Array2<bool>>, out: &mut A
     let (Some(values), Some(o)) = (src.as_slice(), out.as_slice_mut()) else {
         unreachable!("standard layout");
     };
-    let valid = valid.map(|v| v.as_slice().expect("an estimator's own array"));
+    let row = |y: usize| (&values[y * cols..][..2 * w], &valid[y * cols..][..2 * w]);
     for (y, o) in o.chunks_exact_mut(w.max(1)).take(h).enumerate() {
-        let rows = [2 * y * cols, (2 * y + 1) * cols];
-        for (x, o) in o.iter_mut().enumerate() {
+        let ((t, tv), (b, bv)) = (row(2 * y), row(2 * y + 1));
+        let blocks = t.chunks_exact(2).zip(tv.chunks_exact(2));
+        let blocks = blocks.zip(b.chunks_exact(2).zip(bv.chunks_exact(2)));
+        for (o, ((t, tv), (b, bv))) in o.iter_mut().zip(blocks) {
             let (mut sum, mut n) = (T::Sum::default(), 0u32);
-            for i in rows.iter().flat_map(|&r| [r + 2 * x, r + 2 * x + 1]) {
-                let v = values[i];
-                if valid.map_or_else(|| v.valid(), |valid| valid[i]) {
-                    sum += v.add();
-                    n += 1;
-                }
+            for (&v, &ok) in t.iter().chain(b).zip(tv.iter().chain(bv)) {
+                sum += v.masked(ok);
+                n += u32::from(ok);
             }
             *o = T::mean(sum, n);
         }
     }
 }
 
-/// `src` halved `k ≥ 1` times into `out`, by way of `spare`.
+/// `src` (valid where `valid`) halved `k ≥ 1` times into `out`, by way of `spare` and `valid`.
 fn halvings<T: Value>(
     src: ArrayView2<T>,
-    valid: &Array2<bool>,
+    valid: &mut Array2<bool>,
     k: u32,
     out: &mut Array2<T>,
     spare: &mut Array2<T>,
 ) {
-    halve(src, Some(valid), out);
+    halve(src, valid.as_slice().expect("an estimator's own array"), out);
     for _ in 1..k {
         std::mem::swap(out, spare);
-        halve(spare.view(), None, out);
+        reshape(valid, spare.dim(), false);
+        valid.zip_mut_with(spare, |ok, &v| *ok = v.valid());
+        halve(spare.view(), valid.as_slice().expect("standard layout"), out);
     }
 }
 
@@ -207,7 +213,7 @@ pub fn reduce_into(
                 scratch.spare = Reduced::$variant(Array2::default((0, 0)));
             }
             if let (Reduced::$variant(o), Reduced::$variant(s)) = (&mut *out, &mut scratch.spare) {
-                halvings(*$a, &scratch.valid, k, o, s);
+                halvings(*$a, &mut scratch.valid, k, o, s);
             }
         }};
     }
