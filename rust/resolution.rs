@@ -66,6 +66,8 @@ macro_rules! integer_value {
             fn add(self) -> u32 {
                 u32::from(self)
             }
+            // Every arm rounds half up, the one of 2 included: `div_ceil` would read as a ceiling.
+            #[allow(clippy::manual_div_ceil)]
             fn mean(sum: u32, n: u32) -> $t {
                 // Rounded half up (a mean of values that fit the type fits it); division by
                 // constants, which compile to multiplications.
