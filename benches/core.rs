@@ -6,11 +6,18 @@
 //!
 //! The scene is read from `../shared/data/middlebury`, or from `$EGOCOMP_DATA/middlebury` (as the
 //! Python tests and tools read the shared data).
+//!
+//! The `real` group times what users feed: the first frames of the shared hand-held Kinect clip
+//! `tum_fr1_rpy` (uint16 range, 5000 units a metre, 640×480), at 640×480 and nearest-neighbour at
+//! 176×144, each pair estimated from the depth alone by one `Estimator` held over the stream
+//! (`Config::default()`), then the current gray image (the colour frame's luma) compensated.
 
 use std::hint::black_box;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use criterion::{
+    criterion_group, criterion_main, BenchmarkId, Criterion, SamplingMode, Throughput,
+};
 use ndarray::{Array2, Array3};
 
 use egocomp::compensation::{warp_affine, Border, Interpolation};
@@ -30,32 +37,60 @@ const MOTION: (f64, f64, f64) = (4.0, 6.0, -3.0);
 /// The step between the frames of the stream benches.
 const STEP: (f64, f64, f64) = (1.0, 1.5, -1.0);
 
-fn data_dir() -> PathBuf {
-    std::env::var_os("EGOCOMP_DATA")
-        .map_or_else(
-            || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"),
-            PathBuf::from,
-        )
-        .join("middlebury")
+/// The shared data directory: `$EGOCOMP_DATA`, else `../shared/data` beside the checkout.
+fn shared_data() -> PathBuf {
+    std::env::var_os("EGOCOMP_DATA").map_or_else(
+        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"),
+        PathBuf::from,
+    )
 }
 
-/// A PNG as (rows, cols, channels) bytes; 8-bit images only, as the shared Middlebury scenes are.
-fn read_png(path: &std::path::Path) -> Array3<u8> {
+fn data_dir() -> PathBuf {
+    shared_data().join("middlebury")
+}
+
+/// A PNG decoded as it is stored: its bit depth, and (rows, cols, channels) and its bytes.
+fn decode_png(path: &Path) -> (png::BitDepth, (usize, usize, usize), Vec<u8>) {
     let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut reader = png::Decoder::new(std::io::BufReader::new(file))
         .read_info()
         .expect("a PNG");
     let mut buf = vec![0; reader.output_buffer_size().expect("a size")];
     let info = reader.next_frame(&mut buf).expect("a frame");
-    assert_eq!(info.bit_depth, png::BitDepth::Eight, "{}", path.display());
-    let channels = info.color_type.samples();
     buf.truncate(info.buffer_size());
-    Array3::from_shape_vec((info.height as usize, info.width as usize, channels), buf)
-        .expect("the decoded size")
+    let shape = (
+        info.height as usize,
+        info.width as usize,
+        info.color_type.samples(),
+    );
+    (info.bit_depth, shape, buf)
+}
+
+/// A PNG as (rows, cols, channels) bytes; 8-bit images only, as the shared Middlebury scenes are.
+fn read_png(path: &Path) -> Array3<u8> {
+    let (depth, shape, buf) = decode_png(path);
+    assert_eq!(depth, png::BitDepth::Eight, "{}", path.display());
+    Array3::from_shape_vec(shape, buf).expect("the decoded size")
+}
+
+/// A 16-bit grayscale PNG (a TUM range frame) as (rows, cols) values. The decoder (no
+/// transformations) gives each sample's two bytes in the PNG's own big-endian order.
+fn read_png16(path: &Path) -> Array2<u16> {
+    let (depth, (h, w, c), buf) = decode_png(path);
+    assert!(
+        depth == png::BitDepth::Sixteen && c == 1,
+        "{}: {depth:?}, {c} channels",
+        path.display()
+    );
+    let values = buf
+        .chunks_exact(2)
+        .map(|b| u16::from_be_bytes([b[0], b[1]]))
+        .collect();
+    Array2::from_shape_vec((h, w), values).expect("the decoded size")
 }
 
 /// Nearest-neighbour resize as `cv2.INTER_NEAREST`: output (y, x) takes input (⌊y·H/h⌋, ⌊x·W/w⌋).
-fn resize_nearest(image: &Array3<u8>, (w, h): (usize, usize)) -> Array3<u8> {
+fn resize_nearest<T: Copy>(image: &Array3<T>, (w, h): (usize, usize)) -> Array3<T> {
     let (ih, iw, c) = image.dim();
     Array3::from_shape_fn((h, w, c), |(y, x, k)| image[[y * ih / h, x * iw / w, k]])
 }
@@ -290,10 +325,117 @@ fn stages(c: &mut Criterion) {
     }
 }
 
+/// The real clip's frames the `real` group cycles through (7 consecutive pairs).
+const REAL_FRAMES: usize = 8;
+const REAL_SIZES: [(usize, usize); 2] = [(640, 480), (176, 144)];
+
+/// A TUM listing (`depth.txt`, `rgb.txt`): (timestamp, file) per line, comments skipped.
+fn tum_listing(path: &Path) -> Vec<(f64, String)> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    text.lines()
+        .filter(|l| !l.trim().is_empty() && !l.starts_with('#'))
+        .map(|l| {
+            let mut cells = l.split_whitespace();
+            let t = cells
+                .next()
+                .and_then(|v| v.parse().ok())
+                .expect("a timestamp");
+            (t, cells.next().expect("a file").to_owned())
+        })
+        .collect()
+}
+
+/// The clip's first `n` frames as `egocomp.lab.real.load_recording` pairs them: each colour frame
+/// with the depth frame nearest in time (within 20 ms); (depth, gray) at the clip's own size.
+fn tum_frames(n: usize) -> Vec<(Array2<u16>, Array3<u8>)> {
+    let dir = shared_data().join("tum_fr1_rpy");
+    let depths = tum_listing(&dir.join("depth.txt"));
+    tum_listing(&dir.join("rgb.txt"))
+        .into_iter()
+        .filter_map(|(t, rgb)| {
+            let (td, depth) = depths
+                .iter()
+                .min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs()))?;
+            ((td - t).abs() < 0.02).then(|| (depth.clone(), rgb))
+        })
+        .take(n)
+        .map(|(depth, rgb)| {
+            (
+                read_png16(&dir.join(depth)),
+                gray(&read_png(&dir.join(rgb))),
+            )
+        })
+        .collect()
+}
+
+fn real(c: &mut Criterion) {
+    let frames = tum_frames(REAL_FRAMES);
+    assert_eq!(frames.len(), REAL_FRAMES, "the shared clip's first frames");
+    // Big-endian decoding gives the sensor's range: TUM depth is 5000 units a metre, and a
+    // hand-held Kinect indoors sees roughly 0.5–5 m (byte-swapped values would not).
+    let valid: Vec<f64> = frames[0]
+        .0
+        .iter()
+        .filter(|&&v| v > 0)
+        .map(|&v| f64::from(v) / 5000.0)
+        .collect();
+    let mean_m = valid.iter().sum::<f64>() / valid.len() as f64;
+    assert!((0.5..5.0).contains(&mean_m), "mean range {mean_m} m");
+    let config = Config::default();
+    let mut group = c.benchmark_group("real");
+    group.sampling_mode(SamplingMode::Flat);
+    group.measurement_time(std::time::Duration::from_secs(4));
+    for size in REAL_SIZES {
+        let (depths, grays): (Vec<Array2<u16>>, Vec<Array3<u8>>) = frames
+            .iter()
+            .map(|(d, g)| {
+                let d = resize_nearest(&d.view().insert_axis(ndarray::Axis(2)).to_owned(), size);
+                (
+                    d.index_axis_move(ndarray::Axis(2), 0),
+                    resize_nearest(g, size),
+                )
+            })
+            .unzip();
+        let stream: Vec<Depth> = depths.iter().map(|d| Depth::U16(d.view())).collect();
+        let label = format!("{}x{}", size.0, size.1);
+        group.throughput(Throughput::Elements((size.0 * size.1) as u64));
+        // The pairs (k, k + 1) in stream order, round and round: one held estimator, as a user's.
+        let mut estimator = Estimator::new(config.clone(), true).expect("a valid configuration");
+        let mut at = 0;
+        let mut next_pair = move || {
+            at = (at + 1) % (REAL_FRAMES - 1);
+            at
+        };
+        for k in 0..REAL_FRAMES - 1 {
+            let m = estimator
+                .estimate(&stream[k], &stream[k + 1], None, None)
+                .expect("an estimate");
+            assert!(m.ok(), "{label} pair {k}: {m:?}");
+        }
+        group.bench_function(BenchmarkId::new("estimate_compensate", &label), |b| {
+            b.iter(|| {
+                let k = next_pair();
+                let m = estimator
+                    .estimate(black_box(&stream[k]), &stream[k + 1], None, None)
+                    .expect("an estimate");
+                let [forward, _] = matrices((m.rotation_deg, m.tx, m.ty), depths[k].dim());
+                let out = warp_affine(
+                    grays[k + 1].view(),
+                    &forward,
+                    Border::Constant(0.0),
+                    Interpolation::Bilinear,
+                );
+                (m, out)
+            })
+        });
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(30).warm_up_time(std::time::Duration::from_millis(500))
         .measurement_time(std::time::Duration::from_secs(2));
-    targets = stages
+    targets = stages, real
 }
 criterion_main!(benches);
