@@ -196,6 +196,58 @@ def test_the_threads_sequence_and_stream_methods_estimate_every_pair_and_say_so(
     assert "- egocomp-stabilizer: egocomp.Stabilizer.process(depth, gray) frame by frame" in md
 
 
+def _real_rows_are_consistent(real: dict, pairs: int, runs: int) -> None:
+    """The real rows' structure: a row per (size, method), positive ms, the ratio to egocomp."""
+    assert real["recording"] == "tum_fr1_rpy" and real["native"] == "640x480" and real["frames"] == pairs + 1
+    assert real["child"]["env"] == {k: "1" for k in benchmark.THREAD_ENV} and real["child"]["cv2_threads"] == 1
+    sizes = [benchmark.size_label(s) for s in benchmark.REAL_SIZES]
+    keys = [(r["size"], r["method"]) for r in real["rows"]]
+    assert keys == [(s, m) for s in sizes for m in benchmark.REAL_METHODS]
+    ego = {r["size"]: r["median_ms"] for r in real["rows"] if r["method"] == "egocomp"}
+    for r in real["rows"]:
+        assert r["runs"] == runs and r["pairs"] == pairs and len(r["run_medians_ms"]) == runs, r
+        values = [r["median_ms"], r["mean_ms"], r["p90_ms"], *r["run_medians_ms"]]
+        assert all(v > 0 and math.isfinite(v) for v in values), r
+        assert min(r["run_medians_ms"]) <= r["median_ms"] <= max(r["run_medians_ms"]) and r["median_ms"] <= r["p90_ms"]
+        assert r["ratio"] == pytest.approx(r["median_ms"] / ego[r["size"]], rel=1e-12)
+        assert 0 <= r["failures"] <= runs * pairs
+    targets = {(t["size"], t["method"], t["what"]): t for t in real["targets"]}
+    assert set(targets) == {(s, m, w) for s, m, w, _ in benchmark.REAL_TARGETS}
+    rows = {(r["size"], r["method"]): r for r in real["rows"]}
+    for (size, method, what), t in targets.items():
+        r = rows[size, method]
+        assert t["measured"] == (r["median_ms"] if what == "ms" else r["ratio"])
+        assert t["met"] == (t["measured"] <= t["target"] if what == "ms" else t["measured"] >= t["target"])
+
+
+def test_quick_has_the_real_rows_on_the_shared_clip_by_default(quick):
+    out, _, _ = quick
+    doc = json.loads((out / "bench.json").read_text(encoding="utf-8"))
+    assert (
+        doc["settings"]["real"].endswith("tum_fr1_rpy") and doc["settings"]["real_pairs"] == benchmark.QUICK_REAL_PAIRS
+    )
+    _real_rows_are_consistent(doc["real"], benchmark.QUICK_REAL_PAIRS, 1)
+    md = (out / "bench.md").read_text(encoding="utf-8")
+    title = f"### Real clip — ms a pair, 1 thread ('tum_fr1_rpy', 640x480 uint16 range, {benchmark.QUICK_REAL_PAIRS}"
+    assert title in md
+    for r in doc["real"]["rows"]:
+        assert f"| {r['size']} | {r['method']} | 1 | " in md
+    assert "- ecc ≥ 6× egocomp's time at 640x480: " in md
+
+
+def test_real_rows_of_a_given_recording_with_runs_and_none_on_request(tmp_path, data_dir):
+    base = ["bench", "--quick", "--threads", "1", "--methods", "egocomp", "--data", str(data_dir), "--no-progress"]
+    clip = str(data_dir / "tum_fr1_rpy")
+    assert main([*base, "--real", clip, "--real-pairs", "2", "--runs", "2", "--out", str(tmp_path / "a")]) == 0
+    doc = json.loads((tmp_path / "a" / "bench.json").read_text(encoding="utf-8"))
+    assert doc["settings"]["real"] == clip
+    _real_rows_are_consistent(doc["real"], 2, 2)
+    assert main([*base, "--no-real", "--out", str(tmp_path / "b")]) == 0
+    doc = json.loads((tmp_path / "b" / "bench.json").read_text(encoding="utf-8"))
+    assert doc["real"] is None and doc["settings"]["real"] is None
+    assert "Real clip" not in (tmp_path / "b" / "bench.md").read_text(encoding="utf-8")
+
+
 @pytest.mark.parametrize(
     ("option", "value"),
     [
@@ -210,6 +262,10 @@ def test_the_threads_sequence_and_stream_methods_estimate_every_pair_and_say_so(
         ("--threads", "0"),
         ("--frames", "30,1"),
         ("--frames", "3x"),
+        ("--real", "/no/such/recording"),
+        ("--real-pairs", "-1"),
+        ("--real-methods", "egocomp,egocomp-stabilizer"),
+        ("--real-methods", "egocomp,surf"),
     ],
 )
 def test_bad_arguments_are_usage_errors_naming_the_value(option, value, data_dir, tmp_path, capsys):
@@ -233,6 +289,10 @@ def test_bad_arguments_are_usage_errors_naming_the_value(option, value, data_dir
         ({"frames": (1,)}, "frames"),
         ({"sizes": ((4, 4),)}, "4x4"),
         ({"methods": ()}, "methods"),
+        ({"real_sizes": (None,)}, "native"),
+        ({"real_sizes": ((4, 4),)}, "4x4"),
+        ({"real_methods": ()}, "real_methods"),
+        ({"real_pairs": -1}, "real_pairs"),
     ],
 )
 def test_settings_refuse_bad_values_by_name(changes, named, data_dir):

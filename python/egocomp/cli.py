@@ -171,9 +171,15 @@ def bench_settings(args: argparse.Namespace) -> benchmark.Settings:
             raise ValueError(f"--frames is comma-separated integers, got {args.frames!r}") from None
     if args.methods is not None:
         given["methods"] = tuple(_list(args.methods))
-    for name in ("runs", "reference_runs", "reference_pairs"):
+    for name in ("runs", "reference_runs", "reference_pairs", "real_pairs"):
         if getattr(args, name) is not None:
             given[name] = getattr(args, name)
+    if args.no_real:
+        given["real"] = None
+    elif args.real is not None:
+        given["real"] = args.real
+    if args.real_methods is not None:
+        given["real_methods"] = tuple(_list(args.real_methods))
     base = benchmark.Settings.quick(data_dir=args.data) if args.quick else benchmark.Settings(data_dir=args.data)
     return dataclasses.replace(base, **given)
 
@@ -185,9 +191,10 @@ def bench(settings: benchmark.Settings, args: argparse.Namespace) -> int:
     result = benchmark.run(settings, progress=not args.no_progress)
     paths = benchmark.write(result, args.out)
     print(benchmark.markdown(result))
+    real = f", real rows on {result.real.recording}" if result.real is not None else ", no real rows"
     print(
-        f"{len(settings.threads)} thread settings, {len(settings.sizes)} sizes, {len(settings.methods)} methods "
-        f"in {result.seconds:.0f} s; wrote " + ", ".join(str(p) for p in paths.values())
+        f"{len(settings.threads)} thread settings, {len(settings.sizes)} sizes, {len(settings.methods)} methods"
+        f"{real} in {result.seconds:.0f} s; wrote " + ", ".join(str(p) for p in paths.values())
     )
     return 0
 
@@ -262,13 +269,27 @@ def main(argv: list[str] | None = None) -> int:
         help="egocomp-reference times only the first this many frames "
         "of each sequence, 0 = all (default: 3; it takes seconds a frame at 640x480)",
     )
+    b.add_argument(
+        "--real",
+        metavar="DIR",
+        help="the recording of the real rows (TUM RGB-D layout, uint16 range), timed at 640x480 and 176x144 "
+        "on one thread (default: the shared data's tum_fr1_rpy when it is there)",
+    )
+    b.add_argument("--no-real", action="store_true", help="no real rows")
+    b.add_argument("--real-pairs", type=int, help="the real rows time the first this many pairs, 0 = all (default: 0)")
+    b.add_argument(
+        "--real-methods",
+        help=f"comma-separated methods of the real rows, of {', '.join(registry.EVALUATION)} "
+        "(default: egocomp,egocomp-seed,ecc)",
+    )
     b.add_argument("--out", default="bench", help="output directory (default: %(default)s)")
     b.add_argument("--data", help=f"the shared data directory (default: ${DATA_ENV})")
     b.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     b.add_argument(
         "--quick",
         action="store_true",
-        help="176x144, 1 run, 4 and 5 frames, egocomp, egocomp-sequence and sift-disparity (for tests)",
+        help="176x144, 1 run, 4 and 5 frames, egocomp, egocomp-sequence and sift-disparity, "
+        "and the real rows on 3 pairs (for tests)",
     )
     args = parser.parse_args(argv)
     if args.command == "demo":

@@ -39,6 +39,18 @@ The NumPy reference (``"egocomp-reference"``, the stand-in for the paper's MATLA
 pair at 640×480, so it has its own run count and times only the first pairs of each sequence
 (:class:`Settings`).
 
+The real rows (:class:`RealBench`) time what users feed: a real recording's uint16 range frames
+(by default the shared data's hand-held Kinect clip ``tum_fr1_rpy``, 640×480, read with
+:func:`egocomp.lab.real.load_recording`), at 640×480 and at 176×144 (``cv2.resize`` with
+``cv2.INTER_NEAREST``, depth and gray alike, before any timing). Per consecutive pair, each method's
+estimate and the compensation of the current gray image; egocomp depth only, on an
+:class:`egocomp.Estimator` held over the stream as a user would hold one (a new one each run, so
+each run is the stream from its start), ECC on the gray frames. A row is the median ms over every
+pair of every run, with its ratio to egocomp's, in a child process of its own on one thread. The
+methods take turns within a run (each run starts with the next method, so that none always
+follows the same one), and each has an untimed warm-up of two pairs per size first. The
+project's targets (:data:`REAL_TARGETS`) are reported against, met or not.
+
 This module needs OpenCV, as :mod:`egocomp.lab.evaluation` does.
 """
 
@@ -58,17 +70,18 @@ from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import cv2
 import numpy as np
 
 from .. import __version__
 from ..compensation import compensate
+from ..data import data_dir as shared_data_dir
 from ..estimator import Estimator, estimate_sequence
 from ..motion import Motion
 from ..stabilizer import Stabilizer
-from . import evaluation
+from . import evaluation, real
 from . import methods as registry
 from .evaluation import SR4000, Size, size_label
 
@@ -84,6 +97,19 @@ REFERENCE_PAIRS = 3  # the reference takes 5–12 s a frame at 640×480 (referen
 THREAD_ENV = ("RAYON_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 # The paper's Table 2: minimum, maximum, average ms (MATLAB, AMD 2.3 GHz).
 PAPER_TABLE2 = {"Proposed": (151, 160, 156), "SIFT": (363, 381, 370), "ICP": (1472, 1525, 1490)}
+# The real rows: the shared clip (in the shared data directory), its sizes and methods.
+REAL_CLIP = "tum_fr1_rpy"
+AUTO = "auto"  # Settings.real: the shared clip when the shared data has it
+REAL_SIZES: tuple[tuple[int, int], ...] = ((640, 480), SR4000)
+REAL_METHODS = ("egocomp", "egocomp-seed", "ecc")
+QUICK_REAL_PAIRS = 3
+# The project's speed targets on the real clip, reported against (never asserted): (size, method,
+# what, bound): egocomp's median ms a pair at most the bound, ECC's ratio to egocomp at least it.
+REAL_TARGETS: tuple[tuple[str, str, str, float], ...] = (
+    ("640x480", "egocomp", "ms", 3.0),
+    ("176x144", "egocomp", "ms", 0.4),
+    ("640x480", "ecc", "ratio", 6.0),
+)
 
 
 def thread_count(threads: str) -> int:
@@ -125,6 +151,16 @@ class Settings:
         ``"egocomp-reference"`` times only the first this many frames (pairs) of each sequence; 0 = all.
     data_dir : str, optional
         The shared data directory; ``$EGOCOMP_DATA`` if None (:func:`egocomp.data.data_dir`).
+    real : str or None
+        The recording of the real rows (a folder :func:`egocomp.lab.real.load_recording` reads);
+        ``"auto"`` (the default) is the shared data's ``tum_fr1_rpy`` when it is there, and no
+        real rows when it is not; None is no real rows. Construction resolves ``"auto"``.
+    real_sizes : tuple of (W, H)
+        The sizes of the real rows (nearest-neighbour from the recording's).
+    real_methods : tuple of str
+        Of the methods estimated pair by pair (:data:`egocomp.lab.methods.EVALUATION`).
+    real_pairs : int
+        The real rows time the first this many consecutive pairs of the recording; 0 = all.
     """
 
     scene: str = "reindeer"
@@ -136,6 +172,10 @@ class Settings:
     reference_runs: int = REFERENCE_RUNS
     reference_pairs: int = REFERENCE_PAIRS
     data_dir: Optional[str] = None
+    real: Optional[str] = AUTO
+    real_sizes: tuple[tuple[int, int], ...] = REAL_SIZES
+    real_methods: tuple[str, ...] = REAL_METHODS
+    real_pairs: int = 0
 
     def __post_init__(self) -> None:
         def dedup(values: Iterable) -> tuple:
@@ -145,14 +185,26 @@ class Settings:
         object.__setattr__(self, "threads", dedup(str(t).strip().lower() for t in self.threads))
         object.__setattr__(self, "methods", registry.resolve(self.methods))
         object.__setattr__(self, "frames", dedup(self.frames))
+        object.__setattr__(self, "real_sizes", dedup(self.real_sizes))
+        object.__setattr__(self, "real_methods", registry.resolve(self.real_methods))
         if self.data_dir is not None:
             object.__setattr__(self, "data_dir", str(self.data_dir))
-        for name in ("sizes", "threads", "methods", "frames"):
+        for name in ("sizes", "threads", "methods", "frames", "real_sizes", "real_methods"):
             if not getattr(self, name):
                 raise ValueError(f"{name} must not be empty")
         for size in self.sizes:
             if size is not None:
                 evaluation.parse_size(size_label(size))  # the same checks as a size given as text
+        for size in self.real_sizes:
+            if size is None:
+                raise ValueError("real_sizes are WxH sizes, got 'native'")
+            evaluation.parse_size(size_label(size))
+        for m in self.real_methods:
+            if not registry.get(m).per_pair:
+                raise ValueError(
+                    f"real_methods: {m!r} is not estimated pair by pair; the real rows take "
+                    f"{', '.join(registry.EVALUATION)}"
+                )
         for t in self.threads:
             thread_count(t)
         for n in self.frames:
@@ -160,19 +212,34 @@ class Settings:
         _positive("runs", self.runs, 1)
         _positive("reference_runs", self.reference_runs, 1)
         _positive("reference_pairs", self.reference_pairs, 0)
+        _positive("real_pairs", self.real_pairs, 0)
         scenes = evaluation.scene_names(data_dir=self.data_dir)
         if self.scene not in scenes:
             raise ValueError(f"unknown scene {self.scene!r}; the shared scenes are {', '.join(scenes)}")
+        object.__setattr__(self, "real", self._real_dir())
+
+    def _real_dir(self) -> Optional[str]:
+        """``real`` resolved: ``"auto"`` to the shared clip or None; a folder that must exist."""
+        if self.real is None:
+            return None
+        if self.real == AUTO:
+            clip = shared_data_dir(self.data_dir) / REAL_CLIP
+            return str(clip) if clip.is_dir() else None
+        if not isinstance(self.real, (str, os.PathLike)) or not Path(self.real).is_dir():
+            raise ValueError(f"real must be a recording's folder, {AUTO!r} or None, got {self.real!r}")
+        return str(self.real)
 
     @classmethod
     def quick(cls, **changes: object) -> Settings:
         """A few seconds' worth (for tests): 176×144, 1 run, sequences of 4 and 5 frames,
-        :data:`QUICK_METHODS`; ``changes`` override any field."""
+        :data:`QUICK_METHODS`, and the real rows on the first :data:`QUICK_REAL_PAIRS` pairs;
+        ``changes`` override any field."""
         fields: dict[str, object] = {
             "sizes": (SR4000,),
             "runs": 1,
             "frames": QUICK_FRAMES,
             "methods": QUICK_METHODS,
+            "real_pairs": QUICK_REAL_PAIRS,
             **changes,
         }
         return cls(**fields)  # type: ignore[arg-type]
@@ -256,6 +323,95 @@ class Row:
 
 
 @dataclass(frozen=True)
+class RealSample:
+    """One method over the real clip at one size in one run: each pair's ms (estimate +
+    compensate) and the pairs not estimated."""
+
+    size: str
+    method: str
+    run: int
+    ms: tuple[float, ...]
+    failures: int
+
+
+@dataclass(frozen=True)
+class RealRow:
+    """One (size, method) of the real rows.
+
+    Attributes
+    ----------
+    size, method : str
+    runs : int
+    pairs : int
+        Consecutive pairs timed a run.
+    median_ms, mean_ms, p90_ms : float
+        Over every pair of every run.
+    run_medians_ms : tuple of float
+        Each run's median.
+    ratio : float or None
+        ``median_ms`` over egocomp's at the same size (None without egocomp).
+    failures : int
+        Pairs not estimated, summed over the runs (``runs × pairs`` timed in all).
+    """
+
+    size: str
+    method: str
+    runs: int
+    pairs: int
+    median_ms: float
+    mean_ms: float
+    p90_ms: float
+    run_medians_ms: tuple[float, ...]
+    ratio: Optional[float]
+    failures: int
+
+
+@dataclass(frozen=True)
+class RealBench:
+    """The real rows: the recording, what its process saw, and a row per size and method.
+
+    Attributes
+    ----------
+    recording : str
+        The recording's folder name.
+    path : str
+    frames : int
+        Frames read (pairs timed + 1).
+    native : str
+        The recording's own size, WxH.
+    child : dict
+        As :attr:`Bench.children`'s, for the one-thread process that timed it.
+    rows : tuple of RealRow
+        By size, then method, in the order of the settings.
+    """
+
+    recording: str
+    path: str
+    frames: int
+    native: str
+    child: dict
+    rows: tuple[RealRow, ...]
+
+    def targets(self) -> list[dict]:
+        """The project's targets (:data:`REAL_TARGETS`) against the rows measured: each with
+        ``size``, ``method``, ``what`` (``"ms"``: egocomp's median ms a pair at most ``target``;
+        ``"ratio"``: the method's median over egocomp's at least ``target``), ``measured`` and ``met``."""
+        by = {(r.size, r.method): r for r in self.rows}
+        out = []
+        for size, method, what, bound in REAL_TARGETS:
+            r = by.get((size, method))
+            if r is None or (what == "ratio" and r.ratio is None):
+                continue
+            measured = r.median_ms if what == "ms" else r.ratio
+            assert measured is not None
+            met = measured <= bound if what == "ms" else measured >= bound
+            out.append(
+                {"size": size, "method": method, "what": what, "target": bound, "measured": measured, "met": met}
+            )
+        return out
+
+
+@dataclass(frozen=True)
 class Bench:
     """What :func:`run` measured.
 
@@ -271,6 +427,8 @@ class Bench:
         By size, thread setting and method, in the order of the settings.
     seconds : float
         Wall time.
+    real : RealBench or None
+        The real rows (None when ``settings.real`` is None).
     """
 
     settings: Settings
@@ -278,6 +436,7 @@ class Bench:
     children: tuple[dict, ...]
     rows: tuple[Row, ...]
     seconds: float
+    real: Optional[RealBench] = None
 
     def speedups(self) -> list[dict]:
         """For egocomp, egocomp-sequence and egocomp-sequence-estimate at each size: the 1-thread
@@ -334,6 +493,7 @@ class _Task:
     threads: str
     n_threads: int
     progress: bool
+    part: str = "scene"  # or "real": the real rows
 
 
 def _gray(image: np.ndarray) -> np.ndarray:
@@ -349,21 +509,31 @@ def _usable(m: Motion | None, shape: tuple[int, int]) -> tuple[Motion, bool]:
     return m, False
 
 
+def _pair(
+    name: str,
+    prev_depth: np.ndarray,
+    curr_depth: np.ndarray,
+    prev_gray: np.ndarray,
+    curr_gray: np.ndarray,
+    estimator: Estimator | None,
+) -> bool:
+    """Estimate a pair with ``egocomp.lab.methods.estimate(name, ...)`` (on the stream's
+    ``estimator``, for the Rust core), then compensate the current gray image with it; whether the
+    estimate failed."""
+    try:
+        est: Motion | None = registry.estimate(name, prev_depth, curr_depth, prev_gray, curr_gray, estimator=estimator)
+    except Exception:  # a failure to count, whatever it was
+        est = None
+    motion, failed = _usable(est, prev_depth.shape)
+    compensate(curr_gray, motion)
+    return failed
+
+
 def _frame(
     name: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray], k: int, estimator: Estimator | None
 ) -> bool:
-    """Estimate pair k − 1 → k with ``egocomp.lab.methods.estimate(name, ...)`` (on the stream's
-    ``estimator``, for the Rust core), then compensate frame k's gray image with it; whether the
-    estimate failed."""
-    try:
-        est: Motion | None = registry.estimate(
-            name, depths[k - 1], depths[k], grays[k - 1], grays[k], estimator=estimator
-        )
-    except Exception:  # a failure to count, whatever it was
-        est = None
-    motion, failed = _usable(est, depths[0].shape)
-    compensate(grays[k], motion)
-    return failed
+    """:func:`_pair` on pair k − 1 → k of a sequence."""
+    return _pair(name, depths[k - 1], depths[k], grays[k - 1], grays[k], estimator)
 
 
 def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]) -> tuple[float, int]:
@@ -454,8 +624,38 @@ def _measure(task: _Task) -> tuple[dict, list[Sample]]:
                     mean_ms, failures = _time(m, depths[: pairs + 1], grays[: pairs + 1])
                     samples.append(Sample(label, task.threads, m, n, r, mean_ms, pairs, failures))
                     bar.step(pairs, f"thr {task.threads} {label} run {r}/{rounds} {m}")
+    return _seen(task), samples
+
+
+def _nearest(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``image`` at ``size`` (W, H), nearest-neighbour (itself at its own size)."""
+    if (image.shape[1], image.shape[0]) == tuple(size):
+        return image
+    return cv2.resize(image, tuple(size), interpolation=cv2.INTER_NEAREST)
+
+
+def _real_pass(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]) -> tuple[list[float], int]:
+    """One method over the consecutive pairs of the real frames, as a user's stream: (each pair's
+    ms, failures). egocomp's methods run on one estimator held over the whole pass; a baseline
+    that reads depth gets it as 8-bit nearness (:func:`egocomp.lab.real.nearness_u8`, untimed, as
+    ``egocomp evaluate --real`` does)."""
+    estimator = registry.estimator(method)
+    baseline = registry.get(method).estimator == "baseline"
+    ms, failures = [], 0
+    for k in range(1, len(depths)):
+        prev, curr = depths[k - 1], depths[k]
+        if baseline:
+            prev, curr = real.nearness_u8(prev, curr)
+        start = time.perf_counter()
+        failures += _pair(method, prev, curr, grays[k - 1], grays[k], estimator)
+        ms.append((time.perf_counter() - start) * 1e3)
+    return ms, failures
+
+
+def _seen(task: _Task) -> dict:
+    """What a child saw of its thread setting."""
     tasks = Path("/proc/self/task")
-    seen = {
+    return {
         "threads": task.threads,
         "n_threads": task.n_threads,
         "pid": os.getpid(),
@@ -463,13 +663,45 @@ def _measure(task: _Task) -> tuple[dict, list[Sample]]:
         "cv2_threads": cv2.getNumThreads(),
         "process_threads": len(list(tasks.iterdir())) if tasks.is_dir() else None,
     }
-    return seen, samples
+
+
+def _measure_real(task: _Task) -> tuple[dict, dict, list[RealSample]]:
+    """The real rows, in this process: (what it saw, the recording's name, path, frames and
+    size, the samples). Each size's frames are resized before any timing; per size, one untimed
+    warm-up pass of two pairs per method, then the runs, the methods taking turns."""
+    s = task.settings
+    assert s.real is not None
+    cv2.setNumThreads(task.n_threads)
+    rec = real.load_recording(s.real, frames=s.real_pairs + 1 if s.real_pairs else None)
+    if len(rec.depth) < 2:
+        raise ValueError(f"the recording {s.real} has {len(rec.depth)} frames: the real rows need 2 or more")
+    if rec.depth[0].dtype != np.uint16:
+        raise ValueError(f"the recording {s.real} has {rec.depth[0].dtype} depth, not uint16 range")
+    pairs = len(rec.depth) - 1
+    methods = s.real_methods
+    bar = evaluation._Progress(pairs * s.runs * len(methods) * len(s.real_sizes), enabled=task.progress)
+    samples = []
+    for size in s.real_sizes:
+        label = size_label(size)
+        depths = [_nearest(d, size) for d in rec.depth]
+        grays = [_nearest(g, size) for g in rec.gray]
+        for m in methods:  # warm-up: lazy initialisation (the core's pool, OpenCV) is not timed
+            _real_pass(m, depths[:3], grays[:3])
+        for r in range(1, s.runs + 1):
+            turn = (r - 1) % len(methods)
+            for m in methods[turn:] + methods[:turn]:
+                ms, failures = _real_pass(m, depths, grays)
+                samples.append(RealSample(label, m, r, tuple(ms), failures))
+                bar.step(pairs, f"real {label} run {r}/{s.runs} {m}")
+    h, w = rec.depth[0].shape
+    info = {"recording": rec.name, "path": s.real, "frames": len(rec.depth), "native": f"{w}x{h}"}
+    return _seen(task), info, samples
 
 
 def _child(task: _Task, conn: Connection) -> None:
-    """The child's entry: send ``("ok", (seen, samples))`` or ``("error", traceback)``."""
+    """The child's entry: send ``("ok", what it measured)`` or ``("error", traceback)``."""
     try:
-        conn.send(("ok", _measure(task)))
+        conn.send(("ok", _measure_real(task) if task.part == "real" else _measure(task)))
     except BaseException:
         conn.send(("error", traceback.format_exc()))
     finally:
@@ -491,10 +723,15 @@ def _environ(changes: dict[str, str]) -> Iterator[None]:
                 os.environ[k] = v
 
 
-def _in_child(task: _Task) -> tuple[dict, list[Sample]]:
+def _what(task: _Task) -> str:
+    return "the real rows" if task.part == "real" else f"thread setting {task.threads!r}"
+
+
+def _in_child(task: _Task) -> Any:
     ctx = multiprocessing.get_context("spawn")
     receive, send = ctx.Pipe(duplex=False)
-    process = ctx.Process(target=_child, args=(task, send), name=f"egocomp-bench-{task.threads}")
+    name = f"egocomp-bench-{'real' if task.part == 'real' else task.threads}"
+    process = ctx.Process(target=_child, args=(task, send), name=name)
     with _environ({k: str(task.n_threads) for k in THREAD_ENV}):
         process.start()
     send.close()
@@ -502,14 +739,12 @@ def _in_child(task: _Task) -> tuple[dict, list[Sample]]:
         status, payload = receive.recv()
     except EOFError:
         process.join()
-        raise RuntimeError(
-            f"the benchmark process of thread setting {task.threads!r} died (exit code {process.exitcode})"
-        ) from None
+        raise RuntimeError(f"the benchmark process of {_what(task)} died (exit code {process.exitcode})") from None
     finally:
         receive.close()
     process.join()
     if status != "ok":
-        raise RuntimeError(f"the benchmark process of thread setting {task.threads!r} failed:\n{payload}")
+        raise RuntimeError(f"the benchmark process of {_what(task)} failed:\n{payload}")
     return payload
 
 
@@ -538,7 +773,8 @@ def machine() -> dict:
 
 
 def run(settings: Settings | None = None, *, progress: bool = True) -> Bench:
-    """Measure Table 2: every thread setting in a child process of its own, one after the other.
+    """Measure Table 2: every thread setting in a child process of its own, one after the other;
+    then the real rows (``settings.real``) in a one-thread child of their own.
 
     Parameters
     ----------
@@ -570,7 +806,38 @@ def run(settings: Settings | None = None, *, progress: bool = True) -> Bench:
             rows += [_row(by_method[m], n_threads=n_threads, runs=s.runs_of(m), egocomp_median=ego) for m in s.methods]
     order = {size_label(size): i for i, size in enumerate(s.sizes)}
     rows.sort(key=lambda r: order[r.size])  # by size, then thread setting and method as run (a stable sort)
-    return Bench(s, machine(), tuple(children), tuple(rows), time.perf_counter() - start)
+    real_bench = None
+    if s.real is not None:
+        seen, info, real_samples = _in_child(_Task(s, "1", 1, progress, part="real"))
+        real_bench = _real_bench(s, seen, info, real_samples)
+    return Bench(s, machine(), tuple(children), tuple(rows), time.perf_counter() - start, real_bench)
+
+
+def _real_bench(s: Settings, seen: dict, info: dict, samples: Sequence[RealSample]) -> RealBench:
+    rows = []
+    for size in s.real_sizes:
+        label = size_label(size)
+        by = {m: [x for x in samples if (x.size, x.method) == (label, m)] for m in s.real_methods}
+        every = {m: [v for x in xs for v in x.ms] for m, xs in by.items()}
+        ego = statistics.median(every["egocomp"]) if "egocomp" in every else None
+        for m, xs in by.items():
+            ms = every[m]
+            median = statistics.median(ms)
+            rows.append(
+                RealRow(
+                    label,
+                    m,
+                    len(xs),
+                    len(xs[0].ms),
+                    median,
+                    statistics.fmean(ms),
+                    float(np.percentile(ms, 90)),
+                    tuple(statistics.median(x.ms) for x in xs),
+                    None if ego is None else median / ego,
+                    sum(x.failures for x in xs),
+                )
+            )
+    return RealBench(info["recording"], info["path"], info["frames"], info["native"], seen, tuple(rows))
 
 
 # --- writers -----------------------------------------------------------------------------------
@@ -588,7 +855,8 @@ def _ms(v: float) -> str:
 
 
 def markdown(bench: Bench) -> str:
-    """Table 2 in Markdown, one per size × thread setting, then notes and the paper's Table 2."""
+    """Table 2 in Markdown, one per size × thread setting, then notes, the real rows
+    (:func:`real_markdown`) and the paper's Table 2."""
     s = bench.settings
     frames = " and ".join(str(n) for n in s.frames)
     out = []
@@ -672,16 +940,76 @@ def markdown(bench: Bench) -> str:
     ]
     paper += [f"| {name} | {lo} | {hi} | {avg} |" for name, (lo, hi, avg) in PAPER_TABLE2.items()]
     paper += ["", "Sequences of 30 and 35 frames, each run 5 times (SR4000, 176×144)."]
-    return "\n".join(out + ["Notes:", "", *notes, "", *paper, ""])
+    return "\n".join(out + ["Notes:", "", *notes, "", *real_markdown(bench), *paper, ""])
+
+
+def _target_text(t: dict) -> str:
+    if t["what"] == "ms":
+        return (
+            f"{t['method']} ≤ {t['target']:g} ms a pair at {t['size']}: {_ms(t['measured'])} ms, "
+            f"{'met' if t['met'] else 'not met'}"
+        )
+    return (
+        f"{t['method']} ≥ {t['target']:g}× egocomp's time at {t['size']}: {t['measured']:.2f}×, "
+        f"{'met' if t['met'] else 'not met'}"
+    )
+
+
+def real_markdown(bench: Bench) -> list[str]:
+    """The real rows' table, the targets against them and their notes (no lines without them)."""
+    rb = bench.real
+    if rb is None:
+        return []
+    pairs = rb.frames - 1
+    runs = bench.settings.runs
+    out = [
+        f"### Real clip — ms a pair, 1 thread ('{rb.recording}', {rb.native} uint16 range, "
+        f"{pairs} consecutive pairs, {runs} run{'s' * (runs != 1)})",
+        "",
+        "| size | method | runs | median ms/pair | mean | p90 | run medians | × egocomp | failures |",
+        "|---|---|--:|--:|--:|--:|--:|--:|--:|",
+    ]
+    for r in rb.rows:
+        ratio = "–" if r.ratio is None else f"{r.ratio:.2f}"
+        spread = f"{_ms(min(r.run_medians_ms))}–{_ms(max(r.run_medians_ms))}"
+        out.append(
+            f"| {r.size} | {r.method} | {r.runs} | {_ms(r.median_ms)} | {_ms(r.mean_ms)} | {_ms(r.p90_ms)} | "
+            f"{spread} | {ratio} | {r.failures}/{r.runs * r.pairs} |"
+        )
+    out.append("")
+    targets = rb.targets()
+    if targets:
+        out += ["The project's targets, against these medians (reported, not enforced):", ""]
+        out += [f"- {_target_text(t)}." for t in targets]
+        out.append("")
+    out += [
+        "Notes on the real clip:",
+        "",
+        f"- {rb.path}: depth and gray frames as egocomp.lab.real.load_recording reads them, resized to each size "
+        "with cv2.resize(..., cv2.INTER_NEAREST) before any timing (the recording's own size is not resized).",
+        "- Per consecutive pair: the method's estimate, then egocomp.compensate of the current gray image, timed "
+        "with time.perf_counter. egocomp's methods read the depth only (uint16 range) and run on one "
+        "egocomp.Estimator held over the clip, as a user's stream would (a new one each run); ecc reads the "
+        "gray frames. One process, one thread (RAYON_NUM_THREADS=1, cv2.setNumThreads(1)).",
+        "- median, mean and p90 are over every pair of every run; run medians = the smallest and largest run's "
+        "median; × egocomp = the median over egocomp's at the same size; failures = pairs not estimated (ok=False "
+        "or an exception; compensated with the identity) / pairs timed.",
+        "- The methods take turns within each run, each run starting with the next one; an untimed warm-up of "
+        "two pairs per method and size first.",
+        "",
+    ]
+    return out
 
 
 def to_json(bench: Bench) -> dict:
     """``bench.json``'s document: the machine, the settings, what each child saw, the rows (with
-    every sample's mean) and the speed-ups."""
+    every sample's mean), the speed-ups, and the real rows (``"real"``: the recording, its child,
+    its rows with each run's median, and the targets; null without them)."""
     s = bench.settings
     settings = {
         **asdict(s),
         "sizes": [size_label(v) for v in s.sizes],
+        "real_sizes": [size_label(v) for v in s.real_sizes],
         "runs_per_method": {m: s.runs_of(m) for m in s.methods},
     }
     rows = []
@@ -692,12 +1020,14 @@ def to_json(bench: Bench) -> dict:
             for x in r.samples
         ]
         rows.append(row)
+    rb = bench.real
     return {
         "machine": bench.machine,
         "settings": settings,
         "children": list(bench.children),
         "rows": rows,
         "speedups": bench.speedups(),
+        "real": None if rb is None else {**asdict(rb), "targets": rb.targets()},
         "seconds": bench.seconds,
         "paper_table2_ms": {k: dict(zip(("min", "max", "average"), v)) for k, v in PAPER_TABLE2.items()},
     }
