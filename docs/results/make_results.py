@@ -10,7 +10,8 @@ The parts, and the command each runs (from the repository's root):
   per-scene accuracy on the shared Middlebury scenes (about 1 min);
 - ``evaluation``: ``egocomp evaluate --out DIR``, the paper's Table 1 against the baselines
   (about 2 min); it also refreshes the README's results table;
-- ``speed``: ``egocomp bench --out DIR``, the paper's Table 2 (about 4 min);
+- ``speed``: ``egocomp bench --real ../shared/data/tum_fr1_rpy --out DIR``, the paper's Table 2 and
+  the real clip's rows (about 8 min);
 - ``criterion``: ``RAYON_NUM_THREADS=1 cargo bench --bench core``, each stage on its own
   (about 5 min).
 
@@ -39,6 +40,7 @@ import shutil
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -509,8 +511,9 @@ SPEED_HEADER = [
     "Two suites, each in its section below with the command, the machine and the date that produced it. "
     "Timings depend on the machine and on what else runs on it, so both are taken with nothing else running.",
     "",
-    "- `egocomp bench --out DIR`: the paper's Table 2, the time a frame of estimating and compensating a "
-    "gait sequence, for egocomp and the baselines, on one thread and on all.",
+    "- `egocomp bench --real ../shared/data/tum_fr1_rpy --out DIR`: the paper's Table 2, the time a frame of "
+    "estimating and compensating a gait sequence, for egocomp and the baselines, on one thread and on all; and "
+    "the same on the real clip's uint16 range frames, against ECC, on one thread.",
     "- `RAYON_NUM_THREADS=1 cargo bench --bench core` (Criterion, `benches/core.rs`): every stage and the "
     "whole estimate on their own, at three sizes. `make test` runs each bench once as a smoke test.",
     "",
@@ -518,15 +521,17 @@ SPEED_HEADER = [
 
 
 def speed(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
+    from egocomp.data import data_dir
+
     dest = work / "bench"
     if reuse:
         runs = load_run(work / "speed-run.json")
     else:
         flags = ["--quick"] if quick else []
-        shown = " ".join(["egocomp bench", *flags, "--out", "DIR"])
-        runs = [
-            run([*egocomp_command(), "bench", *flags, "--out", str(dest), "--no-progress"], shown, work / "speed.log")
-        ]
+        recording = data_dir() / "tum_fr1_rpy"  # named, so that a missing clip fails rather than drops the rows
+        shown = " ".join(["egocomp bench --real ../shared/data/tum_fr1_rpy", *flags, "--out", "DIR"])
+        argv = [*egocomp_command(), "bench", "--real", str(recording), *flags, "--out", str(dest), "--no-progress"]
+        runs = [run(argv, shown, work / "speed.log")]
         save_run(work / "speed-run.json", runs)
     doc = json.loads((dest / "bench.json").read_text(encoding="utf-8"))
     s = doc["settings"]
@@ -588,6 +593,7 @@ def speed(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
             for x in doc["speedups"]
         ]
         lines.append("")
+    lines += speed_real(doc, ms)
     lines += [
         "The methods: `egocomp` estimates each pair with `estimate_motion` and compensates it; "
         "`egocomp-stabilizer` runs `Stabilizer.process(depth, gray)` frame by frame; `egocomp-sequence` is "
@@ -609,6 +615,69 @@ def speed(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         ),
     ]
     set_section(out / "speed.md", "speed", lines, SPEED_HEADER)
+
+
+def speed_real(doc: dict, ms: Callable[[float], str]) -> list[str]:
+    """The real clip's rows of ``egocomp bench`` (none in a document without them)."""
+    rb = doc.get("real")
+    if not rb:
+        return []
+    runs = doc["settings"]["runs"]
+    sizes = list(dict.fromkeys(r["size"] for r in rb["rows"]))
+    lines = [
+        f"### The real clip, ms a pair on one thread ({', '.join(sizes)})",
+        "",
+        f"The shared '{rb['recording']}' clip (a hand-held Kinect, {rb['native']} uint16 range): its "
+        f"{rb['frames'] - 1} consecutive pairs, {runs} run{'s' * (runs != 1)}, in a one-thread process of its own. "
+        "A pair is the estimate plus the compensation of the current gray image: egocomp from the depth alone, "
+        "on one `egocomp.Estimator` held over the clip as a user's stream would hold it; ECC on the gray frames. "
+        "The smaller size is the clip resized nearest-neighbour (`cv2.INTER_NEAREST`, depth and gray). The methods "
+        "take turns within each run; the median, mean and 90th percentile are over every pair of every run, the "
+        "run medians the smallest and largest run's.",
+        "",
+    ]
+    body = []
+    for r in rb["rows"]:
+        spread = f"{ms(min(r['run_medians_ms']))}–{ms(max(r['run_medians_ms']))}"
+        body.append(
+            [
+                r["size"],
+                f"**{label(r['method'])}**" if r["method"] == "egocomp" else label(r["method"]),
+                ms(r["median_ms"]),
+                ms(r["mean_ms"]),
+                ms(r["p90_ms"]),
+                spread,
+                "–" if r["ratio"] is None else f"{r['ratio']:.2f}",
+                f"{r['failures']}/{r['runs'] * r['pairs']}",
+            ]
+        )
+    head = ["size", "method", "median ms", "mean", "p90", "run medians", "× egocomp", "not estimated"]
+    lines += [*table(head, body, ["---", "---"] + ["--:"] * (len(head) - 2)), ""]
+    if rb.get("targets"):
+        lines += ["The project's targets, against these medians:", ""]
+        for x in rb["targets"]:
+            verdict = "met" if x["met"] else "**not met**"
+            if x["what"] == "ms":
+                lines.append(
+                    f"- {label(x['method'])} at most {x['target']:g} ms a pair at {x['size']}: "
+                    f"{ms(x['measured'])} ms, {verdict}."
+                )
+            else:
+                lines.append(
+                    f"- {label(x['method'])} at least {x['target']:g}× egocomp's time at {x['size']}: "
+                    f"{x['measured']:.2f}×, {verdict}."
+                )
+        lines.append("")
+    seed = [r for r in rb["rows"] if r["method"] == "egocomp-seed"]
+    if seed:
+        shares = ", ".join(f"{r['failures'] / (r['runs'] * r['pairs']):.0%} at {r['size']}" for r in seed)
+        lines += [
+            f"{label('egocomp-seed')} (`egocomp-seed`: full size, no alignment) is there for reference. The share "
+            f"of the pairs it did not estimate: {shares}; those are compensated with the identity, so its time is "
+            "not that of a usable estimate on this clip.",
+            "",
+        ]
+    return lines
 
 
 def criterion(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
