@@ -74,7 +74,7 @@ macro_rules! integer_value {
                 // constants, which compile to multiplications.
                 (match n {
                     1 => sum,
-                    2 => sum.div_ceil(2),
+                    2 => (sum + 1) / 2,
                     3 => (sum + 1) / 3,
                     4 => (sum + 2) / 4,
                     _ => 0,
@@ -150,12 +150,20 @@ fn halvings<T: Value>(
     out: &mut Array2<T>,
     spare: &mut Array2<T>,
 ) {
-    halve(src, valid.as_slice().expect("an estimator's own array"), out);
+    halve(
+        src,
+        valid.as_slice().expect("an estimator's own array"),
+        out,
+    );
     for _ in 1..k {
         std::mem::swap(out, spare);
         reshape(valid, spare.dim(), false);
         valid.zip_mut_with(spare, |ok, &v| *ok = v.valid());
-        halve(spare.view(), valid.as_slice().expect("standard layout"), out);
+        halve(
+            spare.view(),
+            valid.as_slice().expect("standard layout"),
+            out,
+        );
     }
 }
 
