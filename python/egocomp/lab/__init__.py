@@ -4,7 +4,8 @@
 the NumPy reference, the OpenCV baselines); :mod:`egocomp.lab.evaluation` scores them on
 ground-truth sequences (the paper's Table 1, Figs. 5 and 8, ``egocomp evaluate``);
 :mod:`egocomp.lab.benchmark` times them (Table 2, ``egocomp bench``); :mod:`egocomp.lab.baselines`
-holds the baselines.
+holds the baselines; :mod:`egocomp.lab.confidence` measures whether ``Motion.confidence`` ranks the
+error.
 
 The tools need OpenCV, SciPy and matplotlib, the ``eval`` extra (``pip install 'egocomp[eval]'``);
 the estimator needs none of them, so ``import egocomp`` never imports them. This package's own
