@@ -1,4 +1,4 @@
-"""Regenerate the results pages, ``docs/results/{accuracy,evaluation,speed}.md``:
+"""Regenerate the results pages, ``docs/results/{accuracy,evaluation,real,confidence,speed}.md``:
 
     python docs/results/make_results.py                       # every part, a few minutes each
     python docs/results/make_results.py --only accuracy,evaluation
@@ -10,6 +10,10 @@ The parts, and the command each runs (from the repository's root):
   per-scene accuracy on the shared Middlebury scenes (about 1 min);
 - ``evaluation``: ``egocomp evaluate --out DIR``, the paper's Table 1 against the baselines
   (about 2 min); it also refreshes the README's results table;
+- ``real``: ``egocomp evaluate --real ../shared/data/tum_fr1_rpy ...``, the shared real clip scored
+  by ITF (about 7 min);
+- ``confidence``: ``python -m egocomp.lab.confidence --out DIR``, whether ``Motion.confidence``
+  ranks the error on the gait sequences and the PSNR gain on the real clip (under 1 min);
 - ``speed``: ``egocomp bench --out DIR``, the paper's Table 2 (about 4 min);
 - ``criterion``: ``RAYON_NUM_THREADS=1 cargo bench --bench core``, each stage on its own
   (about 5 min).
@@ -44,7 +48,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
-PARTS = ("accuracy", "evaluation", "real", "speed", "criterion")
+PARTS = ("accuracy", "evaluation", "real", "confidence", "speed", "criterion")
 
 # The paper's Table 1: mean and variance of the absolute errors (rotation °, x px, y px), and its
 # Table 2: minimum, maximum and average ms a frame (MATLAB, AMD 2.3 GHz). The evaluation and the
@@ -742,6 +746,119 @@ def real(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
     write(out / "real.md", lines)
 
 
+def confidence(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
+    """Whether ``Motion.confidence`` ranks the error (``python -m egocomp.lab.confidence``)."""
+    dest = work / "confidence"
+    if reuse:
+        runs = load_run(work / "confidence-run.json")
+    else:
+        flags = ["--quick"] if quick else []
+        shown = " ".join(["python -m egocomp.lab.confidence", *flags, "--out", "DIR"])
+        argv = [sys.executable, "-m", "egocomp.lab.confidence", *flags, "--out", str(dest)]
+        runs = [run(argv, shown, work / "confidence.log")]
+        save_run(work / "confidence-run.json", runs)
+    doc = json.loads((dest / "confidence.json").read_text(encoding="utf-8"))
+    summaries = doc["summaries"]
+
+    def rho(v: float | None, p: float | None) -> str:
+        return "–" if v is None else f"{v:+.3f} (p = {p:.2g})" if p is not None else f"{v:+.3f}"
+
+    overview = [
+        [
+            s["group"].replace(s["method"], label(s["method"]), 1),
+            s["quality"],
+            str(s["pairs"]),
+            str(s["failed"]),
+            rho(s["rho"], s["p_value"]),
+            rho(s["rho_candidate"], s["p_candidate"]) if s["rho_candidate"] is not None else "–",
+            rho(s["rho_psnr_after"], None) if s["rho_psnr_after"] is not None else "–",
+        ]
+        for s in summaries
+    ]
+    sections = []
+    for s in summaries:
+        if not s["deciles"]:
+            continue
+        quality = s["quality"]
+        body = [
+            [str(k), f"{d['low']:.3f}–{d['high']:.3f}", str(d["pairs"]), f2(d["median"]), f2(d["p90"])]
+            for k, d in enumerate(s["deciles"], 1)
+        ]
+        sections += [
+            f"### {s['group'].replace(s['method'], label(s['method']), 1)}",
+            "",
+            *table(
+                ["decile", "confidence", "pairs", f"median {quality}", f"90th pct {quality}"],
+                body,
+                ["--:", "---", "--:", "--:", "--:"],
+            ),
+            "",
+        ]
+    lines = [
+        "# Does the confidence mean something?",
+        "",
+        *provenance(runs, regenerate="python docs/results/make_results.py --only confidence", quick=quick),
+        "With the default `EstimatorConfig()` a motion's `confidence` is the alignment's agreement: the "
+        "fraction of the overlapping pixels whose residual after the estimated motion is within the Huber "
+        "scale (8 levels). For the paper's estimate alone (`EstimatorConfig(max_pixels=0, refine=False)`, "
+        f'"{label("egocomp-seed")}") it is the inlier fraction of the ellipse estimates. A confidence means '
+        "something if a higher one goes with a smaller error.",
+        "",
+        "- **Ground truth.** The evaluation's gait sequences (`egocomp evaluate`'s defaults: every shared "
+        "Middlebury scene, one 30-frame gait cycle, at 176×144 and native size). A pair's error is its "
+        "end-point error: the largest distance, over the frame's four corners, between where the estimated and "
+        "the true motion carry the corner (for two rigid motions, the largest over the whole frame).",
+        "- **The real clip.** The shared `tum_fr1_rpy` (120 frames, 640×480) at strides 1 and 3, on an "
+        "`Estimator` held for the clip, has no ground truth: a pair's quality is its PSNR gain, the PSNR of the "
+        "gray frames after compensation (over the area both cover) minus before, as on the real-recording page. "
+        "There a good confidence correlates *positively* with the gain.",
+        "- **The figures.** Only estimated pairs enter (a failed pair's confidence is 0 by definition). Spearman's "
+        "rank correlation between confidence and quality with its p-value; deciles by the confidence's average "
+        "rank, so tied confidences share a decile (the paper's inlier fractions are mostly exactly 1) and a "
+        "decile row may hold more or fewer than a tenth of the pairs. The candidate is a cost ratio computed "
+        "in the lab from the two depth frames, not the core's: 1 − (the mean Huber loss, scale 8 levels, of the "
+        "previous frame minus the current one compensated by the estimate, nearest-neighbour, over the pixels "
+        "valid in both) / (the same of the identity), clipped to [0, 1].",
+        "",
+        *table(
+            [
+                "group",
+                "quality",
+                "pairs",
+                "not estimated",
+                "rho (confidence)",
+                "rho (candidate)",
+                "rho with PSNR after",
+            ],
+            overview,
+            ["---", "---", "--:", "--:", "--:", "--:", "--:"],
+        ),
+        "",
+        "What it shows (this text was written from the figures of the page's first run; check it against the "
+        "tables when they change):",
+        "",
+        "- **The default's agreement does not rank its errors on the gait sequences.** Those errors are sub-pixel "
+        "(a median of a few tenths of a pixel at 176×144, a tenth at native size), within the resampling noise "
+        "that sets the agreement; rho is weak and of either sign, and the deciles' median errors are flat. "
+        "What the agreement does do is flag gross failures: on the evaluation's random sequences at 176×144 "
+        "(motions up to ±10° and ±15 px) the three pairs the default misses by more than 5 px are the three least "
+        "confident of 435 (`tests/test_confidence.py`).",
+        "- **The paper's inlier fraction has the wrong sign.** An inlier fraction of exactly 1 comes from few "
+        "estimates (a median of 2, from one object, where a fraction below 1 has 8 at 176×144 and 18 at native "
+        "size), which are the least reliable; the most confident decile has the largest errors.",
+        "- **A residual cost ratio ranks the paper estimate's errors well** (the candidate column): a residual "
+        "measure ranks errors that span pixels; none of these measures ranks the default's sub-pixel ones.",
+        "- **On the real clip** the default's confidence does not rank the PSNR gain (rho near 0, p well above "
+        "0.05); it correlates moderately with the PSNR after compensation, which mostly says which frames are "
+        "easy. The paper's estimate is made on too few pairs to say anything.",
+        "",
+        "## Deciles",
+        "",
+        *sections,
+    ]
+    write(out / "confidence.md", lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
@@ -774,6 +891,8 @@ def main(argv: list[str] | None = None) -> int:
             evaluation(work, out, quick=args.quick, reuse=args.reuse, readme=not args.no_readme)
         elif part == "real":
             real(work, out, quick=args.quick, reuse=args.reuse)
+        elif part == "confidence":
+            confidence(work, out, quick=args.quick, reuse=args.reuse)
         elif part == "speed":
             speed(work, out, quick=args.quick, reuse=args.reuse)
         else:
