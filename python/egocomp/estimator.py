@@ -96,7 +96,8 @@ class Estimator:
         -------
         Motion
             With a ``failure`` and the identity when the pair cannot be estimated (no object
-            wholly in view, none matched, no ellipse fits). That is not an exception.
+            wholly in view and no alignment that carries, a frame without edges, a motion that
+            aligns the frames worse than the identity). That is not an exception.
 
         Raises
         ------
