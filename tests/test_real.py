@@ -188,3 +188,15 @@ def test_open3d_missing_names_the_extra(data_dir, tmp_path, monkeypatch, capsys)
     monkeypatch.syspath_prepend(str(tmp_path))
     with pytest.raises(lab.MissingExtra, match=r"\[peers\]' \(it is installed, but importing it failed: libusb"):
         lab.load("open3d", "open3d-rgbd")
+
+
+def test_a_repeated_real_frame_is_motion_zero_and_estimated(clip):
+    # A sensor that repeats a frame: the identity, ok, whatever the stream's last motion was.
+    estimator = egocomp.Estimator()
+    moved = estimator.estimate(clip.depth[9], clip.depth[10])
+    assert moved.ok and abs(moved.tx) > 5.0, moved  # the clip pans here
+    for m in (
+        estimator.estimate(clip.depth[10], clip.depth[10].copy()),
+        egocomp.estimate_motion(clip.depth[3], clip.depth[3]),
+    ):
+        assert m.ok and (m.rotation_deg, m.tx, m.ty) == (0.0, 0.0, 0.0), m
