@@ -806,11 +806,14 @@ def real(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         ),
         "",
         "ECC on the gray image reads the texture that the depth-only methods do not have: it is the most "
-        "accurate here. egocomp's paper-derived default fails most pairs, because the walls and desks of a "
-        "room reach the frame's edge, so no object is wholly in view. Open3D's odometry estimates every pair "
-        "at both strides. Depth only (its tensor pipeline's point-to-plane odometry) it is on a par with "
-        "OpenCV's; its hybrid term gains little from the image, unlike OpenCV's, and is the slowest method "
-        "here.",
+        "accurate here, and OpenCV's RGB-D odometry with the image is second. Of the depth-only methods, "
+        "egocomp's default gains the most at stride 3 and is level with OpenCV's depth-only odometry at "
+        "stride 1, at a fraction of its time; it estimates every pair, and harms one (a near-still pair at "
+        "stride 1 whose depth and colour frames are 11 ms apart). Its paper-derived estimate alone fails most"
+        " pairs, because the walls and desks of a room reach the frame's edge, so no object is wholly in "
+        "view; the alignment carries them. Open3D's odometry estimates every pair at both strides. Depth only"
+        " (its tensor pipeline's point-to-plane odometry) it is on a par with OpenCV's; its hybrid term gains"
+        " little from the image, unlike OpenCV's, and is the slowest method here.",
     ]
     write(out / "real.md", lines)
 
