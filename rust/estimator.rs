@@ -42,7 +42,7 @@ pub struct Estimator {
     /// next (of frames of that shape).
     last: Option<(Rigid, (usize, usize))>,
     /// The working frames of a pair that is halved, and their buffers.
-    reduced: Box<[(Reduced, resolution::Scratch); 2]>,
+    reduced: [(Reduced, resolution::Scratch); 2],
 }
 
 /// The values of the last estimate's frames, kept while they may be taken again: when `prev` and
@@ -101,7 +101,7 @@ impl Estimator {
             seen: Seen::default(),
             reused: false,
             last: None,
-            reduced: Box::default(),
+            reduced: Default::default(),
         })
     }
 
@@ -146,7 +146,7 @@ impl Estimator {
             seen: Seen::default(),
             reused: false,
             last: None,
-            reduced: Box::default(),
+            reduced: Default::default(),
         };
     }
 
@@ -192,10 +192,11 @@ impl Estimator {
             self.estimate_at(prev, curr, prev_mask, curr_mask, prior)?
         } else {
             let mut reduced = std::mem::take(&mut self.reduced);
-            let [(a, sa), (b, sb)] = &mut *reduced;
-            reduce_into(prev, prev_mask, k, a, sa)?;
-            reduce_into(curr, curr_mask, k, b, sb)?;
-            let motion = self.estimate_at(&a.depth(), &b.depth(), None, None, prior);
+            let [(a, sa), (b, sb)] = &mut reduced;
+            // The buffers go back whatever the outcome.
+            let motion = reduce_into(prev, prev_mask, k, a, sa)
+                .and_then(|()| reduce_into(curr, curr_mask, k, b, sb))
+                .and_then(|()| self.estimate_at(&a.depth(), &b.depth(), None, None, prior));
             self.reduced = reduced;
             motion?
         };
@@ -459,6 +460,7 @@ mod tests {
         for (dim, config) in [
             ((144, 176), unprimed()),
             ((240, 320), unprimed()),
+            ((480, 640), unprimed()), // halved to the working resolution
             ((144, 176), refined),
         ] {
             let frames: Vec<Array2<u8>> = (0..61).map(|k| frame(dim, gait(k))).collect();
