@@ -357,13 +357,19 @@ pub(crate) fn refine_motion(
     if !motion.ok() && (r.support < MIN_SUPPORT || !pyramid.image_has_edges(finest, MIN_SUPPORT)) {
         return; // the paper's failure stands
     }
-    let judged = (params.never_worse || !motion.ok()).then(|| no_worse(pyramid, finest, refined));
-    if let Some(verdict) = judged.filter(|&verdict| verdict != Some(true)) {
-        // A pair with nothing in common cannot be judged: the paper's failure says why.
-        if params.never_worse && (motion.ok() || verdict.is_some()) {
-            *motion = Motion::failed(Failure::NotImproved, motion.n_objects, motion.n_estimates);
+    if params.never_worse || !motion.ok() {
+        match no_worse(pyramid, finest, refined) {
+            Some(true) => {}
+            // A pair with nothing in common cannot be judged: the paper's failure says why.
+            None if !motion.ok() => return,
+            _ => {
+                if params.never_worse {
+                    *motion =
+                        Motion::failed(Failure::NotImproved, motion.n_objects, motion.n_estimates);
+                }
+                return; // else the paper's failure stands
+            }
         }
-        return; // else the paper's failure stands
     }
     motion.failure = None;
     motion.confidence = pyramid.agreement_at(finest, refined).0;

@@ -37,25 +37,24 @@ def seed_results() -> dict:
     return _run(SEED, SCENES)
 
 
-def test_default_config_estimates_every_scene_within_the_papers_table_1(default_results):
-    # The alignment carries the scenes whose objects all reach the frame's edge too.
-    errors = np.concatenate([default_results[s].errors for s in SCENES])
-    assert len(errors) == PAIRS * len(SCENES), "every pair of every scene is estimated"
+def _assert_within_table_1(results: dict, scenes, bounds) -> None:
+    """Every pair of `scenes` estimated, their mean error below Table 1, each scene's below `bounds`."""
+    errors = np.concatenate([results[s].errors for s in scenes])
+    assert len(errors) == PAIRS * len(scenes), "every pair of these scenes is estimated"
     mean = errors.mean(axis=0)
     assert np.all(mean < PAPER_TABLE_1), f"mean |error| {mean} vs paper {PAPER_TABLE_1}"
-    for s in SCENES:
-        e = default_results[s].errors.mean(axis=0)
-        assert e[0] < 0.5 and e[1] < 1.0 and e[2] < 1.0, (s, e)
+    for s in scenes:
+        e = results[s].errors.mean(axis=0)
+        assert np.all(e < bounds), (s, e)
+
+
+def test_default_config_estimates_every_scene_within_the_papers_table_1(default_results):
+    # The alignment carries the scenes whose objects all reach the frame's edge too.
+    _assert_within_table_1(default_results, SCENES, (0.5, 1.0, 1.0))
 
 
 def test_the_paper_derived_estimate_beats_the_papers_table_1(seed_results):
-    errors = np.concatenate([seed_results[s].errors for s in ESTIMABLE])
-    assert len(errors) == PAIRS * len(ESTIMABLE), "every pair of an estimable scene is estimated"
-    mean = errors.mean(axis=0)
-    assert np.all(mean < PAPER_TABLE_1), f"mean |error| {mean} vs paper {PAPER_TABLE_1}"
-    for s in ESTIMABLE:
-        e = seed_results[s].errors.mean(axis=0)
-        assert e[0] < 1.0 and e[1] < 2.0 and e[2] < 2.0, (s, e)
+    _assert_within_table_1(seed_results, ESTIMABLE, (1.0, 2.0, 2.0))
 
 
 def test_the_paper_derived_estimate_fails_cleanly_on_other_scenes_rather_than_guess(seed_results):

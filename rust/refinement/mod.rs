@@ -432,7 +432,7 @@ impl Pyramid {
                     (v(y + 1, x) - v(y - 1, x)) / 2.0,
                 );
                 // NaN (an invalid neighbour) fails the test.
-                if gx.hypot(gy) >= MIN_GRADIENT {
+                if at_least(gx, gy, MIN_GRADIENT) {
                     count += 1;
                     if count >= n {
                         return true;
