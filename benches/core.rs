@@ -9,8 +9,10 @@
 //!
 //! The `real` group times what users feed: the first frames of the shared hand-held Kinect clip
 //! `tum_fr1_rpy` (uint16 range, 5000 units a metre, 640×480), at 640×480 and nearest-neighbour at
-//! 176×144, each pair estimated from the depth alone by one `Estimator` held over the stream
-//! (`Config::default()`), then the current gray image (the colour frame's luma) compensated.
+//! 176×144, each pair estimated by one `Estimator` held over the stream (`Config::default()`),
+//! from the depth alone (`estimate_compensate`) and with the gray images too
+//! (`estimate_compensate_image`), then the current gray image (the colour frame's luma)
+//! compensated.
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
@@ -28,6 +30,7 @@ use egocomp::estimator::{estimate_motion, Estimator};
 use egocomp::features::{object_point_sets, wavedec2};
 use egocomp::levels::{prepare, Depth};
 use egocomp::motion::analyse;
+use egocomp::refinement::Image;
 use egocomp::rejection::reject;
 use egocomp::segmentation::segment;
 use egocomp::sweep::{histogram, local_maxima};
@@ -168,7 +171,7 @@ fn stages(c: &mut Criterion) {
     for size in SIZES {
         let s = scene(size);
         let (prev, curr) = (Depth::U8(s.prev.view()), Depth::U8(s.curr.view()));
-        let motion = estimate_motion(&prev, &curr, None, None, &config).expect("an estimate");
+        let motion = estimate_motion(&prev, &curr, None, None, None, &config).expect("an estimate");
         assert!(
             motion.ok() && (motion.rotation_deg - MOTION.0).abs() < 1.0,
             "{size:?}: {motion:?}"
@@ -283,7 +286,7 @@ fn stages(c: &mut Criterion) {
         group.bench_function(id("estimate"), |b| {
             b.iter(|| {
                 let (p, c) = next_pair();
-                estimate_motion(black_box(p), c, None, None, &config)
+                estimate_motion(black_box(p), c, None, None, None, &config)
             })
         });
         // A stream: each pair's previous frame is the last pair's current one, as for a
@@ -297,13 +300,13 @@ fn stages(c: &mut Criterion) {
         group.bench_function(id("estimate_stream"), |b| {
             b.iter(|| {
                 let (p, c) = next_in_stream();
-                estimator.estimate(black_box(p), c, None, None)
+                estimator.estimate(black_box(p), c, None, None, None)
             })
         });
         group.bench_function(id("estimate_stream_compensate"), |b| {
             b.iter(|| {
                 let (p, c) = next_in_stream();
-                let m = estimator.estimate(black_box(p), c, None, None);
+                let m = estimator.estimate(black_box(p), c, None, None, None);
                 let out = warp_affine(
                     s.image.view(),
                     &s.compensate,
@@ -318,7 +321,7 @@ fn stages(c: &mut Criterion) {
         group.bench_function(id("estimate_refined"), |b| {
             b.iter(|| {
                 let (p, c) = next_pair();
-                estimate_motion(black_box(p), c, None, None, &refined)
+                estimate_motion(black_box(p), c, None, None, None, &refined)
             })
         });
         group.finish();
@@ -399,35 +402,44 @@ fn real(c: &mut Criterion) {
         let stream: Vec<Depth> = depths.iter().map(|d| Depth::U16(d.view())).collect();
         let label = format!("{}x{}", size.0, size.1);
         group.throughput(Throughput::Elements((size.0 * size.1) as u64));
-        // The pairs (k, k + 1) in stream order, round and round: one held estimator, as a user's.
-        let mut estimator = Estimator::new(config.clone(), true).expect("a valid configuration");
-        let mut at = 0;
-        let mut next_pair = move || {
-            at = (at + 1) % (REAL_FRAMES - 1);
-            at
-        };
-        for k in 0..REAL_FRAMES - 1 {
-            let m = estimator
-                .estimate(&stream[k], &stream[k + 1], None, None)
-                .expect("an estimate");
-            assert!(m.ok(), "{label} pair {k}: {m:?}");
-        }
-        group.bench_function(BenchmarkId::new("estimate_compensate", &label), |b| {
-            b.iter(|| {
-                let k = next_pair();
+        let images: Vec<Image> = grays.iter().map(|g| Image::Colour(g.view())).collect();
+        for (name, with_image) in [
+            ("estimate_compensate", false),
+            ("estimate_compensate_image", true),
+        ] {
+            // The pairs (k, k + 1) in stream order, round and round: one held estimator, as a
+            // user's.
+            let mut estimator =
+                Estimator::new(config.clone(), true).expect("a valid configuration");
+            let pair = |k: usize| with_image.then(|| [&images[k], &images[k + 1]]);
+            let mut at = 0;
+            let mut next_pair = move || {
+                at = (at + 1) % (REAL_FRAMES - 1);
+                at
+            };
+            for k in 0..REAL_FRAMES - 1 {
                 let m = estimator
-                    .estimate(black_box(&stream[k]), &stream[k + 1], None, None)
+                    .estimate(&stream[k], &stream[k + 1], None, None, pair(k))
                     .expect("an estimate");
-                let [forward, _] = matrices((m.rotation_deg, m.tx, m.ty), depths[k].dim());
-                let out = warp_affine(
-                    grays[k + 1].view(),
-                    &forward,
-                    Border::Constant(0.0),
-                    Interpolation::Bilinear,
-                );
-                (m, out)
-            })
-        });
+                assert!(m.ok(), "{label} pair {k}: {m:?}");
+            }
+            group.bench_function(BenchmarkId::new(name, &label), |b| {
+                b.iter(|| {
+                    let k = next_pair();
+                    let m = estimator
+                        .estimate(black_box(&stream[k]), &stream[k + 1], None, None, pair(k))
+                        .expect("an estimate");
+                    let [forward, _] = matrices((m.rotation_deg, m.tx, m.ty), depths[k].dim());
+                    let out = warp_affine(
+                        grays[k + 1].view(),
+                        &forward,
+                        Border::Constant(0.0),
+                        Interpolation::Bilinear,
+                    );
+                    (m, out)
+                })
+            });
+        }
     }
     group.finish();
 }

@@ -12,6 +12,7 @@ use crate::motion::{
     analyse_into, check_size, estimate_from, refine_motion, rethreshold, union, Buffers, Frame,
     Motion,
 };
+use crate::refinement::Image;
 use crate::resolution::{self, reduce_into, Reduced};
 
 /// A motion's parameters: (θ°, tx, ty).
@@ -163,12 +164,16 @@ impl Estimator {
     /// frames smaller than the decomposition needs, `Error::TooLarge` for frames of more than
     /// [`crate::motion::MAX_PIXELS`]. A pair that cannot be estimated is not an error: it gives a
     /// [`Motion`] with a [`crate::motion::Failure`].
+    ///
+    /// `images`, the camera images of the two frames' instants on the frames' pixel grid, add
+    /// their intensity to the refinement (with `refine_image`; otherwise they are not read).
     pub fn estimate(
         &mut self,
         prev: &Depth,
         curr: &Depth,
         prev_mask: Option<ArrayView2<bool>>,
         curr_mask: Option<ArrayView2<bool>>,
+        images: Option<[&Image; 2]>,
     ) -> Result<Motion> {
         self.reused = false;
         if prev.dim() != curr.dim() {
@@ -178,6 +183,22 @@ impl Estimator {
                 got: curr.dim(),
             });
         }
+        for (image, what) in images.iter().flatten().zip(["prev_image", "curr_image"]) {
+            if image.dim() != prev.dim() {
+                return Err(Error::ShapeMismatch {
+                    what,
+                    expected: prev.dim(),
+                    got: image.dim(),
+                });
+            }
+        }
+        let refinement = &self.config.refinement;
+        let images = images.filter(|_| refinement.enabled && refinement.image);
+        let images = images.map(|[p, c]| Images {
+            prev: (p.view(), prev_mask),
+            curr: (c.view(), curr_mask),
+            halvings: 0,
+        });
         check_size(prev.dim(), &self.config)?;
         let dim = prev.dim();
         let k = self
@@ -188,15 +209,16 @@ impl Estimator {
             .last
             .filter(|&(_, shape)| shape == dim)
             .map(|(m, _)| resolution::to_reduced(m, k, dim));
+        let images = images.map(|i| Images { halvings: k, ..i });
         let mut motion = if k == 0 {
-            self.estimate_at(prev, curr, prev_mask, curr_mask, prior)?
+            self.estimate_at(prev, curr, prev_mask, curr_mask, images, prior)?
         } else {
             let mut reduced = std::mem::take(&mut self.reduced);
             let [(a, sa), (b, sb)] = &mut reduced;
             // The buffers go back whatever the outcome.
             let motion = reduce_into(prev, prev_mask, k, a, sa)
                 .and_then(|()| reduce_into(curr, curr_mask, k, b, sb))
-                .and_then(|()| self.estimate_at(&a.depth(), &b.depth(), None, None, prior));
+                .and_then(|()| self.estimate_at(&a.depth(), &b.depth(), None, None, images, prior));
             self.reduced = reduced;
             motion?
         };
@@ -215,6 +237,7 @@ impl Estimator {
         curr: &Depth,
         prev_mask: Option<ArrayView2<bool>>,
         curr_mask: Option<ArrayView2<bool>>,
+        images: Option<Images>,
         prior: Option<(f64, f64, f64)>,
     ) -> Result<Motion> {
         let config = &self.config;
@@ -274,36 +297,48 @@ impl Estimator {
             let prior = (self.reuse && config.refinement.prior)
                 .then_some(prior)
                 .flatten();
-            build_pyramid(prev, curr, (a, b), range, config, buffers);
+            build_pyramid(prev, curr, (a, b), range, images, config, buffers);
             refine_motion(&mut motion, config, &mut buffers.pyramid, prior);
         }
         Ok(motion)
     }
 }
 
+/// A pair's camera images and the frames' masks, and how often the frames were halved to the
+/// working resolution.
+#[derive(Clone, Copy)]
+struct Images<'a> {
+    prev: (Image<'a>, Option<ArrayView2<'a, bool>>),
+    curr: (Image<'a>, Option<ArrayView2<'a, bool>>),
+    halvings: u32,
+}
+
 /// The refinement's pyramids of two analysed frames: of a range pair's inverse (see
-/// [`Depth::inverse_range_into`]), else of their levels.
+/// [`Depth::inverse_range_into`]), else of their levels; and of their images' intensity.
 fn build_pyramid(
     prev: &Depth,
     curr: &Depth,
     (a, b): (&Frame, &Frame),
     range: Option<(f64, f64)>,
+    images: Option<Images>,
     config: &Config,
     buffers: &mut Buffers,
 ) {
-    let (kind, pyramid) = (config.levels.depth_kind, config.refinement.pyramid);
+    let kind = config.levels.depth_kind;
     let [p, c] = &mut buffers.inverse;
+    let pyramid = &mut buffers.pyramid;
     if prev.inverse_range_into(&a.levels.valid, kind, range, p)
         && curr.inverse_range_into(&b.levels.valid, kind, range, c)
     {
-        buffers
-            .pyramid
-            .build_values(p, c, a.levels.valid.dim(), pyramid);
+        pyramid.fill_values(p, c, a.levels.valid.dim());
     } else {
         let (la, lb) = (&a.levels, &b.levels);
-        let (prev, curr) = ((&la.levels, &la.valid), (&lb.levels, &lb.valid));
-        buffers.pyramid.build(prev, curr, pyramid);
+        pyramid.fill((&la.levels, &la.valid), (&lb.levels, &lb.valid));
     }
+    if let Some(i) = images {
+        pyramid.fill_intensity((&i.prev.0, i.prev.1), (&i.curr.0, i.curr.1), i.halvings);
+    }
+    pyramid.build_coarser(config.refinement.pyramid);
 }
 
 /// The largest frames (pixels) whose buffers [`estimate_motion`] keeps for the thread's next
@@ -332,6 +367,7 @@ pub fn estimate_motion(
     curr: &Depth,
     prev_mask: Option<ArrayView2<bool>>,
     curr_mask: Option<ArrayView2<bool>>,
+    images: Option<[&Image; 2]>,
     config: &Config,
 ) -> Result<Motion> {
     BUFFERS.with(|slot| {
@@ -343,7 +379,7 @@ pub fn estimate_motion(
             }
             None => slot.insert(Estimator::new(config.clone(), false)?),
         };
-        let motion = estimator.estimate(prev, curr, prev_mask, curr_mask);
+        let motion = estimator.estimate(prev, curr, prev_mask, curr_mask, images);
         if prev.dim().0.saturating_mul(prev.dim().1) > KEEP_PIXELS {
             *slot = None;
         }
@@ -366,7 +402,8 @@ pub fn estimate_sequence(frames: &[Depth], config: &Config) -> Result<Vec<Motion
     let config = &config;
     let estimator = Estimator::new(config.clone(), true)?;
     let pairs = frames.len().saturating_sub(1);
-    let one = |e: &mut Estimator, k: usize| e.estimate(&frames[k], &frames[k + 1], None, None);
+    let one =
+        |e: &mut Estimator, k: usize| e.estimate(&frames[k], &frames[k + 1], None, None, None);
     let pool = if pairs >= config.parallel_threshold {
         crate::parallel::several()
     } else {
@@ -398,9 +435,6 @@ mod tests {
     use crate::allocations::count;
     use ndarray::Array2;
 
-    /// A disparity frame of three elliptical objects at three depths in front of a far wall, the
-    /// camera turned by `theta` degrees and moved by (tx, ty) pixels (the Motion convention,
-    /// about the image centre); a band of invalid pixels along the top.
     /// The default configuration without the prior, so that an estimate is a function of its
     /// pair alone.
     fn unprimed() -> Config {
@@ -409,6 +443,9 @@ mod tests {
         c
     }
 
+    /// A disparity frame of three elliptical objects at three depths in front of a far wall, the
+    /// camera turned by `theta` degrees and moved by (tx, ty) pixels (the Motion convention,
+    /// about the image centre); a band of invalid pixels along the top.
     fn frame(dim: (usize, usize), motion: (f64, f64, f64)) -> Array2<u8> {
         scene(dim, motion, 0)
     }
@@ -443,6 +480,74 @@ mod tests {
         })
     }
 
+    /// A camera image of a textured scene, the camera moved as in [`scene`].
+    fn texture((h, w): (usize, usize), (theta, tx, ty): (f64, f64, f64)) -> Array2<u8> {
+        let (s, c) = theta.to_radians().sin_cos();
+        let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+        Array2::from_shape_fn((h, w), |(y, x)| {
+            let (dx, dy) = (x as f64 - cx - tx, y as f64 - cy - ty);
+            let (u, v) = (c * dx - s * dy + cx, s * dx + c * dy + cy);
+            let value = 128.0
+                + 60.0 * (0.21 * u).sin() * (0.17 * v).cos()
+                + 30.0 * (0.07 * (u + 2.0 * v)).sin();
+            value.round() as u8
+        })
+    }
+
+    #[test]
+    fn images_carry_the_alignment_where_depth_has_nothing_and_blank_ones_change_nothing() {
+        let (dim, truth) = ((144, 176), (2.5, 4.3, -3.1));
+        let config = unprimed();
+        let run = |a: &Depth, b: &Depth, images: Option<[&Image; 2]>, config: &Config| {
+            Estimator::new(config.clone(), false)
+                .unwrap()
+                .estimate(a, b, None, None, images)
+                .unwrap()
+        };
+        let (ta, tb) = (texture(dim, (0.0, 0.0, 0.0)), texture(dim, truth));
+        let textured = [&Image::Gray(ta.view()), &Image::Gray(tb.view())];
+        // A flat wall: nothing in the depth to align; the texture carries it.
+        let wall = Array2::from_elem(dim, 1500u16);
+        let wall = Depth::U16(wall.view());
+        assert_eq!(
+            run(&wall, &wall, None, &config).failure,
+            Some(crate::motion::Failure::NoReferenceObjects)
+        );
+        let m = run(&wall, &wall, Some(textured), &config);
+        assert!(m.ok(), "{m:?}");
+        assert!((m.rotation_deg - truth.0).abs() < 0.05, "{m:?}");
+        assert!((m.tx - truth.1).hypot(m.ty - truth.2) < 0.1, "{m:?}");
+        // With `refine_image` off the images are not read.
+        let mut off = config.clone();
+        off.refinement.image = false;
+        assert_eq!(
+            run(&wall, &wall, Some(textured), &off),
+            run(&wall, &wall, None, &off)
+        );
+        // A blank image adds no edge, no cost and no start: the depth's motion, to the bit.
+        let (a, b) = (frame(dim, (0.0, 0.0, 0.0)), frame(dim, truth));
+        let (a, b) = (Depth::U8(a.view()), Depth::U8(b.view()));
+        let blank = Array2::from_elem(dim, 90u8);
+        let blank = Image::Gray(blank.view());
+        let depth = run(&a, &b, None, &config);
+        assert!(depth.ok());
+        assert_eq!(run(&a, &b, Some([&blank, &blank]), &config), depth);
+    }
+
+    #[test]
+    fn images_of_another_shape_are_refused_naming_them() {
+        let a = frame((96, 120), (0.0, 0.0, 0.0));
+        let a = Depth::U8(a.view());
+        let small = Array2::from_elem((96, 119), 7u8);
+        let good = Array2::from_elem((96, 120), 7u8);
+        let (small, good) = (Image::Gray(small.view()), Image::Gray(good.view()));
+        let mut e = Estimator::new(unprimed(), false).unwrap();
+        let err = e
+            .estimate(&a, &a, None, None, Some([&good, &small]))
+            .unwrap_err();
+        assert!(err.to_string().contains("curr_image"), "{err}");
+    }
+
     /// A walking gait: sway and roll at the step rate, bob at twice that.
     fn gait(k: usize) -> (f64, f64, f64) {
         let phase = k as f64 / 30.0 * std::f64::consts::TAU;
@@ -457,22 +562,31 @@ mod tests {
     fn estimates_of_a_stream_allocate_nothing_in_steady_state_and_equal_fresh_ones() {
         let mut refined = unprimed();
         refined.refinement.enabled = true;
-        for (dim, config) in [
-            ((144, 176), unprimed()),
-            ((240, 320), unprimed()),
-            ((480, 640), unprimed()), // halved to the working resolution
-            ((144, 176), refined),
+        for (dim, config, with_images) in [
+            ((144, 176), unprimed(), false),
+            ((240, 320), unprimed(), false),
+            ((480, 640), unprimed(), false), // halved to the working resolution
+            ((480, 640), unprimed(), true),
+            ((144, 176), refined, false),
         ] {
             let frames: Vec<Array2<u8>> = (0..61).map(|k| frame(dim, gait(k))).collect();
+            let textures: Vec<Array2<u8>> = (0..61).map(|k| texture(dim, gait(k))).collect();
             let mut kept = Estimator::new(config.clone(), true).unwrap();
             let (mut ok, mut allocations) = (0, Vec::new());
             for (k, pair) in frames.windows(2).enumerate() {
                 let (p, c) = (Depth::U8(pair[0].view()), Depth::U8(pair[1].view()));
+                let images = [
+                    Image::Gray(textures[k].view()),
+                    Image::Gray(textures[k + 1].view()),
+                ];
+                let images = with_images.then_some([&images[0], &images[1]]);
                 let fresh = Estimator::new(config.clone(), true).unwrap();
-                let fresh = { fresh }.estimate(&p, &c, None, None).expect("an estimate");
+                let fresh = { fresh }
+                    .estimate(&p, &c, None, None, images)
+                    .expect("an estimate");
                 // An estimator of one's own, and the buffers estimate_motion keeps for this thread.
-                let (motion, n) = count(|| kept.estimate(&p, &c, None, None));
-                let (same, m) = count(|| estimate_motion(&p, &c, None, None, &config));
+                let (motion, n) = count(|| kept.estimate(&p, &c, None, None, images));
+                let (same, m) = count(|| estimate_motion(&p, &c, None, None, images, &config));
                 assert_eq!(motion.unwrap(), fresh);
                 assert_eq!(same.unwrap(), fresh);
                 ok += usize::from(fresh.ok());
@@ -555,9 +669,9 @@ mod tests {
         for (k, (p, c, m, cfg)) in schedule.iter().enumerate() {
             let config = &configs[*cfg];
             let mut fresh = Estimator::new(config.clone(), true).unwrap();
-            let expected = fresh.estimate(p, c, None, *m);
+            let expected = fresh.estimate(p, c, None, *m, None);
             kept.set_config(config.clone()).unwrap();
-            let again = kept.estimate(p, c, None, *m);
+            let again = kept.estimate(p, c, None, *m, None);
             assert_eq!(again, expected, "pair {k}");
             if expected.is_ok() {
                 assert!(state(&kept) == state(&fresh), "pair {k}: the frames differ");
@@ -576,6 +690,7 @@ mod tests {
                 &Depth::U8(b.view()),
                 None,
                 None,
+                None,
             )
         });
         assert!(motion.unwrap().ok());
@@ -590,7 +705,7 @@ mod tests {
             let mut reused = Vec::new();
             for pair in frames.windows(2) {
                 let (p, c) = (Depth::U8(pair[0].view()), Depth::U8(pair[1].view()));
-                estimator.estimate(&p, &c, None, None).unwrap();
+                estimator.estimate(&p, &c, None, None, None).unwrap();
                 reused.push(estimator.reused());
             }
             assert_eq!(reused, [false, reuse, reuse], "reuse = {reuse}");
@@ -606,6 +721,7 @@ mod tests {
             &Depth::U8(b.view()),
             None,
             None,
+            None,
             &config,
         )
         .unwrap();
@@ -617,7 +733,7 @@ mod tests {
         let side = (KEEP_PIXELS as f64).sqrt() as usize + 1;
         let big = Array2::from_elem((side, side), 9u8);
         let big = Depth::U8(big.view());
-        estimate_motion(&big, &big, None, None, &config).unwrap();
+        estimate_motion(&big, &big, None, None, None, &config).unwrap();
         BUFFERS.with(|slot| assert!(slot.borrow().is_none()));
     }
 
@@ -629,7 +745,7 @@ mod tests {
         let sequence = estimate_sequence(&depths, &config).unwrap();
         let pairs: Vec<Motion> = depths
             .windows(2)
-            .map(|p| estimate_motion(&p[0], &p[1], None, None, &config).unwrap())
+            .map(|p| estimate_motion(&p[0], &p[1], None, None, None, &config).unwrap())
             .collect();
         assert_eq!(sequence, pairs);
         assert!(sequence.iter().all(Motion::ok));
@@ -685,7 +801,7 @@ mod tests {
     fn estimator_motion(a: &Depth, b: &Depth, config: &Config) -> Motion {
         Estimator::new(config.clone(), false)
             .unwrap()
-            .estimate(a, b, None, None)
+            .estimate(a, b, None, None, None)
             .unwrap()
     }
 
@@ -707,7 +823,9 @@ mod tests {
         let config = refining(1, true, true);
         for reuse in [true, false] {
             let mut e = Estimator::new(config.clone(), reuse).unwrap();
-            let m = e.estimate(&depths[0], &depths[1], None, None).unwrap();
+            let m = e
+                .estimate(&depths[0], &depths[1], None, None, None)
+                .unwrap();
             assert!(m.ok());
             assert_eq!(e.last.map(|l| l.0), Some((m.rotation_deg, m.tx, m.ty)));
             e.set_config(refining(1, true, false)).unwrap();
@@ -717,7 +835,9 @@ mod tests {
         // exists (the prior is only the start of the pairs it fails on).
         let mut stream = Estimator::new(config.clone(), true).unwrap();
         for pair in depths.windows(2) {
-            let m = stream.estimate(&pair[0], &pair[1], None, None).unwrap();
+            let m = stream
+                .estimate(&pair[0], &pair[1], None, None, None)
+                .unwrap();
             assert_eq!(m, estimator_motion(&pair[0], &pair[1], &config));
         }
     }

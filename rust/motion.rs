@@ -323,9 +323,9 @@ const MIN_SUPPORT: usize = 256;
 
 /// Refinement (beyond the paper). It starts from whichever of the paper's estimate, `prior` (the
 /// last pair's motion, in a stream that asks for it), the identity and the frames' profile shift
-/// aligns the coarsest level best (the first of equals), and its motion is an estimate where the
-/// paper's failed if both frames have edges to carry it and it aligns them no worse than the
-/// identity. With `never_worse`, that test is made of every motion, and one that fails it is
+/// (in each channel) aligns the coarsest level best (the first of equals), and its motion is an
+/// estimate where the paper's failed if both frames have edges to carry it and it aligns them no
+/// worse than the identity. With `never_worse`, that test is made of every motion, and one that fails it is
 /// refused with [`Failure::NotImproved`]. The motion's confidence is its agreement: the fraction
 /// of the overlapping pixels whose residual is within Huber's scale.
 /// `pyramid` holds the two frames', built once for the starts, the refinement and the checks.
@@ -341,8 +341,20 @@ pub(crate) fn refine_motion(
     let seed = motion
         .ok()
         .then_some((motion.rotation_deg, motion.tx, motion.ty));
-    let shift = pyramid.profile_shift(coarsest);
-    let starts = [seed, prior, Some(identity), Some((0.0, shift.0, shift.1))];
+    let with_intensity = pyramid.has_intensity();
+    let mut shift = |c: usize| {
+        let (tx, ty) = pyramid.profile_shift(c, coarsest);
+        (0.0, tx, ty)
+    };
+    let depth_shift = shift(0);
+    let intensity_shift = with_intensity.then(|| shift(1));
+    let starts = [
+        seed,
+        prior,
+        Some(identity),
+        Some(depth_shift),
+        intensity_shift,
+    ];
     let mut init = identity;
     let mut least = f64::INFINITY;
     for start in starts.into_iter().flatten() {

@@ -22,6 +22,7 @@ use crate::features::{self, wavedec2};
 use crate::levels::Depth;
 use crate::motion::{self, segment_frame};
 use crate::names::Named;
+use crate::refinement::Image;
 use crate::sweep::{self, local_maxima};
 
 create_exception!(
@@ -235,6 +236,7 @@ config_fields! {
     "refine_finest" => refinement.finest;
     "refine_prior" => refinement.prior;
     "refine_never_worse" => refinement.never_worse;
+    "refine_image" => refinement.image;
     "parallel_threshold" => parallel_threshold;
 }
 
@@ -406,6 +408,27 @@ impl DepthArg<'_> {
     }
 }
 
+/// A camera image: uint8 gray (H, W) or colour (H, W, C).
+#[derive(FromPyObject)]
+enum CameraImage<'py> {
+    Gray(PyReadonlyArray2<'py, u8>),
+    Colour(PyReadonlyArray3<'py, u8>),
+}
+
+impl CameraImage<'_> {
+    fn view(&self) -> Image<'_> {
+        match self {
+            CameraImage::Gray(a) => Image::Gray(a.as_array()),
+            CameraImage::Colour(a) => Image::Colour(a.as_array()),
+        }
+    }
+}
+
+/// A pair's optional images' views.
+fn images<'a>(images: &'a Option<(CameraImage<'_>, CameraImage<'_>)>) -> Option<[Image<'a>; 2]> {
+    images.as_ref().map(|(p, c)| [p.view(), c.view()])
+}
+
 /// An optional mask's view.
 fn view<'a>(mask: &'a Option<PyReadonlyArray2<'_, bool>>) -> Option<ndarray::ArrayView2<'a, bool>> {
     mask.as_ref().map(|m| m.as_array())
@@ -432,8 +455,8 @@ impl PyEstimator {
     }
 
     /// How the scene moved from `prev` to `curr` (frames of one shape and dtype; masks mark
-    /// further invalid pixels with False).
-    #[pyo3(signature = (prev, curr, prev_mask = None, curr_mask = None))]
+    /// further invalid pixels with False), with the pair's camera images if given.
+    #[pyo3(signature = (prev, curr, prev_mask = None, curr_mask = None, images = None))]
     fn estimate(
         &self,
         py: Python<'_>,
@@ -441,11 +464,14 @@ impl PyEstimator {
         curr: DepthArg<'_>,
         prev_mask: Option<PyReadonlyArray2<'_, bool>>,
         curr_mask: Option<PyReadonlyArray2<'_, bool>>,
+        images: Option<(CameraImage<'_>, CameraImage<'_>)>,
     ) -> PyResult<PyMotion> {
         let (p, c) = (prev.view(), curr.view());
         let (pm, cm) = (view(&prev_mask), view(&curr_mask));
+        let i = self::images(&images);
         let result = guarded(py, "Estimator.estimate", || {
-            self.with(|e| e.estimate(&p, &c, pm, cm))
+            let i = i.as_ref().map(|[a, b]| [a, b]);
+            self.with(|e| e.estimate(&p, &c, pm, cm, i))
         })?;
         result.map(PyMotion::from).map_err(to_py)
     }
@@ -471,7 +497,7 @@ impl PyEstimator {
 /// How the scene moved from `prev` to `curr`: one pair, with the thread's buffers and no frames
 /// kept (see `egocomp.estimate_motion`).
 #[pyfunction]
-#[pyo3(signature = (prev, curr, config, prev_mask = None, curr_mask = None))]
+#[pyo3(signature = (prev, curr, config, prev_mask = None, curr_mask = None, images = None))]
 fn estimate_motion(
     py: Python<'_>,
     prev: DepthArg<'_>,
@@ -479,11 +505,14 @@ fn estimate_motion(
     config: &PyConfig,
     prev_mask: Option<PyReadonlyArray2<'_, bool>>,
     curr_mask: Option<PyReadonlyArray2<'_, bool>>,
+    images: Option<(CameraImage<'_>, CameraImage<'_>)>,
 ) -> PyResult<PyMotion> {
     let (p, c) = (prev.view(), curr.view());
     let (pm, cm) = (view(&prev_mask), view(&curr_mask));
+    let i = self::images(&images);
     let result = guarded(py, "estimate_motion", || {
-        estimator::estimate_motion(&p, &c, pm, cm, &config.0)
+        let i = i.as_ref().map(|[a, b]| [a, b]);
+        estimator::estimate_motion(&p, &c, pm, cm, i, &config.0)
     })?;
     result.map(PyMotion::from).map_err(to_py)
 }

@@ -473,6 +473,7 @@ CONFIG_FIELDS = {
     "refine_finest": Field(INTEGER, st.integers(0, 7), (0, 1, 2, 7), (8, 9)),
     "refine_prior": _flag(True),
     "refine_never_worse": _flag(True),
+    "refine_image": _flag(True),
     "parallel_threshold": Field(INTEGER, st.integers(1, 8) | st.sampled_from([2**63 - 1]), (2, 1, 2**63 - 1), (0, -2)),
 }
 

@@ -209,3 +209,47 @@ def test_composing_keeps_the_first_failure():
     assert a.compose(a).ok
     with pytest.raises(TypeError, match="failure"):
         egocomp.Motion(failure="no match")  # type: ignore[arg-type]
+
+
+def test_images_are_checked_by_name_and_read_only_with_refine_image(disparity):
+    prev = disparity("art")
+    curr = warp_depth(prev, 2.0, 3.0, -1.0)
+    gray = np.clip(prev.astype(np.int16) * 2 - 60, 0, 255).astype(np.uint8)
+    moved = np.clip(curr.astype(np.int16) * 2 - 60, 0, 255).astype(np.uint8)
+    with pytest.raises(ValueError, match="curr_image"):
+        egocomp.estimate_motion(prev, curr, prev_image=gray)
+    with pytest.raises(TypeError, match="prev_image must be uint8, got float32"):
+        egocomp.estimate_motion(prev, curr, prev_image=gray.astype(np.float32), curr_image=moved)
+    with pytest.raises(ValueError, match=r"curr_image must have the depth frame's \(H, W\)"):
+        egocomp.Estimator().estimate(prev, curr, prev_image=gray, curr_image=moved[1:])
+    with pytest.raises(TypeError, match="curr_image must be a numpy.ndarray, got list"):
+        egocomp.estimate_motion(prev, curr, prev_image=gray, curr_image=moved.tolist())
+    with_images = egocomp.estimate_motion(prev, curr, prev_image=gray, curr_image=moved)
+    assert with_images.ok and with_images != egocomp.estimate_motion(prev, curr)
+    # A colour image is aligned on the mean of its channels, in whatever order they come.
+    colour = [np.stack([g, g // 2, 255 - g], axis=-1) for g in (gray, moved)]
+    rgb = egocomp.estimate_motion(prev, curr, prev_image=colour[0], curr_image=colour[1])
+    bgr = egocomp.estimate_motion(prev, curr, prev_image=colour[0][..., ::-1], curr_image=colour[1][..., ::-1])
+    assert rgb == bgr and rgb.ok
+    assert np.allclose([rgb.rotation_deg, rgb.tx, rgb.ty], [2.0, 3.0, -1.0], atol=0.1)
+    off = egocomp.EstimatorConfig(refine_image=False)
+    assert egocomp.estimate_motion(prev, curr, config=off, prev_image=gray, curr_image=moved) == (
+        egocomp.estimate_motion(prev, curr, config=off)
+    )
+
+
+def test_a_stabilizer_aligns_its_images_unless_told_not_to(disparity):
+    prev = disparity("art")
+    curr = warp_depth(prev, 2.0, 3.0, -1.0)
+    gray = [np.clip(f.astype(np.int16) * 2 - 60, 0, 255).astype(np.uint8) for f in (prev, curr)]
+    for config, expected in (
+        (None, egocomp.estimate_motion(prev, curr, prev_image=gray[0], curr_image=gray[1])),
+        (egocomp.EstimatorConfig(refine_image=False), egocomp.estimate_motion(prev, curr)),
+    ):
+        stab = egocomp.Stabilizer(config)
+        stab.process(prev, gray[0])
+        assert stab.process(curr, gray[1]).motion == expected
+    # An image of another dtype is compensated, not aligned.
+    stab = egocomp.Stabilizer()
+    stab.process(prev, gray[0].astype(np.float32))
+    assert stab.process(curr, gray[1].astype(np.float32)).motion == egocomp.estimate_motion(prev, curr)

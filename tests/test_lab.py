@@ -132,6 +132,7 @@ def test_a_lab_command_without_the_data_says_so_in_one_line(command, tmp_path, m
 def test_the_registry_keeps_every_method_and_each_tools_defaults():
     assert methods.EVALUATION == (
         "egocomp",
+        "egocomp-image",
         "egocomp-type1",
         "egocomp-paper",
         "egocomp-seed",
@@ -142,6 +143,7 @@ def test_the_registry_keeps_every_method_and_each_tools_defaults():
     )
     assert methods.BENCH == (
         "egocomp",
+        "egocomp-image",
         "egocomp-stabilizer",
         "egocomp-sequence",
         "egocomp-sequence-estimate",

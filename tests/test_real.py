@@ -200,3 +200,43 @@ def test_a_repeated_real_frame_is_motion_zero_and_estimated(clip):
         egocomp.estimate_motion(clip.depth[3], clip.depth[3]),
     ):
         assert m.ok and (m.rotation_deg, m.tx, m.ty) == (0.0, 0.0, 0.0), m
+
+
+def test_with_the_image_the_default_is_level_with_ecc_and_above_the_rgbd_odometry(whole_clip):
+    # The whole shared clip at strides 1 and 3 with the gray images given, beside ECC on the gray
+    # image and OpenCV's RGB-D odometry in the same run. Measured: +10.64 / +8.71 dB (stride 1 /
+    # 3), no pair harmed; ECC +10.82 / +8.82; the odometry +10.23 / +6.49.
+    rows = real.score(whole_clip, ["egocomp-image", "ecc", "odometry-rgbd"], [1, 3], camera=FREIBURG1)
+    by = {(r.method, r.stride): r for r in rows}
+    for stride in (1, 3):
+        ours, ecc, odometry = (by[m, stride] for m in ("egocomp-image", "ecc", "odometry-rgbd"))
+        assert ours.not_ok == 0.0 and ours.harmed == 0.0, ours
+        assert ours.gain >= ecc.gain - 0.3, (ours, ecc)
+        assert ours.gain > odometry.gain, (ours, odometry)
+
+
+def test_a_dark_or_blank_image_is_no_worse_than_depth_alone(clip):
+    # A blank image has no edge and adds no cost: the depth's motion, exactly. A dark one (the
+    # gray image at a 64th of its light, with a level of noise) has hardly any edge and leaves
+    # the depth in charge. Measured on these 39 pairs: +9.98 dB depth alone, +9.98 dark.
+    rng = np.random.default_rng(0)
+    ones = np.ones(clip.gray[0].shape, np.float32)
+
+    def gain(m, k):
+        after = real.psnr(clip.gray[k], egocomp.compensate(clip.gray[k + 1], m), egocomp.compensate(ones, m) > 0.999)
+        return after - real.psnr(clip.gray[k], clip.gray[k + 1], ones > 0)
+
+    blank = np.full(clip.gray[0].shape, 200, np.uint8)
+    dark = [(g // 64 + rng.integers(0, 2, g.shape)).astype(np.uint8) for g in clip.gray]
+    alone, with_blank, with_dark = egocomp.Estimator(), egocomp.Estimator(), egocomp.Estimator()
+    gains = {"alone": [], "dark": []}
+    for k in range(len(clip.depth) - 1):
+        pair = (clip.depth[k], clip.depth[k + 1])
+        m = alone.estimate(*pair)
+        assert with_blank.estimate(*pair, prev_image=blank, curr_image=blank) == m
+        d = with_dark.estimate(*pair, prev_image=dark[k], curr_image=dark[k + 1])
+        assert d.ok
+        gains["alone"].append(gain(m, k))
+        gains["dark"].append(gain(d, k))
+    assert np.mean(gains["dark"]) >= np.mean(gains["alone"]) - 0.05, gains
+    assert min(np.subtract(gains["dark"], gains["alone"])) > -0.5, gains

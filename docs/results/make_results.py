@@ -64,6 +64,7 @@ PAPER_TABLE1 = {
 # How the pages name the methods of `egocomp evaluate` and `egocomp bench` (others keep their name).
 LABELS = {
     "egocomp": "egocomp (default)",
+    "egocomp-image": "egocomp (default) with the image",
     "egocomp-type2": "egocomp (default)",
     "egocomp-seed": "egocomp's paper-derived estimate alone",
     "egocomp-full-size": "egocomp at full size (`max_pixels=0`)",

@@ -63,6 +63,34 @@ def mask(value: object, name: str, shape: tuple[int, ...]) -> np.ndarray | None:
     return value != 0
 
 
+def image(value: object, name: str, shape: tuple[int, ...]) -> np.ndarray | None:
+    """An optional camera image of a depth frame's instant, on its pixel grid: uint8, gray
+    (H, W) or colour (H, W, C)."""
+    if value is None:
+        return None
+    if not isinstance(value, np.ndarray):
+        raise TypeError(f"{name} must be a numpy.ndarray, got {type(value).__name__}")
+    if value.dtype != np.uint8:
+        raise TypeError(f"{name} must be uint8, got {value.dtype}")
+    if value.ndim not in (2, 3) or value.shape[:2] != shape or value.size == 0:
+        raise ValueError(
+            f"{name} must have the depth frame's (H, W) {shape} and at most a channel axis, got {value.shape}"
+        )
+    return value
+
+
+def images(prev: object, curr: object, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray] | None:
+    """A pair's optional camera images: both or neither, as :func:`image`."""
+    p, c = image(prev, "prev_image", shape), image(curr, "curr_image", shape)
+    if p is None and c is None:
+        return None
+    if p is None or c is None:
+        raise ValueError(
+            f"give both prev_image and curr_image or neither, got only {'prev_image' if c is None else 'curr_image'}"
+        )
+    return p, c
+
+
 def same_frames(a: np.ndarray, b: np.ndarray, what: str) -> None:
     """Two depth frames of one sequence: the same shape, and the same dtype (a uint8 disparity
     and a uint16 range frame do not measure the same thing)."""

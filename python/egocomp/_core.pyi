@@ -85,6 +85,7 @@ class Estimator:
         curr: npt.NDArray[np.generic],
         prev_mask: npt.NDArray[np.bool_] | None = None,
         curr_mask: npt.NDArray[np.bool_] | None = None,
+        images: tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]] | None = None,
     ) -> Motion: ...
     @property
     def reuse(self) -> bool: ...
@@ -154,6 +155,7 @@ def estimate_motion(
     config: Config,
     prev_mask: npt.NDArray[np.bool_] | None = None,
     curr_mask: npt.NDArray[np.bool_] | None = None,
+    images: tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]] | None = None,
 ) -> Motion: ...
 def estimate_sequence(frames: list[npt.NDArray[np.generic]], config: Config) -> list[Motion]: ...
 def segment(

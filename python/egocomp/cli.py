@@ -280,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument(
         "--real-methods",
         help=f"comma-separated methods of the real rows, of {', '.join(registry.EVALUATION)} "
-        "(default: egocomp,egocomp-seed,ecc)",
+        "(default: egocomp,egocomp-image,egocomp-seed,ecc)",
     )
     b.add_argument("--out", default="bench", help="output directory (default: %(default)s)")
     b.add_argument("--data", help=f"the shared data directory (default: ${DATA_ENV})")

@@ -62,7 +62,7 @@ class EstimatorConfig:
     too (``centre_rotations``), median rather than type-2 fuzzy rejection (``rejection``), and,
     for real sensor streams, a working resolution (``max_pixels``) and a direct alignment of the
     frames that refines the paper's estimate, or stands in for it where it fails (``refine``,
-    ``refine_prior``, ``refine_never_worse``). :meth:`paper` gives the paper as written. Where the
+    ``refine_prior``, ``refine_never_worse``, ``refine_image``). :meth:`paper` gives the paper as written. Where the
     paper is silent the default is the principled choice documented beside the field.
 
     The fields are keyword-only. Construction validates them in the core and raises ``ValueError``
@@ -183,6 +183,12 @@ class EstimatorConfig:
         Return the identity with ``Failure.NOT_IMPROVED`` unless the refined motion aligns the
         frames at least as well as the identity does, on the residual the refinement minimises
         (the mean Huber loss over the pixels valid in both, at ``refine_finest``). Default on.
+    refine_image : bool
+        When a pair comes with its camera images (``prev_image``, ``curr_image``), the
+        refinement aligns their intensity too (the mean of their colour channels, a photometric
+        term in the same Gauss–Newton iterations, with the same robust weights): texture sharpens
+        the estimate, and where the image has none (a blank wall, the dark) the depth carries it.
+        Off, the images are not read. Default on; :meth:`paper` has no refinement.
     parallel_threshold : int
         ``estimate_sequence`` runs pairs in parallel only when there are at least this many (and
         the pool has more than one thread).
@@ -221,6 +227,7 @@ class EstimatorConfig:
     refine_finest: int = _DEFAULTS["refine_finest"]
     refine_prior: bool = _DEFAULTS["refine_prior"]
     refine_never_worse: bool = _DEFAULTS["refine_never_worse"]
+    refine_image: bool = _DEFAULTS["refine_image"]
     parallel_threshold: int = _DEFAULTS["parallel_threshold"]
 
     def __post_init__(self) -> None:
@@ -274,6 +281,7 @@ class EstimatorConfig:
             refine=False,
             refine_prior=False,
             refine_never_worse=False,
+            refine_image=False,
         )
 
     def replace(self, **changes: Any) -> EstimatorConfig:

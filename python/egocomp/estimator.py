@@ -79,6 +79,8 @@ class Estimator:
         *,
         prev_mask: np.ndarray | None = None,
         curr_mask: np.ndarray | None = None,
+        prev_image: np.ndarray | None = None,
+        curr_image: np.ndarray | None = None,
     ) -> Motion:
         """Estimate how the scene moved from ``prev_depth`` to ``curr_depth``.
 
@@ -90,7 +92,11 @@ class Estimator:
             dtypes are range and float16 is widened. 0 (integer) and NaN/±inf (float) are invalid
             and take part in nothing. Both frames take levels over their joint valid range.
         prev_mask, curr_mask : ndarray of shape (H, W), bool, optional
-            False marks further invalid pixels.
+            False marks further invalid pixels (of the images too).
+        prev_image, curr_image : ndarray of shape (H, W) or (H, W, C), uint8, optional
+            The camera images of the two instants, registered to the depth frames (on their pixel
+            grid): both or neither. With ``config.refine_image`` (the default) the alignment
+            adds their intensity, the mean of their channels (so RGB and BGR give the same).
 
         Returns
         -------
@@ -104,11 +110,12 @@ class Estimator:
         TypeError
             A frame or mask of the wrong type or dtype.
         ValueError
-            Frames of different shapes or dtypes, masks of another shape, or frames smaller than
-            ``2**config.wavelet_levels``.
+            Frames of different shapes or dtypes, masks or images of another (H, W), one image
+            without the other, or frames smaller than ``2**config.wavelet_levels``.
         """
         prev, curr, pm, cm = _pair(prev_depth, curr_depth, prev_mask, curr_mask, self._config)
-        return from_core(self._core.estimate(prev, curr, pm, cm), prev.shape)
+        images = _arrays.images(prev_image, curr_image, prev.shape)
+        return from_core(self._core.estimate(prev, curr, pm, cm, images), prev.shape)
 
     def __reduce__(self) -> tuple[Any, ...]:
         return (_rebuild, (self._config, self.reuse))
@@ -141,6 +148,8 @@ def estimate_motion(
     config: EstimatorConfig | None = None,
     prev_mask: np.ndarray | None = None,
     curr_mask: np.ndarray | None = None,
+    prev_image: np.ndarray | None = None,
+    curr_image: np.ndarray | None = None,
 ) -> Motion:
     """Estimate how the scene moved from ``prev_depth`` to ``curr_depth``: one pair, no state.
 
@@ -153,7 +162,8 @@ def estimate_motion(
     """
     config = _arrays.config(config)
     prev, curr, pm, cm = _pair(prev_depth, curr_depth, prev_mask, curr_mask, config)
-    return from_core(_core.estimate_motion(prev, curr, config._core_config(), pm, cm), prev.shape)
+    images = _arrays.images(prev_image, curr_image, prev.shape)
+    return from_core(_core.estimate_motion(prev, curr, config._core_config(), pm, cm, images), prev.shape)
 
 
 def estimate_sequence(

@@ -58,6 +58,11 @@ class Stabilizer:
     - a frame of another shape or dtype than the stream's is not estimated
       (``Failure.FRAME_MISMATCH``), and its image is returned as it is; the reference stays.
 
+    Images on the depth frames' grid (no intrinsics) that are uint8 are aligned with the depth
+    (``EstimatorConfig.refine_image``, on by default): each frame is estimated against the
+    reference frame and its image. Images of another dtype, or from another camera, are only
+    compensated.
+
     It holds an :class:`Estimator` (:attr:`estimator`), which keeps the buffers and takes each
     reference frame's analysis from the pair before; the warp writes into a new NumPy array, so
     in steady state a frame makes no heap allocation in the Rust core.
@@ -106,8 +111,14 @@ class Stabilizer:
     def reset(self) -> None:
         """Forget the stream: the next frame becomes the new reference."""
         self._reference: np.ndarray | None = None
+        self._reference_image: np.ndarray | None = None
         self._cumulative = Motion.identity()
         self._index = 0
+
+    def _relock(self, frame: np.ndarray, image: np.ndarray | None) -> None:
+        """Takes this frame (and its image, if it is aligned) as the reference."""
+        self._reference = frame.copy()
+        self._reference_image = None if image is None else image.copy()
 
     def process(self, depth: np.ndarray, image: np.ndarray | None = None) -> StabilizedFrame:
         """Estimate this frame's motion and compensate its image.
@@ -130,10 +141,12 @@ class Stabilizer:
             if self._cameras is not None and (image.ndim not in (2, 3) or image.size == 0):
                 raise ValueError(f"image must have a non-empty shape (H, W) or (H, W, C), got {image.shape}")
         index = self._index
+        # The image the estimate aligns with the depth: a uint8 image on the depth frame's grid.
+        aligned = image if self._cameras is None and image is not None and image.dtype == np.uint8 else None
         if self._reference is None:
             motion = Motion.identity(frame.shape)
             self._cumulative = Motion.identity(frame.shape)
-            self._reference = frame.copy()
+            self._relock(frame, aligned)
         elif frame.shape != self._reference.shape or frame.dtype != self._reference.dtype:
             motion = Motion.failed(
                 Failure.FRAME_MISMATCH,
@@ -142,12 +155,19 @@ class Stabilizer:
                 f"{self._reference.shape} {self._reference.dtype}",
             )
         else:
-            motion = self.estimator.estimate(self._reference, frame)
+            ref_image = self._reference_image
+            both = ref_image is not None and aligned is not None and ref_image.shape == aligned.shape
+            motion = self.estimator.estimate(
+                self._reference,
+                frame,
+                prev_image=ref_image if both else None,
+                curr_image=aligned if both else None,
+            )
             if motion.ok:
                 self._cumulative = self._cumulative.compose(motion)
-                self._reference = frame.copy()
+                self._relock(frame, aligned)
             elif motion.failure is Failure.NO_REFERENCE_OBJECTS:
-                self._reference = frame.copy()
+                self._relock(frame, aligned)
         self._index += 1
         # A frame unlike the stream's passes its image through. Without intrinsics the image's
         # (H, W) is the frame's.

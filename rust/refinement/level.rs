@@ -56,6 +56,12 @@ impl Level {
         self.set(h, w);
     }
 
+    /// `value` (an `h × w` frame's values, NaN where invalid, row-major) as this level's buffer.
+    pub(super) fn fill_owned(&mut self, value: Vec<f64>, (h, w): (usize, usize)) {
+        self.value = value;
+        self.set(h, w);
+    }
+
     /// The next coarser level, into `out` (its buffer reused): the mean of each 2×2 block (NaN if
     /// any of its pixels is).
     pub(super) fn coarser_into(&self, out: &mut Level) {

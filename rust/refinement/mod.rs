@@ -1,32 +1,40 @@
-//! Refinement, beyond the paper: a direct coarse-to-fine alignment of the two frames' levels over
-//! the three rigid parameters, started from the paper's estimate.
+//! Refinement, beyond the paper: a direct coarse-to-fine alignment of the two frames over the
+//! three rigid parameters, started from the paper's estimate.
 //!
 //! Inverse-compositional Gauss–Newton (Baker & Matthews, 2004) on the valid pixels: the previous
-//! frame's levels are the template T, the current frame's the image I, and the warp is the Motion
+//! frame's values are the template T, the current frame's the image I, and the warp is the Motion
 //! convention's `W(x; θ, t) = R(θ)(x − c) + c + t` (previous → current). Each iteration warps I by
 //! the current estimate, takes the residual `I(W(x)) − T(x)` on the pixels valid in both, solves
 //! the 3×3 normal equations built from T's gradients and the warp's Jacobian at the identity, and
 //! composes the inverse of the increment into the estimate. Residuals are Huber-weighted, so the
 //! parts of the scene that came into or left the view pull little. A 2×2-mean pyramid (the Haar
 //! approximation band, up to scale) carries the estimate from coarse to fine: one level down,
-//! coordinates map by `x ↦ (x − 0.5)/2`, so θ is kept and t halves.//!
-//! The module's rooms: `level` holds a pyramid level and its bilinear sample, `kernels` the
-//! loops over pixels (each in its scalar form, and with AVX2 behind one dispatcher); this file
-//! holds the API, the steepest-descent images and the Gauss–Newton iterations.
+//! coordinates map by `x ↦ (x − 0.5)/2`, so θ is kept and t halves.
+//!
+//! The depth frames are one channel; a pair with camera images adds their intensity as a second
+//! one (a photometric term, as in the hybrid RGB-D odometry of Open3D and OpenCV), whose normal
+//! equations and residuals are summed with the depth's.
+//!
+//! The module's rooms: `level` holds a pyramid level and its bilinear sample, `intensity` the
+//! camera images' channel, `kernels` the loops over pixels (each in its scalar form, and with
+//! AVX2 behind one dispatcher); this file holds the API, the steepest-descent images and the
+//! Gauss–Newton iterations.
 
+mod intensity;
 mod kernels;
 mod level;
 #[cfg(test)]
 mod tests;
 
 use nalgebra::{Matrix3, Vector3};
-use ndarray::Array2;
+use ndarray::{Array2, ArrayView2};
 
 use crate::error::{check, Result};
+pub use intensity::Image;
 use level::Level;
 
 /// The refinement's parameters (`EstimatorConfig`'s `refine`, `refine_pyramid`,
-/// `refine_iterations`, `refine_finest`, `refine_prior`, `refine_never_worse`).
+/// `refine_iterations`, `refine_finest`, `refine_prior`, `refine_never_worse`, `refine_image`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Params {
     /// Whether the paper's estimate is refined at all.
@@ -45,6 +53,8 @@ pub struct Params {
     /// Return the identity with `Failure::NotImproved` unless the motion aligns the frames better
     /// than the identity does, on the residual the alignment minimises.
     pub never_worse: bool,
+    /// Align the camera images too, when a pair has them (the intensity channel).
+    pub image: bool,
 }
 
 impl Default for Params {
@@ -56,6 +66,7 @@ impl Default for Params {
             finest: 0,
             prior: true,
             never_worse: true,
+            image: true,
         }
     }
 }
@@ -252,16 +263,26 @@ fn converged(dp: &Vector3<f64>) -> bool {
     dp[0].abs() < 2e-4 && dp[1].abs() < 1e-2 && dp[2].abs() < 1e-2
 }
 
-/// Refines the warp matrix `m` at one pyramid level.
+/// Refines the warp matrix `m` at pyramid level `k` of `channels`: each iteration solves the sum
+/// of the channels' normal equations.
 fn refine_level(
-    image: &Level,
-    sd: &Descents,
+    channels: &[Channel],
+    k: usize,
     mut m: Matrix3<f64>,
     c: [f64; 2],
     iterations: usize,
 ) -> Matrix3<f64> {
     for _ in 0..iterations {
-        let (hs, bs, n) = kernels::normal_equations(image, sd, &m);
+        let (mut hs, mut bs, mut n) = ([[0.0; 3]; 3], [0.0; 3], 0);
+        for channel in channels {
+            let (h, b, count) =
+                kernels::normal_equations(&channel.images[k], &channel.descents, &m);
+            for (row, add) in hs.iter_mut().zip(h) {
+                row.iter_mut().zip(add).for_each(|(v, a)| *v += a);
+            }
+            bs.iter_mut().zip(b).for_each(|(v, a)| *v += a);
+            n += count;
+        }
         if n < 16 {
             break;
         }
@@ -286,17 +307,32 @@ fn refine_level(
     m
 }
 
-/// The two frames' pyramids, built once for [`Pyramid::refine`] and [`Pyramid::agreement`]
-/// (which uses the finest level of each), and the steepest-descent images of the refinement. A
-/// pyramid kept from pair to pair ([`Pyramid::build`]) reuses its buffers.
+/// One channel of the alignment: the pyramid of the previous frame's values (the templates), of
+/// the current frame's (the images), and the templates' steepest-descent images at the level
+/// being refined.
 #[derive(Clone, Debug, Default)]
-pub struct Pyramid {
+struct Channel {
     templates: Vec<Level>,
     images: Vec<Level>,
-    centres: Vec<[f64; 2]>,
     descents: Descents,
+}
+
+/// The two frames' pyramids, built once for [`Pyramid::refine`], the starts and the checks, in
+/// one or two channels: the depth frames' (levels, or values on the levels' scale) and, when the
+/// pair has camera images, their intensity. The channels' residuals are on the same scale (0 to
+/// 255) and are summed: where the image has texture it sharpens the alignment, and where it has
+/// none (a blank wall, the dark) it adds nothing, and the depth carries it. A pyramid kept from
+/// pair to pair reuses its buffers.
+#[derive(Clone, Debug, Default)]
+pub struct Pyramid {
+    channels: [Channel; 2],
+    /// The channels in use: `channels[..used]` (1, or 2 with the intensity).
+    used: usize,
+    centres: Vec<[f64; 2]>,
     /// The profiles of [`Pyramid::profile_shift`]: the template's and the image's.
     profiles: [Vec<f64>; 2],
+    /// The scratch of [`intensity::reduce_into`].
+    sums: Vec<(u64, u64)>,
 }
 
 impl Pyramid {
@@ -320,10 +356,8 @@ impl Pyramid {
         curr: (&Array2<u8>, &Array2<bool>),
         pyramid: usize,
     ) {
-        self.finest_levels();
-        self.templates[0].fill(prev.0, prev.1);
-        self.images[0].fill(curr.0, curr.1);
-        self.build_coarser(prev.0.dim(), pyramid);
+        self.fill(prev, curr);
+        self.build_coarser(pyramid);
     }
 
     /// [`Pyramid::build`] from two `dim` frames' values on the levels' scale (row-major, NaN
@@ -335,40 +369,89 @@ impl Pyramid {
         dim: (usize, usize),
         pyramid: usize,
     ) {
-        self.finest_levels();
-        self.templates[0].fill_values(prev, dim);
-        self.images[0].fill_values(curr, dim);
-        self.build_coarser(dim, pyramid);
+        self.fill_values(prev, curr, dim);
+        self.build_coarser(pyramid);
     }
 
-    /// Makes sure the finest levels exist.
-    fn finest_levels(&mut self) {
-        for v in [&mut self.templates, &mut self.images] {
+    /// The depth channel's finest levels, from the frames' levels; the intensity channel unused.
+    pub fn fill(&mut self, prev: (&Array2<u8>, &Array2<bool>), curr: (&Array2<u8>, &Array2<bool>)) {
+        let depth = self.finest_levels(0);
+        depth.templates[0].fill(prev.0, prev.1);
+        depth.images[0].fill(curr.0, curr.1);
+        self.used = 1;
+    }
+
+    /// [`Pyramid::fill`] from two `dim` frames' values on the levels' scale (row-major, NaN where
+    /// invalid).
+    pub fn fill_values(&mut self, prev: &[f64], curr: &[f64], dim: (usize, usize)) {
+        let depth = self.finest_levels(0);
+        depth.templates[0].fill_values(prev, dim);
+        depth.images[0].fill_values(curr, dim);
+        self.used = 1;
+    }
+
+    /// The intensity channel's finest levels, from the camera images of the depth frames filled
+    /// (of their shape before `halvings` halvings), with the frames' masks.
+    pub fn fill_intensity<'a>(
+        &mut self,
+        (prev, prev_mask): (&Image<'a>, Option<ArrayView2<'a, bool>>),
+        (curr, curr_mask): (&Image<'a>, Option<ArrayView2<'a, bool>>),
+        halvings: u32,
+    ) {
+        let dim = {
+            let depth = &self.channels[0].templates[0];
+            (depth.h, depth.w)
+        };
+        self.finest_levels(1);
+        let (channel, sums) = (&mut self.channels[1], &mut self.sums);
+        for (level, image, mask) in [
+            (&mut channel.templates[0], prev, prev_mask),
+            (&mut channel.images[0], curr, curr_mask),
+        ] {
+            let mut value = std::mem::take(&mut level.value);
+            let reduced = intensity::reduce_into(image, mask, halvings, &mut value, sums);
+            debug_assert_eq!(reduced, dim, "the images are on the depth frames' grid");
+            level.fill_owned(value, reduced);
+        }
+        self.used = 2;
+    }
+
+    /// Makes sure channel `c`'s finest levels exist; the channel.
+    fn finest_levels(&mut self, c: usize) -> &mut Channel {
+        let channel = &mut self.channels[c];
+        for v in [&mut channel.templates, &mut channel.images] {
             if v.is_empty() {
                 v.push(Level::default());
             }
         }
+        channel
     }
 
-    /// The coarser levels, from the finest ones (filled).
-    fn build_coarser(&mut self, (h, w): (usize, usize), pyramid: usize) {
-        let (templates, images, centres) =
-            (&mut self.templates, &mut self.images, &mut self.centres);
+    /// The coarser levels of the channels in use, from their finest ones (filled), up to
+    /// `pyramid` levels in all.
+    pub fn build_coarser(&mut self, pyramid: usize) {
+        let (h, w) = {
+            let finest = &self.channels[0].templates[0];
+            (finest.h, finest.w)
+        };
+        let (channels, centres) = (&mut self.channels[..self.used], &mut self.centres);
         // The levels made, of the ones these vectors hold (the others keep their buffers).
         let mut made = 1;
         centres.clear();
         centres.push([(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0]);
         while made < pyramid.max(1) {
-            let last = &templates[made - 1];
+            let last = &channels[0].templates[made - 1];
             if last.h < 32 || last.w < 32 {
                 break;
             }
-            for v in [&mut *templates, &mut *images] {
-                if v.len() == made {
-                    v.push(Level::default());
+            for channel in channels.iter_mut() {
+                for v in [&mut channel.templates, &mut channel.images] {
+                    if v.len() == made {
+                        v.push(Level::default());
+                    }
+                    let (finer, coarser) = v.split_at_mut(made);
+                    finer[made - 1].coarser_into(&mut coarser[0]);
                 }
-                let (finer, coarser) = v.split_at_mut(made);
-                finer[made - 1].coarser_into(&mut coarser[0]);
             }
             let c = centres[made - 1];
             centres.push([(c[0] - 0.5) / 2.0, (c[1] - 0.5) / 2.0]);
@@ -376,6 +459,16 @@ impl Pyramid {
         }
         // Levels beyond `made` are left from a larger pyramid: their buffers stay, unused.
         debug_assert_eq!(centres.len(), made);
+    }
+
+    /// The channels in use.
+    fn used(&self) -> &[Channel] {
+        &self.channels[..self.used]
+    }
+
+    /// Whether the pyramid has the intensity channel.
+    pub fn has_intensity(&self) -> bool {
+        self.used == 2
     }
 
     /// The finest level built that is no finer than `finest`.
@@ -392,8 +485,7 @@ impl Pyramid {
         finest: usize,
     ) -> Option<Refined> {
         let finest = self.finest(finest);
-        let (templates, images, centres) = (&self.templates, &self.images, &self.centres);
-        let sd = &mut self.descents;
+        let (channels, centres) = (&mut self.channels[..self.used], &self.centres);
         let (mut theta, mut tx, mut ty) = init;
         let mut support = 0;
         // The levels built: `centres` has one for each (the vectors may hold more, unused).
@@ -401,11 +493,14 @@ impl Pyramid {
             let scale = f64::from(1u32 << k);
             let m = warp_matrix(theta, [tx / scale, ty / scale], centres[k]);
             let min_gradient = if k == 0 { MIN_GRADIENT } else { 0.0 };
-            steepest_descent_into(&templates[k], centres[k], min_gradient, sd);
-            let refined = refine_level(&images[k], sd, m, centres[k], iterations);
+            for channel in channels.iter_mut() {
+                let (template, sd) = (&channel.templates[k], &mut channel.descents);
+                steepest_descent_into(template, centres[k], min_gradient, sd);
+            }
+            let refined = refine_level(channels, k, m, centres[k], iterations);
             let (t, x, y) = parameters(&refined, centres[k]);
             (theta, tx, ty) = (t, x * scale, y * scale);
-            support = sd.len;
+            support = channels.iter().map(|c| c.descents.len).sum();
         }
         [theta, tx, ty]
             .iter()
@@ -419,23 +514,25 @@ impl Pyramid {
     }
 
     /// Whether the current frame's level `k` (one that was built) has at least `n` pixels whose
-    /// gradient, as the template's is taken, is at least the finest level's least one.
+    /// gradient, as the template's is taken, is at least the finest level's least one, over the
+    /// channels in use.
     pub fn image_has_edges(&self, k: usize, n: usize) -> bool {
-        let level = &self.images[k];
-        let (h, w) = (level.h, level.w);
-        let v = |y: usize, x: usize| level.value[y * w + x];
         let mut count = 0;
-        for y in 1..h.saturating_sub(1) {
-            for x in 1..w.saturating_sub(1) {
-                let (gx, gy) = (
-                    (v(y, x + 1) - v(y, x - 1)) / 2.0,
-                    (v(y + 1, x) - v(y - 1, x)) / 2.0,
-                );
-                // NaN (an invalid neighbour) fails the test.
-                if at_least(gx, gy, MIN_GRADIENT) {
-                    count += 1;
-                    if count >= n {
-                        return true;
+        for level in self.used().iter().map(|c| &c.images[k]) {
+            let (h, w) = (level.h, level.w);
+            let v = |y: usize, x: usize| level.value[y * w + x];
+            for y in 1..h.saturating_sub(1) {
+                for x in 1..w.saturating_sub(1) {
+                    let (gx, gy) = (
+                        (v(y, x + 1) - v(y, x - 1)) / 2.0,
+                        (v(y + 1, x) - v(y - 1, x)) / 2.0,
+                    );
+                    // NaN (an invalid neighbour) fails the test.
+                    if at_least(gx, gy, MIN_GRADIENT) {
+                        count += 1;
+                        if count >= n {
+                            return true;
+                        }
                     }
                 }
             }
@@ -449,12 +546,13 @@ impl Pyramid {
     }
 
     /// The translation (in the frames' pixels) that best aligns the two frames' column and row
-    /// profiles at pyramid level `k` (one that was built): a start for motions beyond the reach
-    /// of the Gauss–Newton iterations. A profile is the mean of each column (row) over its valid
-    /// pixels; the shift is the whole number of pixels, up to a third of the side, whose
-    /// overlapping half or more of the profiles differ least on average.
-    pub fn profile_shift(&mut self, k: usize) -> (f64, f64) {
-        let (t, i) = (&self.templates[k], &self.images[k]);
+    /// profiles in channel `c` (one in use) at pyramid level `k` (one that was built): a start
+    /// for motions beyond the reach of the Gauss–Newton iterations. A profile is the mean of each
+    /// column (row) over its valid pixels; the shift is the whole number of pixels, up to a third
+    /// of the side, whose overlapping half or more of the profiles differ least on average.
+    pub fn profile_shift(&mut self, c: usize, k: usize) -> (f64, f64) {
+        let channel = &self.channels[..self.used][c];
+        let (t, i) = (&channel.templates[k], &channel.images[k]);
         let [p, q] = &mut self.profiles;
         let scale = f64::from(1u32 << k);
         let mut shift = [0.0; 2];
@@ -482,10 +580,12 @@ impl Pyramid {
         self.agreement_at(0, motion)
     }
 
-    /// [`agreement`] at pyramid level `k` (one that was built).
+    /// [`agreement`] at pyramid level `k` (one that was built), of the depth channel: the same
+    /// measure with or without images.
     pub fn agreement_at(&self, k: usize, motion: (f64, f64, f64)) -> (f64, usize) {
         let m = self.warp_at(k, motion);
-        let (agree, overlap) = kernels::agreement(&self.templates[k], &self.images[k], &m);
+        let depth = &self.channels[0];
+        let (agree, overlap) = kernels::agreement(&depth.templates[k], &depth.images[k], &m);
         (
             if overlap == 0 {
                 0.0
@@ -495,48 +595,54 @@ impl Pyramid {
             overlap,
         )
     }
-}
 
-impl Pyramid {
     /// The residual the alignment minimises, at pyramid level `k` (one that was built): the mean
-    /// Huber loss of `I(W(x)) − T(x)` over the template's pixels whose warped sample is valid, or
-    /// `None` when no pixel overlaps. At the identity, `I(x) − T(x)` over the pixels valid in
-    /// both, with no sampling.
+    /// Huber loss of `I(W(x)) − T(x)` over the template's pixels whose warped sample is valid,
+    /// summed over the channels in use (so a blank image adds nothing), or `None` when no pixel
+    /// overlaps in some channel. At the identity, `I(x) − T(x)` over the pixels valid in both,
+    /// with no sampling.
     pub fn cost_at(&self, k: usize, motion: (f64, f64, f64)) -> Option<f64> {
-        let (template, image) = (&self.templates[k], &self.images[k]);
-        let (mut sum, mut n) = (0.0, 0usize);
-        let mut add = |e: f64| {
-            if !e.is_nan() {
-                let a = e.abs();
-                sum += if a <= HUBER {
-                    0.5 * a * a
-                } else {
-                    HUBER * (a - 0.5 * HUBER)
-                };
-                n += 1;
-            }
-        };
-        if motion == (0.0, 0.0, 0.0) {
-            template
-                .value
-                .iter()
-                .zip(&image.value)
-                .for_each(|(t, i)| add(i - t));
-        } else {
-            let m = self.warp_at(k, motion);
-            for (y, row) in template.value.chunks_exact(template.w.max(1)).enumerate() {
-                let (uy, vy) = (m[(0, 1)] * y as f64, m[(1, 1)] * y as f64);
-                for (x, &t) in row.iter().enumerate() {
-                    let xf = x as f64;
-                    let i = image.sample(
-                        m[(0, 0)] * xf + uy + m[(0, 2)],
-                        m[(1, 0)] * xf + vy + m[(1, 2)],
-                    );
-                    add(i - t);
+        let m = self.warp_at(k, motion);
+        let mut total = 0.0;
+        for channel in self.used() {
+            let (template, image) = (&channel.templates[k], &channel.images[k]);
+            let (mut sum, mut n) = (0.0, 0usize);
+            let mut add = |e: f64| {
+                if !e.is_nan() {
+                    let a = e.abs();
+                    sum += if a <= HUBER {
+                        0.5 * a * a
+                    } else {
+                        HUBER * (a - 0.5 * HUBER)
+                    };
+                    n += 1;
+                }
+            };
+            if motion == (0.0, 0.0, 0.0) {
+                template
+                    .value
+                    .iter()
+                    .zip(&image.value)
+                    .for_each(|(t, i)| add(i - t));
+            } else {
+                for (y, row) in template.value.chunks_exact(template.w.max(1)).enumerate() {
+                    let (uy, vy) = (m[(0, 1)] * y as f64, m[(1, 1)] * y as f64);
+                    for (x, &t) in row.iter().enumerate() {
+                        let xf = x as f64;
+                        let i = image.sample(
+                            m[(0, 0)] * xf + uy + m[(0, 2)],
+                            m[(1, 0)] * xf + vy + m[(1, 2)],
+                        );
+                        add(i - t);
+                    }
                 }
             }
+            if n == 0 {
+                return None;
+            }
+            total += sum / n as f64;
         }
-        (n > 0).then(|| sum / n as f64)
+        Some(total)
     }
 }
 

@@ -101,13 +101,15 @@ PAPER_TABLE2 = {"Proposed": (151, 160, 156), "SIFT": (363, 381, 370), "ICP": (14
 REAL_CLIP = "tum_fr1_rpy"
 AUTO = "auto"  # Settings.real: the shared clip when the shared data has it
 REAL_SIZES: tuple[tuple[int, int], ...] = ((640, 480), SR4000)
-REAL_METHODS = ("egocomp", "egocomp-seed", "ecc")
+REAL_METHODS = ("egocomp", "egocomp-image", "egocomp-seed", "ecc")
 QUICK_REAL_PAIRS = 3
 # The project's speed targets on the real clip, reported against (never asserted): (size, method,
 # what, bound): egocomp's median ms a pair at most the bound, ECC's ratio to egocomp at least it.
 REAL_TARGETS: tuple[tuple[str, str, str, float], ...] = (
     ("640x480", "egocomp", "ms", 3.0),
     ("176x144", "egocomp", "ms", 0.4),
+    ("640x480", "egocomp-image", "ms", 4.0),
+    ("176x144", "egocomp-image", "ms", 0.5),
     ("640x480", "ecc", "ratio", 6.0),
 )
 
@@ -394,7 +396,7 @@ class RealBench:
 
     def targets(self) -> list[dict]:
         """The project's targets (:data:`REAL_TARGETS`) against the rows measured: each with
-        ``size``, ``method``, ``what`` (``"ms"``: egocomp's median ms a pair at most ``target``;
+        ``size``, ``method``, ``what`` (``"ms"``: the method's median ms a pair at most ``target``;
         ``"ratio"``: the method's median over egocomp's at least ``target``), ``measured`` and ``met``."""
         by = {(r.size, r.method): r for r in self.rows}
         out = []

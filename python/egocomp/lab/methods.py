@@ -58,6 +58,8 @@ class Method:
         in how the work is spread over time and threads.
     bench : bool
         Whether ``egocomp bench`` times it by default.
+    images : bool
+        Whether the Rust core is given the pair's images too (``prev_image``, ``curr_image``).
     """
 
     name: str
@@ -66,12 +68,15 @@ class Method:
     config: Optional[Callable[[], EstimatorConfig]] = None
     run: str = PAIRS
     bench: bool = False
+    images: bool = False
 
     def __post_init__(self) -> None:
         if self.estimator not in ("egocomp", "reference", "baseline"):
             raise ValueError(f"unknown estimator {self.estimator!r} of method {self.name!r}")
         if (self.config is None) != (self.estimator == "baseline"):
             raise ValueError(f"method {self.name!r}: a config is for egocomp and reference methods only")
+        if self.images and self.estimator != "egocomp":
+            raise ValueError(f"method {self.name!r}: only the Rust core's methods are given the images")
         if self.run not in RUNS:
             raise ValueError(f"unknown run {self.run!r} of method {self.name!r}; the runs are {', '.join(RUNS)}")
 
@@ -91,7 +96,15 @@ def _register(*methods: Method) -> dict[str, Method]:
 
 
 METHODS: dict[str, Method] = _register(
-    Method("egocomp", "the Rust core, EstimatorConfig()", "egocomp", EstimatorConfig, bench=True),
+    Method("egocomp", "the Rust core, EstimatorConfig(), depth only", "egocomp", EstimatorConfig, bench=True),
+    Method(
+        "egocomp-image",
+        "the Rust core, EstimatorConfig(), given the gray images too",
+        "egocomp",
+        EstimatorConfig,
+        bench=True,
+        images=True,
+    ),
     Method(
         "egocomp-type1", "EstimatorConfig(fuzziness='type1')", "egocomp", lambda: EstimatorConfig(fuzziness="type1")
     ),
@@ -235,7 +248,8 @@ def estimate(
         Any of :data:`METHODS`; those not estimated pair by pair estimate as ``"egocomp"`` does.
     prev_depth, curr_depth : ndarray of shape (H, W), uint8
     prev_image, curr_image : ndarray of shape (H, W) or (H, W, 3), uint8
-        The matching images (only image-based baselines read them).
+        The matching images (the image-based baselines and the methods with ``images`` read
+        them).
     estimator : Estimator, optional
         For the Rust core's methods: the estimator of the stream the pair belongs to (its
         configuration must be the method's); without one, :func:`egocomp.estimate_motion`.
@@ -247,9 +261,10 @@ def estimate(
     """
     method = get(name)
     if method.estimator == "egocomp":
+        images = {"prev_image": prev_image, "curr_image": curr_image} if method.images else {}
         if estimator is not None:
-            return estimator.estimate(prev_depth, curr_depth)
-        return estimate_motion(prev_depth, curr_depth, config=_config(method.name))
+            return estimator.estimate(prev_depth, curr_depth, **images)
+        return estimate_motion(prev_depth, curr_depth, config=_config(method.name), **images)
     if method.estimator == "reference":
         from .. import reference
 

@@ -33,7 +33,16 @@ HARMED_DB = 0.5  # a pair is harmed if its PSNR falls this far below doing nothi
 TUM_TOLERANCE = 0.02  # s: the benchmark's association of colour and depth
 # The methods a real recording is scored with by default: egocomp's modes and the baselines that
 # read depth or the gray image (phase correlation estimates no rotation; ORB is SIFT's cheaper twin).
-DEFAULT_METHODS = ("egocomp", "egocomp-seed", "egocomp-full-size", "egocomp-no-prior", "sift-disparity", "ecc", "icp")
+DEFAULT_METHODS = (
+    "egocomp",
+    "egocomp-image",
+    "egocomp-seed",
+    "egocomp-full-size",
+    "egocomp-no-prior",
+    "sift-disparity",
+    "ecc",
+    "icp",
+)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,168 @@
+//! The alignment's intensity channel: the camera image of each frame's instant, on the depth
+//! frame's pixel grid, as the mean of its colour channels (so RGB and BGR give the same), reduced
+//! to the working resolution as the depth frames are (CONVENTIONS "Depth input"; see
+//! [`crate::resolution`]).
+
+use ndarray::{ArrayView2, ArrayView3, Axis};
+
+/// A camera image: gray, or colour with its channels last (in any order).
+#[derive(Clone, Copy, Debug)]
+pub enum Image<'a> {
+    Gray(ArrayView2<'a, u8>),
+    Colour(ArrayView3<'a, u8>),
+}
+
+impl Image<'_> {
+    /// This image, borrowed for as long as `self` is.
+    pub fn view(&self) -> Image<'_> {
+        match self {
+            Image::Gray(a) => Image::Gray(a.view()),
+            Image::Colour(a) => Image::Colour(a.view()),
+        }
+    }
+
+    /// (rows, columns).
+    pub fn dim(&self) -> (usize, usize) {
+        match self {
+            Image::Gray(a) => a.dim(),
+            Image::Colour(a) => (a.dim().0, a.dim().1),
+        }
+    }
+
+    /// The colour channels (1 for gray).
+    fn channels(&self) -> usize {
+        match self {
+            Image::Gray(_) => 1,
+            Image::Colour(a) => a.dim().2,
+        }
+    }
+
+    /// Adds the sum of the channels of each of the first `sums.len() << halvings` pixels of row
+    /// `y` to `sums[x >> halvings].0`, and 1 to `.1`, where `mask` (that row of it) holds.
+    fn add_row(
+        &self,
+        y: usize,
+        mask: Option<ArrayView2<bool>>,
+        halvings: u32,
+        sums: &mut [(u64, u64)],
+    ) {
+        let n = sums.len() << halvings;
+        let mut add = |x: usize, value: u64| {
+            let ok = mask.is_none_or(|m| m[(y, x)]);
+            let s = &mut sums[x >> halvings];
+            (s.0, s.1) = (s.0 + value * u64::from(ok), s.1 + u64::from(ok));
+        };
+        match self {
+            // The common case, a contiguous gray row without a mask, a block at a time.
+            Image::Gray(a) if mask.is_none() && a.row(y).as_slice().is_some() => {
+                let row = a.row(y);
+                let block = 1 << halvings;
+                let row = &row.as_slice().expect("contiguous")[..n];
+                for (s, pixels) in sums.iter_mut().zip(row.chunks_exact(block)) {
+                    let sum: u32 = pixels.iter().map(|&v| u32::from(v)).sum();
+                    (s.0, s.1) = (s.0 + u64::from(sum), s.1 + block as u64);
+                }
+            }
+            Image::Gray(a) => {
+                for (x, &v) in a.row(y).iter().take(n).enumerate() {
+                    add(x, u64::from(v));
+                }
+            }
+            Image::Colour(a) => {
+                let row = a.index_axis(Axis(0), y);
+                for (x, pixel) in row.outer_iter().take(n).enumerate() {
+                    add(x, pixel.iter().map(|&v| u64::from(v)).sum());
+                }
+            }
+        }
+    }
+}
+
+/// The intensity of `image` halved `halvings` times: the mean over each `2ᵏ × 2ᵏ` block (odd
+/// last rows and columns dropped at each halving, as the depth frames' are) of the pixels in
+/// `mask`, NaN for a block with none, row-major into `out`; `sums` is scratch. Returns the
+/// reduced shape.
+pub(super) fn reduce_into(
+    image: &Image,
+    mask: Option<ArrayView2<bool>>,
+    halvings: u32,
+    out: &mut Vec<f64>,
+    sums: &mut Vec<(u64, u64)>,
+) -> (usize, usize) {
+    let (h, w) = image.dim();
+    let (rh, rw) = (h >> halvings, w >> halvings);
+    let (block, channels) = (1usize << halvings, image.channels() as u64);
+    out.clear();
+    out.reserve(rh * rw);
+    for r in 0..rh {
+        sums.clear();
+        sums.resize(rw, (0, 0));
+        for y in r * block..(r + 1) * block {
+            image.add_row(y, mask, halvings, sums);
+        }
+        out.extend(sums.iter().map(|&(sum, n)| {
+            if n == 0 {
+                f64::NAN
+            } else {
+                sum as f64 / (n * channels) as f64
+            }
+        }));
+    }
+    (rh, rw)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::{Array2, Array3};
+
+    #[test]
+    fn colour_is_the_mean_of_its_channels_in_any_order() {
+        let rgb = Array3::from_shape_fn((4, 6, 3), |(y, x, c)| (10 * y + 3 * x + 50 * c) as u8);
+        let bgr = Array3::from_shape_fn((4, 6, 3), |(y, x, c)| rgb[(y, x, 2 - c)]);
+        let (mut a, mut b, mut sums) = (Vec::new(), Vec::new(), Vec::new());
+        assert_eq!(
+            reduce_into(&Image::Colour(rgb.view()), None, 0, &mut a, &mut sums),
+            (4, 6)
+        );
+        reduce_into(&Image::Colour(bgr.view()), None, 0, &mut b, &mut sums);
+        assert_eq!(a, b);
+        assert_eq!(a[6 + 2], (10.0 + 6.0) + 50.0); // (10y + 3x) + mean(0, 50, 100)
+    }
+
+    #[test]
+    fn a_halving_is_the_mean_of_the_blocks_valid_pixels() {
+        let gray = Array2::from_shape_fn((5, 7), |(y, x)| (y * 7 + x) as u8);
+        let mut mask = Array2::from_elem((5, 7), true);
+        mask[(0, 0)] = false;
+        mask[(2, 2)] = false;
+        mask[(2, 3)] = false;
+        mask[(3, 2)] = false;
+        mask[(3, 3)] = false;
+        let (mut out, mut sums) = (Vec::new(), Vec::new());
+        let dim = reduce_into(
+            &Image::Gray(gray.view()),
+            Some(mask.view()),
+            1,
+            &mut out,
+            &mut sums,
+        );
+        assert_eq!(dim, (2, 3)); // the odd last row and column dropped
+        assert_eq!(out[0], (1.0 + 7.0 + 8.0) / 3.0); // (0, 0) left out
+        assert_eq!(out[1], (2.0 + 3.0 + 9.0 + 10.0) / 4.0);
+        assert!(out[4].is_nan()); // the block of (2..4, 2..4) has no pixel in the mask
+                                  // Without a mask, block by block, as with a mask of every pixel.
+        let every = Array2::from_elem((5, 7), true);
+        let mut all = Vec::new();
+        reduce_into(
+            &Image::Gray(gray.view()),
+            Some(every.view()),
+            1,
+            &mut all,
+            &mut sums,
+        );
+        reduce_into(&Image::Gray(gray.view()), None, 1, &mut out, &mut sums);
+        assert_eq!(out, all);
+        assert_eq!(out[0], (0.0 + 1.0 + 7.0 + 8.0) / 4.0);
+    }
+}
