@@ -9,7 +9,7 @@
 
 use ndarray::{Array2, ArrayView2};
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::levels::{reshape, Depth};
 
 /// The working resolution's parameter (`EstimatorConfig`'s `max_pixels`).
@@ -57,6 +57,10 @@ trait Value: Copy {
     const INVALID: Self;
 }
 
+/// `⌈2³² / n⌉` for n = 1 … 4 (0 for none): `(x · RECIPROCALS[n]) >> 32` is `x / n` exactly
+/// for every `x < 2²⁰`, which a sum of four 16-bit values plus 2 is.
+const RECIPROCALS: [u64; 5] = [0, 1 << 32, 1 << 31, (1 << 32) / 3 + 1, 1 << 30];
+
 macro_rules! integer_value {
     ($t:ty) => {
         impl Value for $t {
@@ -67,18 +71,11 @@ macro_rules! integer_value {
             fn masked(self, ok: bool) -> u32 {
                 u32::from(self) * u32::from(ok)
             }
-            // Every arm rounds half up, the one of 2 included: `div_ceil` would read as a ceiling.
-            #[allow(clippy::manual_div_ceil)]
             fn mean(sum: u32, n: u32) -> $t {
-                // Rounded half up (a mean of values that fit the type fits it); division by
-                // constants, which compile to multiplications.
-                (match n {
-                    1 => sum,
-                    2 => (sum + 1) / 2,
-                    3 => (sum + 1) / 3,
-                    4 => (sum + 2) / 4,
-                    _ => 0,
-                }) as $t
+                // Rounded half up (a mean of values that fit the type fits it), with no branch
+                // and no division; 0 (invalid) for none.
+                let n = n.min(4) as usize;
+                ((u64::from(sum + n as u32 / 2) * RECIPROCALS[n]) >> 32) as $t
             }
             const INVALID: $t = 0;
         }
@@ -116,9 +113,21 @@ macro_rules! float_value {
 float_value!(f32);
 float_value!(f64);
 
-/// `src` halved into `out`: each 2×2 block's mean over the pixels where `valid` (as long as
-/// `src`, row-major).
-fn halve<T: Value>(src: ArrayView2<T>, valid: &[bool], out: &mut Array2<T>) {
+/// The mean of a 2×2 block's values that are valid and `ok`, in the order given.
+#[inline(always)]
+fn block<T: Value>(values: [T; 4], ok: [bool; 4]) -> T {
+    let (mut sum, mut n) = (T::Sum::default(), 0u32);
+    for (v, ok) in values.into_iter().zip(ok) {
+        let ok = ok & v.valid();
+        sum += v.masked(ok);
+        n += u32::from(ok);
+    }
+    T::mean(sum, n)
+}
+
+/// `src` halved into `out`: each 2×2 block's mean over its valid pixels in `mask` (row-major, as
+/// long as `src`, if given).
+fn halve<T: Value>(src: ArrayView2<T>, mask: Option<&[bool]>, out: &mut Array2<T>) {
     let (h, w) = (src.nrows() / 2, src.ncols() / 2);
     reshape(out, (h, w), T::INVALID);
     let src = src.as_standard_layout();
@@ -126,44 +135,43 @@ fn halve<T: Value>(src: ArrayView2<T>, valid: &[bool], out: &mut Array2<T>) {
     let (Some(values), Some(o)) = (src.as_slice(), out.as_slice_mut()) else {
         unreachable!("standard layout");
     };
-    let row = |y: usize| (&values[y * cols..][..2 * w], &valid[y * cols..][..2 * w]);
+    fn pairs<T>(row: &[T], w: usize) -> std::slice::ChunksExact<'_, T> {
+        row[..2 * w].chunks_exact(2)
+    }
     for (y, o) in o.chunks_exact_mut(w.max(1)).take(h).enumerate() {
-        let ((t, tv), (b, bv)) = (row(2 * y), row(2 * y + 1));
-        let blocks = t.chunks_exact(2).zip(tv.chunks_exact(2));
-        let blocks = blocks.zip(b.chunks_exact(2).zip(bv.chunks_exact(2)));
-        for (o, ((t, tv), (b, bv))) in o.iter_mut().zip(blocks) {
-            let (mut sum, mut n) = (T::Sum::default(), 0u32);
-            for (&v, &ok) in t.iter().chain(b).zip(tv.iter().chain(bv)) {
-                sum += v.masked(ok);
-                n += u32::from(ok);
+        let (top, bottom) = (&values[2 * y * cols..], &values[(2 * y + 1) * cols..]);
+        let blocks = pairs(top, w).zip(pairs(bottom, w));
+        match mask {
+            None => {
+                for (o, (t, b)) in o.iter_mut().zip(blocks) {
+                    *o = block([t[0], t[1], b[0], b[1]], [true; 4]);
+                }
             }
-            *o = T::mean(sum, n);
+            Some(mask) => {
+                let (tm, bm) = (&mask[2 * y * cols..], &mask[(2 * y + 1) * cols..]);
+                let oks = pairs(tm, w).zip(pairs(bm, w));
+                for ((o, (t, b)), (tm, bm)) in o.iter_mut().zip(blocks).zip(oks) {
+                    *o = block([t[0], t[1], b[0], b[1]], [tm[0], tm[1], bm[0], bm[1]]);
+                }
+            }
         }
     }
 }
 
-/// `src` (valid where `valid`) halved `k ≥ 1` times into `out`, by way of `spare` and `valid`.
+/// `src` (inside `mask`) halved `k ≥ 1` times into `out`, by way of `spare`.
 fn halvings<T: Value>(
     src: ArrayView2<T>,
-    valid: &mut Array2<bool>,
+    mask: Option<ArrayView2<bool>>,
     k: u32,
     out: &mut Array2<T>,
     spare: &mut Array2<T>,
 ) {
-    halve(
-        src,
-        valid.as_slice().expect("an estimator's own array"),
-        out,
-    );
+    let mask = mask.as_ref().map(|m| m.as_standard_layout());
+    halve(src, mask.as_ref().and_then(|m| m.as_slice()), out);
     for _ in 1..k {
+        // A halved frame's invalid blocks are invalid values: no mask is left to apply.
         std::mem::swap(out, spare);
-        reshape(valid, spare.dim(), false);
-        valid.zip_mut_with(spare, |ok, &v| *ok = v.valid());
-        halve(
-            spare.view(),
-            valid.as_slice().expect("standard layout"),
-            out,
-        );
+        halve(spare.view(), None, out);
     }
 }
 
@@ -194,10 +202,9 @@ impl Reduced {
     }
 }
 
-/// The buffers of one frame's reduction: the frame's validity, the result and a spare.
+/// The buffers of one frame's reduction: a spare frame of the result's dtype.
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {
-    valid: Array2<bool>,
     spare: Reduced,
 }
 
@@ -213,7 +220,13 @@ pub fn reduce_into(
     out: &mut Reduced,
     scratch: &mut Scratch,
 ) -> Result<()> {
-    depth.valid_into(mask, &mut scratch.valid)?;
+    if let Some(m) = mask.filter(|m| m.dim() != depth.dim()) {
+        return Err(Error::ShapeMismatch {
+            what: "mask and depth",
+            expected: depth.dim(),
+            got: m.dim(),
+        });
+    }
     macro_rules! run {
         ($variant:ident, $a:expr) => {{
             if !matches!(out, Reduced::$variant(_)) {
@@ -223,7 +236,7 @@ pub fn reduce_into(
                 scratch.spare = Reduced::$variant(Array2::default((0, 0)));
             }
             if let (Reduced::$variant(o), Reduced::$variant(s)) = (&mut *out, &mut scratch.spare) {
-                halvings(*$a, &mut scratch.valid, k, o, s);
+                halvings(*$a, mask, k, o, s);
             }
         }};
     }
@@ -311,6 +324,64 @@ mod tests {
         .unwrap();
         let Reduced::F32(r) = out else { panic!() };
         assert!(r[(0, 0)].is_nan());
+    }
+
+    /// The plain reduction: each block's valid pixels (non-zero, in the mask) collected and
+    /// averaged, rounded half up.
+    fn plain(a: &Array2<u16>, mask: &Array2<bool>) -> Array2<u16> {
+        Array2::from_shape_fn((a.nrows() / 2, a.ncols() / 2), |(y, x)| {
+            let valid: Vec<u32> = [(0, 0), (0, 1), (1, 0), (1, 1)]
+                .iter()
+                .map(|&(dy, dx)| (2 * y + dy, 2 * x + dx))
+                .filter(|&p| a[p] != 0 && mask[p])
+                .map(|p| u32::from(a[p]))
+                .collect();
+            let n = valid.len() as u32;
+            if n == 0 {
+                0
+            } else {
+                ((valid.iter().sum::<u32>() * 2 + n) / (2 * n)) as u16
+            }
+        })
+    }
+
+    #[test]
+    fn a_halving_is_the_plain_mean_of_each_blocks_valid_pixels() {
+        // A pseudo-random frame over the whole u16 range, a third of it holes, and a mask.
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let (h, w) = (37, 54);
+        let a = Array2::from_shape_fn((h, w), |_| {
+            let v = next();
+            if v % 3 == 0 {
+                0
+            } else {
+                (v >> 16) as u16
+            }
+        });
+        let mask = Array2::from_shape_fn((h, w), |_| next() % 5 != 0);
+        let every = Array2::from_elem((h, w), true);
+        for (m, expected) in [
+            (Some(mask.view()), plain(&a, &mask)),
+            (None, plain(&a, &every)),
+        ] {
+            let mut out = Reduced::default();
+            reduce_into(
+                &Depth::U16(a.view()),
+                m,
+                1,
+                &mut out,
+                &mut Scratch::default(),
+            )
+            .unwrap();
+            let Reduced::U16(r) = out else { panic!() };
+            assert_eq!(r, expected);
+        }
     }
 
     #[test]

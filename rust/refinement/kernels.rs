@@ -172,54 +172,97 @@ pub(super) fn normal_equations_scalar(
     (hs, bs, n)
 }
 
-/// How many of the template's pixels, warped by `m`, land where the image is valid (overlap),
-/// and of those how many have a residual of at most [`HUBER`] levels (agree): `(agree, overlap)`.
-/// A residual against an invalid (NaN) template pixel is NaN: it overlaps, never agrees.
-pub(super) fn agreement(template: &Level, image: &Level, m: &Matrix3<f64>) -> (usize, usize) {
+/// The residuals `I(W(x)) − T(x)` of the template's pixels warped by `m`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(super) struct Residuals {
+    /// Of the pixels that overlap, those whose residual is at most [`HUBER`] levels.
+    pub(super) agree: usize,
+    /// The pixels that land where the image is valid. A residual against an invalid (NaN)
+    /// template pixel is NaN: it overlaps, never agrees, and adds no loss.
+    pub(super) overlap: usize,
+    /// The pixels whose residual is a number (valid in both).
+    pub(super) valid: usize,
+    /// The sum of their Huber losses: in each row, every four pixels from the first spread over
+    /// four lanes (lane `x mod 4`), the lanes summed as `(l₀ + l₁) + (l₂ + l₃)`, the row's last
+    /// few added one at a time; the rows summed in order.
+    pub(super) loss: f64,
+}
+
+/// Huber's loss of a residual `e`: `e²/2` within [`HUBER`], linear beyond.
+#[inline(always)]
+pub(super) fn huber_loss(e: f64) -> f64 {
+    let a = e.abs();
+    if a <= HUBER {
+        0.5 * a * a
+    } else {
+        HUBER * (a - 0.5 * HUBER)
+    }
+}
+
+/// The [`Residuals`] of the template's pixels warped by `m` into `image`.
+pub(super) fn residuals(template: &Level, image: &Level, m: &Matrix3<f64>) -> Residuals {
     #[cfg(target_arch = "x86_64")]
     if avx2::usable(image) {
         // SAFETY: AVX2 is there (checked by `usable`).
-        return unsafe { avx2::agreement(template, image, m) };
+        return unsafe { avx2::residuals(template, image, m) };
     }
-    agreement_scalar(template, image, m)
+    residuals_scalar(template, image, m)
 }
 
-/// [`agreement`] one pixel at a time.
-pub(super) fn agreement_scalar(
-    template: &Level,
-    image: &Level,
-    m: &Matrix3<f64>,
-) -> (usize, usize) {
-    let mut counts = (0, 0);
+/// [`residuals`] one pixel at a time.
+pub(super) fn residuals_scalar(template: &Level, image: &Level, m: &Matrix3<f64>) -> Residuals {
+    let mut r = Residuals::default();
     if template.w > 0 {
         for (y, row) in template.value.chunks_exact(template.w).enumerate() {
-            agreement_row(image, m, (row, y as f64), 0, &mut counts);
+            let mut lanes = [0.0; 4];
+            let body = row.len() / 4 * 4;
+            residuals_row(image, m, (row, y as f64), (0, body), &mut r, |x, loss| {
+                lanes[x % 4] += loss;
+            });
+            let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+            residuals_row(
+                image,
+                m,
+                (row, y as f64),
+                (body, row.len()),
+                &mut r,
+                |_, loss| {
+                    sum += loss;
+                },
+            );
+            r.loss += sum;
         }
     }
-    counts
+    r
 }
 
-/// Adds the counts of [`agreement`] over the template row `row` (at y), from x = `from` on, to
-/// `(agree, overlap)`.
-fn agreement_row(
+/// Adds the residuals of the template row `row` (at y), for x in `from..to`, to the counts of
+/// `r`, and each valid one's loss by `add(x, loss)`.
+fn residuals_row(
     image: &Level,
     m: &Matrix3<f64>,
     (row, yf): (&[f64], f64),
-    from: usize,
-    (agree, overlap): &mut (usize, usize),
+    (from, to): (usize, usize),
+    r: &mut Residuals,
+    mut add: impl FnMut(usize, f64),
 ) {
     let (m00, m01, m02) = (m[(0, 0)], m[(0, 1)], m[(0, 2)]);
     let (m10, m11, m12) = (m[(1, 0)], m[(1, 1)], m[(1, 2)]);
     // u = (m00·x + m01·y) + m02, with the product m01·y shared along the row.
     let (uy, vy) = (m01 * yf, m11 * yf);
-    for (x, &t) in row.iter().enumerate().skip(from) {
+    for (x, &t) in row.iter().enumerate().take(to).skip(from) {
         let xf = x as f64;
         let i = image.sample(m00 * xf + uy + m02, m10 * xf + vy + m12);
         if i.is_nan() {
             continue;
         }
-        *overlap += 1;
-        *agree += usize::from((i - t).abs() <= HUBER);
+        let e = i - t;
+        r.overlap += 1;
+        r.agree += usize::from(e.abs() <= HUBER);
+        if !e.is_nan() {
+            r.valid += 1;
+            add(x, huber_loss(e));
+        }
     }
 }
 
@@ -228,6 +271,7 @@ fn agreement_row(
 mod avx2 {
     use super::super::level::Level;
     use super::super::{consider, Descents, HUBER};
+    use super::Residuals;
     use nalgebra::Matrix3;
     use std::arch::x86_64::*;
     use std::mem::MaybeUninit;
@@ -495,57 +539,77 @@ mod avx2 {
         x
     }
 
-    /// [`super::agreement`]'s counts over one row of the template four pixels at a time:
-    /// (agreeing, overlapping, the first x not looked at).
+    /// [`super::residuals`] over one row of the template four pixels at a time, from x = 0 for
+    /// as many whole fours as the row has: the counts added to `r`, and the four lanes' losses.
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn agreement_row(
+    unsafe fn residuals_row(
         warp: &Warp,
         image: &Level,
         template: &[f64],
         y: f64,
-    ) -> (usize, usize, usize) {
+        r: &mut Residuals,
+    ) -> [f64; 4] {
         let huber = _mm256_set1_pd(HUBER);
+        let (half, offset) = (_mm256_set1_pd(0.5), _mm256_set1_pd(0.5 * HUBER));
         let sign = _mm256_set1_pd(-0.0);
         let four = _mm256_set1_pd(4.0);
         let yv = _mm256_set1_pd(y);
         let mut xv = _mm256_setr_pd(0.0, 1.0, 2.0, 3.0);
-        let (mut agree, mut overlap) = (0u32, 0u32);
+        let mut lanes = _mm256_setzero_pd();
+        let (mut agree, mut overlap, mut valid) = (0u32, 0u32, 0u32);
         let mut x = 0;
         while x + 4 <= template.len() {
             // SAFETY: x + 4 ≤ len.
             let t = unsafe { _mm256_loadu_pd(template.as_ptr().add(x)) };
             let (value, inside) = unsafe { warp.sample(image, xv, yv) };
-            let valid = _mm256_and_pd(inside, _mm256_cmp_pd::<_CMP_ORD_Q>(value, value));
-            let e = _mm256_andnot_pd(sign, _mm256_sub_pd(value, t));
-            let near = _mm256_and_pd(valid, _mm256_cmp_pd::<_CMP_LE_OQ>(e, huber));
-            overlap += (_mm256_movemask_pd(valid) as u32).count_ones();
-            agree += (_mm256_movemask_pd(near) as u32).count_ones();
+            let sampled = _mm256_and_pd(inside, _mm256_cmp_pd::<_CMP_ORD_Q>(value, value));
+            let e = _mm256_sub_pd(value, t);
+            let a = _mm256_andnot_pd(sign, e);
+            let within = _mm256_cmp_pd::<_CMP_LE_OQ>(a, huber);
+            let numbers = _mm256_and_pd(sampled, _mm256_cmp_pd::<_CMP_ORD_Q>(e, e));
+            overlap += (_mm256_movemask_pd(sampled) as u32).count_ones();
+            agree += (_mm256_movemask_pd(_mm256_and_pd(sampled, within)) as u32).count_ones();
+            valid += (_mm256_movemask_pd(numbers) as u32).count_ones();
+            // (0.5·a)·a within, HUBER·(a − 0.5·HUBER) beyond, as `huber_loss`; +0 where not a
+            // number, which leaves the lane's sum as it is.
+            let loss = _mm256_blendv_pd(
+                _mm256_mul_pd(huber, _mm256_sub_pd(a, offset)),
+                _mm256_mul_pd(_mm256_mul_pd(half, a), a),
+                within,
+            );
+            lanes = _mm256_add_pd(lanes, _mm256_and_pd(loss, numbers));
             xv = _mm256_add_pd(xv, four);
             x += 4;
         }
-        (agree as usize, overlap as usize, x)
+        r.agree += agree as usize;
+        r.overlap += overlap as usize;
+        r.valid += valid as usize;
+        let mut out = [0.0; 4];
+        // SAFETY: `out` holds 4 values.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), lanes) };
+        out
     }
 
-    /// [`super::agreement`] with each row four pixels at a time, its last few one at a time.
+    /// [`super::residuals`] with each row four pixels at a time, its last few one at a time.
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn agreement(
-        template: &Level,
-        image: &Level,
-        m: &Matrix3<f64>,
-    ) -> (usize, usize) {
+    pub(super) unsafe fn residuals(template: &Level, image: &Level, m: &Matrix3<f64>) -> Residuals {
         // SAFETY: AVX2 is there (the caller's promise).
         let warp = unsafe { Warp::new(image, m) };
-        let mut counts = (0, 0);
+        let mut r = Residuals::default();
         if template.w > 0 {
             for (y, row) in template.value.chunks_exact(template.w).enumerate() {
                 let yf = y as f64;
                 // SAFETY: AVX2 is there; `warp` is this image's.
-                let (agree, overlap, from) = unsafe { agreement_row(&warp, image, row, yf) };
-                counts = (counts.0 + agree, counts.1 + overlap);
-                super::agreement_row(image, m, (row, yf), from, &mut counts);
+                let lanes = unsafe { residuals_row(&warp, image, row, yf, &mut r) };
+                let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+                let body = row.len() / 4 * 4;
+                super::residuals_row(image, m, (row, yf), (body, row.len()), &mut r, |_, loss| {
+                    sum += loss;
+                });
+                r.loss += sum;
             }
         }
-        counts
+        r
     }
 
     /// [`super::normal_equations`] four pixels at a time.

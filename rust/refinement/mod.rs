@@ -585,14 +585,14 @@ impl Pyramid {
     pub fn agreement_at(&self, k: usize, motion: (f64, f64, f64)) -> (f64, usize) {
         let m = self.warp_at(k, motion);
         let depth = &self.channels[0];
-        let (agree, overlap) = kernels::agreement(&depth.templates[k], &depth.images[k], &m);
+        let r = kernels::residuals(&depth.templates[k], &depth.images[k], &m);
         (
-            if overlap == 0 {
+            if r.overlap == 0 {
                 0.0
             } else {
-                agree as f64 / overlap as f64
+                r.agree as f64 / r.overlap as f64
             },
-            overlap,
+            r.overlap,
         )
     }
 
@@ -606,41 +606,22 @@ impl Pyramid {
         let mut total = 0.0;
         for channel in self.used() {
             let (template, image) = (&channel.templates[k], &channel.images[k]);
-            let (mut sum, mut n) = (0.0, 0usize);
-            let mut add = |e: f64| {
-                if !e.is_nan() {
-                    let a = e.abs();
-                    sum += if a <= HUBER {
-                        0.5 * a * a
-                    } else {
-                        HUBER * (a - 0.5 * HUBER)
-                    };
-                    n += 1;
-                }
-            };
-            if motion == (0.0, 0.0, 0.0) {
-                template
-                    .value
-                    .iter()
-                    .zip(&image.value)
-                    .for_each(|(t, i)| add(i - t));
-            } else {
-                for (y, row) in template.value.chunks_exact(template.w.max(1)).enumerate() {
-                    let (uy, vy) = (m[(0, 1)] * y as f64, m[(1, 1)] * y as f64);
-                    for (x, &t) in row.iter().enumerate() {
-                        let xf = x as f64;
-                        let i = image.sample(
-                            m[(0, 0)] * xf + uy + m[(0, 2)],
-                            m[(1, 0)] * xf + vy + m[(1, 2)],
-                        );
-                        add(i - t);
+            let (loss, n) = if motion == (0.0, 0.0, 0.0) {
+                let (mut loss, mut n) = (0.0, 0usize);
+                for e in template.value.iter().zip(&image.value).map(|(t, i)| i - t) {
+                    if !e.is_nan() {
+                        (loss, n) = (loss + kernels::huber_loss(e), n + 1);
                     }
                 }
-            }
+                (loss, n)
+            } else {
+                let r = kernels::residuals(template, image, &m);
+                (r.loss, r.valid)
+            };
             if n == 0 {
                 return None;
             }
-            total += sum / n as f64;
+            total += loss / n as f64;
         }
         Some(total)
     }

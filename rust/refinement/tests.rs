@@ -186,6 +186,31 @@ mod plain {
         };
         (fraction, overlap)
     }
+
+    /// The mean Huber loss of the residuals valid in both frames, summed pixel by pixel.
+    pub fn cost(
+        prev: (&Array2<u8>, &Array2<bool>),
+        curr: (&Array2<u8>, &Array2<bool>),
+        motion: (f64, f64, f64),
+    ) -> Option<f64> {
+        let (template, image) = (level(prev.0, prev.1), level(curr.0, curr.1));
+        let (h, w) = template.dim();
+        let c = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
+        let m = warp_matrix(motion.0, [motion.1, motion.2], c);
+        let (mut sum, mut n) = (0.0, 0);
+        for ((y, x), &t) in template.indexed_iter() {
+            let e = (warped(&image, &m, x as f64, y as f64) - t).abs();
+            if !e.is_nan() {
+                sum += if e <= HUBER {
+                    e * e / 2.0
+                } else {
+                    HUBER * (e - HUBER / 2.0)
+                };
+                n += 1;
+            }
+        }
+        (n > 0).then(|| sum / n as f64)
+    }
 }
 
 /// SplitMix64: a small deterministic generator for the synthetic frames.
@@ -360,6 +385,24 @@ fn other_memory_layouts_match_too() {
     assert_eq!((got.0.to_bits(), got.1), (want.0.to_bits(), want.1));
 }
 
+#[test]
+fn the_cost_is_the_plain_mean_huber_loss() {
+    for (a, va, b, vb, motion) in pairs() {
+        let pyramid = Pyramid::new((&a, &va), (&b, &vb), 1);
+        // (The identity is taken on the pixels valid in both, with no sampling: not here.)
+        for m in [
+            motion,
+            (motion.0 + 0.7, motion.1 - 1.3, motion.2 + 2.1),
+            (0.1, 0.0, 0.0),
+        ] {
+            let (got, want) = (pyramid.cost_at(0, m), plain::cost((&a, &va), (&b, &vb), m));
+            let (got, want) = (got.expect("overlap"), want.expect("overlap"));
+            // The same terms, summed in another order.
+            assert!((got - want).abs() <= 1e-12 * want.abs(), "{got} {want}");
+        }
+    }
+}
+
 /// Each kernel's dispatcher gives its scalar form's values to the bit (on a CPU without AVX2 the
 /// dispatchers run the scalar forms, and this has nothing to compare).
 #[test]
@@ -417,10 +460,12 @@ fn each_kernel_matches_its_scalar_form() {
                     (h.map(|r| r.map(f64::to_bits)), b.map(f64::to_bits), n)
                 };
                 assert_eq!(key(got), key(scalar));
-                assert_eq!(
-                    kernels::agreement(&template, &image, &m),
-                    kernels::agreement_scalar(&template, &image, &m)
+                let (got, scalar) = (
+                    kernels::residuals(&template, &image, &m),
+                    kernels::residuals_scalar(&template, &image, &m),
                 );
+                assert_eq!(got.loss.to_bits(), scalar.loss.to_bits());
+                assert_eq!(got, scalar);
             }
         }
     }
