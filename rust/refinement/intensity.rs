@@ -94,6 +94,21 @@ pub(super) fn reduce_into(
     let (block, channels) = (1usize << halvings, image.channels() as u64);
     out.clear();
     out.reserve(rh * rw);
+    // The common case, a contiguous gray image without a mask halved once, in one pass.
+    if let (Image::Gray(a), None, 1) = (image, mask, halvings) {
+        if let Some(values) = a.as_slice() {
+            for pair in values.chunks_exact(2 * w).take(rh) {
+                let (top, bottom) = pair.split_at(w);
+                let blocks = top.chunks_exact(2).zip(bottom.chunks_exact(2)).take(rw);
+                out.extend(blocks.map(|(t, b)| {
+                    let sum =
+                        (u16::from(t[0]) + u16::from(t[1])) + (u16::from(b[0]) + u16::from(b[1]));
+                    f64::from(sum) / 4.0
+                }));
+            }
+            return (rh, rw);
+        }
+    }
     for r in 0..rh {
         sums.clear();
         sums.resize(rw, (0, 0));
@@ -151,7 +166,12 @@ mod tests {
         assert_eq!(out[0], (1.0 + 7.0 + 8.0) / 3.0); // (0, 0) left out
         assert_eq!(out[1], (2.0 + 3.0 + 9.0 + 10.0) / 4.0);
         assert!(out[4].is_nan()); // the block of (2..4, 2..4) has no pixel in the mask
-                                  // Without a mask, block by block, as with a mask of every pixel.
+                                  // Without a mask, in one pass, as with a mask of every pixel; and by rows when the
+                                  // image is not contiguous.
+        let strided = Array2::from_shape_fn((5, 14), |(y, x)| gray[(y, x / 2)]);
+        let strided = strided.slice(ndarray::s![.., ..;2]);
+        let mut by_rows = Vec::new();
+        reduce_into(&Image::Gray(strided), None, 1, &mut by_rows, &mut sums);
         let every = Array2::from_elem((5, 7), true);
         let mut all = Vec::new();
         reduce_into(
@@ -163,6 +183,7 @@ mod tests {
         );
         reduce_into(&Image::Gray(gray.view()), None, 1, &mut out, &mut sums);
         assert_eq!(out, all);
+        assert_eq!(out, by_rows);
         assert_eq!(out[0], (0.0 + 1.0 + 7.0 + 8.0) / 4.0);
     }
 }
