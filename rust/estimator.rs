@@ -197,7 +197,6 @@ impl Estimator {
         let images = images.map(|[p, c]| Images {
             prev: (p.view(), prev_mask),
             curr: (c.view(), curr_mask),
-            halvings: 0,
         });
         check_size(prev.dim(), &self.config)?;
         let dim = prev.dim();
@@ -209,16 +208,17 @@ impl Estimator {
             .last
             .filter(|&(_, shape)| shape == dim)
             .map(|(m, _)| resolution::to_reduced(m, k, dim));
-        let images = images.map(|i| Images { halvings: k, ..i });
         let mut motion = if k == 0 {
-            self.estimate_at(prev, curr, prev_mask, curr_mask, images, prior)?
+            self.estimate_at(prev, curr, prev_mask, curr_mask, images, (prior, k))?
         } else {
             let mut reduced = std::mem::take(&mut self.reduced);
             let [(a, sa), (b, sb)] = &mut reduced;
             // The buffers go back whatever the outcome.
             let motion = reduce_into(prev, prev_mask, k, a, sa)
                 .and_then(|()| reduce_into(curr, curr_mask, k, b, sb))
-                .and_then(|()| self.estimate_at(&a.depth(), &b.depth(), None, None, images, prior));
+                .and_then(|()| {
+                    self.estimate_at(&a.depth(), &b.depth(), None, None, images, (prior, k))
+                });
             self.reduced = reduced;
             motion?
         };
@@ -230,7 +230,8 @@ impl Estimator {
         Ok(motion)
     }
 
-    /// [`Estimator::estimate`] on the working frames, from the `prior` in their pixels.
+    /// [`Estimator::estimate`] on the working frames (the frames halved `halvings` times), from
+    /// the `prior` in their pixels; `images` are the frames' own, at full size.
     fn estimate_at(
         &mut self,
         prev: &Depth,
@@ -238,7 +239,7 @@ impl Estimator {
         prev_mask: Option<ArrayView2<bool>>,
         curr_mask: Option<ArrayView2<bool>>,
         images: Option<Images>,
-        prior: Option<(f64, f64, f64)>,
+        (prior, halvings): (Option<(f64, f64, f64)>, u32),
     ) -> Result<Motion> {
         let config = &self.config;
         let (a, b, buffers, seen) = (
@@ -297,30 +298,31 @@ impl Estimator {
             let prior = (self.reuse && config.refinement.prior)
                 .then_some(prior)
                 .flatten();
+            let images = images.map(|i| (i, halvings));
             build_pyramid(prev, curr, (a, b), range, images, config, buffers);
-            refine_motion(&mut motion, config, &mut buffers.pyramid, prior);
+            let scale = f64::from(1u32 << halvings);
+            refine_motion(&mut motion, config, &mut buffers.pyramid, prior, scale);
         }
         Ok(motion)
     }
 }
 
-/// A pair's camera images and the frames' masks, and how often the frames were halved to the
-/// working resolution.
+/// A pair's camera images and the frames' masks.
 #[derive(Clone, Copy)]
 struct Images<'a> {
     prev: (Image<'a>, Option<ArrayView2<'a, bool>>),
     curr: (Image<'a>, Option<ArrayView2<'a, bool>>),
-    halvings: u32,
 }
 
 /// The refinement's pyramids of two analysed frames: of a range pair's inverse (see
-/// [`Depth::inverse_range_into`]), else of their levels; and of their images' intensity.
+/// [`Depth::inverse_range_into`]), else of their levels; and of their images' intensity (at full
+/// size, halved as often as the frames were).
 fn build_pyramid(
     prev: &Depth,
     curr: &Depth,
     (a, b): (&Frame, &Frame),
     range: Option<(f64, f64)>,
-    images: Option<Images>,
+    images: Option<(Images, u32)>,
     config: &Config,
     buffers: &mut Buffers,
 ) {
@@ -335,8 +337,8 @@ fn build_pyramid(
         let (la, lb) = (&a.levels, &b.levels);
         pyramid.fill((&la.levels, &la.valid), (&lb.levels, &lb.valid));
     }
-    if let Some(i) = images {
-        pyramid.fill_intensity((&i.prev.0, i.prev.1), (&i.curr.0, i.curr.1), i.halvings);
+    if let Some((i, halvings)) = images {
+        pyramid.fill_intensity((&i.prev.0, i.prev.1), (&i.curr.0, i.curr.1), halvings);
     }
     pyramid.build_coarser(config.refinement.pyramid);
 }
@@ -790,7 +792,7 @@ mod tests {
                 rotation_deg: 40.0,
                 ..estimator_motion(&a, &b, &config)
             };
-            refine_motion(&mut motion, &config, &mut pyramid, None);
+            refine_motion(&mut motion, &config, &mut pyramid, None, 1.0);
             assert!(motion.ok(), "{motion:?}");
             let refined = (motion.rotation_deg, motion.tx, motion.ty);
             assert!(motion.rotation_deg.abs() < 2.0, "{motion:?}");

@@ -326,14 +326,16 @@ const MIN_SUPPORT: usize = 256;
 /// (in each channel) aligns the coarsest level best (the first of equals), and its motion is an
 /// estimate where the paper's failed if both frames have edges to carry it and it aligns them no
 /// worse than the identity. With `never_worse`, that test is made of every motion, and one that fails it is
-/// refused with [`Failure::NotImproved`]. The motion's confidence is its agreement: the fraction
-/// of the overlapping pixels whose residual is within Huber's scale.
+/// refused with [`Failure::NotImproved`]. The motion's confidence is `1 / (1 + u)`, with `u` the
+/// end-point error the alignment's covariance predicts ([`Pyramid::uncertainty`]) in the frame's
+/// pixels, `scale` of them to a pixel of the pyramid's level 0.
 /// `pyramid` holds the two frames', built once for the starts, the refinement and the checks.
 pub(crate) fn refine_motion(
     motion: &mut Motion,
     config: &Config,
     pyramid: &mut Pyramid,
     prior: Option<(f64, f64, f64)>,
+    scale: f64,
 ) {
     let params = &config.refinement;
     let (finest, coarsest) = (pyramid.finest(params.finest), pyramid.coarsest());
@@ -384,7 +386,7 @@ pub(crate) fn refine_motion(
         }
     }
     motion.failure = None;
-    motion.confidence = pyramid.agreement_at(finest, refined).0;
+    motion.confidence = 1.0 / (1.0 + scale * pyramid.uncertainty(finest, refined));
     (motion.rotation_deg, motion.tx, motion.ty) = refined;
 }
 

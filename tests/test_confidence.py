@@ -3,13 +3,12 @@
 their end-point error: Spearman's rho between the two is clearly negative, and the most confident
 decile's median error is below the least confident one's.
 
-Measured (``python -m egocomp.lab.confidence``, docs/results/confidence.md), it does not: the
-default's agreement and the paper estimate's inlier fraction both correlate *positively* with the
-error on these sequences, so those two tests are expected failures (strict: they fail the suite
-once confidence starts to rank the errors, so that the marks are taken off). The same assertions
-pass for a residual cost ratio (:func:`egocomp.lab.confidence.cost_ratio`) on the paper's estimate,
-which shows that they can pass, and the default's confidence does single out its gross errors on
-the random sequences.
+Measured (``python -m egocomp.lab.confidence``, docs/results/confidence.md): the default's
+confidence (from the alignment's covariance) does. The paper estimate's inlier fraction correlates
+*positively* with the error, so its test is an expected failure (strict: it fails the suite once
+that confidence starts to rank the errors, so that the mark is taken off). The same assertions pass
+for a residual cost ratio (:func:`egocomp.lab.confidence.cost_ratio`) on the paper's estimate, and
+the default's confidence also singles out its gross errors on the random sequences.
 """
 
 from __future__ import annotations
@@ -39,12 +38,8 @@ def assert_ranks_the_error(score, error, bound):
     assert d[-1].median < d[0].median, f"top decile's median {d[-1].median:.2f} px >= bottom's {d[0].median:.2f} px"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured rho +0.127 (p = 0.008); top decile's median error 0.31 px, bottom's 0.27 px: "
-    "the default's errors are sub-pixel (90th percentile 0.63 px) and its agreement does not rank them",
-)
 def test_the_default_confidence_ranks_the_gait_errors(gait):
+    # Measured: rho -0.258 (p = 5e-08) over the 435 pairs, whose errors are sub-pixel.
     p = gait["egocomp"]
     assert len(p.confidence) == 435
     assert_ranks_the_error(p.confidence, p.quality_values, -0.2)

@@ -204,7 +204,7 @@ def test_a_repeated_real_frame_is_motion_zero_and_estimated(clip):
 
 def test_with_the_image_the_default_is_level_with_ecc_and_above_the_rgbd_odometry(whole_clip):
     # The whole shared clip at strides 1 and 3 with the gray images given, beside ECC on the gray
-    # image and OpenCV's RGB-D odometry in the same run. Measured: +10.64 / +8.71 dB (stride 1 /
+    # image and OpenCV's RGB-D odometry in the same run. Measured: +10.75 / +8.74 dB (stride 1 /
     # 3), no pair harmed; ECC +10.82 / +8.82; the odometry +10.23 / +6.49.
     rows = real.score(whole_clip, ["egocomp-image", "ecc", "odometry-rgbd"], [1, 3], camera=FREIBURG1)
     by = {(r.method, r.stride): r for r in rows}

@@ -806,11 +806,14 @@ def real(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
             ["--:", "---", "--:", "--:", "--:", "--:", "--:", "--:", "--:"],
         ),
         "",
-        "ECC on the gray image reads the texture that the depth-only methods do not have: it is the most "
-        "accurate here, and OpenCV's RGB-D odometry with the image is second. Of the depth-only methods, "
+        "ECC on the gray image reads the texture that the depth-only methods do not have, and is the most "
+        "accurate here. egocomp's default given the gray images too (`egocomp-image`: the alignment's photometric "
+        "term beside the depth) is within a tenth of a decibel of it at both strides, harms no pair, and gains more "
+        "than OpenCV's RGB-D odometry with the image, at a tenth of ECC's time. Of the depth-only methods, "
         "egocomp's default gains the most at stride 3 and is level with OpenCV's depth-only odometry at "
         "stride 1, at a fraction of its time; it estimates every pair, and harms one (a near-still pair at "
-        "stride 1 whose depth and colour frames are 11 ms apart). Its paper-derived estimate alone fails most"
+        "stride 1 whose depth and colour frames are 11 ms apart, as the camera turns back: the depth frames' "
+        "motion is not the colour frames'). Its paper-derived estimate alone fails most"
         " pairs, because the walls and desks of a room reach the frame's edge, so no object is wholly in "
         "view; the alignment carries them. Open3D's odometry estimates every pair at both strides. Depth only"
         " (its tensor pipeline's point-to-plane odometry) it is on a par with OpenCV's; its hybrid term gains"
@@ -871,9 +874,10 @@ def confidence(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         "# Does the confidence mean something?",
         "",
         *provenance(runs, regenerate="python docs/results/make_results.py --only confidence", quick=quick),
-        "With the default `EstimatorConfig()` a motion's `confidence` is the alignment's agreement: the "
-        "fraction of the overlapping pixels whose residual after the estimated motion is within the Huber "
-        "scale (8 levels). For the paper's estimate alone (`EstimatorConfig(max_pixels=0, refine=False)`, "
+        "With the default `EstimatorConfig()` a motion's `confidence` is `1 / (1 + u)`, with `u` the end-point "
+        "error (pixels, half a diagonal from the centre) that the alignment's Gauss–Newton covariance predicts: "
+        "the Huber-weighted residual variance of the finest level's edge pixels times the inverse of their normal "
+        "matrix. For the paper's estimate alone (`EstimatorConfig(max_pixels=0, refine=False)`, "
         f'"{label("egocomp-seed")}") it is the inlier fraction of the ellipse estimates. A confidence means '
         "something if a higher one goes with a smaller error.",
         "",
@@ -910,20 +914,20 @@ def confidence(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         "What it shows (this text was written from the figures of the page's first run; check it against the "
         "tables when they change):",
         "",
-        "- **The default's agreement does not rank its errors on the gait sequences.** Those errors are sub-pixel "
-        "(a median of a few tenths of a pixel at 176×144, a tenth at native size), within the resampling noise "
-        "that sets the agreement; rho is weak and of either sign, and the deciles' median errors are flat. "
-        "What the agreement does do is flag gross failures: on the evaluation's random sequences at 176×144 "
-        "(motions up to ±10° and ±15 px) the three pairs the default misses by more than 5 px are the three least "
-        "confident of 435 (`tests/test_confidence.py`).",
+        "- **The default's confidence ranks its errors.** On the gait sequences, whose errors are sub-pixel (a "
+        "median of a few tenths of a pixel at 176×144, a tenth at native size), rho is negative and the most "
+        "confident decile's median error is below the least confident one's at both sizes; on the evaluation's "
+        "random sequences at 176×144 (motions up to ±10° and ±15 px) the pairs the default misses by more than "
+        "5 px are the least confident of 435 (`tests/test_confidence.py`). The correlation is moderate: within "
+        "sub-pixel errors much of what is left is resampling noise that no residual measure sees.",
         "- **The paper's inlier fraction has the wrong sign.** An inlier fraction of exactly 1 comes from few "
         "estimates (a median of 2, from one object, where a fraction below 1 has 8 at 176×144 and 18 at native "
         "size), which are the least reliable; the most confident decile has the largest errors.",
-        "- **A residual cost ratio ranks the paper estimate's errors well** (the candidate column): a residual "
-        "measure ranks errors that span pixels; none of these measures ranks the default's sub-pixel ones.",
-        "- **On the real clip** the default's confidence does not rank the PSNR gain (rho near 0, p well above "
-        "0.05); it correlates moderately with the PSNR after compensation, which mostly says which frames are "
-        "easy. The paper's estimate is made on too few pairs to say anything.",
+        "- **A residual cost ratio ranks the paper estimate's errors well** (the candidate column), whose errors "
+        "span pixels, but not the default's sub-pixel ones.",
+        "- **On the real clip** the default's confidence goes with the PSNR gain at both strides (rho +0.3, "
+        "p < 0.05): the pairs it trusts least are the ones it aligns least well. The paper's estimate is made on "
+        "too few pairs to say anything.",
         "",
         "## Deciles",
         "",

@@ -57,11 +57,13 @@ class Motion:
     tx, ty : float
         Pixels along x (columns) and y (rows, down).
     confidence : float
-        In [0, 1] (0 when not ok). For an aligned motion (the default), the fraction of the
-        overlapping pixels whose residual is within the alignment's Huber scale: it flags gross
-        failures (on the evaluation sets the worst misses are the least confident pairs) but does
-        not rank sub-pixel errors (``docs/results/confidence.md``). For the paper's estimate alone,
-        the fraction of the translation estimates kept as inliers.
+        In [0, 1] (0 when not ok). For an aligned motion (the default), ``1 / (1 + u)`` with
+        ``u`` the end-point error (pixels, half a diagonal from the centre) that the alignment's
+        Gauss–Newton covariance predicts: the residual variance of its edge pixels times the
+        inverse of their normal matrix. A higher confidence goes with a smaller error on the
+        evaluation sets, and the worst misses are the least confident pairs
+        (``docs/results/confidence.md``). For the paper's estimate alone, the fraction of the
+        translation estimates kept as inliers.
     n_objects : int
         Objects matched between the frames.
     n_estimates : int

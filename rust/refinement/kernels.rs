@@ -175,11 +175,6 @@ pub(super) fn normal_equations_scalar(
 /// The residuals `I(W(x)) − T(x)` of the template's pixels warped by `m`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub(super) struct Residuals {
-    /// Of the pixels that overlap, those whose residual is at most [`HUBER`] levels.
-    pub(super) agree: usize,
-    /// The pixels that land where the image is valid. A residual against an invalid (NaN)
-    /// template pixel is NaN: it overlaps, never agrees, and adds no loss.
-    pub(super) overlap: usize,
     /// The pixels whose residual is a number (valid in both).
     pub(super) valid: usize,
     /// The sum of their Huber losses: in each row, every four pixels from the first spread over
@@ -252,13 +247,7 @@ fn residuals_row(
     let (uy, vy) = (m01 * yf, m11 * yf);
     for (x, &t) in row.iter().enumerate().take(to).skip(from) {
         let xf = x as f64;
-        let i = image.sample(m00 * xf + uy + m02, m10 * xf + vy + m12);
-        if i.is_nan() {
-            continue;
-        }
-        let e = i - t;
-        r.overlap += 1;
-        r.agree += usize::from(e.abs() <= HUBER);
+        let e = image.sample(m00 * xf + uy + m02, m10 * xf + vy + m12) - t;
         if !e.is_nan() {
             r.valid += 1;
             add(x, huber_loss(e));
@@ -556,19 +545,16 @@ mod avx2 {
         let yv = _mm256_set1_pd(y);
         let mut xv = _mm256_setr_pd(0.0, 1.0, 2.0, 3.0);
         let mut lanes = _mm256_setzero_pd();
-        let (mut agree, mut overlap, mut valid) = (0u32, 0u32, 0u32);
+        let mut valid = 0u32;
         let mut x = 0;
         while x + 4 <= template.len() {
             // SAFETY: x + 4 ≤ len.
             let t = unsafe { _mm256_loadu_pd(template.as_ptr().add(x)) };
             let (value, inside) = unsafe { warp.sample(image, xv, yv) };
-            let sampled = _mm256_and_pd(inside, _mm256_cmp_pd::<_CMP_ORD_Q>(value, value));
             let e = _mm256_sub_pd(value, t);
             let a = _mm256_andnot_pd(sign, e);
             let within = _mm256_cmp_pd::<_CMP_LE_OQ>(a, huber);
-            let numbers = _mm256_and_pd(sampled, _mm256_cmp_pd::<_CMP_ORD_Q>(e, e));
-            overlap += (_mm256_movemask_pd(sampled) as u32).count_ones();
-            agree += (_mm256_movemask_pd(_mm256_and_pd(sampled, within)) as u32).count_ones();
+            let numbers = _mm256_and_pd(inside, _mm256_cmp_pd::<_CMP_ORD_Q>(e, e));
             valid += (_mm256_movemask_pd(numbers) as u32).count_ones();
             // (0.5·a)·a within, HUBER·(a − 0.5·HUBER) beyond, as `huber_loss`; +0 where not a
             // number, which leaves the lane's sum as it is.
@@ -581,8 +567,6 @@ mod avx2 {
             xv = _mm256_add_pd(xv, four);
             x += 4;
         }
-        r.agree += agree as usize;
-        r.overlap += overlap as usize;
         r.valid += valid as usize;
         let mut out = [0.0; 4];
         // SAFETY: `out` holds 4 values.

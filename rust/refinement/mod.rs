@@ -513,6 +513,57 @@ impl Pyramid {
             })
     }
 
+    /// How far `motion` (of the frames) may be off, as the alignment at pyramid level `k` (one
+    /// that was built) sees it: the end-point error in level-0 pixels, at half the level's
+    /// diagonal from its centre, that the Gauss–Newton covariance `σ² H⁻¹` predicts, with `H` the
+    /// Huber-weighted normal matrix of the level's steepest-descent pixels (summed over the
+    /// channels) and `σ²` their weighted residual variance: `2ᵏ √(σ² (H⁻¹ₜₓ + H⁻¹ₜᵧ + r²H⁻¹_θ))`.
+    /// Infinite when the pixels do not determine the motion.
+    pub fn uncertainty(&mut self, k: usize, motion: (f64, f64, f64)) -> f64 {
+        let m = self.warp_at(k, motion);
+        let (c, min_gradient) = (self.centres[k], if k == 0 { MIN_GRADIENT } else { 0.0 });
+        let (mut hs, mut squares, mut n) = ([[0.0; 3]; 3], 0.0, 0usize);
+        for channel in &mut self.channels[..self.used] {
+            let (template, image) = (&channel.templates[k], &channel.images[k]);
+            steepest_descent_into(template, c, min_gradient, &mut channel.descents);
+            let sd = &channel.descents;
+            let (h, _, _) = kernels::normal_equations(image, sd, &m);
+            for (row, add) in hs.iter_mut().zip(h) {
+                row.iter_mut().zip(add).for_each(|(v, a)| *v += a);
+            }
+            for ((&x, &y), &t) in sd.x.iter().zip(&sd.y).zip(&sd.t).take(sd.len) {
+                let e = image.sample(
+                    m[(0, 0)] * x + m[(0, 1)] * y + m[(0, 2)],
+                    m[(1, 0)] * x + m[(1, 1)] * y + m[(1, 2)],
+                ) - t;
+                if !e.is_nan() {
+                    let weight = if e.abs() <= HUBER {
+                        1.0
+                    } else {
+                        HUBER / e.abs()
+                    };
+                    (squares, n) = (squares + weight * e * e, n + 1);
+                }
+            }
+        }
+        let Some(inverse) = Matrix3::from_fn(|r, c| hs[r][c])
+            .try_inverse()
+            .filter(|_| n > 3)
+        else {
+            return f64::INFINITY;
+        };
+        let variance = squares / (n - 3) as f64;
+        let level = &self.channels[0].templates[k];
+        let r = (level.w as f64).hypot(level.h as f64) / 2.0;
+        let spread = inverse[(1, 1)] + inverse[(2, 2)] + r * r * inverse[(0, 0)];
+        let error = f64::from(1u32 << k) * (variance * spread).max(0.0).sqrt();
+        if error.is_nan() {
+            f64::INFINITY
+        } else {
+            error
+        }
+    }
+
     /// Whether the current frame's level `k` (one that was built) has at least `n` pixels whose
     /// gradient, as the template's is taken, is at least the finest level's least one, over the
     /// channels in use.
@@ -573,27 +624,6 @@ impl Pyramid {
     fn warp_at(&self, k: usize, (theta, tx, ty): (f64, f64, f64)) -> Matrix3<f64> {
         let scale = f64::from(1u32 << k);
         warp_matrix(theta, [tx / scale, ty / scale], self.centres[k])
-    }
-
-    /// [`agreement`] on the finest levels.
-    pub fn agreement(&self, motion: (f64, f64, f64)) -> (f64, usize) {
-        self.agreement_at(0, motion)
-    }
-
-    /// [`agreement`] at pyramid level `k` (one that was built), of the depth channel: the same
-    /// measure with or without images.
-    pub fn agreement_at(&self, k: usize, motion: (f64, f64, f64)) -> (f64, usize) {
-        let m = self.warp_at(k, motion);
-        let depth = &self.channels[0];
-        let r = kernels::residuals(&depth.templates[k], &depth.images[k], &m);
-        (
-            if r.overlap == 0 {
-                0.0
-            } else {
-                r.agree as f64 / r.overlap as f64
-            },
-            r.overlap,
-        )
     }
 
     /// The residual the alignment minimises, at pyramid level `k` (one that was built): the mean
@@ -687,15 +717,4 @@ pub fn refine(
     iterations: usize,
 ) -> Option<Refined> {
     Pyramid::new(prev, curr, pyramid).refine(init, iterations, 0)
-}
-
-/// How well a motion aligns two frames: the fraction of the previous frame's valid pixels, valid
-/// in the current frame once warped, whose residual is at most [`HUBER`] levels, and how many
-/// pixels that is of.
-pub fn agreement(
-    prev: (&Array2<u8>, &Array2<bool>),
-    curr: (&Array2<u8>, &Array2<bool>),
-    motion: (f64, f64, f64),
-) -> (f64, usize) {
-    Pyramid::new(prev, curr, 1).agreement(motion)
 }

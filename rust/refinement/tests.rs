@@ -162,31 +162,6 @@ mod plain {
         })
     }
 
-    pub fn agreement(
-        prev: (&Array2<u8>, &Array2<bool>),
-        curr: (&Array2<u8>, &Array2<bool>),
-        motion: (f64, f64, f64),
-    ) -> (f64, usize) {
-        let (template, image) = (level(prev.0, prev.1), level(curr.0, curr.1));
-        let (h, w) = template.dim();
-        let c = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
-        let m = warp_matrix(motion.0, [motion.1, motion.2], c);
-        let (mut agree, mut overlap) = (0, 0);
-        for ((y, x), &t) in template.indexed_iter() {
-            let i = warped(&image, &m, x as f64, y as f64);
-            if !i.is_nan() {
-                overlap += 1;
-                agree += usize::from((i - t).abs() <= HUBER);
-            }
-        }
-        let fraction = if overlap == 0 {
-            0.0
-        } else {
-            agree as f64 / overlap as f64
-        };
-        (fraction, overlap)
-    }
-
     /// The mean Huber loss of the residuals valid in both frames, summed pixel by pixel.
     pub fn cost(
         prev: (&Array2<u8>, &Array2<bool>),
@@ -327,7 +302,7 @@ fn bits(r: Option<Refined>) -> Option<(u64, u64, u64, usize)> {
 }
 
 #[test]
-fn refine_and_agreement_match_the_plain_reference_to_the_bit() {
+fn refine_matches_the_plain_reference_to_the_bit() {
     let mut rng = Rng(7);
     let mut refined = 0;
     for (a, va, b, vb, motion) in pairs() {
@@ -351,15 +326,6 @@ fn refine_and_agreement_match_the_plain_reference_to_the_bit() {
                     refined += usize::from(got.is_some_and(|r| r.support > 0));
                 }
             }
-            let (got, want) = (
-                agreement(prev, curr, init),
-                plain::agreement(prev, curr, init),
-            );
-            assert_eq!(
-                (got.0.to_bits(), got.1),
-                (want.0.to_bits(), want.1),
-                "{init:?}"
-            );
         }
     }
     assert!(refined > 100, "{refined}");
@@ -380,9 +346,9 @@ fn other_memory_layouts_match_too() {
     let r = refine((&fa, &fva), (&fb, &fvb), motion, 3, 30);
     let want = plain::refine((&a, &va), (&b, &vb), motion, 3, 30);
     assert_eq!(bits(r), bits(want));
-    let got = agreement((&fa, &fva), (&fb, &fvb), motion);
-    let want = plain::agreement((&a, &va), (&b, &vb), motion);
-    assert_eq!((got.0.to_bits(), got.1), (want.0.to_bits(), want.1));
+    let got = Pyramid::new((&fa, &fva), (&fb, &fvb), 1).cost_at(0, motion);
+    let want = Pyramid::new((&a, &va), (&b, &vb), 1).cost_at(0, motion);
+    assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits));
 }
 
 #[test]
@@ -525,8 +491,11 @@ fn recovers_a_rigid_motion_from_a_rough_start() {
         (t - 4.0).abs() < 0.1 && (x - 5.0).abs() < 0.3 && (y + 3.0).abs() < 0.3,
         "{r:?}"
     );
-    let (agree, overlap) = agreement((&a, &va), (&b, &vb), (r.rotation_deg, r.tx, r.ty));
-    assert!(agree > 0.9 && overlap > 1000, "{agree} {overlap}");
+    // The covariance's predicted error is small, and a start 1° and 3 px off is judged worse.
+    let mut pyramid = Pyramid::new((&a, &va), (&b, &vb), 3);
+    let u = pyramid.uncertainty(0, (t, x, y));
+    assert!(u < 0.3, "{u}");
+    assert!(pyramid.cost_at(0, (t, x, y)) < pyramid.cost_at(0, (t + 1.0, x + 3.0, y)));
 }
 
 #[test]
@@ -535,7 +504,10 @@ fn identity_stays_identity() {
     let v = a.mapv(|x| x != 0);
     let r = refine((&a, &v), (&a, &v), (0.0, 0.0, 0.0), 3, 30).unwrap();
     assert!(r.rotation_deg.abs() < 1e-6 && r.tx.abs() < 1e-6 && r.ty.abs() < 1e-6);
-    assert_eq!(agreement((&a, &v), (&a, &v), (0.0, 0.0, 0.0)).0, 1.0);
+    assert_eq!(
+        Pyramid::new((&a, &v), (&a, &v), 1).cost_at(0, (0.0, 0.0, 0.0)),
+        Some(0.0)
+    );
 }
 
 #[test]
@@ -544,4 +516,7 @@ fn a_flat_frame_has_nothing_to_agree_on() {
     let v = Array2::from_elem((64, 64), true);
     let r = refine((&a, &v), (&a, &v), (1.0, 2.0, 3.0), 3, 30).unwrap();
     assert_eq!(r.support, 0);
+    // Nothing determines the motion: its predicted error is unbounded.
+    let mut pyramid = Pyramid::new((&a, &v), (&a, &v), 1);
+    assert_eq!(pyramid.uncertainty(0, (1.0, 2.0, 3.0)), f64::INFINITY);
 }

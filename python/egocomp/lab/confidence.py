@@ -1,8 +1,8 @@
 """Whether ``Motion.confidence`` predicts the error: confidence against a measured quality, per pair.
 
-With the default ``EstimatorConfig()`` a motion's confidence is the alignment's agreement (the
-fraction of the overlapping pixels whose residual after the motion is within the Huber scale, 8
-levels); for the paper's estimate alone (``"egocomp-seed"``: ``max_pixels=0, refine=False``) it is
+With the default ``EstimatorConfig()`` a motion's confidence is ``1 / (1 + u)``, with ``u`` the
+end-point error the alignment's Gauss–Newton covariance predicts (pixels); for the paper's estimate
+alone (``"egocomp-seed"``: ``max_pixels=0, refine=False``) it is
 the inlier fraction of the ellipse estimates. A confidence means something if a higher one goes with
 a smaller error. This module measures that:
 
