@@ -316,14 +316,6 @@ fn stages(c: &mut Criterion) {
                 (m, out)
             })
         });
-        let mut refined = Config::default();
-        refined.refinement.enabled = true;
-        group.bench_function(id("estimate_refined"), |b| {
-            b.iter(|| {
-                let (p, c) = next_pair();
-                estimate_motion(black_box(p), c, None, None, None, &refined)
-            })
-        });
         group.finish();
     }
 }

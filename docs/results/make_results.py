@@ -96,8 +96,10 @@ STAGES = (
     "estimate",
     "estimate_stream",
     "estimate_stream_compensate",
-    "estimate_refined",
 )
+# The `real` group of `cargo bench` (benches/core.rs): its functions and sizes.
+REAL_CRITERION = ("estimate_compensate", "estimate_compensate_image")
+REAL_CRITERION_SIZES = ("640x480", "176x144")
 README_BEGIN = "<!-- results table: written by docs/results/make_results.py -->"
 README_END = "<!-- end of results table -->"
 
@@ -733,6 +735,14 @@ def criterion(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         return f"{us:,.1f} ({ns / pixels:.2f})" if us < 1000 else f"{us:,.0f} ({ns / pixels:.2f})"
 
     body = [[stage, *(cell(median(size, stage)) for size in sizes)] for stage in stages]
+    # The `real` group: results/real/<function>/<size>, the shared clip's uint16 range frames.
+    real_dir = results / "real"
+    real_sizes = REAL_CRITERION_SIZES if real_dir.is_dir() else ()
+    real_body = [
+        [function, *(cell(median(f"real/{function}", size)) for size in real_sizes)]
+        for function in REAL_CRITERION
+        if real_dir.is_dir() and (real_dir / function).is_dir()
+    ]
     lines = [
         "## Each stage",
         "",
@@ -750,8 +760,20 @@ def criterion(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         "stream of the scene moving by (1°, 1.5 px, −1 px) a frame: `estimate` takes two pairs that share no "
         "frame in turn, so each pair is made from scratch; `estimate_stream` takes the pairs in stream order, "
         "as a `Stabilizer` does, so each frame's levels are made once; `estimate_stream_compensate` adds the "
-        "warp; `estimate_refined` is `estimate` with `refine=True`.",
+        "warp.",
     ]
+    if real_body:
+        lines += [
+            "",
+            "The `real` group: the shared clip's first eight frames (uint16 range, 640×480, and nearest-neighbour "
+            "at 176×144), the pairs in stream order on one held `Estimator` with `Config::default()`, each "
+            "estimated and its gray image compensated: `estimate_compensate` from the depth alone, "
+            "`estimate_compensate_image` with the gray images too. Criterion's median µs a pair (ns a pixel).",
+            "",
+            *table(
+                ["", *(f"{size} µs (ns/px)" for size in real_sizes)], real_body, ["---"] + ["--:"] * len(real_sizes)
+            ),
+        ]
     set_section(out / "speed.md", "criterion", lines, SPEED_HEADER)
 
 
