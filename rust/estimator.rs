@@ -564,11 +564,13 @@ mod tests {
     fn estimates_of_a_stream_allocate_nothing_in_steady_state_and_equal_fresh_ones() {
         let mut refined = unprimed();
         refined.refinement.enabled = true;
+        let mut quartered = unprimed();
+        quartered.resolution.max_pixels = 20_000;
         for (dim, config, with_images) in [
             ((144, 176), unprimed(), false),
             ((240, 320), unprimed(), false),
             ((480, 640), unprimed(), false), // halved to the working resolution
-            ((480, 640), unprimed(), true),
+            ((240, 320), quartered, true),   // halved, with the images
             ((144, 176), refined, false),
         ] {
             let frames: Vec<Array2<u8>> = (0..61).map(|k| frame(dim, gait(k))).collect();

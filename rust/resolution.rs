@@ -1,9 +1,11 @@
 //! The working resolution, beyond the paper: a frame of more than `max_pixels` pixels is
-//! estimated on the means of its valid pixels over 2×2 blocks, halved again while it is still
+//! estimated on the robust means of its valid pixels over 2×2 blocks, halved again while it is still
 //! too large, and the motion found is carried back to the frame exactly.
 //!
 //! A block's mean is over its valid pixels (in its mask, non-zero or finite, CONVENTIONS "Depth
-//! input"); a block with none is invalid (0 in an integer frame, NaN in a float one). A halving
+//! input"), without the lowest and highest of three or four, so that an impulse (a spurious far
+//! reading, which a RealSense gives on a few per cent of its pixels) is left out; a block with
+//! none is invalid (0 in an integer frame, NaN in a float one). A halving
 //! drops an odd last row or column. One halving down, the block whose pixels are `2x, 2x + 1`
 //! sits at `x`, so a frame coordinate `X` is `2x + 0.5`; after `k` halvings `X = 2ᵏx + (2ᵏ − 1)/2`.
 
@@ -46,9 +48,9 @@ impl Params {
 }
 
 /// A pixel value a frame can hold.
-trait Value: Copy {
+trait Value: Copy + PartialOrd {
     /// The sum of block values is kept in this.
-    type Sum: Copy + Default + std::ops::AddAssign;
+    type Sum: Copy + Default + std::ops::AddAssign + std::ops::SubAssign;
     fn valid(self) -> bool;
     /// The value to sum where `ok`, else nothing (0).
     fn masked(self, ok: bool) -> Self::Sum;
@@ -113,20 +115,36 @@ macro_rules! float_value {
 float_value!(f32);
 float_value!(f64);
 
-/// The mean of a 2×2 block's values that are valid and `ok`, in the order given.
+/// The mean of a 2×2 block's values that are valid and `ok` (in the order given), without the
+/// lowest and the highest when three or four are: the median of three, the mean of the middle
+/// two of four.
 #[inline(always)]
 fn block<T: Value>(values: [T; 4], ok: [bool; 4]) -> T {
     let (mut sum, mut n) = (T::Sum::default(), 0u32);
+    let mut extremes: Option<(T, T)> = None;
     for (v, ok) in values.into_iter().zip(ok) {
         let ok = ok & v.valid();
         sum += v.masked(ok);
         n += u32::from(ok);
+        if ok {
+            extremes = Some(match extremes {
+                None => (v, v),
+                Some((lo, hi)) => (if v < lo { v } else { lo }, if v > hi { v } else { hi }),
+            });
+        }
+    }
+    if let (Some((lo, hi)), true) = (extremes, n >= 3) {
+        // Without its lowest and highest: one impulse a block (a spurious far reading, say)
+        // is left out.
+        sum -= lo.masked(true);
+        sum -= hi.masked(true);
+        n -= 2;
     }
     T::mean(sum, n)
 }
 
-/// `src` halved into `out`: each 2×2 block's mean over its valid pixels in `mask` (row-major, as
-/// long as `src`, if given).
+/// `src` halved into `out`: each 2×2 block's [`block`] mean over its valid pixels in `mask`
+/// (row-major, as long as `src`, if given).
 fn halve<T: Value>(src: ArrayView2<T>, mask: Option<&[bool]>, out: &mut Array2<T>) {
     let (h, w) = (src.nrows() / 2, src.ncols() / 2);
     reshape(out, (h, w), T::INVALID);
@@ -326,16 +344,20 @@ mod tests {
         assert!(r[(0, 0)].is_nan());
     }
 
-    /// The plain reduction: each block's valid pixels (non-zero, in the mask) collected and
-    /// averaged, rounded half up.
+    /// The plain reduction: each block's valid pixels (non-zero, in the mask) collected, sorted,
+    /// the lowest and highest dropped when there are three or four, and averaged, rounded half up.
     fn plain(a: &Array2<u16>, mask: &Array2<bool>) -> Array2<u16> {
         Array2::from_shape_fn((a.nrows() / 2, a.ncols() / 2), |(y, x)| {
-            let valid: Vec<u32> = [(0, 0), (0, 1), (1, 0), (1, 1)]
+            let mut valid: Vec<u32> = [(0, 0), (0, 1), (1, 0), (1, 1)]
                 .iter()
                 .map(|&(dy, dx)| (2 * y + dy, 2 * x + dx))
                 .filter(|&p| a[p] != 0 && mask[p])
                 .map(|p| u32::from(a[p]))
                 .collect();
+            valid.sort_unstable();
+            if valid.len() >= 3 {
+                valid = valid[1..valid.len() - 1].to_vec();
+            }
             let n = valid.len() as u32;
             if n == 0 {
                 0
@@ -392,8 +414,8 @@ mod tests {
         let d = Depth::U8(a.view());
         reduce_into(&d, Some(mask.view()), 1, &mut out, &mut Scratch::default()).unwrap();
         let Reduced::U8(ref r) = out else { panic!() };
-        // (10 + 30 + 40) / 3 = 26.67, rounded.
-        assert_eq!(r, &array![[27]]);
+        // The median of 10, 30 and 40.
+        assert_eq!(r, &array![[30]]);
         let bad = Array2::from_elem((2, 2), true);
         let err = reduce_into(&d, Some(bad.view()), 1, &mut out, &mut Scratch::default());
         assert!(err.is_err());

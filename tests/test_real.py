@@ -61,15 +61,14 @@ def whole_clip(data_dir) -> real.Recording:
 
 def test_the_default_estimates_every_real_pair_and_outdoes_the_depth_peers(whole_clip):
     # The whole shared clip at strides 1 and 3, beside SIFT on depth and OpenCV's depth-only
-    # RGB-D odometry in the same run. Measured: +9.19 / +7.26 dB (stride 1 / 3), one pair of 119
-    # harmed at stride 1 (-0.58 dB: a near-still pair whose depth and colour frames are 11 ms
-    # apart); SIFT on depth +3.28 / +2.09; the odometry +9.18 / +5.10.
+    # RGB-D odometry in the same run. Measured: +9.21 / +7.20 dB (stride 1 / 3), no pair harmed;
+    # SIFT on depth +3.28 / +2.09; the odometry +9.18 / +5.10.
     rows = real.score(whole_clip, ["egocomp", "sift-disparity", "odometry-depth"], [1, 3], camera=FREIBURG1)
     by = {(r.method, r.stride): r for r in rows}
     for stride in (1, 3):
         ours, sift, odometry = (by[m, stride] for m in ("egocomp", "sift-disparity", "odometry-depth"))
         assert ours.not_ok == 0.0, ours
-        assert ours.harmed * ours.pairs <= 1, ours
+        assert ours.harmed == 0.0, ours
         assert ours.gain >= sift.gain + 2.0, (ours, sift)
         assert ours.gain >= odometry.gain - 0.05, (ours, odometry)
 
@@ -240,3 +239,34 @@ def test_a_dark_or_blank_image_is_no_worse_than_depth_alone(clip):
         gains["dark"].append(gain(d, k))
     assert np.mean(gains["dark"]) >= np.mean(gains["alone"]) - 0.05, gains
     assert min(np.subtract(gains["dark"], gains["alone"])) > -0.5, gains
+
+
+def test_spurious_far_readings_cost_little(clip):
+    # A RealSense reads > 10 m on a few per cent of its pixels: here 4 % of each frame's pixels,
+    # at random, read 10-13 m. The working resolution's block means leave one such reading a block
+    # out. Measured on these 39 pairs: +9.96 dB clean, +8.84 dB with the readings (+8.00 with
+    # plain block means).
+    rng = np.random.default_rng(1)
+    ones = np.ones(clip.gray[0].shape, np.float32)
+
+    def corrupted(d):
+        d = d.copy()
+        spurious = rng.random(d.shape) < 0.04
+        d[spurious] = rng.integers(50_000, 65_535, spurious.sum())  # 10-13 m at 5000 a metre
+        return d
+
+    def gains(frames):
+        estimator = egocomp.Estimator()
+        out = []
+        for k in range(len(frames) - 1):
+            m = estimator.estimate(frames[k], frames[k + 1])
+            assert m.ok, (k, m)
+            after = real.psnr(
+                clip.gray[k], egocomp.compensate(clip.gray[k + 1], m), egocomp.compensate(ones, m) > 0.999
+            )
+            out.append(after - real.psnr(clip.gray[k], clip.gray[k + 1], ones > 0))
+        return np.array(out)
+
+    clean, noisy = gains(clip.depth), gains([corrupted(d) for d in clip.depth])
+    assert noisy.mean() >= clean.mean() - 1.5, (noisy.mean(), clean.mean())
+    assert (noisy > -0.5).all(), noisy

@@ -833,9 +833,8 @@ def real(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         "term beside the depth) is within a tenth of a decibel of it at both strides, harms no pair, and gains more "
         "than OpenCV's RGB-D odometry with the image, at a tenth of ECC's time. Of the depth-only methods, "
         "egocomp's default gains the most at stride 3 and is level with OpenCV's depth-only odometry at "
-        "stride 1, at a fraction of its time; it estimates every pair, and harms one (a near-still pair at "
-        "stride 1 whose depth and colour frames are 11 ms apart, as the camera turns back: the depth frames' "
-        "motion is not the colour frames'). Its paper-derived estimate alone fails most"
+        "stride 1, at a fraction of its time; it estimates every pair and harms none. Its paper-derived "
+        "estimate alone fails most"
         " pairs, because the walls and desks of a room reach the frame's edge, so no object is wholly in "
         "view; the alignment carries them. Open3D's odometry estimates every pair at both strides. Depth only"
         " (its tensor pipeline's point-to-plane odometry) it is on a par with OpenCV's; its hybrid term gains"
@@ -937,8 +936,9 @@ def confidence(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         "tables when they change):",
         "",
         "- **The default's confidence ranks its errors.** On the gait sequences, whose errors are sub-pixel (a "
-        "median of a few tenths of a pixel at 176×144, a tenth at native size), rho is negative and the most "
-        "confident decile's median error is below the least confident one's at both sizes; on the evaluation's "
+        "median of a few tenths of a pixel at 176×144, a tenth at native size), rho is negative at both sizes "
+        "(clearly at 176×144, weakly at native size) and the most confident decile's median error is below the "
+        "least confident one's; on the evaluation's "
         "random sequences at 176×144 (motions up to ±10° and ±15 px) the pairs the default misses by more than "
         "5 px are the least confident of 435 (`tests/test_confidence.py`). The correlation is moderate: within "
         "sub-pixel errors much of what is left is resampling noise that no residual measure sees.",

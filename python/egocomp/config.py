@@ -73,8 +73,9 @@ class EstimatorConfig:
     ----------
     max_pixels : int
         Beyond the paper: a frame with more pixels than this is estimated at a working
-        resolution, the means of its valid pixels over 2×2 blocks, halved again while it is still
-        too large (both sides stay at least 32 pixels, and at least what ``wavelet_levels``
+        resolution, the means of its valid pixels over 2×2 blocks (without the lowest and highest
+        of three or four, so that one spurious reading a block is left out), halved again while it
+        is still too large (both sides stay at least 32 pixels, and at least what ``wavelet_levels``
         needs); the motion is carried back to the frame's pixels exactly. 0 estimates every frame
         as it is.
     depth_kind : {"auto", "disparity", "range"}
