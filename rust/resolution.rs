@@ -57,6 +57,9 @@ trait Value: Copy + PartialOrd {
     /// The mean of `n` values summing to `sum` (invalid for none).
     fn mean(sum: Self::Sum, n: u32) -> Self;
     const INVALID: Self;
+    /// Bounds no valid value is beyond.
+    const LOWEST: Self;
+    const HIGHEST: Self;
 }
 
 /// `⌈2³² / n⌉` for n = 1 … 4 (0 for none): `(x · RECIPROCALS[n]) >> 32` is `x / n` exactly
@@ -80,6 +83,8 @@ macro_rules! integer_value {
                 ((u64::from(sum + n as u32 / 2) * RECIPROCALS[n]) >> 32) as $t
             }
             const INVALID: $t = 0;
+            const LOWEST: $t = 0;
+            const HIGHEST: $t = <$t>::MAX;
         }
     };
 }
@@ -109,6 +114,8 @@ macro_rules! float_value {
                 }
             }
             const INVALID: $t = <$t>::NAN;
+            const LOWEST: $t = <$t>::NEG_INFINITY;
+            const HIGHEST: $t = <$t>::INFINITY;
         }
     };
 }
@@ -121,25 +128,23 @@ float_value!(f64);
 #[inline(always)]
 fn block<T: Value>(values: [T; 4], ok: [bool; 4]) -> T {
     let (mut sum, mut n) = (T::Sum::default(), 0u32);
-    let mut extremes: Option<(T, T)> = None;
+    // The lowest and highest valid value, by selects rather than branches (a block with none
+    // keeps the bounds, and is not trimmed).
+    let (mut lo, mut hi) = (T::HIGHEST, T::LOWEST);
     for (v, ok) in values.into_iter().zip(ok) {
         let ok = ok & v.valid();
         sum += v.masked(ok);
         n += u32::from(ok);
-        if ok {
-            extremes = Some(match extremes {
-                None => (v, v),
-                Some((lo, hi)) => (if v < lo { v } else { lo }, if v > hi { v } else { hi }),
-            });
-        }
+        let (low, high) = if ok { (v, v) } else { (T::HIGHEST, T::LOWEST) };
+        lo = if low < lo { low } else { lo };
+        hi = if high > hi { high } else { hi };
     }
-    if let (Some((lo, hi)), true) = (extremes, n >= 3) {
-        // Without its lowest and highest: one impulse a block (a spurious far reading, say)
-        // is left out.
-        sum -= lo.masked(true);
-        sum -= hi.masked(true);
-        n -= 2;
-    }
+    // Without its lowest and highest of three or four: one impulse a block (a spurious far
+    // reading, say) is left out.
+    let trim = n >= 3;
+    sum -= lo.masked(trim);
+    sum -= hi.masked(trim);
+    n -= 2 * u32::from(trim);
     T::mean(sum, n)
 }
 

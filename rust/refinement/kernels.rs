@@ -214,21 +214,27 @@ pub(super) fn residuals_scalar(template: &Level, image: &Level, m: &Matrix3<f64>
             residuals_row(image, m, (row, y as f64), (0, body), &mut r, |x, loss| {
                 lanes[x % 4] += loss;
             });
-            let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
-            residuals_row(
-                image,
-                m,
-                (row, y as f64),
-                (body, row.len()),
-                &mut r,
-                |_, loss| {
-                    sum += loss;
-                },
-            );
-            r.loss += sum;
+            finish_row(image, m, (row, y as f64), lanes, &mut r);
         }
     }
     r
+}
+
+/// Adds a template row's loss to `r`: its four lanes' (the row's whole fours), summed as
+/// `(l₀ + l₁) + (l₂ + l₃)`, then its last few pixels one at a time; and their count.
+fn finish_row(
+    image: &Level,
+    m: &Matrix3<f64>,
+    (row, yf): (&[f64], f64),
+    lanes: [f64; 4],
+    r: &mut Residuals,
+) {
+    let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+    let body = row.len() / 4 * 4;
+    residuals_row(image, m, (row, yf), (body, row.len()), r, |_, loss| {
+        sum += loss
+    });
+    r.loss += sum;
 }
 
 /// Adds the residuals of the template row `row` (at y), for x in `from..to`, to the counts of
@@ -585,12 +591,7 @@ mod avx2 {
                 let yf = y as f64;
                 // SAFETY: AVX2 is there; `warp` is this image's.
                 let lanes = unsafe { residuals_row(&warp, image, row, yf, &mut r) };
-                let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
-                let body = row.len() / 4 * 4;
-                super::residuals_row(image, m, (row, yf), (body, row.len()), &mut r, |_, loss| {
-                    sum += loss;
-                });
-                r.loss += sum;
+                super::finish_row(image, m, (row, yf), lanes, &mut r);
             }
         }
         r

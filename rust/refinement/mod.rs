@@ -273,16 +273,7 @@ fn refine_level(
     iterations: usize,
 ) -> Matrix3<f64> {
     for _ in 0..iterations {
-        let (mut hs, mut bs, mut n) = ([[0.0; 3]; 3], [0.0; 3], 0);
-        for channel in channels {
-            let (h, b, count) =
-                kernels::normal_equations(&channel.images[k], &channel.descents, &m);
-            for (row, add) in hs.iter_mut().zip(h) {
-                row.iter_mut().zip(add).for_each(|(v, a)| *v += a);
-            }
-            bs.iter_mut().zip(b).for_each(|(v, a)| *v += a);
-            n += count;
-        }
+        let (hs, bs, n) = normal_equations(channels, k, &m);
         if n < 16 {
             break;
         }
@@ -307,9 +298,28 @@ fn refine_level(
     m
 }
 
+/// The sum over `channels` of [`kernels::normal_equations`] at pyramid level `k`, from their
+/// steepest-descent images (of that level).
+fn normal_equations(
+    channels: &[Channel],
+    k: usize,
+    m: &Matrix3<f64>,
+) -> ([[f64; 3]; 3], [f64; 3], usize) {
+    let (mut hs, mut bs, mut n) = ([[0.0; 3]; 3], [0.0; 3], 0);
+    for channel in channels {
+        let (h, b, count) = kernels::normal_equations(&channel.images[k], &channel.descents, m);
+        for (row, add) in hs.iter_mut().zip(h) {
+            row.iter_mut().zip(add).for_each(|(v, a)| *v += a);
+        }
+        bs.iter_mut().zip(b).for_each(|(v, a)| *v += a);
+        n += count;
+    }
+    (hs, bs, n)
+}
+
 /// One channel of the alignment: the pyramid of the previous frame's values (the templates), of
-/// the current frame's (the images), and the templates' steepest-descent images at the level
-/// being refined.
+/// the current frame's (the images), and the templates' steepest-descent images of one level
+/// ([`Pyramid::descents_level`]).
 #[derive(Clone, Debug, Default)]
 struct Channel {
     templates: Vec<Level>,
@@ -333,6 +343,9 @@ pub struct Pyramid {
     profiles: [Vec<f64>; 2],
     /// The scratch of [`intensity::reduce_into`].
     sums: Vec<(u64, u64)>,
+    /// The level the channels' steepest-descent images are of, if they are of the levels as
+    /// they are: [`Pyramid::uncertainty`] takes the ones [`Pyramid::refine`] left.
+    descents_level: Option<usize>,
 }
 
 impl Pyramid {
@@ -378,7 +391,7 @@ impl Pyramid {
         let depth = self.finest_levels(0);
         depth.templates[0].fill(prev.0, prev.1);
         depth.images[0].fill(curr.0, curr.1);
-        self.used = 1;
+        (self.used, self.descents_level) = (1, None);
     }
 
     /// [`Pyramid::fill`] from two `dim` frames' values on the levels' scale (row-major, NaN where
@@ -387,7 +400,7 @@ impl Pyramid {
         let depth = self.finest_levels(0);
         depth.templates[0].fill_values(prev, dim);
         depth.images[0].fill_values(curr, dim);
-        self.used = 1;
+        (self.used, self.descents_level) = (1, None);
     }
 
     /// The intensity channel's finest levels, from the camera images of the depth frames filled
@@ -413,7 +426,7 @@ impl Pyramid {
             debug_assert_eq!(reduced, dim, "the images are on the depth frames' grid");
             level.fill_owned(value, reduced);
         }
-        self.used = 2;
+        (self.used, self.descents_level) = (2, None);
     }
 
     /// Makes sure channel `c`'s finest levels exist; the channel.
@@ -430,6 +443,7 @@ impl Pyramid {
     /// The coarser levels of the channels in use, from their finest ones (filled), up to
     /// `pyramid` levels in all.
     pub fn build_coarser(&mut self, pyramid: usize) {
+        self.descents_level = None;
         let (h, w) = {
             let finest = &self.channels[0].templates[0];
             (finest.h, finest.w)
@@ -461,6 +475,20 @@ impl Pyramid {
         debug_assert_eq!(centres.len(), made);
     }
 
+    /// The channels' steepest-descent images of pyramid level `k` (made unless they are there).
+    fn make_descents(&mut self, k: usize) {
+        if self.descents_level == Some(k) {
+            return;
+        }
+        // The finest level keeps only its edges; the coarser ones every pixel, for their reach.
+        let min_gradient = if k == 0 { MIN_GRADIENT } else { 0.0 };
+        for channel in &mut self.channels[..self.used] {
+            let (template, sd) = (&channel.templates[k], &mut channel.descents);
+            steepest_descent_into(template, self.centres[k], min_gradient, sd);
+        }
+        self.descents_level = Some(k);
+    }
+
     /// The channels in use.
     fn used(&self) -> &[Channel] {
         &self.channels[..self.used]
@@ -485,20 +513,16 @@ impl Pyramid {
         finest: usize,
     ) -> Option<Refined> {
         let finest = self.finest(finest);
-        let (channels, centres) = (&mut self.channels[..self.used], &self.centres);
         let (mut theta, mut tx, mut ty) = init;
         let mut support = 0;
         // The levels built: `centres` has one for each (the vectors may hold more, unused).
-        for k in (finest..centres.len()).rev() {
-            let scale = f64::from(1u32 << k);
-            let m = warp_matrix(theta, [tx / scale, ty / scale], centres[k]);
-            let min_gradient = if k == 0 { MIN_GRADIENT } else { 0.0 };
-            for channel in channels.iter_mut() {
-                let (template, sd) = (&channel.templates[k], &mut channel.descents);
-                steepest_descent_into(template, centres[k], min_gradient, sd);
-            }
-            let refined = refine_level(channels, k, m, centres[k], iterations);
-            let (t, x, y) = parameters(&refined, centres[k]);
+        for k in (finest..self.centres.len()).rev() {
+            let (scale, c) = (f64::from(1u32 << k), self.centres[k]);
+            let m = warp_matrix(theta, [tx / scale, ty / scale], c);
+            self.make_descents(k);
+            let channels = self.used();
+            let refined = refine_level(channels, k, m, c, iterations);
+            let (t, x, y) = parameters(&refined, c);
             (theta, tx, ty) = (t, x * scale, y * scale);
             support = channels.iter().map(|c| c.descents.len).sum();
         }
@@ -521,16 +545,11 @@ impl Pyramid {
     /// Infinite when the pixels do not determine the motion.
     pub fn uncertainty(&mut self, k: usize, motion: (f64, f64, f64)) -> f64 {
         let m = self.warp_at(k, motion);
-        let (c, min_gradient) = (self.centres[k], if k == 0 { MIN_GRADIENT } else { 0.0 });
-        let (mut hs, mut squares, mut n) = ([[0.0; 3]; 3], 0.0, 0usize);
-        for channel in &mut self.channels[..self.used] {
-            let (template, image) = (&channel.templates[k], &channel.images[k]);
-            steepest_descent_into(template, c, min_gradient, &mut channel.descents);
-            let sd = &channel.descents;
-            let (h, _, _) = kernels::normal_equations(image, sd, &m);
-            for (row, add) in hs.iter_mut().zip(h) {
-                row.iter_mut().zip(add).for_each(|(v, a)| *v += a);
-            }
+        self.make_descents(k);
+        let (hs, _, _) = normal_equations(self.used(), k, &m);
+        let (mut squares, mut n) = (0.0, 0usize);
+        for channel in self.used() {
+            let (image, sd) = (&channel.images[k], &channel.descents);
             for ((&x, &y), &t) in sd.x.iter().zip(&sd.y).zip(&sd.t).take(sd.len) {
                 let e = image.sample(
                     m[(0, 0)] * x + m[(0, 1)] * y + m[(0, 2)],
