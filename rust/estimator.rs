@@ -25,11 +25,14 @@ type Rigid = (f64, f64, f64);
 /// previous frame is the last pair's current frame, and when both are uint8 disparity frames
 /// without masks their levels do not depend on the pair, so that frame's levels (and, if its own
 /// thresholds are the ones it was banded with, its segmentation) are taken from the last call
-/// instead of being made again. The result is the same to the bit: they are the same function of
-/// the same frame. [`Estimator::reused`] tells whether the last estimate did so.
+/// instead of being made again; a frame halved to the working resolution, of any dtype and
+/// without a mask, is not halved again. The result is the same to the bit: they are the same
+/// function of the same frame. [`Estimator::reused`] tells whether the last estimate took levels
+/// again.
 ///
 /// What it keeps: about 20 bytes a pixel of the largest frame it has seen (40 with refinement),
-/// and with `reuse` a copy of the last pair's two uint8 frames; [`Estimator::reset`] frees it all.
+/// and with `reuse` a copy of the last pair's two uint8 frames, or of a halved pair's current
+/// frame; [`Estimator::reset`] frees it all.
 #[derive(Clone, Debug)]
 pub struct Estimator {
     config: Config,
@@ -44,6 +47,16 @@ pub struct Estimator {
     last: Option<(Rigid, (usize, usize))>,
     /// The working frames of a pair that is halved, and their buffers.
     reduced: [(Reduced, resolution::Scratch); 2],
+    /// With `reuse`, the last pair's current frame as it came, while `reduced[1]` holds its
+    /// halving: a stream's next previous frame is not halved again.
+    halved: Halved,
+}
+
+/// See [`Estimator`]'s `halved`.
+#[derive(Clone, Debug, Default)]
+struct Halved {
+    valid: bool,
+    source: Reduced,
 }
 
 /// The values of the last estimate's frames, kept while they may be taken again: when `prev` and
@@ -103,6 +116,7 @@ impl Estimator {
             reused: false,
             last: None,
             reduced: Default::default(),
+            halved: Halved::default(),
         })
     }
 
@@ -131,6 +145,7 @@ impl Estimator {
             config.validate()?;
             self.config = config;
             self.seen.valid = false;
+            self.halved.valid = false;
             self.last = None;
         }
         Ok(())
@@ -148,6 +163,7 @@ impl Estimator {
             reused: false,
             last: None,
             reduced: Default::default(),
+            halved: Halved::default(),
         };
     }
 
@@ -211,15 +227,31 @@ impl Estimator {
         let mut motion = if k == 0 {
             self.estimate_at(prev, curr, prev_mask, curr_mask, images, (prior, k))?
         } else {
+            let again = self.reuse
+                && self.halved.valid
+                && prev_mask.is_none()
+                && self.halved.source.holds(prev);
+            self.halved.valid = false;
             let mut reduced = std::mem::take(&mut self.reduced);
+            if again {
+                reduced.swap(0, 1);
+            }
             let [(a, sa), (b, sb)] = &mut reduced;
             // The buffers go back whatever the outcome.
-            let motion = reduce_into(prev, prev_mask, k, a, sa)
-                .and_then(|()| reduce_into(curr, curr_mask, k, b, sb))
-                .and_then(|()| {
-                    self.estimate_at(&a.depth(), &b.depth(), None, None, images, (prior, k))
-                });
+            let motion = (if again {
+                Ok(())
+            } else {
+                reduce_into(prev, prev_mask, k, a, sa)
+            })
+            .and_then(|()| reduce_into(curr, curr_mask, k, b, sb))
+            .and_then(|()| {
+                self.estimate_at(&a.depth(), &b.depth(), None, None, images, (prior, k))
+            });
             self.reduced = reduced;
+            if motion.is_ok() && self.reuse && curr_mask.is_none() {
+                self.halved.source.keep(curr);
+                self.halved.valid = true;
+            }
             motion?
         };
         (motion.rotation_deg, motion.tx, motion.ty) =
@@ -624,12 +656,20 @@ mod tests {
         let mut mask = Array2::from_elem(dim, true);
         mask.slice_mut(ndarray::s![40..60, 50..90]).fill(false);
         let bad_mask = Array2::from_elem((10, 10), true);
-        let configs = [unprimed(), {
-            let mut c = unprimed();
-            c.sweep.sweep.fuzziness = crate::sweep::Fuzziness::Type1;
-            c.levels.denoise = false;
-            c
-        }];
+        let configs = [
+            unprimed(),
+            {
+                let mut c = unprimed();
+                c.sweep.sweep.fuzziness = crate::sweep::Fuzziness::Type1;
+                c.levels.denoise = false;
+                c
+            },
+            {
+                let mut c = unprimed();
+                c.resolution.max_pixels = 8000; // halved once
+                c
+            },
+        ];
         let u8s = |k: usize| Depth::U8(frames[k].view());
         let small8 = |k: usize| Depth::U8(small[k].view());
         let range16 = |k: usize| Depth::U16(range[k].view());
@@ -655,6 +695,18 @@ mod tests {
             (u8s(3), u8s(4), None, 0),
             (u8s(4), u8s(3), None, 0), // back: the current frame was the last previous one
             (u8s(3), u8s(4), None, 0),
+            // Halved frames: a stream's previous frame is the last current one's halving.
+            (range16(0), range16(1), None, 2),
+            (range16(1), range16(2), None, 2),
+            (range16(2), range16(3), Some(mask.view()), 2),
+            (range16(3), range16(4), None, 2), // its last halving was masked
+            (range16(6), range16(3), None, 2), // not the last current frame
+            (range16(3), range16(5), Some(bad_mask.view()), 2),
+            (range16(3), range16(5), None, 2),
+            (range16(5), range16(6), None, 1), // another configuration
+            (range16(6), range16(7), None, 2),
+            (u8s(7), u8s(0), None, 2), // another dtype
+            (u8s(0), u8s(1), None, 2),
         ];
         let mut kept = Estimator::new(unprimed(), true).unwrap();
         let mut ok = 0;
@@ -682,7 +734,7 @@ mod tests {
             }
             ok += usize::from(expected.is_ok_and(|m| m.ok()));
         }
-        assert!(ok >= 15, "{ok} pairs estimated");
+        assert!(ok >= 22, "{ok} pairs estimated");
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! optional median denoising and v-disparity ground removal (the paper removes "ground and noise"
 //! before segmentation, section 2.1).
 
-use ndarray::{Array2, ArrayView2, Zip};
+use ndarray::{Array2, ArrayView2, FoldWhile, Zip};
 
 use crate::error::{at_least, check, Error, Result};
 use crate::names::named;
@@ -232,14 +232,25 @@ impl Depth<'_> {
             return false;
         };
         let (near, far) = (-1.0 / hi, -1.0 / lo);
-        let span = if near > far { near - far } else { 1.0 };
-        let value = |d: f64| (1.0 / d - far) / span * 255.0;
+        let scale = 255.0 / if near > far { near - far } else { 1.0 };
+        let value = |d: f64| (1.0 / d - far) * scale;
         out.clear();
+        out.resize(valid.len(), f64::NAN);
+        // By slices where the frame is contiguous, so that the loop is vectorised.
         macro_rules! inverse {
             ($a:expr, $to:expr) => {
-                Zip::from($a)
-                    .and(valid)
-                    .for_each(|&v, &ok| out.push(if ok { value($to(v)) } else { f64::NAN }))
+                match ($a.as_slice(), valid.as_slice()) {
+                    (Some(values), Some(ok)) => {
+                        for ((o, &v), &ok) in out.iter_mut().zip(values).zip(ok) {
+                            *o = if ok { value($to(v)) } else { f64::NAN };
+                        }
+                    }
+                    _ => {
+                        for ((o, &v), &ok) in out.iter_mut().zip($a.iter()).zip(valid.iter()) {
+                            *o = if ok { value($to(v)) } else { f64::NAN };
+                        }
+                    }
+                }
             };
         }
         match self {
@@ -259,16 +270,29 @@ fn extremes<T: Copy + PartialOrd>(
     valid: &Array2<bool>,
     to: impl Fn(T) -> f64,
 ) -> Option<(f64, f64)> {
-    let mut seen: Option<(T, T)> = None;
-    Zip::from(values).and(valid).for_each(|&v, &ok| {
-        if ok {
-            seen = Some(match seen {
-                None => (v, v),
-                Some((lo, hi)) => (if v < lo { v } else { lo }, if v > hi { v } else { hi }),
-            });
-        }
-    });
-    seen.map(|(lo, hi)| (to(lo), to(hi)))
+    let first = Zip::from(values)
+        .and(valid)
+        .fold_while(None, |_, &v, &ok| {
+            if ok {
+                FoldWhile::Done(Some(v))
+            } else {
+                FoldWhile::Continue(None)
+            }
+        })
+        .into_inner()?;
+    let (mut lo, mut hi) = (first, first);
+    // Invalid values count as the first valid one: a select and a min (max), vectorised for the
+    // integer dtypes.
+    let mut step = |v: T, ok: bool| {
+        let v = if ok { v } else { first };
+        lo = if v < lo { v } else { lo };
+        hi = if v > hi { v } else { hi };
+    };
+    match (values.as_slice(), valid.as_slice()) {
+        (Some(values), Some(ok)) => values.iter().zip(ok).for_each(|(&v, &ok)| step(v, ok)),
+        _ => Zip::from(values).and(valid).for_each(|&v, &ok| step(v, ok)),
+    }
+    Some((to(lo), to(hi)))
 }
 
 /// Gives `a` the shape `dim`, reusing its buffer when it has that shape already (its values are
@@ -594,8 +618,8 @@ mod tests {
         let mut out = Vec::new();
         assert!(d.inverse_range_into(&valid, DepthKind::Auto, range, &mut out));
         // 1/1000 is the nearest (255), 1/4000 the farthest (0), 1/2000 a third of the way up.
-        assert_eq!(out[0], 255.0);
-        assert!((out[1] - 255.0 / 3.0).abs() < 1e-9 && out[2].is_nan() && out[3] == 0.0);
+        assert!((out[0] - 255.0).abs() < 1e-9 && (out[1] - 255.0 / 3.0).abs() < 1e-9);
+        assert!(out[2].is_nan() && out[3].abs() < 1e-9);
         assert!(!d.inverse_range_into(&valid, DepthKind::Disparity, range, &mut out));
         let f: Array2<f64> = array![[-1.0, 2.0]];
         let d = Depth::F64(f.view());

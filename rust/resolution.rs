@@ -198,7 +198,7 @@ fn halvings<T: Value>(
     }
 }
 
-/// A halved frame, of the dtype it came in.
+/// A frame of the dtype it came in: a halved one, or one kept to compare with the next.
 #[derive(Clone, Debug)]
 pub enum Reduced {
     U8(Array2<u8>),
@@ -223,6 +223,47 @@ impl Reduced {
             Reduced::F64(a) => Depth::F64(a.view()),
         }
     }
+
+    /// Makes this a copy of `depth`, its buffer reused when it has the frame's dtype and shape.
+    pub fn keep(&mut self, depth: &Depth) {
+        macro_rules! copy {
+            ($variant:ident, $a:expr) => {{
+                if let Reduced::$variant(o) = self {
+                    reshape(o, $a.dim(), Default::default());
+                    o.assign($a);
+                } else {
+                    *self = Reduced::$variant($a.to_owned());
+                }
+            }};
+        }
+        match depth {
+            Depth::U8(a) => copy!(U8, a),
+            Depth::U16(a) => copy!(U16, a),
+            Depth::F32(a) => copy!(F32, a),
+            Depth::F64(a) => copy!(F64, a),
+        }
+    }
+
+    /// Whether this holds the values of `depth`, of its dtype and shape (a NaN equals nothing).
+    pub fn holds(&self, depth: &Depth) -> bool {
+        match (self, depth) {
+            (Reduced::U8(o), Depth::U8(a)) => same(o, a),
+            (Reduced::U16(o), Depth::U16(a)) => same(o, a),
+            (Reduced::F32(o), Depth::F32(a)) => same(o, a),
+            (Reduced::F64(o), Depth::F64(a)) => same(o, a),
+            _ => false,
+        }
+    }
+}
+
+/// Whether two frames have the same shape and values (a slice comparison, a `memcmp` for
+/// integers, where both are contiguous).
+fn same<T: PartialEq>(a: &Array2<T>, b: &ArrayView2<T>) -> bool {
+    a.dim() == b.dim()
+        && match (a.as_slice(), b.as_slice()) {
+            (Some(x), Some(y)) => x == y,
+            _ => a == b,
+        }
 }
 
 /// The buffers of one frame's reduction: a spare frame of the result's dtype.

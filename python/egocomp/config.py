@@ -163,14 +163,14 @@ class EstimatorConfig:
         that best aligns the frames' row and column profiles fits the coarsest pyramid level best.
         Where the paper's estimate failed (on real rooms, walls and floors leave few objects
         wholly in view), the alignment is the estimate if the frames have edges to carry it and it
-        aligns them no worse than the identity; ``confidence`` is then the fraction of the
-        overlapping pixels whose residual is within the Huber scale. Default on; ``paper()`` turns
+        aligns them no worse than the identity; ``confidence`` is then ``1 / (1 + u)``, with ``u``
+        the end-point error (frame pixels) the alignment's covariance predicts. Default on; ``paper()`` turns
         it off. Not in :mod:`egocomp.reference`.
     refine_pyramid : int
         Pyramid levels of the refinement (2×2 means, down to 32 px a side at the least).
     refine_iterations : int
         Gauss–Newton iterations per pyramid level at most; a level stops sooner at a step below
-        0.011° and 0.01 px.
+        0.034° and 0.03 px.
     refine_finest : int
         The finest pyramid level the refinement runs at, 0–7: 0 is the (working) frame itself, 1
         half its size (the coarsest level built, if the pyramid has fewer). Each level coarser

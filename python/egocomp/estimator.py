@@ -22,11 +22,13 @@ class Estimator:
     also keeps the last pair's frames: in a stream each pair's previous frame is the last pair's
     current one, and for uint8 disparity frames without masks that frame's levels (and, when they
     were cut by its own thresholds, its segmentation) are taken from the call before instead of
-    being made again, with the same result to the bit. :attr:`reused` tells whether the last
-    estimate did so.
+    being made again; a frame halved to the working resolution (``max_pixels``), of any dtype and
+    without a mask, is not halved again. The result is the same to the bit. :attr:`reused` tells
+    whether the last estimate took levels again.
 
     What it keeps: about 20 bytes a pixel of the largest frame it has seen (about 40 with
-    ``refine``), and with ``reuse`` a copy of the last pair's two uint8 frames. :meth:`reset`
+    ``refine``), and with ``reuse`` a copy of the last pair's two uint8 frames, or of a halved
+    pair's current frame. :meth:`reset`
     frees it all. Calls from several threads on one estimator take turns; give each thread its
     own for parallel work. An estimator pickles as its configuration (its buffers start empty
     where it arrives).

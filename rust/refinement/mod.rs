@@ -136,11 +136,22 @@ pub struct Refined {
     pub support: usize,
 }
 
-/// The least gradient (levels a pixel) of a template pixel that takes part at the finest level.
-/// A depth image is piecewise smooth: its edges carry the alignment, and the far more numerous
-/// pixels of gently slanted surfaces add cost, not information, once the coarser levels (which
-/// keep every pixel, for their reach) have brought the estimate close.
+/// The least gradient (levels a pixel) of a template pixel that takes part at a level finer than
+/// the coarsest. A depth image is piecewise smooth: its edges carry the alignment, and the far
+/// more numerous pixels of gently slanted surfaces add cost, not information, once the coarsest
+/// level (which keeps every pixel, for its reach) has brought the estimate close.
 const MIN_GRADIENT: f64 = 2.0;
+
+/// The least gradient of the template pixels that take part at pyramid level `k` of levels
+/// `0..=coarsest`: the coarsest of two or more levels keeps every pixel, for its reach, and the
+/// others only their edges ([`MIN_GRADIENT`]).
+fn min_gradient(k: usize, coarsest: usize) -> f64 {
+    if k < coarsest || k == 0 {
+        MIN_GRADIENT
+    } else {
+        0.0
+    }
+}
 
 /// Whether `gx.hypot(gy) >= min_gradient`, mostly without the (slow) `hypot`: the sum of squares
 /// is within a few ulps of the square of the hypotenuse, and so decides it outside a narrow band
@@ -255,12 +266,12 @@ fn consider(
     }
 }
 
-/// Whether a Gauss–Newton step (radians, pixels) is small enough to stop at: below 2·10⁻⁴ rad
-/// (0.011°) and 0.01 px. The estimate's own error is ten times that (about 0.1° and 0.1 px on the
-/// shared scenes at 176 × 144), and a tenfold tighter stop takes 0.9 ms a pair there
-/// against 0.6 ms, for the same error.
+/// Whether a Gauss–Newton step (radians, pixels) is small enough to stop at: below 6·10⁻⁴ rad
+/// (0.034°) and 0.03 px, a third of the estimate's own error (about 0.1° and 0.1 px on the
+/// shared scenes at 176 × 144). The steps near the end shrink slowly, each about 0.85 times the
+/// last on the shared real clip, and the ones beyond this move the estimate less than its error.
 fn converged(dp: &Vector3<f64>) -> bool {
-    dp[0].abs() < 2e-4 && dp[1].abs() < 1e-2 && dp[2].abs() < 1e-2
+    dp[0].abs() < 6e-4 && dp[1].abs() < 3e-2 && dp[2].abs() < 3e-2
 }
 
 /// Refines the warp matrix `m` at pyramid level `k` of `channels`: each iteration solves the sum
@@ -480,8 +491,7 @@ impl Pyramid {
         if self.descents_level == Some(k) {
             return;
         }
-        // The finest level keeps only its edges; the coarser ones every pixel, for their reach.
-        let min_gradient = if k == 0 { MIN_GRADIENT } else { 0.0 };
+        let min_gradient = min_gradient(k, self.coarsest());
         for channel in &mut self.channels[..self.used] {
             let (template, sd) = (&channel.templates[k], &mut channel.descents);
             steepest_descent_into(template, self.centres[k], min_gradient, sd);

@@ -7,7 +7,7 @@ use super::*;
 /// raster order, in nalgebra. It shares with the code under test only the warp matrix, its
 /// parameters and the stopping rule.
 mod plain {
-    use super::super::{converged, parameters, warp_matrix, Refined, HUBER, MIN_GRADIENT};
+    use super::super::{converged, min_gradient, parameters, warp_matrix, Refined, HUBER};
     use nalgebra::{Matrix3, Vector3};
     use ndarray::Array2;
 
@@ -145,10 +145,11 @@ mod plain {
         }
         let (mut theta, mut tx, mut ty) = init;
         let mut support = 0;
+        let coarsest = levels.len() - 1;
         for (k, (template, image, c)) in levels.iter().enumerate().rev() {
             let scale = f64::from(1u32 << k);
             let m = warp_matrix(theta, [tx / scale, ty / scale], *c);
-            let sd = descents(template, *c, if k == 0 { MIN_GRADIENT } else { 0.0 });
+            let sd = descents(template, *c, min_gradient(k, coarsest));
             let (t, x, y) = parameters(&refine_level(image, &sd, m, *c, iterations), *c);
             (theta, tx, ty) = (t, x * scale, y * scale);
             support = sd.len();
