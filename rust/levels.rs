@@ -236,15 +236,10 @@ impl Depth<'_> {
         let value = |d: f64| (1.0 / d - far) * scale;
         out.clear();
         out.resize(valid.len(), f64::NAN);
-        // By slices where the frame is contiguous, so that the loop is vectorised.
         macro_rules! inverse {
             ($a:expr, $to:expr) => {
                 match ($a.as_slice(), valid.as_slice()) {
-                    (Some(values), Some(ok)) => {
-                        for ((o, &v), &ok) in out.iter_mut().zip(values).zip(ok) {
-                            *o = if ok { value($to(v)) } else { f64::NAN };
-                        }
-                    }
+                    (Some(values), Some(ok)) => map_valid(values, ok, out, |v| value($to(v))),
                     _ => {
                         for ((o, &v), &ok) in out.iter_mut().zip($a.iter()).zip(valid.iter()) {
                             *o = if ok { value($to(v)) } else { f64::NAN };
@@ -280,19 +275,75 @@ fn extremes<T: Copy + PartialOrd>(
             }
         })
         .into_inner()?;
-    let (mut lo, mut hi) = (first, first);
-    // Invalid values count as the first valid one: a select and a min (max), vectorised for the
-    // integer dtypes.
-    let mut step = |v: T, ok: bool| {
-        let v = if ok { v } else { first };
-        lo = if v < lo { v } else { lo };
-        hi = if v > hi { v } else { hi };
+    let (lo, hi) = match (values.as_slice(), valid.as_slice()) {
+        (Some(values), Some(ok)) => extremes_of(values, ok, first),
+        _ => {
+            let (mut lo, mut hi) = (first, first);
+            Zip::from(values).and(valid).for_each(|&v, &ok| {
+                let v = if ok { v } else { first };
+                (lo, hi) = (if v < lo { v } else { lo }, if v > hi { v } else { hi });
+            });
+            (lo, hi)
+        }
     };
-    match (values.as_slice(), valid.as_slice()) {
-        (Some(values), Some(ok)) => values.iter().zip(ok).for_each(|(&v, &ok)| step(v, ok)),
-        _ => Zip::from(values).and(valid).for_each(|&v, &ok| step(v, ok)),
-    }
     Some((to(lo), to(hi)))
+}
+
+/// The least and greatest of `first` and the `values` where `ok` (as long). Invalid values count
+/// as `first`: a select and a min (max) a value, which the compiler vectorises; compiled for AVX2
+/// too, where the CPU has it (whose unsigned 16-bit minima SSE2 lacks).
+fn extremes_of<T: Copy + PartialOrd>(values: &[T], ok: &[bool], first: T) -> (T, T) {
+    use extremes_plain as plain;
+    #[cfg(target_arch = "x86_64")]
+    if crate::avx2::detected() {
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2<T: Copy + PartialOrd>(values: &[T], ok: &[bool], first: T) -> (T, T) {
+            plain(values, ok, first)
+        }
+        // SAFETY: the CPU has AVX2.
+        return unsafe { avx2(values, ok, first) };
+    }
+    plain(values, ok, first)
+}
+
+/// [`extremes_of`], inlined into each build of it.
+#[inline(always)]
+fn extremes_plain<T: Copy + PartialOrd>(values: &[T], ok: &[bool], first: T) -> (T, T) {
+    let (mut lo, mut hi) = (first, first);
+    for (&v, &ok) in values.iter().zip(ok) {
+        let v = if ok { v } else { first };
+        (lo, hi) = (if v < lo { v } else { lo }, if v > hi { v } else { hi });
+    }
+    (lo, hi)
+}
+
+/// `out[i] = value(values[i])` where `ok[i]`, NaN elsewhere (all three as long); compiled for
+/// AVX2 too, where the CPU has it.
+fn map_valid<T: Copy>(values: &[T], ok: &[bool], out: &mut [f64], value: impl Fn(T) -> f64) {
+    use map_valid_plain as plain;
+    #[cfg(target_arch = "x86_64")]
+    if crate::avx2::detected() {
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2<T: Copy>(
+            values: &[T],
+            ok: &[bool],
+            out: &mut [f64],
+            value: impl Fn(T) -> f64,
+        ) {
+            plain(values, ok, out, value);
+        }
+        // SAFETY: the CPU has AVX2.
+        return unsafe { avx2(values, ok, out, value) };
+    }
+    plain(values, ok, out, value);
+}
+
+/// [`map_valid`], inlined into each build of it.
+#[inline(always)]
+fn map_valid_plain<T: Copy>(values: &[T], ok: &[bool], out: &mut [f64], value: impl Fn(T) -> f64) {
+    for ((o, &v), &ok) in out.iter_mut().zip(values).zip(ok) {
+        *o = if ok { value(v) } else { f64::NAN };
+    }
 }
 
 /// Gives `a` the shape `dim`, reusing its buffer when it has that shape already (its values are
@@ -607,6 +658,35 @@ mod tests {
             dep.to_levels(&v, DepthKind::Auto, r),
             array![[255u8, 128], [0, 0]]
         );
+    }
+
+    #[test]
+    fn the_vectorised_loops_are_their_plain_builds_and_the_plain_answer() {
+        // Pseudo-random u16 values and validity, of a length that is no multiple of a lane.
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let n = 1003;
+        let values: Vec<u16> = (0..n).map(|_| (next() >> 20) as u16).collect();
+        let ok: Vec<bool> = (0..n).map(|_| next() % 4 != 0).collect();
+        let first = *values.iter().zip(&ok).find(|(_, &k)| k).unwrap().0;
+        let valid = || values.iter().zip(&ok).filter(|(_, &k)| k).map(|(&v, _)| v);
+        let expected = (valid().min().unwrap(), valid().max().unwrap());
+        assert_eq!(extremes_of(&values, &ok, first), expected);
+        assert_eq!(extremes_plain(&values, &ok, first), expected);
+        let value = |v: u16| 1.0 / (f64::from(v) + 1.0);
+        let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+        map_valid(&values, &ok, &mut a, value);
+        map_valid_plain(&values, &ok, &mut b, value);
+        for ((a, b), (&v, &k)) in a.iter().zip(&b).zip(values.iter().zip(&ok)) {
+            let want = if k { value(v) } else { f64::NAN };
+            assert_eq!(a.to_bits(), want.to_bits());
+            assert_eq!(b.to_bits(), want.to_bits());
+        }
     }
 
     #[test]

@@ -9,6 +9,7 @@
 
 #[cfg(test)]
 mod allocations;
+mod avx2;
 pub mod compensation;
 pub mod config;
 pub mod correspondence;

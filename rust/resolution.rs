@@ -54,17 +54,13 @@ trait Value: Copy + PartialOrd {
     fn valid(self) -> bool;
     /// The value to sum where `ok`, else nothing (0).
     fn masked(self, ok: bool) -> Self::Sum;
-    /// The mean of `n` values summing to `sum` (invalid for none).
+    /// The mean of `n ≤ 2` values summing to `sum` (invalid for none): a block's, trimmed.
     fn mean(sum: Self::Sum, n: u32) -> Self;
     const INVALID: Self;
     /// Bounds no valid value is beyond.
     const LOWEST: Self;
     const HIGHEST: Self;
 }
-
-/// `⌈2³² / n⌉` for n = 1 … 4 (0 for none): `(x · RECIPROCALS[n]) >> 32` is `x / n` exactly
-/// for every `x < 2²⁰`, which a sum of four 16-bit values plus 2 is.
-const RECIPROCALS: [u64; 5] = [0, 1 << 32, 1 << 31, (1 << 32) / 3 + 1, 1 << 30];
 
 macro_rules! integer_value {
     ($t:ty) => {
@@ -77,10 +73,11 @@ macro_rules! integer_value {
                 u32::from(self) * u32::from(ok)
             }
             fn mean(sum: u32, n: u32) -> $t {
-                // Rounded half up (a mean of values that fit the type fits it), with no branch
-                // and no division; 0 (invalid) for none.
-                let n = n.min(4) as usize;
-                ((u64::from(sum + n as u32 / 2) * RECIPROCALS[n]) >> 32) as $t
+                // Rounded half up, with no branch and no division: `sum` for one, `(sum + 1) / 2`
+                // for two, and 0 (invalid) for none, whose sum is 0.
+                debug_assert!(n <= 2);
+                let half = n >> 1;
+                ((sum + half) >> half) as $t
             }
             const INVALID: $t = 0;
             const LOWEST: $t = 0;
@@ -149,8 +146,28 @@ fn block<T: Value>(values: [T; 4], ok: [bool; 4]) -> T {
 }
 
 /// `src` halved into `out`: each 2×2 block's [`block`] mean over its valid pixels in `mask`
-/// (row-major, as long as `src`, if given).
+/// (row-major, as long as `src`, if given). Compiled for AVX2 too, where the CPU has it (the
+/// same operations, vectorised).
 fn halve<T: Value>(src: ArrayView2<T>, mask: Option<&[bool]>, out: &mut Array2<T>) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::avx2::detected() {
+        #[target_feature(enable = "avx2")]
+        unsafe fn halve_avx2<T: Value>(
+            src: ArrayView2<T>,
+            mask: Option<&[bool]>,
+            out: &mut Array2<T>,
+        ) {
+            halve_plain(src, mask, out);
+        }
+        // SAFETY: the CPU has AVX2.
+        return unsafe { halve_avx2(src, mask, out) };
+    }
+    halve_plain(src, mask, out);
+}
+
+/// [`halve`], inlined into each build of it.
+#[inline(always)]
+fn halve_plain<T: Value>(src: ArrayView2<T>, mask: Option<&[bool]>, out: &mut Array2<T>) {
     let (h, w) = (src.nrows() / 2, src.ncols() / 2);
     reshape(out, (h, w), T::INVALID);
     let src = src.as_standard_layout();
@@ -158,23 +175,28 @@ fn halve<T: Value>(src: ArrayView2<T>, mask: Option<&[bool]>, out: &mut Array2<T
     let (Some(values), Some(o)) = (src.as_slice(), out.as_slice_mut()) else {
         unreachable!("standard layout");
     };
-    fn pairs<T>(row: &[T], w: usize) -> std::slice::ChunksExact<'_, T> {
-        row[..2 * w].chunks_exact(2)
-    }
     for (y, o) in o.chunks_exact_mut(w.max(1)).take(h).enumerate() {
-        let (top, bottom) = (&values[2 * y * cols..], &values[(2 * y + 1) * cols..]);
-        let blocks = pairs(top, w).zip(pairs(bottom, w));
+        let (top, bottom) = (
+            &values[2 * y * cols..][..2 * w],
+            &values[(2 * y + 1) * cols..][..2 * w],
+        );
+        // By index, so that the compiler sees the interleaved loads and vectorises the loop.
         match mask {
             None => {
-                for (o, (t, b)) in o.iter_mut().zip(blocks) {
+                for (x, o) in o.iter_mut().enumerate() {
+                    let (t, b) = (&top[2 * x..2 * x + 2], &bottom[2 * x..2 * x + 2]);
                     *o = block([t[0], t[1], b[0], b[1]], [true; 4]);
                 }
             }
             Some(mask) => {
-                let (tm, bm) = (&mask[2 * y * cols..], &mask[(2 * y + 1) * cols..]);
-                let oks = pairs(tm, w).zip(pairs(bm, w));
-                for ((o, (t, b)), (tm, bm)) in o.iter_mut().zip(blocks).zip(oks) {
-                    *o = block([t[0], t[1], b[0], b[1]], [tm[0], tm[1], bm[0], bm[1]]);
+                let (tm, bm) = (
+                    &mask[2 * y * cols..][..2 * w],
+                    &mask[(2 * y + 1) * cols..][..2 * w],
+                );
+                for (x, o) in o.iter_mut().enumerate() {
+                    let (t, b) = (&top[2 * x..2 * x + 2], &bottom[2 * x..2 * x + 2]);
+                    let (p, q) = (&tm[2 * x..2 * x + 2], &bm[2 * x..2 * x + 2]);
+                    *o = block([t[0], t[1], b[0], b[1]], [p[0], p[1], q[0], q[1]]);
                 }
             }
         }
@@ -449,6 +471,15 @@ mod tests {
             .unwrap();
             let Reduced::U16(r) = out else { panic!() };
             assert_eq!(r, expected);
+            // The plain build too (the dispatcher may have taken the AVX2 one).
+            let mut plain_build = Array2::default((0, 0));
+            let mask = m.map(|m| m.to_owned());
+            halve_plain(
+                a.view(),
+                mask.as_ref().and_then(|m| m.as_slice()),
+                &mut plain_build,
+            );
+            assert_eq!(plain_build, expected);
         }
     }
 

@@ -43,7 +43,7 @@ pub(super) fn interior_bytes(
     out: &mut [u8],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if crate::avx2::detected() {
         // SAFETY: the CPU supports AVX2.
         unsafe { interior_bytes_avx2(nearest, c, src, w, at, x0, out) };
         return;

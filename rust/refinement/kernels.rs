@@ -8,11 +8,8 @@ use nalgebra::Matrix3;
 use super::level::Level;
 use super::{consider, Descents, HUBER};
 
-/// Whether the CPU has AVX2 (detected once, then a cached flag).
 #[cfg(target_arch = "x86_64")]
-fn has_avx2() -> bool {
-    std::arch::is_x86_feature_detected!("avx2")
-}
+use crate::avx2::detected as has_avx2;
 
 /// A frame's levels as f64 where `valid`, NaN elsewhere, into `value` (refilled in place).
 /// `levels` and `valid` are as long.
@@ -274,9 +271,7 @@ mod avx2 {
     /// Whether the AVX2 path can run on this image: the CPU has AVX2, the image is not empty, and
     /// its indices fit the 32-bit gathers.
     pub(super) fn usable(image: &Level) -> bool {
-        !image.value.is_empty()
-            && image.value.len() < i32::MAX as usize
-            && std::arch::is_x86_feature_detected!("avx2")
+        !image.value.is_empty() && image.value.len() < i32::MAX as usize && super::has_avx2()
     }
 
     /// The sampler's constants: the warp's rows and the image's bounds.
