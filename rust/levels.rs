@@ -183,34 +183,26 @@ impl Depth<'_> {
         levels: &mut Array2<u8>,
     ) {
         reshape(levels, valid.dim(), 0);
+        let Some(out) = levels.as_slice_mut() else {
+            unreachable!("reshape gives the standard layout");
+        };
         if let (Depth::U8(a), false) = (self, self.uses_range(kind)) {
-            Zip::from(&mut *levels)
-                .and(a)
-                .and(valid)
-                .for_each(|o, &v, &ok| *o = if ok { v } else { 0 });
+            fill_valid(a, valid, out, 0, |v| v);
             return;
         }
         let Some((lo, hi)) = range.filter(|(lo, hi)| hi > lo) else {
-            levels.fill(0);
+            out.fill(0);
             return;
         };
         let sign = if self.is_disparity(kind) { 1.0 } else { -1.0 };
         // `round((n − lo) / (hi − lo) · 255)` half up, clamped to 0…255: a saturating conversion
         // truncates, which is the floor here (below 0 it gives 0, as the clamp would; NaN too).
         let level = |n: f64| ((n - lo) / (hi - lo) * 255.0 + 0.5) as u8;
-        macro_rules! stretch {
-            ($a:expr, $to:expr) => {
-                Zip::from(&mut *levels)
-                    .and($a)
-                    .and(valid)
-                    .for_each(|o, &v, &ok| *o = if ok { level(sign * $to(v)) } else { 0 })
-            };
-        }
         match self {
-            Depth::U8(a) => stretch!(a, f64::from),
-            Depth::U16(a) => stretch!(a, f64::from),
-            Depth::F32(a) => stretch!(a, f64::from),
-            Depth::F64(a) => stretch!(a, |v: f64| v),
+            Depth::U8(a) => fill_valid(a, valid, out, 0, |v| level(sign * f64::from(v))),
+            Depth::U16(a) => fill_valid(a, valid, out, 0, |v| level(sign * f64::from(v))),
+            Depth::F32(a) => fill_valid(a, valid, out, 0, |v| level(sign * f64::from(v))),
+            Depth::F64(a) => fill_valid(a, valid, out, 0, |v| level(sign * v)),
         }
     }
 }
@@ -236,23 +228,11 @@ impl Depth<'_> {
         let value = |d: f64| (1.0 / d - far) * scale;
         out.clear();
         out.resize(valid.len(), f64::NAN);
-        macro_rules! inverse {
-            ($a:expr, $to:expr) => {
-                match ($a.as_slice(), valid.as_slice()) {
-                    (Some(values), Some(ok)) => map_valid(values, ok, out, |v| value($to(v))),
-                    _ => {
-                        for ((o, &v), &ok) in out.iter_mut().zip($a.iter()).zip(valid.iter()) {
-                            *o = if ok { value($to(v)) } else { f64::NAN };
-                        }
-                    }
-                }
-            };
-        }
         match self {
-            Depth::U8(a) => inverse!(a, f64::from),
-            Depth::U16(a) => inverse!(a, f64::from),
-            Depth::F32(a) => inverse!(a, f64::from),
-            Depth::F64(a) => inverse!(a, |v: f64| v),
+            Depth::U8(a) => fill_valid(a, valid, out, f64::NAN, |v| value(f64::from(v))),
+            Depth::U16(a) => fill_valid(a, valid, out, f64::NAN, |v| value(f64::from(v))),
+            Depth::F32(a) => fill_valid(a, valid, out, f64::NAN, |v| value(f64::from(v))),
+            Depth::F64(a) => fill_valid(a, valid, out, f64::NAN, value),
         }
         true
     }
@@ -317,32 +297,64 @@ fn extremes_plain<T: Copy + PartialOrd>(values: &[T], ok: &[bool], first: T) -> 
     (lo, hi)
 }
 
-/// `out[i] = value(values[i])` where `ok[i]`, NaN elsewhere (all three as long); compiled for
-/// AVX2 too, where the CPU has it.
-fn map_valid<T: Copy>(values: &[T], ok: &[bool], out: &mut [f64], value: impl Fn(T) -> f64) {
+/// `out[i] = value(values[i])` where `valid`, `invalid` elsewhere, in row-major order (`out` as
+/// long as the frame).
+fn fill_valid<T: Copy, O: Copy>(
+    values: &ArrayView2<T>,
+    valid: &Array2<bool>,
+    out: &mut [O],
+    invalid: O,
+    value: impl Fn(T) -> O,
+) {
+    match (values.as_slice(), valid.as_slice()) {
+        (Some(values), Some(ok)) => map_valid(values, ok, out, invalid, value),
+        _ => {
+            for ((o, &v), &ok) in out.iter_mut().zip(values.iter()).zip(valid.iter()) {
+                *o = if ok { value(v) } else { invalid };
+            }
+        }
+    }
+}
+
+/// `out[i] = value(values[i])` where `ok[i]`, `invalid` elsewhere (all three as long); compiled
+/// for AVX2 too, where the CPU has it.
+fn map_valid<T: Copy, O: Copy>(
+    values: &[T],
+    ok: &[bool],
+    out: &mut [O],
+    invalid: O,
+    value: impl Fn(T) -> O,
+) {
     use map_valid_plain as plain;
     #[cfg(target_arch = "x86_64")]
     if crate::avx2::detected() {
         #[target_feature(enable = "avx2")]
-        unsafe fn avx2<T: Copy>(
+        unsafe fn avx2<T: Copy, O: Copy>(
             values: &[T],
             ok: &[bool],
-            out: &mut [f64],
-            value: impl Fn(T) -> f64,
+            out: &mut [O],
+            invalid: O,
+            value: impl Fn(T) -> O,
         ) {
-            plain(values, ok, out, value);
+            plain(values, ok, out, invalid, value);
         }
         // SAFETY: the CPU has AVX2.
-        return unsafe { avx2(values, ok, out, value) };
+        return unsafe { avx2(values, ok, out, invalid, value) };
     }
-    plain(values, ok, out, value);
+    plain(values, ok, out, invalid, value);
 }
 
 /// [`map_valid`], inlined into each build of it.
 #[inline(always)]
-fn map_valid_plain<T: Copy>(values: &[T], ok: &[bool], out: &mut [f64], value: impl Fn(T) -> f64) {
+fn map_valid_plain<T: Copy, O: Copy>(
+    values: &[T],
+    ok: &[bool],
+    out: &mut [O],
+    invalid: O,
+    value: impl Fn(T) -> O,
+) {
     for ((o, &v), &ok) in out.iter_mut().zip(values).zip(ok) {
-        *o = if ok { value(v) } else { f64::NAN };
+        *o = if ok { value(v) } else { invalid };
     }
 }
 
@@ -680,8 +692,8 @@ mod tests {
         assert_eq!(extremes_plain(&values, &ok, first), expected);
         let value = |v: u16| 1.0 / (f64::from(v) + 1.0);
         let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
-        map_valid(&values, &ok, &mut a, value);
-        map_valid_plain(&values, &ok, &mut b, value);
+        map_valid(&values, &ok, &mut a, f64::NAN, value);
+        map_valid_plain(&values, &ok, &mut b, f64::NAN, value);
         for ((a, b), (&v, &k)) in a.iter().zip(&b).zip(values.iter().zip(&ok)) {
             let want = if k { value(v) } else { f64::NAN };
             assert_eq!(a.to_bits(), want.to_bits());

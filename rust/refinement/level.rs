@@ -48,11 +48,10 @@ impl Level {
         self.set(h, w);
     }
 
-    /// An `h × w` frame's values (NaN where invalid, row-major) as this level, its buffer reused.
-    pub(super) fn fill_values(&mut self, values: &[f64], (h, w): (usize, usize)) {
-        assert_eq!(values.len(), h * w);
-        self.value.clear();
-        self.value.extend_from_slice(values);
+    /// An `h × w` frame's values (NaN where invalid, row-major) as this level, taken: `values`
+    /// gets the level's old buffer.
+    pub(super) fn fill_values(&mut self, values: &mut Vec<f64>, (h, w): (usize, usize)) {
+        std::mem::swap(&mut self.value, values);
         self.set(h, w);
     }
 

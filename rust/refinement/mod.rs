@@ -384,19 +384,6 @@ impl Pyramid {
         self.build_coarser(pyramid);
     }
 
-    /// [`Pyramid::build`] from two `dim` frames' values on the levels' scale (row-major, NaN
-    /// where invalid) rather than their levels.
-    pub fn build_values(
-        &mut self,
-        prev: &[f64],
-        curr: &[f64],
-        dim: (usize, usize),
-        pyramid: usize,
-    ) {
-        self.fill_values(prev, curr, dim);
-        self.build_coarser(pyramid);
-    }
-
     /// The depth channel's finest levels, from the frames' levels; the intensity channel unused.
     pub fn fill(&mut self, prev: (&Array2<u8>, &Array2<bool>), curr: (&Array2<u8>, &Array2<bool>)) {
         let depth = self.finest_levels(0);
@@ -406,8 +393,8 @@ impl Pyramid {
     }
 
     /// [`Pyramid::fill`] from two `dim` frames' values on the levels' scale (row-major, NaN where
-    /// invalid).
-    pub fn fill_values(&mut self, prev: &[f64], curr: &[f64], dim: (usize, usize)) {
+    /// invalid), taken rather than copied: `prev` and `curr` get the levels' old buffers.
+    pub fn fill_values(&mut self, prev: &mut Vec<f64>, curr: &mut Vec<f64>, dim: (usize, usize)) {
         let depth = self.finest_levels(0);
         depth.templates[0].fill_values(prev, dim);
         depth.images[0].fill_values(curr, dim);
