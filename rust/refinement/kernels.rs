@@ -191,6 +191,53 @@ pub(super) fn huber_loss(e: f64) -> f64 {
     }
 }
 
+/// The [`Residuals`] of the template's pixels against the image's at the same place (the identity
+/// warp, with no sampling; the two as long): four lanes (lane `i mod 4`) over the whole frame,
+/// summed as `(l₀ + l₁) + (l₂ + l₃)`, the last few pixels added one at a time. Compiled for AVX2
+/// too, where the CPU has it: the same operations in each lane.
+pub(super) fn aligned_residuals(template: &[f64], image: &[f64]) -> Residuals {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2(template: &[f64], image: &[f64]) -> Residuals {
+            aligned_residuals_scalar(template, image)
+        }
+        // SAFETY: the CPU has AVX2.
+        return unsafe { avx2(template, image) };
+    }
+    aligned_residuals_scalar(template, image)
+}
+
+/// [`aligned_residuals`], inlined into each build of it.
+#[inline(always)]
+pub(super) fn aligned_residuals_scalar(template: &[f64], image: &[f64]) -> Residuals {
+    let n = template.len().min(image.len());
+    let body = n / 4 * 4;
+    let (mut loss, mut valid) = ([0.0; 4], [0usize; 4]);
+    for (t, i) in template[..body]
+        .chunks_exact(4)
+        .zip(image[..body].chunks_exact(4))
+    {
+        for k in 0..4 {
+            let e = i[k] - t[k];
+            let ok = !e.is_nan();
+            loss[k] += if ok { huber_loss(e) } else { 0.0 };
+            valid[k] += usize::from(ok);
+        }
+    }
+    let mut r = Residuals {
+        valid: valid.iter().sum(),
+        loss: (loss[0] + loss[1]) + (loss[2] + loss[3]),
+    };
+    for (t, i) in template[body..n].iter().zip(&image[body..n]) {
+        let e = i - t;
+        if !e.is_nan() {
+            (r.loss, r.valid) = (r.loss + huber_loss(e), r.valid + 1);
+        }
+    }
+    r
+}
+
 /// The [`Residuals`] of the template's pixels warped by `m` into `image`.
 pub(super) fn residuals(template: &Level, image: &Level, m: &Matrix3<f64>) -> Residuals {
     #[cfg(target_arch = "x86_64")]

@@ -142,12 +142,17 @@ pub struct Refined {
 /// level (which keeps every pixel, for its reach) has brought the estimate close.
 const MIN_GRADIENT: f64 = 2.0;
 
+/// [`MIN_GRADIENT`] of a camera image's intensity: Huber's scale. An image has texture and noise
+/// of a few levels a pixel nearly everywhere; its edges, which carry the alignment, are steeper.
+const IMAGE_MIN_GRADIENT: f64 = HUBER;
+
 /// The least gradient of the template pixels that take part at pyramid level `k` of levels
-/// `0..=coarsest`: the coarsest of two or more levels keeps every pixel, for its reach, and the
-/// others only their edges ([`MIN_GRADIENT`]).
-fn min_gradient(k: usize, coarsest: usize) -> f64 {
+/// `0..=coarsest`, in a channel whose edges are at least `edge` ([`MIN_GRADIENT`] or
+/// [`IMAGE_MIN_GRADIENT`]): the coarsest of two or more levels keeps every pixel, for its reach,
+/// and the others only their edges.
+fn min_gradient(k: usize, coarsest: usize, edge: f64) -> f64 {
     if k < coarsest || k == 0 {
-        MIN_GRADIENT
+        edge
     } else {
         0.0
     }
@@ -478,10 +483,16 @@ impl Pyramid {
         if self.descents_level == Some(k) {
             return;
         }
-        let min_gradient = min_gradient(k, self.coarsest());
-        for channel in &mut self.channels[..self.used] {
+        let coarsest = self.coarsest();
+        let edges = [MIN_GRADIENT, IMAGE_MIN_GRADIENT];
+        for (channel, edge) in self.channels[..self.used].iter_mut().zip(edges) {
             let (template, sd) = (&channel.templates[k], &mut channel.descents);
-            steepest_descent_into(template, self.centres[k], min_gradient, sd);
+            steepest_descent_into(
+                template,
+                self.centres[k],
+                min_gradient(k, coarsest, edge),
+                sd,
+            );
         }
         self.descents_level = Some(k);
     }
@@ -652,18 +663,12 @@ impl Pyramid {
         let mut total = 0.0;
         for channel in self.used() {
             let (template, image) = (&channel.templates[k], &channel.images[k]);
-            let (loss, n) = if motion == (0.0, 0.0, 0.0) {
-                let (mut loss, mut n) = (0.0, 0usize);
-                for e in template.value.iter().zip(&image.value).map(|(t, i)| i - t) {
-                    if !e.is_nan() {
-                        (loss, n) = (loss + kernels::huber_loss(e), n + 1);
-                    }
-                }
-                (loss, n)
+            let r = if motion == (0.0, 0.0, 0.0) {
+                kernels::aligned_residuals(&template.value, &image.value)
             } else {
-                let r = kernels::residuals(template, image, &m);
-                (r.loss, r.valid)
+                kernels::residuals(template, image, &m)
             };
+            let (loss, n) = (r.loss, r.valid);
             if n == 0 {
                 return None;
             }

@@ -7,7 +7,9 @@ use super::*;
 /// raster order, in nalgebra. It shares with the code under test only the warp matrix, its
 /// parameters and the stopping rule.
 mod plain {
-    use super::super::{converged, min_gradient, parameters, warp_matrix, Refined, HUBER};
+    use super::super::{
+        converged, min_gradient, parameters, warp_matrix, Refined, HUBER, MIN_GRADIENT,
+    };
     use nalgebra::{Matrix3, Vector3};
     use ndarray::Array2;
 
@@ -149,7 +151,7 @@ mod plain {
         for (k, (template, image, c)) in levels.iter().enumerate().rev() {
             let scale = f64::from(1u32 << k);
             let m = warp_matrix(theta, [tx / scale, ty / scale], *c);
-            let sd = descents(template, *c, min_gradient(k, coarsest));
+            let sd = descents(template, *c, min_gradient(k, coarsest, MIN_GRADIENT));
             let (t, x, y) = parameters(&refine_level(image, &sd, m, *c, iterations), *c);
             (theta, tx, ty) = (t, x * scale, y * scale);
             support = sd.len();
@@ -367,6 +369,24 @@ fn the_cost_is_the_plain_mean_huber_loss() {
             // The same terms, summed in another order.
             assert!((got - want).abs() <= 1e-12 * want.abs(), "{got} {want}");
         }
+        // The identity: the pixels valid in both, unsampled.
+        let (mut loss, mut n) = (0.0, 0);
+        for (((&t, &ok_t), &i), &ok_i) in a.iter().zip(&va).zip(&b).zip(&vb) {
+            if ok_t && ok_i {
+                let e = f64::from(i) - f64::from(t);
+                let huber = if e.abs() <= HUBER {
+                    0.5 * e * e
+                } else {
+                    HUBER * (e.abs() - 0.5 * HUBER)
+                };
+                (loss, n) = (loss + huber, n + 1);
+            }
+        }
+        let (got, want) = (
+            pyramid.cost_at(0, (0.0, 0.0, 0.0)).unwrap(),
+            loss / n as f64,
+        );
+        assert!((got - want).abs() <= 1e-12 * want.abs(), "{got} {want}");
     }
 }
 
@@ -434,6 +454,13 @@ fn each_kernel_matches_its_scalar_form() {
                 assert_eq!(got.loss.to_bits(), scalar.loss.to_bits());
                 assert_eq!(got, scalar);
             }
+            let (t, i) = (&template.value, &image.value);
+            let (got, scalar) = (
+                kernels::aligned_residuals(t, i),
+                kernels::aligned_residuals_scalar(t, i),
+            );
+            assert_eq!(got.loss.to_bits(), scalar.loss.to_bits());
+            assert_eq!(got, scalar);
         }
     }
 }
