@@ -340,9 +340,7 @@ pub(crate) fn refine_motion(
     let params = &config.refinement;
     let (finest, coarsest) = (pyramid.finest(params.finest), pyramid.coarsest());
     let identity = (0.0, 0.0, 0.0);
-    let seed = motion
-        .ok()
-        .then_some((motion.rotation_deg, motion.tx, motion.ty));
+    let seed = (params.seed && motion.ok()).then_some((motion.rotation_deg, motion.tx, motion.ty));
     let with_intensity = pyramid.has_intensity();
     let mut shift = |c: usize| {
         let (tx, ty) = pyramid.profile_shift(c, coarsest);

@@ -6,8 +6,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Mutex, PoisonError};
 
 use numpy::{
-    IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
-    PyReadonlyArray3,
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayDescrMethods, PyArrayMethods,
+    PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArray, PyUntypedArrayMethods,
 };
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyTypeError, PyValueError};
@@ -234,6 +234,7 @@ config_fields! {
     "refine_pyramid" => refinement.pyramid;
     "refine_iterations" => refinement.iterations;
     "refine_finest" => refinement.finest;
+    "refine_seed" => refinement.seed;
     "refine_prior" => refinement.prior;
     "refine_never_worse" => refinement.never_worse;
     "refine_image" => refinement.image;
@@ -389,12 +390,35 @@ impl From<motion::Motion> for PyMotion {
 }
 
 /// A depth frame of one of the four dtypes the core reads.
-#[derive(FromPyObject)]
 enum DepthArg<'py> {
     U8(PyReadonlyArray2<'py, u8>),
     U16(PyReadonlyArray2<'py, u16>),
     F32(PyReadonlyArray2<'py, f32>),
     F64(PyReadonlyArray2<'py, f64>),
+}
+
+/// By the array's dtype: one check, where trying each variant in turn would build (and format)
+/// an error for each one that is not it.
+impl<'a, 'py> FromPyObject<'a, 'py> for DepthArg<'py> {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let py = obj.py();
+        let dtype = obj.cast::<PyUntypedArray>()?.dtype();
+        if dtype.is_equiv_to(&numpy::dtype::<u8>(py)) {
+            obj.extract().map(DepthArg::U8)
+        } else if dtype.is_equiv_to(&numpy::dtype::<u16>(py)) {
+            obj.extract().map(DepthArg::U16)
+        } else if dtype.is_equiv_to(&numpy::dtype::<f32>(py)) {
+            obj.extract().map(DepthArg::F32)
+        } else if dtype.is_equiv_to(&numpy::dtype::<f64>(py)) {
+            obj.extract().map(DepthArg::F64)
+        } else {
+            Err(PyTypeError::new_err(format!(
+                "a depth frame must be a uint8, uint16, float32 or float64 array, got {dtype}"
+            )))
+        }
+    }
 }
 
 impl DepthArg<'_> {

@@ -471,6 +471,7 @@ CONFIG_FIELDS = {
     "refine_iterations": Field(INTEGER, st.integers(1, 1000), (30, 1, 1000), (0, 1001)),
     # Beyond the pyramid built, the coarsest level: any value in 0..=7 is valid with any pyramid.
     "refine_finest": Field(INTEGER, st.integers(0, 7), (0, 1, 2, 7), (8, 9)),
+    "refine_seed": _flag(True),
     "refine_prior": _flag(True),
     "refine_never_worse": _flag(True),
     "refine_image": _flag(True),

@@ -3,6 +3,7 @@ the per-scene table:
 
     python tests/end_to_end.py            # default configuration
     python tests/end_to_end.py --paper    # EstimatorConfig.paper(), the paper as written
+    python tests/end_to_end.py --no-seed  # EstimatorConfig(refine_seed=False): no paper start
 
 ``--pairs N`` sets the pairs a scene (20 by default) and ``--json FILE`` also writes the table
 to FILE (``docs/results/make_results.py`` reads it to write the accuracy page).
@@ -116,11 +117,20 @@ def as_json(results: list[SceneResult], *, config: str, pairs: int) -> dict:
 
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description="the end-to-end accuracy protocol, per scene")
-    parser.add_argument("--paper", action="store_true", help="EstimatorConfig.paper(), the paper as written")
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument("--paper", action="store_true", help="EstimatorConfig.paper(), the paper as written")
+    which.add_argument(
+        "--no-seed", action="store_true", help="EstimatorConfig(refine_seed=False): no start from the paper's estimate"
+    )
     parser.add_argument("--pairs", type=int, default=20, help="pairs a scene (default: %(default)s)")
     parser.add_argument("--json", metavar="FILE", help="also write the table to FILE as JSON")
     args = parser.parse_args(argv)
-    config = egocomp.EstimatorConfig.paper() if args.paper else egocomp.EstimatorConfig()
+    name = "paper" if args.paper else "no-seed" if args.no_seed else "default"
+    config = {
+        "paper": egocomp.EstimatorConfig.paper(),
+        "no-seed": egocomp.EstimatorConfig(refine_seed=False),
+        "default": egocomp.EstimatorConfig(),
+    }[name]
     pairs = args.pairs
     print(f"{'scene':10} {'rot °':>7} {'x px':>7} {'y px':>7}  not estimated   ({pairs} pairs a scene)")
     results = []
@@ -139,7 +149,7 @@ def main(argv: list[str]) -> int:
         f"paper's Table 1: {PAPER_TABLE_1[0]}, {PAPER_TABLE_1[1]}, {PAPER_TABLE_1[2]}"
     )
     if args.json:
-        doc = as_json(results, config="paper" if args.paper else "default", pairs=pairs)
+        doc = as_json(results, config=name, pairs=pairs)
         Path(args.json).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     return 0
 

@@ -138,6 +138,7 @@ def test_the_registry_keeps_every_method_and_each_tools_defaults():
         "egocomp-seed",
         "egocomp-full-size",
         "egocomp-no-prior",
+        "egocomp-no-seed",
         "egocomp-reference",
         *baselines.METHODS,
     )

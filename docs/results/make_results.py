@@ -6,8 +6,8 @@
 
 The parts, and the command each runs (from the repository's root):
 
-- ``accuracy``: ``python tests/end_to_end.py --json FILE`` and the same with ``--paper``, the
-  per-scene accuracy on the shared Middlebury scenes (about 1 min);
+- ``accuracy``: ``python tests/end_to_end.py --json FILE`` and the same with ``--no-seed`` and
+  ``--paper``, the per-scene accuracy on the shared Middlebury scenes (about 1 min);
 - ``evaluation``: ``egocomp evaluate --out DIR``, the paper's Table 1 against the baselines
   (about 2 min); it also refreshes the README's results table;
 - ``real``: ``egocomp evaluate --real ../shared/data/tum_fr1_rpy ...``, the shared real clip scored
@@ -69,6 +69,7 @@ LABELS = {
     "egocomp-seed": "egocomp's paper-derived estimate alone",
     "egocomp-full-size": "egocomp at full size (`max_pixels=0`)",
     "egocomp-no-prior": "egocomp without the prior (`refine_prior=False`)",
+    "egocomp-no-seed": "egocomp without the paper's estimate as a start (`refine_seed=False`)",
     "odometry-depth": "OpenCV RGB-D odometry, depth only",
     "odometry-rgbd": "OpenCV RGB-D odometry, depth and image",
     "open3d-depth": "Open3D RGB-D odometry, depth only (point to plane)",
@@ -260,37 +261,42 @@ def write(path: Path, lines: list[str]) -> None:
 
 def accuracy(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
     pairs = ["--pairs", "2"] if quick else []
-    files = {"default": work / "accuracy-default.json", "paper": work / "accuracy-paper.json"}
+    configs = {"default": [], "no-seed": ["--no-seed"], "paper": ["--paper"]}
+    files = {name: work / f"accuracy-{name}.json" for name in configs}
     if reuse:
         runs = load_run(work / "accuracy-run.json")
     else:
         runs = []
         for name, path in files.items():
-            flag = ["--paper"] if name == "paper" else []
+            flag = configs[name]
             shown = " ".join(["python tests/end_to_end.py", *flag, *pairs])
             argv = [sys.executable, "tests/end_to_end.py", *flag, *pairs, "--json", str(path)]
             runs.append(run(argv, shown, work / f"accuracy-{name}.log"))
         save_run(work / "accuracy-run.json", runs)
     docs = {name: json.loads(path.read_text(encoding="utf-8")) for name, path in files.items()}
-    default, paper = docs["default"], docs["paper"]
+    default, no_seed, paper = docs["default"], docs["no-seed"], docs["paper"]
     n = default["pairs_per_scene"]
 
+    def cells(scene: dict) -> list[str]:
+        return [*map(f3, scene["mean"] or [None] * 3), str(n - scene["estimated"])]
+
     rows = []
-    for d, p in zip(default["scenes"], paper["scenes"]):
-        dm, pm = d["mean"] or [None] * 3, p["mean"] or [None] * 3
-        rows.append([d["scene"], *map(f3, dm), str(n - d["estimated"]), *map(f3, pm), str(n - p["estimated"])])
-    da, pa = default["all"], paper["all"]
+    for d, s, p in zip(default["scenes"], no_seed["scenes"], paper["scenes"]):
+        rows.append([d["scene"], *cells(d), *cells(s), *cells(p)])
+    da, sa, pa = default["all"], no_seed["all"], paper["all"]
     rows.append(
         [
             "**all estimated pairs**",
             *(f"**{f3(v)}**" for v in da["mean"] or [None] * 3),
             f"{da['estimated']} estimated",
+            *map(f3, sa["mean"] or [None] * 3),
+            f"{sa['estimated']} estimated",
             *map(f3, pa["mean"] or [None] * 3),
             f"{pa['estimated']} estimated",
         ]
     )
     t1 = default["paper_table_1"]
-    rows.append(["*the paper's Table 1*", *(f"*{v}*" for v in t1), "", "", "", "", ""])
+    rows.append(["*the paper's Table 1*", *(f"*{v}*" for v in t1), *[""] * 9])
 
     def reasons(doc: dict, config: str) -> list[str]:
         where: dict[str, list[str]] = {}
@@ -299,7 +305,7 @@ def accuracy(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
                 where.setdefault(reason, []).append(f"{scene['scene']} {count}")
         return [f'- {config}: "{reason}" ({", ".join(scenes)})' for reason, scenes in where.items()]
 
-    by_config = [*reasons(default, "default"), *reasons(paper, "`paper()`")]
+    by_config = [*reasons(default, "default"), *reasons(no_seed, "no seed"), *reasons(paper, "`paper()`")]
     lines = [
         "# Accuracy on the shared scenes",
         "",
@@ -311,13 +317,29 @@ def accuracy(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         'estimated; a pair that was not counts under "not est.". Accuracy does not depend on the machine.',
         "",
         *table(
-            ["scene", "default: rot °", "x px", "y px", "not est.", "`paper()`: rot °", "x px", "y px", "not est."],
+            [
+                "scene",
+                "default: rot °",
+                "x px",
+                "y px",
+                "not est.",
+                "no seed: rot °",
+                "x px",
+                "y px",
+                "not est.",
+                "`paper()`: rot °",
+                "x px",
+                "y px",
+                "not est.",
+            ],
             rows,
-            ["---", "--:", "--:", "--:", "--:", "--:", "--:", "--:", "--:"],
+            ["---", *["--:"] * 12],
         ),
         "",
-        "The default is `EstimatorConfig()`; `paper()` is `EstimatorConfig.paper()`, the paper as written. "
-        "Why pairs were not estimated, and where:",
+        "The default is `EstimatorConfig()`; \"no seed\" is `EstimatorConfig(refine_seed=False)`, the default "
+        "without the paper's estimate as a start of the alignment (these pairs are independent, so no "
+        "stream prior either: the alignment starts from the identity and the profile shifts alone); "
+        "`paper()` is `EstimatorConfig.paper()`, the paper as written. Why pairs were not estimated, and where:",
         "",
         *(by_config or ["- every pair was estimated"]),
         "",

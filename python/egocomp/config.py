@@ -175,6 +175,11 @@ class EstimatorConfig:
         The finest pyramid level the refinement runs at, 0–7: 0 is the (working) frame itself, 1
         half its size (the coarsest level built, if the pyramid has fewer). Each level coarser
         costs a quarter of the pixels and some accuracy.
+    refine_seed : bool
+        The paper's estimate, where it exists, is one of the refinement's starts. Off, it is still
+        made (its counts, and its failure where the alignment does not carry) but is no start:
+        what it contributes (``docs/results/accuracy.md``, ``evaluation.md``, ``real.md``).
+        Default on.
     refine_prior : bool
         In a stream (an :class:`~egocomp.Estimator` with ``reuse``), the last pair's motion is
         one of the refinement's starts: a walking or hand-held camera moves much as it did a frame
@@ -226,6 +231,7 @@ class EstimatorConfig:
     refine_pyramid: int = _DEFAULTS["refine_pyramid"]
     refine_iterations: int = _DEFAULTS["refine_iterations"]
     refine_finest: int = _DEFAULTS["refine_finest"]
+    refine_seed: bool = _DEFAULTS["refine_seed"]
     refine_prior: bool = _DEFAULTS["refine_prior"]
     refine_never_worse: bool = _DEFAULTS["refine_never_worse"]
     refine_image: bool = _DEFAULTS["refine_image"]

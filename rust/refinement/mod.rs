@@ -34,7 +34,8 @@ pub use intensity::Image;
 use level::Level;
 
 /// The refinement's parameters (`EstimatorConfig`'s `refine`, `refine_pyramid`,
-/// `refine_iterations`, `refine_finest`, `refine_prior`, `refine_never_worse`, `refine_image`).
+/// `refine_iterations`, `refine_finest`, `refine_seed`, `refine_prior`, `refine_never_worse`,
+/// `refine_image`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Params {
     /// Whether the paper's estimate is refined at all.
@@ -47,6 +48,9 @@ pub struct Params {
     /// coarsest level built, if the pyramid has fewer). Each level coarser costs a quarter of the
     /// pixels.
     pub finest: usize,
+    /// Start from the paper's estimate too, where it exists. Off, the paper's estimate is still
+    /// made (its counts, and its failure where the alignment does not carry) but is no start.
+    pub seed: bool,
     /// In a stream, start from the last pair's motion (a constant-velocity prior) where the
     /// paper's estimate fails, rather than from the identity.
     pub prior: bool,
@@ -64,6 +68,7 @@ impl Default for Params {
             pyramid: 3,
             iterations: 30,
             finest: 0,
+            seed: true,
             prior: true,
             never_worse: true,
             image: true,

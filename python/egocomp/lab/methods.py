@@ -161,6 +161,12 @@ METHODS: dict[str, Method] = _register(
         lambda: EstimatorConfig(refine_prior=False),
     ),
     Method(
+        "egocomp-no-seed",
+        "EstimatorConfig(refine_seed=False): no start from the paper's estimate",
+        "egocomp",
+        lambda: EstimatorConfig(refine_seed=False),
+    ),
+    Method(
         "egocomp-reference",
         "the NumPy reference (egocomp.reference) of the default's paper-derived estimate",
         "reference",

@@ -39,6 +39,7 @@ DEFAULT_METHODS = (
     "egocomp-seed",
     "egocomp-full-size",
     "egocomp-no-prior",
+    "egocomp-no-seed",
     "sift-disparity",
     "ecc",
     "icp",
