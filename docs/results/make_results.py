@@ -336,7 +336,7 @@ def accuracy(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
             ["---", *["--:"] * 12],
         ),
         "",
-        "The default is `EstimatorConfig()`; \"no seed\" is `EstimatorConfig(refine_seed=False)`, the default "
+        'The default is `EstimatorConfig()`; "no seed" is `EstimatorConfig(refine_seed=False)`, the default '
         "without the paper's estimate as a start of the alignment (these pairs are independent, so no "
         "stream prior either: the alignment starts from the identity and the profile shifts alone); "
         "`paper()` is `EstimatorConfig.paper()`, the paper as written. Why pairs were not estimated, and where:",
