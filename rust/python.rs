@@ -397,29 +397,40 @@ enum DepthArg<'py> {
     F64(PyReadonlyArray2<'py, f64>),
 }
 
-/// By the array's dtype: one check, where trying each variant in turn would build (and format)
-/// an error for each one that is not it.
-impl<'a, 'py> FromPyObject<'a, 'py> for DepthArg<'py> {
-    type Error = PyErr;
+/// `FromPyObject` for an enum of one read-only array per dtype the core reads (`U8`, `U16`,
+/// `F32`, `F64`), by the array's dtype in one check, where trying each variant in turn would build
+/// (and format) an error for each one it is not.
+macro_rules! by_dtype {
+    ($name:ident, $what:literal) => {
+        impl<'a, 'py> FromPyObject<'a, 'py> for $name<'py> {
+            type Error = PyErr;
 
-    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
-        let py = obj.py();
-        let dtype = obj.cast::<PyUntypedArray>()?.dtype();
-        if dtype.is_equiv_to(&numpy::dtype::<u8>(py)) {
-            obj.extract().map(DepthArg::U8)
-        } else if dtype.is_equiv_to(&numpy::dtype::<u16>(py)) {
-            obj.extract().map(DepthArg::U16)
-        } else if dtype.is_equiv_to(&numpy::dtype::<f32>(py)) {
-            obj.extract().map(DepthArg::F32)
-        } else if dtype.is_equiv_to(&numpy::dtype::<f64>(py)) {
-            obj.extract().map(DepthArg::F64)
-        } else {
-            Err(PyTypeError::new_err(format!(
-                "a depth frame must be a uint8, uint16, float32 or float64 array, got {dtype}"
-            )))
+            fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+                let py = obj.py();
+                let dtype = obj.cast::<PyUntypedArray>()?.dtype();
+                if dtype.is_equiv_to(&numpy::dtype::<u8>(py)) {
+                    obj.extract().map($name::U8)
+                } else if dtype.is_equiv_to(&numpy::dtype::<u16>(py)) {
+                    obj.extract().map($name::U16)
+                } else if dtype.is_equiv_to(&numpy::dtype::<f32>(py)) {
+                    obj.extract().map($name::F32)
+                } else if dtype.is_equiv_to(&numpy::dtype::<f64>(py)) {
+                    obj.extract().map($name::F64)
+                } else {
+                    Err(PyTypeError::new_err(format!(
+                        concat!(
+                            $what,
+                            " must be a uint8, uint16, float32 or float64 array, got {}"
+                        ),
+                        dtype
+                    )))
+                }
+            }
         }
-    }
+    };
 }
+
+by_dtype!(DepthArg, "a depth frame");
 
 impl DepthArg<'_> {
     fn view(&self) -> Depth<'_> {
@@ -745,13 +756,15 @@ pub enum PyInterpolation {
     Nearest,
 }
 
-#[derive(FromPyObject)]
+/// An `(H, W, C)` image of one of the four dtypes the core warps.
 enum ImageArg<'py> {
     U8(PyReadonlyArray3<'py, u8>),
     U16(PyReadonlyArray3<'py, u16>),
     F32(PyReadonlyArray3<'py, f32>),
     F64(PyReadonlyArray3<'py, f64>),
 }
+
+by_dtype!(ImageArg, "an image");
 
 fn warp_one<'py, T: Pixel + numpy::Element>(
     py: Python<'py>,
