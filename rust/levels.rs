@@ -257,14 +257,7 @@ fn extremes<T: Copy + PartialOrd>(
         .into_inner()?;
     let (lo, hi) = match (values.as_slice(), valid.as_slice()) {
         (Some(values), Some(ok)) => extremes_of(values, ok, first),
-        _ => {
-            let (mut lo, mut hi) = (first, first);
-            Zip::from(values).and(valid).for_each(|&v, &ok| {
-                let v = if ok { v } else { first };
-                (lo, hi) = (if v < lo { v } else { lo }, if v > hi { v } else { hi });
-            });
-            (lo, hi)
-        }
+        _ => extremes_plain(values.iter().zip(valid), first),
     };
     Some((to(lo), to(hi)))
 }
@@ -278,19 +271,22 @@ fn extremes_of<T: Copy + PartialOrd>(values: &[T], ok: &[bool], first: T) -> (T,
     if crate::avx2::detected() {
         #[target_feature(enable = "avx2")]
         unsafe fn avx2<T: Copy + PartialOrd>(values: &[T], ok: &[bool], first: T) -> (T, T) {
-            plain(values, ok, first)
+            plain(values.iter().zip(ok), first)
         }
         // SAFETY: the CPU has AVX2.
         return unsafe { avx2(values, ok, first) };
     }
-    plain(values, ok, first)
+    plain(values.iter().zip(ok), first)
 }
 
-/// [`extremes_of`], inlined into each build of it.
+/// [`extremes_of`] over (value, valid) pairs, inlined into each build of it.
 #[inline(always)]
-fn extremes_plain<T: Copy + PartialOrd>(values: &[T], ok: &[bool], first: T) -> (T, T) {
+fn extremes_plain<'a, T: Copy + PartialOrd + 'a>(
+    pairs: impl Iterator<Item = (&'a T, &'a bool)>,
+    first: T,
+) -> (T, T) {
     let (mut lo, mut hi) = (first, first);
-    for (&v, &ok) in values.iter().zip(ok) {
+    for (&v, &ok) in pairs {
         let v = if ok { v } else { first };
         (lo, hi) = (if v < lo { v } else { lo }, if v > hi { v } else { hi });
     }
@@ -308,11 +304,7 @@ fn fill_valid<T: Copy, O: Copy>(
 ) {
     match (values.as_slice(), valid.as_slice()) {
         (Some(values), Some(ok)) => map_valid(values, ok, out, invalid, value),
-        _ => {
-            for ((o, &v), &ok) in out.iter_mut().zip(values.iter()).zip(valid.iter()) {
-                *o = if ok { value(v) } else { invalid };
-            }
-        }
+        _ => map_valid_plain(values.iter().zip(valid), out, invalid, value),
     }
 }
 
@@ -336,24 +328,23 @@ fn map_valid<T: Copy, O: Copy>(
             invalid: O,
             value: impl Fn(T) -> O,
         ) {
-            plain(values, ok, out, invalid, value);
+            plain(values.iter().zip(ok), out, invalid, value);
         }
         // SAFETY: the CPU has AVX2.
         return unsafe { avx2(values, ok, out, invalid, value) };
     }
-    plain(values, ok, out, invalid, value);
+    plain(values.iter().zip(ok), out, invalid, value);
 }
 
-/// [`map_valid`], inlined into each build of it.
+/// [`map_valid`] over (value, valid) pairs, inlined into each build of it.
 #[inline(always)]
-fn map_valid_plain<T: Copy, O: Copy>(
-    values: &[T],
-    ok: &[bool],
+fn map_valid_plain<'a, T: Copy + 'a, O: Copy>(
+    pairs: impl Iterator<Item = (&'a T, &'a bool)>,
     out: &mut [O],
     invalid: O,
     value: impl Fn(T) -> O,
 ) {
-    for ((o, &v), &ok) in out.iter_mut().zip(values).zip(ok) {
+    for (o, (&v, &ok)) in out.iter_mut().zip(pairs) {
         *o = if ok { value(v) } else { invalid };
     }
 }
@@ -675,13 +666,8 @@ mod tests {
     #[test]
     fn the_vectorised_loops_are_their_plain_builds_and_the_plain_answer() {
         // Pseudo-random u16 values and validity, of a length that is no multiple of a lane.
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut rng = crate::testing::Rng(0x9e37_79b9_7f4a_7c15);
+        let mut next = move || rng.next();
         let n = 1003;
         let values: Vec<u16> = (0..n).map(|_| (next() >> 20) as u16).collect();
         let ok: Vec<bool> = (0..n).map(|_| next() % 4 != 0).collect();
@@ -689,11 +675,11 @@ mod tests {
         let valid = || values.iter().zip(&ok).filter(|(_, &k)| k).map(|(&v, _)| v);
         let expected = (valid().min().unwrap(), valid().max().unwrap());
         assert_eq!(extremes_of(&values, &ok, first), expected);
-        assert_eq!(extremes_plain(&values, &ok, first), expected);
+        assert_eq!(extremes_plain(values.iter().zip(&ok), first), expected);
         let value = |v: u16| 1.0 / (f64::from(v) + 1.0);
         let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
         map_valid(&values, &ok, &mut a, f64::NAN, value);
-        map_valid_plain(&values, &ok, &mut b, f64::NAN, value);
+        map_valid_plain(values.iter().zip(&ok), &mut b, f64::NAN, value);
         for ((a, b), (&v, &k)) in a.iter().zip(&b).zip(values.iter().zip(&ok)) {
             let want = if k { value(v) } else { f64::NAN };
             assert_eq!(a.to_bits(), want.to_bits());
