@@ -65,37 +65,22 @@ struct Halved {
 #[derive(Clone, Debug, Default)]
 struct Seen {
     valid: bool,
-    prev: Vec<u8>,
-    curr: Vec<u8>,
+    prev: Reduced,
+    curr: Reduced,
 }
 
-/// A uint8 disparity frame's values, if `depth` is one (under `config`) and has no mask: the
-/// frames whose levels an estimator may take again.
+/// `depth`, if it is a uint8 disparity frame (under `config`) without a mask: the frames whose
+/// levels an estimator may take again.
 fn reusable<'a>(
-    depth: &'a Depth,
+    depth: &Depth<'a>,
     mask: Option<ArrayView2<bool>>,
     config: &Config,
-) -> Option<ArrayView2<'a, u8>> {
+) -> Option<Depth<'a>> {
     match depth {
-        Depth::U8(a) if mask.is_none() && !depth.uses_range(config.levels.depth_kind) => Some(*a),
+        Depth::U8(_) if mask.is_none() && !depth.uses_range(config.levels.depth_kind) => {
+            Some(*depth)
+        }
         _ => None,
-    }
-}
-
-/// Whether `seen` holds the values of `frame`.
-fn holds(seen: &[u8], frame: ArrayView2<u8>) -> bool {
-    match frame.as_slice() {
-        Some(values) => values == seen,
-        None => seen.len() == frame.len() && frame.iter().eq(seen),
-    }
-}
-
-/// Keeps the values of `frame` in `seen`.
-fn keep(seen: &mut Vec<u8>, frame: ArrayView2<u8>) {
-    seen.clear();
-    match frame.as_slice() {
-        Some(values) => seen.extend_from_slice(values),
-        None => seen.extend(frame.iter()),
     }
 }
 
@@ -289,8 +274,8 @@ impl Estimator {
         };
         // Whether `a` holds the analysis of `prev` already.
         let ready = match frames {
-            Some((p, _)) if last && holds(&seen.prev, p) => true,
-            Some((p, _)) if last && holds(&seen.curr, p) => {
+            Some((p, _)) if last && seen.prev.holds(&p) => true,
+            Some((p, _)) if last && seen.curr.holds(&p) => {
                 // `b` holds this frame's levels, banded with the last previous frame's thresholds.
                 std::mem::swap(a, b);
                 std::mem::swap(&mut seen.prev, &mut seen.curr);
@@ -318,9 +303,9 @@ impl Estimator {
         analyse_into(b, curr, config, range, Some(&a.thresholds), buffers);
         if let Some((p, c)) = frames {
             if !ready {
-                keep(&mut seen.prev, p);
+                seen.prev.keep(&p);
             }
-            keep(&mut seen.curr, c);
+            seen.curr.keep(&c);
             seen.valid = true;
         }
         self.reused = ready;
@@ -784,7 +769,11 @@ mod tests {
         BUFFERS.with(|slot| {
             let slot = slot.borrow();
             let kept = slot.as_ref().expect("the thread's buffers");
-            assert!(!kept.reuse && kept.seen.prev.is_empty() && kept.seen.curr.is_empty());
+            assert!(
+                !kept.reuse
+                    && kept.seen.prev.depth().dim() == (0, 0)
+                    && kept.seen.curr.depth().dim() == (0, 0)
+            );
         });
         let side = (KEEP_PIXELS as f64).sqrt() as usize + 1;
         let big = Array2::from_elem((side, side), 9u8);

@@ -29,5 +29,7 @@ pub mod rejection;
 pub mod resolution;
 pub mod segmentation;
 pub mod sweep;
+#[cfg(test)]
+mod testing;
 
 pub use error::Error;

@@ -438,13 +438,8 @@ mod tests {
     #[test]
     fn a_halving_is_the_plain_mean_of_each_blocks_valid_pixels() {
         // A pseudo-random frame over the whole u16 range, a third of it holes, and a mask.
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut rng = crate::testing::Rng(0x2545_f491_4f6c_dd1d);
+        let mut next = move || rng.next();
         let (h, w) = (37, 54);
         let a = Array2::from_shape_fn((h, w), |_| {
             let v = next();

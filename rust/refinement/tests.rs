@@ -1,4 +1,5 @@
 use super::*;
+use crate::testing::Rng;
 
 /// The refinement in its plainest form, the reference the buffered and vectorised code must
 /// match to the bit: the levels as an array (NaN where invalid), each coarser level the means
@@ -188,24 +189,6 @@ mod plain {
             }
         }
         (n > 0).then(|| sum / n as f64)
-    }
-}
-
-/// SplitMix64: a small deterministic generator for the synthetic frames.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [lo, hi).
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64
     }
 }
 
