@@ -344,8 +344,11 @@ fn map_valid_plain<'a, T: Copy + 'a, O: Copy>(
     invalid: O,
     value: impl Fn(T) -> O,
 ) {
+    // `value` is taken of every pixel and then selected, so the loop vectorises: a branch
+    // around it would not.
     for (o, (&v, &ok)) in out.iter_mut().zip(pairs) {
-        *o = if ok { value(v) } else { invalid };
+        let x = value(v);
+        *o = if ok { x } else { invalid };
     }
 }
 
