@@ -180,6 +180,17 @@ pub(super) struct Residuals {
     pub(super) loss: f64,
 }
 
+impl std::ops::Add for Residuals {
+    type Output = Residuals;
+
+    fn add(self, other: Residuals) -> Residuals {
+        Residuals {
+            valid: self.valid + other.valid,
+            loss: self.loss + other.loss,
+        }
+    }
+}
+
 /// Huber's loss of a residual `e`: `e²/2` within [`HUBER`], linear beyond.
 #[inline(always)]
 pub(super) fn huber_loss(e: f64) -> f64 {
@@ -238,21 +249,33 @@ pub(super) fn aligned_residuals_scalar(template: &[f64], image: &[f64]) -> Resid
     r
 }
 
-/// The [`Residuals`] of the template's pixels warped by `m` into `image`.
-pub(super) fn residuals(template: &Level, image: &Level, m: &Matrix3<f64>) -> Residuals {
+/// The [`Residuals`] of the template's pixels warped by `m` into `image`, on every `step`-th row
+/// from the first.
+pub(super) fn residuals(
+    template: &Level,
+    image: &Level,
+    m: &Matrix3<f64>,
+    step: usize,
+) -> Residuals {
     #[cfg(target_arch = "x86_64")]
     if avx2::usable(image) {
         // SAFETY: AVX2 is there (checked by `usable`).
-        return unsafe { avx2::residuals(template, image, m) };
+        return unsafe { avx2::residuals(template, image, m, step) };
     }
-    residuals_scalar(template, image, m)
+    residuals_scalar(template, image, m, step)
 }
 
 /// [`residuals`] one pixel at a time.
-pub(super) fn residuals_scalar(template: &Level, image: &Level, m: &Matrix3<f64>) -> Residuals {
+pub(super) fn residuals_scalar(
+    template: &Level,
+    image: &Level,
+    m: &Matrix3<f64>,
+    step: usize,
+) -> Residuals {
     let mut r = Residuals::default();
     if template.w > 0 {
-        for (y, row) in template.value.chunks_exact(template.w).enumerate() {
+        let rows = template.value.chunks_exact(template.w).enumerate();
+        for (y, row) in rows.step_by(step) {
             let mut lanes = [0.0; 4];
             let body = row.len() / 4 * 4;
             residuals_row(image, m, (row, y as f64), (0, body), &mut r, |x, loss| {
@@ -624,12 +647,18 @@ mod avx2 {
 
     /// [`super::residuals`] with each row four pixels at a time, its last few one at a time.
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn residuals(template: &Level, image: &Level, m: &Matrix3<f64>) -> Residuals {
+    pub(super) unsafe fn residuals(
+        template: &Level,
+        image: &Level,
+        m: &Matrix3<f64>,
+        step: usize,
+    ) -> Residuals {
         // SAFETY: AVX2 is there (the caller's promise).
         let warp = unsafe { Warp::new(image, m) };
         let mut r = Residuals::default();
         if template.w > 0 {
-            for (y, row) in template.value.chunks_exact(template.w).enumerate() {
+            let rows = template.value.chunks_exact(template.w).enumerate();
+            for (y, row) in rows.step_by(step) {
                 let yf = y as f64;
                 // SAFETY: AVX2 is there; `warp` is this image's.
                 let lanes = unsafe { residuals_row(&warp, image, row, yf, &mut r) };

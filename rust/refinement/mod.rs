@@ -662,16 +662,28 @@ impl Pyramid {
     /// Huber loss of `I(W(x)) − T(x)` over the template's pixels whose warped sample is valid,
     /// summed over the channels in use (so a blank image adds nothing), or `None` when no pixel
     /// overlaps in some channel. At the identity, `I(x) − T(x)` over the pixels valid in both,
-    /// with no sampling.
+    /// with no sampling. A level of more than twice 16384 pixels is read on every s-th row,
+    /// `s = ⌊h·w / 16384⌋`: a mean over that many pixels judges a motion as well.
     pub fn cost_at(&self, k: usize, motion: (f64, f64, f64)) -> Option<f64> {
         let m = self.warp_at(k, motion);
         let mut total = 0.0;
         for channel in self.used() {
             let (template, image) = (&channel.templates[k], &channel.images[k]);
+            let step = cost_step(template);
             let r = if motion == (0.0, 0.0, 0.0) {
-                kernels::aligned_residuals(&template.value, &image.value)
+                // Every row is read as one run.
+                let run = if step == 1 {
+                    template.value.len()
+                } else {
+                    template.w
+                };
+                let runs = template.value.chunks(run.max(1));
+                runs.zip(image.value.chunks(run.max(1)))
+                    .step_by(step)
+                    .map(|(t, i)| kernels::aligned_residuals(t, i))
+                    .fold(kernels::Residuals::default(), |a, r| a + r)
             } else {
-                kernels::residuals(template, image, &m)
+                kernels::residuals(template, image, &m, step)
             };
             let (loss, n) = (r.loss, r.valid);
             if n == 0 {
@@ -681,6 +693,14 @@ impl Pyramid {
         }
         Some(total)
     }
+}
+
+/// About the most pixels [`Pyramid::cost_at`] reads of a level: 16384, a 128 × 128 square.
+const COST_PIXELS: usize = 1 << 14;
+
+/// The row step of [`Pyramid::cost_at`] on `level`.
+fn cost_step(level: &Level) -> usize {
+    (level.h * level.w / COST_PIXELS).max(1)
 }
 
 /// The means over their valid pixels of the `n` lines of a level along which `index(along,

@@ -166,7 +166,13 @@ mod plain {
         })
     }
 
-    /// The mean Huber loss of the residuals valid in both frames, summed pixel by pixel.
+    /// The rows a cost reads: every s-th, s = ⌊h·w / 16384⌋ (at least 1).
+    pub fn cost_rows(h: usize, w: usize) -> usize {
+        (h * w / 16384).max(1)
+    }
+
+    /// The mean Huber loss of the residuals valid in both frames, summed pixel by pixel on the
+    /// rows of [`cost_rows`].
     pub fn cost(
         prev: (&Array2<u8>, &Array2<bool>),
         curr: (&Array2<u8>, &Array2<bool>),
@@ -177,7 +183,11 @@ mod plain {
         let c = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
         let m = warp_matrix(motion.0, [motion.1, motion.2], c);
         let (mut sum, mut n) = (0.0, 0);
+        let step = cost_rows(h, w);
         for ((y, x), &t) in template.indexed_iter() {
+            if y % step != 0 {
+                continue;
+            }
             let e = (warped(&image, &m, x as f64, y as f64) - t).abs();
             if !e.is_nan() {
                 sum += if e <= HUBER {
@@ -339,7 +349,17 @@ fn other_memory_layouts_match_too() {
 
 #[test]
 fn the_cost_is_the_plain_mean_huber_loss() {
-    for (a, va, b, vb, motion) in pairs() {
+    // A level of 240 × 320 is read on every fourth row.
+    let mut rng = Rng(20261217);
+    let large = random_scene(&mut rng, 240, 320);
+    let (moved_large, motion) = (moved(&large, 1.5, [2.5, -1.25]), (1.5, 2.5, -1.25));
+    let valid = |level: &Array2<u8>| level.mapv(|v| v != 0);
+    let (va, vb) = (valid(&large), valid(&moved_large));
+    assert_eq!(plain::cost_rows(240, 320), 4);
+    let pairs = pairs()
+        .into_iter()
+        .chain([(large, va, moved_large, vb, motion)]);
+    for (a, va, b, vb, motion) in pairs {
         let pyramid = Pyramid::new((&a, &va), (&b, &vb), 1);
         // (The identity is taken on the pixels valid in both, with no sampling: not here.)
         for m in [
@@ -354,8 +374,10 @@ fn the_cost_is_the_plain_mean_huber_loss() {
         }
         // The identity: the pixels valid in both, unsampled.
         let (mut loss, mut n) = (0.0, 0);
-        for (((&t, &ok_t), &i), &ok_i) in a.iter().zip(&va).zip(&b).zip(&vb) {
-            if ok_t && ok_i {
+        let step = plain::cost_rows(a.nrows(), a.ncols());
+        let pixels = a.indexed_iter().zip(&va).zip(&b).zip(&vb);
+        for (((((y, _), &t), &ok_t), &i), &ok_i) in pixels {
+            if y % step == 0 && ok_t && ok_i {
                 let e = f64::from(i) - f64::from(t);
                 let huber = if e.abs() <= HUBER {
                     0.5 * e * e
@@ -430,12 +452,14 @@ fn each_kernel_matches_its_scalar_form() {
                     (h.map(|r| r.map(f64::to_bits)), b.map(f64::to_bits), n)
                 };
                 assert_eq!(key(got), key(scalar));
-                let (got, scalar) = (
-                    kernels::residuals(&template, &image, &m),
-                    kernels::residuals_scalar(&template, &image, &m),
-                );
-                assert_eq!(got.loss.to_bits(), scalar.loss.to_bits());
-                assert_eq!(got, scalar);
+                for step in [1, 3] {
+                    let (got, scalar) = (
+                        kernels::residuals(&template, &image, &m, step),
+                        kernels::residuals_scalar(&template, &image, &m, step),
+                    );
+                    assert_eq!(got.loss.to_bits(), scalar.loss.to_bits());
+                    assert_eq!(got, scalar);
+                }
             }
             let (t, i) = (&template.value, &image.value);
             let (got, scalar) = (
