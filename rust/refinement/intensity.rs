@@ -92,23 +92,29 @@ pub(super) fn reduce_into(
     let (h, w) = image.dim();
     let (rh, rw) = (h >> halvings, w >> halvings);
     let (block, channels) = (1usize << halvings, image.channels() as u64);
-    out.clear();
-    out.reserve(rh * rw);
-    // The common case, a contiguous gray image without a mask halved once, in one pass.
-    if let (Image::Gray(a), None, 1) = (image, mask, halvings) {
-        if let Some(values) = a.as_slice() {
-            for pair in values.chunks_exact(2 * w).take(rh) {
-                let (top, bottom) = pair.split_at(w);
-                let blocks = top.chunks_exact(2).zip(bottom.chunks_exact(2)).take(rw);
-                out.extend(blocks.map(|(t, b)| {
-                    let sum =
-                        (u16::from(t[0]) + u16::from(t[1])) + (u16::from(b[0]) + u16::from(b[1]));
-                    f64::from(sum) / 4.0
-                }));
+    // The common cases, a gray image without a mask at full size or (contiguous) halved once,
+    // in one pass over `out` as it is (of the last frame's size, in a stream).
+    if let (Image::Gray(a), None) = (image, mask) {
+        match (halvings, a.as_slice()) {
+            (0, values) => {
+                out.resize(rh * rw, 0.0);
+                let convert = |(o, &v): (&mut f64, &u8)| *o = f64::from(v);
+                match values {
+                    Some(values) => out.iter_mut().zip(values).for_each(convert),
+                    None => out.iter_mut().zip(a).for_each(convert),
+                }
+                return (rh, rw);
             }
-            return (rh, rw);
+            (1, Some(values)) => {
+                out.resize(rh * rw, 0.0);
+                halve_gray(values, w, rw, out);
+                return (rh, rw);
+            }
+            _ => {}
         }
     }
+    out.clear();
+    out.reserve(rh * rw);
     for r in 0..rh {
         sums.clear();
         sums.resize(rw, (0, 0));
@@ -124,6 +130,36 @@ pub(super) fn reduce_into(
         }));
     }
     (rh, rw)
+}
+
+/// The means of the 2 × 2 blocks of the contiguous gray image `values`, `w` wide, `rw` of them a
+/// row, row-major into `out` (as long as the blocks); compiled for AVX2 too, where the CPU has it.
+fn halve_gray(values: &[u8], w: usize, rw: usize, out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::avx2::detected() {
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2(values: &[u8], w: usize, rw: usize, out: &mut [f64]) {
+            halve_gray_plain(values, w, rw, out);
+        }
+        // SAFETY: the CPU has AVX2.
+        return unsafe { avx2(values, w, rw, out) };
+    }
+    halve_gray_plain(values, w, rw, out);
+}
+
+/// [`halve_gray`], inlined into each build of it: the blocks read by index, which vectorises.
+#[inline(always)]
+fn halve_gray_plain(values: &[u8], w: usize, rw: usize, out: &mut [f64]) {
+    for (pair, row) in values.chunks_exact(2 * w).zip(out.chunks_exact_mut(rw)) {
+        let (top, bottom) = pair.split_at(w);
+        let (top, bottom) = (&top[..2 * rw], &bottom[..2 * rw]);
+        for (x, o) in row.iter_mut().enumerate() {
+            let (left, right) = (2 * x, 2 * x + 1);
+            let sum = (u16::from(top[left]) + u16::from(top[right]))
+                + (u16::from(bottom[left]) + u16::from(bottom[right]));
+            *o = f64::from(sum) / 4.0;
+        }
+    }
 }
 
 #[cfg(test)]
@@ -143,6 +179,29 @@ mod tests {
         reduce_into(&Image::Colour(bgr.view()), None, 0, &mut b, &mut sums);
         assert_eq!(a, b);
         assert_eq!(a[6 + 2], (10.0 + 6.0) + 50.0); // (10y + 3x) + mean(0, 50, 100)
+    }
+
+    #[test]
+    fn a_gray_image_at_full_size_is_its_values_in_any_layout() {
+        let gray = Array2::from_shape_fn((5, 7), |(y, x)| (y * 40 + x * 3) as u8);
+        let every = Array2::from_elem((5, 7), true);
+        let transposed = gray.t().to_owned();
+        let (mut direct, mut masked, mut strided, mut sums) =
+            (vec![1.0; 3], Vec::new(), Vec::new(), Vec::new());
+        let view = Image::Gray(gray.view());
+        assert_eq!(reduce_into(&view, None, 0, &mut direct, &mut sums), (5, 7));
+        reduce_into(&view, Some(every.view()), 0, &mut masked, &mut sums);
+        reduce_into(
+            &Image::Gray(transposed.t()),
+            None,
+            0,
+            &mut strided,
+            &mut sums,
+        );
+        let want: Vec<f64> = gray.iter().map(|&v| f64::from(v)).collect();
+        assert_eq!(direct, want);
+        assert_eq!(masked, want);
+        assert_eq!(strided, want);
     }
 
     #[test]
