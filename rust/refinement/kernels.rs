@@ -339,7 +339,7 @@ mod avx2 {
     use std::mem::MaybeUninit;
 
     /// Whether the AVX2 path can run on this image: the CPU has AVX2, the image is not empty, and
-    /// its indices fit the 32-bit gathers.
+    /// its indices fit the 32-bit lanes.
     pub(super) fn usable(image: &Level) -> bool {
         !image.value.is_empty() && image.value.len() < i32::MAX as usize && super::has_avx2()
     }
@@ -415,7 +415,7 @@ mod avx2 {
                     _mm256_cmp_pd::<_CMP_LE_OQ>(v, self.y_max),
                 ),
             );
-            // Outside lanes sample (0, 0) instead, so every gathered index is in the image.
+            // Outside lanes sample (0, 0) instead, so every tap read is in the image.
             let (us, vs) = (_mm256_and_pd(u, inside), _mm256_and_pd(v, inside));
             // Truncation of non-negative values: the floor, as the scalar code's conversion.
             let (x0, y0) = (_mm256_cvttpd_epi32(us), _mm256_cvttpd_epi32(vs));
@@ -425,17 +425,35 @@ mod avx2 {
             let dx = _mm_and_si128(_mm_cmplt_epi32(x0, self.w_1), _mm_set1_epi32(1));
             let dy = _mm_and_si128(_mm_cmplt_epi32(y0, self.h_1), self.w);
             let i = _mm_add_epi32(_mm_mullo_epi32(y0, self.w), x0);
-            let base = image.value.as_ptr();
+            // The taps are read one by one: AVX2's gathers are slower than four loads on some
+            // CPUs (AMD's Zen 3 among them).
+            let lanes = |v: __m128i| {
+                let mut out = [0_i32; 4];
+                // SAFETY: `out` has room for the four lanes.
+                unsafe { _mm_storeu_si128(out.as_mut_ptr().cast(), v) };
+                out.map(|k| k as usize)
+            };
+            let (i, dx, dy) = (lanes(i), lanes(dx), lanes(dy));
+            let value = image.value.as_ptr();
             // SAFETY: every lane's (x0, y0) is inside the image (outside lanes read (0, 0)), so the
             // four taps are, as in `Level::sample`; and h·w < 2³¹ (`usable`), so no index wraps.
-            let [a, b, c, d] = unsafe {
-                [
-                    _mm256_i32gather_pd::<8>(base, i),
-                    _mm256_i32gather_pd::<8>(base, _mm_add_epi32(i, dx)),
-                    _mm256_i32gather_pd::<8>(base, _mm_add_epi32(i, dy)),
-                    _mm256_i32gather_pd::<8>(base, _mm_add_epi32(_mm_add_epi32(i, dy), dx)),
-                ]
+            let tap = |k: usize, right: bool, below: bool| unsafe {
+                *value.add(i[k] + if right { dx[k] } else { 0 } + if below { dy[k] } else { 0 })
             };
+            let taps = |right: bool, below: bool| {
+                _mm256_setr_pd(
+                    tap(0, right, below),
+                    tap(1, right, below),
+                    tap(2, right, below),
+                    tap(3, right, below),
+                )
+            };
+            let [a, b, c, d] = [
+                taps(false, false),
+                taps(true, false),
+                taps(false, true),
+                taps(true, true),
+            ];
             let gx = _mm256_sub_pd(one, fx);
             let top = _mm256_add_pd(_mm256_mul_pd(a, gx), _mm256_mul_pd(b, fx));
             let bottom = _mm256_add_pd(_mm256_mul_pd(c, gx), _mm256_mul_pd(d, fx));
