@@ -671,15 +671,15 @@ impl Pyramid {
             let (template, image) = (&channel.templates[k], &channel.images[k]);
             let step = cost_step(template);
             let r = if motion == (0.0, 0.0, 0.0) {
-                // Every row is read as one run.
+                // Runs of rows read: every row as one run, else each row.
                 let run = if step == 1 {
                     template.value.len()
                 } else {
                     template.w
-                };
-                let runs = template.value.chunks(run.max(1));
-                runs.zip(image.value.chunks(run.max(1)))
-                    .step_by(step)
+                }
+                .max(1);
+                let runs = template.value.chunks(run).zip(image.value.chunks(run));
+                runs.step_by(step)
                     .map(|(t, i)| kernels::aligned_residuals(t, i))
                     .fold(kernels::Residuals::default(), |a, r| a + r)
             } else {
