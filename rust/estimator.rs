@@ -9,8 +9,8 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::levels::Depth;
 use crate::motion::{
-    analyse_into, check_size, estimate_from, refine_motion, rethreshold, union, Buffers, Frame,
-    Motion,
+    analyse_into, check_size, estimate_from, levels_only_into, refine_motion, rethreshold, union,
+    Buffers, Frame, Motion,
 };
 use crate::refinement::Image;
 use crate::resolution::{self, reduce_into, Reduced};
@@ -300,7 +300,14 @@ impl Estimator {
         if !ready {
             analyse_into(a, prev, config, range, None, buffers);
         }
-        analyse_into(b, curr, config, range, Some(&a.thresholds), buffers);
+        if frames.is_some() || a.segmentation.any_complete() {
+            analyse_into(b, curr, config, range, Some(&a.thresholds), buffers);
+        } else {
+            // The paper's estimate fails on the previous frame (no object wholly in view), and
+            // the alignment reads only the current frame's levels. A kept frame is analysed all
+            // the same: the next pair takes it again.
+            levels_only_into(b, curr, config, range, buffers);
+        }
         if let Some((p, c)) = frames {
             if !ready {
                 seen.prev.keep(&p);
@@ -452,6 +459,7 @@ pub fn estimate_sequence(frames: &[Depth], config: &Config) -> Result<Vec<Motion
 mod tests {
     use super::*;
     use crate::allocations::count;
+    use crate::motion::Failure;
     use ndarray::Array2;
 
     /// The default configuration without the prior, so that an estimate is a function of its
@@ -750,6 +758,32 @@ mod tests {
                 reused.push(estimator.reused());
             }
             assert_eq!(reused, [false, reuse, reuse], "reuse = {reuse}");
+        }
+    }
+
+    #[test]
+    fn a_current_frame_is_segmented_when_the_previous_one_has_a_complete_object_or_is_kept() {
+        // The middle of a scene twice as large: each object is cut by the frame's edge.
+        let cut = frame((192, 240), gait(0))
+            .slice(ndarray::s![48..144, 60..180])
+            .to_owned();
+        let (a, b) = (frame((96, 120), gait(0)), frame((96, 120), gait(1)));
+        let mut paper = Config::default();
+        paper.refinement.enabled = false;
+        for (reuse, prev, segmented) in
+            [(false, &cut, false), (false, &a, true), (true, &cut, true)]
+        {
+            let mut estimator = Estimator::new(paper.clone(), reuse).unwrap();
+            let (p, c) = (Depth::U8(prev.view()), Depth::U8(b.view()));
+            let motion = estimator.estimate(&p, &c, None, None, None).unwrap();
+            let failure = (*prev == cut).then_some(Failure::NoReferenceObjects);
+            assert_eq!(motion.failure, failure, "reuse = {reuse}");
+            assert_eq!(
+                !estimator.curr.segmentation.objects.is_empty(),
+                segmented,
+                "reuse = {reuse}, previous frame with objects = {}",
+                *prev == a
+            );
         }
     }
 

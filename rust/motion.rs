@@ -234,13 +234,7 @@ pub(crate) fn analyse_into(
     thresholds: Option<&[usize]>,
     buffers: &mut Buffers,
 ) {
-    levels_into(
-        depth,
-        &config.levels,
-        range,
-        &mut frame.levels,
-        &mut buffers.levels,
-    );
+    levels_only_into(frame, depth, config, range, buffers);
     match thresholds {
         // A frame banded by another's thresholds needs no curve of its own.
         Some(t) => {
@@ -251,6 +245,26 @@ pub(crate) fn analyse_into(
         None => own_thresholds(frame, config, buffers),
     }
     segment_levels(frame, config, buffers);
+}
+
+/// Stage 1 alone into `frame` (as [`analyse_into`]): its levels, and no thresholds or objects.
+pub(crate) fn levels_only_into(
+    frame: &mut Frame,
+    depth: &Depth,
+    config: &Config,
+    range: Option<(f64, f64)>,
+    buffers: &mut Buffers,
+) {
+    levels_into(
+        depth,
+        &config.levels,
+        range,
+        &mut frame.levels,
+        &mut buffers.levels,
+    );
+    frame.curve.clear();
+    frame.thresholds.clear();
+    frame.segmentation.objects.clear();
 }
 
 /// Stage 2 on a frame's levels: its sweep curve and the thresholds at its maxima.
@@ -420,7 +434,7 @@ pub(crate) fn estimate_from(
         ..
     } = buffers;
     let (h, w) = a.levels.levels.dim();
-    if !a.segmentation.objects.iter().any(|o| o.complete) {
+    if !a.segmentation.any_complete() {
         return Motion::failed(Failure::NoReferenceObjects, 0, 0);
     }
     let diagonal = (w as f64).hypot(h as f64);
@@ -436,7 +450,7 @@ pub(crate) fn estimate_from(
         // Why nothing matched, found only on this path: the pixel scan costs the estimates nothing.
         let failure = if !b.levels.valid.iter().any(|&v| v) {
             Failure::InvalidFrame
-        } else if !b.segmentation.objects.iter().any(|o| o.complete) {
+        } else if !b.segmentation.any_complete() {
             Failure::NoCurrentObjects
         } else {
             Failure::NoMatch

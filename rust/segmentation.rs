@@ -59,6 +59,13 @@ pub struct Segmentation {
     pub objects: Vec<Object>,
 }
 
+impl Segmentation {
+    /// Whether an object lies wholly in view: only such objects are matched and estimated from.
+    pub fn any_complete(&self) -> bool {
+        self.objects.iter().any(|o| o.complete)
+    }
+}
+
 /// Band of a level: the number of thresholds below it (a level equal to a threshold falls in the
 /// lower band). Band 0 is the background.
 pub fn band_of(level: u8, thresholds: &[usize]) -> usize {
