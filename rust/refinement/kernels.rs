@@ -234,27 +234,20 @@ pub(super) fn huber_loss(e: f64) -> f64 {
 
 /// The [`Residuals`] of the template's pixels against the image's at the same place (the identity
 /// warp, with no sampling; the two as long): four lanes (lane `i mod 4`) over the whole frame,
-/// summed as `(l₀ + l₁) + (l₂ + l₃)`, the last few pixels added one at a time. Compiled for AVX2
-/// too, where the CPU has it: the same operations in each lane.
+/// summed as `(l₀ + l₁) + (l₂ + l₃)`, the last few pixels added one at a time.
 pub(super) fn aligned_residuals(template: &[f64], image: &[f64]) -> Residuals {
     #[cfg(target_arch = "x86_64")]
     if has_avx2() {
-        #[target_feature(enable = "avx2")]
-        unsafe fn avx2(template: &[f64], image: &[f64]) -> Residuals {
-            aligned_residuals_scalar(template, image)
-        }
         // SAFETY: the CPU has AVX2.
-        return unsafe { avx2(template, image) };
+        return unsafe { avx2::aligned_residuals(template, image) };
     }
     aligned_residuals_scalar(template, image)
 }
 
-/// [`aligned_residuals`], inlined into each build of it.
-#[inline(always)]
+/// [`aligned_residuals`] one pixel at a time.
 pub(super) fn aligned_residuals_scalar(template: &[f64], image: &[f64]) -> Residuals {
-    let n = template.len().min(image.len());
-    let body = n / 4 * 4;
-    let (mut loss, mut valid) = ([0.0; 4], [0usize; 4]);
+    let body = template.len().min(image.len()) / 4 * 4;
+    let (mut loss, mut valid) = ([0.0; 4], 0);
     for (t, i) in template[..body]
         .chunks_exact(4)
         .zip(image[..body].chunks_exact(4))
@@ -263,12 +256,20 @@ pub(super) fn aligned_residuals_scalar(template: &[f64], image: &[f64]) -> Resid
             let e = i[k] - t[k];
             let ok = !e.is_nan();
             loss[k] += if ok { huber_loss(e) } else { 0.0 };
-            valid[k] += usize::from(ok);
+            valid += usize::from(ok);
         }
     }
+    finish_aligned(template, image, loss, valid)
+}
+
+/// [`aligned_residuals`] from the lanes' losses of the whole fours and their count of valid
+/// pixels: the lanes summed, and the last few pixels added.
+fn finish_aligned(template: &[f64], image: &[f64], lanes: [f64; 4], valid: usize) -> Residuals {
+    let n = template.len().min(image.len());
+    let body = n / 4 * 4;
     let mut r = Residuals {
-        valid: valid.iter().sum(),
-        loss: (loss[0] + loss[1]) + (loss[2] + loss[3]),
+        valid,
+        loss: (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]),
     };
     for (t, i) in template[body..n].iter().zip(&image[body..n]) {
         let e = i - t;
@@ -729,6 +730,49 @@ mod avx2 {
         x
     }
 
+    /// Huber's loss of four residuals `e`, as `huber_loss`: (0.5·a)·a within [`HUBER`] of 0,
+    /// HUBER·(a − 0.5·HUBER) beyond; +0 (which leaves a lane's sum as it is) where `e` is not a
+    /// number or `inside` is clear. And the lanes that count.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn huber_lanes(e: __m256d, inside: __m256d) -> (__m256d, __m256d) {
+        let huber = _mm256_set1_pd(HUBER);
+        let (half, offset) = (_mm256_set1_pd(0.5), _mm256_set1_pd(0.5 * HUBER));
+        let a = _mm256_andnot_pd(_mm256_set1_pd(-0.0), e);
+        let within = _mm256_cmp_pd::<_CMP_LE_OQ>(a, huber);
+        let numbers = _mm256_and_pd(inside, _mm256_cmp_pd::<_CMP_ORD_Q>(e, e));
+        let loss = _mm256_blendv_pd(
+            _mm256_mul_pd(huber, _mm256_sub_pd(a, offset)),
+            _mm256_mul_pd(_mm256_mul_pd(half, a), a),
+            within,
+        );
+        (_mm256_and_pd(loss, numbers), numbers)
+    }
+
+    /// [`super::aligned_residuals`] four pixels at a time, the last few one at a time.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn aligned_residuals(template: &[f64], image: &[f64]) -> Residuals {
+        let body = template.len().min(image.len()) / 4 * 4;
+        let every = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+        let (mut lanes, mut valid) = (_mm256_setzero_pd(), 0u32);
+        for x in (0..body).step_by(4) {
+            // SAFETY: x + 4 ≤ body, which neither slice is shorter than.
+            let (t, i) = unsafe {
+                (
+                    _mm256_loadu_pd(template.as_ptr().add(x)),
+                    _mm256_loadu_pd(image.as_ptr().add(x)),
+                )
+            };
+            let (loss, numbers) = huber_lanes(_mm256_sub_pd(i, t), every);
+            valid += (_mm256_movemask_pd(numbers) as u32).count_ones();
+            lanes = _mm256_add_pd(lanes, loss);
+        }
+        let mut out = [0.0; 4];
+        // SAFETY: `out` holds 4 values.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), lanes) };
+        super::finish_aligned(template, image, out, valid as usize)
+    }
+
     /// [`super::residuals`] over one row of the template four pixels at a time, from x = 0 for
     /// as many whole fours as the row has: the counts added to `r`, and the four lanes' losses.
     #[target_feature(enable = "avx2")]
@@ -739,9 +783,6 @@ mod avx2 {
         y: f64,
         r: &mut Residuals,
     ) -> [f64; 4] {
-        let huber = _mm256_set1_pd(HUBER);
-        let (half, offset) = (_mm256_set1_pd(0.5), _mm256_set1_pd(0.5 * HUBER));
-        let sign = _mm256_set1_pd(-0.0);
         let four = _mm256_set1_pd(4.0);
         let yv = _mm256_set1_pd(y);
         let mut xv = _mm256_setr_pd(0.0, 1.0, 2.0, 3.0);
@@ -752,19 +793,9 @@ mod avx2 {
             // SAFETY: x + 4 ≤ len.
             let t = unsafe { _mm256_loadu_pd(template.as_ptr().add(x)) };
             let (value, inside) = unsafe { warp.sample(image, xv, yv) };
-            let e = _mm256_sub_pd(value, t);
-            let a = _mm256_andnot_pd(sign, e);
-            let within = _mm256_cmp_pd::<_CMP_LE_OQ>(a, huber);
-            let numbers = _mm256_and_pd(inside, _mm256_cmp_pd::<_CMP_ORD_Q>(e, e));
+            let (loss, numbers) = huber_lanes(_mm256_sub_pd(value, t), inside);
             valid += (_mm256_movemask_pd(numbers) as u32).count_ones();
-            // (0.5·a)·a within, HUBER·(a − 0.5·HUBER) beyond, as `huber_loss`; +0 where not a
-            // number, which leaves the lane's sum as it is.
-            let loss = _mm256_blendv_pd(
-                _mm256_mul_pd(huber, _mm256_sub_pd(a, offset)),
-                _mm256_mul_pd(_mm256_mul_pd(half, a), a),
-                within,
-            );
-            lanes = _mm256_add_pd(lanes, _mm256_and_pd(loss, numbers));
+            lanes = _mm256_add_pd(lanes, loss);
             xv = _mm256_add_pd(xv, four);
             x += 4;
         }

@@ -472,13 +472,16 @@ fn each_kernel_matches_its_scalar_form() {
                     assert_eq!(got, scalar);
                 }
             }
-            let (t, i) = (&template.value, &image.value);
-            let (got, scalar) = (
-                kernels::aligned_residuals(t, i),
-                kernels::aligned_residuals_scalar(t, i),
-            );
-            assert_eq!(got.loss.to_bits(), scalar.loss.to_bits());
-            assert_eq!(got, scalar);
+            // Every remainder of four, and an image longer than the template.
+            for cut in 0..4 {
+                let (t, i) = (&template.value[cut..], &image.value[..]);
+                let (got, scalar) = (
+                    kernels::aligned_residuals(t, i),
+                    kernels::aligned_residuals_scalar(t, i),
+                );
+                assert_eq!(got.loss.to_bits(), scalar.loss.to_bits());
+                assert_eq!(got, scalar);
+            }
         }
     }
 }
