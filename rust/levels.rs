@@ -384,8 +384,34 @@ pub fn median3x3(levels: &Array2<u8>, valid: &Array2<bool>) -> Array2<u8> {
     out
 }
 
-/// [`median3x3`] into `out` (reused when it has the frame's shape), with `scratch`'s buffers.
+/// [`median3x3`] into `out` (reused when it has the frame's shape), with `scratch`'s buffers;
+/// compiled for AVX2 too (32 levels a vector), where the CPU has it.
 pub fn median3x3_into(
+    levels: &Array2<u8>,
+    valid: &Array2<bool>,
+    out: &mut Array2<u8>,
+    scratch: &mut Scratch,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::avx2::detected() {
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2(
+            levels: &Array2<u8>,
+            valid: &Array2<bool>,
+            out: &mut Array2<u8>,
+            scratch: &mut Scratch,
+        ) {
+            median3x3_plain(levels, valid, out, scratch);
+        }
+        // SAFETY: the CPU has AVX2.
+        return unsafe { avx2(levels, valid, out, scratch) };
+    }
+    median3x3_plain(levels, valid, out, scratch);
+}
+
+/// [`median3x3_into`], inlined into each build of it.
+#[inline(always)]
+fn median3x3_plain(
     levels: &Array2<u8>,
     valid: &Array2<bool>,
     out: &mut Array2<u8>,
@@ -746,13 +772,17 @@ mod tests {
             state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             state >> 24
         };
-        for (h, w) in [(1, 1), (2, 5), (3, 3), (17, 23), (40, 9)] {
+        for (h, w) in [(1, 1), (2, 5), (3, 3), (17, 23), (40, 9), (6, 101)] {
             let l = Array2::from_shape_fn((h, w), |_| match (next() % 8) as u8 {
                 r @ 0..4 => r,
                 r => 248 + r, // 252 … 255
             });
             let v = Array2::from_shape_fn((h, w), |_| next() % 10 != 0);
             let m = median3x3(&l, &v);
+            // The plain build too (the dispatcher's, on a CPU with AVX2).
+            let mut plain = Array2::zeros((0, 0));
+            median3x3_plain(&l, &v, &mut plain, &mut Scratch::default());
+            assert_eq!(plain, m, "{h}×{w}");
             for y in 0..h {
                 for x in 0..w {
                     let mut win: Vec<u8> = (y.saturating_sub(1)..(y + 2).min(h))
