@@ -300,13 +300,16 @@ impl Estimator {
         if !ready {
             analyse_into(a, prev, config, range, None, buffers);
         }
+        // The paper's estimate fails on a previous frame with no object wholly in view, and the
+        // alignment reads only the current frame's levels, or with a range pair only its inverse
+        // range over the valid pixels (which the ground's removal changes). A kept frame is
+        // analysed all the same: the next pair takes it again.
         if frames.is_some() || a.segmentation.any_complete() {
             analyse_into(b, curr, config, range, Some(&a.thresholds), buffers);
-        } else {
-            // The paper's estimate fails on the previous frame (no object wholly in view), and
-            // the alignment reads only the current frame's levels. A kept frame is analysed all
-            // the same: the next pair takes it again.
+        } else if config.levels.ground_removal || !curr.has_inverse_range(kind, range) {
             levels_only_into(b, curr, config, range, buffers);
+        } else {
+            b.unanalysed();
         }
         if let Some((p, c)) = frames {
             if !ready {
@@ -762,7 +765,7 @@ mod tests {
     }
 
     #[test]
-    fn a_current_frame_is_segmented_when_the_previous_one_has_a_complete_object_or_is_kept() {
+    fn a_current_frame_is_analysed_as_far_as_the_estimate_reads_it() {
         // The middle of a scene twice as large: each object is cut by the frame's edge.
         let cut = frame((192, 240), gait(0))
             .slice(ndarray::s![48..144, 60..180])
@@ -783,6 +786,25 @@ mod tests {
                 segmented,
                 "reuse = {reuse}, previous frame with objects = {}",
                 *prev == a
+            );
+        }
+        // A range pair: the current frame's levels are made only when the ground's removal may
+        // change which pixels are valid, which the alignment reads.
+        let range = |f: &Array2<u8>| f.mapv(|l| if l == 0 { 0 } else { 4000 - 10 * u16::from(l) });
+        let (cut, b) = (range(&cut), range(&b));
+        for ground_removal in [false, true] {
+            let mut config = paper.clone();
+            config.levels.ground_removal = ground_removal;
+            let mut estimator = Estimator::new(config, true).unwrap();
+            let (p, c) = (Depth::U16(cut.view()), Depth::U16(b.view()));
+            let motion = estimator.estimate(&p, &c, None, None, None).unwrap();
+            assert_eq!(motion.failure, Some(Failure::NoReferenceObjects));
+            let levels = &estimator.curr.levels;
+            assert_eq!(levels.levels.dim(), levels.valid.dim());
+            assert_eq!(
+                levels.levels.iter().any(|&l| l != 0),
+                ground_removal,
+                "ground removal = {ground_removal}"
             );
         }
     }

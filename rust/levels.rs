@@ -208,6 +208,13 @@ impl Depth<'_> {
 }
 
 impl Depth<'_> {
+    /// Whether [`Depth::inverse_range_into`] gives this frame's inverse over the nearness
+    /// `range`: a range frame, and a range above 0.
+    pub fn has_inverse_range(&self, kind: DepthKind, range: Option<(f64, f64)>) -> bool {
+        // Nearness is −range: the range runs from −hi to −lo.
+        range.is_some_and(|(_, hi)| !self.is_disparity(kind) && hi < 0.0)
+    }
+
     /// A range frame's inverse (its disparity, what a structured-light or stereo sensor measures
     /// with an even error) where `valid`, stretched to 0…255 over the inverse of the nearness
     /// `range` and NaN elsewhere, into `out` (row-major); false, leaving `out` alone, for a
@@ -219,8 +226,7 @@ impl Depth<'_> {
         range: Option<(f64, f64)>,
         out: &mut Vec<f64>,
     ) -> bool {
-        // Nearness is −range: the range runs from −hi to −lo.
-        let Some((lo, hi)) = range.filter(|&(_, hi)| !self.is_disparity(kind) && hi < 0.0) else {
+        let Some((lo, hi)) = range.filter(|_| self.has_inverse_range(kind, range)) else {
             return false;
         };
         let (near, far) = (-1.0 / hi, -1.0 / lo);

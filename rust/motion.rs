@@ -10,7 +10,7 @@ use crate::ellipse::{fit_ellipse, Ellipse};
 use crate::error::{Error, Result};
 use crate::estimates::{centre_rotations, rotations, translations};
 use crate::features::{self, object_point_sets_into};
-use crate::levels::{self, levels_into, Depth, Levels};
+use crate::levels::{self, levels_into, reshape, Depth, Levels};
 use crate::refinement::Pyramid;
 use crate::rejection::{self, mean_of, reject_into};
 use crate::segmentation::{self, segment_into, Segmentation};
@@ -121,6 +121,16 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// A frame with only its validity: its levels 0, no thresholds and no objects.
+    pub(crate) fn unanalysed(&mut self) {
+        let levels = &mut self.levels;
+        reshape(&mut levels.levels, levels.valid.dim(), 0);
+        levels.levels.fill(0);
+        self.curve.clear();
+        self.thresholds.clear();
+        self.segmentation.objects.clear();
+    }
+
     /// Stage 4 on one of this frame's objects, into `sets`.
     fn point_sets(
         &self,
