@@ -232,8 +232,11 @@ impl Depth<'_> {
         let (near, far) = (-1.0 / hi, -1.0 / lo);
         let scale = 255.0 / if near > far { near - far } else { 1.0 };
         let value = |d: f64| (1.0 / d - far) * scale;
-        out.clear();
-        out.resize(valid.len(), f64::NAN);
+        // Every place is written below: a buffer of the frame's length is taken as it is.
+        if out.len() != valid.len() {
+            out.clear();
+            out.resize(valid.len(), f64::NAN);
+        }
         match self {
             Depth::U8(a) => fill_valid(a, valid, out, f64::NAN, |v| value(f64::from(v))),
             Depth::U16(a) => fill_valid(a, valid, out, f64::NAN, |v| value(f64::from(v))),
@@ -733,6 +736,12 @@ mod tests {
         // 1/1000 is the nearest (255), 1/4000 the farthest (0), 1/2000 a third of the way up.
         assert!((out[0] - 255.0).abs() < 1e-9 && (out[1] - 255.0 / 3.0).abs() < 1e-9);
         assert!(out[2].is_nan() && out[3].abs() < 1e-9);
+        // A reused buffer of any length and values gives the same.
+        for mut reused in [vec![7.0; 4], vec![7.0; 3], vec![7.0; 9]] {
+            assert!(d.inverse_range_into(&valid, DepthKind::Auto, range, &mut reused));
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&reused), bits(&out));
+        }
         assert!(!d.inverse_range_into(&valid, DepthKind::Disparity, range, &mut out));
         let f: Array2<f64> = array![[-1.0, 2.0]];
         let d = Depth::F64(f.view());
