@@ -218,6 +218,12 @@ def _real_rows_are_consistent(real: dict, pairs: int, runs: int) -> None:
         r = rows[size, method]
         assert t["measured"] == (r["median_ms"] if what == "ms" else r["ratio"])
         assert t["met"] == (t["measured"] <= t["target"] if what == "ms" else t["measured"] >= t["target"])
+        # The paper's stages alone are given where the default makes them at the frame's own size:
+        # 176x144 (25 344 pixels) but not 640x480, which it halves.
+        if what == "ms" and size == "176x144":
+            assert t["paper_ms"] == rows[size, "egocomp-seed"]["median_ms"]
+        else:
+            assert t["paper_ms"] is None
 
 
 def test_quick_has_the_real_rows_on_the_shared_clip_by_default(quick):

@@ -687,9 +687,15 @@ def speed_real(doc: dict, ms: Callable[[float], str]) -> list[str]:
         for x in rb["targets"]:
             verdict = "met" if x["met"] else "**not met**"
             if x["what"] == "ms":
+                paper = x.get("paper_ms")
+                floor = (
+                    ""
+                    if paper is None
+                    else f"; the paper's stages it makes there and the compensation alone take {ms(paper)} ms"
+                )
                 lines.append(
                     f"- {label(x['method'])} at most {x['target']:g} ms a pair at {x['size']}: "
-                    f"{ms(x['measured'])} ms, {verdict}."
+                    f"{ms(x['measured'])} ms, {verdict}{floor}."
                 )
             else:
                 lines.append(
@@ -706,6 +712,14 @@ def speed_real(doc: dict, ms: Callable[[float], str]) -> list[str]:
             "not that of a usable estimate on this clip.",
             "",
         ]
+        floors = sorted({x["size"] for x in rb.get("targets", []) if x.get("paper_ms") is not None})
+        if floors:
+            lines += [
+                f"At {', '.join(floors)} the default makes the paper's estimate at the frame's own size, as "
+                "`egocomp-seed` does (at 640x480 it halves the frame first), so there `egocomp-seed`'s time is the "
+                "part of the default's that comes before the alignment: the alignment and its checks come on top.",
+                "",
+            ]
     return lines
 
 

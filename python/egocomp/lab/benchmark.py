@@ -77,6 +77,7 @@ import numpy as np
 
 from .. import __version__
 from ..compensation import compensate
+from ..config import EstimatorConfig
 from ..data import data_dir as shared_data_dir
 from ..estimator import Estimator, estimate_sequence
 from ..motion import Motion
@@ -397,7 +398,10 @@ class RealBench:
     def targets(self) -> list[dict]:
         """The project's targets (:data:`REAL_TARGETS`) against the rows measured: each with
         ``size``, ``method``, ``what`` (``"ms"``: the method's median ms a pair at most ``target``;
-        ``"ratio"``: the method's median over egocomp's at least ``target``), ``measured`` and ``met``."""
+        ``"ratio"``: the method's median over egocomp's at least ``target``), ``measured``, ``met``
+        and ``paper_ms``: for an egocomp ms target at a size the default estimates unhalved, the
+        median of ``egocomp-seed`` there (the paper's stages the default makes, and the
+        compensation, without the alignment), else None."""
         by = {(r.size, r.method): r for r in self.rows}
         out = []
         for size, method, what, bound in REAL_TARGETS:
@@ -407,10 +411,30 @@ class RealBench:
             measured = r.median_ms if what == "ms" else r.ratio
             assert measured is not None
             met = measured <= bound if what == "ms" else measured >= bound
+            seed = by.get((size, "egocomp-seed"))
+            paper = seed.median_ms if what == "ms" and seed is not None and _unhalved(size) else None
             out.append(
-                {"size": size, "method": method, "what": what, "target": bound, "measured": measured, "met": met}
+                {
+                    "size": size,
+                    "method": method,
+                    "what": what,
+                    "target": bound,
+                    "measured": measured,
+                    "met": met,
+                    "paper_ms": paper,
+                }
             )
         return out
+
+
+def _unhalved(size: str) -> bool:
+    """Whether the default configuration estimates a frame of ``size`` ("WxH") at its own size, as
+    ``egocomp-seed`` (``max_pixels=0``) does."""
+    size_wh = evaluation.parse_size(size)
+    assert size_wh is not None
+    w, h = size_wh
+    max_pixels = EstimatorConfig().max_pixels
+    return max_pixels == 0 or w * h <= max_pixels
 
 
 @dataclass(frozen=True)
@@ -947,9 +971,14 @@ def markdown(bench: Bench) -> str:
 
 def _target_text(t: dict) -> str:
     if t["what"] == "ms":
+        paper = (
+            ""
+            if t["paper_ms"] is None
+            else f" (the paper's stages it makes and the compensation, egocomp-seed: {_ms(t['paper_ms'])} ms)"
+        )
         return (
             f"{t['method']} ≤ {t['target']:g} ms a pair at {t['size']}: {_ms(t['measured'])} ms, "
-            f"{'met' if t['met'] else 'not met'}"
+            f"{'met' if t['met'] else 'not met'}{paper}"
         )
     return (
         f"{t['method']} ≥ {t['target']:g}× egocomp's time at {t['size']}: {t['measured']:.2f}×, "
