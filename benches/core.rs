@@ -394,7 +394,11 @@ fn real(c: &mut Criterion) {
         let stream: Vec<Depth> = depths.iter().map(|d| Depth::U16(d.view())).collect();
         let label = format!("{}x{}", size.0, size.1);
         group.throughput(Throughput::Elements((size.0 * size.1) as u64));
-        let images: Vec<Image> = grays.iter().map(|g| Image::Colour(g.view())).collect();
+        // The gray images as (rows, cols), as `egocomp bench` and a Python caller give them.
+        let images: Vec<Image> = grays
+            .iter()
+            .map(|g| Image::Gray(g.index_axis(ndarray::Axis(2), 0)))
+            .collect();
         for (name, with_image) in [
             ("estimate_compensate", false),
             ("estimate_compensate_image", true),
