@@ -113,6 +113,14 @@ pub(super) fn reduce_into(
             _ => {}
         }
     }
+    // A contiguous colour image without a mask, at full size or halved once, likewise.
+    if let (Image::Colour(a), None, 0..=1) = (image, mask, halvings) {
+        if let Some(values) = a.as_slice() {
+            out.resize(rh * rw, 0.0);
+            colour_means(values, (w, image.channels()), halvings, rw, out);
+            return (rh, rw);
+        }
+    }
     out.clear();
     out.reserve(rh * rw);
     for r in 0..rh {
@@ -130,6 +138,47 @@ pub(super) fn reduce_into(
         }));
     }
     (rh, rw)
+}
+
+/// The means over each block of the contiguous colour image `values` (`w` pixels of `c` channels
+/// a row), the blocks `2^halvings` pixels square (`halvings` 0 or 1), `rw` of them a row, and over
+/// the blocks' channels, row-major into `out` (as long as the blocks): each the block's integer
+/// sum over its `n` values, `sum / n`, as [`reduce_into`]'s general path takes it.
+fn colour_means(values: &[u8], (w, c): (usize, usize), halvings: u32, rw: usize, out: &mut [f64]) {
+    // Three and four channels (RGB, RGBA) with the count known to the compiler.
+    match (c, halvings) {
+        (3, 0) => means_of::<3, 1>(values, w, c, rw, out),
+        (3, _) => means_of::<3, 2>(values, w, c, rw, out),
+        (4, 0) => means_of::<4, 1>(values, w, c, rw, out),
+        (4, _) => means_of::<4, 2>(values, w, c, rw, out),
+        (_, 0) => means_of::<0, 1>(values, w, c, rw, out),
+        _ => means_of::<0, 2>(values, w, c, rw, out),
+    }
+}
+
+/// [`colour_means`] of blocks `B` pixels square, with `C` channels (0: `c` of them).
+fn means_of<const C: usize, const B: usize>(
+    values: &[u8],
+    w: usize,
+    c: usize,
+    rw: usize,
+    out: &mut [f64],
+) {
+    let c = if C == 0 { c } else { C };
+    let (row, span) = (w * c, B * c);
+    let n = (B * B * c) as f64;
+    for (rows, out) in values.chunks_exact(B * row).zip(out.chunks_exact_mut(rw)) {
+        let rows: [&[u8]; B] = std::array::from_fn(|r| &rows[r * row..r * row + rw * span]);
+        for (x, o) in out.iter_mut().enumerate() {
+            let mut sum = 0u32;
+            for r in rows {
+                for &v in &r[x * span..(x + 1) * span] {
+                    sum += u32::from(v);
+                }
+            }
+            *o = f64::from(sum) / n;
+        }
+    }
 }
 
 /// The means of the 2 × 2 blocks of the contiguous gray image `values`, `w` wide, `rw` of them a
@@ -179,6 +228,36 @@ mod tests {
         reduce_into(&Image::Colour(bgr.view()), None, 0, &mut b, &mut sums);
         assert_eq!(a, b);
         assert_eq!(a[6 + 2], (10.0 + 6.0) + 50.0); // (10y + 3x) + mean(0, 50, 100)
+    }
+
+    #[test]
+    fn a_contiguous_colour_image_gives_what_the_general_path_gives() {
+        // A mask of every pixel takes the general path (a row at a time), the same means.
+        for (h, w, c) in [(5, 7, 3), (6, 9, 4), (4, 4, 1), (7, 3, 2)] {
+            let image = Array3::from_shape_fn((h, w, c), |(y, x, k)| {
+                ((y * 37 + x * 11 + k * 71) % 256) as u8
+            });
+            let every = Array2::from_elem((h, w), true);
+            for halvings in [0, 1] {
+                let (mut fast, mut general, mut sums) = (vec![7.0; 2], Vec::new(), Vec::new());
+                let colour = Image::Colour(image.view());
+                let dim = reduce_into(&colour, None, halvings, &mut fast, &mut sums);
+                reduce_into(
+                    &colour,
+                    Some(every.view()),
+                    halvings,
+                    &mut general,
+                    &mut sums,
+                );
+                assert_eq!(dim, (h >> halvings, w >> halvings));
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(&fast),
+                    bits(&general),
+                    "{h}×{w}×{c}, {halvings} halvings"
+                );
+            }
+        }
     }
 
     #[test]
