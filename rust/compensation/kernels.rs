@@ -71,10 +71,10 @@ pub(super) fn interior_bytes_portable(
     }
 }
 
-/// [`interior_bytes_portable`] for a CPU with AVX2: bilinear gray rows by [`avx2::bilinear_gray`]
-/// (written with intrinsics, as the compiler vectorises the portable loop poorly), the other
-/// cases by the portable code compiled for AVX2. Both are the same operations in the same order,
-/// so they give the same bytes.
+/// [`interior_bytes_portable`] for a CPU with AVX2: bilinear rows by [`avx2::bilinear`] (written
+/// with intrinsics, as the compiler vectorises the portable loop poorly), nearest ones by the
+/// portable code compiled for AVX2. Both are the same operations in the same order, so they give
+/// the same bytes.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 pub(super) fn interior_bytes_avx2(
@@ -86,10 +86,10 @@ pub(super) fn interior_bytes_avx2(
     x0: usize,
     out: &mut [u8],
 ) {
-    if !nearest && c == 1 {
-        avx2::bilinear_gray(src, w, at, x0, out);
-    } else {
-        interior_bytes_portable(nearest, c, src, w, at, x0, out);
+    match (nearest, c) {
+        (false, 1) => avx2::bilinear::<1>(src, w, at, x0, out),
+        (false, _) => avx2::bilinear::<3>(src, w, at, x0, out),
+        (true, _) => interior_bytes_portable(nearest, c, src, w, at, x0, out),
     }
 }
 
@@ -237,7 +237,7 @@ fn nearest_block<const C: usize, const N: usize>(
     }
 }
 
-/// The AVX2 form of the bilinear one-channel interior path.
+/// The AVX2 form of the bilinear interior path, for one and three channels.
 ///
 /// A row is taken in chunks of up to [`CHUNK`] pixels, each in two passes: the first forms the
 /// sample coordinates, the fractions and the top-left tap of every pixel; the second reads the
@@ -261,37 +261,45 @@ mod avx2 {
 
     /// What the first pass leaves for the second, per pixel of the chunk.
     struct Coords {
-        /// `2⁵² + t` as `f64` bits: the index `t = j · W + i` of the top-left tap in the low 32
-        /// bits.
+        /// `2⁵² + t` as `f64` bits: the index `t = j · W · C + i · C` of the top-left tap's
+        /// first channel in the low 32 bits.
         tops: [u64; CHUNK],
         /// The fractions `u − i` and `v − j`.
         fx: [f64; CHUNK],
         fy: [f64; CHUNK],
     }
 
-    /// [`super::interior_blocks`] for `C = 1`, bilinear (so all taps of the pixels are inside
-    /// the image, the caller's promise): the whole [`LANES`]-pixel blocks of the row by the AVX2
-    /// passes, the last few pixels one at a time by [`bilinear_block`].
+    /// [`super::interior_blocks`] for `C` = 1 or 3 channels, bilinear (so all taps of the
+    /// pixels are inside the image, the caller's promise): the whole [`LANES`]-pixel blocks of
+    /// the row by the AVX2 passes, the last few pixels one at a time by [`bilinear_block`].
     #[target_feature(enable = "avx2")]
-    pub(super) fn bilinear_gray(src: &[u8], w: usize, at: &RowCoords, x0: usize, out: &mut [u8]) {
-        let (blocks, rest) = out.split_at_mut(out.len() / LANES * LANES);
+    pub(super) fn bilinear<const C: usize>(
+        src: &[u8],
+        w: usize,
+        at: &RowCoords,
+        x0: usize,
+        out: &mut [u8],
+    ) {
+        let stride = w * C;
+        let (blocks, rest) = out.split_at_mut(out.len() / (LANES * C) * (LANES * C));
         let mut coords = Coords {
             tops: [0; CHUNK],
             fx: [0.0; CHUNK],
             fy: [0.0; CHUNK],
         };
         let mut x = x0;
-        for chunk in blocks.chunks_mut(CHUNK) {
+        for chunk in blocks.chunks_mut(CHUNK * C) {
+            let n = chunk.len() / C;
             // SAFETY: the chunk's pixels are interior pixels of the row (the caller's promise),
-            // and `chunk.len()` is a multiple of LANES, at most CHUNK.
+            // and `n` is a multiple of LANES, at most CHUNK.
             unsafe {
-                locate(w, at, x, chunk.len(), &mut coords);
-                interpolate(src, w, &coords, chunk);
+                locate(stride, C, at, x, n, &mut coords);
+                interpolate::<C>(src, stride, &coords, chunk);
             }
-            x += chunk.len();
+            x += n;
         }
-        for px in rest.chunks_exact_mut(1) {
-            bilinear_block::<1, 1>(src, w, at, x, px);
+        for px in rest.chunks_exact_mut(C) {
+            bilinear_block::<C, 1>(src, stride, at, x, px);
             x += 1;
         }
     }
@@ -302,14 +310,21 @@ mod avx2 {
     ///
     /// # Safety
     /// `n` is a multiple of [`LANES`], at most [`CHUNK`], and the pixels are interior:
-    /// `0 ≤ u < W − 1` and `0 ≤ v < H − 1`, with `H · W ≤ i32::MAX`.
+    /// `0 ≤ u < W − 1` and `0 ≤ v < H − 1`, with `H · W · c ≤ i32::MAX` (`stride = W · c`).
     #[target_feature(enable = "avx2")]
     #[inline]
-    unsafe fn locate(stride: usize, at: &RowCoords, x: usize, n: usize, coords: &mut Coords) {
+    unsafe fn locate(
+        stride: usize,
+        c: usize,
+        at: &RowCoords,
+        x: usize,
+        n: usize,
+        coords: &mut Coords,
+    ) {
         debug_assert!(n % LANES == 0 && n <= CHUNK);
         let [a, by, tx] = [at.a, at.by, at.tx].map(|k| _mm256_set1_pd(k));
         let [d, ey, ty] = [at.d, at.ey, at.ty].map(|k| _mm256_set1_pd(k));
-        let width = _mm256_set1_pd(stride as f64);
+        let (width, channels) = (_mm256_set1_pd(stride as f64), _mm256_set1_pd(c as f64));
         let two_52 = _mm256_set1_pd(TWO_52);
         // The columns of each half of a block (whole numbers, so every sum is exact and equal
         // to the scalar `x as f64 + k as f64`).
@@ -333,7 +348,13 @@ mod avx2 {
                 let j = _mm256_round_pd::<{ _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC }>(v[half]);
                 let fx = _mm256_sub_pd(u[half], i);
                 let fy = _mm256_sub_pd(v[half], j);
-                // j · W + i < H · W ≤ i32::MAX: exact, as in the scalar code; plus 2⁵², exact.
+                // j · W·C + i · C < H · W · C ≤ i32::MAX: exact, as in the scalar code; plus
+                // 2⁵², exact.
+                let i = if c == 1 {
+                    i
+                } else {
+                    _mm256_mul_pd(i, channels)
+                };
                 let top = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(j, width), i), two_52);
                 let k = block + 4 * half;
                 // SAFETY: k + 4 ≤ n ≤ CHUNK, the length of each array.
@@ -347,89 +368,108 @@ mod avx2 {
         }
     }
 
-    /// The second pass: the `out.len()` pixels located in `coords`, as `bilinear_block` sums and
-    /// rounds them.
+    /// The second pass: the `out.len() / C` pixels located in `coords`, as `bilinear_block` sums
+    /// and rounds them, each channel in turn.
     ///
     /// # Safety
-    /// `out.len()` is a multiple of [`LANES`], at most [`CHUNK`], and `coords` holds that many
-    /// interior pixels of the `stride`-wide image `src`.
+    /// `out.len()` is `C` times a multiple of [`LANES`], at most [`CHUNK`] pixels, and `coords`
+    /// holds that many interior pixels of the image `src` of `stride` bytes a row.
     #[target_feature(enable = "avx2")]
     #[inline]
-    unsafe fn interpolate(src: &[u8], stride: usize, coords: &Coords, out: &mut [u8]) {
-        debug_assert!(out.len() % LANES == 0 && out.len() <= CHUNK);
+    unsafe fn interpolate<const C: usize>(
+        src: &[u8],
+        stride: usize,
+        coords: &Coords,
+        out: &mut [u8],
+    ) {
+        debug_assert!(out.len() % (LANES * C) == 0 && out.len() <= CHUNK * C);
         let one = _mm256_set1_pd(1.0);
         let below_half = _mm256_set1_pd(BELOW_HALF);
         let two_52 = _mm256_set1_pd(TWO_52);
         let magic = _mm256_setr_epi64x(0, TWO_52_BITS, 0, TWO_52_BITS);
-        // A pixel's four taps in the bytes of a `u32`, from the low one up: (i, j), (i + 1, j),
-        // (i, j + 1), (i + 1, j + 1). They are read one pixel at a time: AVX2's gathers are
-        // slower than these loads on some CPUs (AMD's Zen 3 among them).
-        let taps_of = |top: u64| {
-            let t = top as u32 as usize;
-            debug_assert!(t + stride + 2 <= src.len());
+        // A pixel's four taps of channel `ch` in the bytes of a `u32`, from the low one up:
+        // (i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1). They are read one pixel at a time:
+        // AVX2's gathers are slower than these loads on some CPUs (AMD's Zen 3 among them).
+        let taps_of = |top: u64, ch: usize| {
+            let t = top as u32 as usize + ch;
+            debug_assert!(t + stride + C < src.len());
             // SAFETY: the taps are inside the image (i ≤ W − 2, j ≤ H − 2), so
-            // t + stride + 2 ≤ H · W = src.len().
-            let (upper, lower) = unsafe {
-                (
-                    src.as_ptr().add(t).cast::<[u8; 2]>().read(),
-                    src.as_ptr().add(t + stride).cast::<[u8; 2]>().read(),
-                )
+            // t + stride + C < H · W · C = src.len().
+            let (upper, lower) = if C == 1 {
+                // Each row's two taps are adjacent bytes: one load.
+                unsafe {
+                    (
+                        src.as_ptr().add(t).cast::<[u8; 2]>().read(),
+                        src.as_ptr().add(t + stride).cast::<[u8; 2]>().read(),
+                    )
+                }
+            } else {
+                let tap = |o: usize| unsafe { *src.get_unchecked(t + o) };
+                ([tap(0), tap(C)], [tap(stride), tap(stride + C)])
             };
             u64::from(u16::from_le_bytes(upper)) | u64::from(u16::from_le_bytes(lower)) << 16
         };
-        for (block, out) in out.chunks_exact_mut(LANES).enumerate() {
+        for (block, out) in out.chunks_exact_mut(LANES * C).enumerate() {
             let k = block * LANES;
             let tops = &coords.tops[k..k + LANES];
-            // Per half, a 128-bit lane for each pair of pixels: their taps in the low 8 bytes,
-            // 2⁵²'s bits in the high 8.
-            let packed = [0, 4].map(|p| {
-                let pair = |q: usize| taps_of(tops[q]) | taps_of(tops[q + 1]) << 32;
-                let lanes = _mm256_inserti128_si256::<1>(
-                    _mm256_castsi128_si256(_mm_cvtsi64_si128(pair(p) as i64)),
-                    _mm_cvtsi64_si128(pair(p + 2) as i64),
-                );
-                _mm256_or_si256(lanes, magic)
-            });
-            // Tap `n` of the half's four pixels as `f64`: its byte under 2⁵²'s top two bytes,
-            // which is 2⁵² + p, less 2⁵². Each `u64` of the shuffle's control takes byte `n`
-            // (even pixel) or `4 + n` (odd pixel) of its lane, then five zeros (0x80 clears a
-            // byte), then the lane's bytes 14 and 15, the top two of 2⁵².
-            let tap = |half: usize, n: i64| {
-                let spread = |byte: i64| 0x0F0E_8080_8080_8000 | byte;
-                let spread = _mm256_setr_epi64x(spread(n), spread(n + 4), spread(n), spread(n + 4));
-                let biased = _mm256_shuffle_epi8(packed[half], spread);
-                _mm256_sub_pd(_mm256_castsi256_pd(biased), two_52)
-            };
-            let rounded = [0, 1].map(|half| {
-                // SAFETY: k + 4 · half + 4 ≤ out.len() ≤ CHUNK, the length of each array.
-                let (wx1, wy1) = unsafe {
-                    (
-                        _mm256_loadu_pd(coords.fx.as_ptr().add(k + 4 * half)),
-                        _mm256_loadu_pd(coords.fy.as_ptr().add(k + 4 * half)),
-                    )
+            for ch in 0..C {
+                // Per half, a 128-bit lane for each pair of pixels: their taps in the low 8
+                // bytes, 2⁵²'s bits in the high 8.
+                let packed = [0, 4].map(|p| {
+                    let pair = |q: usize| taps_of(tops[q], ch) | taps_of(tops[q + 1], ch) << 32;
+                    let lanes = _mm256_inserti128_si256::<1>(
+                        _mm256_castsi128_si256(_mm_cvtsi64_si128(pair(p) as i64)),
+                        _mm_cvtsi64_si128(pair(p + 2) as i64),
+                    );
+                    _mm256_or_si256(lanes, magic)
+                });
+                let tap = |half: usize, n: i64| {
+                    let spread = |byte: i64| 0x0F0E_8080_8080_8000 | byte;
+                    let spread =
+                        _mm256_setr_epi64x(spread(n), spread(n + 4), spread(n), spread(n + 4));
+                    let biased = _mm256_shuffle_epi8(packed[half], spread);
+                    _mm256_sub_pd(_mm256_castsi256_pd(biased), two_52)
                 };
-                let (wx0, wy0) = (_mm256_sub_pd(one, wx1), _mm256_sub_pd(one, wy1));
-                let weights = [
-                    _mm256_mul_pd(wy0, wx0),
-                    _mm256_mul_pd(wy0, wx1),
-                    _mm256_mul_pd(wy1, wx0),
-                    _mm256_mul_pd(wy1, wx1),
-                ];
-                // The scalar sum is `0.0 + w₀·p₀ + w₁·p₁ + w₂·p₂ + w₃·p₃`. Its leading `0.0 +`
-                // is left out: `w₀ = wy₀·wx₀ > 0` (both fractions are below 1) and `p₀ ≥ 0`, so
-                // `w₀·p₀ ≥ +0` and `0.0 + w₀·p₀ = w₀·p₀`, bit for bit.
-                let mut acc = _mm256_mul_pd(weights[0], tap(half, 0));
-                for (n, &weight) in (1..).zip(&weights[1..]) {
-                    acc = _mm256_add_pd(acc, _mm256_mul_pd(weight, tap(half, n)));
+                let rounded = [0, 1].map(|half| {
+                    // SAFETY: k + 4 · half + 4 ≤ out.len() / C ≤ CHUNK, each array's length.
+                    let (wx1, wy1) = unsafe {
+                        (
+                            _mm256_loadu_pd(coords.fx.as_ptr().add(k + 4 * half)),
+                            _mm256_loadu_pd(coords.fy.as_ptr().add(k + 4 * half)),
+                        )
+                    };
+                    let (wx0, wy0) = (_mm256_sub_pd(one, wx1), _mm256_sub_pd(one, wy1));
+                    let weights = [
+                        _mm256_mul_pd(wy0, wx0),
+                        _mm256_mul_pd(wy0, wx1),
+                        _mm256_mul_pd(wy1, wx0),
+                        _mm256_mul_pd(wy1, wx1),
+                    ];
+                    // The scalar sum is `0.0 + w₀·p₀ + w₁·p₁ + w₂·p₂ + w₃·p₃`. Its leading
+                    // `0.0 +` is left out: `w₀ = wy₀·wx₀ > 0` (both fractions are below 1) and
+                    // `p₀ ≥ 0`, so `w₀·p₀ ≥ +0` and `0.0 + w₀·p₀ = w₀·p₀`, bit for bit.
+                    let mut acc = _mm256_mul_pd(weights[0], tap(half, 0));
+                    for (n, &weight) in (1..).zip(&weights[1..]) {
+                        acc = _mm256_add_pd(acc, _mm256_mul_pd(weight, tap(half, n)));
+                    }
+                    // `round_byte`: trunc(acc + (0.5 − 2⁻⁵⁴)), a whole number in [0, 255].
+                    _mm256_cvttpd_epi32(_mm256_add_pd(acc, below_half))
+                });
+                // In [0, 255], the saturating packs keep the values as they are.
+                let words = _mm_packus_epi32(rounded[0], rounded[1]);
+                let bytes = _mm_packus_epi16(words, words);
+                if C == 1 {
+                    // SAFETY: `out` holds LANES = 8 bytes.
+                    unsafe { _mm_storel_epi64(out.as_mut_ptr().cast(), bytes) };
+                } else {
+                    let mut values = [0_u8; LANES];
+                    // SAFETY: `values` holds LANES = 8 bytes.
+                    unsafe { _mm_storel_epi64(values.as_mut_ptr().cast(), bytes) };
+                    for (q, v) in values.into_iter().enumerate() {
+                        out[q * C + ch] = v;
+                    }
                 }
-                // `round_byte`: trunc(acc + (0.5 − 2⁻⁵⁴)), a whole number in [0, 255].
-                _mm256_cvttpd_epi32(_mm256_add_pd(acc, below_half))
-            });
-            // In [0, 255], the saturating packs keep the values as they are.
-            let words = _mm_packus_epi32(rounded[0], rounded[1]);
-            let bytes = _mm_packus_epi16(words, words);
-            // SAFETY: `out` holds LANES = 8 bytes.
-            unsafe { _mm_storel_epi64(out.as_mut_ptr().cast(), bytes) };
+            }
         }
     }
 }

@@ -1094,17 +1094,25 @@ mod fast_paths {
     /// shifts (the compensating warps); and sample coordinates of −0.0.
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn avx2_gray_kernel_matches_the_portable_path_on_long_rows() {
+    fn avx2_bilinear_kernel_matches_the_portable_path_on_long_rows() {
         if !std::arch::is_x86_feature_detected!("avx2") {
             return;
         }
         let mut rng = Rng(12);
         let (h, w) = (29, 300);
-        let images = [
-            Array3::from_shape_fn((h, w, 1), |_| rng.value::<u8>(256.0, false)),
-            Array3::from_shape_fn((h, w, 1), |_| [0, 255][rng.below(2)]),
-            Array3::from_shape_fn((h, w, 1), |_| if rng.below(50) == 0 { 254 } else { 255 }),
-        ];
+        let images: Vec<Array3<u8>> = [1, 3]
+            .into_iter()
+            .flat_map(|c| {
+                [
+                    Array3::from_shape_fn((h, w, c), |_| rng.value::<u8>(256.0, false)),
+                    Array3::from_shape_fn((h, w, c), |_| [0, 255][rng.below(2)]),
+                    Array3::from_shape_fn(
+                        (h, w, c),
+                        |_| if rng.below(50) == 0 { 254 } else { 255 },
+                    ),
+                ]
+            })
+            .collect();
         let n0 = -0.0;
         let mut matrices = vec![
             // u = v = −0.0 in every column, then u = −0.0 alone.
@@ -1147,12 +1155,13 @@ mod fast_paths {
                         if a >= b {
                             continue;
                         }
-                        let mut portable = vec![0; b - a];
-                        interior_bytes_portable(false, 1, src, w, &at, a, &mut portable);
-                        let mut avx2 = vec![0; b - a];
+                        let c = image.dim().2;
+                        let mut portable = vec![0; (b - a) * c];
+                        interior_bytes_portable(false, c, src, w, &at, a, &mut portable);
+                        let mut avx2 = vec![0; (b - a) * c];
                         // SAFETY: the CPU supports AVX2.
-                        unsafe { interior_bytes_avx2(false, 1, src, w, &at, a, &mut avx2) };
-                        assert_eq!(avx2, portable, "{m:?} {y} {a}..{b}");
+                        unsafe { interior_bytes_avx2(false, c, src, w, &at, a, &mut avx2) };
+                        assert_eq!(avx2, portable, "{c} channels, {m:?} {y} {a}..{b}");
                     }
                 }
             }
