@@ -92,34 +92,29 @@ pub(super) fn reduce_into(
     let (h, w) = image.dim();
     let (rh, rw) = (h >> halvings, w >> halvings);
     let (block, channels) = (1usize << halvings, image.channels() as u64);
-    // The common cases, a gray image without a mask at full size or (contiguous) halved once,
-    // in one pass over `out` as it is (of the last frame's size, in a stream).
-    if let (Image::Gray(a), None) = (image, mask) {
-        match (halvings, a.as_slice()) {
-            (0, values) => {
-                out.resize(rh * rw, 0.0);
-                let convert = |(o, &v): (&mut f64, &u8)| *o = f64::from(v);
-                match values {
-                    Some(values) => out.iter_mut().zip(values).for_each(convert),
-                    None => out.iter_mut().zip(a).for_each(convert),
-                }
-                return (rh, rw);
-            }
-            (1, Some(values)) => {
-                out.resize(rh * rw, 0.0);
-                halve_gray(values, w, rw, out);
-                return (rh, rw);
-            }
-            _ => {}
-        }
-    }
-    // A contiguous colour image without a mask, at full size or halved once, likewise.
-    if let (Image::Colour(a), None, 0..=1) = (image, mask, halvings) {
-        if let Some(values) = a.as_slice() {
+    // The common cases without a mask, a gray image at full size in any layout and a contiguous
+    // image at full size or halved once, in one pass over `out` as it is (of the last frame's
+    // size, in a stream).
+    let contiguous = match image {
+        Image::Gray(a) => a.as_slice(),
+        Image::Colour(a) => a.as_slice(),
+    };
+    match (image, mask, contiguous, halvings) {
+        (Image::Gray(a), None, _, 0) => {
             out.resize(rh * rw, 0.0);
-            colour_means(values, (w, image.channels()), halvings, rw, out);
+            let convert = |(o, &v): (&mut f64, &u8)| *o = f64::from(v);
+            match contiguous {
+                Some(values) => out.iter_mut().zip(values).for_each(convert),
+                None => out.iter_mut().zip(a).for_each(convert),
+            }
             return (rh, rw);
         }
+        (_, None, Some(values), 0..=1) => {
+            out.resize(rh * rw, 0.0);
+            block_means(values, (w, image.channels()), halvings, rw, out);
+            return (rh, rw);
+        }
+        _ => {}
     }
     out.clear();
     out.reserve(rh * rw);
@@ -140,13 +135,15 @@ pub(super) fn reduce_into(
     (rh, rw)
 }
 
-/// The means over each block of the contiguous colour image `values` (`w` pixels of `c` channels
-/// a row), the blocks `2^halvings` pixels square (`halvings` 0 or 1), `rw` of them a row, and over
+/// The means over each block of the contiguous image `values` (`w` pixels of `c` channels a
+/// row), the blocks `2^halvings` pixels square (`halvings` 0 or 1), `rw` of them a row, and over
 /// the blocks' channels, row-major into `out` (as long as the blocks): each the block's integer
 /// sum over its `n` values, `sum / n`, as [`reduce_into`]'s general path takes it.
-fn colour_means(values: &[u8], (w, c): (usize, usize), halvings: u32, rw: usize, out: &mut [f64]) {
-    // Three and four channels (RGB, RGBA) with the count known to the compiler.
+fn block_means(values: &[u8], (w, c): (usize, usize), halvings: u32, rw: usize, out: &mut [f64]) {
+    // One channel halved by its own vectorised loop; three and four channels (RGB, RGBA) with
+    // the count known to the compiler.
     match (c, halvings) {
+        (1, 1) => halve_gray(values, w, rw, out),
         (3, 0) => means_of::<3, 1>(values, w, c, rw, out),
         (3, _) => means_of::<3, 2>(values, w, c, rw, out),
         (4, 0) => means_of::<4, 1>(values, w, c, rw, out),
@@ -156,7 +153,7 @@ fn colour_means(values: &[u8], (w, c): (usize, usize), halvings: u32, rw: usize,
     }
 }
 
-/// [`colour_means`] of blocks `B` pixels square, with `C` channels (0: `c` of them).
+/// [`block_means`] of blocks `B` pixels square, with `C` channels (0: `c` of them).
 fn means_of<const C: usize, const B: usize>(
     values: &[u8],
     w: usize,
