@@ -1,8 +1,8 @@
 //! The `u8` interior path: the output pixels of a row whose taps all lie inside the image,
 //! [`LANES`] at a time. One dispatcher, [`interior_bytes`], runs it with AVX2 where the CPU has
-//! it (bilinear gray rows by a kernel written with intrinsics, the other cases compiled once more
-//! for AVX2) and portable elsewhere; all are the same operations in the same order, so they give
-//! the same bytes, and the tests hold each to the per-pixel reference.
+//! it (bilinear rows of one or three channels by a kernel written with intrinsics, nearest ones
+//! compiled once more for AVX2) and portable elsewhere; all are the same operations in the same
+//! order, so they give the same bytes, and the tests hold each to the per-pixel reference.
 
 use super::sampler::RowCoords;
 
@@ -412,6 +412,23 @@ mod avx2 {
         for (block, out) in out.chunks_exact_mut(LANES * C).enumerate() {
             let k = block * LANES;
             let tops = &coords.tops[k..k + LANES];
+            // Each half's four weights, for every channel.
+            let weights = [0, 1].map(|half| {
+                // SAFETY: k + 4 · half + 4 ≤ out.len() / C ≤ CHUNK, each array's length.
+                let (wx1, wy1) = unsafe {
+                    (
+                        _mm256_loadu_pd(coords.fx.as_ptr().add(k + 4 * half)),
+                        _mm256_loadu_pd(coords.fy.as_ptr().add(k + 4 * half)),
+                    )
+                };
+                let (wx0, wy0) = (_mm256_sub_pd(one, wx1), _mm256_sub_pd(one, wy1));
+                [
+                    _mm256_mul_pd(wy0, wx0),
+                    _mm256_mul_pd(wy0, wx1),
+                    _mm256_mul_pd(wy1, wx0),
+                    _mm256_mul_pd(wy1, wx1),
+                ]
+            });
             for ch in 0..C {
                 // Per half, a 128-bit lane for each pair of pixels: their taps in the low 8
                 // bytes, 2⁵²'s bits in the high 8.
@@ -431,20 +448,7 @@ mod avx2 {
                     _mm256_sub_pd(_mm256_castsi256_pd(biased), two_52)
                 };
                 let rounded = [0, 1].map(|half| {
-                    // SAFETY: k + 4 · half + 4 ≤ out.len() / C ≤ CHUNK, each array's length.
-                    let (wx1, wy1) = unsafe {
-                        (
-                            _mm256_loadu_pd(coords.fx.as_ptr().add(k + 4 * half)),
-                            _mm256_loadu_pd(coords.fy.as_ptr().add(k + 4 * half)),
-                        )
-                    };
-                    let (wx0, wy0) = (_mm256_sub_pd(one, wx1), _mm256_sub_pd(one, wy1));
-                    let weights = [
-                        _mm256_mul_pd(wy0, wx0),
-                        _mm256_mul_pd(wy0, wx1),
-                        _mm256_mul_pd(wy1, wx0),
-                        _mm256_mul_pd(wy1, wx1),
-                    ];
+                    let weights = &weights[half];
                     // The scalar sum is `0.0 + w₀·p₀ + w₁·p₁ + w₂·p₂ + w₃·p₃`. Its leading
                     // `0.0 +` is left out: `w₀ = wy₀·wx₀ > 0` (both fractions are below 1) and
                     // `p₀ ≥ 0`, so `w₀·p₀ ≥ +0` and `0.0 + w₀·p₀ = w₀·p₀`, bit for bit.

@@ -1088,10 +1088,10 @@ mod fast_paths {
         }
     }
 
-    /// The AVX2 bilinear gray kernel against the portable path, bit for bit, where the tests
-    /// above reach it little: rows of several chunks, cut to start at any column and to end on
-    /// any remainder; black-and-white and saturated images; small rotations with sub-pixel
-    /// shifts (the compensating warps); and sample coordinates of −0.0.
+    /// The AVX2 bilinear kernel (one and three channels) against the portable path, bit for bit,
+    /// where the tests above reach it little: rows of several chunks, cut to start at any column
+    /// and to end on any remainder; black-and-white and saturated images; small rotations with
+    /// sub-pixel shifts (the compensating warps); and sample coordinates of −0.0.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx2_bilinear_kernel_matches_the_portable_path_on_long_rows() {
