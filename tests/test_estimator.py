@@ -179,8 +179,9 @@ def test_a_stabilizer_holds_an_estimator_of_its_config():
 
 
 def test_every_core_failure_is_a_failure_with_the_same_text():
-    assert {Failure(f.text) for f in _core.Failure.all()} == set(Failure) - {Failure.FRAME_MISMATCH}
-    assert len(_core.Failure.all()) == len(Failure) - 1
+    stabilizer_only = {Failure.FRAME_MISMATCH, Failure.UNREADABLE_FRAME}
+    assert {Failure(f.text) for f in _core.Failure.all()} == set(Failure) - stabilizer_only
+    assert len(_core.Failure.all()) == len(Failure) - len(stabilizer_only)
 
 
 def test_a_failed_motion_has_a_failure_and_an_estimated_one_none(disparity):

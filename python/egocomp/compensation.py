@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+
 import numpy as np
 
 from . import _core
+from ._arrays import integer
 from .camera import Intrinsics, pair
 from .motion import Motion
 
 _DTYPES = (np.uint8, np.uint16, np.float32, np.float64)
 _BORDERS = {"constant": _core.Border.CONSTANT, "replicate": _core.Border.REPLICATE, "reflect": _core.Border.REFLECT}
+# np.pad's names for the borders; "symmetric" is cv2.BORDER_REFLECT's fedcba|abcdef.
+_PADS = {"constant": "constant", "replicate": "edge", "reflect": "symmetric"}
 _INTERPOLATIONS = {"bilinear": _core.Interpolation.BILINEAR, "nearest": _core.Interpolation.NEAREST}
 
 
@@ -20,6 +26,8 @@ def compensate(
     border: str = "constant",
     fill: float = 0,
     interpolation: str = "bilinear",
+    zoom: float | tuple[float, float] = 1.0,
+    border_size: int = 0,
     depth_intrinsics: Intrinsics | None = None,
     image_intrinsics: Intrinsics | None = None,
 ) -> np.ndarray:
@@ -49,6 +57,12 @@ def compensate(
         The constant border value (saturated to the dtype).
     interpolation : {"bilinear", "nearest"}
         Bilinear for images; nearest for depth or label images, whose values must not be blended.
+    zoom : float or (float, float)
+        After undoing the motion, magnify about the image centre by this (x and y factors, or
+        one for both), > 0: above 1 it crops the borders the motion uncovered and keeps the size.
+    border_size : int
+        Pixels added on each side of the output, filled as ``border`` says: the output is
+        (H + 2·border_size, W + 2·border_size), with the image centred in it.
     depth_intrinsics, image_intrinsics : Intrinsics, optional
         The camera ``motion`` was measured in and the image's camera: both or neither (giving
         only one is a ``ValueError`` naming the other).
@@ -56,7 +70,7 @@ def compensate(
     Returns
     -------
     ndarray
-        Same shape and dtype as ``image``.
+        The dtype of ``image``; its shape, or larger by ``border_size`` on each side.
     """
     if not isinstance(image, np.ndarray):
         raise TypeError(f"image must be a numpy.ndarray, got {type(image).__name__}")
@@ -89,11 +103,83 @@ def compensate(
         raise ValueError(f"border must be 'constant', 'replicate' or 'reflect', got {border!r}")
     if not isinstance(interpolation, str) or interpolation not in _INTERPOLATIONS:
         raise ValueError(f"interpolation must be 'bilinear' or 'nearest', got {interpolation!r}")
+    zx, zy = _zoom(zoom)
+    integer("border_size", border_size, low=0, high=2**20)
     if cameras is not None:
         motion = motion.to_camera(*cameras, image.shape[:2])
-    m = Motion(motion.rotation_deg, motion.tx, motion.ty, shape=image.shape[:2]).matrix
     a = image if image.dtype.isnative else image.astype(image.dtype.newbyteorder("="))
+    if border_size:
+        # Padding about the centre keeps the centre the rotation turns about.
+        pad = ((border_size, border_size), (border_size, border_size)) + ((0, 0),) * (a.ndim - 2)
+        if border == "constant":
+            info = np.iinfo(a.dtype) if a.dtype.kind == "u" else None
+            value = a.dtype.type(min(max(fill, info.min), info.max) if info else fill)  # saturated, as the core
+            a = np.pad(a, pad, mode="constant", constant_values=value)
+        else:
+            a = np.pad(a, pad, mode=_PADS[border])  # type: ignore[call-overload]
+    m = Motion(motion.rotation_deg, motion.tx, motion.ty, shape=a.shape[:2]).matrix
+    if (zx, zy) != (1.0, 1.0):
+        # Output p shows the unzoomed output at c + D(p − c), D = diag(1/zx, 1/zy), which the
+        # motion's map then samples: M·[D, (I − D)c].
+        h, w = a.shape[:2]
+        c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+        d = np.diag([1.0 / zx, 1.0 / zy])
+        m = np.hstack([m[:, :2] @ d, (m[:, :2] @ ((np.eye(2) - d) @ c) + m[:, 2])[:, None]])
     out = _core.warp(
         a if a.ndim == 3 else a[:, :, None], m.tolist(), _BORDERS[border], fill, _INTERPOLATIONS[interpolation]
     )
     return out if image.ndim == 3 else out[:, :, 0]
+
+
+def _zoom(zoom: object) -> tuple[float, float]:
+    """``zoom`` as (x, y) factors, each finite and > 0."""
+    values = zoom if isinstance(zoom, tuple) else (zoom, zoom)
+    if len(values) != 2 or not all(
+        isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) for v in values
+    ):
+        raise TypeError(f"zoom must be a real number or a pair of them, got {zoom!r}")
+    zx, zy = (float(v) for v in values)
+    if not (math.isfinite(zx) and math.isfinite(zy) and zx > 0 and zy > 0):
+        raise ValueError(f"zoom must be finite and > 0, got {zoom!r}")
+    return zx, zy
+
+
+MAX_COVERING_ZOOM = 2.0
+"""The most :func:`covering_zoom` magnifies: beyond it a crop would keep too little of the frame
+(a quarter), so a frame that moved that far keeps some border instead."""
+
+
+def covering_zoom(motions: Sequence[Motion], shape: tuple[int, int]) -> float:
+    """The least zoom about the centre after which every one of ``motions``' compensated frames
+    covers the whole output: the crop to the area all frames share, at the frame's size and aspect.
+
+    Compensating with motion M, output pixel p samples the input at ``M·(c + (p − c)/z)``; the
+    output is covered when its four corners sample inside the input, which bounds 1/z linearly for
+    each corner and axis.
+
+    Parameters
+    ----------
+    motions : sequence of Motion
+        Each frame's compensation (for frames of ``shape``).
+    shape : (int, int)
+        (H, W).
+
+    Returns
+    -------
+    float
+        In [1, :data:`MAX_COVERING_ZOOM`].
+    """
+    h, w = shape
+    half = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+    corners = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)]) * half
+    inverse_zoom = 1.0
+    for motion in motions:
+        m = Motion(motion.rotation_deg, motion.tx, motion.ty, shape=(h, w)).matrix
+        offset = m[:, :2] @ half + m[:, 2] - half  # where the centre samples, from the centre
+        for u in corners @ m[:, :2].T:
+            for axis in (0, 1):
+                if abs(u[axis]) > 1e-12:
+                    inverse_zoom = min(
+                        inverse_zoom, (half[axis] - math.copysign(1, u[axis]) * offset[axis]) / abs(u[axis])
+                    )
+    return float(min(1.0 / max(inverse_zoom, 1.0 / MAX_COVERING_ZOOM), MAX_COVERING_ZOOM))

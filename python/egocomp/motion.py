@@ -18,7 +18,8 @@ class Failure(enum.Enum):
     """Why a pair of frames could not be estimated; its value is the text of ``Motion.reason``.
 
     The core reports every member but ``FRAME_MISMATCH``, which :class:`~egocomp.Stabilizer`
-    reports for a frame unlike its stream's.
+    reports for a frame unlike its stream's, and ``UNREADABLE_FRAME``, which it reports for a
+    frame of a recording that could not be read (:meth:`Stabilizer.skip`).
     """
 
     NO_REFERENCE_OBJECTS = "no object wholly in view in the previous frame"
@@ -38,6 +39,8 @@ class Failure(enum.Enum):
     ``EstimatorConfig.refine_never_worse``): the identity is returned instead."""
     FRAME_MISMATCH = "the frame differs from the stream's shape or dtype"
     """A :class:`~egocomp.Stabilizer` frame of another shape or dtype than its stream's."""
+    UNREADABLE_FRAME = "the frame could not be read"
+    """A recording's frame that is missing or could not be decoded; ``Motion.reason`` names it."""
 
     @property
     def text(self) -> str:

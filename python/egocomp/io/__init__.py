@@ -1,6 +1,33 @@
 """Recordings in and out: readers that yield ``(timestamp, depth, image)`` for each format a robot
-records, and the writers of the stabilised video and the motion files."""
+records, and the writers of the stabilised video and the motion files.
 
+:func:`open_recording` opens any of them; the readers are :class:`FolderRecording` (depth frames,
+with images or a video), :class:`TumRecording` (the TUM RGB-D layout), :class:`StackRecording`
+(NumPy stacks) and :class:`egocomp.io.bags.BagRecording` (ROS 1, ROS 2 and RealSense bags, through
+rosbags). They need the ``io`` extra.
+"""
+
+from .files import FolderRecording, StackRecording, TumRecording, read_depth, read_image
+from .formats import FORMATS, detect, open_recording
 from .recording import TIMESTAMP_TOLERANCE, Frame, Recording, associate
+from .writers import COLUMNS, FrameFolderWriter, MotionWriter, VideoWriter, image_writer
 
-__all__ = ["TIMESTAMP_TOLERANCE", "Frame", "Recording", "associate"]
+__all__ = [
+    "COLUMNS",
+    "FORMATS",
+    "TIMESTAMP_TOLERANCE",
+    "FolderRecording",
+    "Frame",
+    "FrameFolderWriter",
+    "MotionWriter",
+    "Recording",
+    "StackRecording",
+    "TumRecording",
+    "VideoWriter",
+    "associate",
+    "detect",
+    "image_writer",
+    "open_recording",
+    "read_depth",
+    "read_image",
+]

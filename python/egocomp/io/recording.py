@@ -56,8 +56,9 @@ class Recording(abc.ABC):
     ----------
     path : str
         Where it was read from.
-    depth_kind : {"range", "disparity"}
-        How its depth frames read (:attr:`egocomp.EstimatorConfig.depth_kind`).
+    depth_kind : {"auto", "range", "disparity"}
+        How its depth frames read (:attr:`egocomp.EstimatorConfig.depth_kind`; "auto": as their
+        dtype says, uint8 disparity and the others range).
     depth_scale : float or None
         Depth units a metre for range (TUM RGB-D: 5000, RealSense and Kinect raw: 1000), None if
         not known.
@@ -66,7 +67,7 @@ class Recording(abc.ABC):
     """
 
     path: str
-    depth_kind: DepthKind = "range"
+    depth_kind: DepthKind = "auto"
     depth_scale: float | None = None
     has_images: bool = False
 

@@ -11,7 +11,6 @@ uint16 metres × 5000) or a folder of ``frame-XXXXXX.color.*`` and ``frame-XXXXX
 from __future__ import annotations
 
 import json
-import math
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass
@@ -25,6 +24,7 @@ import numpy as np
 from .._arrays import number
 from ..camera import Intrinsics
 from ..compensation import compensate
+from ..fidelity import psnr
 from ..motion import Failure, Motion
 from . import load
 from . import methods as registry
@@ -273,12 +273,6 @@ def nearness_u8(prev: np.ndarray, curr: np.ndarray) -> tuple[np.ndarray, np.ndar
         n = 1.0 + (hi - frame.astype(np.float64)) / span * 254.0  # nearer is brighter
         out.append(np.where(ok, np.rint(n), 0).astype(np.uint8))
     return out[0], out[1]
-
-
-def psnr(a: np.ndarray, b: np.ndarray, where: np.ndarray) -> float:
-    """The PSNR of two 8-bit images over the pixels ``where`` is true."""
-    d = a.astype(np.float64)[where] - b.astype(np.float64)[where]
-    return float(10.0 * math.log10(255.0**2 / max(float(np.mean(d * d)) if d.size else 0.0, 1e-12)))
 
 
 @dataclass(frozen=True)

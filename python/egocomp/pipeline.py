@@ -1,0 +1,411 @@
+"""A whole recording stabilised: read it, estimate every frame's motion, smooth the trajectory,
+warp every image and write the video and the motion files. ``egocomp stabilize`` runs it.
+
+It reads the recording once when each output frame depends only on the frames before it (lock
+mode, causal smoothing), and twice when it depends on later ones too (centred smoothing, or the
+crop to the area every frame covers): first to estimate the trajectory, then to warp.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import trajectory as paths
+from .camera import Intrinsics
+from .compensation import covering_zoom
+from .config import EstimatorConfig
+from .fidelity import psnr
+from .io.recording import Frame, Recording
+from .io.writers import FrameFolderWriter, MotionWriter, VideoWriter, image_writer
+from .motion import Failure, Motion
+from .stabilizer import BORDER_TYPES, MODES, Stabilizer
+
+__all__ = ["BORDERS", "Summary", "stabilize"]
+
+# The borders a recording can take: the Stabilizer's, and "crop", the zoom that hides every
+# frame's uncovered border (black beyond it).
+BORDERS = (*BORDER_TYPES, "crop")
+STAGES = ("read", "estimate", "warp", "write", "itf")
+
+
+@dataclass(frozen=True)
+class Summary:
+    """What a run did.
+
+    Attributes
+    ----------
+    recording : str
+        Where it was read from.
+    frames_in, frames_out : int
+        Frames read (every instant of the recording, good or bad) and written: always equal.
+    not_estimated : dict of str to int
+        Frames not estimated, by failure (``Failure`` names, lower case).
+    ms_per_frame : float
+        Wall time of the whole run a frame.
+    stage_ms : dict of str to float
+        Where that time went, a frame: reading, estimating, warping, writing, and measuring ITF.
+    itf_before, itf_after : float or None
+        ITF (dB) of the images as read and as written (over the area both frames of a pair cover),
+        None for a recording of fewer than two frames.
+    zoom : float
+        The crop's zoom (1 without one).
+    mode : str
+        ``"lock"``, ``"smooth"`` (centred) or ``"smooth-causal"``.
+    """
+
+    recording: str
+    frames_in: int
+    frames_out: int
+    not_estimated: dict[str, int]
+    ms_per_frame: float
+    stage_ms: dict[str, float]
+    itf_before: float | None
+    itf_after: float | None
+    zoom: float
+    mode: str
+    rows: list[dict] = field(repr=False, default_factory=list)
+
+    @property
+    def exit_code(self) -> int:
+        """``egocomp stabilize``'s status: 0 if every frame was estimated, 1 if some were not."""
+        return 1 if self.not_estimated else 0
+
+
+@dataclass
+class _Track:
+    """One frame's result of the estimation pass."""
+
+    timestamp: float | None
+    motion: Motion
+    cumulative: Motion
+    warped: bool  # its image is compensated (not a frame passed through as it is)
+
+
+class _Clock:
+    """Wall time by stage, summed over the frames."""
+
+    def __init__(self) -> None:
+        self.ms = dict.fromkeys(STAGES, 0.0)
+        self._t = time.perf_counter()
+
+    def lap(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.ms[stage] += (now - self._t) * 1e3
+        self._t = now
+
+
+def stabilize(
+    recording: Recording,
+    output: Path | str | None = None,
+    *,
+    motions: Path | str | None = None,
+    transforms: Path | str | None = None,
+    mode: str = "smooth",
+    causal: bool = False,
+    smoothing_radius: int = 25,
+    border_type: str = "black",
+    border_size: int = 0,
+    crop_n_zoom: bool = False,
+    config: EstimatorConfig | None = None,
+    depth_intrinsics: Intrinsics | None = None,
+    image_intrinsics: Intrinsics | None = None,
+    fps: float | None = None,
+    progress: bool = False,
+) -> Summary:
+    """Stabilise a recording and write what is asked.
+
+    Every instant of the recording gives one output frame and one row: a frame whose depth or
+    image could not be read is a row with ``ok`` false (``Failure.UNREADABLE_FRAME``, the file
+    named in the reason) and its image as read (black if none), and the run goes on.
+
+    Parameters
+    ----------
+    recording : Recording
+        From :func:`egocomp.io.open_recording` or a reader.
+    output : path, optional
+        The stabilised video (``.mp4``, ``.mkv``, ``.mov``) or a folder of PNG frames. A recording
+        without images gives its depth as gray nearness (brighter = nearer).
+    motions : path, optional
+        The per-frame motion file, CSV (``.csv``) or JSON lines (``.jsonl``): the columns of
+        :data:`egocomp.io.writers.COLUMNS`.
+    transforms : path, optional
+        A vid.stab transforms file, for ffmpeg's ``vidstabtransform``.
+    mode : {"lock", "smooth"}
+        Lock to the first frame, or follow the smoothed trajectory.
+    causal : bool
+        In ``"smooth"`` mode, smooth as a live stabiliser does (:class:`egocomp.Stabilizer`: the
+        line through the past window) instead of with the centred Gaussian.
+    smoothing_radius, border_size, crop_n_zoom
+        As for :class:`egocomp.Stabilizer`.
+    border_type : {"black", "replicate", "reflect", "crop"}
+        As for :class:`egocomp.Stabilizer`, or ``"crop"``: zoom about the centre just enough that
+        no frame shows a border (at most :data:`egocomp.compensation.MAX_COVERING_ZOOM`).
+    config : EstimatorConfig, optional
+        The estimator's (default: ``EstimatorConfig(depth_kind=recording.depth_kind)``).
+    depth_intrinsics, image_intrinsics : Intrinsics, optional
+        For images from another camera than the depth frames, as for the Stabilizer.
+    fps : float, optional
+        The video's frame rate (default: from the timestamps, else 30).
+    progress : bool
+        Show a progress bar (tqdm, on stderr).
+
+    Returns
+    -------
+    Summary
+
+    Raises
+    ------
+    ValueError
+        An option out of range, or images of another (H, W) than their depth frames without
+        intrinsics (naming both).
+    """
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {', '.join(map(repr, MODES))}, got {mode!r}")
+    if border_type not in BORDERS:
+        raise ValueError(f"border_type must be one of {', '.join(map(repr, BORDERS))}, got {border_type!r}")
+    crop = border_type == "crop"
+    stabilizer = Stabilizer(
+        config if config is not None else EstimatorConfig(depth_kind=recording.depth_kind),
+        mode="smooth" if mode == "smooth" and causal else "lock",
+        smoothing_radius=smoothing_radius,
+        border_type="black" if crop else border_type,
+        border_size=0 if crop else border_size,
+        crop_n_zoom=crop_n_zoom and not crop,
+        depth_intrinsics=depth_intrinsics,
+        image_intrinsics=image_intrinsics,
+    )
+    label = "lock" if mode == "lock" else "smooth-causal" if causal else "smooth"
+    one_pass = label != "smooth" and not crop
+    start = time.perf_counter()
+    run = _Run(recording, stabilizer, progress)
+    writer = None
+    try:
+        if output is not None:
+            writer = image_writer(output, fps=fps or _fps(recording))
+        run.writer = writer
+        tracks = run.estimate(warp=one_pass)
+        cumulative = [t.cumulative for t in tracks]
+        trajectory = paths.trajectory(cumulative)
+        if label == "smooth":
+            smoothed = paths.smooth_centred(trajectory, smoothing_radius)
+        elif label == "smooth-causal":
+            smoothed = paths.smooth_causal(trajectory, smoothing_radius)
+        else:
+            smoothed = np.zeros_like(trajectory)
+        corrections = [paths.correction(c, s) for c, s in zip(cumulative, smoothed)]
+        zoom = None
+        if crop:
+            shape = (run.shape[0], run.shape[1])
+            if depth_intrinsics is not None and image_intrinsics is not None:
+                corrections_seen = [c.to_camera(depth_intrinsics, image_intrinsics, shape) for c in corrections]
+            else:
+                corrections_seen = corrections
+            zoom = covering_zoom([c for c, t in zip(corrections_seen, tracks) if t.warped], shape)
+        if not one_pass:
+            run.warp(corrections, tracks, zoom)
+        rows = [_row(k, t, s) for k, (t, s) in enumerate(zip(tracks, smoothed))]
+        if writer is not None:
+            writer.close()
+        if motions is not None:
+            with MotionWriter(motions) as table:
+                for row in rows:
+                    table.write(row)
+        if transforms is not None and tracks:
+            from .io.vidstab import write_transforms
+
+            write_transforms(transforms, [t.motion for t in tracks], tracks[0].cumulative.shape)
+        run.clock.lap("write")
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
+    n = max(len(tracks), 1)
+    failures = Counter(t.motion.failure.name.lower() for t in tracks if t.motion.failure is not None)
+    before, after = run.quality.itf()
+    return Summary(
+        recording.path,
+        len(tracks),
+        run.written,
+        dict(sorted(failures.items())),
+        (time.perf_counter() - start) * 1e3 / n,
+        {stage: ms / n for stage, ms in run.clock.ms.items()},
+        before,
+        after,
+        1.0 if zoom is None else zoom,
+        label,
+        rows,
+    )
+
+
+class _Run:
+    """The passes over one recording, with their clock, their ITF and the video writer."""
+
+    def __init__(self, recording: Recording, stabilizer: Stabilizer, progress: bool) -> None:
+        self.recording = recording
+        self.stabilizer = stabilizer
+        self.progress = progress
+        self.clock = _Clock()
+        self.quality = _Fidelity()
+        self.picture = _Picture(recording.has_images)
+        self.writer: VideoWriter | FrameFolderWriter | None = None
+        self.written = 0
+        self.shape: tuple[int, ...] = (0, 0)
+
+    def _frames(self, what: str) -> Iterator[Frame]:
+        frames: Iterator[Frame] = iter(self.recording)
+        if self.progress:
+            from tqdm import tqdm
+
+            frames = tqdm(frames, total=len(self.recording), desc=what, unit="frame", leave=False)
+        return frames
+
+    def estimate(self, *, warp: bool) -> list[_Track]:
+        """The estimation pass; with ``warp``, each frame is also warped and written."""
+        tracks = []
+        for frame in self._frames("estimating"):
+            self.clock.lap("read")
+            raw = self.picture(frame)
+            if raw is not None:
+                self.shape = raw.shape
+            if frame.error is not None or frame.depth is None:
+                result = self.stabilizer.skip(reason=frame.error or "")
+            else:
+                image = frame.image
+                registered = self.stabilizer.image_intrinsics is None
+                if image is not None and registered and image.shape[:2] != frame.depth.shape:
+                    raise ValueError(
+                        f"{frame.name}: the images are {image.shape[1]}x{image.shape[0]} and the depth frames "
+                        f"{frame.depth.shape[1]}x{frame.depth.shape[0]}: give both cameras' intrinsics, or "
+                        "depth registered to the image"
+                    )
+                result = self.stabilizer.process(frame.depth, image, render=False)
+            warped = result.motion.failure not in (Failure.UNREADABLE_FRAME, Failure.FRAME_MISMATCH)
+            tracks.append(_Track(frame.timestamp, result.motion, result.cumulative, warped and raw is not None))
+            self.clock.lap("estimate")
+            if warp:
+                self._emit(raw, result.correction if warped else None, None)
+        return tracks
+
+    def warp(self, corrections: list[Motion], tracks: list[_Track], zoom: float | None) -> None:
+        """The second pass: each frame read again, warped with its correction and written."""
+        frames = self._frames("warping")
+        for track, fix in zip(tracks, corrections):
+            frame = next(frames)
+            self.clock.lap("read")
+            self._emit(self.picture(frame), fix if track.warped else None, zoom)
+
+    def _emit(self, raw: np.ndarray | None, fix: Motion | None, zoom: float | None) -> None:
+        out = self.stabilizer.render(raw, fix, zoom=zoom) if raw is not None and fix is not None else raw
+        self.clock.lap("warp")
+        if out is None:
+            out = np.zeros(self.shape, np.uint8)  # an image that could not be read: black
+        if self.writer is not None:
+            self.writer.write(out)
+        self.written += 1
+        self.clock.lap("write")
+        covered = self.stabilizer.coverage(raw.shape, fix, zoom=zoom) if raw is not None and fix is not None else None
+        self.quality.add(raw, out, covered)
+        self.clock.lap("itf")
+
+
+class _Picture:
+    """The image a frame is shown by: its camera image, or, for a recording without images, its
+    depth as 8-bit nearness (brighter = nearer) over the first frame's 1st–99th percentile."""
+
+    def __init__(self, has_images: bool) -> None:
+        self.has_images = has_images
+        self.span: tuple[float, float] | None = None
+
+    def __call__(self, frame: Frame) -> np.ndarray | None:
+        if self.has_images:
+            return frame.image
+        depth = frame.depth
+        if depth is None:
+            return None
+        values = depth.astype(np.float32)
+        valid = np.isfinite(values) & (values != 0)
+        if self.span is None and valid.any():
+            lo, hi = np.percentile(values[valid], (1, 99))
+            self.span = (float(lo), float(max(hi, lo + 1e-6)))
+        if self.span is None:
+            return np.zeros(depth.shape, np.uint8)
+        lo, hi = self.span
+        nearness = (hi - values) / (hi - lo) * 254.0 + 1.0
+        if depth.dtype == np.uint8:  # disparity: brighter is nearer already
+            nearness = (values - lo) / (hi - lo) * 254.0 + 1.0
+        return np.where(valid, np.clip(nearness, 1, 255), 0).astype(np.uint8)
+
+
+class _Fidelity:
+    """ITF of the frames as read and as written, accumulated pair by pair."""
+
+    def __init__(self) -> None:
+        self.before: list[float] = []
+        self.after: list[float] = []
+        self._last: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None
+
+    def add(self, raw: np.ndarray | None, out: np.ndarray, covered: np.ndarray | None) -> None:
+        if raw is None:
+            self._last = None
+            return
+        now = (_gray(raw), _gray(out), covered)
+        if self._last is not None and self._last[0].shape == now[0].shape and self._last[1].shape == now[1].shape:
+            self.before.append(psnr(self._last[0], now[0]))
+            masks = [m for m in (self._last[2], now[2]) if m is not None]  # None: all of it shows the image
+            both = np.logical_and.reduce(masks) if masks else None
+            self.after.append(psnr(self._last[1], now[1], both))
+        self._last = now
+
+    def itf(self) -> tuple[float | None, float | None]:
+        if not self.before:
+            return None, None
+        shared = [v for v in self.after if not math.isnan(v)]  # a pair that shares no pixel has no PSNR
+        return float(np.mean(self.before)), float(np.mean(shared)) if shared else math.nan
+
+
+def _gray(image: np.ndarray) -> np.ndarray:
+    if image.ndim == 2:
+        return image
+    import cv2
+
+    return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+
+
+def _fps(recording: Recording) -> float:
+    """The frame rate of the recording's first timestamps, or 30."""
+    stamps = []
+    for frame in recording:
+        if frame.timestamp is None or len(stamps) == 30:
+            break
+        stamps.append(frame.timestamp)
+    steps = np.diff(stamps)
+    steps = steps[steps > 0]
+    return float(1.0 / np.median(steps)) if steps.size else 30.0
+
+
+def _row(k: int, track: _Track, smoothed: np.ndarray) -> dict[str, object]:
+    m, c = track.motion, track.cumulative
+    return {
+        "frame": k,
+        "timestamp": track.timestamp,
+        "dx": m.tx,
+        "dy": m.ty,
+        "da": m.rotation_deg,
+        "ok": m.ok,
+        "confidence": m.confidence,
+        "failure": "" if m.failure is None else m.failure.name.lower(),
+        "n_inliers": m.n_inliers,
+        "x": c.tx,
+        "y": c.ty,
+        "a": c.rotation_deg,
+        "smooth_x": float(smoothed[0]),
+        "smooth_y": float(smoothed[1]),
+        "smooth_a": float(smoothed[2]),
+    }
