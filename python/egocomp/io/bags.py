@@ -97,7 +97,7 @@ class Topic:
     count: int
 
     def __str__(self) -> str:
-        return f"{self.name} ({self.msgtype}, {self.count} messages)"
+        return f"{self.name} ({self.msgtype}, {self.count} message{'' if self.count == 1 else 's'})"
 
 
 def list_topics(path: str | PathLike[str]) -> list[Topic]:
@@ -304,8 +304,8 @@ def _opened(path: Path) -> Iterator[AnyReader]:
     none."""
     if not path.exists():
         raise FileNotFoundError(f"no bag at {str(path)!r}: it does not exist")
-    reader = AnyReader([path], default_typestore=_DEFAULT_TYPESTORE)
     try:
+        reader = AnyReader([path], default_typestore=_DEFAULT_TYPESTORE)
         reader.open()
     except PermissionError:
         raise
