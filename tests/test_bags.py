@@ -161,9 +161,13 @@ def test_pairing_is_associates_nearest_stamp(tmp_path):
     image_stamps = [100.0 + i / 20 + 0.003 for i in range(26)]
     depths = [rng.integers(1, 2**16, (8, 10), dtype=np.uint16) for _ in depth_stamps]
     grays = [rng.integers(0, 256, (8, 10), dtype=np.uint8) for _ in image_stamps]
-    messages = [(bags.DEPTH_TOPIC, i, bags.image_message(bags.ROS1, t, d, "16UC1")) for i, (t, d) in enumerate(zip(depth_stamps, depths))]
+    messages = [
+        (bags.DEPTH_TOPIC, i, bags.image_message(bags.ROS1, t, d, "16UC1"))
+        for i, (t, d) in enumerate(zip(depth_stamps, depths))
+    ]
     messages += [
-        (bags.IMAGE_TOPIC, 100 + i, bags.image_message(bags.ROS1, t, g, "mono8")) for i, (t, g) in enumerate(zip(image_stamps, grays))
+        (bags.IMAGE_TOPIC, 100 + i, bags.image_message(bags.ROS1, t, g, "mono8"))
+        for i, (t, g) in enumerate(zip(image_stamps, grays))
     ]
     bags.write_ros1_messages(tmp_path / "a.bag", messages)
     recording = BagRecording(tmp_path / "a.bag")
@@ -225,7 +229,9 @@ def test_realsense_depth_units_and_an_explicit_scale(tmp_path):
 
 def test_ambiguous_topics_are_listed(tmp_path):
     messages = bags.frame_messages(bags.ROS1, FRAMES)
-    aligned = [("/camera/aligned_depth_to_color/image_raw", t, m) for topic, t, m in messages if topic == bags.DEPTH_TOPIC]
+    aligned = [
+        ("/camera/aligned_depth_to_color/image_raw", t, m) for topic, t, m in messages if topic == bags.DEPTH_TOPIC
+    ]
     bags.write_ros1_messages(tmp_path / "a.bag", sorted(messages + aligned, key=lambda m: m[1]))
     with pytest.raises(ValueError) as info:
         BagRecording(tmp_path / "a.bag")
@@ -254,7 +260,9 @@ def test_topics_given_must_exist_and_hold_images(tmp_path):
     with pytest.raises(ValueError, match="no topic '/camera/depth' .the depth_topic given.") as info:
         BagRecording(tmp_path / "rs.bag", depth_topic="/camera/depth")
     assert f"{bags.REALSENSE_COLOR} (sensor_msgs/msg/Image, 6 messages)" in str(info.value)
-    with pytest.raises(ValueError, match="image_topic '/device_0/sensor_0/option/Depth_Units/value' .* std_msgs/msg/Float32"):
+    with pytest.raises(
+        ValueError, match="image_topic '/device_0/sensor_0/option/Depth_Units/value' .* std_msgs/msg/Float32"
+    ):
         BagRecording(tmp_path / "rs.bag", image_topic=bags.REALSENSE_UNITS)
     with pytest.raises(ValueError, match="both '/device_0/sensor_1/Color_0/image/data'"):
         BagRecording(tmp_path / "rs.bag", depth_topic=bags.REALSENSE_COLOR, image_topic=bags.REALSENSE_COLOR)
@@ -305,7 +313,9 @@ def test_bad_messages_are_error_frames_and_the_iteration_goes_on(tmp_path):
         "it has 6134 bytes of data, not height·step = 48·128 = 6144"
     )
     assert frames[3].depth is None and frames[3].image is None
-    assert frames[3].error.startswith(f"image message {t3:.6f} on {bags.IMAGE_TOPIC} cannot be decoded: encoding 'yuv422'")
+    assert frames[3].error.startswith(
+        f"image message {t3:.6f} on {bags.IMAGE_TOPIC} cannot be decoded: encoding 'yuv422'"
+    )
     assert frames[4].error == (
         f"depth message {t4:.6f} on {bags.DEPTH_TOPIC} cannot be decoded: step 10 is less than 64 pixels of 2 bytes"
     )
@@ -315,7 +325,9 @@ def test_an_unreadable_message_is_an_error_frame(tmp_path):
     with Writer1(tmp_path / "a.bag") as writer:
         connection = writer.add_connection(bags.DEPTH_TOPIC, "sensor_msgs/msg/Image", typestore=bags.ROS1)
         for k, (stamp, depth, _) in enumerate(FRAMES[:3]):
-            raw = bags.ROS1.serialize_ros1(bags.image_message(bags.ROS1, stamp, depth, "16UC1"), "sensor_msgs/msg/Image")
+            raw = bags.ROS1.serialize_ros1(
+                bags.image_message(bags.ROS1, stamp, depth, "16UC1"), "sensor_msgs/msg/Image"
+            )
             writer.write(connection, round(stamp * 1e9), raw[:20] if k == 1 else raw)
     frames = frames_of(BagRecording(tmp_path / "a.bag"))
     assert [f.error is None for f in frames] == [True, False, True]

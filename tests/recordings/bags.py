@@ -117,7 +117,8 @@ def frame_messages(
         if compressed:
             out.append((image_topic, stamp, compressed_message(typestore, stamp, image, image_format)))
         else:
-            out.append((image_topic, stamp, image_message(typestore, stamp, as_encoding(image, image_encoding), image_encoding)))
+            pixels = as_encoding(image, image_encoding)
+            out.append((image_topic, stamp, image_message(typestore, stamp, pixels, image_encoding)))
     return out
 
 

@@ -203,7 +203,9 @@ class BagRecording(Recording):
             self.depth_topic, self.image_topic = _choose_topics(self.path, topics, depth_topic, image_topic)
             by_name = {t.name: t for t in topics}
             self._count = by_name[self.image_topic or self.depth_topic].count
-            self.depth_scale = depth_scale or _realsense_scale(reader, self.depth_topic) or _stored_scale(reader, self.depth_topic)
+            self.depth_scale = (
+                depth_scale or _realsense_scale(reader, self.depth_topic) or _stored_scale(reader, self.depth_topic)
+            )
         self.has_images = self.image_topic is not None
 
     def __len__(self) -> int:
