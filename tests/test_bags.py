@@ -3,7 +3,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import sqlite3
 import struct
 
 import cv2
@@ -64,6 +66,15 @@ def test_a_ros2_storage_file_reads_as_its_folder(tmp_path):
     bags.write_ros2(tmp_path / "walk", FRAMES, storage="mcap")
     (storage,) = (tmp_path / "walk").glob("*.mcap")
     assert_frames_equal(frames_of(BagRecording(storage)), FRAMES)
+
+
+def test_a_ros2_bag_without_message_definitions_reads(tmp_path):
+    # ROS 2 before Iron stores no definitions; rosbags then needs a typestore to read the messages.
+    bags.write_ros2(tmp_path / "bag", FRAMES, storage="sqlite3")
+    (db,) = (tmp_path / "bag").glob("*.db3")
+    with contextlib.closing(sqlite3.connect(db)) as con, con:
+        assert con.execute("DELETE FROM message_definitions").rowcount == 1  # both topics are Images
+    assert_frames_equal(frames_of(BagRecording(tmp_path / "bag")), FRAMES)
 
 
 @pytest.mark.parametrize("encoding", ["16UC1", "mono16", "32FC1"])
@@ -339,6 +350,8 @@ def test_an_unreadable_message_is_an_error_frame(tmp_path):
 def test_iterating_twice_gives_the_same_frames(tmp_path):
     bags.write_ros2(tmp_path / "bag", FRAMES, storage="mcap")
     recording = BagRecording(tmp_path / "bag")
+    for _ in recording:
+        break  # an iteration left early closes its readers and leaves the next one whole
     first, second = frames_of(recording), frames_of(recording)
     assert [f.name for f in first] == [f.name for f in second] and len(first) == 6
     for a, b in zip(first, second):

@@ -3,7 +3,7 @@
 Each ``write_*`` function takes frames as ``(timestamp, depth, image)`` tuples: seconds, a uint16
 depth frame in millimetres, and a uint8 BGR image or None (no image message at that instant). Every
 message's recording time is its header stamp. Run as a script, it writes one bag of each kind beside
-itself::
+itself (rosbags does not overwrite: remove old ones first)::
 
     python tests/recordings/bags.py
 """

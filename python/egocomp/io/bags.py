@@ -215,48 +215,45 @@ class BagRecording(Recording):
         if self.image_topic is None:
             with _opened(self._path) as reader:
                 for stamp, msg, error in _messages(reader, self.depth_topic):
-                    name = f"{self.depth_topic}@{stamp:.6f}"
-                    if error is not None:
-                        yield Frame(stamp, None, None, name, error)
-                        continue
-                    try:
-                        yield Frame(stamp, _decode_depth(msg), None, name)
-                    except _DECODE_ERRORS as exc:
-                        yield Frame(stamp, None, None, name, _failed("depth", self.depth_topic, stamp, exc))
+                    yield self._depth_frame(stamp, msg, error)
             return
         # Two readers of the one bag, so that each topic streams in its own order however the
         # recorder interleaved them.
         with _opened(self._path) as image_reader, _opened(self._path) as depth_reader:
             depths = _Nearest(_messages(depth_reader, self.depth_topic), self.tolerance)
             for stamp, msg, error in _messages(image_reader, self.image_topic):
-                yield self._frame(stamp, msg, error, depths)
+                yield self._image_frame(self.image_topic, stamp, msg, error, depths)
 
-    def _frame(self, stamp: float, msg: Any, error: str | None, depths: _Nearest) -> Frame:
-        """The frame of the image message ``msg`` stamped ``stamp``, with the depth message nearest it."""
-        assert self.image_topic is not None
-        name = f"{self.image_topic}@{stamp:.6f}"
+    def _depth_frame(self, stamp: float, msg: Any, error: str | None) -> Frame:
+        """The frame of the depth message ``msg`` stamped ``stamp`` (None, and ``error``, if unread)."""
+        name = f"{self.depth_topic}@{stamp:.6f}"
+        if error is not None:
+            return Frame(stamp, None, None, name, error)
+        try:
+            return Frame(stamp, _decode_depth(msg), None, name)
+        except _DECODE_ERRORS as exc:
+            return Frame(stamp, None, None, name, _failed("depth", self.depth_topic, stamp, exc))
+
+    def _image_frame(self, topic: str, stamp: float, msg: Any, error: str | None, depths: _Nearest) -> Frame:
+        """The frame of the image message ``msg`` of ``topic`` stamped ``stamp``, with the depth
+        message nearest it."""
+        name = f"{topic}@{stamp:.6f}"
         if error is not None:
             return Frame(stamp, None, None, name, error)
         try:
             image = _decode_image(msg)
         except _DECODE_ERRORS as exc:
-            return Frame(stamp, None, None, name, _failed("image", self.image_topic, stamp, exc))
+            return Frame(stamp, None, None, name, _failed("image", topic, stamp, exc))
         near = depths.nearest(stamp)
         if near is None:
-            return Frame(
-                stamp,
-                None,
-                image,
-                name,
-                f"no depth message within {self.tolerance * 1000:g} ms of image {stamp:.6f} on {self.image_topic}",
-            )
+            why = f"no depth message within {self.tolerance * 1000:g} ms of image {stamp:.6f} on {topic}"
+            return Frame(stamp, None, image, name, why)
         if near.error is not None:
             return Frame(stamp, None, image, name, near.error)
         try:
-            depth = near.depth()
+            return Frame(stamp, near.depth(), image, name)
         except _DECODE_ERRORS as exc:
             return Frame(stamp, None, image, name, _failed("depth", self.depth_topic, near.stamp, exc))
-        return Frame(stamp, depth, image, name)
 
 
 @dataclass
