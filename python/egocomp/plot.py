@@ -397,10 +397,8 @@ def _features(ax: Axes, seg: Segmentation, title: str, config: EstimatorConfig) 
     # The points by subband, whatever the sets the ellipses are fitted to.
     by_subband = config.replace(point_sets="subband")
     for label, level, subband, points in _point_sets(seg, by_subband):
-        ax.scatter(
-            points[:, 0], points[:, 1], s=3, color=SUBBAND_COLOURS[subband], linewidths=0,
-            gid=f"points:{label}:{level}:{subband}",
-        )  # fmt: skip
+        colour = SUBBAND_COLOURS[subband]
+        ax.scatter(points[:, 0], points[:, 1], s=3, color=colour, linewidths=0, gid=f"points:{label}:{level}:{subband}")
     n_fits = 0
     for label, level, subband, points in _point_sets(seg, config):
         fit = fit_ellipse(points)
