@@ -1,8 +1,10 @@
-"""The ``egocomp`` command line: ``egocomp demo`` runs the estimator on the embedded sample scene;
-``egocomp evaluate`` runs the paper's section 3 evaluation (Table 1, Figs. 5 and 8) on the shared
-Middlebury scenes; ``egocomp bench`` measures the processing time per frame (Table 2). The last two
-are the lab's (:mod:`egocomp.lab`), need the ``eval`` extra and read the shared data (``--data DIR``
-or ``$EGOCOMP_DATA``)."""
+"""The ``egocomp`` command line: ``egocomp stabilize`` stabilises a recording (a folder of depth
+frames, TUM RGB-D, a NumPy stack, a ROS or RealSense bag) into a video and a motion file;
+``egocomp plot`` draws its trajectory and one frame pair's analysis; ``egocomp demo`` runs the
+estimator on the embedded sample scene; ``egocomp evaluate`` runs the paper's section 3 evaluation
+(Table 1, Figs. 5 and 8) on the shared Middlebury scenes; ``egocomp bench`` measures the processing
+time per frame (Table 2). The last two are the lab's (:mod:`egocomp.lab`), need the ``eval`` extra
+and read the shared data (``--data DIR`` or ``$EGOCOMP_DATA``)."""
 
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .camera import Intrinsics
 from .compensation import compensate
 from .config import EstimatorConfig
 from .data import DATA_ENV, load_sample
@@ -199,11 +202,146 @@ def bench(settings: benchmark.Settings, args: argparse.Namespace) -> int:
     return 0
 
 
+def _intrinsics(text: str | None, flag: str) -> Intrinsics | None:
+    if text is None:
+        return None
+    try:
+        fx, fy, cx, cy = (float(v) for v in _list(text))
+    except ValueError:
+        raise ValueError(f"{flag} is FX,FY,CX,CY in pixels, got {text!r}") from None
+    return Intrinsics(fx, fy, cx, cy)
+
+
+def stabilize(args: argparse.Namespace) -> int:
+    """``egocomp stabilize``: the exit status is 0 when every frame was estimated, 1 when some were
+    not, 2 for bad arguments or an input that cannot be read."""
+    from . import extras, io, pipeline
+
+    try:
+        extras.require("stabilize")
+        if args.list_topics:
+            from .io import bags
+
+            for topic in bags.list_topics(args.input):
+                print(topic)
+            return 0
+        if not (args.output or args.motions or args.jsonl or args.transforms):
+            raise ValueError("nothing to write: give -o OUTPUT, --motions, --jsonl or --transforms")
+        recording = io.open_recording(
+            args.input,
+            images=args.images,
+            format=args.format,
+            depth_topic=args.depth_topic,
+            image_topic=args.image_topic,
+            depth_kind=args.depth_kind,
+            depth_scale=args.depth_scale,
+        )
+        base = EstimatorConfig.paper() if args.paper else EstimatorConfig()
+        config = dataclasses.replace(base, depth_kind=args.depth_kind or recording.depth_kind)
+        options = dict(
+            mode=args.mode,
+            causal=args.causal,
+            smoothing_radius=args.smoothing_radius,
+            border_type=args.border,
+            border_size=args.border_size,
+            crop_n_zoom=args.crop_n_zoom,
+            config=config,
+            depth_intrinsics=_intrinsics(args.depth_intrinsics, "--depth-intrinsics"),
+            image_intrinsics=_intrinsics(args.image_intrinsics, "--image-intrinsics"),
+            fps=args.fps,
+            progress=not args.quiet,
+        )
+        summary = pipeline.stabilize(
+            recording, args.output, motions=args.motions, transforms=args.transforms, **options
+        )
+        if args.jsonl:
+            with io.MotionWriter(args.jsonl) as table:
+                for row in summary.rows:
+                    table.write(row)
+    except (OSError, ValueError, TypeError, extras.MissingExtra) as exc:
+        return _fail(f"egocomp stabilize: {exc}")
+    if not args.quiet:
+        print(pipeline.report(summary))
+    return summary.exit_code
+
+
 def main(argv: list[str] | None = None) -> int:
+    from . import plot
     from .lab import methods as registry  # names only: no OpenCV
+    from .pipeline import BORDERS
 
     parser = argparse.ArgumentParser(prog="egocomp", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
+    st = sub.add_parser(
+        "stabilize",
+        help="stabilise a recording: a video or frames, and the per-frame motion file",
+        description="Stabilise a recording from its depth frames. Exit status: 0 every frame estimated, "
+        "1 some frames not estimated (their rows say why), 2 bad arguments or an unreadable input.",
+    )
+    st.add_argument(
+        "input",
+        metavar="INPUT",
+        help="a folder of depth frames (16/8-bit PNG, .npy), a TUM RGB-D folder, a .npy/.npz stack, "
+        "or a ROS 1/ROS 2/RealSense bag (.bag, .mcap, .db3, or a ROS 2 bag folder)",
+    )
+    st.add_argument("-o", "--output", help="the stabilised video (.mp4, .mkv, .mov) or a folder of PNG frames")
+    st.add_argument("--images", metavar="DIR_OR_VIDEO", help="with a folder of depth frames: its images or video")
+    st.add_argument(
+        "--format", choices=("folder", "tum", "stack", "bag"), help="the input's format (default: detected)"
+    )
+    st.add_argument("--depth-topic", help="a bag's depth topic (default: the one named depth)")
+    st.add_argument("--image-topic", help="a bag's image topic (default: the other image topic, if one)")
+    st.add_argument("--list-topics", action="store_true", help="list a bag's topics and exit")
+    st.add_argument(
+        "--depth-kind", choices=("range", "disparity"), help="how depth reads (default: the format's; uint8 disparity)"
+    )
+    st.add_argument(
+        "--depth-scale", type=float, help="depth units a metre (default: the format's: TUM 5000, 16-bit raw 1000)"
+    )
+    st.add_argument(
+        "--mode",
+        choices=("lock", "smooth"),
+        default="smooth",
+        help="lock to the first frame, or remove the shake and keep the intended motion (default: %(default)s)",
+    )
+    st.add_argument(
+        "--smoothing-radius",
+        "--window",
+        type=int,
+        default=25,
+        help="smooth mode: frames on each side of the centred Gaussian, or the causal average's time "
+        "constant (default: %(default)s)",
+    )
+    st.add_argument("--causal", action="store_true", help="smooth mode: as a live stabiliser, from past frames only")
+    st.add_argument(
+        "--border",
+        choices=BORDERS,
+        default="black",
+        help="what fills the uncovered border, or crop: zoom until no frame shows one (default: %(default)s)",
+    )
+    st.add_argument(
+        "--border-size",
+        type=int,
+        default=0,
+        help="pixels added on each side of the output, or with --crop-n-zoom cropped (default: %(default)s)",
+    )
+    st.add_argument("--crop-n-zoom", action="store_true", help="crop --border-size pixels a side and zoom back")
+    st.add_argument("--motions", help="the per-frame motion CSV")
+    st.add_argument("--jsonl", help="the per-frame motions as JSON lines")
+    st.add_argument(
+        "--transforms",
+        help="a vid.stab transforms file: ffmpeg -i IN -vf vidstabtransform=input=FILE:smoothing=0:optzoom=0 OUT",
+    )
+    st.add_argument("--fps", type=float, help="the video's frame rate (default: from the timestamps, else 30)")
+    st.add_argument(
+        "--depth-intrinsics", metavar="FX,FY,CX,CY", help="for images from another camera: the depth camera's"
+    )
+    st.add_argument(
+        "--image-intrinsics", metavar="FX,FY,CX,CY", help="for images from another camera: the image camera's"
+    )
+    st.add_argument("--paper", action="store_true", help="use EstimatorConfig.paper() (the paper as written)")
+    st.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
+    plot.add_parser(sub)
     d = sub.add_parser("demo", help="estimate known motions of the embedded sample scene")
     d.add_argument("--paper", action="store_true", help="use EstimatorConfig.paper() (the paper as written)")
     e = sub.add_parser(
@@ -292,6 +430,10 @@ def main(argv: list[str] | None = None) -> int:
         "and the real rows on 3 pairs (for tests)",
     )
     args = parser.parse_args(argv)
+    if args.command == "stabilize":
+        return stabilize(args)
+    if args.command == "plot":
+        return plot.main(args)
     if args.command == "demo":
         return demo(EstimatorConfig.paper() if args.paper else EstimatorConfig())
     from . import lab

@@ -27,7 +27,7 @@ from .io.writers import FrameFolderWriter, MotionWriter, VideoWriter, image_writ
 from .motion import Failure, Motion
 from .stabilizer import BORDER_TYPES, MODES, Stabilizer
 
-__all__ = ["BORDERS", "Summary", "stabilize"]
+__all__ = ["BORDERS", "Summary", "report", "stabilize"]
 
 # The borders a recording can take: the Stabilizer's, and "crop", the zoom that hides every
 # frame's uncovered border (black beyond it).
@@ -263,7 +263,7 @@ class _Run:
         if self.progress:
             from tqdm import tqdm
 
-            frames = tqdm(frames, total=len(self.recording), desc=what, unit="frame", leave=False)
+            frames = iter(tqdm(frames, total=len(self.recording), desc=what, unit="frame", leave=False))
         return frames
 
     def estimate(self, *, warp: bool) -> list[_Track]:
@@ -409,3 +409,23 @@ def _row(k: int, track: _Track, smoothed: np.ndarray) -> dict[str, object]:
         "smooth_y": float(smoothed[1]),
         "smooth_a": float(smoothed[2]),
     }
+
+
+def report(summary: Summary) -> str:
+    """The summary as ``egocomp stabilize`` prints it."""
+    lines = [f"{summary.recording}: {summary.frames_in} frames in, {summary.frames_out} out ({summary.mode})"]
+    if summary.not_estimated:
+        kinds = ", ".join(f"{n} {kind.replace('_', ' ')}" for kind, n in summary.not_estimated.items())
+        lines.append(f"not estimated: {sum(summary.not_estimated.values())} ({kinds})")
+    else:
+        lines.append("not estimated: none")
+    stages = ", ".join(f"{stage} {ms:.2f}" for stage, ms in summary.stage_ms.items())
+    lines.append(f"{summary.ms_per_frame:.2f} ms a frame ({stages})")
+    if summary.itf_before is not None:
+        lines.append(
+            f"ITF {summary.itf_before:.2f} dB before, {summary.itf_after:.2f} dB after "
+            f"({summary.itf_after - summary.itf_before:+.2f} dB)"
+        )
+    if summary.zoom != 1.0:
+        lines.append(f"cropped: zoom {summary.zoom:.3f}")
+    return "\n".join(lines)

@@ -26,7 +26,9 @@ from . import reference
 from .config import EstimatorConfig
 from .ellipse import fit_ellipse
 from .estimator import estimate_motion
-from .lab import MissingExtra
+from .extras import MissingExtra
+from .io.files import IMAGE_SUFFIXES, VideoFrames, read_depth, read_image
+from .io.writers import COLUMNS
 from .motion import Failure
 from .segmentation import Segmentation, segment
 
@@ -38,24 +40,6 @@ __all__ = ["COLUMNS", "add_parser", "contact_sheet", "estimates", "main", "pair"
 
 PathLike = Union[str, os.PathLike]
 
-# The motion CSV that ``egocomp stabilize`` writes, column by column, in its order.
-COLUMNS = (
-    "frame",
-    "timestamp",
-    "dx",
-    "dy",
-    "da",
-    "ok",
-    "confidence",
-    "failure",
-    "n_inliers",
-    "x",
-    "y",
-    "a",
-    "smooth_x",
-    "smooth_y",
-    "smooth_a",
-)
 DPI = 120
 # Point sets are drawn in one colour per subband, and their ellipses in one line style per level.
 SUBBAND_COLOURS = {"H": "tab:red", "V": "tab:blue", "D": "tab:green"}
@@ -609,6 +593,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="two depth frames (PNG, read unchanged by OpenCV, or .npy): their segmentation, points and fits",
     )
     p.add_argument("--paper", action="store_true", help="with --pair: use EstimatorConfig.paper()")
+    p.add_argument(
+        "--sheet",
+        nargs=2,
+        metavar=("BEFORE", "AFTER"),
+        help="two videos or folders of frames, say the recording's images and egocomp stabilize's output: "
+        "a contact sheet of them (sheet.png)",
+    )
     p.add_argument("-o", "--out", default="plots", help="output directory (default: %(default)s)")
     return p
 
@@ -617,20 +608,6 @@ def _fail(message: str) -> int:
     """One line on stderr, no traceback, and the usage-error status."""
     print(message, file=sys.stderr)
     return 2
-
-
-def _read_depth(path: Path) -> np.ndarray:
-    """A depth frame from a ``.npy`` file, or an image file read unchanged (16-bit PNG stays uint16)."""
-    if path.suffix.lower() == ".npy":
-        return np.load(path, allow_pickle=False)
-    try:
-        import cv2
-    except ImportError:
-        raise MissingExtra(f"egocomp plot needs OpenCV to read {path}: pip install 'egocomp[plot]'") from None
-    depth = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if depth is None:
-        raise ValueError(f"{path} is not an image OpenCV can read")
-    return depth
 
 
 def main(args: argparse.Namespace) -> int:
@@ -642,11 +619,11 @@ def main(args: argparse.Namespace) -> int:
         0 when the figures are written; 2, with one line on stderr, when an input is missing or
         unreadable, neither a motion CSV nor ``--pair`` is given, or a library is missing.
     """
-    inputs = [Path(p) for p in ([args.motions] if args.motions else []) + (args.pair or [])]
+    inputs = [Path(p) for p in ([args.motions] if args.motions else []) + (args.pair or []) + (args.sheet or [])]
     if not inputs:
-        return _fail("egocomp plot: give a motion CSV, --pair PREV CURR, or both")
+        return _fail("egocomp plot: give a motion CSV, --pair PREV CURR or --sheet BEFORE AFTER")
     for p in inputs:
-        if not p.is_file():
+        if not p.exists():
             return _fail(f"egocomp plot: no such file: {p}")
     out = Path(args.out)
     written = []
@@ -657,10 +634,23 @@ def main(args: argparse.Namespace) -> int:
             estimates(rows, path=out / "estimates.png")
             written += [out / "trajectory.png", out / "estimates.png"]
         if args.pair:
-            prev, curr = (_read_depth(Path(p)) for p in args.pair)
+            prev, curr = (read_depth(p) for p in args.pair)
             pair(prev, curr, config=EstimatorConfig.paper() if args.paper else None, path=out / "pair.png")
             written.append(out / "pair.png")
-    except (ValueError, TypeError, MissingExtra) as exc:
+        if args.sheet:
+            before, after = (_video_frames(Path(p)) for p in args.sheet)
+            if len(before) != len(after):
+                raise ValueError(f"{args.sheet[0]} has {len(before)} frames and {args.sheet[1]} {len(after)}")
+            contact_sheet(before, after, path=out / "sheet.png")
+            written.append(out / "sheet.png")
+    except (OSError, ValueError, TypeError, MissingExtra) as exc:
         return _fail(f"egocomp plot: {exc}")
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
+
+
+def _video_frames(path: Path) -> list[np.ndarray]:
+    """Every frame of a video, or every image of a folder in name order."""
+    if path.is_dir():
+        return [read_image(p) for p in sorted(path.iterdir()) if p.suffix.lower() in IMAGE_SUFFIXES]
+    return [f.image for f in VideoFrames(path) if f.image is not None]
