@@ -550,7 +550,8 @@ def test_local_maxima_contract(c, prom, sep):
         tol = 1e-9 * float(np.abs(finite).max(initial=0.0))
         for i in m:
             assert 0 < i < len(f) - 1, (i, len(f))
-            assert np.isfinite(f[i]) and f[i] >= f[i - 1] - tol and f[i] >= f[i + 1] - tol, (i, f[i - 1 : i + 2])
+            with np.errstate(over="ignore"):  # a neighbour near -DBL_MAX less tol is -inf, and still below
+                assert np.isfinite(f[i]) and f[i] >= f[i - 1] - tol and f[i] >= f[i + 1] - tol, (i, f[i - 1 : i + 2])
 
 
 @pytest.mark.parametrize(

@@ -15,6 +15,7 @@ from .ellipse import Ellipse, fit_ellipse
 from .errors import EgocompError, InternalError
 from .estimator import Estimator, estimate_motion, estimate_sequence
 from .features import dwt2
+from .fidelity import itf
 from .motion import Failure, Motion
 from .segmentation import Segmentation, SegmentedObject, segment
 from .stabilizer import StabilizedFrame, Stabilizer
@@ -41,6 +42,7 @@ __all__ = [
     "estimate_sequence",
     "fit_ellipse",
     "fuzziness_curve",
+    "itf",
     "local_maxima",
     "segment",
 ]

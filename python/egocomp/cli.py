@@ -225,8 +225,6 @@ def stabilize(args: argparse.Namespace) -> int:
             for topic in bags.list_topics(args.input):
                 print(topic)
             return 0
-        if not (args.output or args.motions or args.jsonl or args.transforms):
-            raise ValueError("nothing to write: give -o OUTPUT, --motions, --jsonl or --transforms")
         recording = io.open_recording(
             args.input,
             images=args.images,
@@ -236,6 +234,8 @@ def stabilize(args: argparse.Namespace) -> int:
             depth_kind=args.depth_kind,
             depth_scale=args.depth_scale,
         )
+        if not (args.output or args.motions or args.jsonl or args.transforms):
+            raise ValueError("nothing to write: give -o OUTPUT, --motions, --jsonl or --transforms")
         base = EstimatorConfig.paper() if args.paper else EstimatorConfig()
         config = dataclasses.replace(base, depth_kind=args.depth_kind or recording.depth_kind)
         options = dict(
@@ -251,15 +251,14 @@ def stabilize(args: argparse.Namespace) -> int:
             fps=args.fps,
             progress=not args.quiet,
         )
-        summary = pipeline.stabilize(
-            recording, args.output, motions=args.motions, transforms=args.transforms, **options
-        )
-        if args.jsonl:
-            with io.MotionWriter(args.jsonl) as table:
-                for row in summary.rows:
-                    table.write(row)
+        tables = [p for p in (args.motions, args.jsonl) if p]
+        summary = pipeline.stabilize(recording, args.output, motions=tables, transforms=args.transforms, **options)
     except (OSError, ValueError, TypeError, extras.MissingExtra) as exc:
         return _fail(f"egocomp stabilize: {exc}")
+    if args.summary:
+        Path(args.summary).write_text(summary.to_json() + "\n")
+    for line in summary.unreadable:
+        print(f"egocomp stabilize: not read: {line}", file=sys.stderr)
     if not args.quiet:
         print(pipeline.report(summary))
     return summary.exit_code
@@ -332,6 +331,7 @@ def main(argv: list[str] | None = None) -> int:
         "--transforms",
         help="a vid.stab transforms file: ffmpeg -i IN -vf vidstabtransform=input=FILE:smoothing=0:optzoom=0 OUT",
     )
+    st.add_argument("--summary", metavar="FILE.json", help="the run's summary as JSON")
     st.add_argument("--fps", type=float, help="the video's frame rate (default: from the timestamps, else 30)")
     st.add_argument(
         "--depth-intrinsics", metavar="FX,FY,CX,CY", help="for images from another camera: the depth camera's"

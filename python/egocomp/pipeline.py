@@ -8,10 +8,12 @@ crop to the area every frame covers): first to estimate the trajectory, then to 
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 import time
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -58,6 +60,10 @@ class Summary:
         The crop's zoom (1 without one).
     mode : str
         ``"lock"``, ``"smooth"`` (centred) or ``"smooth-causal"``.
+    unreadable : list of str
+        Each frame that could not be read: its name and why.
+    rows : list of dict
+        Each frame's row of the motion file (:data:`egocomp.io.writers.COLUMNS`).
     """
 
     recording: str
@@ -70,7 +76,13 @@ class Summary:
     itf_after: float | None
     zoom: float
     mode: str
+    unreadable: list[str] = field(default_factory=list)
     rows: list[dict] = field(repr=False, default_factory=list)
+
+    def to_json(self) -> str:
+        """The summary as one JSON object, without the rows (they are the motion file's)."""
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "rows"}
+        return json.dumps({**fields, "exit_code": self.exit_code}, indent=1)
 
     @property
     def exit_code(self) -> int:
@@ -105,7 +117,7 @@ def stabilize(
     recording: Recording,
     output: Path | str | None = None,
     *,
-    motions: Path | str | None = None,
+    motions: Path | str | Sequence[Path | str] = (),
     transforms: Path | str | None = None,
     mode: str = "smooth",
     causal: bool = False,
@@ -132,8 +144,8 @@ def stabilize(
     output : path, optional
         The stabilised video (``.mp4``, ``.mkv``, ``.mov``) or a folder of PNG frames. A recording
         without images gives its depth as gray nearness (brighter = nearer).
-    motions : path, optional
-        The per-frame motion file, CSV (``.csv``) or JSON lines (``.jsonl``): the columns of
+    motions : path or sequence of paths
+        The per-frame motion files, each CSV (``.csv``) or JSON lines (``.jsonl``): the columns of
         :data:`egocomp.io.writers.COLUMNS`.
     transforms : path, optional
         A vid.stab transforms file, for ffmpeg's ``vidstabtransform``.
@@ -171,6 +183,9 @@ def stabilize(
     if border_type not in BORDERS:
         raise ValueError(f"border_type must be one of {', '.join(map(repr, BORDERS))}, got {border_type!r}")
     crop = border_type == "crop"
+    tables = [motions] if isinstance(motions, (str, Path)) else list(motions)
+    for name in tables:
+        MotionWriter.is_json(name)
     stabilizer = Stabilizer(
         config if config is not None else EstimatorConfig(depth_kind=recording.depth_kind),
         mode="smooth" if mode == "smooth" and causal else "lock",
@@ -213,8 +228,8 @@ def stabilize(
         rows = [_row(k, t, s) for k, (t, s) in enumerate(zip(tracks, smoothed))]
         if writer is not None:
             writer.close()
-        if motions is not None:
-            with MotionWriter(motions) as table:
+        for path in tables:
+            with MotionWriter(path) as table:
                 for row in rows:
                     table.write(row)
         if transforms is not None and tracks:
@@ -240,6 +255,7 @@ def stabilize(
         after,
         1.0 if zoom is None else zoom,
         label,
+        run.unreadable,
         rows,
     )
 
@@ -256,6 +272,7 @@ class _Run:
         self.picture = _Picture(recording.has_images)
         self.writer: VideoWriter | FrameFolderWriter | None = None
         self.written = 0
+        self.unreadable: list[str] = []
         self.shape: tuple[int, ...] = (0, 0)
 
     def _frames(self, what: str) -> Iterator[Frame]:
@@ -275,7 +292,9 @@ class _Run:
             if raw is not None:
                 self.shape = raw.shape
             if frame.error is not None or frame.depth is None:
-                result = self.stabilizer.skip(reason=frame.error or "")
+                reason = frame.error or "no depth frame"
+                self.unreadable.append(f"{frame.name}: {reason}")
+                result = self.stabilizer.skip(reason=reason)
             else:
                 image = frame.image
                 registered = self.stabilizer.image_intrinsics is None
@@ -380,7 +399,7 @@ def _gray(image: np.ndarray) -> np.ndarray:
 
 def _fps(recording: Recording) -> float:
     """The frame rate of the recording's first timestamps, or 30."""
-    stamps = []
+    stamps: list[float] = []
     for frame in recording:
         if frame.timestamp is None or len(stamps) == 30:
             break
@@ -412,16 +431,18 @@ def _row(k: int, track: _Track, smoothed: np.ndarray) -> dict[str, object]:
 
 
 def report(summary: Summary) -> str:
-    """The summary as ``egocomp stabilize`` prints it."""
+    """The summary as ``egocomp stabilize`` prints it (the frames not read are printed apart, on
+    stderr, even with ``--quiet``)."""
     lines = [f"{summary.recording}: {summary.frames_in} frames in, {summary.frames_out} out ({summary.mode})"]
     if summary.not_estimated:
         kinds = ", ".join(f"{n} {kind.replace('_', ' ')}" for kind, n in summary.not_estimated.items())
         lines.append(f"not estimated: {sum(summary.not_estimated.values())} ({kinds})")
     else:
         lines.append("not estimated: none")
+
     stages = ", ".join(f"{stage} {ms:.2f}" for stage, ms in summary.stage_ms.items())
     lines.append(f"{summary.ms_per_frame:.2f} ms a frame ({stages})")
-    if summary.itf_before is not None:
+    if summary.itf_before is not None and summary.itf_after is not None:
         lines.append(
             f"ITF {summary.itf_before:.2f} dB before, {summary.itf_after:.2f} dB after "
             f"({summary.itf_after - summary.itf_before:+.2f} dB)"

@@ -10,9 +10,10 @@ real camera to the virtual one (:func:`correction`).
 Two filters:
 
 - :func:`smooth_centred`, for recordings: a Gaussian of σ = radius / 2 over the frames within
-  ``radius`` of each frame, on both sides. It keeps a constant pan exactly: at the ends the
-  trajectory is continued by its point reflection about the end frame (``2·x₀ − x₋ₖ``), which
-  continues a straight line as itself, so a pan is not pulled back at the start or the end.
+  ``radius`` of each frame, on both sides. It keeps a constant pan exactly: beyond each end the
+  trajectory is continued by its point reflection about the end of the least-squares line through
+  the last ``radius + 1`` frames (``2·L₀ − x_k``), which continues a straight line as itself, so a
+  pan is not pulled back at the start or the end, and does not pin the end to its own shake.
 - :func:`smooth_causal`, for live use: the exponential moving average
   ``s_k = s_{k−1} + (x_k − s_{k−1}) / (radius + 1)``. The output for frame k uses frames up to k
   only, so it adds no latency. It trails a constant pan by ``radius`` frames (the image is then
@@ -71,19 +72,31 @@ def smooth_centred(path: np.ndarray, radius: int) -> np.ndarray:
     k = np.arange(-radius, radius + 1)
     weights = np.exp(-0.5 * (k / (radius / 2.0)) ** 2)
     weights /= weights.sum()
-    ext = np.array([_reflect(p, i) for i in range(-radius, n + radius)])
+    m = min(radius + 1, n)
+    anchors = (_line_end(p[:m][::-1]), _line_end(p[n - m :]))
+    ext = np.array([_reflect(p, i, anchors) for i in range(-radius, n + radius)])
     return np.stack([np.convolve(ext[:, j], weights[::-1], mode="valid") for j in range(3)], axis=1)
 
 
-def _reflect(p: np.ndarray, i: int) -> np.ndarray:
-    """The trajectory continued beyond its ends by point reflection: frame i of ``..., 2·p₀ − p₁,
-    p₀, p₁, ...``, repeated for indices more than a length away."""
+def _line_end(window: np.ndarray) -> np.ndarray:
+    """The least-squares line through consecutive frames, at the last of them."""
+    m = len(window)
+    if m < 3:
+        return window[-1].copy()
+    i = np.arange(m, dtype=np.float64) - (m - 1) / 2.0  # centred, so slope and mean decouple
+    mean = window.mean(axis=0)
+    return mean + (i @ (window - mean)) / (i @ i) * i[-1]
+
+
+def _reflect(p: np.ndarray, i: int, anchors: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """Frame i of the trajectory continued beyond its ends by point reflection about each end's
+    anchor, repeated for indices more than a length away."""
     n = len(p)
     if 0 <= i < n:
         return p[i]
     if i < 0:
-        return 2 * p[0] - _reflect(p, -i)
-    return 2 * p[n - 1] - _reflect(p, 2 * (n - 1) - i)
+        return 2 * anchors[0] - _reflect(p, -i, anchors)
+    return 2 * anchors[1] - _reflect(p, 2 * (n - 1) - i, anchors)
 
 
 def smooth_causal(path: np.ndarray, radius: int) -> np.ndarray:

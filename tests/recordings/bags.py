@@ -2,10 +2,8 @@
 
 Each ``write_*`` function takes frames as ``(timestamp, depth, image)`` tuples: seconds, a uint16
 depth frame in millimetres, and a uint8 BGR image or None (no image message at that instant). Every
-message's recording time is its header stamp. Run as a script, it writes one bag of each kind beside
-itself (rosbags does not overwrite: remove old ones first)::
-
-    python tests/recordings/bags.py
+message's recording time is its header stamp. ``make_fixtures.py`` writes the committed bags with
+them; the bag reader's tests write their own.
 """
 
 from __future__ import annotations
@@ -180,12 +178,3 @@ def write_realsense(path: str | Path, frames: Frames, *, depth_units: float = 0.
             messages.append((REALSENSE_INFRARED, stamp, image_message(ROS1, stamp, infrared, "mono8")))
             messages.append((REALSENSE_COLOR, stamp, image_message(ROS1, stamp, as_encoding(image, "rgb8"), "rgb8")))
     write_ros1_messages(path, messages)
-
-
-if __name__ == "__main__":
-    here = Path(__file__).resolve().parent
-    frames = synthetic_frames()
-    write_ros1(here / "ros1.bag", frames)
-    write_ros2(here / "ros2_sqlite3", frames, storage="sqlite3")
-    write_ros2(here / "ros2_mcap", frames, storage="mcap")
-    write_realsense(here / "realsense.bag", frames)

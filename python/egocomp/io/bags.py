@@ -34,6 +34,7 @@ except ImportError as exc:
         "pip install rosbags rosbags-image opencv-python-headless"
     ) from exc
 
+from ..config import DepthKind
 from .recording import TIMESTAMP_TOLERANCE, Frame, Recording
 
 __all__ = ["BagRecording", "Topic", "list_topics"]
@@ -181,6 +182,8 @@ class BagRecording(Recording):
     >>> for timestamp, depth, image in recording:  # doctest: +SKIP
     ...     ...
     """
+
+    depth_kind: DepthKind = "range"
 
     def __init__(
         self,

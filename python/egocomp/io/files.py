@@ -288,6 +288,7 @@ class TumRecording(Recording):
         depth = _tum_list(self._root / "depth.txt")
         rgb = _tum_list(self._root / "rgb.txt") if (self._root / "rgb.txt").is_file() else None
         self.has_images = rgb is not None
+        self._instants: list[tuple[float, str | None, str | None]]
         if rgb is None:
             self._instants = [(t, name, None) for t, name in depth]
         else:

@@ -13,7 +13,7 @@ import math
 import os
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -43,6 +43,9 @@ COLUMNS = (
 )
 
 
+_Writer = TypeVar("_Writer", bound="_Atomic")
+
+
 class _Atomic:
     """A file written under ``<stem>.partial<suffix>`` beside ``path`` and renamed on close."""
 
@@ -67,7 +70,7 @@ class _Atomic:
         self._close()
         self._commit()
 
-    def __enter__(self) -> _Atomic:
+    def __enter__(self: _Writer) -> _Writer:
         return self
 
     def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
@@ -82,15 +85,21 @@ class MotionWriter(_Atomic):
     (``.jsonl``, one object a frame with those keys)."""
 
     def __init__(self, path: Path | str) -> None:
+        self._json = self.is_json(path)
         super().__init__(path)
-        suffix = self.path.suffix.lower()
-        if suffix not in (".csv", ".jsonl", ".json"):
-            raise ValueError(f"a motion file is .csv or .jsonl, got {self.path}")
-        self._json = suffix != ".csv"
         self._file = open(self.partial, "w", newline="")  # noqa: SIM115 (closed by close/abort)
         self._csv = None if self._json else csv.writer(self._file)
         if self._csv is not None:
             self._csv.writerow(COLUMNS)
+
+    @staticmethod
+    def is_json(path: Path | str) -> bool:
+        """Whether ``path`` names JSON lines (``.jsonl``) rather than CSV (``.csv``); a
+        ``ValueError`` naming it for any other suffix."""
+        suffix = Path(path).suffix.lower()
+        if suffix not in (".csv", ".jsonl"):
+            raise ValueError(f"a motion file is .csv or .jsonl, got {path}")
+        return suffix == ".jsonl"
 
     def write(self, row: dict[str, Any]) -> None:
         """One frame's row: a value for every one of :data:`COLUMNS`."""

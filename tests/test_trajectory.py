@@ -1,0 +1,196 @@
+"""Trajectory smoothing and the Stabilizer's modes: what a stabiliser keeps of the motion and what
+it removes, the causal filter's lag, and the borders' geometry against OpenCV."""
+
+from __future__ import annotations
+
+import cv2
+import egocomp
+import numpy as np
+import pytest
+from egocomp import trajectory as paths
+from egocomp.compensation import MAX_COVERING_ZOOM, covering_zoom
+from egocomp.data import load_sample
+
+N = 200
+
+
+def pan(v: float = 3.0, n: int = N) -> np.ndarray:
+    k = np.arange(n, dtype=float)
+    return np.stack([v * k, -0.5 * v * k, 0.1 * k], axis=1)
+
+
+def jitter(amplitude: float = 2.0) -> np.ndarray:
+    s = np.where(np.arange(N) % 2 == 0, 1.0, -1.0)
+    return np.stack([amplitude * s, -amplitude * s, 0.5 * s], axis=1)
+
+
+@pytest.mark.parametrize("radius", [1, 5, 25])
+def test_the_centred_filter_keeps_a_constant_pan_exactly_ends_included(radius):
+    np.testing.assert_allclose(paths.smooth_centred(pan(), radius), pan(), atol=1e-9)
+
+
+@pytest.mark.parametrize("radius", [5, 25])
+def test_the_causal_filter_trails_a_constant_pan_by_its_radius(radius):
+    path = pan(3.0, n=20 * radius)
+    smoothed = paths.smooth_causal(path, radius)
+    steady = slice(12 * radius, None)
+    # s_k = x_{k - radius} once the start has died away: a lag of radius frames, a shift of radius · v.
+    np.testing.assert_allclose(smoothed[steady], path[steady] - radius * (path[1] - path[0]), atol=0.02)
+    # It uses no later frame: the first frames' output does not depend on what comes after.
+    half = len(path) // 2
+    changed = path.copy()
+    changed[half:] += 100.0
+    np.testing.assert_array_equal(paths.smooth_causal(changed, radius)[:half], smoothed[:half])
+
+
+@pytest.mark.parametrize("smooth", [paths.smooth_centred, paths.smooth_causal])
+def test_pure_jitter_comes_out_steady(smooth):
+    smoothed = smooth(jitter(2.0), 25)
+    # The smoothed camera stands still (the jitter averages out), so the warp removes the jitter:
+    # all along for the centred filter, once its start has died away for the causal one.
+    if smooth is paths.smooth_centred:
+        # The ends' line through the last radius + 1 frames leans a little with the shake.
+        assert np.abs(smoothed[25:-25]).max() < 0.01 * 2.0 and np.abs(smoothed).max() < 0.2 * 2.0
+    else:
+        assert np.abs(smoothed[150:]).max() < 0.05 * 2.0
+
+
+def test_a_walk_that_turns_keeps_its_turn_and_loses_its_sway():
+    k = np.arange(N, dtype=float)
+    turn = np.clip((k - 60) / 60, 0, 1) * 30.0  # a 30° turn over two seconds
+    sway = jitter(1.5)
+    path = np.stack([2.0 * k, np.zeros(N), turn], axis=1) + sway
+    smoothed = paths.smooth_centred(path, 15)
+    intended = path - sway
+    assert abs(smoothed[-1, 2] - 30.0) < 0.5  # the turn is kept
+    # Away from the turn's corners, which the filter rounds, the smoothed path is the intended one
+    # within a fraction of the sway.
+    straight = (np.abs(k - 60) > 30) & (np.abs(k - 120) > 30)
+    assert np.abs(smoothed - intended)[straight].max() < 0.4
+    assert np.abs(path - intended).max() == pytest.approx(1.5)
+
+
+def test_radius_zero_follows_the_camera_and_bad_arguments_are_named():
+    np.testing.assert_array_equal(paths.smooth_centred(pan(), 0), pan())
+    np.testing.assert_array_equal(paths.smooth_causal(pan(), 0), pan())
+    with pytest.raises(ValueError, match=r"smoothing_radius must be >= 0 and <= \d+, got -1"):
+        paths.smooth_centred(pan(), -1)
+    with pytest.raises(ValueError, match=r"trajectory must have shape \(N, 3\), got \(200,\)"):
+        paths.smooth_causal(pan()[:, 0], 3)
+
+
+def test_the_correction_undoes_the_cumulative_motion_down_to_the_smoothed_one():
+    shape = (120, 160)
+    cumulative = egocomp.Motion(7.0, 12.0, -5.0, shape=shape)
+    smoothed = egocomp.Motion(5.0, 10.0, -4.0, shape=shape)
+    fix = paths.correction(cumulative, np.array([smoothed.tx, smoothed.ty, smoothed.rotation_deg]))
+    both = smoothed.compose(fix)
+    assert (both.rotation_deg, both.tx, both.ty) == pytest.approx((7.0, 12.0, -5.0))
+    lock = paths.correction(cumulative, np.zeros(3))
+    assert (lock.rotation_deg, lock.tx, lock.ty) == pytest.approx((7.0, 12.0, -5.0))
+
+
+def scene_frames(motions: list[egocomp.Motion]) -> list[tuple[np.ndarray, np.ndarray]]:
+    disparity, image = load_sample()
+    gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    out = []
+    for m in motions:
+        back = m.inverse()
+        out.append((egocomp.compensate(disparity, back, interpolation="nearest"), egocomp.compensate(gray, back)))
+    return out
+
+
+def walk(n: int = 24) -> list[egocomp.Motion]:
+    """A camera that pans 3 px a frame and sways by ±2 px and ±1° about it."""
+    shape = load_sample()[0].shape
+    return [egocomp.Motion((-1) ** k * 1.0, 3.0 * k + (-1) ** k * 2.0, 0.0, shape=shape) for k in range(n)]
+
+
+def test_the_live_stabiliser_smooths_as_the_causal_filter_does():
+    frames = scene_frames(walk())
+    stab = egocomp.Stabilizer(mode="smooth", smoothing_radius=4)
+    outs = [stab.process(d, i) for d, i in frames]
+    assert all(o.ok for o in outs)
+    path = paths.trajectory([o.cumulative for o in outs])
+    smoothed = paths.smooth_causal(path, 4)
+    for o, s in zip(outs, smoothed):
+        want = paths.correction(o.cumulative, s)
+        assert (o.correction.rotation_deg, o.correction.tx, o.correction.ty) == pytest.approx(
+            (want.rotation_deg, want.tx, want.ty), abs=1e-9
+        )
+        assert np.array_equal(o.image, stab.render(frames[o.index][1], o.correction))
+
+
+def test_smooth_mode_removes_the_sway_and_keeps_the_pan():
+    motions = walk(40)
+    frames = scene_frames(motions)
+    stab = egocomp.Stabilizer(mode="smooth", smoothing_radius=8)
+    outs = [stab.process(d, i) for d, i in frames]
+    images = [o.image for o in outs]
+    covered = [stab.coverage(i.shape, o.correction) for i, o in zip(images, outs)]
+    raw = egocomp.itf([i for _, i in frames][20:])
+    steady = egocomp.itf(images[20:], valid=covered[20:])
+    # The best a stabiliser that keeps the pan can do: the frames of the pan without the sway.
+    shape = motions[0].shape
+    pan_only = scene_frames([egocomp.Motion(0.0, 3.0 * k, 0.0, shape=shape) for k in range(20, 40)])
+    ideal = egocomp.itf([i for _, i in pan_only])
+    assert steady > raw + 3 and steady > ideal - 1.0
+    # The pan stays: the virtual camera has moved on by about the pan, less the lag of 8 frames.
+    last = outs[-1]
+    virtual = last.cumulative.compose(last.correction.inverse())
+    assert virtual.tx == pytest.approx(3.0 * (len(motions) - 1 - 8), abs=2.5)
+
+
+def test_lock_mode_compensates_with_the_cumulative_motion():
+    frames = scene_frames(walk(6))
+    stab = egocomp.Stabilizer()
+    assert stab.mode == "lock"
+    for d, i in frames:
+        out = stab.process(d, i)
+        assert out.correction == out.cumulative
+        assert np.array_equal(out.image, egocomp.compensate(i, out.cumulative))
+
+
+@pytest.mark.parametrize(
+    ("options", "error", "message"),
+    [
+        ({"mode": "follow"}, ValueError, "mode must be one of 'lock', 'smooth', got 'follow'"),
+        ({"smoothing_radius": -2}, ValueError, "smoothing_radius must be >= 0"),
+        ({"border_type": "wrap"}, ValueError, "border_type must be one of 'black', 'replicate', 'reflect'"),
+        ({"crop_n_zoom": True}, ValueError, "give border_size > 0"),
+        ({"crop_n_zoom": 1, "border_size": 4}, TypeError, "crop_n_zoom must be a bool, got int"),
+    ],
+)
+def test_stabilizer_options_are_checked(options, error, message):
+    with pytest.raises(error, match=message):
+        egocomp.Stabilizer(**options)
+
+
+def test_zoom_and_border_size_match_opencv():
+    rng = np.random.default_rng(3)
+    image = cv2.GaussianBlur((rng.random((48, 64)) * 255).astype(np.uint8), (7, 7), 2)
+    m = egocomp.Motion(5.0, 3.0, -2.0, shape=(48, 64))
+    c = ((64 - 1) / 2, (48 - 1) / 2)
+    undo = np.vstack([m.inverse().matrix, [0, 0, 1]])
+    for zx, zy in [(1.2, 1.2), (1.25, 1.1)]:
+        zoom = np.array([[zx, 0, c[0] * (1 - zx)], [0, zy, c[1] * (1 - zy)], [0, 0, 1]])
+        want = cv2.warpAffine(image, (zoom @ undo)[:2], (64, 48))
+        got = egocomp.compensate(image, m, zoom=(zx, zy))
+        assert np.abs(got.astype(int) - want)[4:-4, 4:-4].max() <= 1
+    padded = egocomp.compensate(image, egocomp.Motion(), border_size=3, fill=300)
+    assert padded.shape == (54, 70) and (padded[:3] == 255).all() and np.array_equal(padded[3:-3, 3:-3], image)
+    mirrored = egocomp.compensate(image, egocomp.Motion(), border="reflect", border_size=2)
+    assert np.array_equal(mirrored, cv2.copyMakeBorder(image, 2, 2, 2, 2, cv2.BORDER_REFLECT))
+    with pytest.raises(ValueError, match="zoom must be finite and > 0, got 0"):
+        egocomp.compensate(image, m, zoom=0)
+
+
+def test_the_covering_zoom_is_the_least_that_leaves_no_border():
+    shape = (120, 160)
+    motions = [egocomp.Motion(0, 10, 0), egocomp.Motion(0, -5, 8), egocomp.Motion(3, 0, 0)]
+    zoom = covering_zoom(motions, shape)
+    ones = np.full(shape, 255, np.uint8)
+    assert all(egocomp.compensate(ones, m, zoom=zoom).min() == 255 for m in motions)
+    assert min(egocomp.compensate(ones, m, zoom=zoom * 0.98).min() for m in motions) == 0
+    assert covering_zoom([egocomp.Motion.identity(shape)], shape) == 1.0
+    assert covering_zoom([egocomp.Motion(0, 500, 0)], shape) == MAX_COVERING_ZOOM
