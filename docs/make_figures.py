@@ -1,7 +1,12 @@
-"""Make the README's picture, ``docs/_static/before_after.png``:
+"""Make the docs' pictures, ``docs/_static/before_after.png`` and ``docs/_static/stabilize_sheet.png``:
 
     python docs/make_figures.py
 
+``stabilize_sheet.png``, the README's: the embedded sample scene seen by a walking head (the
+evaluation's gait: sway, bob and roll over 30 frames), written as a recording and stabilised with
+``egocomp stabilize --mode lock``; the sheet shows five of its frames before and after.
+
+``before_after.png``, the docs' front page's:
 The embedded sample scene (Middlebury "Art", ``egocomp/data/art.npz``) is moved by a known head
 motion, as a walking camera would see it: the depth nearest-neighbour (0 where the view is new)
 and the image bilinearly. egocomp estimates the motion from the two depth frames alone and warps
@@ -75,11 +80,33 @@ def before_after(out: Path) -> Path:
     return out
 
 
+def stabilize_sheet(out: Path) -> Path:
+    import tempfile
+
+    from egocomp import cli, io, plot
+    from egocomp.lab.evaluation import gait_sequence
+
+    disparity, image = load_sample()
+    seq = gait_sequence(disparity, image, frames=30)
+    with tempfile.TemporaryDirectory() as work:
+        stack = Path(work) / "walk.npz"
+        np.savez(stack, depth=np.stack(seq.depths), image=np.stack(seq.images))
+        if cli.main(["stabilize", str(stack), "-o", str(Path(work) / "out"), "--mode", "lock", "-q"]) != 0:
+            raise RuntimeError("the walk was not stabilised frame by frame")
+        after = [io.read_image(p) for p in sorted((Path(work) / "out").iterdir())]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig = plot.contact_sheet(seq.images, after, n=5)
+    fig.suptitle("a walking head's view of the sample scene, before and after egocomp stabilize --mode lock")
+    fig.savefig(out, dpi=72, metadata={"Software": None})
+    return out
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", default=str(HERE / "_static" / "before_after.png"), help="the PNG to write")
+    parser.add_argument("--out", default=str(HERE / "_static"), help="the folder to write them to")
     args = parser.parse_args()
-    print(before_after(Path(args.out)))
+    print(before_after(Path(args.out) / "before_after.png"))
+    print(stabilize_sheet(Path(args.out) / "stabilize_sheet.png"))
     return 0
 
 

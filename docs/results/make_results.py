@@ -1,4 +1,4 @@
-"""Regenerate the results pages, ``docs/results/{accuracy,evaluation,real,confidence,speed}.md``:
+"""Regenerate the results pages, ``docs/results/{accuracy,evaluation,real,confidence,stabilize,speed}.md``:
 
     python docs/results/make_results.py                       # every part, a few minutes each
     python docs/results/make_results.py --only accuracy,evaluation
@@ -14,6 +14,9 @@ The parts, and the command each runs (from the repository's root):
   by ITF (about 7 min);
 - ``confidence``: ``python -m egocomp.lab.confidence --out DIR``, whether ``Motion.confidence``
   ranks the error on the gait sequences and the PSNR gain on the real clip (under 1 min);
+- ``stabilize``: ``python -m egocomp.lab.stabilization --out DIR``, every mode of ``egocomp
+  stabilize`` on the gait sequences and the real clip scored by ITF, and ``egocomp stabilize`` on
+  the real clip timed as a whole command (about 3 min);
 - ``speed``: ``egocomp bench --real ../shared/data/tum_fr1_rpy --out DIR``, the paper's Table 2 and
   the real clip's rows (about 8 min);
 - ``criterion``: ``RAYON_NUM_THREADS=1 cargo bench --bench core``, each stage on its own
@@ -50,7 +53,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
-PARTS = ("accuracy", "evaluation", "real", "confidence", "speed", "criterion")
+PARTS = ("accuracy", "evaluation", "real", "confidence", "stabilize", "speed", "criterion")
 
 # The paper's Table 1: mean and variance of the absolute errors (rotation °, x px, y px), and its
 # Table 2: minimum, maximum and average ms a frame (MATLAB, AMD 2.3 GHz). The evaluation and the
@@ -549,6 +552,172 @@ SPEED_HEADER = [
 ]
 
 
+TIMED_RUNS = 3  # egocomp stabilize on the real clip, timed as a whole; the page gives the median
+
+
+def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
+    """Every mode of ``egocomp stabilize`` scored by ITF, and the whole command timed on the real clip."""
+    from egocomp.data import data_dir
+
+    dest = work / "stabilization"
+    clip = data_dir() / "tum_fr1_rpy"
+    timed = [work / f"stabilize-{k}" for k in range(TIMED_RUNS)]
+    modes = {"smooth (default)": [], "lock": ["--mode", "lock"]}
+    if reuse:
+        runs = load_run(work / "stabilize-run.json")
+    else:
+        flags = ["--quick"] if quick else []
+        shown = " ".join(["python -m egocomp.lab.stabilization", *flags, "--out", "DIR"])
+        argv = [sys.executable, "-m", "egocomp.lab.stabilization", *flags, "--out", str(dest)]
+        runs = [run(argv, shown, work / "stabilization.log")]
+        for name, extra in modes.items():
+            for k, d in enumerate(timed):
+                d.mkdir(parents=True, exist_ok=True)
+                tag = name.split()[0]
+                shown = " ".join(
+                    ["egocomp stabilize ../shared/data/tum_fr1_rpy -o out.mp4 --motions motions.csv", *extra, "-q"]
+                )
+                argv = [
+                    *egocomp_command(),
+                    "stabilize",
+                    str(clip),
+                    "-o",
+                    str(d / f"{tag}.mp4"),
+                    "--motions",
+                    str(d / f"{tag}.csv"),
+                    "--summary",
+                    str(d / f"{tag}.json"),
+                    *extra,
+                    "-q",
+                ]
+                r = run(argv, shown, work / f"stabilize-{tag}-{k}.log")
+                if k == 0:
+                    runs.append(r)
+        save_run(work / "stabilize-run.json", runs)
+    rows = json.loads((dest / "stabilization.json").read_text(encoding="utf-8"))
+    gait = [r for r in rows if r["recording"] != str(clip)]
+    real_rows = [r for r in rows if r["recording"] == str(clip)]
+    mode_names = list(dict.fromkeys(r["mode"] for r in rows))
+
+    def mean(rs: list[dict], key: str) -> float:
+        return sum(r[key] for r in rs) / len(rs)
+
+    overview = []
+    for mode in mode_names:
+        rs = [r for r in gait if r["mode"] == mode]
+        before, after = mean(rs, "itf_before"), mean(rs, "itf_after")
+        overview.append(
+            [
+                mode,
+                str(len(rs)),
+                f2(before),
+                f2(after),
+                f"{after - before:+.2f}",
+                str(sum(r["not_estimated"] for r in rs)),
+            ]
+        )
+    clip_rows = [
+        [
+            r["mode"],
+            f2(r["itf_before"]),
+            f2(r["itf_after"]),
+            f"{r['itf_after'] - r['itf_before']:+.2f}",
+            str(r["not_estimated"]),
+            f"{r['zoom']:.2f}",
+        ]
+        for r in real_rows
+    ]
+    timing = []
+    for name in modes:
+        tag = name.split()[0]
+        summaries = [json.loads((d / f"{tag}.json").read_text(encoding="utf-8")) for d in timed]
+        best = sorted(summaries, key=lambda s: s["ms_per_frame"])[len(summaries) // 2]
+        stages = best["stage_ms"]
+        timing.append(
+            [
+                name,
+                f"{best['ms_per_frame']:.1f}",
+                *(f"{stages[s]:.2f}" for s in ("read", "estimate", "warp", "write", "itf")),
+            ]
+        )
+    scene_rows = [
+        [
+            r["recording"],
+            r["size"],
+            r["mode"],
+            f2(r["itf_before"]),
+            f2(r["itf_after"]),
+            f"{r['itf_after'] - r['itf_before']:+.2f}",
+        ]
+        for r in gait
+    ]
+    frames = gait[0]["frames"] if gait else 0
+    lines = [
+        "# Stabilising recordings",
+        "",
+        *provenance(runs, regenerate="python docs/results/make_results.py --only stabilize", quick=quick),
+        "ITF (interframe transformation fidelity) is the mean PSNR of consecutive frames; after stabilisation it is "
+        "taken over the area both frames of a pair cover, so the uncovered borders count neither way. `lock` warps "
+        "every frame onto the first; `smooth` (the command's default) follows the trajectory smoothed by a centred "
+        "Gaussian of radius 25 frames; `smooth, causal` by the live stabiliser's exponential average (time "
+        "constant 25 frames); `smooth, crop` is `smooth` zoomed until no frame shows a border (at most 2×).",
+        "",
+        f"## Gait sequences of the {len(gait) // max(len(mode_names), 1)} shared Middlebury scenes",
+        "",
+        f"{frames} frames each at the scene's own size, one gait cycle of sway (8 px), bob (4 px) and roll (3°), "
+        "as `egocomp evaluate` makes them; the depth is the scene's disparity and the image its colour view. "
+        "Means over the scenes:",
+        "",
+        *table(
+            ["mode", "scenes", "ITF before dB", "ITF after dB", "gain dB", "frames not estimated"],
+            overview,
+            ["---", "--:", "--:", "--:", "--:", "--:"],
+        ),
+        "",
+        "A gait is all shake and no intended motion, so locking removes it all. The smoothed modes keep the part "
+        "of it slower than their window: one cycle of 30 frames is about as slow as a 25-frame radius, so they "
+        "keep much of it; the causal average lags the cycle and removes more.",
+        "",
+        "## The shared real clip",
+        "",
+        "TUM RGB-D `freiburg1_rpy`, its first 120 frames: a hand-held Kinect turned about all three axes on "
+        "purpose, 640×480, uint16 range and colour.",
+        "",
+        *table(
+            ["mode", "ITF before dB", "ITF after dB", "gain dB", "frames not estimated", "zoom"],
+            clip_rows,
+            ["---", "--:", "--:", "--:", "--:", "--:"],
+        ),
+        "",
+        "Most of this clip's motion is meant: the camera is swung through ±20° and a thousand pixels. Locking "
+        "it to the first frame steadies what stays in view, but the view leaves the frame; smoothing keeps the "
+        "swing and removes only its jerks, so it gains less. The crop cannot hide such a swing's borders within "
+        "its 2× limit.",
+        "",
+        "## The whole command's time",
+        "",
+        f"`egocomp stabilize` on the real clip, writing the H.264 video and the motion CSV, median of "
+        f"{TIMED_RUNS} runs: ms a frame in all, and by stage (reading and decoding the PNGs, estimating, "
+        "warping, encoding and writing, measuring ITF). `smooth` reads the recording twice (the centred "
+        "filter needs the frames after each one), so it reads and decodes twice.",
+        "",
+        *table(
+            ["mode", "ms a frame", "read", "estimate", "warp", "write", "ITF"],
+            timing,
+            ["---", "--:", "--:", "--:", "--:", "--:", "--:"],
+        ),
+        "",
+        "## Every gait sequence",
+        "",
+        *table(
+            ["scene", "size", "mode", "ITF before dB", "ITF after dB", "gain dB"],
+            scene_rows,
+            ["---", "---", "---", "--:", "--:", "--:"],
+        ),
+    ]
+    write(out / "stabilize.md", lines)
+
+
 def speed(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
     from egocomp.data import data_dir
 
@@ -1028,6 +1197,8 @@ def main(argv: list[str] | None = None) -> int:
             real(work, out, quick=args.quick, reuse=args.reuse)
         elif part == "confidence":
             confidence(work, out, quick=args.quick, reuse=args.reuse)
+        elif part == "stabilize":
+            stabilize(work, out, quick=args.quick, reuse=args.reuse)
         elif part == "speed":
             speed(work, out, quick=args.quick, reuse=args.reuse)
         else:
