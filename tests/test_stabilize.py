@@ -284,3 +284,42 @@ def test_the_lab_scores_the_gait_sequences_in_every_mode(tmp_path):
     for r in rows:
         gain = r["itf_after"] - r["itf_before"]
         assert gain > (10 if r["mode"] == "lock" else 2), r
+
+
+class Counted(io.Recording):
+    """A recording that counts how often it is read."""
+
+    def __init__(self, inner: io.Recording) -> None:
+        self.inner, self.reads = inner, 0
+        self.path, self.has_images, self.depth_kind = inner.path, inner.has_images, inner.depth_kind
+
+    def __len__(self) -> int:
+        return len(self.inner)
+
+    def __iter__(self):
+        self.reads += 1
+        return iter(self.inner)
+
+    def stamps(self):
+        return self.inner.stamps()
+
+
+@pytest.mark.parametrize(("causal", "border", "reads"), [(False, "black", 1), (True, "black", 1), (False, "crop", 2)])
+def test_the_streamed_smoothing_is_the_whole_trajectorys(causal, border, reads, tmp_path):
+    from egocomp import trajectory as paths
+
+    recording = Counted(io.open_recording(HERE / "tum"))
+    summary = pipeline.stabilize(recording, tmp_path / "o.mp4", causal=causal, smoothing_radius=3, border_type=border)
+    assert recording.reads == reads
+    path = np.array([[r["x"], r["y"], r["a"]] for r in summary.rows])
+    smooth = paths.smooth_causal if causal else paths.smooth_centred
+    streamed = np.array([[r["smooth_x"], r["smooth_y"], r["smooth_a"]] for r in summary.rows])
+    np.testing.assert_allclose(streamed, smooth(path, 3), atol=1e-12)
+    assert len(VideoFrames(tmp_path / "o.mp4")) == FRAMES
+
+
+@pytest.mark.parametrize("name", list(LOSSLESS))
+def test_stamps_are_the_frames_timestamps(name):
+    args = LOSSLESS[name][0]
+    recording = io.open_recording(args[0], images=args[2] if len(args) > 1 else None)
+    assert recording.stamps() == [f.timestamp for f in recording]

@@ -11,8 +11,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import queue
+import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -186,10 +188,9 @@ def stabilize(
     tables = [motions] if isinstance(motions, (str, Path)) else list(motions)
     for name in tables:
         MotionWriter.is_json(name)
+    # The stabiliser estimates and warps; the run smooths, as it may need later frames to.
     stabilizer = Stabilizer(
         config if config is not None else EstimatorConfig(depth_kind=recording.depth_kind),
-        mode="smooth" if mode == "smooth" and causal else "lock",
-        smoothing_radius=smoothing_radius,
         border_type="black" if crop else border_type,
         border_size=0 if crop else border_size,
         crop_n_zoom=crop_n_zoom and not crop,
@@ -197,7 +198,6 @@ def stabilize(
         image_intrinsics=image_intrinsics,
     )
     label = "lock" if mode == "lock" else "smooth-causal" if causal else "smooth"
-    one_pass = label != "smooth" and not crop
     start = time.perf_counter()
     run = _Run(recording, stabilizer, progress)
     writer = None
@@ -205,26 +205,24 @@ def stabilize(
         if output is not None:
             writer = image_writer(output, fps=fps or _fps(recording))
         run.writer = writer
-        tracks = run.estimate(warp=one_pass)
-        cumulative = [t.cumulative for t in tracks]
-        trajectory = paths.trajectory(cumulative)
-        if label == "smooth":
-            smoothed = paths.smooth_centred(trajectory, smoothing_radius)
-        elif label == "smooth-causal":
-            smoothed = paths.smooth_causal(trajectory, smoothing_radius)
-        else:
-            smoothed = np.zeros_like(trajectory)
-        corrections = [paths.correction(c, s) for c, s in zip(cumulative, smoothed)]
-        zoom = None
         if crop:
+            # The zoom that hides every frame's border needs every frame's correction first.
+            tracks = run.estimate(None)
+            trajectory = paths.trajectory([t.cumulative for t in tracks])
+            smoothed = _Smoother(label, smoothing_radius).whole(trajectory)
+            corrections = [paths.correction(t.cumulative, s) for t, s in zip(tracks, smoothed)]
             shape = (run.shape[0], run.shape[1])
             if depth_intrinsics is not None and image_intrinsics is not None:
-                corrections_seen = [c.to_camera(depth_intrinsics, image_intrinsics, shape) for c in corrections]
+                seen = [c.to_camera(depth_intrinsics, image_intrinsics, shape) for c in corrections]
             else:
-                corrections_seen = corrections
-            zoom = covering_zoom([c for c, t in zip(corrections_seen, tracks) if t.warped], shape)
-        if not one_pass:
+                seen = corrections
+            zoom = covering_zoom([c for c, t in zip(seen, tracks) if t.warped], shape)
             run.warp(corrections, tracks, zoom)
+        else:
+            zoom = None
+            smoother = _Smoother(label, smoothing_radius)
+            tracks = run.estimate(smoother)
+            smoothed = smoother.smoothed
         rows = [_row(k, t, s) for k, (t, s) in enumerate(zip(tracks, smoothed))]
         if writer is not None:
             writer.close()
@@ -276,16 +274,19 @@ class _Run:
         self.shape: tuple[int, ...] = (0, 0)
 
     def _frames(self, what: str) -> Iterator[Frame]:
-        frames: Iterator[Frame] = iter(self.recording)
+        frames: Iterator[Frame] = _read_ahead(iter(self.recording))
         if self.progress:
             from tqdm import tqdm
 
             frames = iter(tqdm(frames, total=len(self.recording), desc=what, unit="frame", leave=False))
         return frames
 
-    def estimate(self, *, warp: bool) -> list[_Track]:
-        """The estimation pass; with ``warp``, each frame is also warped and written."""
+    def estimate(self, smoother: _Smoother | None) -> list[_Track]:
+        """The estimation pass. With a ``smoother``, each frame is also warped and written as soon as
+        its smoothed trajectory is known (at once, or ``radius`` frames later for the centred
+        filter), its picture held till then."""
         tracks = []
+        pending: deque[np.ndarray | None] = deque()
         for frame in self._frames("estimating"):
             self.clock.lap("read")
             raw = self.picture(frame)
@@ -308,9 +309,19 @@ class _Run:
             warped = result.motion.failure not in (Failure.UNREADABLE_FRAME, Failure.FRAME_MISMATCH)
             tracks.append(_Track(frame.timestamp, result.motion, result.cumulative, warped and raw is not None))
             self.clock.lap("estimate")
-            if warp:
-                self._emit(raw, result.correction if warped else None, None)
+            if smoother is not None:
+                pending.append(raw)
+                c = result.cumulative
+                for k in smoother.push((c.tx, c.ty, c.rotation_deg)):
+                    self._emit(pending.popleft(), self._fix(tracks[k], smoother.smoothed[k]), None)
+        if smoother is not None:
+            for k in smoother.finish():
+                self._emit(pending.popleft(), self._fix(tracks[k], smoother.smoothed[k]), None)
         return tracks
+
+    @staticmethod
+    def _fix(track: _Track, smoothed: np.ndarray) -> Motion | None:
+        return paths.correction(track.cumulative, smoothed) if track.warped else None
 
     def warp(self, corrections: list[Motion], tracks: list[_Track], zoom: float | None) -> None:
         """The second pass: each frame read again, warped with its correction and written."""
@@ -332,6 +343,86 @@ class _Run:
         covered = self.stabilizer.coverage(raw.shape, fix, zoom=zoom) if raw is not None and fix is not None else None
         self.quality.add(raw, out, covered)
         self.clock.lap("itf")
+
+
+READ_AHEAD = 4  # frames decoded ahead of the one being estimated
+
+
+def _read_ahead(frames: Iterator[Frame]) -> Iterator[Frame]:
+    """``frames``, read in a thread of their own up to :data:`READ_AHEAD` ahead: decoding a PNG or a
+    video frame releases the GIL, as the estimate does, so on two cores the reading hides behind
+    the estimating and the encoding. An exception in the reader is raised here, in order."""
+    ready: queue.Queue[object] = queue.Queue(READ_AHEAD)
+    end = object()
+    stop = threading.Event()
+
+    def read() -> None:
+        try:
+            for frame in frames:
+                if stop.is_set():
+                    return
+                ready.put(frame)
+            ready.put(end)
+        except BaseException as exc:  # handed to the consumer, which raises it
+            ready.put(exc)
+
+    reader = threading.Thread(target=read, name="egocomp-read-ahead", daemon=True)
+    reader.start()
+    try:
+        while (item := ready.get()) is not end:
+            if isinstance(item, BaseException):
+                raise item
+            yield item  # type: ignore[misc]
+    finally:
+        stop.set()
+        while reader.is_alive():  # let a reader blocked on a full queue finish
+            try:
+                ready.get_nowait()
+            except queue.Empty:
+                reader.join(0.01)
+
+
+class _Smoother:
+    """The trajectory smoothed frame by frame, in a mode: :meth:`push` takes each frame's ``(x, y,
+    a)`` and gives the frames whose smoothed value is now known, in order; :meth:`finish` gives the
+    rest. Locked and causal values are known at once; a centred one ``radius`` frames later."""
+
+    def __init__(self, label: str, radius: int) -> None:
+        self.label = label
+        self.radius = radius
+        self._path = np.zeros((64, 3))
+        self.n = 0
+        self.smoothed: list[np.ndarray] = []
+
+    def push(self, value: tuple[float, float, float]) -> list[int]:
+        if self.n == len(self._path):
+            self._path = np.concatenate([self._path, np.zeros_like(self._path)])
+        self._path[self.n] = value
+        self.n += 1
+        path = self._path[: self.n]
+        if self.label == "lock":
+            self.smoothed.append(np.zeros(3))
+        elif self.label == "smooth-causal":
+            last = self.smoothed[-1] if self.smoothed else path[0]
+            self.smoothed.append(paths.follow(last, path[-1], self.radius) if self.smoothed else last.copy())
+        elif self.n > self.radius:
+            self.smoothed.append(paths.centred_at(path, self.radius, self.n - 1 - self.radius))
+        else:
+            return []
+        return [len(self.smoothed) - 1]
+
+    def finish(self) -> list[int]:
+        path = self._path[: self.n]
+        done = len(self.smoothed)
+        self.smoothed += [paths.centred_at(path, self.radius, k) for k in range(done, self.n)]
+        return list(range(done, self.n))
+
+    def whole(self, path: np.ndarray) -> list[np.ndarray]:
+        """Every frame's smoothed value of a whole trajectory."""
+        for value in path:
+            self.push(tuple(value))
+        self.finish()
+        return self.smoothed
 
 
 class _Picture:
@@ -398,12 +489,8 @@ def _gray(image: np.ndarray) -> np.ndarray:
 
 
 def _fps(recording: Recording) -> float:
-    """The frame rate of the recording's first timestamps, or 30."""
-    stamps: list[float] = []
-    for frame in recording:
-        if frame.timestamp is None or len(stamps) == 30:
-            break
-        stamps.append(frame.timestamp)
+    """The frame rate of the recording's timestamps, or 30."""
+    stamps = [t for t in recording.stamps() if t is not None]
     steps = np.diff(stamps)
     steps = steps[steps > 0]
     return float(1.0 / np.median(steps)) if steps.size else 30.0

@@ -33,7 +33,7 @@ import numpy as np
 from ._arrays import integer
 from .motion import Motion
 
-__all__ = ["correction", "follow", "smooth_causal", "smooth_centred", "trajectory"]
+__all__ = ["centred_at", "correction", "follow", "smooth_causal", "smooth_centred", "trajectory"]
 
 
 def trajectory(cumulative: Sequence[Motion]) -> np.ndarray:
@@ -66,16 +66,37 @@ def smooth_centred(path: np.ndarray, radius: int) -> np.ndarray:
     ndarray of shape (N, 3)
     """
     p = _checked(path, radius)
-    n = len(p)
+    return np.array([centred_at(p, radius, k) for k in range(len(p))]).reshape(-1, 3)
+
+
+def centred_at(path: np.ndarray, radius: int, k: int) -> np.ndarray:
+    """Frame k of :func:`smooth_centred`, from the trajectory as far as it is known: exact once
+    ``path`` holds frame ``k + radius`` (or is the whole trajectory), so that a stream can give frame
+    k out ``radius`` frames after it came in.
+
+    Parameters
+    ----------
+    path : ndarray of shape (N, 3)
+        ``(x, y, a)`` per frame, frames 0 … N − 1.
+    radius : int
+        Frames on each side.
+    k : int
+        The frame, in 0 … N − 1.
+
+    Returns
+    -------
+    ndarray of shape (3,)
+    """
+    n = len(path)
     if radius == 0 or n < 2:
-        return p.copy()
-    k = np.arange(-radius, radius + 1)
-    weights = np.exp(-0.5 * (k / (radius / 2.0)) ** 2)
-    weights /= weights.sum()
+        return np.array(path[k], np.float64)
+    offsets = np.arange(-radius, radius + 1)
+    weights = np.exp(-0.5 * (offsets / (radius / 2.0)) ** 2)
     m = min(radius + 1, n)
-    anchors = (_line_end(p[:m][::-1]), _line_end(p[n - m :]))
-    ext = np.array([_reflect(p, i, anchors) for i in range(-radius, n + radius)])
-    return np.stack([np.convolve(ext[:, j], weights[::-1], mode="valid") for j in range(3)], axis=1)
+    # The right end's anchor only once the window reaches beyond the frames known: the end.
+    anchors = (_line_end(path[:m][::-1]), _line_end(path[n - m :]) if k + radius >= n else path[n - 1])
+    window = np.array([_reflect(path, i, anchors) for i in range(k - radius, k + radius + 1)])
+    return (weights @ window) / weights.sum()
 
 
 def _line_end(window: np.ndarray) -> np.ndarray:

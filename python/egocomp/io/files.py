@@ -216,6 +216,9 @@ class FolderRecording(Recording):
     def __len__(self) -> int:
         return len(self._instants)
 
+    def stamps(self) -> list[float | None]:
+        return [None if d is None else _stamp(d.name) for d, _, _ in self._instants]
+
     def __iter__(self) -> Iterator[Frame]:
         video = iter(self._video) if self._video is not None else None
         for k, (d, i, name) in enumerate(self._instants):
@@ -299,6 +302,9 @@ class TumRecording(Recording):
     def __len__(self) -> int:
         return len(self._instants)
 
+    def stamps(self) -> list[float | None]:
+        return [t for t, _, _ in self._instants]
+
     def __iter__(self) -> Iterator[Frame]:
         ms = round(self._tolerance * 1e3)
         for t, d, i in self._instants:
@@ -367,6 +373,9 @@ class StackRecording(Recording):
 
     def __len__(self) -> int:
         return len(self._depth)
+
+    def stamps(self) -> list[float | None]:
+        return [None] * len(self) if self._stamps is None else [float(t) for t in self._stamps]
 
     def __iter__(self) -> Iterator[Frame]:
         for k in range(len(self._depth)):
