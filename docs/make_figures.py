@@ -6,6 +6,10 @@
 evaluation's gait: sway, bob and roll over 30 frames), written as a recording and stabilised with
 ``egocomp stabilize --mode lock``; the sheet shows five of its frames before and after.
 
+``trajectory.png`` and ``estimates.png``: ``egocomp plot`` of the motion file of ``egocomp stabilize``
+on the shared real clip (``$EGOCOMP_DATA/tum_fr1_rpy``). ``pair.png``: ``egocomp plot --pair`` of the
+embedded sample and the sample moved by the head motion below.
+
 ``before_after.png``, the docs' front page's:
 The embedded sample scene (Middlebury "Art", ``egocomp/data/art.npz``) is moved by a known head
 motion, as a walking camera would see it: the depth nearest-neighbour (0 where the view is new)
@@ -101,12 +105,37 @@ def stabilize_sheet(out: Path) -> Path:
     return out
 
 
+def stream_figures(out: Path) -> list[Path]:
+    import tempfile
+
+    from egocomp import cli, plot
+    from egocomp.data import data_dir
+
+    with tempfile.TemporaryDirectory() as work:
+        motions = Path(work) / "motions.csv"
+        clip = data_dir() / "tum_fr1_rpy"
+        if cli.main(["stabilize", str(clip), "--motions", str(motions), "-q"]) != 0:
+            raise RuntimeError(f"{clip} was not stabilised frame by frame")
+        rows = plot.read_motions(motions)
+    out.mkdir(parents=True, exist_ok=True)
+    plot.trajectory(rows, path=out / "trajectory.png")
+    plot.estimates(rows, path=out / "estimates.png")
+    disparity, _ = load_sample()
+    moved = egocomp.compensate(
+        disparity, egocomp.Motion(*MOTION, shape=disparity.shape).inverse(), interpolation="nearest"
+    )
+    plot.pair(disparity, moved, path=out / "pair.png")
+    return [out / "trajectory.png", out / "estimates.png", out / "pair.png"]
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default=str(HERE / "_static"), help="the folder to write them to")
     args = parser.parse_args()
     print(before_after(Path(args.out) / "before_after.png"))
     print(stabilize_sheet(Path(args.out) / "stabilize_sheet.png"))
+    for path in stream_figures(Path(args.out)):
+        print(path)
     return 0
 
 

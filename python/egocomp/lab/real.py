@@ -25,12 +25,12 @@ from .._arrays import number
 from ..camera import Intrinsics
 from ..compensation import compensate
 from ..fidelity import psnr
+from ..io import open_recording
 from ..motion import Failure, Motion
 from . import load
 from . import methods as registry
 
 HARMED_DB = 0.5  # a pair is harmed if its PSNR falls this far below doing nothing, helped if above
-TUM_TOLERANCE = 0.02  # s: the benchmark's association of colour and depth
 # The methods a real recording is scored with by default: egocomp's modes and the baselines that
 # read depth or the gray image (phase correlation estimates no rotation; ORB is SIFT's cheaper twin).
 DEFAULT_METHODS = (
@@ -207,20 +207,10 @@ def odometry(
     return in_plane(rt, metres(prev, camera), camera)
 
 
-def _listing(path: Path) -> list[tuple[float, str]]:
-    rows = [line.split() for line in path.read_text().splitlines() if line.strip() and not line.startswith("#")]
-    return [(float(t), name) for t, name, *_ in rows]
-
-
-def _read(path: Path, flags: int) -> np.ndarray:
-    image = cv2.imread(str(path), flags)
-    if image is None:
-        raise FileNotFoundError(f"cannot read the frame {path}")
-    return image
-
-
 def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
-    """A recording in the TUM RGB-D layout or a folder of ``frame-XXXXXX.{color.*,depth.png}``.
+    """A recording in the TUM RGB-D layout or a folder of ``frame-XXXXXX.{color.*,depth.png}``, read
+    with :func:`egocomp.io.open_recording`: the instants with both a depth frame and an image, the
+    images as gray (``cv2.COLOR_BGR2GRAY``).
 
     Parameters
     ----------
@@ -235,27 +225,22 @@ def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
         A folder in neither layout (naming what was looked for), or a frame that cannot be read.
     """
     root = Path(path)
-    pairs: list[tuple[str, str]] = []
-    if (root / "depth.txt").is_file() and (root / "rgb.txt").is_file():
-        listed = _listing(root / "depth.txt")
-        for t, rgb in _listing(root / "rgb.txt"):
-            td, depth = min(listed, key=lambda e: abs(e[0] - t))
-            if abs(td - t) < TUM_TOLERANCE:
-                pairs.append((depth, rgb))
-    else:
-        for frame in sorted(root.glob("frame-*.depth.png")):
-            stem = frame.name[: -len(".depth.png")]
-            colour = sorted(root.glob(f"{stem}.color.*"))
-            if colour:
-                pairs.append((frame.name, colour[0].name))
-        if not pairs:
-            raise FileNotFoundError(
-                f"{root} holds no recording: expected depth.txt and rgb.txt (the TUM RGB-D layout) or "
-                "frame-XXXXXX.depth.png with frame-XXXXXX.color.* files"
-            )
-    pairs = pairs[:frames] if frames else pairs
-    depths = [_read(root / d, cv2.IMREAD_UNCHANGED) for d, _ in pairs]
-    grays = [_read(root / g, cv2.IMREAD_GRAYSCALE) for _, g in pairs]
+    tum = (root / "depth.txt").is_file() and (root / "rgb.txt").is_file()
+    if not tum and not (root.is_dir() and any(root.glob("frame-*.depth.png"))):
+        raise FileNotFoundError(
+            f"{root} holds no recording: expected depth.txt and rgb.txt (the TUM RGB-D layout) or "
+            "frame-XXXXXX.depth.png with frame-XXXXXX.color.* files"
+        )
+    depths, grays = [], []
+    for frame in open_recording(root):
+        if frames is not None and len(depths) == frames:
+            break
+        if frame.depth is None and frame.image is not None and (frame.error or "").startswith("no depth"):
+            continue  # an image with no depth near it, as the benchmark's association drops it
+        if frame.error is not None or frame.depth is None or frame.image is None:
+            raise FileNotFoundError(frame.error or f"{frame.name} has no image")
+        depths.append(frame.depth)
+        grays.append(frame.image if frame.image.ndim == 2 else cv2.cvtColor(frame.image, cv2.COLOR_BGR2GRAY))
     return Recording(root.name, depths, grays)
 
 
