@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from . import trajectory as paths
+from ._arrays import integer
 from .camera import Intrinsics
 from .compensation import covering_zoom
 from .config import EstimatorConfig
@@ -155,7 +156,7 @@ def stabilize(
         Lock to the first frame, or follow the smoothed trajectory.
     causal : bool
         In ``"smooth"`` mode, smooth as a live stabiliser does (:class:`egocomp.Stabilizer`: the
-        line through the past window) instead of with the centred Gaussian.
+        exponential average of the past frames) instead of with the centred Gaussian.
     smoothing_radius, border_size, crop_n_zoom
         As for :class:`egocomp.Stabilizer`.
     border_type : {"black", "replicate", "reflect", "crop"}
@@ -184,6 +185,7 @@ def stabilize(
         raise ValueError(f"mode must be one of {', '.join(map(repr, MODES))}, got {mode!r}")
     if border_type not in BORDERS:
         raise ValueError(f"border_type must be one of {', '.join(map(repr, BORDERS))}, got {border_type!r}")
+    integer("smoothing_radius", smoothing_radius, low=0, high=100_000)
     crop = border_type == "crop"
     tables = [motions] if isinstance(motions, (str, Path)) else list(motions)
     for name in tables:
@@ -233,7 +235,8 @@ def stabilize(
         if transforms is not None and tracks:
             from .io.vidstab import write_transforms
 
-            write_transforms(transforms, [t.motion for t in tracks], tracks[0].cumulative.shape)
+            shape = next((t.cumulative.shape for t in tracks if t.cumulative.shape != (0, 0)), (0, 0))
+            write_transforms(transforms, [t.motion for t in tracks], shape)
         run.clock.lap("write")
     except BaseException:
         if writer is not None:

@@ -165,8 +165,11 @@ def write_transforms(
             for (fx, fy), (vx, vy) in zip(centres.astype(int), _dither(vectors, k), strict=True):
                 lms.append(f"(LM {vx} {vy} {fx} {fy} {field_size} {_CONTRAST:f} {_MATCH:f})")
         lines.append(f"Frame {k + 1} (List {len(lms)} [{','.join(lms)}])")
-    with open(path, "w", encoding="ascii") as f:
+    # Under a temporary name first, as egocomp's other writers: a file under the final name is whole.
+    partial = f"{os.fspath(path)}.partial"
+    with open(partial, "w", encoding="ascii") as f:
         f.write("\n".join(lines) + "\n")
+    os.replace(partial, path)
 
 
 def read_transforms(path: str | os.PathLike[str]) -> list[list[LocalMotion]]:
