@@ -212,6 +212,26 @@ def _intrinsics(text: str | None, flag: str) -> Intrinsics | None:
     return Intrinsics(fx, fy, cx, cy)
 
 
+def _run_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The options of :func:`egocomp.pipeline.stabilize` that ``stabilize`` and ``batch`` share."""
+    config = None
+    if args.paper or args.depth_kind:
+        base = EstimatorConfig.paper() if args.paper else EstimatorConfig()
+        config = dataclasses.replace(base, depth_kind=args.depth_kind or "auto")
+    return dict(
+        mode=args.mode,
+        causal=args.causal,
+        smoothing_radius=args.smoothing_radius,
+        border_type=args.border,
+        border_size=args.border_size,
+        crop_n_zoom=args.crop_n_zoom,
+        config=config,
+        depth_intrinsics=_intrinsics(args.depth_intrinsics, "--depth-intrinsics"),
+        image_intrinsics=_intrinsics(args.image_intrinsics, "--image-intrinsics"),
+        fps=args.fps,
+    )
+
+
 def stabilize(args: argparse.Namespace) -> int:
     """``egocomp stabilize``: the exit status is 0 when every frame was estimated, 1 when some were
     not, 2 for bad arguments or an input that cannot be read."""
@@ -236,23 +256,15 @@ def stabilize(args: argparse.Namespace) -> int:
         )
         if not (args.output or args.motions or args.jsonl or args.transforms):
             raise ValueError("nothing to write: give -o OUTPUT, --motions, --jsonl or --transforms")
-        base = EstimatorConfig.paper() if args.paper else EstimatorConfig()
-        config = dataclasses.replace(base, depth_kind=args.depth_kind or recording.depth_kind)
-        options = dict(
-            mode=args.mode,
-            causal=args.causal,
-            smoothing_radius=args.smoothing_radius,
-            border_type=args.border,
-            border_size=args.border_size,
-            crop_n_zoom=args.crop_n_zoom,
-            config=config,
-            depth_intrinsics=_intrinsics(args.depth_intrinsics, "--depth-intrinsics"),
-            image_intrinsics=_intrinsics(args.image_intrinsics, "--image-intrinsics"),
-            fps=args.fps,
-            progress=not args.quiet,
-        )
         tables = [p for p in (args.motions, args.jsonl) if p]
-        summary = pipeline.stabilize(recording, args.output, motions=tables, transforms=args.transforms, **options)
+        summary = pipeline.stabilize(
+            recording,
+            args.output,
+            motions=tables,
+            transforms=args.transforms,
+            progress=not args.quiet,
+            **_run_options(args),
+        )
     except (OSError, ValueError, TypeError, extras.MissingExtra) as exc:
         return _fail(f"egocomp stabilize: {exc}")
     if args.summary:
@@ -264,10 +276,91 @@ def stabilize(args: argparse.Namespace) -> int:
     return summary.exit_code
 
 
+def batch(args: argparse.Namespace) -> int:
+    """``egocomp batch``: 0 when every recording was stabilised with every frame estimated (or was
+    up to date), 1 when some failed or had frames not estimated, 2 for bad arguments."""
+    from . import batch as batches
+    from . import extras
+
+    try:
+        extras.require("batch")
+        opening = {k: getattr(args, k) for k in batches.OPENING if getattr(args, k) is not None}
+        rows = batches.run(
+            args.recordings,
+            args.out,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            video=args.video,
+            force=args.force,
+            progress=not args.quiet,
+            **opening,
+            **_run_options(args),
+        )
+    except (OSError, ValueError, TypeError, extras.MissingExtra) as exc:
+        return _fail(f"egocomp batch: {exc}")
+    for row in rows:
+        if row["status"] == "failed":
+            print(f"egocomp batch: {row['recording']} failed: {row['message']}", file=sys.stderr)
+    if not args.quiet:
+        print(batches.report(rows, args.out))
+    return 0 if all(r["status"] != "failed" and not r["not_estimated"] for r in rows) else 1
+
+
+def _stabilize_arguments(p: argparse.ArgumentParser) -> None:
+    """The options ``stabilize`` and ``batch`` share: how to read, smooth and warp a recording."""
+    from .pipeline import BORDERS
+
+    p.add_argument("--format", choices=("folder", "tum", "stack", "bag"), help="the input's format (default: detected)")
+    p.add_argument("--depth-topic", help="a bag's depth topic (default: the one named depth)")
+    p.add_argument("--image-topic", help="a bag's image topic (default: the other image topic, if one)")
+    p.add_argument(
+        "--depth-kind", choices=("range", "disparity"), help="how depth reads (default: the format's; uint8 disparity)"
+    )
+    p.add_argument(
+        "--depth-scale", type=float, help="depth units a metre (default: the format's: TUM 5000, 16-bit raw 1000)"
+    )
+    p.add_argument(
+        "--mode",
+        choices=("lock", "smooth"),
+        default="smooth",
+        help="lock to the first frame, or remove the shake and keep the intended motion (default: %(default)s)",
+    )
+    p.add_argument(
+        "--smoothing-radius",
+        "--window",
+        type=int,
+        default=25,
+        help="smooth mode: frames on each side of the centred Gaussian, or the causal average's time "
+        "constant (default: %(default)s)",
+    )
+    p.add_argument("--causal", action="store_true", help="smooth mode: as a live stabiliser, from past frames only")
+    p.add_argument(
+        "--border",
+        choices=BORDERS,
+        default="black",
+        help="what fills the uncovered border, or crop: zoom until no frame shows one (default: %(default)s)",
+    )
+    p.add_argument(
+        "--border-size",
+        type=int,
+        default=0,
+        help="pixels added on each side of the output, or with --crop-n-zoom cropped (default: %(default)s)",
+    )
+    p.add_argument("--crop-n-zoom", action="store_true", help="crop --border-size pixels a side and zoom back")
+    p.add_argument("--fps", type=float, help="the video's frame rate (default: from the timestamps, else 30)")
+    p.add_argument(
+        "--depth-intrinsics", metavar="FX,FY,CX,CY", help="for images from another camera: the depth camera's"
+    )
+    p.add_argument(
+        "--image-intrinsics", metavar="FX,FY,CX,CY", help="for images from another camera: the image camera's"
+    )
+    p.add_argument("--paper", action="store_true", help="use EstimatorConfig.paper() (the paper as written)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
+
+
 def main(argv: list[str] | None = None) -> int:
     from . import plot
     from .lab import methods as registry  # names only: no OpenCV
-    from .pipeline import BORDERS
 
     parser = argparse.ArgumentParser(prog="egocomp", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -285,46 +378,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     st.add_argument("-o", "--output", help="the stabilised video (.mp4, .mkv, .mov) or a folder of PNG frames")
     st.add_argument("--images", metavar="DIR_OR_VIDEO", help="with a folder of depth frames: its images or video")
-    st.add_argument(
-        "--format", choices=("folder", "tum", "stack", "bag"), help="the input's format (default: detected)"
-    )
-    st.add_argument("--depth-topic", help="a bag's depth topic (default: the one named depth)")
-    st.add_argument("--image-topic", help="a bag's image topic (default: the other image topic, if one)")
     st.add_argument("--list-topics", action="store_true", help="list a bag's topics and exit")
-    st.add_argument(
-        "--depth-kind", choices=("range", "disparity"), help="how depth reads (default: the format's; uint8 disparity)"
-    )
-    st.add_argument(
-        "--depth-scale", type=float, help="depth units a metre (default: the format's: TUM 5000, 16-bit raw 1000)"
-    )
-    st.add_argument(
-        "--mode",
-        choices=("lock", "smooth"),
-        default="smooth",
-        help="lock to the first frame, or remove the shake and keep the intended motion (default: %(default)s)",
-    )
-    st.add_argument(
-        "--smoothing-radius",
-        "--window",
-        type=int,
-        default=25,
-        help="smooth mode: frames on each side of the centred Gaussian, or the causal average's time "
-        "constant (default: %(default)s)",
-    )
-    st.add_argument("--causal", action="store_true", help="smooth mode: as a live stabiliser, from past frames only")
-    st.add_argument(
-        "--border",
-        choices=BORDERS,
-        default="black",
-        help="what fills the uncovered border, or crop: zoom until no frame shows one (default: %(default)s)",
-    )
-    st.add_argument(
-        "--border-size",
-        type=int,
-        default=0,
-        help="pixels added on each side of the output, or with --crop-n-zoom cropped (default: %(default)s)",
-    )
-    st.add_argument("--crop-n-zoom", action="store_true", help="crop --border-size pixels a side and zoom back")
     st.add_argument("--motions", help="the per-frame motion CSV")
     st.add_argument("--jsonl", help="the per-frame motions as JSON lines")
     st.add_argument(
@@ -332,15 +386,28 @@ def main(argv: list[str] | None = None) -> int:
         help="a vid.stab transforms file: ffmpeg -i IN -vf vidstabtransform=input=FILE:smoothing=0:optzoom=0 OUT",
     )
     st.add_argument("--summary", metavar="FILE.json", help="the run's summary as JSON")
-    st.add_argument("--fps", type=float, help="the video's frame rate (default: from the timestamps, else 30)")
-    st.add_argument(
-        "--depth-intrinsics", metavar="FX,FY,CX,CY", help="for images from another camera: the depth camera's"
+    _stabilize_arguments(st)
+    ba = sub.add_parser(
+        "batch",
+        help="stabilise many recordings, one Dask task each, on this machine or a cluster",
+        description="Stabilise many recordings on a Dask cluster: a LocalCluster of this machine by default. "
+        "Each recording's outputs go to OUT/<name>/ (motions.csv, summary.json, stabilized.mp4 with --video), "
+        "the run's summary to OUT/summary.csv and OUT/summary.parquet. A re-run skips the recordings that are "
+        "up to date. Exit status: 0 all done, 1 some failed or had frames not estimated, 2 bad arguments.",
     )
-    st.add_argument(
-        "--image-intrinsics", metavar="FX,FY,CX,CY", help="for images from another camera: the image camera's"
+    ba.add_argument(
+        "recordings",
+        nargs="+",
+        metavar="MANIFEST_OR_GLOB",
+        help="recordings: paths, glob patterns (quoted), or a manifest (.txt, one a line; .csv with "
+        "recording and images columns)",
     )
-    st.add_argument("--paper", action="store_true", help="use EstimatorConfig.paper() (the paper as written)")
-    st.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
+    ba.add_argument("-o", "--out", required=True, help="the output folder")
+    ba.add_argument("--scheduler", metavar="ADDRESS", help="an existing cluster's scheduler, e.g. tcp://host:8786")
+    ba.add_argument("--workers", type=int, help="the LocalCluster's worker processes (default: one a core)")
+    ba.add_argument("--video", action="store_true", help="write each recording's stabilised video too")
+    ba.add_argument("--force", action="store_true", help="redo recordings that are up to date")
+    _stabilize_arguments(ba)
     plot.add_parser(sub)
     d = sub.add_parser("demo", help="estimate known motions of the embedded sample scene")
     d.add_argument("--paper", action="store_true", help="use EstimatorConfig.paper() (the paper as written)")
@@ -432,6 +499,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command == "stabilize":
         return stabilize(args)
+    if args.command == "batch":
+        return batch(args)
     if args.command == "plot":
         return plot.main(args)
     if args.command == "demo":

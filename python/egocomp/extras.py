@@ -23,6 +23,8 @@ LIBRARIES = {
     "av": "PyAV",
     "rosbags": "rosbags",
     "tqdm": "tqdm",
+    "distributed": "Dask's distributed scheduler",
+    "pyarrow": "pyarrow",
 }
 EXTRAS = {
     "cv2": "eval",
@@ -32,6 +34,8 @@ EXTRAS = {
     "av": "io",
     "rosbags": "io",
     "tqdm": "io",
+    "distributed": "batch",
+    "pyarrow": "batch",
 }
 # What each command imports: the evaluation plots (matplotlib); both run the baselines (OpenCV,
 # SciPy's KD-tree for ICP), and both make their sequences with OpenCV. stabilize reads and writes
@@ -40,9 +44,10 @@ NEEDS = {
     "evaluate": ("cv2", "scipy", "matplotlib"),
     "bench": ("cv2", "scipy"),
     "stabilize": ("cv2", "av", "tqdm"),
+    "batch": ("cv2", "av", "tqdm", "distributed", "pyarrow"),
 }
 # A command whose extra installs all it needs, OpenCV included.
-COMMAND_EXTRAS = {"stabilize": "io"}
+COMMAND_EXTRAS = {"stabilize": "io", "batch": "batch"}
 
 
 class MissingExtra(ImportError):

@@ -231,7 +231,8 @@ def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
             f"{root} holds no recording: expected depth.txt and rgb.txt (the TUM RGB-D layout) or "
             "frame-XXXXXX.depth.png with frame-XXXXXX.color.* files"
         )
-    depths, grays = [], []
+    depths: list[np.ndarray] = []
+    grays: list[np.ndarray] = []
     for frame in open_recording(root):
         if frames is not None and len(depths) == frames:
             break
