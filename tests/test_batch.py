@@ -15,7 +15,7 @@ import egocomp
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from distributed import Client, LocalCluster
+from distributed import Client
 from egocomp import batch, cli, io
 
 HERE = Path(__file__).resolve().parent / "recordings"
@@ -24,12 +24,7 @@ RECORDINGS = [HERE / "tum", HERE / "stack.npz", HERE / "ros1.bag", HERE / "ros2_
 
 @pytest.fixture(scope="module")
 def client():
-    with (
-        LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, env={"RAYON_NUM_THREADS": "1"}, dashboard_address=":0"
-        ) as cluster,
-        Client(cluster) as c,
-    ):
+    with batch.local_cluster(2) as cluster, Client(cluster) as c:
         yield c
 
 

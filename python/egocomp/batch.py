@@ -37,7 +37,7 @@ from typing import Any
 from .config import EstimatorConfig
 from .extras import load
 
-__all__ = ["COLUMNS", "OPENING", "expand", "report", "run", "stabilize_one", "write_summary"]
+__all__ = ["COLUMNS", "OPENING", "expand", "local_cluster", "report", "run", "stabilize_one", "write_summary"]
 
 SUMMARY = "summary.json"
 MOTIONS = "motions.csv"
@@ -208,18 +208,42 @@ def _replace(partial: Path, final: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
+def local_cluster(workers: int | None = None) -> Any:
+    """The ``LocalCluster`` :func:`run` starts: ``workers`` processes (one a core by default) of one
+    thread each, the Rust core's rayon pool of one thread in each.
+
+    Dask starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536``, which also turns off glibc's
+    adaptive mmap threshold, so every array above 128 KiB is mapped and unmapped afresh: that
+    tripled the time of a stabilisation's per-frame arrays in a worker. The workers here are
+    started without it (Dask's other variables, one thread for OpenMP, MKL and OpenBLAS, stay).
+    """
+    distributed = load("distributed", "egocomp batch")
+    import dask
+
+    environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ"))
+    environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    saved = os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    # The nanny sets these in this process's environment before it spawns a worker; restore it.
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+        cluster = distributed.LocalCluster(
+            n_workers=workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            env={"RAYON_NUM_THREADS": "1"},
+            dashboard_address=":0",
+        )
+    if saved is not None:
+        os.environ["MALLOC_TRIM_THRESHOLD_"] = saved
+    return cluster
+
+
 def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
-    """A client of the cluster at ``scheduler``, or of a new LocalCluster (and the cluster, to close)."""
+    """A client of the cluster at ``scheduler``, or of a new :func:`local_cluster` (and the cluster,
+    to close)."""
     distributed = load("distributed", "egocomp batch")
     if scheduler is not None:
         return distributed.Client(scheduler), None
-    cluster = distributed.LocalCluster(
-        n_workers=workers or os.cpu_count() or 1,
-        threads_per_worker=1,
-        processes=True,
-        env={"RAYON_NUM_THREADS": "1"},
-        dashboard_address=":0",
-    )
+    cluster = local_cluster(workers)
     return distributed.Client(cluster), cluster
 
 
