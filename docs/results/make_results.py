@@ -1,4 +1,4 @@
-"""Regenerate the results pages, ``docs/results/{accuracy,evaluation,real,confidence,stabilize,speed}.md``:
+"""Regenerate the results pages, ``docs/results/{accuracy,evaluation,real,confidence,stabilize,batch,speed}.md``:
 
     python docs/results/make_results.py                       # every part, a few minutes each
     python docs/results/make_results.py --only accuracy,evaluation
@@ -17,6 +17,8 @@ The parts, and the command each runs (from the repository's root):
 - ``stabilize``: ``python -m egocomp.lab.stabilization --out DIR``, every mode of ``egocomp
   stabilize`` on the gait sequences and the real clip scored by ITF, and ``egocomp stabilize`` on
   the real clip timed as a whole command (about 3 min);
+- ``batch``: ``python benches/batch_throughput.py --json FILE``, ``egocomp batch``'s recordings a
+  minute on 1 and 2 workers against a plain loop (under 1 min);
 - ``speed``: ``egocomp bench --real ../shared/data/tum_fr1_rpy --out DIR``, the paper's Table 2 and
   the real clip's rows (about 8 min);
 - ``criterion``: ``RAYON_NUM_THREADS=1 cargo bench --bench core``, each stage on its own
@@ -53,7 +55,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
-PARTS = ("accuracy", "evaluation", "real", "confidence", "stabilize", "speed", "criterion")
+PARTS = ("accuracy", "evaluation", "real", "confidence", "stabilize", "batch", "speed", "criterion")
 
 # The paper's Table 1: mean and variance of the absolute errors (rotation °, x px, y px), and its
 # Table 2: minimum, maximum and average ms a frame (MATLAB, AMD 2.3 GHz). The evaluation and the
@@ -718,6 +720,56 @@ def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
     write(out / "stabilize.md", lines)
 
 
+def batch(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
+    """``egocomp batch``'s throughput on a LocalCluster (``benches/batch_throughput.py``)."""
+    dest = work / "batch.json"
+    if reuse:
+        runs = load_run(work / "batch-run.json")
+    else:
+        flags = ["--recordings", "2", "--frames", "10"] if quick else []
+        shown = " ".join(["python benches/batch_throughput.py", *flags, "--json", "FILE"])
+        argv = [sys.executable, str(ROOT / "benches" / "batch_throughput.py"), *flags, "--json", str(dest)]
+        runs = [run(argv, shown, work / "batch.log")]
+        save_run(work / "batch-run.json", runs)
+    doc = json.loads(dest.read_text(encoding="utf-8"))
+    n = doc["recordings"]
+    speedup = doc["workers"]["2"]["per_minute"] / doc["workers"]["1"]["per_minute"]
+    body = [["plain loop, one process", f"{doc['plain_seconds']:.2f}", f"{doc['plain_per_minute']:.0f}", "–"]]
+    for workers, r in doc["workers"].items():
+        body.append(
+            [
+                f"egocomp batch, {workers} worker{'s' * (workers != '1')}",
+                f"{r['seconds']:.2f}",
+                f"{r['per_minute']:.0f}",
+                f"{r['startup_s']:.2f}",
+            ]
+        )
+    lines = [
+        "# Many recordings at once",
+        "",
+        *provenance(runs, regenerate="python docs/results/make_results.py --only batch", quick=quick),
+        f"`egocomp batch` on {n} recordings: walking-gait sequences of {doc['frames']} frames of the first {n} "
+        "shared Middlebury scenes at their own size, as `.npz` stacks, each stabilised in the default mode with "
+        "its motion CSV and summary written. The plain loop runs `egocomp.pipeline.stabilize` on each in turn in "
+        "one process; both it and each worker run the Rust core on one thread (`RAYON_NUM_THREADS=1`), so "
+        "one worker does the loop's work plus the batch's. The cluster's start-up, and its workers' import of "
+        "egocomp, are timed apart.",
+        "",
+        *table(
+            ["run", "seconds", "recordings a minute", "cluster start-up s"],
+            body,
+            ["---", "--:", "--:", "--:"],
+        ),
+        "",
+        f"Against the loop, one worker costs {doc['overhead_ms_per_recording']:.0f} ms a recording (scheduling, "
+        f"the input's fingerprint, the summary and the rename of its folder). Two workers on the machine's "
+        f"{doc['machine'].split(', ')[-1]} take {speedup:.2f}× "
+        "the recordings a minute of one: the scheduler, the client and each recording's read-ahead thread share "
+        "those cores.",
+    ]
+    write(out / "batch.md", lines)
+
+
 def speed(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
     from egocomp.data import data_dir
 
@@ -1199,6 +1251,8 @@ def main(argv: list[str] | None = None) -> int:
             confidence(work, out, quick=args.quick, reuse=args.reuse)
         elif part == "stabilize":
             stabilize(work, out, quick=args.quick, reuse=args.reuse)
+        elif part == "batch":
+            batch(work, out, quick=args.quick, reuse=args.reuse)
         elif part == "speed":
             speed(work, out, quick=args.quick, reuse=args.reuse)
         else:
