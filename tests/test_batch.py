@@ -142,3 +142,13 @@ def test_the_command_runs_a_local_cluster_and_says_how_it_went(tmp_path, capsys)
     assert f"{tmp_path / 'nope.npz'} failed: FileNotFoundError" in err
     assert "2 recordings: 1 done, 0 up to date, 1 failed" in out
     assert cli.main(["batch", str(tmp_path / "*.bag"), "-o", str(tmp_path / "o"), "-q"]) == 2
+
+
+def test_a_scheduler_address_and_a_video_are_taken_as_given(client, tmp_path):
+    address = client.scheduler.address
+    rows = batch.run([HERE / "tum"], tmp_path / "out", scheduler=address, video=True, mode="lock")
+    assert rows[0]["status"] == "done" and rows[0]["worker"] in client.scheduler_info()["workers"]
+    video = io.files.VideoFrames(tmp_path / "out" / "tum" / "stabilized.mp4")
+    assert len(video) == 8
+    # The video is part of the configuration: without it the outputs are not up to date.
+    assert batch.run([HERE / "tum"], tmp_path / "out", client, mode="lock")[0]["status"] == "done"

@@ -295,8 +295,8 @@ def run(
     config = options.get("config")
     if config is not None and not isinstance(config, EstimatorConfig):
         raise TypeError(f"config must be an EstimatorConfig, got {type(config).__name__}")
-    own = None
-    if client is None:
+    own, made = None, client is None
+    if made:
         client, own = _client(scheduler, workers)
     try:
         distributed = load("distributed", "egocomp batch")
@@ -331,8 +331,9 @@ def run(
                 row.update(recording=str(p), name=n, status="failed", message=f"{type(exc).__name__}: {exc}")
                 rows.append(row)
     finally:
-        if own is not None:
+        if made:
             client.close()
+        if own is not None:
             own.close()
     # A task whose worker was killed left its hidden partial folder; every task has ended now.
     for stale in out.glob(".*.partial-*"):
