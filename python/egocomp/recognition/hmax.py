@@ -22,9 +22,13 @@ Orientations are angles of the filter's modulation (the direction across its str
 counter-clockwise on screen from the image's ``x`` axis, as the rotations in ``conventions.md`` are:
 the 0° filter responds to vertical edges and bars, the 90° filter to horizontal ones.
 
-Cost, measured with 100 prototypes (25 of each default size) and the default four bands, one thread
-of a 2-CPU container (``features`` / ``s2_maps``): 176 × 144 pixels, about 5 / 11 ms a frame;
-640 × 480 pixels, about 60 / 160 ms a frame.
+Cost, measured with 100 prototypes (25 of each default size) and the default four bands, with OpenCV
+and OpenBLAS on one thread (``cv2.setNumThreads(1)``, ``OPENBLAS_NUM_THREADS=1``) on a shared 2-CPU
+container, median of 5 frames: at 176 × 144 pixels (the SR4000's frame) ``features`` takes 16–25 ms
+and ``s2_maps`` 25–38 ms, of which S1 and C1 are 10 ms; at 640 × 480, 260–340 ms and 360–500 ms, of
+which S1 and C1 are 150–250 ms. Serre et al. work on images about 140 pixels high: resize larger
+frames first. OpenBLAS's own threads help little with these thin matrix products and, on a loaded
+machine, can make them several times slower.
 
 References
 ----------
@@ -148,8 +152,8 @@ def _gray(image: object, name: str) -> np.ndarray:
     return gray.astype(np.float32) / 255.0
 
 
-# How many float32 values of C1 patches S2 gathers at a time: 16 MB, whatever the image's size.
-_CHUNK_VALUES = 1 << 22
+# How many float32 values of C1 patches S2 gathers at a time: 4 MB, whatever the image's size.
+_CHUNK_VALUES = 1 << 20
 
 
 @dataclass(frozen=True)
