@@ -306,6 +306,71 @@ def batch(args: argparse.Namespace) -> int:
     return 0 if all(r["status"] != "failed" and not r["not_estimated"] for r in rows) else 1
 
 
+def recognize_train(args: argparse.Namespace) -> int:
+    """``egocomp recognize-train``: an HMAX detector trained on a Caltech101 category (or the
+    built-in set cut from the sample scene), saved as ``.npz``."""
+    from . import extras
+
+    try:
+        extras.require("recognize")
+        from .recognition import Detector, training
+        from .recognition.demo import TARGET
+
+        if args.caltech:
+            if not args.category:
+                raise ValueError("--caltech needs --class NAME, the category's folder")
+            data = training.load_caltech(
+                args.caltech, args.category, positives=args.positives, negatives=args.negatives
+            )
+        else:
+            data = training.scene_set(load_sample()[1], TARGET, positives=args.positives, negatives=args.negatives)
+        start = time.perf_counter()
+        detector = Detector.train(data.positives, data.negatives, prototypes=args.prototypes)
+        scores = detector.score([*data.positives, *data.negatives])
+        detector.save(args.out)
+    except (OSError, ValueError, TypeError, extras.MissingExtra) as exc:
+        return _fail(f"egocomp recognize-train: {exc}")
+    truth = np.array([1] * len(data.positives) + [0] * len(data.negatives))
+    accuracy = float(np.mean((scores > 0) == truth))
+    print(
+        f"trained on {len(data.positives)} positives and {len(data.negatives)} negatives with "
+        f"{args.prototypes} prototypes in {time.perf_counter() - start:.1f} s; training accuracy {accuracy:.1%}; "
+        f"wrote {args.out}"
+    )
+    return 0
+
+
+def recognize_demo(args: argparse.Namespace) -> int:
+    """``egocomp recognize-demo``: the target localised in a walk of the sample, raw and compensated."""
+    import json
+
+    from . import extras
+
+    try:
+        extras.require("recognize")
+        from .recognition import demo
+
+        result = demo.run(frames=args.frames)
+    except (OSError, ValueError, extras.MissingExtra) as exc:
+        return _fail(f"egocomp recognize-demo: {exc}")
+    print(f"the sample's paint cup in {result.frames} frames of a walk, localised by HMAX (three strongest boxes)")
+    print(f"{'':28} {'raw':>10} {'compensated':>12}")
+    rows = (
+        ("jitter of the top box, px", result.jitter_px, "{:.1f}"),
+        ("hit rate (reference frame)", result.hit_rate, "{:.0%}"),
+        ("hit rate (own frame)", result.hit_rate_own_frame, "{:.0%}"),
+    )
+    for name, values, form in rows:
+        print(f"{name:28} {form.format(values['raw']):>10} {form.format(values['compensated']):>12}")
+    ms = result.ms_per_frame
+    print(f"ms a frame: recognition {ms['recognition']:.1f}, compensation {ms['compensation']:.1f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(result.as_json(), indent=1) + "\n")
+    if args.figure:
+        print(f"wrote {demo.figure(result, args.figure)}")
+    return 0
+
+
 def _stabilize_arguments(p: argparse.ArgumentParser) -> None:
     """The options ``stabilize`` and ``batch`` share: how to read, smooth and warp a recording."""
     from .pipeline import BORDERS
@@ -409,6 +474,25 @@ def main(argv: list[str] | None = None) -> int:
     ba.add_argument("--force", action="store_true", help="redo recordings that are up to date")
     _stabilize_arguments(ba)
     plot.add_parser(sub)
+    rt = sub.add_parser(
+        "recognize-train",
+        help="train an HMAX detector on a Caltech101 category, or on the built-in set from the sample scene",
+    )
+    rt.add_argument("--caltech", metavar="DIR", help="a Caltech101 folder (holding 101_ObjectCategories/)")
+    rt.add_argument("--class", dest="category", metavar="NAME", help="with --caltech: the category's folder")
+    rt.add_argument("--positives", type=int, default=50, help="positive images (default: %(default)s, as the paper)")
+    rt.add_argument("--negatives", type=int, default=50, help="background images (default: %(default)s)")
+    rt.add_argument("--prototypes", type=int, default=120, help="S2 prototypes (default: %(default)s)")
+    rt.add_argument("-o", "--out", default="detector.npz", help="the detector file (default: %(default)s)")
+    rd = sub.add_parser(
+        "recognize-demo",
+        help="the paper's section 3.4: an object localised by HMAX in a walk, without and with compensation",
+    )
+    rd.add_argument("--frames", type=int, default=30, help="frames of the walk (default: %(default)s)")
+    rd.add_argument("--json", metavar="FILE", help="write the figures as JSON")
+    rd.add_argument(
+        "--figure", metavar="PNG", help="draw the three strongest boxes on a few frames, raw and compensated"
+    )
     d = sub.add_parser("demo", help="estimate known motions of the embedded sample scene")
     d.add_argument("--paper", action="store_true", help="use EstimatorConfig.paper() (the paper as written)")
     e = sub.add_parser(
@@ -503,6 +587,10 @@ def main(argv: list[str] | None = None) -> int:
         return batch(args)
     if args.command == "plot":
         return plot.main(args)
+    if args.command == "recognize-train":
+        return recognize_train(args)
+    if args.command == "recognize-demo":
+        return recognize_demo(args)
     if args.command == "demo":
         return demo(EstimatorConfig.paper() if args.paper else EstimatorConfig())
     from . import lab

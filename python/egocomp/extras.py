@@ -25,6 +25,7 @@ LIBRARIES = {
     "tqdm": "tqdm",
     "distributed": "Dask's distributed scheduler",
     "pyarrow": "pyarrow",
+    "sklearn": "scikit-learn",
 }
 EXTRAS = {
     "cv2": "eval",
@@ -36,6 +37,7 @@ EXTRAS = {
     "tqdm": "io",
     "distributed": "batch",
     "pyarrow": "batch",
+    "sklearn": "recognition",
 }
 # What each command imports: the evaluation plots (matplotlib); both run the baselines (OpenCV,
 # SciPy's KD-tree for ICP), and both make their sequences with OpenCV. stabilize reads and writes
@@ -45,9 +47,10 @@ NEEDS = {
     "bench": ("cv2", "scipy"),
     "stabilize": ("cv2", "av", "tqdm"),
     "batch": ("cv2", "av", "tqdm", "distributed", "pyarrow"),
+    "recognize": ("cv2", "sklearn", "matplotlib"),
 }
 # A command whose extra installs all it needs, OpenCV included.
-COMMAND_EXTRAS = {"stabilize": "io", "batch": "batch"}
+COMMAND_EXTRAS = {"stabilize": "io", "batch": "batch", "recognize": "recognition"}
 
 
 class MissingExtra(ImportError):
