@@ -140,7 +140,7 @@ class Detector:
         for weight, s2, extent in zip(self.weights / self.scale, maps, self.hmax.prototype_extent):
             inner = (max(1, w - int(extent)), max(1, h - int(extent)))
             r += weight * cv2.dilate(s2, cv2.getStructuringElement(cv2.MORPH_RECT, inner))
-        ih, iw = int(r.shape[0]), int(r.shape[1])
+        ih, iw = image.shape[:2]  # the maps are on the image grid
         inside = np.zeros(r.shape, bool)
         inside[h // 2 : ih - (h - h // 2) + 1, w // 2 : iw - (w - w // 2) + 1] = True
         return np.where(inside, r, -np.inf)
