@@ -1,4 +1,4 @@
-"""Regenerate the results pages, ``docs/results/{accuracy,evaluation,real,confidence,stabilize,batch,speed}.md``:
+"""Regenerate the results pages, ``docs/results/*.md``:
 
     python docs/results/make_results.py                       # every part, a few minutes each
     python docs/results/make_results.py --only accuracy,evaluation
@@ -19,6 +19,9 @@ The parts, and the command each runs (from the repository's root):
   the real clip timed as a whole command (about 3 min);
 - ``batch``: ``python benches/batch_throughput.py --json FILE``, ``egocomp batch``'s recordings a
   minute on 1 and 2 workers against a plain loop (under 1 min);
+- ``recognition``: ``egocomp recognize-demo --json FILE --figure PNG`` and ``python
+  benches/hmax_speed.py --json FILE``, HMAX's localisation in a walk without and with compensation,
+  and its time a frame (about 1 min);
 - ``speed``: ``egocomp bench --real ../shared/data/tum_fr1_rpy --out DIR``, the paper's Table 2 and
   the real clip's rows (about 8 min);
 - ``criterion``: ``RAYON_NUM_THREADS=1 cargo bench --bench core``, each stage on its own
@@ -55,7 +58,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
-PARTS = ("accuracy", "evaluation", "real", "confidence", "stabilize", "batch", "speed", "criterion")
+PARTS = ("accuracy", "evaluation", "real", "confidence", "stabilize", "batch", "recognition", "speed", "criterion")
 
 # The paper's Table 1: mean and variance of the absolute errors (rotation °, x px, y px), and its
 # Table 2: minimum, maximum and average ms a frame (MATLAB, AMD 2.3 GHz). The evaluation and the
@@ -770,6 +773,74 @@ def batch(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
     write(out / "batch.md", lines)
 
 
+def recognition(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
+    """HMAX's localisation in a walk, raw and compensated (``egocomp recognize-demo``), and its speed."""
+    demo_json, speed_json = work / "recognition.json", work / "hmax_speed.json"
+    picture = out / "figures" / "recognition_boxes.png"
+    if reuse:
+        runs = load_run(work / "recognition-run.json")
+    else:
+        frames = ["--frames", "6"] if quick else []
+        shown = " ".join(["egocomp recognize-demo", *frames, "--json FILE --figure PNG"])
+        argv = [*egocomp_command(), "recognize-demo", *frames, "--json", str(demo_json), "--figure", str(picture)]
+        runs = [run(argv, shown, work / "recognition.log")]
+        flags = ["--runs", "1"] if quick else []
+        shown = " ".join(["python benches/hmax_speed.py", *flags, "--json FILE"])
+        argv = [sys.executable, str(ROOT / "benches" / "hmax_speed.py"), *flags, "--json", str(speed_json)]
+        runs.append(run(argv, shown, work / "hmax_speed.log"))
+        save_run(work / "recognition-run.json", runs)
+    doc = json.loads(demo_json.read_text(encoding="utf-8"))
+    speed_doc = json.loads(speed_json.read_text(encoding="utf-8"))
+    body = [
+        [
+            "jitter of the top box's centre, px",
+            f"{doc['jitter_px']['raw']:.1f}",
+            f"{doc['jitter_px']['compensated']:.1f}",
+        ],
+        [
+            "hit rate, reference frame (IoU ≥ 0.5)",
+            f"{doc['hit_rate']['raw']:.0%}",
+            f"{doc['hit_rate']['compensated']:.0%}",
+        ],
+        [
+            "hit rate, each frame's own coordinates",
+            f"{doc['hit_rate_own_frame']['raw']:.0%}",
+            f"{doc['hit_rate_own_frame']['compensated']:.0%}",
+        ],
+    ]
+    ms = doc["ms_per_frame"]
+    speed_rows = [[r["size"], r["call"], f"{r['ms']:.0f}"] for r in speed_doc["rows"]]
+    lines = [
+        "# Object recognition after compensation",
+        "",
+        *provenance(runs, regenerate="python docs/results/make_results.py --only recognition", quick=quick),
+        f"The paper's section 3.4 as an experiment (`egocomp recognize-demo`): an HMAX detector (Serre et al.'s "
+        "first four bands, 120 S2 prototypes, a linear SVM on the C2 features) is trained on the embedded sample "
+        "scene alone, on jittered crops of its paint cup against patches of the rest. It then looks for the cup "
+        f"in each of {doc['frames']} frames of a walk of the scene (sway 24 px, bob 12 px, roll 5°), raw and "
+        "compensated by a locked `egocomp.Stabilizer` from the depth and the image. A hit is a top box that "
+        "overlaps the cup's true box by an intersection over union of 0.5 or more: in the reference frame "
+        "(where a robot that does not compensate would look for it), or in each frame's own coordinates (the "
+        "true box carried by the head's motion), which shows the roll's effect on HMAX itself apart from the "
+        "shift. The jitter is the median distance of the top box's centre from its median over the frames.",
+        "",
+        *table(["", "raw", "compensated"], body, ["---", "--:", "--:"]),
+        "",
+        f"Recognition took {ms['recognition']:.0f} ms a frame (the S2 maps of the 463×370 frame, and the windows' "
+        f"SVM scores) and compensation {ms['compensation']:.1f} ms.",
+        "",
+        "![HMAX's three strongest boxes on four frames, raw and compensated](figures/recognition_boxes.png)",
+        "",
+        "## HMAX's time a frame",
+        "",
+        f"`python benches/hmax_speed.py`: {speed_doc['prototypes']} prototypes, one OpenCV thread, median of "
+        f"{speed_doc['runs']} calls; the C2 features (classification) and the S2 maps (localisation).",
+        "",
+        *table(["frame", "call", "ms"], speed_rows, ["---", "---", "--:"]),
+    ]
+    write(out / "recognition.md", lines)
+
+
 def speed(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
     from egocomp.data import data_dir
 
@@ -1253,6 +1324,8 @@ def main(argv: list[str] | None = None) -> int:
             stabilize(work, out, quick=args.quick, reuse=args.reuse)
         elif part == "batch":
             batch(work, out, quick=args.quick, reuse=args.reuse)
+        elif part == "recognition":
+            recognition(work, out, quick=args.quick, reuse=args.reuse)
         elif part == "speed":
             speed(work, out, quick=args.quick, reuse=args.reuse)
         else:
