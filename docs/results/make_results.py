@@ -703,8 +703,9 @@ def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         "",
         f"`egocomp stabilize` on the real clip, writing the H.264 video and the motion CSV, median of "
         f"{TIMED_RUNS} runs: ms a frame in all, and by stage (reading and decoding the PNGs, estimating, "
-        "warping, encoding and writing, measuring ITF). `smooth` reads the recording twice (the centred "
-        "filter needs the frames after each one), so it reads and decodes twice.",
+        "warping, encoding and writing, measuring ITF). The frames are decoded in a read-ahead thread, so "
+        "`read` is only the time the estimate waited for one; `smooth` warps each frame 25 frames after it "
+        "came in, once the centred filter has the frames after it.",
         "",
         *table(
             ["mode", "ms a frame", "read", "estimate", "warp", "write", "ITF"],

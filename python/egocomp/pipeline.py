@@ -1,9 +1,11 @@
 """A whole recording stabilised: read it, estimate every frame's motion, smooth the trajectory,
 warp every image and write the video and the motion files. ``egocomp stabilize`` runs it.
 
-It reads the recording once when each output frame depends only on the frames before it (lock
-mode, causal smoothing), and twice when it depends on later ones too (centred smoothing, or the
-crop to the area every frame covers): first to estimate the trajectory, then to warp.
+It reads the recording once, in a read-ahead thread. A frame is warped as soon as its smoothed
+trajectory is known: at once in lock mode and with causal smoothing, ``smoothing_radius`` frames
+later with the centred filter, which holds those frames' pictures till then. Only the crop to the
+area every frame covers reads the recording twice, as it needs every frame's correction before the
+first warp.
 """
 
 from __future__ import annotations
