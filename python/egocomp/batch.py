@@ -319,7 +319,7 @@ def run(
         if progress:
             from tqdm import tqdm
 
-            done = tqdm(done, total=len(futures), desc="recordings", unit="recording")
+            done = tqdm(done, total=len(futures), desc="recordings", unit="recording", delay=1.0)
         for _ in done:
             pass
         rows = []

@@ -283,7 +283,8 @@ class _Run:
         if self.progress:
             from tqdm import tqdm
 
-            frames = iter(tqdm(frames, total=len(self.recording), desc=what, unit="frame", leave=False))
+            # Shown only once a run has taken a second: a short one prints no bar.
+            frames = iter(tqdm(frames, total=len(self.recording), desc=what, unit="frame", leave=False, delay=1.0))
         return frames
 
     def estimate(self, smoother: _Smoother | None) -> list[_Track]:
