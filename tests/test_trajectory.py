@@ -194,3 +194,14 @@ def test_the_covering_zoom_is_the_least_that_leaves_no_border():
     assert min(egocomp.compensate(ones, m, zoom=zoom * 0.98).min() for m in motions) == 0
     assert covering_zoom([egocomp.Motion.identity(shape)], shape) == 1.0
     assert covering_zoom([egocomp.Motion(0, 500, 0)], shape) == MAX_COVERING_ZOOM
+
+
+def test_a_vidgear_user_swaps_the_class_and_passes_the_depth():
+    frames = scene_frames(walk(6))
+    ours = egocomp.Stabilizer(smoothing_radius=4, border_size=4, crop_n_zoom=True, border_type="black", mode="smooth")
+    same = egocomp.Stabilizer(smoothing_radius=4, border_size=4, crop_n_zoom=True, border_type="black", mode="smooth")
+    for depth, image in frames:
+        steady = ours.stabilize(image, depth)
+        assert np.array_equal(steady, same.process(depth, image).image)
+    ours.clean()
+    assert ours.process(*frames[3]).index == 0

@@ -232,6 +232,21 @@ class Stabilizer:
         out = self.render(image, fix) if image is not None and render else None
         return self._frame(out, motion, fix)
 
+    def stabilize(self, frame: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """VidGear's call: the stabilised ``frame`` of this instant, given its ``depth`` frame too.
+
+        The same as ``process(depth, frame).image``, so a VidGear ``Stabilizer`` user swaps the
+        class and passes the depth. Unlike VidGear's, it returns every frame at once (no ``None``
+        while a window fills), since the smoothing is causal.
+        """
+        out = self.process(depth, frame).image
+        assert out is not None  # an image was given
+        return out
+
+    def clean(self) -> None:
+        """VidGear's name for :meth:`reset`."""
+        self.reset()
+
     def skip(self, image: np.ndarray | None = None, *, reason: str = "") -> StabilizedFrame:
         """A frame whose depth could not be read (a missing or corrupt file): not estimated
         (``Failure.UNREADABLE_FRAME``, with ``reason``), its image returned as it is, and the
