@@ -5,6 +5,9 @@ Run: ``python -m pytest benches --benchmark-enable`` (``make bench``).
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import egocomp
 import numpy as np
 import pytest
@@ -44,3 +47,33 @@ def test_stabilizer_process(benchmark, pair):
     stab.process(prev, image)
     out = benchmark(stab.process, curr, image)
     assert out.image is not None and np.isfinite(out.cumulative.rotation_deg)
+
+
+@pytest.fixture(scope="module")
+def real_recording():
+    """The first 12 frames of the shared real clip (640×480, uint16 range and colour), in memory,
+    so that the benchmark times the stabilisation and the encoding, not the disk."""
+    from egocomp import io
+
+    # The shared data, as the tests find it: $EGOCOMP_DATA, else beside the checkout.
+    root = Path(os.environ.get("EGOCOMP_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data")
+    frames = [f for _, f in zip(range(12), io.open_recording(root / "tum_fr1_rpy"))]
+
+    class Clip(io.Recording):
+        path, has_images, depth_kind = "tum_fr1_rpy[:12]", True, "range"
+
+        def __len__(self) -> int:
+            return len(frames)
+
+        def __iter__(self):
+            return iter(frames)
+
+    return Clip()
+
+
+@pytest.mark.parametrize("mode", ["lock", "smooth"])
+def test_stabilize_recording_640x480(benchmark, real_recording, mode, tmp_path):
+    from egocomp import pipeline
+
+    summary = benchmark(pipeline.stabilize, real_recording, tmp_path / "out.mp4", mode=mode, smoothing_radius=5)
+    assert summary.frames_out == 12 and summary.exit_code == 0
