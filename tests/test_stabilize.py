@@ -322,4 +322,4 @@ def test_the_streamed_smoothing_is_the_whole_trajectorys(causal, border, reads, 
 def test_stamps_are_the_frames_timestamps(name):
     args = LOSSLESS[name][0]
     recording = io.open_recording(args[0], images=args[2] if len(args) > 1 else None)
-    assert recording.stamps() == [f.timestamp for f in recording]
+    assert list(recording.stamps()) == [f.timestamp for f in recording]

@@ -182,4 +182,4 @@ def covering_zoom(motions: Sequence[Motion], shape: tuple[int, int]) -> float:
                     inverse_zoom = min(
                         inverse_zoom, (half[axis] - math.copysign(1, u[axis]) * offset[axis]) / abs(u[axis])
                     )
-    return float(min(1.0 / max(inverse_zoom, 1.0 / MAX_COVERING_ZOOM), MAX_COVERING_ZOOM))
+    return float(1.0 / max(inverse_zoom, 1.0 / MAX_COVERING_ZOOM))

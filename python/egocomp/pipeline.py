@@ -11,6 +11,7 @@ first warp.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import math
 import queue
@@ -409,8 +410,8 @@ class _Smoother:
         if self.label == "lock":
             self.smoothed.append(np.zeros(3))
         elif self.label == "smooth-causal":
-            last = self.smoothed[-1] if self.smoothed else path[0]
-            self.smoothed.append(paths.follow(last, path[-1], self.radius) if self.smoothed else last.copy())
+            first = not self.smoothed  # the average starts at the first frame's value
+            self.smoothed.append(path[0].copy() if first else paths.follow(self.smoothed[-1], path[-1], self.radius))
         elif self.n > self.radius:
             self.smoothed.append(paths.centred_at(path, self.radius, self.n - 1 - self.radius))
         else:
@@ -453,9 +454,9 @@ class _Picture:
         if self.span is None:
             return np.zeros(depth.shape, np.uint8)
         lo, hi = self.span
-        nearness = (hi - values) / (hi - lo) * 254.0 + 1.0
-        if depth.dtype == np.uint8:  # disparity: brighter is nearer already
-            nearness = (values - lo) / (hi - lo) * 254.0 + 1.0
+        # Range is farther when larger; uint8 disparity is brighter when nearer already.
+        near = (values - lo) if depth.dtype == np.uint8 else (hi - values)
+        nearness = near / (hi - lo) * 254.0 + 1.0
         return np.where(valid, np.clip(nearness, 1, 255), 0).astype(np.uint8)
 
 
@@ -494,9 +495,12 @@ def _gray(image: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
 
 
+FPS_FRAMES = 31  # the frame rate is the median step of the first this many timestamps
+
+
 def _fps(recording: Recording) -> float:
-    """The frame rate of the recording's timestamps, or 30."""
-    stamps = [t for t in recording.stamps() if t is not None]
+    """The frame rate of the recording's first timestamps, or 30."""
+    stamps = [t for t in itertools.islice(recording.stamps(), FPS_FRAMES) if t is not None]
     steps = np.diff(stamps)
     steps = steps[steps > 0]
     return float(1.0 / np.median(steps)) if steps.size else 30.0

@@ -214,10 +214,11 @@ class BagRecording(Recording):
     def __len__(self) -> int:
         return self._count
 
-    def stamps(self) -> list[float | None]:
+    def stamps(self) -> Iterator[float | None]:
         """The leading topic's header stamps: its messages are read, their images not decoded."""
         with _opened(self._path) as reader:
-            return [stamp for stamp, _, _ in _messages(reader, self.image_topic or self.depth_topic)]
+            for stamp, _, _ in _messages(reader, self.image_topic or self.depth_topic):
+                yield stamp
 
     def __iter__(self) -> Iterator[Frame]:
         if self.image_topic is None:

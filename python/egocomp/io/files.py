@@ -7,7 +7,7 @@ Images are read with OpenCV and videos with PyAV (the ``io`` extra).
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -210,14 +210,15 @@ class FolderRecording(Recording):
             self._instants = _pairs(depths, pictures)
         self.has_images = bool(pictures) or self._video is not None
         first = next((d for d, _, _ in self._instants if d is not None), None)
-        sixteen = first is not None and first.suffix.lower() != ".npy" and _bits(first) == 16
+        stored = None if first is None or first.suffix.lower() == ".npy" else _read(read_depth, first, "")[0]
+        sixteen = stored is not None and stored.dtype == np.uint16
         self.depth_scale = depth_scale if depth_scale is not None else (RAW_DEPTH_SCALE if sixteen else None)
 
     def __len__(self) -> int:
         return len(self._instants)
 
-    def stamps(self) -> list[float | None]:
-        return [None if d is None else _stamp(d.name) for d, _, _ in self._instants]
+    def stamps(self) -> Iterator[float | None]:
+        return (None if d is None else _stamp(d.name) for d, _, _ in self._instants)
 
     def __iter__(self) -> Iterator[Frame]:
         video = iter(self._video) if self._video is not None else None
@@ -233,13 +234,9 @@ class FolderRecording(Recording):
             yield Frame(stamp, depth, image, name if d is None else d.name, depth_error or image_error)
 
 
-def _bits(path: Path) -> int:
-    cv2 = load("cv2", "reading depth frames")
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    return 16 if image is not None and image.dtype == np.uint16 else 8
-
-
-def _read(reader, path: Path | None, missing: str) -> tuple[np.ndarray | None, str | None]:  # type: ignore[no-untyped-def]
+def _read(
+    reader: Callable[[Path], np.ndarray], path: Path | None, missing: str
+) -> tuple[np.ndarray | None, str | None]:
     """A file read, or None and why not: one bad file is an error frame, not an exception."""
     if path is None:
         return None, missing
@@ -302,8 +299,8 @@ class TumRecording(Recording):
     def __len__(self) -> int:
         return len(self._instants)
 
-    def stamps(self) -> list[float | None]:
-        return [t for t, _, _ in self._instants]
+    def stamps(self) -> Iterator[float | None]:
+        return (t for t, _, _ in self._instants)
 
     def __iter__(self) -> Iterator[Frame]:
         ms = round(self._tolerance * 1e3)
@@ -374,8 +371,8 @@ class StackRecording(Recording):
     def __len__(self) -> int:
         return len(self._depth)
 
-    def stamps(self) -> list[float | None]:
-        return [None] * len(self) if self._stamps is None else [float(t) for t in self._stamps]
+    def stamps(self) -> Iterator[float | None]:
+        return (None if self._stamps is None else float(self._stamps[k]) for k in range(len(self)))
 
     def __iter__(self) -> Iterator[Frame]:
         for k in range(len(self._depth)):

@@ -79,10 +79,11 @@ class Recording(abc.ABC):
     def __iter__(self) -> Iterator[Frame]:
         """Its frames, in order; every instant is yielded, a bad one with ``error`` set."""
 
-    def stamps(self) -> list[float | None]:
-        """Its frames' timestamps, in order; a format that keeps them apart from the frames (a list
-        file, an array, the file names) gives them without decoding a frame."""
-        return [frame.timestamp for frame in self]
+    def stamps(self) -> Iterator[float | None]:
+        """Its frames' timestamps, in order, as they are read: a format that keeps them apart from
+        the frames (a list file, an array, the file names, a bag's headers) gives them without
+        decoding a frame, and a caller that needs only the first few reads only those."""
+        return (frame.timestamp for frame in self)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.path!r}, {len(self)} frames)"

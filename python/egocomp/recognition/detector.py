@@ -136,8 +136,9 @@ class Detector:
         cv2 = load("cv2", "egocomp.recognition")
         maps = self.hmax.s2_maps(image)
         w, h = self.size
-        r = np.full(maps.shape[1:], self.bias - float((self.weights / self.scale) @ self.mean))
-        for weight, s2, extent in zip(self.weights / self.scale, maps, self.hmax.prototype_extent):
+        per_unit = self.weights / self.scale  # the SVM's weights over the unstandardised C2
+        r = np.full(maps.shape[1:], self.bias - float(per_unit @ self.mean))
+        for weight, s2, extent in zip(per_unit, maps, self.hmax.prototype_extent):
             inner = (max(1, w - int(extent)), max(1, h - int(extent)))
             r += weight * cv2.dilate(s2, cv2.getStructuringElement(cv2.MORPH_RECT, inner))
         ih, iw = image.shape[:2]  # the maps are on the image grid
