@@ -85,11 +85,9 @@ def evaluate_real(args: argparse.Namespace) -> int:
         strides = [int(v) for v in _list(args.strides)]
         camera = None
         if args.intrinsics:
-            values = [float(v) for v in _list(args.intrinsics)]
-            if len(values) != 4:
-                raise ValueError(f"--intrinsics is FX,FY,CX,CY, got {args.intrinsics!r}")
-            fx, fy, cx, cy = values
-            camera = real.Camera(fx, fy, cx, cy, args.depth_scale)
+            given = _intrinsics(args.intrinsics, "--intrinsics")
+            assert given is not None  # the flag was given
+            camera = real.Camera(given.fx, given.fy, given.cx, given.cy, args.depth_scale)
         default = real.DEFAULT_METHODS + (tuple(real.ODOMETRY) if camera else ())
         methods = real.resolve(_list(args.methods)) if args.methods else default
         recording = real.load_recording(args.real, frames=12 if args.quick else None)
