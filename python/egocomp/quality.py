@@ -62,12 +62,14 @@ MIN_PATH = 2 * (LOW_BAND + 1)
 # A signal whose RMS about its mean is below this (px or degrees) does not move: only identical
 # frames give it, and its spectrum is rounding noise, so its stability score is 1.
 MOTIONLESS = 1e-6
-# KLT: corners at half resolution, tracked by a pyramidal Lucas-Kanade.
-KLT_CORNERS = 400
+# KLT: corners at half resolution, tracked by a pyramidal Lucas-Kanade. 200 corners in 15x15
+# windows over 2 pyramid levels keep it near 6 ms of one core a 640x480 frame; 400 corners in
+# 21x21 windows over 3 levels cost twice that and agree no better with SIFT.
+KLT_CORNERS = 200
 KLT_QUALITY = 0.01
 KLT_MIN_DISTANCE = 7
-KLT_WINDOW = (21, 21)
-KLT_LEVELS = 3
+KLT_WINDOW = (15, 15)
+KLT_LEVELS = 2
 PEAK = 255.0  # PSNR of 8-bit frames
 
 
