@@ -63,7 +63,7 @@ MIN_PATH = 2 * (LOW_BAND + 1)
 # frames give it, and its spectrum is rounding noise, so its stability score is 1.
 MOTIONLESS = 1e-6
 # KLT: corners at half resolution, tracked by a pyramidal Lucas-Kanade. 200 corners in 15x15
-# windows over 2 pyramid levels keep it near 6 ms of one core a 640x480 frame; 400 corners in
+# windows over 2 pyramid levels keep it near 5 ms of one core a 640x480 frame; 400 corners in
 # 21x21 windows over 3 levels cost twice that and agree no better with SIFT.
 KLT_CORNERS = 200
 KLT_QUALITY = 0.01
