@@ -16,6 +16,7 @@ frame to those of another, as ``cv2.findHomography`` gives them. The metrics nee
 
 from __future__ import annotations
 
+import abc
 import argparse
 import dataclasses
 import json
@@ -47,7 +48,6 @@ __all__ = [
 
 PathLike = Union[str, os.PathLike]
 Video = Union[PathLike, Recording, Iterable[np.ndarray]]
-Tracker = Literal["sift", "klt"]
 
 TRACKERS: tuple[str, ...] = ("sift", "klt")
 # DIFRINT's and DUT's matching: Lowe's ratio test at 0.7, a homography only from more than 10
@@ -143,11 +143,35 @@ class Quality:
 # --- tracking -----------------------------------------------------------------------------------
 
 
-class _Sift:
-    """SIFT features, matched by brute force with the ratio test, as DIFRINT and DUT do."""
+class _Tracker(abc.ABC):
+    """Features of a frame, their matches in another, and the RANSAC homography they give."""
 
     def __init__(self) -> None:
         self._cv2 = load("cv2", "egocomp.quality")
+
+    @abc.abstractmethod
+    def features(self, gray: np.ndarray) -> Any:
+        """What the tracker keeps of one gray frame."""
+
+    @abc.abstractmethod
+    def matches(self, a: Any, b: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Matched points (K, 2), float32, in frame ``a`` and in frame ``b``."""
+
+    def homography(self, a: Any, b: Any) -> np.ndarray | None:
+        """The homography from the frame of features ``a`` to that of ``b``; None when there are
+        10 matches or fewer, or RANSAC finds none."""
+        source, target = self.matches(a, b)
+        if len(source) <= MIN_MATCHES:
+            return None
+        matrix, _ = self._cv2.findHomography(source, target, self._cv2.RANSAC, RANSAC_PX)
+        return None if matrix is None else np.asarray(matrix, np.float64)
+
+
+class _Sift(_Tracker):
+    """SIFT features, matched by brute force with the ratio test, as DIFRINT and DUT do."""
+
+    def __init__(self) -> None:
+        super().__init__()
         self._sift = self._cv2.SIFT_create()
         self._matcher = self._cv2.BFMatcher()
 
@@ -163,11 +187,8 @@ class _Sift:
         return points_a[[m.queryIdx for m in good]], points_b[[m.trainIdx for m in good]]
 
 
-class _Klt:
+class _Klt(_Tracker):
     """Shi-Tomasi corners tracked by pyramidal Lucas-Kanade, both at half resolution."""
-
-    def __init__(self) -> None:
-        self._cv2 = load("cv2", "egocomp.quality")
 
     def features(self, gray: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         cv2 = self._cv2
@@ -187,22 +208,12 @@ class _Klt:
         return 2 * corners.reshape(-1, 2)[found] + 0.5, 2 * moved.reshape(-1, 2)[found] + 0.5
 
 
-def _tracker(name: str) -> _Sift | _Klt:
+def _tracker(name: str) -> _Tracker:
     if name == "sift":
         return _Sift()
     if name == "klt":
         return _Klt()
     raise ValueError(f"tracker must be one of {', '.join(TRACKERS)}, got {name!r}")
-
-
-def _homography(tracker: _Sift | _Klt, a: Any, b: Any) -> np.ndarray | None:
-    """The RANSAC homography from the frame of features ``a`` to that of ``b``; None when there
-    are too few matches or RANSAC finds none."""
-    source, target = tracker.matches(a, b)
-    if len(source) <= MIN_MATCHES:
-        return None
-    matrix, _ = tracker._cv2.findHomography(source, target, tracker._cv2.RANSAC, RANSAC_PX)
-    return None if matrix is None else np.asarray(matrix, np.float64)
 
 
 # --- reading frames -----------------------------------------------------------------------------
@@ -288,7 +299,7 @@ def track(
     for k, frame in enumerate(_arrays(frames, "frames")):
         features = method.features(_gray(frame, "frames", k))
         if previous is not None:
-            matrix = _homography(method, previous, features)
+            matrix = method.homography(previous, features)
             failed.append(matrix is None)
             homographies.append(np.eye(3) if matrix is None else matrix)
         previous = features
@@ -470,6 +481,19 @@ def uncovered_share(
 # --- scoring a video ----------------------------------------------------------------------------
 
 
+def _crop(matrix: np.ndarray) -> float:
+    """One over the scale of an input-to-output homography, from its first row (DUT's
+    correction of DIFRINT's ``sqrt(M[0, 0] * M[1, 1])``)."""
+    return 1.0 / float(np.hypot(matrix[0, 0], matrix[0, 1]))
+
+
+def _distortion(matrix: np.ndarray) -> float:
+    """The moduli of the eigenvalues of the homography's 2x2 part, the smaller over the larger:
+    1 for a similarity, whose two eigenvalues are a conjugate pair."""
+    moduli = np.sort(np.abs(np.linalg.eigvals(matrix[:2, :2])))
+    return float(moduli[0] / moduli[1])
+
+
 def _covered_mask(matrix: np.ndarray | None, shape: tuple[int, int], input_shape: tuple[int, int]) -> np.ndarray:
     """The output pixels an input pixel lands on (all of them when the map is not known)."""
     if matrix is None:
@@ -550,20 +574,19 @@ def score(video: Video, input: Video | None = None, *, tracker: str = "sift", ma
             source_gray = _gray(source, "input", k)
             # The same image gives the same features: do not detect them twice.
             same = source_gray.shape == gray.shape and np.array_equal(source_gray, gray)
-            matrix = _homography(method, features if same else method.features(source_gray), features)
+            matrix = method.homography(features if same else method.features(source_gray), features)
             if matrix is None:
                 failed_frames += 1
             else:
-                crops.append(1.0 / float(np.hypot(matrix[0, 0], matrix[0, 1])))
-                moduli = np.sort(np.abs(np.linalg.eigvals(matrix[:2, :2])))
-                distortions.append(float(moduli[0] / moduli[1]))
+                crops.append(_crop(matrix))
+                distortions.append(_distortion(matrix))
                 uncovered.append(uncovered_share(matrix, gray.shape, input_shape=source_gray.shape))
             mask = _covered_mask(matrix, gray.shape, source_gray.shape)
         if previous is not None:
             prev_features, prev_gray, prev_mask, prev_frame = previous
             if prev_gray.shape != gray.shape:
                 raise ValueError(f"video frame {k} is {gray.shape}, frame {k - 1} {prev_gray.shape}")
-            inter = _homography(method, prev_features, features)
+            inter = method.homography(prev_features, features)
             failed_pairs += inter is None
             homographies.append(np.eye(3) if inter is None else inter)
             reference, current = (np.asarray(prev_frame), np.asarray(source if source is not None else frame))
