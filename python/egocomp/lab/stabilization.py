@@ -1,126 +1,309 @@
-"""Whole recordings stabilised and scored by ITF: the walking-gait sequences of the shared
-Middlebury scenes and the shared real clip, in each mode of ``egocomp stabilize``.
+"""egocomp's stabilisation beside its peers': one recording, every method, the same metrics.
 
-Each recording runs through :func:`egocomp.pipeline.stabilize`, as the command runs it, and is
-scored by its ITF before and after (the mean PSNR of consecutive frames, over the area both frames
-of a pair cover). ``python -m egocomp.lab.stabilization --out DIR`` writes ``stabilization.json``
-and ``stabilization.md``.
+``python -m egocomp.lab.stabilization --out DIR [--recording PATH] [--quick] [--repeats N]``
+runs, on one recording (by default the shared real clip, ``tum_fr1_rpy`` in
+:func:`egocomp.data.data_dir`):
+
+- the raw video, the recording's images as :func:`egocomp.lab.peers.raw_video` writes them
+  (lossless), which the peers read and every output is scored against;
+- ``egocomp stabilize`` in each of :data:`EGOCOMP_RUNS`, as a command of its own (it reads the
+  recording itself and writes H.264);
+- each of :data:`egocomp.lab.peers.PEERS` on the raw video.
+
+Every output is scored by :func:`egocomp.quality.score` against the raw video (the SIFT tracker,
+the field's). Each method's time is the wall time of its whole run (the process, reading, every
+pass and the encoding) over the input's frames, the median of ``--repeats`` runs; the runs take
+turns, so that a shared machine's load falls on every method alike, and only their ratios mean
+much. It writes ``stabilization.json`` (every row, its runs' times and its scores) and
+``stabilization.md`` (the table).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from collections.abc import Iterator, Sequence
-from dataclasses import asdict, dataclass
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ..data import data_dir
-from ..io import Frame, Recording, open_recording
-from ..pipeline import stabilize
-from . import evaluation
+from ..io import Recording, open_recording
+from ..io.files import VideoFrames
+from ..pipeline import _fps
+from ..quality import score
+from . import peers
 
-__all__ = ["MODES", "Row", "main", "markdown", "score"]
+__all__ = ["COLUMNS", "EGOCOMP_RUNS", "QUICK_FRAMES", "Row", "main", "markdown", "run"]
 
-# The runs each recording gets: a name, and egocomp.pipeline.stabilize's options.
-MODES: dict[str, dict[str, object]] = {
-    "lock": {"mode": "lock"},
-    "smooth": {"mode": "smooth"},
-    "smooth, causal": {"mode": "smooth", "causal": True},
-    "smooth, crop": {"mode": "smooth", "border_type": "crop"},
+# egocomp's rows: a name, and the extra arguments of `egocomp stabilize RECORDING -o OUT -q`.
+EGOCOMP_RUNS: dict[str, list[str]] = {
+    "egocomp default": [],
+    "egocomp --causal": ["--causal"],
+    "egocomp --border crop": ["--border", "crop"],
+    "egocomp lock": ["--mode", "lock"],
 }
+# --quick: the recording's first frames. VidGear gives all but 25 of them, and a score needs 13.
+QUICK_FRAMES = 40
+RAW = "raw (unstabilised)"
+# The table's columns: a heading, and the Quality field with its format (None: the time).
+COLUMNS: tuple[tuple[str, str | None, str], ...] = (
+    ("SS", "ss", ".3f"),
+    ("SSd", "ssd", ".3f"),
+    ("shake px", "shake_px", ".2f"),
+    ("shake °", "shake_deg", ".2f"),
+    ("CR", "cropping_ratio", ".3f"),
+    ("distortion", "distortion", ".3f"),
+    ("uncovered", "uncovered", ".3f"),
+    ("ITF", "itf", ".2f"),
+    ("ms a frame", None, ".1f"),
+)
 
 
-@dataclass(frozen=True)
+@dataclass
 class Row:
-    """One recording in one mode."""
+    """One method on the recording.
 
-    recording: str
-    size: str
-    frames: int
-    mode: str
-    itf_before: float
-    itf_after: float
-    not_estimated: int
-    zoom: float
+    Attributes
+    ----------
+    method : str
+        Its name.
+    kind : {"raw", "egocomp", "peer"}
+        What it is.
+    settings : str
+        How it was run: the command, or the peer's call.
+    frames_in, frames_out : int
+        The input's frames and the output's.
+    first : int
+        The input frame that output frame 0 shows.
+    ms : list of float
+        Each run's wall ms a frame (none for the raw video).
+    quality : dict or None
+        :meth:`egocomp.quality.Quality.to_dict` of the output against the raw video; None if the
+        method failed or its output could not be scored.
+    error : str or None
+        Why it failed, or why it was not scored.
+    note : str or None
+        What else its run said (an exit status, frames not estimated).
+    """
 
+    method: str
+    kind: str
+    settings: str
+    frames_in: int
+    frames_out: int = 0
+    first: int = 0
+    ms: list[float] = field(default_factory=list)
+    quality: dict[str, Any] | None = None
+    error: str | None = None
+    note: str | None = None
 
-class _Frames(Recording):
-    """An in-memory sequence as a recording: its depth frames and images, no timestamps."""
-
-    def __init__(self, name: str, depths: Sequence[np.ndarray], images: Sequence[np.ndarray]) -> None:
-        self.path = name
-        self.has_images = True
-        self._frames = list(zip(depths, images))
-
-    def __len__(self) -> int:
-        return len(self._frames)
-
-    def __iter__(self) -> Iterator[Frame]:
-        for k, (depth, image) in enumerate(self._frames):
-            yield Frame(None, depth, image, f"frame {k}")
-
-
-def _rows(recording: Recording, size: str) -> list[Row]:
-    out = []
-    for mode, options in MODES.items():
-        s = stabilize(recording, **options)  # type: ignore[arg-type]
-        assert s.itf_before is not None and s.itf_after is not None  # every recording has 2+ frames
-        out.append(
-            Row(
-                recording.path,
-                size,
-                s.frames_in,
-                mode,
-                s.itf_before,
-                s.itf_after,
-                sum(s.not_estimated.values()),
-                s.zoom,
-            )
-        )
-    return out
+    @property
+    def ms_per_frame(self) -> float | None:
+        """The median of :attr:`ms`, None without a run."""
+        return statistics.median(self.ms) if self.ms else None
 
 
-def score(*, frames: int = 30, scenes: Sequence[str] | None = None, real: bool = True) -> list[Row]:
-    """Every mode on the gait sequence of each shared scene (native size, the evaluation's sway,
-    bob and roll) and on the shared real clip."""
-    rows = []
-    for scene in scenes if scenes is not None else evaluation.scene_names():
-        disparity, image = evaluation.load_scene(scene)
-        seq = evaluation.gait_sequence(disparity, image, frames=frames, scene=scene)
-        h, w = seq.depths[0].shape
-        rows += _rows(_Frames(scene, seq.depths, seq.images), f"{w}x{h}")
-    if real:
-        rows += _rows(open_recording(data_dir() / "tum_fr1_rpy"), "640x480")
-    return rows
+def _egocomp() -> list[str]:
+    """The ``egocomp`` command: the console script beside this interpreter, or on PATH."""
+    beside = Path(sys.executable).with_name("egocomp")
+    found = str(beside) if beside.exists() else shutil.which("egocomp")
+    if found is None:
+        raise FileNotFoundError(f"no egocomp command beside {sys.executable} or on PATH: pip install '.[io]'")
+    return [found]
+
+
+def _egocomp_run(extra: list[str], recording: str, output: Path, frames_in: int) -> tuple[float, str | None]:
+    """Run ``egocomp stabilize`` as a whole command: its ms a frame, and a note if some frames were
+    not estimated. A ``RuntimeError`` with its message if it failed."""
+    output.unlink(missing_ok=True)
+    start = time.perf_counter()
+    done = subprocess.run(
+        [*_egocomp(), "stabilize", recording, "-o", str(output), "-q", *extra], capture_output=True, text=True
+    )
+    seconds = time.perf_counter() - start
+    if done.returncode not in (0, 1) or not output.is_file():
+        lines = done.stderr.strip().splitlines()
+        raise RuntimeError(f"exit status {done.returncode}: {lines[-1] if lines else 'no message'}")
+    note = "exit status 1: some frames not estimated" if done.returncode == 1 else None
+    return 1000 * seconds / frames_in, note
+
+
+def _slug(name: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in name).strip("_")
+
+
+def _quick_stack(recording: Recording, path: Path, frames: int) -> Path:
+    """The recording's first ``frames`` frames as a ``.npz`` stack, which egocomp stabilize reads."""
+    depth, image, stamps = [], [], []
+    for k, frame in enumerate(recording):
+        if k == frames:
+            break
+        if frame.depth is None or frame.image is None:
+            raise ValueError(f"frame {k} of {recording.path} cannot be read: {frame.error}")
+        depth.append(frame.depth)
+        image.append(frame.image)
+        stamps.append(frame.timestamp)
+    if all(t is not None for t in stamps):
+        np.savez(path, depth=np.stack(depth), image=np.stack(image), timestamp=np.asarray(stamps, dtype=np.float64))
+    else:
+        np.savez(path, depth=np.stack(depth), image=np.stack(image))
+    return path
+
+
+def run(
+    recording: Path | str,
+    out: Path | str,
+    *,
+    repeats: int = 1,
+    max_frames: int | None = None,
+) -> tuple[list[Row], dict[str, Any]]:
+    """Every method on one recording, timed ``repeats`` times in turn and scored once.
+
+    Parameters
+    ----------
+    recording : str or Path
+        Anything :func:`egocomp.io.open_recording` opens, with images.
+    out : str or Path
+        The folder for the raw video and the outputs (``videos/``).
+    repeats : int
+        Timed runs of each method, at least 1.
+    max_frames : int, optional
+        Only the recording's first frames (copied into ``out`` as a ``.npz`` stack).
+
+    Returns
+    -------
+    rows : list of Row
+        The raw video, then :data:`EGOCOMP_RUNS`, then :data:`~egocomp.lab.peers.PEERS`.
+    about : dict
+        The recording, its frames, size and frame rate, the raw video's encoding and the outputs',
+        the repeats.
+    """
+    if repeats < 1:
+        raise ValueError(f"repeats must be at least 1, got {repeats}")
+    out = Path(out)
+    videos = out / "videos"
+    videos.mkdir(parents=True, exist_ok=True)
+    source = open_recording(recording)
+    if max_frames is not None:
+        recording = _quick_stack(source, out / "first-frames.npz", max_frames)
+        source = open_recording(recording)
+    fps = _fps(source)
+    raw = out / f"raw{peers.RAW_SUFFIX}"
+    frames = peers.raw_video(source, raw, fps=fps)
+    raw_frames = [f.image for f in VideoFrames(raw) if f.image is not None]
+    h, w = raw_frames[0].shape[:2]
+
+    rows = [Row(RAW, "raw", "FFV1 (bgr0) in Matroska: lossless", frames, frames)]
+    for name, extra in EGOCOMP_RUNS.items():
+        command = " ".join(["egocomp stabilize RECORDING -o OUT.mp4 -q", *extra])
+        rows.append(Row(name, "egocomp", command, frames))
+    for peer in peers.PEERS.values():
+        rows.append(Row(peer.name, "peer", peer.settings, frames))
+    outputs: dict[str, Path] = {}
+    for _ in range(repeats):
+        for row in rows:
+            if row.kind == "raw" or row.error is not None:
+                continue
+            try:
+                if row.kind == "egocomp":
+                    output = videos / f"{_slug(row.method)}.mp4"
+                    ms, row.note = _egocomp_run(EGOCOMP_RUNS[row.method], str(recording), output, frames)
+                    row.frames_out, row.first = len(VideoFrames(output)), 0
+                else:
+                    peer = peers.PEERS[row.method]
+                    result = peer.run(raw, videos / f"{_slug(row.method)}{peer.suffix}")
+                    output, ms, row.frames_out, row.first = (
+                        result.output,
+                        result.ms_per_frame,
+                        result.frames_out,
+                        result.first,
+                    )
+            except (RuntimeError, ValueError, OSError) as exc:  # peers.PeerError is a RuntimeError
+                row.error, row.ms = str(exc), []
+                continue
+            outputs[row.method] = output
+            row.ms.append(ms)
+    for row in rows:
+        if row.error is not None:
+            continue
+        video = raw if row.kind == "raw" else outputs[row.method]
+        aligned = row.first == 0 and row.frames_out == frames
+        reference: Path | list[np.ndarray] = raw if aligned else raw_frames[row.first : row.first + row.frames_out]
+        try:
+            row.quality = score(video, input=reference, tracker="sift").to_dict()
+        except ValueError as exc:
+            row.error = f"not scored: {exc}"
+    about = {
+        "recording": str(recording),
+        "frames": frames,
+        "size": f"{w}x{h}",
+        "fps": fps,
+        "raw_video": rows[0].settings,
+        "output_video": peers.OUTPUT_VIDEO,
+        "repeats": repeats,
+        "tracker": "sift",
+    }
+    return rows, about
+
+
+def _cell(row: Row, key: str | None, spec: str) -> str:
+    value = row.ms_per_frame if key is None else (row.quality or {}).get(key)
+    if value is None or (isinstance(value, float) and not np.isfinite(value)):
+        return "–" if value is None else str(value)
+    return format(value, spec)
 
 
 def markdown(rows: Sequence[Row]) -> str:
-    """The rows as a Markdown table, and the gait sequences' mean per mode."""
+    """The side-by-side table, and a line for each row that failed or gave fewer frames."""
     lines = [
-        "| recording | size | frames | mode | ITF before dB | ITF after dB | gain dB | not estimated | zoom |",
-        "| --- | --- | --: | --- | --: | --: | --: | --: | --: |",
+        "| method | " + " | ".join(c[0] for c in COLUMNS) + " |",
+        "| --- |" + " --: |" * len(COLUMNS),
     ]
+    notes = []
     for r in rows:
-        lines.append(
-            f"| {r.recording} | {r.size} | {r.frames} | {r.mode} | {r.itf_before:.2f} | {r.itf_after:.2f} | "
-            f"{r.itf_after - r.itf_before:+.2f} | {r.not_estimated} | {r.zoom:.2f} |"
-        )
-    return "\n".join(lines)
+        lines.append(f"| {r.method} | " + " | ".join(_cell(r, key, spec) for _, key, spec in COLUMNS) + " |")
+        if r.error is not None:
+            notes.append(f"- {r.method}: {r.error}")
+        elif r.frames_out != r.frames_in:
+            notes.append(
+                f"- {r.method}: {r.frames_out} of {r.frames_in} frames (output frame 0 is input frame {r.first}); "
+                "scored against those input frames"
+            )
+        if r.note is not None:
+            notes.append(f"- {r.method}: {r.note}")
+    return "\n".join(lines + ([""] + notes if notes else []))
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m egocomp.lab.stabilization", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="python -m egocomp.lab.stabilization",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--out", default="stabilization", help="output directory (default: %(default)s)")
-    parser.add_argument("--quick", action="store_true", help="2 scenes, 8 frames, no real clip (for tests)")
+    parser.add_argument("--recording", help="the recording (default: the shared real clip, DATA/tum_fr1_rpy)")
+    parser.add_argument("--quick", action="store_true", help=f"the first {QUICK_FRAMES} frames only (for tests)")
+    parser.add_argument("--repeats", type=int, default=1, help="timed runs of each method (default: %(default)s)")
     args = parser.parse_args(argv)
-    scenes = evaluation.scene_names()[:2] if args.quick else None
-    rows = score(frames=8 if args.quick else 30, scenes=scenes, real=not args.quick)
+    if args.repeats < 1:
+        parser.error(f"--repeats must be at least 1, got {args.repeats}")
+    try:
+        recording = args.recording if args.recording is not None else data_dir() / "tum_fr1_rpy"
+        rows, about = run(recording, args.out, repeats=args.repeats, max_frames=QUICK_FRAMES if args.quick else None)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"python -m egocomp.lab.stabilization: {exc}", file=sys.stderr)
+        return 2
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "stabilization.json").write_text(json.dumps([asdict(r) for r in rows], indent=1) + "\n")
+    doc = {**about, "rows": [{**asdict(r), "ms_per_frame": r.ms_per_frame} for r in rows]}
+    (out / "stabilization.json").write_text(json.dumps(doc, indent=1) + "\n")
     (out / "stabilization.md").write_text(markdown(rows) + "\n")
     print(markdown(rows))
     return 0

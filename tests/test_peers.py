@@ -1,0 +1,129 @@
+"""The lab's peers (vid.stab through ffmpeg, VidGear, vidstab) on a short jittered clip, and the
+side-by-side lab command on a short gait sequence."""
+
+from __future__ import annotations
+
+import inspect
+import json
+import math
+
+import cv2
+import numpy as np
+import pytest
+from egocomp.io import VideoWriter
+from egocomp.io.files import VideoFrames
+from egocomp.lab import evaluation, peers, stabilization
+
+FRAMES = 40  # VidGear gives frames only once its 25-frame window is full
+SIZE = (160, 120)  # W x H
+
+
+def jittered(frames: int = FRAMES) -> list[np.ndarray]:
+    """A blurred-noise texture, 160x120 BGR, shaken by a known sinusoidal jitter (px)."""
+    rng = np.random.default_rng(1)
+    w, h = SIZE
+    texture = cv2.GaussianBlur((rng.random((h + 40, w + 40, 3)) * 255).astype(np.uint8), (0, 0), 1.5)
+    out = []
+    for k in range(frames):
+        dx, dy = 4 * math.sin(2.1 * k), 3 * math.cos(1.7 * k)
+        shift = np.float32([[1, 0, dx - 20], [0, 1, dy - 20]])
+        out.append(cv2.warpAffine(texture, shift, (w, h), flags=cv2.INTER_LINEAR))
+    return out
+
+
+@pytest.fixture(scope="module")
+def raw(tmp_path_factory):
+    path = tmp_path_factory.mktemp("peers") / "raw.mkv"
+    assert peers.raw_video(jittered(), path, fps=30) == FRAMES
+    return path
+
+
+def test_the_raw_video_is_lossless(raw):
+    decoded = [f.image for f in VideoFrames(raw)]
+    assert len(decoded) == FRAMES
+    assert all(np.array_equal(a, b) for a, b in zip(decoded, jittered()))
+
+
+def test_the_raw_video_names_what_it_cannot_write(tmp_path):
+    with pytest.raises(ValueError, match=r"\.mkv; got .*raw\.mp4"):
+        peers.raw_video(jittered(2), tmp_path / "raw.mp4")
+    with pytest.raises(ValueError, match=r"frame 1 is \(60, 80, 3\)"):
+        peers.raw_video([np.zeros((120, 160, 3), np.uint8), np.zeros((60, 80, 3), np.uint8)], tmp_path / "raw.mkv")
+
+
+def test_the_peers_encode_as_egocomps_writer():
+    assert inspect.signature(VideoWriter).parameters["crf"].default == peers.CRF
+
+
+@pytest.mark.parametrize("name", list(peers.PEERS))
+def test_each_peer_writes_a_video_of_the_documented_frames(raw, tmp_path, name):
+    peer = peers.PEERS[name]
+    run = peer.run(raw, tmp_path / f"out{peer.suffix}")
+    vidgear = name.startswith("VidGear")
+    # VidGear drops its first frame and the last smoothing_radius - 1; the others keep every one.
+    assert run.frames_out == FRAMES - (peers.VIDGEAR_RADIUS if vidgear else 0)
+    assert run.first == (1 if vidgear else 0)
+    frames = [f.image for f in VideoFrames(run.output)]
+    assert len(frames) == run.frames_out and frames[0].shape == (SIZE[1], SIZE[0], 3)
+    assert run.frames_in == FRAMES and run.ms_per_frame > 0
+
+
+def test_vidgears_output_frame_j_is_input_frame_j_plus_1(tmp_path):
+    # A still texture, each frame marked in a corner: VidGear finds no motion, so it warps by the
+    # identity and each output frame shows its input frame's mark.
+    still = jittered(1)[0]
+    frames = []
+    for k in range(30):
+        f = still.copy()
+        f[:12, :12] = 8 * k
+        frames.append(f)
+    peers.raw_video(frames, tmp_path / "raw.mkv")
+    run = peers.PEERS["VidGear"].run(tmp_path / "raw.mkv", tmp_path / "out.mp4")
+    marks = [round(float(np.median(f.image[2:10, 2:10])) / 8) for f in VideoFrames(run.output)]
+    assert marks == list(range(run.first, run.first + run.frames_out)) == list(range(1, 6))
+
+
+def test_an_ffmpeg_filter_option_cannot_hold_the_output_name(raw, tmp_path):
+    with pytest.raises(ValueError, match="'a:b.trf'"):
+        peers.vidstab_ffmpeg(raw, tmp_path / "a:b.mp4")
+
+
+GAIT_SIZE = (128, 96)  # small, as every method is scored by SIFT
+
+
+@pytest.fixture(scope="module")
+def gait(tmp_path_factory):
+    """A walking gait's recording as a .npz stack: depth (disparity) and image."""
+    disparity, image = evaluation.load_scene("tsukuba")
+    seq = evaluation.gait_sequence(disparity, image, frames=FRAMES, size=GAIT_SIZE)
+    path = tmp_path_factory.mktemp("gait") / "gait.npz"
+    np.savez(path, depth=np.stack(seq.depths), image=np.stack(seq.images))
+    return path
+
+
+def test_the_lab_command_writes_every_method_side_by_side(gait, tmp_path):
+    assert stabilization.main(["--recording", str(gait), "--quick", "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "stabilization.json").read_text())
+    methods = [stabilization.RAW, *stabilization.EGOCOMP_RUNS, *peers.PEERS]
+    assert [r["method"] for r in doc["rows"]] == methods
+    assert doc["frames"] == FRAMES and doc["size"] == "{}x{}".format(*GAIT_SIZE)
+    for r in doc["rows"]:
+        assert r["error"] is None and r["quality"] is not None, r
+        assert (r["ms_per_frame"] is None) == (r["kind"] == "raw"), r
+    table = (tmp_path / "stabilization.md").read_text().splitlines()
+    assert table[0] == "| method | SS | SSd | shake px | shake ° | CR | distortion | uncovered | ITF | ms a frame |"
+    assert [line.split(" | ")[0].lstrip("| ") for line in table[2 : 2 + len(methods)]] == methods
+    by = {r["method"]: r["quality"] for r in doc["rows"]}
+    # Locking to the first frame steadies a gait better than the raw video.
+    assert by["egocomp lock"]["itf"] > by[stabilization.RAW]["itf"]
+
+
+def test_a_peer_that_fails_is_a_row_with_its_error(gait, tmp_path, monkeypatch):
+    def broken(input, output):
+        raise peers.PeerError("broken: not installed")
+
+    monkeypatch.setattr(stabilization, "EGOCOMP_RUNS", {})
+    monkeypatch.setattr(peers, "PEERS", {"broken": peers.Peer("broken", "", ".mp4", broken)})
+    rows, _ = stabilization.run(gait, tmp_path, max_frames=20)
+    assert [(r.method, r.error) for r in rows] == [(stabilization.RAW, None), ("broken", "broken: not installed")]
+    assert "- broken: broken: not installed" in stabilization.markdown(rows)
