@@ -83,7 +83,7 @@ class Quality:
         Output frames scored.
     ss : float
         Stability score, 0-1, higher is steadier: the lower of ``ss_translation`` and
-        ``ss_rotation`` (Liu et al. 2013).
+        ``ss_rotation`` (DIFRINT's and DUT's scripts report their mean).
     ss_translation, ss_rotation : float
         The share of the path's spectral energy in FFT components 2-6 (half spectrum, DC left
         out), for the translation ``||t||`` (px) and the rotation (degrees) of the camera path
