@@ -43,10 +43,10 @@ def test_estimate_sequence(benchmark, pair):
 
 def test_stabilizer_process(benchmark, pair):
     prev, curr, image, _ = pair
-    stab = egocomp.Stabilizer()
+    stab = egocomp.Stabilizer(mode="lock")
     stab.process(prev, image)
     out = benchmark(stab.process, curr, image)
-    assert out.image is not None and np.isfinite(out.cumulative.rotation_deg)
+    assert out is not None and out.image is not None and np.isfinite(out.cumulative.rotation_deg)
 
 
 @pytest.fixture(scope="module")

@@ -122,7 +122,7 @@ def fingerprint() -> tuple[dict, dict]:
         (176, 144),
         interpolation=cv2.INTER_NEAREST,
     )
-    stab = egocomp.Stabilizer()
+    stab = egocomp.Stabilizer(mode="lock")
     for k in range(12):
         phase = k / 12 * 2 * np.pi
         out = stab.process(warp(reindeer, 3 * np.sin(phase), 4 * np.sin(phase), 2.5 * np.sin(2 * phase)))

@@ -57,7 +57,7 @@ def test_a_config_that_is_not_an_estimator_config_is_a_type_error(fn, config):
         "estimate_motion": lambda: egocomp.estimate_motion(x, x, config=config),
         "segment": lambda: egocomp.segment(x, config=config),
         "estimate_sequence": lambda: egocomp.estimate_sequence([x, x], config=config),
-        "Stabilizer": lambda: [egocomp.Stabilizer(config).process(x) for _ in range(2)],
+        "Stabilizer": lambda: [egocomp.Stabilizer(config, mode="lock").process(x) for _ in range(2)],
     }[fn]
     with pytest.raises(TypeError, match="config"):
         call()
@@ -199,7 +199,7 @@ def test_stabilizer_one_output_per_input_and_holds_on_garbage(disparity):
     frames, truths = _sequence(d)
     frames.insert(3, np.zeros_like(d))  # garbage between frames 2 and 3
     images = [np.full(d.shape + (3,), k, np.uint8) for k in range(len(frames))]
-    stab = egocomp.Stabilizer()
+    stab = egocomp.Stabilizer(mode="lock")
     outs = [stab.process(f, img) for f, img in zip(frames, images)]
     assert len(outs) == len(frames)
     assert [o.index for o in outs] == list(range(len(frames)))
@@ -231,7 +231,7 @@ def test_stabilizer_cumulative_is_the_composition_of_exact_shifts(disparity):
     d = disparity("venus")
     shifts = [(3.0, -2.0), (-5.0, 1.0), (2.0, 4.0)]
     truth = Motion.identity(d.shape)
-    stab = egocomp.Stabilizer(E(max_pixels=0, refine=False))
+    stab = egocomp.Stabilizer(E(max_pixels=0, refine=False), mode="lock")
     assert stab.process(d).image is None
     for tx, ty in shifts:
         truth = truth.compose(Motion(0.0, tx, ty, shape=d.shape))
@@ -242,7 +242,7 @@ def test_stabilizer_cumulative_is_the_composition_of_exact_shifts(disparity):
 
 def test_stabilizer_reset(disparity):
     d = disparity("tsukuba", 0.5)
-    stab = egocomp.Stabilizer(E.paper())
+    stab = egocomp.Stabilizer(E.paper(), mode="lock")
     assert stab.config == E.paper()
     stab.process(d)
     moved = stab.process(warp_depth(d, 0.0, 4.0, 0.0))
@@ -257,7 +257,7 @@ def test_stabilizer_reset(disparity):
 def test_stabilizer_keeps_its_own_copy_of_the_reference(disparity):
     d = disparity("tsukuba", 0.5)
     frame = d.copy()
-    stab = egocomp.Stabilizer()
+    stab = egocomp.Stabilizer(mode="lock")
     stab.process(frame)
     frame[:] = 0  # the caller reuses its buffer
     out = stab.process(warp_depth(d, 0.0, 3.0, 0.0))
@@ -276,7 +276,7 @@ def test_stabilizer_estimates_as_estimate_motion_does_across_sizes_and_dtypes(di
         [(f.astype(np.uint16) * 40) for f in _sequence(disparity("venus", 0.5))[0]],
         _sequence(disparity("art"))[0],
     ]
-    stab = egocomp.Stabilizer()
+    stab = egocomp.Stabilizer(mode="lock")
     for frames in streams:
         stab.reset()
         reference = frames[0]

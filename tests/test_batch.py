@@ -16,7 +16,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 from distributed import Client
-from egocomp import batch, cli, io
+from egocomp import batch, cli, io, trajectory
 
 HERE = Path(__file__).resolve().parent / "recordings"
 RECORDINGS = [HERE / "tum", HERE / "stack.npz", HERE / "ros1.bag", HERE / "ros2_mcap", HERE / "realsense.bag"]
@@ -29,7 +29,7 @@ def client():
 
 
 def test_a_batch_writes_what_stabilize_writes_one_by_one(client, tmp_path, capsys):
-    rows = batch.run(RECORDINGS, tmp_path / "out", client, mode="lock")
+    rows = batch.run(RECORDINGS, tmp_path / "out", client, mode=trajectory.Lock())
     assert [r["status"] for r in rows] == ["done"] * len(RECORDINGS)
     assert len({r["worker"] for r in rows}) == 2  # both workers took recordings
     for recording, row in zip(RECORDINGS, rows):
@@ -51,9 +51,9 @@ def test_a_rerun_skips_what_is_up_to_date_and_force_redoes_it(client, tmp_path):
     assert {p: p.stat().st_mtime_ns for p in out.rglob("motions.csv")} == stamps
     assert [r["itf_after"] for r in again] == [r["itf_after"] for r in first]
     # Another configuration is not up to date.
-    other = batch.run(RECORDINGS[:2], out, client, mode="lock")
+    other = batch.run(RECORDINGS[:2], out, client, mode=trajectory.Lock())
     assert [r["status"] for r in other] == ["done", "done"]
-    forced = batch.run(RECORDINGS[:2], out, client, mode="lock", force=True)
+    forced = batch.run(RECORDINGS[:2], out, client, mode=trajectory.Lock(), force=True)
     assert [r["status"] for r in forced] == ["done", "done"]
 
 
@@ -79,7 +79,9 @@ def test_a_killed_worker_loses_no_recording_and_leaves_no_partial_output(client,
     clip = data_dir / "tum_fr1_rpy"  # about two seconds a run: long enough to be killed in
     recordings = [clip, HERE / "tum", HERE / "stack.npz"]
     rows: list[dict] = []
-    worker = threading.Thread(target=lambda: rows.extend(batch.run(recordings, tmp_path / "out", client, mode="lock")))
+    worker = threading.Thread(
+        target=lambda: rows.extend(batch.run(recordings, tmp_path / "out", client, mode=trajectory.Lock()))
+    )
     worker.start()
     deadline = time.monotonic() + 60
     victim = None
@@ -146,9 +148,18 @@ def test_the_command_runs_a_local_cluster_and_says_how_it_went(tmp_path, capsys)
 
 def test_a_scheduler_address_and_a_video_are_taken_as_given(client, tmp_path):
     address = client.scheduler.address
-    rows = batch.run([HERE / "tum"], tmp_path / "out", scheduler=address, video=True, mode="lock")
+    rows = batch.run([HERE / "tum"], tmp_path / "out", scheduler=address, video=True, mode=trajectory.Lock())
     assert rows[0]["status"] == "done" and rows[0]["worker"] in client.scheduler_info()["workers"]
     video = io.files.VideoFrames(tmp_path / "out" / "tum" / "stabilized.mp4")
     assert len(video) == 8
     # The video is part of the configuration: without it the outputs are not up to date.
-    assert batch.run([HERE / "tum"], tmp_path / "out", client, mode="lock")[0]["status"] == "done"
+    assert batch.run([HERE / "tum"], tmp_path / "out", client, mode=trajectory.Lock())[0]["status"] == "done"
+
+
+def test_batch_rows_carry_the_outputs_metrics(tmp_path):
+    row = batch.stabilize_one(str(HERE / "stack.npz"), str(tmp_path), "stack", {"mode": trajectory.Lock()})
+    assert row["status"] == "done" and all(k in row for k in batch.QUALITY)
+    # 8 frames are too few to score the path; a longer recording's row has every metric (the
+    # summary's, tested in test_stabilize).
+    assert row["ss"] is None and row["repeated"] is None
+    assert batch.config_hash({"mode": trajectory.Centred(5)}) != batch.config_hash({"mode": trajectory.Causal(5)})

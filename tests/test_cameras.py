@@ -275,9 +275,12 @@ def test_stabilizer_needs_both_intrinsics_or_neither():
         egocomp.Stabilizer(image_intrinsics=B)
     with pytest.raises(TypeError, match="image_intrinsics must be an egocomp.Intrinsics or None, got dict"):
         egocomp.Stabilizer(depth_intrinsics=A, image_intrinsics={"fx": 250.0})
-    stab = egocomp.Stabilizer(depth_intrinsics=A, image_intrinsics=B)
+    stab = egocomp.Stabilizer(depth_intrinsics=A, image_intrinsics=B, mode="lock")
     assert (stab.depth_intrinsics, stab.image_intrinsics) == (A, B)
-    assert egocomp.Stabilizer().depth_intrinsics is None and egocomp.Stabilizer().image_intrinsics is None
+    assert (
+        egocomp.Stabilizer(mode="lock").depth_intrinsics is None
+        and egocomp.Stabilizer(mode="lock").image_intrinsics is None
+    )
     with pytest.raises(ValueError, match=r"image must have a non-empty shape \(H, W\) or \(H, W, C\), got \(5,\)"):
         stab.process(np.ones((64, 64), np.uint8), np.zeros(5, np.uint8))
 
@@ -293,7 +296,7 @@ def test_stabilizer_steadies_the_other_cameras_images(disparity):
     depth = disparity("art")
     camera = Intrinsics(420.0, 420.0, 236.0, 180.0)  # the depth camera, its principal point off the centre
     still = _render(B, SHAPE_B)
-    stab = egocomp.Stabilizer(depth_intrinsics=camera, image_intrinsics=B)
+    stab = egocomp.Stabilizer(depth_intrinsics=camera, image_intrinsics=B, mode="lock")
     first = stab.process(depth, still)
     np.testing.assert_array_equal(first.image, still)  # the identity, exactly
     roll, shift = 0.0, np.zeros(2)

@@ -171,7 +171,7 @@ def test_threads_sharing_one_estimator_take_turns_and_agree(disparity):
 
 def test_a_stabilizer_holds_an_estimator_of_its_config():
     cfg = E(fuzziness="type1")
-    stab = egocomp.Stabilizer(cfg)
+    stab = egocomp.Stabilizer(cfg, mode="lock")
     assert isinstance(stab.estimator, egocomp.Estimator) and stab.config == cfg == stab.estimator.config
 
 
@@ -247,10 +247,10 @@ def test_a_stabilizer_aligns_its_images_unless_told_not_to(disparity):
         (None, egocomp.estimate_motion(prev, curr, prev_image=gray[0], curr_image=gray[1])),
         (egocomp.EstimatorConfig(refine_image=False), egocomp.estimate_motion(prev, curr)),
     ):
-        stab = egocomp.Stabilizer(config)
+        stab = egocomp.Stabilizer(config, mode="lock")
         stab.process(prev, gray[0])
         assert stab.process(curr, gray[1]).motion == expected
     # An image of another dtype is compensated, not aligned.
-    stab = egocomp.Stabilizer()
+    stab = egocomp.Stabilizer(mode="lock")
     stab.process(prev, gray[0].astype(np.float32))
     assert stab.process(curr, gray[1].astype(np.float32)).motion == egocomp.estimate_motion(prev, curr)

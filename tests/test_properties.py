@@ -276,7 +276,7 @@ def test_huge_python_ints_are_value_or_type_errors(case):
 def test_stabilizer_contract(specs, with_image, kwargs):
     """Every frame, the first included, is validated as estimate_motion's frames are."""
     cfg = EstimatorConfig(**kwargs)
-    stab = egocomp.Stabilizer(cfg)
+    stab = egocomp.Stabilizer(cfg, mode="lock")
     index = 0
     reference = None  # the frame the next one is estimated against: the first, then the last ok one
     for spec in specs:

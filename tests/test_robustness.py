@@ -182,7 +182,7 @@ def test_mismatched_shapes_and_dtypes():
     with pytest.raises(ValueError, match=r"depth_frames\[0\] and depth_frames\[2\].*same dtype"):
         egocomp.estimate_sequence([d, d, d.astype(np.float32)])
     with pytest.raises(ValueError, match=r"image must have the depth frame's \(H, W\)"):
-        egocomp.Stabilizer().process(d, np.zeros((41, 50), np.uint8))
+        egocomp.Stabilizer(mode="lock").process(d, np.zeros((41, 50), np.uint8))
     with pytest.raises(ValueError, match=r"motion is for frames of shape"):
         egocomp.compensate(np.zeros((41, 50), np.uint8), egocomp.Motion(shape=(40, 50)))
 
@@ -283,7 +283,7 @@ def test_stabilizer_survives_garbage_and_recovers():
     truths = [(1.0, 2.0, -1.0), (2.0, 4.0, 1.0), (3.0, 6.0, 2.0), (4.0, 8.0, 4.0)]
     frames = [d] + [warp(d, *t) for t in truths]
     garbage = [np.zeros_like(d), np.full(d.shape, 255, np.uint8), d[:-3]]
-    stab = egocomp.Stabilizer()
+    stab = egocomp.Stabilizer(mode="lock")
     outs = [
         stab.process(frames[0]),
         stab.process(frames[1]),
@@ -306,7 +306,7 @@ def test_stabilizer_survives_garbage_and_recovers():
 
 def test_stabilizer_relocks_when_the_stream_starts_covered():
     d = art()
-    stab = egocomp.Stabilizer()
+    stab = egocomp.Stabilizer(mode="lock")
     assert stab.process(np.zeros_like(d)).ok  # the first frame is the lock, whatever it is
     second = stab.process(d)
     assert not second.ok and second.motion.failure is Failure.NO_REFERENCE_OBJECTS
@@ -316,7 +316,7 @@ def test_stabilizer_relocks_when_the_stream_starts_covered():
 
 def test_stabilizer_reset():
     d = art()
-    stab = egocomp.Stabilizer()
+    stab = egocomp.Stabilizer(mode="lock")
     stab.process(d)
     stab.process(warp(d, 3.0, 5.0, -2.0))
     stab.reset()

@@ -14,6 +14,7 @@ import egocomp
 import numpy as np
 import pytest
 from egocomp import cli, io, pipeline
+from egocomp import trajectory as paths
 from egocomp.io.files import VideoFrames
 from egocomp.io.vidstab import read_transforms
 
@@ -85,11 +86,16 @@ def test_the_summary_counts_frames_failures_time_and_itf(tmp_path, capsys):
     code, out, _ = run([str(HERE / "tum"), "-o", str(tmp_path / "o.mp4")], capsys)
     assert code == 0
     lines = out.splitlines()
-    assert lines[0].endswith(f"{FRAMES} frames in, {FRAMES} out (smooth)")
+    assert lines[0].endswith(
+        f"{FRAMES} frames in, {FRAMES} out, L1Path(crop='auto', lookahead=60, step=90, steadiness=15)"
+    )
     assert lines[1] == "not estimated: none"
     assert "ms a frame (read" in lines[2] and "itf" in lines[2]
     before, after = (float(v) for v in lines[3].split()[1:5:3])
     assert after > before + 2  # the shake is gone; the pan (2 px a frame) stays
+    zoom = float(lines[4].split()[2])
+    assert lines[4] == f"cropped: zoom {zoom:.3f} (cropping ratio {1 / zoom:.2f})" and 1.0 < zoom < 2.0
+    assert len(lines) == 5  # no steadiness line: 8 frames are too few to score
     code, out, _ = run([str(HERE / "tum"), "-o", str(tmp_path / "o.mp4"), "--mode", "lock"], capsys)
     locked = float(out.splitlines()[3].split()[4])
     assert code == 0 and locked > before + 20  # the pan is gone too
@@ -141,7 +147,7 @@ def test_a_corrupt_and_a_missing_frame_are_named_rows_not_estimated(tmp_path, ca
 def test_a_bad_frame_keeps_its_image_as_read():
     recording = io.open_recording(HERE / "tum")
     frames = list(recording)
-    stab = egocomp.Stabilizer()
+    stab = egocomp.Stabilizer(mode="lock")
     stab.process(frames[0].depth, frames[0].image)
     held = stab.skip(frames[1].image, reason="depth/1.png is missing")
     assert not held.ok and held.motion.failure is egocomp.Failure.UNREADABLE_FRAME
@@ -186,7 +192,7 @@ def test_border_options_shape_the_output(tmp_path):
         "replicate": {"border_type": "replicate"},
     }.items():
         out = tmp_path / name
-        summary = pipeline.stabilize(recording, out, mode="lock", **options)
+        summary = pipeline.stabilize(recording, out, mode=paths.Lock(), **options)
         frames = [cv2.imread(str(p)) for p in sorted(out.iterdir())]
         shapes[name] = frames[0].shape[:2]
         if name in ("crop", "replicate"):
@@ -200,7 +206,7 @@ def test_border_options_shape_the_output(tmp_path):
 def test_a_depth_only_recording_gives_its_nearness_video(tmp_path):
     stack = tmp_path / "depth.npy"
     np.save(stack, np.stack([d for _, d, _ in io.open_recording(HERE / "stack.npz")]))
-    summary = pipeline.stabilize(io.open_recording(stack), tmp_path / "o.mp4", mode="lock")
+    summary = pipeline.stabilize(io.open_recording(stack), tmp_path / "o.mp4", mode=paths.Lock())
     assert summary.frames_out == FRAMES and summary.exit_code == 0
     first = next(iter(VideoFrames(tmp_path / "o.mp4"))).image
     depth = next(iter(io.open_recording(stack))).depth
@@ -273,19 +279,6 @@ def test_an_odd_sized_video_is_padded_to_even(tmp_path):
     assert [int(np.median(f)) for f in frames] == pytest.approx([0, 40, 80], abs=2)
 
 
-def test_the_lab_scores_the_gait_sequences_in_every_mode(tmp_path):
-    from egocomp.lab import stabilization
-
-    assert stabilization.main(["--quick", "--out", str(tmp_path)]) == 0
-    rows = json.loads((tmp_path / "stabilization.json").read_text())
-    assert [r["mode"] for r in rows] == list(stabilization.MODES) * 2
-    assert all(r["frames"] == 8 and r["not_estimated"] == 0 for r in rows)
-    # Lock removes the whole gait motion; the smoothed modes keep its slow part.
-    for r in rows:
-        gain = r["itf_after"] - r["itf_before"]
-        assert gain > (10 if r["mode"] == "lock" else 2), r
-
-
 class Counted(io.Recording):
     """A recording that counts how often it is read."""
 
@@ -306,10 +299,9 @@ class Counted(io.Recording):
 
 @pytest.mark.parametrize(("causal", "border", "reads"), [(False, "black", 1), (True, "black", 1), (False, "crop", 2)])
 def test_the_streamed_smoothing_is_the_whole_trajectorys(causal, border, reads, tmp_path):
-    from egocomp import trajectory as paths
-
     recording = Counted(io.open_recording(HERE / "tum"))
-    summary = pipeline.stabilize(recording, tmp_path / "o.mp4", causal=causal, smoothing_radius=3, border_type=border)
+    mode = paths.Causal(3) if causal else paths.Centred(3)
+    summary = pipeline.stabilize(recording, tmp_path / "o.mp4", mode=mode, border_type=border)
     assert recording.reads == reads
     path = np.array([[r["x"], r["y"], r["a"]] for r in summary.rows])
     smooth = paths.smooth_causal if causal else paths.smooth_centred
@@ -323,3 +315,33 @@ def test_stamps_are_the_frames_timestamps(name):
     args = LOSSLESS[name][0]
     recording = io.open_recording(args[0], images=args[2] if len(args) > 1 else None)
     assert list(recording.stamps()) == [f.timestamp for f in recording]
+
+
+def test_the_default_path_leaves_no_border_and_the_summary_scores_the_output(tmp_path):
+    """40 frames of the sample scene filmed by a walking, panning head: the default L1 path shows no
+    border, and the summary's metrics (tracked in the output) rank it far steadier than the input."""
+    from egocomp import quality
+    from egocomp.data import load_sample
+
+    disparity, image = load_sample()
+    k = np.arange(40, dtype=float)
+    shake = [
+        egocomp.Motion(
+            1.5 * np.sin(k_ / 2.3), 1.5 * k_ + 6 * np.sin(k_ / 1.7), 4 * np.sin(k_ / 1.3), shape=image.shape[:2]
+        )
+        for k_ in k
+    ]
+    depth = np.stack([egocomp.compensate(disparity, m.inverse(), interpolation="nearest") for m in shake])
+    images = np.stack([egocomp.compensate(image, m.inverse()) for m in shake])
+    np.savez(tmp_path / "walk.npz", depth=depth, image=images)
+    summary = pipeline.stabilize(io.open_recording(tmp_path / "walk.npz"), tmp_path / "o.mp4")
+    q = summary.quality
+    assert q is not None and q.frames == 40 and q.uncovered == 0.0
+    assert q.cropping_ratio == pytest.approx(1 / summary.zoom) and 0.5 <= q.cropping_ratio < 1.0
+    raw = quality.score(list(images), tracker="klt")
+    assert q.shake_px < 0.3 * raw.shake_px and q.shake_deg < 0.3 * raw.shake_deg
+    shown = json.loads(summary.to_json())["quality"]
+    assert shown["uncovered"] == 0.0 and shown["shake_px"] == pytest.approx(q.shake_px)
+    # The video itself has no black border: its corners show the scene.
+    corners = [f.image[[2, 2, -3, -3], [2, -3, 2, -3]] for f in VideoFrames(tmp_path / "o.mp4")]
+    assert min(int(c.max()) for c in corners) > 20

@@ -143,8 +143,8 @@ def test_smooth_mode_removes_the_sway_and_keeps_the_pan():
 
 def test_lock_mode_compensates_with_the_cumulative_motion():
     frames = scene_frames(walk(6))
-    stab = egocomp.Stabilizer()
-    assert stab.mode == "lock"
+    stab = egocomp.Stabilizer(mode="lock")
+    assert stab.mode == paths.Lock() and stab.latency == 0
     for d, i in frames:
         out = stab.process(d, i)
         assert out.correction == out.cumulative
@@ -154,7 +154,7 @@ def test_lock_mode_compensates_with_the_cumulative_motion():
 @pytest.mark.parametrize(
     ("options", "error", "message"),
     [
-        ({"mode": "follow"}, ValueError, "mode must be one of 'lock', 'smooth', got 'follow'"),
+        ({"mode": "follow"}, ValueError, "mode must be one of 'live', 'smooth', 'lock', got 'follow'"),
         ({"smoothing_radius": -2}, ValueError, "smoothing_radius must be >= 0"),
         ({"border_type": "wrap"}, ValueError, "border_type must be one of 'black', 'replicate', 'reflect'"),
         ({"crop_n_zoom": True}, ValueError, "give border_size > 0"),
@@ -205,3 +205,137 @@ def test_a_vidgear_user_swaps_the_class_and_passes_the_depth():
         assert np.array_equal(steady, same.process(depth, image).image)
     ours.clean()
     assert ours.process(*frames[3]).index == 0
+
+
+SHAPE = (240, 320)
+
+
+def shaky_walk(n: int = 150, seed: int = 0) -> list[egocomp.Motion]:
+    """A camera that pans 2 px a frame, turns 0.1° a frame, and shakes by a few px and a degree."""
+    rng = np.random.default_rng(seed)
+    k = np.arange(n, dtype=float)
+    x = 2.0 * k + 6.0 * np.sin(2 * np.pi * k / 9) + rng.normal(0, 1.5, n)
+    y = 4.0 * np.sin(2 * np.pi * k / 7) + rng.normal(0, 1.5, n)
+    a = 0.1 * k + 1.0 * np.sin(2 * np.pi * k / 11)
+    return [egocomp.Motion(a_, x_, y_, shape=SHAPE) for x_, y_, a_ in zip(x, y, a)]
+
+
+def streamed(mode: paths.Mode, cumulative: list[egocomp.Motion]) -> tuple[list[egocomp.Motion], list[int], float]:
+    """Every frame's correction, the frame count at which each came out, and the zoom."""
+    smoother = mode.smoother(SHAPE)
+    fixes, out_at = [], []
+    for k, c in enumerate(cumulative):
+        got = smoother.push(c)
+        fixes += got
+        out_at += [k] * len(got)
+    tail = smoother.finish()
+    return fixes + tail, out_at + [len(cumulative)] * len(tail), smoother.zoom
+
+
+def high_band_shake(path: np.ndarray) -> float:
+    """The RMS of the translation above its 6th Fourier component, its end-to-end line removed."""
+    n = len(path)
+    line = path[0] + np.outer(np.arange(n) / (n - 1), path[-1] - path[0])
+    spectrum = np.fft.rfft(path - line, axis=0)
+    spectrum[:6] = 0
+    high = np.fft.irfft(spectrum, n, axis=0)
+    return float(np.sqrt(np.mean(high[:, 0] ** 2 + high[:, 1] ** 2)))
+
+
+@pytest.mark.parametrize(
+    "mode",
+    [paths.L1Path(crop=0.8, lookahead=20, step=30), paths.live(crop=0.8), paths.Causal(10, crop=0.8)],
+    ids=["l1", "receding", "causal-crop"],
+)
+def test_a_crop_safe_path_never_shows_a_border_and_comes_out_in_time(mode):
+    camera = shaky_walk()
+    fixes, out_at, zoom = streamed(mode, camera)
+    assert len(fixes) == len(camera) and zoom == pytest.approx(1 / 0.8)
+    # Every frame's correction is out at most the mode's latency after the frame came in.
+    assert all(at - k <= mode.latency for k, at in enumerate(out_at) if at < len(camera))
+    assert max(paths.uncovered(f, SHAPE, zoom) for f in fixes) == 0.0
+    ones = np.full(SHAPE, 255, np.uint8)
+    assert min(egocomp.compensate(ones, f, zoom=zoom).min() for f in fixes[::7]) == 255
+
+
+def test_the_l1_path_removes_the_shake_and_keeps_the_pan_and_the_turn():
+    camera = shaky_walk()
+    fixes, _, _ = streamed(paths.L1Path(crop=0.8, lookahead=20, step=30), camera)
+    virtual = np.array([paths.virtual(c, f) for c, f in zip(camera, fixes)])
+    path = paths.trajectory(camera)
+    assert high_band_shake(virtual) < 0.25 * high_band_shake(path)
+    # The intended motion stays: the virtual camera ends where the camera meant to go, within the
+    # crop window's margin, and turned as far.
+    assert abs(virtual[-1, 0] - 2.0 * 149) < 0.1 * SHAPE[1]
+    assert abs(virtual[-1, 2] - 0.1 * 149) < 2.0
+
+
+def test_the_receding_horizon_decides_within_its_latency():
+    camera = shaky_walk(60)
+    mode = paths.live(crop=0.8, latency=15)
+    assert mode.latency == 15
+    _, out_at, _ = streamed(mode, camera)
+    # Decided five frames at a time, the last of them at once: 15 to 11 frames after they came in.
+    assert [at - k for k, at in enumerate(out_at)][:45] == [15, 14, 13, 12, 11] * 9
+
+
+def test_windows_hold_their_decided_start_so_the_path_has_no_seam():
+    camera = shaky_walk(150)
+    whole = paths.solve_l1(camera, SHAPE, 0.8)
+    fixes, _, _ = streamed(paths.L1Path(crop=0.8, lookahead=20, step=30), camera)
+    steps = [np.diff([paths.virtual(c, f) for c, f in zip(camera, fs)], axis=0) for fs in (whole, fixes)]
+    # The windowed path's largest frame-to-frame step is no larger than the whole solution's by more
+    # than a pixel: no jump where one window hands over to the next.
+    assert np.abs(steps[1][:, :2]).max() < np.abs(steps[0][:, :2]).max() + 1.0
+
+
+def test_auto_crop_makes_room_for_a_steady_path_within_bounds():
+    fixes, _, zoom = streamed(paths.L1Path(), shaky_walk())
+    assert 1 / 0.95 <= zoom <= 2.0
+    assert max(paths.uncovered(f, SHAPE, zoom) for f in fixes) == 0.0
+    calm = [egocomp.Motion(0.0, 0.5 * k, 0.0, shape=SHAPE) for k in range(60)]
+    assert streamed(paths.L1Path(), calm)[2] == pytest.approx(1 / 0.95)
+
+
+def test_the_causal_crop_clamps_only_where_the_window_would_leave_the_frame():
+    camera = shaky_walk()
+    free, _, _ = streamed(paths.Causal(25), camera)
+    clamped, _, _ = streamed(paths.Causal(25, crop=0.8), camera)
+    inside = [paths.uncovered(f, SHAPE, 1 / 0.8) == 0.0 for f in free]
+    assert 0 < sum(inside) < len(inside)  # the walk leaves the window sometimes, not always
+    first_out = inside.index(False)
+    for f, c in zip(free[:first_out], clamped[:first_out]):
+        assert (c.rotation_deg, c.tx, c.ty) == (f.rotation_deg, f.tx, f.ty)
+
+
+def test_lock_reanchors_when_the_reference_leaves_the_view():
+    pan = [egocomp.Motion(0.0, 4.0 * k, 0.0, shape=SHAPE) for k in range(100)]
+    held, _, _ = streamed(paths.Lock(), pan)
+    assert paths.uncovered(held[-1], SHAPE) == 1.0  # the reference has long left the view
+    fixes, _, _ = streamed(paths.Lock(reanchor=0.25), pan)
+    shares = [paths.uncovered(f, SHAPE) for f in fixes]
+    assert max(shares) <= 0.25 and shares.count(0.0) > 1  # it took a new reference, more than once
+
+
+def test_the_uncovered_share_is_the_share_of_black_pixels():
+    ones = np.full(SHAPE, 255, np.uint8)
+    for m, zoom in [(egocomp.Motion(0, 16, 0), 1.0), (egocomp.Motion(7, 10, -12), 1.0), (egocomp.Motion(3, 5, 5), 1.2)]:
+        black = float((egocomp.compensate(ones, m, zoom=zoom) < 128).mean())
+        assert paths.uncovered(m, SHAPE, zoom) == pytest.approx(black, abs=0.004)
+    assert paths.uncovered(egocomp.Motion(0, 0, 0), SHAPE) == 0.0
+    assert paths.uncovered(egocomp.Motion(0, 1000, 0), SHAPE) == 1.0
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: paths.L1Path(crop=0.3), r"crop must be in \[0.5, 1.0\], got 0.3"),
+        (lambda: paths.L1Path(crop="most"), "crop must be a real number, got str"),
+        (lambda: paths.Causal(5, crop=1.5), r"crop must be in \[0.5, 1.0\], got 1.5"),
+        (lambda: paths.Lock(reanchor=0.0), r"reanchor must be in"),
+        (lambda: paths.live(latency=2), "latency must be >= 5"),
+    ],
+)
+def test_mode_options_are_checked(make, message):
+    with pytest.raises((ValueError, TypeError), match=message):
+        make()

@@ -43,6 +43,8 @@ SUMMARY = "summary.json"
 MOTIONS = "motions.csv"
 VIDEO = "stabilized.mp4"
 # The run's summary table: one row a recording.
+# The output's metrics from the stabilize summary (egocomp.quality), one column each.
+QUALITY = ("ss", "ssd", "shake_px", "shake_deg", "cropping_ratio", "uncovered", "repeated")
 COLUMNS = (
     "recording",
     "name",
@@ -52,6 +54,7 @@ COLUMNS = (
     "failures",
     "itf_before",
     "itf_after",
+    *QUALITY,
     "ms_per_frame",
     "seconds",
     "worker",
@@ -116,7 +119,7 @@ def _names(paths: Sequence[Path]) -> list[str]:
 def config_hash(options: dict[str, Any]) -> str:
     """What the outputs depend on besides the input: the options and egocomp's version."""
     plain = {
-        k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) and not isinstance(v, type) else v
+        k: {type(v).__name__: dataclasses.asdict(v)} if dataclasses.is_dataclass(v) and not isinstance(v, type) else v
         for k, v in sorted(options.items())
     }
     text = json.dumps({"options": plain, "egocomp": version("egocomp")}, sort_keys=True, default=str)
@@ -185,6 +188,7 @@ def stabilize_one(
                 failures=json.dumps(summary.not_estimated),
                 itf_before=summary.itf_before,
                 itf_after=summary.itf_after,
+                **{k: None if summary.quality is None else getattr(summary.quality, k) for k in QUALITY},
                 ms_per_frame=summary.ms_per_frame,
                 seconds=time.perf_counter() - start,
             )
@@ -364,8 +368,8 @@ def write_summary(rows: Sequence[dict[str, Any]], out_dir: Path) -> dict[str, Pa
 
 
 def _schema(pa: Any) -> Any:
-    numbers = {"frames": pa.int64(), "not_estimated": pa.int64()}
-    reals = ("itf_before", "itf_after", "ms_per_frame", "seconds")
+    numbers = {"frames": pa.int64(), "not_estimated": pa.int64(), "repeated": pa.int64()}
+    reals = ("itf_before", "itf_after", *QUALITY, "ms_per_frame", "seconds")
     return pa.schema([(c, numbers.get(c, pa.float64() if c in reals else pa.string())) for c in COLUMNS])
 
 

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import trajectory
 from .camera import Intrinsics
 from .compensation import compensate
 from .config import EstimatorConfig
@@ -210,6 +211,38 @@ def _intrinsics(text: str | None, flag: str) -> Intrinsics | None:
     return Intrinsics(fx, fy, cx, cy)
 
 
+STABILIZE_MODES = ("path", "live", "smooth", "lock")
+LIVE_CROP = 0.8
+
+
+def _mode(args: argparse.Namespace) -> trajectory.Mode:
+    """The trajectory mode ``--mode`` and its options name (``ValueError`` naming a misplaced or bad one)."""
+    crop: float | str | None = None
+    if args.crop is not None:
+        if args.crop == "auto" and args.mode == "path":
+            crop = "auto"
+        else:
+            try:
+                crop = float(args.crop)
+            except ValueError:
+                raise ValueError(f"--crop is a share in [0.5, 1] or auto, got {args.crop!r}") from None
+        if args.mode == "lock" or (args.mode == "smooth" and not args.causal):
+            raise ValueError(f"--crop applies to --mode path, live and smooth --causal, not --mode {args.mode}")
+    if args.causal and args.mode != "smooth":
+        raise ValueError(f"--causal applies to --mode smooth, not --mode {args.mode}")
+    if args.reanchor is not None and args.mode != "lock":
+        raise ValueError(f"--reanchor applies to --mode lock, not --mode {args.mode}")
+    if args.mode == "path":
+        return trajectory.L1Path(crop="auto" if crop is None else crop)
+    if args.mode == "live":
+        return trajectory.live(crop=LIVE_CROP if crop is None else float(crop), latency=args.latency)
+    if args.mode == "smooth":
+        if args.causal:
+            return trajectory.Causal(args.smoothing_radius, crop=None if crop is None else float(crop))
+        return trajectory.Centred(args.smoothing_radius)
+    return trajectory.Lock(reanchor=args.reanchor)
+
+
 def _run_options(args: argparse.Namespace) -> dict[str, Any]:
     """The options of :func:`egocomp.pipeline.stabilize` that ``stabilize`` and ``batch`` share."""
     config = None
@@ -217,9 +250,7 @@ def _run_options(args: argparse.Namespace) -> dict[str, Any]:
         base = EstimatorConfig.paper() if args.paper else EstimatorConfig()
         config = dataclasses.replace(base, depth_kind=args.depth_kind or "auto")
     return dict(
-        mode=args.mode,
-        causal=args.causal,
-        smoothing_radius=args.smoothing_radius,
+        mode=_mode(args),
         border_type=args.border,
         border_size=args.border_size,
         crop_n_zoom=args.crop_n_zoom,
@@ -384,9 +415,19 @@ def _stabilize_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--mode",
-        choices=("lock", "smooth"),
-        default="smooth",
-        help="lock to the first frame, or remove the shake and keep the intended motion (default: %(default)s)",
+        choices=STABILIZE_MODES,
+        default="path",
+        help="path: the L1-optimal camera path, inside a crop window (no border); live: the same as a "
+        "receding horizon, --latency frames behind; smooth: a Gaussian of --smoothing-radius (borders "
+        "show), or with --causal an exponential average; lock: onto the first frame (default: %(default)s)",
+    )
+    p.add_argument(
+        "--crop",
+        help="path, live and smooth --causal: the share of each side the output keeps, in [0.5, 1], or "
+        f"auto (path only: the largest that fits a smooth path) (default: auto for path, {LIVE_CROP} for live)",
+    )
+    p.add_argument(
+        "--latency", type=int, default=15, help="live: frames each output frame trails its input (default: %(default)s)"
     )
     p.add_argument(
         "--smoothing-radius",
@@ -397,6 +438,12 @@ def _stabilize_arguments(p: argparse.ArgumentParser) -> None:
         "constant (default: %(default)s)",
     )
     p.add_argument("--causal", action="store_true", help="smooth mode: as a live stabiliser, from past frames only")
+    p.add_argument(
+        "--reanchor",
+        type=float,
+        help="lock: lock onto the current frame again once the reference leaves more than this share of the "
+        "view uncovered (in (0, 1])",
+    )
     p.add_argument(
         "--border",
         choices=BORDERS,
@@ -422,7 +469,7 @@ def _stabilize_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from . import plot
+    from . import plot, quality
     from .lab import methods as registry  # names only: no OpenCV
 
     parser = argparse.ArgumentParser(prog="egocomp", description=__doc__)
@@ -472,6 +519,7 @@ def main(argv: list[str] | None = None) -> int:
     ba.add_argument("--force", action="store_true", help="redo recordings that are up to date")
     _stabilize_arguments(ba)
     plot.add_parser(sub)
+    quality.add_parser(sub)
     rt = sub.add_parser(
         "recognize-train",
         help="train an HMAX detector on a Caltech101 category, or on the built-in set from the sample scene",
@@ -585,6 +633,10 @@ def main(argv: list[str] | None = None) -> int:
         return batch(args)
     if args.command == "plot":
         return plot.main(args)
+    if args.command == "quality":
+        from . import quality
+
+        return quality.run(args)
     if args.command == "recognize-train":
         return recognize_train(args)
     if args.command == "recognize-demo":

@@ -1,11 +1,11 @@
 """A whole recording stabilised: read it, estimate every frame's motion, smooth the trajectory,
 warp every image and write the video and the motion files. ``egocomp stabilize`` runs it.
 
-It reads the recording once, in a read-ahead thread. A frame is warped as soon as its smoothed
-trajectory is known: at once in lock mode and with causal smoothing, ``smoothing_radius`` frames
-later with the centred filter, which holds those frames' pictures till then. Only the crop to the
-area every frame covers reads the recording twice, as it needs every frame's correction before the
-first warp.
+It reads the recording once, in a read-ahead thread, and runs a :class:`~egocomp.Stabilizer` in the
+run's mode. A frame is warped as soon as the stabiliser has decided its correction, at most the
+mode's latency later (at once in lock and causal modes), and its picture is held till then. Only
+the static crop to the area every frame covers (``border_type="crop"``) reads the recording twice,
+as it needs every frame's correction before the first warp.
 """
 
 from __future__ import annotations
@@ -25,7 +25,6 @@ from pathlib import Path
 import numpy as np
 
 from . import trajectory as paths
-from ._arrays import integer
 from .camera import Intrinsics
 from .compensation import covering_zoom
 from .config import EstimatorConfig
@@ -33,7 +32,8 @@ from .fidelity import psnr
 from .io.recording import Frame, Recording
 from .io.writers import FrameFolderWriter, MotionWriter, VideoWriter, image_writer
 from .motion import Failure, Motion
-from .stabilizer import BORDER_TYPES, MODES, Stabilizer
+from .quality import Quality
+from .stabilizer import BORDER_TYPES, StabilizedFrame, Stabilizer
 
 __all__ = ["BORDERS", "Summary", "report", "stabilize"]
 
@@ -61,11 +61,19 @@ class Summary:
         Where that time went, a frame: reading, estimating, warping, writing, and measuring ITF.
     itf_before, itf_after : float or None
         ITF (dB) of the images as read and as written (over the area both frames of a pair cover),
-        None for a recording of fewer than two frames.
+        None for a recording of fewer than two frames. A pair whose input images are identical (a
+        repeated frame) is left out of both.
+    repeated : int
+        Pairs left out of the ITF as repeated frames.
     zoom : float
-        The crop's zoom (1 without one).
+        The crop's zoom (1 without one): the cropping ratio is its inverse.
+    quality : Quality or None
+        The field's metrics of the output video (:mod:`egocomp.quality`): its stability score,
+        residual shake, cropping ratio, distortion and uncovered share, with the path tracked in
+        the output by KLT (``egocomp quality`` tracks by SIFT, as the field does); None for a
+        recording of fewer than 13 frames.
     mode : str
-        ``"lock"``, ``"smooth"`` (centred) or ``"smooth-causal"``.
+        The mode, as its :mod:`egocomp.trajectory` value.
     unreadable : list of str
         Each frame that could not be read: its name and why.
     rows : list of dict
@@ -80,7 +88,9 @@ class Summary:
     stage_ms: dict[str, float]
     itf_before: float | None
     itf_after: float | None
+    repeated: int
     zoom: float
+    quality: Quality | None
     mode: str
     unreadable: list[str] = field(default_factory=list)
     rows: list[dict] = field(repr=False, default_factory=list)
@@ -88,6 +98,7 @@ class Summary:
     def to_json(self) -> str:
         """The summary as one JSON object, without the rows (they are the motion file's)."""
         fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "rows"}
+        fields["quality"] = None if self.quality is None else self.quality.to_dict()
         return json.dumps({**fields, "exit_code": self.exit_code}, indent=1)
 
     @property
@@ -98,11 +109,10 @@ class Summary:
 
 @dataclass
 class _Track:
-    """One frame's result of the estimation pass."""
+    """One frame's result."""
 
     timestamp: float | None
-    motion: Motion
-    cumulative: Motion
+    frame: StabilizedFrame
     warped: bool  # its image is compensated (not a frame passed through as it is)
 
 
@@ -125,9 +135,7 @@ def stabilize(
     *,
     motions: Path | str | Sequence[Path | str] = (),
     transforms: Path | str | None = None,
-    mode: str = "smooth",
-    causal: bool = False,
-    smoothing_radius: int = 25,
+    mode: paths.Mode | None = None,
     border_type: str = "black",
     border_size: int = 0,
     crop_n_zoom: bool = False,
@@ -155,16 +163,15 @@ def stabilize(
         :data:`egocomp.io.writers.COLUMNS`.
     transforms : path, optional
         A vid.stab transforms file, for ffmpeg's ``vidstabtransform``.
-    mode : {"lock", "smooth"}
-        Lock to the first frame, or follow the smoothed trajectory.
-    causal : bool
-        In ``"smooth"`` mode, smooth as a live stabiliser does (:class:`egocomp.Stabilizer`: the
-        exponential average of the past frames) instead of with the centred Gaussian.
-    smoothing_radius, border_size, crop_n_zoom
+    mode : trajectory.Mode, optional
+        How the virtual camera follows the real one (default :data:`DEFAULT_MODE`, the L1-optimal
+        path with the crop picked to fit: no black border).
+    border_size, crop_n_zoom
         As for :class:`egocomp.Stabilizer`.
     border_type : {"black", "replicate", "reflect", "crop"}
         As for :class:`egocomp.Stabilizer`, or ``"crop"``: zoom about the centre just enough that
-        no frame shows a border (at most :data:`egocomp.compensation.MAX_COVERING_ZOOM`).
+        no frame shows a border (at most :data:`egocomp.compensation.MAX_COVERING_ZOOM`), for a
+        mode without a crop window of its own.
     config : EstimatorConfig, optional
         The estimator's (default: ``EstimatorConfig(depth_kind=recording.depth_kind)``).
     depth_intrinsics, image_intrinsics : Intrinsics, optional
@@ -184,25 +191,26 @@ def stabilize(
         An option out of range, or images of another (H, W) than their depth frames without
         intrinsics (naming both).
     """
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {', '.join(map(repr, MODES))}, got {mode!r}")
+    mode = DEFAULT_MODE if mode is None else mode
+    if not isinstance(mode, paths.Mode):
+        raise TypeError(f"mode must be an egocomp.trajectory mode, got {type(mode).__name__}")
     if border_type not in BORDERS:
         raise ValueError(f"border_type must be one of {', '.join(map(repr, BORDERS))}, got {border_type!r}")
-    integer("smoothing_radius", smoothing_radius, low=0, high=100_000)
     crop = border_type == "crop"
+    if crop and mode.crop_window is not None:
+        raise ValueError(f"border_type 'crop' zooms a mode without a crop window; {mode!r} has its own")
     tables = [motions] if isinstance(motions, (str, Path)) else list(motions)
     for name in tables:
         MotionWriter.is_json(name)
-    # The stabiliser estimates and warps; the run smooths, as it may need later frames to.
     stabilizer = Stabilizer(
         config if config is not None else EstimatorConfig(depth_kind=recording.depth_kind),
+        mode=mode,
         border_type="black" if crop else border_type,
         border_size=0 if crop else border_size,
         crop_n_zoom=crop_n_zoom and not crop,
         depth_intrinsics=depth_intrinsics,
         image_intrinsics=image_intrinsics,
     )
-    label = "lock" if mode == "lock" else "smooth-causal" if causal else "smooth"
     start = time.perf_counter()
     run = _Run(recording, stabilizer, progress)
     writer = None
@@ -212,23 +220,19 @@ def stabilize(
         run.writer = writer
         if crop:
             # The zoom that hides every frame's border needs every frame's correction first.
-            tracks = run.estimate(None)
-            trajectory = paths.trajectory([t.cumulative for t in tracks])
-            smoothed = _Smoother(label, smoothing_radius).whole(trajectory)
-            corrections = [paths.correction(t.cumulative, s) for t, s in zip(tracks, smoothed)]
+            tracks = run.estimate(render=False)
             shape = (run.shape[0], run.shape[1])
+            corrections = [t.frame.correction for t in tracks]
             if depth_intrinsics is not None and image_intrinsics is not None:
                 seen = [c.to_camera(depth_intrinsics, image_intrinsics, shape) for c in corrections]
             else:
                 seen = corrections
             zoom = covering_zoom([c for c, t in zip(seen, tracks) if t.warped], shape)
-            run.warp(corrections, tracks, zoom)
+            run.warp(tracks, zoom)
         else:
-            zoom = None
-            smoother = _Smoother(label, smoothing_radius)
-            tracks = run.estimate(smoother)
-            smoothed = smoother.smoothed
-        rows = [_row(k, t, s) for k, (t, s) in enumerate(zip(tracks, smoothed))]
+            tracks = run.estimate(render=True)
+            zoom = tracks[0].frame.zoom if tracks else 1.0
+        rows = [_row(k, t) for k, t in enumerate(tracks)]
         if writer is not None:
             writer.close()
         for path in tables:
@@ -238,16 +242,18 @@ def stabilize(
         if transforms is not None and tracks:
             from .io.vidstab import write_transforms
 
-            shape = next((t.cumulative.shape for t in tracks if t.cumulative.shape != (0, 0)), (0, 0))
-            write_transforms(transforms, [t.motion for t in tracks], shape)
+            motions_ = [t.frame.motion for t in tracks]
+            shape = next((t.frame.cumulative.shape for t in tracks if t.frame.cumulative.shape != (0, 0)), (0, 0))
+            write_transforms(transforms, motions_, shape)
         run.clock.lap("write")
     except BaseException:
         if writer is not None:
             writer.abort()
         raise
     n = max(len(tracks), 1)
-    failures = Counter(t.motion.failure.name.lower() for t in tracks if t.motion.failure is not None)
+    failures = Counter(t.frame.motion.failure.name.lower() for t in tracks if t.frame.motion.failure is not None)
     before, after = run.quality.itf()
+    scores = run.quality.quality(zoom)
     return Summary(
         recording.path,
         len(tracks),
@@ -257,11 +263,18 @@ def stabilize(
         {stage: ms / n for stage, ms in run.clock.ms.items()},
         before,
         after,
-        1.0 if zoom is None else zoom,
-        label,
+        run.quality.repeated,
+        zoom,
+        scores,
+        repr(mode),
         run.unreadable,
         rows,
     )
+
+
+DEFAULT_MODE = paths.L1Path()
+"""``egocomp stabilize``'s mode: the L1-optimal camera path, its crop picked to fit
+(:class:`egocomp.trajectory.L1Path`)."""
 
 
 class _Run:
@@ -272,7 +285,7 @@ class _Run:
         self.stabilizer = stabilizer
         self.progress = progress
         self.clock = _Clock()
-        self.quality = _Fidelity()
+        self.quality = _Scores()
         self.picture = _Picture(recording.has_images)
         self.writer: VideoWriter | FrameFolderWriter | None = None
         self.written = 0
@@ -288,17 +301,27 @@ class _Run:
             frames = iter(tqdm(frames, total=len(self.recording), desc=what, unit="frame", leave=False, delay=1.0))
         return frames
 
-    def estimate(self, smoother: _Smoother | None) -> list[_Track]:
-        """The estimation pass. With a ``smoother``, each frame is also warped and written as soon as
-        its smoothed trajectory is known (at once, or ``radius`` frames later for the centred
-        filter), its picture held till then."""
-        tracks = []
-        pending: deque[np.ndarray | None] = deque()
+    def estimate(self, *, render: bool) -> list[_Track]:
+        """The estimation pass. With ``render``, each frame is also warped and written as soon as the
+        stabiliser decides its correction, its picture held till then."""
+        tracks: list[_Track] = []
+        pending: deque[tuple[float | None, np.ndarray | None, bool]] = deque()
+
+        def take(result: StabilizedFrame | None) -> None:
+            if result is None:
+                return
+            stamp, raw, shown = pending.popleft()
+            warped = result.motion.failure not in _PASSED and shown
+            tracks.append(_Track(stamp, result, warped))
+            if render:
+                self._emit(raw, result.correction if warped else None, result.zoom)
+
         for frame in self._frames("estimating"):
             self.clock.lap("read")
             raw = self.picture(frame)
             if raw is not None:
                 self.shape = raw.shape
+            pending.append((frame.timestamp, raw if render else None, raw is not None))
             if frame.error is not None or frame.depth is None:
                 reason = frame.error or "no depth frame"
                 self.unreadable.append(f"{frame.name}: {reason}")
@@ -313,32 +336,23 @@ class _Run:
                         "depth registered to the image"
                     )
                 result = self.stabilizer.process(frame.depth, image, render=False)
-            warped = result.motion.failure not in (Failure.UNREADABLE_FRAME, Failure.FRAME_MISMATCH)
-            tracks.append(_Track(frame.timestamp, result.motion, result.cumulative, warped and raw is not None))
             self.clock.lap("estimate")
-            if smoother is not None:
-                pending.append(raw)
-                c = result.cumulative
-                for k in smoother.push((c.tx, c.ty, c.rotation_deg)):
-                    self._emit(pending.popleft(), self._fix(tracks[k], smoother.smoothed[k]), None)
-        if smoother is not None:
-            for k in smoother.finish():
-                self._emit(pending.popleft(), self._fix(tracks[k], smoother.smoothed[k]), None)
+            take(result)
+        for result in self.stabilizer.finish():
+            take(result)
         return tracks
 
-    @staticmethod
-    def _fix(track: _Track, smoothed: np.ndarray) -> Motion | None:
-        return paths.correction(track.cumulative, smoothed) if track.warped else None
-
-    def warp(self, corrections: list[Motion], tracks: list[_Track], zoom: float | None) -> None:
+    def warp(self, tracks: list[_Track], zoom: float | None) -> None:
         """The second pass: each frame read again, warped with its correction and written."""
         frames = self._frames("warping")
-        for track, fix in zip(tracks, corrections):
+        for track in tracks:
             frame = next(frames)
             self.clock.lap("read")
-            self._emit(self.picture(frame), fix if track.warped else None, zoom)
+            raw = self.picture(frame)
+            self._emit(raw, track.frame.correction if track.warped else None, zoom)
 
     def _emit(self, raw: np.ndarray | None, fix: Motion | None, zoom: float | None) -> None:
+        zoom = None if zoom == 1.0 else zoom
         out = self.stabilizer.render(raw, fix, zoom=zoom) if raw is not None and fix is not None else raw
         self.clock.lap("warp")
         if out is None:
@@ -350,6 +364,10 @@ class _Run:
         covered = self.stabilizer.coverage(raw.shape, fix, zoom=zoom) if raw is not None and fix is not None else None
         self.quality.add(raw, out, covered)
         self.clock.lap("itf")
+
+
+# Frames whose images pass through as they are.
+_PASSED = (Failure.UNREADABLE_FRAME, Failure.FRAME_MISMATCH)
 
 
 READ_AHEAD = 4  # frames decoded ahead of the one being estimated
@@ -389,49 +407,6 @@ def _read_ahead(frames: Iterator[Frame]) -> Iterator[Frame]:
                 reader.join(0.01)
 
 
-class _Smoother:
-    """The trajectory smoothed frame by frame, in a mode: :meth:`push` takes each frame's ``(x, y,
-    a)`` and gives the frames whose smoothed value is now known, in order; :meth:`finish` gives the
-    rest. Locked and causal values are known at once; a centred one ``radius`` frames later."""
-
-    def __init__(self, label: str, radius: int) -> None:
-        self.label = label
-        self.radius = radius
-        self._path = np.zeros((64, 3))
-        self.n = 0
-        self.smoothed: list[np.ndarray] = []
-
-    def push(self, value: tuple[float, float, float]) -> list[int]:
-        if self.n == len(self._path):
-            self._path = np.concatenate([self._path, np.zeros_like(self._path)])
-        self._path[self.n] = value
-        self.n += 1
-        path = self._path[: self.n]
-        if self.label == "lock":
-            self.smoothed.append(np.zeros(3))
-        elif self.label == "smooth-causal":
-            first = not self.smoothed  # the average starts at the first frame's value
-            self.smoothed.append(path[0].copy() if first else paths.follow(self.smoothed[-1], path[-1], self.radius))
-        elif self.n > self.radius:
-            self.smoothed.append(paths.centred_at(path, self.radius, self.n - 1 - self.radius))
-        else:
-            return []
-        return [len(self.smoothed) - 1]
-
-    def finish(self) -> list[int]:
-        path = self._path[: self.n]
-        done = len(self.smoothed)
-        self.smoothed += [paths.centred_at(path, self.radius, k) for k in range(done, self.n)]
-        return list(range(done, self.n))
-
-    def whole(self, path: np.ndarray) -> list[np.ndarray]:
-        """Every frame's smoothed value of a whole trajectory."""
-        for value in path:
-            self.push(tuple(value))
-        self.finish()
-        return self.smoothed
-
-
 class _Picture:
     """The image a frame is shown by: its camera image, or, for a recording without images, its
     depth as 8-bit nearness (brighter = nearer) over the first frame's 1st–99th percentile."""
@@ -460,20 +435,36 @@ class _Picture:
         return np.where(valid, np.clip(nearness, 1, 255), 0).astype(np.uint8)
 
 
-class _Fidelity:
-    """ITF of the frames as read and as written, accumulated pair by pair."""
+class _Scores:
+    """The output's scores, frame by frame: ITF of the frames as read and as written, the camera
+    path tracked in the output (:class:`egocomp.quality.PathTracker`, KLT), and the share of each
+    frame its borders take."""
 
     def __init__(self) -> None:
+        from .quality import PathTracker
+
         self.before: list[float] = []
         self.after: list[float] = []
+        self.repeated = 0
+        self.uncovered: list[float] = []
+        self.path = PathTracker(tracker=SUMMARY_TRACKER)
         self._last: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None
 
     def add(self, raw: np.ndarray | None, out: np.ndarray, covered: np.ndarray | None) -> None:
+        gray = _gray(out)
+        self.path.add(gray)
+        self.uncovered.append(0.0 if covered is None else 1.0 - float(covered.mean()))
         if raw is None:
             self._last = None
             return
-        now = (_gray(raw), _gray(out), covered)
+        now = (_gray(raw), gray, covered)
         if self._last is not None and self._last[0].shape == now[0].shape and self._last[1].shape == now[1].shape:
+            if np.array_equal(self._last[0], now[0]):
+                # A repeated frame (a recorder that wrote one image twice): it is not a pair the
+                # stabiliser can make steadier, and its infinite PSNR would swamp the mean.
+                self.repeated += 1
+                self._last = now
+                return
             self.before.append(psnr(self._last[0], now[0]))
             masks = [m for m in (self._last[2], now[2]) if m is not None]  # None: all of it shows the image
             both = np.logical_and.reduce(masks) if masks else None
@@ -485,6 +476,36 @@ class _Fidelity:
             return None, None
         shared = [v for v in self.after if not math.isnan(v)]  # a pair that shares no pixel has no PSNR
         return float(np.mean(self.before)), float(np.mean(shared)) if shared else math.nan
+
+    def quality(self, zoom: float) -> Quality | None:
+        """The field's metrics of the output (:class:`egocomp.quality.Quality`), None for a
+        recording too short to score. The input-to-output map of every frame is its correction
+        and the zoom, a similarity: its cropping ratio is 1 / zoom and its distortion 1."""
+        from .quality import MIN_PATH, path_quality
+
+        homographies = self.path.homographies
+        if len(homographies) < MIN_PATH:
+            return None
+        _, after = self.itf()
+        path = path_quality(homographies)
+        return Quality(
+            frames=len(self.uncovered),
+            ss=path["ss"],
+            ss_translation=path["ss_translation"],
+            ss_rotation=path["ss_rotation"],
+            ssd=path["ssd"],
+            shake_px=path["shake_px"],
+            shake_deg=path["shake_deg"],
+            cropping_ratio=1.0 / zoom,
+            distortion=1.0,
+            uncovered=float(np.mean(self.uncovered)),
+            itf=after,
+            repeated=self.repeated,
+            failed_pairs=int(self.path.failed.sum()),
+        )
+
+
+SUMMARY_TRACKER = "klt"  # a few ms a 640x480 frame; `egocomp quality` tracks by SIFT, as the field does
 
 
 def _gray(image: np.ndarray) -> np.ndarray:
@@ -506,8 +527,10 @@ def _fps(recording: Recording) -> float:
     return float(1.0 / np.median(steps)) if steps.size else 30.0
 
 
-def _row(k: int, track: _Track, smoothed: np.ndarray) -> dict[str, object]:
-    m, c = track.motion, track.cumulative
+def _row(k: int, track: _Track) -> dict[str, object]:
+    f = track.frame
+    m, c = f.motion, f.cumulative
+    smoothed = paths.virtual(c, f.correction)
     return {
         "frame": k,
         "timestamp": track.timestamp,
@@ -530,7 +553,7 @@ def _row(k: int, track: _Track, smoothed: np.ndarray) -> dict[str, object]:
 def report(summary: Summary) -> str:
     """The summary as ``egocomp stabilize`` prints it (the frames not read are printed apart, on
     stderr, even with ``--quiet``)."""
-    lines = [f"{summary.recording}: {summary.frames_in} frames in, {summary.frames_out} out ({summary.mode})"]
+    lines = [f"{summary.recording}: {summary.frames_in} frames in, {summary.frames_out} out, {summary.mode}"]
     if summary.not_estimated:
         kinds = ", ".join(f"{n} {kind.replace('_', ' ')}" for kind, n in summary.not_estimated.items())
         lines.append(f"not estimated: {sum(summary.not_estimated.values())} ({kinds})")
@@ -543,7 +566,14 @@ def report(summary: Summary) -> str:
         lines.append(
             f"ITF {summary.itf_before:.2f} dB before, {summary.itf_after:.2f} dB after "
             f"({summary.itf_after - summary.itf_before:+.2f} dB)"
+            + (f", {summary.repeated} repeated frames left out" if summary.repeated else "")
+        )
+    q = summary.quality
+    if q is not None:
+        lines.append(
+            f"steadiness: SS {q.ss:.3f}, SSd {q.ssd:.3f}, shake {q.shake_px:.2f} px {q.shake_deg:.2f}°; "
+            f"uncovered {100 * (q.uncovered or 0.0):.1f} % (tracked in the output by {SUMMARY_TRACKER.upper()})"
         )
     if summary.zoom != 1.0:
-        lines.append(f"cropped: zoom {summary.zoom:.3f}")
+        lines.append(f"cropped: zoom {summary.zoom:.3f} (cropping ratio {1 / summary.zoom:.2f})")
     return "\n".join(lines)

@@ -36,6 +36,7 @@ from .io.formats import open_recording
 from .io.recording import Recording
 
 __all__ = [
+    "PathTracker",
     "TRACKERS",
     "Quality",
     "add_parser",
@@ -292,19 +293,46 @@ def track(
     MissingExtra
         OpenCV is not installed.
     """
-    method = _tracker(tracker)
-    homographies: list[np.ndarray] = []
-    failed: list[bool] = []
-    previous = None
+    path = PathTracker(tracker=tracker)
     for k, frame in enumerate(_arrays(frames, "frames")):
-        features = method.features(_gray(frame, "frames", k))
-        if previous is not None:
-            matrix = method.homography(previous, features)
-            failed.append(matrix is None)
-            homographies.append(np.eye(3) if matrix is None else matrix)
-        previous = features
-    stack = np.array(homographies, np.float64).reshape(-1, 3, 3)
-    return (stack, np.array(failed, bool)) if return_failed else stack
+        path.add(_gray(frame, "frames", k))
+    return (path.homographies, path.failed) if return_failed else path.homographies
+
+
+class PathTracker:
+    """The camera path tracked frame by frame, as :func:`track` does for a whole video: for a
+    stabiliser that scores its output as it writes it (``egocomp stabilize``'s summary).
+
+    Parameters
+    ----------
+    tracker : {"sift", "klt"}
+        As for :func:`track`.
+    """
+
+    def __init__(self, *, tracker: str = "sift") -> None:
+        self._method = _tracker(tracker)
+        self._previous: Any = None
+        self._homographies: list[np.ndarray] = []
+        self._failed: list[bool] = []
+
+    def add(self, gray: np.ndarray) -> None:
+        """The next frame, gray uint8 (H, W)."""
+        features = self._method.features(gray)
+        if self._previous is not None:
+            matrix = self._method.homography(self._previous, features)
+            self._failed.append(matrix is None)
+            self._homographies.append(np.eye(3) if matrix is None else matrix)
+        self._previous = features
+
+    @property
+    def homographies(self) -> np.ndarray:
+        """(N − 1, 3, 3) float64: frame k to frame k + 1, the identity where tracking failed."""
+        return np.array(self._homographies, np.float64).reshape(-1, 3, 3)
+
+    @property
+    def failed(self) -> np.ndarray:
+        """(N − 1,) bool: the pairs that were not tracked."""
+        return np.array(self._failed, bool)
 
 
 # --- the path's metrics -------------------------------------------------------------------------
@@ -340,7 +368,9 @@ def path_quality(homographies: np.ndarray | Sequence[np.ndarray]) -> dict[str, f
 
     The path is the product of the inter-frame homographies in DIFRINT's order,
     ``P_k = H_0 @ H_1 @ ... @ H_k``; its 1-D signals are the translation ``||(P[0, 2], P[1, 2])||``
-    (px) and the rotation ``atan2(P[1, 0], P[0, 0])`` (degrees), one sample a homography.
+    (px) and the rotation ``atan2(−P[0, 1], P[1, 1])`` (degrees), one sample a homography: the
+    angle of the image's y axis, which for a similarity is the scripts' ``atan2(P[1, 0], P[0, 0])``
+    and which the perspective a pan and a tilt accumulate bends far less.
 
     Parameters
     ----------
@@ -374,7 +404,7 @@ def path_quality(homographies: np.ndarray | Sequence[np.ndarray]) -> dict[str, f
         path[k] = accumulated
     x, y = path[:, 0, 2], path[:, 1, 2]
     translation = np.hypot(x, y)
-    rotation = np.degrees(np.arctan2(path[:, 1, 0], path[:, 0, 0]))
+    rotation = np.degrees(np.arctan2(-path[:, 0, 1], path[:, 1, 1]))
     ss_translation, ss_rotation = _stability(translation), _stability(rotation)
     hx, hy = _high_band(_detrend(x)), _high_band(_detrend(y))
     return {

@@ -2,19 +2,21 @@
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import _arrays
+from . import trajectory as paths
 from .camera import Intrinsics, pair
 from .compensation import compensate
 from .config import EstimatorConfig
 from .estimator import Estimator
 from .motion import Failure, Motion
-from .trajectory import correction, follow
 
-MODES = ("lock", "smooth")
+# The modes a name gives (each a trajectory.Mode); "smooth" takes smoothing_radius.
+MODES = ("live", "smooth", "lock")
 # VidGear's border names, and the border of egocomp.compensate each means.
 BORDER_TYPES = {"black": "constant", "replicate": "replicate", "reflect": "reflect"}
 
@@ -36,9 +38,12 @@ class StabilizedFrame:
         frames' pixels.
     correction : Motion
         What the image was compensated with: the motion from the virtual camera to this frame's
-        camera. In ``"lock"`` mode the virtual camera is the first frame's, and this is
-        ``cumulative``; in ``"smooth"`` mode it follows the smoothed trajectory. With intrinsics it
-        is moved to the image's camera before the warp.
+        camera. In lock mode the virtual camera is the first frame's, and this is ``cumulative``;
+        otherwise it follows the smoothed trajectory. With intrinsics it is moved to the image's
+        camera before the warp.
+    zoom : float
+        The magnification about the centre the image was shown with (the mode's crop window; 1
+        for the whole frame).
     ok : bool
         Whether this frame's motion was estimated.
     index : int
@@ -49,25 +54,42 @@ class StabilizedFrame:
     motion: Motion
     cumulative: Motion
     correction: Motion
+    zoom: float
     ok: bool
     index: int
 
 
+@dataclass
+class _Pending:
+    """A frame whose correction is not yet decided."""
+
+    image: np.ndarray | None
+    motion: Motion
+    cumulative: Motion
+    warped: bool  # compensated when rendered (not a frame passed through as it is)
+    index: int
+
+
 class Stabilizer:
-    """Stabilises a stream frame by frame: one :class:`StabilizedFrame` for every input frame, with
-    no latency.
+    """Stabilises a stream frame by frame: one :class:`StabilizedFrame` for every input frame, in
+    order, at most :attr:`latency` frames after it came in.
 
-    Two modes:
+    The mode is a :mod:`egocomp.trajectory` mode, or one of these names:
 
-    - ``"lock"``: the tripod. Every frame is warped onto the first one.
-    - ``"smooth"``: the jitter goes and the intended motion stays (a walking robot that turns
-      keeps its turn). The trajectory is smoothed causally, by an exponential moving average of
-      time constant ``smoothing_radius`` frames (:func:`egocomp.trajectory.smooth_causal`): it uses
-      no later frame, never amplifies a shake, and trails a constant pan by ``smoothing_radius``
-      frames. For a recording, ``egocomp stabilize`` smooths with a centred filter instead, which
-      does not trail.
+    - ``"live"`` (the default): the L1-optimal camera path as a receding horizon
+      (:func:`egocomp.trajectory.live`): a crop window of 80 % of each side that never shows a
+      border, each frame out 15 frames (half a second at 30 fps) after it came in.
+    - ``"smooth"``: the causal exponential average of time constant ``smoothing_radius``
+      (:class:`egocomp.trajectory.Causal`), with no latency; it trails a constant pan by
+      ``smoothing_radius`` frames, and shows the whole frame, borders included. ``Causal(radius,
+      crop=0.8)`` keeps it inside a crop window instead.
+    - ``"lock"``: the tripod (:class:`egocomp.trajectory.Lock`). Every frame is warped onto the
+      first one, with no latency.
 
-    The names of the options are VidGear's ``Stabilizer``'s, with the same meaning.
+    :meth:`process` returns the oldest frame whose correction is decided, or None while the first
+    :attr:`latency` frames are in (none in lock or causal mode); :meth:`finish` returns the frames
+    still held at the end of the stream. The names of the options are VidGear's ``Stabilizer``'s,
+    with the same meaning.
 
     Policy for a frame that cannot be estimated (``ok=False``, with the cause in
     ``frame.motion.failure``):
@@ -90,7 +112,8 @@ class Stabilizer:
 
     It holds an :class:`Estimator` (:attr:`estimator`), which keeps the buffers and takes each
     reference frame's analysis from the pair before; the warp writes into a new NumPy array, so
-    in steady state a frame makes no heap allocation in the Rust core.
+    in steady state a frame makes no heap allocation in the Rust core. A mode with latency holds a
+    copy of each image until its frame is returned.
 
     Only arguments that are not depth frames or images at all raise (``TypeError`` /
     ``ValueError``, as for :func:`egocomp.estimate_motion`), and so does an image whose (H, W)
@@ -100,8 +123,8 @@ class Stabilizer:
     ----------
     config : EstimatorConfig, optional
         The estimator's configuration (the defaults if None).
-    mode : {"lock", "smooth"}
-        Lock to the first frame, or follow the smoothed trajectory.
+    mode : trajectory.Mode or {"live", "smooth", "lock"}
+        How the virtual camera follows the real one.
     smoothing_radius : int
         ``"smooth"`` mode's time constant in frames; 0 follows the camera.
     border_type : {"black", "replicate", "reflect"}
@@ -109,7 +132,7 @@ class Stabilizer:
     border_size : int
         Without ``crop_n_zoom``, pixels added on each side of the output (which is then larger
         than the input by that); with it, pixels cropped from each side before zooming back to the
-        input's size.
+        input's size. A mode with a crop window zooms by it instead.
     crop_n_zoom : bool
         Crop ``border_size`` pixels a side and zoom back, hiding the uncovered borders of a
         steady stream (``border_size`` must then be > 0).
@@ -124,7 +147,7 @@ class Stabilizer:
         self,
         config: EstimatorConfig | None = None,
         *,
-        mode: str = "lock",
+        mode: paths.Mode | str = "live",
         smoothing_radius: int = 25,
         border_type: str = "black",
         border_size: int = 0,
@@ -132,8 +155,10 @@ class Stabilizer:
         depth_intrinsics: Intrinsics | None = None,
         image_intrinsics: Intrinsics | None = None,
     ) -> None:
-        _arrays.choice("mode", mode, MODES)
         _arrays.integer("smoothing_radius", smoothing_radius, low=0, high=100_000)
+        if not isinstance(mode, paths.Mode):
+            _arrays.choice("mode", mode, MODES)
+            mode = {"live": paths.live(), "smooth": paths.Causal(smoothing_radius), "lock": paths.Lock()}[mode]
         _arrays.choice("border_type", border_type, tuple(BORDER_TYPES))
         _arrays.integer("border_size", border_size, low=0, high=2**20)
         if not isinstance(crop_n_zoom, bool):
@@ -142,7 +167,6 @@ class Stabilizer:
             raise ValueError("crop_n_zoom crops border_size pixels a side: give border_size > 0")
         self._cameras = pair(depth_intrinsics, image_intrinsics)
         self.mode = mode
-        self.smoothing_radius = smoothing_radius
         self.border_type = border_type
         self.border_size = border_size
         self.crop_n_zoom = crop_n_zoom
@@ -155,6 +179,11 @@ class Stabilizer:
         return self.estimator.config
 
     @property
+    def latency(self) -> int:
+        """The most frames after its own that a frame is returned (the mode's)."""
+        return self.mode.latency
+
+    @property
     def depth_intrinsics(self) -> Intrinsics | None:
         """The depth camera's intrinsics (None: the images are the depth camera's)."""
         return None if self._cameras is None else self._cameras[0]
@@ -165,11 +194,15 @@ class Stabilizer:
         return None if self._cameras is None else self._cameras[1]
 
     def reset(self) -> None:
-        """Forget the stream: the next frame becomes the new reference."""
+        """Forget the stream: the next frame becomes the new reference. Frames not yet returned are
+        dropped (:meth:`finish` returns them)."""
         self._reference: np.ndarray | None = None
         self._reference_image: np.ndarray | None = None
         self._cumulative = Motion.identity()
-        self._smoothed: np.ndarray | None = None
+        self._smoother: paths.Smoother | None = None
+        self._pending: deque[_Pending] = deque()
+        self._ready: deque[StabilizedFrame] = deque()
+        self._render = True
         self._index = 0
 
     def _relock(self, frame: np.ndarray, image: np.ndarray | None) -> None:
@@ -177,8 +210,10 @@ class Stabilizer:
         self._reference = frame.copy()
         self._reference_image = None if image is None else image.copy()
 
-    def process(self, depth: np.ndarray, image: np.ndarray | None = None, *, render: bool = True) -> StabilizedFrame:
-        """Estimate this frame's motion and compensate its image.
+    def process(
+        self, depth: np.ndarray, image: np.ndarray | None = None, *, render: bool = True
+    ) -> StabilizedFrame | None:
+        """Estimate this frame's motion; return the oldest frame now decided, compensated.
 
         Parameters
         ----------
@@ -188,8 +223,14 @@ class Stabilizer:
             The camera image of the same instant, as for :func:`egocomp.compensate`; of any
             (H, W) if the stabiliser has intrinsics.
         render : bool
-            Warp the image (else the result's ``image`` is None, and the image only serves the
+            Warp the images (else the results' ``image`` is None, and the image only serves the
             estimate): for a caller that warps later, with :meth:`render`.
+
+        Returns
+        -------
+        StabilizedFrame or None
+            The frame :attr:`latency` frames back (this one, with no latency), or None while the
+            first frames are in.
         """
         frame = _arrays.depth(depth, "depth")
         _arrays.deep_enough(frame, "depth", self.config.wavelet_levels)
@@ -200,6 +241,7 @@ class Stabilizer:
                 raise ValueError(f"image must have the depth frame's (H, W) {frame.shape}, got {image.shape}")
             if self._cameras is not None and (image.ndim not in (2, 3) or image.size == 0):
                 raise ValueError(f"image must have a non-empty shape (H, W) or (H, W, C), got {image.shape}")
+        self._render = render
         # The image the estimate aligns with the depth: a uint8 image on the depth frame's grid.
         aligned = image if self._cameras is None and image is not None and image.dtype == np.uint8 else None
         if self._reference is None:
@@ -213,7 +255,7 @@ class Stabilizer:
                 reason=f"frame {frame.shape} {frame.dtype} differs from the stream's "
                 f"{self._reference.shape} {self._reference.dtype}",
             )
-            return self._held(motion, image)
+            return self._push(motion, image, warped=False)
         else:
             ref_image = self._reference_image
             both = ref_image is not None and aligned is not None and ref_image.shape == aligned.shape
@@ -228,31 +270,37 @@ class Stabilizer:
                 self._relock(frame, aligned)
             elif motion.failure is Failure.NO_REFERENCE_OBJECTS:
                 self._relock(frame, aligned)
-        fix = self._correction()
-        out = self.render(image, fix) if image is not None and render else None
-        return self._frame(out, motion, fix)
+        return self._push(motion, image, warped=True)
 
-    def stabilize(self, frame: np.ndarray, depth: np.ndarray) -> np.ndarray:
-        """VidGear's call: the stabilised ``frame`` of this instant, given its ``depth`` frame too.
+    def finish(self) -> list[StabilizedFrame]:
+        """The frames still held, in order, at the end of the stream; the stabiliser then starts a
+        new stream."""
+        if self._smoother is not None:
+            self._decide(self._smoother.finish())
+        out = list(self._ready)
+        self.reset()
+        return out
+
+    def stabilize(self, frame: np.ndarray, depth: np.ndarray) -> np.ndarray | None:
+        """VidGear's call: the stabilised frame :attr:`latency` frames back, given this instant's
+        ``frame`` and its ``depth`` frame, or None while the first frames are in.
 
         The same as ``process(depth, frame).image``, so a VidGear ``Stabilizer`` user swaps the
-        class and passes the depth. Unlike VidGear's, it returns every frame at once (no ``None``
-        while a window fills), since the smoothing is causal.
+        class and passes the depth.
         """
-        out = self.process(depth, frame).image
-        assert out is not None  # an image was given
-        return out
+        out = self.process(depth, frame)
+        return None if out is None else out.image
 
     def clean(self) -> None:
         """VidGear's name for :meth:`reset`."""
         self.reset()
 
-    def skip(self, image: np.ndarray | None = None, *, reason: str = "") -> StabilizedFrame:
+    def skip(self, image: np.ndarray | None = None, *, reason: str = "") -> StabilizedFrame | None:
         """A frame whose depth could not be read (a missing or corrupt file): not estimated
         (``Failure.UNREADABLE_FRAME``, with ``reason``), its image returned as it is, and the
-        stream goes on from the last good frame."""
+        stream goes on from the last good frame. Returns as :meth:`process` does."""
         shape = self._reference.shape if self._reference is not None else (0, 0)
-        return self._held(Motion.failed(Failure.UNREADABLE_FRAME, shape, reason=reason), image)
+        return self._push(Motion.failed(Failure.UNREADABLE_FRAME, shape, reason=reason), image, warped=False)
 
     def render(
         self, image: np.ndarray, correction: Motion, *, zoom: float | tuple[float, float] | None = None
@@ -266,8 +314,9 @@ class Stabilizer:
         correction : Motion
             In the depth frames' pixels (:attr:`StabilizedFrame.correction`).
         zoom : float or (float, float), optional
-            Magnify about the centre by this instead of by ``crop_n_zoom``'s crop (an offline
-            caller's crop to the area every frame covers); no ``border_size`` is added then.
+            Magnify about the centre by this instead of by ``crop_n_zoom``'s crop (the mode's crop
+            window, :attr:`StabilizedFrame.zoom`, or an offline caller's crop); no ``border_size``
+            is added then.
         """
         return self._warp(image, correction, zoom, BORDER_TYPES[self.border_type])
 
@@ -301,21 +350,32 @@ class Stabilizer:
             image_intrinsics=self.image_intrinsics,
         )
 
-    def _correction(self) -> Motion:
-        """The cumulative motion's correction in this mode, with the trajectory's new sample."""
-        c = self._cumulative
-        if self.mode == "lock":
-            return c
-        value = np.array([c.tx, c.ty, c.rotation_deg])
-        self._smoothed = value if self._smoothed is None else follow(self._smoothed, value, self.smoothing_radius)
-        return correction(c, self._smoothed)
-
-    def _held(self, motion: Motion, image: np.ndarray | None) -> StabilizedFrame:
-        """A frame not estimated whose image passes through as it is."""
-        fix = self._correction()
-        return self._frame(None if image is None else image.copy(), motion, fix)
-
-    def _frame(self, image: np.ndarray | None, motion: Motion, fix: Motion) -> StabilizedFrame:
-        index = self._index
+    def _push(self, motion: Motion, image: np.ndarray | None, *, warped: bool) -> StabilizedFrame | None:
+        """The frame into the smoother; the oldest frame decided out."""
+        if self._smoother is None and motion.shape == (0, 0):
+            # Not a frame of the stream yet (an unreadable first frame): nothing to smooth or wait for.
+            index = self._index
+            self._index += 1
+            fix = Motion.identity()
+            return StabilizedFrame(None if image is None else image.copy(), motion, fix, fix, 1.0, False, index)
+        if self._smoother is None:
+            self._smoother = self.mode.smoother(motion.shape)
+        held = image if image is None or self.latency == 0 else image.copy()
+        self._pending.append(_Pending(held, motion, self._cumulative, warped, self._index))
         self._index += 1
-        return StabilizedFrame(image, motion, self._cumulative, fix, motion.ok, index)
+        self._decide(self._smoother.push(self._cumulative))
+        return self._ready.popleft() if self._ready else None
+
+    def _decide(self, fixes: list[Motion]) -> None:
+        """The frames these corrections decide, rendered, to be returned in order."""
+        assert self._smoother is not None
+        zoom = self._smoother.zoom
+        for fix in fixes:
+            p = self._pending.popleft()
+            if p.image is None or not self._render:
+                out = None
+            elif p.warped:
+                out = self.render(p.image, fix, zoom=None if zoom == 1.0 else zoom)
+            else:
+                out = p.image.copy()
+            self._ready.append(StabilizedFrame(out, p.motion, p.cumulative, fix, zoom, p.motion.ok, p.index))

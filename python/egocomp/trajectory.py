@@ -1,39 +1,67 @@
 """The camera's trajectory and its smoothing: what the stabiliser keeps of the motion and what it
 removes.
 
-A trajectory is the cumulative motion from the first frame to each frame, as an (N, 3) array of
-``(x, y, a)``: the translation in pixels and the rotation in degrees of that :class:`Motion`.
-Smoothing it gives the path of a virtual camera that moves as the robot means to (a turn, a walk
-along a corridor) without the sway, bob and roll of each step; each frame is then warped from the
-real camera to the virtual one (:func:`correction`).
+A trajectory is the cumulative motion from the first frame to each frame (a :class:`Motion`, or as
+an (N, 3) array of ``(x, y, a)``: the translation in pixels and the rotation in degrees). Smoothing
+it gives the path of a virtual camera that moves as the robot means to (a turn, a walk along a
+corridor) without the sway, bob and roll of each step; each frame is then warped from the real
+camera to the virtual one by its *correction* (:func:`correction`), and shown through a crop window
+that the path's mode may zoom (:attr:`Smoother.zoom`).
 
-Two filters:
+Every mode is a value with a streaming :class:`Smoother` behind it: :meth:`Smoother.push` takes each
+frame's cumulative motion and gives the corrections now decided, in frame order, and
+:meth:`Smoother.finish` gives the rest. A mode's :attr:`latency` is how many frames after its own a
+frame's correction can come out.
 
-- :func:`smooth_centred`, for recordings: a Gaussian of σ = radius / 2 over the frames within
-  ``radius`` of each frame, on both sides. It keeps a constant pan exactly: beyond each end the
-  trajectory is continued by its point reflection about the end of the least-squares line through
-  the last ``radius + 1`` frames (``2·L₀ − x_k``), which continues a straight line as itself, so a
-  pan is not pulled back at the start or the end, and does not pin the end to its own shake.
-- :func:`smooth_causal`, for live use: the exponential moving average
-  ``s_k = s_{k−1} + (x_k − s_{k−1}) / (radius + 1)``. The output for frame k uses frames up to k
-  only, so it adds no latency. It trails a constant pan by ``radius`` frames (the image is then
-  shifted by ``radius`` frames' worth of pan, which the borders show), and it never amplifies a
-  shake: at every frequency what it leaves of the motion is no more than the motion. A causal filter
-  that followed a pan with no lag would have to amplify some band of the shake (the line fit
-  through the recent frames does so at the walking rhythm), and make a frame less steady than doing
-  nothing.
+- :class:`L1Path`: the L1-optimal camera path of Grundmann, Kwatra and Essa (CVPR 2011), the method
+  behind YouTube's stabiliser. It minimises the weighted L1 norms of the path's first three
+  derivatives, so the path holds still, pans at a constant rate or eases between them, under the
+  constraint that the crop window stays inside every warped frame: no black border can appear.
+  HiGHS solves the linear programme (:func:`scipy.optimize.linprog`) in overlapping windows, so time
+  and memory grow linearly with the length. With a short lookahead it is a receding horizon, the
+  live form (:func:`live`).
+- :class:`Centred`: a Gaussian of σ = radius / 2 over the frames within ``radius`` of each frame,
+  on both sides. It keeps a constant pan exactly: beyond each end the trajectory is continued by
+  its point reflection about the end of the least-squares line through the last ``radius + 1``
+  frames, which continues a straight line as itself. It does not bound the correction, so borders
+  can show.
+- :class:`Causal`: the exponential moving average ``s_k = s_{k−1} + (x_k − s_{k−1}) / (radius +
+  1)``, with no latency. It trails a constant pan by ``radius`` frames and never amplifies a shake:
+  at every frequency what it leaves of the motion is no more than the motion. With a ``crop`` it
+  clamps each correction so that the crop window stays covered, and follows the camera where the
+  clamp holds it.
+- :class:`Lock`: the tripod, every frame warped onto the first; with ``reanchor``, onto the current
+  frame again whenever the reference leaves more than that share of the view.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from ._arrays import integer
 from .motion import Motion
 
-__all__ = ["centred_at", "correction", "follow", "smooth_causal", "smooth_centred", "trajectory"]
+__all__ = [
+    "Causal",
+    "Centred",
+    "L1Path",
+    "Lock",
+    "Mode",
+    "Smoother",
+    "centred_at",
+    "correction",
+    "follow",
+    "live",
+    "smooth_causal",
+    "smooth_centred",
+    "trajectory",
+    "uncovered",
+    "virtual",
+]
 
 
 def trajectory(cumulative: Sequence[Motion]) -> np.ndarray:
@@ -41,6 +69,74 @@ def trajectory(cumulative: Sequence[Motion]) -> np.ndarray:
     without wrapping, so a robot that turns through 180° keeps counting and the smoothing sees no
     jump."""
     return np.array([(m.tx, m.ty, m.rotation_deg) for m in cumulative], np.float64).reshape(-1, 3)
+
+
+def correction(cumulative: Motion, smoothed: np.ndarray) -> Motion:
+    """The motion from the virtual camera at ``smoothed`` (x, y, a) to the real camera at
+    ``cumulative``: :func:`egocomp.compensate` with it warps the real frame onto the virtual one.
+
+    The cumulative motion C is the smoothed motion S followed by this one, C = S ∘ R, so
+    R = S⁻¹ ∘ C; a locked stabiliser has S the identity and R = C.
+    """
+    x, y, a = (float(v) for v in smoothed)
+    return Motion(a, x, y, shape=cumulative.shape).inverse().compose(cumulative)
+
+
+def virtual(cumulative: Motion, fix: Motion) -> np.ndarray:
+    """The virtual camera's ``(x, y, a)`` that ``fix`` warps the frame at ``cumulative`` onto: the
+    inverse of :func:`correction`, S = C ∘ R⁻¹."""
+    s = cumulative.compose(fix.inverse())
+    return np.array([s.tx, s.ty, s.rotation_deg])
+
+
+def uncovered(fix: Motion, shape: tuple[int, int], zoom: float = 1.0) -> float:
+    """The share of the output that no input pixel covers when a frame of ``shape`` (H, W) is
+    compensated with ``fix`` and magnified by ``zoom`` about the centre: the output rectangle
+    (through its pixel centres) less its part that maps inside the input's.
+
+    Output pixel p samples the input at ``fix.matrix · (c + (p − c) / zoom)``, so the covered part
+    is the input rectangle carried back by that map and clipped to the output rectangle: a convex
+    polygon, whose area is exact.
+    """
+    h, w = shape
+    half = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+    if half.min() <= 0:
+        return 0.0
+    a = math.radians(fix.rotation_deg)
+    rot = np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]])
+    box = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half  # centred, counter-clockwise in (x, y)
+    # The input's corners in output coordinates: q = zoom · R⁻¹ (p − t).
+    shown = (box - np.array([fix.tx, fix.ty])) @ rot * zoom
+    polygon = _clip(shown, half)
+    return float(max(0.0, 1.0 - _area(polygon) / (4 * half[0] * half[1])))
+
+
+def _clip(polygon: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Sutherland–Hodgman: the convex ``polygon`` clipped to the box |x| ≤ half[0], |y| ≤ half[1]."""
+    points = list(polygon)
+    for axis in (0, 1):
+        for sign in (1.0, -1.0):
+            if not points:
+                break
+            edge = sign * half[axis]
+            inside = [sign * p[axis] <= sign * edge + 1e-12 for p in points]
+            out = []
+            for i, p in enumerate(points):
+                q, q_in = points[i - 1], inside[i - 1]
+                if inside[i] != q_in:
+                    t = (edge - q[axis]) / (p[axis] - q[axis])
+                    out.append(q + t * (p - q))
+                if inside[i]:
+                    out.append(p)
+            points = out
+    return np.array(points).reshape(-1, 2)
+
+
+def _area(polygon: np.ndarray) -> float:
+    if len(polygon) < 3:
+        return 0.0
+    x, y = polygon[:, 0], polygon[:, 1]
+    return 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
 
 
 def _checked(path: np.ndarray, radius: int) -> np.ndarray:
@@ -52,7 +148,8 @@ def _checked(path: np.ndarray, radius: int) -> np.ndarray:
 
 
 def smooth_centred(path: np.ndarray, radius: int) -> np.ndarray:
-    """The trajectory under a centred Gaussian of σ = radius / 2 over ±radius frames.
+    """The trajectory under a centred Gaussian of σ = radius / 2 over ±radius frames
+    (:class:`Centred`).
 
     Parameters
     ----------
@@ -122,7 +219,7 @@ def _reflect(p: np.ndarray, i: int, anchors: tuple[np.ndarray, np.ndarray]) -> n
 
 def smooth_causal(path: np.ndarray, radius: int) -> np.ndarray:
     """The trajectory under the exponential moving average of time constant ``radius`` frames,
-    from the first frame's value (:func:`follow`, frame by frame).
+    from the first frame's value (:func:`follow`, frame by frame; :class:`Causal` without a crop).
 
     Parameters
     ----------
@@ -143,17 +240,478 @@ def smooth_causal(path: np.ndarray, radius: int) -> np.ndarray:
 
 
 def follow(smoothed: np.ndarray, value: np.ndarray, radius: int) -> np.ndarray:
-    """One step of :func:`smooth_causal`: the smoothed trajectory moved towards the new frame's
-    value by 1 / (radius + 1) of the way."""
+    """One step of the causal filter: the smoothed trajectory moved towards the new frame's value by
+    1 / (radius + 1) of the way."""
     return smoothed + (np.asarray(value, np.float64) - smoothed) / (radius + 1)
 
 
-def correction(cumulative: Motion, smoothed: np.ndarray) -> Motion:
-    """The motion from the virtual camera at ``smoothed`` (x, y, a) to the real camera at
-    ``cumulative``: :func:`egocomp.compensate` with it warps the real frame onto the virtual one.
+class Smoother:
+    """A mode's smoothing of one stream (from :meth:`Mode.smoother`).
 
-    The cumulative motion C is the smoothed motion S followed by this one, C = S ∘ R, so
-    R = S⁻¹ ∘ C; a locked stabiliser has S the identity and R = C.
+    :meth:`push` takes each frame's cumulative motion and returns the corrections that are now
+    decided, the earliest frames first; :meth:`finish` returns the rest at the stream's end. Every
+    frame pushed gets exactly one correction, in order.
+
+    Attributes
+    ----------
+    zoom : float
+        The magnification of the crop window every correction is shown through (1: the whole
+        frame); fixed before the first correction comes out.
     """
-    x, y, a = (float(v) for v in smoothed)
-    return Motion(a, x, y, shape=cumulative.shape).inverse().compose(cumulative)
+
+    zoom: float = 1.0
+
+    def __init__(self, shape: tuple[int, int]) -> None:
+        self.shape = shape
+        self._cumulative: list[Motion] = []
+        self._done = 0
+
+    def push(self, cumulative: Motion) -> list[Motion]:
+        """This frame's cumulative motion; the corrections now decided."""
+        self._cumulative.append(cumulative)
+        return self._release(final=False)
+
+    def finish(self) -> list[Motion]:
+        """The corrections of every frame not yet given."""
+        return self._release(final=True)
+
+    def _release(self, *, final: bool) -> list[Motion]:
+        raise NotImplementedError
+
+    def _emit(self, fixes: list[Motion]) -> list[Motion]:
+        self._done += len(fixes)
+        return fixes
+
+
+class Mode:
+    """A smoothing mode: a value that makes a :class:`Smoother` for each stream."""
+
+    @property
+    def latency(self) -> int:
+        """The most frames after a frame's own that its correction comes out."""
+        return 0
+
+    def smoother(self, shape: tuple[int, int]) -> Smoother:
+        """A new stream's smoother, for frames of ``shape`` (H, W)."""
+        raise NotImplementedError
+
+    @property
+    def crop_window(self) -> float | str | None:
+        """The share of each side the output keeps (None: the whole frame)."""
+        return None
+
+
+def _share(name: str, value: object, *, low: float, high: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    v = float(value)
+    if not (low <= v <= high):
+        raise ValueError(f"{name} must be in [{low}, {high}], got {value!r}")
+    return v
+
+
+MIN_CROP = 0.5
+"""The smallest crop a path keeps: a quarter of the frame's area (the zoom's 2× cap)."""
+
+
+@dataclass(frozen=True)
+class Lock(Mode):
+    """The tripod: every frame warped onto the reference (the first frame).
+
+    Parameters
+    ----------
+    reanchor : float, optional
+        Take the current frame as the new reference whenever the reference would leave more than
+        this share of the view uncovered (in (0, 1]); None never does. On hand-held footage a lock
+        otherwise ends in black frames.
+    """
+
+    reanchor: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.reanchor is not None:
+            _share("reanchor", self.reanchor, low=1e-6, high=1.0)
+
+    def smoother(self, shape: tuple[int, int]) -> Smoother:
+        return _Locked(shape, self.reanchor)
+
+
+class _Locked(Smoother):
+    def __init__(self, shape: tuple[int, int], reanchor: float | None) -> None:
+        super().__init__(shape)
+        self.reanchor = reanchor
+        self.anchor = np.zeros(3)
+
+    def _release(self, *, final: bool) -> list[Motion]:
+        out: list[Motion] = []
+        for c in self._cumulative[self._done :]:
+            fix = correction(c, self.anchor)
+            if self.reanchor is not None and uncovered(fix, self.shape) > self.reanchor:
+                self.anchor = np.array([c.tx, c.ty, c.rotation_deg])
+                fix = correction(c, self.anchor)
+            out.append(fix)
+        return self._emit(out)
+
+
+@dataclass(frozen=True)
+class Centred(Mode):
+    """The centred Gaussian of σ = radius / 2 over ±``radius`` frames (:func:`smooth_centred`), for
+    recordings: a frame's correction comes out ``radius`` frames after it. Borders can show."""
+
+    radius: int = 25
+
+    def __post_init__(self) -> None:
+        integer("smoothing_radius", self.radius, low=0, high=100_000)
+
+    @property
+    def latency(self) -> int:
+        return self.radius
+
+    def smoother(self, shape: tuple[int, int]) -> Smoother:
+        return _CentredSmoother(shape, self.radius)
+
+
+class _CentredSmoother(Smoother):
+    def __init__(self, shape: tuple[int, int], radius: int) -> None:
+        super().__init__(shape)
+        self.radius = radius
+
+    def _release(self, *, final: bool) -> list[Motion]:
+        path = trajectory(self._cumulative)
+        last = len(path) if final else len(path) - self.radius
+        return self._emit(
+            [correction(self._cumulative[k], centred_at(path, self.radius, k)) for k in range(self._done, last)]
+        )
+
+
+@dataclass(frozen=True)
+class Causal(Mode):
+    """The exponential moving average of time constant ``radius`` frames (:func:`follow`), with no
+    latency: for live use.
+
+    Parameters
+    ----------
+    radius : int
+        The time constant, and a constant pan's lag, in frames.
+    crop : float, optional
+        The share of each side of the frame the output keeps (in [0.5, 1]), zoomed back to the
+        frame's size. Each correction is then clamped, towards the camera, until the crop window
+        lies inside the warped frame, so no border shows; the average continues from the clamped
+        path. None shows the whole frame, with borders.
+    """
+
+    radius: int = 25
+    crop: float | None = None
+
+    def __post_init__(self) -> None:
+        integer("smoothing_radius", self.radius, low=0, high=100_000)
+        if self.crop is not None:
+            _share("crop", self.crop, low=MIN_CROP, high=1.0)
+
+    @property
+    def crop_window(self) -> float | None:
+        return self.crop
+
+    def smoother(self, shape: tuple[int, int]) -> Smoother:
+        return _CausalSmoother(shape, self.radius, self.crop)
+
+
+class _CausalSmoother(Smoother):
+    def __init__(self, shape: tuple[int, int], radius: int, crop: float | None) -> None:
+        super().__init__(shape)
+        self.radius = radius
+        self.crop = crop
+        self.zoom = 1.0 if crop is None else 1.0 / crop
+        self.smoothed: np.ndarray | None = None
+
+    def _release(self, *, final: bool) -> list[Motion]:
+        out: list[Motion] = []
+        for c in self._cumulative[self._done :]:
+            value = np.array([c.tx, c.ty, c.rotation_deg])
+            self.smoothed = value if self.smoothed is None else follow(self.smoothed, value, self.radius)
+            fix = correction(c, self.smoothed)
+            if self.crop is not None:
+                clamped = _clamped(fix, self.shape, self.crop)
+                if clamped is not fix:  # the average goes on from the path the output shows
+                    fix, self.smoothed = clamped, virtual(c, clamped)
+            out.append(fix)
+        return self._emit(out)
+
+
+def _window_inside(fix: Motion, shape: tuple[int, int], crop: float) -> bool:
+    """Whether the crop window's corners (through the pixel centres) sample inside the frame."""
+    h, w = shape
+    half = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+    a = math.radians(fix.rotation_deg)
+    rot = np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]])
+    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half * crop
+    sampled = corners @ rot.T + np.array([fix.tx, fix.ty])
+    return bool(np.all(np.abs(sampled) <= half + 1e-9))
+
+
+CLAMP_STEPS = 30  # bisection steps of the causal clamp: the scale to 1e-9 of the correction
+
+
+def _clamped(fix: Motion, shape: tuple[int, int], crop: float) -> Motion:
+    """``fix`` scaled towards the identity (which always keeps the window inside) by the least
+    that puts the crop window inside the frame."""
+    if _window_inside(fix, shape, crop):
+        return fix
+    lo, hi = 0.0, 1.0
+    for _ in range(CLAMP_STEPS):
+        mid = 0.5 * (lo + hi)
+        if _window_inside(_scaled(fix, mid), shape, crop):
+            lo = mid
+        else:
+            hi = mid
+    return _scaled(fix, lo)
+
+
+def _scaled(fix: Motion, s: float) -> Motion:
+    return Motion(s * fix.rotation_deg, s * fix.tx, s * fix.ty, shape=fix.shape)
+
+
+# The L1 path's weights on the path's first, second and third derivatives: Grundmann et al.'s
+# (w1, w2, w3) = (10, 1, 100), which favour a camera that holds still, then pans at a constant rate,
+# with eased (parabolic) transitions between them.
+WEIGHTS = (10.0, 1.0, 100.0)
+MAX_ROTATION = 0.1
+"""The most the L1 path's correction rotates, in radians (5.7°): the constraint's linearised
+rotation keeps to a part in 200 of the exact one below it."""
+FIXED = 3  # frames of the previous window a window starts from: enough for the third derivative
+
+
+@dataclass(frozen=True)
+class L1Path(Mode):
+    """The L1-optimal camera path (Grundmann, Kwatra and Essa, CVPR 2011) under a crop window.
+
+    The correction of frame t (the warp from the virtual camera to the real one) is the update
+    transform B_t of the paper: with F_{t+1} the motion from frame t + 1 back to frame t, the path's
+    derivatives are the residuals R_t = F_{t+1} B_{t+1} − B_t and their differences, and the
+    objective is ``w1 |R|₁ + w2 |ΔR|₁ + w3 |Δ²R|₁`` (:data:`WEIGHTS`) over the translation and the
+    rotation (the rotation weighed by the half-diagonal, the pixels it moves a corner). B_t is
+    linearised in its rotation, ``[[1, α], [−α, 1]]``, so the objective and the constraint that the
+    crop window's corners stay inside frame t are linear; it is applied as the rotation by atan α,
+    whose window lies inside the linearised one's, so the constraint holds exactly.
+
+    The path is solved in windows: once ``lookahead + step`` frames past the last decided one are
+    in, the window from the three frames before them to the newest is solved, its start held to the
+    decided corrections, and its first ``step`` frames are decided.
+
+    Parameters
+    ----------
+    crop : float or "auto"
+        The share of each side of the frame the output keeps, in [0.5, 1) (0.8 keeps 64 % of the
+        area), zoomed back to the frame's size. ``"auto"`` picks, on the first window, the largest
+        crop that holds the path of the centred Gaussian of radius ``steadiness`` with no border
+        (:func:`egocomp.compensation.covering_zoom` of its corrections), within [0.5, 0.95]: the
+        L1 path is then at least as steady, by its own measure, as that filter.
+    lookahead : int
+        Frames after a window's decided ones that it also sees.
+    step : int
+        Frames decided a window.
+    steadiness : int
+        The radius, in frames, of the centred Gaussian whose path ``"auto"`` makes room for.
+    """
+
+    crop: float | str = "auto"
+    lookahead: int = 60
+    step: int = 90
+    steadiness: int = 15
+
+    def __post_init__(self) -> None:
+        if self.crop != "auto":
+            _share("crop", self.crop, low=MIN_CROP, high=1.0)
+        integer("lookahead", self.lookahead, low=0, high=100_000)
+        integer("step", self.step, low=1, high=100_000)
+        integer("steadiness", self.steadiness, low=1, high=100_000)
+
+    @property
+    def latency(self) -> int:
+        return self.lookahead + self.step - 1
+
+    @property
+    def crop_window(self) -> float | str:
+        return self.crop
+
+    def smoother(self, shape: tuple[int, int]) -> Smoother:
+        return _L1Smoother(shape, self)
+
+
+MAX_AUTO_CROP = 0.95  # the most "auto" keeps: a path needs some room to be smoother than the camera
+
+
+def live(*, crop: float = 0.8, latency: int = 15) -> L1Path:
+    """The L1 path as a receding horizon for a live stream: each frame's correction comes out at
+    most ``latency`` frames after it (15: half a second at 30 fps), decided every five frames with
+    the frames since in view.
+
+    Parameters
+    ----------
+    crop : float
+        As for :class:`L1Path` (a fixed share: a live stream cannot look ahead to pick one).
+    latency : int
+        Frames, at least 5.
+    """
+    integer("latency", latency, low=5, high=100_000)
+    step = 5
+    return L1Path(crop=crop, lookahead=latency - step + 1, step=step)
+
+
+class _L1Smoother(Smoother):
+    def __init__(self, shape: tuple[int, int], mode: L1Path) -> None:
+        super().__init__(shape)
+        self.mode = mode
+        self.crop: float | None = None if mode.crop == "auto" else float(mode.crop)
+        self.zoom = 1.0 if self.crop is None else 1.0 / self.crop
+        self.decided: list[Motion] = []
+
+    def _release(self, *, final: bool) -> list[Motion]:
+        out: list[Motion] = []
+        mode = self.mode
+        while True:
+            pending = len(self._cumulative) - len(self.decided)
+            if pending == 0 or (not final and pending < mode.lookahead + mode.step):
+                break
+            start = max(0, len(self.decided) - FIXED)
+            cumulative = self._cumulative[start:]
+            if self.crop is None:
+                self.crop = _auto_crop(cumulative, self.shape, mode.steadiness)
+                self.zoom = 1.0 / self.crop
+            fixed = self.decided[start:]
+            fixes = solve_l1(cumulative, self.shape, self.crop, fixed=fixed)
+            take = pending if final and pending <= mode.lookahead + mode.step else mode.step
+            new = fixes[len(fixed) : len(fixed) + take]
+            self.decided += new
+            out += new
+        return self._emit(out)
+
+
+def _auto_crop(cumulative: Sequence[Motion], shape: tuple[int, int], radius: int) -> float:
+    from .compensation import covering_zoom
+
+    path = trajectory(cumulative)
+    smooth = [correction(c, s) for c, s in zip(cumulative, smooth_centred(path, radius))]
+    return float(min(MAX_AUTO_CROP, max(MIN_CROP, 1.0 / covering_zoom(smooth, shape))))
+
+
+def _centred(m: Motion) -> np.ndarray:
+    """The 3×3 matrix of ``m`` in coordinates centred on the image centre."""
+    a = math.radians(m.rotation_deg)
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, s, m.tx], [-s, c, m.ty], [0.0, 0.0, 1.0]])
+
+
+def solve_l1(
+    cumulative: Sequence[Motion],
+    shape: tuple[int, int],
+    crop: float,
+    *,
+    fixed: Sequence[Motion] = (),
+    weights: tuple[float, float, float] = WEIGHTS,
+) -> list[Motion]:
+    """The L1-optimal corrections of a stretch of frames (:class:`L1Path`), by HiGHS.
+
+    Parameters
+    ----------
+    cumulative : sequence of Motion
+        Each frame's cumulative motion.
+    shape : (int, int)
+        The frames' (H, W).
+    crop : float
+        The share of each side the crop window keeps, in [0.5, 1].
+    fixed : sequence of Motion
+        The corrections of the first frames, held as they are (the previous window's).
+    weights : (float, float, float)
+        The L1 weights of the first, second and third derivatives.
+
+    Returns
+    -------
+    list of Motion
+        One correction a frame, ``fixed`` first.
+    """
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
+    n = len(cumulative)
+    if n == 0:
+        return []
+    h, w = shape
+    lever = 0.5 * math.hypot(w - 1, h - 1)
+    # Variables: (α_t, x_t, y_t) a frame, then the positive and negative parts of each residual.
+    nv = 3 * n
+    mats = np.array([_centred(c) for c in cumulative])
+    # F_{t+1} = C_t C_{t+1}⁻¹: frame t + 1's coordinates to frame t's.
+    f = np.einsum("tij,tjk->tik", mats[:-1], np.linalg.inv(mats[1:]))
+    t = np.arange(n - 1)
+    a0, a1 = 3 * t, 3 * t + 3
+    # R_t = F_{t+1} B_{t+1} − B_t, with B = [[1, α, x], [−α, 1, y]]: its translation and (weighed by
+    # the lever) its rotation part F₁₁ α' + F₁₂ − α; each row is the residual's coefficients.
+    r_idx = np.concatenate([np.repeat(3 * t, 3), np.repeat(3 * t + 1, 3), np.repeat(3 * t + 2, 2)])
+    c_idx = np.concatenate(
+        [
+            np.stack([a1 + 1, a1 + 2, a0 + 1], 1).ravel(),
+            np.stack([a1 + 1, a1 + 2, a0 + 2], 1).ravel(),
+            np.stack([a1, a0], 1).ravel(),
+        ]
+    )
+    values = np.concatenate(
+        [
+            np.stack([f[:, 0, 0], f[:, 0, 1], -np.ones(n - 1)], 1).ravel(),
+            np.stack([f[:, 1, 0], f[:, 1, 1], -np.ones(n - 1)], 1).ravel(),
+            np.stack([lever * f[:, 0, 0], -lever * np.ones(n - 1)], 1).ravel(),
+        ]
+    )
+    d1 = sp.csr_matrix((values, (r_idx, c_idx)), shape=(3 * (n - 1), nv))
+    k1 = np.stack([f[:, 0, 2], f[:, 1, 2], lever * f[:, 0, 1]], 1).ravel()
+    blocks = [(d1, k1)]
+    for _ in range(2):
+        m = blocks[-1][0].shape[0]
+        step = sp.eye(max(m - 3, 0), m, 3) - sp.eye(max(m - 3, 0), m, 0)
+        blocks.append((step @ blocks[-1][0], step @ blocks[-1][1]))
+    sizes = [b[0].shape[0] for b in blocks]
+    ns = sum(sizes)
+    a_eq = sp.hstack([sp.vstack([b[0] for b in blocks]), -sp.eye(ns), sp.eye(ns)]).tocsr()
+    b_eq = -np.concatenate([b[1] for b in blocks])
+    slack_cost = np.concatenate([np.full(s, wt) for s, wt in zip(sizes, weights)])
+    cost = np.concatenate([np.zeros(nv), slack_cost, slack_cost])
+    # The crop window's corners q (centred) sample at B q = (q_x + α q_y + x, −α q_x + q_y + y),
+    # which must lie within the frame's pixel centres; only the corners on a side bind that side.
+    hx, hy = crop * (w - 1) / 2.0, crop * (h - 1) / 2.0
+    bx, by = (w - 1) / 2.0, (h - 1) / 2.0
+    frames = np.arange(n)
+    r_list, c_list, v_list, b_list = [], [], [], []
+    row = 0
+    for sign in (1.0, -1.0):
+        for q in (-1.0, 1.0):
+            # x: sign · (α q_y + x) ≤ bx − hx, the corner at q_x = sign · hx.
+            r_list += [row + frames, row + frames]
+            c_list += [3 * frames, 3 * frames + 1]
+            v_list += [np.full(n, sign * q * hy), np.full(n, sign)]
+            b_list.append(np.full(n, bx - hx))
+            row += n
+            # y: sign · (−α q_x + y) ≤ by − hy, the corner at q_y = sign · hy.
+            r_list += [row + frames, row + frames]
+            c_list += [3 * frames, 3 * frames + 2]
+            v_list += [np.full(n, -sign * q * hx), np.full(n, sign)]
+            b_list.append(np.full(n, by - hy))
+            row += n
+    a_ub = sp.csr_matrix(
+        (np.concatenate(v_list), (np.concatenate(r_list), np.concatenate(c_list))), shape=(row, nv + 2 * ns)
+    )
+    lower = np.concatenate([np.tile([-MAX_ROTATION, -np.inf, -np.inf], n), np.zeros(2 * ns)])
+    upper = np.concatenate([np.tile([MAX_ROTATION, np.inf, np.inf], n), np.full(2 * ns, np.inf)])
+    held = np.array([(math.tan(math.radians(m.rotation_deg)), m.tx, m.ty) for m in fixed]).ravel()
+    lower[: held.size] = held
+    upper[: held.size] = held
+    result = linprog(
+        cost, A_ub=a_ub, b_ub=np.concatenate(b_list), A_eq=a_eq, b_eq=b_eq, bounds=np.c_[lower, upper], method="highs"
+    )
+    if result.status != 0:
+        # The identity after the held frames is always feasible; HiGHS failing is a bug to see.
+        raise RuntimeError(f"the L1 path's linear programme was not solved: {result.message}")
+    params = result.x[:nv].reshape(n, 3)
+    out = list(fixed)
+    for alpha, x, y in params[len(fixed) :]:
+        out.append(Motion(math.degrees(math.atan(alpha)), float(x), float(y), shape=shape))
+    return out

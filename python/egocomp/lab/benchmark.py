@@ -581,12 +581,13 @@ def _time(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]
             failures += failed
         total = time.perf_counter() - start
     elif run == registry.STREAM:
-        stabilizer = Stabilizer(registry.config(method))
+        stabilizer = Stabilizer(registry.config(method), mode="lock")
         stabilizer.process(depths[0], grays[0])
         for k in range(1, len(depths)):
             start = time.perf_counter()
             frame = stabilizer.process(depths[k], grays[k])
             total += time.perf_counter() - start
+            assert frame is not None  # lock mode has no latency
             failures += not frame.ok
     elif run == registry.TWO_THREADS:
         # Two Python threads each take every pair, started together; the core releases the GIL while

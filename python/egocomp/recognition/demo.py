@@ -97,7 +97,7 @@ def run(
     seq = gait_sequence(disparity, image, frames=frames, sway_px=sway_px, bob_px=bob_px, roll_deg=roll_deg)
     x, y, w, h = (float(v) for v in TARGET)
     truth = Box(x, y, w, h, 0.0)
-    stab = Stabilizer()
+    stab = Stabilizer(mode="lock")
     boxes: dict[str, list[list[Box]]] = {"raw": [], "compensated": []}
     images: dict[str, list[np.ndarray]] = {"raw": [], "compensated": []}
     hits: dict[str, list[bool]] = {"raw": [], "compensated": []}
@@ -105,9 +105,10 @@ def run(
     ms = {"recognition": 0.0, "compensation": 0.0}
     for depth, picture, motion in zip(seq.depths, seq.images, seq.absolute):
         start = time.perf_counter()
-        steady = stab.process(depth, picture).image
+        frame = stab.process(depth, picture)
         ms["compensation"] += time.perf_counter() - start
-        assert steady is not None  # an image was given
+        assert frame is not None and frame.image is not None  # lock mode has no latency; an image was given
+        steady = frame.image
         for kind, view in (("raw", picture), ("compensated", steady)):
             start = time.perf_counter()
             found = detector.localize(view, STRONGEST)
