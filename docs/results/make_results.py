@@ -14,9 +14,9 @@ The parts, and the command each runs (from the repository's root):
   by ITF (about 7 min);
 - ``confidence``: ``python -m egocomp.lab.confidence --out DIR``, whether ``Motion.confidence``
   ranks the error on the gait sequences and the PSNR gain on the real clip (under 1 min);
-- ``stabilize``: ``python -m egocomp.lab.stabilization --out DIR``, every mode of ``egocomp
-  stabilize`` on the gait sequences and the real clip scored by ITF, and ``egocomp stabilize`` on
-  the real clip timed as a whole command (about 3 min);
+- ``stabilize``: ``python -m egocomp.lab.stabilization --repeats 3 --out DIR``, ``egocomp
+  stabilize`` in each mode beside vid.stab, VidGear and vidstab on the real clip, each timed as a
+  whole run and scored by ``egocomp.quality`` (about 20 min);
 - ``batch``: ``python benches/batch_throughput.py --json FILE``, ``egocomp batch``'s recordings a
   minute on 1 and 2 workers against a plain loop (under 1 min);
 - ``recognition``: ``egocomp recognize-demo --json FILE --figure PNG`` and ``python
@@ -557,169 +557,90 @@ SPEED_HEADER = [
 ]
 
 
-TIMED_RUNS = 3  # egocomp stabilize on the real clip, timed as a whole; the page gives the median
+STABILIZE_REPEATS = 3  # timed runs of every method; the page gives the median
 
 
 def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
-    """Every mode of ``egocomp stabilize`` scored by ITF, and the whole command timed on the real clip."""
-    from egocomp.data import data_dir
-
+    """egocomp stabilize beside vid.stab, VidGear and vidstab on the real clip, scored by egocomp.quality."""
     dest = work / "stabilization"
-    clip = data_dir() / "tum_fr1_rpy"
-    timed = [work / f"stabilize-{k}" for k in range(TIMED_RUNS)]
-    modes = {"smooth (default)": [], "lock": ["--mode", "lock"]}
     if reuse:
         runs = load_run(work / "stabilize-run.json")
     else:
-        flags = ["--quick"] if quick else []
+        flags = ["--quick"] if quick else ["--repeats", str(STABILIZE_REPEATS)]
         shown = " ".join(["python -m egocomp.lab.stabilization", *flags, "--out", "DIR"])
         argv = [sys.executable, "-m", "egocomp.lab.stabilization", *flags, "--out", str(dest)]
         runs = [run(argv, shown, work / "stabilization.log")]
-        for name, extra in modes.items():
-            for k, d in enumerate(timed):
-                d.mkdir(parents=True, exist_ok=True)
-                tag = name.split()[0]
-                shown = " ".join(
-                    ["egocomp stabilize ../shared/data/tum_fr1_rpy -o out.mp4 --motions motions.csv", *extra, "-q"]
-                )
-                argv = [
-                    *egocomp_command(),
-                    "stabilize",
-                    str(clip),
-                    "-o",
-                    str(d / f"{tag}.mp4"),
-                    "--motions",
-                    str(d / f"{tag}.csv"),
-                    "--summary",
-                    str(d / f"{tag}.json"),
-                    *extra,
-                    "-q",
-                ]
-                r = run(argv, shown, work / f"stabilize-{tag}-{k}.log")
-                if k == 0:
-                    runs.append(r)
         save_run(work / "stabilize-run.json", runs)
-    rows = json.loads((dest / "stabilization.json").read_text(encoding="utf-8"))
-    gait = [r for r in rows if r["recording"] != str(clip)]
-    real_rows = [r for r in rows if r["recording"] == str(clip)]
-    mode_names = list(dict.fromkeys(r["mode"] for r in rows))
-
-    def mean(rs: list[dict], key: str) -> float:
-        return sum(r[key] for r in rs) / len(rs)
-
-    overview = []
-    for mode in mode_names:
-        rs = [r for r in gait if r["mode"] == mode]
-        before, after = mean(rs, "itf_before"), mean(rs, "itf_after")
-        overview.append(
-            [
-                mode,
-                str(len(rs)),
-                f2(before),
-                f2(after),
-                f"{after - before:+.2f}",
-                str(sum(r["not_estimated"] for r in rs)),
-            ]
-        )
-    clip_rows = [
-        [
-            r["mode"],
-            f2(r["itf_before"]),
-            f2(r["itf_after"]),
-            f"{r['itf_after'] - r['itf_before']:+.2f}",
-            str(r["not_estimated"]),
-            f"{r['zoom']:.2f}",
-        ]
-        for r in real_rows
-    ]
-    timing = []
-    for name in modes:
-        tag = name.split()[0]
-        summaries = [json.loads((d / f"{tag}.json").read_text(encoding="utf-8")) for d in timed]
-        best = sorted(summaries, key=lambda s: s["ms_per_frame"])[len(summaries) // 2]
-        stages = best["stage_ms"]
-        timing.append(
-            [
-                name,
-                f"{best['ms_per_frame']:.1f}",
-                *(f"{stages[s]:.2f}" for s in ("read", "estimate", "warp", "write", "itf")),
-            ]
-        )
-    scene_rows = [
-        [
-            r["recording"],
-            r["size"],
-            r["mode"],
-            f2(r["itf_before"]),
-            f2(r["itf_after"]),
-            f"{r['itf_after'] - r['itf_before']:+.2f}",
-        ]
-        for r in gait
-    ]
-    frames = gait[0]["frames"] if gait else 0
+    doc = json.loads((dest / "stabilization.json").read_text(encoding="utf-8"))
+    frames, repeats = doc["frames"], doc["repeats"]
+    metrics = (("ss", f3), ("ssd", f3), ("shake_px", f2), ("shake_deg", f2))
+    cover = (("cropping_ratio", f3), ("distortion", f3), ("uncovered", f3), ("itf", f2))
+    body, notes = [], []
+    for r in doc["rows"]:
+        q = r["quality"] or {}
+        ms = r["ms_per_frame"]
+        cells = [fmt(q.get(key)) for key, fmt in (*metrics, *cover)]
+        body.append([r["method"], *cells, "–" if ms is None else f"{ms:.1f}"])
+        if r["error"] is not None:
+            notes.append(f"- **{r['method']}** failed: {r['error']}")
+        elif r["frames_out"] != r["frames_in"]:
+            notes.append(
+                f"- **{r['method']}** gives {r['frames_out']} of the {r['frames_in']} frames (its output frame 0 is "
+                f"input frame {r['first']}), scored against the input frames they show."
+            )
+        if r["note"] is not None:
+            notes.append(f"- **{r['method']}**: {r['note']}.")
+    settings = [f"- **{r['method']}**: `{r['settings']}`" for r in doc["rows"] if r["kind"] != "raw"]
     lines = [
-        "# Stabilising recordings",
+        "# Stabilising recordings: egocomp beside its peers",
         "",
         *provenance(runs, regenerate="python docs/results/make_results.py --only stabilize", quick=quick),
-        "ITF (interframe transformation fidelity) is the mean PSNR of consecutive frames; after stabilisation it is "
-        "taken over the area both frames of a pair cover, so the uncovered borders count neither way. `lock` warps "
-        "every frame onto the first; `smooth` (the command's default) follows the trajectory smoothed by a centred "
-        "Gaussian of radius 25 frames; `smooth, causal` by the live stabiliser's exponential average (time "
-        "constant 25 frames); `smooth, crop` is `smooth` zoomed until no frame shows a border (at most 2×).",
+        f"The shared real clip, TUM RGB-D `freiburg1_rpy`'s first {frames} frames ({doc['size']}, "
+        f"{doc['fps']:.0f} fps): a hand-held Kinect turned about all three axes on purpose. `egocomp stabilize` "
+        f"runs in {sum(r['kind'] == 'egocomp' for r in doc['rows'])} ways and the peers (vid.stab, VidGear, vidstab) "
+        f"in {sum(r['kind'] == 'peer' for r in doc['rows'])}, on the same frames; every output is "
+        "scored by `egocomp.quality` against the unstabilised frames, with the SIFT tracker, as the field scores "
+        "stabilisers. [Scoring a stabilised video](../quality.md) defines each metric:",
         "",
-        f"## Gait sequences of the {len(gait) // max(len(mode_names), 1)} shared Middlebury scenes",
+        "- **SS**, the stability score (Liu et al. 2013): the share of the output's camera path's spectral energy "
+        "in its lowest frequencies, 0–1, higher is steadier; the lower of the translation's and the rotation's.",
+        "- **SSd**: the same score once the line from each path's first sample to its last is taken out, so that a "
+        "path that ends away from where it began scores by its shake and not by that drift.",
+        "- **shake px** and **shake °**: what is left of the shake, the RMS of that detrended path above the "
+        "score's low band, in pixels (translation) and degrees (rotation); lower is steadier.",
+        "- **CR**, the cropping ratio: how much each output frame zooms into its input frame, 1 / scale, "
+        "averaged; 1 is no zoom.",
+        "- **distortion**: the worst frame's ratio of the two eigenvalues of that input-to-output map's linear "
+        "part; 1 is a similarity, lower is a shear or a stretch.",
+        "- **uncovered**: the mean share of an output frame that no input pixel covers, the border a warp shows.",
+        "- **ITF**, the inter-frame transformation fidelity: the mean PSNR of consecutive output frames over the "
+        "area both show, dB; higher is steadier.",
+        f"- **ms a frame**: the wall time of the whole run (the process's start, reading the input, every pass and "
+        f"the encoding) over the {frames} input frames, the median of {repeats} run{'s' * (repeats != 1)}. The "
+        "methods' runs take turns, so a shared machine's load falls on each alike: compare the ratios.",
         "",
-        f"{frames} frames each at the scene's own size, one gait cycle of sway (8 px), bob (4 px) and roll (3°), "
-        "as `egocomp evaluate` makes them; the depth is the scene's disparity and the image its colour view. "
-        "Means over the scenes:",
-        "",
-        *table(
-            ["mode", "scenes", "ITF before dB", "ITF after dB", "gain dB", "frames not estimated"],
-            overview,
-            ["---", "--:", "--:", "--:", "--:", "--:"],
-        ),
-        "",
-        "A gait is all shake and no intended motion, so locking removes it all. The smoothed modes keep the part "
-        "of it slower than their window: one cycle of 30 frames is about as slow as a 25-frame radius, so they "
-        "keep much of it; the causal average lags the cycle and removes more.",
-        "",
-        "## The shared real clip",
-        "",
-        "TUM RGB-D `freiburg1_rpy`, its first 120 frames: a hand-held Kinect turned about all three axes on "
-        "purpose, 640×480, uint16 range and colour.",
-        "",
-        *table(
-            ["mode", "ITF before dB", "ITF after dB", "gain dB", "frames not estimated", "zoom"],
-            clip_rows,
-            ["---", "--:", "--:", "--:", "--:", "--:"],
-        ),
-        "",
-        "Most of this clip's motion is meant: the camera is swung through ±20° and a thousand pixels. Locking "
-        "it to the first frame steadies what stays in view, but the view leaves the frame; smoothing keeps the "
-        "swing and removes only its jerks, so it gains less. The crop cannot hide such a swing's borders within "
-        "its 2× limit.",
-        "",
-        "## The whole command's time",
-        "",
-        f"`egocomp stabilize` on the real clip, writing the H.264 video and the motion CSV, median of "
-        f"{TIMED_RUNS} runs: ms a frame in all, and by stage (reading and decoding the PNGs, estimating, "
-        "warping, encoding and writing, measuring ITF). The frames are decoded in a read-ahead thread, so "
-        "`read` is only the time the estimate waited for one; `smooth` warps each frame 25 frames after it "
-        "came in, once the centred filter has the frames after it.",
+        "## Side by side",
         "",
         *table(
-            ["mode", "ms a frame", "read", "estimate", "warp", "write", "ITF"],
-            timing,
-            ["---", "--:", "--:", "--:", "--:", "--:", "--:"],
+            ["method", "SS", "SSd", "shake px", "shake °", "CR", "distortion", "uncovered", "ITF", "ms a frame"],
+            body,
+            ["---", *["--:"] * 9],
         ),
         "",
-        "## Every gait sequence",
+        *notes,
+        *([""] if notes else []),
+        "## How each one ran",
         "",
-        *table(
-            ["scene", "size", "mode", "ITF before dB", "ITF after dB", "gain dB"],
-            scene_rows,
-            ["---", "---", "---", "--:", "--:", "--:"],
-        ),
+        f"- **The input.** The clip's colour frames as one video, {doc['raw_video']}, which every peer reads and "
+        "every output is scored against; egocomp reads the recording itself (its depth and colour PNGs). The raw "
+        "row scores that video as it is.",
+        f"- **The outputs** are {doc['output_video']}, as egocomp's writer encodes them, for egocomp, vid.stab and "
+        "VidGear; vidstab writes its own default, MJPG.",
+        *settings,
+        "- vid.stab's passes get the frames as yuv420p (it works on planar YUV). VidGear's `crop_n_zoom` crops only "
+        "with a `border_size`, so it takes the value of VidGear's own examples; VidGear returns nothing while its "
+        "window fills and has no way to flush it. vidstab 1.7.4 predates OpenCV 5 and its headless builds: "
+        "`egocomp.lab.peers.opencv5_for_vidstab` lets it run on them without changing what it computes.",
     ]
     write(out / "stabilize.md", lines)
 

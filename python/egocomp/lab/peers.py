@@ -57,8 +57,10 @@ __all__ = [
     "PEERS",
     "PRESET",
     "RAW_SUFFIX",
+    "RAW_VIDEO",
     "VIDGEAR_BORDER",
     "VIDGEAR_RADIUS",
+    "VIDSTAB_SMOOTHING_30",
     "Peer",
     "PeerError",
     "PeerRun",
@@ -72,7 +74,9 @@ __all__ = [
 CRF = 18
 PRESET = "veryfast"
 OUTPUT_VIDEO = f"H.264, yuv420p, CRF {CRF}, preset {PRESET}"
-RAW_SUFFIX = ".mkv"  # raw_video's container: FFV1 in Matroska
+RAW_SUFFIX = ".mkv"  # raw_video's container
+RAW_VIDEO = "FFV1 in Matroska (bgr0, lossless)"
+X264 = ("-c:v", "libx264", "-crf", str(CRF), "-preset", PRESET, "-pix_fmt", "yuv420p")
 VIDGEAR_RADIUS = 25  # VidGear's default smoothing_radius, and egocomp's default radius
 VIDGEAR_BORDER = 5  # the border_size of VidGear's crop_n_zoom examples; without one it does not crop
 # Characters that end a path inside an FFmpeg filter graph's option value.
@@ -232,6 +236,22 @@ def _run_ffmpeg(args: list[str], cwd: Path, what: str) -> None:
         raise PeerError(f"vid.stab: ffmpeg's {what} failed (exit status {done.returncode}): {tail}")
 
 
+def _detect(trf: str) -> str:
+    return f"format=yuv420p,vidstabdetect=result={trf}"
+
+
+def _transform(trf: str, options: str) -> str:
+    return f"format=yuv420p,vidstabtransform=input={trf}" + (f":{options}" if options else "")
+
+
+def _vidstab_commands(options: str) -> str:
+    """The two ffmpeg commands, as the page shows them."""
+    return (
+        f"ffmpeg -i RAW -vf {_detect('T.trf')} -f null -; "
+        f"ffmpeg -i RAW -vf {_transform('T.trf', options)} {' '.join(X264)} OUT.mp4"
+    )
+
+
 def vidstab_ffmpeg(input: Path, output: Path, *, transform: str = "") -> PeerRun:
     """vid.stab's two passes: ``vidstabdetect`` writes the transforms beside ``output`` (``.trf``),
     ``vidstabtransform`` (with the ``transform`` options, ``key=value`` joined by ``:``) renders
@@ -251,23 +271,11 @@ def vidstab_ffmpeg(input: Path, output: Path, *, transform: str = "") -> PeerRun
         raise ValueError(f"an FFmpeg filter option cannot hold the file name {trf!r}: rename {output.name}")
     frames_in = _frames(input)
     output.parent.mkdir(parents=True, exist_ok=True)
-    options = f"input={trf}" + (f":{transform}" if transform else "")
     start = time.perf_counter()
     # The transforms file is named relative to the output's folder, so that no path needs escaping.
+    _run_ffmpeg(["-i", str(input), "-vf", _detect(trf), "-f", "null", "-"], output.parent, "vidstabdetect pass")
     _run_ffmpeg(
-        ["-i", str(input), "-vf", f"format=yuv420p,vidstabdetect=result={trf}", "-f", "null", "-"],
-        output.parent,
-        "vidstabdetect pass",
-    )
-    _run_ffmpeg(
-        [
-            "-i",
-            str(input),
-            "-vf",
-            f"format=yuv420p,vidstabtransform={options}",
-            *("-c:v", "libx264", "-crf", str(CRF), "-preset", PRESET, "-pix_fmt", "yuv420p"),
-            str(output),
-        ],
+        ["-i", str(input), "-vf", _transform(trf, transform), *X264, str(output)],
         output.parent,
         "vidstabtransform pass",
     )
@@ -379,17 +387,16 @@ _IN_PROCESS: dict[str, Callable[[Path, Path], None]] = {
     "vidstab": _stabilize_vidstab,
 }
 
+VIDSTAB_SMOOTHING_30 = "smoothing=30:crop=black:optzoom=0"
 PEERS: dict[str, Peer] = {
     p.name: p
     for p in (
-        Peer(
-            "vid.stab defaults", "ffmpeg vidstabdetect, then vidstabtransform at its defaults", ".mp4", vidstab_ffmpeg
-        ),
+        Peer("vid.stab defaults", _vidstab_commands(""), ".mp4", vidstab_ffmpeg),
         Peer(
             "vid.stab smoothing=30",
-            "vidstabdetect, then vidstabtransform=smoothing=30:crop=black:optzoom=0",
+            _vidstab_commands(VIDSTAB_SMOOTHING_30),
             ".mp4",
-            functools.partial(vidstab_ffmpeg, transform="smoothing=30:crop=black:optzoom=0"),
+            functools.partial(vidstab_ffmpeg, transform=VIDSTAB_SMOOTHING_30),
         ),
         Peer(
             "VidGear",
@@ -405,7 +412,7 @@ PEERS: dict[str, Peer] = {
         ),
         Peer(
             "vidstab",
-            "VidStab().stabilize(input_path, output_path), MJPG",
+            "VidStab().stabilize(input_path=RAW, output_path=OUT.avi)",
             ".avi",
             functools.partial(_python_peer, "vidstab", 0),
         ),

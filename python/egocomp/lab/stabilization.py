@@ -21,6 +21,7 @@ much. It writes ``stabilization.json`` (every row, its runs' times and its score
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import shutil
 import statistics
@@ -45,10 +46,11 @@ __all__ = ["COLUMNS", "EGOCOMP_RUNS", "QUICK_FRAMES", "Row", "main", "markdown",
 
 # egocomp's rows: a name, and the extra arguments of `egocomp stabilize RECORDING -o OUT -q`.
 EGOCOMP_RUNS: dict[str, list[str]] = {
-    "egocomp default": [],
-    "egocomp --causal": ["--causal"],
-    "egocomp --border crop": ["--border", "crop"],
-    "egocomp lock": ["--mode", "lock"],
+    "egocomp default (L1 path, crop auto)": [],
+    "egocomp --mode live (receding horizon, 0.5 s)": ["--mode", "live"],
+    "egocomp --mode smooth --causal --crop 0.8 (no latency)": ["--mode", "smooth", "--causal", "--crop", "0.8"],
+    "egocomp --mode smooth (centred Gaussian, radius 25)": ["--mode", "smooth"],
+    "egocomp --mode lock --reanchor 0.3": ["--mode", "lock", "--reanchor", "0.3"],
 }
 # --quick: the recording's first frames. VidGear gives all but 25 of them, and a score needs 13.
 QUICK_FRAMES = 40
@@ -198,10 +200,11 @@ def run(
     fps = _fps(source)
     raw = out / f"raw{peers.RAW_SUFFIX}"
     frames = peers.raw_video(source, raw, fps=fps)
-    raw_frames = [f.image for f in VideoFrames(raw) if f.image is not None]
-    h, w = raw_frames[0].shape[:2]
+    first_image = next(iter(VideoFrames(raw))).image
+    assert first_image is not None  # raw_video wrote every frame
+    h, w = first_image.shape[:2]
 
-    rows = [Row(RAW, "raw", "FFV1 (bgr0) in Matroska: lossless", frames, frames)]
+    rows = [Row(RAW, "raw", peers.RAW_VIDEO, frames, frames)]
     for name, extra in EGOCOMP_RUNS.items():
         command = " ".join(["egocomp stabilize RECORDING -o OUT.mp4 -q", *extra])
         rows.append(Row(name, "egocomp", command, frames))
@@ -236,7 +239,9 @@ def run(
             continue
         video = raw if row.kind == "raw" else outputs[row.method]
         aligned = row.first == 0 and row.frames_out == frames
-        reference: Path | list[np.ndarray] = raw if aligned else raw_frames[row.first : row.first + row.frames_out]
+        # An output that lacks frames is scored against the input frames it shows.
+        shown = itertools.islice(VideoFrames(raw), row.first, row.first + row.frames_out)
+        reference = raw if aligned else [f.image for f in shown if f.image is not None]
         try:
             row.quality = score(video, input=reference, tracker="sift").to_dict()
         except ValueError as exc:
