@@ -77,3 +77,13 @@ def test_stabilize_recording_640x480(benchmark, real_recording, mode, tmp_path):
 
     summary = benchmark(pipeline.stabilize, real_recording, tmp_path / "out.mp4", mode=mode, smoothing_radius=5)
     assert summary.frames_out == 12 and summary.exit_code == 0
+
+
+@pytest.mark.parametrize("frames", [120, 1000])
+def test_l1_path_solver(benchmark, frames):
+    """The offline L1 path of a walk, pushed frame by frame (benches/path_solver.py goes to 10 000)."""
+    import path_solver  # beside this file
+
+    cumulative = path_solver.walk(frames)
+    mode = egocomp.trajectory.L1Path(crop=0.8)
+    assert benchmark.pedantic(path_solver.ms_a_frame, args=(mode, cumulative), rounds=1, iterations=1) > 0

@@ -347,3 +347,20 @@ def test_the_command_fails_in_one_line(tmp_path: Path, capsys: pytest.CaptureFix
     assert quality.run(args) == 2
     err = capsys.readouterr().err
     assert err.startswith("egocomp quality: ") and "missing.mp4" in err and err.count("\n") == 1
+
+
+def test_egocomp_quality_is_a_subcommand(tmp_path, capsys):
+    from egocomp import cli
+
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    rng = np.random.default_rng(0)
+    import cv2
+
+    base = cv2.GaussianBlur((rng.random((120, 160)) * 255).astype(np.uint8), (5, 5), 1.5)
+    for k in range(16):
+        cv2.imwrite(str(frames / f"{k:03d}.png"), np.roll(base, k, axis=1))
+    assert cli.main(["quality", str(frames), "--tracker", "klt"]) == 0
+    out = capsys.readouterr().out
+    assert "SS" in out and "shake" in out
+    assert cli.main(["quality", str(tmp_path / "nothing.mp4")]) == 2

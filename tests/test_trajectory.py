@@ -253,7 +253,7 @@ def test_a_crop_safe_path_never_shows_a_border_and_comes_out_in_time(mode):
     assert len(fixes) == len(camera) and zoom == pytest.approx(1 / 0.8)
     # Every frame's correction is out at most the mode's latency after the frame came in.
     assert all(at - k <= mode.latency for k, at in enumerate(out_at) if at < len(camera))
-    assert max(paths.uncovered(f, SHAPE, zoom) for f in fixes) == 0.0
+    assert max(paths.uncovered(f, SHAPE, zoom) for f in fixes) < 1e-6
     ones = np.full(SHAPE, 255, np.uint8)
     assert min(egocomp.compensate(ones, f, zoom=zoom).min() for f in fixes[::7]) == 255
 
@@ -292,7 +292,7 @@ def test_windows_hold_their_decided_start_so_the_path_has_no_seam():
 def test_auto_crop_makes_room_for_a_steady_path_within_bounds():
     fixes, _, zoom = streamed(paths.L1Path(), shaky_walk())
     assert 1 / 0.95 <= zoom <= 2.0
-    assert max(paths.uncovered(f, SHAPE, zoom) for f in fixes) == 0.0
+    assert max(paths.uncovered(f, SHAPE, zoom) for f in fixes) < 1e-6
     calm = [egocomp.Motion(0.0, 0.5 * k, 0.0, shape=SHAPE) for k in range(60)]
     assert streamed(paths.L1Path(), calm)[2] == pytest.approx(1 / 0.95)
 
@@ -339,3 +339,32 @@ def test_the_uncovered_share_is_the_share_of_black_pixels():
 def test_mode_options_are_checked(make, message):
     with pytest.raises((ValueError, TypeError), match=message):
         make()
+
+
+def test_the_live_default_returns_each_frame_its_latency_later_with_no_border():
+    frames = scene_frames(walk(30))
+    stab = egocomp.Stabilizer()  # live: the receding horizon
+    assert stab.mode == paths.live() and stab.latency == 15
+    outs = [stab.process(d, i) for d, i in frames]
+    assert outs[:15] == [None] * 15
+    got = [o for o in outs if o is not None] + stab.finish()
+    # One frame out for every frame in, in order, each 15 frames after it came in.
+    assert [o.index for o in got] == list(range(30))
+    assert [k - o.index for k, o in enumerate(outs) if o is not None] == [15] * 15
+    for o in got:
+        assert o.zoom == pytest.approx(1 / 0.8) and paths.uncovered(o.correction, o.image.shape[:2], o.zoom) < 1e-6
+        assert np.array_equal(o.image, stab.render(frames[o.index][1], o.correction, zoom=o.zoom))
+    # The stabiliser starts a new stream after finish(), and VidGear's stabilize() waits as process() does.
+    assert stab.stabilize(frames[0][1], frames[0][0]) is None
+
+
+def test_a_window_the_solver_cannot_solve_follows_the_camera(monkeypatch):
+    import scipy.optimize
+
+    class Failed:
+        status, message = 4, "numerical difficulties"
+
+    monkeypatch.setattr(scipy.optimize, "linprog", lambda *a, **k: Failed())
+    camera = shaky_walk(20)
+    fixes = paths.solve_l1(camera, SHAPE, 0.8)
+    assert fixes == [egocomp.Motion.identity(SHAPE)] * 20

@@ -515,8 +515,8 @@ class L1Path(Mode):
     """
 
     crop: float | str = "auto"
-    lookahead: int = 60
-    step: int = 90
+    lookahead: int = 30
+    step: int = 60
     steadiness: int = 15
 
     def __post_init__(self) -> None:
@@ -638,7 +638,8 @@ def solve_l1(
         return []
     h, w = shape
     lever = 0.5 * math.hypot(w - 1, h - 1)
-    # Variables: (α_t, x_t, y_t) a frame, then the positive and negative parts of each residual.
+    # Variables: (u_t, x_t, y_t) a frame, u = lever · α the rotation as the pixels it moves a corner
+    # (so that every coefficient is of order 1), then the positive and negative parts of each residual.
     nv = 3 * n
     mats = np.array([_centred(c) for c in cumulative])
     # F_{t+1} = C_t C_{t+1}⁻¹: frame t + 1's coordinates to frame t's.
@@ -646,7 +647,7 @@ def solve_l1(
     t = np.arange(n - 1)
     a0, a1 = 3 * t, 3 * t + 3
     # R_t = F_{t+1} B_{t+1} − B_t, with B = [[1, α, x], [−α, 1, y]]: its translation and (weighed by
-    # the lever) its rotation part F₁₁ α' + F₁₂ − α; each row is the residual's coefficients.
+    # the lever) its rotation part F₁₁ u' + lever · F₁₂ − u; each row is the residual's coefficients.
     r_idx = np.concatenate([np.repeat(3 * t, 3), np.repeat(3 * t + 1, 3), np.repeat(3 * t + 2, 2)])
     c_idx = np.concatenate(
         [
@@ -659,7 +660,7 @@ def solve_l1(
         [
             np.stack([f[:, 0, 0], f[:, 0, 1], -np.ones(n - 1)], 1).ravel(),
             np.stack([f[:, 1, 0], f[:, 1, 1], -np.ones(n - 1)], 1).ravel(),
-            np.stack([lever * f[:, 0, 0], -lever * np.ones(n - 1)], 1).ravel(),
+            np.stack([f[:, 0, 0], -np.ones(n - 1)], 1).ravel(),
         ]
     )
     d1 = sp.csr_matrix((values, (r_idx, c_idx)), shape=(3 * (n - 1), nv))
@@ -677,6 +678,7 @@ def solve_l1(
     cost = np.concatenate([np.zeros(nv), slack_cost, slack_cost])
     # The crop window's corners q (centred) sample at B q = (q_x + α q_y + x, −α q_x + q_y + y),
     # which must lie within the frame's pixel centres; only the corners on a side bind that side.
+    # α = u / lever.
     hx, hy = crop * (w - 1) / 2.0, crop * (h - 1) / 2.0
     bx, by = (w - 1) / 2.0, (h - 1) / 2.0
     frames = np.arange(n)
@@ -687,31 +689,41 @@ def solve_l1(
             # x: sign · (α q_y + x) ≤ bx − hx, the corner at q_x = sign · hx.
             r_list += [row + frames, row + frames]
             c_list += [3 * frames, 3 * frames + 1]
-            v_list += [np.full(n, sign * q * hy), np.full(n, sign)]
+            v_list += [np.full(n, sign * q * hy / lever), np.full(n, sign)]
             b_list.append(np.full(n, bx - hx))
             row += n
             # y: sign · (−α q_x + y) ≤ by − hy, the corner at q_y = sign · hy.
             r_list += [row + frames, row + frames]
             c_list += [3 * frames, 3 * frames + 2]
-            v_list += [np.full(n, -sign * q * hx), np.full(n, sign)]
+            v_list += [np.full(n, -sign * q * hx / lever), np.full(n, sign)]
             b_list.append(np.full(n, by - hy))
             row += n
     a_ub = sp.csr_matrix(
         (np.concatenate(v_list), (np.concatenate(r_list), np.concatenate(c_list))), shape=(row, nv + 2 * ns)
     )
-    lower = np.concatenate([np.tile([-MAX_ROTATION, -np.inf, -np.inf], n), np.zeros(2 * ns)])
-    upper = np.concatenate([np.tile([MAX_ROTATION, np.inf, np.inf], n), np.full(2 * ns, np.inf)])
-    held = np.array([(math.tan(math.radians(m.rotation_deg)), m.tx, m.ty) for m in fixed]).ravel()
+    turn = lever * MAX_ROTATION
+    lower = np.concatenate([np.tile([-turn, -np.inf, -np.inf], n), np.zeros(2 * ns)])
+    upper = np.concatenate([np.tile([turn, np.inf, np.inf], n), np.full(2 * ns, np.inf)])
+    held = np.array([(lever * math.tan(math.radians(m.rotation_deg)), m.tx, m.ty) for m in fixed]).ravel()
     lower[: held.size] = held
     upper[: held.size] = held
-    result = linprog(
-        cost, A_ub=a_ub, b_ub=np.concatenate(b_list), A_eq=a_eq, b_eq=b_eq, bounds=np.c_[lower, upper], method="highs"
-    )
-    if result.status != 0:
-        # The identity after the held frames is always feasible; HiGHS failing is a bug to see.
-        raise RuntimeError(f"the L1 path's linear programme was not solved: {result.message}")
-    params = result.x[:nv].reshape(n, 3)
     out = list(fixed)
-    for alpha, x, y in params[len(fixed) :]:
-        out.append(Motion(math.degrees(math.atan(alpha)), float(x), float(y), shape=shape))
-    return out
+    # The dual simplex is the fastest here; the interior-point method is the fallback for a window it
+    # finds numerically hard. Should both fail, the window follows the camera (the identity
+    # correction, which keeps any crop window inside).
+    for method in ("highs-ds", "highs-ipm"):
+        result = linprog(
+            cost,
+            A_ub=a_ub,
+            b_ub=np.concatenate(b_list),
+            A_eq=a_eq,
+            b_eq=b_eq,
+            bounds=np.c_[lower, upper],
+            method=method,
+        )
+        if result.status == 0:
+            params = result.x[:nv].reshape(n, 3)
+            for u, x, y in params[len(fixed) :]:
+                out.append(Motion(math.degrees(math.atan(u / lever)), float(x), float(y), shape=shape))
+            return out
+    return out + [Motion.identity(shape)] * (n - len(fixed))
