@@ -86,9 +86,7 @@ def test_the_summary_counts_frames_failures_time_and_itf(tmp_path, capsys):
     code, out, _ = run([str(HERE / "tum"), "-o", str(tmp_path / "o.mp4")], capsys)
     assert code == 0
     lines = out.splitlines()
-    assert lines[0].endswith(
-        f"{FRAMES} frames in, {FRAMES} out, L1Path(crop='auto', lookahead=60, step=90, steadiness=15)"
-    )
+    assert lines[0].endswith(f"{FRAMES} frames in, {FRAMES} out, {pipeline.DEFAULT_MODE!r}")
     assert lines[1] == "not estimated: none"
     assert "ms a frame (read" in lines[2] and "itf" in lines[2]
     before, after = (float(v) for v in lines[3].split()[1:5:3])

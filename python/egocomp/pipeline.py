@@ -216,7 +216,7 @@ def stabilize(
     writer = None
     try:
         if output is not None:
-            writer = image_writer(output, fps=fps or _fps(recording))
+            writer = _WriteBehind(image_writer(output, fps=fps or _fps(recording)))
         run.writer = writer
         if crop:
             # The zoom that hides every frame's border needs every frame's correction first.
@@ -287,7 +287,7 @@ class _Run:
         self.clock = _Clock()
         self.quality = _Scores()
         self.picture = _Picture(recording.has_images)
-        self.writer: VideoWriter | FrameFolderWriter | None = None
+        self.writer: _WriteBehind | None = None
         self.written = 0
         self.unreadable: list[str] = []
         self.shape: tuple[int, ...] = (0, 0)
@@ -371,6 +371,48 @@ _PASSED = (Failure.UNREADABLE_FRAME, Failure.FRAME_MISMATCH)
 
 
 READ_AHEAD = 4  # frames decoded ahead of the one being estimated
+WRITE_BEHIND = 4  # frames waiting to be encoded
+
+
+class _WriteBehind:
+    """A writer that encodes in a thread of its own, up to :data:`WRITE_BEHIND` frames behind:
+    encoding releases the GIL, as the warp does, so on two cores they overlap. An exception in the
+    writer is raised at the next call."""
+
+    def __init__(self, writer: VideoWriter | FrameFolderWriter) -> None:
+        self._writer = writer
+        self._queue: queue.Queue[np.ndarray | None] = queue.Queue(WRITE_BEHIND)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="egocomp-write-behind", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while (image := self._queue.get()) is not None:
+            if self._error is None:
+                try:
+                    self._writer.write(image)
+                except BaseException as exc:  # handed to the caller, which raises it
+                    self._error = exc
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            raise self._error
+
+    def write(self, image: np.ndarray) -> None:
+        self._raise()
+        self._queue.put(image)
+
+    def close(self) -> None:
+        self._queue.put(None)
+        self._thread.join()
+        self._raise()
+        self._writer.close()
+
+    def abort(self) -> None:
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join()
+        self._writer.abort()
 
 
 def _read_ahead(frames: Iterator[Frame]) -> Iterator[Frame]:

@@ -1,0 +1,5 @@
+"""``python -m egocomp``: the ``egocomp`` command."""
+
+from .cli import main
+
+raise SystemExit(main())
