@@ -23,8 +23,8 @@ from egocomp import trajectory as paths
 
 SHAPE = (480, 640)
 MODES = {
-    "L1Path() (offline, crop auto)": paths.L1Path(),
-    "L1Path(crop=0.8)": paths.L1Path(crop=0.8),
+    "L1Path() (offline, crop 0.8)": paths.L1Path(),
+    "L1Path(crop='auto')": paths.L1Path(crop="auto"),
     "live() (receding horizon, 15 frames)": paths.live(),
     "Causal(25, crop=0.8)": paths.Causal(25, crop=0.8),
     "Centred(25)": paths.Centred(25),

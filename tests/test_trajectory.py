@@ -290,11 +290,11 @@ def test_windows_hold_their_decided_start_so_the_path_has_no_seam():
 
 
 def test_auto_crop_makes_room_for_a_steady_path_within_bounds():
-    fixes, _, zoom = streamed(paths.L1Path(), shaky_walk())
+    fixes, _, zoom = streamed(paths.L1Path(crop="auto"), shaky_walk())
     assert 1 / 0.95 <= zoom <= 2.0
     assert max(paths.uncovered(f, SHAPE, zoom) for f in fixes) < 1e-6
     calm = [egocomp.Motion(0.0, 0.5 * k, 0.0, shape=SHAPE) for k in range(60)]
-    assert streamed(paths.L1Path(), calm)[2] == pytest.approx(1 / 0.95)
+    assert streamed(paths.L1Path(crop="auto"), calm)[2] == pytest.approx(1 / 0.95)
 
 
 def test_the_causal_crop_clamps_only_where_the_window_would_leave_the_frame():

@@ -212,6 +212,7 @@ def _intrinsics(text: str | None, flag: str) -> Intrinsics | None:
 
 
 STABILIZE_MODES = ("path", "live", "smooth", "lock")
+PATH_CROP = trajectory.L1Path().crop
 LIVE_CROP = 0.8
 
 
@@ -233,7 +234,7 @@ def _mode(args: argparse.Namespace) -> trajectory.Mode:
     if args.reanchor is not None and args.mode != "lock":
         raise ValueError(f"--reanchor applies to --mode lock, not --mode {args.mode}")
     if args.mode == "path":
-        return trajectory.L1Path(crop="auto" if crop is None else crop)
+        return trajectory.L1Path() if crop is None else trajectory.L1Path(crop=crop)
     if args.mode == "live":
         return trajectory.live(crop=LIVE_CROP if crop is None else float(crop), latency=args.latency)
     if args.mode == "smooth":
@@ -424,7 +425,7 @@ def _stabilize_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--crop",
         help="path, live and smooth --causal: the share of each side the output keeps, in [0.5, 1], or "
-        f"auto (path only: the largest that fits a smooth path) (default: auto for path, {LIVE_CROP} for live)",
+        f"auto (path only: the largest that fits a smooth path) (default: {PATH_CROP} for path, {LIVE_CROP} for live)",
     )
     p.add_argument(
         "--latency", type=int, default=15, help="live: frames each output frame trails its input (default: %(default)s)"

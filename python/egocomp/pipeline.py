@@ -165,7 +165,7 @@ def stabilize(
         A vid.stab transforms file, for ffmpeg's ``vidstabtransform``.
     mode : trajectory.Mode, optional
         How the virtual camera follows the real one (default :data:`DEFAULT_MODE`, the L1-optimal
-        path with the crop picked to fit: no black border).
+        path inside a crop window of 80 % of each side: no black border).
     border_size, crop_n_zoom
         As for :class:`egocomp.Stabilizer`.
     border_type : {"black", "replicate", "reflect", "crop"}
@@ -273,7 +273,7 @@ def stabilize(
 
 
 DEFAULT_MODE = paths.L1Path()
-"""``egocomp stabilize``'s mode: the L1-optimal camera path, its crop picked to fit
+"""``egocomp stabilize``'s mode: the L1-optimal camera path inside a crop window of 80 % of each side
 (:class:`egocomp.trajectory.L1Path`)."""
 
 

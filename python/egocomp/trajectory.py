@@ -501,8 +501,8 @@ class L1Path(Mode):
     Parameters
     ----------
     crop : float or "auto"
-        The share of each side of the frame the output keeps, in [0.5, 1) (0.8 keeps 64 % of the
-        area), zoomed back to the frame's size. ``"auto"`` picks, on the first window, the largest
+        The share of each side of the frame the output keeps, in [0.5, 1] (0.8, the default, keeps
+        64 % of the area), zoomed back to the frame's size. ``"auto"`` picks, on the first window, the largest
         crop that holds the path of the centred Gaussian of radius ``steadiness`` with no border
         (:func:`egocomp.compensation.covering_zoom` of its corrections), within [0.5, 0.95]: the
         L1 path is then at least as steady, by its own measure, as that filter.
@@ -514,7 +514,7 @@ class L1Path(Mode):
         The radius, in frames, of the centred Gaussian whose path ``"auto"`` makes room for.
     """
 
-    crop: float | str = "auto"
+    crop: float | str = 0.8
     lookahead: int = 30
     step: int = 60
     steadiness: int = 15
