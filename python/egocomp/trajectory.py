@@ -375,10 +375,17 @@ class _CentredSmoother(Smoother):
     def __init__(self, shape: tuple[int, int], radius: int) -> None:
         super().__init__(shape)
         self.radius = radius
+        self._path = np.zeros((64, 3))  # the trajectory so far, grown by doubling
 
     def _release(self, *, final: bool) -> list[Motion]:
-        path = trajectory(self._cumulative)
-        last = len(path) if final else len(path) - self.radius
+        n = len(self._cumulative)
+        if n > len(self._path):
+            self._path = np.concatenate([self._path, np.zeros_like(self._path)])
+        if n:
+            c = self._cumulative[-1]
+            self._path[n - 1] = (c.tx, c.ty, c.rotation_deg)
+        path = self._path[:n]
+        last = n if final else n - self.radius
         return self._emit(
             [correction(self._cumulative[k], centred_at(path, self.radius, k)) for k in range(self._done, last)]
         )
