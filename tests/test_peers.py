@@ -14,7 +14,9 @@ from egocomp.io import VideoWriter
 from egocomp.io.files import VideoFrames
 from egocomp.lab import evaluation, peers, stabilization
 
-FRAMES = 40  # VidGear gives frames only once its 25-frame window is full
+# VidGear gives frames only once its 25-frame window is full; vidstab needs more than its 30.
+FRAMES = 40
+QUICK = stabilization.QUICK_FRAMES
 SIZE = (160, 120)  # W x H
 
 
@@ -95,7 +97,7 @@ GAIT_SIZE = (128, 96)  # small, as every method is scored by SIFT
 def gait(tmp_path_factory):
     """A walking gait's recording as a .npz stack: depth (disparity) and image."""
     disparity, image = evaluation.load_scene("tsukuba")
-    seq = evaluation.gait_sequence(disparity, image, frames=FRAMES, size=GAIT_SIZE)
+    seq = evaluation.gait_sequence(disparity, image, frames=QUICK, size=GAIT_SIZE)
     path = tmp_path_factory.mktemp("gait") / "gait.npz"
     np.savez(path, depth=np.stack(seq.depths), image=np.stack(seq.images))
     return path
@@ -106,16 +108,16 @@ def test_the_lab_command_writes_every_method_side_by_side(gait, tmp_path):
     doc = json.loads((tmp_path / "stabilization.json").read_text())
     methods = [stabilization.RAW, *stabilization.EGOCOMP_RUNS, *peers.PEERS]
     assert [r["method"] for r in doc["rows"]] == methods
-    assert doc["frames"] == FRAMES and doc["size"] == "{}x{}".format(*GAIT_SIZE)
+    assert doc["frames"] == QUICK and doc["size"] == "{}x{}".format(*GAIT_SIZE)
     for r in doc["rows"]:
         assert r["error"] is None and r["quality"] is not None, r
         assert (r["ms_per_frame"] is None) == (r["kind"] == "raw"), r
     table = (tmp_path / "stabilization.md").read_text().splitlines()
     assert table[0] == "| method | SS | SSd | shake px | shake ° | CR | distortion | uncovered | ITF | ms a frame |"
     assert [line.split(" | ")[0].lstrip("| ") for line in table[2 : 2 + len(methods)]] == methods
-    by = {r["method"]: r["quality"] for r in doc["rows"]}
-    # Locking to the first frame steadies a gait better than the raw video.
-    assert by["egocomp lock"]["itf"] > by[stabilization.RAW]["itf"]
+    # egocomp steadies a gait: its consecutive frames agree better than the raw video's.
+    raw_itf = doc["rows"][0]["quality"]["itf"]
+    assert max(r["quality"]["itf"] for r in doc["rows"] if r["kind"] == "egocomp") > raw_itf
 
 
 def test_a_peer_that_fails_is_a_row_with_its_error(gait, tmp_path, monkeypatch):

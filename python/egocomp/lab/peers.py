@@ -24,8 +24,9 @@ The peers, in :data:`PEERS`:
   first frame and the last ``smoothing_radius − 1`` (output frame *j* shows input frame *j* + 1).
 - **vidstab** (``vidstab.VidStab``, the ``vidstab`` package): ``VidStab().stabilize(input_path,
   output_path)`` at its defaults (GFTT key points, ``smoothing_window=30``, a black border of 0 px),
-  written as its default MJPG in AVI. vidstab 1.7.4 predates OpenCV 5 and the headless builds, and
-  :func:`opencv5_for_vidstab` lets it run there without changing what it computes.
+  written as its default MJPG in AVI; it needs a video longer than its window. vidstab 1.7.4
+  predates OpenCV 5 and the headless builds, and :func:`opencv5_for_vidstab` lets it run there
+  without changing what it computes.
 
 A peer that is not installed, or fails, raises :class:`PeerError` naming it and why.
 """

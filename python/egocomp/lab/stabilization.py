@@ -42,7 +42,7 @@ from ..pipeline import _fps
 from ..quality import score
 from . import peers
 
-__all__ = ["COLUMNS", "EGOCOMP_RUNS", "QUICK_FRAMES", "Row", "main", "markdown", "run"]
+__all__ = ["COLUMNS", "EGOCOMP_RUNS", "QUICK_FRAMES", "QUICK_SCORED", "Row", "main", "markdown", "run"]
 
 # egocomp's rows: a name, and the extra arguments of `egocomp stabilize RECORDING -o OUT -q`.
 EGOCOMP_RUNS: dict[str, list[str]] = {
@@ -52,8 +52,10 @@ EGOCOMP_RUNS: dict[str, list[str]] = {
     "egocomp --mode smooth (centred Gaussian, radius 25)": ["--mode", "smooth"],
     "egocomp --mode lock --reanchor 0.3": ["--mode", "lock", "--reanchor", "0.3"],
 }
-# --quick: the recording's first frames. VidGear gives all but 25 of them, and a score needs 13.
+# --quick: the recording's first frames (VidGear gives all but 25 of them, vidstab needs more than
+# 30), and the first frames of each output scored (a score needs 13).
 QUICK_FRAMES = 40
+QUICK_SCORED = 20
 RAW = "raw (unstabilised)"
 # The table's columns: a heading, and the Quality field with its format (None: the time).
 COLUMNS: tuple[tuple[str, str | None, str], ...] = (
@@ -166,6 +168,7 @@ def run(
     *,
     repeats: int = 1,
     max_frames: int | None = None,
+    scored_frames: int | None = None,
 ) -> tuple[list[Row], dict[str, Any]]:
     """Every method on one recording, timed ``repeats`` times in turn and scored once.
 
@@ -179,6 +182,8 @@ def run(
         Timed runs of each method, at least 1.
     max_frames : int, optional
         Only the recording's first frames (copied into ``out`` as a ``.npz`` stack).
+    scored_frames : int, optional
+        Score only each output's first frames (at least 13).
 
     Returns
     -------
@@ -243,7 +248,7 @@ def run(
         shown = itertools.islice(VideoFrames(raw), row.first, row.first + row.frames_out)
         reference = raw if aligned else [f.image for f in shown if f.image is not None]
         try:
-            row.quality = score(video, input=reference, tracker="sift").to_dict()
+            row.quality = score(video, input=reference, tracker="sift", max_frames=scored_frames).to_dict()
         except ValueError as exc:
             row.error = f"not scored: {exc}"
     about = {
@@ -255,6 +260,7 @@ def run(
         "output_video": peers.OUTPUT_VIDEO,
         "repeats": repeats,
         "tracker": "sift",
+        "scored_frames": scored_frames,
     }
     return rows, about
 
@@ -295,14 +301,19 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--out", default="stabilization", help="output directory (default: %(default)s)")
     parser.add_argument("--recording", help="the recording (default: the shared real clip, DATA/tum_fr1_rpy)")
-    parser.add_argument("--quick", action="store_true", help=f"the first {QUICK_FRAMES} frames only (for tests)")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"the first {QUICK_FRAMES} frames, and each output's first {QUICK_SCORED} scored (for tests)",
+    )
     parser.add_argument("--repeats", type=int, default=1, help="timed runs of each method (default: %(default)s)")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error(f"--repeats must be at least 1, got {args.repeats}")
     try:
         recording = args.recording if args.recording is not None else data_dir() / "tum_fr1_rpy"
-        rows, about = run(recording, args.out, repeats=args.repeats, max_frames=QUICK_FRAMES if args.quick else None)
+        quick = {"max_frames": QUICK_FRAMES, "scored_frames": QUICK_SCORED} if args.quick else {}
+        rows, about = run(recording, args.out, repeats=args.repeats, **quick)
     except (FileNotFoundError, ValueError) as exc:
         print(f"python -m egocomp.lab.stabilization: {exc}", file=sys.stderr)
         return 2
