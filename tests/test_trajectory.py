@@ -359,12 +359,42 @@ def test_the_live_default_returns_each_frame_its_latency_later_with_no_border():
 
 
 def test_a_window_the_solver_cannot_solve_follows_the_camera(monkeypatch):
-    import scipy.optimize
-
-    class Failed:
-        status, message = 4, "numerical difficulties"
-
-    monkeypatch.setattr(scipy.optimize, "linprog", lambda *a, **k: Failed())
+    tried = []
+    monkeypatch.setattr(paths, "_highs", lambda *args: tried.append(args[-1]))  # never optimal
     camera = shaky_walk(20)
     fixes = paths.solve_l1(camera, SHAPE, 0.8)
-    assert fixes == [egocomp.Motion.identity(SHAPE)] * 20
+    assert fixes == [egocomp.Motion.identity(SHAPE)] * 20 and tried == ["simplex", "ipm"]
+
+
+def test_the_l1_path_is_optimal_against_scipys_linprog(monkeypatch):
+    """SciPy's HiGHS interface solves the programme the path hands to highspy to the same optimum,
+    and the path's solution meets every row: a check of the rows, bounds and summed entries."""
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
+    seen = {}
+    solve = paths._highs
+
+    def capture(cost, lower, upper, matrix, row_lower, row_upper, columns, solver):
+        x = solve(cost, lower, upper, matrix, row_lower, row_upper, columns, solver)
+        a = sp.csr_matrix((matrix.value, (matrix.row, matrix.col)), shape=(matrix.rows, columns))
+        seen.update(cost=cost, bounds=np.c_[lower, upper], a=a, lo=row_lower, hi=row_upper, x=x)
+        return x
+
+    monkeypatch.setattr(paths, "_highs", capture)
+    paths.solve_l1(shaky_walk(40), SHAPE, 0.8)
+    a, lo, hi, x = seen["a"], seen["lo"], seen["hi"], seen["x"]
+    equal = lo == hi
+    ref = linprog(
+        seen["cost"],
+        A_ub=a[~equal],
+        b_ub=hi[~equal],
+        A_eq=a[equal],
+        b_eq=hi[equal],
+        bounds=seen["bounds"],
+        method="highs",
+    )
+    assert ref.status == 0 and np.all(np.isinf(lo[~equal]))  # the corner rows are one-sided
+    assert seen["cost"] @ x == pytest.approx(ref.fun, rel=1e-7)
+    rows = a @ x
+    assert np.all(rows <= hi + 1e-6) and np.abs(rows[equal] - hi[equal]).max() < 1e-6

@@ -519,12 +519,15 @@ class L1Path(Mode):
         Frames decided a window.
     steadiness : int
         The radius, in frames, of the centred Gaussian whose path ``"auto"`` makes room for.
+    weights : (float, float, float)
+        The L1 weights of the path's first, second and third derivatives (:data:`WEIGHTS`).
     """
 
     crop: float | str = 0.8
     lookahead: int = 30
     step: int = 60
     steadiness: int = 15
+    weights: tuple[float, float, float] = WEIGHTS
 
     def __post_init__(self) -> None:
         if self.crop != "auto":
@@ -532,6 +535,11 @@ class L1Path(Mode):
         integer("lookahead", self.lookahead, low=0, high=100_000)
         integer("step", self.step, low=1, high=100_000)
         integer("steadiness", self.steadiness, low=1, high=100_000)
+        if len(self.weights) != 3 or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
+            for v in self.weights
+        ):
+            raise ValueError(f"weights must be three finite numbers >= 0, got {self.weights!r}")
 
     @property
     def latency(self) -> int:
@@ -586,7 +594,7 @@ class _L1Smoother(Smoother):
                 self.crop = _auto_crop(cumulative, self.shape, mode.steadiness)
                 self.zoom = 1.0 / self.crop
             fixed = self.decided[start:]
-            fixes = solve_l1(cumulative, self.shape, self.crop, fixed=fixed)
+            fixes = solve_l1(cumulative, self.shape, self.crop, fixed=fixed, weights=mode.weights)
             take = pending if final and pending <= mode.lookahead + mode.step else mode.step
             new = fixes[len(fixed) : len(fixed) + take]
             self.decided += new
@@ -637,9 +645,6 @@ def solve_l1(
     list of Motion
         One correction a frame, ``fixed`` first.
     """
-    import scipy.sparse as sp
-    from scipy.optimize import linprog
-
     n = len(cumulative)
     if n == 0:
         return []
@@ -653,61 +658,63 @@ def solve_l1(
     f = np.einsum("tij,tjk->tik", mats[:-1], np.linalg.inv(mats[1:]))
     t = np.arange(n - 1)
     a0, a1 = 3 * t, 3 * t + 3
+    ones = np.ones(n - 1)
     # R_t = F_{t+1} B_{t+1} − B_t, with B = [[1, α, x], [−α, 1, y]]: its translation and (weighed by
-    # the lever) its rotation part F₁₁ u' + lever · F₁₂ − u; each row is the residual's coefficients.
-    r_idx = np.concatenate([np.repeat(3 * t, 3), np.repeat(3 * t + 1, 3), np.repeat(3 * t + 2, 2)])
-    c_idx = np.concatenate(
-        [
-            np.stack([a1 + 1, a1 + 2, a0 + 1], 1).ravel(),
-            np.stack([a1 + 1, a1 + 2, a0 + 2], 1).ravel(),
-            np.stack([a1, a0], 1).ravel(),
-        ]
+    # the lever) its rotation part F₁₁ u' + lever · F₁₂ − u; each entry is a residual's coefficient.
+    d1 = _Sparse(
+        np.concatenate([np.repeat(3 * t, 3), np.repeat(3 * t + 1, 3), np.repeat(3 * t + 2, 2)]),
+        np.concatenate(
+            [
+                np.stack([a1 + 1, a1 + 2, a0 + 1], 1).ravel(),
+                np.stack([a1 + 1, a1 + 2, a0 + 2], 1).ravel(),
+                np.stack([a1, a0], 1).ravel(),
+            ]
+        ),
+        np.concatenate(
+            [
+                np.stack([f[:, 0, 0], f[:, 0, 1], -ones], 1).ravel(),
+                np.stack([f[:, 1, 0], f[:, 1, 1], -ones], 1).ravel(),
+                np.stack([f[:, 0, 0], -ones], 1).ravel(),
+            ]
+        ),
+        3 * (n - 1),
     )
-    values = np.concatenate(
-        [
-            np.stack([f[:, 0, 0], f[:, 0, 1], -np.ones(n - 1)], 1).ravel(),
-            np.stack([f[:, 1, 0], f[:, 1, 1], -np.ones(n - 1)], 1).ravel(),
-            np.stack([f[:, 0, 0], -np.ones(n - 1)], 1).ravel(),
-        ]
-    )
-    d1 = sp.csr_matrix((values, (r_idx, c_idx)), shape=(3 * (n - 1), nv))
     k1 = np.stack([f[:, 0, 2], f[:, 1, 2], lever * f[:, 0, 1]], 1).ravel()
     blocks = [(d1, k1)]
-    for _ in range(2):
-        m = blocks[-1][0].shape[0]
-        step = sp.eye(max(m - 3, 0), m, 3) - sp.eye(max(m - 3, 0), m, 0)
-        blocks.append((step @ blocks[-1][0], step @ blocks[-1][1]))
-    sizes = [b[0].shape[0] for b in blocks]
+    for _ in range(2):  # the second and third derivatives: the next residual less this one
+        d, k = blocks[-1]
+        blocks.append((d.step(), k[3:] - k[:-3]))
+    sizes = [b[0].rows for b in blocks]
     ns = sum(sizes)
-    a_eq = sp.hstack([sp.vstack([b[0] for b in blocks]), -sp.eye(ns), sp.eye(ns)]).tocsr()
-    b_eq = -np.concatenate([b[1] for b in blocks])
-    slack_cost = np.concatenate([np.full(s, wt) for s, wt in zip(sizes, weights)])
-    cost = np.concatenate([np.zeros(nv), slack_cost, slack_cost])
-    # The crop window's corners q (centred) sample at B q = (q_x + α q_y + x, −α q_x + q_y + y),
-    # which must lie within the frame's pixel centres; only the corners on a side bind that side.
-    # α = u / lever.
+    # The equalities D v + k = p − q stacked, then the crop window's corners: they sample at
+    # B q = (q_x + α q_y + x, −α q_x + q_y + y), which must lie within the frame's pixel centres;
+    # only the corners on a side bind that side, and α = u / lever.
+    slack = np.arange(ns)
+    equalities = (
+        _Sparse.stack([b[0] for b in blocks])
+        .plus(_Sparse(slack, nv + slack, -np.ones(ns), ns))
+        .plus(_Sparse(slack, nv + ns + slack, np.ones(ns), ns))
+    )
+    k_all = np.concatenate([b[1] for b in blocks])
     hx, hy = crop * (w - 1) / 2.0, crop * (h - 1) / 2.0
-    bx, by = (w - 1) / 2.0, (h - 1) / 2.0
     frames = np.arange(n)
-    r_list, c_list, v_list, b_list = [], [], [], []
+    corner_rows, corner_cols, corner_values, bounds = [], [], [], []
     row = 0
     for sign in (1.0, -1.0):
         for q in (-1.0, 1.0):
-            # x: sign · (α q_y + x) ≤ bx − hx, the corner at q_x = sign · hx.
-            r_list += [row + frames, row + frames]
-            c_list += [3 * frames, 3 * frames + 1]
-            v_list += [np.full(n, sign * q * hy / lever), np.full(n, sign)]
-            b_list.append(np.full(n, bx - hx))
-            row += n
-            # y: sign · (−α q_x + y) ≤ by − hy, the corner at q_y = sign · hy.
-            r_list += [row + frames, row + frames]
-            c_list += [3 * frames, 3 * frames + 2]
-            v_list += [np.full(n, -sign * q * hx / lever), np.full(n, sign)]
-            b_list.append(np.full(n, by - hy))
-            row += n
-    a_ub = sp.csr_matrix(
-        (np.concatenate(v_list), (np.concatenate(r_list), np.concatenate(c_list))), shape=(row, nv + 2 * ns)
-    )
+            # x: sign · (α q_y + x) ≤ bx − hx, the corner at q_x = sign · hx; then y likewise.
+            sides = ((1, sign * q * hy, (w - 1) / 2.0 - hx), (2, -sign * q * hx, (h - 1) / 2.0 - hy))
+            for axis, coefficient, margin in sides:
+                corner_rows += [row + frames, row + frames]
+                corner_cols += [3 * frames, 3 * frames + axis]
+                corner_values += [np.full(n, coefficient / lever), np.full(n, sign)]
+                bounds.append(np.full(n, margin))
+                row += n
+    corners = _Sparse(np.concatenate(corner_rows), np.concatenate(corner_cols), np.concatenate(corner_values), row)
+    matrix = _Sparse.stack([equalities, corners])
+    row_lower = np.concatenate([-k_all, np.full(row, -np.inf)])
+    row_upper = np.concatenate([-k_all, np.concatenate(bounds)])
+    cost = np.concatenate([np.zeros(nv)] + [np.full(s, wt) for s, wt in zip(sizes, weights)] * 2)
     turn = lever * MAX_ROTATION
     lower = np.concatenate([np.tile([-turn, -np.inf, -np.inf], n), np.zeros(2 * ns)])
     upper = np.concatenate([np.tile([turn, np.inf, np.inf], n), np.full(2 * ns, np.inf)])
@@ -718,19 +725,98 @@ def solve_l1(
     # The dual simplex is the fastest here; the interior-point method is the fallback for a window it
     # finds numerically hard. Should both fail, the window follows the camera (the identity
     # correction, which keeps any crop window inside).
-    for method in ("highs-ds", "highs-ipm"):
-        result = linprog(
-            cost,
-            A_ub=a_ub,
-            b_ub=np.concatenate(b_list),
-            A_eq=a_eq,
-            b_eq=b_eq,
-            bounds=np.c_[lower, upper],
-            method=method,
-        )
-        if result.status == 0:
-            params = result.x[:nv].reshape(n, 3)
-            for u, x, y in params[len(fixed) :]:
-                out.append(Motion(math.degrees(math.atan(u / lever)), float(x), float(y), shape=shape))
+    for solver in ("simplex", "ipm"):
+        x = _highs(cost, lower, upper, matrix, row_lower, row_upper, nv + 2 * ns, solver)
+        if x is not None:
+            for u, tx, ty in x[:nv].reshape(n, 3)[len(fixed) :]:
+                out.append(Motion(math.degrees(math.atan(u / lever)), float(tx), float(ty), shape=shape))
             return out
     return out + [Motion.identity(shape)] * (n - len(fixed))
+
+
+@dataclass(frozen=True)
+class _Sparse:
+    """A sparse matrix as its entries (row, column, value) and its number of rows: enough to build
+    the L1 path's programme with NumPy alone."""
+
+    row: np.ndarray
+    col: np.ndarray
+    value: np.ndarray
+    rows: int
+
+    def step(self) -> _Sparse:
+        """The next residual less this one, three rows on: row i of the result is row i + 3 less
+        row i."""
+        m = max(self.rows - 3, 0)
+        later = self.row >= 3
+        earlier = self.row < m
+        return _Sparse(
+            np.concatenate([self.row[later] - 3, self.row[earlier]]),
+            np.concatenate([self.col[later], self.col[earlier]]),
+            np.concatenate([self.value[later], -self.value[earlier]]),
+            m,
+        )
+
+    @staticmethod
+    def stack(parts: Sequence[_Sparse]) -> _Sparse:
+        """The parts one below the other."""
+        offsets = np.cumsum([0] + [p.rows for p in parts])
+        return _Sparse(
+            np.concatenate([p.row + o for p, o in zip(parts, offsets)]),
+            np.concatenate([p.col for p in parts]),
+            np.concatenate([p.value for p in parts]),
+            int(offsets[-1]),
+        )
+
+    def plus(self, other: _Sparse) -> _Sparse:
+        """The sum of two matrices of as many rows."""
+        return _Sparse(
+            np.concatenate([self.row, other.row]),
+            np.concatenate([self.col, other.col]),
+            np.concatenate([self.value, other.value]),
+            self.rows,
+        )
+
+
+def _highs(
+    cost: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    matrix: _Sparse,
+    row_lower: np.ndarray,
+    row_upper: np.ndarray,
+    columns: int,
+    solver: str,
+) -> np.ndarray | None:
+    """The programme min cost·x, lower ≤ x ≤ upper, row_lower ≤ A x ≤ row_upper solved by HiGHS
+    (highspy, one thread); None unless it is solved to optimality."""
+    import highspy
+
+    inf = highspy.kHighsInf
+    # Row-wise storage, with the entries of one (row, column) summed.
+    key = matrix.row.astype(np.int64) * columns + matrix.col
+    keys, where = np.unique(key, return_inverse=True)
+    values = np.zeros(len(keys))
+    np.add.at(values, where, matrix.value)
+    rows, cols = np.divmod(keys, columns)
+    lp = highspy.HighsLp()
+    lp.num_col_ = columns
+    lp.num_row_ = matrix.rows
+    lp.col_cost_ = cost
+    lp.col_lower_ = np.where(np.isfinite(lower), lower, -inf)
+    lp.col_upper_ = np.where(np.isfinite(upper), upper, inf)
+    lp.row_lower_ = np.where(np.isfinite(row_lower), row_lower, -inf)
+    lp.row_upper_ = np.where(np.isfinite(row_upper), row_upper, inf)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kRowwise
+    lp.a_matrix_.start_ = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=matrix.rows))]).astype(np.int32)
+    lp.a_matrix_.index_ = cols.astype(np.int32)
+    lp.a_matrix_.value_ = values
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("threads", 1)
+    h.setOptionValue("solver", solver)
+    h.passModel(lp)
+    h.run()
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        return None
+    return np.array(h.getSolution().col_value)
