@@ -325,8 +325,12 @@ class Stabilizer:
     ) -> np.ndarray:
         """Which pixels of :meth:`render`'s output show the image (bool, of the output's (H, W)),
         not a border the warp uncovered."""
-        plain = self._cameras is None and self.border_size == 0 and not isinstance(zoom, tuple)
-        if plain and paths.uncovered(correction, (shape[0], shape[1]), 1.0 if zoom is None else zoom) == 0.0:
+        if (
+            self._cameras is None
+            and self.border_size == 0
+            and not isinstance(zoom, tuple)
+            and paths.uncovered(correction, (shape[0], shape[1]), 1.0 if zoom is None else zoom) == 0.0
+        ):
             return np.ones(shape[:2], bool)  # every output pixel samples inside the frame: no warp needed
         ones = np.full(shape[:2], 255, np.uint8)
         return self._warp(ones, correction, zoom, "constant") == 255
