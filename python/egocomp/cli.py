@@ -79,8 +79,9 @@ def _fail(message: str) -> int:
 
 def evaluate_real(args: argparse.Namespace) -> int:
     """``egocomp evaluate --real DIR``: ITF of every method on a real recording, written as
-    real.{md,json}. A method whose library is missing fails the command, naming the extra."""
-    from .lab import MissingExtra, real
+    real.{md,json}, and with poses and intrinsics the errors against them, groundtruth.{md,json}. A
+    method whose library is missing fails the command, naming the extra."""
+    from .lab import MissingExtra, groundtruth, real
 
     try:
         strides = [int(v) for v in _list(args.strides)]
@@ -93,11 +94,13 @@ def evaluate_real(args: argparse.Namespace) -> int:
         methods = real.resolve(_list(args.methods)) if args.methods else default
         recording = real.load_recording(args.real, frames=12 if args.quick else None)
         start = time.perf_counter()
-        rows = real.score(recording, methods, strides, camera)
+        report = real.evaluate(recording, methods, strides, camera)
     except (FileNotFoundError, ValueError, MissingExtra) as exc:
         return _fail(f"egocomp evaluate: {exc}")
-    paths = real.write(rows, args.out)
-    print(real.markdown(rows))
+    paths = real.write(report.itf, args.out, report=report)
+    print(real.markdown(report.itf))
+    if report.truth:
+        print(groundtruth.markdown(report.truth, report.references))
     print(
         f"{recording.name}: {len(recording.depth)} frames, strides {','.join(map(str, strides))}, "
         f"{len(methods)} methods in {time.perf_counter() - start:.0f} s; wrote "
@@ -565,7 +568,8 @@ def main(argv: list[str] | None = None) -> int:
         "--real",
         metavar="DIR",
         help="score a real recording instead (the TUM RGB-D layout, or "
-        "frame-XXXXXX.color.* / .depth.png files) by ITF: real.md and real.json in --out",
+        "frame-XXXXXX.color.* / .depth.png files) by ITF: real.md and real.json in --out; with its "
+        "poses (groundtruth.txt, frame-XXXXXX.pose.txt) and --intrinsics, the errors against them too",
     )
     e.add_argument("--strides", default="1,3", help="with --real: comma-separated frame strides (default: %(default)s)")
     e.add_argument(

@@ -6,6 +6,12 @@ A recording is a folder in the TUM RGB-D layout (``depth.txt`` and ``rgb.txt`` l
 PNGs, paired by nearest timestamp within 20 ms as the benchmark's ``associate.py`` does; depth is
 uint16 metres × 5000) or a folder of ``frame-XXXXXX.color.*`` and ``frame-XXXXXX.depth.png`` pairs.
 ``egocomp evaluate --real DIR`` runs it.
+
+Where the folder holds camera poses too (TUM RGB-D's ``groundtruth.txt``, 7-Scenes'
+``frame-XXXXXX.pose.txt``) and the intrinsics are given, :func:`evaluate` also scores every method
+against the true in-plane motion (:mod:`egocomp.lab.groundtruth`): the methods that read depth only
+against the poses at the depth frames' instants, those that read the image against the poses at the
+images'.
 """
 
 from __future__ import annotations
@@ -13,7 +19,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import ModuleType
 from typing import Optional
@@ -27,7 +33,7 @@ from ..compensation import compensate
 from ..fidelity import psnr
 from ..io import open_recording
 from ..motion import Failure, Motion
-from . import load
+from . import groundtruth, load
 from . import methods as registry
 
 HARMED_DB = 0.5  # a pair is harmed if its PSNR falls this far below doing nothing, helped if above
@@ -44,15 +50,19 @@ DEFAULT_METHODS = (
     "ecc",
     "icp",
 )
+# The baselines that read the gray image rather than the depth.
+IMAGE_BASELINES = frozenset({"sift-gray", "orb", "ecc", "phase-correlation"})
 
 
 @dataclass(frozen=True)
 class Recording:
-    """A real recording: depth frames (uint16 range) and the gray frames of the same instants."""
+    """A real recording: depth frames (uint16 range), the gray frames of the same instants, and
+    its ground truth if its folder has poses."""
 
     name: str
     depth: list[np.ndarray]
     gray: list[np.ndarray]
+    truth: groundtruth.GroundTruth | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True)
@@ -83,12 +93,14 @@ class Odometry:
     6-DoF result :func:`in_plane` projects onto the in-plane model.
 
     ``library`` is the import it needs (one of :data:`egocomp.lab.LIBRARIES`, imported by
-    :func:`egocomp.lab.load` when the method runs) and ``solve`` the call, given that module.
+    :func:`egocomp.lab.load` when the method runs), ``solve`` the call, given that module, and
+    ``image`` whether it reads the image besides the depth.
     """
 
     summary: str
     library: str
     solve: Solve
+    image: bool
 
 
 def _opencv(kind: int) -> Solve:
@@ -160,33 +172,35 @@ def _open3d_depth(
 
 # Each estimates the camera's motion from the previous frame to the current one.
 ODOMETRY = {
-    "odometry-depth": Odometry("OpenCV's RGB-D odometry, depth only", "cv2", _opencv(cv2.OdometryType_DEPTH)),
-    "odometry-rgbd": Odometry("OpenCV's RGB-D odometry, depth and image", "cv2", _opencv(cv2.OdometryType_RGB_DEPTH)),
-    "open3d-depth": Odometry("Open3D's RGB-D odometry, depth only (point to plane)", "open3d", _open3d_depth),
-    "open3d-rgbd": Odometry("Open3D's RGB-D odometry, depth and image (hybrid term)", "open3d", _open3d_rgbd),
+    "odometry-depth": Odometry(
+        "OpenCV's RGB-D odometry, depth only", "cv2", _opencv(cv2.OdometryType_DEPTH), image=False
+    ),
+    "odometry-rgbd": Odometry(
+        "OpenCV's RGB-D odometry, depth and image", "cv2", _opencv(cv2.OdometryType_RGB_DEPTH), image=True
+    ),
+    "open3d-depth": Odometry(
+        "Open3D's RGB-D odometry, depth only (point to plane)", "open3d", _open3d_depth, image=False
+    ),
+    "open3d-rgbd": Odometry(
+        "Open3D's RGB-D odometry, depth and image (hybrid term)", "open3d", _open3d_rgbd, image=True
+    ),
 }
+
+
+def reads_image(method: str) -> bool:
+    """Whether a method (of :func:`resolve`'s names) reads the image, and so is scored against the
+    poses at the images' instants."""
+    if method in ODOMETRY:
+        return ODOMETRY[method].image
+    return registry.get(method).images or method in IMAGE_BASELINES
 
 
 def in_plane(rt: np.ndarray, depth_m: np.ndarray, camera: Camera, *, step: int = 16) -> Motion:
     """The in-plane motion closest to a 6-DoF one: a grid of the previous frame's points (every
     ``step`` pixels with a depth reading) moved by ``rt`` (previous → current camera coordinates),
-    projected, and a rigid 2-D transform fitted to where they land."""
-    from .baselines import fit_rigid, rigid_to_motion
-
-    h, w = depth_m.shape
-    v, u = np.mgrid[step // 2 : h : step, step // 2 : w : step]
-    z = depth_m[v, u]
-    ok = np.isfinite(z) & (z > 0)
-    u, v, z = u[ok].astype(np.float64), v[ok].astype(np.float64), z[ok].astype(np.float64)
-    points = np.stack([(u - camera.cx) / camera.fx * z, (v - camera.cy) / camera.fy * z, z])
-    moved = rt[:3, :3] @ points + rt[:3, 3:4]
-    front = moved[2] > 1e-6
-    du = camera.fx * moved[0, front] / moved[2, front] + camera.cx
-    dv = camera.fy * moved[1, front] / moved[2, front] + camera.cy
-    fit = fit_rigid(np.stack([u[front], v[front]], axis=1), np.stack([du, dv], axis=1))
-    if fit is None:
-        return Motion.failed(Failure.NO_FIT, (h, w), reason="too few points to project the odometry")
-    return rigid_to_motion(fit[0], fit[1], (h, w))
+    projected, and a rigid 2-D transform fitted to where they land
+    (:func:`egocomp.lab.groundtruth.fit_in_plane`, which finds the true motion the same way)."""
+    return groundtruth.fit_in_plane(rt, depth_m, camera, step=step).motion
 
 
 def odometry(
@@ -210,7 +224,7 @@ def odometry(
 def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
     """A recording in the TUM RGB-D layout or a folder of ``frame-XXXXXX.{color.*,depth.png}``, read
     with :func:`egocomp.io.open_recording`: the instants with both a depth frame and an image, the
-    images as gray (``cv2.COLOR_BGR2GRAY``).
+    images as gray (``cv2.COLOR_BGR2GRAY``), and the poses of the folder, if any, as its ``truth``.
 
     Parameters
     ----------
@@ -223,6 +237,8 @@ def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
     ------
     FileNotFoundError
         A folder in neither layout (naming what was looked for), or a frame that cannot be read.
+    ValueError
+        Poses that do not read (:func:`egocomp.lab.groundtruth.find`).
     """
     root = Path(path)
     tum = (root / "depth.txt").is_file() and (root / "rgb.txt").is_file()
@@ -233,6 +249,8 @@ def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
         )
     depths: list[np.ndarray] = []
     grays: list[np.ndarray] = []
+    names: list[str] = []
+    stamps: list[float | None] = []
     for frame in open_recording(root):
         if frames is not None and len(depths) == frames:
             break
@@ -242,7 +260,9 @@ def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
             raise FileNotFoundError(frame.error or f"{frame.name} has no image")
         depths.append(frame.depth)
         grays.append(frame.image if frame.image.ndim == 2 else cv2.cvtColor(frame.image, cv2.COLOR_BGR2GRAY))
-    return Recording(root.name, depths, grays)
+        names.append(frame.name)
+        stamps.append(frame.timestamp)
+    return Recording(root.name, depths, grays, groundtruth.find(root, names, stamps))
 
 
 def nearness_u8(prev: np.ndarray, curr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -312,14 +332,59 @@ def resolve(names: Iterable[str]) -> tuple[str, ...]:
     return tuple(dict.fromkeys(out))
 
 
+def _checked(methods: Iterable[str], strides: Sequence[int], rec: Recording, camera: Camera | None) -> tuple[str, ...]:
+    names = resolve(methods)
+    for method in names:
+        if method in ODOMETRY:
+            if camera is None:
+                raise ValueError(f"{method} needs the camera's intrinsics (--intrinsics fx,fy,cx,cy)")
+            load(ODOMETRY[method].library, method)
+    for stride in strides:
+        if stride < 1 or stride >= len(rec.depth):
+            raise ValueError(f"stride must be in 1..{len(rec.depth) - 1}, got {stride}")
+    return names
+
+
+def _itf(rec: Recording, stride: int, estimates: dict[str, tuple[list[Motion], list[float]]]) -> list[Row]:
+    """The ITF rows of one stride, from each method's estimates and times."""
+    shape = rec.gray[0].shape
+    ones = np.ones(shape, np.float32)
+    everywhere = np.ones(shape, bool)
+    idx = list(range(0, len(rec.depth) - stride, stride))
+    raw = [psnr(rec.gray[k], rec.gray[k + stride], everywhere) for k in idx]
+    rows = []
+    for method, (motions, ms) in estimates.items():
+        gains = np.array(
+            [
+                psnr(rec.gray[k], compensate(rec.gray[k + stride], m), compensate(ones, m) > 0.999) - r
+                for k, m, r in zip(idx, motions, raw)
+            ]
+        )
+        rows.append(
+            Row(
+                rec.name,
+                method,
+                stride,
+                len(idx),
+                float(np.mean(raw)),
+                float(gains.mean()),
+                float(np.mean([not m.ok for m in motions])),
+                float(np.mean(gains < -HARMED_DB)),
+                float(np.mean(gains > HARMED_DB)),
+                float(np.median(ms)),
+            )
+        )
+    return rows
+
+
 def score(
     rec: Recording,
     methods: Iterable[str] = DEFAULT_METHODS,
     strides: Sequence[int] = (1, 3),
     camera: Camera | None = None,
 ) -> list[Row]:
-    """Every method at every stride on a recording (egocomp's on an :class:`Estimator` held for
-    each run, as a stream's caller would); the odometry needs the ``camera``.
+    """Every method at every stride on a recording, by ITF (egocomp's on an :class:`Estimator` held
+    for each run, as a stream's caller would); the odometry needs the ``camera``.
 
     Raises
     ------
@@ -328,44 +393,70 @@ def score(
     egocomp.lab.MissingExtra
         An odometry whose library is not installed (before any method runs).
     """
-    methods = resolve(methods)
-    for method in methods:
-        if method in ODOMETRY:
-            if camera is None:
-                raise ValueError(f"{method} needs the camera's intrinsics (--intrinsics fx,fy,cx,cy)")
-            load(ODOMETRY[method].library, method)
-    shape = rec.gray[0].shape
-    ones = np.ones(shape, np.float32)
-    everywhere = np.ones(shape, bool)
-    rows = []
-    for stride in strides:
-        if stride < 1 or stride >= len(rec.depth):
-            raise ValueError(f"stride must be in 1..{len(rec.depth) - 1}, got {stride}")
-        idx = list(range(0, len(rec.depth) - stride, stride))
-        raw = [psnr(rec.gray[k], rec.gray[k + stride], everywhere) for k in idx]
-        for method in methods:
-            motions, ms = _estimates(method, rec, stride, camera)
-            gains = np.array(
-                [
-                    psnr(rec.gray[k], compensate(rec.gray[k + stride], m), compensate(ones, m) > 0.999) - r
-                    for k, m, r in zip(idx, motions, raw)
-                ]
-            )
-            rows.append(
-                Row(
-                    rec.name,
-                    method,
-                    stride,
-                    len(idx),
-                    float(np.mean(raw)),
-                    float(gains.mean()),
-                    float(np.mean([not m.ok for m in motions])),
-                    float(np.mean(gains < -HARMED_DB)),
-                    float(np.mean(gains > HARMED_DB)),
-                    float(np.median(ms)),
-                )
-            )
-    return rows
+    names = _checked(methods, strides, rec, camera)
+    return [row for s in strides for row in _itf(rec, s, {m: _estimates(m, rec, s, camera) for m in names})]
+
+
+@dataclass(frozen=True)
+class Report:
+    """A recording scored by ITF and, where it has poses and the camera is known, against the
+    ground truth.
+
+    Attributes
+    ----------
+    itf : list of Row
+    truth : list of egocomp.lab.groundtruth.Row
+        Each stride's pairs without compensation (``"none"``), then every method; empty without
+        poses or the camera.
+    references : list of egocomp.lab.groundtruth.Reference
+        What the truth itself is worth at each stride: its fit's residual and its floor.
+    """
+
+    itf: list[Row]
+    truth: list[groundtruth.Row]
+    references: list[groundtruth.Reference]
+
+
+def evaluate(
+    rec: Recording,
+    methods: Iterable[str] = DEFAULT_METHODS,
+    strides: Sequence[int] = (1, 3),
+    camera: Camera | None = None,
+) -> Report:
+    """:func:`score`, and, if the recording has a ``truth`` and the ``camera`` is given, every
+    method's error against the true in-plane motion (from the same estimates): the methods that
+    read depth only against the poses at the depth frames' instants, those that read the image
+    (:func:`reads_image`) against the poses at the images'.
+
+    Raises
+    ------
+    ValueError
+        As :func:`score`, or poses too few to measure their noise.
+    egocomp.lab.MissingExtra
+        As :func:`score`.
+    """
+    names = _checked(methods, strides, rec, camera)
+    estimates = {s: {m: _estimates(m, rec, s, camera) for m in names} for s in strides}
+    itf = [row for s in strides for row in _itf(rec, s, estimates[s])]
+    if rec.truth is None or camera is None:
+        return Report(itf, [], [])
+    truth, rows, references = rec.truth, [], []
+
+    def depth_m(k: int) -> np.ndarray:
+        return metres(rec.depth[k], camera)
+
+    for stride, by_method in estimates.items():
+        pairs = [(k, k + stride) for k in range(0, len(rec.depth) - stride, stride)]
+        fits = {at: groundtruth.truths(truth, pairs, depth_m, camera, at) for at in ("depth", "image")}
+        still = [Motion(shape=rec.depth[0].shape)] * len(pairs)
+        rows.append(groundtruth.summarise(rec.name, groundtruth.NONE, stride, "depth", still, fits["depth"]))
+        for method, (motions, _) in by_method.items():
+            at: groundtruth.Instants = "image" if reads_image(method) else "depth"
+            rows.append(groundtruth.summarise(rec.name, method, stride, at, motions, fits[at]))
+        references.append(
+            groundtruth.reference(rec.name, truth, stride, pairs, fits["depth"], fits["image"], depth_m, camera)
+        )
+    return Report(itf, rows, references)
 
 
 def markdown(rows: Sequence[Row]) -> str:
@@ -382,11 +473,19 @@ def markdown(rows: Sequence[Row]) -> str:
     return "\n".join(lines)
 
 
-def write(rows: Sequence[Row], out_dir: Path | str) -> dict[str, Path]:
-    """``real.md`` and ``real.json`` in ``out_dir``."""
+def write(rows: Sequence[Row], out_dir: Path | str, *, report: Report | None = None) -> dict[str, Path]:
+    """``real.md`` and ``real.json`` in ``out_dir``; with a ``report`` that has ground-truth rows,
+    ``groundtruth.md`` (its two tables) and ``groundtruth.json`` (``{"rows": [...], "references":
+    [...]}``) too."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"md": out / "real.md", "json": out / "real.json"}
     paths["md"].write_text(markdown(rows) + "\n")
     paths["json"].write_text(json.dumps([asdict(r) for r in rows], indent=1) + "\n")
+    if report is not None and report.truth:
+        paths["truth_md"] = out / "groundtruth.md"
+        paths["truth_json"] = out / "groundtruth.json"
+        paths["truth_md"].write_text(groundtruth.markdown(report.truth, report.references) + "\n")
+        doc = {"rows": [asdict(r) for r in report.truth], "references": [asdict(f) for f in report.references]}
+        paths["truth_json"].write_text(json.dumps(doc, indent=1) + "\n")
     return paths
