@@ -175,18 +175,19 @@ def test_the_first_frames_of_the_shared_clip_are_scored_against_their_poses(data
     dt = np.abs(rec.truth.depth_stamps - rec.truth.image_stamps)
     assert dt.max() < 0.02 and dt.max() > 0
     report = real.evaluate(rec, ["egocomp", "ecc"], [1], FREIBURG1)
-    rows = {r.method: r for r in report.truth}
-    assert list(rows) == [gt.NONE, "egocomp", "ecc"]
-    assert rows["egocomp"].poses == "depth" and rows["ecc"].poses == "image"
+    # An image method is scored at the images' instants, then at the depth frames' for comparison.
+    order = [(gt.NONE, "depth"), ("egocomp", "depth"), ("ecc", "image"), ("ecc", "depth")]
+    assert [(r.method, r.poses) for r in report.truth] == order
+    rows = {(r.method, r.poses): r for r in report.truth}
     assert all(r.pairs == 9 for r in rows.values())
     # The clip sways: doing nothing is pixels off in x; the methods follow the truth within a few.
-    assert rows[gt.NONE].mean[1] > 10
-    assert rows["egocomp"].mean[1] < rows[gt.NONE].mean[1] / 2 and rows["ecc"].mean[1] < rows[gt.NONE].mean[1] / 2
+    still = rows[gt.NONE, "depth"].mean[1]
+    assert still > 10 and rows["egocomp", "depth"].mean[1] < still / 2 and rows["ecc", "image"].mean[1] < still / 2
     (ref,) = report.references
     assert ref.pairs == 9 and 0 < ref.residual_mean < 10
     assert 0 < ref.floor[0] < 0.1 and 0 < ref.floor[1] < 1.5 and 0 < ref.floor[2] < 1.5, ref
     paths = real.write(report.itf, tmp_path, report=report)
     doc = json.loads(paths["truth_json"].read_text())
-    assert [r["method"] for r in doc["rows"]] == [gt.NONE, "egocomp", "ecc"] and len(doc["references"]) == 1
+    assert [(r["method"], r["poses"]) for r in doc["rows"]] == order and len(doc["references"]) == 1
     assert "| tum_fr1_rpy | 1 | ecc | image | 9 |" in paths["truth_md"].read_text()
     assert real.evaluate(rec, ["egocomp"], [1]).truth == []  # without the camera, no truth

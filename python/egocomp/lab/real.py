@@ -406,8 +406,9 @@ class Report:
     ----------
     itf : list of Row
     truth : list of egocomp.lab.groundtruth.Row
-        Each stride's pairs without compensation (``"none"``), then every method; empty without
-        poses or the camera.
+        Each stride's pairs without compensation (``"none"``), then every method: at the depth
+        frames' instants if it reads depth only, else at the images' and then, for comparison, at
+        the depth frames'. Empty without poses or the camera.
     references : list of egocomp.lab.groundtruth.Reference
         What the truth itself is worth at each stride: its fit's residual and its floor.
     """
@@ -426,7 +427,8 @@ def evaluate(
     """:func:`score`, and, if the recording has a ``truth`` and the ``camera`` is given, every
     method's error against the true in-plane motion (from the same estimates): the methods that
     read depth only against the poses at the depth frames' instants, those that read the image
-    (:func:`reads_image`) against the poses at the images'.
+    (:func:`reads_image`) against the poses at the images' (and at the depth frames', for
+    comparison).
 
     Raises
     ------
@@ -451,8 +453,8 @@ def evaluate(
         still = [Motion(shape=rec.depth[0].shape)] * len(pairs)
         rows.append(groundtruth.summarise(rec.name, groundtruth.NONE, stride, "depth", still, fits["depth"]))
         for method, (motions, _) in by_method.items():
-            at: groundtruth.Instants = "image" if reads_image(method) else "depth"
-            rows.append(groundtruth.summarise(rec.name, method, stride, at, motions, fits[at]))
+            instants: tuple[groundtruth.Instants, ...] = ("image", "depth") if reads_image(method) else ("depth",)
+            rows += [groundtruth.summarise(rec.name, method, stride, at, motions, fits[at]) for at in instants]
         references.append(
             groundtruth.reference(rec.name, truth, stride, pairs, fits["depth"], fits["image"], depth_m, camera)
         )
