@@ -814,6 +814,13 @@ fn warp<'py>(
     }
 }
 
+/// Which build of the kernels this process runs, `"avx2"` or `"portable"`: the AVX2 one where the
+/// CPU has AVX2, unless `EGOCOMP_SIMD=portable` was set when the first kernel ran.
+#[pyfunction]
+fn kernels() -> &'static str {
+    crate::avx2::kernels()
+}
+
 /// A test hook, built only with the `test-hooks` feature: panics inside the boundary guard, so
 /// the tests can check that a panic in the core becomes `InternalError` and the interpreter
 /// lives on.
@@ -829,9 +836,9 @@ fn panic_for_tests(py: Python<'_>, message: &str) -> PyResult<()> {
 mod core_module {
     #[pymodule_export]
     use super::{
-        estimate_motion, fuzziness_curve, py_estimate_sequence, py_fit_ellipse, py_local_maxima,
-        py_wavedec2, segment, warp, PyBorder, PyConfig, PyEllipse, PyEstimator, PyFailure,
-        PyInterpolation, PyMotion, PyObject, PySegmentation,
+        estimate_motion, fuzziness_curve, kernels, py_estimate_sequence, py_fit_ellipse,
+        py_local_maxima, py_wavedec2, segment, warp, PyBorder, PyConfig, PyEllipse, PyEstimator,
+        PyFailure, PyInterpolation, PyMotion, PyObject, PySegmentation,
     };
 
     #[cfg(feature = "test-hooks")]

@@ -21,6 +21,7 @@ __all__ = [
     "estimate_sequence",
     "fit_ellipse",
     "fuzziness_curve",
+    "kernels",
     "local_maxima",
     "segment",
     "warp",
@@ -164,6 +165,7 @@ def segment(
 def fuzziness_curve(
     hist: npt.NDArray[np.uint64], fuzziness: str, alpha: float, shape_left: float, shape_right: float
 ) -> npt.NDArray[np.float64]: ...
+def kernels() -> str: ...
 def local_maxima(curve: npt.NDArray[np.float64], min_prominence: float, min_separation: int) -> list[int]: ...
 def wavedec2(
     image: npt.NDArray[np.float64], wavelet: str, level: int, mode: str
