@@ -17,7 +17,6 @@ import argparse
 import hashlib
 import json
 import sys
-import warnings
 from pathlib import Path
 
 import cv2
@@ -28,15 +27,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from end_to_end import SCENES, data_dir, warp  # noqa: E402
 from helpers import default_to_sibling_data  # noqa: E402
 
-# Configurations by the field names both builds accept (the older names are deprecated, not gone).
+# Configurations, by field name.
 CONFIGS = {
     "default": {},
     "paper": None,
-    "type1": {"kind": "type1"},
+    "type1": {"fuzziness": "type1"},
     "refine": {"refine": True},
     "subband": {"point_sets": "subband", "centre_rotations": False},
     "type2-rejection": {"rejection": "type2"},
-    "levels-db2": {"feature_input": "levels", "wavelet": "db2", "mode": "symmetric"},
+    "levels-db2": {"feature_input": "levels", "wavelet": "db2", "wavelet_mode": "symmetric"},
     "ground-no-denoise": {"ground_removal": True, "denoise": False, "rejection": "none"},
 }
 MOTIONS = ((4.0, 6.0, -3.0), (-7.5, -11.0, 9.0))
@@ -44,9 +43,7 @@ SIZES = ((176, 144), None)
 
 
 def _config(changes: dict | None) -> egocomp.EstimatorConfig:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        return egocomp.EstimatorConfig.paper() if changes is None else egocomp.EstimatorConfig(**changes)
+    return egocomp.EstimatorConfig.paper() if changes is None else egocomp.EstimatorConfig(**changes)
 
 
 def _h(v: float) -> str:

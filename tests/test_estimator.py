@@ -12,7 +12,6 @@ import egocomp
 import numpy as np
 import pytest
 from egocomp import _core
-from egocomp.config import RENAMED
 from egocomp.motion import Failure
 from helpers import warp_depth
 
@@ -72,20 +71,6 @@ def test_a_config_and_an_estimator_ship_to_a_spawned_process(disparity):
         estimator = pool.apply(pickle.loads, (pickle.dumps(egocomp.Estimator(cfg, reuse=False)),))
     assert there == egocomp.estimate_motion(d, curr, config=cfg)
     assert estimator.config == cfg and estimator.reuse is False
-
-
-@pytest.mark.parametrize(("old", "new"), sorted(RENAMED.items()))
-def test_old_field_names_are_accepted_and_deprecated(old, new):
-    value = getattr(E(), new)
-    with pytest.warns(DeprecationWarning, match=repr(new)):
-        cfg = E(**{old: value})
-    assert cfg == E(**{new: value})
-    with pytest.warns(DeprecationWarning, match=new):
-        assert getattr(cfg, old) == value
-    with pytest.warns(DeprecationWarning, match=repr(new)):
-        assert E().replace(**{old: value}) == cfg
-    with pytest.raises(TypeError, match=new), pytest.warns(DeprecationWarning):
-        E(**{old: value, new: value})
 
 
 def test_fields_are_keyword_only_and_unknown_ones_are_refused():

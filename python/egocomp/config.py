@@ -4,8 +4,6 @@ core's (``egocomp._core.Config``), so that the two cannot differ."""
 from __future__ import annotations
 
 import dataclasses
-import inspect
-import warnings
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -19,36 +17,6 @@ PointSets = Literal["level", "subband"]
 
 # The core's defaults, by field: the dataclass's defaults are read from here.
 _DEFAULTS: dict[str, Any] = _core.Config.default().as_dict()
-
-# Fields renamed for clarity; the old keywords still work, with a DeprecationWarning, for one release.
-RENAMED = {
-    "kind": "fuzziness",
-    "level": "wavelet_levels",
-    "mode": "wavelet_mode",
-    "rel_threshold": "point_threshold",
-    "margin": "patch_margin",
-    "gate_level": "match_level_gap",
-    "gate_area": "match_area_ratio",
-    "gate_distance": "match_distance",
-}
-
-
-def _renamed(changes: dict[str, Any]) -> dict[str, Any]:
-    """``changes`` with the deprecated field names replaced by the new ones (with a warning)."""
-    out = {}
-    for name, value in changes.items():
-        new = RENAMED.get(name)
-        if new is not None:
-            warnings.warn(
-                f"EstimatorConfig's {name!r} is renamed {new!r}; {name!r} will be removed in the next release",
-                DeprecationWarning,
-                stacklevel=3,
-            )
-            if new in changes:
-                raise TypeError(f"EstimatorConfig got both {name!r} and its new name {new!r}")
-            name = new
-        out[name] = value
-    return out
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -260,14 +228,6 @@ class EstimatorConfig:
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
 
-    def __getattr__(self, name: str) -> Any:
-        # Only called for names that are not attributes: the deprecated field names.
-        new = RENAMED.get(name)
-        if new is None:
-            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
-        warnings.warn(f"EstimatorConfig.{name} is renamed {new}", DeprecationWarning, stacklevel=2)
-        return getattr(self, new)
-
     @classmethod
     def paper(cls) -> EstimatorConfig:
         """The paper as written: median noise removal, type-2 ultrafuzziness with α = 2, a linear
@@ -294,16 +254,4 @@ class EstimatorConfig:
 
     def replace(self, **changes: Any) -> EstimatorConfig:
         """A copy with some fields changed (validated again)."""
-        return dataclasses.replace(self, **_renamed(changes))
-
-
-_generated_init = EstimatorConfig.__init__
-
-
-def _init(self: EstimatorConfig, **fields: Any) -> None:
-    _generated_init(self, **_renamed(fields))
-
-
-_init.__doc__ = _generated_init.__doc__
-_init.__signature__ = inspect.signature(_generated_init)  # type: ignore[attr-defined]
-EstimatorConfig.__init__ = _init  # type: ignore[method-assign]
+        return dataclasses.replace(self, **changes)

@@ -3,8 +3,6 @@ ultrafuzziness of the LR membership function of eq. (9), swept along the gray le
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
 from . import _core
@@ -18,7 +16,6 @@ def fuzziness_curve(
     alpha: float = 2.0,
     shape_left: float = 1.0,
     shape_right: float = 1.0,
-    kind: str | None = None,
 ) -> np.ndarray:
     """The sweep curve of a histogram.
 
@@ -33,8 +30,6 @@ def fuzziness_curve(
         The hedge exponent of eq. (6), > 1 (unused for type 1).
     shape_left, shape_right : float
         The exponents of L(g) and R(g) in eq. (9), > 0.
-    kind : {"type2", "type1"}, optional
-        Deprecated: the old name of ``fuzziness``.
 
     Returns
     -------
@@ -42,9 +37,6 @@ def fuzziness_curve(
         At every T with g_min < T < g_max (the lowest and highest occupied bins) the measure of
         the membership function placed at T, ``2/MN · Σ_g h(g) · m(μ_T(g))``; NaN elsewhere.
     """
-    if kind is not None:
-        warnings.warn("fuzziness_curve's 'kind' is renamed 'fuzziness'", DeprecationWarning, stacklevel=2)
-        fuzziness = kind
     choice("fuzziness", fuzziness, ("type1", "type2"))
     number("alpha", alpha, low=1.0, low_open=True)
     number("shape_left", shape_left, low=0.0, low_open=True)
