@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import threading
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import egocomp
 import numpy as np
@@ -333,3 +334,18 @@ def test_public_names():
     for name in egocomp.__all__:
         assert hasattr(egocomp, name), name
     assert isinstance(egocomp.__version__, str)
+
+
+def test_one_version_everywhere(capsys):
+    """``egocomp --version``, ``egocomp.__version__``, the installed metadata and Cargo.toml agree."""
+    from importlib.metadata import version
+
+    from egocomp import cli
+
+    with pytest.raises(SystemExit) as exit:
+        cli.main(["--version"])
+    assert exit.value.code == 0
+    assert capsys.readouterr().out == f"egocomp {egocomp.__version__}\n"
+    assert egocomp.__version__ == version("egocomp")
+    cargo = (Path(__file__).resolve().parents[1] / "Cargo.toml").read_text()
+    assert f'\nversion = "{egocomp.__version__}"\n' in cargo

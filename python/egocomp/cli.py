@@ -473,10 +473,11 @@ def _stabilize_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from . import plot, quality
+    from . import __version__, plot, quality
     from .lab import methods as registry  # names only: no OpenCV
 
     parser = argparse.ArgumentParser(prog="egocomp", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     st = sub.add_parser(
         "stabilize",
