@@ -103,15 +103,20 @@ class Odometry:
     image: bool
 
 
-def _opencv(kind: int) -> Solve:
+def _opencv(kind: str) -> Solve:
+    """OpenCV's RGB-D odometry of the ``cv2.OdometryType`` named ``kind``. It is in OpenCV's main
+    module from OpenCV 5 on, so the name is looked up when the method runs, not on import."""
+
     def solve(
         cv: ModuleType, camera: Camera, prev: np.ndarray, curr: np.ndarray, prev_gray: np.ndarray, curr_gray: np.ndarray
     ) -> Optional[np.ndarray]:
+        if not hasattr(cv, kind):
+            raise RuntimeError(f"OpenCV's RGB-D odometry needs OpenCV >= 5 (this is OpenCV {cv.__version__})")
         settings = cv.OdometrySettings()
         settings.setCameraMatrix(camera.matrix.astype(np.float32))
-        odo = cv.Odometry(kind, settings, cv.OdometryAlgoType_COMMON)
+        odo = cv.Odometry(getattr(cv, kind), settings, cv.OdometryAlgoType_COMMON)
         d0, d1 = metres(prev, camera), metres(curr, camera)
-        if kind == cv.OdometryType_DEPTH:
+        if kind == "OdometryType_DEPTH":
             ok, rt = odo.compute(d0, d1)
         else:
             colour = [cv.cvtColor(g, cv.COLOR_GRAY2BGR) for g in (prev_gray, curr_gray)]
@@ -173,10 +178,10 @@ def _open3d_depth(
 # Each estimates the camera's motion from the previous frame to the current one.
 ODOMETRY = {
     "odometry-depth": Odometry(
-        "OpenCV's RGB-D odometry, depth only", "cv2", _opencv(cv2.OdometryType_DEPTH), image=False
+        "OpenCV's RGB-D odometry, depth only", "cv2", _opencv("OdometryType_DEPTH"), image=False
     ),
     "odometry-rgbd": Odometry(
-        "OpenCV's RGB-D odometry, depth and image", "cv2", _opencv(cv2.OdometryType_RGB_DEPTH), image=True
+        "OpenCV's RGB-D odometry, depth and image", "cv2", _opencv("OdometryType_RGB_DEPTH"), image=True
     ),
     "open3d-depth": Odometry(
         "Open3D's RGB-D odometry, depth only (point to plane)", "open3d", _open3d_depth, image=False
