@@ -148,9 +148,11 @@ class VideoWriter(_Atomic):
             from fractions import Fraction
 
             self._stream = self._container.add_stream("libx264", rate=Fraction(self.fps).limit_denominator(1001))
-            self._stream.width, self._stream.height = w + w % 2, h + h % 2
-            self._stream.pix_fmt = "yuv420p"
-            self._stream.options = {"crf": str(self._crf), "preset": "veryfast"}
+            # The encoder's settings are its codec context's (PyAV 19 deprecates the stream's copies).
+            codec = self._stream.codec_context
+            codec.width, codec.height = w + w % 2, h + h % 2
+            codec.pix_fmt = "yuv420p"
+            codec.options = {"crf": str(self._crf), "preset": "veryfast"}
             self._shape = image.shape
         elif image.shape != self._shape:
             raise ValueError(f"a video's frames have one shape, {self._shape}; got {image.shape}")
