@@ -3,7 +3,8 @@
 #
 # It runs on GitHub's hosted runners (on a tag v*, or by hand from the Actions tab) and cannot run in
 # the development environment, which has no runners: there `make lint` lints this file (zizmor) and
-# `.ci/run` builds and tests the Linux x86_64 wheel the way the `linux` job below does.
+# `.ci/run` builds the Linux x86_64 wheel (linked for glibc 2.17 by zig rather than in the
+# manylinux2014 container) and tests it in fresh virtualenvs without Rust, with the shared data.
 #
 # Each wheel is checked with `.ci/smoke.py` (the embedded sample only: the runners have no shared
 # data) and `egocomp --version`. Publishing needs a trusted publisher on PyPI for this repository,
@@ -35,7 +36,7 @@ jobs:
           - { runner: ubuntu-24.04, target: x86_64, libc: musllinux_1_2 }
           - { runner: ubuntu-24.04-arm, target: aarch64, libc: musllinux_1_2 }
     steps:
-      - uses: actions/checkout@v5
+      - uses: actions/checkout@v6
         with:
           persist-credentials: false
       - name: Build the wheel
@@ -62,7 +63,7 @@ jobs:
             /tmp/venv/bin/egocomp --version
             /tmp/venv/bin/python .ci/smoke.py
           '
-      - uses: actions/upload-artifact@v5
+      - uses: actions/upload-artifact@v6
         with:
           name: wheel-linux-${{ matrix.target }}-${{ matrix.libc }}
           path: dist/*.whl
@@ -79,7 +80,7 @@ jobs:
           - { runner: macos-15-intel, target: x86_64 }
           - { runner: macos-15, target: aarch64 }
     steps:
-      - uses: actions/checkout@v5
+      - uses: actions/checkout@v6
         with:
           persist-credentials: false
       - uses: actions/setup-python@v6
@@ -97,7 +98,7 @@ jobs:
           /tmp/venv/bin/pip install --only-binary :all: egocomp --find-links dist
           /tmp/venv/bin/egocomp --version
           /tmp/venv/bin/python .ci/smoke.py
-      - uses: actions/upload-artifact@v5
+      - uses: actions/upload-artifact@v6
         with:
           name: wheel-macos-${{ matrix.target }}
           path: dist/*.whl
@@ -108,7 +109,7 @@ jobs:
     permissions:
       contents: read
     steps:
-      - uses: actions/checkout@v5
+      - uses: actions/checkout@v6
         with:
           persist-credentials: false
       - uses: actions/setup-python@v6
@@ -128,7 +129,7 @@ jobs:
           venv/Scripts/pip install --only-binary :all: egocomp --find-links dist
           venv/Scripts/egocomp --version
           venv/Scripts/python .ci/smoke.py
-      - uses: actions/upload-artifact@v5
+      - uses: actions/upload-artifact@v6
         with:
           name: wheel-windows-x86_64
           path: dist/*.whl
@@ -139,7 +140,7 @@ jobs:
     permissions:
       contents: read
     steps:
-      - uses: actions/checkout@v5
+      - uses: actions/checkout@v6
         with:
           persist-credentials: false
       - name: Build the sdist
@@ -153,7 +154,7 @@ jobs:
           /tmp/venv/bin/pip install dist/*.tar.gz
           /tmp/venv/bin/egocomp --version
           /tmp/venv/bin/python .ci/smoke.py
-      - uses: actions/upload-artifact@v5
+      - uses: actions/upload-artifact@v6
         with:
           name: sdist
           path: dist/*.tar.gz
@@ -169,7 +170,7 @@ jobs:
     permissions:
       id-token: write # trusted publishing: PyPI takes the run's OIDC token, no stored secret
     steps:
-      - uses: actions/download-artifact@v5
+      - uses: actions/download-artifact@v7
         with:
           path: dist
           merge-multiple: true
