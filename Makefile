@@ -76,10 +76,10 @@ test: install
 	$(MAKE) fuzz
 
 # The portable kernels, which aarch64 and x86-64 CPUs without AVX2 run (EGOCOMP_SIMD=portable): the
-# Rust suite, and every Python suite that reaches the core. Those of the lab, the plots, the
-# readers, the batches, recognition and the tooling, which reach it only through the same calls,
-# run once, in make test.
-PORTABLE_SKIP = lab real evaluation baselines benchmark confidence plot bags batch vidstab recognition hmax docs stubs
+# Rust suite, and every Python suite that reaches the core. Those of the lab, the metrics, the
+# plots, the readers, the batches, recognition and the tooling, which reach it only through the
+# same calls, run once, in make test.
+PORTABLE_SKIP = lab real evaluation baselines benchmark confidence quality peers plot bags batch vidstab recognition hmax docs stubs
 test-portable:
 	EGOCOMP_SIMD=portable cargo test
 	EGOCOMP_SIMD=portable $(PYTHON) -m pytest $(PORTABLE_SKIP:%=--ignore=tests/test_%.py)
