@@ -53,7 +53,7 @@ lint:
 	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps
 	$(PYTHON) -m mypy.stubtest egocomp._core --allowlist tests/stubtest_allowlist.txt
 	$(PYTHON) -m mypy python/egocomp
-	$(SCRIPTS)/zizmor --offline --strict-collection --config .github/zizmor.yml .github/workflows
+	$(SCRIPTS)/zizmor --offline --strict-collection --color never --config .github/zizmor.yml .github/workflows
 
 # The site, from the installed package's docstrings; warnings are errors.
 docs:
