@@ -46,7 +46,7 @@ __all__ = ["COLUMNS", "EGOCOMP_RUNS", "QUICK_FRAMES", "QUICK_SCORED", "Row", "ma
 
 # egocomp's rows: a name, and the extra arguments of `egocomp stabilize RECORDING -o OUT -q`.
 EGOCOMP_RUNS: dict[str, list[str]] = {
-    "egocomp default (L1 path, crop auto)": [],
+    "egocomp default (L1 path, crop 0.8)": [],
     "egocomp --mode live (receding horizon, 0.5 s)": ["--mode", "live"],
     "egocomp --mode smooth --causal --crop 0.8 (no latency)": ["--mode", "smooth", "--causal", "--crop", "0.8"],
     "egocomp --mode smooth (centred Gaussian, radius 25)": ["--mode", "smooth"],
