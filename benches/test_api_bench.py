@@ -71,11 +71,13 @@ def real_recording():
     return Clip()
 
 
-@pytest.mark.parametrize("mode", ["lock", "smooth"])
+@pytest.mark.parametrize(
+    "mode", [egocomp.trajectory.L1Path(), egocomp.trajectory.live(), egocomp.trajectory.Lock()], ids=repr
+)
 def test_stabilize_recording_640x480(benchmark, real_recording, mode, tmp_path):
     from egocomp import pipeline
 
-    summary = benchmark(pipeline.stabilize, real_recording, tmp_path / "out.mp4", mode=mode, smoothing_radius=5)
+    summary = benchmark(pipeline.stabilize, real_recording, tmp_path / "out.mp4", mode=mode)
     assert summary.frames_out == 12 and summary.exit_code == 0
 
 
