@@ -165,6 +165,10 @@ def test_a_bad_frame_keeps_its_image_as_read():
         ([str(HERE / "ros1.bag"), "--depth-topic", "/nope", "--motions", "x.csv"], "/nope"),
         ([str(HERE / "tum"), "--motions", "x.txt"], "a motion file is .csv or .jsonl"),
         ([str(HERE / "tum"), "--motions", "x.csv", "--crop-n-zoom"], "border_size > 0"),
+        ([str(HERE / "tum"), "--motions", "x.csv", "--depth-scale", "-3"], "depth_scale must be finite and > 0"),
+        ([str(HERE / "tum"), "--motions", "x.csv", "--crop", "0.3"], "crop must be in [0.5, 1.0], got 0.3"),
+        ([str(HERE / "tum"), "--motions", "x.csv", "--mode", "lock", "--crop", "0.8"], "--crop applies to"),
+        ([str(HERE / "tum"), "--motions", "x.csv", "--causal"], "--causal applies to --mode smooth"),
     ],
 )
 def test_bad_arguments_and_unreadable_inputs_exit_2_naming_them(args, message, tmp_path, capsys, monkeypatch):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from ..config import DepthKind
@@ -76,8 +77,10 @@ def open_recording(
     ------
     FileNotFoundError, ValueError
         As the reader raises them, naming the path; ``ValueError`` for an option the format does
-        not take.
+        not take, or a ``depth_scale`` that is not finite and > 0.
     """
+    if depth_scale is not None and not (isinstance(depth_scale, (int, float)) and 0 < depth_scale < math.inf):
+        raise ValueError(f"depth_scale must be finite and > 0 (depth units a metre), got {depth_scale!r}")
     kind = format or detect(path)
     if kind not in FORMATS:
         raise ValueError(f"format must be one of {', '.join(map(repr, FORMATS))}, got {kind!r}")
