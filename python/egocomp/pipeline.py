@@ -510,7 +510,8 @@ class _Scores:
             self.before.append(psnr(self._last[0], now[0]))
             masks = [m for m in (self._last[2], now[2]) if m is not None]  # None: all of it shows the image
             both = np.logical_and.reduce(masks) if masks else None
-            self.after.append(psnr(self._last[1], now[1], both))
+            # A frame pair with no border compares every pixel, without the mask's copy.
+            self.after.append(psnr(self._last[1], now[1], None if both is None or both.all() else both))
         self._last = now
 
     def itf(self) -> tuple[float | None, float | None]:
