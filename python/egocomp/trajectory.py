@@ -91,52 +91,23 @@ def virtual(cumulative: Motion, fix: Motion) -> np.ndarray:
 
 def uncovered(fix: Motion, shape: tuple[int, int], zoom: float = 1.0) -> float:
     """The share of the output that no input pixel covers when a frame of ``shape`` (H, W) is
-    compensated with ``fix`` and magnified by ``zoom`` about the centre: the output rectangle
-    (through its pixel centres) less its part that maps inside the input's.
+    compensated with ``fix`` and magnified by ``zoom`` about the centre
+    (:func:`egocomp.quality.uncovered_share` of that warp).
 
-    Output pixel p samples the input at ``fix.matrix · (c + (p − c) / zoom)``, so the covered part
-    is the input rectangle carried back by that map and clipped to the output rectangle: a convex
-    polygon, whose area is exact.
+    Output pixel p samples the input at ``fix.matrix · (c + (p − c) / zoom)``; the input-to-output
+    map is that map's inverse.
     """
+    from .quality import uncovered_share
+
     h, w = shape
-    half = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
-    if half.min() <= 0:
+    if min(h, w) < 2:
         return 0.0
-    a = math.radians(fix.rotation_deg)
-    rot = np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]])
-    box = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half  # centred, counter-clockwise in (x, y)
-    # The input's corners in output coordinates: q = zoom · R⁻¹ (p − t).
-    shown = (box - np.array([fix.tx, fix.ty])) @ rot * zoom
-    polygon = _clip(shown, half)
-    return float(max(0.0, 1.0 - _area(polygon) / (4 * half[0] * half[1])))
-
-
-def _clip(polygon: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """Sutherland–Hodgman: the convex ``polygon`` clipped to the box |x| ≤ half[0], |y| ≤ half[1]."""
-    points = list(polygon)
-    for axis in (0, 1):
-        for sign in (1.0, -1.0):
-            if not points:
-                break
-            edge = sign * half[axis]
-            inside = [sign * p[axis] <= sign * edge + 1e-12 for p in points]
-            out = []
-            for i, p in enumerate(points):
-                q, q_in = points[i - 1], inside[i - 1]
-                if inside[i] != q_in:
-                    t = (edge - q[axis]) / (p[axis] - q[axis])
-                    out.append(q + t * (p - q))
-                if inside[i]:
-                    out.append(p)
-            points = out
-    return np.array(points).reshape(-1, 2)
-
-
-def _area(polygon: np.ndarray) -> float:
-    if len(polygon) < 3:
-        return 0.0
-    x, y = polygon[:, 0], polygon[:, 1]
-    return 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
+    c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+    magnify = np.eye(3)
+    magnify[:2, :2] /= zoom
+    magnify[:2, 2] = c * (1.0 - 1.0 / zoom)
+    sample = np.vstack([Motion(fix.rotation_deg, fix.tx, fix.ty, shape=shape).matrix, [0.0, 0.0, 1.0]]) @ magnify
+    return uncovered_share(np.linalg.inv(sample), shape)
 
 
 def _checked(path: np.ndarray, radius: int) -> np.ndarray:
