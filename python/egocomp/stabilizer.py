@@ -367,7 +367,12 @@ class Stabilizer:
             return StabilizedFrame(None if image is None else image.copy(), motion, fix, fix, 1.0, False, index)
         if self._smoother is None:
             self._smoother = self.mode.smoother(motion.shape)
-        held = image if image is None or self.latency == 0 else image.copy()
+        # Only a frame to be rendered needs its image kept until it is decided (copied, as the
+        # caller may reuse its buffer); with render=False the caller holds its own pictures.
+        if image is None or not self._render:
+            held = None
+        else:
+            held = image if self.latency == 0 else image.copy()
         self._pending.append(_Pending(held, motion, self._cumulative, warped, self._index))
         self._index += 1
         self._decide(self._smoother.push(self._cumulative))
