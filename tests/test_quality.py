@@ -301,6 +301,33 @@ def test_track_counts_the_pairs_it_cannot_track(shaky: list[np.ndarray]) -> None
     np.testing.assert_allclose(homographies[0][:2, 2], exact[:2, 2], atol=0.5)
 
 
+class _Given(quality._Sift):
+    """A tracker whose matches are given: ``features`` is the points themselves."""
+
+    def features(self, gray: np.ndarray) -> np.ndarray:
+        return gray
+
+    def matches(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return a, b
+
+
+@pytest.mark.parametrize(
+    ("matrix", "tracked"),
+    [
+        (camera(130, 90, 3.0), True),
+        (np.array([[-1.0, 0, W - 1], [0, 1, 0], [0, 0, 1]]), False),  # a mirrored frame
+        (np.array([[1.0, 0, 0], [0, 1, 0], [-1 / 100, 0, 1]]), False),  # x = 100 goes to infinity
+    ],
+)
+def test_a_homography_that_is_no_camera_motion_is_not_tracked(matrix: np.ndarray, tracked: bool) -> None:
+    grid = np.stack(np.meshgrid(np.linspace(20, W - 20, 6), np.linspace(20, H - 20, 5)), -1).reshape(-1, 2)
+    moved = cv2.perspectiveTransform(grid[None].astype(np.float64), matrix)[0]
+    found = _Given().homography(grid.astype(np.float32), moved.astype(np.float32))
+    assert (found is not None) == tracked
+    if tracked:
+        np.testing.assert_allclose(found / found[2, 2], matrix, atol=1e-4)
+
+
 def test_score_rejects_bad_arguments(shaky: list[np.ndarray]) -> None:
     with pytest.raises(ValueError, match="tracker must be one of sift, klt, got 'orb'"):
         quality.score(shaky, tracker="orb")

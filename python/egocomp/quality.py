@@ -160,12 +160,26 @@ class _Tracker(abc.ABC):
 
     def homography(self, a: Any, b: Any) -> np.ndarray | None:
         """The homography from the frame of features ``a`` to that of ``b``; None when there are
-        10 matches or fewer, or RANSAC finds none."""
+        10 matches or fewer, RANSAC finds none, or the one it finds is no camera's motion."""
         source, target = self.matches(a, b)
         if len(source) <= MIN_MATCHES:
             return None
         matrix, _ = self._cv2.findHomography(source, target, self._cv2.RANSAC, RANSAC_PX)
-        return None if matrix is None else np.asarray(matrix, np.float64)
+        if matrix is None or not _is_camera_motion(matrix, source):
+            return None
+        return np.asarray(matrix, np.float64)
+
+
+def _is_camera_motion(matrix: np.ndarray, points: np.ndarray) -> bool:
+    """Whether a homography (scaled so that ``H[2, 2] = 1``, as ``cv2.findHomography`` gives it)
+    maps the area its matches cover as a camera's motion between two views of the scene in front
+    of it does: with ``w > 0`` at the corners of their bounding box (no point crosses the line at
+    infinity) and ``det(H) > 0`` (the frame is not mirrored). A RANSAC fit to a few matches of a
+    blurred frame can fail either."""
+    (x0, y0), (x1, y1) = points.min(axis=0), points.max(axis=0)
+    corners = np.array([[x0, y0], [x1, y0], [x0, y1], [x1, y1]], np.float64)
+    w = (corners @ matrix[2, :2] + matrix[2, 2]) * np.sign(matrix[2, 2])
+    return bool(np.all(w > 0) and np.linalg.det(matrix) * np.sign(matrix[2, 2]) > 0)
 
 
 class _Sift(_Tracker):
