@@ -5,8 +5,8 @@ pushed frame by frame as a stream does:
     python benches/path_solver.py [--json FILE] [--frames 120,1000,10000]
 
 Each figure is the whole stream's CPU time over its frames, in ms a frame, one run (the solver is
-HiGHS's dual simplex, one thread). CPU time, not wall time, so that a shared machine's load counts
-less; SciPy's import (about half a second, once a process) is not counted.
+HiGHS's dual simplex, one thread, through highspy). CPU time, not wall time, so that a shared
+machine's load counts less; highspy's import (once a process) is not counted.
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ import json
 import time
 from pathlib import Path
 
+import highspy  # noqa: F401  (imported once, before the clock starts)
 import numpy as np
-import scipy.optimize  # noqa: F401  (imported once, before the clock starts)
 from egocomp import Motion
 from egocomp import trajectory as paths
 

@@ -366,35 +366,71 @@ def test_a_window_the_solver_cannot_solve_follows_the_camera(monkeypatch):
     assert fixes == [egocomp.Motion.identity(SHAPE)] * 20 and tried == ["simplex", "ipm"]
 
 
-def test_the_l1_path_is_optimal_against_scipys_linprog(monkeypatch):
-    """SciPy's HiGHS interface solves the programme the path hands to highspy to the same optimum,
-    and the path's solution meets every row: a check of the rows, bounds and summed entries."""
-    import scipy.sparse as sp
+def l1_programme(cumulative, crop, weights=paths.WEIGHTS):
+    """The L1 path's programme as its docs state it, written plainly: the corrections
+    B_t = [[1, α, x], [−α, 1, y]] in coordinates centred on the image centre, the residuals
+    R_t = F_{t+1} B_{t+1} − B_t (translation, and lever · rotation) with F_{t+1} = C_t C_{t+1}⁻¹,
+    their L1 norms and those of their first and second differences, weighed; the crop window's
+    corners inside the frame; |α| ≤ MAX_ROTATION. Variables (u = lever · α, x, y) a frame, then one
+    bound e ≥ |r| a residual. Returns (cost, A_ub, b_ub, bounds, residual matrix, residual offset)."""
+    h, w = SHAPE
+    n = len(cumulative)
+    lever = 0.5 * np.hypot(w - 1, h - 1)
+    centre = np.array([[1, 0, (w - 1) / 2], [0, 1, (h - 1) / 2], [0, 0, 1]])
+    frame = [np.linalg.inv(centre) @ np.vstack([c.matrix, [0, 0, 1]]) @ centre for c in cumulative]
+
+    def correction(v, t):
+        u, x, y = v[3 * t : 3 * t + 3]
+        return np.array([[1, u / lever, x], [-u / lever, 1, y], [0, 0, 1]])
+
+    def residuals(v):
+        first = []
+        for t in range(n - 1):
+            r = frame[t] @ np.linalg.inv(frame[t + 1]) @ correction(v, t + 1) - correction(v, t)
+            first.append([r[0, 2], r[1, 2], lever * r[0, 1]])
+        first = np.array(first)
+        return np.concatenate([first.ravel(), np.diff(first, axis=0).ravel(), np.diff(first, n=2, axis=0).ravel()])
+
+    # The residuals are affine in v: their offset, and their matrix column by column.
+    offset = residuals(np.zeros(3 * n))
+    matrix = np.stack([residuals(np.eye(3 * n)[j]) - offset for j in range(3 * n)], 1)
+    m = len(offset)
+    weight = np.concatenate([np.full(3 * (n - 1 - k), wt) for k, wt in enumerate(weights)])
+    # −e ≤ M v + offset ≤ e, and each corner of the crop window, moved by B_t, inside the frame.
+    a_ub = [np.hstack([matrix, -np.eye(m)]), np.hstack([-matrix, -np.eye(m)])]
+    b_ub = [-offset, offset]
+    hx, hy, bx, by = crop * (w - 1) / 2, crop * (h - 1) / 2, (w - 1) / 2, (h - 1) / 2
+    for t in range(n):
+        for qx, qy in ((-hx, -hy), (hx, -hy), (-hx, hy), (hx, hy)):
+            # B_t q = (qx + u qy / lever + x, −u qx / lever + qy + y), within ±(bx, by)
+            row_x, row_y = np.zeros(3 * n + m), np.zeros(3 * n + m)
+            row_x[3 * t : 3 * t + 3] = [qy / lever, 1, 0]
+            row_y[3 * t : 3 * t + 3] = [-qx / lever, 0, 1]
+            a_ub += [row_x[None], -row_x[None], row_y[None], -row_y[None]]
+            b_ub += [[bx - qx], [bx + qx], [by - qy], [by + qy]]
+    turn = lever * paths.MAX_ROTATION
+    bounds = [(-turn, turn), (None, None), (None, None)] * n + [(0, None)] * m
+    cost = np.concatenate([np.zeros(3 * n), weight])
+    return cost, np.vstack(a_ub), np.concatenate(b_ub), bounds, matrix, offset
+
+
+@pytest.mark.parametrize("held", [0, 3])
+def test_the_l1_path_is_the_optimum_of_its_programme_written_plainly(held):
+    """SciPy's linprog on the programme written from the docs, with no code of the path's own,
+    reaches the path's optimum, and the path meets every constraint; with frames held too."""
     from scipy.optimize import linprog
 
-    seen = {}
-    solve = paths._highs
-
-    def capture(cost, lower, upper, matrix, row_lower, row_upper, columns, solver):
-        x = solve(cost, lower, upper, matrix, row_lower, row_upper, columns, solver)
-        a = sp.csr_matrix((matrix.value, (matrix.row, matrix.col)), shape=(matrix.rows, columns))
-        seen.update(cost=cost, bounds=np.c_[lower, upper], a=a, lo=row_lower, hi=row_upper, x=x)
-        return x
-
-    monkeypatch.setattr(paths, "_highs", capture)
-    paths.solve_l1(shaky_walk(40), SHAPE, 0.8)
-    a, lo, hi, x = seen["a"], seen["lo"], seen["hi"], seen["x"]
-    equal = lo == hi
-    ref = linprog(
-        seen["cost"],
-        A_ub=a[~equal],
-        b_ub=hi[~equal],
-        A_eq=a[equal],
-        b_eq=hi[equal],
-        bounds=seen["bounds"],
-        method="highs",
-    )
-    assert ref.status == 0 and np.all(np.isinf(lo[~equal]))  # the corner rows are one-sided
-    assert seen["cost"] @ x == pytest.approx(ref.fun, rel=1e-7)
-    rows = a @ x
-    assert np.all(rows <= hi + 1e-6) and np.abs(rows[equal] - hi[equal]).max() < 1e-6
+    h, w = SHAPE
+    lever = 0.5 * np.hypot(w - 1, h - 1)
+    camera = shaky_walk(30)
+    fixed = paths.solve_l1(camera[:10], SHAPE, 0.8)[:held]
+    fixes = paths.solve_l1(camera, SHAPE, 0.8, fixed=fixed)
+    assert fixes[:held] == fixed and len(fixes) == len(camera)
+    v = np.array([(lever * np.tan(np.radians(f.rotation_deg)), f.tx, f.ty) for f in fixes]).ravel()
+    cost, a_ub, b_ub, bounds, matrix, offset = l1_programme(camera, 0.8)
+    bounds[: 3 * held] = [(value, value) for value in v[: 3 * held]]
+    ref = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
+    assert ref.status == 0
+    e = np.abs(matrix @ v + offset)
+    assert cost[3 * len(camera) :] @ e == pytest.approx(ref.fun, rel=1e-6)
+    assert np.all(a_ub @ np.concatenate([v, e]) <= b_ub + 1e-6)

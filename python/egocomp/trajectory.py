@@ -621,9 +621,8 @@ def solve_l1(
         return []
     h, w = shape
     lever = 0.5 * math.hypot(w - 1, h - 1)
-    # Variables: (u_t, x_t, y_t) a frame, u = lever · α the rotation as the pixels it moves a corner
-    # (so that every coefficient is of order 1), then the positive and negative parts of each residual.
-    nv = 3 * n
+    # The path's variables v: (u_t, x_t, y_t) a frame, u = lever · α the rotation as the pixels it
+    # moves a corner (so that every coefficient is of order 1).
     mats = np.array([_centred(c) for c in cumulative])
     # F_{t+1} = C_t C_{t+1}⁻¹: frame t + 1's coordinates to frame t's.
     f = np.einsum("tij,tjk->tik", mats[:-1], np.linalg.inv(mats[1:]))
@@ -655,54 +654,66 @@ def solve_l1(
     for _ in range(2):  # the second and third derivatives: the next residual less this one
         d, k = blocks[-1]
         blocks.append((d.step(), k[3:] - k[:-3]))
-    sizes = [b[0].rows for b in blocks]
-    ns = sum(sizes)
-    # The equalities D v + k = p − q stacked, then the crop window's corners: they sample at
-    # B q = (q_x + α q_y + x, −α q_x + q_y + y), which must lie within the frame's pixel centres;
-    # only the corners on a side bind that side, and α = u / lever.
-    slack = np.arange(ns)
-    equalities = (
-        _Sparse.stack([b[0] for b in blocks])
-        .plus(_Sparse(slack, nv + slack, -np.ones(ns), ns))
-        .plus(_Sparse(slack, nv + ns + slack, np.ones(ns), ns))
-    )
+    residuals = _Sparse.stack([b[0] for b in blocks])
     k_all = np.concatenate([b[1] for b in blocks])
+    cost = np.concatenate([np.full(b[0].rows, wt) for b, wt in zip(blocks, weights)])
+    # The inequalities G v ≤ g: the crop window's corners, which sample at
+    # B q = (q_x + α q_y + x, −α q_x + q_y + y) and must lie within the frame's pixel centres (only
+    # the corners on a side bind that side, and α = u / lever); then the rotation's bound.
     hx, hy = crop * (w - 1) / 2.0, crop * (h - 1) / 2.0
     frames = np.arange(n)
-    corner_rows, corner_cols, corner_values, bounds = [], [], [], []
+    rows, cols, values, bounds = [], [], [], []
     row = 0
     for sign in (1.0, -1.0):
         for q in (-1.0, 1.0):
             # x: sign · (α q_y + x) ≤ bx − hx, the corner at q_x = sign · hx; then y likewise.
             sides = ((1, sign * q * hy, (w - 1) / 2.0 - hx), (2, -sign * q * hx, (h - 1) / 2.0 - hy))
             for axis, coefficient, margin in sides:
-                corner_rows += [row + frames, row + frames]
-                corner_cols += [3 * frames, 3 * frames + axis]
-                corner_values += [np.full(n, coefficient / lever), np.full(n, sign)]
+                rows += [row + frames, row + frames]
+                cols += [3 * frames, 3 * frames + axis]
+                values += [np.full(n, coefficient / lever), np.full(n, sign)]
                 bounds.append(np.full(n, margin))
                 row += n
-    corners = _Sparse(np.concatenate(corner_rows), np.concatenate(corner_cols), np.concatenate(corner_values), row)
-    matrix = _Sparse.stack([equalities, corners])
-    row_lower = np.concatenate([-k_all, np.full(row, -np.inf)])
-    row_upper = np.concatenate([-k_all, np.concatenate(bounds)])
-    cost = np.concatenate([np.zeros(nv)] + [np.full(s, wt) for s, wt in zip(sizes, weights)] * 2)
-    turn = lever * MAX_ROTATION
-    lower = np.concatenate([np.tile([-turn, -np.inf, -np.inf], n), np.zeros(2 * ns)])
-    upper = np.concatenate([np.tile([turn, np.inf, np.inf], n), np.full(2 * ns, np.inf)])
+        rows.append(row + frames)
+        cols.append(3 * frames)
+        values.append(np.full(n, sign))
+        bounds.append(np.full(n, lever * MAX_ROTATION))
+        row += n
+    limits = _Sparse(np.concatenate(rows), np.concatenate(cols), np.concatenate(values), row)
+    g = np.concatenate(bounds)
+    # The decided frames' variables are constants: moved into k and g, only the rest are solved for.
     held = np.array([(lever * math.tan(math.radians(m.rotation_deg)), m.tx, m.ty) for m in fixed]).ravel()
-    lower[: held.size] = held
-    upper[: held.size] = held
+    residuals, k_held = residuals.hold(held)
+    limits, g_held = limits.hold(held)
+    k_all, g = k_all + k_held, g - g_held
     out = list(fixed)
+    free = n - len(fixed)
+    if free == 0:
+        return out
+    # The programme is min Σ cost |R v + k| s.t. G v ≤ g. HiGHS solves its dual,
+    # max k·y − g·z s.t. Rᵀ y + Gᵀ z = 0, |y| ≤ cost, z ≥ 0, whose rows are the path's variables
+    # (3 a frame, where the programme itself has a row a residual and a limit, 20 a frame): about
+    # half the time. The path is the optimum's row duals.
+    dual = _Sparse(
+        np.concatenate([residuals.col, limits.col]),
+        np.concatenate([residuals.row, residuals.rows + limits.row]),
+        np.concatenate([residuals.value, limits.value]),
+        3 * free,
+    )
+    objective = np.concatenate([-k_all, g])
+    lower = np.concatenate([-cost, np.zeros(limits.rows)])
+    upper = np.concatenate([cost, np.full(limits.rows, np.inf)])
+    zero = np.zeros(3 * free)
     # The dual simplex is the fastest here; the interior-point method is the fallback for a window it
     # finds numerically hard. Should both fail, the window follows the camera (the identity
     # correction, which keeps any crop window inside).
     for solver in ("simplex", "ipm"):
-        x = _highs(cost, lower, upper, matrix, row_lower, row_upper, nv + 2 * ns, solver)
-        if x is not None:
-            for u, tx, ty in x[:nv].reshape(n, 3)[len(fixed) :]:
+        v = _highs(objective, lower, upper, dual, zero, zero, residuals.rows + limits.rows, solver)
+        if v is not None:
+            for u, tx, ty in v.reshape(free, 3):
                 out.append(Motion(math.degrees(math.atan(u / lever)), float(tx), float(ty), shape=shape))
             return out
-    return out + [Motion.identity(shape)] * (n - len(fixed))
+    return out + [Motion.identity(shape)] * free
 
 
 @dataclass(frozen=True)
@@ -739,14 +750,12 @@ class _Sparse:
             int(offsets[-1]),
         )
 
-    def plus(self, other: _Sparse) -> _Sparse:
-        """The sum of two matrices of as many rows."""
-        return _Sparse(
-            np.concatenate([self.row, other.row]),
-            np.concatenate([self.col, other.col]),
-            np.concatenate([self.value, other.value]),
-            self.rows,
-        )
+    def hold(self, values: np.ndarray) -> tuple[_Sparse, np.ndarray]:
+        """The first ``len(values)`` columns held at ``values``: the matrix of the other columns
+        (numbered from 0), and what the held ones add to each row."""
+        held = self.col < len(values)
+        added = np.bincount(self.row[held], self.value[held] * values[self.col[held]], minlength=self.rows)
+        return _Sparse(self.row[~held], self.col[~held] - len(values), self.value[~held], self.rows), added
 
 
 def _highs(
@@ -759,35 +768,40 @@ def _highs(
     columns: int,
     solver: str,
 ) -> np.ndarray | None:
-    """The programme min cost·x, lower ≤ x ≤ upper, row_lower ≤ A x ≤ row_upper solved by HiGHS
-    (highspy, one thread); None unless it is solved to optimality."""
+    """The row duals of the programme min cost·x, lower ≤ x ≤ upper, row_lower ≤ A x ≤ row_upper
+    solved by HiGHS (highspy, one thread); None unless it is solved to optimality."""
     import highspy
 
     inf = highspy.kHighsInf
     # Row-wise storage, with the entries of one (row, column) summed.
     key = matrix.row.astype(np.int64) * columns + matrix.col
     keys, where = np.unique(key, return_inverse=True)
-    values = np.zeros(len(keys))
-    np.add.at(values, where, matrix.value)
+    values = np.bincount(where, matrix.value, minlength=len(keys))
     rows, cols = np.divmod(keys, columns)
-    lp = highspy.HighsLp()
-    lp.num_col_ = columns
-    lp.num_row_ = matrix.rows
-    lp.col_cost_ = cost
-    lp.col_lower_ = np.where(np.isfinite(lower), lower, -inf)
-    lp.col_upper_ = np.where(np.isfinite(upper), upper, inf)
-    lp.row_lower_ = np.where(np.isfinite(row_lower), row_lower, -inf)
-    lp.row_upper_ = np.where(np.isfinite(row_upper), row_upper, inf)
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kRowwise
-    lp.a_matrix_.start_ = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=matrix.rows))]).astype(np.int32)
-    lp.a_matrix_.index_ = cols.astype(np.int32)
-    lp.a_matrix_.value_ = values
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
     h.setOptionValue("threads", 1)
     h.setOptionValue("solver", solver)
-    h.passModel(lp)
+    h.setOptionValue("presolve", "off")
+    start = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=matrix.rows))[:-1]])
+    h.passModel(
+        columns,
+        matrix.rows,
+        len(values),
+        int(highspy.MatrixFormat.kRowwise),
+        int(highspy.ObjSense.kMinimize),
+        0.0,
+        cost,
+        np.where(np.isfinite(lower), lower, -inf),
+        np.where(np.isfinite(upper), upper, inf),
+        np.where(np.isfinite(row_lower), row_lower, -inf),
+        np.where(np.isfinite(row_upper), row_upper, inf),
+        start.astype(np.int32),
+        cols.astype(np.int32),
+        values,
+        np.zeros(columns, np.int32),  # every column continuous
+    )
     h.run()
     if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
         return None
-    return np.array(h.getSolution().col_value)
+    return np.array(h.getSolution().row_dual)
