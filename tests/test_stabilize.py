@@ -88,7 +88,7 @@ def test_the_summary_counts_frames_failures_time_and_itf(tmp_path, capsys):
     lines = out.splitlines()
     assert lines[0].endswith(f"{FRAMES} frames in, {FRAMES} out, {pipeline.DEFAULT_MODE!r}")
     assert lines[1] == "not estimated: none"
-    assert "ms a frame (read" in lines[2] and "itf" in lines[2]
+    assert "ms a frame (read" in lines[2] and "score" in lines[2]
     before, after = (float(v) for v in lines[3].split()[1:5:3])
     assert after > before + 2  # the shake is gone; the pan (2 px a frame) stays
     zoom = float(lines[4].split()[2])

@@ -18,9 +18,10 @@ import queue
 import threading
 import time
 from collections import Counter, deque
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -30,7 +31,7 @@ from .compensation import covering_zoom
 from .config import EstimatorConfig
 from .fidelity import psnr
 from .io.recording import Frame, Recording
-from .io.writers import FrameFolderWriter, MotionWriter, VideoWriter, image_writer
+from .io.writers import MotionWriter, image_writer
 from .motion import Failure, Motion
 from .quality import Quality
 from .stabilizer import BORDER_TYPES, StabilizedFrame, Stabilizer
@@ -40,7 +41,7 @@ __all__ = ["BORDERS", "Summary", "report", "stabilize"]
 # The borders a recording can take: the Stabilizer's, and "crop", the zoom that hides every
 # frame's uncovered border (black beyond it).
 BORDERS = (*BORDER_TYPES, "crop")
-STAGES = ("read", "estimate", "warp", "write", "itf")
+STAGES = ("read", "estimate", "warp", "write", "score")
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,11 @@ class Summary:
     ms_per_frame : float
         Wall time of the whole run a frame.
     stage_ms : dict of str to float
-        Where that time went, a frame: reading, estimating, warping, writing, and measuring ITF.
+        Where that time went, a frame: reading, estimating, warping, encoding (``write``), and
+        scoring the output (``score``: its path, ITF and borders). Reading, encoding and scoring
+        run in threads of their own, beside the estimate and the warp, so on more than one core
+        the stages add up to more than ``ms_per_frame``: each is its own thread's busy time (for
+        ``read``, the wait for a frame the reader had not decoded yet).
     itf_before, itf_after : float or None
         ITF (dB) of the images as read and as written (over the area both frames of a pair cover),
         None for a recording of fewer than two frames. A pair whose input images are identical (a
@@ -216,8 +221,8 @@ def stabilize(
     writer = None
     try:
         if output is not None:
-            writer = _WriteBehind(image_writer(output, fps=fps or _fps(recording)))
-        run.writer = writer
+            writer = image_writer(output, fps=fps or _fps(recording))
+            run.encoder = _Behind(writer.write, "encode")
         if crop:
             # The zoom that hides every frame's border needs every frame's correction first.
             tracks = run.estimate(render=False)
@@ -233,6 +238,7 @@ def stabilize(
             tracks = run.estimate(render=True)
             zoom = tracks[0].frame.zoom if tracks else 1.0
         rows = [_row(k, t) for k, t in enumerate(tracks)]
+        run.close()
         if writer is not None:
             writer.close()
         for path in tables:
@@ -245,11 +251,12 @@ def stabilize(
             motions_ = [t.frame.motion for t in tracks]
             shape = next((t.frame.cumulative.shape for t in tracks if t.frame.cumulative.shape != (0, 0)), (0, 0))
             write_transforms(transforms, motions_, shape)
-        run.clock.lap("write")
     except BaseException:
+        run.abort()
         if writer is not None:
             writer.abort()
         raise
+    run.clock.lap("write")
     n = max(len(tracks), 1)
     failures = Counter(t.frame.motion.failure.name.lower() for t in tracks if t.frame.motion.failure is not None)
     before, after = run.quality.itf()
@@ -260,7 +267,7 @@ def stabilize(
         run.written,
         dict(sorted(failures.items())),
         (time.perf_counter() - start) * 1e3 / n,
-        {stage: ms / n for stage, ms in run.clock.ms.items()},
+        {stage: ms / n for stage, ms in run.stage_ms().items()},
         before,
         after,
         run.quality.repeated,
@@ -287,7 +294,8 @@ class _Run:
         self.clock = _Clock()
         self.quality = _Scores()
         self.picture = _Picture(recording.has_images)
-        self.writer: _WriteBehind | None = None
+        self.encoder: _Behind | None = None
+        self.scorer = _Behind(self._score, "score")
         self.written = 0
         self.unreadable: list[str] = []
         self.shape: tuple[int, ...] = (0, 0)
@@ -357,13 +365,34 @@ class _Run:
         self.clock.lap("warp")
         if out is None:
             out = np.zeros(self.shape, np.uint8)  # an image that could not be read: black
-        if self.writer is not None:
-            self.writer.write(out)
+        if self.encoder is not None:
+            self.encoder.put(out)
+        self.scorer.put(raw, out, fix, zoom)
         self.written += 1
-        self.clock.lap("write")
+        self.clock.lap("warp")  # handing the frame on waits only when a queue is full
+
+    def _score(self, raw: np.ndarray | None, out: np.ndarray, fix: Motion | None, zoom: float | None) -> None:
         covered = self.stabilizer.coverage(raw.shape, fix, zoom=zoom) if raw is not None and fix is not None else None
         self.quality.add(raw, out, covered)
-        self.clock.lap("itf")
+
+    def close(self) -> None:
+        """Wait for the encoder and the scorer to finish."""
+        for worker in (self.encoder, self.scorer):
+            if worker is not None:
+                worker.close()
+
+    def abort(self) -> None:
+        for worker in (self.encoder, self.scorer):
+            if worker is not None:
+                worker.abort()
+
+    def stage_ms(self) -> dict[str, float]:
+        """Each stage's time, summed over the frames: the main thread's, and the encoder's and
+        the scorer's busy time."""
+        ms = dict(self.clock.ms)
+        ms["write"] += self.encoder.ms if self.encoder is not None else 0.0
+        ms["score"] += self.scorer.ms
+        return ms
 
 
 # Frames whose images pass through as they are.
@@ -371,48 +400,54 @@ _PASSED = (Failure.UNREADABLE_FRAME, Failure.FRAME_MISMATCH)
 
 
 READ_AHEAD = 4  # frames decoded ahead of the one being estimated
-WRITE_BEHIND = 4  # frames waiting to be encoded
+BEHIND = 4  # frames waiting to be encoded, or scored
 
 
-class _WriteBehind:
-    """A writer that encodes in a thread of its own, up to :data:`WRITE_BEHIND` frames behind:
-    encoding releases the GIL, as the warp does, so on two cores they overlap. An exception in the
-    writer is raised at the next call."""
+class _Behind:
+    """Work on each frame done in a thread of its own, up to :data:`BEHIND` frames behind the
+    caller: encoding (x264) and scoring (OpenCV, NumPy) release the GIL, as the estimate and the
+    warp do, so on two cores they overlap. ``ms`` is the thread's busy time. An exception in the
+    work is raised at the next call, and no more work is done."""
 
-    def __init__(self, writer: VideoWriter | FrameFolderWriter) -> None:
-        self._writer = writer
-        self._queue: queue.Queue[np.ndarray | None] = queue.Queue(WRITE_BEHIND)
+    def __init__(self, work: Callable[..., None], name: str) -> None:
+        self._work = work
+        self._queue: queue.Queue[tuple[Any, ...] | None] = queue.Queue(BEHIND)
         self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name="egocomp-write-behind", daemon=True)
+        self.ms = 0.0
+        self._thread = threading.Thread(target=self._run, name=f"egocomp-{name}", daemon=True)
         self._thread.start()
 
     def _run(self) -> None:
-        while (image := self._queue.get()) is not None:
+        while (item := self._queue.get()) is not None:
             if self._error is None:
+                start = time.perf_counter()
                 try:
-                    self._writer.write(image)
+                    self._work(*item)
                 except BaseException as exc:  # handed to the caller, which raises it
                     self._error = exc
+                self.ms += (time.perf_counter() - start) * 1e3
 
     def _raise(self) -> None:
         if self._error is not None:
             raise self._error
 
-    def write(self, image: np.ndarray) -> None:
+    def put(self, *item: Any) -> None:
         self._raise()
-        self._queue.put(image)
+        self._queue.put(item)
 
     def close(self) -> None:
-        self._queue.put(None)
-        self._thread.join()
+        """The rest of the work done; its exception raised."""
+        self._stop()
         self._raise()
-        self._writer.close()
 
     def abort(self) -> None:
+        """The rest of the work done, its exception dropped (the caller is raising its own)."""
+        self._stop()
+
+    def _stop(self) -> None:
         if self._thread.is_alive():
             self._queue.put(None)
             self._thread.join()
-        self._writer.abort()
 
 
 def _read_ahead(frames: Iterator[Frame]) -> Iterator[Frame]:
