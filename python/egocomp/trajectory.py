@@ -776,7 +776,7 @@ def _highs(
     # Row-wise storage, with the entries of one (row, column) summed.
     key = matrix.row.astype(np.int64) * columns + matrix.col
     keys, where = np.unique(key, return_inverse=True)
-    values = np.bincount(where, matrix.value, minlength=len(keys))
+    values = np.bincount(where, matrix.value, minlength=len(keys)).astype(np.float64, copy=False)
     rows, cols = np.divmod(keys, columns)
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
