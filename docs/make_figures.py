@@ -95,7 +95,7 @@ def stabilize_sheet(out: Path) -> Path:
     with tempfile.TemporaryDirectory() as work:
         stack = Path(work) / "walk.npz"
         np.savez(stack, depth=np.stack(seq.depths), image=np.stack(seq.images))
-        if cli.main(["stabilize", str(stack), "-o", str(Path(work) / "out"), "--mode", "lock", "-q"]) != 0:
+        if cli.main(["stabilize", str(stack), "-o", f"{Path(work) / 'out'}/", "--mode", "lock", "-q"]) != 0:
             raise RuntimeError("the walk was not stabilised frame by frame")
         after = [io.read_image(p) for p in sorted((Path(work) / "out").iterdir())]
     out.parent.mkdir(parents=True, exist_ok=True)

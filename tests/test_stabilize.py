@@ -115,7 +115,7 @@ def test_json_lines_and_vidstab_transforms_hold_what_the_csv_holds(tmp_path, cap
 
 
 def test_a_folder_of_frames_is_an_output_too(tmp_path, capsys):
-    assert run([str(HERE / "stack.npz"), "-o", str(tmp_path / "frames"), "-q"], capsys)[0] == 0
+    assert run([str(HERE / "stack.npz"), "-o", str(tmp_path / "frames") + "/", "-q"], capsys)[0] == 0
     written = sorted((tmp_path / "frames").iterdir())
     assert [p.name for p in written] == [f"{k:06d}.png" for k in range(FRAMES)]
     assert not list(tmp_path.glob("*.partial*"))
@@ -194,7 +194,7 @@ def test_border_options_shape_the_output(tmp_path):
         "replicate": {"border_type": "replicate"},
     }.items():
         out = tmp_path / name
-        summary = pipeline.stabilize(recording, out, mode=paths.Lock(), **options)
+        summary = pipeline.stabilize(recording, f"{out}/", mode=paths.Lock(), **options)
         frames = [cv2.imread(str(p)) for p in sorted(out.iterdir())]
         shapes[name] = frames[0].shape[:2]
         if name in ("crop", "replicate"):

@@ -347,24 +347,54 @@ def run(
 
 
 def write_summary(rows: Sequence[dict[str, Any]], out_dir: Path) -> dict[str, Path]:
-    """``summary.csv`` and ``summary.parquet`` in ``out_dir``, each written whole then renamed."""
+    """``summary.csv`` and ``summary.parquet`` in ``out_dir``, each written whole then renamed.
+
+    The rows are merged into a ``summary.csv`` already there, keyed by ``recording``: a recording
+    of ``rows`` replaces its old row, and the old rows of recordings not in ``rows`` stay, so a
+    re-run on a subset keeps the rest of the campaign's summary.
+    """
     import csv
 
     pa = load("pyarrow", "egocomp batch")
     import pyarrow.parquet as parquet
 
     paths = {"csv": out_dir / "summary.csv", "parquet": out_dir / "summary.parquet"}
+    merged = {r["recording"]: dict(r) for r in _read_summary(paths["csv"], pa)}
+    merged.update((r["recording"], dict(r)) for r in rows)
+    table = pa.Table.from_pylist([{c: r.get(c) for c in COLUMNS} for r in merged.values()], schema=_schema(pa))
     partial = out_dir / ".summary.partial.csv"
     with open(partial, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
         writer.writeheader()
-        writer.writerows(rows)
+        writer.writerows(table.to_pylist())
     os.replace(partial, paths["csv"])
-    table = pa.Table.from_pylist([{c: r.get(c) for c in COLUMNS} for r in rows], schema=_schema(pa))
     partial = out_dir / ".summary.partial.parquet"
     parquet.write_table(table, partial)
     os.replace(partial, paths["parquet"])
     return paths
+
+
+def _read_summary(path: Path, pa: Any) -> list[dict[str, Any]]:
+    """The rows of a ``summary.csv`` :func:`write_summary` wrote, typed as its schema (empty cells
+    None); none if there is no such file."""
+    import csv
+
+    if not path.is_file():
+        return []
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    schema = _schema(pa)
+    kinds = {c: schema.field(c).type for c in COLUMNS}
+
+    def typed(column: str, text: str | None) -> Any:
+        if text is None or text == "":
+            return None
+        kind = kinds.get(column)
+        if kind == pa.int64():
+            return int(text)
+        return float(text) if kind == pa.float64() else text
+
+    return [{c: typed(c, r.get(c)) for c in COLUMNS} for r in rows if r.get("recording")]
 
 
 def _schema(pa: Any) -> Any:

@@ -90,20 +90,19 @@ def evaluate_real(args: argparse.Namespace) -> int:
             given = _intrinsics(args.intrinsics, "--intrinsics")
             assert given is not None  # the flag was given
             camera = real.Camera(given.fx, given.fy, given.cx, given.cy, args.depth_scale)
-        default = real.DEFAULT_METHODS + (tuple(real.ODOMETRY) if camera else ())
-        methods = real.resolve(_list(args.methods)) if args.methods else default
+        methods = real.resolve(_list(args.methods)) if args.methods else None
         recording = real.load_recording(args.real, frames=12 if args.quick else None)
         start = time.perf_counter()
-        report = real.evaluate(recording, methods, strides, camera)
+        report = real.evaluate(recording, methods, strides, camera, progress=not args.no_progress)
     except (FileNotFoundError, ValueError, MissingExtra) as exc:
         return _fail(f"egocomp evaluate: {exc}")
     paths = real.write(report.itf, args.out, report=report)
-    print(real.markdown(report.itf))
+    print(real.markdown(report.itf, report.left_out))
     if report.truth:
         print(groundtruth.markdown(report.truth, report.references))
     print(
         f"{recording.name}: {len(recording.depth)} frames, strides {','.join(map(str, strides))}, "
-        f"{len(methods)} methods in {time.perf_counter() - start:.0f} s; wrote "
+        f"{len({r.method for r in report.itf})} methods in {time.perf_counter() - start:.0f} s; wrote "
         + ", ".join(str(p) for p in paths.values())
     )
     return 0
@@ -302,8 +301,8 @@ def stabilize(args: argparse.Namespace) -> int:
         return _fail(f"egocomp stabilize: {exc}")
     if args.summary:
         Path(args.summary).write_text(summary.to_json() + "\n")
-    for line in summary.unreadable:
-        print(f"egocomp stabilize: not read: {line}", file=sys.stderr)
+    for line in pipeline.not_read(summary):
+        print(f"egocomp stabilize: {line}", file=sys.stderr)
     if not args.quiet:
         print(pipeline.report(summary))
     return summary.exit_code

@@ -36,7 +36,7 @@ from .motion import Failure, Motion
 from .quality import Quality
 from .stabilizer import BORDER_TYPES, StabilizedFrame, Stabilizer
 
-__all__ = ["BORDERS", "Summary", "report", "stabilize"]
+__all__ = ["BORDERS", "Summary", "not_read", "report", "stabilize"]
 
 # The borders a recording can take: the Stabilizer's, and "crop", the zoom that hides every
 # frame's uncovered border (black beyond it).
@@ -161,8 +161,9 @@ def stabilize(
     recording : Recording
         From :func:`egocomp.io.open_recording` or a reader.
     output : path, optional
-        The stabilised video (``.mp4``, ``.mkv``, ``.mov``) or a folder of PNG frames. A recording
-        without images gives its depth as gray nearness (brighter = nearer).
+        The stabilised video (``.mp4``, ``.mkv``, ``.mov``) or a folder of PNG frames (a path that
+        ends in ``/``: :func:`egocomp.io.image_writer`). A recording without images gives its depth
+        as gray nearness (brighter = nearer).
     motions : path or sequence of paths
         The per-frame motion files, each CSV (``.csv``) or JSON lines (``.jsonl``): the columns of
         :data:`egocomp.io.writers.COLUMNS`.
@@ -628,9 +629,23 @@ def _row(k: int, track: _Track) -> dict[str, object]:
     }
 
 
+# The frames not read that egocomp stabilize names one by one; the rest are counted.
+NOT_READ_SHOWN = 5
+
+
+def not_read(summary: Summary, *, shown: int = NOT_READ_SHOWN) -> list[str]:
+    """The frames not read as ``egocomp stabilize`` prints them on stderr, even with ``--quiet``:
+    the first ``shown``, one a line, then how many more (each has its row in the motion file)."""
+    lines = [f"not read: {line}" for line in summary.unreadable[:shown]]
+    rest = len(summary.unreadable) - shown
+    if rest > 0:
+        lines.append(f"… and {rest} more not read; see --motions (their rows' failure is unreadable_frame)")
+    return lines
+
+
 def report(summary: Summary) -> str:
     """The summary as ``egocomp stabilize`` prints it (the frames not read are printed apart, on
-    stderr, even with ``--quiet``)."""
+    stderr, even with ``--quiet``: :func:`not_read`)."""
     lines = [f"{summary.recording}: {summary.frames_in} frames in, {summary.frames_out} out, {summary.mode}"]
     if summary.not_estimated:
         kinds = ", ".join(f"{n} {kind.replace('_', ' ')}" for kind, n in summary.not_estimated.items())

@@ -27,7 +27,7 @@ from .config import EstimatorConfig
 from .ellipse import fit_ellipse
 from .estimator import estimate_motion
 from .extras import MissingExtra
-from .io.files import IMAGE_SUFFIXES, VideoFrames, read_depth, read_image
+from .io.files import VideoFrames, image_files, read_depth, read_image
 from .io.writers import COLUMNS
 from .motion import Failure
 from .segmentation import Segmentation, segment
@@ -650,7 +650,7 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _video_frames(path: Path) -> list[np.ndarray]:
-    """Every frame of a video, or every image of a folder in name order."""
+    """Every frame of a video, or every camera image of a folder in name order."""
     if path.is_dir():
-        return [read_image(p) for p in sorted(path.iterdir()) if p.suffix.lower() in IMAGE_SUFFIXES]
+        return [read_image(p) for p in image_files(path)]
     return [f.image for f in VideoFrames(path) if f.image is not None]

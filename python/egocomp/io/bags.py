@@ -34,6 +34,7 @@ except ImportError as exc:
         "pip install rosbags rosbags-image opencv-python-headless"
     ) from exc
 
+from ..camera import Intrinsics
 from ..config import DepthKind
 from .recording import TIMESTAMP_TOLERANCE, Frame, Recording
 
@@ -154,6 +155,11 @@ class BagRecording(Recording):
         The topic the images are read from, None if the frames are depth only.
     tolerance : float
         Seconds, as given.
+    intrinsics : egocomp.Intrinsics or None
+        The depth camera's, from the first ``sensor_msgs/CameraInfo`` message (its ``K``) of the
+        depth topic's ``camera_info`` (``/camera/depth/camera_info`` beside
+        ``/camera/depth/image_raw``; a RealSense stream's ``info/camera_info``), None if the bag has
+        none.
 
     Raises
     ------
@@ -209,6 +215,7 @@ class BagRecording(Recording):
             self.depth_scale = (
                 depth_scale or _realsense_scale(reader, self.depth_topic) or _stored_scale(reader, self.depth_topic)
             )
+            self.intrinsics = _camera_info(reader, topics, self.depth_topic)
         self.has_images = self.image_topic is not None
 
     def __len__(self) -> int:
@@ -320,11 +327,38 @@ def _opened(path: Path) -> Iterator[AnyReader]:
     except Exception as exc:
         # rosbags raises what its parsers meet in a file that is not a bag (UnicodeDecodeError,
         # struct.error, a FileNotFoundError for a folder without metadata.yaml, ...).
-        raise ValueError(f"{str(path)!r} is not a ROS 1 or ROS 2 bag rosbags can read: {exc}") from exc
+        raise ValueError(
+            f"{str(path)!r} is not a ROS 1 or ROS 2 bag rosbags can read: {_not_a_bag(path)} (rosbags: {exc})"
+        ) from exc
     try:
         yield reader
     finally:
         reader.close()
+
+
+# How each kind of bag file begins.
+BAG_MAGIC = {
+    ".bag": (b"#ROSBAG V2.0\n", "a ROS 1 bag"),
+    ".mcap": (b"\x89MCAP0\r\n", "an MCAP file"),
+    ".db3": (b"SQLite format 3\x00", "a ROS 2 SQLite bag"),
+}
+
+
+def _not_a_bag(path: Path) -> str:
+    """What is wrong with a bag rosbags cannot open, in a reader's terms."""
+    if path.is_dir():
+        if not (path / "metadata.yaml").is_file():
+            return "it is a folder without the metadata.yaml of a ROS 2 bag"
+        return "its metadata.yaml, or the storage file it names, cannot be read"
+    suffix = path.suffix.lower()
+    if suffix not in BAG_MAGIC:
+        return f"its suffix {suffix!r} is none of a bag's ({', '.join(BAG_MAGIC)})"
+    magic, kind = BAG_MAGIC[suffix]
+    with open(path, "rb") as f:
+        head = f.read(len(magic))
+    if head != magic:
+        return f"it does not begin as {kind} does ({magic!r}), so it is another kind of file or its start is damaged"
+    return f"it begins as {kind} does but the rest cannot be read: it is damaged or truncated"
 
 
 def _topics(reader: AnyReader) -> list[Topic]:
@@ -418,6 +452,28 @@ def _realsense_scale(reader: AnyReader, depth_topic: str) -> float | None:
         if msg is not None and msg.data > 0:
             # Stored as float32, whose 0.001 is 0.0010000000475: its shortest decimal is the value set.
             return 1.0 / float(str(np.float32(msg.data)))
+    return None
+
+
+CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
+
+
+def _camera_info(reader: AnyReader, topics: Sequence[Topic], depth_topic: str) -> Intrinsics | None:
+    """The depth camera's intrinsics from the ``K`` of the first message of its ``camera_info``
+    topic, None if the bag has none or it is not a camera matrix."""
+    stream = REALSENSE_DEPTH.fullmatch(depth_topic)
+    parent = depth_topic.rsplit("/", 1)[0]
+    names = [f"{parent}/camera_info"] + ([f"{parent.rsplit('/', 1)[0]}/info/camera_info"] if stream else [])
+    info = next((t.name for t in topics if t.msgtype == CAMERA_INFO and t.name in names), None)
+    if info is None:
+        return None
+    for _, msg, _ in _read(reader, info):
+        k = getattr(msg, "k", getattr(msg, "K", None)) if msg is not None else None
+        try:
+            fx, _, cx, _, fy, cy = (float(v) for v in np.asarray(k, dtype=float).ravel()[:6])
+            return Intrinsics(fx, fy, cx, cy)
+        except (TypeError, ValueError):
+            return None  # an all-zero K: the driver did not know its camera
     return None
 
 

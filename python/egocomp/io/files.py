@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..camera import Intrinsics
 from ..config import DepthKind
 from ..extras import load
 from .recording import TIMESTAMP_TOLERANCE, Frame, Recording, associate
@@ -23,6 +24,7 @@ __all__ = [
     "FolderRecording",
     "StackRecording",
     "TumRecording",
+    "image_files",
     "read_depth",
     "read_image",
 ]
@@ -30,6 +32,9 @@ __all__ = [
 DEPTH_SUFFIXES = (".png", ".pgm", ".tif", ".tiff", ".npy")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".tif", ".tiff")
 VIDEO_SUFFIXES = (".mp4", ".m4v", ".mov", ".avi", ".mkv", ".webm")
+# A recording folder's subfolders: its depth frames, and its images under any of these names (any case).
+DEPTH_FOLDERS = ("depth",)
+IMAGE_FOLDERS = ("rgb", "image", "color", "colour")
 TUM_DEPTH_SCALE = 5000.0  # TUM RGB-D: depth PNGs hold metres × 5000
 RAW_DEPTH_SCALE = 1000.0  # 16-bit depth from Kinect, RealSense and ROS (REP 118): millimetres
 
@@ -120,8 +125,24 @@ def _listing(folder: Path, suffixes: tuple[str, ...], *, part: str = "") -> list
 
 
 def _pairs(depths: list[Path], images: list[Path]) -> list[tuple[Path | None, Path | None, str]]:
-    """Depth and image files as instants, by frame number where both are numbered and share
-    numbers (a file missing on one side is an instant with None there), else by sorted position."""
+    """Depth and image files as instants, by the first rule that pairs them:
+
+    1. by time, where every name is a timestamp (TUM RGB-D's ``1305031102.175304.png``): each image
+       is an instant, with the depth frame nearest in time within :data:`TIMESTAMP_TOLERANCE` (as
+       TUM's ``associate.py`` and :class:`TumRecording` pair them), if any pair at all;
+    2. by frame number, where both are numbered and share numbers (a file missing on one side is an
+       instant with None there);
+    3. by sorted position, where the counts are equal.
+    """
+    if not images:
+        return [(d, None, d.name) for d in depths]
+    depth_stamps = [_stamp(p.name) for p in depths]
+    image_stamps = [_stamp(p.name) for p in images]
+    if None not in depth_stamps and None not in image_stamps:
+        by_time = sorted((t, p) for t, p in zip(depth_stamps, depths) if t is not None)
+        near = associate([t for t in image_stamps if t is not None], [t for t, _ in by_time])
+        if any(j is not None for j in near):
+            return [(None if j is None else by_time[j][1], i, i.name) for i, j in zip(images, near)]
     dk = [_key(p.name) for p in depths]
     ik = [_key(p.name) for p in images]
     if None not in dk and None not in ik and set(dk) & set(ik):
@@ -129,12 +150,26 @@ def _pairs(depths: list[Path], images: list[Path]) -> list[tuple[Path | None, Pa
         by_image = dict(zip(ik, images))
         keys = sorted(set(dk) | set(ik))  # type: ignore[type-var]
         return [(by_depth.get(k), by_image.get(k), f"frame {k}") for k in keys]
-    if images and len(images) != len(depths):
+    if len(images) != len(depths):
+        ms = round(TIMESTAMP_TOLERANCE * 1e3)
         raise ValueError(
-            f"cannot pair {len(depths)} depth frames with {len(images)} images: their names share no frame "
-            "numbers, and by sorted name the counts must be equal"
+            f"cannot pair {len(depths)} depth frames with {len(images)} images: no depth frame is within {ms} ms "
+            "of an image by the timestamps in their names, the names share no frame numbers, and by sorted name "
+            "the counts must be equal. Pass the recording folder itself if it holds depth.txt and rgb.txt (the "
+            "TUM RGB-D layout), or name the files alike (depth/000042.png with rgb/000042.png)"
         )
-    return [(d, images[i] if images else None, d.name) for i, d in enumerate(depths)]
+    return [(d, images[i], d.name) for i, d in enumerate(depths)]
+
+
+def _subfolder(root: Path, names: tuple[str, ...]) -> Path | None:
+    """The one folder in ``root`` whose name is one of ``names`` in any case, None if there is none;
+    ``ValueError`` naming them if there are several."""
+    found = sorted(p for p in root.iterdir() if p.is_dir() and p.name.lower() in names)
+    if len(found) > 1:
+        raise ValueError(
+            f"{root} holds {', '.join(p.name for p in found)}: pass the depth folder and --images IMAGES to choose"
+        )
+    return found[0] if found else None
 
 
 class FolderRecording(Recording):
@@ -143,17 +178,29 @@ class FolderRecording(Recording):
 
     Depth and image files are paired by frame number (the last number in the name:
     ``depth/000042.png`` and ``rgb/frame_42.jpg``), or, if their names have no numbers in common, by
-    sorted name (then their counts must be equal). A frame number on one side only is an instant
-    whose missing file is named in its ``error``. A folder of ``*.depth.*`` and ``*.color.*`` pairs
-    (the 7-Scenes layout) pairs the two kinds within the one folder. A video's frames pair with the
+    sorted name (then their counts must be equal). Files named by their timestamps (TUM RGB-D's
+    ``1305031102.175304.png``) pair by time instead: each image is an instant, with the depth frame
+    nearest in time within 20 ms, as :class:`TumRecording` pairs them. A frame number on one side
+    only is an instant whose missing file is named in its ``error``. A video's frames pair with the
     depth frames in order.
+
+    The folder is one of these layouts:
+
+    - depth frames, with ``images`` given apart;
+    - ``*.depth.*`` beside ``*.color.*`` files (the 7-Scenes layout, ``frame-000042.depth.png``
+      and ``frame-000042.color.png``), paired within the one folder;
+    - a ``depth/`` folder beside an image folder named ``rgb/``, ``image/``, ``color/`` or
+      ``colour/`` (in any case).
+
+    A ``camera-intrinsics.txt`` (a 3×3 camera matrix, as 7-Scenes and 3DMatch give it) in the folder
+    or its parent gives :attr:`intrinsics`.
 
     Parameters
     ----------
     depth : path
-        The folder of depth frames.
+        The folder of depth frames, or a recording folder of one of the layouts above.
     images : path, optional
-        A folder of images, or a video file.
+        A folder of images, or a video file (default: the layout's, if it has one).
     depth_kind : {"auto", "range", "disparity"}
         How the depth frames read ("auto": uint8 disparity, uint16 range).
     depth_scale : float, optional
@@ -165,7 +212,8 @@ class FolderRecording(Recording):
         A folder or video that is not there, or a folder without depth frames (naming the suffixes
         looked for).
     ValueError
-        Depth and image files that cannot be paired.
+        Depth and image files that cannot be paired (naming the rules tried), several image folders,
+        or a ``camera-intrinsics.txt`` that is not a 3×3 camera matrix.
     """
 
     def __init__(
@@ -181,14 +229,24 @@ class FolderRecording(Recording):
             raise FileNotFoundError(f"{root} is not a folder")
         self.path = str(root)
         self.depth_kind = depth_kind
+        self.intrinsics = _camera_intrinsics(root)
         self._video: VideoFrames | None = None
         side_by_side = _listing(root, DEPTH_SUFFIXES, part=".depth.")
         if side_by_side:
             depths, pictures = side_by_side, _listing(root, IMAGE_SUFFIXES, part=".color.")
         else:
             depths, pictures = _listing(root, DEPTH_SUFFIXES), []
+        inner = None if depths else _subfolder(root, DEPTH_FOLDERS)
+        if inner is not None:
+            depths = _listing(inner, DEPTH_SUFFIXES)
+            images = _subfolder(root, IMAGE_FOLDERS) if images is None else images
         if not depths:
-            raise FileNotFoundError(f"{root} holds no depth frames ({', '.join(DEPTH_SUFFIXES)} files)")
+            looked = f"{root} or {inner}" if inner is not None else str(root)
+            raise FileNotFoundError(
+                f"{looked} holds no depth frames ({', '.join(DEPTH_SUFFIXES)} files; a recording folder holds "
+                f"them, or *.depth.* beside *.color.* files, or a {'/'.join(DEPTH_FOLDERS)}/ folder beside "
+                f"{'/, '.join(IMAGE_FOLDERS)}/)"
+            )
         if images is not None:
             source = Path(images)
             if source.is_file() and source.suffix.lower() in VIDEO_SUFFIXES:
@@ -218,7 +276,7 @@ class FolderRecording(Recording):
         return len(self._instants)
 
     def stamps(self) -> Iterator[float | None]:
-        return (None if d is None else _stamp(d.name) for d, _, _ in self._instants)
+        return (_instant_stamp(d, i) for d, i, _ in self._instants)
 
     def __iter__(self) -> Iterator[Frame]:
         video = iter(self._video) if self._video is not None else None
@@ -230,8 +288,44 @@ class FolderRecording(Recording):
             elif self.has_images:
                 image, image_error = _read(read_image, i, f"no image for {name}")
             depth, depth_error = _read(read_depth, d, f"no depth frame for {name}")
-            stamp = _stamp(d.name) if d is not None else None
-            yield Frame(stamp, depth, image, name if d is None else d.name, depth_error or image_error)
+            yield Frame(_instant_stamp(d, i), depth, image, name if d is None else d.name, depth_error or image_error)
+
+
+def _instant_stamp(depth: Path | None, image: Path | None) -> float | None:
+    """An instant's timestamp: its image's, as a TUM RGB-D recording's instants are its images', else
+    its depth frame's."""
+    stamps = (_stamp(p.name) for p in (image, depth) if p is not None)
+    return next((t for t in stamps if t is not None), None)
+
+
+CAMERA_INTRINSICS = "camera-intrinsics.txt"
+
+
+def _camera_intrinsics(root: Path) -> Intrinsics | None:
+    """The intrinsics of a ``camera-intrinsics.txt`` in ``root`` or its parent (a 3×3 camera matrix
+    ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``, whitespace-separated), None if there is none."""
+    found = next((d / CAMERA_INTRINSICS for d in (root, root.parent) if (d / CAMERA_INTRINSICS).is_file()), None)
+    if found is None:
+        return None
+    try:
+        k = np.loadtxt(found, dtype=float, ndmin=2)
+    except ValueError as exc:
+        raise ValueError(f"{found} is not a 3x3 camera matrix: {exc}") from None
+    if k.shape != (3, 3):
+        raise ValueError(f"{found} holds a {k.shape[0]}x{k.shape[1]} table, not a 3x3 camera matrix")
+    return Intrinsics(k[0, 0], k[1, 1], k[0, 2], k[1, 2])
+
+
+def image_files(folder: Path | str) -> list[Path]:
+    """The camera images of a folder of frames, in name order: its ``*.color.*`` files if it holds
+    any (the 7-Scenes layout, whose ``*.depth.*`` files are not images to show), else its image
+    files, else those of its ``rgb/``, ``image/``, ``color/`` or ``colour/`` folder."""
+    root = Path(folder)
+    found = _listing(root, IMAGE_SUFFIXES, part=".color.") or [
+        p for p in _listing(root, IMAGE_SUFFIXES) if ".depth." not in p.name.lower()
+    ]
+    inner = None if found else _subfolder(root, IMAGE_FOLDERS)
+    return found if inner is None else _listing(inner, IMAGE_SUFFIXES)
 
 
 def _read(

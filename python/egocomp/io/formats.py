@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
+
+import numpy as np
 
 from ..config import DepthKind
 from .files import FolderRecording, StackRecording, TumRecording
 from .recording import Recording
 
-__all__ = ["FORMATS", "detect", "open_recording"]
+__all__ = ["FORMATS", "detect", "looks_like_range", "open_recording"]
 
 FORMATS = ("folder", "tum", "stack", "bag")
 
@@ -78,6 +81,12 @@ def open_recording(
     FileNotFoundError, ValueError
         As the reader raises them, naming the path; ``ValueError`` for an option the format does
         not take, or a ``depth_scale`` that is not finite and > 0.
+
+    Warns
+    -----
+    UserWarning
+        Once, if ``depth_kind`` is not given and the first 8-bit depth frame looks like range
+        rather than the disparity 8-bit depth is read as (:func:`looks_like_range`).
     """
     if depth_scale is not None and not (isinstance(depth_scale, (int, float)) and 0 < depth_scale < math.inf):
         raise ValueError(f"depth_scale must be finite and > 0 (depth units a metre), got {depth_scale!r}")
@@ -101,4 +110,41 @@ def open_recording(
         recording = BagRecording(path, depth_topic=depth_topic, image_topic=image_topic, depth_scale=depth_scale)
         if depth_kind is not None:
             recording.depth_kind = depth_kind
+    if recording.depth_kind == "auto":
+        first = next((f.depth for f in recording if f.depth is not None), None)
+        if first is not None and looks_like_range(first):
+            warnings.warn(
+                f"{recording.path}: its 8-bit depth is brighter at the top of the view than at the bottom, as "
+                "range (larger = farther) is where the ground is nearest at the bottom; it is read as disparity "
+                "(brighter = nearer): pass --depth-kind range (depth_kind='range') if it is range, or "
+                "--depth-kind disparity to keep it so",
+                UserWarning,
+                stacklevel=2,
+            )
     return recording
+
+
+# Levels of 256: how much brighter the top of an 8-bit frame must be than its bottom to read as range.
+RANGE_MARGIN = 16
+# The share of the rows at the top and at the bottom that are compared.
+RANGE_BAND = 0.2
+
+
+def looks_like_range(depth: np.ndarray) -> bool:
+    """Whether an 8-bit depth frame looks like range (larger = farther) rather than disparity.
+
+    A walking or hand-held camera looks ahead over the ground, which fills the bottom of the view
+    and is nearest there, while the top sees the far end of the scene. So in disparity (brighter =
+    nearer) the bottom rows are brighter than the top rows, and in range the top rows are. The
+    frame looks like range if the median of the valid (non-zero) pixels of its top fifth exceeds
+    that of its bottom fifth by more than :data:`RANGE_MARGIN` levels. A frame that is not uint8,
+    or has no valid pixel in either band, does not.
+    """
+    if depth.dtype != np.uint8 or depth.ndim != 2:
+        return False
+    band = max(1, round(RANGE_BAND * depth.shape[0]))
+    top, bottom = depth[:band], depth[-band:]
+    top, bottom = top[top > 0], bottom[bottom > 0]
+    if not (top.size and bottom.size):
+        return False
+    return float(np.median(top)) > float(np.median(bottom)) + RANGE_MARGIN

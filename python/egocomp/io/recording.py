@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..camera import Intrinsics
 from ..config import DepthKind
 
 __all__ = ["TIMESTAMP_TOLERANCE", "Frame", "Recording", "associate"]
@@ -64,12 +65,16 @@ class Recording(abc.ABC):
         not known.
     has_images : bool
         Whether its frames carry camera images.
+    intrinsics : egocomp.Intrinsics or None
+        The depth camera's intrinsics where the recording carries them (a 7-Scenes
+        ``camera-intrinsics.txt``, a bag's ``camera_info``), None if it does not.
     """
 
     path: str
     depth_kind: DepthKind = "auto"
     depth_scale: float | None = None
     has_images: bool = False
+    intrinsics: Intrinsics | None = None
 
     @abc.abstractmethod
     def __len__(self) -> int:

@@ -206,8 +206,27 @@ class FrameFolderWriter(_Atomic):
         pass
 
 
+VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".m4v")
+
+
 def image_writer(path: Path | str, *, fps: float = 30.0) -> VideoWriter | FrameFolderWriter:
-    """A video writer for a path with a video suffix (``.mp4``, ``.mkv``, ``.mov``), else a
-    folder of frames."""
-    p = Path(path)
-    return VideoWriter(p, fps=fps) if p.suffix.lower() in (".mp4", ".mkv", ".mov", ".m4v") else FrameFolderWriter(p)
+    """The writer of the stabilised frames ``path`` asks for: a video for a video suffix
+    (``.mp4``, ``.mkv``, ``.mov``, ``.m4v``), a folder of PNG frames for a path that ends in ``/``
+    (``frames/``; the folder is asked for by name, so a mistyped suffix never becomes one).
+
+    Raises
+    ------
+    ValueError
+        Any other path, naming it and the outputs written.
+    """
+    text = os.fspath(path)
+    if text.endswith(("/", os.sep)):
+        return FrameFolderWriter(text)
+    p = Path(text)
+    if p.suffix.lower() in VIDEO_SUFFIXES:
+        return VideoWriter(p, fps=fps)
+    what = f"its suffix {p.suffix!r} is not one" if p.suffix else "it has no suffix"
+    raise ValueError(
+        f"cannot tell what to write to {text}: {what} of the videos written ({', '.join(VIDEO_SUFFIXES)}), and "
+        f"it does not end in / as a folder of PNG frames does ({text.rstrip('/')}/)"
+    )

@@ -33,7 +33,7 @@ from ..compensation import compensate
 from ..fidelity import psnr
 from ..io import open_recording
 from ..motion import Failure, Motion
-from . import groundtruth, load
+from . import MissingExtra, evaluation, groundtruth, load
 from . import methods as registry
 
 HARMED_DB = 0.5  # a pair is harmed if its PSNR falls this far below doing nothing, helped if above
@@ -56,13 +56,14 @@ IMAGE_BASELINES = frozenset({"sift-gray", "orb", "ecc", "phase-correlation"})
 
 @dataclass(frozen=True)
 class Recording:
-    """A real recording: depth frames (uint16 range), the gray frames of the same instants, and
-    its ground truth if its folder has poses."""
+    """A real recording: depth frames (uint16 range), the gray frames of the same instants, its
+    ground truth if its folder has poses, and its depth camera if it carries the intrinsics."""
 
     name: str
     depth: list[np.ndarray]
     gray: list[np.ndarray]
     truth: groundtruth.GroundTruth | None = field(default=None, repr=False)
+    camera: Camera | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True)
@@ -229,7 +230,9 @@ def odometry(
 def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
     """A recording in the TUM RGB-D layout or a folder of ``frame-XXXXXX.{color.*,depth.png}``, read
     with :func:`egocomp.io.open_recording`: the instants with both a depth frame and an image, the
-    images as gray (``cv2.COLOR_BGR2GRAY``), and the poses of the folder, if any, as its ``truth``.
+    images as gray (``cv2.COLOR_BGR2GRAY``), the poses of the folder, if any, as its ``truth``, and
+    the intrinsics it carries (:attr:`egocomp.io.Recording.intrinsics`, a 7-Scenes
+    ``camera-intrinsics.txt``), if any, with its depth scale as its ``camera``.
 
     Parameters
     ----------
@@ -256,7 +259,8 @@ def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
     grays: list[np.ndarray] = []
     names: list[str] = []
     stamps: list[float | None] = []
-    for frame in open_recording(root):
+    opened = open_recording(root)
+    for frame in opened:
         if frames is not None and len(depths) == frames:
             break
         if frame.depth is None and frame.image is not None and (frame.error or "").startswith("no depth"):
@@ -267,7 +271,11 @@ def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
         grays.append(frame.image if frame.image.ndim == 2 else cv2.cvtColor(frame.image, cv2.COLOR_BGR2GRAY))
         names.append(frame.name)
         stamps.append(frame.timestamp)
-    return Recording(root.name, depths, grays, groundtruth.find(root, names, stamps))
+    known = opened.intrinsics
+    camera = None
+    if known is not None and opened.depth_scale is not None:
+        camera = Camera(known.fx, known.fy, known.cx, known.cy, opened.depth_scale)
+    return Recording(root.name, depths, grays, groundtruth.find(root, names, stamps), camera)
 
 
 def nearness_u8(prev: np.ndarray, curr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -307,15 +315,20 @@ class Row:
     ms_per_pair: float
 
 
-def _estimates(method: str, rec: Recording, stride: int, camera: Camera | None) -> tuple[list[Motion], list[float]]:
+def _estimates(
+    method: str, rec: Recording, stride: int, camera: Camera | None, bar: evaluation._Progress | None = None
+) -> tuple[list[Motion], list[float]]:
     pairs = [(k, k + stride) for k in range(0, len(rec.depth) - stride, stride)]
     motions, ms = [], []
+    what = f"stride {stride} {method}"
     if method in ODOMETRY:
         assert camera is not None  # score checks
         for i, j in pairs:
             start = time.perf_counter()
             motions.append(odometry(method, camera, rec.depth[i], rec.depth[j], rec.gray[i], rec.gray[j]))
             ms.append((time.perf_counter() - start) * 1e3)
+            if bar is not None:
+                bar.step(1, what)
         return motions, ms
     estimator = registry.estimator(method)
     disparity = registry.get(method).estimator == "baseline"
@@ -327,7 +340,25 @@ def _estimates(method: str, rec: Recording, stride: int, camera: Camera | None) 
         m = registry.estimate(method, prev, curr, rec.gray[i], rec.gray[j], estimator=estimator)
         ms.append((time.perf_counter() - start) * 1e3)
         motions.append(m)
+        if bar is not None:
+            bar.step(1, what)
     return motions, ms
+
+
+def _left_out(method: str, camera: Camera | None) -> str | None:
+    """Why a method of the default set cannot run on this recording, None if it can."""
+    if method not in ODOMETRY:
+        return None
+    if camera is None:
+        return (
+            "it needs the depth camera's intrinsics: the recording carries none (camera-intrinsics.txt, a "
+            "bag's camera_info) and --intrinsics fx,fy,cx,cy was not given"
+        )
+    try:
+        load(ODOMETRY[method].library, method)
+    except MissingExtra as exc:
+        return str(exc)
+    return None
 
 
 def resolve(names: Iterable[str]) -> tuple[str, ...]:
@@ -416,24 +447,43 @@ class Report:
         the depth frames'. Empty without poses or the camera.
     references : list of egocomp.lab.groundtruth.Reference
         What the truth itself is worth at each stride: its fit's residual and its floor.
+    left_out : dict of str to str
+        The methods of the default set that did not run, each with the reason (no intrinsics, a
+        library missing).
     """
 
     itf: list[Row]
     truth: list[groundtruth.Row]
     references: list[groundtruth.Reference]
+    left_out: dict[str, str] = field(default_factory=dict)
 
 
 def evaluate(
     rec: Recording,
-    methods: Iterable[str] = DEFAULT_METHODS,
+    methods: Iterable[str] | None = None,
     strides: Sequence[int] = (1, 3),
     camera: Camera | None = None,
+    *,
+    progress: bool = False,
 ) -> Report:
-    """:func:`score`, and, if the recording has a ``truth`` and the ``camera`` is given, every
+    """:func:`score`, and, if the recording has a ``truth`` and the ``camera`` is known, every
     method's error against the true in-plane motion (from the same estimates): the methods that
     read depth only against the poses at the depth frames' instants, those that read the image
     (:func:`reads_image`) against the poses at the images' (and at the depth frames', for
     comparison).
+
+    Parameters
+    ----------
+    rec : Recording
+    methods : iterable of str, optional
+        The methods to run; each must be able to. By default :data:`DEFAULT_METHODS` and every
+        :data:`ODOMETRY` that can run: one without the camera or its library is left out, and the
+        report's ``left_out`` says why.
+    strides : sequence of int
+    camera : Camera, optional
+        The depth camera; by default the recording's own (``rec.camera``), if it carries one.
+    progress : bool
+        Progress on stderr, in pairs (a bar on a terminal, else a line each tenth of the pairs).
 
     Raises
     ------
@@ -442,11 +492,19 @@ def evaluate(
     egocomp.lab.MissingExtra
         As :func:`score`.
     """
+    camera = camera if camera is not None else rec.camera
+    left_out: dict[str, str] = {}
+    if methods is None:
+        reasons = {m: _left_out(m, camera) for m in (*DEFAULT_METHODS, *ODOMETRY)}
+        left_out = {m: why for m, why in reasons.items() if why is not None}
+        methods = [m for m, why in reasons.items() if why is None]
     names = _checked(methods, strides, rec, camera)
-    estimates = {s: {m: _estimates(m, rec, s, camera) for m in names} for s in strides}
+    total = sum(len(range(0, len(rec.depth) - s, s)) for s in strides) * len(names)
+    bar = evaluation._Progress(total, enabled=progress)
+    estimates = {s: {m: _estimates(m, rec, s, camera, bar) for m in names} for s in strides}
     itf = [row for s in strides for row in _itf(rec, s, estimates[s])]
     if rec.truth is None or camera is None:
-        return Report(itf, [], [])
+        return Report(itf, [], [], left_out)
     truth, rows, references = rec.truth, [], []
 
     def depth_m(k: int) -> np.ndarray:
@@ -463,11 +521,11 @@ def evaluate(
         references.append(
             groundtruth.reference(rec.name, truth, stride, pairs, fits["depth"], fits["image"], depth_m, camera)
         )
-    return Report(itf, rows, references)
+    return Report(itf, rows, references, left_out)
 
 
-def markdown(rows: Sequence[Row]) -> str:
-    """The rows as a Markdown table."""
+def markdown(rows: Sequence[Row], left_out: dict[str, str] | None = None) -> str:
+    """The rows as a Markdown table, then the methods ``left_out`` with their reasons."""
     lines = [
         "| recording | stride | method | pairs | raw ITF dB | gain dB | not ok | harmed | helped | ms a pair |",
         "| --- | --: | --- | --: | --: | --: | --: | --: | --: | --: |",
@@ -477,6 +535,8 @@ def markdown(rows: Sequence[Row]) -> str:
             f"| {r.recording} | {r.stride} | {r.method} | {r.pairs} | {r.raw_itf:.2f} | {r.gain:+.2f} | "
             f"{r.not_ok:.1%} | {r.harmed:.1%} | {r.helped:.1%} | {r.ms_per_pair:.2f} |"
         )
+    if left_out:
+        lines += ["", "Left out:", *(f"- {method}: {why}" for method, why in left_out.items())]
     return "\n".join(lines)
 
 
@@ -487,7 +547,7 @@ def write(rows: Sequence[Row], out_dir: Path | str, *, report: Report | None = N
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"md": out / "real.md", "json": out / "real.json"}
-    paths["md"].write_text(markdown(rows) + "\n")
+    paths["md"].write_text(markdown(rows, None if report is None else report.left_out) + "\n")
     paths["json"].write_text(json.dumps([asdict(r) for r in rows], indent=1) + "\n")
     if report is not None and report.truth:
         paths["truth_md"] = out / "groundtruth.md"
