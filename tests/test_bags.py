@@ -9,6 +9,7 @@ import sqlite3
 import struct
 
 import cv2
+import egocomp
 import numpy as np
 import pytest
 from egocomp.io import associate
@@ -284,9 +285,18 @@ def test_missing_path_and_not_a_bag(tmp_path):
         BagRecording(tmp_path / "nowhere.bag")
     with pytest.raises(FileNotFoundError, match="nowhere"):
         list_topics(tmp_path / "nowhere")
-    (tmp_path / "junk.bag").write_bytes(bytes(range(256)) * 4)
-    with pytest.raises(ValueError, match="junk.bag' is not a ROS 1 or ROS 2 bag"):
+    (tmp_path / "junk.bag").write_bytes(bytes(range(0xF7, 256)) * 64)
+    # What is wrong in a reader's terms first, then the library's text.
+    with pytest.raises(ValueError, match="junk.bag' is not a ROS 1 or ROS 2 bag") as e:
         BagRecording(tmp_path / "junk.bag")
+    said = str(e.value)
+    assert "it does not begin as a ROS 1 bag does (b'#ROSBAG V2.0\\n')" in said and "(rosbags: " in said
+    assert said.index("does not begin") < said.index("rosbags: ")
+    whole = tmp_path / "whole.bag"
+    bags.write_ros1(whole, FRAMES)
+    (tmp_path / "cut.bag").write_bytes(whole.read_bytes()[:40])
+    with pytest.raises(ValueError, match=r"begins as a ROS 1 bag does but the rest cannot be read.*\(rosbags: "):
+        BagRecording(tmp_path / "cut.bag")
     (tmp_path / "folder").mkdir()
     with pytest.raises(ValueError, match="folder' is not a ROS 1 or ROS 2 bag.*metadata"):
         BagRecording(tmp_path / "folder")
@@ -368,3 +378,38 @@ def test_list_topics(tmp_path):
         Topic(bags.REALSENSE_COLOR, "sensor_msgs/msg/Image", 4),
     ]
     assert str(Topic("/a", "std_msgs/msg/Float32", 1)) == "/a (std_msgs/msg/Float32, 1 message)"
+
+
+def test_the_depth_cameras_intrinsics_come_from_its_camera_info(tmp_path):
+    typestore = bags.ROS1
+    k = np.array([525.0, 0.0, 319.5, 0.0, 520.0, 239.5, 0.0, 0.0, 1.0])
+
+    def info(stamp: float, matrix: np.ndarray) -> object:  # ROS 1 spells the fields D, K, R, P
+        return typestore.types["sensor_msgs/msg/CameraInfo"](
+            header=bags.header(typestore, stamp),
+            height=48,
+            width=64,
+            distortion_model="plumb_bob",
+            D=np.zeros(5),
+            K=matrix,
+            R=np.eye(3).ravel(),
+            P=np.zeros(12),
+            binning_x=0,
+            binning_y=0,
+            roi=typestore.types["sensor_msgs/msg/RegionOfInterest"](
+                x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+            ),
+        )
+
+    messages = bags.frame_messages(typestore, FRAMES)
+    stamp = FRAMES[0][0]
+    bags.write_ros1_messages(tmp_path / "a.bag", [*messages, ("/camera/depth/camera_info", stamp, info(stamp, k))])
+    assert BagRecording(tmp_path / "a.bag").intrinsics == egocomp.Intrinsics(525.0, 520.0, 319.5, 239.5)
+    # The colour camera's is not the depth camera's, and an all-zero K is a driver that did not know.
+    bags.write_ros1_messages(tmp_path / "b.bag", [*messages, ("/camera/color/camera_info", stamp, info(stamp, k))])
+    assert BagRecording(tmp_path / "b.bag").intrinsics is None
+    zero = info(stamp, np.zeros(9))
+    bags.write_ros1_messages(tmp_path / "c.bag", [*messages, ("/camera/depth/camera_info", stamp, zero)])
+    assert BagRecording(tmp_path / "c.bag").intrinsics is None
+    bags.write_ros1(tmp_path / "d.bag", FRAMES)
+    assert BagRecording(tmp_path / "d.bag").intrinsics is None

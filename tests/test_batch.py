@@ -4,6 +4,7 @@ worker killed mid-task that loses and corrupts nothing."""
 
 from __future__ import annotations
 
+import csv
 import os
 import pickle
 import signal
@@ -163,3 +164,33 @@ def test_batch_rows_carry_the_outputs_metrics(tmp_path):
     # summary's, tested in test_stabilize).
     assert row["ss"] is None and row["repeated"] is None
     assert batch.config_hash({"mode": trajectory.Centred(5)}) != batch.config_hash({"mode": trajectory.Causal(5)})
+
+
+def test_a_rerun_on_a_subset_merges_its_rows_into_the_summary(tmp_path):
+    def row(recording: str, frames: int, itf: float | None) -> dict:
+        return {
+            **dict.fromkeys(batch.COLUMNS),
+            "recording": recording,
+            "name": Path(recording).stem,
+            "status": "done",
+            "frames": frames,
+            "itf_after": itf,
+            "failures": "{}",
+        }
+
+    batch.write_summary([row("a.bag", 10, 20.5), row("b.bag", 11, None), row("c.bag", 12, 19.25)], tmp_path)
+    batch.write_summary([row("b.bag", 30, 21.0)], tmp_path)  # b again, alone
+    with open(tmp_path / "summary.csv", newline="") as f:
+        kept = list(csv.DictReader(f))
+    assert [(r["recording"], r["frames"], r["itf_after"]) for r in kept] == [
+        ("a.bag", "10", "20.5"),
+        ("b.bag", "30", "21.0"),
+        ("c.bag", "12", "19.25"),
+    ]
+    table = pq.read_table(tmp_path / "summary.parquet").to_pylist()
+    assert [(r["recording"], r["frames"], r["itf_after"]) for r in table] == [
+        ("a.bag", 10, 20.5),
+        ("b.bag", 30, 21.0),
+        ("c.bag", 12, 19.25),
+    ]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.csv", "summary.parquet"]  # no partial left

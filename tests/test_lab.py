@@ -120,9 +120,12 @@ def test_a_lab_command_without_the_data_says_so_in_one_line(command, tmp_path, m
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"egocomp {command}: ")
     assert "--data DIR" in err and "EGOCOMP_DATA" in err
+    # Where the data comes from, so that a user without it can fetch it.
+    assert "vision.middlebury.edu" in err and "cvg.cit.tum.de" in err
     assert main([command, "--quick", "--data", str(tmp_path), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and f"no Middlebury scenes at {tmp_path / 'middlebury'}" in err
+    assert err.count("\n") == 1 and f"no middlebury/ in the data directory {tmp_path}: " in err
+    assert "--data DIR" in err and "EGOCOMP_DATA" in err and "vision.middlebury.edu" in err
     assert not (tmp_path / "table1.json").exists() and not (tmp_path / "bench.json").exists()
 
 

@@ -5,7 +5,9 @@ the scoring itself."""
 from __future__ import annotations
 
 import json
+import re
 import sys
+from pathlib import Path
 
 import cv2
 import egocomp
@@ -16,6 +18,12 @@ from egocomp.cli import main
 from egocomp.lab import real
 
 FREIBURG1 = real.Camera(517.3, 516.5, 318.6, 255.3)  # the shared data's README
+HERE = Path(__file__).resolve().parent / "recordings"
+
+
+def small() -> real.Recording:
+    """The 8 frames of 128x96 of the TUM fixture: quick to score with every method."""
+    return real.load_recording(HERE / "tum")
 
 
 @pytest.fixture(scope="module")
@@ -174,12 +182,15 @@ def test_open3d_missing_names_the_extra(data_dir, tmp_path, monkeypatch, capsys)
     camera, _, depth, gray = rolled_scene(1.0)
     with pytest.raises(lab.MissingExtra, match=r"^open3d-rgbd needs Open3D: pip install 'egocomp\[peers\]'$"):
         real.odometry("open3d-rgbd", camera, depth[0], depth[1], gray[0], gray[1])
-    # The command fails at once, in one line, rather than leaving the method out.
+    # Asked for, it fails the command at once, in one line; of the default set, it is left out, named.
     args = ["evaluate", "--real", str(data_dir / "tum_fr1_rpy"), "--quick", "--strides", "1", "--out", str(tmp_path)]
-    assert main([*args, "--intrinsics", "517.3,516.5,318.6,255.3"]) == 2
+    assert main([*args, "--intrinsics", "517.3,516.5,318.6,255.3", "--methods", "egocomp,open3d-depth"]) == 2
     err = capsys.readouterr().err
     assert err == "egocomp evaluate: open3d-depth needs Open3D: pip install 'egocomp[peers]'\n", err
     assert not (tmp_path / "real.json").exists()
+    report = real.evaluate(small(), camera=FREIBURG1)
+    assert report.left_out == {m: f"{m} needs Open3D: pip install 'egocomp[peers]'" for m in OPEN3D}
+    assert {r.method for r in report.itf} == {*real.DEFAULT_METHODS, "odometry-depth", "odometry-rgbd"}
     # Installed but not loadable (Open3D's Linux wheel links libusb-1.0, which a bare system lacks).
     (tmp_path / "open3d").mkdir()
     (tmp_path / "open3d" / "__init__.py").write_text("raise ImportError('libusb-1.0.so.0: cannot open shared object')")
@@ -270,3 +281,48 @@ def test_spurious_far_readings_cost_little(clip):
     clean, noisy = gains(clip.depth), gains([corrupted(d) for d in clip.depth])
     assert noisy.mean() >= clean.mean() - 1.5, (noisy.mean(), clean.mean())
     assert (noisy > -0.5).all(), noisy
+
+
+def test_progress_shows_when_stderr_is_not_a_terminal(capsys):
+    real.evaluate(small(), ["egocomp", "ecc"], [1, 2], progress=True)
+    lines = capsys.readouterr().err.splitlines()
+    total = (7 + 3) * 2  # pairs of stride 1 and 2, two methods
+    assert lines and all(re.fullmatch(r"\d+/20 pairs, \d+\.\d s: stride \d \S+", line) for line in lines), lines
+    done = [int(line.split("/")[0]) for line in lines]
+    assert done == sorted(done) and done[-1] == total and len(lines) <= 11
+    real.evaluate(small(), ["egocomp"], [1])
+    assert capsys.readouterr().err == ""
+
+
+def test_a_baseline_left_out_is_named_with_the_reason(tmp_path, capsys):
+    report = real.evaluate(small(), strides=[1])
+    assert set(report.left_out) == set(real.ODOMETRY)
+    assert all(
+        "needs the depth camera's intrinsics" in why and "--intrinsics" in why for why in report.left_out.values()
+    )
+    assert {r.method for r in report.itf} == set(real.DEFAULT_METHODS)
+    real.write(report.itf, tmp_path, report=report)
+    md = (tmp_path / "real.md").read_text()
+    assert "Left out:" in md and "- odometry-depth: it needs the depth camera's intrinsics" in md
+    assert main(["evaluate", "--real", str(HERE / "tum"), "--strides", "1", "--out", str(tmp_path / "cli")]) == 0
+    assert "- open3d-rgbd: it needs the depth camera's intrinsics" in capsys.readouterr().out
+
+
+def test_the_recordings_own_intrinsics_run_the_odometry(tmp_path, capsys):
+    rec = small()
+    for k, (depth, gray) in enumerate(zip(rec.depth, rec.gray)):
+        cv2.imwrite(str(tmp_path / f"frame-{k:06d}.depth.png"), depth)
+        cv2.imwrite(str(tmp_path / f"frame-{k:06d}.color.png"), gray)
+    (tmp_path / "camera-intrinsics.txt").write_text("120 0 63.5\n0 121 47.5\n0 0 1\n")
+    seven = real.load_recording(tmp_path)
+    assert seven.camera == real.Camera(120.0, 121.0, 63.5, 47.5, 1000.0)  # 16-bit depth: millimetres
+    out = tmp_path / "out"
+    args = ["evaluate", "--real", str(tmp_path), "--strides", "1", "--methods", "egocomp,odometry-depth"]
+    assert main([*args, "--out", str(out)]) == 0, capsys.readouterr().err
+    rows = json.loads((out / "real.json").read_text())
+    assert [r["method"] for r in rows] == ["egocomp", "odometry-depth"]
+    assert rows[1]["not_ok"] < 1.0  # it ran on them
+    # Without the file, the odometry has no camera.
+    (tmp_path / "camera-intrinsics.txt").unlink()
+    assert main([*args, "--out", str(out)]) == 2
+    assert "odometry-depth needs the camera's intrinsics" in capsys.readouterr().err

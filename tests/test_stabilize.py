@@ -142,6 +142,21 @@ def test_a_corrupt_and_a_missing_frame_are_named_rows_not_estimated(tmp_path, ca
     assert abs(float(table[7]["x"]) - TRUTH[7].tx) < 0.3
 
 
+def test_frames_not_read_are_named_up_to_five_and_counted_after(tmp_path, capsys):
+    tum = tmp_path / "tum"
+    shutil.copytree(HERE / "tum", tum)
+    listed = (tum / "depth.txt").read_text().splitlines()
+    (tum / "depth.txt").write_text("\n".join(listed[:2]) + "\n")  # the header and one depth frame
+    code, _, err = run([str(tum), "--motions", str(tmp_path / "m.csv"), "-q"], capsys)
+    lines = err.splitlines()
+    assert code == 1 and len(lines) == pipeline.NOT_READ_SHOWN + 1, err
+    assert all(line.startswith("egocomp stabilize: not read: rgb/") for line in lines[:-1])
+    assert (
+        lines[-1] == "egocomp stabilize: … and 2 more not read; see --motions (their rows' failure is unreadable_frame)"
+    )
+    assert [r["failure"] for r in rows(tmp_path / "m.csv")].count("unreadable_frame") == FRAMES - 1
+
+
 def test_a_bad_frame_keeps_its_image_as_read():
     recording = io.open_recording(HERE / "tum")
     frames = list(recording)
@@ -169,6 +184,32 @@ def test_a_bad_frame_keeps_its_image_as_read():
         ([str(HERE / "tum"), "--motions", "x.csv", "--crop", "0.3"], "crop must be in [0.5, 1.0], got 0.3"),
         ([str(HERE / "tum"), "--motions", "x.csv", "--mode", "lock", "--crop", "0.8"], "--crop applies to"),
         ([str(HERE / "tum"), "--motions", "x.csv", "--causal"], "--causal applies to --mode smooth"),
+        ([str(HERE / "tum"), "-o", "out.avi"], "'.avi' is not one of the videos written (.mp4, .mkv, .mov"),
+        ([str(HERE / "tum"), "-o", "frames"], "it does not end in / as a folder of PNG frames does (frames/)"),
+        (
+            [
+                str(HERE / "tum"),
+                "--motions",
+                "x.csv",
+                "--depth-intrinsics",
+                "0,500,64,48",
+                "--image-intrinsics",
+                "1,1,1,1",
+            ],
+            "Intrinsics.fx must be finite and > 0, got 0.0",
+        ),
+        (
+            [
+                str(HERE / "tum"),
+                "--motions",
+                "x.csv",
+                "--depth-intrinsics",
+                "1,1,1,1",
+                "--image-intrinsics",
+                "5,nan,1,1",
+            ],
+            "Intrinsics.fy must be finite and > 0, got nan",
+        ),
     ],
 )
 def test_bad_arguments_and_unreadable_inputs_exit_2_naming_them(args, message, tmp_path, capsys, monkeypatch):

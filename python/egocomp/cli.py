@@ -79,8 +79,9 @@ def _fail(message: str) -> int:
 
 def evaluate_real(args: argparse.Namespace) -> int:
     """``egocomp evaluate --real DIR``: ITF of every method on a real recording, written as
-    real.{md,json}, and with poses and intrinsics the errors against them, groundtruth.{md,json}. A
-    method whose library is missing fails the command, naming the extra."""
+    real.{md,json}, and with poses and intrinsics (``--intrinsics``, else the recording's own) the
+    errors against them, groundtruth.{md,json}. A method asked for whose library is missing fails
+    the command, naming the extra; one of the default set is left out, and the report says why."""
     from .lab import MissingExtra, groundtruth, real
 
     try:

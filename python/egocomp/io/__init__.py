@@ -7,8 +7,8 @@ with images or a video), :class:`TumRecording` (the TUM RGB-D layout), :class:`S
 rosbags). They need the ``io`` extra.
 """
 
-from .files import FolderRecording, StackRecording, TumRecording, read_depth, read_image
-from .formats import FORMATS, detect, open_recording
+from .files import FolderRecording, StackRecording, TumRecording, image_files, read_depth, read_image
+from .formats import FORMATS, detect, looks_like_range, open_recording
 from .recording import TIMESTAMP_TOLERANCE, Frame, Recording, associate
 from .writers import COLUMNS, FrameFolderWriter, MotionWriter, VideoWriter, image_writer
 
@@ -26,7 +26,9 @@ __all__ = [
     "VideoWriter",
     "associate",
     "detect",
+    "image_files",
     "image_writer",
+    "looks_like_range",
     "open_recording",
     "read_depth",
     "read_image",

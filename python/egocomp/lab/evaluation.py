@@ -60,12 +60,7 @@ PAPER_TABLE1 = {
 
 
 def _middlebury(data_dir: Path | str | None) -> Path:
-    root = data.data_dir(data_dir) / "middlebury"
-    if not root.is_dir():
-        raise FileNotFoundError(
-            f"no Middlebury scenes at {root}: pass --data DIR (data_dir=...) or set ${data.DATA_ENV}"
-        )
-    return root
+    return data.shared("middlebury", data_dir)
 
 
 def scene_names(*, data_dir: Path | str | None = None) -> list[str]:
