@@ -1,15 +1,19 @@
-"""The ``egocomp`` command line: ``egocomp stabilize`` stabilises a recording (a folder of depth
-frames, TUM RGB-D, a NumPy stack, a ROS or RealSense bag) into a video and a motion file;
-``egocomp plot`` draws its trajectory and one frame pair's analysis; ``egocomp demo`` runs the
-estimator on the embedded sample scene; ``egocomp evaluate`` runs the paper's section 3 evaluation
-(Table 1, Figs. 5 and 8) on the shared Middlebury scenes; ``egocomp bench`` measures the processing
-time per frame (Table 2). The last two are the lab's (:mod:`egocomp.lab`), need the ``eval`` extra
-and read the shared data (``--data DIR`` or ``$EGOCOMP_DATA``)."""
+"""The ``egocomp`` command line: the product's subcommands, and those its plug-ins register.
+
+``egocomp stabilize`` stabilises a recording (a folder of depth frames, TUM RGB-D, a NumPy stack, a
+ROS or RealSense bag) into a video and a motion file, and ``egocomp batch`` many of them; ``egocomp
+plot`` draws a motion file's trajectory or one frame pair's analysis; ``egocomp quality`` scores a
+stabilised video; ``egocomp recognize-train`` and ``egocomp recognize-demo`` are the paper's object
+recognition; ``egocomp demo`` runs the estimator on the embedded sample scene. The lab
+(:mod:`egocomp.lab`) adds ``egocomp evaluate`` and ``egocomp bench``: this module names it in
+:data:`PLUGINS` and imports it only to build the parser, so that the product depends on no lab code.
+"""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib
 import sys
 import time
 from pathlib import Path
@@ -21,12 +25,54 @@ from . import trajectory
 from .camera import Intrinsics
 from .compensation import compensate
 from .config import EstimatorConfig
-from .data import DATA_ENV, load_sample
+from .data import load_sample
 from .estimator import estimate_motion
 from .motion import Motion
 
 if TYPE_CHECKING:
-    from .lab import benchmark
+    _SubParsers = argparse._SubParsersAction[argparse.ArgumentParser]
+else:
+    _SubParsers = argparse._SubParsersAction
+
+DESCRIPTION = """\
+Estimate a camera's ego-motion from its depth frames and stabilise its video.
+
+egocomp stabilize reads a folder of depth frames, a TUM RGB-D folder, a NumPy stack
+or a ROS / RealSense bag. The lab's commands (evaluate, bench) need the eval extra,
+pip install 'egocomp[eval]', and the shared data (--data DIR or $EGOCOMP_DATA)."""
+
+# Modules outside the product that add subcommands, each with add_parsers(subparsers): named here,
+# not imported by the product's code, so that the lab plugs into the command line and a build
+# without it still runs every other command.
+PLUGINS = ("egocomp.lab",)
+
+# How a subcommand's epilog opens its example, which the top-level help lists.
+EXAMPLE = "example: "
+EXAMPLES = {
+    "stabilize": "egocomp stabilize recording/ -o stabilized.mp4 --motions motions.csv",
+    "batch": "egocomp batch 'recordings/*.bag' -o out --workers 2",
+    "plot": "egocomp plot motions.csv -o plots",
+    "quality": "egocomp quality stabilized.mp4 --input recording/ --json quality.json",
+    "recognize-train": "egocomp recognize-train --caltech caltech101 --class cup -o detector.npz",
+    "recognize-demo": "egocomp recognize-demo --frames 30 --figure boxes.png",
+    "demo": "egocomp demo --paper",
+}
+
+
+class Commands(_SubParsers):
+    """The subcommands: ``egocomp --help`` lists each on one line, and a command's own ``--help``
+    opens with its description, which is its listing's text unless it gives a longer one."""
+
+    def add_parser(self, name: str, **kwargs: Any) -> argparse.ArgumentParser:
+        kwargs.setdefault("description", kwargs.get("help"))
+        return super().add_parser(name, **kwargs)
+
+    def shorten(self, name: str, listing: str) -> None:
+        """List ``name`` as ``listing`` in ``egocomp --help``; its own ``--help`` keeps its description."""
+        for action in self._choices_actions:
+            if action.dest == name:
+                action.help = listing
+
 
 # Walking-like head motions (rotation °, tx px, ty px) the demo applies to the sample scene.
 DEMO_MOTIONS = ((3.0, 6.0, -4.0), (-6.5, -9.0, 7.5), (8.0, 12.0, 10.0), (-2.0, -14.0, -12.0))
@@ -67,148 +113,22 @@ def demo(config: EstimatorConfig) -> int:
     return 0
 
 
-def _list(text: str) -> list[str]:
+def parse_list(text: str) -> list[str]:
+    """The values of a comma-separated option, empty ones left out."""
     return [v for v in text.split(",") if v]
 
 
-def _fail(message: str) -> int:
+def fail(message: str) -> int:
     """One line on stderr, no traceback, and the usage-error status."""
     print(message, file=sys.stderr)
     return 2
 
 
-def evaluate_real(args: argparse.Namespace) -> int:
-    """``egocomp evaluate --real DIR``: ITF of every method on a real recording, written as
-    real.{md,json}, and with poses and intrinsics the errors against them, groundtruth.{md,json}. A
-    method whose library is missing fails the command, naming the extra."""
-    from .lab import MissingExtra, groundtruth, real
-
-    try:
-        strides = [int(v) for v in _list(args.strides)]
-        camera = None
-        if args.intrinsics:
-            given = _intrinsics(args.intrinsics, "--intrinsics")
-            assert given is not None  # the flag was given
-            camera = real.Camera(given.fx, given.fy, given.cx, given.cy, args.depth_scale)
-        default = real.DEFAULT_METHODS + (tuple(real.ODOMETRY) if camera else ())
-        methods = real.resolve(_list(args.methods)) if args.methods else default
-        recording = real.load_recording(args.real, frames=12 if args.quick else None)
-        start = time.perf_counter()
-        report = real.evaluate(recording, methods, strides, camera)
-    except (FileNotFoundError, ValueError, MissingExtra) as exc:
-        return _fail(f"egocomp evaluate: {exc}")
-    paths = real.write(report.itf, args.out, report=report)
-    print(real.markdown(report.itf))
-    if report.truth:
-        print(groundtruth.markdown(report.truth, report.references))
-    print(
-        f"{recording.name}: {len(recording.depth)} frames, strides {','.join(map(str, strides))}, "
-        f"{len(methods)} methods in {time.perf_counter() - start:.0f} s; wrote "
-        + ", ".join(str(p) for p in paths.values())
-    )
-    return 0
-
-
-def evaluate(args: argparse.Namespace) -> int:
-    """``egocomp evaluate``: run, write table1.{md,csv,json} and the figures, print the overall tables."""
-    if args.real:
-        return evaluate_real(args)
-    from .lab import evaluation
-    from .lab import methods as registry
-
-    try:
-        all_scenes = evaluation.scene_names(data_dir=args.data)
-        methods = registry.resolve(_list(args.methods), per_pair=True) if args.methods else registry.EVALUATION
-        sizes = [evaluation.parse_size(v) for v in _list(args.size)]
-    except (FileNotFoundError, ValueError) as exc:
-        return _fail(f"egocomp evaluate: {exc}")
-    scenes = _list(args.scenes) if args.scenes else all_scenes
-    scenes = scenes[:2] if args.quick else scenes
-    frames = 8 if args.quick else args.frames
-    if args.no_reference:
-        methods = tuple(m for m in methods if m != "egocomp-reference")
-    if args.reference_scenes == "all":
-        reference_scenes = scenes
-    elif args.reference_scenes:
-        reference_scenes = _list(args.reference_scenes)
-    else:
-        reference_scenes = scenes[:1]  # the NumPy reference takes 1–3 s a pair at native size
-    start = time.perf_counter()
-    results = evaluation.evaluate(
-        scenes=scenes,
-        methods=methods,
-        sizes=sizes,
-        kinds=_list(args.kinds),
-        frames=frames,
-        reference_scenes=reference_scenes,
-        workers=args.workers,
-        progress=not args.no_progress,
-        data_dir=args.data,
-    )
-    seconds = time.perf_counter() - start
-    out = Path(args.out)
-    paths = list(evaluation.write_results(results, out).values())
-    disparity, _ = evaluation.load_scene(scenes[0], data_dir=args.data)
-    paths.append(evaluation.plot_fig5(disparity, out / f"fig5_{scenes[0]}.png"))
-    for size in dict.fromkeys(s.size for s in results.sequences):
-        paths.append(evaluation.plot_fig8(results, out, scenes[0], size=size, kind=results.sequences[0].kind))
-    print(evaluation.markdown_tables(results, per_scene=False))
-    print(
-        f"{len(scenes)} scenes, {frames} frames, {len(results.methods)} methods in {seconds:.0f} s; wrote "
-        + ", ".join(str(p) for p in paths)
-    )
-    return 0
-
-
-def bench_settings(args: argparse.Namespace) -> benchmark.Settings:
-    """``egocomp bench``'s arguments as :class:`egocomp.lab.benchmark.Settings` (``ValueError`` naming a
-    bad one, ``FileNotFoundError`` without the shared data); ``--quick`` starts from ``Settings.quick()``
-    instead of ``Settings()``."""
-    from .lab import benchmark, evaluation
-
-    given: dict[str, Any] = {"scene": args.scene, "threads": tuple(_list(args.threads))}
-    if args.size is not None:
-        given["sizes"] = tuple(evaluation.parse_size(v) for v in _list(args.size))
-    if args.frames is not None:
-        try:
-            given["frames"] = tuple(int(v) for v in _list(args.frames))
-        except ValueError:
-            raise ValueError(f"--frames is comma-separated integers, got {args.frames!r}") from None
-    if args.methods is not None:
-        given["methods"] = tuple(_list(args.methods))
-    for name in ("runs", "reference_runs", "reference_pairs", "real_pairs"):
-        if getattr(args, name) is not None:
-            given[name] = getattr(args, name)
-    if args.no_real:
-        given["real"] = None
-    elif args.real is not None:
-        given["real"] = args.real
-    if args.real_methods is not None:
-        given["real_methods"] = tuple(_list(args.real_methods))
-    base = benchmark.Settings.quick(data_dir=args.data) if args.quick else benchmark.Settings(data_dir=args.data)
-    return dataclasses.replace(base, **given)
-
-
-def bench(settings: benchmark.Settings, args: argparse.Namespace) -> int:
-    """``egocomp bench``: run, write bench.{json,md}, print the Markdown."""
-    from .lab import benchmark
-
-    result = benchmark.run(settings, progress=not args.no_progress)
-    paths = benchmark.write(result, args.out)
-    print(benchmark.markdown(result))
-    real = f", real rows on {result.real.recording}" if result.real is not None else ", no real rows"
-    print(
-        f"{len(settings.threads)} thread settings, {len(settings.sizes)} sizes, {len(settings.methods)} methods"
-        f"{real} in {result.seconds:.0f} s; wrote " + ", ".join(str(p) for p in paths.values())
-    )
-    return 0
-
-
-def _intrinsics(text: str | None, flag: str) -> Intrinsics | None:
+def parse_intrinsics(text: str | None, flag: str) -> Intrinsics | None:
     if text is None:
         return None
     try:
-        fx, fy, cx, cy = (float(v) for v in _list(text))
+        fx, fy, cx, cy = (float(v) for v in parse_list(text))
     except ValueError:
         raise ValueError(f"{flag} is FX,FY,CX,CY in pixels, got {text!r}") from None
     return Intrinsics(fx, fy, cx, cy)
@@ -259,8 +179,8 @@ def _run_options(args: argparse.Namespace) -> dict[str, Any]:
         border_size=args.border_size,
         crop_n_zoom=args.crop_n_zoom,
         config=config,
-        depth_intrinsics=_intrinsics(args.depth_intrinsics, "--depth-intrinsics"),
-        image_intrinsics=_intrinsics(args.image_intrinsics, "--image-intrinsics"),
+        depth_intrinsics=parse_intrinsics(args.depth_intrinsics, "--depth-intrinsics"),
+        image_intrinsics=parse_intrinsics(args.image_intrinsics, "--image-intrinsics"),
         fps=args.fps,
     )
 
@@ -299,7 +219,7 @@ def stabilize(args: argparse.Namespace) -> int:
             **_run_options(args),
         )
     except (OSError, ValueError, TypeError, extras.MissingExtra) as exc:
-        return _fail(f"egocomp stabilize: {exc}")
+        return fail(f"egocomp stabilize: {exc}")
     if args.summary:
         Path(args.summary).write_text(summary.to_json() + "\n")
     for line in summary.unreadable:
@@ -330,7 +250,7 @@ def batch(args: argparse.Namespace) -> int:
             **_run_options(args),
         )
     except (OSError, ValueError, TypeError, extras.MissingExtra) as exc:
-        return _fail(f"egocomp batch: {exc}")
+        return fail(f"egocomp batch: {exc}")
     for row in rows:
         if row["status"] == "failed":
             print(f"egocomp batch: {row['recording']} failed: {row['message']}", file=sys.stderr)
@@ -362,7 +282,7 @@ def recognize_train(args: argparse.Namespace) -> int:
         scores = detector.score([*data.positives, *data.negatives])
         detector.save(args.out)
     except (OSError, ValueError, TypeError, extras.MissingExtra) as exc:
-        return _fail(f"egocomp recognize-train: {exc}")
+        return fail(f"egocomp recognize-train: {exc}")
     truth = np.array([1] * len(data.positives) + [0] * len(data.negatives))
     accuracy = float(np.mean((scores > 0) == truth))
     print(
@@ -385,7 +305,7 @@ def recognize_demo(args: argparse.Namespace) -> int:
 
         result = demo.run(frames=args.frames)
     except (OSError, ValueError, extras.MissingExtra) as exc:
-        return _fail(f"egocomp recognize-demo: {exc}")
+        return fail(f"egocomp recognize-demo: {exc}")
     print(f"the sample's paint cup in {result.frames} frames of a walk, localised by HMAX (three strongest boxes)")
     print(f"{'':28} {'raw':>10} {'compensated':>12}")
     rows = (
@@ -472,17 +392,27 @@ def _stabilize_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
 
 
-def main(argv: list[str] | None = None) -> int:
-    from . import __version__, plot, quality
-    from .lab import methods as registry  # names only: no OpenCV
+def parser() -> argparse.ArgumentParser:
+    """The ``egocomp`` parser: the product's subcommands, then those of :data:`PLUGINS`. Each
+    subcommand's ``run`` default runs it on the parsed arguments and returns the exit status.
 
-    parser = argparse.ArgumentParser(prog="egocomp", description=__doc__)
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
+    from . import __version__, plot, quality
+
+    parser = argparse.ArgumentParser(
+        prog="egocomp", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(title="commands", dest="command", required=True, action=Commands)
+    assert isinstance(sub, Commands)
     st = sub.add_parser(
         "stabilize",
-        help="stabilise a recording: a video or frames, and the per-frame motion file",
-        description="Stabilise a recording from its depth frames. Exit status: 0 every frame estimated, "
+        help="stabilise a recording into a video and a motion file",
+        description="Stabilise a recording from its depth frames: a video or a folder of frames, and the "
+        "per-frame motion file. Exit status: 0 every frame estimated, "
         "1 some frames not estimated (their rows say why), 2 bad arguments or an unreadable input.",
     )
     st.add_argument(
@@ -502,9 +432,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     st.add_argument("--summary", metavar="FILE.json", help="the run's summary as JSON")
     _stabilize_arguments(st)
+    st.set_defaults(run=stabilize)
     ba = sub.add_parser(
         "batch",
-        help="stabilise many recordings, one Dask task each, on this machine or a cluster",
+        help="stabilise many recordings on a Dask cluster",
         description="Stabilise many recordings on a Dask cluster: a LocalCluster of this machine by default. "
         "Each recording's outputs go to OUT/<name>/ (motions.csv, summary.json, stabilized.mp4 with --video), "
         "the run's summary to OUT/summary.csv and OUT/summary.parquet. A re-run skips the recordings that are "
@@ -523,11 +454,18 @@ def main(argv: list[str] | None = None) -> int:
     ba.add_argument("--video", action="store_true", help="write each recording's stabilised video too")
     ba.add_argument("--force", action="store_true", help="redo recordings that are up to date")
     _stabilize_arguments(ba)
-    plot.add_parser(sub)
-    quality.add_parser(sub)
+    ba.set_defaults(run=batch)
+    plotting = plot.add_parser(sub)
+    sub.shorten("plot", "figures of a motion file or of one depth frame pair")
+    plotting.set_defaults(run=plot.main)
+    scoring = quality.add_parser(sub)
+    sub.shorten("quality", "score a stabilised video")
+    scoring.set_defaults(run=quality.run)
     rt = sub.add_parser(
         "recognize-train",
-        help="train an HMAX detector on a Caltech101 category, or on the built-in set from the sample scene",
+        help="train an HMAX object detector",
+        description="Train an HMAX detector on a Caltech101 category, or on the built-in set cut from the "
+        "sample scene, and save it as .npz.",
     )
     rt.add_argument("--caltech", metavar="DIR", help="a Caltech101 folder (holding 101_ObjectCategories/)")
     rt.add_argument("--class", dest="category", metavar="NAME", help="with --caltech: the category's folder")
@@ -535,137 +473,47 @@ def main(argv: list[str] | None = None) -> int:
     rt.add_argument("--negatives", type=int, default=50, help="background images (default: %(default)s)")
     rt.add_argument("--prototypes", type=int, default=120, help="S2 prototypes (default: %(default)s)")
     rt.add_argument("-o", "--out", default="detector.npz", help="the detector file (default: %(default)s)")
+    rt.set_defaults(run=recognize_train)
     rd = sub.add_parser(
         "recognize-demo",
-        help="the paper's section 3.4: an object localised by HMAX in a walk, without and with compensation",
+        help="HMAX localisation in a walk, raw and compensated",
+        description="The paper's section 3.4: an object localised by HMAX in a walk of the sample scene, "
+        "without and with compensation.",
     )
     rd.add_argument("--frames", type=int, default=30, help="frames of the walk (default: %(default)s)")
     rd.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     rd.add_argument(
         "--figure", metavar="PNG", help="draw the three strongest boxes on a few frames, raw and compensated"
     )
-    d = sub.add_parser("demo", help="estimate known motions of the embedded sample scene")
+    rd.set_defaults(run=recognize_demo)
+    d = sub.add_parser(
+        "demo",
+        help="estimate known motions of the embedded sample scene",
+        description="Estimate known walking-like motions of the embedded Middlebury 'Art' scene and compare "
+        "the estimates with the truth and with the paper's Table 1.",
+    )
     d.add_argument("--paper", action="store_true", help="use EstimatorConfig.paper() (the paper as written)")
-    e = sub.add_parser(
-        "evaluate", help="Table 1, Figs. 5 and 8 on ground-truth gait sequences of the shared Middlebury scenes"
-    )
-    e.add_argument("--scenes", help="comma-separated scenes (default: every shared scene)")
-    e.add_argument("--methods", help=f"comma-separated methods (default: all of {', '.join(registry.EVALUATION)})")
-    e.add_argument("--size", default="176x144,native", help="comma-separated WxH or 'native' (default: %(default)s)")
-    e.add_argument(
-        "--kinds", default="gait", help="comma-separated sequence kinds, gait and/or random (default: %(default)s)"
-    )
-    e.add_argument("--frames", type=int, default=30, help="frames per sequence (default: %(default)s)")
-    e.add_argument("--out", default="evaluation", help="output directory (default: %(default)s)")
-    e.add_argument("--no-reference", action="store_true", help="leave out the slow NumPy reference")
-    e.add_argument(
-        "--reference-scenes",
-        help="comma-separated scenes for the reference, or 'all' "
-        "(default: the first scene only, as it takes 1–3 s a pair)",
-    )
-    e.add_argument("--workers", type=int, help="processes (default: one per core)")
-    e.add_argument("--data", help=f"the shared data directory (default: ${DATA_ENV})")
-    e.add_argument(
-        "--real",
-        metavar="DIR",
-        help="score a real recording instead (the TUM RGB-D layout, or "
-        "frame-XXXXXX.color.* / .depth.png files) by ITF: real.md and real.json in --out; with its "
-        "poses (groundtruth.txt, frame-XXXXXX.pose.txt) and --intrinsics, the errors against them too",
-    )
-    e.add_argument("--strides", default="1,3", help="with --real: comma-separated frame strides (default: %(default)s)")
-    e.add_argument(
-        "--intrinsics",
-        metavar="FX,FY,CX,CY",
-        help="with --real: the depth camera's intrinsics in pixels, which the RGB-D odometry of OpenCV "
-        "(odometry-depth, odometry-rgbd) and of Open3D (open3d-depth, open3d-rgbd, the peers extra) needs",
-    )
-    e.add_argument(
-        "--depth-scale", type=float, default=5000.0, help="with --real: depth units a metre (default: %(default)s)"
-    )
-    e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    e.add_argument("--quick", action="store_true", help="2 scenes, 8 frames (for tests)")
-    b = sub.add_parser(
-        "bench",
-        help="Table 2: processing time per frame (estimate + compensate) of every method "
-        "on gait sequences, per size and thread setting",
-    )
-    b.add_argument("--scene", default="reindeer", help="the Middlebury scene (default: %(default)s)")
-    b.add_argument("--size", help="comma-separated WxH or 'native' (default: 176x144,640x480)")
-    b.add_argument(
-        "--threads",
-        default="1,all",
-        help="comma-separated thread settings, each 'all' (every core) "
-        "or a count, each in a process of its own (default: %(default)s)",
-    )
-    b.add_argument(
-        "--methods",
-        help=f"comma-separated methods, any of {', '.join(registry.METHODS)} (default: {', '.join(registry.BENCH)})",
-    )
-    b.add_argument("--frames", help="comma-separated sequence lengths (default: 30,35, as the paper)")
-    b.add_argument("--runs", type=int, help="runs of each sequence (default: 5)")
-    b.add_argument("--reference-runs", type=int, help="runs of the slow NumPy egocomp-reference (default: 1)")
-    b.add_argument(
-        "--reference-pairs",
-        type=int,
-        help="egocomp-reference times only the first this many frames "
-        "of each sequence, 0 = all (default: 3; it takes seconds a frame at 640x480)",
-    )
-    b.add_argument(
-        "--real",
-        metavar="DIR",
-        help="the recording of the real rows (TUM RGB-D layout, uint16 range), timed at 640x480 and 176x144 "
-        "on one thread (default: the shared data's tum_fr1_rpy when it is there)",
-    )
-    b.add_argument("--no-real", action="store_true", help="no real rows")
-    b.add_argument("--real-pairs", type=int, help="the real rows time the first this many pairs, 0 = all (default: 0)")
-    b.add_argument(
-        "--real-methods",
-        help=f"comma-separated methods of the real rows, of {', '.join(registry.EVALUATION)} "
-        "(default: egocomp,egocomp-image,egocomp-seed,ecc)",
-    )
-    b.add_argument("--out", default="bench", help="output directory (default: %(default)s)")
-    b.add_argument("--data", help=f"the shared data directory (default: ${DATA_ENV})")
-    b.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    b.add_argument(
-        "--quick",
-        action="store_true",
-        help="176x144, 1 run, 4 and 5 frames, egocomp, egocomp-sequence and sift-disparity, "
-        "and the real rows on 3 pairs (for tests)",
-    )
-    args = parser.parse_args(argv)
-    if args.command == "stabilize":
-        return stabilize(args)
-    if args.command == "batch":
-        return batch(args)
-    if args.command == "plot":
-        return plot.main(args)
-    if args.command == "quality":
-        from . import quality
-
-        return quality.run(args)
-    if args.command == "recognize-train":
-        return recognize_train(args)
-    if args.command == "recognize-demo":
-        return recognize_demo(args)
-    if args.command == "demo":
-        return demo(EstimatorConfig.paper() if args.paper else EstimatorConfig())
-    from . import lab
-
-    try:
-        lab.require(args.command)
-    except lab.MissingExtra as exc:
-        return _fail(str(exc))
-    if args.command == "bench":
+    d.set_defaults(run=lambda args: demo(EstimatorConfig.paper() if args.paper else EstimatorConfig()))
+    for name in PLUGINS:
         try:
-            settings = bench_settings(args)
-        except FileNotFoundError as exc:
-            return _fail(f"egocomp bench: {exc}")
-        except ValueError as exc:
-            b.error(str(exc))
-        return bench(settings, args)
-    if args.command == "evaluate":
-        return evaluate(args)
-    return 2
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            continue
+        module.add_parsers(sub)
+    for name, example in EXAMPLES.items():
+        sub.choices[name].epilog = EXAMPLE + example
+    parser.epilog = "examples (egocomp COMMAND --help for a command's options):\n" + "\n".join(
+        f"  {command.epilog.removeprefix(EXAMPLE)}" for command in sub.choices.values() if command.epilog
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``egocomp`` on ``argv`` (default: the process's arguments) and return its exit status."""
+    args = parser().parse_args(argv)
+    return int(args.run(args))
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@ the NumPy reference, the OpenCV baselines); :mod:`egocomp.lab.evaluation` scores
 ground-truth sequences (the paper's Table 1, Figs. 5 and 8, ``egocomp evaluate``);
 :mod:`egocomp.lab.benchmark` times them (Table 2, ``egocomp bench``); :mod:`egocomp.lab.baselines`
 holds the baselines; :mod:`egocomp.lab.confidence` measures whether ``Motion.confidence`` ranks the
-error.
+error. :func:`add_parsers` registers the lab's subcommands, ``egocomp evaluate`` and ``egocomp
+bench`` (:mod:`egocomp.lab.commands`), when the command line builds its parser.
 
 The tools need OpenCV, SciPy and matplotlib, the ``eval`` extra (``pip install 'egocomp[eval]'``);
 the estimator needs none of them, so ``import egocomp`` never imports them. This package's own
@@ -18,5 +19,6 @@ method first runs.
 from __future__ import annotations
 
 from ..extras import EXTRAS, LIBRARIES, NEEDS, MissingExtra, load, require
+from .commands import add_parsers
 
-__all__ = ["EXTRAS", "LIBRARIES", "NEEDS", "MissingExtra", "load", "require"]
+__all__ = ["EXTRAS", "LIBRARIES", "NEEDS", "MissingExtra", "add_parsers", "load", "require"]

@@ -33,6 +33,7 @@ import numpy as np
 from ..data import load_sample
 from ..motion import Motion
 from ..stabilizer import Stabilizer
+from ..synthetic import gait_sequence
 from .detector import Box, Detector
 from .training import scene_set
 
@@ -89,8 +90,6 @@ def run(
     seed: int = 0,
 ) -> Result:
     """Train on the reference frame, then localise the target in every frame, raw and compensated."""
-    from ..lab.evaluation import gait_sequence
-
     disparity, image = load_sample()
     train = scene_set(image, TARGET, seed=seed)
     detector = Detector.train(train.positives, train.negatives, prototypes=prototypes, seed=seed)
