@@ -22,9 +22,9 @@ from pathlib import Path
 import cv2
 import egocomp
 import numpy as np
+from egocomp.lab.end_to_end import SCENES, data_dir, warp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from end_to_end import SCENES, data_dir, warp  # noqa: E402
 from helpers import default_to_sibling_data  # noqa: E402
 
 # Configurations, by field name.

@@ -1,14 +1,18 @@
 """End-to-end accuracy on the shared Middlebury scenes, against the paper's Table 1.
 
-The protocol lives in ``end_to_end.py`` (``python tests/end_to_end.py`` prints the table).
+The protocol lives in :mod:`egocomp.lab.end_to_end` (``python -m egocomp.lab.end_to_end`` prints the table).
 """
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+
 import egocomp
 import numpy as np
 import pytest
-from end_to_end import PAPER_TABLE_1, SCENES, run_scene
+from egocomp.lab.end_to_end import PAPER_TABLE_1, SCENES, main, run_scene
 
 PAIRS = 20
 # With the default (linear) LR membership function these scenes have objects wholly in view; the
@@ -80,3 +84,22 @@ def test_the_paper_as_written_is_measured_too():
     results = _run(egocomp.EstimatorConfig.paper(), ESTIMABLE)
     mean = np.concatenate([r.errors for r in results.values()]).mean(axis=0)
     assert np.all(mean < (1.2, 1.6, 1.8)), mean
+
+
+def test_the_lab_command_writes_the_table_make_results_reads(data_dir, tmp_path):
+    out = tmp_path / "accuracy.json"
+    argv = [sys.executable, "-m", "egocomp.lab.end_to_end", "--pairs", "1", "--data", str(data_dir), "--json", str(out)]
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(out.read_text())
+    assert doc["config"] == "default" and doc["pairs_per_scene"] == 1
+    assert [s["scene"] for s in doc["scenes"]] == list(SCENES)
+    assert doc["all"]["estimated"] == sum(s["estimated"] for s in doc["scenes"]) > 0
+    assert r.stdout.splitlines()[-1].startswith("all ")
+
+
+def test_the_lab_command_without_the_data_says_so_in_one_line(capsys):
+    assert main(["--data", "/no/such/dir"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("python -m egocomp.lab.end_to_end: ") and "/no/such/dir" in err
+    assert err.count("\n") == 1

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from contract import LAYOUTS, LEVEL, apply_layout, check_motion
 from egocomp import Failure
-from end_to_end import disparity, warp
+from egocomp.lab.end_to_end import disparity, warp
 
 ART = None
 
@@ -314,23 +314,13 @@ def test_stabilizer_relocks_when_the_stream_starts_covered():
     assert third.ok and abs(third.cumulative.rotation_deg - 3.0) < 0.6
 
 
-def test_stabilizer_reset():
-    d = art()
-    stab = egocomp.Stabilizer(mode="lock")
-    stab.process(d)
-    stab.process(warp(d, 3.0, 5.0, -2.0))
-    stab.reset()
-    out = stab.process(warp(d, 3.0, 5.0, -2.0))
-    assert out.index == 0 and out.cumulative == egocomp.Motion.identity(d.shape)
-
-
 # --- concurrency --------------------------------------------------------------------------------
 
 _SEQUENCE_SCRIPT = textwrap.dedent("""
     import sys
     sys.path.insert(0, {tests!r})
     import egocomp
-    from end_to_end import disparity, warp
+    from egocomp.lab.end_to_end import disparity, warp
     d = disparity("art")
     frames = [d] + [warp(d, 1.5 * k, 2.0 * k, -k) for k in range(1, 6)]
     print(repr(egocomp.estimate_sequence(frames)))

@@ -6,7 +6,7 @@
 
 The parts, and the command each runs (from the repository's root):
 
-- ``accuracy``: ``python tests/end_to_end.py --json FILE`` and the same with ``--no-seed`` and
+- ``accuracy``: ``python -m egocomp.lab.end_to_end --json FILE`` and the same with ``--no-seed`` and
   ``--paper``, the per-scene accuracy on the shared Middlebury scenes (about 1 min);
 - ``evaluation``: ``egocomp evaluate --out DIR``, the paper's Table 1 against the baselines
   (about 2 min); it also refreshes the README's results table;
@@ -277,8 +277,8 @@ def accuracy(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         runs = []
         for name, path in files.items():
             flag = configs[name]
-            shown = " ".join(["python tests/end_to_end.py", *flag, *pairs])
-            argv = [sys.executable, "tests/end_to_end.py", *flag, *pairs, "--json", str(path)]
+            shown = " ".join(["python -m egocomp.lab.end_to_end", *flag, *pairs])
+            argv = [sys.executable, "-m", "egocomp.lab.end_to_end", *flag, *pairs, "--json", str(path)]
             runs.append(run(argv, shown, work / f"accuracy-{name}.log"))
         save_run(work / "accuracy-run.json", runs)
     docs = {name: json.loads(path.read_text(encoding="utf-8")) for name, path in files.items()}

@@ -1,16 +1,18 @@
-"""The end-to-end accuracy protocol, shared by ``test_end_to_end.py`` and the command that prints
-the per-scene table:
+"""The end-to-end accuracy protocol: the per-scene mean error of ``estimate_motion`` on random rigid
+motions of the shared Middlebury scenes, which ``tests/test_end_to_end.py`` pins against the paper's
+Table 1 and whose table this command prints:
 
-    python tests/end_to_end.py            # default configuration
-    python tests/end_to_end.py --paper    # EstimatorConfig.paper(), the paper as written
-    python tests/end_to_end.py --no-seed  # EstimatorConfig(refine_seed=False): no paper start
+    python -m egocomp.lab.end_to_end            # default configuration
+    python -m egocomp.lab.end_to_end --paper    # EstimatorConfig.paper(), the paper as written
+    python -m egocomp.lab.end_to_end --no-seed  # EstimatorConfig(refine_seed=False): no paper start
 
-``--pairs N`` sets the pairs a scene (20 by default) and ``--json FILE`` also writes the table
-to FILE (``docs/results/make_results.py`` reads it to write the accuracy page).
+``--pairs N`` sets the pairs a scene (20 by default), ``--json FILE`` also writes the table to FILE
+(``docs/results/make_results.py`` reads it to write the accuracy page), and ``--data DIR`` names
+the shared data (default: ``$EGOCOMP_DATA``).
 
 Each Middlebury ground-truth disparity is warped by a random rigid motion (rotation −10…10°,
 translation −15…15 px) with ``cv2.warpAffine(disparity, M, flags=INTER_NEAREST, borderValue=0)``
-(0 = unknown), M built as CONVENTIONS says, and the motion is estimated back.
+(0 = unknown), M built as the conventions say, and the motion is estimated back.
 """
 
 from __future__ import annotations
@@ -22,10 +24,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
-import egocomp
 import numpy as np
-from egocomp.data import data_dir as shared_data_dir
-from helpers import default_to_sibling_data
+
+from ..config import EstimatorConfig
+from ..data import PathLike
+from ..data import data_dir as shared_data_dir
+from ..estimator import estimate_motion
 
 SCENES = (
     "tsukuba",
@@ -47,22 +51,24 @@ SCENES = (
 PAPER_TABLE_1 = (0.45, 1.18, 0.79)  # the proposed method's mean |error|: rotation °, x px, y px
 
 
-def data_dir() -> Path:
-    """The shared data (:func:`egocomp.data.data_dir`), which must hold the Middlebury scenes."""
-    path = shared_data_dir()
+def data_dir(path: PathLike | None = None) -> Path:
+    """The shared data (:func:`egocomp.data.data_dir` of ``path``), which must hold the Middlebury scenes."""
+    path = shared_data_dir(path)
     if not (path / "middlebury").is_dir():
         raise FileNotFoundError(f"no Middlebury scenes at {path / 'middlebury'}")
     return path
 
 
-def disparity(scene: str) -> np.ndarray:
-    d = cv2.imread(str(data_dir() / "middlebury" / scene / "disparity.png"), cv2.IMREAD_UNCHANGED)
+def disparity(scene: str, *, data: PathLike | None = None) -> np.ndarray:
+    """A scene's uint8 ground-truth disparity (0 = unknown), from :func:`data_dir` of ``data``."""
+    d = cv2.imread(str(data_dir(data) / "middlebury" / scene / "disparity.png"), cv2.IMREAD_UNCHANGED)
     if d is None:
         raise FileNotFoundError(scene)
     return d
 
 
 def warp(depth: np.ndarray, rotation_deg: float, tx: float, ty: float) -> np.ndarray:
+    """``depth`` carried by the motion ``(rotation_deg, tx, ty)``, nearest-neighbour, 0 where the view is new."""
     h, w = depth.shape
     m = cv2.getRotationMatrix2D(((w - 1) / 2, (h - 1) / 2), rotation_deg, 1.0)
     m[:, 2] += (tx, ty)
@@ -76,13 +82,16 @@ class SceneResult:
     failures: list[str]  # the reasons of the pairs that were not estimated
 
 
-def run_scene(scene: str, config: egocomp.EstimatorConfig, pairs: int, seed: int = 0) -> SceneResult:
+def run_scene(
+    scene: str, config: EstimatorConfig, pairs: int, seed: int = 0, *, data: PathLike | None = None
+) -> SceneResult:
+    """``pairs`` random rigid motions of ``scene``, estimated back with ``config``."""
     rng = np.random.default_rng([seed, SCENES.index(scene)])
-    d = disparity(scene)
+    d = disparity(scene, data=data)
     errors, failures = [], []
     for _ in range(pairs):
         rot, tx, ty = rng.uniform(-10, 10), rng.uniform(-15, 15), rng.uniform(-15, 15)
-        m = egocomp.estimate_motion(d, warp(d, rot, tx, ty), config=config)
+        m = estimate_motion(d, warp(d, rot, tx, ty), config=config)
         if m.ok:
             errors.append((abs(m.rotation_deg - rot), abs(m.tx - tx), abs(m.ty - ty)))
         else:
@@ -115,8 +124,11 @@ def as_json(results: list[SceneResult], *, config: str, pairs: int) -> dict:
     }
 
 
-def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(description="the end-to-end accuracy protocol, per scene")
+def main(argv: list[str] | None = None) -> int:
+    """Print the table (and write it with ``--json FILE``); the exit status."""
+    parser = argparse.ArgumentParser(
+        prog="python -m egocomp.lab.end_to_end", description="the end-to-end accuracy protocol, per scene"
+    )
     which = parser.add_mutually_exclusive_group()
     which.add_argument("--paper", action="store_true", help="EstimatorConfig.paper(), the paper as written")
     which.add_argument(
@@ -124,18 +136,24 @@ def main(argv: list[str]) -> int:
     )
     parser.add_argument("--pairs", type=int, default=20, help="pairs a scene (default: %(default)s)")
     parser.add_argument("--json", metavar="FILE", help="also write the table to FILE as JSON")
+    parser.add_argument("--data", metavar="DIR", help="the shared data directory (default: $EGOCOMP_DATA)")
     args = parser.parse_args(argv)
     name = "paper" if args.paper else "no-seed" if args.no_seed else "default"
     config = {
-        "paper": egocomp.EstimatorConfig.paper(),
-        "no-seed": egocomp.EstimatorConfig(refine_seed=False),
-        "default": egocomp.EstimatorConfig(),
+        "paper": EstimatorConfig.paper(),
+        "no-seed": EstimatorConfig(refine_seed=False),
+        "default": EstimatorConfig(),
     }[name]
     pairs = args.pairs
+    try:
+        data_dir(args.data)
+    except FileNotFoundError as exc:
+        print(f"python -m egocomp.lab.end_to_end: {exc}", file=sys.stderr)
+        return 2
     print(f"{'scene':10} {'rot °':>7} {'x px':>7} {'y px':>7}  not estimated   ({pairs} pairs a scene)")
     results = []
     for scene in SCENES:
-        r = run_scene(scene, config, pairs)
+        r = run_scene(scene, config, pairs, data=args.data)
         results.append(r)
         if len(r.errors):
             e = r.errors.mean(axis=0)
@@ -155,5 +173,4 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    default_to_sibling_data()
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main())
