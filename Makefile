@@ -1,11 +1,11 @@
-# One dev loop for developers and CI: make dev fmt lint docs test bench
+# One dev loop for developers and CI: make dev fmt lint check docs test bench
 PYTHON ?= python3
 # What ruff checks and formats (it also formats the Python examples in docs/*.md).
 PY_PATHS = python tests benches rust/testdata docs .ci
 # Where $(PYTHON)'s packages put their commands (zizmor).
 SCRIPTS = $(shell $(PYTHON) -c 'import sysconfig; print(sysconfig.get_path("scripts"))')
 
-.PHONY: install dev fmt lint docs results figures test test-portable bench demo fuzz sdist wheel
+.PHONY: install dev fmt lint check docs results figures test test-portable bench demo fuzz sdist wheel
 
 # Everything the dev loop needs, from the repo's own files: the package with its dev extra
 # (ruff, mypy, maturin, and the test and docs extras), built with the bindings' test hooks.
@@ -54,6 +54,15 @@ lint:
 	$(PYTHON) -m mypy.stubtest egocomp._core --allowlist tests/stubtest_allowlist.txt
 	$(PYTHON) -m mypy python/egocomp
 	$(SCRIPTS)/zizmor --offline --strict-collection --color never --config .github/zizmor.yml .github/workflows
+
+# The quick loop, on the installed build as it is (no reinstall, no Rust build): the Python lint and
+# every test not marked slow. make test runs them all.
+check:
+	$(PYTHON) -m ruff check $(PY_PATHS)
+	$(PYTHON) -m ruff format --check $(PY_PATHS)
+	$(PYTHON) -m mypy python/egocomp
+	$(PYTHON) -m mypy.stubtest egocomp._core --allowlist tests/stubtest_allowlist.txt
+	$(PYTHON) -m pytest -q -m "not slow"
 
 # The site, from the installed package's docstrings; warnings are errors.
 docs:

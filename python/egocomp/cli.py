@@ -402,11 +402,11 @@ def parser() -> argparse.ArgumentParser:
     """
     from . import __version__, plot, quality
 
-    parser = argparse.ArgumentParser(
+    root = argparse.ArgumentParser(
         prog="egocomp", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sub = parser.add_subparsers(title="commands", dest="command", required=True, action=Commands)
+    root.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = root.add_subparsers(title="commands", dest="command", required=True, action=Commands)
     assert isinstance(sub, Commands)
     st = sub.add_parser(
         "stabilize",
@@ -504,10 +504,12 @@ def parser() -> argparse.ArgumentParser:
         module.add_parsers(sub)
     for name, example in EXAMPLES.items():
         sub.choices[name].epilog = EXAMPLE + example
-    parser.epilog = "examples (egocomp COMMAND --help for a command's options):\n" + "\n".join(
-        f"  {command.epilog.removeprefix(EXAMPLE)}" for command in sub.choices.values() if command.epilog
+    root.epilog = "examples (egocomp COMMAND --help for a command's options):\n" + "\n".join(
+        f"  {command.epilog.removeprefix(EXAMPLE)}"
+        for command in sub.choices.values()
+        if command.epilog and command.epilog.startswith(EXAMPLE)
     )
-    return parser
+    return root
 
 
 def main(argv: list[str] | None = None) -> int:

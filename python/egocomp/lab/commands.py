@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ..cli import fail, parse_intrinsics, parse_list
+from ..cli import EXAMPLE, fail, parse_intrinsics, parse_list
 from ..data import DATA_ENV
 from ..extras import MissingExtra, require
 from . import methods as registry  # names only: no OpenCV
@@ -167,7 +167,7 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
         help="the paper's evaluation: Table 1, Figs. 5 and 8",
         description="The paper's section 3 evaluation: Table 1, Figs. 5 and 8 on ground-truth gait sequences "
         "of the shared Middlebury scenes, or with --real a real recording scored by ITF.",
-        epilog="example: egocomp evaluate --quick --out evaluation",
+        epilog=EXAMPLE + "egocomp evaluate --quick --out evaluation",
     )
     e.add_argument("--scenes", help="comma-separated scenes (default: every shared scene)")
     e.add_argument("--methods", help=f"comma-separated methods (default: all of {', '.join(registry.EVALUATION)})")
@@ -209,7 +209,7 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
         help="the paper's Table 2: processing time per frame",
         description="The paper's Table 2: processing time per frame (estimate + compensate) of every method "
         "on gait sequences, per size and thread setting.",
-        epilog="example: egocomp bench --quick --threads 1 --out bench",
+        epilog=EXAMPLE + "egocomp bench --quick --threads 1 --out bench",
     )
     b.add_argument("--scene", default="reindeer", help="the Middlebury scene (default: %(default)s)")
     b.add_argument("--size", help="comma-separated WxH or 'native' (default: 176x144,640x480)")
