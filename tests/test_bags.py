@@ -68,6 +68,7 @@ def test_a_ros2_storage_file_reads_as_its_folder(tmp_path):
     assert_frames_equal(frames_of(BagRecording(storage)), FRAMES)
 
 
+@pytest.mark.slow
 def test_a_ros2_bag_without_message_definitions_reads(tmp_path):
     # ROS 2 before Iron stores no definitions; rosbags then needs a typestore to read the messages.
     bags.write_ros2(tmp_path / "bag", FRAMES, storage="sqlite3")
@@ -347,6 +348,7 @@ def test_an_unreadable_message_is_an_error_frame(tmp_path):
     assert_frames_equal([frames[0], frames[2]], [FRAMES[0], FRAMES[2]], image=False)
 
 
+@pytest.mark.slow
 def test_iterating_twice_gives_the_same_frames(tmp_path):
     bags.write_ros2(tmp_path / "bag", FRAMES, storage="mcap")
     recording = BagRecording(tmp_path / "bag")

@@ -55,6 +55,7 @@ def assert_close(est: Motion, truth: Motion, deg: float, px: float) -> None:
 # --- Recovery of a known motion ----------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene", ["art", "teddy"])
 @pytest.mark.parametrize("method", FEATURE_METHODS)
 def test_feature_methods_recover_motion(method, scene, scenes):

@@ -28,6 +28,7 @@ def client():
         yield c
 
 
+@pytest.mark.slow
 def test_a_batch_writes_what_stabilize_writes_one_by_one(client, tmp_path, capsys):
     rows = batch.run(RECORDINGS, tmp_path / "out", client, mode=trajectory.Lock())
     assert [r["status"] for r in rows] == ["done"] * len(RECORDINGS)
@@ -42,6 +43,7 @@ def test_a_batch_writes_what_stabilize_writes_one_by_one(client, tmp_path, capsy
     assert (tmp_path / "out" / "summary.csv").read_text().splitlines()[0] == ",".join(batch.COLUMNS)
 
 
+@pytest.mark.slow
 def test_a_rerun_skips_what_is_up_to_date_and_force_redoes_it(client, tmp_path):
     out = tmp_path / "out"
     first = batch.run(RECORDINGS[:2], out, client)
@@ -57,6 +59,7 @@ def test_a_rerun_skips_what_is_up_to_date_and_force_redoes_it(client, tmp_path):
     assert [r["status"] for r in forced] == ["done", "done"]
 
 
+@pytest.mark.slow
 def test_a_changed_input_is_done_again(client, tmp_path):
     stack = tmp_path / "s.npz"
     stack.write_bytes((HERE / "stack.npz").read_bytes())
@@ -65,6 +68,7 @@ def test_a_changed_input_is_done_again(client, tmp_path):
     assert batch.run([stack], tmp_path / "out", client)[0]["status"] == "done"
 
 
+@pytest.mark.slow
 def test_a_failed_recording_is_a_row_and_the_others_complete(client, tmp_path):
     corrupt = tmp_path / "corrupt.bag"
     corrupt.write_bytes(b"#ROSBAG V2.0\nnot a bag")
@@ -75,6 +79,7 @@ def test_a_failed_recording_is_a_row_and_the_others_complete(client, tmp_path):
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["stack", "summary.csv", "summary.parquet", "tum"]
 
 
+@pytest.mark.slow
 def test_a_killed_worker_loses_no_recording_and_leaves_no_partial_output(client, tmp_path, data_dir):
     clip = data_dir / "tum_fr1_rpy"  # about two seconds a run: long enough to be killed in
     recordings = [clip, HERE / "tum", HERE / "stack.npz"]
@@ -107,6 +112,7 @@ def test_a_killed_worker_loses_no_recording_and_leaves_no_partial_output(client,
     client.wait_for_workers(2, timeout=60)
 
 
+@pytest.mark.slow
 def test_what_a_task_ships_pickles():
     config = egocomp.EstimatorConfig(max_pixels=0)
     assert pickle.loads(pickle.dumps(config)) == config
@@ -120,6 +126,7 @@ def test_what_a_task_ships_pickles():
         assert np.array_equal(first.depth, copy.depth) and np.array_equal(first.image, copy.image)
 
 
+@pytest.mark.slow
 def test_a_manifest_names_recordings_and_their_images(tmp_path):
     manifest = tmp_path / "m.csv"
     manifest.write_text(f"recording,images\n{HERE / 'tum' / 'depth'},{HERE / 'tum' / 'rgb'}\n{HERE / 'stack.npz'},\n")
@@ -135,6 +142,7 @@ def test_a_manifest_names_recordings_and_their_images(tmp_path):
         batch.expand(tmp_path / "bad.csv")
 
 
+@pytest.mark.slow
 def test_the_command_runs_a_local_cluster_and_says_how_it_went(tmp_path, capsys):
     code = cli.main(
         ["batch", str(HERE / "tum"), str(tmp_path / "nope.npz"), "-o", str(tmp_path / "o"), "--workers", "1"]
@@ -146,6 +154,7 @@ def test_the_command_runs_a_local_cluster_and_says_how_it_went(tmp_path, capsys)
     assert cli.main(["batch", str(tmp_path / "*.bag"), "-o", str(tmp_path / "o"), "-q"]) == 2
 
 
+@pytest.mark.slow
 def test_a_scheduler_address_and_a_video_are_taken_as_given(client, tmp_path):
     address = client.scheduler.address
     rows = batch.run([HERE / "tum"], tmp_path / "out", scheduler=address, video=True, mode=trajectory.Lock())
@@ -156,6 +165,7 @@ def test_a_scheduler_address_and_a_video_are_taken_as_given(client, tmp_path):
     assert batch.run([HERE / "tum"], tmp_path / "out", client, mode=trajectory.Lock())[0]["status"] == "done"
 
 
+@pytest.mark.slow
 def test_batch_rows_carry_the_outputs_metrics(tmp_path):
     row = batch.stabilize_one(str(HERE / "stack.npz"), str(tmp_path), "stack", {"mode": trajectory.Lock()})
     assert row["status"] == "done" and all(k in row for k in batch.QUALITY)

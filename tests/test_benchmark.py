@@ -31,6 +31,7 @@ def quick(tmp_path_factory, data_dir):
     return out, stdout.getvalue(), (before, {k: os.environ.get(k) for k in benchmark.THREAD_ENV})
 
 
+@pytest.mark.slow
 def test_quick_json_has_the_settings_machine_and_a_row_per_size_threads_method(quick):
     out, _, _ = quick
     doc = json.loads((out / "bench.json").read_text(encoding="utf-8"))
@@ -45,6 +46,7 @@ def test_quick_json_has_the_settings_machine_and_a_row_per_size_threads_method(q
     assert doc["paper_table2_ms"]["Proposed"] == {"min": 151, "max": 160, "average": 156}
 
 
+@pytest.mark.slow
 def test_quick_rows_are_consistent_with_their_runs(quick):
     out, _, _ = quick
     doc = json.loads((out / "bench.json").read_text(encoding="utf-8"))
@@ -123,6 +125,7 @@ def test_quick_markdown_matches_the_json_and_is_printed(quick):
     assert re.search(r"egocomp-sequence at 176x144: all cores \(\d+ threads?\) is \d+\.\d\d×", md)
 
 
+@pytest.mark.slow
 def test_progress_goes_to_stderr_unless_turned_off(tmp_path, data_dir, capfd):
     args = ["bench", "--quick", "--threads", "1", "--methods", "egocomp", "--data", str(data_dir)]
     assert main([*args, "--out", str(tmp_path / "a")]) == 0
@@ -133,6 +136,7 @@ def test_progress_goes_to_stderr_unless_turned_off(tmp_path, data_dir, capfd):
     assert [r["method"] for r in doc["rows"]] == ["egocomp"] and doc["speedups"] == []
 
 
+@pytest.mark.slow
 def test_the_reference_has_its_own_runs_and_frames(tmp_path, data_dir):
     args = [
         "bench",
@@ -168,6 +172,7 @@ def test_the_reference_has_its_own_runs_and_frames(tmp_path, data_dir):
     assert "egocomp-reference (NumPy, the stand-in for the paper's MATLAB): 1 run, timed on the first 2 frames" in md
 
 
+@pytest.mark.slow
 def test_the_threads_sequence_and_stream_methods_estimate_every_pair_and_say_so(tmp_path, data_dir):
     args = [
         "bench",
@@ -241,6 +246,7 @@ def test_quick_has_the_real_rows_on_the_shared_clip_by_default(quick):
     assert "- ecc ≥ 6× egocomp's time at 640x480: " in md
 
 
+@pytest.mark.slow
 def test_real_rows_of_a_given_recording_with_runs_and_none_on_request(tmp_path, data_dir):
     base = ["bench", "--quick", "--threads", "1", "--methods", "egocomp", "--data", str(data_dir), "--no-progress"]
     clip = str(data_dir / "tum_fr1_rpy")

@@ -223,6 +223,7 @@ def test_to_camera_argument_errors():
 TURNS = [((4.0, 0.8, -0.5), 0.05, 0.3), ((3.0, 0.0, 0.0), 0.005, 0.05), ((-2.0, 1.5, 1.0), 0.05, 0.5)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("target", [B, B_ANISOTROPIC], ids=["square", "anisotropic"])
 @pytest.mark.parametrize(("turn", "tol_deg", "tol_px"), TURNS, ids=[str(t) for t, _, _ in TURNS])
 def test_a_camera_rotation_measured_in_one_camera_compensates_the_other(target, turn, tol_deg, tol_px):

@@ -66,6 +66,7 @@ def test_the_epilog_gives_an_example_of_every_command_that_parses(capsys, monkey
         assert args.command == example[1] and callable(args.run)
 
 
+@pytest.mark.slow
 def test_without_the_lab_every_other_command_stays():
     code = (
         "import sys; sys.modules['egocomp.lab'] = None; from egocomp import cli; p = cli.parser(); "

@@ -38,6 +38,7 @@ def assert_ranks_the_error(score, error, bound):
     assert d[-1].median < d[0].median, f"top decile's median {d[-1].median:.2f} px >= bottom's {d[0].median:.2f} px"
 
 
+@pytest.mark.slow
 def test_the_default_confidence_ranks_the_gait_errors(gait):
     # Measured: rho -0.258 (p = 5e-08) over the 435 pairs, whose errors are sub-pixel.
     p = gait["egocomp"]
@@ -45,6 +46,7 @@ def test_the_default_confidence_ranks_the_gait_errors(gait):
     assert_ranks_the_error(p.confidence, p.quality_values, -0.2)
 
 
+@pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
     reason="measured rho +0.314 (p = 4e-05); top decile's median error 1.98 px, bottom's 1.31 px: "
@@ -62,6 +64,7 @@ def test_a_residual_cost_ratio_ranks_the_paper_estimate_errors(gait):
     assert_ranks_the_error(p.candidate, p.quality_values, -0.6)
 
 
+@pytest.mark.slow
 def test_the_default_confidence_singles_out_its_gross_errors():
     """On the random sequences at 176×144 (motions up to ±10°, ±15 px) the default misses 3 pairs
     of 435 by more than 5 px, and they are the 3 least confident (measured: 0.31, 0.75 and 0.82;

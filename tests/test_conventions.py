@@ -190,6 +190,7 @@ def test_compensate_constant_fill_outside(art_image):
     np.testing.assert_array_equal(out[:, :-50], gray[:, 50:])
 
 
+@pytest.mark.slow
 def test_compensate_float64_is_exact_bilinear(art_image):
     # float64 is not fixed-point in OpenCV's sense; compare with scipy's exact bilinear sampling
     # of the input at matrix · p (output pixel p takes the input at motion.matrix · p).

@@ -52,15 +52,18 @@ def _assert_within_table_1(results: dict, scenes, bounds) -> None:
         assert np.all(e < bounds), (s, e)
 
 
+@pytest.mark.slow
 def test_default_config_estimates_every_scene_within_the_papers_table_1(default_results):
     # The alignment carries the scenes whose objects all reach the frame's edge too.
     _assert_within_table_1(default_results, SCENES, (0.5, 1.0, 1.0))
 
 
+@pytest.mark.slow
 def test_the_paper_derived_estimate_beats_the_papers_table_1(seed_results):
     _assert_within_table_1(seed_results, ESTIMABLE, (1.0, 2.0, 2.0))
 
 
+@pytest.mark.slow
 def test_the_paper_derived_estimate_fails_cleanly_on_other_scenes_rather_than_guess(seed_results):
     for s in set(SCENES) - set(ESTIMABLE):
         r = seed_results[s]
@@ -68,6 +71,7 @@ def test_the_paper_derived_estimate_fails_cleanly_on_other_scenes_rather_than_gu
         assert r.failures == ["no object wholly in view in the previous frame"] * PAIRS
 
 
+@pytest.mark.slow
 def test_quadratic_membership_covers_seven_scenes_within_table_1():
     config = SEED.replace(shape_left=2.0, shape_right=2.0)
     results = _run(config, ESTIMABLE_SHAPE2)
@@ -77,6 +81,7 @@ def test_quadratic_membership_covers_seven_scenes_within_table_1():
     assert np.all(mean < PAPER_TABLE_1), f"mean |error| {mean} vs paper {PAPER_TABLE_1}"
 
 
+@pytest.mark.slow
 def test_the_paper_as_written_is_measured_too():
     # EstimatorConfig.paper(): one ellipse per subband, angles only, type-2 fuzzy rejection. It
     # does not reach Table 1 here (measured 0.97° / 1.27 px / 1.46 px, see the README); this pins
@@ -86,6 +91,7 @@ def test_the_paper_as_written_is_measured_too():
     assert np.all(mean < (1.2, 1.6, 1.8)), mean
 
 
+@pytest.mark.slow
 def test_the_lab_command_writes_the_table_make_results_reads(data_dir, tmp_path):
     out = tmp_path / "accuracy.json"
     argv = [sys.executable, "-m", "egocomp.lab.end_to_end", "--pairs", "1", "--data", str(data_dir), "--json", str(out)]

@@ -61,6 +61,7 @@ def _estimate_in_child(config: egocomp.EstimatorConfig, prev: np.ndarray, curr: 
     return egocomp.Estimator(config).estimate(prev, curr)
 
 
+@pytest.mark.slow
 def test_a_config_and_an_estimator_ship_to_a_spawned_process(disparity):
     d = disparity("art", 0.5)
     curr = warp_depth(d, 2.0, 3.0, -1.0)

@@ -178,6 +178,7 @@ def test_evaluate_reports_exceptions_as_failures(monkeypatch, data_dir):
 # --- the command line --------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_cli_evaluate_quick_writes_tables_and_figures(tmp_path, data_dir, capsys):
     assert (
         main(

@@ -192,6 +192,7 @@ def test_haar_phase_fractional_centres(wavelet, mode):
             assert dist.max() <= 0.75, ((level, subband), dist.max())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", PHASE_MODES)
 @pytest.mark.parametrize("wavelet", ("db2", "db3", "db4"))
 def test_daubechies_phase_fractional_centres(wavelet, mode):

@@ -168,6 +168,7 @@ def test_the_errors_wrap_the_rotation_and_count_a_failure_as_no_motion():
     assert row.pairs == 1 and row.gross == 1.0 and row.mean == (1.5, 0.5, 0.0)
 
 
+@pytest.mark.slow
 def test_the_first_frames_of_the_shared_clip_are_scored_against_their_poses(data_dir, tmp_path):
     rec = real.load_recording(data_dir / "tum_fr1_rpy", frames=10)
     assert rec.truth is not None

@@ -139,6 +139,7 @@ def test_c2_is_the_best_s2_response_by_plain_loops(art):
     np.testing.assert_allclose(model.features(other), expected, rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_c2_tolerates_large_shifts_more_than_a_change_of_scene(art, data_dir):
     training = [_small(load_scene(scene, data_dir=data_dir)[1]) for scene in ("cones", "teddy")]
     model = HMAX().fit_prototypes(training, n=100, seed=0)

@@ -40,6 +40,7 @@ def _kernels(simd: str | None) -> str:
     return run.stdout.strip()
 
 
+@pytest.mark.slow
 def test_the_switch_forces_the_portable_kernels():
     detected = "avx2" if _cpu_has_avx2() else "portable"
     assert _kernels(None) == detected
@@ -48,6 +49,7 @@ def test_the_switch_forces_the_portable_kernels():
     assert _kernels(" Portable ") == "portable"
 
 
+@pytest.mark.slow
 def test_the_portable_kernels_give_the_avx2_kernels_results_to_the_bit(tmp_path):
     if not _cpu_has_avx2():
         pytest.skip("this CPU has no AVX2: both builds are the portable one")

@@ -31,6 +31,7 @@ def without(modules: tuple[str, ...], command: list[str]) -> subprocess.Complete
 # --- what imports what -------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_the_package_the_cli_the_data_and_the_registry_import_none_of_the_extra():
     r = python(
         "import sys, egocomp, egocomp.cli, egocomp.data, egocomp.lab, egocomp.lab.methods; "
@@ -40,6 +41,7 @@ def test_the_package_the_cli_the_data_and_the_registry_import_none_of_the_extra(
     assert r.stdout.strip() == "[]"
 
 
+@pytest.mark.slow
 def test_the_lab_modules_are_not_public_api():
     import egocomp
 
@@ -49,6 +51,7 @@ def test_the_lab_modules_are_not_public_api():
         assert r.returncode != 0 and "ModuleNotFoundError" in r.stderr, old
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("missing", "command", "line"),
     [
@@ -72,6 +75,7 @@ def test_a_method_without_its_library_says_so_in_one_line(monkeypatch):
         lab.load("cv2", "odometry-rgbd")
 
 
+@pytest.mark.slow
 def test_bench_does_not_need_matplotlib_to_start(data_dir, tmp_path):
     r = without(
         ("matplotlib",),
@@ -81,6 +85,7 @@ def test_bench_does_not_need_matplotlib_to_start(data_dir, tmp_path):
     assert (tmp_path / "bench.json").is_file()
 
 
+@pytest.mark.slow
 def test_demo_runs_without_the_extra():
     r = without(EXTRA, ["demo"])
     assert r.returncode == 0, r.stderr
@@ -185,6 +190,7 @@ def test_evaluate_refuses_a_method_it_cannot_score_in_one_line(data_dir, tmp_pat
     assert err.count("\n") == 1 and "'egocomp-stabilizer' is not estimated pair by pair" in err
 
 
+@pytest.mark.slow
 def test_every_method_estimates_a_known_motion_of_the_sample():
     from egocomp import Motion, compensate
 

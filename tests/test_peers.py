@@ -57,6 +57,7 @@ def test_the_peers_encode_as_egocomps_writer():
     assert inspect.signature(VideoWriter).parameters["crf"].default == peers.CRF
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(peers.PEERS))
 def test_each_peer_writes_a_video_of_the_documented_frames(raw, tmp_path, name):
     peer = peers.PEERS[name]
@@ -70,6 +71,7 @@ def test_each_peer_writes_a_video_of_the_documented_frames(raw, tmp_path, name):
     assert run.frames_in == FRAMES and run.ms_per_frame > 0
 
 
+@pytest.mark.slow
 def test_vidgears_output_frame_j_is_input_frame_j_plus_1(tmp_path):
     # A still texture, each frame marked in a corner: VidGear finds no motion, so it warps by the
     # identity and each output frame shows its input frame's mark.
@@ -103,6 +105,7 @@ def gait(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_the_lab_command_writes_every_method_side_by_side(gait, tmp_path):
     assert stabilization.main(["--recording", str(gait), "--quick", "--out", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / "stabilization.json").read_text())
@@ -120,6 +123,7 @@ def test_the_lab_command_writes_every_method_side_by_side(gait, tmp_path):
     assert max(r["quality"]["itf"] for r in doc["rows"] if r["kind"] == "egocomp") > raw_itf
 
 
+@pytest.mark.slow
 def test_a_peer_that_fails_is_a_row_with_its_error(gait, tmp_path, monkeypatch):
     def broken(input, output):
         raise peers.PeerError("broken: not installed")

@@ -123,6 +123,7 @@ def test_a_bad_value_names_its_line_and_column(tmp_path):
 # --- trajectory and estimates ------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_trajectory_lines_are_the_csv_columns(motion_csv):
     rows = motion_rows()
     drawn = lines(plot.trajectory(motion_csv))
@@ -133,6 +134,7 @@ def test_trajectory_lines_are_the_csv_columns(motion_csv):
         np.testing.assert_allclose(line.get_xdata(), t - t[0], atol=1e-9)
 
 
+@pytest.mark.slow
 def test_trajectory_without_timestamps_is_over_the_frames():
     rows = motion_rows(timestamps=False)
     fig = plot.trajectory(rows)
@@ -140,6 +142,7 @@ def test_trajectory_without_timestamps_is_over_the_frames():
     assert fig.axes[-1].get_xlabel() == "frame"
 
 
+@pytest.mark.slow
 def test_estimates_mark_the_failed_frames_by_kind(motion_csv):
     rows = motion_rows()
     fig = plot.estimates(motion_csv)
@@ -183,6 +186,7 @@ def axes_by_label(fig):
     return {ax.get_label(): ax for ax in fig.axes}
 
 
+@pytest.mark.slow
 def test_pair_thresholds_are_the_frames_sweep_maxima(drawn_pair, frames):
     config, fig = drawn_pair
     axes = axes_by_label(fig)
@@ -203,6 +207,7 @@ def test_pair_thresholds_are_the_frames_sweep_maxima(drawn_pair, frames):
         np.testing.assert_allclose(marks.get_ydata(), curve[expected])
 
 
+@pytest.mark.slow
 def test_pair_title_gives_the_estimate(drawn_pair, frames):
     config, fig = drawn_pair
     motion = estimate_motion(*frames, config=config)
@@ -216,6 +221,7 @@ def points_of(ax, label, level, subband):
     return np.concatenate([c.get_offsets() for c in ax.collections if c.get_gid() in wanted])
 
 
+@pytest.mark.slow
 def test_pair_ellipses_are_the_fits_of_the_drawn_points(drawn_pair):
     config, fig = drawn_pair
     axes = axes_by_label(fig)
@@ -237,6 +243,7 @@ def test_pair_ellipses_are_the_fits_of_the_drawn_points(drawn_pair):
             assert math.isclose(patch.height / 2, fit.semi_minor)
 
 
+@pytest.mark.slow
 def test_pair_points_are_stage_4s_point_sets(drawn_pair, frames):
     config, fig = drawn_pair
     ax = axes_by_label(fig)["points:prev"]
@@ -293,6 +300,7 @@ def test_contact_sheet_checks_its_frames():
 # --- without matplotlib, and the command -------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_import_does_not_import_matplotlib():
     code = "import sys, egocomp, egocomp.plot; print('matplotlib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -311,6 +319,7 @@ def run(argv):
     return plot.main(parser.parse_args(argv))
 
 
+@pytest.mark.slow
 def test_main_writes_the_stream_figures(motion_csv, tmp_path, capsys):
     out = tmp_path / "figures"
     assert run(["plot", str(motion_csv), "-o", str(out)]) == 0
@@ -319,6 +328,7 @@ def test_main_writes_the_stream_figures(motion_csv, tmp_path, capsys):
     assert "trajectory.png" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".npy", ".png"])
 def test_main_writes_the_pair_figure(frames, tmp_path, suffix):
     paths = []

@@ -87,6 +87,7 @@ FEW, SOME, MANY = (max(1, int(n * _SCALE)) for n in (100, 250, 500))
 # --- estimate_motion and segment -----------------------------------------------------------------
 
 
+@pytest.mark.slow
 @settings(BASE, max_examples=2 * MANY)
 @given(data=st.data())
 def test_estimate_motion_contract(data):
@@ -100,6 +101,7 @@ def test_estimate_motion_contract(data):
     check_estimate_motion(prev, curr, prev_mask, curr_mask, EstimatorConfig(**data.draw(config_kwargs, "config")))
 
 
+@pytest.mark.slow
 @settings(BASE, max_examples=2 * SOME)
 @given(spec=frame_specs(), m=mask_specs, kwargs=config_kwargs)
 def test_segment_contract(spec, m, kwargs):
@@ -112,6 +114,7 @@ def test_segment_contract(spec, m, kwargs):
 CONTAINERS = {"list": list, "tuple": tuple}
 
 
+@pytest.mark.slow
 @settings(BASE, max_examples=2 * SOME)
 @given(specs=sequences(), kwargs=config_kwargs, container=st.sampled_from(sorted(CONTAINERS)))
 def test_estimate_sequence_contract(specs, kwargs, container):
@@ -155,6 +158,7 @@ SMALL_SCENE = build_frame(FrameSpec("uint8", (32, 32), "scene", 5))
 SMALL_MOVED = build_frame(FrameSpec("uint8", (32, 32), "scene", 5, motion=(3.0, 1, 1)))
 
 
+@pytest.mark.slow
 @settings(BASE, max_examples=SOME)
 @given(kwargs=config_kwargs)
 def test_valid_configs_construct_and_run(kwargs):
@@ -190,6 +194,7 @@ ANYTHING = st.one_of(
 )
 
 
+@pytest.mark.slow
 @settings(BASE, max_examples=MANY)
 @given(field=st.sampled_from(sorted(CONFIG_FIELDS)), value=ANYTHING)
 def test_any_field_value_is_refused_at_construction_or_works(field, value):
@@ -212,6 +217,7 @@ def test_any_field_value_is_refused_at_construction_or_works(field, value):
 # --- compensate --------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @settings(BASE, max_examples=MANY)
 @given(img=image_specs, m=motion_specs, border=borders, interpolation=interpolations, fill=fills)
 def test_compensate_contract(img, m, border, interpolation, fill):
@@ -271,6 +277,7 @@ def test_huge_python_ints_are_value_or_type_errors(case):
 # --- Stabilizer --------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @settings(BASE, max_examples=FEW)
 @given(specs=sequences(), with_image=st.booleans(), kwargs=config_kwargs)
 def test_stabilizer_contract(specs, with_image, kwargs):
@@ -344,6 +351,7 @@ def noisy_ellipse_points(draw):
     return p
 
 
+@pytest.mark.slow
 @settings(BASE, max_examples=MANY)
 @given(
     points=st.one_of(
@@ -363,6 +371,7 @@ def test_fit_ellipse_gives_a_valid_ellipse_or_none(points):
         check_ellipse(out[1])
 
 
+@pytest.mark.slow
 @settings(BASE, max_examples=SOME)
 @given(
     cx=st.floats(-1e3, 1e3),
@@ -479,6 +488,7 @@ def check_curve(c: np.ndarray, h: np.ndarray) -> None:
     assert np.all((c[inside] >= -1e-12) & (c[inside] <= 2 + 1e-12)), c[inside]
 
 
+@pytest.mark.slow
 @settings(BASE, max_examples=MANY)
 @given(h=hist_arrays, kwargs=sweep_kwargs)
 def test_fuzziness_curve_contract(h, kwargs):
@@ -493,6 +503,7 @@ def test_fuzziness_curve_contract(h, kwargs):
         check_curve(out[1], h)
 
 
+@pytest.mark.slow
 @settings(BASE, max_examples=SOME)
 @given(
     h=hnp.arrays(np.uint64, st.integers(3, 256), elements=st.integers(0, 9)),
@@ -525,6 +536,7 @@ curves = st.one_of(
 )
 
 
+@pytest.mark.slow
 @settings(BASE, max_examples=MANY)
 @given(
     c=curves,
@@ -576,6 +588,7 @@ def test_local_maxima_bad_curves_are_named(curve, required):
 # --- dwt2 --------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @settings(BASE, max_examples=SOME)
 @given(
     image=st.one_of(

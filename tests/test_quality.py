@@ -70,6 +70,7 @@ def scores(shaky: list[np.ndarray]) -> dict[str, quality.Quality]:
     return {name: quality.score(video, shaky) for name, video in versions.items()}
 
 
+@pytest.mark.slow
 def test_the_perfect_stabilisation_scores_as_steady(scores: dict[str, quality.Quality]) -> None:
     for name in ("perfect", "zoomed"):
         q = scores[name]
@@ -79,6 +80,7 @@ def test_the_perfect_stabilisation_scores_as_steady(scores: dict[str, quality.Qu
         assert q.failed_pairs == 0 and q.failed_frames == 0
 
 
+@pytest.mark.slow
 def test_the_raw_video_ranks_last(scores: dict[str, quality.Quality]) -> None:
     order = ["raw", "half", "perfect"]
     assert [scores[n].ssd for n in order] == sorted(scores[n].ssd for n in order)
@@ -112,6 +114,7 @@ def test_the_crop_distortion_and_coverage_are_the_known_ones(scores: dict[str, q
     assert zoomed.uncovered == pytest.approx(0.0, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_a_known_shift_leaves_its_share_uncovered(shaky: list[np.ndarray]) -> None:
     moved = [cv2.warpAffine(f, np.float32([[1, 0, SHIFT], [0, 1, 0]]), (W, H)) for f in shaky[:14]]
     q = quality.score(moved, shaky[:14])
@@ -236,6 +239,7 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
     return cv2.PSNR(cv2.cvtColor(a, cv2.COLOR_BGR2GRAY), cv2.cvtColor(b, cv2.COLOR_BGR2GRAY))
 
 
+@pytest.mark.slow
 def test_repeated_frames_are_left_out_of_itf_and_counted(shaky: list[np.ndarray]) -> None:
     frames = shaky[:14]
     repeats = {3, 8, 9}  # frame k + 1 repeats frame k
@@ -251,6 +255,7 @@ def test_repeated_frames_are_left_out_of_itf_and_counted(shaky: list[np.ndarray]
     assert q.frames == len(frames) + len(repeats)
 
 
+@pytest.mark.slow
 def test_with_the_input_a_repeat_is_a_repeated_input_frame(shaky: list[np.ndarray]) -> None:
     """A repeated input frame is left out even where the output differs; an output that holds
     still over a moving input is not a repeat, and its identical pair makes ITF infinite."""
@@ -264,6 +269,7 @@ def test_with_the_input_a_repeat_is_a_repeated_input_frame(shaky: list[np.ndarra
     assert quality.score([frames[0]] * 14).itf is None
 
 
+@pytest.mark.slow
 def test_itf_with_the_input_counts_only_the_area_both_frames_show(shaky: list[np.ndarray]) -> None:
     frames = shaky[:14]
     moved = [cv2.warpAffine(f, np.float32([[1, 0, SHIFT], [0, 1, 0]]), (W, H)) for f in frames]
@@ -277,6 +283,7 @@ def test_itf_with_the_input_counts_only_the_area_both_frames_show(shaky: list[np
 # --- the real clip, the trackers, the errors ----------------------------------------------------
 
 
+@pytest.mark.slow
 def test_the_real_clip_scores_as_a_shaky_hand_held_camera() -> None:
     images = [image for (_, _, image), _ in zip(open_recording(CLIP), range(20))]
     sift = quality.score(images, images)
@@ -328,6 +335,7 @@ def test_a_homography_that_is_no_camera_motion_is_not_tracked(matrix: np.ndarray
         np.testing.assert_allclose(found / found[2, 2], matrix, atol=1e-4)
 
 
+@pytest.mark.slow
 def test_score_rejects_bad_arguments(shaky: list[np.ndarray]) -> None:
     with pytest.raises(ValueError, match="tracker must be one of sift, klt, got 'orb'"):
         quality.score(shaky, tracker="orb")
@@ -352,6 +360,7 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+@pytest.mark.slow
 def test_the_command_prints_a_table_and_writes_json(
     tmp_path: Path, shaky: list[np.ndarray], capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -24,6 +24,7 @@ def clip(data_dir) -> real.Recording:
     return real.load_recording(data_dir / "tum_fr1_rpy", frames=40)
 
 
+@pytest.mark.slow
 def test_the_tum_layout_pairs_colour_and_depth_by_timestamp(data_dir):
     rec = real.load_recording(data_dir / "tum_fr1_rpy")
     # The data's README: 120 colour frames, each with a depth frame within 20 ms.
@@ -32,6 +33,7 @@ def test_the_tum_layout_pairs_colour_and_depth_by_timestamp(data_dir):
     assert all(g.dtype == np.uint8 and g.shape == (480, 640) for g in rec.gray)
 
 
+@pytest.mark.slow
 def test_a_folder_of_frames_reads_as_the_same_recording(clip, tmp_path):
     for k in range(3):
         cv2.imwrite(str(tmp_path / f"frame-{k:06d}.depth.png"), clip.depth[k])
@@ -59,6 +61,7 @@ def whole_clip(data_dir) -> real.Recording:
     return real.load_recording(data_dir / "tum_fr1_rpy")
 
 
+@pytest.mark.slow
 def test_the_default_estimates_every_real_pair_and_outdoes_the_depth_peers(whole_clip):
     # The whole shared clip at strides 1 and 3, beside SIFT on depth and OpenCV's depth-only
     # RGB-D odometry in the same run. Measured: +9.21 / +7.20 dB (stride 1 / 3), no pair harmed;
@@ -73,6 +76,7 @@ def test_the_default_estimates_every_real_pair_and_outdoes_the_depth_peers(whole
         assert ours.gain >= odometry.gain - 0.05, (ours, odometry)
 
 
+@pytest.mark.slow
 def test_the_paper_derived_estimate_fails_most_real_pairs(clip):
     # Why the alignment is there: walls and desks reach the frame's edge, so the paper's
     # estimate has no object wholly in view in most real pairs.
@@ -83,6 +87,7 @@ def test_the_paper_derived_estimate_fails_most_real_pairs(clip):
     assert egocomp.Failure.NOT_IMPROVED not in failed
 
 
+@pytest.mark.slow
 def test_egocomp_evaluate_real_writes_the_itf_table(data_dir, tmp_path, capsys):
     args = ["evaluate", "--real", str(data_dir / "tum_fr1_rpy"), "--quick", "--strides", "1,2"]
     assert main([*args, "--methods", "egocomp,ecc", "--out", str(tmp_path)]) == 0
@@ -114,6 +119,7 @@ def test_a_6dof_motion_projects_onto_the_in_plane_model():
     assert abs(m.rotation_deg) < 1e-9 and abs(m.tx - 517.3 * 0.05) < 1e-6 and abs(m.ty) < 1e-6, m
 
 
+@pytest.mark.slow
 def test_opencv_odometry_aligns_the_real_pairs(clip):
     rec = real.Recording(clip.name, clip.depth[:8], clip.gray[:8])
     rows = real.score(rec, ["odometry-depth", "odometry-rgbd"], [1], FREIBURG1)
@@ -150,6 +156,7 @@ def rolled_scene(angle: float) -> tuple[real.Camera, np.ndarray, list[np.ndarray
     return camera, scene, [depth, rolled[0]], [gray, rolled[1]]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", OPEN3D)
 @pytest.mark.parametrize("angle", [3.0, -5.0])
 def test_open3d_odometry_recovers_a_roll_about_the_optical_axis(method, angle):
@@ -161,6 +168,7 @@ def test_open3d_odometry_recovers_a_roll_about_the_optical_axis(method, angle):
     assert np.abs(m.matrix[:, 2] - scene[:, 2]).max() < 0.2, (m.matrix, scene)
 
 
+@pytest.mark.slow
 def test_open3d_odometry_helps_on_the_first_real_pairs(clip):
     rec = real.Recording(clip.name, clip.depth[:10], clip.gray[:10])
     rows = real.score(rec, OPEN3D, [1], FREIBURG1)
@@ -189,6 +197,7 @@ def test_open3d_missing_names_the_extra(data_dir, tmp_path, monkeypatch, capsys)
         lab.load("open3d", "open3d-rgbd")
 
 
+@pytest.mark.slow
 def test_a_repeated_real_frame_is_motion_zero_and_estimated(clip):
     # A sensor that repeats a frame: the identity, ok, whatever the stream's last motion was.
     estimator = egocomp.Estimator()
@@ -201,6 +210,7 @@ def test_a_repeated_real_frame_is_motion_zero_and_estimated(clip):
         assert m.ok and (m.rotation_deg, m.tx, m.ty) == (0.0, 0.0, 0.0), m
 
 
+@pytest.mark.slow
 def test_with_the_image_the_default_is_level_with_ecc_and_above_the_rgbd_odometry(whole_clip):
     # The whole shared clip at strides 1 and 3 with the gray images given, beside ECC on the gray
     # image and OpenCV's RGB-D odometry in the same run. Measured: +10.75 / +8.74 dB (stride 1 /
@@ -214,6 +224,7 @@ def test_with_the_image_the_default_is_level_with_ecc_and_above_the_rgbd_odometr
         assert ours.gain > odometry.gain, (ours, odometry)
 
 
+@pytest.mark.slow
 def test_a_dark_or_blank_image_is_no_worse_than_depth_alone(clip):
     # A blank image has no edge and adds no cost: the depth's motion, exactly. A dark one (the
     # gray image at a 64th of its light, with a level of noise) has hardly any edge and leaves
@@ -241,6 +252,7 @@ def test_a_dark_or_blank_image_is_no_worse_than_depth_alone(clip):
     assert min(np.subtract(gains["dark"], gains["alone"])) > -0.5, gains
 
 
+@pytest.mark.slow
 def test_spurious_far_readings_cost_little(clip):
     # A RealSense reads > 10 m on a few per cent of its pixels: here 4 % of each frame's pixels,
     # at random, read 10-13 m. The working resolution's block means leave one such reading a block

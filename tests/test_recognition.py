@@ -29,6 +29,7 @@ def detector(sample_set):
     return Detector.train(train.positives, train.negatives, prototypes=60, seed=0)
 
 
+@pytest.mark.slow
 def test_the_detector_separates_held_out_crops_well_above_chance(detector, sample_set):
     _, held = sample_set
     scores = detector.score([*held.positives, *held.negatives])
@@ -39,6 +40,7 @@ def test_the_detector_separates_held_out_crops_well_above_chance(detector, sampl
     assert np.median(scores[truth]) - np.median(scores[~truth]) > 1.0
 
 
+@pytest.mark.slow
 def test_saving_and_loading_give_the_same_scores(detector, sample_set, tmp_path):
     _, held = sample_set
     detector.save(tmp_path / "d.npz")
@@ -52,6 +54,7 @@ def test_saving_and_loading_give_the_same_scores(detector, sample_set, tmp_path)
         Detector.load(tmp_path / "other.npz")
 
 
+@pytest.mark.slow
 def test_localize_finds_the_target_in_the_reference_frame(detector):
     image = load_sample()[1]
     boxes = detector.localize(image, k=3)
@@ -71,6 +74,7 @@ def test_the_caltech_loader_reads_the_layout():
         training.load_caltech(HERE / "caltech", "laptop")
 
 
+@pytest.mark.slow
 def test_recognize_train_trains_on_caltech_and_saves(tmp_path, capsys):
     out = tmp_path / "cup.npz"
     args = [
@@ -90,6 +94,7 @@ def test_recognize_train_trains_on_caltech_and_saves(tmp_path, capsys):
     assert cli.main(["recognize-train", "--caltech", str(HERE / "caltech")]) == 2
 
 
+@pytest.mark.slow
 def test_the_demo_runs_and_compensation_improves_the_reference_frame_hit_rate(tmp_path, capsys):
     result = demo.run(frames=8, prototypes=60)
     assert result.frames == 8

@@ -141,6 +141,7 @@ SEGMENT_CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene,scale,config", SEGMENT_CASES, ids=lambda v: str(v))
 def test_segment_equals_reference(disparity, scene, scale, config):
     d = disparity(scene, scale)
@@ -173,6 +174,7 @@ def test_ground_removal_removes_the_ground(disparity):
     assert rows.min() >= d.shape[0] // 2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("config", ("default", "ground"))
 def test_segment_uint16_range_equals_reference(data_dir, config):
     tum = load_tum_depth(data_dir)
@@ -180,6 +182,7 @@ def test_segment_uint16_range_equals_reference(data_dir, config):
     assert_same_segmentation(egocomp.segment(tum, config=cfg), reference_segmentation(tum, cfg))
 
 
+@pytest.mark.slow
 def test_segment_range_converted_scene_equals_reference(disparity):
     for depth in (range_image(disparity("art", 0.5)), metres_image(disparity("tsukuba", 0.5))):
         seg = egocomp.segment(depth)
@@ -187,6 +190,7 @@ def test_segment_range_converted_scene_equals_reference(disparity):
         assert sum(o.complete for o in seg.objects) >= 2
 
 
+@pytest.mark.slow
 def test_segment_with_mask_equals_reference(disparity):
     d = disparity("art", 0.5)
     mask = np.ones(d.shape, bool)
@@ -248,6 +252,7 @@ MOTION_CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene,scale,motion,config", MOTION_CASES, ids=lambda v: str(v))
 def test_estimate_motion_equals_reference(disparity, scene, scale, motion, config):
     prev = disparity(scene, scale)
@@ -288,6 +293,7 @@ def test_estimate_motion_ground_removal_equals_reference(disparity):
     assert_same_motion(egocomp.estimate_motion(prev, curr, config=cfg), r)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("make", (range_image, metres_image), ids=("uint16", "float32"))
 @pytest.mark.parametrize("scene,scale", (("art", 0.5), ("venus", 1.0)))
 def test_estimate_motion_range_images_equals_reference(disparity, make, scene, scale):
@@ -301,6 +307,7 @@ def test_estimate_motion_range_images_equals_reference(disparity, make, scene, s
     assert_same_motion(egocomp.estimate_motion(prev, curr, config=E()), r)
 
 
+@pytest.mark.slow
 def test_estimate_motion_tum_frame_equals_reference(data_dir):
     # The real sensor frame: one object cut by the frame, so no estimate; both must say why.
     tum = load_tum_depth(data_dir)[::2, ::2]
@@ -310,6 +317,7 @@ def test_estimate_motion_tum_frame_equals_reference(data_dir):
         assert_same_motion(egocomp.estimate_motion(tum, curr, config=cfg), r)
 
 
+@pytest.mark.slow
 def test_estimate_motion_with_masks_equals_reference(disparity):
     prev = disparity("art", 0.5)
     curr = warp_depth(prev, *MOTIONS["a"])

@@ -144,6 +144,7 @@ HUGE_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_too_large_is_refused_before_allocating():
     """More than 2**27 pixels is a ValueError naming the frame, raised at once: under a 2 GiB
     address-space limit and a 20 s timeout, in subprocesses run side by side."""
@@ -327,6 +328,7 @@ _SEQUENCE_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_results_are_identical_for_every_thread_count():
     script = _SEQUENCE_SCRIPT.format(tests=os.path.dirname(__file__))
     outputs = set()
@@ -364,6 +366,7 @@ def test_a_forked_child_can_use_the_parallel_paths():
     assert motions == expected and total == 0.0
 
 
+@pytest.mark.slow
 def test_stabilizer_memory_stays_flat_over_a_long_stream():
     # benches/stabilizer_rss.py runs the same stream for 100 000 frames (figures in the README).
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benches"))
@@ -387,6 +390,7 @@ _BIG_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_an_8000_square_uint16_pair_works_in_proportional_memory():
     run = subprocess.run(
         [sys.executable, "-c", _BIG_SCRIPT, "8000"], capture_output=True, text=True, timeout=600, check=True

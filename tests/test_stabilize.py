@@ -48,6 +48,7 @@ def rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", [*LOSSLESS, "video"])
 def test_every_format_gives_a_video_and_a_motion_file_of_every_frame(name, tmp_path, capsys):
     args = VIDEO if name == "video" else LOSSLESS[name][0]
@@ -65,6 +66,7 @@ def test_every_format_gives_a_video_and_a_motion_file_of_every_frame(name, tmp_p
         assert abs(float(r["a"]) - truth.rotation_deg) < 0.3
 
 
+@pytest.mark.slow
 def test_lossless_formats_give_the_same_motions_to_the_bit(tmp_path, capsys):
     columns = ("dx", "dy", "da", "confidence", "x", "y", "a", "smooth_x", "smooth_y", "smooth_a")
     seen = {}
@@ -82,6 +84,7 @@ def test_the_formats_are_told_apart_and_open_as_their_readers():
         assert type(io.open_recording(args[0], images=images)).__name__ == kind, name
 
 
+@pytest.mark.slow
 def test_the_summary_counts_frames_failures_time_and_itf(tmp_path, capsys):
     code, out, _ = run([str(HERE / "tum"), "-o", str(tmp_path / "o.mp4")], capsys)
     assert code == 0
@@ -184,6 +187,7 @@ def test_bag_topics_are_listed(capsys):
     assert "/camera/depth/image_raw (sensor_msgs/msg/Image, 8 messages)" in out.splitlines()
 
 
+@pytest.mark.slow
 def test_border_options_shape_the_output(tmp_path):
     recording = io.open_recording(HERE / "tum")
     shapes = {}
@@ -312,6 +316,7 @@ def test_the_streamed_smoothing_is_the_whole_trajectorys(causal, border, reads, 
     assert len(VideoFrames(tmp_path / "o.mp4")) == FRAMES
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(LOSSLESS))
 def test_stamps_are_the_frames_timestamps(name):
     args = LOSSLESS[name][0]
@@ -319,6 +324,7 @@ def test_stamps_are_the_frames_timestamps(name):
     assert list(recording.stamps()) == [f.timestamp for f in recording]
 
 
+@pytest.mark.slow
 def test_the_default_path_leaves_no_border_and_the_summary_scores_the_output(tmp_path):
     """40 frames of the sample scene filmed by a walking, panning head: the default L1 path shows no
     border, and the summary's metrics (tracked in the output) rank it far steadier than the input."""

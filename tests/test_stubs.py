@@ -4,10 +4,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 # The test build's hooks are in the module but not in the stubs.
 ALLOWLIST = Path(__file__).with_name("stubtest_allowlist.txt")
 
 
+@pytest.mark.slow
 def test_core_stubs_match_the_compiled_module():
     run = subprocess.run(
         [sys.executable, "-m", "mypy.stubtest", "egocomp._core", "--allowlist", str(ALLOWLIST)],

@@ -164,6 +164,7 @@ def scene_histograms(data_dir):
     return hists
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind,alpha,shape_left,shape_right", PARAMS)
 def test_curve_equals_reference_on_scenes(scene_histograms, kind, alpha, shape_left, shape_right):
     for scene, h in scene_histograms.items():
@@ -173,6 +174,7 @@ def test_curve_equals_reference_on_scenes(scene_histograms, kind, alpha, shape_l
         _curve_equal(got, expected, rel=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind,alpha,shape_left,shape_right", PARAMS)
 def test_thresholds_equal_reference_on_scenes(scene_histograms, kind, alpha, shape_left, shape_right):
     n_max = 0
@@ -236,6 +238,7 @@ def test_local_maxima_separation():
     np.testing.assert_array_equal(egocomp.local_maxima(np.array([0.0, 5, 0, 5, 0]), min_separation=3), [1])
 
 
+@pytest.mark.slow
 def test_local_maxima_equals_reference_on_random_curves():
     rng = np.random.default_rng(2024)
     for k in range(300):

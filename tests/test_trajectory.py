@@ -121,6 +121,7 @@ def test_the_live_stabiliser_smooths_as_the_causal_filter_does():
         assert np.array_equal(o.image, stab.render(frames[o.index][1], o.correction))
 
 
+@pytest.mark.slow
 def test_smooth_mode_removes_the_sway_and_keeps_the_pan():
     motions = walk(40)
     frames = scene_frames(motions)

@@ -123,6 +123,7 @@ def _ffmpeg(*args: str | Path) -> None:
     assert done.returncode == 0, done.stderr.decode(errors="replace")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(_vidstab_missing() is not None, reason=str(_vidstab_missing()))
 def test_vidstabtransform_locks_to_the_first_frame(tmp_path):
     _, colour = load_sample()

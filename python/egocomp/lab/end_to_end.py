@@ -70,7 +70,7 @@ def disparity(scene: str, *, data: PathLike | None = None) -> np.ndarray:
 def warp(depth: np.ndarray, rotation_deg: float, tx: float, ty: float) -> np.ndarray:
     """``depth`` carried by the motion ``(rotation_deg, tx, ty)``, nearest-neighbour, 0 where the view is new."""
     h, w = depth.shape
-    m = cv2.getRotationMatrix2D(((w - 1) / 2, (h - 1) / 2), rotation_deg, 1.0)
+    m = np.asarray(cv2.getRotationMatrix2D(((w - 1) / 2, (h - 1) / 2), rotation_deg, 1.0), dtype=np.float64)
     m[:, 2] += (tx, ty)
     return cv2.warpAffine(depth, m, (w, h), flags=cv2.INTER_NEAREST, borderValue=0)
 
