@@ -56,12 +56,11 @@ lint:
 	$(SCRIPTS)/zizmor --offline --strict-collection --color never --config .github/zizmor.yml .github/workflows
 
 # The quick loop, on the installed build as it is (no reinstall, no Rust build): the Python lint and
-# every test not marked slow. make test runs them all.
+# every test not marked slow. make lint and make test run the rest.
 check:
 	$(PYTHON) -m ruff check $(PY_PATHS)
 	$(PYTHON) -m ruff format --check $(PY_PATHS)
 	$(PYTHON) -m mypy python/egocomp
-	$(PYTHON) -m mypy.stubtest egocomp._core --allowlist tests/stubtest_allowlist.txt
 	$(PYTHON) -m pytest -q -m "not slow"
 
 # The site, from the installed package's docstrings; warnings are errors.

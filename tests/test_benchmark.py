@@ -72,6 +72,7 @@ def test_quick_rows_are_consistent_with_their_runs(quick):
         assert speedup == pytest.approx(medians["1", method] / medians["all", method], rel=1e-12)
 
 
+@pytest.mark.slow
 def test_each_thread_setting_ran_in_a_child_with_its_thread_count(quick):
     out, _, (env_before, env_after) = quick
     children = {c["threads"]: c for c in json.loads((out / "bench.json").read_text(encoding="utf-8"))["children"]}
@@ -101,6 +102,7 @@ def _table(md: str, title: str) -> dict[str, list[str]]:
     return rows
 
 
+@pytest.mark.slow
 def test_quick_markdown_matches_the_json_and_is_printed(quick):
     out, stdout, _ = quick
     md = (out / "bench.md").read_text(encoding="utf-8")
@@ -231,6 +233,7 @@ def _real_rows_are_consistent(real: dict, pairs: int, runs: int) -> None:
             assert t["paper_ms"] is None
 
 
+@pytest.mark.slow
 def test_quick_has_the_real_rows_on_the_shared_clip_by_default(quick):
     out, _, _ = quick
     doc = json.loads((out / "bench.json").read_text(encoding="utf-8"))

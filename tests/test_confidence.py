@@ -52,11 +52,13 @@ def test_the_default_confidence_ranks_the_gait_errors(gait):
     reason="measured rho +0.314 (p = 4e-05); top decile's median error 1.98 px, bottom's 1.31 px: "
     "an inlier fraction of 1 comes most often from few estimates",
 )
+@pytest.mark.slow
 def test_the_paper_estimate_confidence_ranks_the_gait_errors(gait):
     p = gait["egocomp-seed"]
     assert_ranks_the_error(p.confidence, p.quality_values, -0.2)
 
 
+@pytest.mark.slow
 def test_a_residual_cost_ratio_ranks_the_paper_estimate_errors(gait):
     p = gait["egocomp-seed"]
     assert len(p.candidate) == len(p.confidence) == 165

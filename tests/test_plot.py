@@ -266,6 +266,7 @@ def image_axes(fig):
     return [ax for ax in fig.axes if ax.images]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("colour", [False, True])
 def test_contact_sheet_shows_the_chosen_frames(colour):
     rng = np.random.default_rng(1)

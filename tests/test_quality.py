@@ -88,6 +88,7 @@ def test_the_raw_video_ranks_last(scores: dict[str, quality.Quality]) -> None:
     assert [scores[n].shake_deg for n in order] == sorted((scores[n].shake_deg for n in order), reverse=True)
 
 
+@pytest.mark.slow
 def test_the_tracked_path_scores_as_the_true_one(scores: dict[str, quality.Quality]) -> None:
     """The raw clip's SIFT path gives what its exact homographies give."""
     exact = quality.path_quality(between(SMOOTH + JITTER))
@@ -98,6 +99,7 @@ def test_the_tracked_path_scores_as_the_true_one(scores: dict[str, quality.Quali
     assert raw.ss == pytest.approx(exact["ss"], abs=0.01)
 
 
+@pytest.mark.slow
 def test_the_crop_distortion_and_coverage_are_the_known_ones(scores: dict[str, quality.Quality]) -> None:
     raw, perfect, zoomed = scores["raw"], scores["perfect"], scores["zoomed"]
     # The raw clip is its own input: every frame maps to itself.
@@ -297,6 +299,7 @@ def test_the_real_clip_scores_as_a_shaky_hand_held_camera() -> None:
     assert klt["shake_px"] == pytest.approx(sift.shake_px, rel=0.3)
 
 
+@pytest.mark.slow
 def test_track_counts_the_pairs_it_cannot_track(shaky: list[np.ndarray]) -> None:
     flat = np.full((H, W), 128, np.uint8)
     frames = [cv2.cvtColor(f, cv2.COLOR_BGR2GRAY) for f in shaky[:3]] + [flat, flat]
