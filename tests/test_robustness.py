@@ -318,8 +318,6 @@ def test_stabilizer_relocks_when_the_stream_starts_covered():
 # --- concurrency --------------------------------------------------------------------------------
 
 _SEQUENCE_SCRIPT = textwrap.dedent("""
-    import sys
-    sys.path.insert(0, {tests!r})
     import egocomp
     from egocomp.lab.end_to_end import disparity, warp
     d = disparity("art")
@@ -330,12 +328,11 @@ _SEQUENCE_SCRIPT = textwrap.dedent("""
 
 @pytest.mark.slow
 def test_results_are_identical_for_every_thread_count():
-    script = _SEQUENCE_SCRIPT.format(tests=os.path.dirname(__file__))
     outputs = set()
     for threads in ("1", "2", "8"):
         env = dict(os.environ, RAYON_NUM_THREADS=threads)
         run = subprocess.run(
-            [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300, check=True
+            [sys.executable, "-c", _SEQUENCE_SCRIPT], env=env, capture_output=True, text=True, timeout=300, check=True
         )
         outputs.add(run.stdout)
     assert len(outputs) == 1 and "failure=None" in outputs.pop()

@@ -5,8 +5,10 @@ the NumPy reference, the OpenCV baselines); :mod:`egocomp.lab.evaluation` scores
 ground-truth sequences (the paper's Table 1, Figs. 5 and 8, ``egocomp evaluate``);
 :mod:`egocomp.lab.benchmark` times them (Table 2, ``egocomp bench``); :mod:`egocomp.lab.baselines`
 holds the baselines; :mod:`egocomp.lab.confidence` measures whether ``Motion.confidence`` ranks the
-error. :func:`add_parsers` registers the lab's subcommands, ``egocomp evaluate`` and ``egocomp
-bench`` (:mod:`egocomp.lab.commands`), when the command line builds its parser.
+error; :mod:`egocomp.lab.end_to_end` is the end-to-end accuracy protocol on the shared scenes
+(``python -m egocomp.lab.end_to_end``). :func:`add_parsers` registers the lab's subcommands,
+``egocomp evaluate`` and ``egocomp bench`` (:mod:`egocomp.lab.commands`), when the command line
+builds its parser.
 
 The tools need OpenCV, SciPy and matplotlib, the ``eval`` extra (``pip install 'egocomp[eval]'``);
 the estimator needs none of them, so ``import egocomp`` never imports them. This package's own
