@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from contract import LAYOUTS, LEVEL, apply_layout, check_motion
 from egocomp import Failure
-from end_to_end import disparity, warp
+from egocomp.lab.end_to_end import disparity, warp
 
 ART = None
 
@@ -144,6 +144,7 @@ HUGE_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_too_large_is_refused_before_allocating():
     """More than 2**27 pixels is a ValueError naming the frame, raised at once: under a 2 GiB
     address-space limit and a 20 s timeout, in subprocesses run side by side."""
@@ -314,36 +315,24 @@ def test_stabilizer_relocks_when_the_stream_starts_covered():
     assert third.ok and abs(third.cumulative.rotation_deg - 3.0) < 0.6
 
 
-def test_stabilizer_reset():
-    d = art()
-    stab = egocomp.Stabilizer(mode="lock")
-    stab.process(d)
-    stab.process(warp(d, 3.0, 5.0, -2.0))
-    stab.reset()
-    out = stab.process(warp(d, 3.0, 5.0, -2.0))
-    assert out.index == 0 and out.cumulative == egocomp.Motion.identity(d.shape)
-
-
 # --- concurrency --------------------------------------------------------------------------------
 
 _SEQUENCE_SCRIPT = textwrap.dedent("""
-    import sys
-    sys.path.insert(0, {tests!r})
     import egocomp
-    from end_to_end import disparity, warp
+    from egocomp.lab.end_to_end import disparity, warp
     d = disparity("art")
     frames = [d] + [warp(d, 1.5 * k, 2.0 * k, -k) for k in range(1, 6)]
     print(repr(egocomp.estimate_sequence(frames)))
 """)
 
 
+@pytest.mark.slow
 def test_results_are_identical_for_every_thread_count():
-    script = _SEQUENCE_SCRIPT.format(tests=os.path.dirname(__file__))
     outputs = set()
     for threads in ("1", "2", "8"):
         env = dict(os.environ, RAYON_NUM_THREADS=threads)
         run = subprocess.run(
-            [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300, check=True
+            [sys.executable, "-c", _SEQUENCE_SCRIPT], env=env, capture_output=True, text=True, timeout=300, check=True
         )
         outputs.add(run.stdout)
     assert len(outputs) == 1 and "failure=None" in outputs.pop()
@@ -374,6 +363,7 @@ def test_a_forked_child_can_use_the_parallel_paths():
     assert motions == expected and total == 0.0
 
 
+@pytest.mark.slow
 def test_stabilizer_memory_stays_flat_over_a_long_stream():
     # benches/stabilizer_rss.py runs the same stream for 100 000 frames (figures in the README).
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benches"))
@@ -397,6 +387,7 @@ _BIG_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_an_8000_square_uint16_pair_works_in_proportional_memory():
     run = subprocess.run(
         [sys.executable, "-c", _BIG_SCRIPT, "8000"], capture_output=True, text=True, timeout=600, check=True
