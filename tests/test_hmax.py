@@ -234,7 +234,7 @@ def test_fit_prototypes_rejects_bad_arguments(art, kwargs, error, match):
         (np.zeros((2, 64, 64), np.uint8), TypeError, "images must be a sequence"),
         ([], ValueError, "at least one image"),
         ([np.zeros((90, 90), np.float32)], TypeError, r"images\[0\] must be uint8, got float32"),
-        ([np.zeros((90, 90, 4), np.uint8)], ValueError, r"images\[0\] must be gray \(H, W\) or BGR"),
+        ([np.zeros((90, 90, 5), np.uint8)], ValueError, r"images\[0\] must be gray \(H, W\) or BGR"),
         ([np.zeros((30, 90), np.uint8)], ValueError, r"images\[0\] must be at least 68 × 68"),
     ],
 )

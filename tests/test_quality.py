@@ -337,7 +337,7 @@ def test_score_rejects_bad_arguments(shaky: list[np.ndarray]) -> None:
         quality.score(shaky[:14], shaky[:13])
     with pytest.raises(ValueError, match="at least 13 frames, got 12"):
         quality.score(shaky[:12])
-    with pytest.raises(ValueError, match="video frame 0 must be uint8, got float64"):
+    with pytest.raises(TypeError, match="video frame 0 must be uint8, got float64"):
         quality.score([f.astype(float) for f in shaky[:13]])
     with pytest.raises(FileNotFoundError, match="no such file"):
         quality.score("/nonexistent/video.mp4")

@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from .config import EstimatorConfig
+from .extras import load
 
 DEPTH_DTYPES = (np.uint8, np.uint16, np.float32, np.float64)
 MAX_PIXELS = 1 << 27  # as the core's motion::MAX_PIXELS: a pair takes about 40 bytes a pixel
@@ -47,6 +48,27 @@ def depth(value: object, name: str) -> np.ndarray:
             f"float64 as they are), got {a.dtype}"
         )
     return _native(a)
+
+
+def gray(value: object, name: str) -> np.ndarray:
+    """A uint8 camera image as uint8 gray (H, W): gray as it is, (H, W, 1) without its axis, BGR
+    (H, W, 3) and BGRA (H, W, 4), in OpenCV's order, by OpenCV's weights (``cv2.COLOR_BGR2GRAY``:
+    0.299 R + 0.587 G + 0.114 B). The one conversion every part of egocomp uses."""
+    if not isinstance(value, np.ndarray):
+        raise TypeError(f"{name} must be a numpy.ndarray, got {type(value).__name__}")
+    if value.dtype != np.uint8:
+        raise TypeError(f"{name} must be uint8, got {value.dtype}")
+    if value.size == 0:
+        raise ValueError(f"{name} must not be empty, got shape {value.shape}")
+    if value.ndim == 2:
+        return value
+    if value.ndim == 3 and value.shape[2] == 1:
+        return np.ascontiguousarray(value[:, :, 0])
+    if value.ndim == 3 and value.shape[2] in (3, 4):
+        cv2 = load("cv2", "converting colour images to gray")
+        code = cv2.COLOR_BGR2GRAY if value.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
+        return cv2.cvtColor(np.ascontiguousarray(value), code)
+    raise ValueError(f"{name} must be gray (H, W) or BGR (H, W, 3) or BGRA (H, W, 4), got shape {value.shape}")
 
 
 def mask(value: object, name: str, shape: tuple[int, ...]) -> np.ndarray | None:

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _arrays
 from . import trajectory as paths
 from .camera import Intrinsics
 from .compensation import covering_zoom
@@ -528,13 +529,13 @@ class _Scores:
         self._last: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None
 
     def add(self, raw: np.ndarray | None, out: np.ndarray, covered: np.ndarray | None) -> None:
-        gray = _gray(out)
+        gray = _arrays.gray(out, "the output image")
         self.path.add(gray)
         self.uncovered.append(0.0 if covered is None else 1.0 - float(covered.mean()))
         if raw is None:
             self._last = None
             return
-        now = (_gray(raw), gray, covered)
+        now = (_arrays.gray(raw, "the input image"), gray, covered)
         if self._last is not None and self._last[0].shape == now[0].shape and self._last[1].shape == now[1].shape:
             if np.array_equal(self._last[0], now[0]):
                 # A repeated frame (a recorder that wrote one image twice): it is not a pair the
@@ -584,14 +585,6 @@ class _Scores:
 
 
 SUMMARY_TRACKER = "klt"  # a few ms a 640x480 frame; `egocomp quality` tracks by SIFT, as the field does
-
-
-def _gray(image: np.ndarray) -> np.ndarray:
-    if image.ndim == 2:
-        return image
-    import cv2
-
-    return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
 
 
 FPS_FRAMES = 31  # the frame rate is the median step of the first this many timestamps

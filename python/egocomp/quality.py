@@ -30,6 +30,7 @@ from typing import Any, Literal, Union, overload
 
 import numpy as np
 
+from ._arrays import gray as to_gray
 from .extras import MissingExtra, load
 from .io.files import IMAGE_SUFFIXES, VIDEO_SUFFIXES, VideoFrames, read_image
 from .io.formats import open_recording
@@ -259,18 +260,6 @@ def _arrays(source: Video, name: str) -> Iterator[np.ndarray]:
     yield from source
 
 
-def _gray(frame: object, name: str, k: int) -> np.ndarray:
-    image = np.asarray(frame)
-    if image.dtype != np.uint8:
-        raise ValueError(f"{name} frame {k} must be uint8, got {image.dtype}")
-    if image.ndim == 2:
-        return image
-    if image.ndim == 3 and image.shape[2] in (3, 4):
-        cv2 = load("cv2", "egocomp.quality")
-        return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY if image.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
-    raise ValueError(f"{name} frame {k} must have shape (H, W), (H, W, 3) or (H, W, 4), got {image.shape}")
-
-
 @overload
 def track(frames: Video, *, tracker: str = ..., return_failed: Literal[False] = ...) -> np.ndarray: ...
 @overload
@@ -303,13 +292,15 @@ def track(
     Raises
     ------
     ValueError
-        An unknown ``tracker``, or a frame that is not uint8 gray or BGR.
+        An unknown ``tracker``, or a frame that is not gray, BGR or BGRA.
+    TypeError
+        A frame that is not a uint8 array.
     MissingExtra
         OpenCV is not installed.
     """
     path = PathTracker(tracker=tracker)
     for k, frame in enumerate(_arrays(frames, "frames")):
-        path.add(_gray(frame, "frames", k))
+        path.add(to_gray(frame, f"frames frame {k}"))
     return (path.homographies, path.failed) if return_failed else path.homographies
 
 
@@ -583,8 +574,10 @@ def score(video: Video, input: Video | None = None, *, tracker: str = "sift", ma
     ------
     ValueError
         An unknown ``tracker``; ``max_frames`` below 13; fewer than 13 frames; a frame that is not
-        uint8 gray or BGR; ``input`` with another number of frames than ``video``, or frames of
+        gray, BGR or BGRA; ``input`` with another number of frames than ``video``, or frames of
         another size.
+    TypeError
+        A frame that is not a uint8 array.
     FileNotFoundError
         A path does not exist.
     MissingExtra
@@ -611,11 +604,11 @@ def score(video: Video, input: Video | None = None, *, tracker: str = "sift", ma
                 more, fewer = ("video", "input") if frame is not None else ("input", "video")
                 raise ValueError(f"{fewer} has {k} frames and {more} more: they must have one each")
             break
-        gray = _gray(frame, "video", k)
+        gray = to_gray(frame, f"video frame {k}")
         features = method.features(gray)
         mask = np.ones(gray.shape, bool)
         if source is not None:
-            source_gray = _gray(source, "input", k)
+            source_gray = to_gray(source, f"input frame {k}")
             # The same image gives the same features: do not detect them twice.
             same = source_gray.shape == gray.shape and np.array_equal(source_gray, gray)
             matrix = method.homography(features if same else method.features(source_gray), features)

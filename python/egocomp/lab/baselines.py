@@ -86,6 +86,7 @@ try:
 except ImportError as exc:  # pragma: no cover - depends on the environment
     raise ImportError("egocomp.lab.baselines needs OpenCV: pip install 'egocomp[eval]'") from exc
 
+from .. import _arrays
 from ..motion import Failure, Motion
 
 __all__ = ["METHODS", "estimate", "fit_rigid", "ransac_rigid", "rigid_to_motion"]
@@ -270,26 +271,6 @@ def _check_depth(value: object, name: str) -> np.ndarray:
     return np.ascontiguousarray(value)
 
 
-def _check_gray(value: object, name: str) -> np.ndarray:
-    """A uint8 gray image from gray (H, W), (H, W, 1), BGR (H, W, 3) or BGRA (H, W, 4)."""
-    if not isinstance(value, np.ndarray):
-        raise TypeError(f"{name} must be a numpy.ndarray, got {type(value).__name__}")
-    if value.dtype != np.uint8:
-        raise TypeError(f"{name} must be a uint8 image, got {value.dtype}")
-    a = np.ascontiguousarray(value)
-    if a.size == 0:
-        raise ValueError(f"{name} must not be empty, got shape {a.shape}")
-    if a.ndim == 2:
-        return a
-    if a.ndim == 3 and a.shape[2] == 1:
-        return np.ascontiguousarray(a[:, :, 0])
-    if a.ndim == 3 and a.shape[2] == 3:
-        return cv2.cvtColor(a, cv2.COLOR_BGR2GRAY)
-    if a.ndim == 3 and a.shape[2] == 4:
-        return cv2.cvtColor(a, cv2.COLOR_BGRA2GRAY)
-    raise ValueError(f"{name} must be gray (H, W) or BGR (H, W, 3), got shape {a.shape}")
-
-
 # --- Feature methods ---------------------------------------------------------------------------
 
 
@@ -350,14 +331,14 @@ def _sift_disparity(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
 
 
 def _sift_gray(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
-    prev, curr = _check_gray(pi, "prev_image"), _check_gray(ci, "curr_image")
+    prev, curr = _arrays.gray(pi, "prev_image"), _arrays.gray(ci, "curr_image")
     _same_shape(prev, curr)
     sift = cv2.SIFT_create()  # type: ignore[attr-defined]
     return _features(sift, cv2.NORM_L2, prev, curr, None, None, "gray image")
 
 
 def _orb(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
-    prev, curr = _check_gray(pi, "prev_image"), _check_gray(ci, "curr_image")
+    prev, curr = _arrays.gray(pi, "prev_image"), _arrays.gray(ci, "curr_image")
     _same_shape(prev, curr)
     orb = cv2.ORB_create(nfeatures=ORB_FEATURES)  # type: ignore[attr-defined]
     return _features(orb, cv2.NORM_HAMMING, prev, curr, None, None, "gray image")
@@ -371,7 +352,7 @@ def _constant(*images: np.ndarray) -> bool:
 
 
 def _ecc(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
-    prev, curr = _check_gray(pi, "prev_image"), _check_gray(ci, "curr_image")
+    prev, curr = _arrays.gray(pi, "prev_image"), _arrays.gray(ci, "curr_image")
     _same_shape(prev, curr)
     shape = (int(prev.shape[0]), int(prev.shape[1]))
     if _constant(prev, curr):
@@ -399,7 +380,7 @@ def _even_dft_size(n: int) -> int:
 
 
 def _phase_correlation(pd, cd, pi, ci) -> Motion:  # noqa: ANN001
-    prev, curr = _check_gray(pi, "prev_image"), _check_gray(ci, "curr_image")
+    prev, curr = _arrays.gray(pi, "prev_image"), _arrays.gray(ci, "curr_image")
     _same_shape(prev, curr)
     h, w = prev.shape
     shape = (int(h), int(w))

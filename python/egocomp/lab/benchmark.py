@@ -75,7 +75,7 @@ from typing import Any, Optional
 import cv2
 import numpy as np
 
-from .. import __version__
+from .. import __version__, _arrays
 from ..compensation import compensate
 from ..config import EstimatorConfig
 from ..data import data_dir as shared_data_dir
@@ -522,12 +522,6 @@ class _Task:
     part: str = "scene"  # or "real": the real rows
 
 
-def _gray(image: np.ndarray) -> np.ndarray:
-    if image.ndim == 2:
-        return image
-    return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY if image.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
-
-
 def _usable(m: Motion | None, shape: tuple[int, int]) -> tuple[Motion, bool]:
     """The motion to compensate with (the identity for a failure) and whether the estimate failed."""
     if m is None or not (m.ok and math.isfinite(m.rotation_deg + m.tx + m.ty)):
@@ -633,7 +627,7 @@ def _measure(task: _Task) -> tuple[dict, list[Sample]]:
         seqs = []
         for n in s.frames:
             seq = evaluation.gait_sequence(disparity, image, frames=n, size=size, scene=s.scene)
-            seqs.append((n, seq.depths, [_gray(img) for img in seq.images]))
+            seqs.append((n, seq.depths, [_arrays.gray(img, f"{n}'s image") for img in seq.images]))
         for m in s.methods:  # warm-up: lazy initialisation (the core's pool, OpenCV) is not timed
             _time(m, seqs[0][1][:3], seqs[0][2][:3])
         for r in range(1, rounds + 1):

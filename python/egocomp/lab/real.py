@@ -24,9 +24,9 @@ from pathlib import Path
 from types import ModuleType
 from typing import Optional
 
-import cv2
 import numpy as np
 
+from .. import _arrays
 from .._arrays import number
 from ..camera import Intrinsics
 from ..compensation import compensate
@@ -264,7 +264,7 @@ def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
         if frame.error is not None or frame.depth is None or frame.image is None:
             raise FileNotFoundError(frame.error or f"{frame.name} has no image")
         depths.append(frame.depth)
-        grays.append(frame.image if frame.image.ndim == 2 else cv2.cvtColor(frame.image, cv2.COLOR_BGR2GRAY))
+        grays.append(_arrays.gray(frame.image, f"{frame.name}'s image"))
         names.append(frame.name)
         stamps.append(frame.timestamp)
     return Recording(root.name, depths, grays, groundtruth.find(root, names, stamps))

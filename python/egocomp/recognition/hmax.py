@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .._arrays import integer
+from .._arrays import gray, integer
 
 ORIENTATIONS_DEG = (0.0, 45.0, 90.0, 135.0)
 ASPECT = 0.3  # Serre et al.'s γ: the Gabor envelope's minor-to-major axis ratio
@@ -141,15 +141,8 @@ def gabor(size: int, *, sigma: float, wavelength: float, orientation_deg: float,
 
 
 def _gray(image: object, name: str) -> np.ndarray:
-    """A uint8 gray (H, W) or BGR (H, W, 3) image as float32 gray in [0, 1]."""
-    if not isinstance(image, np.ndarray):
-        raise TypeError(f"{name} must be a numpy.ndarray, got {type(image).__name__}")
-    if image.dtype != np.uint8:
-        raise TypeError(f"{name} must be uint8, got {image.dtype}")
-    if not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] == 3)):
-        raise ValueError(f"{name} must be gray (H, W) or BGR (H, W, 3), got shape {image.shape}")
-    gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
-    return gray.astype(np.float32) / 255.0
+    """A uint8 camera image as float32 gray in [0, 1]."""
+    return gray(image, name).astype(np.float32) / 255.0
 
 
 # How many float32 values of C1 patches S2 gathers at a time: 4 MB, whatever the image's size.
