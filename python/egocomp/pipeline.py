@@ -31,6 +31,7 @@ from .camera import Intrinsics
 from .compensation import covering_zoom
 from .config import EstimatorConfig
 from .fidelity import psnr
+from .io.motions import row as motion_row
 from .io.recording import Frame, Recording
 from .io.writers import MotionWriter, image_writer
 from .motion import Failure, Motion
@@ -238,7 +239,7 @@ def stabilize(
         else:
             tracks = run.estimate(render=True)
             zoom = tracks[0].frame.zoom if tracks else 1.0
-        rows = [_row(k, t) for k, t in enumerate(tracks)]
+        rows = [motion_row(k, t.timestamp, t.frame) for k, t in enumerate(tracks)]
         run.close()
         if writer is not None:
             writer.close()
@@ -596,29 +597,6 @@ def _fps(recording: Recording) -> float:
     steps = np.diff(stamps)
     steps = steps[steps > 0]
     return float(1.0 / np.median(steps)) if steps.size else 30.0
-
-
-def _row(k: int, track: _Track) -> dict[str, object]:
-    f = track.frame
-    m, c = f.motion, f.cumulative
-    smoothed = paths.virtual(c, f.correction)
-    return {
-        "frame": k,
-        "timestamp": track.timestamp,
-        "dx": m.tx,
-        "dy": m.ty,
-        "da": m.rotation_deg,
-        "ok": m.ok,
-        "confidence": m.confidence,
-        "failure": "" if m.failure is None else m.failure.name.lower(),
-        "n_inliers": m.n_inliers,
-        "x": c.tx,
-        "y": c.ty,
-        "a": c.rotation_deg,
-        "smooth_x": float(smoothed[0]),
-        "smooth_y": float(smoothed[1]),
-        "smooth_a": float(smoothed[2]),
-    }
 
 
 def report(summary: Summary) -> str:

@@ -11,12 +11,10 @@ state, and saves it when given a ``path``.
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
-import operator
 import os
 import sys
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, Union
 
@@ -28,7 +26,7 @@ from .ellipse import fit_ellipse
 from .estimator import estimate_motion
 from .extras import MissingExtra
 from .io.files import IMAGE_SUFFIXES, VideoFrames, read_depth, read_image
-from .io.writers import COLUMNS
+from .io.motions import COLUMNS, read_motions, typed_row
 from .motion import Failure
 from .segmentation import Segmentation, segment
 
@@ -69,100 +67,6 @@ def _save(fig: Figure, path: PathLike | None) -> Figure:
 # --- the motion CSV ----------------------------------------------------------------------------
 
 
-def _integer(value: object) -> int:
-    return int(value) if isinstance(value, str) else operator.index(value)  # type: ignore[arg-type]
-
-
-def _real(value: object) -> float:
-    if isinstance(value, bool):
-        raise TypeError("a bool is not a number")
-    return float(value)  # type: ignore[arg-type]
-
-
-def _optional_real(value: object) -> float | None:
-    return None if value is None or value == "" else _real(value)
-
-
-def _flag(value: object) -> bool:
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, str) and value.lower() in ("true", "false"):
-        return value.lower() == "true"
-    raise ValueError("not a flag")
-
-
-def _optional_text(value: object) -> str | None:
-    if value is None or value == "":
-        return None
-    if not isinstance(value, str):
-        raise TypeError("not text")
-    return value
-
-
-_PARSERS: dict[str, tuple[Callable[[object], Any], str]] = {
-    "frame": (_integer, "an integer"),
-    "timestamp": (_optional_real, "seconds or empty"),
-    "ok": (_flag, "true or false"),
-    "failure": (_optional_text, "a failure's name or empty"),
-    "n_inliers": (_integer, "an integer"),
-}
-
-
-def _row(raw: Mapping[str, object], where: str) -> dict[str, Any]:
-    """One motion row with its values typed; ``where`` names it in errors."""
-    missing = [c for c in COLUMNS if c not in raw]
-    if missing:
-        raise ValueError(f"{where} lacks the column{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
-    row = {}
-    for name in COLUMNS:
-        parse, what = _PARSERS.get(name, (_real, "a number"))
-        try:
-            row[name] = parse(raw[name])
-        except (TypeError, ValueError):
-            raise ValueError(f"{where}: {name} must be {what}, got {raw[name]!r}") from None
-    return row
-
-
-def read_motions(path: PathLike) -> list[dict[str, Any]]:
-    """Read the motion CSV that ``egocomp stabilize`` writes.
-
-    Parameters
-    ----------
-    path : path
-        A CSV with a header row naming at least :data:`COLUMNS` (others are ignored): ``frame``
-        (int); ``timestamp`` (seconds, or empty); ``dx``, ``dy`` (px) and ``da`` (degrees), the
-        inter-frame motion; ``ok`` (``true``/``false``); ``confidence`` (0–1); ``failure`` (a
-        :class:`~egocomp.Failure` name in lower case, e.g. ``no_reference_objects``, or empty);
-        ``n_inliers`` (int); ``x``, ``y``, ``a`` the cumulative trajectory and ``smooth_x``,
-        ``smooth_y``, ``smooth_a`` the smoothed one (px, px, degrees).
-
-    Returns
-    -------
-    list of dict
-        One dict a row, keyed by :data:`COLUMNS`: int, float, bool, and None for an empty
-        ``timestamp`` or ``failure``.
-
-    Raises
-    ------
-    FileNotFoundError
-        There is no such file.
-    ValueError
-        The header lacks a column (the message names every one missing), or a value does not
-        parse (the message names the line, the column and the value).
-    """
-    with open(path, newline="", encoding="utf-8") as f:
-        reader = csv.DictReader(f)
-        if reader.fieldnames is None:
-            raise ValueError(f"{path} is empty: expected the header {','.join(COLUMNS)}")
-        missing = [c for c in COLUMNS if c not in reader.fieldnames]
-        if missing:
-            raise ValueError(
-                f"{path} lacks the column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
-                f"(its header is {','.join(reader.fieldnames)})"
-            )
-        return [_row(raw, f"{path}, line {reader.line_num}") for raw in reader]
-
-
 def _motions(motions: PathLike | Sequence[Mapping[str, object]]) -> list[dict[str, Any]]:
     """The rows of a motion CSV's path, or of row dicts (typed values, or the CSV's strings)."""
     if isinstance(motions, (str, os.PathLike)):
@@ -172,7 +76,7 @@ def _motions(motions: PathLike | Sequence[Mapping[str, object]]) -> list[dict[st
         for k, m in enumerate(motions):
             if not isinstance(m, Mapping):
                 raise TypeError(f"motions[{k}] must be a row dict, got {type(m).__name__}")
-            rows.append(_row(m, f"motions[{k}]"))
+            rows.append(typed_row(m, f"motions[{k}]"))
     else:
         raise TypeError(f"motions must be a path or a sequence of row dicts, got {type(motions).__name__}")
     if not rows:

@@ -1,5 +1,6 @@
 """Recordings in and out: readers that yield ``(timestamp, depth, image)`` for each format a robot
-records, and the writers of the stabilised video and the motion files.
+records, the writers of the stabilised video and the motion files, and the motion file's columns
+and reader (:mod:`egocomp.io.motions`).
 
 :func:`open_recording` opens any of them; the readers are :class:`FolderRecording` (depth frames,
 with images or a video), :class:`TumRecording` (the TUM RGB-D layout), :class:`StackRecording`
@@ -9,8 +10,9 @@ rosbags). They need the ``io`` extra.
 
 from .files import FolderRecording, StackRecording, TumRecording, read_depth, read_image
 from .formats import FORMATS, detect, open_recording
+from .motions import COLUMNS, read_motions
 from .recording import TIMESTAMP_TOLERANCE, Frame, Recording, associate
-from .writers import COLUMNS, FrameFolderWriter, MotionWriter, VideoWriter, image_writer
+from .writers import FrameFolderWriter, MotionWriter, VideoWriter, image_writer
 
 __all__ = [
     "COLUMNS",
@@ -28,6 +30,7 @@ __all__ = [
     "detect",
     "image_writer",
     "open_recording",
+    "read_motions",
     "read_depth",
     "read_image",
 ]

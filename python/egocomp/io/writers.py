@@ -18,30 +18,9 @@ from typing import Any, TypeVar
 import numpy as np
 
 from ..extras import load
+from .motions import COLUMNS
 
-__all__ = ["COLUMNS", "FrameFolderWriter", "MotionWriter", "VideoWriter", "image_writer"]
-
-# The motion file's columns: vidstab's transform columns first (dx, dy in px, da in degrees: the
-# inter-frame motion, counter-clockwise on screen as egocomp's Motion), then egocomp's own, then the
-# trajectory (x, y, a: the cumulative motion from the first frame) and its smoothed path.
-COLUMNS = (
-    "frame",
-    "timestamp",
-    "dx",
-    "dy",
-    "da",
-    "ok",
-    "confidence",
-    "failure",
-    "n_inliers",
-    "x",
-    "y",
-    "a",
-    "smooth_x",
-    "smooth_y",
-    "smooth_a",
-)
-
+__all__ = ["FrameFolderWriter", "MotionWriter", "VideoWriter", "image_writer"]
 
 _Writer = TypeVar("_Writer", bound="_Atomic")
 
