@@ -275,3 +275,21 @@ def test_from_arrays_rejects_inconsistent_arrays(model):
     arrays["prototype_values"] = arrays["prototype_values"][:-1]
     with pytest.raises(ValueError, match="prototype_values must hold"):
         HMAX.from_arrays(arrays)
+
+
+@pytest.mark.parametrize(
+    "side,sizes",
+    [(68, (4, 8, 12, 16)), (200, (4, 8, 12, 16)), (67, (4, 8, 12, 15)), (30, (2, 3, 5, 6)), (16, (1, 2, 3))],
+)
+def test_scaled_sizes_fit_the_finest_c1_grid(side, sizes):
+    model = HMAX()
+    assert model.scaled_sizes((side, side + 7)) == sizes
+    # Every scaled prototype fits the finest band of such an image.
+    image = np.random.default_rng(0).integers(0, 256, (side, side + 7), dtype=np.uint8)
+    model.fit_prototypes([image], n=len(sizes), sizes=sizes, seed=0)
+    assert model.features(image).shape == (len(sizes),)
+
+
+def test_scaled_sizes_refuse_an_image_under_16_pixels():
+    with pytest.raises(ValueError, match=r"at least 16 × 16 pixels, got shape \(15, 40\)"):
+        HMAX().scaled_sizes((15, 40))

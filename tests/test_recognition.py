@@ -104,3 +104,51 @@ def test_the_demo_runs_and_compensation_improves_the_reference_frame_hit_rate(tm
         assert set(doc[key]) == {"raw", "compensated"}
     assert set(doc["ms_per_frame"]) == {"recognition", "compensation"}
     assert "hit rate (reference frame)" in capsys.readouterr().out
+
+
+# --- at the paper's resolution -----------------------------------------------------------------
+
+PAPER_SIZE = (176, 144)  # (W, H): the SR4000's frame
+
+
+def _scaled(size):
+    """The sample image resized to ``size`` (W, H), and the target's box scaled with it."""
+    cv2 = pytest.importorskip("cv2")
+    image = load_sample()[1]
+    w, h = size
+    fx, fy = w / image.shape[1], h / image.shape[0]
+    x, y, bw, bh = demo.TARGET
+    return cv2.resize(image, size, interpolation=cv2.INTER_AREA), (
+        round(x * fx),
+        round(y * fy),
+        round(bw * fx),
+        round(bh * fy),
+    )
+
+
+def test_the_detector_finds_the_target_among_distractors_at_176x144():
+    image, box = _scaled(PAPER_SIZE)
+    assert box[2] < 68 and box[3] < 68  # smaller than Serre et al.'s widest prototype needs
+    train = training.scene_set(image, box, positives=40, negatives=40, shift_px=1.5, seed=0)
+    held = training.scene_set(image, box, positives=20, negatives=20, shift_px=1.5, seed=1)
+    detector = Detector.train(train.positives, train.negatives, prototypes=60, seed=0)
+    # The prototypes fit the crops' C1 grid: at most min(H, W) // 4 - 1 units in the finest band.
+    assert detector.hmax.prototype_sizes.max() == min(box[2:]) // 4 - 1
+    scores = detector.score([*held.positives, *held.negatives])
+    truth = np.array([True] * len(held.positives) + [False] * len(held.negatives))
+    assert float(np.mean((scores > 0) == truth)) >= 0.9  # chance is 0.5
+    boxes = detector.localize(image, k=3)
+    assert boxes[0].iou(Box(*map(float, box), 0.0)) >= 0.5
+    # The rest of the scene (the distractors) scores below the target.
+    assert boxes[0].score > 0 > boxes[1].score
+
+
+def test_train_accepts_crops_down_to_16_pixels_and_refuses_smaller():
+    image, _ = _scaled(PAPER_SIZE)
+    crops = training.scene_set(image, (60, 40, 16, 16), positives=6, negatives=6, seed=0)
+    detector = Detector.train(crops.positives, crops.negatives, prototypes=9, seed=0)
+    assert sorted(set(detector.hmax.prototype_sizes)) == [1, 2, 3]  # 4, 8, 12, 16 scaled by 3/16
+    assert detector.score(crops.positives[:2]).shape == (2,)
+    small = training.scene_set(image, (60, 40, 15, 20), positives=2, negatives=2, seed=0)
+    with pytest.raises(ValueError, match=r"positives\[0\] must be at least 16 × 16 pixels, got shape \(20, 15, 3\)"):
+        Detector.train(small.positives, small.negatives, prototypes=4, seed=0)

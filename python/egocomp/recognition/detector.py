@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..extras import load
-from .hmax import HMAX
+from .hmax import HMAX, MIN_SIDE
 
 __all__ = ["Box", "Detector"]
 
@@ -94,10 +94,14 @@ class Detector:
         Parameters
         ----------
         positives, negatives : sequence of ndarray of shape (H, W) or (H, W, 3), uint8
-            Images of the object (crops of it, all of about one size) and of anything else.
+            Images of the object (crops of it, all of about one size) and of anything else, each
+            at least 16 × 16 pixels (:data:`~egocomp.recognition.hmax.MIN_SIDE`).
         hmax : HMAX, optional
             Features with their prototypes; else a new ``HMAX`` whose ``prototypes`` are sampled
-            from the positives.
+            from the positives, of Serre et al.'s widths (4, 8, 12 and 16 C1 units) where the
+            smallest image fits them (68 × 68 pixels), else of those widths scaled to its C1 grid
+            (:meth:`HMAX.scaled_sizes`): 1, 2 and 3 units for 16 × 16 crops, 2 to 5 for the
+            27 × 30 of an object at 176 × 144.
         c : float
             The SVM's regularisation (scikit-learn's ``LinearSVC(C=c)``).
         seed : int
@@ -106,7 +110,7 @@ class Detector:
         Raises
         ------
         ValueError
-            No positive or no negative image.
+            No positive or no negative image, or an image under 16 pixels a side.
         """
         if not len(positives) or not len(negatives):
             raise ValueError(f"train needs positives and negatives, got {len(positives)} and {len(negatives)}")
@@ -114,7 +118,18 @@ class Detector:
         from sklearn import svm
 
         if hmax is None:
-            hmax = HMAX().fit_prototypes(list(positives), n=prototypes, seed=seed)
+            # The prototypes' widths scaled, where need be, to the smallest image's C1 grid.
+            for kind, group in (("positives", positives), ("negatives", negatives)):
+                for k, image in enumerate(group):
+                    if min(np.shape(image)[:2]) < MIN_SIDE:
+                        raise ValueError(
+                            f"{kind}[{k}] must be at least {MIN_SIDE} × {MIN_SIDE} pixels, got shape {np.shape(image)}"
+                        )
+            images = [*positives, *negatives]
+            smallest = (min(i.shape[0] for i in images), min(i.shape[1] for i in images))
+            hmax = HMAX()
+            sizes = hmax.scaled_sizes(smallest)
+            hmax.fit_prototypes(list(positives), n=prototypes, sizes=sizes, seed=seed)
         x = np.array([hmax.features(i) for i in [*positives, *negatives]])
         y = np.array([1] * len(positives) + [0] * len(negatives))
         mean, scale = x.mean(axis=0), x.std(axis=0) + 1e-9

@@ -49,6 +49,11 @@ import numpy as np
 from .._arrays import gray, integer
 
 ORIENTATIONS_DEG = (0.0, 45.0, 90.0, 135.0)
+PROTOTYPE_SIZES = (4, 8, 12, 16)  # Serre et al.'s prototype widths, in C1 units
+# The smallest image side prototypes are scaled down to: the finest band's C1 grid is then 3 × 3
+# units (16 // 4 - 1), so the scaled prototypes keep three widths (1, 2 and 3 units) and the
+# widest still has a spatial layout; below it every prototype would be one or two units.
+MIN_SIDE = 16
 ASPECT = 0.3  # Serre et al.'s γ: the Gabor envelope's minor-to-major axis ratio
 # Guards the S1 division where the image is exactly flat (the patch norm is 0, and so is the dot product).
 _MIN_PATCH_NORM = 1e-6
@@ -328,7 +333,7 @@ class HMAX:
         return (extent - 1) / 2, extent
 
     def fit_prototypes(
-        self, images: Sequence[np.ndarray], *, n: int, sizes: Sequence[int] = (4, 8, 12, 16), seed: int = 0
+        self, images: Sequence[np.ndarray], *, n: int, sizes: Sequence[int] = PROTOTYPE_SIZES, seed: int = 0
     ) -> HMAX:
         """Sample the S2 prototypes from the C1 of training images (Serre et al. 2007, section 2.2).
 
@@ -404,6 +409,42 @@ class HMAX:
             members = np.array([k for k, t in enumerate(templates) if t.shape[0] == size], dtype=np.int64)
             matrix = np.stack([templates[k].ravel() for k in members], axis=1)
             self._groups.append(_SizeGroup(size, members, matrix, np.einsum("ij,ij->j", matrix, matrix)))
+
+    def scaled_sizes(self, shape: tuple[int, ...], sizes: Sequence[int] = PROTOTYPE_SIZES) -> tuple[int, ...]:
+        """Prototype widths that fit the finest band's C1 grid of images of ``shape``.
+
+        ``sizes`` as they are where the widest fits; else each scaled by the ratio of the units
+        the grid offers, ``u = min(H, W) // step - 1``, to the widest, rounded up, so that the
+        widest becomes ``u`` and the others keep their proportions (equal widths merge). This is
+        what HMAX's scale bands do for an object seen smaller: its receptive fields shrink with it.
+
+        Parameters
+        ----------
+        shape : tuple of int
+            ``(H, W, ...)`` of the smallest image the prototypes must fit, at least
+            :data:`MIN_SIDE` pixels each way.
+        sizes : sequence of int
+            The widths for images large enough, in C1 units, each at least 1.
+
+        Returns
+        -------
+        tuple of int
+            Distinct widths, in the order of ``sizes``.
+
+        Raises
+        ------
+        ValueError
+            An image side under :data:`MIN_SIDE` pixels.
+        """
+        if min(shape[:2]) < MIN_SIDE:
+            raise ValueError(f"images must be at least {MIN_SIDE} × {MIN_SIDE} pixels, got shape {tuple(shape)}")
+        for size in sizes:
+            integer("each of sizes", size, low=1)
+        units = min(shape[:2]) // self._bands[0].step - 1
+        widest = max(sizes)
+        if units >= widest:
+            return tuple(sizes)
+        return tuple(dict.fromkeys(math.ceil(size * units / widest) for size in sizes))
 
     def _check_fits(self, shape: tuple[int, ...], size: int, name: str) -> None:
         """Raise ValueError unless a size × size prototype fits the finest band of an image of shape."""
