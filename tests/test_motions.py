@@ -3,6 +3,7 @@ wrote, both sides of the one format."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -44,9 +45,8 @@ def test_the_reader_gives_back_what_the_writer_wrote(rows, tmp_path, suffix):
         for _, row in rows:
             writer.write(row)
     if suffix == ".jsonl":
-        import json
-
-        back = [motions.typed_row(json.loads(line), f"line {k}") for k, line in enumerate(path.read_text().splitlines())]
+        lines = path.read_text().splitlines()
+        back = [motions.typed_row(json.loads(line), f"line {k}") for k, line in enumerate(lines)]
     else:
         back = motions.read_motions(path)
     assert len(back) == len(rows)
