@@ -38,6 +38,27 @@ pub(crate) fn kernels() -> &'static str {
     "portable"
 }
 
+/// A plain loop built twice: once for any CPU and once more with AVX2 enabled, so that the
+/// compiler vectorises it with AVX2's instructions, the latter run where [`detected`] says so.
+///
+/// `twice!([generics] (argument: Type, …) -> Return { body })` in a function whose arguments
+/// (or locals) of those names and types are in scope evaluates `body` from a copy compiled for
+/// AVX2, or from the portable build. The body is the same tokens in both builds, and should be a
+/// call of an `#[inline(always)]` function, so that each build inlines its own copy of the loop.
+macro_rules! twice {
+    ([$($generics:tt)*] ($($arg:ident: $type:ty),* $(,)?) $(-> $ret:ty)? $body:block) => {{
+        #[cfg(target_arch = "x86_64")]
+        if $crate::avx2::detected() {
+            #[target_feature(enable = "avx2")]
+            unsafe fn avx2<$($generics)*>($($arg: $type),*) $(-> $ret)? $body
+            // SAFETY: the CPU has AVX2.
+            return unsafe { avx2($($arg),*) };
+        }
+        $body
+    }};
+}
+pub(crate) use twice;
+
 #[cfg(test)]
 mod tests {
     use super::*;

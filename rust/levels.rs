@@ -276,16 +276,9 @@ fn extremes<T: Copy + PartialOrd>(
 /// too, where the CPU has it (whose unsigned 16-bit minima SSE2 lacks).
 fn extremes_of<T: Copy + PartialOrd>(values: &[T], ok: &[bool], first: T) -> (T, T) {
     use extremes_plain as plain;
-    #[cfg(target_arch = "x86_64")]
-    if crate::avx2::detected() {
-        #[target_feature(enable = "avx2")]
-        unsafe fn avx2<T: Copy + PartialOrd>(values: &[T], ok: &[bool], first: T) -> (T, T) {
-            plain(values.iter().zip(ok), first)
-        }
-        // SAFETY: the CPU has AVX2.
-        return unsafe { avx2(values, ok, first) };
-    }
-    plain(values.iter().zip(ok), first)
+    crate::avx2::twice!([T: Copy + PartialOrd] (values: &[T], ok: &[bool], first: T) -> (T, T) {
+        plain(values.iter().zip(ok), first)
+    })
 }
 
 /// [`extremes_of`] over (value, valid) pairs, inlined into each build of it.
@@ -327,22 +320,15 @@ fn map_valid<T: Copy, O: Copy>(
     value: impl Fn(T) -> O,
 ) {
     use map_valid_plain as plain;
-    #[cfg(target_arch = "x86_64")]
-    if crate::avx2::detected() {
-        #[target_feature(enable = "avx2")]
-        unsafe fn avx2<T: Copy, O: Copy>(
-            values: &[T],
-            ok: &[bool],
-            out: &mut [O],
-            invalid: O,
-            value: impl Fn(T) -> O,
-        ) {
-            plain(values.iter().zip(ok), out, invalid, value);
-        }
-        // SAFETY: the CPU has AVX2.
-        return unsafe { avx2(values, ok, out, invalid, value) };
-    }
-    plain(values.iter().zip(ok), out, invalid, value);
+    crate::avx2::twice!([T: Copy, O: Copy] (
+        values: &[T],
+        ok: &[bool],
+        out: &mut [O],
+        invalid: O,
+        value: impl Fn(T) -> O,
+    ) {
+        plain(values.iter().zip(ok), out, invalid, value)
+    })
 }
 
 /// [`map_valid`] over (value, valid) pairs, inlined into each build of it.
@@ -401,21 +387,14 @@ pub fn median3x3_into(
     out: &mut Array2<u8>,
     scratch: &mut Scratch,
 ) {
-    #[cfg(target_arch = "x86_64")]
-    if crate::avx2::detected() {
-        #[target_feature(enable = "avx2")]
-        unsafe fn avx2(
-            levels: &Array2<u8>,
-            valid: &Array2<bool>,
-            out: &mut Array2<u8>,
-            scratch: &mut Scratch,
-        ) {
-            median3x3_plain(levels, valid, out, scratch);
-        }
-        // SAFETY: the CPU has AVX2.
-        return unsafe { avx2(levels, valid, out, scratch) };
-    }
-    median3x3_plain(levels, valid, out, scratch);
+    crate::avx2::twice!([] (
+        levels: &Array2<u8>,
+        valid: &Array2<bool>,
+        out: &mut Array2<u8>,
+        scratch: &mut Scratch,
+    ) {
+        median3x3_plain(levels, valid, out, scratch)
+    })
 }
 
 /// [`median3x3_into`], inlined into each build of it.

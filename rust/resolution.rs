@@ -149,20 +149,9 @@ fn block<T: Value>(values: [T; 4], ok: [bool; 4]) -> T {
 /// (row-major, as long as `src`, if given). Compiled for AVX2 too, where the CPU has it (the
 /// same operations, vectorised).
 fn halve<T: Value>(src: ArrayView2<T>, mask: Option<&[bool]>, out: &mut Array2<T>) {
-    #[cfg(target_arch = "x86_64")]
-    if crate::avx2::detected() {
-        #[target_feature(enable = "avx2")]
-        unsafe fn halve_avx2<T: Value>(
-            src: ArrayView2<T>,
-            mask: Option<&[bool]>,
-            out: &mut Array2<T>,
-        ) {
-            halve_plain(src, mask, out);
-        }
-        // SAFETY: the CPU has AVX2.
-        return unsafe { halve_avx2(src, mask, out) };
-    }
-    halve_plain(src, mask, out);
+    crate::avx2::twice!([T: Value] (src: ArrayView2<T>, mask: Option<&[bool]>, out: &mut Array2<T>) {
+        halve_plain(src, mask, out)
+    })
 }
 
 /// [`halve`], inlined into each build of it.

@@ -310,22 +310,16 @@ impl Terms {
         ends: (usize, usize),
         scale: f64,
     ) {
-        #[cfg(target_arch = "x86_64")]
-        if crate::avx2::detected() {
-            #[target_feature(enable = "avx2")]
-            unsafe fn avx2(
-                terms: &Terms,
-                curve: &mut [f64],
-                occupied: &[(usize, f64)],
-                ends: (usize, usize),
-                scale: f64,
-            ) {
-                terms.sweep_plain(curve, occupied, ends, scale);
-            }
-            // SAFETY: the CPU has AVX2.
-            return unsafe { avx2(self, curve, occupied, ends, scale) };
-        }
-        self.sweep_plain(curve, occupied, ends, scale);
+        let terms = self;
+        crate::avx2::twice!([] (
+            terms: &Terms,
+            curve: &mut [f64],
+            occupied: &[(usize, f64)],
+            ends: (usize, usize),
+            scale: f64,
+        ) {
+            terms.sweep_plain(curve, occupied, ends, scale)
+        })
     }
 
     /// [`Terms::sweep`], inlined into each build of it.
