@@ -1,4 +1,4 @@
-//! The stage-2 discrete wavelet transform on reusable buffers: the tap plans of the two axes,
+//! The stage-4 discrete wavelet transform on reusable buffers: the tap plans of the two axes,
 //! the two 1-D analysis steps, and the levels of a multi-level transform.
 
 use ndarray::{Array2, CowArray, Ix2};

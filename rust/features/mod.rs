@@ -1,4 +1,4 @@
-//! Stage 2 of "Type-2 Fuzzy Sets based Ego-Motion Compensation" (section 2.3, Fig. 6): the
+//! Stage 4 of "Type-2 Fuzzy Sets based Ego-Motion Compensation" (section 2.3, Fig. 6): the
 //! feature point sets. A level-2 two-dimensional discrete wavelet transform of the segmented
 //! depth patch is computed; the significant coefficients of its horizontal, vertical and
 //! diagonal detail subbands, mapped back to full-image pixel coordinates, are the feature point
@@ -127,7 +127,7 @@ named!(Mode {
     "periodization" => Mode::Periodization,
 });
 
-/// The mother wavelet of the stage-2 wavelet transform (section 2.3 of the paper).
+/// The mother wavelet of the stage-4 wavelet transform (section 2.3 of the paper).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Wavelet {
     /// Haar (= Daubechies 1), filter length 2.
@@ -162,7 +162,7 @@ impl Wavelet {
     }
 }
 
-/// How the stage-2 wavelet transform extends the signal beyond its ends (the PyWavelets mode).
+/// How the stage-4 wavelet transform extends the signal beyond its ends (the PyWavelets mode).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Mode {
     /// `zero`: zeros outside the signal.
@@ -180,7 +180,7 @@ pub enum Mode {
     Periodization,
 }
 
-/// One of the three detail subbands of the stage-2 wavelet transform (Fig. 6 of the paper).
+/// One of the three detail subbands of the stage-4 wavelet transform (Fig. 6 of the paper).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Subband {
     /// Horizontal detail `cH`: high-pass along the rows index (axis 0), low-pass along the
@@ -193,7 +193,7 @@ pub enum Subband {
     Diagonal,
 }
 
-/// The three detail subbands of one level of the stage-2 wavelet transform.
+/// The three detail subbands of one level of the stage-4 wavelet transform.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Subbands {
     /// Horizontal detail coefficients `cH` (pywt key `'da'`).
@@ -204,7 +204,7 @@ pub struct Subbands {
     pub diagonal: Array2<f64>,
 }
 
-/// A multi-level stage-2 wavelet decomposition, laid out like `pywt.wavedec2`'s result
+/// A multi-level stage-4 wavelet decomposition, laid out like `pywt.wavedec2`'s result
 /// `[cA_n, (cH_n, cV_n, cD_n), …, (cH_1, cV_1, cD_1)]`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Decomposition {
@@ -214,7 +214,7 @@ pub struct Decomposition {
     pub details: Vec<Subbands>,
 }
 
-/// Single-level 2-D discrete wavelet transform of the stage-2 feature extraction, equal to
+/// Single-level 2-D discrete wavelet transform of the stage-4 feature extraction, equal to
 /// `pywt.dwt2(image, wavelet, mode=mode)`: returns `(cA, Subbands { cH, cV, cD })`.
 ///
 /// Each axis of length `N` gives `⌊(N + F − 1)/2⌋` coefficients (`⌈N/2⌉` in periodization
@@ -257,7 +257,7 @@ fn check_size(level: usize, (rows, cols): (usize, usize)) -> Result<()> {
     Ok(())
 }
 
-/// Multi-level 2-D discrete wavelet decomposition of the stage-2 feature extraction (the paper
+/// Multi-level 2-D discrete wavelet decomposition of the stage-4 feature extraction (the paper
 /// uses `level = 2`), equal to `pywt.wavedec2(image, wavelet, mode=mode, level=level)`.
 ///
 /// # Errors
@@ -289,7 +289,7 @@ pub fn wavedec2(
     })
 }
 
-/// One feature point set of stage 2 (Fig. 6 of the paper): the significant coefficients of one
+/// One feature point set of stage 4 (Fig. 6 of the paper): the significant coefficients of one
 /// detail subband at one level, as points in full-image coordinates.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PointSet {
@@ -302,7 +302,7 @@ pub struct PointSet {
     pub points: Vec<[f64; 2]>,
 }
 
-/// The feature point sets of stage 2 (section 2.3, Fig. 6 of the paper): for every level and
+/// The feature point sets of stage 4 (section 2.3, Fig. 6 of the paper): for every level and
 /// every detail subband of `decomposition` (computed with `wavelet` and `mode` from a patch whose
 /// top-left pixel is `origin = (row0, col0)` of the full image), the coefficients with
 /// `|c| > rel_threshold · max|c|`, as `[x, y]` full-image coordinates.
@@ -348,7 +348,7 @@ pub fn subband_points(
     sets
 }
 
-/// Reusable buffers of stage 2 (the patch, the DWT's intermediate and output arrays, its tap
+/// Reusable buffers of stage 4 (the patch, the DWT's intermediate and output arrays, its tap
 /// plans, the coefficient positions) for [`object_point_sets_into`], which writes the point sets
 /// straight into its caller's vectors.
 #[derive(Clone, Debug, Default)]
@@ -358,7 +358,7 @@ pub struct Scratch {
     positions: Positions,
 }
 
-/// The point sets of one object (stage 2 applied to stage 3's output): the DWT of its mask, or of
+/// The point sets of one object (stage 4 applied to stage 3's output): the DWT of its mask, or of
 /// its levels masked to it, over its bounding box grown by `margin` (clipped to the frame).
 ///
 /// With `params.point_sets` `Subband` there is one set per (level, subband), 3·level in all, as in

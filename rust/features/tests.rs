@@ -764,7 +764,7 @@ mod proptests {
 
 // ---------------------------------------------------------------- the plain reference
 
-/// Stage 2 in its plainest form, the reference that the transform on reusable buffers (and the
+/// Stage 4 in its plainest form, the reference that the transform on reusable buffers (and the
 /// wrappers over it) must match bit for bit: each coefficient is the sum over the filter taps of
 /// the mode-extended signal, from 0.0 in tap order, with the taps where the extension is zero
 /// left out (the order of the fast code's sums, so the bits agree); each point sits where its
@@ -1024,7 +1024,7 @@ mod against_the_plain_reference {
     use crate::segmentation::Object;
     use proptest::prelude::*;
 
-    /// An object labelled `label` with bounding box `bbox` (the only fields stage 2 reads).
+    /// An object labelled `label` with bounding box `bbox` (the only fields stage 4 reads).
     fn object(label: u32, bbox: [usize; 4]) -> Object {
         Object {
             label,
