@@ -148,29 +148,40 @@ impl Field for usize {
     }
 }
 
-/// [`Field`] for the named choices.
+/// The configuration's choice fields, from one list of (public name => type): their [`Field`]s,
+/// and the names each accepts ([`PyConfig::choices`]).
 macro_rules! choice_fields {
-    ($($type:ty),*) => {$(
-        impl Field for $type {
-            fn extract(name: &str, value: &Bound<'_, PyAny>) -> PyResult<Self> {
-                choice(name, value)
+    ($($field:literal => $type:ty;)*) => {
+        $(
+            impl Field for $type {
+                fn extract(name: &str, value: &Bound<'_, PyAny>) -> PyResult<Self> {
+                    choice(name, value)
+                }
+                fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+                    Ok(PyString::new(py, self.name()).into_any())
+                }
             }
-            fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-                Ok(PyString::new(py, self.name()).into_any())
+        )*
+
+        /// The names the choice field `field` accepts, or `None` for a field that is not a choice.
+        fn choice_names(field: &str) -> Option<&'static [&'static str]> {
+            match field {
+                $($field => Some(<$type as Named>::NAMES),)*
+                _ => None,
             }
         }
-    )*};
+    };
 }
 
-choice_fields!(
-    crate::levels::DepthKind,
-    sweep::Fuzziness,
-    crate::rejection::Method,
-    features::FeatureInput,
-    features::PointSets,
-    features::Wavelet,
-    features::Mode
-);
+choice_fields! {
+    "depth_kind" => crate::levels::DepthKind;
+    "fuzziness" => sweep::Fuzziness;
+    "rejection" => crate::rejection::Method;
+    "feature_input" => features::FeatureInput;
+    "point_sets" => features::PointSets;
+    "wavelet" => features::Wavelet;
+    "wavelet_mode" => features::Mode;
+}
 
 /// The configuration's fields by their public names (those of `egocomp.EstimatorConfig`), in
 /// its order, each with its place in [`Config`].
@@ -281,66 +292,44 @@ impl PyConfig {
     /// that is not a choice.
     #[staticmethod]
     fn choices(field: &str) -> Option<Vec<&'static str>> {
-        let names: &[&str] = match field {
-            "depth_kind" => crate::levels::DepthKind::NAMES,
-            "fuzziness" => sweep::Fuzziness::NAMES,
-            "wavelet" => features::Wavelet::NAMES,
-            "wavelet_mode" => features::Mode::NAMES,
-            "feature_input" => features::FeatureInput::NAMES,
-            "point_sets" => features::PointSets::NAMES,
-            "rejection" => crate::rejection::Method::NAMES,
-            _ => return None,
-        };
-        Some(names.to_vec())
+        choice_names(field).map(<[&str]>::to_vec)
     }
 }
 
-/// Why a pair of frames could not be estimated (the core's side of `egocomp.Failure`).
-#[pyclass(name = "Failure", eq, eq_int, frozen, hash, module = "egocomp._core")]
-#[derive(Clone, Copy, PartialEq, Eq, Hash)]
-pub enum PyFailure {
-    #[pyo3(name = "NO_REFERENCE_OBJECTS")]
-    NoReferenceObjects,
-    #[pyo3(name = "INVALID_FRAME")]
-    InvalidFrame,
-    #[pyo3(name = "NO_CURRENT_OBJECTS")]
-    NoCurrentObjects,
-    #[pyo3(name = "NO_MATCH")]
-    NoMatch,
-    #[pyo3(name = "NO_FIT")]
-    NoFit,
-    #[pyo3(name = "TOO_ROUND")]
-    TooRound,
-    #[pyo3(name = "NOT_IMPROVED")]
-    NotImproved,
+/// The core's failures and their Python names, from one list: `PyFailure` and its two mappings.
+macro_rules! failures {
+    ($($variant:ident => $name:tt;)*) => {
+        /// Why a pair of frames could not be estimated (the core's side of `egocomp.Failure`).
+        #[pyclass(name = "Failure", eq, eq_int, frozen, hash, module = "egocomp._core")]
+        #[derive(Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum PyFailure {
+            $(#[pyo3(name = $name)] $variant,)*
+        }
+
+        impl PyFailure {
+            fn of(failure: motion::Failure) -> PyFailure {
+                match failure {
+                    $(motion::Failure::$variant => PyFailure::$variant,)*
+                }
+            }
+
+            fn failure(self) -> motion::Failure {
+                match self {
+                    $(PyFailure::$variant => motion::Failure::$variant,)*
+                }
+            }
+        }
+    };
 }
 
-impl PyFailure {
-    fn of(failure: motion::Failure) -> PyFailure {
-        use motion::Failure as F;
-        match failure {
-            F::NoReferenceObjects => PyFailure::NoReferenceObjects,
-            F::InvalidFrame => PyFailure::InvalidFrame,
-            F::NoCurrentObjects => PyFailure::NoCurrentObjects,
-            F::NoMatch => PyFailure::NoMatch,
-            F::NoFit => PyFailure::NoFit,
-            F::TooRound => PyFailure::TooRound,
-            F::NotImproved => PyFailure::NotImproved,
-        }
-    }
-
-    fn failure(self) -> motion::Failure {
-        use motion::Failure as F;
-        match self {
-            PyFailure::NoReferenceObjects => F::NoReferenceObjects,
-            PyFailure::InvalidFrame => F::InvalidFrame,
-            PyFailure::NoCurrentObjects => F::NoCurrentObjects,
-            PyFailure::NoMatch => F::NoMatch,
-            PyFailure::NoFit => F::NoFit,
-            PyFailure::TooRound => F::TooRound,
-            PyFailure::NotImproved => F::NotImproved,
-        }
-    }
+failures! {
+    NoReferenceObjects => "NO_REFERENCE_OBJECTS";
+    InvalidFrame => "INVALID_FRAME";
+    NoCurrentObjects => "NO_CURRENT_OBJECTS";
+    NoMatch => "NO_MATCH";
+    NoFit => "NO_FIT";
+    TooRound => "TOO_ROUND";
+    NotImproved => "NOT_IMPROVED";
 }
 
 #[pymethods]
@@ -839,7 +828,7 @@ mod core_module {
         estimate_motion, fuzziness_curve, kernels, py_estimate_sequence, py_fit_ellipse,
         py_local_maxima, py_wavedec2, segment, warp, PyBorder, PyConfig, PyEllipse, PyEstimator,
         PyFailure, PyInterpolation, PyMotion, PyObject, PySegmentation,
-    };
+};
 
     #[cfg(feature = "test-hooks")]
     #[pymodule_export]

@@ -6,6 +6,7 @@ import copy
 import dataclasses
 import multiprocessing
 import pickle
+import re
 import threading
 
 import egocomp
@@ -40,6 +41,16 @@ def test_the_choices_are_the_cores():
         for name in names:
             assert getattr(E(**{field: name}), field) == name
     assert _core.Config.choices("alpha") is None
+
+
+def test_every_named_field_has_its_choices_and_no_other():
+    defaults = _core.Config.default().as_dict()
+    named = {name for name, value in defaults.items() if isinstance(value, str)}
+    assert {name for name in _core.Config.fields() if _core.Config.choices(name) is not None} == named
+    for name in named:  # a bad name is refused with the very list choices gives
+        listed = ", ".join(repr(n).replace("'", '"') for n in _core.Config.choices(name))
+        with pytest.raises(ValueError, match=re.escape(f"{name} must be one of {listed}, got")):
+            _core.Config(**{name: "nonesuch"})
 
 
 def test_a_used_config_pickles_deep_copies_and_compares_equal(disparity):
@@ -167,6 +178,9 @@ def test_every_core_failure_is_a_failure_with_the_same_text():
     stabilizer_only = {Failure.FRAME_MISMATCH, Failure.UNREADABLE_FRAME}
     assert {Failure(f.text) for f in _core.Failure.all()} == set(Failure) - stabilizer_only
     assert len(_core.Failure.all()) == len(Failure) - len(stabilizer_only)
+    # The core's name of each failure is the package's name of its text.
+    for f in _core.Failure.all():
+        assert getattr(_core.Failure, Failure(f.text).name) == f, f
 
 
 def test_a_failed_motion_has_a_failure_and_an_estimated_one_none(disparity):
