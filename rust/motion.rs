@@ -340,6 +340,66 @@ pub fn segment_frame(
     Ok(frame)
 }
 
+/// One object's feature point set (stage 4) and the ellipse fitted to it (stage 5).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectPoints {
+    /// The object's label in its frame's segmentation.
+    pub label: u32,
+    /// The wavelet level, 1 = finest.
+    pub level: usize,
+    /// The detail subband, or `None` for a level's three subbands in one set
+    /// ([`features::PointSets::Level`]).
+    pub subband: Option<features::Subband>,
+    /// The points `[x, y]` in full-image pixel coordinates.
+    pub points: Vec<[f64; 2]>,
+    /// The Halíř–Flusser fit of the points, or `None` where there is none.
+    pub ellipse: Option<Ellipse>,
+}
+
+/// Stages 4 and 5 on one frame segmented as [`segment_frame`] segments it: every object's point
+/// sets, made and fitted as the estimator makes and fits them, by object (in the segmentation's
+/// order), then by level and subband (as [`features::object_point_sets`] orders them).
+///
+/// # Errors
+/// As [`segment_frame`].
+pub fn frame_point_sets(
+    depth: &Depth,
+    mask: Option<ArrayView2<bool>>,
+    config: &Config,
+) -> Result<Vec<ObjectPoints>> {
+    const SUBBANDS: [features::Subband; 3] = [
+        features::Subband::Horizontal,
+        features::Subband::Vertical,
+        features::Subband::Diagonal,
+    ];
+    let frame = segment_frame(depth, mask, config)?;
+    let joint = config.features.point_sets == features::PointSets::Level;
+    let mut out = Vec::new();
+    for object in &frame.segmentation.objects {
+        let sets = features::object_point_sets(
+            &frame.levels.levels,
+            &frame.segmentation.labels,
+            object,
+            &config.features,
+        );
+        for (k, points) in sets.into_iter().enumerate() {
+            let (level, subband) = if joint {
+                (k + 1, None)
+            } else {
+                (k / 3 + 1, Some(SUBBANDS[k % 3]))
+            };
+            out.push(ObjectPoints {
+                label: object.label,
+                level,
+                subband,
+                ellipse: fit_ellipse(&points),
+                points,
+            });
+        }
+    }
+    Ok(out)
+}
+
 /// The least edge support (pixels with a gradient, see [`crate::refinement::Refined`]) of each
 /// frame at which a refinement is an estimate where the paper's estimate failed: a flat frame
 /// agrees with any motion.

@@ -698,6 +698,17 @@ pub struct PyEllipse {
     angle_deg: f64,
 }
 
+impl From<crate::ellipse::Ellipse> for PyEllipse {
+    fn from(e: crate::ellipse::Ellipse) -> PyEllipse {
+        PyEllipse {
+            centre: (e.centre[0], e.centre[1]),
+            semi_major: e.semi_major,
+            semi_minor: e.semi_minor,
+            angle_deg: e.angle_deg,
+        }
+    }
+}
+
 /// The Halíř–Flusser ellipse fit of `(N, 2)` points `(x, y)`, or `None` when there is none.
 #[pyfunction(name = "fit_ellipse")]
 fn py_fit_ellipse(
@@ -715,12 +726,55 @@ fn py_fit_ellipse(
         let pts: Vec<[f64; 2]> = view.rows().into_iter().map(|r| [r[0], r[1]]).collect();
         crate::ellipse::fit_ellipse(&pts)
     })?;
-    Ok(fit.map(|e| PyEllipse {
-        centre: (e.centre[0], e.centre[1]),
-        semi_major: e.semi_major,
-        semi_minor: e.semi_minor,
-        angle_deg: e.angle_deg,
-    }))
+    Ok(fit.map(PyEllipse::from))
+}
+
+/// One object's point set (stage 4) with its ellipse fit (stage 5).
+#[pyclass(name = "PointSet", frozen, get_all, module = "egocomp._core")]
+pub struct PyPointSet {
+    label: u32,
+    level: usize,
+    subband: &'static str,
+    points: Py<PyArray2<f64>>,
+    ellipse: Option<Py<PyEllipse>>,
+}
+
+/// Every object's point sets and their ellipse fits, on one frame segmented as `segment` does.
+#[pyfunction]
+#[pyo3(signature = (depth, config, mask = None))]
+fn point_sets(
+    py: Python<'_>,
+    depth: DepthArg<'_>,
+    config: &PyConfig,
+    mask: Option<PyReadonlyArray2<'_, bool>>,
+) -> PyResult<Vec<PyPointSet>> {
+    use features::Subband;
+    let d = depth.view();
+    let m = view(&mask);
+    let sets = guarded(py, "point_sets", || {
+        motion::frame_point_sets(&d, m, &config.0)
+    })?
+    .map_err(to_py)?;
+    sets.into_iter()
+        .map(|s| {
+            let points = ndarray::Array2::from(s.points).into_pyarray(py).unbind();
+            Ok(PyPointSet {
+                label: s.label,
+                level: s.level,
+                subband: match s.subband {
+                    Some(Subband::Horizontal) => "H",
+                    Some(Subband::Vertical) => "V",
+                    Some(Subband::Diagonal) => "D",
+                    None => "HVD",
+                },
+                points,
+                ellipse: s
+                    .ellipse
+                    .map(|e| Py::new(py, PyEllipse::from(e)))
+                    .transpose()?,
+            })
+        })
+        .collect()
 }
 
 /// Samples outside the image (the core's side of `compensate`'s `border`).
@@ -825,10 +879,10 @@ fn panic_for_tests(py: Python<'_>, message: &str) -> PyResult<()> {
 mod core_module {
     #[pymodule_export]
     use super::{
-        estimate_motion, fuzziness_curve, kernels, py_estimate_sequence, py_fit_ellipse,
-        py_local_maxima, py_wavedec2, segment, warp, PyBorder, PyConfig, PyEllipse, PyEstimator,
-        PyFailure, PyInterpolation, PyMotion, PyObject, PySegmentation,
-};
+        estimate_motion, fuzziness_curve, kernels, point_sets, py_estimate_sequence,
+        py_fit_ellipse, py_local_maxima, py_wavedec2, segment, warp, PyBorder, PyConfig, PyEllipse,
+        PyEstimator, PyFailure, PyInterpolation, PyMotion, PyObject, PyPointSet, PySegmentation,
+    };
 
     #[cfg(feature = "test-hooks")]
     #[pymodule_export]
@@ -840,6 +894,7 @@ mod core_module {
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
         m.add("EgocompError", m.py().get_type::<super::EgocompError>())?;
         m.add("InternalError", m.py().get_type::<super::InternalError>())?;
+        m.add("MAX_PIXELS", crate::motion::MAX_PIXELS)?;
         Ok(())
     }
 }

@@ -349,3 +349,12 @@ def test_one_version_everywhere(capsys):
     assert egocomp.__version__ == version("egocomp")
     cargo = (Path(__file__).resolve().parents[1] / "Cargo.toml").read_text()
     assert f'\nversion = "{egocomp.__version__}"\n' in cargo
+
+
+def test_the_frame_size_limit_is_the_cores():
+    from egocomp import _arrays, _core
+
+    assert _arrays.MAX_PIXELS == _core.MAX_PIXELS == 2**27  # the README's limit
+    too_many = np.broadcast_to(np.uint8(1), (1, _core.MAX_PIXELS + 1))
+    with pytest.raises(ValueError, match=f"depth may have at most {_core.MAX_PIXELS} pixels"):
+        egocomp.segment(too_many)

@@ -48,4 +48,3 @@ def test_hmax_reads_colour_through_the_one_conversion():
     gray = _arrays.gray(image, "image")
     np.testing.assert_array_equal(model.s1(image), model.s1(gray))
     np.testing.assert_array_equal(model.s1(np.dstack([image, image[..., :1]])), model.s1(gray))
-

@@ -320,3 +320,52 @@ def test_estimate_motion_with_masks_equals_reference(disparity):
     r = reference.estimate_motion(prev, curr, prev_mask=pm, curr_mask=cm)
     assert r.ok
     assert_same_motion(egocomp.estimate_motion(prev, curr, prev_mask=pm, curr_mask=cm, config=E()), r)
+
+
+# --- point sets and their fits -----------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "scene,scale,config",
+    [("tsukuba", 1.0, "default"), ("art", 0.5, "subband"), ("cones", 0.5, "db2_levels")],
+    ids=lambda v: str(v),
+)
+def test_point_sets_equal_reference(disparity, scene, scale, config):
+    d = disparity(scene, scale)
+    cfg = CONFIGS[config]
+    levels, _, _, _, labels, objects = reference_segmentation(d, cfg)
+    expected = [
+        (obj.label, level, subband, points)
+        for obj in objects
+        for level, subband, points in _quiet(reference.object_points, levels, labels, obj, cfg)
+    ]
+    got = egocomp.point_sets(d, config=cfg)
+    assert [(s.label, s.level, s.subband) for s in got] == [e[:3] for e in expected]
+    fits = 0
+    for s, (_, _, _, points) in zip(got, expected):
+        assert s.points.dtype == np.float64 and s.points.shape == points.shape
+        np.testing.assert_allclose(s.points, points, rtol=0, atol=1e-9)
+        ref = reference.fit_ellipse(points)
+        assert (s.ellipse is None) == (ref is None), (s, ref)
+        if ref is not None:
+            fits += 1
+            assert s.ellipse.centre == pytest.approx(ref.centre, abs=1e-6)
+            assert (s.ellipse.semi_major, s.ellipse.semi_minor) == pytest.approx(
+                (ref.semi_major, ref.semi_minor), rel=1e-6
+            )
+            # Angles compare modulo 180°.
+            assert (s.ellipse.angle_deg - ref.angle_deg + 90) % 180 - 90 == pytest.approx(0, abs=1e-5)
+    # Not vacuous: the scene has objects whose sets are fitted.
+    assert fits >= 3
+
+
+def test_point_sets_are_the_fits_of_their_points(disparity):
+    for s in egocomp.point_sets(disparity("tsukuba", 1.0)):
+        assert s.ellipse == egocomp.fit_ellipse(s.points)
+
+
+def test_point_sets_refuse_bad_frames():
+    with pytest.raises(ValueError, match="must be at least 4×4 pixels"):
+        egocomp.point_sets(np.ones((3, 40), np.uint8))
+    with pytest.raises(TypeError, match="mask must be a boolean"):
+        egocomp.point_sets(np.ones((40, 40), np.uint8), mask=np.ones((40, 40)))

@@ -14,7 +14,7 @@ from .config import EstimatorConfig
 from .ellipse import Ellipse, fit_ellipse
 from .errors import EgocompError, InternalError
 from .estimator import Estimator, estimate_motion, estimate_sequence
-from .features import dwt2
+from .features import PointSet, dwt2, point_sets
 from .fidelity import itf
 from .motion import Failure, Motion
 from .segmentation import Segmentation, SegmentedObject, segment
@@ -32,6 +32,7 @@ __all__ = [
     "InternalError",
     "Intrinsics",
     "Motion",
+    "PointSet",
     "SegmentedObject",
     "Segmentation",
     "StabilizedFrame",
@@ -44,5 +45,6 @@ __all__ = [
     "fuzziness_curve",
     "itf",
     "local_maxima",
+    "point_sets",
     "segment",
 ]

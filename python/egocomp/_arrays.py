@@ -8,11 +8,12 @@ import math
 
 import numpy as np
 
+from . import _core
 from .config import EstimatorConfig
 from .extras import load
 
 DEPTH_DTYPES = (np.uint8, np.uint16, np.float32, np.float64)
-MAX_PIXELS = 1 << 27  # as the core's motion::MAX_PIXELS: a pair takes about 40 bytes a pixel
+MAX_PIXELS = _core.MAX_PIXELS  # the most pixels a frame may have: a pair takes about 40 bytes a pixel
 
 
 def _native(a: np.ndarray) -> np.ndarray:

@@ -12,10 +12,12 @@ __all__ = [
     "Ellipse",
     "Estimator",
     "Failure",
+    "MAX_PIXELS",
     "Interpolation",
     "InternalError",
     "Motion",
     "Object",
+    "PointSet",
     "Segmentation",
     "estimate_motion",
     "estimate_sequence",
@@ -23,10 +25,13 @@ __all__ = [
     "fuzziness_curve",
     "kernels",
     "local_maxima",
+    "point_sets",
     "segment",
     "warp",
     "wavedec2",
 ]
+
+MAX_PIXELS: int
 
 class EgocompError(Exception): ...
 class InternalError(EgocompError): ...
@@ -138,6 +143,19 @@ class Ellipse:
     def angle_deg(self) -> float: ...
 
 @final
+class PointSet:
+    @property
+    def label(self) -> int: ...
+    @property
+    def level(self) -> int: ...
+    @property
+    def subband(self) -> str: ...
+    @property
+    def points(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def ellipse(self) -> Ellipse | None: ...
+
+@final
 class Border:
     CONSTANT: Border
     REPLICATE: Border
@@ -162,6 +180,9 @@ def estimate_sequence(frames: list[npt.NDArray[np.generic]], config: Config) -> 
 def segment(
     depth: npt.NDArray[np.generic], config: Config, mask: npt.NDArray[np.bool_] | None = None
 ) -> Segmentation: ...
+def point_sets(
+    depth: npt.NDArray[np.generic], config: Config, mask: npt.NDArray[np.bool_] | None = None
+) -> list[PointSet]: ...
 def fuzziness_curve(
     hist: npt.NDArray[np.uint64], fuzziness: str, alpha: float, shape_left: float, shape_right: float
 ) -> npt.NDArray[np.float64]: ...

@@ -50,7 +50,11 @@ def fit_ellipse(points: np.ndarray) -> Ellipse | None:
         raise ValueError(f"points must have shape (N, 2), got {p.shape}")
     if p.dtype.kind not in "biuf":
         raise TypeError(f"points must be real, got dtype {p.dtype}")
-    fit = _core.fit_ellipse(p.astype(np.float64))
+    return of_core(_core.fit_ellipse(p.astype(np.float64)))
+
+
+def of_core(fit: _core.Ellipse | None) -> Ellipse | None:
+    """The core's fit as an :class:`Ellipse` (None as it is)."""
     if fit is None:
         return None
     return Ellipse(centre=fit.centre, semi_major=fit.semi_major, semi_minor=fit.semi_minor, angle_deg=fit.angle_deg)

@@ -11,7 +11,6 @@ state, and saves it when given a ``path``.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import sys
 from collections.abc import Mapping, Sequence
@@ -20,11 +19,10 @@ from typing import TYPE_CHECKING, Any, Literal, Union
 
 import numpy as np
 
-from . import reference
 from .config import EstimatorConfig
-from .ellipse import fit_ellipse
 from .estimator import estimate_motion
 from .extras import MissingExtra
+from .features import PointSet, point_sets
 from .io.files import IMAGE_SUFFIXES, VideoFrames, read_depth, read_image
 from .io.motions import COLUMNS, read_motions, typed_row
 from .motion import Failure
@@ -211,19 +209,11 @@ def estimates(motions: PathLike | Sequence[Mapping[str, object]], *, path: PathL
 # --- one frame pair ----------------------------------------------------------------------------
 
 
-def _point_sets(seg: Segmentation, config: EstimatorConfig) -> list[tuple[int, int, str, np.ndarray]]:
-    """Every complete object's point sets as stage 4 makes them: (label, level, subband, points),
-    with subband ``"HVD"`` for a level's union (``point_sets="level"``).
-
-    The core does not expose its point sets; :mod:`egocomp.reference` makes the same ones,
-    parameter for parameter, from the segmentation's levels and labels."""
-    out = []
-    for obj in seg.objects:
-        if obj.complete:
-            ref = reference.RefObject(**dataclasses.asdict(obj))
-            for level, subband, points in reference.object_points(seg.levels, seg.labels, ref, config):
-                out.append((obj.label, level, subband, points))
-    return out
+def _point_sets(depth: np.ndarray, seg: Segmentation, config: EstimatorConfig) -> list[PointSet]:
+    """The point sets, with their fits, of every object of ``seg`` (the segmentation of ``depth``)
+    wholly in view: those the estimator fits."""
+    complete = {obj.label for obj in seg.objects if obj.complete}
+    return [s for s in point_sets(depth, config=config) if s.label in complete]
 
 
 def _curve(ax: Axes, seg: Segmentation, title: str, config: EstimatorConfig) -> Axes:
@@ -277,19 +267,20 @@ def _segmentation(ax: Axes, seg: Segmentation, title: str) -> None:
     ax.set_title(f"{title}: {len(seg.objects)} objects, {complete} wholly in view (the others faint)", fontsize=10)
 
 
-def _features(ax: Axes, seg: Segmentation, title: str, config: EstimatorConfig) -> None:
+def _features(ax: Axes, depth: np.ndarray, seg: Segmentation, title: str, config: EstimatorConfig) -> None:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Ellipse as EllipsePatch
 
     _depth_image(ax, seg, alpha=0.5)
     # The points by subband, whatever the sets the ellipses are fitted to.
     by_subband = config.replace(point_sets="subband")
-    for label, level, subband, points in _point_sets(seg, by_subband):
-        colour = SUBBAND_COLOURS[subband]
-        ax.scatter(points[:, 0], points[:, 1], s=3, color=colour, linewidths=0, gid=f"points:{label}:{level}:{subband}")
+    for s in _point_sets(depth, seg, by_subband):
+        colour = SUBBAND_COLOURS[s.subband]
+        gid = f"points:{s.label}:{s.level}:{s.subband}"
+        ax.scatter(s.points[:, 0], s.points[:, 1], s=3, color=colour, linewidths=0, gid=gid)
     n_fits = 0
-    for label, level, subband, points in _point_sets(seg, config):
-        fit = fit_ellipse(points)
+    for s in _point_sets(depth, seg, config):
+        fit = s.ellipse
         if fit is None:
             continue
         n_fits += 1
@@ -302,10 +293,10 @@ def _features(ax: Axes, seg: Segmentation, title: str, config: EstimatorConfig) 
                 2 * fit.semi_minor,
                 angle=-fit.angle_deg,
                 fill=False,
-                edgecolor=SUBBAND_COLOURS.get(subband, LEVEL_SET_COLOUR),
-                linestyle=LEVEL_STYLES[(level - 1) % len(LEVEL_STYLES)],
+                edgecolor=SUBBAND_COLOURS.get(s.subband, LEVEL_SET_COLOUR),
+                linestyle=LEVEL_STYLES[(s.level - 1) % len(LEVEL_STYLES)],
                 linewidth=1.2,
-                gid=f"ellipse:{label}:{level}:{subband}",
+                gid=f"ellipse:{s.label}:{s.level}:{s.subband}",
             )
         )
     handles = [
@@ -373,7 +364,8 @@ def pair(
     """
     motion = estimate_motion(prev_depth, curr_depth, config=config)
     config = config or EstimatorConfig()
-    segs = {"prev": segment(prev_depth, config=config), "curr": segment(curr_depth, config=config)}
+    depths = {"prev": prev_depth, "curr": curr_depth}
+    segs = {name: segment(depth, config=config) for name, depth in depths.items()}
     h, w = segs["prev"].labels.shape
     image_height = 6 * h / w  # each column is 6 inches wide
     fig = _figure(figsize=(12, 3 + 2 * image_height + 0.5), layout="constrained")
@@ -384,7 +376,7 @@ def pair(
             axes[row, col].set_label(f"{part}:{name}")
         measure = _curve(axes[0, col], seg, title, config)
         _segmentation(axes[1, col], seg, title)
-        _features(axes[2, col], seg, title, config)
+        _features(axes[2, col], depths[name], seg, title, config)
     bars, bar_labels = axes[0, 0].get_legend_handles_labels()
     lines, line_labels = measure.get_legend_handles_labels()
     fig.legend(bars + lines, bar_labels + line_labels, loc="outside lower center", ncol=3, fontsize="small")

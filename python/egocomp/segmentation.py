@@ -71,6 +71,17 @@ class Segmentation:
     objects: list[SegmentedObject]
 
 
+def frame_args(
+    depth: object, config: EstimatorConfig | None, mask: object
+) -> tuple[np.ndarray, _core.Config, np.ndarray | None]:
+    """One frame's arguments checked and converted as the core reads them: the depth, the core's
+    configuration (the defaults for None) and the mask."""
+    config = _arrays.config(config)
+    d = _arrays.depth(depth, "depth")
+    _arrays.deep_enough(d, "depth", config.wavelet_levels)
+    return d, config._core_config(), _arrays.mask(mask, "mask", d.shape)
+
+
 def segment(
     depth: np.ndarray, *, config: EstimatorConfig | None = None, mask: np.ndarray | None = None
 ) -> Segmentation:
@@ -97,11 +108,8 @@ def segment(
         As :func:`egocomp.estimate_motion` for one frame (including a frame smaller than
         ``2**config.wavelet_levels``, which could not be estimated).
     """
-    config = _arrays.config(config)
-    d = _arrays.depth(depth, "depth")
-    _arrays.deep_enough(d, "depth", config.wavelet_levels)
-    m = _arrays.mask(mask, "mask", d.shape)
-    s = _core.segment(d, config._core_config(), m)
+    d, core_config, m = frame_args(depth, config, mask)
+    s = _core.segment(d, core_config, m)
     objects = [
         SegmentedObject(
             label=o.label,
