@@ -351,3 +351,10 @@ def test_main_without_inputs_or_with_a_bad_csv_fails_in_one_line(tmp_path, capsy
     assert run(["plot", str(bad), "-o", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "smooth_a" in err
+
+
+def test_the_plots_do_not_import_the_reference():
+    # The product draws what the core computes; the NumPy oracle is the tests' alone.
+    code = "import sys, egocomp.plot; print('egocomp.reference' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
