@@ -148,29 +148,40 @@ impl Field for usize {
     }
 }
 
-/// [`Field`] for the named choices.
+/// The configuration's choice fields, from one list of (public name => type): their [`Field`]s,
+/// and the names each accepts ([`PyConfig::choices`]).
 macro_rules! choice_fields {
-    ($($type:ty),*) => {$(
-        impl Field for $type {
-            fn extract(name: &str, value: &Bound<'_, PyAny>) -> PyResult<Self> {
-                choice(name, value)
+    ($($field:literal => $type:ty;)*) => {
+        $(
+            impl Field for $type {
+                fn extract(name: &str, value: &Bound<'_, PyAny>) -> PyResult<Self> {
+                    choice(name, value)
+                }
+                fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+                    Ok(PyString::new(py, self.name()).into_any())
+                }
             }
-            fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-                Ok(PyString::new(py, self.name()).into_any())
+        )*
+
+        /// The names the choice field `field` accepts, or `None` for a field that is not a choice.
+        fn choice_names(field: &str) -> Option<&'static [&'static str]> {
+            match field {
+                $($field => Some(<$type as Named>::NAMES),)*
+                _ => None,
             }
         }
-    )*};
+    };
 }
 
-choice_fields!(
-    crate::levels::DepthKind,
-    sweep::Fuzziness,
-    crate::rejection::Method,
-    features::FeatureInput,
-    features::PointSets,
-    features::Wavelet,
-    features::Mode
-);
+choice_fields! {
+    "depth_kind" => crate::levels::DepthKind;
+    "fuzziness" => sweep::Fuzziness;
+    "rejection" => crate::rejection::Method;
+    "feature_input" => features::FeatureInput;
+    "point_sets" => features::PointSets;
+    "wavelet" => features::Wavelet;
+    "wavelet_mode" => features::Mode;
+}
 
 /// The configuration's fields by their public names (those of `egocomp.EstimatorConfig`), in
 /// its order, each with its place in [`Config`].
@@ -281,66 +292,44 @@ impl PyConfig {
     /// that is not a choice.
     #[staticmethod]
     fn choices(field: &str) -> Option<Vec<&'static str>> {
-        let names: &[&str] = match field {
-            "depth_kind" => crate::levels::DepthKind::NAMES,
-            "fuzziness" => sweep::Fuzziness::NAMES,
-            "wavelet" => features::Wavelet::NAMES,
-            "wavelet_mode" => features::Mode::NAMES,
-            "feature_input" => features::FeatureInput::NAMES,
-            "point_sets" => features::PointSets::NAMES,
-            "rejection" => crate::rejection::Method::NAMES,
-            _ => return None,
-        };
-        Some(names.to_vec())
+        choice_names(field).map(<[&str]>::to_vec)
     }
 }
 
-/// Why a pair of frames could not be estimated (the core's side of `egocomp.Failure`).
-#[pyclass(name = "Failure", eq, eq_int, frozen, hash, module = "egocomp._core")]
-#[derive(Clone, Copy, PartialEq, Eq, Hash)]
-pub enum PyFailure {
-    #[pyo3(name = "NO_REFERENCE_OBJECTS")]
-    NoReferenceObjects,
-    #[pyo3(name = "INVALID_FRAME")]
-    InvalidFrame,
-    #[pyo3(name = "NO_CURRENT_OBJECTS")]
-    NoCurrentObjects,
-    #[pyo3(name = "NO_MATCH")]
-    NoMatch,
-    #[pyo3(name = "NO_FIT")]
-    NoFit,
-    #[pyo3(name = "TOO_ROUND")]
-    TooRound,
-    #[pyo3(name = "NOT_IMPROVED")]
-    NotImproved,
+/// The core's failures and their Python names, from one list: `PyFailure` and its two mappings.
+macro_rules! failures {
+    ($($variant:ident => $name:tt;)*) => {
+        /// Why a pair of frames could not be estimated (the core's side of `egocomp.Failure`).
+        #[pyclass(name = "Failure", eq, eq_int, frozen, hash, module = "egocomp._core")]
+        #[derive(Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum PyFailure {
+            $(#[pyo3(name = $name)] $variant,)*
+        }
+
+        impl PyFailure {
+            fn of(failure: motion::Failure) -> PyFailure {
+                match failure {
+                    $(motion::Failure::$variant => PyFailure::$variant,)*
+                }
+            }
+
+            fn failure(self) -> motion::Failure {
+                match self {
+                    $(PyFailure::$variant => motion::Failure::$variant,)*
+                }
+            }
+        }
+    };
 }
 
-impl PyFailure {
-    fn of(failure: motion::Failure) -> PyFailure {
-        use motion::Failure as F;
-        match failure {
-            F::NoReferenceObjects => PyFailure::NoReferenceObjects,
-            F::InvalidFrame => PyFailure::InvalidFrame,
-            F::NoCurrentObjects => PyFailure::NoCurrentObjects,
-            F::NoMatch => PyFailure::NoMatch,
-            F::NoFit => PyFailure::NoFit,
-            F::TooRound => PyFailure::TooRound,
-            F::NotImproved => PyFailure::NotImproved,
-        }
-    }
-
-    fn failure(self) -> motion::Failure {
-        use motion::Failure as F;
-        match self {
-            PyFailure::NoReferenceObjects => F::NoReferenceObjects,
-            PyFailure::InvalidFrame => F::InvalidFrame,
-            PyFailure::NoCurrentObjects => F::NoCurrentObjects,
-            PyFailure::NoMatch => F::NoMatch,
-            PyFailure::NoFit => F::NoFit,
-            PyFailure::TooRound => F::TooRound,
-            PyFailure::NotImproved => F::NotImproved,
-        }
-    }
+failures! {
+    NoReferenceObjects => "NO_REFERENCE_OBJECTS";
+    InvalidFrame => "INVALID_FRAME";
+    NoCurrentObjects => "NO_CURRENT_OBJECTS";
+    NoMatch => "NO_MATCH";
+    NoFit => "NO_FIT";
+    TooRound => "TOO_ROUND";
+    NotImproved => "NOT_IMPROVED";
 }
 
 #[pymethods]
@@ -709,6 +698,17 @@ pub struct PyEllipse {
     angle_deg: f64,
 }
 
+impl From<crate::ellipse::Ellipse> for PyEllipse {
+    fn from(e: crate::ellipse::Ellipse) -> PyEllipse {
+        PyEllipse {
+            centre: (e.centre[0], e.centre[1]),
+            semi_major: e.semi_major,
+            semi_minor: e.semi_minor,
+            angle_deg: e.angle_deg,
+        }
+    }
+}
+
 /// The Halíř–Flusser ellipse fit of `(N, 2)` points `(x, y)`, or `None` when there is none.
 #[pyfunction(name = "fit_ellipse")]
 fn py_fit_ellipse(
@@ -726,12 +726,55 @@ fn py_fit_ellipse(
         let pts: Vec<[f64; 2]> = view.rows().into_iter().map(|r| [r[0], r[1]]).collect();
         crate::ellipse::fit_ellipse(&pts)
     })?;
-    Ok(fit.map(|e| PyEllipse {
-        centre: (e.centre[0], e.centre[1]),
-        semi_major: e.semi_major,
-        semi_minor: e.semi_minor,
-        angle_deg: e.angle_deg,
-    }))
+    Ok(fit.map(PyEllipse::from))
+}
+
+/// One object's point set (stage 4) with its ellipse fit (stage 5).
+#[pyclass(name = "PointSet", frozen, get_all, module = "egocomp._core")]
+pub struct PyPointSet {
+    label: u32,
+    level: usize,
+    subband: &'static str,
+    points: Py<PyArray2<f64>>,
+    ellipse: Option<Py<PyEllipse>>,
+}
+
+/// Every object's point sets and their ellipse fits, on one frame segmented as `segment` does.
+#[pyfunction]
+#[pyo3(signature = (depth, config, mask = None))]
+fn point_sets(
+    py: Python<'_>,
+    depth: DepthArg<'_>,
+    config: &PyConfig,
+    mask: Option<PyReadonlyArray2<'_, bool>>,
+) -> PyResult<Vec<PyPointSet>> {
+    use features::Subband;
+    let d = depth.view();
+    let m = view(&mask);
+    let sets = guarded(py, "point_sets", || {
+        motion::frame_point_sets(&d, m, &config.0)
+    })?
+    .map_err(to_py)?;
+    sets.into_iter()
+        .map(|s| {
+            let points = ndarray::Array2::from(s.points).into_pyarray(py).unbind();
+            Ok(PyPointSet {
+                label: s.label,
+                level: s.level,
+                subband: match s.subband {
+                    Some(Subband::Horizontal) => "H",
+                    Some(Subband::Vertical) => "V",
+                    Some(Subband::Diagonal) => "D",
+                    None => "HVD",
+                },
+                points,
+                ellipse: s
+                    .ellipse
+                    .map(|e| Py::new(py, PyEllipse::from(e)))
+                    .transpose()?,
+            })
+        })
+        .collect()
 }
 
 /// Samples outside the image (the core's side of `compensate`'s `border`).
@@ -836,9 +879,9 @@ fn panic_for_tests(py: Python<'_>, message: &str) -> PyResult<()> {
 mod core_module {
     #[pymodule_export]
     use super::{
-        estimate_motion, fuzziness_curve, kernels, py_estimate_sequence, py_fit_ellipse,
-        py_local_maxima, py_wavedec2, segment, warp, PyBorder, PyConfig, PyEllipse, PyEstimator,
-        PyFailure, PyInterpolation, PyMotion, PyObject, PySegmentation,
+        estimate_motion, fuzziness_curve, kernels, point_sets, py_estimate_sequence,
+        py_fit_ellipse, py_local_maxima, py_wavedec2, segment, warp, PyBorder, PyConfig, PyEllipse,
+        PyEstimator, PyFailure, PyInterpolation, PyMotion, PyObject, PyPointSet, PySegmentation,
     };
 
     #[cfg(feature = "test-hooks")]
@@ -851,6 +894,7 @@ mod core_module {
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
         m.add("EgocompError", m.py().get_type::<super::EgocompError>())?;
         m.add("InternalError", m.py().get_type::<super::InternalError>())?;
+        m.add("MAX_PIXELS", crate::motion::MAX_PIXELS)?;
         Ok(())
     }
 }

@@ -235,7 +235,7 @@ def test_fit_prototypes_rejects_bad_arguments(art, kwargs, error, match):
         (np.zeros((2, 64, 64), np.uint8), TypeError, "images must be a sequence"),
         ([], ValueError, "at least one image"),
         ([np.zeros((90, 90), np.float32)], TypeError, r"images\[0\] must be uint8, got float32"),
-        ([np.zeros((90, 90, 4), np.uint8)], ValueError, r"images\[0\] must be gray \(H, W\) or BGR"),
+        ([np.zeros((90, 90, 5), np.uint8)], ValueError, r"images\[0\] must be gray \(H, W\) or BGR"),
         ([np.zeros((30, 90), np.uint8)], ValueError, r"images\[0\] must be at least 68 × 68"),
     ],
 )
@@ -276,3 +276,21 @@ def test_from_arrays_rejects_inconsistent_arrays(model):
     arrays["prototype_values"] = arrays["prototype_values"][:-1]
     with pytest.raises(ValueError, match="prototype_values must hold"):
         HMAX.from_arrays(arrays)
+
+
+@pytest.mark.parametrize(
+    "side,sizes",
+    [(68, (4, 8, 12, 16)), (200, (4, 8, 12, 16)), (67, (4, 8, 12, 15)), (30, (2, 3, 5, 6)), (16, (1, 2, 3))],
+)
+def test_scaled_sizes_fit_the_finest_c1_grid(side, sizes):
+    model = HMAX()
+    assert model.scaled_sizes((side, side + 7)) == sizes
+    # Every scaled prototype fits the finest band of such an image.
+    image = np.random.default_rng(0).integers(0, 256, (side, side + 7), dtype=np.uint8)
+    model.fit_prototypes([image], n=len(sizes), sizes=sizes, seed=0)
+    assert model.features(image).shape == (len(sizes),)
+
+
+def test_scaled_sizes_refuse_an_image_under_16_pixels():
+    with pytest.raises(ValueError, match=r"at least 16 × 16 pixels, got shape \(15, 40\)"):
+        HMAX().scaled_sizes((15, 40))

@@ -14,12 +14,6 @@ import pytest
 
 SOURCE = Path(__file__).resolve().parents[1] / "python"
 FORBIDDEN = ("egocomp.lab", "egocomp.reference")
-# The imports of a forbidden module that remain, each with its reason. Remove an entry once the
-# import is gone (test_every_allowed_import_still_exists says when).
-ALLOWED = {
-    ("egocomp.plot", "egocomp.reference"): "pair.png draws the segmentation's point sets, which only "
-    "the NumPy reference exposes until the core returns its point sets and ellipses",
-}
 
 
 def _is_under(module: str, package: str) -> bool:
@@ -57,15 +51,13 @@ def _imported(name: str, path: Path, known: set[str]) -> set[str]:
     return out
 
 
-def forbidden_paths(root: Path, allowed: dict[tuple[str, str], str]) -> dict[str, list[str]]:
+def forbidden_paths(root: Path) -> dict[str, list[str]]:
     """For each product module that reaches a forbidden one, the import chain that does.
 
     Parameters
     ----------
     root : Path
         The directory that holds the ``egocomp`` package.
-    allowed : dict
-        ``(importer, imported)`` edges to leave out of the graph.
 
     Returns
     -------
@@ -74,9 +66,7 @@ def forbidden_paths(root: Path, allowed: dict[tuple[str, str], str]) -> dict[str
     """
     modules = _modules(root)
     known = set(modules)
-    graph = {
-        name: _imported(name, path, known) - {b for a, b in allowed if a == name} for name, path in modules.items()
-    }
+    graph = {name: _imported(name, path, known) for name, path in modules.items()}
     product = [m for m in modules if not any(_is_under(m, f) for f in FORBIDDEN)]
     chains = {}
     for start in product:
@@ -93,14 +83,8 @@ def forbidden_paths(root: Path, allowed: dict[tuple[str, str], str]) -> dict[str
 
 
 def test_no_product_module_imports_the_lab_or_the_reference():
-    chains = forbidden_paths(SOURCE, ALLOWED)
+    chains = forbidden_paths(SOURCE)
     assert not chains, "\n".join(" -> ".join(chain) for chain in chains.values())
-
-
-def test_every_allowed_import_still_exists():
-    modules = _modules(SOURCE)
-    for (importer, imported), reason in ALLOWED.items():
-        assert imported in _imported(importer, modules[importer], set(modules)), (importer, imported, reason)
 
 
 def _package(root: Path, files: dict[str, str]) -> Path:
@@ -128,7 +112,7 @@ def test_the_walk_finds_an_import_of_the_lab(tmp_path, files, chain):
     base = {"egocomp/__init__.py": "", "egocomp/io/__init__.py": "", "egocomp/lab/__init__.py": ""}
     base |= {"egocomp/lab/commands.py": "from ..cli import main\n", "egocomp/reference.py": ""}
     root = _package(tmp_path, base | files)
-    found = forbidden_paths(root, {})["egocomp.cli"]
+    found = forbidden_paths(root)["egocomp.cli"]
     assert found[:-1] == chain[:-1]
     assert _is_under(chain[-1], found[-1])  # the module, or its package, which importing it imports
-    assert "egocomp.lab.commands" not in forbidden_paths(root, {})  # the lab may import the product
+    assert "egocomp.lab.commands" not in forbidden_paths(root)  # the lab may import the product

@@ -25,11 +25,13 @@ from typing import Any
 
 import numpy as np
 
+from . import _arrays
 from . import trajectory as paths
 from .camera import Intrinsics
 from .compensation import covering_zoom
 from .config import EstimatorConfig
 from .fidelity import psnr
+from .io.motions import row as motion_row
 from .io.recording import Frame, Recording
 from .io.writers import MotionWriter, image_writer
 from .motion import Failure, Motion
@@ -82,7 +84,7 @@ class Summary:
     unreadable : list of str
         Each frame that could not be read: its name and why.
     rows : list of dict
-        Each frame's row of the motion file (:data:`egocomp.io.writers.COLUMNS`).
+        Each frame's row of the motion file (:data:`egocomp.io.motions.COLUMNS`).
     """
 
     recording: str
@@ -166,7 +168,7 @@ def stabilize(
         as gray nearness (brighter = nearer).
     motions : path or sequence of paths
         The per-frame motion files, each CSV (``.csv``) or JSON lines (``.jsonl``): the columns of
-        :data:`egocomp.io.writers.COLUMNS`.
+        :data:`egocomp.io.motions.COLUMNS`.
     transforms : path, optional
         A vid.stab transforms file, for ffmpeg's ``vidstabtransform``.
     mode : trajectory.Mode, optional
@@ -238,7 +240,7 @@ def stabilize(
         else:
             tracks = run.estimate(render=True)
             zoom = tracks[0].frame.zoom if tracks else 1.0
-        rows = [_row(k, t) for k, t in enumerate(tracks)]
+        rows = [motion_row(k, t.timestamp, t.frame) for k, t in enumerate(tracks)]
         run.close()
         if writer is not None:
             writer.close()
@@ -529,13 +531,13 @@ class _Scores:
         self._last: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None
 
     def add(self, raw: np.ndarray | None, out: np.ndarray, covered: np.ndarray | None) -> None:
-        gray = _gray(out)
+        gray = _arrays.gray(out, "the output image")
         self.path.add(gray)
         self.uncovered.append(0.0 if covered is None else 1.0 - float(covered.mean()))
         if raw is None:
             self._last = None
             return
-        now = (_gray(raw), gray, covered)
+        now = (_arrays.gray(raw, "the input image"), gray, covered)
         if self._last is not None and self._last[0].shape == now[0].shape and self._last[1].shape == now[1].shape:
             if np.array_equal(self._last[0], now[0]):
                 # A repeated frame (a recorder that wrote one image twice): it is not a pair the
@@ -587,14 +589,6 @@ class _Scores:
 SUMMARY_TRACKER = "klt"  # a few ms a 640x480 frame; `egocomp quality` tracks by SIFT, as the field does
 
 
-def _gray(image: np.ndarray) -> np.ndarray:
-    if image.ndim == 2:
-        return image
-    import cv2
-
-    return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-
-
 FPS_FRAMES = 31  # the frame rate is the median step of the first this many timestamps
 
 
@@ -604,29 +598,6 @@ def _fps(recording: Recording) -> float:
     steps = np.diff(stamps)
     steps = steps[steps > 0]
     return float(1.0 / np.median(steps)) if steps.size else 30.0
-
-
-def _row(k: int, track: _Track) -> dict[str, object]:
-    f = track.frame
-    m, c = f.motion, f.cumulative
-    smoothed = paths.virtual(c, f.correction)
-    return {
-        "frame": k,
-        "timestamp": track.timestamp,
-        "dx": m.tx,
-        "dy": m.ty,
-        "da": m.rotation_deg,
-        "ok": m.ok,
-        "confidence": m.confidence,
-        "failure": "" if m.failure is None else m.failure.name.lower(),
-        "n_inliers": m.n_inliers,
-        "x": c.tx,
-        "y": c.ty,
-        "a": c.rotation_deg,
-        "smooth_x": float(smoothed[0]),
-        "smooth_y": float(smoothed[1]),
-        "smooth_a": float(smoothed[2]),
-    }
 
 
 # The frames not read that egocomp stabilize names one by one; the rest are counted.

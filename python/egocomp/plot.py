@@ -11,24 +11,20 @@ state, and saves it when given a ``path``.
 from __future__ import annotations
 
 import argparse
-import csv
-import dataclasses
-import operator
 import os
 import sys
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, Union
 
 import numpy as np
 
-from . import reference
 from .config import EstimatorConfig
-from .ellipse import fit_ellipse
 from .estimator import estimate_motion
 from .extras import MissingExtra
+from .features import PointSet, point_sets
 from .io.files import VideoFrames, image_files, read_depth, read_image
-from .io.writers import COLUMNS
+from .io.motions import COLUMNS, read_motions, typed_row
 from .motion import Failure
 from .segmentation import Segmentation, segment
 
@@ -69,100 +65,6 @@ def _save(fig: Figure, path: PathLike | None) -> Figure:
 # --- the motion CSV ----------------------------------------------------------------------------
 
 
-def _integer(value: object) -> int:
-    return int(value) if isinstance(value, str) else operator.index(value)  # type: ignore[arg-type]
-
-
-def _real(value: object) -> float:
-    if isinstance(value, bool):
-        raise TypeError("a bool is not a number")
-    return float(value)  # type: ignore[arg-type]
-
-
-def _optional_real(value: object) -> float | None:
-    return None if value is None or value == "" else _real(value)
-
-
-def _flag(value: object) -> bool:
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, str) and value.lower() in ("true", "false"):
-        return value.lower() == "true"
-    raise ValueError("not a flag")
-
-
-def _optional_text(value: object) -> str | None:
-    if value is None or value == "":
-        return None
-    if not isinstance(value, str):
-        raise TypeError("not text")
-    return value
-
-
-_PARSERS: dict[str, tuple[Callable[[object], Any], str]] = {
-    "frame": (_integer, "an integer"),
-    "timestamp": (_optional_real, "seconds or empty"),
-    "ok": (_flag, "true or false"),
-    "failure": (_optional_text, "a failure's name or empty"),
-    "n_inliers": (_integer, "an integer"),
-}
-
-
-def _row(raw: Mapping[str, object], where: str) -> dict[str, Any]:
-    """One motion row with its values typed; ``where`` names it in errors."""
-    missing = [c for c in COLUMNS if c not in raw]
-    if missing:
-        raise ValueError(f"{where} lacks the column{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
-    row = {}
-    for name in COLUMNS:
-        parse, what = _PARSERS.get(name, (_real, "a number"))
-        try:
-            row[name] = parse(raw[name])
-        except (TypeError, ValueError):
-            raise ValueError(f"{where}: {name} must be {what}, got {raw[name]!r}") from None
-    return row
-
-
-def read_motions(path: PathLike) -> list[dict[str, Any]]:
-    """Read the motion CSV that ``egocomp stabilize`` writes.
-
-    Parameters
-    ----------
-    path : path
-        A CSV with a header row naming at least :data:`COLUMNS` (others are ignored): ``frame``
-        (int); ``timestamp`` (seconds, or empty); ``dx``, ``dy`` (px) and ``da`` (degrees), the
-        inter-frame motion; ``ok`` (``true``/``false``); ``confidence`` (0–1); ``failure`` (a
-        :class:`~egocomp.Failure` name in lower case, e.g. ``no_reference_objects``, or empty);
-        ``n_inliers`` (int); ``x``, ``y``, ``a`` the cumulative trajectory and ``smooth_x``,
-        ``smooth_y``, ``smooth_a`` the smoothed one (px, px, degrees).
-
-    Returns
-    -------
-    list of dict
-        One dict a row, keyed by :data:`COLUMNS`: int, float, bool, and None for an empty
-        ``timestamp`` or ``failure``.
-
-    Raises
-    ------
-    FileNotFoundError
-        There is no such file.
-    ValueError
-        The header lacks a column (the message names every one missing), or a value does not
-        parse (the message names the line, the column and the value).
-    """
-    with open(path, newline="", encoding="utf-8") as f:
-        reader = csv.DictReader(f)
-        if reader.fieldnames is None:
-            raise ValueError(f"{path} is empty: expected the header {','.join(COLUMNS)}")
-        missing = [c for c in COLUMNS if c not in reader.fieldnames]
-        if missing:
-            raise ValueError(
-                f"{path} lacks the column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
-                f"(its header is {','.join(reader.fieldnames)})"
-            )
-        return [_row(raw, f"{path}, line {reader.line_num}") for raw in reader]
-
-
 def _motions(motions: PathLike | Sequence[Mapping[str, object]]) -> list[dict[str, Any]]:
     """The rows of a motion CSV's path, or of row dicts (typed values, or the CSV's strings)."""
     if isinstance(motions, (str, os.PathLike)):
@@ -172,7 +74,7 @@ def _motions(motions: PathLike | Sequence[Mapping[str, object]]) -> list[dict[st
         for k, m in enumerate(motions):
             if not isinstance(m, Mapping):
                 raise TypeError(f"motions[{k}] must be a row dict, got {type(m).__name__}")
-            rows.append(_row(m, f"motions[{k}]"))
+            rows.append(typed_row(m, f"motions[{k}]"))
     else:
         raise TypeError(f"motions must be a path or a sequence of row dicts, got {type(motions).__name__}")
     if not rows:
@@ -307,19 +209,11 @@ def estimates(motions: PathLike | Sequence[Mapping[str, object]], *, path: PathL
 # --- one frame pair ----------------------------------------------------------------------------
 
 
-def _point_sets(seg: Segmentation, config: EstimatorConfig) -> list[tuple[int, int, str, np.ndarray]]:
-    """Every complete object's point sets as stage 4 makes them: (label, level, subband, points),
-    with subband ``"HVD"`` for a level's union (``point_sets="level"``).
-
-    The core does not expose its point sets; :mod:`egocomp.reference` makes the same ones,
-    parameter for parameter, from the segmentation's levels and labels."""
-    out = []
-    for obj in seg.objects:
-        if obj.complete:
-            ref = reference.RefObject(**dataclasses.asdict(obj))
-            for level, subband, points in reference.object_points(seg.levels, seg.labels, ref, config):
-                out.append((obj.label, level, subband, points))
-    return out
+def _point_sets(depth: np.ndarray, seg: Segmentation, config: EstimatorConfig) -> list[PointSet]:
+    """The point sets, with their fits, of every object of ``seg`` (the segmentation of ``depth``)
+    wholly in view: those the estimator fits."""
+    complete = {obj.label for obj in seg.objects if obj.complete}
+    return [s for s in point_sets(depth, config=config) if s.label in complete]
 
 
 def _curve(ax: Axes, seg: Segmentation, title: str, config: EstimatorConfig) -> Axes:
@@ -373,19 +267,20 @@ def _segmentation(ax: Axes, seg: Segmentation, title: str) -> None:
     ax.set_title(f"{title}: {len(seg.objects)} objects, {complete} wholly in view (the others faint)", fontsize=10)
 
 
-def _features(ax: Axes, seg: Segmentation, title: str, config: EstimatorConfig) -> None:
+def _features(ax: Axes, depth: np.ndarray, seg: Segmentation, title: str, config: EstimatorConfig) -> None:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Ellipse as EllipsePatch
 
     _depth_image(ax, seg, alpha=0.5)
     # The points by subband, whatever the sets the ellipses are fitted to.
     by_subband = config.replace(point_sets="subband")
-    for label, level, subband, points in _point_sets(seg, by_subband):
-        colour = SUBBAND_COLOURS[subband]
-        ax.scatter(points[:, 0], points[:, 1], s=3, color=colour, linewidths=0, gid=f"points:{label}:{level}:{subband}")
+    for s in _point_sets(depth, seg, by_subband):
+        colour = SUBBAND_COLOURS[s.subband]
+        gid = f"points:{s.label}:{s.level}:{s.subband}"
+        ax.scatter(s.points[:, 0], s.points[:, 1], s=3, color=colour, linewidths=0, gid=gid)
     n_fits = 0
-    for label, level, subband, points in _point_sets(seg, config):
-        fit = fit_ellipse(points)
+    for s in _point_sets(depth, seg, config):
+        fit = s.ellipse
         if fit is None:
             continue
         n_fits += 1
@@ -398,10 +293,10 @@ def _features(ax: Axes, seg: Segmentation, title: str, config: EstimatorConfig) 
                 2 * fit.semi_minor,
                 angle=-fit.angle_deg,
                 fill=False,
-                edgecolor=SUBBAND_COLOURS.get(subband, LEVEL_SET_COLOUR),
-                linestyle=LEVEL_STYLES[(level - 1) % len(LEVEL_STYLES)],
+                edgecolor=SUBBAND_COLOURS.get(s.subband, LEVEL_SET_COLOUR),
+                linestyle=LEVEL_STYLES[(s.level - 1) % len(LEVEL_STYLES)],
                 linewidth=1.2,
-                gid=f"ellipse:{label}:{level}:{subband}",
+                gid=f"ellipse:{s.label}:{s.level}:{s.subband}",
             )
         )
     handles = [
@@ -469,7 +364,8 @@ def pair(
     """
     motion = estimate_motion(prev_depth, curr_depth, config=config)
     config = config or EstimatorConfig()
-    segs = {"prev": segment(prev_depth, config=config), "curr": segment(curr_depth, config=config)}
+    depths = {"prev": prev_depth, "curr": curr_depth}
+    segs = {name: segment(depth, config=config) for name, depth in depths.items()}
     h, w = segs["prev"].labels.shape
     image_height = 6 * h / w  # each column is 6 inches wide
     fig = _figure(figsize=(12, 3 + 2 * image_height + 0.5), layout="constrained")
@@ -480,7 +376,7 @@ def pair(
             axes[row, col].set_label(f"{part}:{name}")
         measure = _curve(axes[0, col], seg, title, config)
         _segmentation(axes[1, col], seg, title)
-        _features(axes[2, col], seg, title, config)
+        _features(axes[2, col], depths[name], seg, title, config)
     bars, bar_labels = axes[0, 0].get_legend_handles_labels()
     lines, line_labels = measure.get_legend_handles_labels()
     fig.legend(bars + lines, bar_labels + line_labels, loc="outside lower center", ncol=3, fontsize="small")
