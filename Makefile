@@ -71,7 +71,7 @@ docs:
 results:
 	$(PYTHON) docs/results/make_results.py
 
-# Regenerate the README's picture, docs/_static/before_after.png.
+# Regenerate the docs' pictures: docs/_static/stabilize_sheet.png (the README's) and before_after.png.
 figures:
 	$(PYTHON) docs/make_figures.py
 
