@@ -4,8 +4,8 @@
 
 use crate::error::{check, Result};
 use crate::{
-    correspondence, estimates, features, levels, refinement, rejection, resolution, segmentation,
-    sweep,
+    correspondence, estimates, features, levels, odometry, refinement, rejection, resolution,
+    segmentation, sweep,
 };
 
 /// Every parameter of the estimator, by stage. See `egocomp.EstimatorConfig` for each field's
@@ -22,6 +22,8 @@ pub struct Config {
     pub estimates: estimates::Params,
     pub rejection: rejection::Params,
     pub refinement: refinement::Params,
+    /// The 6-DoF odometry's, for an estimator with intrinsics.
+    pub pose: odometry::Params,
     /// `estimate_sequence` runs pairs in parallel only when there are at least this many.
     pub parallel_threshold: usize,
 }
@@ -38,6 +40,7 @@ impl Default for Config {
             estimates: estimates::Params::default(),
             rejection: rejection::Params::default(),
             refinement: refinement::Params::default(),
+            pose: odometry::Params::default(),
             parallel_threshold: 2,
         }
     }
@@ -57,6 +60,7 @@ impl Config {
         self.estimates.validate()?;
         self.rejection.validate()?;
         self.refinement.validate()?;
+        self.pose.validate()?;
         check(
             self.parallel_threshold >= 1,
             "parallel_threshold",

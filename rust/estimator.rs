@@ -10,8 +10,9 @@ use crate::error::{Error, Result};
 use crate::levels::Depth;
 use crate::motion::{
     analyse_into, check_size, estimate_from, levels_only_into, refine_motion, rethreshold, union,
-    Buffers, Frame, Motion,
+    Buffers, Failure, Frame, Motion,
 };
+use crate::odometry::{self, Intrinsics, Odometry, Outcome, Pose, Starts};
 use crate::refinement::Image;
 use crate::resolution::{self, reduce_into, Reduced};
 
@@ -50,6 +51,11 @@ pub struct Estimator {
     /// With `reuse`, the last pair's current frame as it came, while `reduced[1]` holds its
     /// halving: a stream's next previous frame is not halved again.
     halved: Halved,
+    /// The depth camera's intrinsics: with them, the motion is the 6-DoF odometry's.
+    intrinsics: Option<Intrinsics>,
+    odometry: Odometry,
+    /// The last estimate's pose, if it had one, and the frames' shape: the odometry's prior.
+    last_pose: Option<(Pose, (usize, usize))>,
 }
 
 /// See [`Estimator`]'s `halved`.
@@ -102,7 +108,32 @@ impl Estimator {
             last: None,
             reduced: Default::default(),
             halved: Halved::default(),
+            intrinsics: None,
+            odometry: Odometry::default(),
+            last_pose: None,
         })
+    }
+
+    /// The depth camera's intrinsics, if the estimator has them.
+    pub fn intrinsics(&self) -> Option<Intrinsics> {
+        self.intrinsics
+    }
+
+    /// Takes the depth camera's intrinsics (or none): with them, each estimate is the camera's
+    /// 6-DoF motion ([`crate::odometry`]), started from the last pose and the in-plane estimate,
+    /// and its in-plane motion that pose's projection. A change forgets the last pose.
+    ///
+    /// # Errors
+    /// `Error::InvalidArgument` naming a bad intrinsic; the estimator is then unchanged.
+    pub fn set_intrinsics(&mut self, intrinsics: Option<Intrinsics>) -> Result<()> {
+        if let Some(camera) = &intrinsics {
+            camera.validate()?;
+        }
+        if intrinsics != self.intrinsics {
+            self.intrinsics = intrinsics;
+            self.last_pose = None;
+        }
+        Ok(())
     }
 
     /// The configuration.
@@ -132,6 +163,7 @@ impl Estimator {
             self.seen.valid = false;
             self.halved.valid = false;
             self.last = None;
+            self.last_pose = None;
         }
         Ok(())
     }
@@ -149,6 +181,9 @@ impl Estimator {
             last: None,
             reduced: Default::default(),
             halved: Halved::default(),
+            intrinsics: self.intrinsics,
+            odometry: Odometry::default(),
+            last_pose: None,
         };
     }
 
@@ -193,7 +228,16 @@ impl Estimator {
                 });
             }
         }
+        if self.intrinsics.is_some() && prev.is_disparity(self.config.levels.depth_kind) {
+            return Err(Error::InvalidArgument {
+                name: "intrinsics",
+                expected: "range depth frames (uint16 or float; uint8 only with depth_kind 'range')"
+                    .to_string(),
+                got: "disparity frames".to_string(),
+            });
+        }
         let refinement = &self.config.refinement;
+        let pose_images = images.filter(|_| refinement.image);
         let images = images.filter(|_| refinement.enabled && refinement.image);
         let images = images.map(|[p, c]| Images {
             prev: (p.view(), prev_mask),
@@ -244,7 +288,64 @@ impl Estimator {
         self.last = motion
             .ok()
             .then_some(((motion.rotation_deg, motion.tx, motion.ty), dim));
+        if let Some(camera) = self.intrinsics {
+            let frames = odometry::Frames {
+                prev: prev.view(),
+                curr: curr.view(),
+                prev_mask: prev_mask.as_ref().map(|m| m.view()),
+                curr_mask: curr_mask.as_ref().map(|m| m.view()),
+                images: pose_images.map(|[p, c]| [p.view(), c.view()]),
+            };
+            motion = self.estimate_pose(frames, motion, &camera)?;
+        }
         Ok(motion)
+    }
+
+    /// The 6-DoF odometry of `frames`, started from the last pose (in a stream, with
+    /// `refine_prior`) and from the in-plane `motion` (if it was estimated, with `pose_lift`):
+    /// the pose's projection as the motion, or a failure, with `motion`'s counts.
+    fn estimate_pose(
+        &mut self,
+        frames: odometry::Frames,
+        motion: Motion,
+        camera: &Intrinsics,
+    ) -> Result<Motion> {
+        let config = &self.config;
+        let dim = frames.prev.dim();
+        let prior = (self.reuse && config.refinement.prior)
+            .then_some(self.last_pose)
+            .flatten()
+            .filter(|&(_, shape)| shape == dim)
+            .map(|(pose, _)| pose);
+        let in_plane = (config.pose.lift && motion.ok())
+            .then_some((motion.rotation_deg, motion.tx, motion.ty));
+        let starts = Starts { prior, in_plane };
+        let never_worse = config.refinement.never_worse;
+        let outcome = self
+            .odometry
+            .estimate(frames, camera, starts, &config.pose, never_worse)?;
+        self.last_pose = None;
+        let (n_objects, n_estimates) = (motion.n_objects, motion.n_estimates);
+        Ok(match outcome {
+            Outcome::Aligned {
+                pose,
+                in_plane: (rotation_deg, tx, ty),
+                uncertainty,
+            } => {
+                self.last_pose = Some((pose, dim));
+                Motion {
+                    rotation_deg,
+                    tx,
+                    ty,
+                    failure: None,
+                    confidence: 1.0 / (1.0 + uncertainty),
+                    pose: Some(pose.matrix()),
+                    ..motion
+                }
+            }
+            Outcome::NotImproved => Motion::failed(Failure::NotImproved, n_objects, n_estimates),
+            Outcome::TooFewPoints => Motion::failed(Failure::TooFewPoints, n_objects, n_estimates),
+        })
     }
 
     /// [`Estimator::estimate`] on the working frames (the frames halved `halvings` times), from
@@ -398,6 +499,7 @@ pub fn estimate_motion(
     curr_mask: Option<ArrayView2<bool>>,
     images: Option<[&Image; 2]>,
     config: &Config,
+    intrinsics: Option<Intrinsics>,
 ) -> Result<Motion> {
     BUFFERS.with(|slot| {
         let mut slot = slot.borrow_mut();
@@ -408,6 +510,7 @@ pub fn estimate_motion(
             }
             None => slot.insert(Estimator::new(config.clone(), false)?),
         };
+        estimator.set_intrinsics(intrinsics)?;
         let motion = estimator.estimate(prev, curr, prev_mask, curr_mask, images);
         if prev.dim().0.saturating_mul(prev.dim().1) > KEEP_PIXELS {
             *slot = None;
@@ -618,7 +721,7 @@ mod tests {
                     .expect("an estimate");
                 // An estimator of one's own, and the buffers estimate_motion keeps for this thread.
                 let (motion, n) = count(|| kept.estimate(&p, &c, None, None, images));
-                let (same, m) = count(|| estimate_motion(&p, &c, None, None, images, &config));
+                let (same, m) = count(|| estimate_motion(&p, &c, None, None, images, &config, None));
                 assert_eq!(motion.unwrap(), fresh);
                 assert_eq!(same.unwrap(), fresh);
                 ok += usize::from(fresh.ok());
@@ -820,6 +923,7 @@ mod tests {
             None,
             None,
             &config,
+            None,
         )
         .unwrap();
         BUFFERS.with(|slot| {
@@ -834,7 +938,7 @@ mod tests {
         let side = (KEEP_PIXELS as f64).sqrt() as usize + 1;
         let big = Array2::from_elem((side, side), 9u8);
         let big = Depth::U8(big.view());
-        estimate_motion(&big, &big, None, None, None, &config).unwrap();
+        estimate_motion(&big, &big, None, None, None, &config, None).unwrap();
         BUFFERS.with(|slot| assert!(slot.borrow().is_none()));
     }
 
@@ -846,7 +950,7 @@ mod tests {
         let sequence = estimate_sequence(&depths, &config).unwrap();
         let pairs: Vec<Motion> = depths
             .windows(2)
-            .map(|p| estimate_motion(&p[0], &p[1], None, None, None, &config).unwrap())
+            .map(|p| estimate_motion(&p[0], &p[1], None, None, None, &config, None).unwrap())
             .collect();
         assert_eq!(sequence, pairs);
         assert!(sequence.iter().all(Motion::ok));

@@ -79,6 +79,16 @@ pub struct Levels {
 }
 
 impl Depth<'_> {
+    /// This frame, borrowed for as long as `self` is.
+    pub fn view(&self) -> Depth<'_> {
+        match self {
+            Depth::U8(a) => Depth::U8(a.view()),
+            Depth::U16(a) => Depth::U16(a.view()),
+            Depth::F32(a) => Depth::F32(a.view()),
+            Depth::F64(a) => Depth::F64(a.view()),
+        }
+    }
+
     /// `(rows, cols)`.
     pub fn dim(&self) -> (usize, usize) {
         match self {

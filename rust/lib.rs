@@ -21,6 +21,7 @@ pub mod features;
 pub mod levels;
 pub mod motion;
 pub mod names;
+pub mod odometry;
 pub mod parallel;
 #[cfg(feature = "python")]
 mod python;

@@ -34,11 +34,13 @@ pub enum Failure {
     TooRound,
     /// The estimate aligned the frames worse than the identity does.
     NotImproved,
+    /// Too few pixels with a range reading in both frames to align them in 6-DoF.
+    TooFewPoints,
 }
 
 impl Failure {
     /// Every failure, in the order of the checks that find them.
-    pub const ALL: [Failure; 7] = [
+    pub const ALL: [Failure; 8] = [
         Failure::NoReferenceObjects,
         Failure::InvalidFrame,
         Failure::NoCurrentObjects,
@@ -46,6 +48,7 @@ impl Failure {
         Failure::NoFit,
         Failure::TooRound,
         Failure::NotImproved,
+        Failure::TooFewPoints,
     ];
 
     /// What went wrong, in words (a failed motion's `reason`).
@@ -58,6 +61,9 @@ impl Failure {
             Failure::NoFit => "no matched object gave an ellipse fit in both frames",
             Failure::TooRound => "every fit is too round to give an orientation",
             Failure::NotImproved => "the estimate aligned the frames worse than the identity",
+            Failure::TooFewPoints => {
+                "too few pixels with a range reading in both frames to align them in 6-DoF"
+            }
         }
     }
 }
@@ -87,6 +93,10 @@ pub struct Motion {
     pub n_estimates: usize,
     /// Of those, the inliers in both x and y.
     pub n_inliers: usize,
+    /// The camera's 6-DoF motion `[[R, t], [0, 1]]` (previous camera's coordinates to the
+    /// current one's, the range frames' units), by rows, when the estimator has intrinsics and
+    /// the pair was estimated.
+    pub pose: Option<[[f64; 4]; 4]>,
 }
 
 impl Motion {
@@ -101,6 +111,7 @@ impl Motion {
             n_objects,
             n_estimates,
             n_inliers: 0,
+            pose: None,
         }
     }
 
@@ -520,5 +531,6 @@ pub(crate) fn estimate_from(
         n_objects,
         n_estimates: pairs.len(),
         n_inliers,
+        pose: None,
     }
 }

@@ -22,6 +22,7 @@ use crate::features::{self, wavedec2};
 use crate::levels::Depth;
 use crate::motion::{self, segment_frame};
 use crate::names::Named;
+use crate::odometry::Intrinsics;
 use crate::refinement::Image;
 use crate::sweep::{self, local_maxima};
 
@@ -238,6 +239,9 @@ config_fields! {
     "refine_prior" => refinement.prior;
     "refine_never_worse" => refinement.never_worse;
     "refine_image" => refinement.image;
+    "pose_max_pixels" => pose.max_pixels;
+    "pose_depth" => pose.depth;
+    "pose_lift" => pose.lift;
     "parallel_threshold" => parallel_threshold;
 }
 
@@ -313,6 +317,8 @@ pub enum PyFailure {
     TooRound,
     #[pyo3(name = "NOT_IMPROVED")]
     NotImproved,
+    #[pyo3(name = "TOO_FEW_POINTS")]
+    TooFewPoints,
 }
 
 impl PyFailure {
@@ -326,6 +332,7 @@ impl PyFailure {
             F::NoFit => PyFailure::NoFit,
             F::TooRound => PyFailure::TooRound,
             F::NotImproved => PyFailure::NotImproved,
+            F::TooFewPoints => PyFailure::TooFewPoints,
         }
     }
 
@@ -339,6 +346,7 @@ impl PyFailure {
             PyFailure::NoFit => F::NoFit,
             PyFailure::TooRound => F::TooRound,
             PyFailure::NotImproved => F::NotImproved,
+            PyFailure::TooFewPoints => F::TooFewPoints,
         }
     }
 }
@@ -372,6 +380,8 @@ pub struct PyMotion {
     n_objects: usize,
     n_estimates: usize,
     n_inliers: usize,
+    /// The 4 × 4 pose by rows, with intrinsics.
+    pose: Option<[[f64; 4]; 4]>,
 }
 
 impl From<motion::Motion> for PyMotion {
@@ -385,6 +395,7 @@ impl From<motion::Motion> for PyMotion {
             n_objects: m.n_objects,
             n_estimates: m.n_estimates,
             n_inliers: m.n_inliers,
+            pose: m.pose,
         }
     }
 }
@@ -469,6 +480,23 @@ fn view<'a>(mask: &'a Option<PyReadonlyArray2<'_, bool>>) -> Option<ndarray::Arr
     mask.as_ref().map(|m| m.as_array())
 }
 
+/// The depth camera's intrinsics from an object with float attributes `fx`, `fy`, `cx`, `cy`
+/// (an `egocomp.Intrinsics`), if given.
+fn intrinsics(value: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Intrinsics>> {
+    let Some(value) = value else {
+        return Ok(None);
+    };
+    let get = |name: &str| -> PyResult<f64> { value.getattr(name)?.extract() };
+    let camera = Intrinsics {
+        fx: get("fx")?,
+        fy: get("fy")?,
+        cx: get("cx")?,
+        cy: get("cy")?,
+    };
+    camera.validate().map_err(to_py)?;
+    Ok(Some(camera))
+}
+
 /// The estimator of a stream (`egocomp.Estimator`'s core): a configuration, the stages'
 /// buffers and, with `reuse`, the last pair's frames. Calls from several threads take turns.
 #[pyclass(name = "Estimator", frozen, module = "egocomp._core")]
@@ -483,10 +511,23 @@ impl PyEstimator {
 #[pymethods]
 impl PyEstimator {
     #[new]
-    #[pyo3(signature = (config, reuse = true))]
-    fn new(config: &PyConfig, reuse: bool) -> PyResult<Self> {
-        let estimator = estimator::Estimator::new(config.0.clone(), reuse).map_err(to_py)?;
+    #[pyo3(signature = (config, reuse = true, intrinsics = None))]
+    fn new(
+        config: &PyConfig,
+        reuse: bool,
+        intrinsics: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let mut estimator = estimator::Estimator::new(config.0.clone(), reuse).map_err(to_py)?;
+        estimator
+            .set_intrinsics(self::intrinsics(intrinsics)?)
+            .map_err(to_py)?;
         Ok(PyEstimator(Mutex::new(estimator)))
+    }
+
+    /// Whether it has intrinsics (and so estimates the 6-DoF pose).
+    #[getter]
+    fn has_intrinsics(&self) -> bool {
+        self.with(|e| e.intrinsics().is_some())
     }
 
     /// How the scene moved from `prev` to `curr` (frames of one shape and dtype; masks mark
@@ -532,7 +573,8 @@ impl PyEstimator {
 /// How the scene moved from `prev` to `curr`: one pair, with the thread's buffers and no frames
 /// kept (see `egocomp.estimate_motion`).
 #[pyfunction]
-#[pyo3(signature = (prev, curr, config, prev_mask = None, curr_mask = None, images = None))]
+#[pyo3(signature = (prev, curr, config, prev_mask = None, curr_mask = None, images = None, intrinsics = None))]
+#[allow(clippy::too_many_arguments)] // the Python signature's
 fn estimate_motion(
     py: Python<'_>,
     prev: DepthArg<'_>,
@@ -541,13 +583,15 @@ fn estimate_motion(
     prev_mask: Option<PyReadonlyArray2<'_, bool>>,
     curr_mask: Option<PyReadonlyArray2<'_, bool>>,
     images: Option<(CameraImage<'_>, CameraImage<'_>)>,
+    intrinsics: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyMotion> {
+    let camera = self::intrinsics(intrinsics)?;
     let (p, c) = (prev.view(), curr.view());
     let (pm, cm) = (view(&prev_mask), view(&curr_mask));
     let i = self::images(&images);
     let result = guarded(py, "estimate_motion", || {
         let i = i.as_ref().map(|[a, b]| [a, b]);
-        estimator::estimate_motion(&p, &c, pm, cm, i, &config.0)
+        estimator::estimate_motion(&p, &c, pm, cm, i, &config.0, camera)
     })?;
     result.map(PyMotion::from).map_err(to_py)
 }

@@ -1,6 +1,6 @@
 """Type stubs of the compiled core, ``egocomp._core`` (private: use the ``egocomp`` API)."""
 
-from typing import Any, final
+from typing import Any, Protocol, final
 
 import numpy as np
 import numpy.typing as npt
@@ -51,6 +51,7 @@ class Failure:
     NO_FIT: Failure
     TOO_ROUND: Failure
     NOT_IMPROVED: Failure
+    TOO_FEW_POINTS: Failure
     @property
     def text(self) -> str: ...
     @staticmethod
@@ -76,10 +77,18 @@ class Motion:
     def n_estimates(self) -> int: ...
     @property
     def n_inliers(self) -> int: ...
+    @property
+    def pose(self) -> list[list[float]] | None: ...
+
+class _Camera(Protocol):
+    fx: float
+    fy: float
+    cx: float
+    cy: float
 
 @final
 class Estimator:
-    def __new__(cls, config: Config, reuse: bool = True) -> Estimator: ...
+    def __new__(cls, config: Config, reuse: bool = True, intrinsics: _Camera | None = None) -> Estimator: ...
     def estimate(
         self,
         prev: npt.NDArray[np.generic],
@@ -88,6 +97,8 @@ class Estimator:
         curr_mask: npt.NDArray[np.bool_] | None = None,
         images: tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]] | None = None,
     ) -> Motion: ...
+    @property
+    def has_intrinsics(self) -> bool: ...
     @property
     def reuse(self) -> bool: ...
     @property
@@ -157,6 +168,7 @@ def estimate_motion(
     prev_mask: npt.NDArray[np.bool_] | None = None,
     curr_mask: npt.NDArray[np.bool_] | None = None,
     images: tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]] | None = None,
+    intrinsics: _Camera | None = None,
 ) -> Motion: ...
 def estimate_sequence(frames: list[npt.NDArray[np.generic]], config: Config) -> list[Motion]: ...
 def segment(

@@ -163,7 +163,22 @@ class EstimatorConfig:
         refinement aligns their intensity too (the mean of their colour channels, a photometric
         term in the same Gauss–Newton iterations, with the same robust weights): texture sharpens
         the estimate, and where the image has none (a blank wall, the dark) the depth carries it.
-        Off, the images are not read. Default on; :meth:`paper` has no refinement.
+        Off, the images are not read. Default on; :meth:`paper` has no refinement. With
+        intrinsics it also gives the 6-DoF odometry its photometric term.
+    pose_max_pixels : int
+        With intrinsics (:class:`~egocomp.Estimator`'s ``intrinsics``): the 6-DoF odometry's
+        finest level is the frame halved (2×2 means of the valid pixels) until it has at most this
+        many pixels, and two coarser levels carry the start to it. 0 aligns the frame itself; else
+        at least 256. The default, 20000, is 160×120 of a 640×480 frame: a finer level costs four
+        times as much for an accuracy the sensor's noise bounds (``docs/results/groundtruth.md``).
+    pose_depth : bool
+        The 6-DoF odometry's geometric term: inverse range compared where each point lands. Off,
+        only the photometric term aligns (a pair without images then fails with
+        ``Failure.TOO_FEW_POINTS``). Default on.
+    pose_lift : bool
+        The in-plane estimate, lifted to a pose (a roll about the optical axis and a sideways step
+        at the frame's median range), is one of the 6-DoF odometry's starts, with the identity and,
+        in a stream with ``refine_prior``, the last pair's pose. Default on.
     parallel_threshold : int
         ``estimate_sequence`` runs pairs in parallel only when there are at least this many (and
         the pool has more than one thread).
@@ -204,6 +219,9 @@ class EstimatorConfig:
     refine_prior: bool = _DEFAULTS["refine_prior"]
     refine_never_worse: bool = _DEFAULTS["refine_never_worse"]
     refine_image: bool = _DEFAULTS["refine_image"]
+    pose_max_pixels: int = _DEFAULTS["pose_max_pixels"]
+    pose_depth: bool = _DEFAULTS["pose_depth"]
+    pose_lift: bool = _DEFAULTS["pose_lift"]
     parallel_threshold: int = _DEFAULTS["parallel_threshold"]
 
     def __post_init__(self) -> None:

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from . import _arrays, _core
+from .camera import Intrinsics
 from .config import EstimatorConfig
 from .motion import Motion, from_core
 
@@ -39,6 +40,17 @@ class Estimator:
         The parameters; ``EstimatorConfig()`` if omitted.
     reuse : bool
         Keep the last pair's frames to take their analysis again.
+    intrinsics : Intrinsics, optional
+        The depth camera's. With them each estimate is the camera's 6-DoF motion
+        (:attr:`Motion.pose`), aligned in the core on the range frames (and their images, when
+        given): a dense coarse-to-fine Gauss–Newton alignment on inverse range and intensity with
+        robust weights, after DVO (Kerl, Sturm & Cremers, ICRA 2013), started from the identity,
+        the in-plane estimate lifted to a pose (``EstimatorConfig.pose_lift``) and, in a stream
+        with ``refine_prior``, the last pair's pose. The in-plane fields of the motion are the
+        pose's projection, made as the ground truth's is (``docs/conventions.md``, "Pose"), and
+        ``refine_never_worse`` refuses a pose that aligns the frames worse than the identity
+        (with images, one that makes either the range or the image worse). The frames must be
+        range (uint16 or float). Without them (the default) the estimate is the in-plane one.
 
     Examples
     --------
@@ -49,16 +61,24 @@ class Estimator:
             motion = estimator.estimate(prev_depth, curr_depth)
     """
 
-    def __init__(self, config: EstimatorConfig | None = None, *, reuse: bool = True) -> None:
+    def __init__(
+        self, config: EstimatorConfig | None = None, *, reuse: bool = True, intrinsics: Intrinsics | None = None
+    ) -> None:
         if not isinstance(reuse, bool):
             raise TypeError(f"reuse must be a bool, got {type(reuse).__name__}")
         self._config = _arrays.config(config)
-        self._core = _core.Estimator(self._config._core_config(), reuse)
+        self._intrinsics = _intrinsics(intrinsics)
+        self._core = _core.Estimator(self._config._core_config(), reuse, self._intrinsics)
 
     @property
     def config(self) -> EstimatorConfig:
         """The configuration."""
         return self._config
+
+    @property
+    def intrinsics(self) -> Intrinsics | None:
+        """The depth camera's intrinsics (None: the estimate is the in-plane one)."""
+        return self._intrinsics
 
     @property
     def reuse(self) -> bool:
@@ -113,21 +133,29 @@ class Estimator:
             A frame or mask of the wrong type or dtype.
         ValueError
             Frames of different shapes or dtypes, masks or images of another (H, W), one image
-            without the other, or frames smaller than ``2**config.wavelet_levels``.
+            without the other, frames smaller than ``2**config.wavelet_levels``, or, with
+            intrinsics, disparity frames.
         """
         prev, curr, pm, cm = _pair(prev_depth, curr_depth, prev_mask, curr_mask, self._config)
         images = _arrays.images(prev_image, curr_image, prev.shape)
         return from_core(self._core.estimate(prev, curr, pm, cm, images), prev.shape)
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return (_rebuild, (self._config, self.reuse))
+        return (_rebuild, (self._config, self.reuse, self._intrinsics))
 
     def __repr__(self) -> str:
-        return f"Estimator(config={self._config!r}, reuse={self.reuse})"
+        return f"Estimator(config={self._config!r}, reuse={self.reuse}, intrinsics={self._intrinsics!r})"
 
 
-def _rebuild(config: EstimatorConfig, reuse: bool) -> Estimator:
-    return Estimator(config, reuse=reuse)
+def _rebuild(config: EstimatorConfig, reuse: bool, intrinsics: Intrinsics | None = None) -> Estimator:
+    return Estimator(config, reuse=reuse, intrinsics=intrinsics)
+
+
+def _intrinsics(value: object) -> Intrinsics | None:
+    """The ``intrinsics`` argument, checked: an :class:`Intrinsics` or None."""
+    if value is not None and not isinstance(value, Intrinsics):
+        raise TypeError(f"intrinsics must be an egocomp.Intrinsics or None, got {type(value).__name__}")
+    return value
 
 
 def _pair(
@@ -152,10 +180,12 @@ def estimate_motion(
     curr_mask: np.ndarray | None = None,
     prev_image: np.ndarray | None = None,
     curr_image: np.ndarray | None = None,
+    intrinsics: Intrinsics | None = None,
 ) -> Motion:
     """Estimate how the scene moved from ``prev_depth`` to ``curr_depth``: one pair, no state.
 
-    The arguments, result and errors are those of :meth:`Estimator.estimate`. Nothing of the pair
+    The arguments, result and errors are those of :meth:`Estimator.estimate`, and ``intrinsics``
+    (the depth camera's) makes the estimate the 6-DoF one, as :class:`Estimator`'s do. Nothing of the pair
     is kept: the calling thread keeps only the estimate's buffers for its next call (for frames
     of up to 2**19 pixels, so at most about 10 MB a thread, 20 MB with ``refine``), because
     making them anew costs more than the estimate at 640×480. For a stream, an
@@ -163,9 +193,11 @@ def estimate_motion(
     before.
     """
     config = _arrays.config(config)
+    camera = _intrinsics(intrinsics)
     prev, curr, pm, cm = _pair(prev_depth, curr_depth, prev_mask, curr_mask, config)
     images = _arrays.images(prev_image, curr_image, prev.shape)
-    return from_core(_core.estimate_motion(prev, curr, config._core_config(), pm, cm, images), prev.shape)
+    core = _core.estimate_motion(prev, curr, config._core_config(), pm, cm, images, camera)
+    return from_core(core, prev.shape)
 
 
 def estimate_sequence(

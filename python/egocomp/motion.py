@@ -37,6 +37,10 @@ class Failure(enum.Enum):
     NOT_IMPROVED = "the estimate aligned the frames worse than the identity"
     """The refined motion aligned the frames worse than the identity (see
     ``EstimatorConfig.refine_never_worse``): the identity is returned instead."""
+    TOO_FEW_POINTS = "too few pixels with a range reading in both frames to align them in 6-DoF"
+    """With intrinsics: too few of the previous frame's pixels with a range reading land on ones
+    of the current frame to align them in 6-DoF (or, with ``EstimatorConfig.pose_depth`` off,
+    the pair has no images)."""
     FRAME_MISMATCH = "the frame differs from the stream's shape or dtype"
     """A :class:`~egocomp.Stabilizer` frame of another shape or dtype than its stream's."""
     UNREADABLE_FRAME = "the frame could not be read"
@@ -79,6 +83,16 @@ class Motion:
         The failure in words (``failure.text`` unless a more specific text is given); empty when ok.
     shape : tuple of int
         The frames' ``(H, W)``, which fixes the rotation centre ``c = ((W − 1)/2, (H − 1)/2)``.
+    pose : ndarray of shape (4, 4), float64, or None
+        With intrinsics (:class:`~egocomp.Estimator`'s ``intrinsics``) and an estimated pair, the
+        depth camera's 6-DoF motion ``[[R, t], [0, 1]]``, read-only: it maps a point in the previous
+        camera's coordinates (x right, y down, z forward) to the current camera's, the direction of
+        a ground truth's relative pose ``curr⁻¹ · prev`` of camera-to-world poses; ``t`` is in the
+        depth frames' range units (metres for float frames, the frames' unit for uint16). The
+        in-plane fields are then its projection (``docs/conventions.md``, "Pose"). None without
+        intrinsics or for a failed pair. It takes no part in ``==``. :meth:`inverse` inverts it,
+        :meth:`compose` multiplies the two (None unless both have one), and :meth:`to_camera`
+        keeps it (it stays the depth camera's).
 
     The fields after ``ty`` are keyword-only.
     """
@@ -94,12 +108,19 @@ class Motion:
     failure: Failure | None = None
     reason: str = ""
     shape: tuple[int, int] = (0, 0)
+    pose: np.ndarray | None = dataclasses.field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if self.failure is not None and not isinstance(self.failure, Failure):
             raise TypeError(f"failure must be an egocomp.Failure or None, got {type(self.failure).__name__}")
         if self.failure is not None and not self.reason:
             object.__setattr__(self, "reason", self.failure.text)
+        if self.pose is not None:
+            pose = np.array(self.pose, dtype=np.float64)
+            if pose.shape != (4, 4):
+                raise ValueError(f"pose must have shape (4, 4), got {pose.shape}")
+            pose.flags.writeable = False
+            object.__setattr__(self, "pose", pose)
 
     @property
     def ok(self) -> bool:
@@ -128,7 +149,8 @@ class Motion:
         return np.array([[a, b, (1 - a) * cx - b * cy + self.tx], [-b, a, b * cx + (1 - a) * cy + self.ty]])
 
     def inverse(self) -> Motion:
-        """The motion that undoes this one (from the current frame back to the previous)."""
+        """The motion that undoes this one (from the current frame back to the previous), with the
+        inverse pose."""
         a = math.cos(math.radians(self.rotation_deg))
         b = math.sin(math.radians(self.rotation_deg))
         # p = R⁻¹(q − c − t) + c: rotation −θ and translation −R⁻¹t, R⁻¹ = [[a, −b], [b, a]].
@@ -140,6 +162,7 @@ class Motion:
             failure=self.failure,
             reason=self.reason,
             shape=self.shape,
+            pose=None if self.pose is None else np.linalg.inv(self.pose),
         )
 
     def compose(self, other: Motion) -> Motion:
@@ -158,6 +181,7 @@ class Motion:
         tx = a * self.tx + b * self.ty + other.tx
         ty = -b * self.tx + a * self.ty + other.ty
         failed = other if self.ok else self
+        both = self.pose is not None and other.pose is not None
         return Motion(
             self.rotation_deg + other.rotation_deg,
             tx,
@@ -166,6 +190,7 @@ class Motion:
             failure=failed.failure,
             reason=failed.reason,
             shape=shape,
+            pose=other.pose @ self.pose if both else None,
         )
 
     def to_camera(self, from_intrinsics: Intrinsics, to_intrinsics: Intrinsics, shape: tuple[int, int]) -> Motion:
@@ -273,4 +298,5 @@ def from_core(m: _core.Motion, shape: tuple[int, int]) -> Motion:
         n_inliers=m.n_inliers,
         failure=None if m.failure is None else _FAILURES[m.failure],
         shape=shape,
+        pose=None if m.pose is None else np.array(m.pose, dtype=np.float64),
     )

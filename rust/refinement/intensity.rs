@@ -82,7 +82,7 @@ impl Image<'_> {
 /// last rows and columns dropped at each halving, as the depth frames' are) of the pixels in
 /// `mask`, NaN for a block with none, row-major into `out`; `sums` is scratch. Returns the
 /// reduced shape.
-pub(super) fn reduce_into(
+pub(crate) fn reduce_into(
     image: &Image,
     mask: Option<ArrayView2<bool>>,
     halvings: u32,

@@ -31,6 +31,7 @@ use ndarray::{Array2, ArrayView2};
 
 use crate::error::{check, Result};
 pub use intensity::Image;
+pub(crate) use intensity::reduce_into as reduce_intensity_into;
 use kernels::Normal;
 use level::Level;
 

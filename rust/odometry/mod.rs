@@ -1,0 +1,671 @@
+//! Odometry, beyond the paper: the camera's 6-DoF motion between two range frames (and their
+//! camera images, when given), for a camera of known intrinsics.
+//!
+//! A dense, coarse-to-fine Gauss–Newton alignment in the manner of DVO (Kerl, Sturm & Cremers,
+//! "Robust Odometry Estimation for RGB-D Cameras", ICRA 2013): every valid pixel of the previous
+//! frame is back-projected with its range, moved by the pose, projected into the current frame,
+//! and compared there. The geometric term compares inverse range (what a structured-light or
+//! stereo sensor measures with an even error), the photometric term intensity; each residual is
+//! divided by its channel's robust scale (the median absolute residual, as DVO estimates its
+//! scale) and Huber-weighted, so the two channels add on one footing and the pixels that came
+//! into or left the view, or moved, pull little. The increment is composed on the left,
+//! `P' ← exp(ω) P' + v`, and the Jacobians are taken at the warped points, as DVO's are.
+//!
+//! The pose is `P' = R P + t`: a point in the previous camera's coordinates (x right, y down, z
+//! forward, the frame's range units) to the current camera's, the ground truth's relative pose
+//! `curr⁻¹ · prev`. Its in-plane motion is its projection on the ground truth's grid
+//! ([`projection`]).
+//!
+//! The module's rooms: `pyramid` holds the frames' levels, `kernels` the loop over the points,
+//! `projection` the in-plane fit; this file holds the API and the Gauss–Newton iterations.
+
+mod kernels;
+pub mod projection;
+mod pyramid;
+#[cfg(test)]
+mod tests;
+
+use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3, Vector6};
+use ndarray::ArrayView2;
+
+use crate::error::{check, Error, Result};
+use crate::levels::Depth;
+use crate::refinement::Image;
+use kernels::{visit, Points, Term};
+use pyramid::{Field, Plane};
+
+/// A pinhole camera's intrinsics, in pixels, in the conventions' coordinates (integer values at
+/// pixel centres).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Intrinsics {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+}
+
+impl Intrinsics {
+    /// # Errors
+    /// `Error::InvalidArgument` naming a focal length that is not finite and > 0, or a principal
+    /// point that is not finite.
+    pub fn validate(&self) -> Result<()> {
+        for (name, f) in [("intrinsics.fx", self.fx), ("intrinsics.fy", self.fy)] {
+            check(f.is_finite() && f > 0.0, name, "finite and > 0", f)?;
+        }
+        for (name, c) in [("intrinsics.cx", self.cx), ("intrinsics.cy", self.cy)] {
+            check(c.is_finite(), name, "finite", c)?;
+        }
+        Ok(())
+    }
+
+    /// The intrinsics of the frame halved `halvings` times by 2 × 2 blocks: a pixel `x` of the
+    /// halved frame is the block centred at `2x + 0.5` of the frame.
+    fn halved(&self, halvings: u32) -> Intrinsics {
+        let s = f64::from(1u32 << halvings);
+        Intrinsics {
+            fx: self.fx / s,
+            fy: self.fy / s,
+            cx: (self.cx + 0.5) / s - 0.5,
+            cy: (self.cy + 0.5) / s - 0.5,
+        }
+    }
+}
+
+/// A rigid motion of the camera: `P' = R P + t` maps a point in the previous camera's
+/// coordinates to the current camera's (the frames' range units).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    pub rotation: Matrix3<f64>,
+    pub translation: Vector3<f64>,
+}
+
+impl Pose {
+    pub fn identity() -> Pose {
+        Pose {
+            rotation: Matrix3::identity(),
+            translation: Vector3::zeros(),
+        }
+    }
+
+    /// The point `p` moved.
+    pub fn apply(&self, p: &[f64; 3]) -> [f64; 3] {
+        let q = self.rotation * Vector3::from(*p) + self.translation;
+        [q[0], q[1], q[2]]
+    }
+
+    /// The 4 × 4 matrix `[[R, t], [0, 1]]`, by rows.
+    pub fn matrix(&self) -> [[f64; 4]; 4] {
+        let (r, t) = (&self.rotation, &self.translation);
+        std::array::from_fn(|i| {
+            if i < 3 {
+                [r[(i, 0)], r[(i, 1)], r[(i, 2)], t[i]]
+            } else {
+                [0.0, 0.0, 0.0, 1.0]
+            }
+        })
+    }
+
+    /// This pose followed by the increment `ξ = (v, ω)`: `P' ↦ exp(ω) P' + v`.
+    fn then(&self, xi: &Vector6<f64>) -> Pose {
+        let turn = Rotation3::new(Vector3::new(xi[3], xi[4], xi[5]));
+        let step = Vector3::new(xi[0], xi[1], xi[2]);
+        Pose {
+            rotation: turn * self.rotation,
+            translation: turn * self.translation + step,
+        }
+    }
+
+    fn is_finite(&self) -> bool {
+        self.rotation.iter().chain(self.translation.iter()).all(|v| v.is_finite())
+    }
+}
+
+/// The odometry's parameters (`EstimatorConfig`'s `pose_max_pixels`, `pose_depth`,
+/// `pose_lift`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Params {
+    /// The finest level aligned is the frame halved until it has at most this many pixels (0:
+    /// the frame itself).
+    pub max_pixels: usize,
+    /// Whether the geometric (inverse range) term takes part; off, only the photometric one.
+    pub depth: bool,
+    /// Whether the in-plane estimate, lifted to a pose, is one of the starts.
+    pub lift: bool,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            max_pixels: 20_000,
+            depth: true,
+            lift: true,
+        }
+    }
+}
+
+impl Params {
+    /// # Errors
+    /// `Error::InvalidArgument` naming a bad field.
+    pub fn validate(&self) -> Result<()> {
+        check(
+            self.max_pixels == 0 || self.max_pixels >= 256,
+            "pose_max_pixels",
+            "0 or >= 256",
+            self.max_pixels,
+        )
+    }
+}
+
+/// Levels aligned: the finest and up to this many coarser, each halving the frame while both
+/// sides stay at least [`MIN_SIDE`] pixels. Each coarser level doubles the reach of the
+/// Gauss–Newton iterations (a pixel of the coarsest is eight of the finest).
+const LEVELS: usize = 3;
+
+/// The smallest side of a level aligned.
+const MIN_SIDE: usize = 16;
+
+/// Gauss–Newton iterations per level at most.
+const ITERATIONS: usize = 15;
+
+/// Huber's constant in units of the robust scale: 95 % efficiency on Gaussian residuals.
+const HUBER: f64 = 1.345;
+
+/// The robust scale of Gaussian residuals is 1.4826 times their median absolute value.
+const MAD: f64 = 1.4826;
+
+/// The fewest points with a residual for an iteration: well above the six unknowns.
+const MIN_POINTS: usize = 64;
+
+/// The smallest robust scale of the photometric residuals, levels: the quantisation of 8-bit
+/// intensity, `1/√12`. Identical images would otherwise have a scale of 0.
+const MIN_INTENSITY_SCALE: f64 = 0.29;
+
+/// The smallest robust scale of the geometric residuals, as a fraction of the points' median
+/// inverse range: far below any sensor's noise (a Kinect's is about 0.3 % at 1 m).
+const MIN_DEPTH_SCALE: f64 = 1e-5;
+
+/// A step is small enough to stop at below 10⁻⁴ rad (0.006°) and 10⁻⁴ of the points' median
+/// range: a tenth of the accuracy sought at stride 1.
+const CONVERGED: f64 = 1e-4;
+
+/// The two frames of a pair: their range frames, masks and, optionally, camera images on the
+/// frames' pixel grid.
+#[derive(Clone, Copy)]
+pub struct Frames<'a> {
+    pub prev: Depth<'a>,
+    pub curr: Depth<'a>,
+    pub prev_mask: Option<ArrayView2<'a, bool>>,
+    pub curr_mask: Option<ArrayView2<'a, bool>>,
+    pub images: Option<[Image<'a>; 2]>,
+}
+
+/// Where the alignment may start, besides the identity.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Starts {
+    /// The last pair's pose, in a stream: a constant-velocity prior.
+    pub prior: Option<Pose>,
+    /// The pair's in-plane motion `(θ°, tx, ty)`, lifted by [`lift`].
+    pub in_plane: Option<(f64, f64, f64)>,
+}
+
+/// An in-plane motion `(θ°, tx, ty)` of `dim` frames as a pose: the rotation a roll about the
+/// optical axis (by −θ: the conventions' counter-clockwise on screen is clockwise about z, which
+/// points into the screen), and the translation, taken about the principal point rather than the
+/// image centre, a sideways step that shifts a point at the frames' median `range` by as many
+/// pixels.
+pub fn lift(
+    (theta, tx, ty): (f64, f64, f64),
+    camera: &Intrinsics,
+    (h, w): (usize, usize),
+    range: f64,
+) -> Pose {
+    let (s, c) = theta.to_radians().sin_cos();
+    // R₂(θ)(p − c) + c + t = R₂(θ)(p − pp) + pp + t', t' = t + R₂(θ)(pp − c) − (pp − c).
+    let (dx, dy) = (camera.cx - (w as f64 - 1.0) / 2.0, camera.cy - (h as f64 - 1.0) / 2.0);
+    let (ux, uy) = (tx + c * dx + s * dy - dx, ty - s * dx + c * dy - dy);
+    Pose {
+        rotation: *Rotation3::from_axis_angle(&Vector3::z_axis(), -theta.to_radians()).matrix(),
+        translation: Vector3::new(ux * range / camera.fx, uy * range / camera.fy, 0.0),
+    }
+}
+
+/// What the odometry gives.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Outcome {
+    /// The pose, its in-plane projection `(θ°, tx, ty)` and the end-point error (pixels of the
+    /// frame, at half its diagonal from the centre) its covariance predicts for that projection.
+    Aligned {
+        pose: Pose,
+        in_plane: (f64, f64, f64),
+        uncertainty: f64,
+    },
+    /// The pose aligned the frames worse than the identity (in either channel, with images).
+    NotImproved,
+    /// Too few points with a reading in both frames to align them.
+    TooFewPoints,
+}
+
+/// The robust scales of the two channels (NaN for a channel not in use).
+#[derive(Clone, Copy, Debug)]
+struct Scales([f64; 2]);
+
+/// The weighted normal equations of one iteration.
+struct Normal {
+    h: Matrix6<f64>,
+    b: Vector6<f64>,
+    /// `Σ w e²`, `e` the residual in units of its scale.
+    squares: f64,
+    n: usize,
+}
+
+/// Huber's weight of a residual `e` in units of its scale.
+#[inline(always)]
+fn huber_weight(e: f64) -> f64 {
+    if e.abs() <= HUBER {
+        1.0
+    } else {
+        HUBER / e.abs()
+    }
+}
+
+/// Huber's loss of `e`.
+#[inline(always)]
+fn huber_loss(e: f64) -> f64 {
+    if e.abs() <= HUBER {
+        0.5 * e * e
+    } else {
+        HUBER * e.abs() - 0.5 * HUBER * HUBER
+    }
+}
+
+/// The odometry of a stream: the two frames' pyramids and the buffers of the alignment, kept
+/// from pair to pair so that once they have grown an estimate allocates nothing.
+#[derive(Clone, Debug, Default)]
+pub struct Odometry {
+    /// Per frame (previous, current), channel (inverse range, intensity) and level (finest
+    /// first): the frames' values.
+    planes: [[Vec<Plane>; 2]; 2],
+    /// The current frame's values with their gradients, per channel and level.
+    fields: [Vec<Field>; 2],
+    /// The levels built, and the halvings of the finest.
+    levels: usize,
+    finest: u32,
+    /// Whether the intensity channel is in use.
+    photometric: bool,
+    points: Points,
+    residuals: [Vec<f64>; 2],
+    sums: Vec<(f64, u32)>,
+    intensity_sums: Vec<(u64, u64)>,
+    grid: Vec<([f64; 2], [f64; 3])>,
+}
+
+impl Odometry {
+    /// The camera's motion from `frames.prev` to `frames.curr`, started from whichever of the
+    /// identity and `starts` aligns the coarsest level best; with `never_worse`,
+    /// refused unless it aligns the finest level no worse than the identity in every channel.
+    ///
+    /// # Errors
+    /// `Error::InvalidArgument` for bad intrinsics or disparity frames (which have no range),
+    /// `Error::ShapeMismatch` for masks or images of another shape than the frames.
+    pub fn estimate(
+        &mut self,
+        frames: Frames,
+        camera: &Intrinsics,
+        starts: Starts,
+        params: &Params,
+        never_worse: bool,
+    ) -> Result<Outcome> {
+        camera.validate()?;
+        let dim = frames.prev.dim();
+        for (mask, what) in [(frames.prev_mask, "prev_mask"), (frames.curr_mask, "curr_mask")] {
+            if let Some(m) = mask.filter(|m| m.dim() != dim) {
+                return Err(Error::ShapeMismatch {
+                    what,
+                    expected: dim,
+                    got: m.dim(),
+                });
+            }
+        }
+        if !params.depth && frames.images.is_none() {
+            return Ok(Outcome::TooFewPoints); // nothing to align
+        }
+        self.build(&frames, params);
+        if self.levels == 0 {
+            return Ok(Outcome::TooFewPoints);
+        }
+        let depth = params.depth;
+        let coarsest = self.levels - 1;
+        // The start that aligns the coarsest level best, on the identity's scales.
+        self.points_of(coarsest, camera);
+        let finest_halvings = self.finest;
+        let camera_at = |k: usize| camera.halved(finest_halvings + k as u32);
+        let identity = Pose::identity();
+        let scales = self.scales(coarsest, &identity, &camera_at(coarsest), depth);
+        let lifted = starts.in_plane.map(|m| {
+            let mut z = std::mem::take(&mut self.residuals[0]);
+            z.clear();
+            z.extend_from_slice(&self.points.z);
+            let range = median(&mut z);
+            self.residuals[0] = z;
+            lift(m, camera, dim, range)
+        });
+        let mut best = (f64::INFINITY, identity);
+        for start in [Some(identity), starts.prior, lifted].into_iter().flatten() {
+            let cost = self.cost(coarsest, &start, &camera_at(coarsest), scales, depth);
+            if let Some(c) = cost.total().filter(|&c| c < best.0) {
+                best = (c, start);
+            }
+        }
+        let mut pose = best.1;
+        for k in (0..self.levels).rev() {
+            if k != coarsest {
+                self.points_of(k, camera);
+            }
+            pose = self.align_level(k, pose, &camera_at(k), depth);
+        }
+        if !pose.is_finite() || self.points.len() < MIN_POINTS {
+            return Ok(Outcome::TooFewPoints);
+        }
+        let finest = camera_at(0);
+        let scales = self.scales(0, &pose, &finest, depth);
+        if never_worse {
+            let (at, still) = (
+                self.cost(0, &pose, &finest, scales, depth),
+                self.cost(0, &identity, &finest, scales, depth),
+            );
+            if !at.no_worse_than(&still) {
+                return Ok(Outcome::NotImproved);
+            }
+        }
+        let normal = self.normal(0, &pose, &finest, scales, depth);
+        let Some(inverse) = normal.h.try_inverse().filter(|_| normal.n > 6) else {
+            return Ok(Outcome::TooFewPoints);
+        };
+        let covariance = inverse * (normal.squares / (normal.n - 6) as f64);
+        range_grid_into(&frames.prev, frames.prev_mask, camera, &mut self.grid);
+        let Some(in_plane) = projection::in_plane(&pose, &self.grid, camera, dim) else {
+            return Ok(Outcome::TooFewPoints);
+        };
+        let uncertainty = self.projected_error(&pose, &covariance, camera, dim);
+        Ok(Outcome::Aligned {
+            pose,
+            in_plane,
+            uncertainty,
+        })
+    }
+
+    /// The pyramids of both frames, from the finest level with at most `params.max_pixels`
+    /// pixels; `levels` is 0 if even that has a side below [`MIN_SIDE`].
+    fn build(&mut self, frames: &Frames, params: &Params) {
+        let (h, w) = frames.prev.dim();
+        let mut finest = 0u32;
+        while params.max_pixels > 0
+            && finest < 16
+            && (h >> finest) * (w >> finest) > params.max_pixels
+        {
+            finest += 1;
+        }
+        let side = |k: usize| (h >> (finest + k as u32)).min(w >> (finest + k as u32));
+        let levels = (0..LEVELS).take_while(|&k| side(k) >= MIN_SIDE).count();
+        (self.finest, self.levels) = (finest, levels);
+        self.photometric = frames.images.is_some();
+        if levels == 0 {
+            return;
+        }
+        let channels = 1 + usize::from(self.photometric);
+        let sources = [
+            (&frames.prev, frames.prev_mask),
+            (&frames.curr, frames.curr_mask),
+        ];
+        for (f, (depth, mask)) in sources.into_iter().enumerate() {
+            for c in 0..channels {
+                let planes = &mut self.planes[f][c];
+                if planes.len() < levels {
+                    planes.resize_with(levels, Plane::default);
+                }
+                match frames.images {
+                    Some(images) if c == 1 => pyramid::intensity_into(
+                        &images[f],
+                        mask,
+                        finest,
+                        &mut planes[0],
+                        &mut self.intensity_sums,
+                    ),
+                    _ => pyramid::inverse_range_into(depth, mask, finest, &mut planes[0], &mut self.sums),
+                }
+                for k in 1..levels {
+                    let (finer, coarser) = planes.split_at_mut(k);
+                    finer[k - 1].coarser_into(&mut coarser[0]);
+                }
+            }
+        }
+        for c in 0..channels {
+            let fields = &mut self.fields[c];
+            if fields.len() < levels {
+                fields.resize_with(levels, Field::default);
+            }
+            for (field, plane) in fields.iter_mut().zip(&self.planes[1][c]).take(levels) {
+                field.fill(plane);
+            }
+        }
+    }
+
+    /// The previous frame's points at level `k`: each pixel with an inverse range, back-projected
+    /// with the level's intrinsics, with its intensity (NaN without the channel).
+    fn points_of(&mut self, k: usize, camera: &Intrinsics) {
+        let camera = camera.halved(self.finest + k as u32);
+        let depth = &self.planes[0][0][k];
+        let intensity = self.photometric.then(|| &self.planes[0][1][k]);
+        self.points.clear();
+        for (i, &rho) in depth.value.iter().enumerate() {
+            if !(rho > 0.0) {
+                continue; // NaN too
+            }
+            let (x, y) = ((i % depth.w) as f64, (i / depth.w) as f64);
+            let z = 1.0 / rho;
+            let p = [(x - camera.cx) / camera.fx * z, (y - camera.cy) / camera.fy * z, z];
+            self.points.push(p, intensity.map_or(f64::NAN, |plane| plane.value[i]));
+        }
+    }
+
+    /// The current frame's fields at level `k`: the inverse range's if `depth`, the intensity's
+    /// if the channel is in use.
+    fn fields_at(&self, k: usize, depth: bool) -> (Option<&Field>, Option<&Field>) {
+        (
+            depth.then(|| &self.fields[0][k]),
+            self.photometric.then(|| &self.fields[1][k]),
+        )
+    }
+
+    /// The robust scales of the residuals of the points (of level `k`) at `pose`: [`MAD`] times
+    /// their median absolute value, at least the channel's floor.
+    fn scales(&mut self, k: usize, pose: &Pose, camera: &Intrinsics, depth: bool) -> Scales {
+        let mut residuals = std::mem::take(&mut self.residuals);
+        let [rd, ri] = &mut residuals;
+        rd.clear();
+        ri.clear();
+        let (d, i) = self.fields_at(k, depth);
+        visit(&self.points, pose, camera, d, i, |g, p| {
+            if let Some(g) = g {
+                rd.push(g.r.abs());
+            }
+            if let Some(p) = p {
+                ri.push(p.r.abs());
+            }
+        });
+        let geometric = MAD * median(rd);
+        let photometric = MAD * median(ri);
+        rd.clear();
+        rd.extend(self.points.z.iter().map(|z| 1.0 / z));
+        let floor = MIN_DEPTH_SCALE * median(rd);
+        self.residuals = residuals;
+        Scales([geometric.max(floor), photometric.max(MIN_INTENSITY_SCALE)])
+    }
+
+    /// The mean Huber loss of each channel's residuals (in units of its scale) over the points
+    /// of level `k` whose sample is valid, at `pose`.
+    fn cost(&self, k: usize, pose: &Pose, camera: &Intrinsics, scales: Scales, depth: bool) -> Costs {
+        let (d, i) = self.fields_at(k, depth);
+        let mut sums = [(0.0, 0usize); 2];
+        visit(&self.points, pose, camera, d, i, |g, p| {
+            for (c, term) in [g, p].into_iter().enumerate() {
+                if let Some(t) = term {
+                    let s = &mut sums[c];
+                    (s.0, s.1) = (s.0 + huber_loss(t.r / scales.0[c]), s.1 + 1);
+                }
+            }
+        });
+        let used = [d.is_some(), i.is_some()];
+        Costs(std::array::from_fn(|c| {
+            used[c].then(|| if sums[c].1 == 0 { f64::NAN } else { sums[c].0 / sums[c].1 as f64 })
+        }))
+    }
+
+    /// The normal equations `H ξ = −b` of one Gauss–Newton iteration at `pose`, each residual
+    /// weighted by Huber's weight over its channel's scale squared (DVO's eq. (13)).
+    fn normal(&self, k: usize, pose: &Pose, camera: &Intrinsics, scales: Scales, depth: bool) -> Normal {
+        let (d, i) = self.fields_at(k, depth);
+        let mut normal = Normal {
+            h: Matrix6::zeros(),
+            b: Vector6::zeros(),
+            squares: 0.0,
+            n: 0,
+        };
+        let inverse = scales.0.map(|s| 1.0 / s);
+        visit(&self.points, pose, camera, d, i, |g, p| {
+            for (c, term) in [g, p].into_iter().enumerate() {
+                if let Some(Term { r, j }) = term {
+                    let e = r * inverse[c];
+                    let w = huber_weight(e);
+                    let j = Vector6::from(j) * inverse[c];
+                    normal.h += (w * j) * j.transpose();
+                    normal.b += (w * e) * j;
+                    normal.squares += w * e * e;
+                    normal.n += 1;
+                }
+            }
+        });
+        normal
+    }
+
+    /// Gauss–Newton at level `k` (its points made) from `pose`, on the scales of its residuals
+    /// there.
+    fn align_level(&mut self, k: usize, mut pose: Pose, camera: &Intrinsics, depth: bool) -> Pose {
+        let scales = self.scales(k, &pose, camera, depth);
+        let z = {
+            let mut z = std::mem::take(&mut self.residuals[0]);
+            z.clear();
+            z.extend_from_slice(&self.points.z);
+            let m = median(&mut z);
+            self.residuals[0] = z;
+            m
+        };
+        for _ in 0..ITERATIONS {
+            let normal = self.normal(k, &pose, camera, scales, depth);
+            if normal.n < MIN_POINTS {
+                break;
+            }
+            let Some(xi) = normal.h.cholesky().map(|c| -c.solve(&normal.b)) else {
+                break;
+            };
+            if !xi.iter().all(|v| v.is_finite()) {
+                break;
+            }
+            pose = pose.then(&xi);
+            let (step, turn) = (xi.fixed_rows::<3>(0).norm(), xi.fixed_rows::<3>(3).norm());
+            if turn < CONVERGED && step < CONVERGED * z {
+                break;
+            }
+        }
+        pose
+    }
+
+    /// The end-point error (pixels, at half the frame's diagonal from its centre) of the
+    /// in-plane projection of `pose` that the pose's `covariance` predicts: the projection's
+    /// Jacobian by the increment, taken by central differences, carries the covariance to
+    /// `(θ, tx, ty)`, and the error is `√(σ²ₜₓ + σ²ₜᵧ + r²σ²_θ)`. Infinite where it is not finite.
+    fn projected_error(
+        &self,
+        pose: &Pose,
+        covariance: &Matrix6<f64>,
+        camera: &Intrinsics,
+        (h, w): (usize, usize),
+    ) -> f64 {
+        let z = self.points.z.iter().sum::<f64>() / self.points.len().max(1) as f64;
+        let mut jacobian = nalgebra::Matrix3x6::<f64>::zeros();
+        for c in 0..6 {
+            let step = if c < 3 { 1e-4 * z } else { 1e-4 };
+            let mut xi = Vector6::zeros();
+            xi[c] = step;
+            let moved = |xi: Vector6<f64>| projection::in_plane(&pose.then(&xi), &self.grid, camera, (h, w));
+            let (Some(a), Some(b)) = (moved(xi), moved(-xi)) else {
+                return f64::INFINITY;
+            };
+            let d = [(a.0 - b.0).to_radians(), a.1 - b.1, a.2 - b.2];
+            for r in 0..3 {
+                jacobian[(r, c)] = d[r] / (2.0 * step);
+            }
+        }
+        let spread = jacobian * covariance * jacobian.transpose();
+        let r = (w as f64).hypot(h as f64) / 2.0;
+        let error = (spread[(1, 1)] + spread[(2, 2)] + r * r * spread[(0, 0)]).max(0.0).sqrt();
+        if error.is_finite() {
+            error
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+/// Each channel's cost (`None` for a channel not in use, NaN for one with no valid sample).
+#[derive(Clone, Copy, Debug)]
+struct Costs([Option<f64>; 2]);
+
+impl Costs {
+    /// The sum over the channels in use, `None` if one has no valid sample.
+    fn total(&self) -> Option<f64> {
+        let sum: f64 = self.0.iter().flatten().sum();
+        (!sum.is_nan()).then_some(sum)
+    }
+
+    /// Whether these costs are no worse than `other`'s in total and in the photometric channel
+    /// (so that a motion that makes the image worse is never taken), `false` where either has
+    /// no valid sample.
+    fn no_worse_than(&self, other: &Costs) -> bool {
+        let total = matches!((self.total(), other.total()), (Some(a), Some(b)) if a <= b);
+        let image = match (self.0[1], other.0[1]) {
+            (Some(a), Some(b)) => a <= b,
+            _ => true,
+        };
+        total && image
+    }
+}
+
+/// The median of `v` (reordered), NaN if it is empty.
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let mid = v.len() / 2;
+    *v.select_nth_unstable_by(mid, f64::total_cmp).1
+}
+
+/// The projection's grid of a range frame (its valid pixels inside `mask`), back-projected.
+fn range_grid_into(
+    depth: &Depth,
+    mask: Option<ArrayView2<bool>>,
+    camera: &Intrinsics,
+    out: &mut Vec<([f64; 2], [f64; 3])>,
+) {
+    let inside = |y: usize, x: usize| mask.is_none_or(|m| m[(y, x)]);
+    let range = |y: usize, x: usize| {
+        let z = match depth {
+            Depth::U8(a) => f64::from(a[(y, x)]),
+            Depth::U16(a) => f64::from(a[(y, x)]),
+            Depth::F32(a) => f64::from(a[(y, x)]),
+            Depth::F64(a) => a[(y, x)],
+        };
+        inside(y, x).then_some(z)
+    };
+    projection::grid_into(depth.dim(), camera, range, out);
+}

@@ -1,0 +1,226 @@
+//! The odometry's pyramids: each frame's inverse range and intensity, reduced by block means of
+//! their valid pixels, and the current frame's values with their gradients, sampled together.
+
+use ndarray::ArrayView2;
+
+use crate::levels::Depth;
+use crate::refinement::Image;
+
+/// One level of one frame's channel: row-major values, NaN where invalid.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Plane {
+    pub(super) value: Vec<f64>,
+    pub(super) h: usize,
+    pub(super) w: usize,
+}
+
+impl Plane {
+    /// The next coarser level into `out`: the mean of the valid pixels of each 2 × 2 block (NaN
+    /// for a block with none), the odd last row and column dropped. A block of a surface and a
+    /// hole keeps the surface: a mean that needed all four would eat the holes' rims level by
+    /// level.
+    pub(super) fn coarser_into(&self, out: &mut Plane) {
+        let (h, w) = (self.h / 2, self.w / 2);
+        out.value.clear();
+        out.value.reserve(h * w);
+        for y in 0..h {
+            let top = &self.value[2 * y * self.w..2 * y * self.w + 2 * w];
+            let bottom = &self.value[(2 * y + 1) * self.w..(2 * y + 1) * self.w + 2 * w];
+            out.value.extend((0..w).map(|x| {
+                let block = [top[2 * x], top[2 * x + 1], bottom[2 * x], bottom[2 * x + 1]];
+                mean_of_valid(block)
+            }));
+        }
+        (out.h, out.w) = (h, w);
+    }
+}
+
+/// The mean of the values that are not NaN, NaN if all are.
+#[inline]
+fn mean_of_valid(values: [f64; 4]) -> f64 {
+    let (mut sum, mut n) = (0.0, 0.0);
+    for v in values {
+        if !v.is_nan() {
+            (sum, n) = (sum + v, n + 1.0);
+        }
+    }
+    if n > 0.0 {
+        sum / n
+    } else {
+        f64::NAN
+    }
+}
+
+/// A range frame's inverse (`1 / range`, in the frame's units) reduced `halvings` times: the
+/// mean over each `2ᵏ × 2ᵏ` block of its valid pixels (range finite and > 0, inside `mask`), NaN
+/// for a block with none, the odd last rows and columns dropped as the intensity's are. The
+/// inverse is what the sensor measures with an even error (a structured-light or stereo sensor
+/// measures disparity), so its block means are unbiased where the range's are not. `sums` is
+/// scratch; `mask` has the frame's shape.
+pub(super) fn inverse_range_into(
+    depth: &Depth,
+    mask: Option<ArrayView2<bool>>,
+    halvings: u32,
+    out: &mut Plane,
+    sums: &mut Vec<(f64, u32)>,
+) {
+    match depth {
+        Depth::U8(a) => reduce(a, mask, halvings, out, sums, |v| f64::from(v)),
+        Depth::U16(a) => reduce(a, mask, halvings, out, sums, |v| f64::from(v)),
+        Depth::F32(a) => reduce(a, mask, halvings, out, sums, |v| f64::from(v)),
+        Depth::F64(a) => reduce(a, mask, halvings, out, sums, |v| v),
+    }
+}
+
+/// [`inverse_range_into`] of one dtype, `range` its values as f64.
+fn reduce<T: Copy>(
+    a: &ArrayView2<T>,
+    mask: Option<ArrayView2<bool>>,
+    halvings: u32,
+    out: &mut Plane,
+    sums: &mut Vec<(f64, u32)>,
+    range: impl Fn(T) -> f64,
+) {
+    let (h, w) = a.dim();
+    let (rh, rw) = (h >> halvings, w >> halvings);
+    let block = 1usize << halvings;
+    out.value.clear();
+    out.value.reserve(rh * rw);
+    for r in 0..rh {
+        sums.clear();
+        sums.resize(rw, (0.0, 0));
+        for y in r * block..(r + 1) * block {
+            for (x, &v) in a.row(y).iter().take(rw * block).enumerate() {
+                let z = range(v);
+                if z > 0.0 && z.is_finite() && mask.is_none_or(|m| m[(y, x)]) {
+                    let s = &mut sums[x >> halvings];
+                    (s.0, s.1) = (s.0 + 1.0 / z, s.1 + 1);
+                }
+            }
+        }
+        out.value.extend(sums.iter().map(|&(sum, n)| {
+            if n == 0 {
+                f64::NAN
+            } else {
+                sum / f64::from(n)
+            }
+        }));
+    }
+    (out.h, out.w) = (rh, rw);
+}
+
+/// A camera image's intensity reduced `halvings` times, as the refinement takes it (the mean of
+/// the colour channels over each block's pixels in `mask`).
+pub(super) fn intensity_into(
+    image: &Image,
+    mask: Option<ArrayView2<bool>>,
+    halvings: u32,
+    out: &mut Plane,
+    sums: &mut Vec<(u64, u64)>,
+) {
+    (out.h, out.w) = crate::refinement::reduce_intensity_into(image, mask, halvings, &mut out.value, sums);
+}
+
+/// One level of the current frame's channel: each pixel's value and its central differences
+/// along x and y, `[v, ∂v/∂x, ∂v/∂y, 0]`, NaN in all three where the pixel or one of its four
+/// neighbours is invalid or it is on the border. The four sit together so that one bilinear
+/// sample reads all three.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Field {
+    pub(super) data: Vec<[f64; 4]>,
+    pub(super) h: usize,
+    pub(super) w: usize,
+}
+
+impl Field {
+    /// The field of `plane`, its buffer reused.
+    pub(super) fn fill(&mut self, plane: &Plane) {
+        let (h, w) = (plane.h, plane.w);
+        let v = &plane.value;
+        self.data.clear();
+        self.data.reserve(h * w);
+        for y in 0..h {
+            for x in 0..w {
+                let inner = x >= 1 && y >= 1 && x + 1 < w && y + 1 < h;
+                let cell = if inner {
+                    let i = y * w + x;
+                    let (gx, gy) = ((v[i + 1] - v[i - 1]) / 2.0, (v[i + w] - v[i - w]) / 2.0);
+                    if (v[i] + gx + gy).is_nan() {
+                        [f64::NAN; 4]
+                    } else {
+                        [v[i], gx, gy, 0.0]
+                    }
+                } else {
+                    [f64::NAN; 4]
+                };
+                self.data.push(cell);
+            }
+        }
+        (self.h, self.w) = (h, w);
+    }
+
+    /// The bilinear sample of the value and its gradient at (x, y); NaN in the first (and so the
+    /// others) if (x, y) is outside the inner pixels or a tap is invalid.
+    #[inline(always)]
+    pub(super) fn sample(&self, x: f64, y: f64) -> [f64; 4] {
+        let (xm, ym) = (self.w as f64 - 2.0, self.h as f64 - 2.0);
+        if !(x >= 1.0 && y >= 1.0 && x < xm && y < ym) {
+            return [f64::NAN; 4];
+        }
+        // 1 ≤ x < w − 2: the floor and the tap to its right are inner pixels.
+        let (x0, y0) = (x as usize, y as usize);
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let i = y0 * self.w + x0;
+        let (a, b, c, d) = (
+            self.data[i],
+            self.data[i + 1],
+            self.data[i + self.w],
+            self.data[i + self.w + 1],
+        );
+        let (wa, wb, wc, wd) = (
+            (1.0 - fx) * (1.0 - fy),
+            fx * (1.0 - fy),
+            (1.0 - fx) * fy,
+            fx * fy,
+        );
+        std::array::from_fn(|k| wa * a[k] + wb * b[k] + wc * c[k] + wd * d[k])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::Array2;
+
+    #[test]
+    fn the_inverse_is_reduced_over_the_valid_pixels_of_each_block() {
+        let depth = Array2::from_shape_vec((2, 4), vec![1u16, 2, 0, 0, 4, 0, 0, 8]).unwrap();
+        let (mut out, mut sums) = (Plane::default(), Vec::new());
+        inverse_range_into(&Depth::U16(depth.view()), None, 1, &mut out, &mut sums);
+        assert_eq!((out.h, out.w), (1, 2));
+        let expected = (1.0 + 0.5 + 0.25) / 3.0;
+        assert!((out.value[0] - expected).abs() < 1e-15);
+        assert_eq!(out.value[1], 1.0 / 8.0);
+        let mask = Array2::from_shape_fn((2, 4), |(_, x)| x != 3);
+        inverse_range_into(&Depth::U16(depth.view()), Some(mask.view()), 1, &mut out, &mut sums);
+        assert!(out.value[1].is_nan());
+        let mut coarser = Plane::default();
+        out.coarser_into(&mut coarser);
+        assert_eq!((coarser.h, coarser.w), (0, 1));
+    }
+
+    #[test]
+    fn a_sample_reads_a_linear_field_exactly_and_refuses_the_border() {
+        let (h, w) = (6, 7);
+        let value: Vec<f64> = (0..h * w)
+            .map(|i| 3.0 * (i % w) as f64 - 2.0 * (i / w) as f64)
+            .collect();
+        let mut field = Field::default();
+        field.fill(&Plane { value, h, w });
+        let s = field.sample(2.25, 3.5);
+        assert!((s[0] - (3.0 * 2.25 - 2.0 * 3.5)).abs() < 1e-12);
+        assert!((s[1] - 3.0).abs() < 1e-12 && (s[2] + 2.0).abs() < 1e-12);
+        assert!(field.sample(0.5, 2.0)[0].is_nan());
+        assert!(field.sample(2.0, 4.5)[0].is_nan());
+    }
+}
