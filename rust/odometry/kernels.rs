@@ -1,11 +1,17 @@
-//! The odometry's loop over the previous frame's points: each warped by the pose into the current
-//! frame, its residuals and their Jacobians in both channels, handed to a consumer (the normal
-//! equations, the cost, or the residuals' scale).
+//! The odometry's loops over the previous frame's points: each point warped by the pose into the
+//! current frame, its residuals and their Jacobians in both channels, summed into the normal
+//! equations or the cost, or collected for their scale.
+//!
+//! Each loop is plain code, inlined into two builds of its dispatcher: one compiled with AVX2
+//! enabled (the compiler vectorises the fixed-size sums with 256-bit lanes), run where the CPU has
+//! it, and one for any CPU. Neither fuses multiplies and adds nor reorders a sum, so both give the
+//! same values, bit for bit (the tests hold them to it).
 
-use nalgebra::Vector3;
+use super::pyramid::{Field, Taps};
+use super::{huber_loss, huber_weight, Intrinsics, Pose};
 
-use super::pyramid::Field;
-use super::{Intrinsics, Pose};
+#[cfg(target_arch = "x86_64")]
+use crate::avx2::detected as has_avx2;
 
 /// The previous frame's points at one level, as columns: each point in the previous camera's
 /// coordinates (the frame's units) and its intensity (NaN without one).
@@ -25,7 +31,9 @@ impl Points {
     }
 
     pub(super) fn push(&mut self, p: [f64; 3], intensity: f64) {
-        (self.x.push(p[0]), self.y.push(p[1]), self.z.push(p[2]));
+        self.x.push(p[0]);
+        self.y.push(p[1]);
+        self.z.push(p[2]);
         self.intensity.push(intensity);
     }
 
@@ -34,75 +42,282 @@ impl Points {
     }
 }
 
-/// One residual of one point and its Jacobian with respect to the pose's increment
-/// `ξ = (v, ω)` (translation, rotation vector) composed on the left: `J = [a, P' × a]`, with `a`
-/// the residual's derivative by the moved point `P'`.
-#[derive(Clone, Copy, Debug)]
-pub(super) struct Term {
-    pub(super) r: f64,
-    pub(super) j: [f64; 6],
+/// The current frame's fields at one level: the inverse range's (if the geometric term takes
+/// part) and the intensity's (if the pair has images), of one shape.
+#[derive(Clone, Copy)]
+pub(super) struct Fields<'a> {
+    pub(super) depth: Option<&'a Field>,
+    pub(super) intensity: Option<&'a Field>,
 }
 
-/// `[a, p × a]`.
+/// The sums of one Gauss–Newton iteration: `H = Σ w jjᵀ`, `b = Σ w e j` and `Σ w e²`, with `e`
+/// each residual over its channel's scale and `j` its Jacobian over that scale, and how many
+/// residuals took part.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Normal {
+    pub(super) h: [[f64; 6]; 6],
+    pub(super) b: [f64; 6],
+    pub(super) squares: f64,
+    pub(super) n: usize,
+}
+
+/// A point moved by the pose and projected into the current frame: the moved point `P'`, the
+/// taps of its sample there, and the derivatives of its projection `(u, v)` by `P'`,
+/// `[[fu, 0, du], [0, fv, dv]]`.
+struct Landed {
+    q: [f64; 3],
+    iz: f64,
+    taps: Taps,
+    fu: f64,
+    fv: f64,
+    du: f64,
+    dv: f64,
+}
+
+/// Point `i` moved by `pose` and projected with `camera` into a field of `first`'s shape, if it
+/// lands in front of the camera and inside the field's inner pixels.
 #[inline(always)]
-fn jacobian(a: Vector3<f64>, p: &Vector3<f64>) -> [f64; 6] {
-    let m = p.cross(&a);
-    [a[0], a[1], a[2], m[0], m[1], m[2]]
+fn land(points: &Points, i: usize, pose: &Pose, camera: &Intrinsics, first: &Field) -> Option<Landed> {
+    let (r, t) = (&pose.rotation, &pose.translation);
+    let (x, y, z) = (points.x[i], points.y[i], points.z[i]);
+    let q = [
+        r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)] * z + t[0],
+        r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)] * z + t[1],
+        r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)] * z + t[2],
+    ];
+    if !(q[2] > 1e-9) {
+        return None;
+    }
+    let iz = 1.0 / q[2];
+    let (fu, fv) = (camera.fx * iz, camera.fy * iz);
+    let taps = first.taps(fu * q[0] + camera.cx, fv * q[1] + camera.cy)?;
+    Some(Landed {
+        q,
+        iz,
+        taps,
+        fu,
+        fv,
+        du: -fu * q[0] * iz,
+        dv: -fv * q[1] * iz,
+    })
 }
 
-/// Each point moved by `pose` and projected with `camera` into the current frame's `depth`
-/// (inverse range) and, if given, `intensity` fields; `each(geometric, photometric)` gets the
-/// terms of each point that lands in front of the camera, `None` for a channel whose sample (or
-/// the point's own intensity) is invalid there.
-///
-/// The geometric term is the inverse range's: the current frame's at the landing place minus the
-/// moved point's, `r = ρ₁(π(P')) − 1/z'`; the photometric term the intensity's,
+/// The residual of a landed point in `field` and its Jacobian with respect to the increment
+/// `ξ = (v, ω)` composed on the left (`P' ↦ exp(ω) P' + v`): `j = [a, P' × a]` with `a` the
+/// residual's derivative by `P'`, `g_u ∂u/∂P' + g_v ∂v/∂P' + (0, 0, extra)`. The residual is the
+/// field's sample minus `own`; `None` where it is NaN.
+#[inline(always)]
+fn term(at: &Landed, field: &Field, own: f64, extra: f64) -> Option<(f64, [f64; 6])> {
+    let s = field.sample(&at.taps);
+    let r = s[0] - own;
+    if r.is_nan() {
+        return None;
+    }
+    let q = at.q;
+    let a = [s[1] * at.fu, s[2] * at.fv, s[1] * at.du + s[2] * at.dv + extra];
+    let j = [
+        a[0],
+        a[1],
+        a[2],
+        q[1] * a[2] - q[2] * a[1],
+        q[2] * a[0] - q[0] * a[2],
+        q[0] * a[1] - q[1] * a[0],
+    ];
+    Some((r, j))
+}
+
+/// The two terms of a landed point `i`: the geometric one, the inverse range's, the current
+/// frame's at the landing place minus the moved point's, `r = ρ₁(π(P')) − 1/z'` (the derivative
+/// of `1/z'` by `P'` is `(0, 0, −1/z'²)`, subtracted); and the photometric one, the intensity's,
 /// `r = I₁(π(P')) − I₀`. Both follow DVO (Kerl, Sturm & Cremers, "Robust Odometry Estimation for
 /// RGB-D Cameras", ICRA 2013, eqs. (5)–(7) and (19)), with inverse range for DVO's depth.
 #[inline(always)]
-pub(super) fn visit(
+fn terms(points: &Points, i: usize, at: &Landed, fields: Fields) -> [Option<(f64, [f64; 6])>; 2] {
+    [
+        fields.depth.and_then(|f| term(at, f, at.iz, at.iz * at.iz)),
+        fields.intensity.and_then(|f| term(at, f, points.intensity[i], 0.0)),
+    ]
+}
+
+/// The field the points land in (either channel's: they have one shape).
+#[inline(always)]
+fn first(fields: Fields<'_>) -> Option<&Field> {
+    fields.depth.or(fields.intensity)
+}
+
+/// The normal equations of one Gauss–Newton iteration at `pose`, each residual `e` (in units of
+/// its channel's scale, `inverse_scales` the scales' inverses) weighted by Huber's weight (DVO's
+/// eq. (13) with Huber's for the t-distribution's weights). `h` is summed in full (so exactly
+/// symmetric).
+pub(super) fn normal_equations(
     points: &Points,
     pose: &Pose,
     camera: &Intrinsics,
-    depth: Option<&Field>,
-    intensity: Option<&Field>,
-    mut each: impl FnMut(Option<Term>, Option<Term>),
-) {
-    let (r, t) = (&pose.rotation, &pose.translation);
-    let n = points.len();
-    for i in 0..n {
-        let p = Vector3::new(points.x[i], points.y[i], points.z[i]);
-        let q = r * p + t;
-        if !(q[2] > 1e-9) {
+    fields: Fields,
+    inverse_scales: [f64; 2],
+) -> Normal {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2(
+            points: &Points,
+            pose: &Pose,
+            camera: &Intrinsics,
+            fields: Fields,
+            inverse_scales: [f64; 2],
+        ) -> Normal {
+            normal_equations_plain(points, pose, camera, fields, inverse_scales)
+        }
+        // SAFETY: the CPU has AVX2.
+        return unsafe { avx2(points, pose, camera, fields, inverse_scales) };
+    }
+    normal_equations_plain(points, pose, camera, fields, inverse_scales)
+}
+
+/// [`normal_equations`], inlined into each build of it.
+#[inline(always)]
+pub(super) fn normal_equations_plain(
+    points: &Points,
+    pose: &Pose,
+    camera: &Intrinsics,
+    fields: Fields,
+    inverse_scales: [f64; 2],
+) -> Normal {
+    let mut sums = Normal {
+        h: [[0.0; 6]; 6],
+        b: [0.0; 6],
+        squares: 0.0,
+        n: 0,
+    };
+    let Some(first) = first(fields) else {
+        return sums;
+    };
+    for i in 0..points.len() {
+        let Some(at) = land(points, i, pose, camera, first) else {
             continue;
+        };
+        for (c, term) in terms(points, i, &at, fields).into_iter().enumerate() {
+            let Some((r, j)) = term else {
+                continue;
+            };
+            let s = inverse_scales[c];
+            let e = r * s;
+            let w = huber_weight(e);
+            let j = j.map(|v| v * s);
+            let wj = j.map(|v| w * v);
+            for (row, &a) in sums.h.iter_mut().zip(&wj) {
+                for (h, &b) in row.iter_mut().zip(&j) {
+                    *h += a * b;
+                }
+            }
+            for (b, &v) in sums.b.iter_mut().zip(&wj) {
+                *b += e * v;
+            }
+            sums.squares += w * e * e;
+            sums.n += 1;
         }
-        let iz = 1.0 / q[2];
-        let (u, v) = (
-            camera.fx * q[0] * iz + camera.cx,
-            camera.fy * q[1] * iz + camera.cy,
-        );
-        // ∂(u, v)/∂P': [[fx/z, 0, −fx x/z²], [0, fy/z, −fy y/z²]].
-        let du = Vector3::new(camera.fx * iz, 0.0, -camera.fx * q[0] * iz * iz);
-        let dv = Vector3::new(0.0, camera.fy * iz, -camera.fy * q[1] * iz * iz);
-        let geometric = depth.and_then(|f| {
-            let s = f.sample(u, v);
-            // ∂(1/z')/∂P' = (0, 0, −1/z'²), subtracted.
-            let a = du * s[1] + dv * s[2] + Vector3::new(0.0, 0.0, iz * iz);
-            (!s[0].is_nan()).then(|| Term {
-                r: s[0] - iz,
-                j: jacobian(a, &q),
-            })
-        });
-        let photometric = intensity.and_then(|f| {
-            let own = points.intensity[i];
-            let s = f.sample(u, v);
-            (!(s[0].is_nan() || own.is_nan())).then(|| Term {
-                r: s[0] - own,
-                j: jacobian(du * s[1] + dv * s[2], &q),
-            })
-        });
-        if geometric.is_some() || photometric.is_some() {
-            each(geometric, photometric);
+    }
+    sums
+}
+
+/// Each channel's sum of Huber losses of the residuals (in units of its scale) at `pose`, and
+/// their count.
+pub(super) fn costs(
+    points: &Points,
+    pose: &Pose,
+    camera: &Intrinsics,
+    fields: Fields,
+    inverse_scales: [f64; 2],
+) -> [(f64, usize); 2] {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2(
+            points: &Points,
+            pose: &Pose,
+            camera: &Intrinsics,
+            fields: Fields,
+            inverse_scales: [f64; 2],
+        ) -> [(f64, usize); 2] {
+            costs_plain(points, pose, camera, fields, inverse_scales)
         }
+        // SAFETY: the CPU has AVX2.
+        return unsafe { avx2(points, pose, camera, fields, inverse_scales) };
+    }
+    costs_plain(points, pose, camera, fields, inverse_scales)
+}
+
+/// [`costs`], inlined into each build of it.
+#[inline(always)]
+pub(super) fn costs_plain(
+    points: &Points,
+    pose: &Pose,
+    camera: &Intrinsics,
+    fields: Fields,
+    inverse_scales: [f64; 2],
+) -> [(f64, usize); 2] {
+    let mut sums = [(0.0, 0usize); 2];
+    let Some(first) = first(fields) else {
+        return sums;
+    };
+    for i in 0..points.len() {
+        let Some(at) = land(points, i, pose, camera, first) else {
+            continue;
+        };
+        for (c, term) in terms(points, i, &at, fields).into_iter().enumerate() {
+            if let Some((r, _)) = term {
+                let s = &mut sums[c];
+                (s.0, s.1) = (s.0 + huber_loss(r * inverse_scales[c]), s.1 + 1);
+            }
+        }
+    }
+    sums
+}
+
+/// Each channel's absolute residuals at `pose`, into `out` (refilled).
+pub(super) fn residuals(
+    points: &Points,
+    pose: &Pose,
+    camera: &Intrinsics,
+    fields: Fields,
+    out: &mut [Vec<f64>; 2],
+) {
+    out.iter_mut().for_each(Vec::clear);
+    let Some(first) = first(fields) else {
+        return;
+    };
+    for i in 0..points.len() {
+        let Some(at) = land(points, i, pose, camera, first) else {
+            continue;
+        };
+        for (c, term) in terms(points, i, &at, fields).into_iter().enumerate() {
+            if let Some((r, _)) = term {
+                out[c].push(r.abs());
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod speed {
+    use super::*;
+    use crate::odometry::pyramid::Plane;
+    #[test]
+    #[ignore]
+    fn time_normal() {
+        let (h, w) = (120, 160);
+        let value: Vec<f64> = (0..h * w).map(|i| 0.5 + 0.001 * ((i % w) as f64).sin()).collect();
+        let mut f = Field::default();
+        f.fill(&Plane { value, h, w });
+        let cam = Intrinsics { fx: 129.0, fy: 129.0, cx: 80.0, cy: 60.0 };
+        let mut p = Points::default();
+        for y in 0..h { for x in 0..w { let z = 2.0; p.push([(x as f64 - 80.0) / 129.0 * z, (y as f64 - 60.0) / 129.0 * z, z], 1.0); } }
+        let pose = Pose::identity();
+        let fields = Fields { depth: Some(&f), intensity: None };
+        let t = std::time::Instant::now();
+        let mut n = 0;
+        for _ in 0..100 { n += normal_equations(&p, &pose, &cam, fields, [100.0, 1.0]).n; }
+        eprintln!("{} ns a point", t.elapsed().as_nanos() as f64 / (100.0 * p.len() as f64));
+        assert!(n > 0);
     }
 }

@@ -31,7 +31,7 @@ use ndarray::ArrayView2;
 use crate::error::{check, Error, Result};
 use crate::levels::Depth;
 use crate::refinement::Image;
-use kernels::{visit, Points, Term};
+use kernels::{Fields, Points};
 use pyramid::{Field, Plane};
 
 /// A pinhole camera's intrinsics, in pixels, in the conventions' coordinates (integer values at
@@ -185,7 +185,8 @@ const MIN_INTENSITY_SCALE: f64 = 0.29;
 const MIN_DEPTH_SCALE: f64 = 1e-5;
 
 /// A step is small enough to stop at below 10⁻⁴ rad (0.006°) and 10⁻⁴ of the points' median
-/// range: a tenth of the accuracy sought at stride 1.
+/// range at the finest level, a tenth of the accuracy sought at stride 1, and twice that at each
+/// coarser level, whose pixels are twice as large: the finer levels go on from there.
 const CONVERGED: f64 = 1e-4;
 
 /// The two frames of a pair: their range frames, masks and, optionally, camera images on the
@@ -249,18 +250,15 @@ pub enum Outcome {
 #[derive(Clone, Copy, Debug)]
 struct Scales([f64; 2]);
 
-/// The weighted normal equations of one iteration.
-struct Normal {
-    h: Matrix6<f64>,
-    b: Vector6<f64>,
-    /// `Σ w e²`, `e` the residual in units of its scale.
-    squares: f64,
-    n: usize,
+impl Scales {
+    fn inverse(&self) -> [f64; 2] {
+        self.0.map(|s| 1.0 / s)
+    }
 }
 
 /// Huber's weight of a residual `e` in units of its scale.
 #[inline(always)]
-fn huber_weight(e: f64) -> f64 {
+pub(super) fn huber_weight(e: f64) -> f64 {
     if e.abs() <= HUBER {
         1.0
     } else {
@@ -270,7 +268,7 @@ fn huber_weight(e: f64) -> f64 {
 
 /// Huber's loss of `e`.
 #[inline(always)]
-fn huber_loss(e: f64) -> f64 {
+pub(super) fn huber_loss(e: f64) -> f64 {
     if e.abs() <= HUBER {
         0.5 * e * e
     } else {
@@ -378,7 +376,8 @@ impl Odometry {
             }
         }
         let normal = self.normal(0, &pose, &finest, scales, depth);
-        let Some(inverse) = normal.h.try_inverse().filter(|_| normal.n > 6) else {
+        let h = Matrix6::from_fn(|r, c| normal.h[r][c]);
+        let Some(inverse) = h.try_inverse().filter(|_| normal.n > 6) else {
             return Ok(Outcome::TooFewPoints);
         };
         let covariance = inverse * (normal.squares / (normal.n - 6) as f64);
@@ -451,15 +450,36 @@ impl Odometry {
     }
 
     /// The previous frame's points at level `k`: each pixel with an inverse range, back-projected
-    /// with the level's intrinsics, with its intensity (NaN without the channel).
+    /// with the level's intrinsics, with its intensity (NaN without the channel). At a level
+    /// finer than the coarsest only the pixels whose gradient in either channel is at least that
+    /// channel's median take part: a residual's information grows with the square of its
+    /// gradient, so the flatter half of the pixels adds cost, not accuracy, once the coarser
+    /// levels (which keep every pixel, for their reach) have brought the pose close.
     fn points_of(&mut self, k: usize, camera: &Intrinsics) {
         let camera = camera.halved(self.finest + k as u32);
+        let select = k + 1 < self.levels;
+        let channels = 1 + usize::from(self.photometric);
+        let mut medians = [f64::INFINITY; 2];
+        if select {
+            let mut squares = std::mem::take(&mut self.residuals);
+            for (c, (median_of, squares)) in medians.iter_mut().zip(squares.iter_mut()).enumerate().take(channels) {
+                let plane = &self.planes[0][c][k];
+                squares.clear();
+                squares.extend((0..plane.value.len()).map(|i| gradient_square(plane, i)).filter(|g| !g.is_nan()));
+                *median_of = median(squares);
+            }
+            self.residuals = squares;
+        }
         let depth = &self.planes[0][0][k];
         let intensity = self.photometric.then(|| &self.planes[0][1][k]);
         self.points.clear();
         for (i, &rho) in depth.value.iter().enumerate() {
             if !(rho > 0.0) {
                 continue; // NaN too
+            }
+            let steep = |c: usize, plane: &Plane| gradient_square(plane, i) >= medians[c];
+            if select && !(steep(0, depth) || intensity.is_some_and(|plane| steep(1, plane))) {
+                continue;
             }
             let (x, y) = ((i % depth.w) as f64, (i / depth.w) as f64);
             let z = 1.0 / rho;
@@ -470,29 +490,19 @@ impl Odometry {
 
     /// The current frame's fields at level `k`: the inverse range's if `depth`, the intensity's
     /// if the channel is in use.
-    fn fields_at(&self, k: usize, depth: bool) -> (Option<&Field>, Option<&Field>) {
-        (
-            depth.then(|| &self.fields[0][k]),
-            self.photometric.then(|| &self.fields[1][k]),
-        )
+    fn fields_at(&self, k: usize, depth: bool) -> Fields<'_> {
+        Fields {
+            depth: depth.then(|| &self.fields[0][k]),
+            intensity: self.photometric.then(|| &self.fields[1][k]),
+        }
     }
 
     /// The robust scales of the residuals of the points (of level `k`) at `pose`: [`MAD`] times
     /// their median absolute value, at least the channel's floor.
     fn scales(&mut self, k: usize, pose: &Pose, camera: &Intrinsics, depth: bool) -> Scales {
         let mut residuals = std::mem::take(&mut self.residuals);
+        kernels::residuals(&self.points, pose, camera, self.fields_at(k, depth), &mut residuals);
         let [rd, ri] = &mut residuals;
-        rd.clear();
-        ri.clear();
-        let (d, i) = self.fields_at(k, depth);
-        visit(&self.points, pose, camera, d, i, |g, p| {
-            if let Some(g) = g {
-                rd.push(g.r.abs());
-            }
-            if let Some(p) = p {
-                ri.push(p.r.abs());
-            }
-        });
         let geometric = MAD * median(rd);
         let photometric = MAD * median(ri);
         rd.clear();
@@ -505,47 +515,18 @@ impl Odometry {
     /// The mean Huber loss of each channel's residuals (in units of its scale) over the points
     /// of level `k` whose sample is valid, at `pose`.
     fn cost(&self, k: usize, pose: &Pose, camera: &Intrinsics, scales: Scales, depth: bool) -> Costs {
-        let (d, i) = self.fields_at(k, depth);
-        let mut sums = [(0.0, 0usize); 2];
-        visit(&self.points, pose, camera, d, i, |g, p| {
-            for (c, term) in [g, p].into_iter().enumerate() {
-                if let Some(t) = term {
-                    let s = &mut sums[c];
-                    (s.0, s.1) = (s.0 + huber_loss(t.r / scales.0[c]), s.1 + 1);
-                }
-            }
-        });
-        let used = [d.is_some(), i.is_some()];
+        let fields = self.fields_at(k, depth);
+        let sums = kernels::costs(&self.points, pose, camera, fields, scales.inverse());
+        let used = [fields.depth.is_some(), fields.intensity.is_some()];
         Costs(std::array::from_fn(|c| {
             used[c].then(|| if sums[c].1 == 0 { f64::NAN } else { sums[c].0 / sums[c].1 as f64 })
         }))
     }
 
-    /// The normal equations `H ξ = −b` of one Gauss–Newton iteration at `pose`, each residual
-    /// weighted by Huber's weight over its channel's scale squared (DVO's eq. (13)).
-    fn normal(&self, k: usize, pose: &Pose, camera: &Intrinsics, scales: Scales, depth: bool) -> Normal {
-        let (d, i) = self.fields_at(k, depth);
-        let mut normal = Normal {
-            h: Matrix6::zeros(),
-            b: Vector6::zeros(),
-            squares: 0.0,
-            n: 0,
-        };
-        let inverse = scales.0.map(|s| 1.0 / s);
-        visit(&self.points, pose, camera, d, i, |g, p| {
-            for (c, term) in [g, p].into_iter().enumerate() {
-                if let Some(Term { r, j }) = term {
-                    let e = r * inverse[c];
-                    let w = huber_weight(e);
-                    let j = Vector6::from(j) * inverse[c];
-                    normal.h += (w * j) * j.transpose();
-                    normal.b += (w * e) * j;
-                    normal.squares += w * e * e;
-                    normal.n += 1;
-                }
-            }
-        });
-        normal
+    /// The normal equations `H ξ = −b` of one Gauss–Newton iteration at `pose`.
+    fn normal(&self, k: usize, pose: &Pose, camera: &Intrinsics, scales: Scales, depth: bool) -> kernels::Normal {
+        let fields = self.fields_at(k, depth);
+        kernels::normal_equations(&self.points, pose, camera, fields, scales.inverse())
     }
 
     /// Gauss–Newton at level `k` (its points made) from `pose`, on the scales of its residuals
@@ -560,12 +541,14 @@ impl Odometry {
             self.residuals[0] = z;
             m
         };
+        let converged = CONVERGED * f64::from(1u32 << k);
         for _ in 0..ITERATIONS {
             let normal = self.normal(k, &pose, camera, scales, depth);
             if normal.n < MIN_POINTS {
                 break;
             }
-            let Some(xi) = normal.h.cholesky().map(|c| -c.solve(&normal.b)) else {
+            let (h, b) = (Matrix6::from_fn(|r, c| normal.h[r][c]), Vector6::from(normal.b));
+            let Some(xi) = h.cholesky().map(|c| -c.solve(&b)) else {
                 break;
             };
             if !xi.iter().all(|v| v.is_finite()) {
@@ -573,7 +556,7 @@ impl Odometry {
             }
             pose = pose.then(&xi);
             let (step, turn) = (xi.fixed_rows::<3>(0).norm(), xi.fixed_rows::<3>(3).norm());
-            if turn < CONVERGED && step < CONVERGED * z {
+            if turn < converged && step < converged * z {
                 break;
             }
         }
@@ -639,6 +622,18 @@ impl Costs {
         };
         total && image
     }
+}
+
+/// The squared central-difference gradient of `plane` at pixel `i`, NaN on the border or where
+/// a neighbour is invalid.
+fn gradient_square(plane: &Plane, i: usize) -> f64 {
+    let (w, v) = (plane.w, &plane.value);
+    let (x, y) = (i % w, i / w);
+    if x == 0 || y == 0 || x + 1 >= w || y + 1 >= plane.h {
+        return f64::NAN;
+    }
+    let (gx, gy) = ((v[i + 1] - v[i - 1]) / 2.0, (v[i + w] - v[i - w]) / 2.0);
+    gx * gx + gy * gy
 }
 
 /// The median of `v` (reordered), NaN if it is empty.

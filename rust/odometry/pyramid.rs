@@ -84,17 +84,31 @@ fn reduce<T: Copy>(
     let (h, w) = a.dim();
     let (rh, rw) = (h >> halvings, w >> halvings);
     let block = 1usize << halvings;
+    // Branch-free: an invalid reading adds 0 to the block's sum and count.
+    let add = |s: &mut (f64, u32), v: T, inside: bool| {
+        let z = range(v);
+        let ok = inside && z > 0.0 && z.is_finite();
+        (s.0, s.1) = (s.0 + if ok { 1.0 / z } else { 0.0 }, s.1 + u32::from(ok));
+    };
     out.value.clear();
     out.value.reserve(rh * rw);
     for r in 0..rh {
         sums.clear();
         sums.resize(rw, (0.0, 0));
         for y in r * block..(r + 1) * block {
-            for (x, &v) in a.row(y).iter().take(rw * block).enumerate() {
-                let z = range(v);
-                if z > 0.0 && z.is_finite() && mask.is_none_or(|m| m[(y, x)]) {
-                    let s = &mut sums[x >> halvings];
-                    (s.0, s.1) = (s.0 + 1.0 / z, s.1 + 1);
+            let row = a.row(y);
+            match (row.as_slice(), mask) {
+                (Some(values), None) => {
+                    let blocks = values[..rw * block].chunks_exact(block);
+                    for (s, pixels) in sums.iter_mut().zip(blocks) {
+                        pixels.iter().for_each(|&v| add(s, v, true));
+                    }
+                }
+                _ => {
+                    for (x, &v) in row.iter().take(rw * block).enumerate() {
+                        let inside = mask.is_none_or(|m| m[(y, x)]);
+                        add(&mut sums[x >> halvings], v, inside);
+                    }
                 }
             }
         }
@@ -159,32 +173,44 @@ impl Field {
         (self.h, self.w) = (h, w);
     }
 
-    /// The bilinear sample of the value and its gradient at (x, y); NaN in the first (and so the
-    /// others) if (x, y) is outside the inner pixels or a tap is invalid.
+    /// The taps of a bilinear sample at (x, y), `None` outside the inner pixels (where the
+    /// gradients are).
     #[inline(always)]
-    pub(super) fn sample(&self, x: f64, y: f64) -> [f64; 4] {
+    pub(super) fn taps(&self, x: f64, y: f64) -> Option<Taps> {
         let (xm, ym) = (self.w as f64 - 2.0, self.h as f64 - 2.0);
         if !(x >= 1.0 && y >= 1.0 && x < xm && y < ym) {
-            return [f64::NAN; 4];
+            return None;
         }
-        // 1 ≤ x < w − 2: the floor and the tap to its right are inner pixels.
+        // 1 ≤ x < w − 2: the floor and the tap to its right are inner pixels (NaN fails above).
         let (x0, y0) = (x as usize, y as usize);
         let (fx, fy) = (x - x0 as f64, y - y0 as f64);
-        let i = y0 * self.w + x0;
+        Some(Taps {
+            index: y0 * self.w + x0,
+            weights: [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy],
+        })
+    }
+
+    /// The bilinear sample of the value and its gradient at `taps` (of a field of this shape);
+    /// NaN in the first (and so the others) if a tap is invalid.
+    #[inline(always)]
+    pub(super) fn sample(&self, taps: &Taps) -> [f64; 4] {
+        let i = taps.index;
+        let [wa, wb, wc, wd] = taps.weights;
         let (a, b, c, d) = (
             self.data[i],
             self.data[i + 1],
             self.data[i + self.w],
             self.data[i + self.w + 1],
         );
-        let (wa, wb, wc, wd) = (
-            (1.0 - fx) * (1.0 - fy),
-            fx * (1.0 - fy),
-            (1.0 - fx) * fy,
-            fx * fy,
-        );
         std::array::from_fn(|k| wa * a[k] + wb * b[k] + wc * c[k] + wd * d[k])
     }
+}
+
+/// Where a bilinear sample reads: the top-left tap and the four taps' weights.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Taps {
+    index: usize,
+    weights: [f64; 4],
 }
 
 #[cfg(test)]
@@ -217,10 +243,10 @@ mod tests {
             .collect();
         let mut field = Field::default();
         field.fill(&Plane { value, h, w });
-        let s = field.sample(2.25, 3.5);
+        let s = field.sample(&field.taps(2.25, 3.5).unwrap());
         assert!((s[0] - (3.0 * 2.25 - 2.0 * 3.5)).abs() < 1e-12);
         assert!((s[1] - 3.0).abs() < 1e-12 && (s[2] + 2.0).abs() < 1e-12);
-        assert!(field.sample(0.5, 2.0)[0].is_nan());
-        assert!(field.sample(2.0, 4.5)[0].is_nan());
+        assert!(field.taps(0.5, 2.0).is_none());
+        assert!(field.taps(2.0, 4.5).is_none());
     }
 }
