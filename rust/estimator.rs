@@ -231,8 +231,9 @@ impl Estimator {
         if self.intrinsics.is_some() && prev.is_disparity(self.config.levels.depth_kind) {
             return Err(Error::InvalidArgument {
                 name: "intrinsics",
-                expected: "range depth frames (uint16 or float; uint8 only with depth_kind 'range')"
-                    .to_string(),
+                expected:
+                    "range depth frames (uint16 or float; uint8 only with depth_kind 'range')"
+                        .to_string(),
                 got: "disparity frames".to_string(),
             });
         }
@@ -317,8 +318,11 @@ impl Estimator {
             .flatten()
             .filter(|&(_, shape)| shape == dim)
             .map(|(pose, _)| pose);
-        let in_plane = (config.pose.lift && motion.ok())
-            .then_some((motion.rotation_deg, motion.tx, motion.ty));
+        let in_plane = (config.pose.lift && motion.ok()).then_some((
+            motion.rotation_deg,
+            motion.tx,
+            motion.ty,
+        ));
         let starts = Starts { prior, in_plane };
         let never_worse = config.refinement.never_worse;
         let outcome = self
@@ -721,7 +725,8 @@ mod tests {
                     .expect("an estimate");
                 // An estimator of one's own, and the buffers estimate_motion keeps for this thread.
                 let (motion, n) = count(|| kept.estimate(&p, &c, None, None, images));
-                let (same, m) = count(|| estimate_motion(&p, &c, None, None, images, &config, None));
+                let (same, m) =
+                    count(|| estimate_motion(&p, &c, None, None, images, &config, None));
                 assert_eq!(motion.unwrap(), fresh);
                 assert_eq!(same.unwrap(), fresh);
                 ok += usize::from(fresh.ok());

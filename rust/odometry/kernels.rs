@@ -77,7 +77,13 @@ struct Landed {
 /// Point `i` moved by `pose` and projected with `camera` into a field of `first`'s shape, if it
 /// lands in front of the camera and inside the field's inner pixels.
 #[inline(always)]
-fn land(points: &Points, i: usize, pose: &Pose, camera: &Intrinsics, first: &Field) -> Option<Landed> {
+fn land(
+    points: &Points,
+    i: usize,
+    pose: &Pose,
+    camera: &Intrinsics,
+    first: &Field,
+) -> Option<Landed> {
     let (r, t) = (&pose.rotation, &pose.translation);
     let (x, y, z) = (points.x[i], points.y[i], points.z[i]);
     let q = [
@@ -114,7 +120,11 @@ fn term(at: &Landed, field: &Field, own: f64, extra: f64) -> Option<(f64, [f64; 
         return None;
     }
     let q = at.q;
-    let a = [s[1] * at.fu, s[2] * at.fv, s[1] * at.du + s[2] * at.dv + extra];
+    let a = [
+        s[1] * at.fu,
+        s[2] * at.fv,
+        s[1] * at.du + s[2] * at.dv + extra,
+    ];
     let j = [
         a[0],
         a[1],
@@ -135,7 +145,9 @@ fn term(at: &Landed, field: &Field, own: f64, extra: f64) -> Option<(f64, [f64; 
 fn terms(points: &Points, i: usize, at: &Landed, fields: Fields) -> [Option<(f64, [f64; 6])>; 2] {
     [
         fields.depth.and_then(|f| term(at, f, at.iz, at.iz * at.iz)),
-        fields.intensity.and_then(|f| term(at, f, points.intensity[i], 0.0)),
+        fields
+            .intensity
+            .and_then(|f| term(at, f, points.intensity[i], 0.0)),
     ]
 }
 
@@ -295,29 +307,5 @@ pub(super) fn residuals(
                 out[c].push(r.abs());
             }
         }
-    }
-}
-
-#[cfg(test)]
-mod speed {
-    use super::*;
-    use crate::odometry::pyramid::Plane;
-    #[test]
-    #[ignore]
-    fn time_normal() {
-        let (h, w) = (120, 160);
-        let value: Vec<f64> = (0..h * w).map(|i| 0.5 + 0.001 * ((i % w) as f64).sin()).collect();
-        let mut f = Field::default();
-        f.fill(&Plane { value, h, w });
-        let cam = Intrinsics { fx: 129.0, fy: 129.0, cx: 80.0, cy: 60.0 };
-        let mut p = Points::default();
-        for y in 0..h { for x in 0..w { let z = 2.0; p.push([(x as f64 - 80.0) / 129.0 * z, (y as f64 - 60.0) / 129.0 * z, z], 1.0); } }
-        let pose = Pose::identity();
-        let fields = Fields { depth: Some(&f), intensity: None };
-        let t = std::time::Instant::now();
-        let mut n = 0;
-        for _ in 0..100 { n += normal_equations(&p, &pose, &cam, fields, [100.0, 1.0]).n; }
-        eprintln!("{} ns a point", t.elapsed().as_nanos() as f64 / (100.0 * p.len() as f64));
-        assert!(n > 0);
     }
 }

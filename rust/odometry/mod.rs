@@ -116,7 +116,10 @@ impl Pose {
     }
 
     fn is_finite(&self) -> bool {
-        self.rotation.iter().chain(self.translation.iter()).all(|v| v.is_finite())
+        self.rotation
+            .iter()
+            .chain(self.translation.iter())
+            .all(|v| v.is_finite())
     }
 }
 
@@ -189,6 +192,10 @@ const MIN_DEPTH_SCALE: f64 = 1e-5;
 /// coarser level, whose pixels are twice as large: the finer levels go on from there.
 const CONVERGED: f64 = 1e-4;
 
+/// The difference of two mean losses (in units of the scales squared) that is round-off: the
+/// geometric residual of a point that has not moved is `ρ − 1/(1/ρ)`, a few ulps, not 0.
+const ROUND_OFF: f64 = 1e-12;
+
 /// The two frames of a pair: their range frames, masks and, optionally, camera images on the
 /// frames' pixel grid.
 #[derive(Clone, Copy)]
@@ -222,7 +229,10 @@ pub fn lift(
 ) -> Pose {
     let (s, c) = theta.to_radians().sin_cos();
     // R₂(θ)(p − c) + c + t = R₂(θ)(p − pp) + pp + t', t' = t + R₂(θ)(pp − c) − (pp − c).
-    let (dx, dy) = (camera.cx - (w as f64 - 1.0) / 2.0, camera.cy - (h as f64 - 1.0) / 2.0);
+    let (dx, dy) = (
+        camera.cx - (w as f64 - 1.0) / 2.0,
+        camera.cy - (h as f64 - 1.0) / 2.0,
+    );
     let (ux, uy) = (tx + c * dx + s * dy - dx, ty - s * dx + c * dy - dy);
     Pose {
         rotation: *Rotation3::from_axis_angle(&Vector3::z_axis(), -theta.to_radians()).matrix(),
@@ -315,7 +325,10 @@ impl Odometry {
     ) -> Result<Outcome> {
         camera.validate()?;
         let dim = frames.prev.dim();
-        for (mask, what) in [(frames.prev_mask, "prev_mask"), (frames.curr_mask, "curr_mask")] {
+        for (mask, what) in [
+            (frames.prev_mask, "prev_mask"),
+            (frames.curr_mask, "curr_mask"),
+        ] {
             if let Some(m) = mask.filter(|m| m.dim() != dim) {
                 return Err(Error::ShapeMismatch {
                     what,
@@ -430,7 +443,13 @@ impl Odometry {
                         &mut planes[0],
                         &mut self.intensity_sums,
                     ),
-                    _ => pyramid::inverse_range_into(depth, mask, finest, &mut planes[0], &mut self.sums),
+                    _ => pyramid::inverse_range_into(
+                        depth,
+                        mask,
+                        finest,
+                        &mut planes[0],
+                        &mut self.sums,
+                    ),
                 }
                 for k in 1..levels {
                     let (finer, coarser) = planes.split_at_mut(k);
@@ -462,10 +481,19 @@ impl Odometry {
         let mut medians = [f64::INFINITY; 2];
         if select {
             let mut squares = std::mem::take(&mut self.residuals);
-            for (c, (median_of, squares)) in medians.iter_mut().zip(squares.iter_mut()).enumerate().take(channels) {
+            for (c, (median_of, squares)) in medians
+                .iter_mut()
+                .zip(squares.iter_mut())
+                .enumerate()
+                .take(channels)
+            {
                 let plane = &self.planes[0][c][k];
                 squares.clear();
-                squares.extend((0..plane.value.len()).map(|i| gradient_square(plane, i)).filter(|g| !g.is_nan()));
+                squares.extend(
+                    (0..plane.value.len())
+                        .map(|i| gradient_square(plane, i))
+                        .filter(|g| !g.is_nan()),
+                );
                 *median_of = median(squares);
             }
             self.residuals = squares;
@@ -483,8 +511,13 @@ impl Odometry {
             }
             let (x, y) = ((i % depth.w) as f64, (i / depth.w) as f64);
             let z = 1.0 / rho;
-            let p = [(x - camera.cx) / camera.fx * z, (y - camera.cy) / camera.fy * z, z];
-            self.points.push(p, intensity.map_or(f64::NAN, |plane| plane.value[i]));
+            let p = [
+                (x - camera.cx) / camera.fx * z,
+                (y - camera.cy) / camera.fy * z,
+                z,
+            ];
+            self.points
+                .push(p, intensity.map_or(f64::NAN, |plane| plane.value[i]));
         }
     }
 
@@ -501,7 +534,13 @@ impl Odometry {
     /// their median absolute value, at least the channel's floor.
     fn scales(&mut self, k: usize, pose: &Pose, camera: &Intrinsics, depth: bool) -> Scales {
         let mut residuals = std::mem::take(&mut self.residuals);
-        kernels::residuals(&self.points, pose, camera, self.fields_at(k, depth), &mut residuals);
+        kernels::residuals(
+            &self.points,
+            pose,
+            camera,
+            self.fields_at(k, depth),
+            &mut residuals,
+        );
         let [rd, ri] = &mut residuals;
         let geometric = MAD * median(rd);
         let photometric = MAD * median(ri);
@@ -514,17 +553,37 @@ impl Odometry {
 
     /// The mean Huber loss of each channel's residuals (in units of its scale) over the points
     /// of level `k` whose sample is valid, at `pose`.
-    fn cost(&self, k: usize, pose: &Pose, camera: &Intrinsics, scales: Scales, depth: bool) -> Costs {
+    fn cost(
+        &self,
+        k: usize,
+        pose: &Pose,
+        camera: &Intrinsics,
+        scales: Scales,
+        depth: bool,
+    ) -> Costs {
         let fields = self.fields_at(k, depth);
         let sums = kernels::costs(&self.points, pose, camera, fields, scales.inverse());
         let used = [fields.depth.is_some(), fields.intensity.is_some()];
         Costs(std::array::from_fn(|c| {
-            used[c].then(|| if sums[c].1 == 0 { f64::NAN } else { sums[c].0 / sums[c].1 as f64 })
+            used[c].then(|| {
+                if sums[c].1 == 0 {
+                    f64::NAN
+                } else {
+                    sums[c].0 / sums[c].1 as f64
+                }
+            })
         }))
     }
 
     /// The normal equations `H ξ = −b` of one Gauss–Newton iteration at `pose`.
-    fn normal(&self, k: usize, pose: &Pose, camera: &Intrinsics, scales: Scales, depth: bool) -> kernels::Normal {
+    fn normal(
+        &self,
+        k: usize,
+        pose: &Pose,
+        camera: &Intrinsics,
+        scales: Scales,
+        depth: bool,
+    ) -> kernels::Normal {
         let fields = self.fields_at(k, depth);
         kernels::normal_equations(&self.points, pose, camera, fields, scales.inverse())
     }
@@ -547,7 +606,10 @@ impl Odometry {
             if normal.n < MIN_POINTS {
                 break;
             }
-            let (h, b) = (Matrix6::from_fn(|r, c| normal.h[r][c]), Vector6::from(normal.b));
+            let (h, b) = (
+                Matrix6::from_fn(|r, c| normal.h[r][c]),
+                Vector6::from(normal.b),
+            );
             let Some(xi) = h.cholesky().map(|c| -c.solve(&b)) else {
                 break;
             };
@@ -580,7 +642,9 @@ impl Odometry {
             let step = if c < 3 { 1e-4 * z } else { 1e-4 };
             let mut xi = Vector6::zeros();
             xi[c] = step;
-            let moved = |xi: Vector6<f64>| projection::in_plane(&pose.then(&xi), &self.grid, camera, (h, w));
+            let moved = |xi: Vector6<f64>| {
+                projection::in_plane(&pose.then(&xi), &self.grid, camera, (h, w))
+            };
             let (Some(a), Some(b)) = (moved(xi), moved(-xi)) else {
                 return f64::INFINITY;
             };
@@ -591,7 +655,9 @@ impl Odometry {
         }
         let spread = jacobian * covariance * jacobian.transpose();
         let r = (w as f64).hypot(h as f64) / 2.0;
-        let error = (spread[(1, 1)] + spread[(2, 2)] + r * r * spread[(0, 0)]).max(0.0).sqrt();
+        let error = (spread[(1, 1)] + spread[(2, 2)] + r * r * spread[(0, 0)])
+            .max(0.0)
+            .sqrt();
         if error.is_finite() {
             error
         } else {
@@ -613,11 +679,13 @@ impl Costs {
 
     /// Whether these costs are no worse than `other`'s in total and in the photometric channel
     /// (so that a motion that makes the image worse is never taken), `false` where either has
-    /// no valid sample.
+    /// no valid sample. Within [`ROUND_OFF`]: a repeated frame is aligned by the identity and by
+    /// a pose a rounding error away from it.
     fn no_worse_than(&self, other: &Costs) -> bool {
-        let total = matches!((self.total(), other.total()), (Some(a), Some(b)) if a <= b);
+        let no_worse = |a: f64, b: f64| a <= b + ROUND_OFF;
+        let total = matches!((self.total(), other.total()), (Some(a), Some(b)) if no_worse(a, b));
         let image = match (self.0[1], other.0[1]) {
-            (Some(a), Some(b)) => a <= b,
+            (Some(a), Some(b)) => no_worse(a, b),
             _ => true,
         };
         total && image

@@ -23,7 +23,11 @@ pub(super) fn grid_into(
         for x in (STEP / 2..w).step_by(STEP) {
             if let Some(z) = range(y, x).filter(|z| z.is_finite() && *z > 0.0) {
                 let (u, v) = (x as f64, y as f64);
-                let point = [(u - camera.cx) / camera.fx * z, (v - camera.cy) / camera.fy * z, z];
+                let point = [
+                    (u - camera.cx) / camera.fx * z,
+                    (v - camera.cy) / camera.fy * z,
+                    z,
+                ];
                 out.push(([u, v], point));
             }
         }
@@ -44,7 +48,10 @@ pub(super) fn in_plane(
         points.iter().filter_map(|(src, p)| {
             let q = pose.apply(p);
             (q[2] > 1e-6).then(|| {
-                let dst = [camera.fx * q[0] / q[2] + camera.cx, camera.fy * q[1] / q[2] + camera.cy];
+                let dst = [
+                    camera.fx * q[0] / q[2] + camera.cx,
+                    camera.fy * q[1] / q[2] + camera.cy,
+                ];
                 (*src, dst)
             })
         })
@@ -75,7 +82,10 @@ pub(super) fn in_plane(
     // which is the conventions' rotation by θ = −φ. About c: t = t0 + R c − c.
     let phi = cross.atan2(dot);
     let (s, c) = phi.sin_cos();
-    let t0 = [qs[0] - (c * ps[0] - s * ps[1]), qs[1] - (s * ps[0] + c * ps[1])];
+    let t0 = [
+        qs[0] - (c * ps[0] - s * ps[1]),
+        qs[1] - (s * ps[0] + c * ps[1]),
+    ];
     let centre = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
     let tx = t0[0] + c * centre[0] - s * centre[1] - centre[0];
     let ty = t0[1] + s * centre[0] + c * centre[1] - centre[1];

@@ -112,13 +112,15 @@ fn reduce<T: Copy>(
                 }
             }
         }
-        out.value.extend(sums.iter().map(|&(sum, n)| {
-            if n == 0 {
-                f64::NAN
-            } else {
-                sum / f64::from(n)
-            }
-        }));
+        out.value.extend(sums.iter().map(
+            |&(sum, n)| {
+                if n == 0 {
+                    f64::NAN
+                } else {
+                    sum / f64::from(n)
+                }
+            },
+        ));
     }
     (out.h, out.w) = (rh, rw);
 }
@@ -132,7 +134,8 @@ pub(super) fn intensity_into(
     out: &mut Plane,
     sums: &mut Vec<(u64, u64)>,
 ) {
-    (out.h, out.w) = crate::refinement::reduce_intensity_into(image, mask, halvings, &mut out.value, sums);
+    (out.h, out.w) =
+        crate::refinement::reduce_intensity_into(image, mask, halvings, &mut out.value, sums);
 }
 
 /// One level of the current frame's channel: each pixel's value and its central differences
@@ -186,7 +189,12 @@ impl Field {
         let (fx, fy) = (x - x0 as f64, y - y0 as f64);
         Some(Taps {
             index: y0 * self.w + x0,
-            weights: [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy],
+            weights: [
+                (1.0 - fx) * (1.0 - fy),
+                fx * (1.0 - fy),
+                (1.0 - fx) * fy,
+                fx * fy,
+            ],
         })
     }
 
@@ -228,7 +236,13 @@ mod tests {
         assert!((out.value[0] - expected).abs() < 1e-15);
         assert_eq!(out.value[1], 1.0 / 8.0);
         let mask = Array2::from_shape_fn((2, 4), |(_, x)| x != 3);
-        inverse_range_into(&Depth::U16(depth.view()), Some(mask.view()), 1, &mut out, &mut sums);
+        inverse_range_into(
+            &Depth::U16(depth.view()),
+            Some(mask.view()),
+            1,
+            &mut out,
+            &mut sums,
+        );
         assert!(out.value[1].is_nan());
         let mut coarser = Plane::default();
         out.coarser_into(&mut coarser);

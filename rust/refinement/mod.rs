@@ -30,8 +30,8 @@ use nalgebra::{Matrix3, Vector3};
 use ndarray::{Array2, ArrayView2};
 
 use crate::error::{check, Result};
-pub use intensity::Image;
 pub(crate) use intensity::reduce_into as reduce_intensity_into;
+pub use intensity::Image;
 use kernels::Normal;
 use level::Level;
 
