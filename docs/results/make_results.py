@@ -78,6 +78,8 @@ LABELS = {
     "egocomp-full-size": "egocomp at full size (`max_pixels=0`)",
     "egocomp-no-prior": "egocomp without the prior (`refine_prior=False`)",
     "egocomp-no-seed": "egocomp without the paper's estimate as a start (`refine_seed=False`)",
+    "egocomp-6dof": "egocomp 6-DoF (depth)",
+    "egocomp-6dof-image": "egocomp 6-DoF with the image",
     "odometry-depth": "OpenCV RGB-D odometry, depth only",
     "odometry-rgbd": "OpenCV RGB-D odometry, depth and image",
     "open3d-depth": "Open3D RGB-D odometry, depth only (point to plane)",

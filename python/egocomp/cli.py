@@ -90,7 +90,7 @@ def evaluate_real(args: argparse.Namespace) -> int:
             given = _intrinsics(args.intrinsics, "--intrinsics")
             assert given is not None  # the flag was given
             camera = real.Camera(given.fx, given.fy, given.cx, given.cy, args.depth_scale)
-        default = real.DEFAULT_METHODS + (tuple(real.ODOMETRY) if camera else ())
+        default = real.DEFAULT_METHODS + ((*real.SIX_DOF, *real.ODOMETRY) if camera else ())
         methods = real.resolve(_list(args.methods)) if args.methods else default
         recording = real.load_recording(args.real, frames=12 if args.quick else None)
         start = time.perf_counter()

@@ -141,6 +141,12 @@ class Stabilizer:
         the depth camera): both cameras' intrinsics, or neither. With them, each image is
         compensated with the correction moved to its camera (:meth:`Motion.to_camera`), and may
         have another (H, W) than the depth frames.
+    intrinsics : Intrinsics, optional
+        The depth camera's intrinsics for the estimate: with them each frame's motion is the
+        6-DoF odometry's (:class:`Estimator`'s ``intrinsics``). It is the camera of
+        ``depth_intrinsics`` too, which defaults to it: with ``image_intrinsics``, ``intrinsics``
+        alone is enough, and given both they must be equal. ``depth_intrinsics`` alone only moves
+        the correction between the cameras, and the estimate stays the in-plane one.
     """
 
     def __init__(
@@ -154,6 +160,7 @@ class Stabilizer:
         crop_n_zoom: bool = False,
         depth_intrinsics: Intrinsics | None = None,
         image_intrinsics: Intrinsics | None = None,
+        intrinsics: Intrinsics | None = None,
     ) -> None:
         _arrays.integer("smoothing_radius", smoothing_radius, low=0, high=100_000)
         if not isinstance(mode, paths.Mode):
@@ -165,12 +172,21 @@ class Stabilizer:
             raise TypeError(f"crop_n_zoom must be a bool, got {type(crop_n_zoom).__name__}")
         if crop_n_zoom and border_size == 0:
             raise ValueError("crop_n_zoom crops border_size pixels a side: give border_size > 0")
+        if intrinsics is not None and not isinstance(intrinsics, Intrinsics):
+            raise TypeError(f"intrinsics must be an egocomp.Intrinsics or None, got {type(intrinsics).__name__}")
+        if intrinsics is not None and depth_intrinsics is not None and intrinsics != depth_intrinsics:
+            raise ValueError(
+                f"intrinsics {intrinsics} and depth_intrinsics {depth_intrinsics} are both the depth camera's: "
+                "give one, or equal ones"
+            )
+        if depth_intrinsics is None and image_intrinsics is not None:
+            depth_intrinsics = intrinsics
         self._cameras = pair(depth_intrinsics, image_intrinsics)
         self.mode = mode
         self.border_type = border_type
         self.border_size = border_size
         self.crop_n_zoom = crop_n_zoom
-        self.estimator = Estimator(config)
+        self.estimator = Estimator(config, intrinsics=intrinsics)
         self.reset()
 
     @property

@@ -30,6 +30,8 @@ import numpy as np
 from .._arrays import number
 from ..camera import Intrinsics
 from ..compensation import compensate
+from ..config import EstimatorConfig
+from ..estimator import Estimator
 from ..fidelity import psnr
 from ..io import open_recording
 from ..motion import Failure, Motion
@@ -192,11 +194,30 @@ ODOMETRY = {
 }
 
 
+@dataclass(frozen=True)
+class SixDof:
+    """egocomp's own 6-DoF odometry, which needs the camera: an :class:`~egocomp.Estimator` with
+    the camera's intrinsics and the default configuration, held for the recording (a stream), given
+    the gray images too if ``image``."""
+
+    summary: str
+    image: bool
+
+
+# egocomp's 6-DoF estimates: the in-plane motion is the pose's projection, made in the core.
+SIX_DOF = {
+    "egocomp-6dof": SixDof("egocomp's 6-DoF odometry, depth only", image=False),
+    "egocomp-6dof-image": SixDof("egocomp's 6-DoF odometry, depth and image", image=True),
+}
+
+
 def reads_image(method: str) -> bool:
     """Whether a method (of :func:`resolve`'s names) reads the image, and so is scored against the
     poses at the images' instants."""
     if method in ODOMETRY:
         return ODOMETRY[method].image
+    if method in SIX_DOF:
+        return SIX_DOF[method].image
     return registry.get(method).images or method in IMAGE_BASELINES
 
 
@@ -317,6 +338,15 @@ def _estimates(method: str, rec: Recording, stride: int, camera: Camera | None) 
             motions.append(odometry(method, camera, rec.depth[i], rec.depth[j], rec.gray[i], rec.gray[j]))
             ms.append((time.perf_counter() - start) * 1e3)
         return motions, ms
+    if method in SIX_DOF:
+        assert camera is not None  # score checks
+        stream = Estimator(EstimatorConfig(), intrinsics=Intrinsics(camera.fx, camera.fy, camera.cx, camera.cy))
+        for i, j in pairs:
+            images = {"prev_image": rec.gray[i], "curr_image": rec.gray[j]} if SIX_DOF[method].image else {}
+            start = time.perf_counter()
+            motions.append(stream.estimate(rec.depth[i], rec.depth[j], **images))
+            ms.append((time.perf_counter() - start) * 1e3)
+        return motions, ms
     estimator = registry.estimator(method)
     disparity = registry.get(method).estimator == "baseline"
     for i, j in pairs:
@@ -331,18 +361,18 @@ def _estimates(method: str, rec: Recording, stride: int, camera: Camera | None) 
 
 
 def resolve(names: Iterable[str]) -> tuple[str, ...]:
-    """The methods' names (the registry's per-pair methods and :data:`ODOMETRY`), each once;
-    ``ValueError`` naming an unknown one."""
-    out = [n if n in ODOMETRY else registry.resolve([n], per_pair=True)[0] for n in names]
+    """The methods' names (the registry's per-pair methods, :data:`ODOMETRY` and :data:`SIX_DOF`),
+    each once; ``ValueError`` naming an unknown one."""
+    out = [n if n in ODOMETRY or n in SIX_DOF else registry.resolve([n], per_pair=True)[0] for n in names]
     return tuple(dict.fromkeys(out))
 
 
 def _checked(methods: Iterable[str], strides: Sequence[int], rec: Recording, camera: Camera | None) -> tuple[str, ...]:
     names = resolve(methods)
     for method in names:
+        if (method in ODOMETRY or method in SIX_DOF) and camera is None:
+            raise ValueError(f"{method} needs the camera's intrinsics (--intrinsics fx,fy,cx,cy)")
         if method in ODOMETRY:
-            if camera is None:
-                raise ValueError(f"{method} needs the camera's intrinsics (--intrinsics fx,fy,cx,cy)")
             load(ODOMETRY[method].library, method)
     for stride in strides:
         if stride < 1 or stride >= len(rec.depth):
