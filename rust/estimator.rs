@@ -503,6 +503,22 @@ pub fn estimate_motion(
     curr_mask: Option<ArrayView2<bool>>,
     images: Option<[&Image; 2]>,
     config: &Config,
+) -> Result<Motion> {
+    estimate_motion_in(prev, curr, prev_mask, curr_mask, images, config, None)
+}
+
+/// [`estimate_motion`] by a camera of these intrinsics, if given: the 6-DoF estimate of an
+/// [`Estimator`] with them ([`Estimator::set_intrinsics`]).
+///
+/// # Errors
+/// As [`estimate_motion`], and `Error::InvalidArgument` for bad intrinsics.
+pub fn estimate_motion_in(
+    prev: &Depth,
+    curr: &Depth,
+    prev_mask: Option<ArrayView2<bool>>,
+    curr_mask: Option<ArrayView2<bool>>,
+    images: Option<[&Image; 2]>,
+    config: &Config,
     intrinsics: Option<Intrinsics>,
 ) -> Result<Motion> {
     BUFFERS.with(|slot| {
@@ -725,8 +741,7 @@ mod tests {
                     .expect("an estimate");
                 // An estimator of one's own, and the buffers estimate_motion keeps for this thread.
                 let (motion, n) = count(|| kept.estimate(&p, &c, None, None, images));
-                let (same, m) =
-                    count(|| estimate_motion(&p, &c, None, None, images, &config, None));
+                let (same, m) = count(|| estimate_motion(&p, &c, None, None, images, &config));
                 assert_eq!(motion.unwrap(), fresh);
                 assert_eq!(same.unwrap(), fresh);
                 ok += usize::from(fresh.ok());
@@ -928,7 +943,6 @@ mod tests {
             None,
             None,
             &config,
-            None,
         )
         .unwrap();
         BUFFERS.with(|slot| {
@@ -943,7 +957,7 @@ mod tests {
         let side = (KEEP_PIXELS as f64).sqrt() as usize + 1;
         let big = Array2::from_elem((side, side), 9u8);
         let big = Depth::U8(big.view());
-        estimate_motion(&big, &big, None, None, None, &config, None).unwrap();
+        estimate_motion(&big, &big, None, None, None, &config).unwrap();
         BUFFERS.with(|slot| assert!(slot.borrow().is_none()));
     }
 
@@ -955,7 +969,7 @@ mod tests {
         let sequence = estimate_sequence(&depths, &config).unwrap();
         let pairs: Vec<Motion> = depths
             .windows(2)
-            .map(|p| estimate_motion(&p[0], &p[1], None, None, None, &config, None).unwrap())
+            .map(|p| estimate_motion(&p[0], &p[1], None, None, None, &config).unwrap())
             .collect();
         assert_eq!(sequence, pairs);
         assert!(sequence.iter().all(Motion::ok));

@@ -591,7 +591,7 @@ fn estimate_motion(
     let i = self::images(&images);
     let result = guarded(py, "estimate_motion", || {
         let i = i.as_ref().map(|[a, b]| [a, b]);
-        estimator::estimate_motion(&p, &c, pm, cm, i, &config.0, camera)
+        estimator::estimate_motion_in(&p, &c, pm, cm, i, &config.0, camera)
     })?;
     result.map(PyMotion::from).map_err(to_py)
 }

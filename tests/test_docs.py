@@ -1,8 +1,9 @@
-"""The docs' copy of the conventions is the shared file, byte for byte.
+"""The docs' conventions begin with the shared file, byte for byte.
 
-``docs/conventions.md`` is a copy of ``CONVENTIONS.md`` in the shared directory beside the
-repository (``<repo>/../shared``), so that the site carries them; this test keeps the two equal. A
-missing shared directory is an error, not a skip, as for the test data.
+``docs/conventions.md`` is ``CONVENTIONS.md`` of the shared directory beside the repository
+(``<repo>/../shared``), so that the site carries them, followed by the sections only egocomp has
+(its 6-DoF pose); this test keeps every word of the shared file there, in its place. A missing
+shared directory is an error, not a skip, as for the test data.
 """
 
 from __future__ import annotations
@@ -16,11 +17,13 @@ SHARED = REPO.parent / "shared" / "CONVENTIONS.md"
 COPY = REPO / "docs" / "conventions.md"
 
 
-def test_docs_conventions_are_the_shared_conventions():
+def test_docs_conventions_begin_with_the_shared_conventions():
     if not SHARED.is_file():
         pytest.fail(
             f"the shared conventions are not at {SHARED}: check out the shared directory beside the repository",
             pytrace=False,
         )
-    if COPY.read_bytes() != SHARED.read_bytes():
-        pytest.fail(f"{COPY} differs from {SHARED}: copy it again (cp {SHARED} {COPY})", pytrace=False)
+    shared = SHARED.read_bytes()
+    if not COPY.read_bytes().startswith(shared):
+        pytest.fail(f"{COPY} does not begin with {SHARED}: copy it again, keeping egocomp's sections", pytrace=False)
+    assert COPY.read_bytes()[len(shared) :].startswith(b"\n## "), "egocomp's sections follow as sections"

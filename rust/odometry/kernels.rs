@@ -91,7 +91,8 @@ fn land(
         r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)] * z + t[1],
         r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)] * z + t[2],
     ];
-    if !(q[2] > 1e-9) {
+    // NaN fails too.
+    if q[2].is_nan() || q[2] <= 1e-9 {
         return None;
     }
     let iz = 1.0 / q[2];

@@ -502,8 +502,8 @@ impl Odometry {
         let intensity = self.photometric.then(|| &self.planes[0][1][k]);
         self.points.clear();
         for (i, &rho) in depth.value.iter().enumerate() {
-            if !(rho > 0.0) {
-                continue; // NaN too
+            if rho.is_nan() || rho <= 0.0 {
+                continue;
             }
             let steep = |c: usize, plane: &Plane| gradient_square(plane, i) >= medians[c];
             if select && !(steep(0, depth) || intensity.is_some_and(|plane| steep(1, plane))) {

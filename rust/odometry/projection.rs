@@ -75,7 +75,7 @@ pub(super) fn in_plane(
         qq += q[0] * q[0] + q[1] * q[1];
     }
     let scale = (pp * qq).sqrt();
-    if !(scale > 0.0) || dot.hypot(cross) <= 1e-12 * scale {
+    if scale.is_nan() || scale <= 0.0 || dot.hypot(cross) <= 1e-12 * scale {
         return None;
     }
     // q = R p + t0 with R turning by φ in array coordinates (x → y): [[cos, −sin], [sin, cos]],

@@ -65,9 +65,9 @@ pub(super) fn inverse_range_into(
     sums: &mut Vec<(f64, u32)>,
 ) {
     match depth {
-        Depth::U8(a) => reduce(a, mask, halvings, out, sums, |v| f64::from(v)),
-        Depth::U16(a) => reduce(a, mask, halvings, out, sums, |v| f64::from(v)),
-        Depth::F32(a) => reduce(a, mask, halvings, out, sums, |v| f64::from(v)),
+        Depth::U8(a) => reduce(a, mask, halvings, out, sums, f64::from),
+        Depth::U16(a) => reduce(a, mask, halvings, out, sums, f64::from),
+        Depth::F32(a) => reduce(a, mask, halvings, out, sums, f64::from),
         Depth::F64(a) => reduce(a, mask, halvings, out, sums, |v| v),
     }
 }
