@@ -81,10 +81,14 @@ class Motion:
     def pose(self) -> list[list[float]] | None: ...
 
 class _Camera(Protocol):
-    fx: float
-    fy: float
-    cx: float
-    cy: float
+    @property
+    def fx(self) -> float: ...
+    @property
+    def fy(self) -> float: ...
+    @property
+    def cx(self) -> float: ...
+    @property
+    def cy(self) -> float: ...
 
 @final
 class Estimator:

@@ -181,7 +181,7 @@ class Motion:
         tx = a * self.tx + b * self.ty + other.tx
         ty = -b * self.tx + a * self.ty + other.ty
         failed = other if self.ok else self
-        both = self.pose is not None and other.pose is not None
+        pose = None if self.pose is None or other.pose is None else other.pose @ self.pose
         return Motion(
             self.rotation_deg + other.rotation_deg,
             tx,
@@ -190,7 +190,7 @@ class Motion:
             failure=failed.failure,
             reason=failed.reason,
             shape=shape,
-            pose=other.pose @ self.pose if both else None,
+            pose=pose,
         )
 
     def to_camera(self, from_intrinsics: Intrinsics, to_intrinsics: Intrinsics, shape: tuple[int, int]) -> Motion:

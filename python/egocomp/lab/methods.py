@@ -267,10 +267,10 @@ def estimate(
     """
     method = get(name)
     if method.estimator == "egocomp":
-        images = {"prev_image": prev_image, "curr_image": curr_image} if method.images else {}
+        prev, curr = (prev_image, curr_image) if method.images else (None, None)
         if estimator is not None:
-            return estimator.estimate(prev_depth, curr_depth, **images)
-        return estimate_motion(prev_depth, curr_depth, config=_config(method.name), **images)
+            return estimator.estimate(prev_depth, curr_depth, prev_image=prev, curr_image=curr)
+        return estimate_motion(prev_depth, curr_depth, config=_config(method.name), prev_image=prev, curr_image=curr)
     if method.estimator == "reference":
         from .. import reference
 
