@@ -524,12 +524,6 @@ impl PyEstimator {
         Ok(PyEstimator(Mutex::new(estimator)))
     }
 
-    /// Whether it has intrinsics (and so estimates the 6-DoF pose).
-    #[getter]
-    fn has_intrinsics(&self) -> bool {
-        self.with(|e| e.intrinsics().is_some())
-    }
-
     /// How the scene moved from `prev` to `curr` (frames of one shape and dtype; masks mark
     /// further invalid pixels with False), with the pair's camera images if given.
     #[pyo3(signature = (prev, curr, prev_mask = None, curr_mask = None, images = None))]
