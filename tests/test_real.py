@@ -198,7 +198,7 @@ def test_open3d_missing_names_the_extra(data_dir, tmp_path, monkeypatch, capsys)
     assert not (tmp_path / "real.json").exists()
     report = real.evaluate(small(), camera=FREIBURG1)
     assert report.left_out == {m: f"{m} needs Open3D: pip install 'egocomp[peers]'" for m in OPEN3D}
-    assert {r.method for r in report.itf} == {*real.DEFAULT_METHODS, "odometry-depth", "odometry-rgbd"}
+    assert {r.method for r in report.itf} == {*real.DEFAULT_METHODS, *real.SIX_DOF, "odometry-depth", "odometry-rgbd"}
     # Installed but not loadable (Open3D's Linux wheel links libusb-1.0, which a bare system lacks).
     (tmp_path / "open3d").mkdir()
     (tmp_path / "open3d" / "__init__.py").write_text("raise ImportError('libusb-1.0.so.0: cannot open shared object')")
@@ -308,7 +308,7 @@ def test_progress_shows_when_stderr_is_not_a_terminal(capsys):
 
 def test_a_baseline_left_out_is_named_with_the_reason(tmp_path, capsys):
     report = real.evaluate(small(), strides=[1])
-    assert set(report.left_out) == set(real.ODOMETRY)
+    assert set(report.left_out) == {*real.SIX_DOF, *real.ODOMETRY}
     assert all(
         "needs the depth camera's intrinsics" in why and "--intrinsics" in why for why in report.left_out.values()
     )

@@ -30,6 +30,8 @@ from .. import _arrays
 from .._arrays import number
 from ..camera import Intrinsics
 from ..compensation import compensate
+from ..config import EstimatorConfig
+from ..estimator import Estimator
 from ..fidelity import psnr
 from ..io import open_recording
 from ..motion import Failure, Motion
@@ -193,11 +195,30 @@ ODOMETRY = {
 }
 
 
+@dataclass(frozen=True)
+class SixDof:
+    """egocomp's own 6-DoF odometry, which needs the camera: an :class:`~egocomp.Estimator` with
+    the camera's intrinsics and the default configuration, held for the recording (a stream), given
+    the gray images too if ``image``."""
+
+    summary: str
+    image: bool
+
+
+# egocomp's 6-DoF estimates: the in-plane motion is the pose's projection, made in the core.
+SIX_DOF = {
+    "egocomp-6dof": SixDof("egocomp's 6-DoF odometry, depth only", image=False),
+    "egocomp-6dof-image": SixDof("egocomp's 6-DoF odometry, depth and image", image=True),
+}
+
+
 def reads_image(method: str) -> bool:
     """Whether a method (of :func:`resolve`'s names) reads the image, and so is scored against the
     poses at the images' instants."""
     if method in ODOMETRY:
         return ODOMETRY[method].image
+    if method in SIX_DOF:
+        return SIX_DOF[method].image
     return registry.get(method).images or method in IMAGE_BASELINES
 
 
@@ -330,6 +351,15 @@ def _estimates(
             if bar is not None:
                 bar.step(1, what)
         return motions, ms
+    if method in SIX_DOF:
+        assert camera is not None  # score checks
+        stream = Estimator(EstimatorConfig(), intrinsics=Intrinsics(camera.fx, camera.fy, camera.cx, camera.cy))
+        for i, j in pairs:
+            images = {"prev_image": rec.gray[i], "curr_image": rec.gray[j]} if SIX_DOF[method].image else {}
+            start = time.perf_counter()
+            motions.append(stream.estimate(rec.depth[i], rec.depth[j], **images))
+            ms.append((time.perf_counter() - start) * 1e3)
+        return motions, ms
     estimator = registry.estimator(method)
     disparity = registry.get(method).estimator == "baseline"
     for i, j in pairs:
@@ -347,13 +377,15 @@ def _estimates(
 
 def _left_out(method: str, camera: Camera | None) -> str | None:
     """Why a method of the default set cannot run on this recording, None if it can."""
-    if method not in ODOMETRY:
+    if method not in ODOMETRY and method not in SIX_DOF:
         return None
     if camera is None:
         return (
             "it needs the depth camera's intrinsics: the recording carries none (camera-intrinsics.txt, a "
             "bag's camera_info) and --intrinsics fx,fy,cx,cy was not given"
         )
+    if method in SIX_DOF:
+        return None
     try:
         load(ODOMETRY[method].library, method)
     except MissingExtra as exc:
@@ -362,18 +394,18 @@ def _left_out(method: str, camera: Camera | None) -> str | None:
 
 
 def resolve(names: Iterable[str]) -> tuple[str, ...]:
-    """The methods' names (the registry's per-pair methods and :data:`ODOMETRY`), each once;
-    ``ValueError`` naming an unknown one."""
-    out = [n if n in ODOMETRY else registry.resolve([n], per_pair=True)[0] for n in names]
+    """The methods' names (the registry's per-pair methods, :data:`ODOMETRY` and :data:`SIX_DOF`),
+    each once; ``ValueError`` naming an unknown one."""
+    out = [n if n in ODOMETRY or n in SIX_DOF else registry.resolve([n], per_pair=True)[0] for n in names]
     return tuple(dict.fromkeys(out))
 
 
 def _checked(methods: Iterable[str], strides: Sequence[int], rec: Recording, camera: Camera | None) -> tuple[str, ...]:
     names = resolve(methods)
     for method in names:
+        if (method in ODOMETRY or method in SIX_DOF) and camera is None:
+            raise ValueError(f"{method} needs the camera's intrinsics (--intrinsics fx,fy,cx,cy)")
         if method in ODOMETRY:
-            if camera is None:
-                raise ValueError(f"{method} needs the camera's intrinsics (--intrinsics fx,fy,cx,cy)")
             load(ODOMETRY[method].library, method)
     for stride in strides:
         if stride < 1 or stride >= len(rec.depth):
@@ -477,8 +509,8 @@ def evaluate(
     rec : Recording
     methods : iterable of str, optional
         The methods to run; each must be able to. By default :data:`DEFAULT_METHODS` and every
-        :data:`ODOMETRY` that can run: one without the camera or its library is left out, and the
-        report's ``left_out`` says why.
+        :data:`SIX_DOF` and :data:`ODOMETRY` that can run: one without the camera or its library is
+        left out, and the report's ``left_out`` says why.
     strides : sequence of int
     camera : Camera, optional
         The depth camera; by default the recording's own (``rec.camera``), if it carries one.
@@ -495,7 +527,7 @@ def evaluate(
     camera = camera if camera is not None else rec.camera
     left_out: dict[str, str] = {}
     if methods is None:
-        reasons = {m: _left_out(m, camera) for m in (*DEFAULT_METHODS, *ODOMETRY)}
+        reasons = {m: _left_out(m, camera) for m in (*DEFAULT_METHODS, *SIX_DOF, *ODOMETRY)}
         left_out = {m: why for m, why in reasons.items() if why is not None}
         methods = [m for m, why in reasons.items() if why is None]
     names = _checked(methods, strides, rec, camera)
