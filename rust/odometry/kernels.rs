@@ -10,9 +10,6 @@
 use super::pyramid::{Field, Taps};
 use super::{huber_loss, huber_weight, Intrinsics, Pose};
 
-#[cfg(target_arch = "x86_64")]
-use crate::avx2::detected as has_avx2;
-
 /// The previous frame's points at one level, as columns: each point in the previous camera's
 /// coordinates (the frame's units) and its intensity (NaN without one).
 #[derive(Clone, Debug, Default)]
@@ -169,22 +166,15 @@ pub(super) fn normal_equations(
     fields: Fields,
     inverse_scales: [f64; 2],
 ) -> Normal {
-    #[cfg(target_arch = "x86_64")]
-    if has_avx2() {
-        #[target_feature(enable = "avx2")]
-        unsafe fn avx2(
-            points: &Points,
-            pose: &Pose,
-            camera: &Intrinsics,
-            fields: Fields,
-            inverse_scales: [f64; 2],
-        ) -> Normal {
-            normal_equations_plain(points, pose, camera, fields, inverse_scales)
-        }
-        // SAFETY: the CPU has AVX2.
-        return unsafe { avx2(points, pose, camera, fields, inverse_scales) };
-    }
-    normal_equations_plain(points, pose, camera, fields, inverse_scales)
+    crate::avx2::twice!([] (
+        points: &Points,
+        pose: &Pose,
+        camera: &Intrinsics,
+        fields: Fields,
+        inverse_scales: [f64; 2],
+    ) -> Normal {
+        normal_equations_plain(points, pose, camera, fields, inverse_scales)
+    })
 }
 
 /// [`normal_equations`], inlined into each build of it.
@@ -242,22 +232,15 @@ pub(super) fn costs(
     fields: Fields,
     inverse_scales: [f64; 2],
 ) -> [(f64, usize); 2] {
-    #[cfg(target_arch = "x86_64")]
-    if has_avx2() {
-        #[target_feature(enable = "avx2")]
-        unsafe fn avx2(
-            points: &Points,
-            pose: &Pose,
-            camera: &Intrinsics,
-            fields: Fields,
-            inverse_scales: [f64; 2],
-        ) -> [(f64, usize); 2] {
-            costs_plain(points, pose, camera, fields, inverse_scales)
-        }
-        // SAFETY: the CPU has AVX2.
-        return unsafe { avx2(points, pose, camera, fields, inverse_scales) };
-    }
-    costs_plain(points, pose, camera, fields, inverse_scales)
+    crate::avx2::twice!([] (
+        points: &Points,
+        pose: &Pose,
+        camera: &Intrinsics,
+        fields: Fields,
+        inverse_scales: [f64; 2],
+    ) -> [(f64, usize); 2] {
+        costs_plain(points, pose, camera, fields, inverse_scales)
+    })
 }
 
 /// [`costs`], inlined into each build of it.
