@@ -181,16 +181,9 @@ fn means_of<const C: usize, const B: usize>(
 /// The means of the 2 × 2 blocks of the contiguous gray image `values`, `w` wide, `rw` of them a
 /// row, row-major into `out` (as long as the blocks); compiled for AVX2 too, where the CPU has it.
 fn halve_gray(values: &[u8], w: usize, rw: usize, out: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    if crate::avx2::detected() {
-        #[target_feature(enable = "avx2")]
-        unsafe fn avx2(values: &[u8], w: usize, rw: usize, out: &mut [f64]) {
-            halve_gray_plain(values, w, rw, out);
-        }
-        // SAFETY: the CPU has AVX2.
-        return unsafe { avx2(values, w, rw, out) };
-    }
-    halve_gray_plain(values, w, rw, out);
+    crate::avx2::twice!([] (values: &[u8], w: usize, rw: usize, out: &mut [f64]) {
+        halve_gray_plain(values, w, rw, out)
+    })
 }
 
 /// [`halve_gray`], inlined into each build of it: the blocks read by index, which vectorises.
