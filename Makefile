@@ -30,7 +30,8 @@ sdist:
 WHEEL_TARGET = $(CURDIR)/target/wheel
 wheel: sdist
 	rm -rf dist/egocomp-*.whl $(WHEEL_TARGET)/sdist && mkdir -p $(WHEEL_TARGET)/sdist
-	tar -xzf dist/egocomp-*.tar.gz -C $(WHEEL_TARGET)/sdist
+	# --touch: the sources get new times, so cargo never reuses an older build of the sdist.
+	tar -xzf dist/egocomp-*.tar.gz --touch -C $(WHEEL_TARGET)/sdist
 	cd $(WHEEL_TARGET)/sdist/egocomp-* && PATH="$$(dirname "$$($(PYTHON) -c 'import sys; print(sys.executable)')"):$$PATH" \
 		CARGO_TARGET_DIR=$(WHEEL_TARGET) $(PYTHON) -m maturin build --release \
 		--strip --compatibility manylinux2014 --zig --out $(CURDIR)/dist

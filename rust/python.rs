@@ -14,7 +14,7 @@ use pyo3::exceptions::{PyException, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
 
-use crate::compensation::{self, warp_affine_into, Pixel};
+use crate::compensation::{self, warp_perspective_into, Pixel};
 use crate::config::Config;
 use crate::error::Error;
 use crate::estimator::{self, estimate_sequence};
@@ -847,7 +847,7 @@ by_dtype!(ImageArg, "an image");
 fn warp_one<'py, T: Pixel + numpy::Element>(
     py: Python<'py>,
     image: &PyReadonlyArray3<'py, T>,
-    matrix: [[f64; 3]; 2],
+    matrix: [[f64; 3]; 3],
     border: compensation::Border,
     interpolation: compensation::Interpolation,
 ) -> PyResult<Bound<'py, PyAny>> {
@@ -858,18 +858,18 @@ fn warp_one<'py, T: Pixel + numpy::Element>(
     let out = unsafe { PyArray3::<T>::new(py, view.dim(), false) };
     let data = unsafe { out.as_slice_mut() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
     guarded(py, "compensate", || {
-        warp_affine_into(view, &matrix, border, interpolation, data)
+        warp_perspective_into(view, &matrix, border, interpolation, data)
     })?;
     Ok(out.into_any())
 }
 
-/// Warps an `(H, W, C)` image by `matrix` (its two rows, from output to input coordinates) into
-/// a new array.
+/// Warps an `(H, W, C)` image by the homography `matrix` (from output to input coordinates; an
+/// affine map when its third row is `(0, 0, 1)`) into a new array.
 #[pyfunction]
 fn warp<'py>(
     py: Python<'py>,
     image: ImageArg<'py>,
-    matrix: [[f64; 3]; 2],
+    matrix: [[f64; 3]; 3],
     border: PyRef<'py, PyBorder>,
     fill: f64,
     interpolation: PyRef<'py, PyInterpolation>,

@@ -51,6 +51,13 @@ class Intrinsics:
         """The 3×3 float64 camera matrix ``K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
+    def homography(self, rotation: np.ndarray) -> np.ndarray:
+        """The 3×3 map ``K R K⁻¹`` between this camera's pixels before and after it turns by the
+        rotation R (a point P in the first camera's coordinates is R P in the second's): pixel p of
+        the first view sees what pixel ``K R K⁻¹ p`` (homogeneous) of the second shows."""
+        k = self.matrix
+        return k @ np.asarray(rotation, np.float64) @ np.linalg.inv(k)
+
 
 def pair(depth_intrinsics: object, image_intrinsics: object) -> tuple[Intrinsics, Intrinsics] | None:
     """The two cameras of :func:`egocomp.compensate` and :class:`egocomp.Stabilizer`: both

@@ -17,6 +17,9 @@ _BORDERS = {"constant": _core.Border.CONSTANT, "replicate": _core.Border.REPLICA
 # np.pad's names for the borders; "symmetric" is cv2.BORDER_REFLECT's fedcba|abcdef.
 _PADS = {"constant": "constant", "replicate": "edge", "reflect": "symmetric"}
 _INTERPOLATIONS = {"bilinear": _core.Interpolation.BILINEAR, "nearest": _core.Interpolation.NEAREST}
+MODELS = ("in-plane", "rotation")
+"""The motion models :func:`compensate` undoes: the paper's in-plane rotation and translation, or
+the camera's 3-D rotation (from :attr:`Motion.pose`), rendered by its homography as a gimbal would."""
 
 
 def compensate(
@@ -30,12 +33,19 @@ def compensate(
     border_size: int = 0,
     depth_intrinsics: Intrinsics | None = None,
     image_intrinsics: Intrinsics | None = None,
+    model: str = "in-plane",
 ) -> np.ndarray:
     """Undo ``motion`` on ``image``: undo the rotation about the image centre, then the translation.
 
     The two steps compose into one affine map, applied with one resampling: output pixel p takes
     the input at ``motion.matrix · p``. This agrees with
     ``cv2.warpAffine(image, motion.inverse().matrix, (W, H))`` within one gray level.
+
+    With ``model="rotation"`` it undoes the camera's 3-D rotation R of ``motion.pose`` instead, as
+    a gimbal would: output pixel p takes the input at ``K R K⁻¹ · p`` (homogeneous), so the image
+    is warped by the homography ``K R⁻¹ K⁻¹``, with K the image camera's intrinsics. This agrees
+    with ``cv2.warpPerspective(image, K R⁻¹ K⁻¹, (W, H))`` within one gray level. The pose's
+    translation is left in the image.
 
     When the image comes from another camera than the depth frames (a colour camera not
     registered to the depth camera), give both cameras' intrinsics: the motion is first moved to
@@ -65,7 +75,11 @@ def compensate(
         (H + 2·border_size, W + 2·border_size), with the image centred in it.
     depth_intrinsics, image_intrinsics : Intrinsics, optional
         The camera ``motion`` was measured in and the image's camera: both or neither (giving
-        only one is a ``ValueError`` naming the other).
+        only one is a ``ValueError`` naming the other). With ``model="rotation"`` at least one:
+        K is ``image_intrinsics``, or ``depth_intrinsics`` when the image is the depth camera's
+        (the two cameras turn together, so the rotation is the same in both).
+    model : {"in-plane", "rotation"}
+        Undo the in-plane motion, or the pose's rotation (:data:`MODELS`).
 
     Returns
     -------
@@ -96,7 +110,13 @@ def compensate(
         raise ValueError(f"fill must fit a float64, got {fill}") from None
     if image.size == 0:
         raise ValueError(f"image must not be empty, got shape {image.shape}")
-    cameras = pair(depth_intrinsics, image_intrinsics)
+    if not isinstance(model, str) or model not in MODELS:
+        raise ValueError(f"model must be 'in-plane' or 'rotation', got {model!r}")
+    if model == "rotation":
+        camera = _rotation_camera(motion, depth_intrinsics, image_intrinsics)
+        cameras = None
+    else:
+        cameras = pair(depth_intrinsics, image_intrinsics)
     if cameras is None and motion.shape not in ((0, 0), image.shape[:2]):
         raise ValueError(f"motion is for frames of shape {motion.shape}, image has {image.shape[:2]}")
     if not isinstance(border, str) or border not in _BORDERS:
@@ -117,18 +137,40 @@ def compensate(
             a = np.pad(a, pad, mode="constant", constant_values=value)
         else:
             a = np.pad(a, pad, mode=_PADS[border])  # type: ignore[call-overload]
-    m = Motion(motion.rotation_deg, motion.tx, motion.ty, shape=a.shape[:2]).matrix
+    if model == "rotation":
+        # In the padded frame, pixel p is the image's p − b: T(b) · K R K⁻¹ · T(−b).
+        shift = np.eye(3)
+        shift[:2, 2] = border_size
+        m = shift @ camera.homography(motion.pose[:3, :3]) @ np.linalg.inv(shift)  # type: ignore[index]
+    else:
+        m = np.vstack([Motion(motion.rotation_deg, motion.tx, motion.ty, shape=a.shape[:2]).matrix, [0.0, 0.0, 1.0]])
     if (zx, zy) != (1.0, 1.0):
         # Output p shows the unzoomed output at c + D(p − c), D = diag(1/zx, 1/zy), which the
-        # motion's map then samples: M·[D, (I − D)c].
+        # motion's map then samples: M·[[D, (I − D)c], [0, 1]].
         h, w = a.shape[:2]
         c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
-        d = np.diag([1.0 / zx, 1.0 / zy])
-        m = np.hstack([m[:, :2] @ d, (m[:, :2] @ ((np.eye(2) - d) @ c) + m[:, 2])[:, None]])
+        magnify = np.diag([1.0 / zx, 1.0 / zy, 1.0])
+        magnify[:2, 2] = c - magnify[:2, :2] @ c
+        m = m @ magnify
     out = _core.warp(
         a if a.ndim == 3 else a[:, :, None], m.tolist(), _BORDERS[border], fill, _INTERPOLATIONS[interpolation]
     )
     return out if image.ndim == 3 else out[:, :, 0]
+
+
+def _rotation_camera(motion: Motion, depth_intrinsics: object, image_intrinsics: object) -> Intrinsics:
+    """The camera whose rotation :func:`compensate` undoes with ``model="rotation"``."""
+    for name, value in (("depth_intrinsics", depth_intrinsics), ("image_intrinsics", image_intrinsics)):
+        if value is not None and not isinstance(value, Intrinsics):
+            raise TypeError(f"{name} must be an egocomp.Intrinsics or None, got {type(value).__name__}")
+    camera = image_intrinsics if image_intrinsics is not None else depth_intrinsics
+    if not isinstance(camera, Intrinsics):
+        raise ValueError("model='rotation' needs the camera's intrinsics: give image_intrinsics or depth_intrinsics")
+    if motion.pose is None:
+        raise ValueError(
+            "model='rotation' undoes the motion's pose, and motion.pose is None: estimate it with intrinsics"
+        )
+    return camera
 
 
 def _zoom(zoom: object) -> tuple[float, float]:

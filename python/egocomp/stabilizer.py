@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 from dataclasses import dataclass
 
@@ -10,7 +11,7 @@ import numpy as np
 from . import _arrays
 from . import trajectory as paths
 from .camera import Intrinsics, pair
-from .compensation import compensate
+from .compensation import MODELS, compensate
 from .config import EstimatorConfig
 from .estimator import Estimator
 from .motion import Failure, Motion
@@ -147,6 +148,12 @@ class Stabilizer:
         ``depth_intrinsics`` too, which defaults to it: with ``image_intrinsics``, ``intrinsics``
         alone is enough, and given both they must be equal. ``depth_intrinsics`` alone only moves
         the correction between the cameras, and the estimate stays the in-plane one.
+    model : {"in-plane", "rotation"}
+        What the virtual camera smooths and the warp undoes: the paper's in-plane motion, or,
+        given ``intrinsics``, the camera's 3-D rotation as a gimbal would (the rotations of the
+        6-DoF poses smoothed on SO(3) by the mode, each frame rendered by the homography of its
+        correction, :func:`egocomp.compensate`'s ``model="rotation"``). The rotation's crop window
+        is kept inside the depth camera's frame.
     """
 
     def __init__(
@@ -161,8 +168,15 @@ class Stabilizer:
         depth_intrinsics: Intrinsics | None = None,
         image_intrinsics: Intrinsics | None = None,
         intrinsics: Intrinsics | None = None,
+        model: str = "in-plane",
     ) -> None:
         _arrays.integer("smoothing_radius", smoothing_radius, low=0, high=100_000)
+        _arrays.choice("model", model, MODELS)
+        if model == "rotation" and intrinsics is None:
+            raise ValueError(
+                "model='rotation' smooths the camera's 3-D rotation, which the estimate gives only with the "
+                "depth camera's intrinsics: give intrinsics"
+            )
         if not isinstance(mode, paths.Mode):
             _arrays.choice("mode", mode, MODES)
             mode = {"live": paths.live(), "smooth": paths.Causal(smoothing_radius), "lock": paths.Lock()}[mode]
@@ -186,6 +200,7 @@ class Stabilizer:
         self.border_type = border_type
         self.border_size = border_size
         self.crop_n_zoom = crop_n_zoom
+        self.model = model
         self.estimator = Estimator(config, intrinsics=intrinsics)
         self.reset()
 
@@ -262,7 +277,10 @@ class Stabilizer:
         aligned = image if self._cameras is None and image is not None and image.dtype == np.uint8 else None
         if self._reference is None:
             motion = Motion.identity(frame.shape)
-            self._cumulative = Motion.identity(frame.shape)
+            # With intrinsics the cumulative motion carries the camera's pose from the first frame.
+            self._cumulative = Motion(
+                0.0, 0.0, 0.0, shape=frame.shape, pose=None if self.estimator.intrinsics is None else np.eye(4)
+            )
             self._relock(frame, aligned)
         elif frame.shape != self._reference.shape or frame.dtype != self._reference.dtype:
             motion = Motion.failed(
@@ -282,7 +300,8 @@ class Stabilizer:
                 curr_image=aligned if both else None,
             )
             if motion.ok:
-                self._cumulative = self._cumulative.compose(motion)
+                step = motion if motion.pose is not None or self.model == "in-plane" else _still(motion)
+                self._cumulative = self._cumulative.compose(step)
                 self._relock(frame, aligned)
             elif motion.failure is Failure.NO_REFERENCE_OBJECTS:
                 self._relock(frame, aligned)
@@ -343,6 +362,7 @@ class Stabilizer:
         not a border the warp uncovered."""
         if (
             self._cameras is None
+            and self.model == "in-plane"
             and self.border_size == 0
             and not isinstance(zoom, tuple)
             and paths.uncovered(correction, (shape[0], shape[1]), 1.0 if zoom is None else zoom) == 0.0
@@ -369,8 +389,9 @@ class Stabilizer:
             border=border,
             zoom=1.0 if zoom is None else zoom,
             border_size=pad,
-            depth_intrinsics=self.depth_intrinsics,
+            depth_intrinsics=self.depth_intrinsics if self.model == "in-plane" else self.estimator.intrinsics,
             image_intrinsics=self.image_intrinsics,
+            model=self.model,
         )
 
     def _push(self, motion: Motion, image: np.ndarray | None, *, warped: bool) -> StabilizedFrame | None:
@@ -382,7 +403,8 @@ class Stabilizer:
             fix = Motion.identity()
             return StabilizedFrame(None if image is None else image.copy(), motion, fix, fix, 1.0, False, index)
         if self._smoother is None:
-            self._smoother = self.mode.smoother(motion.shape)
+            camera = self.estimator.intrinsics if self.model == "rotation" else None
+            self._smoother = self.mode.smoother(motion.shape, camera)
         # Only a frame to be rendered needs its image kept until it is decided (copied, as the
         # caller may reuse its buffer); with render=False the caller holds its own pictures.
         if image is None or not self._render:
@@ -407,3 +429,9 @@ class Stabilizer:
             else:
                 out = p.image.copy()
             self._ready.append(StabilizedFrame(out, p.motion, p.cumulative, fix, zoom, p.motion.ok, p.index))
+
+
+def _still(motion: Motion) -> Motion:
+    """``motion`` with the pose of a camera that did not turn: for an estimate without one (its
+    rotation unknown), so that the cumulative rotation holds."""
+    return dataclasses.replace(motion, pose=np.eye(4))

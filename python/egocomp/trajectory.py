@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._arrays import integer
+from .camera import Intrinsics
 from .motion import Motion
 
 __all__ = [
@@ -232,8 +233,9 @@ class Smoother:
 
     zoom: float = 1.0
 
-    def __init__(self, shape: tuple[int, int]) -> None:
+    def __init__(self, shape: tuple[int, int], camera: Intrinsics | None = None) -> None:
         self.shape = shape
+        self.model: _Plane | _Gimbal = _Plane(shape) if camera is None else _Gimbal(shape, camera)
         self._cumulative: list[Motion] = []
         self._done = 0
 
@@ -262,8 +264,9 @@ class Mode:
         """The most frames after a frame's own that its correction comes out."""
         return 0
 
-    def smoother(self, shape: tuple[int, int]) -> Smoother:
-        """A new stream's smoother, for frames of ``shape`` (H, W)."""
+    def smoother(self, shape: tuple[int, int], camera: Intrinsics | None = None) -> Smoother:
+        """A new stream's smoother, for frames of ``shape`` (H, W): of the in-plane path, or with
+        the ``camera``'s intrinsics of its rotation (the cumulative motions' poses), on SO(3)."""
         raise NotImplementedError
 
     @property
@@ -303,23 +306,24 @@ class Lock(Mode):
         if self.reanchor is not None:
             _share("reanchor", self.reanchor, low=1e-6, high=1.0)
 
-    def smoother(self, shape: tuple[int, int]) -> Smoother:
-        return _Locked(shape, self.reanchor)
+    def smoother(self, shape: tuple[int, int], camera: Intrinsics | None = None) -> Smoother:
+        return _Locked(shape, camera, self.reanchor)
 
 
 class _Locked(Smoother):
-    def __init__(self, shape: tuple[int, int], reanchor: float | None) -> None:
-        super().__init__(shape)
+    def __init__(self, shape: tuple[int, int], camera: Intrinsics | None, reanchor: float | None) -> None:
+        super().__init__(shape, camera)
         self.reanchor = reanchor
-        self.anchor = np.zeros(3)
+        self.anchor = self.model.origin()
 
     def _release(self, *, final: bool) -> list[Motion]:
         out: list[Motion] = []
+        model = self.model
         for c in self._cumulative[self._done :]:
-            fix = correction(c, self.anchor)
-            if self.reanchor is not None and uncovered(fix, self.shape) > self.reanchor:
-                self.anchor = np.array([c.tx, c.ty, c.rotation_deg])
-                fix = correction(c, self.anchor)
+            fix = model.correction(c, self.anchor)
+            if self.reanchor is not None and model.uncovered(fix) > self.reanchor:
+                self.anchor = model.value(c)
+                fix = model.correction(c, self.anchor)
             out.append(fix)
         return self._emit(out)
 
@@ -338,27 +342,31 @@ class Centred(Mode):
     def latency(self) -> int:
         return self.radius
 
-    def smoother(self, shape: tuple[int, int]) -> Smoother:
-        return _CentredSmoother(shape, self.radius)
+    def smoother(self, shape: tuple[int, int], camera: Intrinsics | None = None) -> Smoother:
+        return _CentredSmoother(shape, camera, self.radius)
 
 
 class _CentredSmoother(Smoother):
-    def __init__(self, shape: tuple[int, int], radius: int) -> None:
-        super().__init__(shape)
+    def __init__(self, shape: tuple[int, int], camera: Intrinsics | None, radius: int) -> None:
+        super().__init__(shape, camera)
         self.radius = radius
-        self._path = np.zeros((64, 3))  # the trajectory so far, grown by doubling
+        origin = self.model.origin()
+        self._path = np.zeros((64, *origin.shape))  # the trajectory so far, grown by doubling
 
     def _release(self, *, final: bool) -> list[Motion]:
         n = len(self._cumulative)
         if n > len(self._path):
             self._path = np.concatenate([self._path, np.zeros_like(self._path)])
         if n:
-            c = self._cumulative[-1]
-            self._path[n - 1] = (c.tx, c.ty, c.rotation_deg)
+            self._path[n - 1] = self.model.value(self._cumulative[-1])
         path = self._path[:n]
         last = n if final else n - self.radius
+        model = self.model
         return self._emit(
-            [correction(self._cumulative[k], centred_at(path, self.radius, k)) for k in range(self._done, last)]
+            [
+                model.correction(self._cumulative[k], model.centred(path, self.radius, k))
+                for k in range(self._done, last)
+            ]
         )
 
 
@@ -390,13 +398,13 @@ class Causal(Mode):
     def crop_window(self) -> float | None:
         return self.crop
 
-    def smoother(self, shape: tuple[int, int]) -> Smoother:
-        return _CausalSmoother(shape, self.radius, self.crop)
+    def smoother(self, shape: tuple[int, int], camera: Intrinsics | None = None) -> Smoother:
+        return _CausalSmoother(shape, camera, self.radius, self.crop)
 
 
 class _CausalSmoother(Smoother):
-    def __init__(self, shape: tuple[int, int], radius: int, crop: float | None) -> None:
-        super().__init__(shape)
+    def __init__(self, shape: tuple[int, int], camera: Intrinsics | None, radius: int, crop: float | None) -> None:
+        super().__init__(shape, camera)
         self.radius = radius
         self.crop = crop
         self.zoom = 1.0 if crop is None else 1.0 / crop
@@ -404,14 +412,15 @@ class _CausalSmoother(Smoother):
 
     def _release(self, *, final: bool) -> list[Motion]:
         out: list[Motion] = []
+        model = self.model
         for c in self._cumulative[self._done :]:
-            value = np.array([c.tx, c.ty, c.rotation_deg])
-            self.smoothed = value if self.smoothed is None else follow(self.smoothed, value, self.radius)
-            fix = correction(c, self.smoothed)
+            value = model.value(c)
+            self.smoothed = value if self.smoothed is None else model.follow(self.smoothed, value, self.radius)
+            fix = model.correction(c, self.smoothed)
             if self.crop is not None:
-                clamped = _clamped(fix, self.shape, self.crop)
+                clamped = model.clamped(fix, self.crop)
                 if clamped is not fix:  # the average goes on from the path the output shows
-                    fix, self.smoothed = clamped, virtual(c, clamped)
+                    fix, self.smoothed = clamped, model.virtual(c, clamped)
             out.append(fix)
         return self._emit(out)
 
@@ -428,6 +437,7 @@ def _window_inside(fix: Motion, shape: tuple[int, int], crop: float) -> bool:
 
 
 CLAMP_STEPS = 30  # bisection steps of the causal clamp: the scale to 1e-9 of the correction
+CLAMP_ROUNDS = 3  # rounds of 64 scales of the rotation's clamp: the scale to 4e-6 of the turn
 
 
 def _clamped(fix: Motion, shape: tuple[int, int], crop: float) -> Motion:
@@ -447,6 +457,221 @@ def _clamped(fix: Motion, shape: tuple[int, int], crop: float) -> Motion:
 
 def _scaled(fix: Motion, s: float) -> Motion:
     return Motion(s * fix.rotation_deg, s * fix.tx, s * fix.ty, shape=fix.shape)
+
+
+class _Plane:
+    """The in-plane model's path for the smoothers: ``(x, y, a)`` a frame (:func:`trajectory`)."""
+
+    def __init__(self, shape: tuple[int, int]) -> None:
+        self.shape = shape
+
+    def origin(self) -> np.ndarray:
+        """The path's value at the first frame."""
+        return np.zeros(3)
+
+    def value(self, cumulative: Motion) -> np.ndarray:
+        """The path's value at a frame."""
+        return np.array([cumulative.tx, cumulative.ty, cumulative.rotation_deg])
+
+    def correction(self, cumulative: Motion, smoothed: np.ndarray) -> Motion:
+        return correction(cumulative, smoothed)
+
+    def virtual(self, cumulative: Motion, fix: Motion) -> np.ndarray:
+        return virtual(cumulative, fix)
+
+    def follow(self, smoothed: np.ndarray, value: np.ndarray, radius: int) -> np.ndarray:
+        return follow(smoothed, value, radius)
+
+    def centred(self, path: np.ndarray, radius: int, k: int) -> np.ndarray:
+        return centred_at(path, radius, k)
+
+    def inside(self, fix: Motion, crop: float) -> bool:
+        return _window_inside(fix, self.shape, crop)
+
+    def clamped(self, fix: Motion, crop: float) -> Motion:
+        return _clamped(fix, self.shape, crop)
+
+    def uncovered(self, fix: Motion, zoom: float = 1.0) -> float:
+        return uncovered(fix, self.shape, zoom)
+
+    def covering_crop(self, fixes: Sequence[Motion]) -> float:
+        """The largest crop whose window every one of ``fixes`` keeps inside its frame."""
+        from .compensation import covering_zoom
+
+        return 1.0 / covering_zoom(fixes, self.shape)
+
+    def solve(
+        self, cumulative: Sequence[Motion], crop: float, fixed: Sequence[Motion], weights: tuple[float, float, float]
+    ) -> list[Motion]:
+        return solve_l1(cumulative, self.shape, crop, fixed=fixed, weights=weights)
+
+
+class _Gimbal:
+    """The rotation model's path for the smoothers: each frame's cumulative rotation Q (3×3, the
+    rotation of its cumulative motion's pose), smoothed on SO(3) as a gimbal would.
+
+    A virtual camera turned by V from the first frame shows, at pixel p, what the real camera (at
+    Q) shows at ``K C K⁻¹ p`` with the correction ``C = Q Vᵀ``; a correction is a :class:`Motion`
+    whose pose is C (:meth:`rotation`). The causal filter moves V along the geodesic towards Q by
+    1 / (radius + 1) of the way (a quaternion slerp); the centred Gaussian averages the frames'
+    rotations in the tangent space at the frame's own (:func:`centred_at` of the rotation vectors
+    ``log(Q_kᵀ Q_j)``); a clamp scales C along its geodesic towards the identity.
+    """
+
+    def __init__(self, shape: tuple[int, int], camera: Intrinsics) -> None:
+        self.shape = shape
+        self.camera = camera
+        h, w = shape
+        # The rigid fit of a correction's in-plane fields: a 9 × 9 grid over the frame.
+        xs, ys = np.meshgrid(np.linspace(0, w - 1, 9), np.linspace(0, h - 1, 9))
+        self._grid = np.stack([xs.ravel(), ys.ravel(), np.ones(xs.size)])
+
+    def origin(self) -> np.ndarray:
+        return np.eye(3)
+
+    def value(self, cumulative: Motion) -> np.ndarray:
+        return self.turn(cumulative)
+
+    @staticmethod
+    def turn(m: Motion) -> np.ndarray:
+        """The rotation of ``m``'s pose."""
+        if m.pose is None:
+            raise ValueError(
+                "the rotation model smooths the poses of motions estimated with intrinsics, and this motion has none"
+            )
+        return np.array(m.pose[:3, :3])
+
+    def rotation(self, r: np.ndarray) -> Motion:
+        """The correction that turns by ``r``: its pose, and the in-plane motion nearest its
+        homography ``K r K⁻¹`` over the frame (least squares on a grid) as its in-plane fields."""
+        pose = np.eye(4)
+        pose[:3, :3] = r
+        mapped = self.camera.homography(r) @ self._grid
+        y = mapped[:2] / mapped[2]
+        h, w = self.shape
+        c = np.array([[(w - 1) / 2.0], [(h - 1) / 2.0]])
+        p = self._grid[:2] - c
+        y = y - c
+        pm, ym = p.mean(axis=1, keepdims=True), y.mean(axis=1, keepdims=True)
+        cov = (y - ym) @ (p - pm).T
+        # Motion's map about the centre is [[cos a, sin a], [−sin a, cos a]] (p − c) + c + t.
+        a = math.atan2(cov[0, 1] - cov[1, 0], cov[0, 0] + cov[1, 1])
+        rot = np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]])
+        t = (ym - rot @ pm).ravel()
+        return Motion(math.degrees(a), float(t[0]), float(t[1]), shape=self.shape, pose=pose)
+
+    def correction(self, cumulative: Motion, smoothed: np.ndarray) -> Motion:
+        return self.rotation(self.turn(cumulative) @ smoothed.T)
+
+    def virtual(self, cumulative: Motion, fix: Motion) -> np.ndarray:
+        return self.turn(fix).T @ self.turn(cumulative)
+
+    def follow(self, smoothed: np.ndarray, value: np.ndarray, radius: int) -> np.ndarray:
+        return smoothed @ _exp(_log(smoothed.T @ value) / (radius + 1))
+
+    def centred(self, path: np.ndarray, radius: int, k: int) -> np.ndarray:
+        # centred_at reads the frames within ``radius`` of k, and the first and last radius + 1
+        # frames where the window reaches past an end: the rotation vectors of those about Q_k.
+        n = len(path)
+        start = max(0, min(k - radius, n - 1 - radius))
+        end = min(n, k + radius + 1)
+        tangents = np.array([_log(path[k].T @ path[j]) for j in range(start, end)])
+        return path[k] @ _exp(centred_at(tangents, radius, k - start))
+
+    def fits(self, rotations: np.ndarray, crop: float) -> np.ndarray:
+        """Whether the crop window lies inside the frame under each correction's rotation
+        (n, 3, 3): the window maps to a convex quadrilateral, inside when its corners are (and in
+        front of the camera)."""
+        h, w = self.shape
+        half = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+        corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half * crop + half
+        k = self.camera.matrix
+        rays = np.linalg.inv(k) @ np.vstack([corners.T, np.ones(4)])
+        mapped = np.einsum("ij,njk,kl->nil", k, rotations, rays)  # (n, 3, 4)
+        ahead = np.all(mapped[:, 2] > 0, axis=1)
+        z = np.where(mapped[:, 2:] > 0, mapped[:, 2:], 1.0)
+        samples = mapped[:, :2] / z
+        ends = np.array([w - 1.0, h - 1.0])[None, :, None]
+        return ahead & np.all((samples >= -1e-9) & (samples <= ends + 1e-9), axis=(1, 2))
+
+    def inside(self, fix: Motion, crop: float) -> bool:
+        return bool(self.fits(self.turn(fix)[None], crop)[0])
+
+    def clamped(self, fix: Motion, crop: float) -> Motion:
+        """``fix`` scaled along its geodesic towards the identity by the least that puts the crop
+        window inside the frame, to a part in 64³ of the turn (three rounds of 64 scales)."""
+        if self.inside(fix, crop):
+            return fix
+        v = _log(self.turn(fix))
+        lo, hi = 0.0, 1.0
+        for _ in range(CLAMP_ROUNDS):
+            scales = np.linspace(lo, hi, 65)
+            fit = self.fits(_exps(scales[:, None] * v), crop)
+            last = int(np.argmin(fit)) - 1  # the scales that fit are a run from lo
+            lo, hi = scales[max(last, 0)], scales[max(last, 0) + 1]
+        return self.rotation(_exp(lo * v))
+
+    def uncovered(self, fix: Motion, zoom: float = 1.0) -> float:
+        from .quality import uncovered_share
+
+        h, w = self.shape
+        c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+        magnify = np.eye(3)
+        magnify[:2, :2] /= zoom
+        magnify[:2, 2] = c * (1.0 - 1.0 / zoom)
+        return uncovered_share(np.linalg.inv(self.camera.homography(self.turn(fix)) @ magnify), self.shape)
+
+    def covering_crop(self, fixes: Sequence[Motion]) -> float:
+        lo, hi = MIN_CROP, 1.0
+        if all(self.inside(f, hi) for f in fixes):
+            return hi
+        for _ in range(CLAMP_STEPS):  # a smaller window fits wherever a larger one does
+            mid = 0.5 * (lo + hi)
+            if all(self.inside(f, mid) for f in fixes):
+                lo = mid
+            else:
+                hi = mid
+        return lo
+
+    def solve(
+        self, cumulative: Sequence[Motion], crop: float, fixed: Sequence[Motion], weights: tuple[float, float, float]
+    ) -> list[Motion]:
+        return solve_l1_rotation(cumulative, self.shape, crop, self.camera, fixed=fixed, weights=weights)
+
+
+def _exp(v: np.ndarray) -> np.ndarray:
+    """The rotation of rotation vector ``v`` (Rodrigues)."""
+    theta = float(np.linalg.norm(v))
+    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    if theta < 1e-8:
+        return np.eye(3) + k + 0.5 * (k @ k)
+    return np.eye(3) + (math.sin(theta) / theta) * k + ((1.0 - math.cos(theta)) / theta**2) * (k @ k)
+
+
+def _log(r: np.ndarray) -> np.ndarray:
+    """The rotation vector of rotation ``r`` (its angle in [0, π]), through its unit quaternion
+    (Shepperd's method), which stays accurate near 0 and π."""
+    trace = r[0, 0] + r[1, 1] + r[2, 2]
+    d = (trace, r[0, 0], r[1, 1], r[2, 2])
+    i = int(np.argmax(d))
+    if i == 0:
+        w = 0.5 * math.sqrt(max(0.0, 1.0 + trace))
+        q = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]) / (4.0 * w)
+    else:
+        a = i - 1
+        b, c = (a + 1) % 3, (a + 2) % 3
+        qa = 0.5 * math.sqrt(max(0.0, 1.0 + 2.0 * r[a, a] - trace))
+        q = np.zeros(3)
+        q[a] = qa
+        q[b] = (r[b, a] + r[a, b]) / (4.0 * qa)
+        q[c] = (r[c, a] + r[a, c]) / (4.0 * qa)
+        w = (r[c, b] - r[b, c]) / (4.0 * qa)
+        if w < 0:
+            q, w = -q, -w
+    norm = float(np.linalg.norm(q))
+    if norm < 1e-12:
+        return 2.0 * q / max(w, 1e-300)
+    return (2.0 * math.atan2(norm, w) / norm) * q
 
 
 # The L1 path's weights on the path's first, second and third derivatives: Grundmann et al.'s
@@ -520,8 +745,8 @@ class L1Path(Mode):
     def crop_window(self) -> float | str:
         return self.crop
 
-    def smoother(self, shape: tuple[int, int]) -> Smoother:
-        return _L1Smoother(shape, self)
+    def smoother(self, shape: tuple[int, int], camera: Intrinsics | None = None) -> Smoother:
+        return _L1Smoother(shape, camera, self)
 
 
 MAX_AUTO_CROP = 0.95  # the most "auto" keeps: a path needs some room to be smoother than the camera
@@ -545,8 +770,8 @@ def live(*, crop: float = 0.8, latency: int = 15) -> L1Path:
 
 
 class _L1Smoother(Smoother):
-    def __init__(self, shape: tuple[int, int], mode: L1Path) -> None:
-        super().__init__(shape)
+    def __init__(self, shape: tuple[int, int], camera: Intrinsics | None, mode: L1Path) -> None:
+        super().__init__(shape, camera)
         self.mode = mode
         self.crop: float | None = None if mode.crop == "auto" else float(mode.crop)
         self.zoom = 1.0 if self.crop is None else 1.0 / self.crop
@@ -562,10 +787,10 @@ class _L1Smoother(Smoother):
             start = max(0, len(self.decided) - FIXED)
             cumulative = self._cumulative[start:]
             if self.crop is None:
-                self.crop = _auto_crop(cumulative, self.shape, mode.steadiness)
+                self.crop = _auto_crop(self.model, cumulative, mode.steadiness)
                 self.zoom = 1.0 / self.crop
             fixed = self.decided[start:]
-            fixes = solve_l1(cumulative, self.shape, self.crop, fixed=fixed, weights=mode.weights)
+            fixes = self.model.solve(cumulative, self.crop, fixed, mode.weights)
             take = pending if final and pending <= mode.lookahead + mode.step else mode.step
             new = fixes[len(fixed) : len(fixed) + take]
             self.decided += new
@@ -573,12 +798,12 @@ class _L1Smoother(Smoother):
         return self._emit(out)
 
 
-def _auto_crop(cumulative: Sequence[Motion], shape: tuple[int, int], radius: int) -> float:
-    from .compensation import covering_zoom
-
-    path = trajectory(cumulative)
-    smooth = [correction(c, s) for c, s in zip(cumulative, smooth_centred(path, radius))]
-    return float(min(MAX_AUTO_CROP, max(MIN_CROP, 1.0 / covering_zoom(smooth, shape))))
+def _auto_crop(model: _Plane | _Gimbal, cumulative: Sequence[Motion], radius: int) -> float:
+    """The largest crop, within [0.5, 0.95], whose window the centred Gaussian's corrections keep
+    inside every frame."""
+    path = np.array([model.value(c) for c in cumulative])
+    fixes = [model.correction(c, model.centred(path, radius, k)) for k, c in enumerate(cumulative)]
+    return float(min(MAX_AUTO_CROP, max(MIN_CROP, model.covering_crop(fixes))))
 
 
 def _centred(m: Motion) -> np.ndarray:
@@ -595,13 +820,14 @@ def solve_l1(
     *,
     fixed: Sequence[Motion] = (),
     weights: tuple[float, float, float] = WEIGHTS,
+    camera: Intrinsics | None = None,
 ) -> list[Motion]:
     """The L1-optimal corrections of a stretch of frames (:class:`L1Path`), by HiGHS.
 
     Parameters
     ----------
     cumulative : sequence of Motion
-        Each frame's cumulative motion.
+        Each frame's cumulative motion (with its pose, given a ``camera``).
     shape : (int, int)
         The frames' (H, W).
     crop : float
@@ -610,12 +836,16 @@ def solve_l1(
         The corrections of the first frames, held as they are (the previous window's).
     weights : (float, float, float)
         The L1 weights of the first, second and third derivatives.
+    camera : Intrinsics, optional
+        Smooth the camera's rotation (:func:`solve_l1_rotation`) instead of the in-plane path.
 
     Returns
     -------
     list of Motion
         One correction a frame, ``fixed`` first.
     """
+    if camera is not None:
+        return solve_l1_rotation(cumulative, shape, crop, camera, fixed=fixed, weights=weights)
     n = len(cumulative)
     if n == 0:
         return []
@@ -650,13 +880,6 @@ def solve_l1(
         3 * (n - 1),
     )
     k1 = np.stack([f[:, 0, 2], f[:, 1, 2], lever * f[:, 0, 1]], 1).ravel()
-    blocks = [(d1, k1)]
-    for _ in range(2):  # the second and third derivatives: the next residual less this one
-        d, k = blocks[-1]
-        blocks.append((d.step(), k[3:] - k[:-3]))
-    residuals = _Sparse.stack([b[0] for b in blocks])
-    k_all = np.concatenate([b[1] for b in blocks])
-    cost = np.concatenate([np.full(b[0].rows, wt) for b, wt in zip(blocks, weights)])
     # The inequalities G v ≤ g: the crop window's corners, which sample at
     # B q = (q_x + α q_y + x, −α q_x + q_y + y) and must lie within the frame's pixel centres (only
     # the corners on a side bind that side, and α = u / lever); then the rotation's bound.
@@ -680,16 +903,175 @@ def solve_l1(
         bounds.append(np.full(n, lever * MAX_ROTATION))
         row += n
     limits = _Sparse(np.concatenate(rows), np.concatenate(cols), np.concatenate(values), row)
-    g = np.concatenate(bounds)
-    # The decided frames' variables are constants: moved into k and g, only the rest are solved for.
     held = np.array([(lever * math.tan(math.radians(m.rotation_deg)), m.tx, m.ty) for m in fixed]).ravel()
+    out = list(fixed)
+    v = _l1_path(d1, k1, limits, np.concatenate(bounds), held, weights, n - len(fixed))
+    if v is None:
+        return out + [Motion.identity(shape)] * (n - len(fixed))
+    return out + [Motion(math.degrees(math.atan(u / lever)), float(tx), float(ty), shape=shape) for u, tx, ty in v]
+
+
+def solve_l1_rotation(
+    cumulative: Sequence[Motion],
+    shape: tuple[int, int],
+    crop: float,
+    camera: Intrinsics,
+    *,
+    fixed: Sequence[Motion] = (),
+    weights: tuple[float, float, float] = WEIGHTS,
+) -> list[Motion]:
+    """:func:`solve_l1` for the camera's rotation: the corrections of a stretch of frames whose
+    virtual camera turns along the L1-optimal path on SO(3), the crop window kept inside each frame.
+
+    The correction of frame t is the rotation ``C_t = exp(c_t)`` from the virtual camera to the
+    real one (:class:`_Gimbal`); the virtual camera's turn from frame t to t + 1 is then
+    ``C_{t+1}ᵀ F_t C_t`` with ``F_t`` the real one, whose rotation vector is, to first order,
+    ``f_t + F_t c_t − c_{t+1}``: the path's first derivative, linear in the c. Each crop corner q
+    samples at ``K C_t K⁻¹ q``, to first order ``q + J(q) c_t`` with ``J`` the rotational flow of
+    the normalised ray ``(x, y) = K⁻¹ q``: rows ``f_x (−x y, 1 + x², −y)`` and ``f_y (−(1 + y²),
+    x y, x)``. The variables are the c in pixels (pitch and yaw times
+    the focal lengths, roll times the half-diagonal), each bounded by :data:`MAX_ROTATION`. The
+    corner constraints are linearised again about each solution (:data:`LINEARISATIONS`), and a
+    correction whose exact window still leaves the frame is scaled along its geodesic until it fits.
+    """
+    n = len(cumulative)
+    if n == 0:
+        return []
+    model = _Gimbal(shape, camera)
+    h, w = shape
+    lever = 0.5 * math.hypot(w - 1, h - 1)
+    scale = np.array([camera.fy, camera.fx, lever])  # c (radians) to pixels: pitch, yaw, roll
+    q = np.array([model.value(c) for c in cumulative])
+    f = np.einsum("tij,tkj->tik", q[1:], q[:-1])  # F_t = Q_{t+1} Q_tᵀ
+    # R_t = S f_t + (S F_t S⁻¹) v_t − v_{t+1}, for v = S c.
+    blocks = f * scale[None, :, None] / scale[None, None, :]
+    t = np.arange(n - 1)
+    r = np.repeat(3 * t, 9) + np.tile(np.repeat(np.arange(3), 3), n - 1)
+    c = np.repeat(3 * t, 9) + np.tile(np.tile(np.arange(3), 3), n - 1)
+    d1 = _Sparse(
+        np.concatenate([r, 3 * np.repeat(t, 3) + np.tile(np.arange(3), n - 1)]),
+        np.concatenate([c, 3 * np.repeat(t + 1, 3) + np.tile(np.arange(3), n - 1)]),
+        np.concatenate([blocks.ravel(), -np.ones(3 * (n - 1))]),
+        3 * (n - 1),
+    )
+    k1 = (np.array([_log(m) for m in f]).reshape(-1, 3) * scale).ravel()
+    held = np.array([_log(model.turn(m)) for m in fixed]).reshape(-1, 3)
+    free = n - len(fixed)
+    # The corner constraints are linearised about a path (first the identity corrections), then
+    # about the solution, until its exact windows fit (a sequential linear programme).
+    around = np.zeros((n, 3))
+    around[: len(held)] = held
+    v = None
+    for _ in range(LINEARISATIONS):
+        limits, g = _window_limits(model, crop, around, scale)
+        v = _l1_path(d1, k1, limits, g, (held * scale).ravel(), weights, free)
+        if v is None:
+            break
+        around[len(held) :] = v / scale
+        fit = model.fits(_exps(around[len(held) :]), crop)
+        if fit.all():
+            break
+    out = list(fixed)
+    if v is None:
+        return out + [model.rotation(np.eye(3)) for _ in range(free)]
+    rotations = _exps(around[len(held) :])
+    for r, ok in zip(rotations, fit):
+        fix = model.rotation(r)
+        out.append(fix if ok else model.clamped(fix, crop))
+    return out
+
+
+WINDOW_MARGIN = 0.01
+"""Pixels the rotation's L1 path keeps its linearised window corners inside the frame by, for the
+second-order error of the linearisation about the last path."""
+LINEARISATIONS = 3
+"""The most linear programmes a window of the rotation's L1 path solves, each with the crop
+window's constraints linearised about the last one's path; what still leaves the frame is clamped."""
+
+
+def _window_limits(model: _Gimbal, crop: float, around: np.ndarray, scale: np.ndarray) -> tuple[_Sparse, np.ndarray]:
+    """The inequalities G v ≤ g of the rotation's L1 path, for v = S c: each crop corner's sample,
+    linearised about the corrections ``exp(around)`` (n, 3) by central differences, within the
+    frame's pixel centres; and each axis of c within :data:`MAX_ROTATION`."""
+    n = len(around)
+    h, w = model.shape
+    half = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half * crop + half
+    k = model.camera.matrix
+    rays = np.linalg.inv(k) @ np.vstack([corners.T, np.ones(4)])  # (3, 4)
+
+    def samples(c: np.ndarray) -> np.ndarray:  # (n, 4, 2): where the corners sample under exp(c)
+        mapped = np.einsum("ij,njk,kl->nil", k, _exps(c), rays)
+        return np.transpose(mapped[:, :2] / mapped[:, 2:], (0, 2, 1))
+
+    at = samples(around)
+    step = 1e-6
+    jacobian = np.stack(
+        [(samples(around + step * e) - samples(around - step * e)) / (2 * step) for e in np.eye(3)], -1
+    )  # (n, 4, 2, 3): d sample / d c
+    offset = at - np.einsum("nqai,ni->nqa", jacobian, around)  # sample ≈ offset + J c
+    ends = np.array([w - 1.0, h - 1.0])
+    frames = np.arange(n)
+    rows, cols, values, bounds = [], [], [], []
+    row = 0
+    for corner in range(4):
+        for axis in range(2):
+            for sign in (1.0, -1.0):  # sign · (offset + J c) ≤ end, or ≤ 0 below
+                for i in range(3):
+                    rows.append(row + frames)
+                    cols.append(3 * frames + i)
+                    values.append(sign * jacobian[:, corner, axis, i] / scale[i])
+                limit = ends[axis] - WINDOW_MARGIN if sign > 0 else -WINDOW_MARGIN
+                bounds.append(limit - sign * offset[:, corner, axis])
+                row += n
+    for i in range(3):
+        for sign in (1.0, -1.0):
+            rows.append(row + frames)
+            cols.append(3 * frames + i)
+            values.append(np.full(n, sign))
+            bounds.append(np.full(n, scale[i] * MAX_ROTATION))
+            row += n
+    return _Sparse(np.concatenate(rows), np.concatenate(cols), np.concatenate(values), row), np.concatenate(bounds)
+
+
+def _exps(v: np.ndarray) -> np.ndarray:
+    """:func:`_exp` of each row of ``v`` (n, 3): (n, 3, 3)."""
+    theta = np.linalg.norm(v, axis=1)[:, None, None]
+    k = np.zeros((len(v), 3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    small = theta < 1e-8
+    safe = np.where(small, 1.0, theta)
+    a = np.where(small, 1.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5, (1.0 - np.cos(safe)) / safe**2)
+    return np.eye(3) + a * k + b * (k @ k)
+
+
+def _l1_path(
+    d1: _Sparse,
+    k1: np.ndarray,
+    limits: _Sparse,
+    g: np.ndarray,
+    held: np.ndarray,
+    weights: tuple[float, float, float],
+    free: int,
+) -> np.ndarray | None:
+    """The L1 path's free variables, (free, 3): min Σ w_i |D_i v + k_i|₁ s.t. G v ≤ g, with the
+    first derivative's residuals ``d1 v + k1`` (three a frame pair), the later derivatives their
+    differences, and the first ``len(held)`` variables held at ``held``; None if HiGHS fails."""
+    blocks = [(d1, k1)]
+    for _ in range(2):  # the second and third derivatives: the next residual less this one
+        d, k = blocks[-1]
+        blocks.append((d.step(), k[3:] - k[:-3]))
+    residuals = _Sparse.stack([b[0] for b in blocks])
+    k_all = np.concatenate([b[1] for b in blocks])
+    cost = np.concatenate([np.full(b[0].rows, wt) for b, wt in zip(blocks, weights)])
+    # The decided frames' variables are constants: moved into k and g, only the rest are solved for.
     residuals, k_held = residuals.hold(held)
     limits, g_held = limits.hold(held)
     k_all, g = k_all + k_held, g - g_held
-    out = list(fixed)
-    free = n - len(fixed)
     if free == 0:
-        return out
+        return np.zeros((0, 3))
     # The programme is min Σ cost |R v + k| s.t. G v ≤ g. HiGHS solves its dual,
     # max k·y − g·z s.t. Rᵀ y + Gᵀ z = 0, |y| ≤ cost, z ≥ 0, whose rows are the path's variables
     # (3 a frame, where the programme itself has a row a residual and a limit, 20 a frame): about
@@ -710,10 +1092,8 @@ def solve_l1(
     for solver in ("simplex", "ipm"):
         v = _highs(objective, lower, upper, dual, zero, zero, residuals.rows + limits.rows, solver)
         if v is not None:
-            for u, tx, ty in v.reshape(free, 3):
-                out.append(Motion(math.degrees(math.atan(u / lever)), float(tx), float(ty), shape=shape))
-            return out
-    return out + [Motion.identity(shape)] * free
+            return v.reshape(free, 3)
+    return None
 
 
 @dataclass(frozen=True)

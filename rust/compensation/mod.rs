@@ -193,6 +193,39 @@ pub fn warp_affine_into<T: Pixel>(
     warp_into_with_threshold(
         image,
         matrix,
+        None,
+        border,
+        interpolation,
+        PARALLEL_THRESHOLD,
+        out,
+    );
+}
+
+/// Warps `image` by a homography into `out`, as [`warp_affine_into`] does by an affine map.
+///
+/// Output pixel `(x, y)` is the sample of `image` at `(u, v) = (m₀ · p, m₁ · p) / (m₂ · p)` with
+/// `p = (x, y, 1)`: `matrix` maps OUTPUT coordinates to INPUT coordinates, as for
+/// `cv2.warpPerspective(..., flags=... | cv2.WARP_INVERSE_MAP)`. A pixel whose divisor `m₂ · p` is
+/// not above zero sees a point behind the camera; it samples at NaN (the fill value with
+/// [`Border::Constant`]). The taps, weights and border rules are [`warp_affine`]'s, and a
+/// homography whose third row is exactly `(0, 0, 1)` gives [`warp_affine_into`]'s output to the
+/// bit.
+///
+/// # Panics
+/// If `out` does not hold exactly `H · W · C` values.
+pub fn warp_perspective_into<T: Pixel>(
+    image: ArrayView3<T>,
+    matrix: &[[f64; 3]; 3],
+    border: Border,
+    interpolation: Interpolation,
+    out: &mut [T],
+) {
+    let [m0, m1, m2] = *matrix;
+    let third = (m2 != [0.0, 0.0, 1.0]).then_some(m2);
+    warp_into_with_threshold(
+        image,
+        &[m0, m1],
+        third,
         border,
         interpolation,
         PARALLEL_THRESHOLD,
@@ -214,6 +247,7 @@ fn warp_affine_with_threshold<T: Pixel>(
     warp_into_with_threshold(
         image,
         matrix,
+        None,
         border,
         interpolation,
         parallel_threshold,
@@ -222,10 +256,12 @@ fn warp_affine_with_threshold<T: Pixel>(
     out
 }
 
-/// [`warp_affine_into`] with the parallelisation threshold as a parameter.
+/// [`warp_affine_into`] with the parallelisation threshold as a parameter, and with the third row
+/// of a homography (`None`: the affine map).
 fn warp_into_with_threshold<T: Pixel>(
     image: ArrayView3<T>,
     matrix: &[[f64; 3]; 2],
+    perspective: Option<[f64; 3]>,
     border: Border,
     interpolation: Interpolation,
     parallel_threshold: usize,
@@ -240,6 +276,10 @@ fn warp_into_with_threshold<T: Pixel>(
     // copy, so the output does not depend on the strides).
     let standard = image.as_standard_layout();
     let sampler = Sampler::new(standard.view(), matrix, border, interpolation);
+    let sampler = match perspective {
+        Some(row) => sampler.with_perspective(row),
+        None => sampler,
+    };
     let row_len = w * c;
     let pool = if h.saturating_mul(w) >= parallel_threshold {
         crate::parallel::several()

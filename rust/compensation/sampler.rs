@@ -31,6 +31,9 @@ pub(super) struct Sampler<'a, T> {
     interpolation: Interpolation,
     /// The fill value after conversion to `T` and back (OpenCV saturate-casts `borderValue`).
     fill: f64,
+    /// The third row `(g, h, i)` of a homography, whose samples are divided by `g·x + h·y + i`;
+    /// `None` for an affine map.
+    perspective: Option<[f64; 3]>,
 }
 
 impl<'a, T: Pixel> Sampler<'a, T> {
@@ -57,12 +60,26 @@ impl<'a, T: Pixel> Sampler<'a, T> {
             border,
             interpolation,
             fill,
+            perspective: None,
+        }
+    }
+
+    /// The sampler of the homography whose first two rows are `matrix` and whose third is `row`.
+    /// Its rows take the general path's taps, reading interior pixels straight from the buffer.
+    pub(super) fn with_perspective(self, row: [f64; 3]) -> Self {
+        Self {
+            perspective: Some(row),
+            ..self
         }
     }
 
     /// Fills output row `y` (`W · C` values, pixel-major).
     pub(super) fn fill_row(&self, y: usize, row: &mut [T]) {
         let (h, w, c) = self.dim;
+        if let Some(third) = self.perspective {
+            self.fill_row_perspective(y, third, row);
+            return;
+        }
         // The interior path indexes with `i32` offsets.
         let indexable = i32::try_from(h * w * c).is_ok();
         if self.pixels.is_empty() || !indexable {
@@ -310,12 +327,71 @@ impl<'a, T: Pixel> Sampler<'a, T> {
         }
     }
 
-    /// Writes the `C` channels of output pixel `(x, y)` into `px` (the general path).
-    fn sample(&self, x: usize, y: usize, px: &mut [T]) {
-        let (h, w, _) = self.image.dim();
+    /// [`Sampler::fill_row`] for a homography with third row `(g, h, i)`: each pixel samples at
+    /// `(u, v) · (1 / (g·x + h·y + i))`, a sample behind the camera (a divisor not above 0) at NaN. A
+    /// pixel whose taps all lie inside the image reads them straight from the buffer, with the
+    /// weights and the sum of the general path, which takes every other pixel.
+    fn fill_row_perspective(&self, y: usize, third: [f64; 3], row: &mut [T]) {
+        let (h, w, c) = self.dim;
+        let (u_end, v_end) = ((w - 1) as f64, (h - 1) as f64);
+        let bilinear = self.interpolation == Interpolation::Bilinear && !self.pixels.is_empty();
+        let stride = w * c;
+        let offsets = [0, c, stride, stride + c];
+        for (x, px) in row.chunks_mut(c).enumerate() {
+            let (u, v) = self.perspective_uv(x, y, third);
+            if bilinear && u >= 0.0 && u < u_end && v >= 0.0 && v < v_end {
+                let (i0, j0) = (floor(u), floor(v));
+                let (fu, fv) = (u - i0, v - j0);
+                let base = j0 as usize * stride + i0 as usize * c;
+                // The taps of `blend`: rows outer, columns inner, each weight `wy · wx`.
+                let weights = [
+                    (1.0 - fv) * (1.0 - fu),
+                    (1.0 - fv) * fu,
+                    fv * (1.0 - fu),
+                    fv * fu,
+                ];
+                let taps = &self.pixels[base..base + stride + 2 * c];
+                for (ch, out) in px.iter_mut().enumerate() {
+                    let mut acc = 0.0;
+                    for (weight, offset) in weights.into_iter().zip(offsets) {
+                        if weight != 0.0 {
+                            acc += weight * taps[offset + ch].to_f64();
+                        }
+                    }
+                    *out = T::from_f64(acc);
+                }
+            } else {
+                self.sample_at(u, v, px);
+            }
+        }
+    }
+
+    /// The sample of output pixel `(x, y)` under the homography with third row `third`.
+    #[inline]
+    fn perspective_uv(&self, x: usize, y: usize, third: [f64; 3]) -> (f64, f64) {
         let (xf, yf) = (x as f64, y as f64);
         let [[a, b, tx], [d, e, ty]] = self.matrix;
-        let (mut u, mut v) = (a * xf + b * yf + tx, d * xf + e * yf + ty);
+        let [g, hh, i] = third;
+        let divisor = g * xf + hh * yf + i;
+        if divisor > 0.0 {
+            let scale = 1.0 / divisor;
+            ((a * xf + b * yf + tx) * scale, (d * xf + e * yf + ty) * scale)
+        } else {
+            (f64::NAN, f64::NAN)
+        }
+    }
+
+    /// Writes the `C` channels of output pixel `(x, y)` into `px` (the general path).
+    fn sample(&self, x: usize, y: usize, px: &mut [T]) {
+        let (xf, yf) = (x as f64, y as f64);
+        let [[a, b, tx], [d, e, ty]] = self.matrix;
+        self.sample_at(a * xf + b * yf + tx, d * xf + e * yf + ty, px);
+    }
+
+    /// Writes the `C` channels of the input's sample at `(u, v)` into `px`, each tap resolved
+    /// through the border.
+    fn sample_at(&self, mut u: f64, mut v: f64, px: &mut [T]) {
+        let (h, w, _) = self.image.dim();
         if self.interpolation == Interpolation::Nearest {
             // A whole coordinate gives the second tap weight 0, so one pixel is read.
             (u, v) = (floor(u + 0.5), floor(v + 0.5));
