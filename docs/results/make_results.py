@@ -569,6 +569,7 @@ def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         runs = load_run(work / "stabilize-run.json")
     else:
         flags = ["--quick"] if quick else ["--repeats", str(STABILIZE_REPEATS)]
+        flags += ["--intrinsics", "tum-fr1"]  # the clip's camera: the rotation model's rows too
         shown = " ".join(["python -m egocomp.lab.stabilization", *flags, "--out", "DIR"])
         argv = [sys.executable, "-m", "egocomp.lab.stabilization", *flags, "--out", str(dest)]
         runs = [run(argv, shown, work / "stabilization.log")]

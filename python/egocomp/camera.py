@@ -59,6 +59,16 @@ class Intrinsics:
         return k @ np.asarray(rotation, np.float64) @ np.linalg.inv(k)
 
 
+PRESETS = {
+    "tum-fr1": Intrinsics(517.3, 516.5, 318.6, 255.3),
+    "tum-fr2": Intrinsics(520.9, 521.0, 325.1, 249.7),
+    "tum-fr3": Intrinsics(535.4, 539.2, 320.1, 247.6),
+}
+"""The cameras of public RGB-D datasets, by name: the TUM RGB-D benchmark's Kinects of its
+freiburg1, 2 and 3 sequences (Sturm et al., IROS 2012, the dataset's "calibrated" colour
+intrinsics; its depth images are registered to the colour camera, 640×480)."""
+
+
 def pair(depth_intrinsics: object, image_intrinsics: object) -> tuple[Intrinsics, Intrinsics] | None:
     """The two cameras of :func:`egocomp.compensate` and :class:`egocomp.Stabilizer`: both
     :class:`Intrinsics`, or neither (``None``: the image is the depth frame's camera)."""

@@ -22,8 +22,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import trajectory
-from .camera import Intrinsics
-from .compensation import compensate
+from .camera import PRESETS, Intrinsics
+from .compensation import MODELS, compensate
 from .config import EstimatorConfig
 from .data import load_sample
 from .estimator import estimate_motion
@@ -125,13 +125,19 @@ def fail(message: str) -> int:
 
 
 def parse_intrinsics(text: str | None, flag: str) -> Intrinsics | None:
+    """``FX,FY,CX,CY`` in pixels, or a name of :data:`egocomp.camera.PRESETS`."""
     if text is None:
         return None
+    if text.lower() in PRESETS:
+        return PRESETS[text.lower()]
     try:
         fx, fy, cx, cy = (float(v) for v in parse_list(text))
     except ValueError:
-        raise ValueError(f"{flag} is FX,FY,CX,CY in pixels, got {text!r}") from None
-    return Intrinsics(fx, fy, cx, cy)
+        raise ValueError(f"{flag} is FX,FY,CX,CY in pixels or one of {', '.join(PRESETS)}, got {text!r}") from None
+    try:
+        return Intrinsics(fx, fy, cx, cy)
+    except ValueError as exc:
+        raise ValueError(f"{flag}: {exc}") from None
 
 
 STABILIZE_MODES = ("path", "live", "smooth", "lock")
@@ -181,6 +187,8 @@ def _run_options(args: argparse.Namespace) -> dict[str, Any]:
         config=config,
         depth_intrinsics=parse_intrinsics(args.depth_intrinsics, "--depth-intrinsics"),
         image_intrinsics=parse_intrinsics(args.image_intrinsics, "--image-intrinsics"),
+        intrinsics=parse_intrinsics(args.intrinsics, "--intrinsics"),
+        model=args.model,
         fps=args.fps,
     )
 
@@ -387,6 +395,19 @@ def _stabilize_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--image-intrinsics", metavar="FX,FY,CX,CY", help="for images from another camera: the image camera's"
+    )
+    p.add_argument(
+        "--intrinsics",
+        metavar="FX,FY,CX,CY",
+        help=f"the depth camera's intrinsics in pixels, or {', '.join(PRESETS)}: the estimate is then the 6-DoF "
+        "one (default: none; --model rotation takes the recording's own where it has them)",
+    )
+    p.add_argument(
+        "--model",
+        choices=MODELS,
+        default="in-plane",
+        help="what is smoothed and undone: the in-plane motion, or the camera's 3-D rotation rendered by its "
+        "homography, as a gimbal would (needs intrinsics) (default: %(default)s)",
     )
     p.add_argument("--paper", action="store_true", help="use EstimatorConfig.paper() (the paper as written)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")

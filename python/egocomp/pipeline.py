@@ -149,6 +149,8 @@ def stabilize(
     config: EstimatorConfig | None = None,
     depth_intrinsics: Intrinsics | None = None,
     image_intrinsics: Intrinsics | None = None,
+    intrinsics: Intrinsics | None = None,
+    model: str = "in-plane",
     fps: float | None = None,
     progress: bool = False,
 ) -> Summary:
@@ -184,6 +186,11 @@ def stabilize(
         The estimator's (default: ``EstimatorConfig(depth_kind=recording.depth_kind)``).
     depth_intrinsics, image_intrinsics : Intrinsics, optional
         For images from another camera than the depth frames, as for the Stabilizer.
+    intrinsics : Intrinsics, optional
+        The depth camera's, for the 6-DoF estimate, as for the Stabilizer. With
+        ``model="rotation"`` the recording's own (:attr:`Recording.intrinsics`) when not given.
+    model : {"in-plane", "rotation"}
+        What is smoothed and undone, as for the Stabilizer.
     fps : float, optional
         The video's frame rate (default: from the timestamps, else 30).
     progress : bool
@@ -207,6 +214,17 @@ def stabilize(
     crop = border_type == "crop"
     if crop and mode.crop_window is not None:
         raise ValueError(f"border_type 'crop' zooms a mode without a crop window; {mode!r} has its own")
+    if crop and model == "rotation":
+        raise ValueError(
+            "border_type 'crop' zooms in-plane corrections; the rotation model crops with its mode's window"
+        )
+    if model == "rotation" and intrinsics is None:
+        intrinsics = recording.intrinsics
+        if intrinsics is None:
+            raise ValueError(
+                f"model 'rotation' needs the depth camera's intrinsics, and {recording.path} does not carry them: "
+                "give them (--intrinsics FX,FY,CX,CY or a preset)"
+            )
     tables = [motions] if isinstance(motions, (str, Path)) else list(motions)
     for name in tables:
         MotionWriter.is_json(name)
@@ -218,6 +236,8 @@ def stabilize(
         crop_n_zoom=crop_n_zoom and not crop,
         depth_intrinsics=depth_intrinsics,
         image_intrinsics=image_intrinsics,
+        intrinsics=intrinsics,
+        model=model,
     )
     start = time.perf_counter()
     run = _Run(recording, stabilizer, progress)

@@ -375,7 +375,10 @@ impl<'a, T: Pixel> Sampler<'a, T> {
         let divisor = g * xf + hh * yf + i;
         if divisor > 0.0 {
             let scale = 1.0 / divisor;
-            ((a * xf + b * yf + tx) * scale, (d * xf + e * yf + ty) * scale)
+            (
+                (a * xf + b * yf + tx) * scale,
+                (d * xf + e * yf + ty) * scale,
+            )
         } else {
             (f64::NAN, f64::NAN)
         }

@@ -684,14 +684,57 @@ mod fast_paths {
         interpolation: Interpolation,
         (y, x, ch): (usize, usize, usize),
     ) -> T {
-        let (h, w, _) = image.dim();
         let fill = match border {
             Border::Constant(v) => T::plain_from_f64(v).to_f64(),
             Border::Replicate | Border::Reflect => 0.0,
         };
         let [[a, b, tx], [d, e, ty]] = *m;
         let (xf, yf) = (x as f64, y as f64);
-        let (mut u, mut v) = (a * xf + b * yf + tx, d * xf + e * yf + ty);
+        plain_sample_at(
+            image,
+            (a * xf + b * yf + tx, d * xf + e * yf + ty),
+            fill,
+            border,
+            interpolation,
+            ch,
+        )
+    }
+
+    /// [`plain_sample`] for a homography: the sample coordinates times the reciprocal of the third
+    /// row's divisor, or NaN where that is not above zero.
+    fn plain_perspective_sample<T: Plain>(
+        image: &ArrayView3<T>,
+        m: &[[f64; 3]; 3],
+        border: Border,
+        interpolation: Interpolation,
+        (y, x, ch): (usize, usize, usize),
+    ) -> T {
+        let fill = match border {
+            Border::Constant(v) => T::plain_from_f64(v).to_f64(),
+            Border::Replicate | Border::Reflect => 0.0,
+        };
+        let [[a, b, tx], [d, e, ty], [g, hh, i]] = *m;
+        let (xf, yf) = (x as f64, y as f64);
+        let divisor = g * xf + hh * yf + i;
+        let (u, v) = if divisor > 0.0 {
+            let r = 1.0 / divisor;
+            ((a * xf + b * yf + tx) * r, (d * xf + e * yf + ty) * r)
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        plain_sample_at(image, (u, v), fill, border, interpolation, ch)
+    }
+
+    /// Channel `ch` of the input's sample at `(u, v)`, as [`plain_sample`] describes.
+    fn plain_sample_at<T: Plain>(
+        image: &ArrayView3<T>,
+        (mut u, mut v): (f64, f64),
+        fill: f64,
+        border: Border,
+        interpolation: Interpolation,
+        ch: usize,
+    ) -> T {
+        let (h, w, _) = image.dim();
         if interpolation == Interpolation::Nearest {
             (u, v) = ((u + 0.5).floor(), (v + 0.5).floor());
         }
@@ -903,6 +946,78 @@ mod fast_paths {
                         }
                     }
                 }
+            }
+        }
+    }
+
+    /// Checks `warp_perspective_into` against the plain reference on random images and
+    /// homographies, some of whose pixels see points behind the camera.
+    fn homographies_agree_with_plain<T: Plain>(max: f64, special: bool, seed: u64) {
+        let mut rng = Rng(seed);
+        for round in 0..40 {
+            let (h, w, c) = (1 + rng.below(12), 1 + rng.below(14), 1 + rng.below(3));
+            let image = Array3::from_shape_fn((h + 1, w + 2, c), |_| rng.value::<T>(max, special));
+            let view = if round % 2 == 0 {
+                image.slice(s![..h, ..w, ..])
+            } else {
+                image.slice(s![1.., ..w;-1, ..])
+            };
+            let (h, w, _) = view.dim();
+            for k in 0..4 {
+                let [m0, m1] = rng.matrix(h, w);
+                // Small perspective terms, and in one case of four a divisor that crosses zero.
+                let reach = if k == 3 { 0.5 } else { 0.02 };
+                let third = [
+                    reach * (rng.unit() - 0.5),
+                    reach * (rng.unit() - 0.5),
+                    0.9 + 0.2 * rng.unit(),
+                ];
+                let m = [m0, m1, third];
+                for border in borders(&mut rng) {
+                    for interpolation in [Interpolation::Bilinear, Interpolation::Nearest] {
+                        let mut out = vec![T::from_f64(0.0); h * w * c];
+                        warp_perspective_into(view, &m, border, interpolation, &mut out);
+                        for (n, &got) in out.iter().enumerate() {
+                            let at = (n / (w * c), n / c % w, n % c);
+                            let want =
+                                plain_perspective_sample(&view, &m, border, interpolation, at);
+                            assert_eq!(
+                                got.bits(),
+                                want.bits(),
+                                "{m:?} {border:?} {interpolation:?} ({h}, {w}, {c}) at {at:?}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn homographies_match_the_plain_reference_bit_for_bit() {
+        homographies_agree_with_plain::<u8>(256.0, false, 11);
+        homographies_agree_with_plain::<u16>(65_536.0, false, 12);
+        homographies_agree_with_plain::<f32>(1000.0, true, 13);
+        homographies_agree_with_plain::<f64>(1e6, true, 14);
+    }
+
+    #[test]
+    fn a_third_row_of_0_0_1_is_the_affine_warp_to_the_bit() {
+        let mut rng = Rng(15);
+        for _ in 0..20 {
+            let image = Array3::from_shape_fn((40, 300, 3), |_| rng.value::<u8>(256.0, false));
+            let m = rng.matrix(40, 300);
+            for border in borders(&mut rng) {
+                let affine = warp_affine(image.view(), &m, border, Interpolation::Bilinear);
+                let mut out = vec![0_u8; 40 * 300 * 3];
+                warp_perspective_into(
+                    image.view(),
+                    &[m[0], m[1], [0.0, 0.0, 1.0]],
+                    border,
+                    Interpolation::Bilinear,
+                    &mut out,
+                );
+                assert_eq!(affine.into_raw_vec_and_offset().0, out);
             }
         }
     }

@@ -1,13 +1,13 @@
 """egocomp's stabilisation beside its peers': one recording, every method, the same metrics.
 
-``python -m egocomp.lab.stabilization --out DIR [--recording PATH] [--quick] [--repeats N]``
+``python -m egocomp.lab.stabilization --out DIR [--recording PATH] [--quick] [--repeats N] [--intrinsics K]``
 runs, on one recording (by default the shared real clip, ``tum_fr1_rpy`` in
 :func:`egocomp.data.data_dir`):
 
 - the raw video, the recording's images as :func:`egocomp.lab.peers.raw_video` writes them
   (lossless), which the peers read and every output is scored against;
-- ``egocomp stabilize`` in each of :data:`EGOCOMP_RUNS`, as a command of its own (it reads the
-  recording itself and writes H.264);
+- ``egocomp stabilize`` in each of :data:`EGOCOMP_RUNS` (and, given ``--intrinsics``, of
+  :data:`ROTATION_RUNS`), as a command of its own (it reads the recording itself and writes H.264);
 - each of :data:`egocomp.lab.peers.PEERS` on the raw video.
 
 Every output is scored by :func:`egocomp.quality.score` against the raw video (the SIFT tracker,
@@ -42,7 +42,7 @@ from ..pipeline import _fps
 from ..quality import score
 from . import peers
 
-__all__ = ["COLUMNS", "EGOCOMP_RUNS", "QUICK_FRAMES", "QUICK_SCORED", "Row", "main", "markdown", "run"]
+__all__ = ["COLUMNS", "EGOCOMP_RUNS", "QUICK_FRAMES", "QUICK_SCORED", "ROTATION_RUNS", "Row", "main", "markdown", "run"]
 
 # egocomp's rows: a name, and the extra arguments of `egocomp stabilize RECORDING -o OUT -q`.
 EGOCOMP_RUNS: dict[str, list[str]] = {
@@ -51,6 +51,11 @@ EGOCOMP_RUNS: dict[str, list[str]] = {
     "egocomp --mode smooth --causal --crop 0.8 (no latency)": ["--mode", "smooth", "--causal", "--crop", "0.8"],
     "egocomp --mode smooth (centred Gaussian, radius 25)": ["--mode", "smooth"],
     "egocomp --mode lock --reanchor 0.3": ["--mode", "lock", "--reanchor", "0.3"],
+}
+# With --intrinsics, the rotation model's rows too (each then given `--intrinsics VALUE`).
+ROTATION_RUNS: dict[str, list[str]] = {
+    "egocomp --model rotation (L1 path, crop 0.8)": ["--model", "rotation"],
+    "egocomp --mode live --model rotation": ["--mode", "live", "--model", "rotation"],
 }
 # --quick: the recording's first frames (VidGear gives all but 25 of them, vidstab needs more than
 # 30), and the first frames of each output scored (a score needs 13).
@@ -169,6 +174,7 @@ def run(
     repeats: int = 1,
     max_frames: int | None = None,
     scored_frames: int | None = None,
+    intrinsics: str | None = None,
 ) -> tuple[list[Row], dict[str, Any]]:
     """Every method on one recording, timed ``repeats`` times in turn and scored once.
 
@@ -184,11 +190,15 @@ def run(
         Only the recording's first frames (copied into ``out`` as a ``.npz`` stack).
     scored_frames : int, optional
         Score only each output's first frames (at least 13).
+    intrinsics : str, optional
+        ``egocomp stabilize --intrinsics``'s value (FX,FY,CX,CY or a preset): the rows of
+        :data:`ROTATION_RUNS` run with it.
 
     Returns
     -------
     rows : list of Row
-        The raw video, then :data:`EGOCOMP_RUNS`, then :data:`~egocomp.lab.peers.PEERS`.
+        The raw video, then :data:`EGOCOMP_RUNS` (and :data:`ROTATION_RUNS`), then
+        :data:`~egocomp.lab.peers.PEERS`.
     about : dict
         The recording, its frames, size and frame rate, the raw video's encoding and the outputs',
         the repeats.
@@ -210,7 +220,10 @@ def run(
     h, w = first_image.shape[:2]
 
     rows = [Row(RAW, "raw", peers.RAW_VIDEO, frames, frames)]
-    for name, extra in EGOCOMP_RUNS.items():
+    runs = dict(EGOCOMP_RUNS)
+    if intrinsics is not None:
+        runs.update({name: [*extra, "--intrinsics", intrinsics] for name, extra in ROTATION_RUNS.items()})
+    for name, extra in runs.items():
         command = " ".join(["egocomp stabilize RECORDING -o OUT.mp4 -q", *extra])
         rows.append(Row(name, "egocomp", command, frames))
     for peer in peers.PEERS.values():
@@ -223,7 +236,7 @@ def run(
             try:
                 if row.kind == "egocomp":
                     output = videos / f"{_slug(row.method)}.mp4"
-                    ms, row.note = _egocomp_run(EGOCOMP_RUNS[row.method], str(recording), output, frames)
+                    ms, row.note = _egocomp_run(runs[row.method], str(recording), output, frames)
                     row.frames_out, row.first = len(VideoFrames(output)), 0
                 else:
                     peer = peers.PEERS[row.method]
@@ -261,6 +274,7 @@ def run(
         "repeats": repeats,
         "tracker": "sift",
         "scored_frames": scored_frames,
+        "intrinsics": intrinsics,
     }
     return rows, about
 
@@ -307,13 +321,18 @@ def main(argv: list[str] | None = None) -> int:
         help=f"the first {QUICK_FRAMES} frames, and each output's first {QUICK_SCORED} scored (for tests)",
     )
     parser.add_argument("--repeats", type=int, default=1, help="timed runs of each method (default: %(default)s)")
+    parser.add_argument(
+        "--intrinsics",
+        metavar="FX,FY,CX,CY",
+        help="the recording's depth camera (or a preset such as tum-fr1): the rotation model's rows run too",
+    )
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error(f"--repeats must be at least 1, got {args.repeats}")
     try:
         recording = args.recording if args.recording is not None else data_dir() / "tum_fr1_rpy"
         quick = {"max_frames": QUICK_FRAMES, "scored_frames": QUICK_SCORED} if args.quick else {}
-        rows, about = run(recording, args.out, repeats=args.repeats, **quick)
+        rows, about = run(recording, args.out, repeats=args.repeats, intrinsics=args.intrinsics, **quick)
     except (FileNotFoundError, ValueError) as exc:
         print(f"python -m egocomp.lab.stabilization: {exc}", file=sys.stderr)
         return 2
