@@ -192,3 +192,19 @@ def test_the_first_frames_of_the_shared_clip_are_scored_against_their_poses(data
     assert [(r["method"], r["poses"]) for r in doc["rows"]] == order and len(doc["references"]) == 1
     assert "| tum_fr1_rpy | 1 | ecc | image | 9 |" in paths["truth_md"].read_text()
     assert real.evaluate(rec, ["egocomp"], [1]).truth == []  # without the camera, no truth
+
+
+def test_the_confidence_rank_is_spearmans_over_the_errors_as_shares_of_the_gross_thresholds():
+    from scipy.stats import rankdata
+
+    rng = np.random.default_rng(4)
+    confidence = np.round(rng.random(40), 1)  # ties too
+    deviations = rng.normal(size=(40, 3)) * [0.3, 1.5, 1.0] * (1.5 - confidence)[:, None]
+    motions = [egocomp.Motion(confidence=float(c)) for c in confidence]
+    error = np.max(np.abs(deviations) / [gt.GROSS_DEG, gt.GROSS_PX, gt.GROSS_PX], axis=1)
+    # Spearman's ρ written out: the Pearson correlation of the ranks, ties at their mean rank.
+    want = np.corrcoef(rankdata(confidence), rankdata(error))[0, 1]
+    assert gt.confidence_rank(motions, deviations) == pytest.approx(want, abs=1e-12)
+    assert want < -0.2  # a higher confidence with a smaller error
+    assert np.isnan(gt.confidence_rank([egocomp.Motion(confidence=0.5)] * 5, deviations[:5]))
+    assert np.isnan(gt.confidence_rank(motions[:2], deviations[:2]))

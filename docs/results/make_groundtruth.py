@@ -50,6 +50,7 @@ def page(doc: dict, runs: list, *, quick: bool) -> list[str]:
             f2(r["median"][2]),
             f"{r['gross']:.1%}",
             f"{r['not_ok']:.1%}",
+            "–" if r.get("rank") is None or r["rank"] != r["rank"] else f"{r['rank']:+.2f}",
         ]
         for r in rows
     ]
@@ -106,6 +107,11 @@ def page(doc: dict, runs: list, *, quick: bool) -> list[str]:
         "pair is gross if its rotation error is over 0.5° or its x or y error over 2 px. A pair a method did not "
         "estimate (`not ok`) counts as no motion, which is what compensating it does.",
         "",
+        "**Does the confidence rank the errors?** `confidence ρ` is Spearman's rank correlation, over the pairs a "
+        "method estimated, between each estimate's `Motion.confidence` and its error: the largest of its absolute "
+        "errors as a share of the gross thresholds (rotation / 0.5°, x and y / 2 px). It is negative when a higher "
+        "confidence goes with a smaller error, and `–` for a method whose confidence is constant.",
+        "",
         "**The fit's residual** is the root mean square distance, in pixels, between where the grid's points "
         "land and where the fitted in-plane motion puts them: the parallax and perspective that no in-plane "
         "motion explains. No in-plane method can do better than it on those pixels.",
@@ -139,9 +145,10 @@ def page(doc: dict, runs: list, *, quick: bool) -> list[str]:
                 "median y px",
                 "gross",
                 "not ok",
+                "confidence ρ",
             ],
             body,
-            ["--:", "---", "---", "--:", "--:", "--:", "--:", "--:", "--:", "--:", "--:", "--:"],
+            ["--:", "---", "---", "--:", "--:", "--:", "--:", "--:", "--:", "--:", "--:", "--:", "--:"],
         ),
         "",
         *instants(rows),

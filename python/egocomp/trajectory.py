@@ -32,6 +32,11 @@ frame's correction can come out.
   clamp holds it.
 - :class:`Lock`: the tripod, every frame warped onto the first; with ``reanchor``, onto the current
   frame again whenever the reference leaves more than that share of the view.
+
+Given a camera's intrinsics (:meth:`Mode.smoother`'s ``camera``), every mode smooths the camera's
+3-D rotation instead, as a gimbal would: the rotations of the cumulative motions' poses, on SO(3),
+each correction a rotation rendered by its homography (``egocomp.compensate(...,
+model="rotation")``; the conventions' "Compensating a 3-D rotation").
 """
 
 from __future__ import annotations

@@ -40,6 +40,7 @@ from .baselines import fit_rigid, rigid_to_motion
 __all__ = [
     "GROSS_DEG",
     "GROSS_PX",
+    "confidence_rank",
     "NONE",
     "Fit",
     "GroundTruth",
@@ -573,7 +574,7 @@ class Row:
     ``poses`` says at which instants the truth was taken (``"depth"`` for the methods that read
     depth only, ``"image"`` for those that read the image); ``pairs`` counts the pairs with a
     truth. ``mean`` and ``median`` are of the absolute errors (rotation °, x px, y px); ``gross`` and ``not_ok`` are
-    fractions of the pairs.
+    fractions of the pairs. ``rank`` is :func:`confidence_rank` over the pairs the method estimated.
     """
 
     recording: str
@@ -585,6 +586,23 @@ class Row:
     median: tuple[float, float, float]
     gross: float
     not_ok: float
+    rank: float = math.nan
+
+
+def confidence_rank(estimates: Sequence[Motion], deviations: np.ndarray) -> float:
+    """Spearman's rank correlation between each estimate's confidence and its pair's error, the
+    largest of its absolute errors as a share of the gross thresholds (``|rot| / GROSS_DEG``,
+    ``|x| / GROSS_PX``, ``|y| / GROSS_PX``). Negative when the confidence ranks the errors: the
+    higher it is, the smaller the error. NaN for fewer than three pairs or a constant confidence."""
+    if len(estimates) < 3:
+        return math.nan
+    confidence = np.array([m.confidence for m in estimates], np.float64)
+    error = np.max(np.abs(deviations) / np.array([GROSS_DEG, GROSS_PX, GROSS_PX]), axis=1)
+    if np.ptp(confidence) == 0 or np.ptp(error) == 0:
+        return math.nan
+    from scipy.stats import spearmanr
+
+    return float(spearmanr(confidence, error).statistic)
 
 
 @dataclass(frozen=True)
@@ -629,6 +647,7 @@ def summarise(
     d = np.abs(errors([m for m, _ in kept], [t for _, t in kept]))
     gross = (d[:, 0] > GROSS_DEG) | (d[:, 1] > GROSS_PX) | (d[:, 2] > GROSS_PX)
     mean, median = d.mean(axis=0), np.median(d, axis=0)
+    estimated = [k for k, (m, _) in enumerate(kept) if m.ok]
     return Row(
         recording,
         method,
@@ -639,6 +658,7 @@ def summarise(
         _triple(median),
         float(gross.mean()),
         float(np.mean([not m.ok for m, _ in kept])),
+        confidence_rank([kept[k][0] for k in estimated], d[estimated]),
     )
 
 
@@ -688,13 +708,14 @@ def markdown(rows: Sequence[Row], references: Sequence[Reference], label: Callab
     """The rows and the references as two Markdown tables, each method named by ``label``."""
     lines = [
         "| recording | stride | method | poses at | pairs | mean rot ° | mean x px | mean y px | "
-        "median rot ° | median x px | median y px | gross | not ok |",
-        "| --- | --: | --- | --- | --: | --: | --: | --: | --: | --: | --: | --: | --: |",
+        "median rot ° | median x px | median y px | gross | not ok | confidence ρ |",
+        "| --- | --: | --- | --- | --: | --: | --: | --: | --: | --: | --: | --: | --: | --: |",
     ]
     for r in rows:
+        rank = "–" if math.isnan(r.rank) else f"{r.rank:+.2f}"
         lines.append(
             f"| {r.recording} | {r.stride} | {label(r.method)} | {r.poses} | {r.pairs} | {_cells(r.mean)} | "
-            f"{_cells(r.median)} | {r.gross:.1%} | {r.not_ok:.1%} |"
+            f"{_cells(r.median)} | {r.gross:.1%} | {r.not_ok:.1%} | {rank} |"
         )
     lines += [
         "",
