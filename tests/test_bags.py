@@ -415,3 +415,11 @@ def test_the_depth_cameras_intrinsics_come_from_its_camera_info(tmp_path):
     assert BagRecording(tmp_path / "c.bag").intrinsics is None
     bags.write_ros1(tmp_path / "d.bag", FRAMES)
     assert BagRecording(tmp_path / "d.bag").intrinsics is None
+    # The real evaluation reads a bag, and the camera its camera_info gives, which the 6-DoF rows need.
+    from egocomp.lab import real
+
+    recording = real.load_recording(tmp_path / "a.bag")
+    assert recording.camera is not None and (recording.camera.fx, recording.camera.cy) == (525.0, 239.5)
+    assert len(recording.depth) == len(FRAMES) and recording.truth is None
+    report = real.evaluate(recording, ["egocomp", "egocomp-6dof"], [1])
+    assert {r.method for r in report.itf} == {"egocomp", "egocomp-6dof"}

@@ -4,6 +4,7 @@ the scoring itself."""
 
 from __future__ import annotations
 
+import io
 import json
 import re
 import sys
@@ -15,7 +16,7 @@ import numpy as np
 import pytest
 from egocomp import lab
 from egocomp.cli import main
-from egocomp.lab import real
+from egocomp.lab import evaluation, real
 
 FREIBURG1 = real.Camera(517.3, 516.5, 318.6, 255.3)  # the shared data's README
 HERE = Path(__file__).resolve().parent / "recordings"
@@ -306,9 +307,22 @@ def test_progress_shows_when_stderr_is_not_a_terminal(capsys):
     assert capsys.readouterr().err == ""
 
 
+def test_progress_on_a_terminal_is_a_tqdm_bar():
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    stream = Terminal()
+    bar = evaluation._Progress(20, enabled=True, stream=stream)
+    for _ in range(4):
+        bar.step(5, "stride 1 egocomp")
+    text = stream.getvalue()
+    assert "20/20" in text and "pair/s" in text and "stride 1 egocomp" in text and "\r" in text
+
+
 def test_a_baseline_left_out_is_named_with_the_reason(tmp_path, capsys):
     report = real.evaluate(small(), strides=[1])
-    assert set(report.left_out) == {*real.SIX_DOF, *real.ODOMETRY}
+    assert set(report.left_out) == {*(m for m in real.SIX_DOF if m not in real.ABLATION), *real.ODOMETRY}
     assert all(
         "needs the depth camera's intrinsics" in why and "--intrinsics" in why for why in report.left_out.values()
     )

@@ -208,8 +208,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.reuse:
         runs = load_run(args.work / "groundtruth-run.json")
     else:
+        from egocomp.lab import real
+
         flags = ["--quick"] if args.quick else []
-        common = ["--strides", "1,3", "--intrinsics", INTRINSICS, *flags]
+        # Every method the command runs by default, and the 6-DoF odometry's ablation.
+        methods = [*real.DEFAULT_METHODS, *(m for m in real.SIX_DOF if m not in real.ABLATION), *real.ODOMETRY]
+        methods += real.ABLATION
+        common = ["--strides", "1,3", "--intrinsics", INTRINSICS, "--methods", ",".join(methods), *flags]
         shown = " ".join(["egocomp evaluate --real ../shared/data/tum_fr1_rpy", *common])
         argv_ = [*egocomp_command(), "evaluate", "--real", str(data_dir() / "tum_fr1_rpy"), *common]
         runs = [run([*argv_, "--out", str(dest)], shown, args.work / "groundtruth.log")]

@@ -295,15 +295,19 @@ class Results:
 
 
 class _Progress:
-    """Progress on stderr, in pairs: a bar redrawn in place on a terminal, else (a log, a pipe) a
-    plain line each tenth of the pairs, so a long run shows it is alive wherever its stderr goes."""
+    """Progress on stderr, in pairs: a tqdm bar on a terminal, else (a log, a pipe) a plain line
+    each tenth of the pairs, so a long run shows it is alive wherever its stderr goes."""
 
-    def __init__(self, total: int, *, enabled: bool, stream: TextIO | None = None, width: int = 30) -> None:
-        self.total, self.done, self.enabled, self.width = total, 0, enabled, width
+    def __init__(self, total: int, *, enabled: bool, stream: TextIO | None = None) -> None:
+        self.total, self.done, self.enabled = total, 0, enabled
         self.stream = sys.stderr if stream is None else stream
         self.start = time.perf_counter()
         isatty = getattr(self.stream, "isatty", None)
-        self.redrawn = bool(isatty and isatty())
+        self.bar: Any = None
+        if enabled and isatty and isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, unit="pair", file=self.stream, dynamic_ncols=True)
         self.every = max(1, -(-total // 10))  # pairs between plain lines
         self.next_line = self.every
 
@@ -311,19 +315,17 @@ class _Progress:
         self.done += pairs
         if not self.enabled:
             return
-        elapsed = time.perf_counter() - self.start
-        if self.redrawn:
-            filled = self.width * self.done // max(self.total, 1)
-            self.stream.write(
-                f"\r[{'#' * filled}{'.' * (self.width - filled)}] {self.done}/{self.total} pairs "
-                f"{elapsed:6.1f} s  {what:<40.40}"
-            )
+        if self.bar is not None:
+            self.bar.set_description_str(what, refresh=False)
+            self.bar.update(pairs)
             if self.done >= self.total:
-                self.stream.write("\n")
-        elif self.done >= self.next_line or self.done >= self.total:
+                self.bar.close()
+            return
+        if self.done >= self.next_line or self.done >= self.total:
+            elapsed = time.perf_counter() - self.start
             self.stream.write(f"{self.done}/{self.total} pairs, {elapsed:.1f} s: {what}\n")
             self.next_line = (self.done // self.every + 1) * self.every
-        self.stream.flush()
+            self.stream.flush()
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ images'.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -198,18 +199,35 @@ ODOMETRY = {
 @dataclass(frozen=True)
 class SixDof:
     """egocomp's own 6-DoF odometry, which needs the camera: an :class:`~egocomp.Estimator` with
-    the camera's intrinsics and the default configuration, held for the recording (a stream), given
-    the gray images too if ``image``."""
+    the camera's intrinsics and the default configuration but for ``changes`` (``EstimatorConfig``
+    fields and their values), held for the recording (a stream), given the gray images too if
+    ``image``. An ``ablation`` takes one term or start out, and runs only when named."""
 
     summary: str
     image: bool
+    changes: tuple[tuple[str, object], ...] = ()
+    ablation: bool = False
 
 
 # egocomp's 6-DoF estimates: the in-plane motion is the pose's projection, made in the core.
 SIX_DOF = {
     "egocomp-6dof": SixDof("egocomp's 6-DoF odometry, depth only", image=False),
     "egocomp-6dof-image": SixDof("egocomp's 6-DoF odometry, depth and image", image=True),
+    "egocomp-6dof-no-lift": SixDof(
+        "the depth-only odometry without the lifted in-plane start", False, (("pose_lift", False),), True
+    ),
+    "egocomp-6dof-no-prior": SixDof(
+        "the depth-only odometry without the last pair's pose as a start", False, (("refine_prior", False),), True
+    ),
+    "egocomp-6dof-image-photometric": SixDof(
+        "the odometry with the image, its photometric term alone", True, (("pose_depth", False),), True
+    ),
+    "egocomp-6dof-image-no-lift": SixDof(
+        "the odometry with the image without the lifted in-plane start", True, (("pose_lift", False),), True
+    ),
 }
+ABLATION = tuple(name for name, six in SIX_DOF.items() if six.ablation)
+"""The 6-DoF odometry's ablation: each a term or a start taken out (``--methods`` names them)."""
 
 
 def reads_image(method: str) -> bool:
@@ -249,38 +267,37 @@ def odometry(
 
 
 def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
-    """A recording in the TUM RGB-D layout or a folder of ``frame-XXXXXX.{color.*,depth.png}``, read
-    with :func:`egocomp.io.open_recording`: the instants with both a depth frame and an image, the
-    images as gray (``cv2.COLOR_BGR2GRAY``), the poses of the folder, if any, as its ``truth``, and
-    the intrinsics it carries (:attr:`egocomp.io.Recording.intrinsics`, a 7-Scenes
-    ``camera-intrinsics.txt``), if any, with its depth scale as its ``camera``.
+    """A recording with images, read with :func:`egocomp.io.open_recording` (the TUM RGB-D layout, a
+    folder of ``frame-XXXXXX.{color.*,depth.png}`` or of ``depth/`` beside ``rgb/``, a ROS bag, …):
+    the instants with both a depth frame and an image, the images as gray
+    (``cv2.COLOR_BGR2GRAY``), the poses of the folder, if any, as its ``truth``, and the intrinsics
+    it carries (:attr:`egocomp.io.Recording.intrinsics`: a 7-Scenes ``camera-intrinsics.txt``, a
+    bag's ``camera_info``), if any, with its depth scale as its ``camera``.
 
     Parameters
     ----------
     path : path
-        The recording's folder.
+        The recording.
     frames : int, optional
         Only the first this many frames.
 
     Raises
     ------
     FileNotFoundError
-        A folder in neither layout (naming what was looked for), or a frame that cannot be read.
+        Nothing a reader opens (:func:`egocomp.io.open_recording` names what it looked for), a
+        recording without images, or a frame that cannot be read.
     ValueError
-        Poses that do not read (:func:`egocomp.lab.groundtruth.find`).
+        Poses that do not read (:func:`egocomp.lab.groundtruth.find`), or a recording that does
+        not open.
     """
     root = Path(path)
-    tum = (root / "depth.txt").is_file() and (root / "rgb.txt").is_file()
-    if not tum and not (root.is_dir() and any(root.glob("frame-*.depth.png"))):
-        raise FileNotFoundError(
-            f"{root} holds no recording: expected depth.txt and rgb.txt (the TUM RGB-D layout) or "
-            "frame-XXXXXX.depth.png with frame-XXXXXX.color.* files"
-        )
     depths: list[np.ndarray] = []
     grays: list[np.ndarray] = []
     names: list[str] = []
     stamps: list[float | None] = []
     opened = open_recording(root)
+    if not opened.has_images:
+        raise FileNotFoundError(f"{root} has no images: the real evaluation scores methods by the images' ITF")
     for frame in opened:
         if frames is not None and len(depths) == frames:
             break
@@ -353,12 +370,16 @@ def _estimates(
         return motions, ms
     if method in SIX_DOF:
         assert camera is not None  # score checks
-        stream = Estimator(EstimatorConfig(), intrinsics=Intrinsics(camera.fx, camera.fy, camera.cx, camera.cy))
+        six = SIX_DOF[method]
+        config = dataclasses.replace(EstimatorConfig(), **dict(six.changes))
+        stream = Estimator(config, intrinsics=Intrinsics(camera.fx, camera.fy, camera.cx, camera.cy))
         for i, j in pairs:
-            images = {"prev_image": rec.gray[i], "curr_image": rec.gray[j]} if SIX_DOF[method].image else {}
+            images = {"prev_image": rec.gray[i], "curr_image": rec.gray[j]} if six.image else {}
             start = time.perf_counter()
             motions.append(stream.estimate(rec.depth[i], rec.depth[j], **images))
             ms.append((time.perf_counter() - start) * 1e3)
+            if bar is not None:
+                bar.step(1, what)
         return motions, ms
     estimator = registry.estimator(method)
     disparity = registry.get(method).estimator == "baseline"
@@ -509,8 +530,8 @@ def evaluate(
     rec : Recording
     methods : iterable of str, optional
         The methods to run; each must be able to. By default :data:`DEFAULT_METHODS` and every
-        :data:`SIX_DOF` and :data:`ODOMETRY` that can run: one without the camera or its library is
-        left out, and the report's ``left_out`` says why.
+        :data:`SIX_DOF` (but the :data:`ABLATION`) and :data:`ODOMETRY` that can run: one without
+        the camera or its library is left out, and the report's ``left_out`` says why.
     strides : sequence of int
     camera : Camera, optional
         The depth camera; by default the recording's own (``rec.camera``), if it carries one.
@@ -527,7 +548,8 @@ def evaluate(
     camera = camera if camera is not None else rec.camera
     left_out: dict[str, str] = {}
     if methods is None:
-        reasons = {m: _left_out(m, camera) for m in (*DEFAULT_METHODS, *SIX_DOF, *ODOMETRY)}
+        defaults = (*DEFAULT_METHODS, *(m for m, six in SIX_DOF.items() if not six.ablation), *ODOMETRY)
+        reasons = {m: _left_out(m, camera) for m in defaults}
         left_out = {m: why for m, why in reasons.items() if why is not None}
         methods = [m for m, why in reasons.items() if why is None]
     names = _checked(methods, strides, rec, camera)
