@@ -107,6 +107,11 @@ def page(doc: dict, runs: list, *, quick: bool) -> list[str]:
         "pair is gross if its rotation error is over 0.5° or its x or y error over 2 px. A pair a method did not "
         "estimate (`not ok`) counts as no motion, which is what compensating it does.",
         "",
+        "**The 6-DoF odometry's ablation.** The last rows of each stride take one part of egocomp's 6-DoF "
+        "odometry out at a time: the lifted in-plane start (`pose_lift=False`), the last pair's pose as a start "
+        "(`refine_prior=False`), and, with the image, the geometric term (`pose_depth=False`: the photometric term "
+        "alone). What a part contributes is its row's difference from the full odometry's.",
+        "",
         "**Does the confidence rank the errors?** `confidence ρ` is Spearman's rank correlation, over the pairs a "
         "method estimated, between each estimate's `Motion.confidence` and its error: the largest of its absolute "
         "errors as a share of the gross thresholds (rotation / 0.5°, x and y / 2 px). It is negative when a higher "
