@@ -51,8 +51,11 @@ def test_a_folder_of_frames_reads_as_the_same_recording(clip, tmp_path):
     assert len(rec.depth) == 3
     assert all(np.array_equal(a, b) for a, b in zip(rec.depth, clip.depth[:3]))
     assert all(np.array_equal(a, b) for a, b in zip(rec.gray, clip.gray[:3]))
-    with pytest.raises(FileNotFoundError, match="depth.txt and rgb.txt"):
+    with pytest.raises(FileNotFoundError, match="is missing"):
         real.load_recording(tmp_path / "nothing")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileNotFoundError, match="holds no depth frames .* depth/ folder beside rgb/"):
+        real.load_recording(tmp_path / "empty")
 
 
 def test_range_frames_become_joint_nearness_for_the_disparity_baselines():
@@ -199,7 +202,8 @@ def test_open3d_missing_names_the_extra(data_dir, tmp_path, monkeypatch, capsys)
     assert not (tmp_path / "real.json").exists()
     report = real.evaluate(small(), camera=FREIBURG1)
     assert report.left_out == {m: f"{m} needs Open3D: pip install 'egocomp[peers]'" for m in OPEN3D}
-    assert {r.method for r in report.itf} == {*real.DEFAULT_METHODS, *real.SIX_DOF, "odometry-depth", "odometry-rgbd"}
+    defaults = {*real.DEFAULT_METHODS, *(m for m in real.SIX_DOF if m not in real.ABLATION)}
+    assert {r.method for r in report.itf} == {*defaults, "odometry-depth", "odometry-rgbd"}
     # Installed but not loadable (Open3D's Linux wheel links libusb-1.0, which a bare system lacks).
     (tmp_path / "open3d").mkdir()
     (tmp_path / "open3d" / "__init__.py").write_text("raise ImportError('libusb-1.0.so.0: cannot open shared object')")
