@@ -932,12 +932,34 @@ def solve_l1_rotation(
     real one (:class:`_Gimbal`); the virtual camera's turn from frame t to t + 1 is then
     ``C_{t+1}ᵀ F_t C_t`` with ``F_t`` the real one, whose rotation vector is, to first order,
     ``f_t + F_t c_t − c_{t+1}``: the path's first derivative, linear in the c. Each crop corner q
-    samples at ``K C_t K⁻¹ q``, to first order ``q + J(q) c_t`` with ``J`` the rotational flow of
-    the normalised ray ``(x, y) = K⁻¹ q``: rows ``f_x (−x y, 1 + x², −y)`` and ``f_y (−(1 + y²),
-    x y, x)``. The variables are the c in pixels (pitch and yaw times
-    the focal lengths, roll times the half-diagonal), each bounded by :data:`MAX_ROTATION`. The
-    corner constraints are linearised again about each solution (:data:`LINEARISATIONS`), and a
-    correction whose exact window still leaves the frame is scaled along its geodesic until it fits.
+    samples at ``K C_t K⁻¹ q``, linearised in ``c_t`` (:func:`_window_limits`; about the identity
+    its Jacobian is the rotational flow of the normalised ray ``(x, y) = K⁻¹ q``, rows
+    ``f_x (−x y, 1 + x², −y)`` and ``f_y (−(1 + y²), x y, x)``), and kept inside the frame's pixel
+    centres. The variables are the c in pixels (pitch and yaw times the focal lengths, roll times
+    the half-diagonal), each bounded by :data:`MAX_ROTATION`. The corner constraints are linearised
+    again about each solution (:data:`LINEARISATIONS`), and a correction whose exact window still
+    leaves the frame is scaled along its geodesic until it fits.
+
+    Parameters
+    ----------
+    cumulative : sequence of Motion
+        Each frame's cumulative motion, with its pose.
+    shape : (int, int)
+        The frames' (H, W).
+    crop : float
+        The share of each side the crop window keeps, in [0.5, 1].
+    camera : Intrinsics
+        The camera whose rotation is smoothed.
+    fixed : sequence of Motion
+        The corrections of the first frames (each with its pose), held as they are.
+    weights : (float, float, float)
+        The L1 weights of the first, second and third derivatives.
+
+    Returns
+    -------
+    list of Motion
+        One correction a frame, ``fixed`` first; each a rotation (its pose) with the in-plane
+        motion nearest its homography.
     """
     n = len(cumulative)
     if n == 0:
