@@ -239,7 +239,10 @@ impl Estimator {
         }
         let refinement = &self.config.refinement;
         let pose_images = images.filter(|_| refinement.image);
-        let images = images.filter(|_| refinement.enabled && refinement.image);
+        // With intrinsics the in-plane estimate is only a start of the odometry, which aligns the
+        // images itself: it is made from the depth alone.
+        let images =
+            images.filter(|_| refinement.enabled && refinement.image && self.intrinsics.is_none());
         let images = images.map(|[p, c]| Images {
             prev: (p.view(), prev_mask),
             curr: (c.view(), curr_mask),

@@ -164,7 +164,8 @@ class EstimatorConfig:
         term in the same Gauss–Newton iterations, with the same robust weights): texture sharpens
         the estimate, and where the image has none (a blank wall, the dark) the depth carries it.
         Off, the images are not read. Default on; :meth:`paper` has no refinement. With
-        intrinsics it also gives the 6-DoF odometry its photometric term.
+        intrinsics it gives the 6-DoF odometry its photometric term instead, and the in-plane
+        estimate (only the odometry's lifted start then) is made from the depth alone.
     pose_max_pixels : int
         With intrinsics (:class:`~egocomp.Estimator`'s ``intrinsics``): the 6-DoF odometry's
         finest level is the frame halved (2×2 means of the valid pixels) until it has at most this

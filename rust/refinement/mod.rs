@@ -59,7 +59,9 @@ pub struct Params {
     /// Return the identity with `Failure::NotImproved` unless the motion aligns the frames better
     /// than the identity does, on the residual the alignment minimises.
     pub never_worse: bool,
-    /// Align the camera images too, when a pair has them (the intensity channel).
+    /// Align the camera images too, when a pair has them (the intensity channel). With
+    /// intrinsics the 6-DoF odometry aligns them instead, and the in-plane estimate, its lifted
+    /// start, is made from the depth alone.
     pub image: bool,
 }
 
