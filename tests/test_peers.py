@@ -121,6 +121,30 @@ def test_the_lab_command_writes_every_method_side_by_side(gait, tmp_path):
     # egocomp steadies a gait: its consecutive frames agree better than the raw video's.
     raw_itf = doc["rows"][0]["quality"]["itf"]
     assert max(r["quality"]["itf"] for r in doc["rows"] if r["kind"] == "egocomp") > raw_itf
+    # VidGear drops its window's frames, so every row is also scored on the frames all outputs show.
+    first = max(r["first"] for r in doc["rows"])
+    end = min(r["first"] + min(r["frames_out"], stabilization.QUICK_SCORED) for r in doc["rows"])
+    assert first == 1 and end - first < stabilization.QUICK_SCORED
+    assert {r["shared"]["frames"] for r in doc["rows"]} == {end - first}
+    vidgear = next(r for r in doc["rows"] if r["method"] == "VidGear")
+    assert vidgear["shared"] == vidgear["quality"]  # its whole output is that stretch
+    shared_table = table[table.index("On the input frames every output shows:") + 2 :]
+    assert [line.split(" | ")[0].lstrip("| ") for line in shared_table[2 : 2 + len(methods)]] == methods
+
+
+def _row(first: int, frames_out: int, frames_in: int = 100) -> stabilization.Row:
+    return stabilization.Row("m", "peer", "", frames_in, frames_out, first, quality={})
+
+
+def test_the_shared_span_is_what_every_scored_output_shows():
+    whole = _row(0, 100)
+    assert stabilization.shared_span([whole, whole]) is None
+    assert stabilization.shared_span([whole, _row(1, 75)]) == (1, 76)
+    assert stabilization.shared_span([whole, _row(1, 75)], scored_frames=20) == (1, 20)
+    assert stabilization.shared_span([whole, _row(0, 20)], scored_frames=20) is None
+    assert stabilization.shared_span([whole, _row(90, 10)]) is None  # too short to score
+    unscored = stabilization.Row("failed", "peer", "", 100, 10, 5)
+    assert stabilization.shared_span([whole, unscored]) is None
 
 
 @pytest.mark.slow

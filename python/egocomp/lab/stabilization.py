@@ -11,10 +11,12 @@ runs, on one recording (by default the shared real clip, ``tum_fr1_rpy`` in
 - each of :data:`egocomp.lab.peers.PEERS` on the raw video.
 
 Every output is scored by :func:`egocomp.quality.score` against the raw video (the SIFT tracker,
-the field's). Each method's time is the wall time of its whole run (the process, reading, every
-pass and the encoding) over the input's frames, the median of ``--repeats`` runs; the runs take
-turns, so that a shared machine's load falls on every method alike, and only their ratios mean
-much. It writes ``stabilization.json`` (every row, its runs' times and its scores) and
+the field's); when an output gives fewer frames than the rest (VidGear drops its window's), every
+output is scored once more over the input frames they all show (:func:`shared_span`). Each
+method's time is the wall time of its whole run (the process, reading, every pass and the
+encoding) over the input's frames, the median of ``--repeats`` runs; the runs take turns, so
+that a shared machine's load falls on every method alike, and only their ratios mean much. It
+writes ``stabilization.json`` (every row, its runs' times and its scores) and
 ``stabilization.md`` (the table).
 """
 
@@ -39,10 +41,21 @@ from ..data import data_dir
 from ..io import Recording, open_recording
 from ..io.files import VideoFrames
 from ..pipeline import _fps
-from ..quality import score
+from ..quality import MIN_PATH, score
 from . import peers
 
-__all__ = ["COLUMNS", "EGOCOMP_RUNS", "QUICK_FRAMES", "QUICK_SCORED", "ROTATION_RUNS", "Row", "main", "markdown", "run"]
+__all__ = [
+    "COLUMNS",
+    "EGOCOMP_RUNS",
+    "QUICK_FRAMES",
+    "QUICK_SCORED",
+    "ROTATION_RUNS",
+    "Row",
+    "main",
+    "markdown",
+    "run",
+    "shared_span",
+]
 
 # egocomp's rows: a name, and the extra arguments of `egocomp stabilize RECORDING -o OUT -q`.
 EGOCOMP_RUNS: dict[str, list[str]] = {
@@ -97,6 +110,10 @@ class Row:
     quality : dict or None
         :meth:`egocomp.quality.Quality.to_dict` of the output against the raw video; None if the
         method failed or its output could not be scored.
+    shared : dict or None
+        The same over :func:`shared_span`, the input frames every scored output shows, when some
+        output shows fewer than all: a peer that drops frames is then also compared on the same
+        stretch of the recording as the rest.
     error : str or None
         Why it failed, or why it was not scored.
     note : str or None
@@ -111,6 +128,7 @@ class Row:
     first: int = 0
     ms: list[float] = field(default_factory=list)
     quality: dict[str, Any] | None = None
+    shared: dict[str, Any] | None = None
     error: str | None = None
     note: str | None = None
 
@@ -264,6 +282,14 @@ def run(
             row.quality = score(video, input=reference, tracker="sift", max_frames=scored_frames).to_dict()
         except ValueError as exc:
             row.error = f"not scored: {exc}"
+    span = shared_span(rows, scored_frames)
+    if span is not None:
+        lo, hi = span
+        stretch = _images(raw, lo, hi - lo)
+        for row in rows:
+            if row.quality is not None:
+                seen = _images(raw if row.kind == "raw" else outputs[row.method], lo - row.first, hi - lo)
+                row.shared = score(seen, input=stretch, tracker="sift").to_dict()
     about = {
         "recording": str(recording),
         "frames": frames,
@@ -279,8 +305,42 @@ def run(
     return rows, about
 
 
-def _cell(row: Row, key: str | None, spec: str) -> str:
-    value = row.ms_per_frame if key is None else (row.quality or {}).get(key)
+def _images(video: Path, start: int, count: int) -> list[np.ndarray]:
+    """``count`` frames of a video from frame ``start``."""
+    frames = itertools.islice(VideoFrames(video), start, start + count)
+    return [f.image for f in frames if f.image is not None]
+
+
+def shared_span(rows: Sequence[Row], scored_frames: int | None = None) -> tuple[int, int] | None:
+    """The input frames ``[lo, hi)`` that every scored row's output shows (within its first
+    ``scored_frames``), or None when every output shows all that is scored of the input, or when
+    the stretch is too short to score.
+
+    Parameters
+    ----------
+    rows : sequence of Row
+        The rows, :attr:`Row.quality` set on those scored.
+    scored_frames : int, optional
+        The frames of each output scored, from its first.
+    """
+    scored = [r for r in rows if r.quality is not None]
+    if not scored:
+        return None
+    whole = max(r.frames_in for r in scored)
+    if scored_frames is not None:
+        whole = min(whole, scored_frames)
+    lo = max(r.first for r in scored)
+    hi = min(
+        r.first + r.frames_out if scored_frames is None else r.first + min(r.frames_out, scored_frames) for r in scored
+    )
+    if (lo, hi) == (0, whole) or hi - lo < MIN_PATH + 1:
+        return None
+    return lo, hi
+
+
+def _cell(row: Row, key: str | None, spec: str, *, shared: bool = False) -> str:
+    scores = row.shared if shared else row.quality
+    value = row.ms_per_frame if key is None else (scores or {}).get(key)
     if value is None or (isinstance(value, float) and not np.isfinite(value)):
         return "–" if value is None else str(value)
     return format(value, spec)
@@ -304,6 +364,19 @@ def markdown(rows: Sequence[Row]) -> str:
             )
         if r.note is not None:
             notes.append(f"- {r.method}: {r.note}")
+    shared = [r for r in rows if r.shared is not None]
+    if shared:
+        columns = [c for c in COLUMNS if c[1] is not None]
+        lines += [
+            "",
+            "On the input frames every output shows:",
+            "",
+            "| method | " + " | ".join(c[0] for c in columns) + " |",
+            "| --- |" + " --: |" * len(columns),
+        ]
+        for r in shared:
+            cells = " | ".join(_cell(r, key, spec, shared=True) for _, key, spec in columns)
+            lines.append(f"| {r.method} | {cells} |")
     return "\n".join(lines + ([""] + notes if notes else []))
 
 
