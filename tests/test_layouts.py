@@ -130,6 +130,19 @@ def test_the_readme_stabilise_line_works_on_the_shared_clip(data_dir, tmp_path, 
     assert by_name == list(io.open_recording(clip).stamps())
 
 
+def test_the_frame_rate_is_the_median_step_of_the_first_timestamps(data_dir, tmp_path):
+    clip = io.open_recording(data_dir / "tum_fr1_rpy")
+    stamps = [t for t in clip.stamps() if t is not None][: io.recording.RATE_FRAMES]
+    assert clip.frame_rate() == pytest.approx(1 / np.median(np.diff(stamps)))
+    assert 25 < clip.frame_rate() < 35  # a Kinect at its 30 Hz, as its clock stamps it
+    depth = np.full((3, 16, 16), 1000, np.uint16)
+    np.savez(tmp_path / "still.npz", depth=depth, timestamp=np.array([5.0, 5.0, 5.0]))
+    np.savez(tmp_path / "plain.npz", depth=depth)
+    for name in ("still.npz", "plain.npz"):  # no two increasing timestamps: the default
+        assert io.open_recording(tmp_path / name).frame_rate() == 30.0
+        assert io.open_recording(tmp_path / name).frame_rate(default=12.5) == 12.5
+
+
 def test_seven_scenes_reads_its_pairs_and_intrinsics(tmp_path, capsys):
     root = seven_scenes(tmp_path / "seq-01")
     recording = io.open_recording(root)

@@ -11,7 +11,6 @@ as it needs every frame's correction before the first warp.
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import json
 import math
 import queue
@@ -244,7 +243,7 @@ def stabilize(
     writer = None
     try:
         if output is not None:
-            writer = image_writer(output, fps=fps or _fps(recording))
+            writer = image_writer(output, fps=fps or recording.frame_rate())
             run.encoder = _Behind(writer.write, "encode")
         if crop:
             # The zoom that hides every frame's border needs every frame's correction first.
@@ -607,17 +606,6 @@ class _Scores:
 
 
 SUMMARY_TRACKER = "klt"  # a few ms a 640x480 frame; `egocomp quality` tracks by SIFT, as the field does
-
-
-FPS_FRAMES = 31  # the frame rate is the median step of the first this many timestamps
-
-
-def _fps(recording: Recording) -> float:
-    """The frame rate of the recording's first timestamps, or 30."""
-    stamps = [t for t in itertools.islice(recording.stamps(), FPS_FRAMES) if t is not None]
-    steps = np.diff(stamps)
-    steps = steps[steps > 0]
-    return float(1.0 / np.median(steps)) if steps.size else 30.0
 
 
 # The frames not read that egocomp stabilize names one by one; the rest are counted.

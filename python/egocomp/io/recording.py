@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import abc
 import bisect
+import itertools
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
@@ -50,6 +51,9 @@ class Frame:
         return iter((self.timestamp, self.depth, self.image))
 
 
+RATE_FRAMES = 31  # Recording.frame_rate: the median step of the first this many timestamps
+
+
 class Recording(abc.ABC):
     """A recording a reader opened: iterate it for its frames, in order, as often as needed.
 
@@ -89,6 +93,14 @@ class Recording(abc.ABC):
         the frames (a list file, an array, the file names, a bag's headers) gives them without
         decoding a frame, and a caller that needs only the first few reads only those."""
         return (frame.timestamp for frame in self)
+
+    def frame_rate(self, default: float = 30.0) -> float:
+        """Frames a second: the median step of its first :data:`RATE_FRAMES` timestamps, or
+        ``default`` without two increasing ones."""
+        stamps = [t for t in itertools.islice(self.stamps(), RATE_FRAMES) if t is not None]
+        steps = np.diff(stamps)
+        steps = steps[steps > 0]
+        return float(1.0 / np.median(steps)) if steps.size else default
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.path!r}, {len(self)} frames)"

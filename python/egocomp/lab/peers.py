@@ -175,7 +175,8 @@ def raw_video(frames: Recording | Iterable[np.ndarray], path: Path | str, *, fps
     count = 0
     with av.open(str(path), "w") as container:
         stream = container.add_stream("ffv1", rate=Fraction(fps).limit_denominator(1001))
-        stream.pix_fmt = "bgr0"
+        codec = stream.codec_context  # the encoder's settings (PyAV 19 deprecates the stream's copies)
+        codec.pix_fmt = "bgr0"
         shape: tuple[int, ...] | None = None
         for image in images:
             if image is None:
@@ -184,7 +185,7 @@ def raw_video(frames: Recording | Iterable[np.ndarray], path: Path | str, *, fps
                 image = np.repeat(image[:, :, None], 3, axis=2)
             if shape is None:
                 shape = image.shape
-                stream.width, stream.height = image.shape[1], image.shape[0]
+                codec.width, codec.height = image.shape[1], image.shape[0]
             elif image.shape != shape:
                 raise ValueError(f"a video's frames have one shape, {shape}; frame {count} is {image.shape}")
             frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(image, dtype=np.uint8), format="bgr24")

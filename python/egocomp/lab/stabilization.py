@@ -40,7 +40,6 @@ import numpy as np
 from ..data import data_dir
 from ..io import Recording, open_recording
 from ..io.files import VideoFrames
-from ..pipeline import _fps
 from ..quality import MIN_PATH, score
 from . import peers
 
@@ -230,7 +229,7 @@ def run(
     if max_frames is not None:
         recording = _quick_stack(source, out / "first-frames.npz", max_frames)
         source = open_recording(recording)
-    fps = _fps(source)
+    fps = source.frame_rate()
     raw = out / f"raw{peers.RAW_SUFFIX}"
     frames = peers.raw_video(source, raw, fps=fps)
     first_image = next(iter(VideoFrames(raw))).image
