@@ -599,22 +599,24 @@ def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
             notes.append(f"- **{r['method']}**: {r['note']}.")
     settings = [f"- **{r['method']}**: `{r['settings']}`" for r in doc["rows"] if r["kind"] != "raw"]
     shared = [r for r in doc["rows"] if r.get("shared") is not None]
-    fewest = min((r for r in doc["rows"] if r["quality"] is not None), key=lambda r: r["frames_out"])
-    same_frames = [
-        "## On the same frames",
-        "",
-        f"A method that gives fewer frames is scored above on those it gives. Here every output is scored on the "
-        f"input frames all of them show, {shared[0]['shared']['frames'] if shared else 0} from input frame "
-        f"{fewest['first']}: the stretch {fewest['method']} covers. A score over another stretch of the path "
-        "differs (its low band is the path's first five components over that stretch), so compare within a table.",
-        "",
-        *table(
-            ["method", "SS", "SSd", "shake px", "shake °", "CR", "distortion", "uncovered", "ITF"],
-            [[r["method"], *[fmt(r["shared"].get(key)) for key, fmt in (*metrics, *cover)]] for r in shared],
-            ["---", *["--:"] * 8],
-        ),
-        "",
-    ]
+    same_frames = []
+    if shared:
+        fewest = min(shared, key=lambda r: r["frames_out"])
+        same_frames = [
+            "## On the same frames",
+            "",
+            f"A method that gives fewer frames is scored above on those it gives. Here every output is scored on the "
+            f"input frames all of them show, {shared[0]['shared']['frames']} from input frame {fewest['first']}: the "
+            f"stretch {fewest['method']} covers. A score over another stretch of the path differs (its low band is "
+            "the path's first five components over that stretch), so compare within a table.",
+            "",
+            *table(
+                ["method", "SS", "SSd", "shake px", "shake °", "CR", "distortion", "uncovered", "ITF"],
+                [[r["method"], *[fmt(r["shared"].get(key)) for key, fmt in (*metrics, *cover)]] for r in shared],
+                ["---", *["--:"] * 8],
+            ),
+            "",
+        ]
     lines = [
         "# Stabilising recordings: egocomp beside its peers",
         "",
@@ -653,7 +655,7 @@ def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         "",
         *notes,
         *([""] if notes else []),
-        *(same_frames if shared else []),
+        *same_frames,
         "## How each one ran",
         "",
         f"- **The input.** The clip's colour frames as one video, {doc['raw_video']}, which every peer reads and "
