@@ -67,3 +67,14 @@ def warp_depth(depth: np.ndarray, rotation_deg: float, tx: float = 0.0, ty: floa
     return cv2.warpAffine(
         depth, motion_matrix((h, w), rotation_deg, tx, ty), (w, h), flags=cv2.INTER_NEAREST, borderValue=0
     )
+
+
+def high_band(signal: np.ndarray, first: int) -> np.ndarray:
+    """``signal`` (along axis 0) less the line from its first sample to its last, with its Fourier
+    components below index ``first`` taken out: the shake a smooth path leaves, as the residual
+    shake of :mod:`egocomp.quality` measures it, written plainly."""
+    n = len(signal)
+    line = signal[0] + np.multiply.outer(np.arange(n) / (n - 1), signal[-1] - signal[0])
+    spectrum = np.fft.rfft(signal - line, axis=0)
+    spectrum[:first] = 0
+    return np.fft.irfft(spectrum, n, axis=0)

@@ -17,6 +17,7 @@ from egocomp import Intrinsics, Motion, cli, compensate
 from egocomp import trajectory as paths
 from egocomp.camera import PRESETS
 from egocomp.io import open_recording
+from helpers import high_band
 
 SHAPE = (120, 160)
 CAMERA = Intrinsics(130.0, 128.0, 81.0, 58.5)
@@ -170,10 +171,8 @@ def shaky_turns(n: int = 90) -> list[Motion]:
     ]
 
 
-def high_band(values: np.ndarray) -> float:
-    spectrum = np.fft.rfft(values - np.linspace(values[0], values[-1], len(values)))
-    spectrum[:7] = 0
-    return float(np.sqrt(np.mean(np.fft.irfft(spectrum, len(values)) ** 2)))
+def high_band_rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(high_band(values, 7) ** 2)))
 
 
 @pytest.mark.parametrize(
@@ -193,7 +192,7 @@ def test_the_rotation_path_keeps_the_crop_window_inside_and_removes_the_shake(mo
     real = np.array([paths._log(c.pose[:3, :3]) for c in cumulative])
     virtual = np.array([paths._log(f.pose[:3, :3].T @ c.pose[:3, :3]) for f, c in zip(fixes, cumulative)])
     for axis in range(3):
-        assert high_band(virtual[:, axis]) < 0.6 * high_band(real[:, axis])
+        assert high_band_rms(virtual[:, axis]) < 0.6 * high_band_rms(real[:, axis])
 
 
 def test_a_correction_carries_the_in_plane_motion_nearest_its_homography():

@@ -10,6 +10,7 @@ import pytest
 from egocomp import trajectory as paths
 from egocomp.compensation import MAX_COVERING_ZOOM, covering_zoom
 from egocomp.data import load_sample
+from helpers import high_band
 
 N = 200
 
@@ -235,11 +236,7 @@ def streamed(mode: paths.Mode, cumulative: list[egocomp.Motion]) -> tuple[list[e
 
 def high_band_shake(path: np.ndarray) -> float:
     """The RMS of the translation above its 6th Fourier component, its end-to-end line removed."""
-    n = len(path)
-    line = path[0] + np.outer(np.arange(n) / (n - 1), path[-1] - path[0])
-    spectrum = np.fft.rfft(path - line, axis=0)
-    spectrum[:6] = 0
-    high = np.fft.irfft(spectrum, n, axis=0)
+    high = high_band(path, 6)
     return float(np.sqrt(np.mean(high[:, 0] ** 2 + high[:, 1] ** 2)))
 
 

@@ -918,19 +918,32 @@ mod fast_paths {
         ]
     }
 
+    /// A random image of 1–12 × 1–14 pixels and 1–3 channels, with a row and two columns to spare
+    /// for [`round_view`].
+    fn random_image<T: Plain>(rng: &mut Rng, max: f64, special: bool) -> Array3<T> {
+        let (h, w, c) = (1 + rng.below(12), 1 + rng.below(14), 1 + rng.below(3));
+        Array3::from_shape_fn((h + 1, w + 2, c), |_| rng.value::<T>(max, special))
+    }
+
+    /// The view of a [`random_image`] that round `round` checks: every other one a strided view
+    /// (a reversed column order).
+    fn round_view<T>(image: &Array3<T>, round: usize) -> ArrayView3<'_, T> {
+        let (h, w, _) = image.dim();
+        let (h, w) = (h - 1, w - 2);
+        if round % 2 == 0 {
+            image.slice(s![..h, ..w, ..])
+        } else {
+            image.slice(s![1.., ..w;-1, ..])
+        }
+    }
+
     /// Checks `warp_affine` against the plain reference on random images, matrices and views.
     fn agrees_with_plain<T: Plain>(max: f64, special: bool, seed: u64) {
         let mut rng = Rng(seed);
         for round in 0..60 {
-            let (h, w, c) = (1 + rng.below(12), 1 + rng.below(14), 1 + rng.below(3));
-            let image = Array3::from_shape_fn((h + 1, w + 2, c), |_| rng.value::<T>(max, special));
-            // Every other image is a strided view (a reversed column order).
-            let view = if round % 2 == 0 {
-                image.slice(s![..h, ..w, ..])
-            } else {
-                image.slice(s![1.., ..w;-1, ..])
-            };
-            let (h, w, _) = view.dim();
+            let image = random_image::<T>(&mut rng, max, special);
+            let view = round_view(&image, round);
+            let (h, w, c) = view.dim();
             for _ in 0..4 {
                 let m = rng.matrix(h, w);
                 for border in borders(&mut rng) {
@@ -955,14 +968,9 @@ mod fast_paths {
     fn homographies_agree_with_plain<T: Plain>(max: f64, special: bool, seed: u64) {
         let mut rng = Rng(seed);
         for round in 0..40 {
-            let (h, w, c) = (1 + rng.below(12), 1 + rng.below(14), 1 + rng.below(3));
-            let image = Array3::from_shape_fn((h + 1, w + 2, c), |_| rng.value::<T>(max, special));
-            let view = if round % 2 == 0 {
-                image.slice(s![..h, ..w, ..])
-            } else {
-                image.slice(s![1.., ..w;-1, ..])
-            };
-            let (h, w, _) = view.dim();
+            let image = random_image::<T>(&mut rng, max, special);
+            let view = round_view(&image, round);
+            let (h, w, c) = view.dim();
             for k in 0..4 {
                 let [m0, m1] = rng.matrix(h, w);
                 // Small perspective terms, and in one case of four a divisor that crosses zero.
