@@ -583,16 +583,22 @@ class _Gimbal:
         tangents = np.array([_log(path[k].T @ path[j]) for j in range(start, end)])
         return path[k] @ _exp(centred_at(tangents, radius, k - start))
 
-    def fits(self, rotations: np.ndarray, crop: float) -> np.ndarray:
-        """Whether the crop window lies inside the frame under each correction's rotation
-        (n, 3, 3): the window maps to a convex quadrilateral, inside when its corners are (and in
-        front of the camera)."""
+    def corners(self, rotations: np.ndarray, crop: float) -> np.ndarray:
+        """Where the crop window's four corners (through the pixel centres) sample under each
+        correction's rotation (n, 3, 3): ``K C K⁻¹ q``, homogeneous, (n, 3, 4)."""
         h, w = self.shape
         half = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
         corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half * crop + half
         k = self.camera.matrix
         rays = np.linalg.inv(k) @ np.vstack([corners.T, np.ones(4)])
-        mapped = np.einsum("ij,njk,kl->nil", k, rotations, rays)  # (n, 3, 4)
+        return np.einsum("ij,njk,kl->nil", k, rotations, rays)
+
+    def fits(self, rotations: np.ndarray, crop: float) -> np.ndarray:
+        """Whether the crop window lies inside the frame under each correction's rotation
+        (n, 3, 3): the window maps to a convex quadrilateral, inside when its corners are (and in
+        front of the camera)."""
+        h, w = self.shape
+        mapped = self.corners(rotations, crop)
         ahead = np.all(mapped[:, 2] > 0, axis=1)
         z = np.where(mapped[:, 2:] > 0, mapped[:, 2:], 1.0)
         samples = mapped[:, :2] / z
@@ -645,12 +651,8 @@ class _Gimbal:
 
 
 def _exp(v: np.ndarray) -> np.ndarray:
-    """The rotation of rotation vector ``v`` (Rodrigues)."""
-    theta = float(np.linalg.norm(v))
-    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-    if theta < 1e-8:
-        return np.eye(3) + k + 0.5 * (k @ k)
-    return np.eye(3) + (math.sin(theta) / theta) * k + ((1.0 - math.cos(theta)) / theta**2) * (k @ k)
+    """The rotation of rotation vector ``v`` (Rodrigues): :func:`_exps` of one."""
+    return _exps(np.asarray(v, np.float64)[None])[0]
 
 
 def _log(r: np.ndarray) -> np.ndarray:
@@ -1022,13 +1024,9 @@ def _window_limits(model: _Gimbal, crop: float, around: np.ndarray, scale: np.nd
     frame's pixel centres; and each axis of c within :data:`MAX_ROTATION`."""
     n = len(around)
     h, w = model.shape
-    half = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
-    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half * crop + half
-    k = model.camera.matrix
-    rays = np.linalg.inv(k) @ np.vstack([corners.T, np.ones(4)])  # (3, 4)
 
     def samples(c: np.ndarray) -> np.ndarray:  # (n, 4, 2): where the corners sample under exp(c)
-        mapped = np.einsum("ij,njk,kl->nil", k, _exps(c), rays)
+        mapped = model.corners(_exps(c), crop)
         return np.transpose(mapped[:, :2] / mapped[:, 2:], (0, 2, 1))
 
     at = samples(around)
@@ -1062,7 +1060,8 @@ def _window_limits(model: _Gimbal, crop: float, around: np.ndarray, scale: np.nd
 
 
 def _exps(v: np.ndarray) -> np.ndarray:
-    """:func:`_exp` of each row of ``v`` (n, 3): (n, 3, 3)."""
+    """The rotation of each rotation vector, a row of ``v`` (n, 3), by Rodrigues' formula (its
+    second-order series below 1e-8 rad): (n, 3, 3)."""
     theta = np.linalg.norm(v, axis=1)[:, None, None]
     k = np.zeros((len(v), 3, 3))
     k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
