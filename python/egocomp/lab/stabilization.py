@@ -275,8 +275,7 @@ def run(
         video = raw if row.kind == "raw" else outputs[row.method]
         aligned = row.first == 0 and row.frames_out == frames
         # An output that lacks frames is scored against the input frames it shows.
-        shown = itertools.islice(VideoFrames(raw), row.first, row.first + row.frames_out)
-        reference = raw if aligned else [f.image for f in shown if f.image is not None]
+        reference = raw if aligned else _images(raw, row.first, row.frames_out)
         try:
             row.quality = score(video, input=reference, tracker="sift", max_frames=scored_frames).to_dict()
         except ValueError as exc:
@@ -287,8 +286,8 @@ def run(
         stretch = _images(raw, lo, hi - lo)
         for row in rows:
             if row.quality is not None:
-                seen = _images(raw if row.kind == "raw" else outputs[row.method], lo - row.first, hi - lo)
-                row.shared = score(seen, input=stretch, tracker="sift").to_dict()
+                shown = _images(raw if row.kind == "raw" else outputs[row.method], lo - row.first, hi - lo)
+                row.shared = score(shown, input=stretch, tracker="sift").to_dict()
     about = {
         "recording": str(recording),
         "frames": frames,
