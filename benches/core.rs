@@ -24,6 +24,7 @@ use ndarray::{Array2, Array3};
 
 use egocomp::compensation::{warp_affine, Border, Interpolation};
 use egocomp::config::Config;
+use egocomp::decoding::{self, Samples};
 use egocomp::ellipse::fit_ellipse;
 use egocomp::estimates::{centre_rotations, rotations, translations};
 use egocomp::estimator::{estimate_motion, Estimator};
@@ -52,44 +53,31 @@ fn data_dir() -> PathBuf {
     shared_data().join("middlebury")
 }
 
-/// A PNG decoded as it is stored: its bit depth, and (rows, cols, channels) and its bytes.
-fn decode_png(path: &Path) -> (png::BitDepth, (usize, usize, usize), Vec<u8>) {
-    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
-        .read_info()
-        .expect("a PNG");
-    let mut buf = vec![0; reader.output_buffer_size().expect("a size")];
-    let info = reader.next_frame(&mut buf).expect("a frame");
-    buf.truncate(info.buffer_size());
-    let shape = (
-        info.height as usize,
-        info.width as usize,
-        info.color_type.samples(),
-    );
-    (info.bit_depth, shape, buf)
+/// A PNG as egocomp decodes it (`egocomp::decoding`): its shape (rows, cols, channels) and samples.
+fn decode_png(path: &Path) -> ((usize, usize, usize), Samples) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let frame = decoding::decode_png(&bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    ((frame.rows, frame.cols, frame.channels), frame.samples)
 }
 
-/// A PNG as (rows, cols, channels) bytes; 8-bit images only, as the shared Middlebury scenes are.
+/// An 8-bit PNG as (rows, cols, channels) bytes, as the shared Middlebury scenes are.
 fn read_png(path: &Path) -> Array3<u8> {
-    let (depth, shape, buf) = decode_png(path);
-    assert_eq!(depth, png::BitDepth::Eight, "{}", path.display());
-    Array3::from_shape_vec(shape, buf).expect("the decoded size")
+    match decode_png(path) {
+        (shape, Samples::U8(values)) => {
+            Array3::from_shape_vec(shape, values).expect("the decoded size")
+        }
+        _ => panic!("{}: not an 8-bit PNG", path.display()),
+    }
 }
 
-/// A 16-bit grayscale PNG (a TUM range frame) as (rows, cols) values. The decoder (no
-/// transformations) gives each sample's two bytes in the PNG's own big-endian order.
+/// A 16-bit grayscale PNG (a TUM range frame) as (rows, cols) values.
 fn read_png16(path: &Path) -> Array2<u16> {
-    let (depth, (h, w, c), buf) = decode_png(path);
-    assert!(
-        depth == png::BitDepth::Sixteen && c == 1,
-        "{}: {depth:?}, {c} channels",
-        path.display()
-    );
-    let values = buf
-        .chunks_exact(2)
-        .map(|b| u16::from_be_bytes([b[0], b[1]]))
-        .collect();
-    Array2::from_shape_vec((h, w), values).expect("the decoded size")
+    match decode_png(path) {
+        ((h, w, 1), Samples::U16(values)) => {
+            Array2::from_shape_vec((h, w), values).expect("the decoded size")
+        }
+        _ => panic!("{}: not a 16-bit gray PNG", path.display()),
+    }
 }
 
 /// Nearest-neighbour resize as `cv2.INTER_NEAREST`: output (y, x) takes input (⌊y·H/h⌋, ⌊x·W/w⌋).

@@ -1,7 +1,7 @@
 //! The one error type of the core. Each variant carries the offending values so that the message
 //! says what was wrong; the Python boundary maps each variant to one exception type.
 
-/// Errors returned by the core. All are bad arguments and become `ValueError` in Python.
+/// Errors returned by the core. All are bad arguments (or bad files) and become `ValueError` in Python.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Error {
     /// An argument has a value outside its domain.
@@ -33,6 +33,9 @@ pub enum Error {
         rows: usize,
         cols: usize,
     },
+    /// Bytes that do not decode as the file format they claim.
+    #[error("not a readable {what}: {why}")]
+    Undecodable { what: &'static str, why: String },
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

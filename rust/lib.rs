@@ -4,8 +4,9 @@
 //! One module per pipeline stage: depth → [`levels`] → [`sweep`] → [`segmentation`] →
 //! [`features`] → [`ellipse`] → [`correspondence`] → [`estimates`] → [`rejection`] → [`motion`] →
 //! [`compensation`]. An [`estimator::Estimator`] holds a stream's state: the configuration, the
-//! stages' buffers and the last pair's frames. The numeric core is plain Rust; the Python bindings live in `python`, behind
-//! the `python` feature.
+//! stages' buffers and the last pair's frames. [`decoding`] reads the PNG frames a recording
+//! stores. The numeric core is plain Rust; the Python bindings live in `python`, behind the
+//! `python` feature.
 
 #[cfg(test)]
 mod allocations;
@@ -13,6 +14,7 @@ mod avx2;
 pub mod compensation;
 pub mod config;
 pub mod correspondence;
+pub mod decoding;
 pub mod ellipse;
 pub mod error;
 pub mod estimates;

@@ -45,7 +45,8 @@ fn to_py(e: Error) -> PyErr {
         Error::InvalidArgument { .. }
         | Error::ShapeMismatch { .. }
         | Error::TooSmall { .. }
-        | Error::TooLarge { .. } => PyValueError::new_err(e.to_string()),
+        | Error::TooLarge { .. }
+        | Error::Undecodable { .. } => PyValueError::new_err(e.to_string()),
     }
 }
 
@@ -892,6 +893,32 @@ fn warp<'py>(
     }
 }
 
+/// Decodes a PNG file's bytes into a new array as OpenCV's `imread(..., IMREAD_UNCHANGED)` does:
+/// `(H, W)` gray, `(H, W, 3)` BGR or `(H, W, 4)` BGRA, uint8 or uint16.
+#[pyfunction]
+fn decode_png<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Bound<'py, PyAny>> {
+    use crate::decoding::{decode_png, Samples};
+    let frame = guarded(py, "decode_png", || decode_png(data))?.map_err(to_py)?;
+    let shape = (frame.rows, frame.cols, frame.channels);
+    fn array<'py, T: numpy::Element>(
+        py: Python<'py>,
+        (rows, cols, channels): (usize, usize, usize),
+        values: Vec<T>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let flat = values.into_pyarray(py);
+        let array = if channels == 1 {
+            flat.reshape([rows, cols])?.into_any()
+        } else {
+            flat.reshape([rows, cols, channels])?.into_any()
+        };
+        Ok(array)
+    }
+    match frame.samples {
+        Samples::U8(values) => array(py, shape, values),
+        Samples::U16(values) => array(py, shape, values),
+    }
+}
+
 /// Which build of the kernels this process runs, `"avx2"` or `"portable"`: the AVX2 one where the
 /// CPU has AVX2, unless `EGOCOMP_SIMD=portable` was set when the first kernel ran.
 #[pyfunction]
@@ -914,7 +941,7 @@ fn panic_for_tests(py: Python<'_>, message: &str) -> PyResult<()> {
 mod core_module {
     #[pymodule_export]
     use super::{
-        estimate_motion, fuzziness_curve, kernels, point_sets, py_estimate_sequence,
+        decode_png, estimate_motion, fuzziness_curve, kernels, point_sets, py_estimate_sequence,
         py_fit_ellipse, py_local_maxima, py_wavedec2, segment, warp, PyBorder, PyConfig, PyEllipse,
         PyEstimator, PyFailure, PyInterpolation, PyMotion, PyObject, PyPointSet, PySegmentation,
     };

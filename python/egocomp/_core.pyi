@@ -181,6 +181,7 @@ class Interpolation:
     NEAREST: Interpolation
     def __int__(self) -> int: ...
 
+def decode_png(data: bytes) -> npt.NDArray[np.uint8] | npt.NDArray[np.uint16]: ...
 def estimate_motion(
     prev: npt.NDArray[np.generic],
     curr: npt.NDArray[np.generic],

@@ -10,6 +10,7 @@ use ndarray::Array2;
 use super::kernels;
 use super::*;
 use crate::allocations::count;
+use crate::decoding::{decode_png, Decoded, Samples};
 
 /// The shared clip's camera (TUM RGB-D freiburg 1).
 const CAMERA: Intrinsics = Intrinsics {
@@ -29,47 +30,46 @@ fn clip() -> PathBuf {
         .join("tum_fr1_rpy")
 }
 
-/// The `k`-th file (by name) of one of the clip's folders, decoded: (bit depth, rows, cols,
-/// channels, bytes).
-fn decode(folder: &str, k: usize) -> (png::BitDepth, (usize, usize, usize), Vec<u8>) {
+/// The `k`-th file (by name) of one of the clip's folders, decoded.
+fn decode(folder: &str, k: usize) -> Decoded {
     let mut names: Vec<PathBuf> = std::fs::read_dir(clip().join(folder))
         .expect("the shared clip")
         .map(|e| e.expect("an entry").path())
         .collect();
     names.sort();
-    let file = std::fs::File::open(&names[k]).expect("a frame");
-    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
-        .read_info()
-        .expect("a PNG");
-    let mut buf = vec![0; reader.output_buffer_size().expect("a size")];
-    let info = reader.next_frame(&mut buf).expect("a frame");
-    buf.truncate(info.buffer_size());
-    let shape = (
-        info.height as usize,
-        info.width as usize,
-        info.color_type.samples(),
-    );
-    (info.bit_depth, shape, buf)
+    decode_png(&std::fs::read(&names[k]).expect("a frame")).expect("a PNG")
 }
 
 /// The clip's `k`-th range frame (metres × 5000).
 fn range_frame(k: usize) -> Array2<u16> {
-    let (_, (h, w, _), buf) = decode("depth", k);
-    let values = buf
-        .chunks_exact(2)
-        .map(|b| u16::from_be_bytes([b[0], b[1]]))
-        .collect();
-    Array2::from_shape_vec((h, w), values).expect("the decoded size")
+    match decode("depth", k) {
+        Decoded {
+            rows,
+            cols,
+            samples: Samples::U16(values),
+            ..
+        } => Array2::from_shape_vec((rows, cols), values).expect("the decoded size"),
+        _ => panic!("a 16-bit range frame"),
+    }
 }
 
 /// The clip's `k`-th colour image as gray (the mean of its channels).
 fn gray_frame(k: usize) -> Array2<u8> {
-    let (_, (h, w, c), buf) = decode("rgb", k);
-    let values = buf
-        .chunks_exact(c)
-        .map(|p| (p.iter().map(|&v| u32::from(v)).sum::<u32>() / c as u32) as u8)
-        .collect();
-    Array2::from_shape_vec((h, w), values).expect("the decoded size")
+    match decode("rgb", k) {
+        Decoded {
+            rows,
+            cols,
+            channels,
+            samples: Samples::U8(values),
+        } => {
+            let gray = values
+                .chunks_exact(channels)
+                .map(|p| (p.iter().map(|&v| u32::from(v)).sum::<u32>() / channels as u32) as u8)
+                .collect();
+            Array2::from_shape_vec((rows, cols), gray).expect("the decoded size")
+        }
+        _ => panic!("an 8-bit colour image"),
+    }
 }
 
 /// The bilinear interpolation of `a` at (x, y), `None` outside or with a tap without a reading

@@ -36,6 +36,7 @@ except ImportError as exc:
 
 from ..camera import Intrinsics
 from ..config import DepthKind
+from .files import decode_image
 from .recording import TIMESTAMP_TOLERANCE, Frame, Recording
 
 __all__ = ["BagRecording", "Topic", "list_topics"]
@@ -545,9 +546,10 @@ def _decode_compressed_depth(msg: Any) -> np.ndarray:
         if data[COMPRESSED_DEPTH_HEADER.size :].startswith(PNG_SIGNATURE):
             header, data = data[: COMPRESSED_DEPTH_HEADER.size], data[COMPRESSED_DEPTH_HEADER.size :]
     # rosbags-image decodes with IMREAD_ANYCOLOR, which makes 16-bit PNGs 8-bit: depth is decoded here.
-    stored = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
-    if stored is None:
-        raise _Undecodable(f"its {len(msg.data)} bytes of {fmt!r} are not a PNG OpenCV decodes")
+    try:
+        stored = decode_image(data, f"its {len(msg.data)} bytes of {fmt!r}")
+    except ValueError as exc:
+        raise _Undecodable(str(exc)) from None
     if stored.ndim != 2 or stored.dtype != np.uint16:
         raise _Undecodable(f"{fmt!r} holds a {stored.dtype} image of shape {stored.shape}, not 16-bit depth")
     if not fmt.startswith("32FC1"):

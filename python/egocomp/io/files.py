@@ -1,7 +1,7 @@
 """Recordings kept as files: a folder of depth frames (with a folder of images, or a video), the
 TUM RGB-D layout, and NumPy stacks.
 
-Images are read with OpenCV and videos with PyAV (the ``io`` extra).
+PNG frames are decoded by egocomp's core, other images by OpenCV, videos by PyAV (the ``io`` extra).
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _core
 from ..camera import Intrinsics
 from ..config import DepthKind
 from ..extras import load
@@ -24,6 +25,7 @@ __all__ = [
     "FolderRecording",
     "StackRecording",
     "TumRecording",
+    "decode_image",
     "image_files",
     "read_depth",
     "read_image",
@@ -35,6 +37,7 @@ VIDEO_SUFFIXES = (".mp4", ".m4v", ".mov", ".avi", ".mkv", ".webm")
 # A recording folder's subfolders: its depth frames, and its images under any of these names (any case).
 DEPTH_FOLDERS = ("depth",)
 IMAGE_FOLDERS = ("rgb", "image", "color", "colour")
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 TUM_DEPTH_SCALE = 5000.0  # TUM RGB-D: depth PNGs hold metres × 5000
 RAW_DEPTH_SCALE = 1000.0  # 16-bit depth from Kinect, RealSense and ROS (REP 118): millimetres
 
@@ -59,10 +62,7 @@ def read_depth(path: Path | str) -> np.ndarray:
         except ValueError as exc:
             raise ValueError(f"{p} is not a NumPy array file: {exc}") from None
     else:
-        cv2 = load("cv2", "reading depth frames")
-        depth = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
-        if depth is None:
-            raise ValueError(f"{p} cannot be decoded as an image")
+        depth = decode_image(p.read_bytes(), str(p))
     if depth.ndim != 2:
         raise ValueError(f"{p} holds an array of shape {depth.shape}, not a single-channel depth frame")
     return depth
@@ -82,11 +82,29 @@ def read_image(path: Path | str) -> np.ndarray:
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"{p} is missing")
+    return _uint8(decode_image(p.read_bytes(), str(p)), str(p))
+
+
+def decode_image(data: bytes, name: str) -> np.ndarray:
+    """An image file's bytes as OpenCV's ``imread(..., IMREAD_UNCHANGED)`` returns them: gray
+    (H, W), BGR (H, W, 3) or BGRA (H, W, 4), uint8 or uint16 as stored. A PNG is decoded by
+    egocomp's core, to the same array in about half OpenCV's time; any other format by OpenCV.
+
+    Raises
+    ------
+    ValueError
+        The bytes do not decode (naming ``name`` and, for a PNG, what is wrong with it).
+    """
+    if data.startswith(PNG_SIGNATURE):
+        try:
+            return _core.decode_png(data)
+        except ValueError as exc:
+            raise ValueError(f"{name} cannot be decoded as an image: {exc}") from None
     cv2 = load("cv2", "reading images")
-    image = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
     if image is None:
-        raise ValueError(f"{p} cannot be decoded as an image")
-    return _uint8(image, str(p))
+        raise ValueError(f"{name} cannot be decoded as an image")
+    return image
 
 
 def _uint8(image: np.ndarray, name: str) -> np.ndarray:

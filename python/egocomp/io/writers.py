@@ -131,6 +131,9 @@ class VideoWriter(_Atomic):
             codec = self._stream.codec_context
             codec.width, codec.height = w + w % 2, h + h % 2
             codec.pix_fmt = "yuv420p"
+            # Frame threads, as the ffmpeg command runs x264: each thread encodes a frame of its
+            # own, which keeps the cores busier than PyAV's default of slices of one frame.
+            codec.thread_type = "FRAME"
             codec.options = {"crf": str(self._crf), "preset": "veryfast"}
             self._shape = image.shape
         elif image.shape != self._shape:
@@ -188,10 +191,11 @@ class FrameFolderWriter(_Atomic):
 VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".m4v")
 
 
-def image_writer(path: Path | str, *, fps: float = 30.0) -> VideoWriter | FrameFolderWriter:
+def image_writer(path: Path | str, *, fps: float = 30.0, threads: int | None = None) -> VideoWriter | FrameFolderWriter:
     """The writer of the stabilised frames ``path`` asks for: a video for a video suffix
-    (``.mp4``, ``.mkv``, ``.mov``, ``.m4v``), a folder of PNG frames for a path that ends in ``/``
-    (``frames/``; the folder is asked for by name, so a mistyped suffix never becomes one).
+    (``.mp4``, ``.mkv``, ``.mov``, ``.m4v``; its encoder on ``threads`` threads, as for
+    :class:`VideoWriter`), a folder of PNG frames for a path that ends in ``/`` (``frames/``; the
+    folder is asked for by name, so a mistyped suffix never becomes one).
 
     Raises
     ------
