@@ -10,7 +10,6 @@ import cv2
 import numpy as np
 import pytest
 from egocomp import io
-from egocomp.io.files import decode_image
 from PIL import Image
 
 RNG = np.random.default_rng(7)
@@ -56,7 +55,7 @@ PNGS = _pngs()
 def test_a_png_decodes_to_opencvs_array(kind):
     data = PNGS[kind]
     expected = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
-    got = decode_image(data, kind)
+    got = io.decode_image(data, kind)
     assert got.dtype == expected.dtype and got.shape == expected.shape, (got.dtype, got.shape, expected.shape)
     np.testing.assert_array_equal(got, expected)
     assert got.flags.c_contiguous and got.flags.writeable
@@ -66,7 +65,7 @@ def test_the_shared_clip_decodes_as_opencv_reads_it(data_dir):
     for folder in ("depth", "rgb"):
         path = sorted((data_dir / "tum_fr1_rpy" / folder).glob("*.png"))[0]
         np.testing.assert_array_equal(
-            decode_image(path.read_bytes(), str(path)), cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+            io.decode_image(path.read_bytes(), str(path)), cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         )
 
 
@@ -99,4 +98,4 @@ def test_a_png_too_large_for_the_core_is_refused_before_it_is_inflated():
     data[16:24] = (1 << 15).to_bytes(4, "big") * 2
     data[29:33] = zlib.crc32(bytes(data[12:29])).to_bytes(4, "big")
     with pytest.raises(ValueError, match="huge.png cannot .*at most 134217728 pixels, got 32768×32768"):
-        decode_image(bytes(data), "huge.png")
+        io.decode_image(bytes(data), "huge.png")

@@ -326,6 +326,16 @@ def test_an_odd_sized_video_is_padded_to_even(tmp_path):
     assert [int(np.median(f)) for f in frames] == pytest.approx([0, 40, 80], abs=2)
 
 
+def test_the_video_is_x264_veryfast_crf_18_on_frame_threads(tmp_path):
+    with io.VideoWriter(tmp_path / "v.mp4") as video:
+        for k in range(3):
+            video.write(np.full((480, 640, 3), 40 * k, np.uint8))
+    # x264 writes its settings into the stream (an SEI message), as ffmpeg -i shows them.
+    settings = (tmp_path / "v.mp4").read_bytes().split(b"x264 - core", 1)[1].split(b"\0", 1)[0].decode()
+    assert "crf=18.0" in settings and "subme=2" in settings and "rc_lookahead=10" in settings, settings
+    assert "sliced_threads=0" in settings, settings
+
+
 class Counted(io.Recording):
     """A recording that counts how often it is read."""
 

@@ -8,7 +8,15 @@ with images or a video), :class:`TumRecording` (the TUM RGB-D layout), :class:`S
 rosbags). They need the ``io`` extra.
 """
 
-from .files import FolderRecording, StackRecording, TumRecording, image_files, read_depth, read_image
+from .files import (
+    FolderRecording,
+    StackRecording,
+    TumRecording,
+    decode_image,
+    image_files,
+    read_depth,
+    read_image,
+)
 from .formats import FORMATS, detect, looks_like_range, open_recording
 from .motions import COLUMNS, read_motions
 from .recording import TIMESTAMP_TOLERANCE, Frame, Recording, associate
@@ -27,6 +35,7 @@ __all__ = [
     "TumRecording",
     "VideoWriter",
     "associate",
+    "decode_image",
     "detect",
     "image_files",
     "image_writer",
