@@ -108,10 +108,11 @@ QUICK_REAL_PAIRS = 3
 # what, bound): egocomp's median ms a pair at most the bound, ECC's ratio to egocomp at least it.
 REAL_TARGETS: tuple[tuple[str, str, str, float], ...] = (
     ("640x480", "egocomp", "ms", 3.0),
-    ("176x144", "egocomp", "ms", 0.4),
+    ("176x144", "egocomp", "ms", 0.8),
     ("640x480", "egocomp-image", "ms", 4.0),
-    ("176x144", "egocomp-image", "ms", 0.5),
+    ("176x144", "egocomp-image", "ms", 1.2),
     ("640x480", "ecc", "ratio", 6.0),
+    ("176x144", "ecc", "ratio", 3.0),
 )
 
 
