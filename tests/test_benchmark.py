@@ -4,6 +4,7 @@ child with its thread count, and bad arguments are refused by name."""
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import math
@@ -13,7 +14,7 @@ import statistics
 
 import pytest
 from egocomp.cli import main
-from egocomp.lab import benchmark
+from egocomp.lab import benchmark, real
 
 QUICK_PAIRS = sum(n - 1 for n in benchmark.QUICK_FRAMES)
 
@@ -219,11 +220,12 @@ def _real_rows_are_consistent(real: dict, pairs: int, runs: int) -> None:
         assert r["ratio"] == pytest.approx(r["median_ms"] / ego[r["size"]], rel=1e-12)
         assert 0 <= r["failures"] <= runs * pairs
     targets = {(t["size"], t["method"], t["what"]): t for t in real["targets"]}
-    assert set(targets) == {(s, m, w) for s, m, w, _ in benchmark.REAL_TARGETS}
+    assert set(targets) == {(s, m, w) for s, m, w, *_ in benchmark.REAL_TARGETS}
     rows = {(r["size"], r["method"]): r for r in real["rows"]}
     for (size, method, what), t in targets.items():
         r = rows[size, method]
-        assert t["measured"] == (r["median_ms"] if what == "ms" else r["ratio"])
+        against = None if what == "ms" else rows[size, t["against"]]["median_ms"]
+        assert t["measured"] == (r["median_ms"] if against is None else pytest.approx(r["median_ms"] / against))
         assert t["met"] == (t["measured"] <= t["target"] if what == "ms" else t["measured"] >= t["target"])
         # The paper's stages alone are given where the default makes them at the frame's own size:
         # 176x144 (25 344 pixels) but not 640x480, which it halves.
@@ -261,6 +263,31 @@ def test_real_rows_of_a_given_recording_with_runs_and_none_on_request(tmp_path, 
     doc = json.loads((tmp_path / "b" / "bench.json").read_text(encoding="utf-8"))
     assert doc["real"] is None and doc["settings"]["real"] is None
     assert "Real clip" not in (tmp_path / "b" / "bench.md").read_text(encoding="utf-8")
+
+
+@pytest.mark.slow
+def test_the_real_rows_without_a_camera_leave_the_odometries_out_and_say_why(tmp_path, data_dir):
+    (tmp_path / "clip").mkdir()  # the shared clip's files, but not the shared clip: no camera known
+    for name in ("depth", "rgb", "depth.txt", "rgb.txt"):
+        (tmp_path / "clip" / name).symlink_to(data_dir / "tum_fr1_rpy" / name)
+    settings = benchmark.Settings.quick(
+        threads=("1",), methods=("egocomp",), real=str(tmp_path / "clip"), real_pairs=2, data_dir=str(data_dir)
+    )
+    assert settings.real_camera is None
+    bench = benchmark.run(settings, progress=False)
+    assert bench.real is not None
+    assert [r.method for r in bench.real.rows[:4]] == ["egocomp", "egocomp-image", "egocomp-seed", "ecc"]
+    assert set(bench.real.left_out) == {"egocomp-6dof", "egocomp-6dof-image", "odometry-depth", "odometry-rgbd"}
+    assert all("intrinsics" in why for why in bench.real.left_out.values())
+    assert "- odometry-rgbd did not run: it needs the depth camera's intrinsics" in benchmark.markdown(bench)
+    given = dataclasses.replace(settings, real_camera=real.Camera(517.3, 516.5, 318.6, 255.3))
+    assert given.real_camera is not None and given.real_camera.fx == 517.3
+
+
+def test_a_camera_resized_keeps_its_pixel_centres():
+    camera = real.Camera(500.0, 400.0, 319.5, 239.5, 1000.0)
+    half = benchmark._camera_at(camera, (640, 480), (320, 240))
+    assert (half.fx, half.fy, half.cx, half.cy, half.depth_scale) == (250.0, 200.0, 159.5, 119.5, 1000.0)
 
 
 @pytest.mark.parametrize(

@@ -900,7 +900,9 @@ def speed_real(doc: dict, ms: Callable[[float], str]) -> list[str]:
         f"The shared '{rb['recording']}' clip (a hand-held Kinect, {rb['native']} uint16 range): its "
         f"{rb['frames'] - 1} consecutive pairs, {runs} run{'s' * (runs != 1)}, in a one-thread process of its own. "
         "A pair is the estimate plus the compensation of the current gray image: egocomp from the depth alone, "
-        "on one `egocomp.Estimator` held over the clip as a user's stream would hold it; ECC on the gray frames. "
+        "on one `egocomp.Estimator` held over the clip as a user's stream would hold it; ECC on the gray frames; "
+        "the 6-DoF odometries, egocomp's and OpenCV's, with the camera's intrinsics (TUM freiburg 1's, scaled to "
+        "each size). "
         "The smaller size is the clip resized nearest-neighbour (`cv2.INTER_NEAREST`, depth and gray). The methods "
         "take turns within each run; the median, mean and 90th percentile are over every pair of every run, the "
         "run medians the smallest and largest run's.",
@@ -940,7 +942,7 @@ def speed_real(doc: dict, ms: Callable[[float], str]) -> list[str]:
                 )
             else:
                 lines.append(
-                    f"- {label(x['method'])} at least {x['target']:g}× egocomp's time at {x['size']}: "
+                    f"- {label(x['method'])} at least {x['target']:g}× {label(x['against'])}'s time at {x['size']}: "
                     f"{x['measured']:.2f}×, {verdict}."
                 )
         lines.append("")

@@ -67,7 +67,7 @@ import threading
 import time
 import traceback
 from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any, Optional
@@ -76,6 +76,7 @@ import cv2
 import numpy as np
 
 from .. import __version__, _arrays
+from ..camera import PRESETS
 from ..compensation import compensate
 from ..config import EstimatorConfig
 from ..data import data_dir as shared_data_dir
@@ -102,17 +103,34 @@ PAPER_TABLE2 = {"Proposed": (151, 160, 156), "SIFT": (363, 381, 370), "ICP": (14
 REAL_CLIP = "tum_fr1_rpy"
 AUTO = "auto"  # Settings.real: the shared clip when the shared data has it
 REAL_SIZES: tuple[tuple[int, int], ...] = ((640, 480), SR4000)
-REAL_METHODS = ("egocomp", "egocomp-image", "egocomp-seed", "ecc")
+REAL_METHODS = (
+    "egocomp",
+    "egocomp-image",
+    "egocomp-seed",
+    "ecc",
+    "egocomp-6dof",
+    "egocomp-6dof-image",
+    "odometry-depth",
+    "odometry-rgbd",
+)
+# The real rows' methods that estimate the camera's 6-DoF motion (egocomp.lab.real.needs_camera)
+# run with the recording's intrinsics, or with those of the shared clip's camera.
+REAL_CLIP_CAMERA = "tum-fr1"
 QUICK_REAL_PAIRS = 3
 # The project's speed targets on the real clip, reported against (never asserted): (size, method,
-# what, bound): egocomp's median ms a pair at most the bound, ECC's ratio to egocomp at least it.
-REAL_TARGETS: tuple[tuple[str, str, str, float], ...] = (
-    ("640x480", "egocomp", "ms", 3.0),
-    ("176x144", "egocomp", "ms", 0.8),
-    ("640x480", "egocomp-image", "ms", 4.0),
-    ("176x144", "egocomp-image", "ms", 1.2),
-    ("640x480", "ecc", "ratio", 6.0),
-    ("176x144", "ecc", "ratio", 3.0),
+# what, bound, against): a method's median ms a pair at most the bound, or a peer's median over
+# the method ``against``'s at least it.
+REAL_TARGETS: tuple[tuple[str, str, str, float, str], ...] = (
+    ("640x480", "egocomp", "ms", 3.0, ""),
+    ("176x144", "egocomp", "ms", 0.8, ""),
+    ("640x480", "egocomp-image", "ms", 4.0, ""),
+    ("176x144", "egocomp-image", "ms", 1.2, ""),
+    ("640x480", "ecc", "ratio", 6.0, "egocomp"),
+    ("176x144", "ecc", "ratio", 3.0, "egocomp"),
+    ("640x480", "egocomp-6dof", "ms", 5.0, ""),
+    ("640x480", "egocomp-6dof-image", "ms", 9.0, ""),
+    ("640x480", "odometry-depth", "ratio", 10.0, "egocomp-6dof"),
+    ("640x480", "odometry-rgbd", "ratio", 10.0, "egocomp-6dof-image"),
 )
 
 
@@ -162,7 +180,12 @@ class Settings:
     real_sizes : tuple of (W, H)
         The sizes of the real rows (nearest-neighbour from the recording's).
     real_methods : tuple of str
-        Of the methods estimated pair by pair (:data:`egocomp.lab.methods.EVALUATION`).
+        Of the methods estimated pair by pair (:data:`egocomp.lab.methods.EVALUATION`), and the
+        6-DoF odometries (:data:`egocomp.lab.real.ODOMETRY`, :data:`egocomp.lab.real.SIX_DOF`),
+        which run when the camera is known (``real_camera``).
+    real_camera : egocomp.lab.real.Camera, optional
+        The real recording's depth camera for the 6-DoF odometries; None: the recording's own, and
+        for the shared clip its Kinect's (:data:`REAL_CLIP_CAMERA`). Construction fills that in.
     real_pairs : int
         The real rows time the first this many consecutive pairs of the recording; 0 = all.
     """
@@ -180,6 +203,7 @@ class Settings:
     real_sizes: tuple[tuple[int, int], ...] = REAL_SIZES
     real_methods: tuple[str, ...] = REAL_METHODS
     real_pairs: int = 0
+    real_camera: Optional[real.Camera] = None
 
     def __post_init__(self) -> None:
         def dedup(values: Iterable) -> tuple:
@@ -190,7 +214,7 @@ class Settings:
         object.__setattr__(self, "methods", registry.resolve(self.methods))
         object.__setattr__(self, "frames", dedup(self.frames))
         object.__setattr__(self, "real_sizes", dedup(self.real_sizes))
-        object.__setattr__(self, "real_methods", registry.resolve(self.real_methods))
+        object.__setattr__(self, "real_methods", real.resolve(self.real_methods))
         if self.data_dir is not None:
             object.__setattr__(self, "data_dir", str(self.data_dir))
         for name in ("sizes", "threads", "methods", "frames", "real_sizes", "real_methods"):
@@ -204,7 +228,7 @@ class Settings:
                 raise ValueError("real_sizes are WxH sizes, got 'native'")
             evaluation.parse_size(size_label(size))
         for m in self.real_methods:
-            if not registry.get(m).per_pair:
+            if not real.needs_camera(m) and not registry.get(m).per_pair:
                 raise ValueError(
                     f"real_methods: {m!r} is not estimated pair by pair; the real rows take "
                     f"{', '.join(registry.EVALUATION)}"
@@ -221,6 +245,12 @@ class Settings:
         if self.scene not in scenes:
             raise ValueError(f"unknown scene {self.scene!r}; the shared scenes are {', '.join(scenes)}")
         object.__setattr__(self, "real", self._real_dir())
+        clip = shared_data_dir(self.data_dir) / REAL_CLIP
+        if self.real_camera is None and self.real is not None and Path(self.real).resolve() == clip.resolve():
+            known = PRESETS[REAL_CLIP_CAMERA]
+            object.__setattr__(self, "real_camera", real.Camera(known.fx, known.fy, known.cx, known.cy))
+        if self.real_camera is not None and not isinstance(self.real_camera, real.Camera):
+            raise TypeError(f"real_camera must be an egocomp.lab.real.Camera, got {type(self.real_camera).__name__}")
 
     def _real_dir(self) -> Optional[str]:
         """``real`` resolved: ``"auto"`` to the shared clip or None; a folder that must exist."""
@@ -387,6 +417,9 @@ class RealBench:
         As :attr:`Bench.children`'s, for the one-thread process that timed it.
     rows : tuple of RealRow
         By size, then method, in the order of the settings.
+    left_out : dict of str to str
+        The methods of the settings that did not run, and why (a 6-DoF odometry without the
+        camera's intrinsics, or without its library).
     """
 
     recording: str
@@ -395,22 +428,24 @@ class RealBench:
     native: str
     child: dict
     rows: tuple[RealRow, ...]
+    left_out: dict[str, str] = field(default_factory=dict)
 
     def targets(self) -> list[dict]:
         """The project's targets (:data:`REAL_TARGETS`) against the rows measured: each with
         ``size``, ``method``, ``what`` (``"ms"``: the method's median ms a pair at most ``target``;
-        ``"ratio"``: the method's median over egocomp's at least ``target``), ``measured``, ``met``
+        ``"ratio"``: the method's median over that of the method ``against`` at least ``target``),
+        ``measured``, ``met``
         and ``paper_ms``: for an egocomp ms target at a size the default estimates unhalved, the
         median of ``egocomp-seed`` there (the paper's stages the default makes, and the
         compensation, without the alignment), else None."""
         by = {(r.size, r.method): r for r in self.rows}
         out = []
-        for size, method, what, bound in REAL_TARGETS:
+        for size, method, what, bound, against in REAL_TARGETS:
             r = by.get((size, method))
-            if r is None or (what == "ratio" and r.ratio is None):
+            base = by.get((size, against))
+            if r is None or (what == "ratio" and base is None):
                 continue
-            measured = r.median_ms if what == "ms" else r.ratio
-            assert measured is not None
+            measured = r.median_ms if what == "ms" else r.median_ms / base.median_ms  # type: ignore[union-attr]
             met = measured <= bound if what == "ms" else measured >= bound
             seed = by.get((size, "egocomp-seed"))
             paper = seed.median_ms if what == "ms" and seed is not None and _unhalved(size) else None
@@ -420,6 +455,7 @@ class RealBench:
                     "method": method,
                     "what": what,
                     "target": bound,
+                    "against": against,
                     "measured": measured,
                     "met": met,
                     "paper_ms": paper,
@@ -656,14 +692,31 @@ def _nearest(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return cv2.resize(image, tuple(size), interpolation=cv2.INTER_NEAREST)
 
 
-def _real_pass(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray]) -> tuple[list[float], int]:
+def _real_pass(
+    method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray], camera: Optional[real.Camera]
+) -> tuple[list[float], int]:
     """One method over the consecutive pairs of the real frames, as a user's stream: (each pair's
-    ms, failures). egocomp's methods run on one estimator held over the whole pass; a baseline
-    that reads depth gets it as 8-bit nearness (:func:`egocomp.lab.real.nearness_u8`, untimed, as
-    ``egocomp evaluate --real`` does)."""
+    ms, failures). egocomp's methods run on one estimator held over the whole pass, a 6-DoF
+    odometry on the ``camera`` (:func:`egocomp.lab.real.camera_stream`); a baseline that reads
+    depth gets it as 8-bit nearness (:func:`egocomp.lab.real.nearness_u8`, untimed, as ``egocomp
+    evaluate --real`` does)."""
+    ms, failures = [], 0
+    if real.needs_camera(method):
+        assert camera is not None  # _measure_real leaves the method out without one
+        stream = real.camera_stream(method, camera)
+        for k in range(1, len(depths)):
+            start = time.perf_counter()
+            try:
+                est: Motion | None = stream(depths[k - 1], depths[k], grays[k - 1], grays[k])
+            except Exception:  # a failure to count, whatever it was
+                est = None
+            motion, failed = _usable(est, depths[k].shape)
+            compensate(grays[k], motion)
+            ms.append((time.perf_counter() - start) * 1e3)
+            failures += failed
+        return ms, failures
     estimator = registry.estimator(method)
     baseline = registry.get(method).estimator == "baseline"
-    ms, failures = [], 0
     for k in range(1, len(depths)):
         prev, curr = depths[k - 1], depths[k]
         if baseline:
@@ -672,6 +725,15 @@ def _real_pass(method: str, depths: Sequence[np.ndarray], grays: Sequence[np.nda
         failures += _pair(method, prev, curr, grays[k - 1], grays[k], estimator)
         ms.append((time.perf_counter() - start) * 1e3)
     return ms, failures
+
+
+def _camera_at(camera: real.Camera, native: tuple[int, int], size: tuple[int, int]) -> real.Camera:
+    """``camera`` for its frames resized from ``native`` to ``size`` (W, H): the focal lengths
+    scaled, the principal point moved with the pixel centres."""
+    sx, sy = size[0] / native[0], size[1] / native[1]
+    return real.Camera(
+        camera.fx * sx, camera.fy * sy, (camera.cx + 0.5) * sx - 0.5, (camera.cy + 0.5) * sy - 0.5, camera.depth_scale
+    )
 
 
 def _seen(task: _Task) -> dict:
@@ -700,23 +762,32 @@ def _measure_real(task: _Task) -> tuple[dict, dict, list[RealSample]]:
     if rec.depth[0].dtype != np.uint16:
         raise ValueError(f"the recording {s.real} has {rec.depth[0].dtype} depth, not uint16 range")
     pairs = len(rec.depth) - 1
-    methods = s.real_methods
+    h, w = rec.depth[0].shape
+    camera = s.real_camera if s.real_camera is not None else rec.camera
+    left_out = {m: why for m in s.real_methods if (why := real.left_out(m, camera)) is not None}
+    methods = tuple(m for m in s.real_methods if m not in left_out)
     bar = evaluation._Progress(pairs * s.runs * len(methods) * len(s.real_sizes), enabled=task.progress)
     samples = []
     for size in s.real_sizes:
         label = size_label(size)
         depths = [_nearest(d, size) for d in rec.depth]
         grays = [_nearest(g, size) for g in rec.gray]
+        sized = None if camera is None else _camera_at(camera, (w, h), size)
         for m in methods:  # warm-up: lazy initialisation (the core's pool, OpenCV) is not timed
-            _real_pass(m, depths[:3], grays[:3])
+            _real_pass(m, depths[:3], grays[:3], sized)
         for r in range(1, s.runs + 1):
             turn = (r - 1) % len(methods)
             for m in methods[turn:] + methods[:turn]:
-                ms, failures = _real_pass(m, depths, grays)
+                ms, failures = _real_pass(m, depths, grays, sized)
                 samples.append(RealSample(label, m, r, tuple(ms), failures))
                 bar.step(pairs, f"real {label} run {r}/{s.runs} {m}")
-    h, w = rec.depth[0].shape
-    info = {"recording": rec.name, "path": s.real, "frames": len(rec.depth), "native": f"{w}x{h}"}
+    info = {
+        "recording": rec.name,
+        "path": s.real,
+        "frames": len(rec.depth),
+        "native": f"{w}x{h}",
+        "left_out": left_out,
+    }
     return _seen(task), info, samples
 
 
@@ -839,7 +910,8 @@ def _real_bench(s: Settings, seen: dict, info: dict, samples: Sequence[RealSampl
     rows = []
     for size in s.real_sizes:
         label = size_label(size)
-        by = {m: [x for x in samples if (x.size, x.method) == (label, m)] for m in s.real_methods}
+        ran = [m for m in s.real_methods if m not in info["left_out"]]
+        by = {m: [x for x in samples if (x.size, x.method) == (label, m)] for m in ran}
         every = {m: [v for x in xs for v in x.ms] for m, xs in by.items()}
         ego = statistics.median(every["egocomp"]) if "egocomp" in every else None
         for m, xs in by.items():
@@ -859,7 +931,9 @@ def _real_bench(s: Settings, seen: dict, info: dict, samples: Sequence[RealSampl
                     sum(x.failures for x in xs),
                 )
             )
-    return RealBench(info["recording"], info["path"], info["frames"], info["native"], seen, tuple(rows))
+    return RealBench(
+        info["recording"], info["path"], info["frames"], info["native"], seen, tuple(rows), info["left_out"]
+    )
 
 
 # --- writers -----------------------------------------------------------------------------------
@@ -977,7 +1051,7 @@ def _target_text(t: dict) -> str:
             f"{'met' if t['met'] else 'not met'}{paper}"
         )
     return (
-        f"{t['method']} ≥ {t['target']:g}× egocomp's time at {t['size']}: {t['measured']:.2f}×, "
+        f"{t['method']} ≥ {t['target']:g}× {t['against']}'s time at {t['size']}: {t['measured']:.2f}×, "
         f"{'met' if t['met'] else 'not met'}"
     )
 
@@ -1009,6 +1083,8 @@ def real_markdown(bench: Bench) -> list[str]:
         out += ["The project's targets, against these medians (reported, not enforced):", ""]
         out += [f"- {_target_text(t)}." for t in targets]
         out.append("")
+    if rb.left_out:
+        out += [*(f"- {m} did not run: {why}." for m, why in rb.left_out.items()), ""]
     out += [
         "Notes on the real clip:",
         "",
@@ -1017,7 +1093,8 @@ def real_markdown(bench: Bench) -> list[str]:
         "- Per consecutive pair: the method's estimate, then egocomp.compensate of the current gray image, timed "
         "with time.perf_counter. egocomp's methods read the depth only (uint16 range) and run on one "
         "egocomp.Estimator held over the clip, as a user's stream would (a new one each run); ecc reads the "
-        "gray frames. One process, one thread (RAYON_NUM_THREADS=1, cv2.setNumThreads(1)).",
+        "gray frames; the 6-DoF odometries (egocomp's and OpenCV's) take the depth camera's intrinsics, scaled "
+        "to each size. One process, one thread (RAYON_NUM_THREADS=1, cv2.setNumThreads(1)).",
         "- median, mean and p90 are over every pair of every run; run medians = the smallest and largest run's "
         "median; × egocomp = the median over egocomp's at the same size; failures = pairs not estimated (ok=False "
         "or an exception; compensated with the identity) / pairs timed.",

@@ -113,7 +113,7 @@ def bench_settings(args: argparse.Namespace) -> benchmark.Settings:
     """``egocomp bench``'s arguments as :class:`egocomp.lab.benchmark.Settings` (``ValueError`` naming a
     bad one, ``FileNotFoundError`` without the shared data); ``--quick`` starts from ``Settings.quick()``
     instead of ``Settings()``."""
-    from . import benchmark, evaluation
+    from . import benchmark, evaluation, real
 
     given: dict[str, Any] = {"scene": args.scene, "threads": tuple(parse_list(args.threads))}
     if args.size is not None:
@@ -132,6 +132,12 @@ def bench_settings(args: argparse.Namespace) -> benchmark.Settings:
         given["real"] = None
     elif args.real is not None:
         given["real"] = args.real
+    # The camera is the real recording's: Settings finds it again for the recording given.
+    given["real_camera"] = None
+    if args.intrinsics:
+        known = parse_intrinsics(args.intrinsics, "--intrinsics")
+        assert known is not None  # the flag was given
+        given["real_camera"] = real.Camera(known.fx, known.fy, known.cx, known.cy)
     if args.real_methods is not None:
         given["real_methods"] = tuple(parse_list(args.real_methods))
     base = benchmark.Settings.quick(data_dir=args.data) if args.quick else benchmark.Settings(data_dir=args.data)
@@ -242,8 +248,15 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument("--real-pairs", type=int, help="the real rows time the first this many pairs, 0 = all (default: 0)")
     b.add_argument(
         "--real-methods",
-        help=f"comma-separated methods of the real rows, of {', '.join(registry.EVALUATION)} "
-        "(default: egocomp,egocomp-image,egocomp-seed,ecc)",
+        help=f"comma-separated methods of the real rows, of {', '.join(registry.EVALUATION)} and the 6-DoF "
+        "odometries (egocomp-6dof, egocomp-6dof-image, odometry-depth, odometry-rgbd) "
+        "(default: egocomp,egocomp-image,egocomp-seed,ecc and those four)",
+    )
+    b.add_argument(
+        "--intrinsics",
+        metavar="FX,FY,CX,CY",
+        help="the real recording's depth camera (or a preset such as tum-fr1), for the 6-DoF odometries "
+        "(default: the recording's own; the shared clip's is tum-fr1); TUM's depth unit, 1/5000 m",
     )
     b.add_argument("--out", default="bench", help="output directory (default: %(default)s)")
     b.add_argument("--data", help=f"the shared data directory (default: ${DATA_ENV})")

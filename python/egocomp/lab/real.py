@@ -359,24 +359,12 @@ def _estimates(
     pairs = [(k, k + stride) for k in range(0, len(rec.depth) - stride, stride)]
     motions, ms = [], []
     what = f"stride {stride} {method}"
-    if method in ODOMETRY:
+    if needs_camera(method):
         assert camera is not None  # score checks
+        estimate = camera_stream(method, camera)
         for i, j in pairs:
             start = time.perf_counter()
-            motions.append(odometry(method, camera, rec.depth[i], rec.depth[j], rec.gray[i], rec.gray[j]))
-            ms.append((time.perf_counter() - start) * 1e3)
-            if bar is not None:
-                bar.step(1, what)
-        return motions, ms
-    if method in SIX_DOF:
-        assert camera is not None  # score checks
-        six = SIX_DOF[method]
-        config = dataclasses.replace(EstimatorConfig(), **dict(six.changes))
-        stream = Estimator(config, intrinsics=Intrinsics(camera.fx, camera.fy, camera.cx, camera.cy))
-        for i, j in pairs:
-            images = {"prev_image": rec.gray[i], "curr_image": rec.gray[j]} if six.image else {}
-            start = time.perf_counter()
-            motions.append(stream.estimate(rec.depth[i], rec.depth[j], **images))
+            motions.append(estimate(rec.depth[i], rec.depth[j], rec.gray[i], rec.gray[j]))
             ms.append((time.perf_counter() - start) * 1e3)
             if bar is not None:
                 bar.step(1, what)
@@ -396,9 +384,32 @@ def _estimates(
     return motions, ms
 
 
-def _left_out(method: str, camera: Camera | None) -> str | None:
+def needs_camera(method: str) -> bool:
+    """Whether a method estimates the camera's 6-DoF motion (:data:`ODOMETRY`, :data:`SIX_DOF`),
+    and so needs its intrinsics."""
+    return method in ODOMETRY or method in SIX_DOF
+
+
+def camera_stream(method: str, camera: Camera) -> Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], Motion]:
+    """One of :data:`ODOMETRY` or :data:`SIX_DOF` as a stream's estimate of each pair: (previous
+    and current range frames as read, their gray frames) → the in-plane motion; egocomp's
+    odometry holds one :class:`~egocomp.Estimator` over the stream."""
+    if method in ODOMETRY:
+        return lambda prev, curr, prev_gray, curr_gray: odometry(method, camera, prev, curr, prev_gray, curr_gray)
+    six = SIX_DOF[method]
+    config = dataclasses.replace(EstimatorConfig(), **dict(six.changes))
+    stream = Estimator(config, intrinsics=Intrinsics(camera.fx, camera.fy, camera.cx, camera.cy))
+
+    def estimate(prev: np.ndarray, curr: np.ndarray, prev_gray: np.ndarray, curr_gray: np.ndarray) -> Motion:
+        images = {"prev_image": prev_gray, "curr_image": curr_gray} if six.image else {}
+        return stream.estimate(prev, curr, **images)
+
+    return estimate
+
+
+def left_out(method: str, camera: Camera | None) -> str | None:
     """Why a method of the default set cannot run on this recording, None if it can."""
-    if method not in ODOMETRY and method not in SIX_DOF:
+    if not needs_camera(method):
         return None
     if camera is None:
         return (
@@ -546,11 +557,11 @@ def evaluate(
         As :func:`score`.
     """
     camera = camera if camera is not None else rec.camera
-    left_out: dict[str, str] = {}
+    skipped: dict[str, str] = {}
     if methods is None:
         defaults = (*DEFAULT_METHODS, *(m for m, six in SIX_DOF.items() if not six.ablation), *ODOMETRY)
-        reasons = {m: _left_out(m, camera) for m in defaults}
-        left_out = {m: why for m, why in reasons.items() if why is not None}
+        reasons = {m: left_out(m, camera) for m in defaults}
+        skipped = {m: why for m, why in reasons.items() if why is not None}
         methods = [m for m, why in reasons.items() if why is None]
     names = _checked(methods, strides, rec, camera)
     total = sum(len(range(0, len(rec.depth) - s, s)) for s in strides) * len(names)
@@ -558,7 +569,7 @@ def evaluate(
     estimates = {s: {m: _estimates(m, rec, s, camera, bar) for m in names} for s in strides}
     itf = [row for s in strides for row in _itf(rec, s, estimates[s])]
     if rec.truth is None or camera is None:
-        return Report(itf, [], [], left_out)
+        return Report(itf, [], [], skipped)
     truth, rows, references = rec.truth, [], []
 
     def depth_m(k: int) -> np.ndarray:
@@ -575,7 +586,7 @@ def evaluate(
         references.append(
             groundtruth.reference(rec.name, truth, stride, pairs, fits["depth"], fits["image"], depth_m, camera)
         )
-    return Report(itf, rows, references, left_out)
+    return Report(itf, rows, references, skipped)
 
 
 def markdown(rows: Sequence[Row], left_out: dict[str, str] | None = None) -> str:
