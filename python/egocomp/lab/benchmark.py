@@ -86,6 +86,7 @@ from ..stabilizer import Stabilizer
 from . import evaluation, real
 from . import methods as registry
 from .evaluation import SR4000, Size, size_label
+from .real import Camera
 
 QUICK_METHODS = ("egocomp", "egocomp-sequence", "sift-disparity")
 SIZES: tuple[Size, ...] = (SR4000, (640, 480))
@@ -203,7 +204,7 @@ class Settings:
     real_sizes: tuple[tuple[int, int], ...] = REAL_SIZES
     real_methods: tuple[str, ...] = REAL_METHODS
     real_pairs: int = 0
-    real_camera: Optional[real.Camera] = None
+    real_camera: Optional[Camera] = None
 
     def __post_init__(self) -> None:
         def dedup(values: Iterable) -> tuple:
@@ -248,8 +249,8 @@ class Settings:
         clip = shared_data_dir(self.data_dir) / REAL_CLIP
         if self.real_camera is None and self.real is not None and Path(self.real).resolve() == clip.resolve():
             known = PRESETS[REAL_CLIP_CAMERA]
-            object.__setattr__(self, "real_camera", real.Camera(known.fx, known.fy, known.cx, known.cy))
-        if self.real_camera is not None and not isinstance(self.real_camera, real.Camera):
+            object.__setattr__(self, "real_camera", Camera(known.fx, known.fy, known.cx, known.cy))
+        if self.real_camera is not None and not isinstance(self.real_camera, Camera):
             raise TypeError(f"real_camera must be an egocomp.lab.real.Camera, got {type(self.real_camera).__name__}")
 
     def _real_dir(self) -> Optional[str]:
@@ -693,7 +694,7 @@ def _nearest(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 
 
 def _real_pass(
-    method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray], camera: Optional[real.Camera]
+    method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray], camera: Optional[Camera]
 ) -> tuple[list[float], int]:
     """One method over the consecutive pairs of the real frames, as a user's stream: (each pair's
     ms, failures). egocomp's methods run on one estimator held over the whole pass, a 6-DoF
@@ -727,11 +728,11 @@ def _real_pass(
     return ms, failures
 
 
-def _camera_at(camera: real.Camera, native: tuple[int, int], size: tuple[int, int]) -> real.Camera:
+def _camera_at(camera: Camera, native: tuple[int, int], size: tuple[int, int]) -> Camera:
     """``camera`` for its frames resized from ``native`` to ``size`` (W, H): the focal lengths
     scaled, the principal point moved with the pixel centres."""
     sx, sy = size[0] / native[0], size[1] / native[1]
-    return real.Camera(
+    return Camera(
         camera.fx * sx, camera.fy * sy, (camera.cx + 0.5) * sx - 0.5, (camera.cy + 0.5) * sy - 0.5, camera.depth_scale
     )
 
