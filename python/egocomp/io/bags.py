@@ -36,7 +36,7 @@ except ImportError as exc:
 
 from ..camera import Intrinsics
 from ..config import DepthKind
-from .files import decode_image
+from .files import PNG_SIGNATURE, decode_image
 from .recording import TIMESTAMP_TOLERANCE, Frame, Recording
 
 __all__ = ["BagRecording", "Topic", "list_topics"]
@@ -65,7 +65,6 @@ REALSENSE_UNITS = "{sensor}/option/Depth_Units/value"
 # compressed_depth_image_transport puts a ConfigHeader (int32 format, float32 depthParam[2]) before
 # the PNG; depthParam are the quantisation's a and b for 32FC1 (depth = a / (stored - b)).
 COMPRESSED_DEPTH_HEADER = struct.Struct("<i2f")
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 # Bags written without message definitions (ROS 2 before Iron) are read with these types; the image
 # messages have not changed between distributions.
