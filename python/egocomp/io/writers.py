@@ -191,11 +191,10 @@ class FrameFolderWriter(_Atomic):
 VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".m4v")
 
 
-def image_writer(path: Path | str, *, fps: float = 30.0, threads: int | None = None) -> VideoWriter | FrameFolderWriter:
+def image_writer(path: Path | str, *, fps: float = 30.0) -> VideoWriter | FrameFolderWriter:
     """The writer of the stabilised frames ``path`` asks for: a video for a video suffix
-    (``.mp4``, ``.mkv``, ``.mov``, ``.m4v``; its encoder on ``threads`` threads, as for
-    :class:`VideoWriter`), a folder of PNG frames for a path that ends in ``/`` (``frames/``; the
-    folder is asked for by name, so a mistyped suffix never becomes one).
+    (``.mp4``, ``.mkv``, ``.mov``, ``.m4v``), a folder of PNG frames for a path that ends in ``/``
+    (``frames/``; the folder is asked for by name, so a mistyped suffix never becomes one).
 
     Raises
     ------

@@ -57,6 +57,7 @@ This module needs OpenCV, as :mod:`egocomp.lab.evaluation` does.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import math
 import multiprocessing
@@ -66,7 +67,7 @@ import statistics
 import threading
 import time
 import traceback
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -578,12 +579,22 @@ def _pair(
     """Estimate a pair with ``egocomp.lab.methods.estimate(name, ...)`` (on the stream's
     ``estimator``, for the Rust core), then compensate the current gray image with it; whether the
     estimate failed."""
+    return _compensated(
+        lambda: registry.estimate(name, prev_depth, curr_depth, prev_gray, curr_gray, estimator=estimator),
+        prev_depth.shape,
+        curr_gray,
+    )
+
+
+def _compensated(estimate: Callable[[], Optional[Motion]], shape: tuple[int, int], gray: np.ndarray) -> bool:
+    """Run ``estimate``, then compensate ``gray`` with its motion (the identity where it failed or
+    raised); whether it failed."""
     try:
-        est: Motion | None = registry.estimate(name, prev_depth, curr_depth, prev_gray, curr_gray, estimator=estimator)
+        est = estimate()
     except Exception:  # a failure to count, whatever it was
         est = None
-    motion, failed = _usable(est, prev_depth.shape)
-    compensate(curr_gray, motion)
+    motion, failed = _usable(est, shape)
+    compensate(gray, motion)
     return failed
 
 
@@ -707,14 +718,10 @@ def _real_pass(
         stream = real.camera_stream(method, camera)
         for k in range(1, len(depths)):
             start = time.perf_counter()
-            try:
-                est: Motion | None = stream(depths[k - 1], depths[k], grays[k - 1], grays[k])
-            except Exception:  # a failure to count, whatever it was
-                est = None
-            motion, failed = _usable(est, depths[k].shape)
-            compensate(grays[k], motion)
+            failures += _compensated(
+                functools.partial(stream, depths[k - 1], depths[k], grays[k - 1], grays[k]), depths[k].shape, grays[k]
+            )
             ms.append((time.perf_counter() - start) * 1e3)
-            failures += failed
         return ms, failures
     estimator = registry.estimator(method)
     baseline = registry.get(method).estimator == "baseline"
