@@ -11,8 +11,12 @@
 //! `tum_fr1_rpy` (uint16 range, 5000 units a metre, 640×480), at 640×480 and nearest-neighbour at
 //! 176×144, each pair estimated by one `Estimator` held over the stream (`Config::default()`),
 //! from the depth alone (`estimate_compensate`) and with the gray images too
-//! (`estimate_compensate_image`), then the current gray image (the colour frame's luma)
-//! compensated.
+//! (`estimate_compensate_image`), and by the 6-DoF odometry, given the clip's depth camera (TUM
+//! freiburg 1's intrinsics, scaled to the size as `egocomp bench` scales them), from the depth
+//! alone (`estimate_compensate_6dof`) and with the gray images too
+//! (`estimate_compensate_6dof_image`), as `egocomp bench`'s `egocomp-6dof` and
+//! `egocomp-6dof-image`; then the current gray image (the colour frame's luma) compensated by the
+//! in-plane motion (for the odometry, the pose's projection).
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
@@ -31,6 +35,7 @@ use egocomp::estimator::{estimate_motion, Estimator};
 use egocomp::features::{object_point_sets, wavedec2};
 use egocomp::levels::{prepare, Depth};
 use egocomp::motion::analyse;
+use egocomp::odometry::Intrinsics;
 use egocomp::refinement::Image;
 use egocomp::rejection::reject;
 use egocomp::segmentation::segment;
@@ -311,6 +316,28 @@ fn stages(c: &mut Criterion) {
 /// The real clip's frames the `real` group cycles through (7 consecutive pairs).
 const REAL_FRAMES: usize = 8;
 const REAL_SIZES: [(usize, usize); 2] = [(640, 480), (176, 144)];
+/// The shared clip's depth camera at its own 640×480: TUM freiburg 1 (`egocomp.camera`'s
+/// `tum-fr1`).
+const TUM_FR1: Intrinsics = Intrinsics {
+    fx: 517.3,
+    fy: 516.5,
+    cx: 318.6,
+    cy: 255.3,
+};
+
+/// `camera` for its frames resized from `native` to `size` (W, H), as `egocomp bench` has it
+/// (`egocomp.lab.benchmark._camera_at`): the focal lengths scaled, the principal point moved with
+/// the pixel centres.
+fn camera_at(camera: Intrinsics, native: (usize, usize), size: (usize, usize)) -> Intrinsics {
+    let sx = size.0 as f64 / native.0 as f64;
+    let sy = size.1 as f64 / native.1 as f64;
+    Intrinsics {
+        fx: camera.fx * sx,
+        fy: camera.fy * sy,
+        cx: (camera.cx + 0.5) * sx - 0.5,
+        cy: (camera.cy + 0.5) * sy - 0.5,
+    }
+}
 
 /// A TUM listing (`depth.txt`, `rgb.txt`): (timestamp, file) per line, comments skipped.
 fn tum_listing(path: &Path) -> Vec<(f64, String)> {
@@ -365,6 +392,7 @@ fn real(c: &mut Criterion) {
     let mean_m = valid.iter().sum::<f64>() / valid.len() as f64;
     assert!((0.5..5.0).contains(&mean_m), "mean range {mean_m} m");
     let config = Config::default();
+    let (h, w) = frames[0].0.dim();
     let mut group = c.benchmark_group("real");
     group.sampling_mode(SamplingMode::Flat);
     group.measurement_time(std::time::Duration::from_secs(4));
@@ -387,14 +415,20 @@ fn real(c: &mut Criterion) {
             .iter()
             .map(|g| Image::Gray(g.index_axis(ndarray::Axis(2), 0)))
             .collect();
-        for (name, with_image) in [
-            ("estimate_compensate", false),
-            ("estimate_compensate_image", true),
+        let camera = camera_at(TUM_FR1, (w, h), size);
+        for (name, with_image, intrinsics) in [
+            ("estimate_compensate", false, None),
+            ("estimate_compensate_image", true, None),
+            ("estimate_compensate_6dof", false, Some(camera)),
+            ("estimate_compensate_6dof_image", true, Some(camera)),
         ] {
             // The pairs (k, k + 1) in stream order, round and round: one held estimator, as a
-            // user's.
+            // user's (with the camera's intrinsics, the 6-DoF odometry's).
             let mut estimator =
                 Estimator::new(config.clone(), true).expect("a valid configuration");
+            estimator
+                .set_intrinsics(intrinsics)
+                .expect("valid intrinsics");
             let pair = |k: usize| with_image.then(|| [&images[k], &images[k + 1]]);
             let mut at = 0;
             let mut next_pair = move || {
