@@ -113,7 +113,12 @@ STAGES = (
     "estimate_stream_compensate",
 )
 # The `real` group of `cargo bench` (benches/core.rs): its functions and sizes.
-REAL_CRITERION = ("estimate_compensate", "estimate_compensate_image")
+REAL_CRITERION = (
+    "estimate_compensate",
+    "estimate_compensate_image",
+    "estimate_compensate_6dof",
+    "estimate_compensate_6dof_image",
+)
 REAL_CRITERION_SIZES = ("640x480", "176x144")
 README_BEGIN = "<!-- results table: written by docs/results/make_results.py -->"
 README_END = "<!-- end of results table -->"
@@ -1047,7 +1052,11 @@ def criterion(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
             "The `real` group: the shared clip's first eight frames (uint16 range, 640×480, and nearest-neighbour "
             "at 176×144), the pairs in stream order on one held `Estimator` with `Config::default()`, each "
             "estimated and its gray image compensated: `estimate_compensate` from the depth alone, "
-            "`estimate_compensate_image` with the gray images too. Criterion's median µs a pair (ns a pixel).",
+            "`estimate_compensate_image` with the gray images too, and `estimate_compensate_6dof` and "
+            "`estimate_compensate_6dof_image` the same by the 6-DoF odometry, given the clip's camera (TUM "
+            "freiburg 1's intrinsics, scaled to the size as `egocomp bench` scales them), its image warped by the "
+            "pose's in-plane projection. Criterion's median µs a pair (ns a pixel). OpenCV's odometry, the peer "
+            "of the 6-DoF rows, runs in Python only: `egocomp bench` times it beside them (above).",
             "",
             *table(
                 ["", *(f"{size} µs (ns/px)" for size in real_sizes)], real_body, ["---"] + ["--:"] * len(real_sizes)
