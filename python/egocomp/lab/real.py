@@ -589,8 +589,8 @@ def evaluate(
     return Report(itf, rows, references, skipped)
 
 
-def markdown(rows: Sequence[Row], left_out: dict[str, str] | None = None) -> str:
-    """The rows as a Markdown table, then the methods ``left_out`` with their reasons."""
+def markdown(rows: Sequence[Row], reasons: dict[str, str] | None = None) -> str:
+    """The rows as a Markdown table, then the methods left out, each with its reason (``reasons``)."""
     lines = [
         "| recording | stride | method | pairs | raw ITF dB | gain dB | not ok | harmed | helped | ms a pair |",
         "| --- | --: | --- | --: | --: | --: | --: | --: | --: | --: |",
@@ -600,8 +600,8 @@ def markdown(rows: Sequence[Row], left_out: dict[str, str] | None = None) -> str
             f"| {r.recording} | {r.stride} | {r.method} | {r.pairs} | {r.raw_itf:.2f} | {r.gain:+.2f} | "
             f"{r.not_ok:.1%} | {r.harmed:.1%} | {r.helped:.1%} | {r.ms_per_pair:.2f} |"
         )
-    if left_out:
-        lines += ["", "Left out:", *(f"- {method}: {why}" for method, why in left_out.items())]
+    if reasons:
+        lines += ["", "Left out:", *(f"- {method}: {why}" for method, why in reasons.items())]
     return "\n".join(lines)
 
 
