@@ -130,6 +130,12 @@ def test_the_lab_command_writes_every_method_side_by_side(gait, tmp_path):
     assert vidgear["shared"] == vidgear["quality"]  # its whole output is that stretch
     shared_table = table[table.index("On the input frames every output shows:") + 2 :]
     assert [line.split(" | ")[0].lstrip("| ") for line in shared_table[2 : 2 + len(methods)]] == methods
+    # On those frames the shake is also averaged over windows of the quick run's duration.
+    frames = round(stabilization.QUICK_WINDOW_SECONDS * doc["fps"]) + 1
+    assert {r["windows"]["frames"] for r in doc["rows"]} == {frames}
+    assert all(r["windows"]["shake_px"] >= 0 and r["windows"]["shake_deg"] >= 0 for r in doc["rows"])
+    windows_table = table[table.index(f"The shake over every window of {frames} of those frames, the mean:") + 2 :]
+    assert [line.split(" | ")[0].lstrip("| ") for line in windows_table[2 : 2 + len(methods)]] == methods
 
 
 def _row(first: int, frames_out: int, frames_in: int = 100) -> stabilization.Row:

@@ -174,6 +174,28 @@ def test_detrending_ignores_where_the_path_ends() -> None:
     assert q["ss"] == min(q["ss_translation"], q["ss_rotation"])
 
 
+def test_windowed_shake_is_the_shake_whatever_the_length() -> None:
+    """On a long path, a slow sway lands above the whole path's low band (periods under a sixth of
+    its length) and counts as shake; over windows of about its period it is in each window's low
+    band, and only the true shake is left."""
+    k = np.arange(600)
+    sway = 40 * np.sin(2 * np.pi * k / 60)
+    shake = 1.5 * np.cos(2 * np.pi * k / 6)
+    path = translations(100 + sway + shake, 50 + 0 * sway)
+    assert quality.path_quality(path)["shake_px"] > 20
+    px, deg = quality.windowed_shake(path, 61)
+    assert px == pytest.approx(1.5 / math.sqrt(2), rel=0.1) and deg == 0.0
+    assert quality.windowed_shake(translations(100 + sway), 61)[0] < 0.3
+    # A single window is the whole path's score.
+    assert quality.windowed_shake(path[:61], 61)[0] == quality.path_quality(path[:61])["shake_px"]
+
+
+@pytest.mark.parametrize(("window", "error"), [(11, ValueError), (601, ValueError), (60.0, TypeError)])
+def test_windowed_shake_rejects_a_bad_window(window: object, error: type[Exception]) -> None:
+    with pytest.raises(error, match="window"):
+        quality.windowed_shake(np.tile(np.eye(3), (600, 1, 1)), window)  # type: ignore[arg-type]
+
+
 def test_a_motionless_path_is_perfectly_stable() -> None:
     q = quality.path_quality(np.tile(np.eye(3), (20, 1, 1)))
     assert (q["ss"], q["ssd"], q["shake_px"], q["shake_deg"]) == (1.0, 1.0, 0.0, 0.0)

@@ -622,6 +622,25 @@ def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
             ),
             "",
         ]
+    windowed = [r for r in doc["rows"] if r.get("windows") is not None]
+    if windowed:
+        frames_a_window = windowed[0]["windows"]["frames"]
+        same_frames += [
+            "## Over windows of two seconds",
+            "",
+            f"The residual shake of a whole stretch is its path above that stretch's low band: periods under a sixth "
+            f"of its length, so a score rests on one stretch's spectrum, and on a long video takes in slow, intended "
+            f"motion. `egocomp.quality.windowed_shake` averages it over every window of {frames_a_window} "
+            f"consecutive frames ({doc['window_seconds']:g} s) of the frames above, where the band is the same "
+            "whatever the length.",
+            "",
+            *table(
+                ["method", "shake px", "shake °"],
+                [[r["method"], f2(r["windows"]["shake_px"]), f2(r["windows"]["shake_deg"])] for r in windowed],
+                ["---", "--:", "--:"],
+            ),
+            "",
+        ]
     lines = [
         "# Stabilising recordings: egocomp beside its peers",
         "",

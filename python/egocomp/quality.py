@@ -31,6 +31,7 @@ from typing import Any, Literal, Union, overload
 import numpy as np
 
 from ._arrays import gray as to_gray
+from ._arrays import integer
 from .extras import MissingExtra, load
 from .io.files import IMAGE_SUFFIXES, VIDEO_SUFFIXES, VideoFrames, read_image
 from .io.formats import open_recording
@@ -46,6 +47,7 @@ __all__ = [
     "score",
     "track",
     "uncovered_share",
+    "windowed_shake",
 ]
 
 PathLike = Union[str, os.PathLike]
@@ -420,6 +422,44 @@ def path_quality(homographies: np.ndarray | Sequence[np.ndarray]) -> dict[str, f
         "shake_px": float(np.sqrt(np.mean(hx**2 + hy**2))),
         "shake_deg": float(np.sqrt(np.mean(_high_band(_detrend(rotation)) ** 2))),
     }
+
+
+def windowed_shake(homographies: np.ndarray | Sequence[np.ndarray], window: int) -> tuple[float, float]:
+    """The residual shake of a camera path over windows of a fixed length: the mean, over every run
+    of ``window`` consecutive inter-frame homographies (``window + 1`` frames), of
+    :func:`path_quality`'s ``shake_px`` and ``shake_deg`` of that run alone.
+
+    The shake of a whole path is its part above the low band of that path, periods shorter than a
+    sixth of its length: on a short clip that is the shake, on a long one it takes in slow, intended
+    motion. Over windows of a fixed duration the band is the same whatever the length, and a score
+    no longer rests on one stretch's spectrum.
+
+    Parameters
+    ----------
+    homographies : array_like of shape (N - 1, 3, 3)
+        Inter-frame homographies (:func:`track`).
+    window : int
+        Homographies a window, at least 12 and at most their number.
+
+    Returns
+    -------
+    (float, float)
+        The mean shake in px and in degrees.
+
+    Raises
+    ------
+    TypeError
+        ``window`` is not an int.
+    ValueError
+        ``window`` out of range, or homographies :func:`path_quality` refuses.
+    """
+    stack = np.asarray(homographies, np.float64)
+    n = len(stack) if stack.ndim == 3 else 0
+    integer("window", window, low=MIN_PATH, high=None)
+    if window > n:
+        raise ValueError(f"window must be at most the {n} homographies, got {window}")
+    runs = [path_quality(stack[k : k + window]) for k in range(n - window + 1)]
+    return float(np.mean([r["shake_px"] for r in runs])), float(np.mean([r["shake_deg"] for r in runs]))
 
 
 # --- coverage -----------------------------------------------------------------------------------

@@ -12,7 +12,9 @@ runs, on one recording (by default the shared real clip, ``tum_fr1_rpy`` in
 
 Every output is scored by :func:`egocomp.quality.score` against the raw video (the SIFT tracker,
 the field's); when an output gives fewer frames than the rest (VidGear drops its window's), every
-output is scored once more over the input frames they all show (:func:`shared_span`). Each
+output is scored once more over the input frames they all show (:func:`shared_span`), and on
+those frames its shake is also averaged over every window of two seconds
+(:func:`egocomp.quality.windowed_shake`). Each
 method's time is the wall time of its whole run (the process, reading, every pass and the
 encoding) over the input's frames, the median of ``--repeats`` runs; the runs take turns, so
 that a shared machine's load falls on every method alike, and only their ratios mean much. It
@@ -40,7 +42,7 @@ import numpy as np
 from ..data import data_dir
 from ..io import Recording, open_recording
 from ..io.files import VideoFrames
-from ..quality import MIN_PATH, score
+from ..quality import MIN_PATH, score, track, windowed_shake
 from . import peers
 
 __all__ = [
@@ -73,6 +75,10 @@ ROTATION_RUNS: dict[str, list[str]] = {
 # 30), and the first frames of each output scored (a score needs 13).
 QUICK_FRAMES = 40
 QUICK_SCORED = 20
+# The windows the shake is also averaged over (quality.windowed_shake), in seconds; --quick's fit
+# its short outputs.
+WINDOW_SECONDS = 2.0
+QUICK_WINDOW_SECONDS = 0.4
 RAW = "raw (unstabilised)"
 # The table's columns: a heading, and the Quality field with its format (None: the time).
 COLUMNS: tuple[tuple[str, str | None, str], ...] = (
@@ -113,6 +119,11 @@ class Row:
         The same over :func:`shared_span`, the input frames every scored output shows, when some
         output shows fewer than all: a peer that drops frames is then also compared on the same
         stretch of the recording as the rest.
+    windows : dict or None
+        The residual shake over every window of a fixed duration
+        (:func:`egocomp.quality.windowed_shake`) of those frames (the shared stretch, else the
+        scored output): ``frames`` a window, ``shake_px`` and ``shake_deg``; None if the method was
+        not scored or its frames are fewer than a window.
     error : str or None
         Why it failed, or why it was not scored.
     note : str or None
@@ -128,6 +139,7 @@ class Row:
     ms: list[float] = field(default_factory=list)
     quality: dict[str, Any] | None = None
     shared: dict[str, Any] | None = None
+    windows: dict[str, Any] | None = None
     error: str | None = None
     note: str | None = None
 
@@ -192,6 +204,7 @@ def run(
     max_frames: int | None = None,
     scored_frames: int | None = None,
     intrinsics: str | None = None,
+    window: float = WINDOW_SECONDS,
 ) -> tuple[list[Row], dict[str, Any]]:
     """Every method on one recording, timed ``repeats`` times in turn and scored once.
 
@@ -210,6 +223,8 @@ def run(
     intrinsics : str, optional
         ``egocomp stabilize --intrinsics``'s value (FX,FY,CX,CY or a preset): the rows of
         :data:`ROTATION_RUNS` run with it.
+    window : float
+        The duration, in seconds, of the windows of :attr:`Row.windows`.
 
     Returns
     -------
@@ -281,13 +296,20 @@ def run(
         except ValueError as exc:
             row.error = f"not scored: {exc}"
     span = shared_span(rows, scored_frames)
-    if span is not None:
-        lo, hi = span
-        stretch = _images(raw, lo, hi - lo)
-        for row in rows:
-            if row.quality is not None:
-                shown = _images(raw if row.kind == "raw" else outputs[row.method], lo - row.first, hi - lo)
-                row.shared = score(shown, input=stretch, tracker="sift").to_dict()
+    stretch = None if span is None else _images(raw, span[0], span[1] - span[0])
+    length = max(MIN_PATH, round(window * fps))
+    for row in rows:
+        if row.quality is None:
+            continue
+        video = raw if row.kind == "raw" else outputs[row.method]
+        if span is None:
+            shown = _images(video, 0, row.frames_out if scored_frames is None else min(row.frames_out, scored_frames))
+        else:
+            shown = _images(video, span[0] - row.first, span[1] - span[0])
+            row.shared = score(shown, input=stretch, tracker="sift").to_dict()
+        if len(shown) > length:
+            px, deg = windowed_shake(track(shown, tracker="sift"), length)
+            row.windows = {"frames": length + 1, "shake_px": px, "shake_deg": deg}
     about = {
         "recording": str(recording),
         "frames": frames,
@@ -299,6 +321,7 @@ def run(
         "tracker": "sift",
         "scored_frames": scored_frames,
         "intrinsics": intrinsics,
+        "window_seconds": window,
     }
     return rows, about
 
@@ -375,6 +398,16 @@ def markdown(rows: Sequence[Row]) -> str:
         for r in shared:
             cells = " | ".join(_cell(r, key, spec, shared=True) for _, key, spec in columns)
             lines.append(f"| {r.method} | {cells} |")
+    windowed = [(r.method, r.windows) for r in rows if r.windows is not None]
+    if windowed:
+        lines += [
+            "",
+            f"The shake over every window of {windowed[0][1]['frames']} of those frames, the mean:",
+            "",
+            "| method | shake px | shake ° |",
+            "| --- | --: | --: |",
+            *(f"| {method} | {w['shake_px']:.2f} | {w['shake_deg']:.2f} |" for method, w in windowed),
+        ]
     return "\n".join(lines + ([""] + notes if notes else []))
 
 
@@ -402,8 +435,15 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--repeats must be at least 1, got {args.repeats}")
     try:
         recording = args.recording if args.recording is not None else data_dir() / "tum_fr1_rpy"
-        quick = {"max_frames": QUICK_FRAMES, "scored_frames": QUICK_SCORED} if args.quick else {}
-        rows, about = run(recording, args.out, repeats=args.repeats, intrinsics=args.intrinsics, **quick)
+        rows, about = run(
+            recording,
+            args.out,
+            repeats=args.repeats,
+            intrinsics=args.intrinsics,
+            max_frames=QUICK_FRAMES if args.quick else None,
+            scored_frames=QUICK_SCORED if args.quick else None,
+            window=QUICK_WINDOW_SECONDS if args.quick else WINDOW_SECONDS,
+        )
     except (FileNotFoundError, ValueError) as exc:
         print(f"python -m egocomp.lab.stabilization: {exc}", file=sys.stderr)
         return 2
