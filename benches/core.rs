@@ -65,7 +65,7 @@ fn decode_png(path: &Path) -> ((usize, usize, usize), Samples) {
     ((frame.rows, frame.cols, frame.channels), frame.samples)
 }
 
-/// An 8-bit PNG as (rows, cols, channels) bytes, as the shared Middlebury scenes are.
+/// An 8-bit PNG as (rows, cols, channels) bytes, colour as BGR, as the shared Middlebury scenes are.
 fn read_png(path: &Path) -> Array3<u8> {
     match decode_png(path) {
         (shape, Samples::U8(values)) => {
@@ -91,11 +91,11 @@ fn resize_nearest<T: Copy>(image: &Array3<T>, (w, h): (usize, usize)) -> Array3<
     Array3::from_shape_fn((h, w, c), |(y, x, k)| image[[y * ih / h, x * iw / w, k]])
 }
 
-/// The gray image the paper compensates: ITU-R BT.601 luma, as `cv2.COLOR_RGB2GRAY`.
-fn gray(rgb: &Array3<u8>) -> Array3<u8> {
-    let (h, w, _) = rgb.dim();
+/// The gray image the paper compensates: ITU-R BT.601 luma, as `cv2.COLOR_BGR2GRAY`.
+fn gray(bgr: &Array3<u8>) -> Array3<u8> {
+    let (h, w, _) = bgr.dim();
     Array3::from_shape_fn((h, w, 1), |(y, x, _)| {
-        let [r, g, b] = [0, 1, 2].map(|k| f64::from(rgb[[y, x, k]]));
+        let [b, g, r] = [0, 1, 2].map(|k| f64::from(bgr[[y, x, k]]));
         (0.299 * r + 0.587 * g + 0.114 * b).round() as u8
     })
 }
