@@ -196,6 +196,11 @@ def test_windowed_shake_rejects_a_bad_window(window: object, error: type[Excepti
         quality.windowed_shake(np.tile(np.eye(3), (600, 1, 1)), window)  # type: ignore[arg-type]
 
 
+def test_windowed_shake_refuses_what_path_quality_refuses() -> None:
+    with pytest.raises(ValueError, match=r"\(M, 3, 3\)"):
+        quality.windowed_shake(np.zeros((20, 2, 3)), 12)
+
+
 def test_a_motionless_path_is_perfectly_stable() -> None:
     q = quality.path_quality(np.tile(np.eye(3), (20, 1, 1)))
     assert (q["ss"], q["ssd"], q["shake_px"], q["shake_deg"]) == (1.0, 1.0, 0.0, 0.0)

@@ -454,7 +454,7 @@ def windowed_shake(homographies: np.ndarray | Sequence[np.ndarray], window: int)
         ``window`` out of range, or homographies :func:`path_quality` refuses.
     """
     stack = np.asarray(homographies, np.float64)
-    n = len(stack) if stack.ndim == 3 else 0
+    n = len(stack) if stack.ndim else 0
     integer("window", window, low=MIN_PATH, high=None)
     if window > n:
         raise ValueError(f"window must be at most the {n} homographies, got {window}")
