@@ -195,6 +195,23 @@ def test_the_rotation_path_keeps_the_crop_window_inside_and_removes_the_shake(mo
         assert high_band_rms(virtual[:, axis]) < 0.6 * high_band_rms(real[:, axis])
 
 
+def test_the_live_rotation_horizon_foresees_a_steady_turn():
+    turn = [turned(rotation((0.2, 1.0, 0.1), 0.1 * k)) for k in range(100)]
+    forecast, _ = streamed_rotation(paths.live(crop=0.8), turn)
+    blind, _ = streamed_rotation(paths.L1Path(crop=0.8, lookahead=11, step=5), turn)
+
+    def angle(fix: Motion) -> float:  # the correction's rotation, degrees
+        return math.degrees(float(np.linalg.norm(paths._log(fix.pose[:3, :3]))))
+
+    steady = slice(50, 85)  # the start settled, the stream's end not yet in view
+    # Blind, the virtual camera holds still while the turn carries the crop window towards its edge;
+    # foreseeing the turn it turns along, near the camera.
+    assert max(angle(f) for f in forecast[steady]) < 0.25 * max(angle(f) for f in blind[steady])
+    ones = np.full(SHAPE, 255, np.uint8)
+    for fix in forecast:
+        assert compensate(ones, fix, model="rotation", image_intrinsics=CAMERA, zoom=1.25).min() == 255
+
+
 def test_a_correction_carries_the_in_plane_motion_nearest_its_homography():
     # A roll about the principal point at the centre is an in-plane rotation; a small pan a shift.
     camera = Intrinsics(130.0, 130.0, (SHAPE[1] - 1) / 2, (SHAPE[0] - 1) / 2)

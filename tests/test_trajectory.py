@@ -277,6 +277,21 @@ def test_the_receding_horizon_decides_within_its_latency():
     assert [at - k for k, at in enumerate(out_at)][:45] == [15, 14, 13, 12, 11] * 9
 
 
+@pytest.mark.parametrize("speed", [1.5, 3.0])
+def test_the_live_horizon_foresees_a_steady_pan_and_keeps_its_margin(speed):
+    pan = [egocomp.Motion(0.0, speed * k, 0.0, shape=SHAPE) for k in range(120)]
+    margin = 0.1 * (SHAPE[1] - 1)  # crop 0.8: the window may shift a tenth of the width each way
+    forecast, _, _ = streamed(paths.live(crop=0.8), pan)
+    blind, _, _ = streamed(paths.L1Path(crop=0.8, lookahead=11, step=5), pan)
+    assert paths.live(crop=0.8) == paths.L1Path(crop=0.8, lookahead=11, step=5, forecast=15)
+    steady = slice(40, 100)  # the start settled, the stream's end not yet in view
+    # Without a forecast each window holds still till the crop window forces it along, then rides
+    # the window's edge; with one the path pans with the camera and keeps its margin.
+    assert min(abs(f.tx) for f in blind[steady]) > 0.99 * margin
+    assert max(abs(f.tx) for f in forecast[steady]) < 0.25 * margin
+    assert max(paths.uncovered(f, SHAPE, 1 / 0.8) for f in forecast) < 1e-6
+
+
 def test_windows_hold_their_decided_start_so_the_path_has_no_seam():
     camera = shaky_walk(150)
     whole = paths.solve_l1(camera, SHAPE, 0.8)
@@ -332,6 +347,7 @@ def test_the_uncovered_share_is_the_share_of_black_pixels():
         (lambda: paths.Causal(5, crop=1.5), r"crop must be in \[0.5, 1.0\], got 1.5"),
         (lambda: paths.Lock(reanchor=0.0), r"reanchor must be in"),
         (lambda: paths.live(latency=2), "latency must be >= 5"),
+        (lambda: paths.L1Path(forecast=-1), r"forecast must be >= 0 and <= 100000, got -1"),
     ],
 )
 def test_mode_options_are_checked(make, message):

@@ -17,9 +17,10 @@ frame's correction can come out.
   behind YouTube's stabiliser. It minimises the weighted L1 norms of the path's first three
   derivatives, so the path holds still, pans at a constant rate or eases between them, under the
   constraint that the crop window stays inside every warped frame: no black border can appear.
-  HiGHS solves the linear programme (:func:`scipy.optimize.linprog`) in overlapping windows, so time
+  HiGHS solves the linear programme (through highspy) in overlapping windows, so time
   and memory grow linearly with the length. With a short lookahead it is a receding horizon, the
-  live form (:func:`live`).
+  live form (:func:`live`), whose windows plan past their newest frame to meet the camera where its
+  velocity predicts it.
 - :class:`Centred`: a Gaussian of σ = radius / 2 over the frames within ``radius`` of each frame,
   on both sides. It keeps a constant pan exactly: beyond each end the trajectory is continued by
   its point reflection about the end of the least-squares line through the last ``radius + 1``
@@ -506,9 +507,15 @@ class _Plane:
         return 1.0 / covering_zoom(fixes, self.shape)
 
     def solve(
-        self, cumulative: Sequence[Motion], crop: float, fixed: Sequence[Motion], weights: tuple[float, float, float]
+        self,
+        cumulative: Sequence[Motion],
+        crop: float,
+        fixed: Sequence[Motion],
+        weights: tuple[float, float, float],
+        *,
+        meet: bool = False,
     ) -> list[Motion]:
-        return solve_l1(cumulative, self.shape, crop, fixed=fixed, weights=weights)
+        return solve_l1(cumulative, self.shape, crop, fixed=fixed, weights=weights, meet=meet)
 
 
 class _Gimbal:
@@ -645,9 +652,15 @@ class _Gimbal:
         return lo
 
     def solve(
-        self, cumulative: Sequence[Motion], crop: float, fixed: Sequence[Motion], weights: tuple[float, float, float]
+        self,
+        cumulative: Sequence[Motion],
+        crop: float,
+        fixed: Sequence[Motion],
+        weights: tuple[float, float, float],
+        *,
+        meet: bool = False,
     ) -> list[Motion]:
-        return solve_l1_rotation(cumulative, self.shape, crop, self.camera, fixed=fixed, weights=weights)
+        return solve_l1_rotation(cumulative, self.shape, crop, self.camera, fixed=fixed, weights=weights, meet=meet)
 
 
 def _exp(v: np.ndarray) -> np.ndarray:
@@ -708,6 +721,14 @@ class L1Path(Mode):
     in, the window from the three frames before them to the newest is solved, its start held to the
     decided corrections, and its first ``step`` frames are decided.
 
+    With a ``forecast``, a window that ends before the stream does (as a live stream's always do)
+    continues past its newest frame by that many predicted frames, the camera keeping its mean
+    velocity over as many frames before, and the path meets the predicted camera at the last of
+    them: the terminal constraint of a model-predictive controller. Without it a window's path
+    holds still until the crop window forces it to move and then rides the window's edge, where the
+    camera's shake passes through; with it the path starts a pan it can see coming and keeps its
+    margin for what follows. It adds no latency: the predicted frames are planned, never decided.
+
     Parameters
     ----------
     crop : float or "auto"
@@ -724,6 +745,8 @@ class L1Path(Mode):
         The radius, in frames, of the centred Gaussian whose path ``"auto"`` makes room for.
     weights : (float, float, float)
         The L1 weights of the path's first, second and third derivatives (:data:`WEIGHTS`).
+    forecast : int
+        Frames a window that ends before the stream predicts past its newest (0: none).
     """
 
     crop: float | str = 0.8
@@ -731,6 +754,7 @@ class L1Path(Mode):
     step: int = 60
     steadiness: int = 15
     weights: tuple[float, float, float] = WEIGHTS
+    forecast: int = 0
 
     def __post_init__(self) -> None:
         if self.crop != "auto":
@@ -738,6 +762,7 @@ class L1Path(Mode):
         integer("lookahead", self.lookahead, low=0, high=100_000)
         integer("step", self.step, low=1, high=100_000)
         integer("steadiness", self.steadiness, low=1, high=100_000)
+        integer("forecast", self.forecast, low=0, high=100_000)
         if len(self.weights) != 3 or not all(
             isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
             for v in self.weights
@@ -762,7 +787,9 @@ MAX_AUTO_CROP = 0.95  # the most "auto" keeps: a path needs some room to be smoo
 def live(*, crop: float = 0.8, latency: int = 15) -> L1Path:
     """The L1 path as a receding horizon for a live stream: each frame's correction comes out at
     most ``latency`` frames after it (15: half a second at 30 fps), decided every five frames with
-    the frames since in view.
+    the frames since in view, and each window's path planned ``latency`` frames further, to meet the
+    camera as its velocity over the last ``latency`` frames predicts it (:class:`L1Path`'s
+    ``forecast``).
 
     Parameters
     ----------
@@ -773,7 +800,7 @@ def live(*, crop: float = 0.8, latency: int = 15) -> L1Path:
     """
     integer("latency", latency, low=5, high=100_000)
     step = 5
-    return L1Path(crop=crop, lookahead=latency - step + 1, step=step)
+    return L1Path(crop=crop, lookahead=latency - step + 1, step=step, forecast=latency)
 
 
 class _L1Smoother(Smoother):
@@ -797,12 +824,34 @@ class _L1Smoother(Smoother):
                 self.crop = _auto_crop(self.model, cumulative, mode.steadiness)
                 self.zoom = 1.0 / self.crop
             fixed = self.decided[start:]
-            fixes = self.model.solve(cumulative, self.crop, fixed, mode.weights)
+            ahead = [] if final else _predicted(cumulative, mode.forecast)
+            fixes = self.model.solve(cumulative + ahead, self.crop, fixed, mode.weights, meet=bool(ahead))
             take = pending if final and pending <= mode.lookahead + mode.step else mode.step
             new = fixes[len(fixed) : len(fixed) + take]
             self.decided += new
             out += new
         return self._emit(out)
+
+
+def _predicted(cumulative: Sequence[Motion], frames: int) -> list[Motion]:
+    """The cumulative motions of the ``frames`` frames after the last of ``cumulative``, the camera
+    continuing at its mean velocity over the last ``frames`` of them (as many as there are): each a
+    step of 1/k of the motion over those k frames, its rotation (the pose's, if any) the k-th root
+    on SO(3) and its translations divided by k."""
+    k = min(frames, len(cumulative) - 1)
+    if frames == 0 or k == 0:
+        return []
+    span = cumulative[-1 - k].inverse().compose(cumulative[-1])
+    pose = None
+    if span.pose is not None:
+        pose = np.eye(4)
+        pose[:3, :3] = _exp(_log(span.pose[:3, :3]) / k)
+        pose[:3, 3] = span.pose[:3, 3] / k
+    step = Motion(span.rotation_deg / k, span.tx / k, span.ty / k, shape=span.shape, pose=pose)
+    out = [cumulative[-1].compose(step)]
+    for _ in range(frames - 1):
+        out.append(out[-1].compose(step))
+    return out
 
 
 def _auto_crop(model: _Plane | _Gimbal, cumulative: Sequence[Motion], radius: int) -> float:
@@ -828,6 +877,7 @@ def solve_l1(
     fixed: Sequence[Motion] = (),
     weights: tuple[float, float, float] = WEIGHTS,
     camera: Intrinsics | None = None,
+    meet: bool = False,
 ) -> list[Motion]:
     """The L1-optimal corrections of a stretch of frames (:class:`L1Path`), by HiGHS.
 
@@ -845,6 +895,8 @@ def solve_l1(
         The L1 weights of the first, second and third derivatives.
     camera : Intrinsics, optional
         Smooth the camera's rotation (:func:`solve_l1_rotation`) instead of the in-plane path.
+    meet : bool
+        Hold the last frame's correction at the identity: the path ends on the camera.
 
     Returns
     -------
@@ -852,7 +904,7 @@ def solve_l1(
         One correction a frame, ``fixed`` first.
     """
     if camera is not None:
-        return solve_l1_rotation(cumulative, shape, crop, camera, fixed=fixed, weights=weights)
+        return solve_l1_rotation(cumulative, shape, crop, camera, fixed=fixed, weights=weights, meet=meet)
     n = len(cumulative)
     if n == 0:
         return []
@@ -912,10 +964,12 @@ def solve_l1(
     limits = _Sparse(np.concatenate(rows), np.concatenate(cols), np.concatenate(values), row)
     held = np.array([(lever * math.tan(math.radians(m.rotation_deg)), m.tx, m.ty) for m in fixed]).ravel()
     out = list(fixed)
-    v = _l1_path(d1, k1, limits, np.concatenate(bounds), held, weights, n - len(fixed))
+    met = [Motion.identity(shape)] if meet and n > len(fixed) else []
+    v = _l1_path(d1, k1, limits, np.concatenate(bounds), held, weights, n - len(fixed) - len(met))
     if v is None:
         return out + [Motion.identity(shape)] * (n - len(fixed))
-    return out + [Motion(math.degrees(math.atan(u / lever)), float(tx), float(ty), shape=shape) for u, tx, ty in v]
+    fixes = [Motion(math.degrees(math.atan(u / lever)), float(tx), float(ty), shape=shape) for u, tx, ty in v]
+    return out + fixes + met
 
 
 def solve_l1_rotation(
@@ -926,6 +980,7 @@ def solve_l1_rotation(
     *,
     fixed: Sequence[Motion] = (),
     weights: tuple[float, float, float] = WEIGHTS,
+    meet: bool = False,
 ) -> list[Motion]:
     """:func:`solve_l1` for the camera's rotation: the corrections of a stretch of frames whose
     virtual camera turns along the L1-optimal path on SO(3), the crop window kept inside each frame.
@@ -956,6 +1011,8 @@ def solve_l1_rotation(
         The corrections of the first frames (each with its pose), held as they are.
     weights : (float, float, float)
         The L1 weights of the first, second and third derivatives.
+    meet : bool
+        Hold the last frame's correction at the identity: the path ends on the camera.
 
     Returns
     -------
@@ -986,6 +1043,7 @@ def solve_l1_rotation(
     k1 = (np.array([_log(m) for m in f]).reshape(-1, 3) * scale).ravel()
     held = np.array([_log(model.turn(m)) for m in fixed]).reshape(-1, 3)
     free = n - len(fixed)
+    solved = free - 1 if meet and free > 0 else free  # a met last frame stays at the identity
     # The corner constraints are linearised about a path (first the identity corrections), then
     # about the solution, until its exact windows fit (a sequential linear programme).
     around = np.zeros((n, 3))
@@ -993,10 +1051,10 @@ def solve_l1_rotation(
     v = None
     for _ in range(LINEARISATIONS):
         limits, g = _window_limits(model, crop, around, scale)
-        v = _l1_path(d1, k1, limits, g, (held * scale).ravel(), weights, free)
+        v = _l1_path(d1, k1, limits, g, (held * scale).ravel(), weights, solved)
         if v is None:
             break
-        around[len(held) :] = v / scale
+        around[len(held) : len(held) + solved] = v / scale
         fit = model.fits(_exps(around[len(held) :]), crop)
         if fit.all():
             break
@@ -1084,7 +1142,8 @@ def _l1_path(
 ) -> np.ndarray | None:
     """The L1 path's free variables, (free, 3): min Σ w_i |D_i v + k_i|₁ s.t. G v ≤ g, with the
     first derivative's residuals ``d1 v + k1`` (three a frame pair), the later derivatives their
-    differences, and the first ``len(held)`` variables held at ``held``; None if HiGHS fails."""
+    differences, the first ``len(held)`` variables held at ``held``, the next ``3 · free`` solved
+    for and any after them held at 0; None if HiGHS fails."""
     blocks = [(d1, k1)]
     for _ in range(2):  # the second and third derivatives: the next residual less this one
         d, k = blocks[-1]
@@ -1096,6 +1155,7 @@ def _l1_path(
     residuals, k_held = residuals.hold(held)
     limits, g_held = limits.hold(held)
     k_all, g = k_all + k_held, g - g_held
+    residuals, limits = residuals.first(3 * free), limits.first(3 * free)
     if free == 0:
         return np.zeros((0, 3))
     # The programme is min Σ cost |R v + k| s.t. G v ≤ g. HiGHS solves its dual,
@@ -1155,6 +1215,11 @@ class _Sparse:
             np.concatenate([p.value for p in parts]),
             int(offsets[-1]),
         )
+
+    def first(self, columns: int) -> _Sparse:
+        """The matrix of the first ``columns`` columns: the others held at 0."""
+        kept = self.col < columns
+        return _Sparse(self.row[kept], self.col[kept], self.value[kept], self.rows)
 
     def hold(self, values: np.ndarray) -> tuple[_Sparse, np.ndarray]:
         """The first ``len(values)`` columns held at ``values``: the matrix of the other columns
