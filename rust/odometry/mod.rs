@@ -187,10 +187,11 @@ const MIN_INTENSITY_SCALE: f64 = 0.29;
 /// inverse range: far below any sensor's noise (a Kinect's is about 0.3 % at 1 m).
 const MIN_DEPTH_SCALE: f64 = 1e-5;
 
-/// A step is small enough to stop at below 10⁻⁴ rad (0.006°) and 10⁻⁴ of the points' median
-/// range at the finest level, a tenth of the accuracy sought at stride 1, and twice that at each
-/// coarser level, whose pixels are twice as large: the finer levels go on from there.
-const CONVERGED: f64 = 1e-4;
+/// A step is small enough to stop at below 3 × 10⁻⁴ rad (0.017°) and 3 × 10⁻⁴ of the points'
+/// median range at the finest level, about a sixth of the rotation error the best methods leave
+/// at stride 1 on real recordings (0.1°), and twice that at each coarser level, whose pixels are
+/// twice as large: the finer levels go on from there.
+const CONVERGED: f64 = 3e-4;
 
 /// The difference of two mean losses (in units of the scales squared) that is round-off: the
 /// geometric residual of a point that has not moved is `ρ − 1/(1/ρ)`, a few ulps, not 0.
