@@ -109,7 +109,7 @@ impl Estimator {
             reduced: Default::default(),
             halved: Halved::default(),
             intrinsics: None,
-            odometry: Odometry::default(),
+            odometry: Odometry::new(reuse),
             last_pose: None,
         })
     }
@@ -182,7 +182,7 @@ impl Estimator {
             reduced: Default::default(),
             halved: Halved::default(),
             intrinsics: self.intrinsics,
-            odometry: Odometry::default(),
+            odometry: Odometry::new(self.reuse),
             last_pose: None,
         };
     }

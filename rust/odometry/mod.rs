@@ -31,6 +31,7 @@ use ndarray::ArrayView2;
 use crate::error::{check, Error, Result};
 use crate::levels::Depth;
 use crate::refinement::Image;
+use crate::resolution::Reduced;
 use kernels::{Fields, Points};
 use pyramid::{Field, Plane};
 
@@ -291,6 +292,13 @@ pub(super) fn huber_loss(e: f64) -> f64 {
 /// from pair to pair so that once they have grown an estimate allocates nothing.
 #[derive(Clone, Debug, Default)]
 pub struct Odometry {
+    /// Whether a pair whose previous frame is the last pair's current one takes that frame's
+    /// pyramids again ([`Odometry::new`]).
+    reuse: bool,
+    /// With `reuse`, the last pair's current frame as it came, while `planes[1]` hold its levels.
+    last: Last,
+    /// Whether the last pair's previous frame's pyramids were the pair before's.
+    reused: bool,
     /// Per frame (previous, current), channel (inverse range, intensity) and level (finest
     /// first): the frames' values.
     planes: [[Vec<Plane>; 2]; 2],
@@ -308,7 +316,40 @@ pub struct Odometry {
     grid: Vec<([f64; 2], [f64; 3])>,
 }
 
+/// See [`Odometry`]'s `last`: the frame, its image's bytes (row-major; empty without one) and
+/// shape, and the levels built of them (the finest's halvings, how many, whether with the image).
+#[derive(Clone, Debug, Default)]
+struct Last {
+    valid: bool,
+    depth: Reduced,
+    image: Vec<u8>,
+    image_dim: ImageDim,
+    levels: (u32, usize, bool),
+}
+
+/// An image's (rows, columns, channels).
+type ImageDim = (usize, usize, usize);
+
+/// An image's bytes in row-major order and its shape, if it is contiguous.
+fn image_bytes<'a>(image: &Image<'a>) -> Option<(&'a [u8], ImageDim)> {
+    match *image {
+        Image::Gray(a) => a.to_slice().map(|b| (b, (a.dim().0, a.dim().1, 1))),
+        Image::Colour(a) => a.to_slice().map(|b| (b, a.dim())),
+    }
+}
+
 impl Odometry {
+    /// An odometry; with `reuse`, for a stream whose pairs follow each other (each pair's previous
+    /// frame the last one's current frame): that frame's pyramids are built once, not again as
+    /// the next pair's previous frame. A pair that does not follow is found out (its previous
+    /// frame is compared with the last current one) and built in full.
+    pub fn new(reuse: bool) -> Odometry {
+        Odometry {
+            reuse,
+            ..Odometry::default()
+        }
+    }
+
     /// The camera's motion from `frames.prev` to `frames.curr`, started from whichever of the
     /// identity and `starts` aligns the coarsest level best; with `never_worse`,
     /// refused unless it aligns the finest level no worse than the identity in every channel.
@@ -426,11 +467,25 @@ impl Odometry {
             return;
         }
         let channels = 1 + usize::from(self.photometric);
+        let shape = (finest, levels, self.photometric);
+        let last = &self.last;
+        let again = last.valid
+            && frames.prev_mask.is_none()
+            && last.levels == shape
+            && last.depth.holds(&frames.prev)
+            && frames.images.is_none_or(|[prev, _]| {
+                image_bytes(&prev).is_some_and(|(b, d)| d == last.image_dim && b == last.image)
+            });
+        self.reused = again;
+        if again {
+            let [prev, curr] = &mut self.planes;
+            std::mem::swap(prev, curr);
+        }
         let sources = [
             (&frames.prev, frames.prev_mask),
             (&frames.curr, frames.curr_mask),
         ];
-        for (f, (depth, mask)) in sources.into_iter().enumerate() {
+        for (f, (depth, mask)) in sources.into_iter().enumerate().skip(usize::from(again)) {
             for c in 0..channels {
                 let planes = &mut self.planes[f][c];
                 if planes.len() < levels {
@@ -467,6 +522,25 @@ impl Odometry {
                 field.fill(plane);
             }
         }
+        self.keep(frames, shape);
+    }
+
+    /// With `reuse`, keeps `frames.curr` (and its image) for the next pair to compare its
+    /// previous frame with; one with a mask, or a non-contiguous image, is not kept.
+    fn keep(&mut self, frames: &Frames, shape: (u32, usize, bool)) {
+        let last = &mut self.last;
+        let image = frames.images.map(|[_, curr]| image_bytes(&curr));
+        last.valid = self.reuse && frames.curr_mask.is_none() && !matches!(image, Some(None));
+        if !last.valid {
+            return;
+        }
+        last.depth.keep(&frames.curr);
+        last.image.clear();
+        if let Some(Some((bytes, dim))) = image {
+            last.image.extend_from_slice(bytes);
+            last.image_dim = dim;
+        }
+        last.levels = shape;
     }
 
     /// The previous frame's points at level `k`: each pixel with an inverse range, back-projected

@@ -424,32 +424,68 @@ fn a_pair_without_readings_is_too_few_points_and_a_worse_motion_is_refused() {
 }
 
 #[test]
-fn an_estimate_allocates_nothing_once_the_buffers_have_grown() {
-    let (range, image) = (range_frame(0), gray_frame(0));
-    let mut odometry = Odometry::default();
-    let mut counts = Vec::new();
-    for truth in motions() {
-        let (curr, curr_image) = render(&range, &image, &truth);
-        let rendered = curr.mapv(|d| !d.is_nan());
-        let frames = Frames {
-            prev: Depth::U16(range.view()),
-            curr: Depth::F64(curr.view()),
-            prev_mask: None,
-            curr_mask: Some(rendered.view()),
-            images: Some([Image::Gray(image.view()), Image::Gray(curr_image.view())]),
-        };
-        let starts = Starts {
-            prior: Some(truth),
-            in_plane: Some((0.5, 1.0, -1.0)),
-        };
-        let (outcome, n) =
-            count(|| odometry.estimate(frames, &CAMERA, starts, &Params::default(), true));
-        assert!(matches!(outcome, Ok(Outcome::Aligned { .. })));
-        counts.push(n);
+fn a_stream_builds_each_frame_once_and_estimates_as_a_fresh_odometry_does() {
+    let ranges: Vec<Array2<u16>> = (0..4).map(range_frame).collect();
+    let images: Vec<Array2<u8>> = (0..4).map(gray_frame).collect();
+    for with_image in [false, true] {
+        let mut stream = Odometry::new(true);
+        // (previous frame, its image, current frame and image), and whether the previous frame
+        // and its image are the last pair's current ones. The second pair's depth follows the
+        // first's, but not its image.
+        let pairs = [(0, 0, 1), (1, 0, 2), (2, 2, 3), (1, 1, 3), (3, 3, 0)];
+        let follows = [false, !with_image, true, false, true];
+        for ((a, image_a, b), follows) in pairs.into_iter().zip(follows) {
+            let frames = Frames {
+                prev: Depth::U16(ranges[a].view()),
+                curr: Depth::U16(ranges[b].view()),
+                prev_mask: None,
+                curr_mask: None,
+                images: with_image.then(|| {
+                    [
+                        Image::Gray(images[image_a].view()),
+                        Image::Gray(images[b].view()),
+                    ]
+                }),
+            };
+            let estimate = |odometry: &mut Odometry| {
+                odometry.estimate(frames, &CAMERA, Starts::default(), &Params::default(), true)
+            };
+            let (streamed, fresh) = (estimate(&mut stream), estimate(&mut Odometry::default()));
+            assert_eq!(streamed.unwrap(), fresh.unwrap(), "pair {a} to {b}");
+            assert_eq!(stream.reused, follows, "pair {a} to {b}");
+        }
     }
-    // The first pair grows the buffers (so the count can fail); the later ones make none.
-    assert!(counts[0] > 10, "{counts:?}");
-    assert!(counts[2..].iter().all(|&n| n == 0), "{counts:?}");
+}
+
+#[test]
+fn an_estimate_allocates_nothing_once_the_buffers_have_grown() {
+    for reuse in [false, true] {
+        let (range, image) = (range_frame(0), gray_frame(0));
+        let mut odometry = Odometry::new(reuse);
+        let mut counts = Vec::new();
+        for truth in motions() {
+            let (curr, curr_image) = render(&range, &image, &truth);
+            let rendered = curr.mapv(|d| !d.is_nan());
+            let frames = Frames {
+                prev: Depth::U16(range.view()),
+                curr: Depth::F64(curr.view()),
+                prev_mask: None,
+                curr_mask: Some(rendered.view()),
+                images: Some([Image::Gray(image.view()), Image::Gray(curr_image.view())]),
+            };
+            let starts = Starts {
+                prior: Some(truth),
+                in_plane: Some((0.5, 1.0, -1.0)),
+            };
+            let (outcome, n) =
+                count(|| odometry.estimate(frames, &CAMERA, starts, &Params::default(), true));
+            assert!(matches!(outcome, Ok(Outcome::Aligned { .. })));
+            counts.push(n);
+        }
+        // The first pair grows the buffers (so the count can fail); the later ones make none.
+        assert!(counts[0] > 10, "{counts:?}");
+        assert!(counts[2..].iter().all(|&n| n == 0), "{counts:?}");
+    }
 }
 
 #[test]
