@@ -440,7 +440,7 @@ impl Odometry {
         let Some(in_plane) = projection::in_plane(&pose, &self.grid, camera, dim) else {
             return Ok(Outcome::TooFewPoints);
         };
-        let uncertainty = self.projected_error(&pose, &covariance, camera, dim);
+        let uncertainty = self.projected_error(&pose, in_plane, &covariance, camera, dim);
         Ok(Outcome::Aligned {
             pose,
             in_plane,
@@ -701,12 +701,14 @@ impl Odometry {
     }
 
     /// The end-point error (pixels, at half the frame's diagonal from its centre) of the
-    /// in-plane projection of `pose` that the pose's `covariance` predicts: the projection's
-    /// Jacobian by the increment, taken by central differences, carries the covariance to
-    /// `(θ, tx, ty)`, and the error is `√(σ²ₜₓ + σ²ₜᵧ + r²σ²_θ)`. Infinite where it is not finite.
+    /// in-plane projection `at` of `pose` that the pose's `covariance` predicts: the projection's
+    /// Jacobian by the increment, taken by forward differences from `at`, carries the covariance
+    /// to `(θ, tx, ty)`, and the error is `√(σ²ₜₓ + σ²ₜᵧ + r²σ²_θ)`. Infinite where it is not
+    /// finite.
     fn projected_error(
         &self,
         pose: &Pose,
+        at: (f64, f64, f64),
         covariance: &Matrix6<f64>,
         camera: &Intrinsics,
         (h, w): (usize, usize),
@@ -717,15 +719,12 @@ impl Odometry {
             let step = if c < 3 { 1e-4 * z } else { 1e-4 };
             let mut xi = Vector6::zeros();
             xi[c] = step;
-            let moved = |xi: Vector6<f64>| {
-                projection::in_plane(&pose.then(&xi), &self.grid, camera, (h, w))
-            };
-            let (Some(a), Some(b)) = (moved(xi), moved(-xi)) else {
+            let Some(a) = projection::in_plane(&pose.then(&xi), &self.grid, camera, (h, w)) else {
                 return f64::INFINITY;
             };
-            let d = [(a.0 - b.0).to_radians(), a.1 - b.1, a.2 - b.2];
+            let d = [(a.0 - at.0).to_radians(), a.1 - at.1, a.2 - at.2];
             for r in 0..3 {
-                jacobian[(r, c)] = d[r] / (2.0 * step);
+                jacobian[(r, c)] = d[r] / step;
             }
         }
         let spread = jacobian * covariance * jacobian.transpose();
