@@ -312,6 +312,7 @@ pub struct Odometry {
     points: Points,
     residuals: [Vec<f64>; 2],
     sums: Vec<(f64, u32)>,
+    inverses: Vec<f64>,
     intensity_sums: Vec<(u64, u64)>,
     grid: Vec<([f64; 2], [f64; 3])>,
 }
@@ -504,7 +505,7 @@ impl Odometry {
                         mask,
                         finest,
                         &mut planes[0],
-                        &mut self.sums,
+                        (&mut self.sums, &mut self.inverses),
                     ),
                 }
                 for k in 1..levels {

@@ -55,20 +55,20 @@ fn mean_of_valid(values: [f64; 4]) -> f64 {
 /// mean over each `2ᵏ × 2ᵏ` block of its valid pixels (range finite and > 0, inside `mask`), NaN
 /// for a block with none, the odd last rows and columns dropped as the intensity's are. The
 /// inverse is what the sensor measures with an even error (a structured-light or stereo sensor
-/// measures disparity), so its block means are unbiased where the range's are not. `sums` is
-/// scratch; `mask` has the frame's shape.
+/// measures disparity), so its block means are unbiased where the range's are not. `scratch`
+/// holds buffers; `mask` has the frame's shape.
 pub(super) fn inverse_range_into(
     depth: &Depth,
     mask: Option<ArrayView2<bool>>,
     halvings: u32,
     out: &mut Plane,
-    sums: &mut Vec<(f64, u32)>,
+    scratch: (&mut Vec<(f64, u32)>, &mut Vec<f64>),
 ) {
     match depth {
-        Depth::U8(a) => reduce(a, mask, halvings, out, sums, f64::from),
-        Depth::U16(a) => reduce(a, mask, halvings, out, sums, f64::from),
-        Depth::F32(a) => reduce(a, mask, halvings, out, sums, f64::from),
-        Depth::F64(a) => reduce(a, mask, halvings, out, sums, |v| v),
+        Depth::U8(a) => reduce(a, mask, halvings, out, scratch, f64::from),
+        Depth::U16(a) => reduce(a, mask, halvings, out, scratch, f64::from),
+        Depth::F32(a) => reduce(a, mask, halvings, out, scratch, f64::from),
+        Depth::F64(a) => reduce(a, mask, halvings, out, scratch, |v| v),
     }
 }
 
@@ -78,17 +78,16 @@ fn reduce<T: Copy>(
     mask: Option<ArrayView2<bool>>,
     halvings: u32,
     out: &mut Plane,
-    sums: &mut Vec<(f64, u32)>,
+    (sums, inverses): (&mut Vec<(f64, u32)>, &mut Vec<f64>),
     range: impl Fn(T) -> f64,
 ) {
     let (h, w) = a.dim();
     let (rh, rw) = (h >> halvings, w >> halvings);
     let block = 1usize << halvings;
-    // Branch-free: an invalid reading adds 0 to the block's sum and count.
-    let add = |s: &mut (f64, u32), v: T, inside: bool| {
-        let z = range(v);
-        let ok = inside && z > 0.0 && z.is_finite();
-        (s.0, s.1) = (s.0 + if ok { 1.0 / z } else { 0.0 }, s.1 + u32::from(ok));
+    // An invalid reading adds 0 to the block's sum and count; a valid one's inverse is > 0 (an
+    // inverse of 0 would need an infinite range).
+    let add = |s: &mut (f64, u32), inverse: f64| {
+        (s.0, s.1) = (s.0 + inverse, s.1 + u32::from(inverse > 0.0));
     };
     out.value.clear();
     out.value.reserve(rh * rw);
@@ -99,15 +98,18 @@ fn reduce<T: Copy>(
             let row = a.row(y);
             match (row.as_slice(), mask) {
                 (Some(values), None) => {
-                    let blocks = values[..rw * block].chunks_exact(block);
-                    for (s, pixels) in sums.iter_mut().zip(blocks) {
-                        pixels.iter().for_each(|&v| add(s, v, true));
+                    inverses_into(&values[..rw * block], &range, inverses);
+                    for (s, pixels) in sums.iter_mut().zip(inverses.chunks_exact(block)) {
+                        pixels.iter().for_each(|&v| add(s, v));
                     }
                 }
                 _ => {
                     for (x, &v) in row.iter().take(rw * block).enumerate() {
                         let inside = mask.is_none_or(|m| m[(y, x)]);
-                        add(&mut sums[x >> halvings], v, inside);
+                        add(
+                            &mut sums[x >> halvings],
+                            if inside { inverse(range(v)) } else { 0.0 },
+                        );
                     }
                 }
             }
@@ -123,6 +125,32 @@ fn reduce<T: Copy>(
         ));
     }
     (out.h, out.w) = (rh, rw);
+}
+
+/// The inverse of a range, 0 for one that is not finite and > 0 (no reading).
+#[inline(always)]
+fn inverse(z: f64) -> f64 {
+    // Selected, not branched around, so that a loop of it vectorises.
+    let (ok, inverse) = (z > 0.0 && z.is_finite(), 1.0 / z);
+    if ok {
+        inverse
+    } else {
+        0.0
+    }
+}
+
+/// The [`inverse`] of each value's range, into `out` (refilled).
+fn inverses_into<T: Copy>(values: &[T], range: &impl Fn(T) -> f64, out: &mut Vec<f64>) {
+    crate::avx2::twice!([T: Copy] (values: &[T], range: &impl Fn(T) -> f64, out: &mut Vec<f64>) {
+        inverses_plain(values, range, out)
+    })
+}
+
+/// [`inverses_into`], inlined into each build of it.
+#[inline(always)]
+fn inverses_plain<T: Copy>(values: &[T], range: &impl Fn(T) -> f64, out: &mut Vec<f64>) {
+    out.clear();
+    out.extend(values.iter().map(|&v| inverse(range(v))));
 }
 
 /// A camera image's intensity reduced `halvings` times, as the refinement takes it (the mean of
@@ -229,8 +257,9 @@ mod tests {
     #[test]
     fn the_inverse_is_reduced_over_the_valid_pixels_of_each_block() {
         let depth = Array2::from_shape_vec((2, 4), vec![1u16, 2, 0, 0, 4, 0, 0, 8]).unwrap();
-        let (mut out, mut sums) = (Plane::default(), Vec::new());
-        inverse_range_into(&Depth::U16(depth.view()), None, 1, &mut out, &mut sums);
+        let (mut out, mut sums, mut inverses) = (Plane::default(), Vec::new(), Vec::new());
+        let scratch = (&mut sums, &mut inverses);
+        inverse_range_into(&Depth::U16(depth.view()), None, 1, &mut out, scratch);
         assert_eq!((out.h, out.w), (1, 2));
         let expected = (1.0 + 0.5 + 0.25) / 3.0;
         assert!((out.value[0] - expected).abs() < 1e-15);
@@ -241,7 +270,7 @@ mod tests {
             Some(mask.view()),
             1,
             &mut out,
-            &mut sums,
+            (&mut sums, &mut inverses),
         );
         assert!(out.value[1].is_nan());
         let mut coarser = Plane::default();
