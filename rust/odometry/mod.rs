@@ -410,18 +410,17 @@ impl Odometry {
                 best = (c, start);
             }
         }
-        let mut pose = best.1;
+        let (mut pose, mut last) = (best.1, None);
         for k in (0..self.levels).rev() {
             if k != coarsest {
                 self.points_of(k, camera);
             }
-            pose = self.align_level(k, pose, &camera_at(k), depth);
+            (pose, last) = self.align_level(k, pose, &camera_at(k), depth);
         }
-        if !pose.is_finite() || self.points.len() < MIN_POINTS {
+        let Some((scales, normal)) = last.filter(|_| pose.is_finite()) else {
             return Ok(Outcome::TooFewPoints);
-        }
+        };
         let finest = camera_at(0);
-        let scales = self.scales(0, &pose, &finest, depth);
         if never_worse {
             let (at, still) = (
                 self.cost(0, &pose, &finest, scales, depth),
@@ -431,7 +430,6 @@ impl Odometry {
                 return Ok(Outcome::NotImproved);
             }
         }
-        let normal = self.normal(0, &pose, &finest, scales, depth);
         let h = Matrix6::from_fn(|r, c| normal.h[r][c]);
         let Some(inverse) = h.try_inverse().filter(|_| normal.n > 6) else {
             return Ok(Outcome::TooFewPoints);
@@ -665,8 +663,15 @@ impl Odometry {
     }
 
     /// Gauss–Newton at level `k` (its points made) from `pose`, on the scales of its residuals
-    /// there.
-    fn align_level(&mut self, k: usize, mut pose: Pose, camera: &Intrinsics, depth: bool) -> Pose {
+    /// there: the pose, with those scales and the last iteration's normal equations (taken a step
+    /// short of the pose, which the covariance does not tell from it), if one had enough points.
+    fn align_level(
+        &mut self,
+        k: usize,
+        mut pose: Pose,
+        camera: &Intrinsics,
+        depth: bool,
+    ) -> (Pose, Option<(Scales, kernels::Normal)>) {
         let scales = self.scales(k, &pose, camera, depth);
         let z = {
             let mut z = std::mem::take(&mut self.residuals[0]);
@@ -677,11 +682,13 @@ impl Odometry {
             m
         };
         let converged = CONVERGED * f64::from(1u32 << k);
+        let mut last = None;
         for _ in 0..ITERATIONS {
             let normal = self.normal(k, &pose, camera, scales, depth);
             if normal.n < MIN_POINTS {
                 break;
             }
+            last = Some((scales, normal));
             let (h, b) = (
                 Matrix6::from_fn(|r, c| normal.h[r][c]),
                 Vector6::from(normal.b),
@@ -698,7 +705,7 @@ impl Odometry {
                 break;
             }
         }
-        pose
+        (pose, last)
     }
 
     /// The end-point error (pixels, at half the frame's diagonal from its centre) of the
