@@ -839,7 +839,7 @@ def _predicted(cumulative: Sequence[Motion], frames: int) -> list[Motion]:
     step of 1/k of the motion over those k frames, its rotation (the pose's, if any) the k-th root
     on SO(3) and its translations divided by k."""
     k = min(frames, len(cumulative) - 1)
-    if frames == 0 or k == 0:
+    if k <= 0:
         return []
     span = cumulative[-1 - k].inverse().compose(cumulative[-1])
     pose = None
@@ -876,7 +876,6 @@ def solve_l1(
     *,
     fixed: Sequence[Motion] = (),
     weights: tuple[float, float, float] = WEIGHTS,
-    camera: Intrinsics | None = None,
     meet: bool = False,
 ) -> list[Motion]:
     """The L1-optimal corrections of a stretch of frames (:class:`L1Path`), by HiGHS.
@@ -893,8 +892,6 @@ def solve_l1(
         The corrections of the first frames, held as they are (the previous window's).
     weights : (float, float, float)
         The L1 weights of the first, second and third derivatives.
-    camera : Intrinsics, optional
-        Smooth the camera's rotation (:func:`solve_l1_rotation`) instead of the in-plane path.
     meet : bool
         Hold the last frame's correction at the identity: the path ends on the camera.
 
@@ -903,8 +900,6 @@ def solve_l1(
     list of Motion
         One correction a frame, ``fixed`` first.
     """
-    if camera is not None:
-        return solve_l1_rotation(cumulative, shape, crop, camera, fixed=fixed, weights=weights, meet=meet)
     n = len(cumulative)
     if n == 0:
         return []
