@@ -479,7 +479,7 @@ pub(crate) fn refine_motion(
         }
     }
     motion.failure = None;
-    motion.confidence = 1.0 / (1.0 + scale * pyramid.uncertainty(finest, refined));
+    motion.confidence = 1.0 / (1.0 + scale * pyramid.uncertainty());
     (motion.rotation_deg, motion.tx, motion.ty) = refined;
 }
 

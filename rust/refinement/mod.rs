@@ -294,16 +294,17 @@ fn converged(dp: &Vector3<f64>) -> bool {
 }
 
 /// Refines the warp matrix `m` at pyramid level `k` of `channels`: each iteration solves the sum
-/// of the channels' normal equations.
+/// of the channels' normal equations. Also returns the last iteration's sums, if one was made.
 fn refine_level(
     channels: &[Channel],
     k: usize,
     mut m: Matrix3<f64>,
     c: [f64; 2],
     iterations: usize,
-) -> Matrix3<f64> {
+) -> (Matrix3<f64>, Option<Normal>) {
+    let mut last = None;
     for _ in 0..iterations {
-        let sums = normal_equations(channels, k, &m);
+        let sums = *last.insert(normal_equations(channels, k, &m));
         if sums.n < 16 {
             break;
         }
@@ -325,7 +326,7 @@ fn refine_level(
             break;
         }
     }
-    m
+    (m, last)
 }
 
 /// The sum over `channels` of [`kernels::normal_equations`] at pyramid level `k`, from their
@@ -345,8 +346,8 @@ fn normal_equations(channels: &[Channel], k: usize, m: &Matrix3<f64>) -> Normal 
 }
 
 /// One channel of the alignment: the pyramid of the previous frame's values (the templates), of
-/// the current frame's (the images), and the templates' steepest-descent images of one level
-/// ([`Pyramid::descents_level`]).
+/// the current frame's (the images), and the templates' steepest-descent images of the level
+/// being aligned.
 #[derive(Clone, Debug, Default)]
 struct Channel {
     templates: Vec<Level>,
@@ -370,9 +371,9 @@ pub struct Pyramid {
     profiles: [Vec<f64>; 2],
     /// The scratch of [`intensity::reduce_into`].
     sums: Vec<(u64, u64)>,
-    /// The level the channels' steepest-descent images are of, if they are of the levels as
-    /// they are: [`Pyramid::uncertainty`] takes the ones [`Pyramid::refine`] left.
-    descents_level: Option<usize>,
+    /// The finest level [`Pyramid::refine`] aligned, and the normal equations of its last
+    /// iteration there: [`Pyramid::uncertainty`]'s covariance.
+    last: Option<(usize, Normal)>,
 }
 
 impl Pyramid {
@@ -405,7 +406,7 @@ impl Pyramid {
         let depth = self.finest_levels(0);
         depth.templates[0].fill(prev.0, prev.1);
         depth.images[0].fill(curr.0, curr.1);
-        (self.used, self.descents_level) = (1, None);
+        (self.used, self.last) = (1, None);
     }
 
     /// [`Pyramid::fill`] from two `dim` frames' values on the levels' scale (row-major, NaN where
@@ -414,7 +415,7 @@ impl Pyramid {
         let depth = self.finest_levels(0);
         depth.templates[0].fill_values(prev, dim);
         depth.images[0].fill_values(curr, dim);
-        (self.used, self.descents_level) = (1, None);
+        (self.used, self.last) = (1, None);
     }
 
     /// The intensity channel's finest levels, from the camera images of the depth frames filled
@@ -440,7 +441,7 @@ impl Pyramid {
             debug_assert_eq!(reduced, dim, "the images are on the depth frames' grid");
             level.fill_owned(value, reduced);
         }
-        (self.used, self.descents_level) = (2, None);
+        (self.used, self.last) = (2, None);
     }
 
     /// Makes sure channel `c`'s finest levels exist; the channel.
@@ -457,7 +458,7 @@ impl Pyramid {
     /// The coarser levels of the channels in use, from their finest ones (filled), up to
     /// `pyramid` levels in all.
     pub fn build_coarser(&mut self, pyramid: usize) {
-        self.descents_level = None;
+        self.last = None;
         let (h, w) = {
             let finest = &self.channels[0].templates[0];
             (finest.h, finest.w)
@@ -489,11 +490,8 @@ impl Pyramid {
         debug_assert_eq!(centres.len(), made);
     }
 
-    /// The channels' steepest-descent images of pyramid level `k` (made unless they are there).
+    /// The channels' steepest-descent images of pyramid level `k`.
     fn make_descents(&mut self, k: usize) {
-        if self.descents_level == Some(k) {
-            return;
-        }
         let coarsest = self.coarsest();
         let edges = [MIN_GRADIENT, IMAGE_MIN_GRADIENT];
         for (channel, edge) in self.channels[..self.used].iter_mut().zip(edges) {
@@ -505,7 +503,6 @@ impl Pyramid {
                 sd,
             );
         }
-        self.descents_level = Some(k);
     }
 
     /// The channels in use.
@@ -540,10 +537,11 @@ impl Pyramid {
             let m = warp_matrix(theta, [tx / scale, ty / scale], c);
             self.make_descents(k);
             let channels = self.used();
-            let refined = refine_level(channels, k, m, c, iterations);
+            let (refined, last) = refine_level(channels, k, m, c, iterations);
+            self.last = last.map(|normal| (k, normal));
             let (t, x, y) = parameters(&refined, c);
             (theta, tx, ty) = (t, x * scale, y * scale);
-            support = channels.iter().map(|c| c.descents.len).sum();
+            support = self.used().iter().map(|c| c.descents.len).sum();
         }
         [theta, tx, ty]
             .iter()
@@ -556,16 +554,18 @@ impl Pyramid {
             })
     }
 
-    /// How far `motion` (of the frames) may be off, as the alignment at pyramid level `k` (one
-    /// that was built) sees it: the end-point error in level-0 pixels, at half the level's
-    /// diagonal from its centre, that the Gauss–Newton covariance `σ² H⁻¹` predicts, with `H` the
-    /// Huber-weighted normal matrix of the level's steepest-descent pixels (summed over the
-    /// channels) and `σ²` their weighted residual variance: `2ᵏ √(σ² (H⁻¹ₜₓ + H⁻¹ₜᵧ + r²H⁻¹_θ))`.
-    /// Infinite when the pixels do not determine the motion.
-    pub fn uncertainty(&mut self, k: usize, motion: (f64, f64, f64)) -> f64 {
-        let m = self.warp_at(k, motion);
-        self.make_descents(k);
-        let Normal { h, squares, n, .. } = normal_equations(self.used(), k, &m);
+    /// How far the motion [`Pyramid::refine`] returned may be off, as the alignment at the
+    /// finest level it aligned sees it: the end-point error in level-0 pixels, at half the level's
+    /// diagonal from its centre, that the Gauss–Newton covariance `σ² H⁻¹` of that level's last
+    /// iteration predicts, with `H` the Huber-weighted normal matrix of the level's
+    /// steepest-descent pixels (summed over the channels) and `σ²` their weighted residual
+    /// variance: `2ᵏ √(σ² (H⁻¹ₜₓ + H⁻¹ₜᵧ + r²H⁻¹_θ))`. Those sums are taken before the last step,
+    /// which, once the alignment has converged, moves the motion less than the error predicted.
+    /// Infinite when the pixels do not determine the motion, or before any alignment.
+    pub fn uncertainty(&self) -> f64 {
+        let Some((k, Normal { h, squares, n, .. })) = self.last else {
+            return f64::INFINITY;
+        };
         let Some(inverse) = Matrix3::from_fn(|r, c| h[r][c])
             .try_inverse()
             .filter(|_| n > 3)
@@ -650,8 +650,8 @@ impl Pyramid {
     /// Huber loss of `I(W(x)) − T(x)` over the template's pixels whose warped sample is valid,
     /// summed over the channels in use (so a blank image adds nothing), or `None` when no pixel
     /// overlaps in some channel. At the identity, `I(x) − T(x)` over the pixels valid in both,
-    /// with no sampling. A level of more than twice 16384 pixels is read on every s-th row,
-    /// `s = ⌊h·w / 16384⌋`: a mean over that many pixels judges a motion as well.
+    /// with no sampling. A level of more than twice 8192 pixels is read on every s-th row,
+    /// `s = ⌊h·w / 8192⌋`: a mean over that many pixels judges a motion as well.
     pub fn cost_at(&self, k: usize, motion: (f64, f64, f64)) -> Option<f64> {
         let m = self.warp_at(k, motion);
         let mut total = 0.0;
@@ -683,8 +683,8 @@ impl Pyramid {
     }
 }
 
-/// About the most pixels [`Pyramid::cost_at`] reads of a level: 16384, a 128 × 128 square.
-const COST_PIXELS: usize = 1 << 14;
+/// About the most pixels [`Pyramid::cost_at`] reads of a level: 8192, a little over 90 × 90.
+const COST_PIXELS: usize = 1 << 13;
 
 /// The row step of [`Pyramid::cost_at`] on `level`.
 fn cost_step(level: &Level) -> usize {

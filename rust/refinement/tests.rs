@@ -171,9 +171,9 @@ mod plain {
         })
     }
 
-    /// The rows a cost reads: every s-th, s = ⌊h·w / 16384⌋ (at least 1).
+    /// The rows a cost reads: every s-th, s = ⌊h·w / 8192⌋ (at least 1).
     pub fn cost_rows(h: usize, w: usize) -> usize {
-        (h * w / 16384).max(1)
+        (h * w / 8192).max(1)
     }
 
     /// The mean Huber loss of the residuals valid in both frames, summed pixel by pixel on the
@@ -354,13 +354,13 @@ fn other_memory_layouts_match_too() {
 
 #[test]
 fn the_cost_is_the_plain_mean_huber_loss() {
-    // A level of 240 × 320 is read on every fourth row.
+    // A level of 240 × 320 is read on every ninth row.
     let mut rng = Rng(20261217);
     let large = random_scene(&mut rng, 240, 320);
     let (moved_large, motion) = (moved(&large, 1.5, [2.5, -1.25]), (1.5, 2.5, -1.25));
     let valid = |level: &Array2<u8>| level.mapv(|v| v != 0);
     let (va, vb) = (valid(&large), valid(&moved_large));
-    assert_eq!(plain::cost_rows(240, 320), 4);
+    assert_eq!(plain::cost_rows(240, 320), 9);
     let pairs = pairs()
         .into_iter()
         .chain([(large, va, moved_large, vb, motion)]);
@@ -542,7 +542,9 @@ fn recovers_a_rigid_motion_from_a_rough_start() {
     );
     // The covariance's predicted error is small, and a start 1° and 3 px off is judged worse.
     let mut pyramid = Pyramid::new((&a, &va), (&b, &vb), 3);
-    let u = pyramid.uncertainty(0, (t, x, y));
+    assert_eq!(pyramid.uncertainty(), f64::INFINITY, "before any alignment");
+    assert_eq!(pyramid.refine((3.0, 4.0, -2.0), 30, 0), Some(r));
+    let u = pyramid.uncertainty();
     assert!(u < 0.3, "{u}");
     assert!(pyramid.cost_at(0, (t, x, y)) < pyramid.cost_at(0, (t + 1.0, x + 3.0, y)));
 }
@@ -567,5 +569,6 @@ fn a_flat_frame_has_nothing_to_agree_on() {
     assert_eq!(r.support, 0);
     // Nothing determines the motion: its predicted error is unbounded.
     let mut pyramid = Pyramid::new((&a, &v), (&a, &v), 1);
-    assert_eq!(pyramid.uncertainty(0, (1.0, 2.0, 3.0)), f64::INFINITY);
+    pyramid.refine((1.0, 2.0, 3.0), 30, 0);
+    assert_eq!(pyramid.uncertainty(), f64::INFINITY);
 }
