@@ -194,6 +194,11 @@ const MIN_DEPTH_SCALE: f64 = 1e-5;
 /// twice as large: the finer levels go on from there.
 const CONVERGED: f64 = 3e-4;
 
+/// About the most grid points the uncertainty's Jacobian projects (seven times): the Jacobian of
+/// a fit over the frame, which a few hundred points spread over it determine as well as the
+/// thousands of the in-plane motion's own grid.
+const JACOBIAN_POINTS: usize = 512;
+
 /// The difference of two mean losses (in units of the scales squared) that is round-off: the
 /// geometric residual of a point that has not moved is `ρ − 1/(1/ρ)`, a few ulps, not 0.
 const ROUND_OFF: f64 = 1e-12;
@@ -439,7 +444,7 @@ impl Odometry {
         let Some(in_plane) = projection::in_plane(&pose, &self.grid, camera, dim) else {
             return Ok(Outcome::TooFewPoints);
         };
-        let uncertainty = self.projected_error(&pose, in_plane, &covariance, camera, dim);
+        let uncertainty = self.projected_error(&pose, &covariance, camera, dim);
         Ok(Outcome::Aligned {
             pose,
             in_plane,
@@ -709,25 +714,31 @@ impl Odometry {
     }
 
     /// The end-point error (pixels, at half the frame's diagonal from its centre) of the
-    /// in-plane projection `at` of `pose` that the pose's `covariance` predicts: the projection's
-    /// Jacobian by the increment, taken by forward differences from `at`, carries the covariance
-    /// to `(θ, tx, ty)`, and the error is `√(σ²ₜₓ + σ²ₜᵧ + r²σ²_θ)`. Infinite where it is not
-    /// finite.
+    /// in-plane projection of `pose` that the pose's `covariance` predicts: the projection's
+    /// Jacobian by the increment, taken by forward differences on about [`JACOBIAN_POINTS`] of the
+    /// grid's points, carries the covariance to `(θ, tx, ty)`, and the error is
+    /// `√(σ²ₜₓ + σ²ₜᵧ + r²σ²_θ)`. Infinite where it is not finite.
     fn projected_error(
         &self,
         pose: &Pose,
-        at: (f64, f64, f64),
         covariance: &Matrix6<f64>,
         camera: &Intrinsics,
         (h, w): (usize, usize),
     ) -> f64 {
         let z = self.points.z.iter().sum::<f64>() / self.points.len().max(1) as f64;
+        let stride = (self.grid.len() / JACOBIAN_POINTS).max(1);
+        let project = |pose: &Pose| {
+            projection::in_plane(pose, self.grid.iter().step_by(stride), camera, (h, w))
+        };
+        let Some(at) = project(pose) else {
+            return f64::INFINITY;
+        };
         let mut jacobian = nalgebra::Matrix3x6::<f64>::zeros();
         for c in 0..6 {
             let step = if c < 3 { 1e-4 * z } else { 1e-4 };
             let mut xi = Vector6::zeros();
             xi[c] = step;
-            let Some(a) = projection::in_plane(&pose.then(&xi), &self.grid, camera, (h, w)) else {
+            let Some(a) = project(&pose.then(&xi)) else {
                 return f64::INFINITY;
             };
             let d = [(a.0 - at.0).to_radians(), a.1 - at.1, a.2 - at.2];

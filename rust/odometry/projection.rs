@@ -38,56 +38,53 @@ pub(super) fn grid_into(
 /// frame) closest to `pose` on the grid `points`: the 2-D Kabsch fit of where they land in front
 /// of the camera to where they were. `None` with fewer than two such points or when the rotation
 /// is not determined (all points on one spot).
-pub(super) fn in_plane(
+///
+/// One pass: each point is projected once, and the fit's centred sums are formed from its sums
+/// about the frame's centre (which keep the cancellation to about a digit).
+pub(super) fn in_plane<'a>(
     pose: &Pose,
-    points: &[([f64; 2], [f64; 3])],
+    points: impl IntoIterator<Item = &'a ([f64; 2], [f64; 3])>,
     camera: &Intrinsics,
     (h, w): (usize, usize),
 ) -> Option<(f64, f64, f64)> {
-    let landed = || {
-        points.iter().filter_map(|(src, p)| {
-            let q = pose.apply(p);
-            (q[2] > 1e-6).then(|| {
-                let dst = [
-                    camera.fx * q[0] / q[2] + camera.cx,
-                    camera.fy * q[1] / q[2] + camera.cy,
-                ];
-                (*src, dst)
-            })
-        })
-    };
-    let (mut n, mut ps, mut qs) = (0usize, [0.0; 2], [0.0; 2]);
-    for (s, d) in landed() {
+    let centre = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
+    let mut n = 0usize;
+    // Σa, Σb, Σa·b, Σa×b, Σ|a|², Σ|b|² of the pixels a and where they land b, about the centre.
+    let (mut sa, mut sb) = ([0.0; 2], [0.0; 2]);
+    let (mut dot, mut cross, mut pp, mut qq) = (0.0, 0.0, 0.0, 0.0);
+    let landed = points.into_iter().map(|(src, p)| (src, pose.apply(p)));
+    // In front of the camera (a NaN depth is not).
+    for (src, q) in landed.filter(|(_, q)| q[2] > 1e-6) {
+        let a = [src[0] - centre[0], src[1] - centre[1]];
+        let b = [
+            camera.fx * q[0] / q[2] + camera.cx - centre[0],
+            camera.fy * q[1] / q[2] + camera.cy - centre[1],
+        ];
         n += 1;
-        (ps[0], ps[1], qs[0], qs[1]) = (ps[0] + s[0], ps[1] + s[1], qs[0] + d[0], qs[1] + d[1]);
+        (sa[0], sa[1], sb[0], sb[1]) = (sa[0] + a[0], sa[1] + a[1], sb[0] + b[0], sb[1] + b[1]);
+        dot += a[0] * b[0] + a[1] * b[1];
+        cross += a[0] * b[1] - a[1] * b[0];
+        pp += a[0] * a[0] + a[1] * a[1];
+        qq += b[0] * b[0] + b[1] * b[1];
     }
     if n < 2 {
         return None;
     }
     let k = n as f64;
-    let (ps, qs) = ([ps[0] / k, ps[1] / k], [qs[0] / k, qs[1] / k]);
-    let (mut dot, mut cross, mut pp, mut qq) = (0.0, 0.0, 0.0, 0.0);
-    for (s, d) in landed() {
-        let (p, q) = ([s[0] - ps[0], s[1] - ps[1]], [d[0] - qs[0], d[1] - qs[1]]);
-        dot += p[0] * q[0] + p[1] * q[1];
-        cross += p[0] * q[1] - p[1] * q[0];
-        pp += p[0] * p[0] + p[1] * p[1];
-        qq += q[0] * q[0] + q[1] * q[1];
-    }
+    let (ma, mb) = ([sa[0] / k, sa[1] / k], [sb[0] / k, sb[1] / k]);
+    let dot = dot - k * (ma[0] * mb[0] + ma[1] * mb[1]);
+    let cross = cross - k * (ma[0] * mb[1] - ma[1] * mb[0]);
+    let pp = pp - k * (ma[0] * ma[0] + ma[1] * ma[1]);
+    let qq = qq - k * (mb[0] * mb[0] + mb[1] * mb[1]);
     let scale = (pp * qq).sqrt();
     if scale.is_nan() || scale <= 0.0 || dot.hypot(cross) <= 1e-12 * scale {
         return None;
     }
-    // q = R p + t0 with R turning by φ in array coordinates (x → y): [[cos, −sin], [sin, cos]],
-    // which is the conventions' rotation by θ = −φ. About c: t = t0 + R c − c.
+    // b = R a + t about the centre, with R turning by φ in array coordinates (x → y):
+    // [[cos, −sin], [sin, cos]], which is the conventions' rotation by θ = −φ.
     let phi = cross.atan2(dot);
     let (s, c) = phi.sin_cos();
-    let t0 = [
-        qs[0] - (c * ps[0] - s * ps[1]),
-        qs[1] - (s * ps[0] + c * ps[1]),
-    ];
-    let centre = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
-    let tx = t0[0] + c * centre[0] - s * centre[1] - centre[0];
-    let ty = t0[1] + s * centre[0] + c * centre[1] - centre[1];
+    let tx = mb[0] - (c * ma[0] - s * ma[1]);
+    let ty = mb[1] - (s * ma[0] + c * ma[1]);
     Some(((-s).atan2(c).to_degrees(), tx, ty))
 }
