@@ -157,7 +157,7 @@ class EstimatorConfig:
         Return the identity with ``Failure.NOT_IMPROVED`` unless the refined motion aligns the
         frames at least as well as the identity does, on the residual the refinement minimises
         (the mean Huber loss over the pixels valid in both, at ``refine_finest``; a level of
-        more than 16384 pixels is read on every s-th row, s = h·w // 8192). Default on.
+        more than 32768 pixels is read on every s-th row, s = h·w // 16384). Default on.
     refine_image : bool
         When a pair comes with its camera images (``prev_image``, ``curr_image``), the
         refinement aligns their intensity too (the mean of their colour channels, a photometric

@@ -650,8 +650,8 @@ impl Pyramid {
     /// Huber loss of `I(W(x)) − T(x)` over the template's pixels whose warped sample is valid,
     /// summed over the channels in use (so a blank image adds nothing), or `None` when no pixel
     /// overlaps in some channel. At the identity, `I(x) − T(x)` over the pixels valid in both,
-    /// with no sampling. A level of more than twice 8192 pixels is read on every s-th row,
-    /// `s = ⌊h·w / 8192⌋`: a mean over that many pixels judges a motion as well.
+    /// with no sampling. A level of more than twice 16384 pixels is read on every s-th row,
+    /// `s = ⌊h·w / 16384⌋`: a mean over that many pixels judges a motion as well.
     pub fn cost_at(&self, k: usize, motion: (f64, f64, f64)) -> Option<f64> {
         let m = self.warp_at(k, motion);
         let mut total = 0.0;
@@ -683,8 +683,8 @@ impl Pyramid {
     }
 }
 
-/// About the most pixels [`Pyramid::cost_at`] reads of a level: 8192, a little over 90 × 90.
-const COST_PIXELS: usize = 1 << 13;
+/// About the most pixels [`Pyramid::cost_at`] reads of a level: 16384, a 128 × 128 square.
+const COST_PIXELS: usize = 1 << 14;
 
 /// The row step of [`Pyramid::cost_at`] on `level`.
 fn cost_step(level: &Level) -> usize {

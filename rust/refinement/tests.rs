@@ -171,9 +171,9 @@ mod plain {
         })
     }
 
-    /// The rows a cost reads: every s-th, s = ⌊h·w / 8192⌋ (at least 1).
+    /// The rows a cost reads: every s-th, s = ⌊h·w / 16384⌋ (at least 1).
     pub fn cost_rows(h: usize, w: usize) -> usize {
-        (h * w / 8192).max(1)
+        (h * w / 16384).max(1)
     }
 
     /// The mean Huber loss of the residuals valid in both frames, summed pixel by pixel on the
@@ -354,13 +354,13 @@ fn other_memory_layouts_match_too() {
 
 #[test]
 fn the_cost_is_the_plain_mean_huber_loss() {
-    // A level of 240 × 320 is read on every ninth row.
+    // A level of 240 × 320 is read on every fourth row.
     let mut rng = Rng(20261217);
     let large = random_scene(&mut rng, 240, 320);
     let (moved_large, motion) = (moved(&large, 1.5, [2.5, -1.25]), (1.5, 2.5, -1.25));
     let valid = |level: &Array2<u8>| level.mapv(|v| v != 0);
     let (va, vb) = (valid(&large), valid(&moved_large));
-    assert_eq!(plain::cost_rows(240, 320), 9);
+    assert_eq!(plain::cost_rows(240, 320), 4);
     let pairs = pairs()
         .into_iter()
         .chain([(large, va, moved_large, vb, motion)]);
