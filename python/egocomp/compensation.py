@@ -10,7 +10,7 @@ import numpy as np
 from . import _core
 from ._arrays import integer
 from .camera import Intrinsics, pair
-from .motion import Motion
+from .motion import Motion, rigid_rows
 
 _DTYPES = (np.uint8, np.uint16, np.float32, np.float64)
 _BORDERS = {"constant": _core.Border.CONSTANT, "replicate": _core.Border.REPLICATE, "reflect": _core.Border.REFLECT}
@@ -97,8 +97,7 @@ def compensate(
     values = (motion.rotation_deg, motion.tx, motion.ty)
     if not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) for v in values):
         raise TypeError(f"motion's rotation_deg, tx and ty must be real numbers, got {values!r}")
-    finite = all(np.isfinite(np.array(values, np.float64)))
-    if not finite:
+    if not all(math.isfinite(float(v)) for v in values):
         raise ValueError(
             f"motion must be finite, got rotation_deg={motion.rotation_deg}, tx={motion.tx}, ty={motion.ty}"
         )
@@ -141,9 +140,9 @@ def compensate(
         # In the padded frame, pixel p is the image's p − b: T(b) · K R K⁻¹ · T(−b).
         shift = np.eye(3)
         shift[:2, 2] = border_size
-        m = shift @ camera.homography(motion.pose[:3, :3]) @ np.linalg.inv(shift)  # type: ignore[index]
+        m = (shift @ camera.homography(motion.pose[:3, :3]) @ np.linalg.inv(shift)).tolist()  # type: ignore[index]
     else:
-        m = np.vstack([Motion(motion.rotation_deg, motion.tx, motion.ty, shape=a.shape[:2]).matrix, [0.0, 0.0, 1.0]])
+        m = rigid_rows(motion.rotation_deg, motion.tx, motion.ty, a.shape[:2]) + [[0.0, 0.0, 1.0]]
     if (zx, zy) != (1.0, 1.0):
         # Output p shows the unzoomed output at c + D(p − c), D = diag(1/zx, 1/zy), which the
         # motion's map then samples: M·[[D, (I − D)c], [0, 1]].
@@ -151,10 +150,8 @@ def compensate(
         c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
         magnify = np.diag([1.0 / zx, 1.0 / zy, 1.0])
         magnify[:2, 2] = c - magnify[:2, :2] @ c
-        m = m @ magnify
-    out = _core.warp(
-        a if a.ndim == 3 else a[:, :, None], m.tolist(), _BORDERS[border], fill, _INTERPOLATIONS[interpolation]
-    )
+        m = (np.array(m) @ magnify).tolist()
+    out = _core.warp(a if a.ndim == 3 else a[:, :, None], m, _BORDERS[border], fill, _INTERPOLATIONS[interpolation])
     return out if image.ndim == 3 else out[:, :, 0]
 
 
@@ -216,7 +213,7 @@ def covering_zoom(motions: Sequence[Motion], shape: tuple[int, int]) -> float:
     corners = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)]) * half
     inverse_zoom = 1.0
     for motion in motions:
-        m = Motion(motion.rotation_deg, motion.tx, motion.ty, shape=(h, w)).matrix
+        m = np.array(rigid_rows(motion.rotation_deg, motion.tx, motion.ty, (h, w)))
         offset = m[:, :2] @ half + m[:, 2] - half  # where the centre samples, from the centre
         for u in corners @ m[:, :2].T:
             for axis in (0, 1):

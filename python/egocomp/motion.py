@@ -142,11 +142,7 @@ class Motion:
         """2×3 float64 mapping previous-frame coordinates to current-frame coordinates:
         ``cv2.getRotationMatrix2D(c, rotation_deg, 1.0)`` with ``(tx, ty)`` added to its last
         column, so ``cv2.warpAffine(prev, motion.matrix, (W, H))`` reproduces the motion."""
-        h, w = self.shape
-        cx, cy = (w - 1) / 2.0, (h - 1) / 2.0
-        a = math.cos(math.radians(self.rotation_deg))
-        b = math.sin(math.radians(self.rotation_deg))
-        return np.array([[a, b, (1 - a) * cx - b * cy + self.tx], [-b, a, b * cx + (1 - a) * cy + self.ty]])
+        return np.array(rigid_rows(self.rotation_deg, self.tx, self.ty, self.shape))
 
     def inverse(self) -> Motion:
         """The motion that undoes this one (from the current frame back to the previous), with the
@@ -284,6 +280,16 @@ def _shape(name: str, value: object) -> tuple[int, int]:
 
 # The core's failures by text: importing fails if a text of the core's and one of Failure's differ.
 _FAILURES = {f: Failure(f.text) for f in _core.Failure.all()}
+
+
+def rigid_rows(rotation_deg: float, tx: float, ty: float, shape: tuple[int, int]) -> list[list[float]]:
+    """The two rows of :attr:`Motion.matrix` of a motion with these fields, for frames of
+    ``shape``, as lists of floats."""
+    h, w = shape
+    cx, cy = (w - 1) / 2.0, (h - 1) / 2.0
+    a = math.cos(math.radians(rotation_deg))
+    b = math.sin(math.radians(rotation_deg))
+    return [[a, b, (1 - a) * cx - b * cy + tx], [-b, a, b * cx + (1 - a) * cy + ty]]
 
 
 def from_core(m: _core.Motion, shape: tuple[int, int]) -> Motion:

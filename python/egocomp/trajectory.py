@@ -50,7 +50,7 @@ import numpy as np
 
 from ._arrays import integer
 from .camera import Intrinsics
-from .motion import Motion
+from .motion import Motion, rigid_rows
 
 __all__ = [
     "Causal",
@@ -113,7 +113,7 @@ def uncovered(fix: Motion, shape: tuple[int, int], zoom: float = 1.0) -> float:
     magnify = np.eye(3)
     magnify[:2, :2] /= zoom
     magnify[:2, 2] = c * (1.0 - 1.0 / zoom)
-    sample = np.vstack([Motion(fix.rotation_deg, fix.tx, fix.ty, shape=shape).matrix, [0.0, 0.0, 1.0]]) @ magnify
+    sample = np.array(rigid_rows(fix.rotation_deg, fix.tx, fix.ty, shape) + [[0.0, 0.0, 1.0]]) @ magnify
     return uncovered_share(np.linalg.inv(sample), shape)
 
 

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from ..compensation import compensate
-from ..motion import Motion
+from ..motion import Motion, rigid_rows
 from . import evaluation, real
 
 METHODS = ("egocomp", "egocomp-seed")  # the default, and the paper's estimate alone
@@ -55,7 +55,7 @@ def end_point_error(estimate: Motion, truth: Motion) -> float:
     h, w = truth.shape
     corners = np.array([[0.0, 0.0, 1.0], [w - 1.0, 0.0, 1.0], [0.0, h - 1.0, 1.0], [w - 1.0, h - 1.0, 1.0]]).T
     shape = truth.shape
-    e = Motion(estimate.rotation_deg, estimate.tx, estimate.ty, shape=shape).matrix
+    e = np.array(rigid_rows(estimate.rotation_deg, estimate.tx, estimate.ty, shape))
     return float(np.max(np.hypot(*((e - truth.matrix) @ corners))))
 
 
