@@ -109,12 +109,21 @@ def gait(tmp_path_factory):
 def test_the_lab_command_writes_every_method_side_by_side(gait, tmp_path):
     assert stabilization.main(["--recording", str(gait), "--quick", "--out", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / "stabilization.json").read_text())
-    methods = [stabilization.RAW, *stabilization.EGOCOMP_RUNS, *peers.PEERS]
+    methods = [stabilization.RAW, *stabilization.MEASUREMENTS, *stabilization.EGOCOMP_RUNS, *peers.PEERS]
     assert [r["method"] for r in doc["rows"]] == methods
     assert doc["frames"] == QUICK and doc["size"] == "{}x{}".format(*GAIT_SIZE)
     for r in doc["rows"]:
         assert r["error"] is None and r["quality"] is not None, r
-        assert (r["ms_per_frame"] is None) == (r["kind"] == "raw"), r
+        assert (r["ms_per_frame"] is None) == (r["kind"] in ("raw", "measurement")), r
+    # The measurement rows are the raw video, encoded or zoomed by the default crop's, no more.
+    quality = {r["method"]: r["quality"] for r in doc["rows"]}
+    encoded, zoomed, both = (quality[name] for name in stabilization.MEASUREMENTS)
+    assert stabilization.MEASURED_ZOOM == 1.25
+    # (The scoring's own fit of each frame's map leaves a sliver of a border after encoding.)
+    assert encoded["cropping_ratio"] == pytest.approx(1.0, abs=0.01) and encoded["uncovered"] < 0.005
+    for q in (zoomed, both):
+        assert q["cropping_ratio"] == pytest.approx(0.8, abs=0.01) and q["uncovered"] < 0.005
+        assert q["distortion"] == pytest.approx(1.0, abs=0.02)
     table = (tmp_path / "stabilization.md").read_text().splitlines()
     assert table[0] == "| method | SS | SSd | shake px | shake ° | CR | distortion | uncovered | ITF | ms a frame |"
     assert [line.split(" | ")[0].lstrip("| ") for line in table[2 : 2 + len(methods)]] == methods
@@ -161,5 +170,9 @@ def test_a_peer_that_fails_is_a_row_with_its_error(gait, tmp_path, monkeypatch):
     monkeypatch.setattr(stabilization, "EGOCOMP_RUNS", {})
     monkeypatch.setattr(peers, "PEERS", {"broken": peers.Peer("broken", "", ".mp4", broken)})
     rows, _ = stabilization.run(gait, tmp_path, max_frames=20)
-    assert [(r.method, r.error) for r in rows] == [(stabilization.RAW, None), ("broken", "broken: not installed")]
+    assert [(r.method, r.error) for r in rows] == [
+        (stabilization.RAW, None),
+        *((name, None) for name in stabilization.MEASUREMENTS),
+        ("broken", "broken: not installed"),
+    ]
     assert "- broken: broken: not installed" in stabilization.markdown(rows)

@@ -6,6 +6,9 @@ runs, on one recording (by default the shared real clip, ``tum_fr1_rpy`` in
 
 - the raw video, the recording's images as :func:`egocomp.lab.peers.raw_video` writes them
   (lossless), which the peers read and every output is scored against;
+- that video changed only as the outputs' scoring sees them (:data:`MEASUREMENTS`): encoded as
+  the outputs are, zoomed by the default crop's zoom, and both, which show what the measurement
+  alone moves;
 - ``egocomp stabilize`` in each of :data:`EGOCOMP_RUNS` (and, given ``--intrinsics``, of
   :data:`ROTATION_RUNS`), as a command of its own (it reads the recording itself and writes H.264);
 - each of :data:`egocomp.lab.peers.PEERS` on the raw video.
@@ -39,15 +42,19 @@ from typing import Any
 
 import numpy as np
 
+from ..compensation import compensate
 from ..data import data_dir
-from ..io import Recording, open_recording
+from ..io import Recording, VideoWriter, open_recording
 from ..io.files import VideoFrames
+from ..motion import Motion
 from ..quality import MIN_PATH, score, track, windowed_shake
+from ..trajectory import L1Path
 from . import peers
 
 __all__ = [
     "COLUMNS",
     "EGOCOMP_RUNS",
+    "MEASUREMENTS",
     "QUICK_FRAMES",
     "QUICK_SCORED",
     "ROTATION_RUNS",
@@ -80,6 +87,14 @@ QUICK_SCORED = 20
 WINDOW_SECONDS = 2.0
 QUICK_WINDOW_SECONDS = 0.4
 RAW = "raw (unstabilised)"
+# The zoom of the default path's crop window, which every output of it shows.
+MEASURED_ZOOM = 1.0 / float(L1Path().crop)
+# The raw video changed only as the outputs' measurement sees them (see _measurement_videos).
+MEASUREMENTS = (
+    "raw, encoded as the outputs are",
+    f"raw, zoomed {MEASURED_ZOOM:g}× (the default crop's zoom)",
+    f"raw, zoomed {MEASURED_ZOOM:g}× and encoded",
+)
 # The table's columns: a heading, and the Quality field with its format (None: the time).
 COLUMNS: tuple[tuple[str, str | None, str], ...] = (
     ("SS", "ss", ".3f"),
@@ -102,8 +117,9 @@ class Row:
     ----------
     method : str
         Its name.
-    kind : {"raw", "egocomp", "peer"}
-        What it is.
+    kind : {"raw", "measurement", "egocomp", "peer"}
+        What it is: a measurement row is the raw video changed only as the outputs' scoring sees
+        them (:data:`MEASUREMENTS`).
     settings : str
         How it was run: the command, or the peer's call.
     frames_in, frames_out : int
@@ -252,6 +268,10 @@ def run(
     h, w = first_image.shape[:2]
 
     rows = [Row(RAW, "raw", peers.RAW_VIDEO, frames, frames)]
+    outputs: dict[str, Path] = {}
+    for name, (settings, path) in _measurement_videos(raw, videos, fps).items():
+        rows.append(Row(name, "measurement", settings, frames, frames))
+        outputs[name] = path
     runs = dict(EGOCOMP_RUNS)
     if intrinsics is not None:
         runs.update({name: [*extra, "--intrinsics", intrinsics] for name, extra in ROTATION_RUNS.items()})
@@ -260,10 +280,9 @@ def run(
         rows.append(Row(name, "egocomp", command, frames))
     for peer in peers.PEERS.values():
         rows.append(Row(peer.name, "peer", peer.settings, frames))
-    outputs: dict[str, Path] = {}
     for _ in range(repeats):
         for row in rows:
-            if row.kind == "raw" or row.error is not None:
+            if row.kind in ("raw", "measurement") or row.error is not None:
                 continue
             try:
                 if row.kind == "egocomp":
@@ -324,6 +343,35 @@ def run(
         "window_seconds": window,
     }
     return rows, about
+
+
+def _measurement_videos(raw: Path, videos: Path, fps: float) -> dict[str, tuple[str, Path]]:
+    """The raw video as each of :data:`MEASUREMENTS`, by name: its settings and its path.
+
+    Encoded as the outputs are (:data:`egocomp.lab.peers.OUTPUT_VIDEO`), zoomed about its centre by
+    :data:`MEASURED_ZOOM` (one fixed map for every frame, which adds no motion; lossless), and
+    both. None of them is steadier or shakier than the raw video, so what they score beyond it is
+    the measurement's own doing: the encoding's noise and the zoom's magnification of the frames the
+    tracker reads."""
+    frames = [f.image for f in VideoFrames(raw) if f.image is not None]
+    zoomed = [compensate(f, Motion.identity(f.shape[:2]), zoom=MEASURED_ZOOM) for f in frames]
+    zoom = f"egocomp.compensate(frame, Motion.identity(), zoom={MEASURED_ZOOM:g})"
+    out: dict[str, tuple[str, Path]] = {}
+    for name, images, encoded, settings in (
+        (MEASUREMENTS[0], frames, True, peers.OUTPUT_VIDEO),
+        (MEASUREMENTS[1], zoomed, False, f"{zoom}, {peers.RAW_VIDEO}"),
+        (MEASUREMENTS[2], zoomed, True, f"{zoom}, {peers.OUTPUT_VIDEO}"),
+    ):
+        if encoded:
+            path = videos / f"{_slug(name)}.mp4"
+            with VideoWriter(path, fps=fps, crf=peers.CRF) as writer:
+                for image in images:
+                    writer.write(image)
+        else:
+            path = videos / f"{_slug(name)}{peers.RAW_SUFFIX}"
+            peers.raw_video(images, path, fps=fps)
+        out[name] = (settings, path)
+    return out
 
 
 def _images(video: Path, start: int, count: int) -> list[np.ndarray]:
