@@ -685,8 +685,8 @@ def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         f"- **The input.** The clip's colour frames as one video, {doc['raw_video']}, which every peer reads and "
         "every output is scored against; egocomp reads the recording itself (its depth and colour PNGs). The raw "
         "row scores that video as it is.",
-        f"- **The measurement rows** ({', '.join(r['method'] for r in doc['rows'] if r['kind'] == 'measurement')}) "
-        "are that video changed only as the outputs' scoring sees them: encoded as the outputs are, and zoomed about "
+        f"- **The {sum(r['kind'] == 'measurement' for r in doc['rows'])} rows after it** are that video changed "
+        "only as the outputs' scoring sees them: encoded as the outputs are, and zoomed about "
         "its centre by the default crop's zoom (one fixed map for every frame, which adds no motion). None is "
         "steadier or shakier than the raw video, so what they score beyond the raw row is the measurement's own "
         "doing (the encoding's noise, and the zoom's magnification of what the tracker reads), the size of a "
