@@ -248,6 +248,31 @@ impl Estimator {
             curr: (c.view(), curr_mask),
         });
         check_size(prev.dim(), &self.config)?;
+        if let Some(camera) = self.intrinsics {
+            let frames = odometry::Frames {
+                prev: prev.view(),
+                curr: curr.view(),
+                prev_mask: prev_mask.as_ref().map(|m| m.view()),
+                curr_mask: curr_mask.as_ref().map(|m| m.view()),
+                images: pose_images.map(|[p, c]| [p.view(), c.view()]),
+            };
+            return self.estimate_pose(frames, &camera, |estimator| {
+                estimator.estimate_in_plane(prev, curr, prev_mask, curr_mask, None)
+            });
+        }
+        self.estimate_in_plane(prev, curr, prev_mask, curr_mask, images)
+    }
+
+    /// The in-plane estimate of a pair (at the working size, then in the frames' pixels), and the
+    /// next one's prior.
+    fn estimate_in_plane(
+        &mut self,
+        prev: &Depth,
+        curr: &Depth,
+        prev_mask: Option<ArrayView2<bool>>,
+        curr_mask: Option<ArrayView2<bool>>,
+        images: Option<Images>,
+    ) -> Result<Motion> {
         let dim = prev.dim();
         let k = self
             .config
@@ -292,66 +317,85 @@ impl Estimator {
         self.last = motion
             .ok()
             .then_some(((motion.rotation_deg, motion.tx, motion.ty), dim));
-        if let Some(camera) = self.intrinsics {
-            let frames = odometry::Frames {
-                prev: prev.view(),
-                curr: curr.view(),
-                prev_mask: prev_mask.as_ref().map(|m| m.view()),
-                curr_mask: curr_mask.as_ref().map(|m| m.view()),
-                images: pose_images.map(|[p, c]| [p.view(), c.view()]),
-            };
-            motion = self.estimate_pose(frames, motion, &camera)?;
-        }
         Ok(motion)
     }
 
     /// The 6-DoF odometry of `frames`, started from the last pose (in a stream, with
-    /// `refine_prior`) and from the in-plane `motion` (if it was estimated, with `pose_lift`):
-    /// the pose's projection as the motion, or a failure, with `motion`'s counts.
+    /// `refine_prior`), and, with `pose_lift`, from the in-plane estimate (`in_plane`) too where
+    /// there is no such pose, or where the alignment from it failed or went beyond its reach
+    /// ([`Outcome::Aligned`]'s `far`): the pose's projection as the motion (the next in-plane
+    /// estimate's prior), or a failure, with the in-plane estimate's counts if it was made.
     fn estimate_pose(
         &mut self,
         frames: odometry::Frames,
-        motion: Motion,
         camera: &Intrinsics,
+        mut in_plane: impl FnMut(&mut Estimator) -> Result<Motion>,
     ) -> Result<Motion> {
-        let config = &self.config;
         let dim = frames.prev.dim();
-        let prior = (self.reuse && config.refinement.prior)
+        let prior = (self.reuse && self.config.refinement.prior)
             .then_some(self.last_pose)
             .flatten()
             .filter(|&(_, shape)| shape == dim)
             .map(|(pose, _)| pose);
-        let in_plane = (config.pose.lift && motion.ok()).then_some((
-            motion.rotation_deg,
-            motion.tx,
-            motion.ty,
-        ));
-        let starts = Starts { prior, in_plane };
-        let never_worse = config.refinement.never_worse;
-        let outcome = self
+        let (params, never_worse) = (self.config.pose, self.config.refinement.never_worse);
+        let lifted = |m: &Motion| m.ok().then_some((m.rotation_deg, m.tx, m.ty));
+        let mut made = None;
+        if params.lift && prior.is_none() {
+            made = Some(in_plane(self)?);
+        }
+        let starts = Starts {
+            prior,
+            in_plane: made.as_ref().and_then(lifted),
+        };
+        let mut outcome = self
             .odometry
-            .estimate(frames, camera, starts, &config.pose, never_worse)?;
+            .estimate(frames, camera, starts, &params, never_worse)?;
+        let again = !matches!(outcome, Outcome::Aligned { far: false, .. });
+        if params.lift && made.is_none() && again {
+            let motion = in_plane(self)?;
+            if let Some(start) = lifted(&motion) {
+                let starts = Starts {
+                    prior,
+                    in_plane: Some(start),
+                };
+                let retry = self
+                    .odometry
+                    .estimate(frames, camera, starts, &params, never_worse)?;
+                // A far alignment is kept over a failed one.
+                if matches!(retry, Outcome::Aligned { .. })
+                    || !matches!(outcome, Outcome::Aligned { .. })
+                {
+                    outcome = retry;
+                }
+            }
+            made = Some(motion);
+        }
+        let counts = made.map_or((0, 0, 0), |m| (m.n_objects, m.n_estimates, m.n_inliers));
         self.last_pose = None;
-        let (n_objects, n_estimates) = (motion.n_objects, motion.n_estimates);
+        self.last = None;
         Ok(match outcome {
             Outcome::Aligned {
                 pose,
                 in_plane: (rotation_deg, tx, ty),
                 uncertainty,
+                ..
             } => {
                 self.last_pose = Some((pose, dim));
+                self.last = Some(((rotation_deg, tx, ty), dim));
                 Motion {
                     rotation_deg,
                     tx,
                     ty,
                     failure: None,
                     confidence: 1.0 / (1.0 + uncertainty),
+                    n_objects: counts.0,
+                    n_estimates: counts.1,
+                    n_inliers: counts.2,
                     pose: Some(pose.matrix()),
-                    ..motion
                 }
             }
-            Outcome::NotImproved => Motion::failed(Failure::NotImproved, n_objects, n_estimates),
-            Outcome::TooFewPoints => Motion::failed(Failure::TooFewPoints, n_objects, n_estimates),
+            Outcome::NotImproved => Motion::failed(Failure::NotImproved, counts.0, counts.1),
+            Outcome::TooFewPoints => Motion::failed(Failure::TooFewPoints, counts.0, counts.1),
         })
     }
 

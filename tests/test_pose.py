@@ -11,6 +11,7 @@ import egocomp
 import numpy as np
 import pytest
 from egocomp.lab import groundtruth, real
+from helpers import warp_depth
 
 CAMERA = egocomp.Intrinsics(517.3, 516.5, 318.6, 255.3)
 CLIP = "tum_fr1_rpy"
@@ -159,3 +160,36 @@ def test_the_pose_with_the_image_turns_closer_to_the_ground_truth(clip):
     assert pose[:, 0].mean() < depth_only[:, 0].mean() and pose[:, 0].mean() < plane[:, 0].mean()
     # ECC's on these pairs, at the image instants: 0.170° mean, 1.11 px in y.
     assert pose[:, 0].mean() <= 0.170 and pose[:, 2].mean() <= 1.11, pose.mean(axis=0)
+
+
+def test_a_motion_beyond_the_alignments_reach_is_found_from_the_in_plane_start(clip):
+    # A third of the frame's width in one pair: far beyond what Gauss-Newton reaches from the last
+    # pose (the identity, from the first pair). From there the alignment goes astray (or moves
+    # most of the points out of view, which is refused); the in-plane estimate, tried as a start
+    # then, finds the motion.
+    frame = clip.depth[0]
+    for tx, rotation in ((200.0, 0.0), (250.0, 0.0), (-200.0, 10.0)):
+        far = warp_depth(frame, rotation, tx=tx)
+        found = {}
+        for lift in (True, False):
+            stream = egocomp.Estimator(egocomp.EstimatorConfig(pose_lift=lift), intrinsics=CAMERA)
+            assert stream.estimate(frame, frame).ok
+            found[lift] = stream.estimate(frame, far)
+        m = found[True]
+        assert m.ok and abs(m.tx - tx) < 0.15 * abs(tx) and abs(m.rotation_deg - rotation) < 4.0, m
+        astray = found[False]
+        assert not astray.ok or abs(astray.tx - tx) > 0.25 * abs(tx) or abs(astray.rotation_deg - rotation) > 20, astray
+
+
+def test_in_a_stream_the_last_pose_aligns_the_in_plane_estimate_is_not_made(clip):
+    # Each pair of the clip from the last pair's pose (the first from a repeated frame's, the
+    # identity): the alignment stays within its reach, so the in-plane start is never made, and
+    # the motions are those of the odometry without it, to the bit.
+    motions = {}
+    for lift in (True, False):
+        stream = egocomp.Estimator(egocomp.EstimatorConfig(pose_lift=lift), intrinsics=CAMERA)
+        stream.estimate(clip.depth[0], clip.depth[0])
+        motions[lift] = [stream.estimate(p, c) for p, c in zip(clip.depth[:30], clip.depth[1:31])]
+    assert all(m.ok for m in motions[True])
+    assert motions[True] == motions[False]
+    assert all(np.array_equal(a.pose, b.pose) for a, b in zip(motions[True], motions[False]))

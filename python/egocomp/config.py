@@ -179,7 +179,12 @@ class EstimatorConfig:
     pose_lift : bool
         The in-plane estimate, lifted to a pose (a roll about the optical axis and a sideways step
         at the frame's median range), is one of the 6-DoF odometry's starts, with the identity and,
-        in a stream with ``refine_prior``, the last pair's pose. Default on.
+        in a stream with ``refine_prior``, the last pair's pose. It is made only where it can
+        help: where there is no last pose, or where the alignment from the others failed or
+        moved its in-plane projection more than two pixels of the coarsest level from its
+        start (beyond what Gauss–Newton is sure to reach); the pair is then aligned again with
+        it among the starts. Otherwise the 6-DoF motion's counts (``n_objects``,
+        ``n_estimates``, ``n_inliers``) are 0. Default on.
     parallel_threshold : int
         ``estimate_sequence`` runs pairs in parallel only when there are at least this many (and
         the pool has more than one thread).

@@ -44,9 +44,11 @@ class Estimator:
         The depth camera's. With them each estimate is the camera's 6-DoF motion
         (:attr:`Motion.pose`), aligned in the core on the range frames (and their images, when
         given): a dense coarse-to-fine Gauss–Newton alignment on inverse range and intensity with
-        robust weights, after DVO (Kerl, Sturm & Cremers, ICRA 2013), started from the identity,
-        the in-plane estimate lifted to a pose (``EstimatorConfig.pose_lift``) and, in a stream
-        with ``refine_prior``, the last pair's pose. The in-plane fields of the motion are the
+        robust weights, after DVO (Kerl, Sturm & Cremers, ICRA 2013), started from the identity
+        and, in a stream with ``refine_prior``, the last pair's pose; the in-plane estimate,
+        lifted to a pose (``EstimatorConfig.pose_lift``), is made and tried as a start too where
+        there is no last pose, or where the alignment failed or went farther from its start than
+        it can be trusted to reach. The in-plane fields of the motion are the
         pose's projection, made as the ground truth's is (``docs/conventions.md``, "Pose"), and
         ``refine_never_worse`` refuses a pose that aligns the frames worse than the identity
         (with images, one that makes either the range or the image worse). The frames must be

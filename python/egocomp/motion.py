@@ -72,7 +72,8 @@ class Motion:
         (``docs/results/confidence.md``). For the paper's estimate alone, the fraction of the
         translation estimates kept as inliers.
     n_objects : int
-        Objects matched between the frames.
+        Objects matched between the frames (by the paper's estimate: 0 where a 6-DoF estimate did
+        not make it, ``EstimatorConfig.pose_lift``).
     n_estimates : int
         (object, point set) pairs with an ellipse fit in both frames.
     n_inliers : int

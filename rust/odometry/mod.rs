@@ -199,6 +199,15 @@ const CONVERGED: f64 = 3e-4;
 /// thousands of the in-plane motion's own grid.
 const JACOBIAN_POINTS: usize = 512;
 
+/// How far, in pixels of the coarsest level, an alignment can be trusted to have come from its
+/// start (see [`Outcome::Aligned`]).
+const REACH: f64 = 2.0;
+
+/// The least share of the points in view with no motion that an aligned pose keeps in view: a
+/// motion between consecutive frames that leaves more than half of the view is beyond what the
+/// frames can show of it.
+const MIN_OVERLAP: f64 = 0.5;
+
 /// The difference of two mean losses (in units of the scales squared) that is round-off: the
 /// geometric residual of a point that has not moved is `ρ − 1/(1/ρ)`, a few ulps, not 0.
 const ROUND_OFF: f64 = 1e-12;
@@ -250,12 +259,16 @@ pub fn lift(
 /// What the odometry gives.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Outcome {
-    /// The pose, its in-plane projection `(θ°, tx, ty)` and the end-point error (pixels of the
-    /// frame, at half its diagonal from the centre) its covariance predicts for that projection.
+    /// The pose, its in-plane projection `(θ°, tx, ty)`, the end-point error (pixels of the
+    /// frame, at half its diagonal from the centre) its covariance predicts for that projection,
+    /// and whether the alignment moved that projection farther from its start's than
+    /// [`REACH`] pixels of the coarsest level: beyond what Gauss–Newton is sure to reach, so that
+    /// a start nearer the motion may align the frames better.
     Aligned {
         pose: Pose,
         in_plane: (f64, f64, f64),
         uncertainty: f64,
+        far: bool,
     },
     /// The pose aligned the frames worse than the identity (in either channel, with images).
     NotImproved,
@@ -415,7 +428,8 @@ impl Odometry {
                 best = (c, start);
             }
         }
-        let (mut pose, mut last) = (best.1, None);
+        let start = best.1;
+        let (mut pose, mut last) = (start, None);
         for k in (0..self.levels).rev() {
             if k != coarsest {
                 self.points_of(k, camera);
@@ -445,10 +459,14 @@ impl Odometry {
             return Ok(Outcome::TooFewPoints);
         };
         let uncertainty = self.projected_error(&pose, &covariance, camera, dim);
+        let reach = REACH * f64::from(1u32 << (self.finest + coarsest as u32));
+        let far = projection::in_plane(&start, &self.grid, camera, dim)
+            .is_none_or(|from| end_point_distance(from, in_plane, dim) > reach);
         Ok(Outcome::Aligned {
             pose,
             in_plane,
             uncertainty,
+            far,
         })
     }
 
@@ -631,7 +649,7 @@ impl Odometry {
     }
 
     /// The mean Huber loss of each channel's residuals (in units of its scale) over the points
-    /// of level `k` whose sample is valid, at `pose`.
+    /// of level `k` whose sample is valid, at `pose`, and how many those are.
     fn cost(
         &self,
         k: usize,
@@ -643,15 +661,18 @@ impl Odometry {
         let fields = self.fields_at(k, depth);
         let sums = kernels::costs(&self.points, pose, camera, fields, scales.inverse());
         let used = [fields.depth.is_some(), fields.intensity.is_some()];
-        Costs(std::array::from_fn(|c| {
-            used[c].then(|| {
-                if sums[c].1 == 0 {
-                    f64::NAN
-                } else {
-                    sums[c].0 / sums[c].1 as f64
-                }
-            })
-        }))
+        Costs {
+            mean: std::array::from_fn(|c| {
+                used[c].then(|| {
+                    if sums[c].1 == 0 {
+                        f64::NAN
+                    } else {
+                        sums[c].0 / sums[c].1 as f64
+                    }
+                })
+            }),
+            valid: sums.map(|(_, n)| n),
+        }
     }
 
     /// The normal equations `H ξ = −b` of one Gauss–Newton iteration at `pose`.
@@ -759,30 +780,45 @@ impl Odometry {
     }
 }
 
-/// Each channel's cost (`None` for a channel not in use, NaN for one with no valid sample).
+/// Each channel's cost (`None` for a channel not in use, NaN for one with no valid sample), and
+/// the points whose sample is valid in it.
 #[derive(Clone, Copy, Debug)]
-struct Costs([Option<f64>; 2]);
+struct Costs {
+    mean: [Option<f64>; 2],
+    valid: [usize; 2],
+}
 
 impl Costs {
     /// The sum over the channels in use, `None` if one has no valid sample.
     fn total(&self) -> Option<f64> {
-        let sum: f64 = self.0.iter().flatten().sum();
+        let sum: f64 = self.mean.iter().flatten().sum();
         (!sum.is_nan()).then_some(sum)
     }
 
     /// Whether these costs are no worse than `other`'s in total and in the photometric channel
     /// (so that a motion that makes the image worse is never taken), `false` where either has
     /// no valid sample. Within [`ROUND_OFF`]: a repeated frame is aligned by the identity and by
-    /// a pose a rounding error away from it.
+    /// a pose a rounding error away from it. And whether they keep in view at least
+    /// [`MIN_OVERLAP`] of the points `other` does in each channel: a pose that moves most of the
+    /// points out of the frame can leave a small mean loss on the few that stay, which is not an
+    /// alignment.
     fn no_worse_than(&self, other: &Costs) -> bool {
         let no_worse = |a: f64, b: f64| a <= b + ROUND_OFF;
         let total = matches!((self.total(), other.total()), (Some(a), Some(b)) if no_worse(a, b));
-        let image = match (self.0[1], other.0[1]) {
+        let image = match (self.mean[1], other.mean[1]) {
             (Some(a), Some(b)) => no_worse(a, b),
             _ => true,
         };
-        total && image
+        let overlap = (0..2).all(|c| self.valid[c] as f64 >= MIN_OVERLAP * other.valid[c] as f64);
+        total && image && overlap
     }
+}
+
+/// How far apart two in-plane motions `(θ°, tx, ty)` of `dim` frames move a point at half the
+/// frame's diagonal from its centre, at most (pixels).
+fn end_point_distance(a: (f64, f64, f64), b: (f64, f64, f64), (h, w): (usize, usize)) -> f64 {
+    let r = (w as f64).hypot(h as f64) / 2.0;
+    (a.1 - b.1).hypot(a.2 - b.2) + r * (a.0 - b.0).to_radians().abs()
 }
 
 /// The squared central-difference gradient of `plane` at pixel `i`, NaN on the border or where

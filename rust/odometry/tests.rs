@@ -160,6 +160,7 @@ fn aligned(outcome: Outcome) -> (Pose, (f64, f64, f64), f64) {
             pose,
             in_plane,
             uncertainty,
+            ..
         } => (pose, in_plane, uncertainty),
         other => panic!("not aligned: {other:?}"),
     }
