@@ -261,9 +261,9 @@ pub fn lift(
 pub enum Outcome {
     /// The pose, its in-plane projection `(θ°, tx, ty)`, the end-point error (pixels of the
     /// frame, at half its diagonal from the centre) its covariance predicts for that projection,
-    /// and whether the alignment moved that projection farther from its start's than
-    /// [`REACH`] pixels of the coarsest level: beyond what Gauss–Newton is sure to reach, so that
-    /// a start nearer the motion may align the frames better.
+    /// and whether the alignment moved that projection farther from its start's than two pixels
+    /// of the coarsest level: beyond what Gauss–Newton is sure to reach, so that a start nearer
+    /// the motion may align the frames better.
     Aligned {
         pose: Pose,
         in_plane: (f64, f64, f64),
