@@ -238,15 +238,7 @@ impl Estimator {
             });
         }
         let refinement = &self.config.refinement;
-        let pose_images = images.filter(|_| refinement.image);
-        // With intrinsics the in-plane estimate is only a start of the odometry, which aligns the
-        // images itself: it is made from the depth alone.
-        let images =
-            images.filter(|_| refinement.enabled && refinement.image && self.intrinsics.is_none());
-        let images = images.map(|[p, c]| Images {
-            prev: (p.view(), prev_mask),
-            curr: (c.view(), curr_mask),
-        });
+        let (enabled, image) = (refinement.enabled, refinement.image);
         check_size(prev.dim(), &self.config)?;
         if let Some(camera) = self.intrinsics {
             let frames = odometry::Frames {
@@ -254,12 +246,18 @@ impl Estimator {
                 curr: curr.view(),
                 prev_mask: prev_mask.as_ref().map(|m| m.view()),
                 curr_mask: curr_mask.as_ref().map(|m| m.view()),
-                images: pose_images.map(|[p, c]| [p.view(), c.view()]),
+                images: images.filter(|_| image).map(|[p, c]| [p.view(), c.view()]),
             };
+            // The in-plane estimate is only a start of the odometry, which aligns the images
+            // itself: it is made from the depth alone.
             return self.estimate_pose(frames, &camera, |estimator| {
                 estimator.estimate_in_plane(prev, curr, prev_mask, curr_mask, None)
             });
         }
+        let images = images.filter(|_| enabled && image).map(|[p, c]| Images {
+            prev: (p.view(), prev_mask),
+            curr: (c.view(), curr_mask),
+        });
         self.estimate_in_plane(prev, curr, prev_mask, curr_mask, images)
     }
 
