@@ -176,3 +176,24 @@ def test_a_peer_that_fails_is_a_row_with_its_error(gait, tmp_path, monkeypatch):
         ("broken", "broken: not installed"),
     ]
     assert "- broken: broken: not installed" in stabilization.markdown(rows)
+
+
+@pytest.mark.slow
+def test_truth_rows_stabilise_the_clip_with_its_own_poses(data_dir, tmp_path, monkeypatch):
+    """A truth row renders the raw video through a mode fed the ground truth's in-plane motions: the
+    lock mode then holds the clip nearly still, which inverted or misplaced motions could not."""
+    from egocomp.trajectory import L1Path, Lock
+
+    for runs in ("EGOCOMP_RUNS", "ROTATION_RUNS"):
+        monkeypatch.setattr(stabilization, runs, {})
+    monkeypatch.setattr(peers, "PEERS", {})
+    monkeypatch.setattr(stabilization, "TRUTH_RUNS", {"lock": Lock(), "path": L1Path()})
+    clip = data_dir / "tum_fr1_rpy"
+    rows, about = stabilization.run(clip, tmp_path, max_frames=20, intrinsics="tum-fr1")
+    assert [(r.method, r.kind) for r in rows[-2:]] == [("lock", "truth"), ("path", "truth")]
+    assert all(r.error is None and r.ms == [] and r.frames_out == 20 for r in rows)
+    q = {r.method: r.quality for r in rows}
+    assert q["lock"]["itf"] > q[stabilization.RAW]["itf"] + 3.0, q
+    assert q["path"]["uncovered"] < 0.005 and q["path"]["cropping_ratio"] == pytest.approx(0.8, abs=0.01)
+    # Without intrinsics, or on a recording without poses, there are none.
+    assert not any(r.kind == "truth" for r in stabilization.run(clip, tmp_path / "none", max_frames=20)[0])

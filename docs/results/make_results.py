@@ -691,6 +691,17 @@ def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         "steadier or shakier than the raw video, so what they score beyond the raw row is the measurement's own "
         "doing (the encoding's noise, and the zoom's magnification of what the tracker reads), the size of a "
         "difference between two methods that it cannot tell from noise.",
+        *(
+            [
+                f"- **The {truth} rows of the ground truth's motions** are that video stabilised by egocomp's own "
+                "path, fed not its estimates but each pair's true in-plane motion at the images' instants (from the "
+                "clip's motion-capture poses, as [the ground-truth page](groundtruth.md) defines it), and rendered as "
+                "egocomp renders: what the path under its crop window and the measurement leave when the estimates "
+                "have no error. They are rendered in the lab's process, so they have no time."
+            ]
+            if (truth := sum(r["kind"] == "truth" for r in doc["rows"]))
+            else []
+        ),
         f"- **The outputs** are {doc['output_video']}, as egocomp's writer encodes them, for egocomp, vid.stab and "
         "VidGear; vidstab writes its own default, MJPG.",
         *settings,

@@ -11,7 +11,10 @@ runs, on one recording (by default the shared real clip, ``tum_fr1_rpy`` in
   alone moves;
 - ``egocomp stabilize`` in each of :data:`EGOCOMP_RUNS` (and, given ``--intrinsics``, of
   :data:`ROTATION_RUNS`), as a command of its own (it reads the recording itself and writes H.264);
-- each of :data:`egocomp.lab.peers.PEERS` on the raw video.
+- each of :data:`egocomp.lab.peers.PEERS` on the raw video;
+- given ``--intrinsics``, on a recording with poses, each of :data:`TRUTH_RUNS`: the mode's
+  corrections of the ground truth's own in-plane motions, rendered as egocomp renders, which show
+  what the path and the measurement leave when the estimates have no error.
 
 Every output is scored by :func:`egocomp.quality.score` against the raw video (the SIFT tracker,
 the field's); when an output gives fewer frames than the rest (VidGear drops its window's), every
@@ -42,14 +45,17 @@ from typing import Any
 
 import numpy as np
 
+from ..camera import Intrinsics
+from ..cli import parse_intrinsics
 from ..compensation import compensate
 from ..data import data_dir
 from ..io import Recording, VideoWriter, open_recording
 from ..io.files import VideoFrames
 from ..motion import Motion
 from ..quality import MIN_PATH, score, track, windowed_shake
-from ..trajectory import L1Path
-from . import peers
+from ..trajectory import L1Path, Mode, live
+from . import groundtruth, peers
+from .real import Camera, load_recording, metres
 
 __all__ = [
     "COLUMNS",
@@ -59,6 +65,7 @@ __all__ = [
     "QUICK_SCORED",
     "ROTATION_RUNS",
     "Row",
+    "TRUTH_RUNS",
     "main",
     "markdown",
     "run",
@@ -77,6 +84,12 @@ EGOCOMP_RUNS: dict[str, list[str]] = {
 ROTATION_RUNS: dict[str, list[str]] = {
     "egocomp --model rotation (L1 path, crop 0.8)": ["--model", "rotation"],
     "egocomp --mode live --model rotation": ["--mode", "live", "--model", "rotation"],
+}
+# With --intrinsics, on a recording with poses: these modes' corrections of the ground truth's own
+# in-plane motions (at the images' instants), rendered as `egocomp stabilize` renders its own.
+TRUTH_RUNS: dict[str, Mode] = {
+    "the ground truth's motions, L1 path (crop 0.8)": L1Path(),
+    "the ground truth's motions, --mode live": live(),
 }
 # --quick: the recording's first frames (VidGear gives all but 25 of them, vidstab needs more than
 # 30), and the first frames of each output scored (a score needs 13).
@@ -117,9 +130,10 @@ class Row:
     ----------
     method : str
         Its name.
-    kind : {"raw", "measurement", "egocomp", "peer"}
+    kind : {"raw", "measurement", "truth", "egocomp", "peer"}
         What it is: a measurement row is the raw video changed only as the outputs' scoring sees
-        them (:data:`MEASUREMENTS`).
+        them (:data:`MEASUREMENTS`), a truth row the raw video stabilised with the ground truth's
+        motions (:data:`TRUTH_RUNS`).
     settings : str
         How it was run: the command, or the peer's call.
     frames_in, frames_out : int
@@ -238,25 +252,28 @@ def run(
         Score only each output's first frames (at least 13).
     intrinsics : str, optional
         ``egocomp stabilize --intrinsics``'s value (FX,FY,CX,CY or a preset): the rows of
-        :data:`ROTATION_RUNS` run with it.
+        :data:`ROTATION_RUNS` run with it, and on a recording with poses the rows of
+        :data:`TRUTH_RUNS` are made with it.
     window : float
         The duration, in seconds, of the windows of :attr:`Row.windows`.
 
     Returns
     -------
     rows : list of Row
-        The raw video, then :data:`EGOCOMP_RUNS` (and :data:`ROTATION_RUNS`), then
-        :data:`~egocomp.lab.peers.PEERS`.
+        The raw video, :data:`MEASUREMENTS` (and :data:`TRUTH_RUNS`), then :data:`EGOCOMP_RUNS`
+        (and :data:`ROTATION_RUNS`), then :data:`~egocomp.lab.peers.PEERS`.
     about : dict
         The recording, its frames, size and frame rate, the raw video's encoding and the outputs',
         the repeats.
     """
     if repeats < 1:
         raise ValueError(f"repeats must be at least 1, got {repeats}")
+    camera = parse_intrinsics(intrinsics, "intrinsics")
     out = Path(out)
     videos = out / "videos"
     videos.mkdir(parents=True, exist_ok=True)
     source = open_recording(recording)
+    original = recording
     if max_frames is not None:
         recording = _quick_stack(source, out / "first-frames.npz", max_frames)
         source = open_recording(recording)
@@ -272,6 +289,10 @@ def run(
     for name, (settings, path) in _measurement_videos(raw, videos, fps).items():
         rows.append(Row(name, "measurement", settings, frames, frames))
         outputs[name] = path
+    if camera is not None:
+        for name, (settings, path) in _truth_videos(original, raw, videos, fps, camera, frames).items():
+            rows.append(Row(name, "truth", settings, frames, frames))
+            outputs[name] = path
     runs = dict(EGOCOMP_RUNS)
     if intrinsics is not None:
         runs.update({name: [*extra, "--intrinsics", intrinsics] for name, extra in ROTATION_RUNS.items()})
@@ -282,7 +303,7 @@ def run(
         rows.append(Row(peer.name, "peer", peer.settings, frames))
     for _ in range(repeats):
         for row in rows:
-            if row.kind in ("raw", "measurement") or row.error is not None:
+            if row.kind in ("raw", "measurement", "truth") or row.error is not None:
                 continue
             try:
                 if row.kind == "egocomp":
@@ -370,6 +391,45 @@ def _measurement_videos(raw: Path, videos: Path, fps: float) -> dict[str, tuple[
         else:
             path = videos / f"{_slug(name)}{peers.RAW_SUFFIX}"
             peers.raw_video(images, path, fps=fps)
+        out[name] = (settings, path)
+    return out
+
+
+def _truth_videos(
+    recording: Path | str, raw: Path, videos: Path, fps: float, camera: Intrinsics, frames: int
+) -> dict[str, tuple[str, Path]]:
+    """The raw video stabilised by each of :data:`TRUTH_RUNS` from the recording's ground truth, by
+    name: its settings and its path; none if the recording has no poses or no depth scale.
+
+    Each pair's motion is its true in-plane motion at the images' instants
+    (:func:`egocomp.lab.groundtruth.truths`, with the depth ``camera``), composed into each
+    frame's cumulative motion; the mode's smoother makes the corrections, and each frame is
+    compensated through its crop window's zoom and encoded as the outputs are."""
+    scale = open_recording(recording).depth_scale
+    source = load_recording(recording, frames=frames)
+    if source.truth is None or scale is None:
+        return {}
+    if len(source.depth) != frames:
+        raise ValueError(f"{recording}: {len(source.depth)} frames have depth and an image, the raw video has {frames}")
+    depth_camera = Camera(camera.fx, camera.fy, camera.cx, camera.cy, scale)
+    pairs = [(k, k + 1) for k in range(len(source.depth) - 1)]
+    fits = groundtruth.truths(source.truth, pairs, lambda k: metres(source.depth[k], depth_camera), camera, "image")
+    shape = source.depth[0].shape
+    cumulative = [Motion.identity(shape)]
+    for k, fit in enumerate(fits):
+        if fit is None or not fit.motion.ok:
+            raise ValueError(f"{recording}: frame {k + 1} has no true in-plane motion (no pose, or no fit)")
+        cumulative.append(cumulative[-1].compose(fit.motion))
+    images = [f.image for f in VideoFrames(raw) if f.image is not None]
+    out: dict[str, tuple[str, Path]] = {}
+    for name, mode in TRUTH_RUNS.items():
+        smoother = mode.smoother(shape)
+        fixes = [fix for c in cumulative for fix in smoother.push(c)] + smoother.finish()
+        path = videos / f"{_slug(name)}.mp4"
+        with VideoWriter(path, fps=fps, crf=peers.CRF) as writer:
+            for image, fix in zip(images, fixes):
+                writer.write(compensate(image, fix, zoom=smoother.zoom))
+        settings = f"the true in-plane motions at the images' instants through {mode!r}, {peers.OUTPUT_VIDEO}"
         out[name] = (settings, path)
     return out
 
