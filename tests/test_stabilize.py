@@ -376,6 +376,27 @@ def test_stamps_are_the_frames_timestamps(name):
 
 
 @pytest.mark.slow
+def test_a_run_not_scored_writes_the_same_and_a_quiet_one_scores_only_for_its_summary(tmp_path, capsys, monkeypatch):
+    scored = pipeline.stabilize(io.open_recording(HERE / "tum"), tmp_path / "a.mp4", motions=tmp_path / "a.csv")
+    plain = pipeline.stabilize(
+        io.open_recording(HERE / "tum"), tmp_path / "b.mp4", motions=tmp_path / "b.csv", score=False
+    )
+    assert scored.itf_after is not None and scored.stage_ms["score"] > 0
+    assert (plain.itf_before, plain.itf_after, plain.quality, plain.stage_ms["score"]) == (None, None, None, 0.0)
+    assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
+    a, b = ([f.image for f in VideoFrames(tmp_path / f"{n}.mp4")] for n in "ab")
+    assert len(a) == len(b) == FRAMES and all(np.array_equal(x, y) for x, y in zip(a, b))
+    asked = []
+    real = pipeline.stabilize
+    monkeypatch.setattr(pipeline, "stabilize", lambda *a, **k: asked.append(k["score"]) or real(*a, **k))
+    out = str(tmp_path / "c.mp4")
+    assert run([str(HERE / "tum"), "-o", out, "-q"], capsys) == (0, "", "")
+    assert run([str(HERE / "tum"), "-o", out, "-q", "--summary", str(tmp_path / "s.json")], capsys)[0] == 0
+    assert run([str(HERE / "tum"), "-o", out], capsys)[0] == 0
+    assert asked == [False, True, True]
+    assert json.loads((tmp_path / "s.json").read_text())["itf_after"] is not None
+
+
 def test_the_default_path_leaves_no_border_and_the_summary_scores_the_output(tmp_path):
     """40 frames of the sample scene filmed by a walking, panning head: the default L1 path shows no
     border, and the summary's metrics (tracked in the output) rank it far steadier than the input."""

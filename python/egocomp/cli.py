@@ -224,6 +224,8 @@ def stabilize(args: argparse.Namespace) -> int:
             motions=tables,
             transforms=args.transforms,
             progress=not args.quiet,
+            # The output's scores are the summary's: quiet, with no --summary, nothing reads them.
+            score=not args.quiet or bool(args.summary),
             **_run_options(args),
         )
     except (OSError, ValueError, TypeError, extras.MissingExtra) as exc:
@@ -451,7 +453,11 @@ def parser() -> argparse.ArgumentParser:
         "--transforms",
         help="a vid.stab transforms file: ffmpeg -i IN -vf vidstabtransform=input=FILE:smoothing=0:optzoom=0 OUT",
     )
-    st.add_argument("--summary", metavar="FILE.json", help="the run's summary as JSON")
+    st.add_argument(
+        "--summary",
+        metavar="FILE.json",
+        help="the run's summary as JSON (a --quiet run without one does not score its output: nothing reads it)",
+    )
     _stabilize_arguments(st)
     st.set_defaults(run=stabilize)
     ba = sub.add_parser(

@@ -67,7 +67,7 @@ class Summary:
         ``read``, the wait for a frame the reader had not decoded yet).
     itf_before, itf_after : float or None
         ITF (dB) of the images as read and as written (over the area both frames of a pair cover),
-        None for a recording of fewer than two frames. A pair whose input images are identical (a
+        None for a recording of fewer than two frames, or a run not scored. A pair whose input images are identical (a
         repeated frame) is left out of both.
     repeated : int
         Pairs left out of the ITF as repeated frames.
@@ -77,7 +77,7 @@ class Summary:
         The field's metrics of the output video (:mod:`egocomp.quality`): its stability score,
         residual shake, cropping ratio, distortion and uncovered share, with the path tracked in
         the output by KLT (``egocomp quality`` tracks by SIFT, as the field does); None for a
-        recording of fewer than 13 frames.
+        recording of fewer than 13 frames, or a run not scored.
     mode : str
         The mode, as its :mod:`egocomp.trajectory` value.
     unreadable : list of str
@@ -152,6 +152,7 @@ def stabilize(
     model: str = "in-plane",
     fps: float | None = None,
     progress: bool = False,
+    score: bool = True,
 ) -> Summary:
     """Stabilise a recording and write what is asked.
 
@@ -194,6 +195,10 @@ def stabilize(
         The video's frame rate (default: from the timestamps, else 30).
     progress : bool
         Show a progress bar (tqdm, on stderr).
+    score : bool
+        Score the output as it is written (the summary's ITF and :attr:`Summary.quality`); off,
+        those are None and the run does not pay for the tracking, about a fifth of its time at
+        640 × 480.
 
     Returns
     -------
@@ -239,7 +244,7 @@ def stabilize(
         model=model,
     )
     start = time.perf_counter()
-    run = _Run(recording, stabilizer, progress)
+    run = _Run(recording, stabilizer, progress, score)
     writer = None
     try:
         if output is not None:
@@ -281,8 +286,8 @@ def stabilize(
     run.clock.lap("write")
     n = max(len(tracks), 1)
     failures = Counter(t.frame.motion.failure.name.lower() for t in tracks if t.frame.motion.failure is not None)
-    before, after = run.quality.itf()
-    scores = run.quality.quality(zoom)
+    before, after = run.quality.itf() if score else (None, None)
+    scores = run.quality.quality(zoom) if score else None
     return Summary(
         recording.path,
         len(tracks),
@@ -309,7 +314,7 @@ DEFAULT_MODE = paths.L1Path()
 class _Run:
     """The passes over one recording, with their clock, their ITF and the video writer."""
 
-    def __init__(self, recording: Recording, stabilizer: Stabilizer, progress: bool) -> None:
+    def __init__(self, recording: Recording, stabilizer: Stabilizer, progress: bool, score: bool) -> None:
         self.recording = recording
         self.stabilizer = stabilizer
         self.progress = progress
@@ -317,7 +322,7 @@ class _Run:
         self.quality = _Scores()
         self.picture = _Picture(recording.has_images)
         self.encoder: _Behind | None = None
-        self.scorer = _Behind(self._score, "score")
+        self.scorer = _Behind(self._score, "score") if score else None
         self.written = 0
         self.unreadable: list[str] = []
         self.shape: tuple[int, ...] = (0, 0)
@@ -389,7 +394,8 @@ class _Run:
             out = np.zeros(self.shape, np.uint8)  # an image that could not be read: black
         if self.encoder is not None:
             self.encoder.put(out)
-        self.scorer.put(raw, out, fix, zoom)
+        if self.scorer is not None:
+            self.scorer.put(raw, out, fix, zoom)
         self.written += 1
         self.clock.lap("warp")  # handing the frame on waits only when a queue is full
 
@@ -413,7 +419,7 @@ class _Run:
         the scorer's busy time."""
         ms = dict(self.clock.ms)
         ms["write"] += self.encoder.ms if self.encoder is not None else 0.0
-        ms["score"] += self.scorer.ms
+        ms["score"] += self.scorer.ms if self.scorer is not None else 0.0
         return ms
 
 
