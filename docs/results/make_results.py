@@ -667,7 +667,8 @@ def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         "area both show, dB; higher is steadier.",
         f"- **ms a frame**: the wall time of the whole run (the process's start, reading the input, every pass and "
         f"the encoding) over the {frames} input frames, the median of {repeats} run{'s' * (repeats != 1)}. The "
-        "methods' runs take turns, so a shared machine's load falls on each alike: compare the ratios.",
+        "methods' runs take turns, so a shared machine's load falls on each alike: compare the ratios. egocomp runs "
+        "quiet (`-q`) with no `--summary`, so, as no peer does, it does not score its own output as it writes it.",
         "",
         "## Side by side",
         "",
