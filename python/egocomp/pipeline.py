@@ -67,8 +67,8 @@ class Summary:
         ``read``, the wait for a frame the reader had not decoded yet).
     itf_before, itf_after : float or None
         ITF (dB) of the images as read and as written (over the area both frames of a pair cover),
-        None for a recording of fewer than two frames, or a run not scored. A pair whose input images are identical (a
-        repeated frame) is left out of both.
+        None for a recording of fewer than two frames, or a run not scored. A pair whose input
+        images are identical (a repeated frame) is left out of both.
     repeated : int
         Pairs left out of the ITF as repeated frames.
     zoom : float
@@ -197,7 +197,7 @@ def stabilize(
         Show a progress bar (tqdm, on stderr).
     score : bool
         Score the output as it is written (the summary's ITF and :attr:`Summary.quality`); off,
-        those are None and the run does not pay for the tracking, about a fifth of its time at
+        those are None and the run does not pay for the tracking, about a sixth of its time at
         640 × 480.
 
     Returns
