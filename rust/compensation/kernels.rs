@@ -387,27 +387,36 @@ mod avx2 {
         let below_half = _mm256_set1_pd(BELOW_HALF);
         let two_52 = _mm256_set1_pd(TWO_52);
         let magic = _mm256_setr_epi64x(0, TWO_52_BITS, 0, TWO_52_BITS);
-        // A pixel's four taps of channel `ch` in the bytes of a `u32`, from the low one up:
-        // (i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1). They are read one pixel at a time:
-        // AVX2's gathers are slower than these loads on some CPUs (AMD's Zen 3 among them).
-        let taps_of = |top: u64, ch: usize| {
-            let t = top as u32 as usize + ch;
-            debug_assert!(t + stride + C < src.len());
+        // The taps are read one pixel at a time: AVX2's gathers are slower than these loads on
+        // some CPUs (AMD's Zen 3 among them). One channel: a pixel's four taps in the bytes of a
+        // `u32`, from the low one up: (i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1).
+        let taps_of = |top: u64| {
+            let t = top as u32 as usize;
+            debug_assert!(t + stride + 1 < src.len());
             // SAFETY: the taps are inside the image (i ≤ W − 2, j ≤ H − 2), so
-            // t + stride + C < H · W · C = src.len().
-            let (upper, lower) = if C == 1 {
-                // Each row's two taps are adjacent bytes: one load.
-                unsafe {
-                    (
-                        src.as_ptr().add(t).cast::<[u8; 2]>().read(),
-                        src.as_ptr().add(t + stride).cast::<[u8; 2]>().read(),
-                    )
-                }
-            } else {
-                let tap = |o: usize| unsafe { *src.get_unchecked(t + o) };
-                ([tap(0), tap(C)], [tap(stride), tap(stride + C)])
+            // t + stride + 1 < H · W = src.len(); each row's two taps are adjacent bytes.
+            let (upper, lower) = unsafe {
+                (
+                    src.as_ptr().add(t).cast::<[u8; 2]>().read(),
+                    src.as_ptr().add(t + stride).cast::<[u8; 2]>().read(),
+                )
             };
             u64::from(u16::from_le_bytes(upper)) | u64::from(u16::from_le_bytes(lower)) << 16
+        };
+        // Three channels: a pixel's row of taps, (i, j) and (i + 1, j) (or one row down), is six
+        // adjacent bytes, B G R B G R, read once for its three channels, with 2⁵²'s bits in the
+        // two bytes above them.
+        let six = |t: usize| {
+            debug_assert!(t + 6 <= src.len());
+            // SAFETY: bytes t … t + 5 are the taps of a row of an interior pixel, all inside the
+            // image.
+            let (low, high) = unsafe {
+                (
+                    src.as_ptr().add(t).cast::<u32>().read_unaligned(),
+                    src.as_ptr().add(t + 4).cast::<u16>().read_unaligned(),
+                )
+            };
+            (u64::from(low) | u64::from(high) << 32) as i64 | TWO_52_BITS
         };
         for (block, out) in out.chunks_exact_mut(LANES * C).enumerate() {
             let k = block * LANES;
@@ -429,22 +438,54 @@ mod avx2 {
                     _mm256_mul_pd(wy1, wx1),
                 ]
             });
+            // Three channels: per half and row (upper, lower), the four pixels' rows of taps, one
+            // in each 64-bit lane.
+            let rows = if C == 3 {
+                [0, 1].map(|half| {
+                    [0, stride].map(|below| {
+                        let row = |q: usize| six(tops[4 * half + q] as u32 as usize + below);
+                        _mm256_setr_epi64x(row(0), row(1), row(2), row(3))
+                    })
+                })
+            } else {
+                [[_mm256_setzero_si256(); 2]; 2]
+            };
             for ch in 0..C {
-                // Per half, a 128-bit lane for each pair of pixels: their taps in the low 8
-                // bytes, 2⁵²'s bits in the high 8.
-                let packed = [0, 4].map(|p| {
-                    let pair = |q: usize| taps_of(tops[q], ch) | taps_of(tops[q + 1], ch) << 32;
-                    let lanes = _mm256_inserti128_si256::<1>(
-                        _mm256_castsi128_si256(_mm_cvtsi64_si128(pair(p) as i64)),
-                        _mm_cvtsi64_si128(pair(p + 2) as i64),
-                    );
-                    _mm256_or_si256(lanes, magic)
-                });
+                // One channel: per half, a 128-bit lane for each pair of pixels, their taps in the
+                // low 8 bytes, 2⁵²'s bits in the high 8.
+                let packed = if C == 1 {
+                    [0, 4].map(|p| {
+                        let pair = |q: usize| taps_of(tops[q]) | taps_of(tops[q + 1]) << 32;
+                        let lanes = _mm256_inserti128_si256::<1>(
+                            _mm256_castsi128_si256(_mm_cvtsi64_si128(pair(p) as i64)),
+                            _mm_cvtsi64_si128(pair(p + 2) as i64),
+                        );
+                        _mm256_or_si256(lanes, magic)
+                    })
+                } else {
+                    [_mm256_setzero_si256(); 2]
+                };
+                // Tap n of the half's four pixels, `2⁵² + tap` in each 64-bit lane: the tap's byte
+                // in the lowest byte, 2⁵²'s bits in the top two.
                 let tap = |half: usize, n: i64| {
-                    let spread = |byte: i64| 0x0F0E_8080_8080_8000 | byte;
-                    let spread =
-                        _mm256_setr_epi64x(spread(n), spread(n + 4), spread(n), spread(n + 4));
-                    let biased = _mm256_shuffle_epi8(packed[half], spread);
+                    let biased = if C == 1 {
+                        let spread = |byte: i64| 0x0F0E_8080_8080_8000 | byte;
+                        let spread =
+                            _mm256_setr_epi64x(spread(n), spread(n + 4), spread(n), spread(n + 4));
+                        _mm256_shuffle_epi8(packed[half], spread)
+                    } else {
+                        // Byte `ch` of the row for (i, ·), `ch + 3` for (i + 1, ·); each lane
+                        // reads its own pixel's 8 bytes of the 128-bit half.
+                        let byte = ch as i64 + 3 * (n % 2);
+                        let from = |p: i64| {
+                            (8 * p + 7) << 56
+                                | (8 * p + 6) << 48
+                                | 0x80_8080_8080 << 8
+                                | (8 * p + byte)
+                        };
+                        let spread = _mm256_setr_epi64x(from(0), from(1), from(0), from(1));
+                        _mm256_shuffle_epi8(rows[half][(n / 2) as usize], spread)
+                    };
                     _mm256_sub_pd(_mm256_castsi256_pd(biased), two_52)
                 };
                 let rounded = [0, 1].map(|half| {
