@@ -397,6 +397,7 @@ def test_a_run_not_scored_writes_the_same_and_a_quiet_one_scores_only_for_its_su
     assert json.loads((tmp_path / "s.json").read_text())["itf_after"] is not None
 
 
+@pytest.mark.slow
 def test_the_default_path_leaves_no_border_and_the_summary_scores_the_output(tmp_path):
     """40 frames of the sample scene filmed by a walking, panning head: the default L1 path shows no
     border, and the summary's metrics (tracked in the output) rank it far steadier than the input."""
