@@ -244,14 +244,16 @@ class Stabilizer:
         self._reference_image = None if image is None else image.copy()
         self._reference_times = times
 
-    def _instants(self, times: tuple[float | None, float | None]) -> dict[str, tuple[float, float]]:
+    def _instants(
+        self, times: tuple[float | None, float | None]
+    ) -> tuple[tuple[float, float] | None, tuple[float, float] | None]:
         """The estimate's ``depth_times`` and ``image_times`` from the reference to a frame of
         these instants: given an estimator with intrinsics and both frames' two instants, each
-        after the reference's (else none)."""
+        after the reference's (else None and None)."""
         (d0, i0), (d1, i1) = self._reference_times, times
         if self.estimator.intrinsics is None or d0 is None or i0 is None or d1 is None or i1 is None:
-            return {}
-        return {"depth_times": (d0, d1), "image_times": (i0, i1)} if d1 > d0 and i1 > i0 else {}
+            return None, None
+        return ((d0, d1), (i0, i1)) if d1 > d0 and i1 > i0 else (None, None)
 
     def process(
         self,
@@ -319,12 +321,14 @@ class Stabilizer:
         else:
             ref_image = self._reference_image
             both = ref_image is not None and aligned is not None and ref_image.shape == aligned.shape
+            depth_times, image_times = self._instants(times)
             motion = self.estimator.estimate(
                 self._reference,
                 frame,
                 prev_image=ref_image if both else None,
                 curr_image=aligned if both else None,
-                **self._instants(times),
+                depth_times=depth_times,
+                image_times=image_times,
             )
             if motion.ok:
                 step = motion if motion.pose is not None or self.model == "in-plane" else _still(motion)
