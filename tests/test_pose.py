@@ -5,11 +5,13 @@ accuracy on the shared real clip against the clip's ground truth."""
 from __future__ import annotations
 
 import pickle
+import shutil
 import threading
 
 import egocomp
 import numpy as np
 import pytest
+from egocomp import pipeline
 from egocomp.lab import groundtruth, real
 from helpers import warp_depth
 
@@ -283,3 +285,38 @@ def test_a_stabilizer_estimates_between_the_images_instants_where_it_is_given_th
         stab.process(clip.depth[2], depth_time="1")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="image_time must be finite"):
         stab.process(clip.depth[2], image_time=float("inf"))
+
+
+def test_stabilize_reads_the_depth_frames_own_times_from_the_recording(data_dir, tmp_path):
+    # The shared clip's first five instants as a TUM RGB-D folder of their own.
+    source, root = data_dir / CLIP, tmp_path / "clip"
+    for listing in ("depth.txt", "rgb.txt"):
+        rows = [line for line in (source / listing).read_text().splitlines() if line[:1].isdigit()][:5]
+        (root / listing.split(".")[0]).mkdir(parents=True)
+        for line in rows:
+            shutil.copy(source / line.split()[1], root / line.split()[1])
+        (root / listing).write_text("\n".join(rows) + "\n")
+    frames = list(egocomp.io.open_recording(root))
+    assert all(f.depth_timestamp is not None and f.depth_timestamp != f.timestamp for f in frames)
+    pipeline.stabilize(
+        egocomp.io.open_recording(root), motions=tmp_path / "m.csv", mode=egocomp.trajectory.Lock(), intrinsics=CAMERA
+    )
+    rows = egocomp.io.motions.read_motions(tmp_path / "m.csv")
+    for timed in (True, False):
+        stream = egocomp.Estimator(intrinsics=CAMERA)
+        expected = [
+            stream.estimate(
+                a.depth,
+                b.depth,
+                prev_image=a.image,
+                curr_image=b.image,
+                depth_times=(a.depth_timestamp, b.depth_timestamp) if timed else None,
+                image_times=(a.timestamp, b.timestamp) if timed else None,
+            )
+            for a, b in zip(frames, frames[1:])
+        ]
+        same = all(
+            r["dx"] == pytest.approx(m.tx, abs=1e-5) and r["da"] == pytest.approx(m.rotation_deg, abs=1e-5)
+            for r, m in zip(rows[1:], expected)
+        )
+        assert same is timed, (timed, rows[1:], expected)
