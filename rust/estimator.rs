@@ -211,36 +211,7 @@ impl Estimator {
         curr_mask: Option<ArrayView2<bool>>,
         images: Option<[&Image; 2]>,
     ) -> Result<Motion> {
-        self.estimate_with(prev, curr, prev_mask, curr_mask, images, None)
-    }
-
-    /// [`Estimator::estimate`] of a pair whose depth frames and images were taken at the given
-    /// `instants`, if any: the 6-DoF estimate is then the camera's motion between the images'
-    /// instants (the geometric term moving by it scaled to the depth frames' interval, under a
-    /// constant velocity over the pair), the motion that compensates the images.
-    ///
-    /// # Errors
-    /// As [`Estimator::estimate`], and `Error::InvalidArgument` for `instants` that
-    /// [`odometry::Instants::clock`] refuses, or without intrinsics (the in-plane estimate does
-    /// not model them).
-    pub fn estimate_with(
-        &mut self,
-        prev: &Depth,
-        curr: &Depth,
-        prev_mask: Option<ArrayView2<bool>>,
-        curr_mask: Option<ArrayView2<bool>>,
-        images: Option<[&Image; 2]>,
-        instants: Option<odometry::Instants>,
-    ) -> Result<Motion> {
         self.reused = false;
-        let clock = instants.map(|i| i.clock()).transpose()?;
-        if clock.is_some() && self.intrinsics.is_none() {
-            return Err(Error::InvalidArgument {
-                name: "instants",
-                expected: "intrinsics: only the 6-DoF estimate models the instants".to_string(),
-                got: "an estimator without them".to_string(),
-            });
-        }
         if prev.dim() != curr.dim() {
             return Err(Error::ShapeMismatch {
                 what: "prev_depth and curr_depth",
@@ -276,7 +247,6 @@ impl Estimator {
                 prev_mask: prev_mask.as_ref().map(|m| m.view()),
                 curr_mask: curr_mask.as_ref().map(|m| m.view()),
                 images: images.filter(|_| image).map(|[p, c]| [p.view(), c.view()]),
-                clock: clock.unwrap_or(1.0),
             };
             // The in-plane estimate is only a start of the odometry, which aligns the images
             // itself: it is made from the depth alone.

@@ -22,7 +22,7 @@ use crate::features::{self, wavedec2};
 use crate::levels::Depth;
 use crate::motion::{self, segment_frame};
 use crate::names::Named;
-use crate::odometry::{self, Intrinsics};
+use crate::odometry::Intrinsics;
 use crate::refinement::Image;
 use crate::sweep::{self, local_maxima};
 
@@ -512,11 +512,8 @@ impl PyEstimator {
     }
 
     /// How the scene moved from `prev` to `curr` (frames of one shape and dtype; masks mark
-    /// further invalid pixels with False), with the pair's camera images if given, and, given
-    /// `instants` `((depth prev, depth curr), (image prev, image curr))` in seconds, between the
-    /// images' instants.
-    #[pyo3(signature = (prev, curr, prev_mask = None, curr_mask = None, images = None, instants = None))]
-    #[allow(clippy::too_many_arguments)] // the Python signature's
+    /// further invalid pixels with False), with the pair's camera images if given.
+    #[pyo3(signature = (prev, curr, prev_mask = None, curr_mask = None, images = None))]
     fn estimate(
         &self,
         py: Python<'_>,
@@ -525,18 +522,13 @@ impl PyEstimator {
         prev_mask: Option<PyReadonlyArray2<'_, bool>>,
         curr_mask: Option<PyReadonlyArray2<'_, bool>>,
         images: Option<(CameraImage<'_>, CameraImage<'_>)>,
-        instants: Option<((f64, f64), (f64, f64))>,
     ) -> PyResult<PyMotion> {
         let (p, c) = (prev.view(), curr.view());
         let (pm, cm) = (view(&prev_mask), view(&curr_mask));
         let i = self::images(&images);
-        let instants = instants.map(|(depth, image)| odometry::Instants {
-            depth: depth.into(),
-            image: image.into(),
-        });
         let result = guarded(py, "Estimator.estimate", || {
             let i = i.as_ref().map(|[a, b]| [a, b]);
-            self.with(|e| e.estimate_with(&p, &c, pm, cm, i, instants))
+            self.with(|e| e.estimate(&p, &c, pm, cm, i))
         })?;
         result.map(PyMotion::from).map_err(to_py)
     }

@@ -196,7 +196,6 @@ def test_pairing_is_associates_nearest_stamp(tmp_path):
             assert frame.error == f"no depth message within 20 ms of image {stamp:.6f} on {bags.IMAGE_TOPIC}"
         else:
             assert frame.error is None and np.array_equal(frame.depth, depths[match])
-            assert frame.depth_timestamp == pytest.approx(depth_stamps[match], abs=1e-9)
 
 
 def test_tolerance_widens_the_pairing(tmp_path):

@@ -91,12 +91,6 @@ def test_timestamped_names_pair_by_time_as_tum_does(tmp_path, capsys):
     assert frames[8].error is not None and frames[8].depth is None
     tum = list(io.open_recording(HERE / "tum"))
     assert [f.timestamp for f in frames[:8]] == [f.timestamp for f in tum]
-    # Each frame's depth frame keeps its own time, read from its list or its name.
-    depth_list = [
-        float(line.split()[0]) for line in (HERE / "tum" / "depth.txt").read_text().splitlines() if line[:1].isdigit()
-    ]
-    assert [f.depth_timestamp for f in tum] == depth_list[: len(tum)]
-    assert [f.depth_timestamp for f in frames[:8]] == [f.depth_timestamp for f in tum]
     assert all(np.array_equal(a.depth, b.depth) for a, b in zip(frames, tum))
     assert list(recording.stamps()) == [f.timestamp for f in frames]
     table = stabilized([str(root / "depth"), "--images", str(root / "rgb")], tmp_path, capsys, code=1)

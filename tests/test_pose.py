@@ -5,13 +5,11 @@ accuracy on the shared real clip against the clip's ground truth."""
 from __future__ import annotations
 
 import pickle
-import shutil
 import threading
 
 import egocomp
 import numpy as np
 import pytest
-from egocomp import pipeline
 from egocomp.lab import groundtruth, real
 from helpers import warp_depth
 
@@ -195,128 +193,3 @@ def test_in_a_stream_the_last_pose_aligns_the_in_plane_estimate_is_not_made(clip
     assert all(m.ok for m in motions[True])
     assert motions[True] == motions[False]
     assert all(np.array_equal(a.pose, b.pose) for a, b in zip(motions[True], motions[False]))
-
-
-def test_the_instants_come_both_or_neither_with_intrinsics_and_in_order(clip):
-    d0, d1 = clip.depth[0], clip.depth[1]
-    stream = egocomp.Estimator(intrinsics=CAMERA)
-    with pytest.raises(ValueError, match="depth_times and image_times go together: image_times"):
-        stream.estimate(d0, d1, image_times=(0.0, 0.03))
-    with pytest.raises(ValueError, match="need an estimator with intrinsics"):
-        egocomp.Estimator().estimate(d0, d1, depth_times=(0.0, 0.03), image_times=(0.0, 0.03))
-    with pytest.raises(
-        ValueError, match=r"depth_times must be finite, the current after the previous, got \(0.03, 0.03\)"
-    ):
-        stream.estimate(d0, d1, depth_times=(0.03, 0.03), image_times=(0.0, 0.03))
-    with pytest.raises(ValueError, match="image_times must be finite"):
-        stream.estimate(d0, d1, depth_times=(0.0, 0.03), image_times=(0.0, float("nan")))
-    with pytest.raises(TypeError, match="image_times must be a pair"):
-        stream.estimate(d0, d1, depth_times=(0.0, 0.03), image_times=0.03)  # type: ignore[arg-type]
-    with pytest.raises(TypeError, match="depth_times must hold real numbers"):
-        stream.estimate(d0, d1, depth_times=("0", 0.03), image_times=(0.0, 0.03))  # type: ignore[arg-type]
-
-
-def test_instants_one_interval_apart_change_nothing_and_a_depth_interval_twice_halves_the_motion(clip):
-    d0, d1 = clip.depth[0], clip.depth[1]
-    fresh = lambda: egocomp.Estimator(intrinsics=CAMERA)  # noqa: E731
-    plain = fresh().estimate(d0, d1)
-    same = fresh().estimate(d0, d1, depth_times=(5.0, 5.04), image_times=(5.01, 5.05))
-    assert same == plain and np.array_equal(same.pose, plain.pose)
-    # The depth frames 66 ms apart, the images 33 ms: the images moved half as far.
-    half = fresh().estimate(d0, d1, depth_times=(0.0, 0.066), image_times=(0.0, 0.033))
-    assert half.ok and abs(plain.tx) > 20
-    for a, b in ((half.rotation_deg, plain.rotation_deg), (half.tx, plain.tx), (half.ty, plain.ty)):
-        assert a == pytest.approx(b / 2, rel=0.05, abs=0.05), (half, plain)
-
-
-def test_at_the_images_instants_the_pose_with_the_image_errs_less_than_ecc_in_x(clip):
-    pairs = [(k, k + 1) for k in range(len(clip.depth) - 1)]
-    camera = real.Camera(CAMERA.fx, CAMERA.fy, CAMERA.cx, CAMERA.cy)
-    fits = groundtruth.truths(clip.truth, pairs, lambda k: real.metres(clip.depth[k], camera), camera, "image")
-    truth = [f.motion for f in fits]
-    depth, image = clip.truth.depth_stamps, clip.truth.image_stamps
-    x = []
-    for timed in (False, True):
-        stream = egocomp.Estimator(intrinsics=CAMERA)
-        motions = [
-            stream.estimate(
-                clip.depth[i],
-                clip.depth[j],
-                prev_image=clip.gray[i],
-                curr_image=clip.gray[j],
-                **({"depth_times": (depth[i], depth[j]), "image_times": (image[i], image[j])} if timed else {}),
-            )
-            for i, j in pairs
-        ]
-        assert all(m.ok for m in motions)
-        x.append(np.abs(groundtruth.errors(motions, truth))[:, 1])
-    untimed, timed = x
-    # Each pair's images are up to 11 ms from its depth frames: taken as one instant, the pose is
-    # 2.8 px off in x; ECC's on the images alone, 2.48 px mean and 1.95 median.
-    assert timed.mean() < 0.9 * untimed.mean(), (timed.mean(), untimed.mean())
-    assert timed.mean() <= 2.48 and np.median(timed) <= 1.95, (timed.mean(), np.median(timed))
-
-
-def test_a_stabilizer_estimates_between_the_images_instants_where_it_is_given_them(clip):
-    depth, image = clip.truth.depth_stamps, clip.truth.image_stamps
-    stab = egocomp.Stabilizer(intrinsics=CAMERA, mode=egocomp.trajectory.Lock())
-    out = [stab.process(clip.depth[k], clip.gray[k], depth_time=depth[k], image_time=image[k]) for k in range(3)]
-    stream = egocomp.Estimator(intrinsics=CAMERA)
-    expected = [
-        stream.estimate(
-            clip.depth[k],
-            clip.depth[k + 1],
-            prev_image=clip.gray[k],
-            curr_image=clip.gray[k + 1],
-            depth_times=(depth[k], depth[k + 1]),
-            image_times=(image[k], image[k + 1]),
-        )
-        for k in range(2)
-    ]
-    assert [f.motion for f in out[1:]] == expected
-    # A time that does not follow the last frame's is not used.
-    stab = egocomp.Stabilizer(intrinsics=CAMERA, mode=egocomp.trajectory.Lock())
-    stab.process(clip.depth[0], clip.gray[0], depth_time=1.0, image_time=1.0)
-    repeated = stab.process(clip.depth[1], clip.gray[1], depth_time=1.0, image_time=1.03)
-    assert repeated is not None and repeated.motion == egocomp.Estimator(intrinsics=CAMERA).estimate(
-        clip.depth[0], clip.depth[1], prev_image=clip.gray[0], curr_image=clip.gray[1]
-    )
-    with pytest.raises(TypeError, match="depth_time must be a number of seconds"):
-        stab.process(clip.depth[2], depth_time="1")  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="image_time must be finite"):
-        stab.process(clip.depth[2], image_time=float("inf"))
-
-
-def test_stabilize_reads_the_depth_frames_own_times_from_the_recording(data_dir, tmp_path):
-    # The shared clip's first five instants as a TUM RGB-D folder of their own.
-    source, root = data_dir / CLIP, tmp_path / "clip"
-    for listing in ("depth.txt", "rgb.txt"):
-        rows = [line for line in (source / listing).read_text().splitlines() if line[:1].isdigit()][:5]
-        (root / listing.split(".")[0]).mkdir(parents=True)
-        for line in rows:
-            shutil.copy(source / line.split()[1], root / line.split()[1])
-        (root / listing).write_text("\n".join(rows) + "\n")
-    frames = list(egocomp.io.open_recording(root))
-    assert all(f.depth_timestamp is not None and f.depth_timestamp != f.timestamp for f in frames)
-    pipeline.stabilize(
-        egocomp.io.open_recording(root), motions=tmp_path / "m.csv", mode=egocomp.trajectory.Lock(), intrinsics=CAMERA
-    )
-    rows = egocomp.io.motions.read_motions(tmp_path / "m.csv")
-    for timed in (True, False):
-        stream = egocomp.Estimator(intrinsics=CAMERA)
-        expected = [
-            stream.estimate(
-                a.depth,
-                b.depth,
-                prev_image=a.image,
-                curr_image=b.image,
-                depth_times=(a.depth_timestamp, b.depth_timestamp) if timed else None,
-                image_times=(a.timestamp, b.timestamp) if timed else None,
-            )
-            for a, b in zip(frames, frames[1:])
-        ]
-        same = all(
-            r["dx"] == pytest.approx(m.tx, abs=1e-5) and r["da"] == pytest.approx(m.rotation_deg, abs=1e-5)
-            for r, m in zip(rows[1:], expected)
-        )
-        assert same is timed, (timed, rows[1:], expected)

@@ -100,10 +100,7 @@ def page(doc: dict, runs: list, *, quick: bool) -> list[str]:
         "image (egocomp with the image, ECC, OpenCV's and Open3D's RGB-D odometry with the image) against the "
         "poses at the images', and then, on a second row, at the depth frames' for comparison; the table's "
         "`poses at` column says which. No compensation is scored at the depth instants: its error is the true "
-        "motion itself. egocomp's 6-DoF odometry with the image is also given each pair's depth and image "
-        "timestamps, as `egocomp stabilize` gives them, and so estimates the motion between the images' "
-        "instants (its geometric term moving by that motion scaled to the depth frames' interval); the peers "
-        "take no timestamps.",
+        "motion itself.",
         "",
         "**The errors.** For each pair, the estimate minus the truth: rotation in degrees (wrapped into "
         "[−180°, 180°)), x and y in pixels. The table gives the mean and the median of their absolute values; a "
@@ -113,8 +110,7 @@ def page(doc: dict, runs: list, *, quick: bool) -> list[str]:
         "**The 6-DoF odometry's ablation.** The last rows of each stride take one part of egocomp's 6-DoF "
         "odometry out at a time: the lifted in-plane start (`pose_lift=False`), the last pair's pose as a start "
         "(`refine_prior=False`), and, with the image, the geometric term (`pose_depth=False`: the photometric term "
-        "alone) and the timestamps (each depth frame taken at its image's instant). What a part contributes is "
-        "its row's difference from the full odometry's.",
+        "alone). What a part contributes is its row's difference from the full odometry's.",
         "",
         "**Does the confidence rank the errors?** `confidence ρ` is Spearman's rank correlation, over the pairs a "
         "method estimated, between each estimate's `Motion.confidence` and its error: the largest of its absolute "

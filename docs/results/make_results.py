@@ -84,7 +84,6 @@ LABELS = {
     "egocomp-6dof-no-prior": "egocomp 6-DoF (depth), no prior start",
     "egocomp-6dof-image-photometric": "egocomp 6-DoF with the image, photometric term alone",
     "egocomp-6dof-image-no-lift": "egocomp 6-DoF with the image, no lifted start",
-    "egocomp-6dof-image-one-instant": "egocomp 6-DoF with the image, depth and image as one instant",
     "odometry-depth": "OpenCV RGB-D odometry, depth only",
     "odometry-rgbd": "OpenCV RGB-D odometry, depth and image",
     "open3d-depth": "Open3D RGB-D odometry, depth only (point to plane)",

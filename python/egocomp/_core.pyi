@@ -105,7 +105,6 @@ class Estimator:
         prev_mask: npt.NDArray[np.bool_] | None = None,
         curr_mask: npt.NDArray[np.bool_] | None = None,
         images: tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]] | None = None,
-        instants: tuple[tuple[float, float], tuple[float, float]] | None = None,
     ) -> Motion: ...
     @property
     def reuse(self) -> bool: ...

@@ -4,7 +4,6 @@ conveniences for one pair (:func:`estimate_motion`) and a recorded sequence
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -106,8 +105,6 @@ class Estimator:
         curr_mask: np.ndarray | None = None,
         prev_image: np.ndarray | None = None,
         curr_image: np.ndarray | None = None,
-        depth_times: tuple[float, float] | None = None,
-        image_times: tuple[float, float] | None = None,
     ) -> Motion:
         """Estimate how the scene moved from ``prev_depth`` to ``curr_depth``.
 
@@ -124,15 +121,6 @@ class Estimator:
             The camera images of the two instants, registered to the depth frames (on their pixel
             grid): both or neither. With ``config.refine_image`` (the default) the alignment
             adds their intensity, the mean of their channels (so RGB and BGR give the same).
-        depth_times, image_times : (float, float), optional
-            When the two depth frames and the two images were taken, in seconds of one clock (a
-            recording's timestamps): both or neither, and only with intrinsics. An RGB-D camera
-            whose sensors are not triggered together takes each image some milliseconds from its
-            depth frame, and a camera that turns fast moves between the two. Given them, the
-            motion is the one between the images' instants, the motion that compensates the
-            images: the depth frames are aligned by that motion scaled to their own interval, the
-            camera's velocity taken as constant over the pair (``docs/conventions.md``,
-            "Instants"). Without images it is the depth frames' motion so scaled.
 
         Returns
         -------
@@ -148,14 +136,11 @@ class Estimator:
         ValueError
             Frames of different shapes or dtypes, masks or images of another (H, W), one image
             without the other, frames smaller than ``2**config.wavelet_levels``, or, with
-            intrinsics, disparity frames; ``depth_times`` without ``image_times`` or the other
-            way round, times given to an estimator without intrinsics, or times that are not
-            finite or whose current one is not after the previous one.
+            intrinsics, disparity frames.
         """
         prev, curr, pm, cm = _pair(prev_depth, curr_depth, prev_mask, curr_mask, self._config)
         images = _arrays.images(prev_image, curr_image, prev.shape)
-        instants = _instants(depth_times, image_times, self._intrinsics)
-        return from_core(self._core.estimate(prev, curr, pm, cm, images, instants), prev.shape)
+        return from_core(self._core.estimate(prev, curr, pm, cm, images), prev.shape)
 
     def __reduce__(self) -> tuple[Any, ...]:
         return (_rebuild, (self._config, self.reuse, self._intrinsics))
@@ -166,35 +151,6 @@ class Estimator:
 
 def _rebuild(config: EstimatorConfig, reuse: bool, intrinsics: Intrinsics | None = None) -> Estimator:
     return Estimator(config, reuse=reuse, intrinsics=intrinsics)
-
-
-def _times(name: str, value: object) -> tuple[float, float]:
-    """A pair of instants, checked: two finite real numbers, the second after the first."""
-    if not isinstance(value, (tuple, list)) or len(value) != 2:
-        raise TypeError(f"{name} must be a pair (previous, current) of seconds, got {value!r}")
-    for t in value:
-        if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)):
-            raise TypeError(f"{name} must hold real numbers, got {value!r}")
-    previous, current = float(value[0]), float(value[1])
-    if not (math.isfinite(previous) and math.isfinite(current) and current > previous):
-        raise ValueError(f"{name} must be finite, the current after the previous, got {value!r}")
-    return previous, current
-
-
-def _instants(
-    depth_times: object, image_times: object, intrinsics: Intrinsics | None
-) -> tuple[tuple[float, float], tuple[float, float]] | None:
-    """The ``depth_times`` and ``image_times`` arguments, checked, for the core."""
-    if depth_times is None and image_times is None:
-        return None
-    if depth_times is None or image_times is None:
-        given = "depth_times" if image_times is None else "image_times"
-        raise ValueError(f"depth_times and image_times go together: {given} was given alone")
-    if intrinsics is None:
-        raise ValueError(
-            "depth_times and image_times need an estimator with intrinsics: only the 6-DoF estimate models them"
-        )
-    return _times("depth_times", depth_times), _times("image_times", image_times)
 
 
 def _intrinsics(value: object) -> Intrinsics | None:

@@ -370,9 +370,7 @@ class _Run:
                         f"{frame.depth.shape[1]}x{frame.depth.shape[0]}: give both cameras' intrinsics, or "
                         "depth registered to the image"
                     )
-                result = self.stabilizer.process(
-                    frame.depth, image, render=False, depth_time=frame.depth_timestamp, image_time=frame.timestamp
-                )
+                result = self.stabilizer.process(frame.depth, image, render=False)
             self.clock.lap("estimate")
             take(result)
         for result in self.stabilizer.finish():

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -230,7 +229,6 @@ class Stabilizer:
         dropped (:meth:`finish` returns them)."""
         self._reference: np.ndarray | None = None
         self._reference_image: np.ndarray | None = None
-        self._reference_times: tuple[float | None, float | None] = (None, None)
         self._cumulative = Motion.identity()
         self._smoother: paths.Smoother | None = None
         self._pending: deque[_Pending] = deque()
@@ -238,31 +236,13 @@ class Stabilizer:
         self._render = True
         self._index = 0
 
-    def _relock(self, frame: np.ndarray, image: np.ndarray | None, times: tuple[float | None, float | None]) -> None:
-        """Takes this frame (and its image, if it is aligned, and its instants) as the reference."""
+    def _relock(self, frame: np.ndarray, image: np.ndarray | None) -> None:
+        """Takes this frame (and its image, if it is aligned) as the reference."""
         self._reference = frame.copy()
         self._reference_image = None if image is None else image.copy()
-        self._reference_times = times
-
-    def _instants(
-        self, times: tuple[float | None, float | None]
-    ) -> tuple[tuple[float, float] | None, tuple[float, float] | None]:
-        """The estimate's ``depth_times`` and ``image_times`` from the reference to a frame of
-        these instants: given an estimator with intrinsics and both frames' two instants, each
-        after the reference's (else None and None)."""
-        (d0, i0), (d1, i1) = self._reference_times, times
-        if self.estimator.intrinsics is None or d0 is None or i0 is None or d1 is None or i1 is None:
-            return None, None
-        return ((d0, d1), (i0, i1)) if d1 > d0 and i1 > i0 else (None, None)
 
     def process(
-        self,
-        depth: np.ndarray,
-        image: np.ndarray | None = None,
-        *,
-        render: bool = True,
-        depth_time: float | None = None,
-        image_time: float | None = None,
+        self, depth: np.ndarray, image: np.ndarray | None = None, *, render: bool = True
     ) -> StabilizedFrame | None:
         """Estimate this frame's motion; return the oldest frame now decided, compensated.
 
@@ -276,13 +256,6 @@ class Stabilizer:
         render : bool
             Warp the images (else the results' ``image`` is None, and the image only serves the
             estimate): for a caller that warps later, with :meth:`render`.
-        depth_time, image_time : float, optional
-            When the depth frame and the image were taken, in seconds (a recording's
-            :attr:`~egocomp.io.Frame.depth_timestamp` and :attr:`~egocomp.io.Frame.timestamp`).
-            With intrinsics, where this frame and the last one estimated have both, the motion
-            is the one between the images' instants (:meth:`egocomp.Estimator.estimate`'s
-            ``depth_times`` and ``image_times``), which compensates the images; where a time
-            does not follow the last frame's, they are not used.
 
         Returns
         -------
@@ -292,7 +265,6 @@ class Stabilizer:
         """
         frame = _arrays.depth(depth, "depth")
         _arrays.deep_enough(frame, "depth", self.config.wavelet_levels)
-        times = (_time("depth_time", depth_time), _time("image_time", image_time))
         if image is not None:
             if not isinstance(image, np.ndarray):
                 raise TypeError(f"image must be a numpy.ndarray, got {type(image).__name__}")
@@ -309,7 +281,7 @@ class Stabilizer:
             self._cumulative = Motion(
                 0.0, 0.0, 0.0, shape=frame.shape, pose=None if self.estimator.intrinsics is None else np.eye(4)
             )
-            self._relock(frame, aligned, times)
+            self._relock(frame, aligned)
         elif frame.shape != self._reference.shape or frame.dtype != self._reference.dtype:
             motion = Motion.failed(
                 Failure.FRAME_MISMATCH,
@@ -321,21 +293,18 @@ class Stabilizer:
         else:
             ref_image = self._reference_image
             both = ref_image is not None and aligned is not None and ref_image.shape == aligned.shape
-            depth_times, image_times = self._instants(times)
             motion = self.estimator.estimate(
                 self._reference,
                 frame,
                 prev_image=ref_image if both else None,
                 curr_image=aligned if both else None,
-                depth_times=depth_times,
-                image_times=image_times,
             )
             if motion.ok:
                 step = motion if motion.pose is not None or self.model == "in-plane" else _still(motion)
                 self._cumulative = self._cumulative.compose(step)
-                self._relock(frame, aligned, times)
+                self._relock(frame, aligned)
             elif motion.failure is Failure.NO_REFERENCE_OBJECTS:
-                self._relock(frame, aligned, times)
+                self._relock(frame, aligned)
         return self._push(motion, image, warped=True)
 
     def finish(self) -> list[StabilizedFrame]:
@@ -460,17 +429,6 @@ class Stabilizer:
             else:
                 out = p.image.copy()
             self._ready.append(StabilizedFrame(out, p.motion, p.cumulative, fix, zoom, p.motion.ok, p.index))
-
-
-def _time(name: str, value: object) -> float | None:
-    """A frame's instant, checked: None or a finite real number of seconds."""
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number of seconds or None, got {type(value).__name__}")
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return float(value)
 
 
 def _still(motion: Motion) -> Motion:

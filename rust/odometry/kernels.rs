@@ -111,7 +111,7 @@ fn land(
 /// residual's derivative by `P'`, `g_u ∂u/∂P' + g_v ∂v/∂P' + (0, 0, extra)`. The residual is the
 /// field's sample minus `own`; `None` where it is NaN.
 #[inline(always)]
-fn term(at: &Landed, field: &Field, own: f64, extra: f64) -> Term {
+fn term(at: &Landed, field: &Field, own: f64, extra: f64) -> Option<(f64, [f64; 6])> {
     let s = field.sample(&at.taps);
     let r = s[0] - own;
     if r.is_nan() {
@@ -140,7 +140,7 @@ fn term(at: &Landed, field: &Field, own: f64, extra: f64) -> Term {
 /// `r = I₁(π(P')) − I₀`. Both follow DVO (Kerl, Sturm & Cremers, "Robust Odometry Estimation for
 /// RGB-D Cameras", ICRA 2013, eqs. (5)–(7) and (19)), with inverse range for DVO's depth.
 #[inline(always)]
-fn terms(points: &Points, i: usize, at: &Landed, fields: Fields) -> [Term; 2] {
+fn terms(points: &Points, i: usize, at: &Landed, fields: Fields) -> [Option<(f64, [f64; 6])>; 2] {
     [
         fields.depth.and_then(|f| term(at, f, at.iz, at.iz * at.iz)),
         fields
@@ -155,69 +155,25 @@ fn first(fields: Fields<'_>) -> Option<&Field> {
     fields.depth.or(fields.intensity)
 }
 
-/// The poses the points are moved by: the one between the images' instants, and, where the depth
-/// frames were taken at other instants, the one between theirs with the gain of its increment
-/// (`(pose, s)`: an increment `ξ` of the first moves it by about `s ξ`).
-#[derive(Clone, Copy, Debug)]
-pub(super) struct Poses {
-    pub(super) image: Pose,
-    pub(super) depth: Option<(Pose, f64)>,
-}
-
-/// A residual and its Jacobian ([`term`]).
-type Term = Option<(f64, [f64; 6])>;
-
-/// The two terms of point `i` ([`terms`]), each at its channel's pose; `None` where the point
-/// lands in neither.
-#[inline(always)]
-fn point_terms(
-    points: &Points,
-    i: usize,
-    poses: &Poses,
-    camera: &Intrinsics,
-    fields: Fields,
-    first: &Field,
-) -> Option<[Term; 2]> {
-    let Some((depth_pose, gain)) = &poses.depth else {
-        let at = land(points, i, &poses.image, camera, first)?;
-        return Some(terms(points, i, &at, fields));
-    };
-    let mut out = [None, None];
-    // Plain `if let`s rather than closures, so that all of it inlines into each build.
-    if let Some(field) = fields.depth {
-        if let Some(at) = land(points, i, depth_pose, camera, field) {
-            if let Some((r, j)) = term(&at, field, at.iz, at.iz * at.iz) {
-                out[0] = Some((r, j.map(|v| v * gain)));
-            }
-        }
-    }
-    if let Some(field) = fields.intensity {
-        if let Some(at) = land(points, i, &poses.image, camera, field) {
-            out[1] = term(&at, field, points.intensity[i], 0.0);
-        }
-    }
-    Some(out)
-}
-
 /// The normal equations of one Gauss–Newton iteration at `pose`, each residual `e` (in units of
 /// its channel's scale, `inverse_scales` the scales' inverses) weighted by Huber's weight (DVO's
 /// eq. (13) with Huber's for the t-distribution's weights). `h` is summed in full (so exactly
 /// symmetric).
 pub(super) fn normal_equations(
     points: &Points,
-    poses: &Poses,
+    pose: &Pose,
     camera: &Intrinsics,
     fields: Fields,
     inverse_scales: [f64; 2],
 ) -> Normal {
     crate::avx2::twice!([] (
         points: &Points,
-        poses: &Poses,
+        pose: &Pose,
         camera: &Intrinsics,
         fields: Fields,
         inverse_scales: [f64; 2],
     ) -> Normal {
-        normal_equations_plain(points, poses, camera, fields, inverse_scales)
+        normal_equations_plain(points, pose, camera, fields, inverse_scales)
     })
 }
 
@@ -225,7 +181,7 @@ pub(super) fn normal_equations(
 #[inline(always)]
 pub(super) fn normal_equations_plain(
     points: &Points,
-    poses: &Poses,
+    pose: &Pose,
     camera: &Intrinsics,
     fields: Fields,
     inverse_scales: [f64; 2],
@@ -240,10 +196,10 @@ pub(super) fn normal_equations_plain(
         return sums;
     };
     for i in 0..points.len() {
-        let Some(terms) = point_terms(points, i, poses, camera, fields, first) else {
+        let Some(at) = land(points, i, pose, camera, first) else {
             continue;
         };
-        for (c, term) in terms.into_iter().enumerate() {
+        for (c, term) in terms(points, i, &at, fields).into_iter().enumerate() {
             let Some((r, j)) = term else {
                 continue;
             };
@@ -271,19 +227,19 @@ pub(super) fn normal_equations_plain(
 /// their count.
 pub(super) fn costs(
     points: &Points,
-    poses: &Poses,
+    pose: &Pose,
     camera: &Intrinsics,
     fields: Fields,
     inverse_scales: [f64; 2],
 ) -> [(f64, usize); 2] {
     crate::avx2::twice!([] (
         points: &Points,
-        poses: &Poses,
+        pose: &Pose,
         camera: &Intrinsics,
         fields: Fields,
         inverse_scales: [f64; 2],
     ) -> [(f64, usize); 2] {
-        costs_plain(points, poses, camera, fields, inverse_scales)
+        costs_plain(points, pose, camera, fields, inverse_scales)
     })
 }
 
@@ -291,7 +247,7 @@ pub(super) fn costs(
 #[inline(always)]
 pub(super) fn costs_plain(
     points: &Points,
-    poses: &Poses,
+    pose: &Pose,
     camera: &Intrinsics,
     fields: Fields,
     inverse_scales: [f64; 2],
@@ -301,10 +257,10 @@ pub(super) fn costs_plain(
         return sums;
     };
     for i in 0..points.len() {
-        let Some(terms) = point_terms(points, i, poses, camera, fields, first) else {
+        let Some(at) = land(points, i, pose, camera, first) else {
             continue;
         };
-        for (c, term) in terms.into_iter().enumerate() {
+        for (c, term) in terms(points, i, &at, fields).into_iter().enumerate() {
             if let Some((r, _)) = term {
                 let s = &mut sums[c];
                 (s.0, s.1) = (s.0 + huber_loss(r * inverse_scales[c]), s.1 + 1);
@@ -317,7 +273,7 @@ pub(super) fn costs_plain(
 /// Each channel's absolute residuals at `pose`, into `out` (refilled).
 pub(super) fn residuals(
     points: &Points,
-    poses: &Poses,
+    pose: &Pose,
     camera: &Intrinsics,
     fields: Fields,
     out: &mut [Vec<f64>; 2],
@@ -327,10 +283,10 @@ pub(super) fn residuals(
         return;
     };
     for i in 0..points.len() {
-        let Some(terms) = point_terms(points, i, poses, camera, fields, first) else {
+        let Some(at) = land(points, i, pose, camera, first) else {
             continue;
         };
-        for (c, term) in terms.into_iter().enumerate() {
+        for (c, term) in terms(points, i, &at, fields).into_iter().enumerate() {
             if let Some((r, _)) = term {
                 out[c].push(r.abs());
             }

@@ -32,7 +32,7 @@ use crate::error::{check, Error, Result};
 use crate::levels::Depth;
 use crate::refinement::Image;
 use crate::resolution::Reduced;
-use kernels::{Fields, Points, Poses};
+use kernels::{Fields, Points};
 use pyramid::{Field, Plane};
 
 /// A pinhole camera's intrinsics, in pixels, in the conventions' coordinates (integer values at
@@ -113,17 +113,6 @@ impl Pose {
         Pose {
             rotation: turn * self.rotation,
             translation: turn * self.translation + step,
-        }
-    }
-
-    /// The pose a share `s` of the way along this one (past it for `s > 1`), as poses between
-    /// samples are interpolated: the rotation by slerp from the identity, the translation
-    /// linearly.
-    fn scaled(&self, s: f64) -> Pose {
-        let turn = Rotation3::from_matrix_unchecked(self.rotation).scaled_axis();
-        Pose {
-            rotation: *Rotation3::new(turn * s).matrix(),
-            translation: self.translation * s,
         }
     }
 
@@ -232,42 +221,6 @@ pub struct Frames<'a> {
     pub prev_mask: Option<ArrayView2<'a, bool>>,
     pub curr_mask: Option<ArrayView2<'a, bool>>,
     pub images: Option<[Image<'a>; 2]>,
-    /// The depth frames' interval over the images' ([`Instants::clock`]; 1: taken together, or
-    /// no images to say otherwise). The pose estimated is the one between the images' instants,
-    /// the geometric term moving by it scaled to the depth frames' interval.
-    pub clock: f64,
-}
-
-/// When a pair's depth frames and images were taken, in seconds of one clock: an RGB-D camera
-/// whose two sensors are not triggered together takes each image a few milliseconds from its
-/// depth frame.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Instants {
-    /// The previous and the current depth frame's.
-    pub depth: [f64; 2],
-    /// The previous and the current image's.
-    pub image: [f64; 2],
-}
-
-impl Instants {
-    /// The depth frames' interval over the images': under a constant velocity over the pair, the
-    /// motion between the depth frames is the one between the images scaled by it.
-    ///
-    /// # Errors
-    /// `Error::InvalidArgument` unless every instant is finite and each current one follows its
-    /// previous one.
-    pub fn clock(&self) -> Result<f64> {
-        let ([d0, d1], [i0, i1]) = (self.depth, self.image);
-        let finite = [d0, d1, i0, i1].iter().all(|t| t.is_finite());
-        if !(finite && d1 > d0 && i1 > i0) {
-            return Err(Error::InvalidArgument {
-                name: "instants",
-                expected: "finite times, each current one after its previous one".to_string(),
-                got: format!("depth ({d0}, {d1}), image ({i0}, {i1})"),
-            });
-        }
-        Ok((d1 - d0) / (i1 - i0))
-    }
 }
 
 /// Where the alignment may start, besides the identity.
@@ -380,8 +333,6 @@ pub struct Odometry {
     inverses: Vec<f64>,
     intensity_sums: Vec<(u64, u64)>,
     grid: Vec<([f64; 2], [f64; 3])>,
-    /// The pair's depth frames' interval over its images' (1: taken at the same instants).
-    clock: f64,
 }
 
 /// See [`Odometry`]'s `last`: the frame, its image's bytes (row-major; empty without one) and
@@ -449,13 +400,6 @@ impl Odometry {
         }
         if !params.depth && frames.images.is_none() {
             return Ok(Outcome::TooFewPoints); // nothing to align
-        }
-        if !(frames.clock.is_finite() && frames.clock > 0.0) {
-            return Err(Error::InvalidArgument {
-                name: "clock",
-                expected: "a finite interval ratio > 0".to_string(),
-                got: frames.clock.to_string(),
-            });
         }
         self.build(&frames, params);
         if self.levels == 0 {
@@ -541,7 +485,6 @@ impl Odometry {
         let levels = (0..LEVELS).take_while(|&k| side(k) >= MIN_SIDE).count();
         (self.finest, self.levels) = (finest, levels);
         self.photometric = frames.images.is_some();
-        self.clock = frames.clock;
         if levels == 0 {
             return;
         }
@@ -684,22 +627,13 @@ impl Odometry {
         }
     }
 
-    /// The poses the points of the pair move by at `pose`, the motion between its images.
-    fn poses(&self, pose: &Pose) -> Poses {
-        let depth = (self.clock != 1.0).then(|| (pose.scaled(self.clock), self.clock));
-        Poses {
-            image: *pose,
-            depth,
-        }
-    }
-
     /// The robust scales of the residuals of the points (of level `k`) at `pose`: [`MAD`] times
     /// their median absolute value, at least the channel's floor.
     fn scales(&mut self, k: usize, pose: &Pose, camera: &Intrinsics, depth: bool) -> Scales {
         let mut residuals = std::mem::take(&mut self.residuals);
         kernels::residuals(
             &self.points,
-            &self.poses(pose),
+            pose,
             camera,
             self.fields_at(k, depth),
             &mut residuals,
@@ -725,13 +659,7 @@ impl Odometry {
         depth: bool,
     ) -> Costs {
         let fields = self.fields_at(k, depth);
-        let sums = kernels::costs(
-            &self.points,
-            &self.poses(pose),
-            camera,
-            fields,
-            scales.inverse(),
-        );
+        let sums = kernels::costs(&self.points, pose, camera, fields, scales.inverse());
         let used = [fields.depth.is_some(), fields.intensity.is_some()];
         Costs {
             mean: std::array::from_fn(|c| {
@@ -757,13 +685,7 @@ impl Odometry {
         depth: bool,
     ) -> kernels::Normal {
         let fields = self.fields_at(k, depth);
-        kernels::normal_equations(
-            &self.points,
-            &self.poses(pose),
-            camera,
-            fields,
-            scales.inverse(),
-        )
+        kernels::normal_equations(&self.points, pose, camera, fields, scales.inverse())
     }
 
     /// Gauss–Newton at level `k` (its points made) from `pose`, on the scales of its residuals

@@ -177,67 +177,6 @@ fn motions() -> Vec<Pose> {
 }
 
 #[test]
-fn depth_frames_taken_at_other_instants_than_the_images_move_by_the_scaled_pose() {
-    // The images 30 ms apart, the depth frames 39 ms: the depth frames see the motion
-    // between the images scaled by 1.3.
-    let instants = Instants {
-        depth: [10.0, 10.039],
-        image: [10.002, 10.032],
-    };
-    let clock = instants.clock().unwrap();
-    assert!((clock - 1.3).abs() < 1e-9, "{clock}");
-    let (range, image) = (range_frame(0), gray_frame(0));
-    let truth = motions()[2];
-    let (curr, _) = render(&range, &image, &truth.scaled(clock));
-    let (_, curr_image) = render(&range, &image, &truth);
-    let rendered = curr.mapv(|d| !d.is_nan());
-    let mut odometry = Odometry::default();
-    for with_image in [false, true] {
-        let errors: Vec<(f64, f64)> = [1.0, clock]
-            .into_iter()
-            .map(|clock| {
-                let frames = Frames {
-                    prev: Depth::U16(range.view()),
-                    curr: Depth::F64(curr.view()),
-                    prev_mask: None,
-                    curr_mask: Some(rendered.view()),
-                    images: with_image
-                        .then(|| [Image::Gray(image.view()), Image::Gray(curr_image.view())]),
-                    clock,
-                };
-                let outcome = odometry
-                    .estimate(frames, &CAMERA, Starts::default(), &Params::default(), true)
-                    .unwrap();
-                pose_error(&aligned(outcome).0, &truth)
-            })
-            .collect();
-        let ((turn_as_one, _), (turn, step)) = (errors[0], errors[1]);
-        assert!(
-            turn < 0.08 && step < 20.0,
-            "image {with_image}: {turn}° {step} off"
-        );
-        // Taken as one instant, the estimate is off by about the 0.3 of the motion between them.
-        assert!(turn_as_one > 0.3, "image {with_image}: {turn_as_one}°");
-    }
-}
-
-#[test]
-fn instants_out_of_order_or_not_finite_are_refused_naming_them() {
-    for (depth, image) in [
-        ([1.0, 1.0], [1.0, 1.03]),
-        ([1.0, 1.03], [1.03, 1.0]),
-        ([f64::NAN, 1.03], [1.0, 1.03]),
-        ([1.0, 1.03], [1.0, f64::INFINITY]),
-    ] {
-        let error = Instants { depth, image }.clock().unwrap_err().to_string();
-        assert!(
-            error.contains("instants") && error.contains("depth ("),
-            "{error}"
-        );
-    }
-}
-
-#[test]
 fn synthetic_motions_of_a_real_frame_are_recovered_with_and_without_the_image() {
     let (range, image) = (range_frame(0), gray_frame(0));
     let mut odometry = Odometry::default();
@@ -251,7 +190,6 @@ fn synthetic_motions_of_a_real_frame_are_recovered_with_and_without_the_image() 
             prev_mask: None,
             curr_mask: None,
             images,
-            clock: 1.0,
         };
         let outcome =
             odometry.estimate(frames, &CAMERA, Starts::default(), &Params::default(), true);
@@ -273,7 +211,6 @@ fn synthetic_motions_of_a_real_frame_are_recovered_with_and_without_the_image() 
                 prev_mask: None,
                 curr_mask: Some(rendered.view()),
                 images: with_image.then_some(images),
-                clock: 1.0,
             };
             let outcome = odometry
                 .estimate(frames, &CAMERA, Starts::default(), &Params::default(), true)
@@ -406,7 +343,6 @@ fn the_kernels_dispatched_equal_their_plain_build_bit_for_bit() {
         prev_mask: None,
         curr_mask: None,
         images: Some([Image::Gray(image.view()), Image::Gray(curr_image.view())]),
-        clock: 1.0,
     };
     odometry.build(&frames, &Params::default());
     odometry.points_of(0, &CAMERA);
@@ -415,28 +351,20 @@ fn the_kernels_dispatched_equal_their_plain_build_bit_for_bit() {
     let inverse = [1e3, 0.2];
     let points = &odometry.points;
     assert!(points.len() > 1000);
+    let normal = kernels::normal_equations(points, &truth, &camera, fields, inverse);
+    let plain = kernels::normal_equations_plain(points, &truth, &camera, fields, inverse);
+    assert!(normal.n > 1000);
     let bits = |n: &kernels::Normal| {
         let values = n.h.iter().flatten().chain(&n.b).chain([&n.squares]);
         values.map(|v| v.to_bits()).collect::<Vec<_>>()
     };
-    // One pose for both terms, and the depth frames' own (at a clock of 1.2).
-    let split = Some((truth.scaled(1.2), 1.2));
-    for depth in [None, split] {
-        let poses = kernels::Poses {
-            image: truth,
-            depth,
-        };
-        let normal = kernels::normal_equations(points, &poses, &camera, fields, inverse);
-        let plain = kernels::normal_equations_plain(points, &poses, &camera, fields, inverse);
-        assert!(normal.n > 1000);
-        assert_eq!(bits(&normal), bits(&plain));
-        let costs = kernels::costs(points, &poses, &camera, fields, inverse);
-        let costs_plain = kernels::costs_plain(points, &poses, &camera, fields, inverse);
-        assert_eq!(
-            costs.map(|(c, n)| (c.to_bits(), n)),
-            costs_plain.map(|(c, n)| (c.to_bits(), n))
-        );
-    }
+    assert_eq!(bits(&normal), bits(&plain));
+    let costs = kernels::costs(points, &truth, &camera, fields, inverse);
+    let costs_plain = kernels::costs_plain(points, &truth, &camera, fields, inverse);
+    assert_eq!(
+        costs.map(|(c, n)| (c.to_bits(), n)),
+        costs_plain.map(|(c, n)| (c.to_bits(), n))
+    );
 }
 
 #[test]
@@ -450,7 +378,6 @@ fn a_pair_without_readings_is_too_few_points_and_a_worse_motion_is_refused() {
             prev_mask: None,
             curr_mask: None,
             images: None,
-            clock: 1.0,
         };
         Odometry::default()
             .estimate(frames, &CAMERA, Starts::default(), &Params::default(), true)
@@ -468,7 +395,6 @@ fn a_pair_without_readings_is_too_few_points_and_a_worse_motion_is_refused() {
         prev_mask: None,
         curr_mask: None,
         images: None,
-        clock: 1.0,
     };
     odometry.build(&frames, &Params::default());
     odometry.points_of(0, &CAMERA);
@@ -521,7 +447,6 @@ fn a_stream_builds_each_frame_once_and_estimates_as_a_fresh_odometry_does() {
                         Image::Gray(images[b].view()),
                     ]
                 }),
-                clock: 1.0,
             };
             let estimate = |odometry: &mut Odometry| {
                 odometry.estimate(frames, &CAMERA, Starts::default(), &Params::default(), true)
@@ -548,7 +473,6 @@ fn an_estimate_allocates_nothing_once_the_buffers_have_grown() {
                 prev_mask: None,
                 curr_mask: Some(rendered.view()),
                 images: Some([Image::Gray(image.view()), Image::Gray(curr_image.view())]),
-                clock: 1.0,
             };
             let starts = Starts {
                 prior: Some(truth),
@@ -578,7 +502,6 @@ fn time_one_pair() {
             prev_mask: None,
             curr_mask: None,
             images: with_image.then(|| [Image::Gray(ia.view()), Image::Gray(ib.view())]),
-            clock: 1.0,
         };
         let start = std::time::Instant::now();
         let runs = 50;

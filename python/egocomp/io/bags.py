@@ -267,7 +267,7 @@ class BagRecording(Recording):
         if near.error is not None:
             return Frame(stamp, None, image, name, near.error)
         try:
-            return Frame(stamp, near.depth(), image, name, depth_timestamp=near.stamp)
+            return Frame(stamp, near.depth(), image, name)
         except _DECODE_ERRORS as exc:
             return Frame(stamp, None, image, name, _failed("depth", self.depth_topic, near.stamp, exc))
 

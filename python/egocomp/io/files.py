@@ -306,15 +306,7 @@ class FolderRecording(Recording):
             elif self.has_images:
                 image, image_error = _read(read_image, i, f"no image for {name}")
             depth, depth_error = _read(read_depth, d, f"no depth frame for {name}")
-            stamp = _instant_stamp(d, i)
-            yield Frame(
-                stamp,
-                depth,
-                image,
-                name if d is None else d.name,
-                depth_error or image_error,
-                depth_timestamp=_other_stamp(d, stamp),
-            )
+            yield Frame(_instant_stamp(d, i), depth, image, name if d is None else d.name, depth_error or image_error)
 
 
 def _instant_stamp(depth: Path | None, image: Path | None) -> float | None:
@@ -322,12 +314,6 @@ def _instant_stamp(depth: Path | None, image: Path | None) -> float | None:
     its depth frame's."""
     stamps = (_stamp(p.name) for p in (image, depth) if p is not None)
     return next((t for t in stamps if t is not None), None)
-
-
-def _other_stamp(depth: Path | None, stamp: float | None) -> float | None:
-    """A depth frame's own timestamp, where its name has one that is not the instant's."""
-    own = None if depth is None else _stamp(depth.name)
-    return None if own is None or own == stamp else own
 
 
 CAMERA_INTRINSICS = "camera-intrinsics.txt"
@@ -414,32 +400,27 @@ class TumRecording(Recording):
         depth = _tum_list(self._root / "depth.txt")
         rgb = _tum_list(self._root / "rgb.txt") if (self._root / "rgb.txt").is_file() else None
         self.has_images = rgb is not None
-        # Each instant: its timestamp, its depth frame's file and own timestamp (if another), its
-        # image's file.
-        self._instants: list[tuple[float, str | None, float | None, str | None]]
+        self._instants: list[tuple[float, str | None, str | None]]
         if rgb is None:
-            self._instants = [(t, name, None, None) for t, name in depth]
+            self._instants = [(t, name, None) for t, name in depth]
         else:
             near = associate([t for t, _ in rgb], [t for t, _ in depth], tolerance)
-            self._instants = [
-                (t, None, None, name) if j is None else (t, depth[j][1], depth[j][0], name)
-                for (t, name), j in zip(rgb, near)
-            ]
+            self._instants = [(t, None if j is None else depth[j][1], name) for (t, name), j in zip(rgb, near)]
         self._tolerance = tolerance
 
     def __len__(self) -> int:
         return len(self._instants)
 
     def stamps(self) -> Iterator[float | None]:
-        return (t for t, _, _, _ in self._instants)
+        return (t for t, _, _ in self._instants)
 
     def __iter__(self) -> Iterator[Frame]:
         ms = round(self._tolerance * 1e3)
-        for t, d, td, i in self._instants:
+        for t, d, i in self._instants:
             where = None if d is None else self._root / d
             depth, depth_error = _read(read_depth, where, f"no depth within {ms} ms of {i}")
             image, image_error = (None, None) if i is None else _read(read_image, self._root / i, "")
-            yield Frame(t, depth, image, i or d or "", depth_error or image_error, depth_timestamp=td)
+            yield Frame(t, depth, image, i or d or "", depth_error or image_error)
 
 
 def _tum_list(path: Path) -> list[tuple[float, str]]:

@@ -39,11 +39,6 @@ class Frame:
         What the frame is called in the recording (its file names, or its topic and stamp).
     error : str or None
         Why the frame cannot be used: a file that is missing or unreadable, named.
-    depth_timestamp : float or None
-        When its depth frame was taken, where the format says and it is not ``timestamp``: a
-        camera whose depth and colour sensors are not triggered together pairs each image with
-        the depth frame nearest in time (TUM RGB-D's lists, a bag's two topics). None where the
-        two are one instant or the format has no times.
     """
 
     timestamp: float | None
@@ -51,7 +46,6 @@ class Frame:
     image: np.ndarray | None
     name: str = ""
     error: str | None = field(default=None)
-    depth_timestamp: float | None = None
 
     def __iter__(self) -> Iterator[object]:
         return iter((self.timestamp, self.depth, self.image))

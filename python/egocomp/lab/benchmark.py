@@ -705,18 +705,13 @@ def _nearest(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 
 
 def _real_pass(
-    method: str,
-    depths: Sequence[np.ndarray],
-    grays: Sequence[np.ndarray],
-    camera: Optional[Camera],
-    rec: real.Recording,
+    method: str, depths: Sequence[np.ndarray], grays: Sequence[np.ndarray], camera: Optional[Camera]
 ) -> tuple[list[float], int]:
     """One method over the consecutive pairs of the real frames, as a user's stream: (each pair's
     ms, failures). egocomp's methods run on one estimator held over the whole pass, a 6-DoF
     odometry on the ``camera`` (:func:`egocomp.lab.real.camera_stream`); a baseline that reads
     depth gets it as 8-bit nearness (:func:`egocomp.lab.real.nearness_u8`, untimed, as ``egocomp
-    evaluate --real`` does); egocomp's odometry with the image reads each pair's instants from
-    ``rec`` (:meth:`egocomp.lab.real.Recording.times`), as ``egocomp stabilize`` does."""
+    evaluate --real`` does)."""
     ms, failures = [], 0
     if real.needs_camera(method):
         assert camera is not None  # _measure_real leaves the method out without one
@@ -724,9 +719,7 @@ def _real_pass(
         for k in range(1, len(depths)):
             start = time.perf_counter()
             failures += _compensated(
-                functools.partial(stream, depths[k - 1], depths[k], grays[k - 1], grays[k], rec.times(k - 1, k)),
-                depths[k].shape,
-                grays[k],
+                functools.partial(stream, depths[k - 1], depths[k], grays[k - 1], grays[k]), depths[k].shape, grays[k]
             )
             ms.append((time.perf_counter() - start) * 1e3)
         return ms, failures
@@ -789,11 +782,11 @@ def _measure_real(task: _Task) -> tuple[dict, dict, list[RealSample]]:
         grays = [_nearest(g, size) for g in rec.gray]
         sized = None if camera is None else _camera_at(camera, (w, h), size)
         for m in methods:  # warm-up: lazy initialisation (the core's pool, OpenCV) is not timed
-            _real_pass(m, depths[:3], grays[:3], sized, rec)
+            _real_pass(m, depths[:3], grays[:3], sized)
         for r in range(1, s.runs + 1):
             turn = (r - 1) % len(methods)
             for m in methods[turn:] + methods[:turn]:
-                ms, failures = _real_pass(m, depths, grays, sized, rec)
+                ms, failures = _real_pass(m, depths, grays, sized)
                 samples.append(RealSample(label, m, r, tuple(ms), failures))
                 bar.step(pairs, f"real {label} run {r}/{s.runs} {m}")
     info = {

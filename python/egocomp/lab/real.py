@@ -67,16 +67,6 @@ class Recording:
     gray: list[np.ndarray]
     truth: groundtruth.GroundTruth | None = field(default=None, repr=False)
     camera: Camera | None = field(default=None, repr=False)
-    instants: list[tuple[float, float] | None] = field(default_factory=list, repr=False)
-    """Each frame's (depth frame's, image's) timestamps, where the recording has both."""
-
-    def times(self, i: int, j: int) -> tuple[tuple[float, float], tuple[float, float]] | None:
-        """The ``depth_times`` and ``image_times`` of the pair of frames ``i`` and ``j`` for
-        :meth:`egocomp.Estimator.estimate`, where the recording has them (else None)."""
-        a, b = (self.instants[k] if k < len(self.instants) else None for k in (i, j))
-        if a is None or b is None or not (b[0] > a[0] and b[1] > a[1]):
-            return None
-        return (a[0], b[0]), (a[1], b[1])
 
 
 @dataclass(frozen=True)
@@ -217,10 +207,6 @@ class SixDof:
     image: bool
     changes: tuple[tuple[str, Any], ...] = ()
     ablation: bool = False
-    instants: bool = True
-    """With the image, given each pair's depth and image timestamps where the recording has both
-    (:meth:`Recording.times`), so that its motion is the images'. Depth only it is not: it is
-    scored at the depth frames' instants."""
 
 
 # egocomp's 6-DoF estimates: the in-plane motion is the pose's projection, made in the core.
@@ -238,9 +224,6 @@ SIX_DOF = {
     ),
     "egocomp-6dof-image-no-lift": SixDof(
         "the odometry with the image without the lifted in-plane start", True, (("pose_lift", False),), True
-    ),
-    "egocomp-6dof-image-one-instant": SixDof(
-        "the odometry with the image, each depth frame taken at its image's instant", True, (), True, False
     ),
 }
 ABLATION = tuple(name for name, six in SIX_DOF.items() if six.ablation)
@@ -312,7 +295,6 @@ def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
     grays: list[np.ndarray] = []
     names: list[str] = []
     stamps: list[float | None] = []
-    instants: list[tuple[float, float] | None] = []
     opened = open_recording(root)
     if not opened.has_images:
         raise FileNotFoundError(f"{root} has no images: the real evaluation scores methods by the images' ITF")
@@ -327,13 +309,11 @@ def load_recording(path: Path | str, *, frames: int | None = None) -> Recording:
         grays.append(_arrays.gray(frame.image, f"{frame.name}'s image"))
         names.append(frame.name)
         stamps.append(frame.timestamp)
-        depth_time, image_time = frame.depth_timestamp, frame.timestamp
-        instants.append(None if depth_time is None or image_time is None else (depth_time, image_time))
     known = opened.intrinsics
     camera = None
     if known is not None and opened.depth_scale is not None:
         camera = Camera(known.fx, known.fy, known.cx, known.cy, opened.depth_scale)
-    return Recording(root.name, depths, grays, groundtruth.find(root, names, stamps), camera, instants)
+    return Recording(root.name, depths, grays, groundtruth.find(root, names, stamps), camera)
 
 
 def nearness_u8(prev: np.ndarray, curr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -384,7 +364,7 @@ def _estimates(
         estimate = camera_stream(method, camera)
         for i, j in pairs:
             start = time.perf_counter()
-            motions.append(estimate(rec.depth[i], rec.depth[j], rec.gray[i], rec.gray[j], rec.times(i, j)))
+            motions.append(estimate(rec.depth[i], rec.depth[j], rec.gray[i], rec.gray[j]))
             ms.append((time.perf_counter() - start) * 1e3)
             if bar is not None:
                 bar.step(1, what)
@@ -410,35 +390,19 @@ def needs_camera(method: str) -> bool:
     return method in ODOMETRY or method in SIX_DOF
 
 
-# A stream's estimate of a pair: (previous and current range frames as read, their gray frames,
-# the pair's instants as :meth:`Recording.times` gives them) → the in-plane motion.
-Instants = Optional[tuple[tuple[float, float], tuple[float, float]]]
-PairEstimate = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Instants], Motion]
-
-
-def camera_stream(method: str, camera: Camera) -> PairEstimate:
-    """One of :data:`ODOMETRY` or :data:`SIX_DOF` as a stream's estimate of each pair; egocomp's
-    odometry holds one :class:`~egocomp.Estimator` over the stream, and with the image reads the
-    pair's instants (:attr:`SixDof.instants`). OpenCV's and Open3D's take no instants."""
+def camera_stream(method: str, camera: Camera) -> Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], Motion]:
+    """One of :data:`ODOMETRY` or :data:`SIX_DOF` as a stream's estimate of each pair: (previous
+    and current range frames as read, their gray frames) → the in-plane motion; egocomp's
+    odometry holds one :class:`~egocomp.Estimator` over the stream."""
     if method in ODOMETRY:
-        return lambda prev, curr, prev_gray, curr_gray, _: odometry(method, camera, prev, curr, prev_gray, curr_gray)
+        return lambda prev, curr, prev_gray, curr_gray: odometry(method, camera, prev, curr, prev_gray, curr_gray)
     six = SIX_DOF[method]
     config = dataclasses.replace(EstimatorConfig(), **dict(six.changes))
     stream = Estimator(config, intrinsics=Intrinsics(camera.fx, camera.fy, camera.cx, camera.cy))
 
-    def estimate(
-        prev: np.ndarray,
-        curr: np.ndarray,
-        prev_gray: np.ndarray,
-        curr_gray: np.ndarray,
-        instants: Instants,
-    ) -> Motion:
-        if not six.image:
-            return stream.estimate(prev, curr)
-        depth_times, image_times = instants if instants is not None and six.instants else (None, None)
-        return stream.estimate(
-            prev, curr, prev_image=prev_gray, curr_image=curr_gray, depth_times=depth_times, image_times=image_times
-        )
+    def estimate(prev: np.ndarray, curr: np.ndarray, prev_gray: np.ndarray, curr_gray: np.ndarray) -> Motion:
+        images = {"prev_image": prev_gray, "curr_image": curr_gray} if six.image else {}
+        return stream.estimate(prev, curr, **images)
 
     return estimate
 
