@@ -187,6 +187,10 @@ def test_the_first_frames_of_the_shared_clip_are_scored_against_their_poses(data
     (ref,) = report.references
     assert ref.pairs == 9 and 0 < ref.residual_mean < 10
     assert 0 < ref.floor[0] < 0.1 and 0 < ref.floor[1] < 1.5 and 0 < ref.floor[2] < 1.5, ref
+    # Compensated by their true motions the images align, but less well than ECC aligns them: the
+    # motion nearest the true pose is not the warp that best aligns the images.
+    ecc = next(r for r in report.itf if r.method == "ecc")
+    assert all(0 < gain < ecc.gain for gain in ref.itf_gain), (ref.itf_gain, ecc.gain)
     paths = real.write(report.itf, tmp_path, report=report)
     doc = json.loads(paths["truth_json"].read_text())
     assert [(r["method"], r["poses"]) for r in doc["rows"]] == order and len(doc["references"]) == 1

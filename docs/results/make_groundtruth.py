@@ -34,7 +34,11 @@ INTRINSICS = "517.3,516.5,318.6,255.3"  # freiburg1's, as the shared data's READ
 REGENERATE = "python docs/results/make_groundtruth.py"
 
 
-def page(doc: dict, runs: list, *, quick: bool) -> list[str]:
+# The methods whose ITF the page sets beside the truth's.
+ITF_METHODS = ("egocomp", "egocomp-image", "egocomp-6dof", "egocomp-6dof-image", "ecc", "odometry-rgbd")
+
+
+def page(doc: dict, itf: list[dict], runs: list, *, quick: bool) -> list[str]:
     rows, references = doc["rows"], doc["references"]
     body = [
         [
@@ -173,7 +177,32 @@ def page(doc: dict, runs: list, *, quick: bool) -> list[str]:
             truth,
             ["--:", "--:", "--:", "--:", "--:"],
         ),
+        "",
+        "## The truth by ITF",
+        "",
+        "Each pair's gray image compensated by its true in-plane motion, and scored as `egocomp evaluate --real` "
+        "scores a method's (the ITF gain: the mean of each pair's PSNR after compensation, over the area both "
+        "frames show, minus its PSNR before), beside some methods' gains from the same run. The in-plane "
+        "motion nearest the true pose, the projection the 6-DoF odometries are scored by, is not the warp that "
+        "best aligns the images: a method that aligns the images themselves beats it by ITF, so ITF and the "
+        "errors above rank methods differently.",
+        "",
+        *table(["stride", "what compensates", "ITF gain dB"], itf_rows(references, itf), ["--:", "---", "--:"]),
     ]
+
+
+def itf_rows(references: list[dict], itf: list[dict]) -> list[list[str]]:
+    """Each stride's truth's ITF gain at both instants, then :data:`ITF_METHODS`' from the run."""
+    gains = {(r["stride"], r["method"]): r["gain"] for r in itf}
+    out = []
+    for f in references:
+        stride = f["stride"]
+        out += [
+            [str(stride), f"the true motion, poses at the {at} instants", f"{gain:+.2f}"]
+            for at, gain in zip(("depth frames'", "images'"), f["itf_gain"])
+        ]
+        out += [[str(stride), label(m), f"{gains[stride, m]:+.2f}"] for m in ITF_METHODS if (stride, m) in gains]
+    return out
 
 
 def instants(rows: list[dict]) -> list[str]:
@@ -225,7 +254,8 @@ def main(argv: list[str] | None = None) -> int:
         runs = [run([*argv_, "--out", str(dest)], shown, args.work / "groundtruth.log")]
         save_run(args.work / "groundtruth-run.json", runs)
     doc = json.loads((dest / "groundtruth.json").read_text(encoding="utf-8"))
-    write(out / "groundtruth.md", page(doc, runs, quick=args.quick))
+    itf = json.loads((dest / "real.json").read_text(encoding="utf-8"))
+    write(out / "groundtruth.md", page(doc, itf, runs, quick=args.quick))
     return 0
 
 

@@ -622,6 +622,11 @@ class Reference:
         The mean absolute difference between the truths at the depth and at the image instants.
     noise_mm, noise_deg : tuple of float
         The trajectory's sample noise (:meth:`Trajectory.noise`) along its x, y, z.
+    itf_gain : tuple of float
+        dB: the ITF gain of compensating the images by the truths at the depth and at the image
+        instants (as :func:`egocomp.lab.real.score` scores a method's motions), NaN where not
+        measured. The in-plane motion nearest the true pose is not the warp that best aligns the
+        images, which a method that aligns the images themselves can beat.
     """
 
     recording: str
@@ -634,6 +639,7 @@ class Reference:
     instants: tuple[float, float, float]
     noise_mm: tuple[float, float, float]
     noise_deg: tuple[float, float, float]
+    itf_gain: tuple[float, float] = (math.nan, math.nan)
 
 
 def summarise(
@@ -671,8 +677,10 @@ def reference(
     image_fits: Sequence[Fit | None],
     depth_m: Callable[[int], np.ndarray],
     camera: Intrinsics,
+    itf_gain: tuple[float, float] = (math.nan, math.nan),
 ) -> Reference:
-    """The :class:`Reference` of one stride, from its pairs' truths at both instants."""
+    """The :class:`Reference` of one stride, from its pairs' truths at both instants (and their
+    ITF gain, measured by the caller, which has the images)."""
     both = [
         (d, i)
         for d, i in zip(depth_fits, image_fits)
@@ -697,6 +705,7 @@ def reference(
         _triple(instants),
         _triple(noise.translation * 1e3),
         _triple(np.degrees(noise.rotation)),
+        itf_gain,
     )
 
 
@@ -720,8 +729,9 @@ def markdown(rows: Sequence[Row], references: Sequence[Reference], label: Callab
     lines += [
         "",
         "| recording | stride | pairs | fit residual px (mean / max) | floor rot ° / x px / y px | "
-        "depth vs image instants rot ° / x px / y px | pose noise mm (x, y, z) | pose noise ° (x, y, z) |",
-        "| --- | --: | --: | --: | --: | --: | --: | --: |",
+        "depth vs image instants rot ° / x px / y px | pose noise mm (x, y, z) | pose noise ° (x, y, z) | "
+        "truth's ITF gain dB (depth / image instants) |",
+        "| --- | --: | --: | --: | --: | --: | --: | --: | --: |",
     ]
     for f in references:
         lines.append(
@@ -730,6 +740,8 @@ def markdown(rows: Sequence[Row], references: Sequence[Reference], label: Callab
             + ", ".join(f"{v:.2f}" for v in f.noise_mm)
             + " | "
             + ", ".join(f"{v:.3f}" for v in f.noise_deg)
+            + " | "
+            + " / ".join(f"{v:+.2f}" for v in f.itf_gain)
             + " |"
         )
     return "\n".join(lines)

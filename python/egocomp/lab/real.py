@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -445,21 +446,25 @@ def _checked(methods: Iterable[str], strides: Sequence[int], rec: Recording, cam
     return names
 
 
+def _raw_psnr(rec: Recording, k: int, stride: int) -> float:
+    """The PSNR of the gray frames ``k`` and ``k + stride`` as they are."""
+    return psnr(rec.gray[k], rec.gray[k + stride], np.ones(rec.gray[0].shape, bool))
+
+
+def _compensated_psnr(rec: Recording, k: int, stride: int, motion: Motion) -> float:
+    """The PSNR of gray frame ``k`` and frame ``k + stride`` compensated by ``motion``, over the
+    area both show."""
+    covered = compensate(np.ones(rec.gray[0].shape, np.float32), motion) > 0.999
+    return psnr(rec.gray[k], compensate(rec.gray[k + stride], motion), covered)
+
+
 def _itf(rec: Recording, stride: int, estimates: dict[str, tuple[list[Motion], list[float]]]) -> list[Row]:
     """The ITF rows of one stride, from each method's estimates and times."""
-    shape = rec.gray[0].shape
-    ones = np.ones(shape, np.float32)
-    everywhere = np.ones(shape, bool)
     idx = list(range(0, len(rec.depth) - stride, stride))
-    raw = [psnr(rec.gray[k], rec.gray[k + stride], everywhere) for k in idx]
+    raw = [_raw_psnr(rec, k, stride) for k in idx]
     rows = []
     for method, (motions, ms) in estimates.items():
-        gains = np.array(
-            [
-                psnr(rec.gray[k], compensate(rec.gray[k + stride], m), compensate(ones, m) > 0.999) - r
-                for k, m, r in zip(idx, motions, raw)
-            ]
-        )
+        gains = np.array([_compensated_psnr(rec, k, stride, m) - r for k, m, r in zip(idx, motions, raw)])
         rows.append(
             Row(
                 rec.name,
@@ -583,10 +588,22 @@ def evaluate(
         for method, (motions, _) in by_method.items():
             instants: tuple[groundtruth.Instants, ...] = ("image", "depth") if reads_image(method) else ("depth",)
             rows += [groundtruth.summarise(rec.name, method, stride, at, motions, fits[at]) for at in instants]
+        gains = (_truth_gain(rec, stride, fits["depth"]), _truth_gain(rec, stride, fits["image"]))
         references.append(
-            groundtruth.reference(rec.name, truth, stride, pairs, fits["depth"], fits["image"], depth_m, camera)
+            groundtruth.reference(rec.name, truth, stride, pairs, fits["depth"], fits["image"], depth_m, camera, gains)
         )
     return Report(itf, rows, references, skipped)
+
+
+def _truth_gain(rec: Recording, stride: int, fits: Sequence[groundtruth.Fit | None]) -> float:
+    """The ITF gain (dB) of compensating each pair of a stride by its true in-plane motion, as
+    :func:`score` scores a method's motions (a pair without a true motion left out), NaN if none
+    has one."""
+    every = zip(range(0, len(rec.depth) - stride, stride), fits)
+    pairs = [(k, fit) for k, fit in every if fit is not None and fit.motion.ok]
+    if not pairs:
+        return math.nan
+    return float(np.mean([_compensated_psnr(rec, k, stride, f.motion) - _raw_psnr(rec, k, stride) for k, f in pairs]))
 
 
 def markdown(rows: Sequence[Row], reasons: dict[str, str] | None = None) -> str:
