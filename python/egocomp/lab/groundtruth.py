@@ -624,8 +624,8 @@ class Reference:
         The trajectory's sample noise (:meth:`Trajectory.noise`) along its x, y, z.
     itf_gain : tuple of float
         dB: the ITF gain of compensating the images by the truths at the depth and at the image
-        instants (as :func:`egocomp.lab.real.score` scores a method's motions), NaN where not
-        measured. The in-plane motion nearest the true pose is not the warp that best aligns the
+        instants (as :func:`egocomp.lab.real.score` scores a method's motions), NaN where no pair
+        has a true motion. The in-plane motion nearest the true pose is not the warp that best aligns the
         images, which a method that aligns the images themselves can beat.
     """
 
@@ -639,7 +639,7 @@ class Reference:
     instants: tuple[float, float, float]
     noise_mm: tuple[float, float, float]
     noise_deg: tuple[float, float, float]
-    itf_gain: tuple[float, float] = (math.nan, math.nan)
+    itf_gain: tuple[float, float]
 
 
 def summarise(
@@ -677,7 +677,7 @@ def reference(
     image_fits: Sequence[Fit | None],
     depth_m: Callable[[int], np.ndarray],
     camera: Intrinsics,
-    itf_gain: tuple[float, float] = (math.nan, math.nan),
+    itf_gain: tuple[float, float],
 ) -> Reference:
     """The :class:`Reference` of one stride, from its pairs' truths at both instants (and their
     ITF gain, measured by the caller, which has the images)."""
