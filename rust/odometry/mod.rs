@@ -329,6 +329,8 @@ pub struct Odometry {
     photometric: bool,
     points: Points,
     residuals: [Vec<f64>; 2],
+    /// Per channel, the squared gradient of each pixel of the level whose points are made.
+    gradients: [Vec<f64>; 2],
     sums: Vec<(f64, u32)>,
     inverses: Vec<f64>,
     intensity_sums: Vec<(u64, u64)>,
@@ -577,33 +579,23 @@ impl Odometry {
         let channels = 1 + usize::from(self.photometric);
         let mut medians = [f64::INFINITY; 2];
         if select {
-            let mut squares = std::mem::take(&mut self.residuals);
-            for (c, (median_of, squares)) in medians
-                .iter_mut()
-                .zip(squares.iter_mut())
-                .enumerate()
-                .take(channels)
-            {
-                let plane = &self.planes[0][c][k];
+            let channel = self.gradients.iter_mut().zip(&mut self.residuals);
+            for (c, (gradients, squares)) in channel.enumerate().take(channels) {
+                gradient_squares_into(&self.planes[0][c][k], gradients);
                 squares.clear();
-                squares.extend(
-                    (0..plane.value.len())
-                        .map(|i| gradient_square(plane, i))
-                        .filter(|g| !g.is_nan()),
-                );
-                *median_of = median(squares);
+                squares.extend(gradients.iter().copied().filter(|g| !g.is_nan()));
+                medians[c] = median(squares);
             }
-            self.residuals = squares;
         }
         let depth = &self.planes[0][0][k];
         let intensity = self.photometric.then(|| &self.planes[0][1][k]);
+        let steep = |c: usize, i: usize| self.gradients[c][i] >= medians[c];
         self.points.clear();
         for (i, &rho) in depth.value.iter().enumerate() {
             if rho.is_nan() || rho <= 0.0 {
                 continue;
             }
-            let steep = |c: usize, plane: &Plane| gradient_square(plane, i) >= medians[c];
-            if select && !(steep(0, depth) || intensity.is_some_and(|plane| steep(1, plane))) {
+            if select && !(steep(0, i) || (channels > 1 && steep(1, i))) {
                 continue;
             }
             let (x, y) = ((i % depth.w) as f64, (i / depth.w) as f64);
@@ -821,16 +813,19 @@ fn end_point_distance(a: (f64, f64, f64), b: (f64, f64, f64), (h, w): (usize, us
     (a.1 - b.1).hypot(a.2 - b.2) + r * (a.0 - b.0).to_radians().abs()
 }
 
-/// The squared central-difference gradient of `plane` at pixel `i`, NaN on the border or where
-/// a neighbour is invalid.
-fn gradient_square(plane: &Plane, i: usize) -> f64 {
-    let (w, v) = (plane.w, &plane.value);
-    let (x, y) = (i % w, i / w);
-    if x == 0 || y == 0 || x + 1 >= w || y + 1 >= plane.h {
-        return f64::NAN;
+/// The squared central-difference gradient of each pixel of `plane` into `out` (refilled,
+/// row-major), NaN on the border or where a neighbour is invalid.
+fn gradient_squares_into(plane: &Plane, out: &mut Vec<f64>) {
+    let (h, w, v) = (plane.h, plane.w, &plane.value);
+    out.clear();
+    out.resize(h * w, f64::NAN);
+    for y in 1..h.saturating_sub(1) {
+        for x in 1..w.saturating_sub(1) {
+            let i = y * w + x;
+            let (gx, gy) = ((v[i + 1] - v[i - 1]) / 2.0, (v[i + w] - v[i - w]) / 2.0);
+            out[i] = gx * gx + gy * gy;
+        }
     }
-    let (gx, gy) = ((v[i + 1] - v[i - 1]) / 2.0, (v[i + w] - v[i - w]) / 2.0);
-    gx * gx + gy * gy
 }
 
 /// The median of `v` (reordered), NaN if it is empty.
