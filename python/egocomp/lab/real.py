@@ -446,9 +446,10 @@ def _checked(methods: Iterable[str], strides: Sequence[int], rec: Recording, cam
     return names
 
 
-def _raw_psnr(rec: Recording, k: int, stride: int) -> float:
-    """The PSNR of the gray frames ``k`` and ``k + stride`` as they are."""
-    return psnr(rec.gray[k], rec.gray[k + stride], np.ones(rec.gray[0].shape, bool))
+def _raw_psnrs(rec: Recording, stride: int) -> list[float]:
+    """The PSNR of each pair of gray frames ``k`` and ``k + stride`` of a stride, as they are."""
+    everywhere = np.ones(rec.gray[0].shape, bool)
+    return [psnr(rec.gray[k], rec.gray[k + stride], everywhere) for k in range(0, len(rec.depth) - stride, stride)]
 
 
 def _compensated_psnr(rec: Recording, k: int, stride: int, motion: Motion) -> float:
@@ -458,10 +459,12 @@ def _compensated_psnr(rec: Recording, k: int, stride: int, motion: Motion) -> fl
     return psnr(rec.gray[k], compensate(rec.gray[k + stride], motion), covered)
 
 
-def _itf(rec: Recording, stride: int, estimates: dict[str, tuple[list[Motion], list[float]]]) -> list[Row]:
-    """The ITF rows of one stride, from each method's estimates and times."""
+def _itf(
+    rec: Recording, stride: int, estimates: dict[str, tuple[list[Motion], list[float]]], raw: list[float]
+) -> list[Row]:
+    """The ITF rows of one stride, from each method's estimates and times and the pairs' PSNRs as
+    they are (:func:`_raw_psnrs`)."""
     idx = list(range(0, len(rec.depth) - stride, stride))
-    raw = [_raw_psnr(rec, k, stride) for k in idx]
     rows = []
     for method, (motions, ms) in estimates.items():
         gains = np.array([_compensated_psnr(rec, k, stride, m) - r for k, m, r in zip(idx, motions, raw)])
@@ -499,7 +502,11 @@ def score(
         An odometry whose library is not installed (before any method runs).
     """
     names = _checked(methods, strides, rec, camera)
-    return [row for s in strides for row in _itf(rec, s, {m: _estimates(m, rec, s, camera) for m in names})]
+    return [
+        row
+        for s in strides
+        for row in _itf(rec, s, {m: _estimates(m, rec, s, camera) for m in names}, _raw_psnrs(rec, s))
+    ]
 
 
 @dataclass(frozen=True)
@@ -572,7 +579,8 @@ def evaluate(
     total = sum(len(range(0, len(rec.depth) - s, s)) for s in strides) * len(names)
     bar = evaluation._Progress(total, enabled=progress)
     estimates = {s: {m: _estimates(m, rec, s, camera, bar) for m in names} for s in strides}
-    itf = [row for s in strides for row in _itf(rec, s, estimates[s])]
+    raw = {s: _raw_psnrs(rec, s) for s in strides}
+    itf = [row for s in strides for row in _itf(rec, s, estimates[s], raw[s])]
     if rec.truth is None or camera is None:
         return Report(itf, [], [], skipped)
     truth, rows, references = rec.truth, [], []
@@ -588,22 +596,25 @@ def evaluate(
         for method, (motions, _) in by_method.items():
             instants: tuple[groundtruth.Instants, ...] = ("image", "depth") if reads_image(method) else ("depth",)
             rows += [groundtruth.summarise(rec.name, method, stride, at, motions, fits[at]) for at in instants]
-        gains = (_truth_gain(rec, stride, fits["depth"]), _truth_gain(rec, stride, fits["image"]))
+        gains = (
+            _truth_gain(rec, stride, fits["depth"], raw[stride]),
+            _truth_gain(rec, stride, fits["image"], raw[stride]),
+        )
         references.append(
             groundtruth.reference(rec.name, truth, stride, pairs, fits["depth"], fits["image"], depth_m, camera, gains)
         )
     return Report(itf, rows, references, skipped)
 
 
-def _truth_gain(rec: Recording, stride: int, fits: Sequence[groundtruth.Fit | None]) -> float:
+def _truth_gain(rec: Recording, stride: int, fits: Sequence[groundtruth.Fit | None], raw: list[float]) -> float:
     """The ITF gain (dB) of compensating each pair of a stride by its true in-plane motion, as
-    :func:`score` scores a method's motions (a pair without a true motion left out), NaN if none
-    has one."""
-    every = zip(range(0, len(rec.depth) - stride, stride), fits)
-    pairs = [(k, fit) for k, fit in every if fit is not None and fit.motion.ok]
+    :func:`score` scores a method's motions (``raw`` the pairs' PSNRs as they are; a pair without a
+    true motion left out), NaN if none has one."""
+    every = zip(range(0, len(rec.depth) - stride, stride), fits, raw)
+    pairs = [(k, fit, r) for k, fit, r in every if fit is not None and fit.motion.ok]
     if not pairs:
         return math.nan
-    return float(np.mean([_compensated_psnr(rec, k, stride, f.motion) - _raw_psnr(rec, k, stride) for k, f in pairs]))
+    return float(np.mean([_compensated_psnr(rec, k, stride, f.motion) - r for k, f, r in pairs]))
 
 
 def markdown(rows: Sequence[Row], reasons: dict[str, str] | None = None) -> str:
