@@ -155,10 +155,33 @@ fn first(fields: Fields<'_>) -> Option<&Field> {
     fields.depth.or(fields.intensity)
 }
 
+/// `each_residual!(points, pose, camera, fields, |c, r, j| body)` runs `body` for each residual
+/// at `pose`, point by point and in each point channel by channel: `c` its channel (0 the
+/// geometric, 1 the photometric), `r` the residual, `j` its Jacobian. A macro, not a function
+/// taking a closure, so that each kernel's build inlines the body into the loop (a closure is
+/// not sure to be, nor to be built for AVX2).
+macro_rules! each_residual {
+    ($points:expr, $pose:expr, $camera:expr, $fields:expr, |$c:ident, $r:ident, $j:pat_param| $body:expr) => {
+        if let Some(first) = first($fields) {
+            for i in 0..$points.len() {
+                let Some(at) = land($points, i, $pose, $camera, first) else {
+                    continue;
+                };
+                for ($c, term) in terms($points, i, &at, $fields).into_iter().enumerate() {
+                    if let Some(($r, $j)) = term {
+                        $body
+                    }
+                }
+            }
+        }
+    };
+}
+
 /// The normal equations of one Gauss–Newton iteration at `pose`, each residual `e` (in units of
 /// its channel's scale, `inverse_scales` the scales' inverses) weighted by Huber's weight (DVO's
-/// eq. (13) with Huber's for the t-distribution's weights). `h` is summed in full (so exactly
-/// symmetric).
+/// eq. (13) with Huber's for the t-distribution's weights). `h` is summed in full, each entry
+/// `h[r][c] = Σ (w j[r]) j[c]`: symmetric but for rounding (the Cholesky factor reads the lower
+/// triangle).
 pub(super) fn normal_equations(
     points: &Points,
     pose: &Pose,
@@ -192,34 +215,23 @@ pub(super) fn normal_equations_plain(
         squares: 0.0,
         n: 0,
     };
-    let Some(first) = first(fields) else {
-        return sums;
-    };
-    for i in 0..points.len() {
-        let Some(at) = land(points, i, pose, camera, first) else {
-            continue;
-        };
-        for (c, term) in terms(points, i, &at, fields).into_iter().enumerate() {
-            let Some((r, j)) = term else {
-                continue;
-            };
-            let s = inverse_scales[c];
-            let e = r * s;
-            let w = huber_weight(e);
-            let j = j.map(|v| v * s);
-            let wj = j.map(|v| w * v);
-            for (row, &a) in sums.h.iter_mut().zip(&wj) {
-                for (h, &b) in row.iter_mut().zip(&j) {
-                    *h += a * b;
-                }
+    each_residual!(points, pose, camera, fields, |c, r, j| {
+        let s = inverse_scales[c];
+        let e = r * s;
+        let w = huber_weight(e);
+        let j = j.map(|v| v * s);
+        let wj = j.map(|v| w * v);
+        for (row, &a) in sums.h.iter_mut().zip(&wj) {
+            for (h, &b) in row.iter_mut().zip(&j) {
+                *h += a * b;
             }
-            for (b, &v) in sums.b.iter_mut().zip(&wj) {
-                *b += e * v;
-            }
-            sums.squares += w * e * e;
-            sums.n += 1;
         }
-    }
+        for (b, &v) in sums.b.iter_mut().zip(&wj) {
+            *b += e * v;
+        }
+        sums.squares += w * e * e;
+        sums.n += 1;
+    });
     sums
 }
 
@@ -253,20 +265,10 @@ pub(super) fn costs_plain(
     inverse_scales: [f64; 2],
 ) -> [(f64, usize); 2] {
     let mut sums = [(0.0, 0usize); 2];
-    let Some(first) = first(fields) else {
-        return sums;
-    };
-    for i in 0..points.len() {
-        let Some(at) = land(points, i, pose, camera, first) else {
-            continue;
-        };
-        for (c, term) in terms(points, i, &at, fields).into_iter().enumerate() {
-            if let Some((r, _)) = term {
-                let s = &mut sums[c];
-                (s.0, s.1) = (s.0 + huber_loss(r * inverse_scales[c]), s.1 + 1);
-            }
-        }
-    }
+    each_residual!(points, pose, camera, fields, |c, r, _| {
+        let s = &mut sums[c];
+        (s.0, s.1) = (s.0 + huber_loss(r * inverse_scales[c]), s.1 + 1);
+    });
     sums
 }
 
@@ -279,17 +281,85 @@ pub(super) fn residuals(
     out: &mut [Vec<f64>; 2],
 ) {
     out.iter_mut().for_each(Vec::clear);
-    let Some(first) = first(fields) else {
-        return;
-    };
-    for i in 0..points.len() {
-        let Some(at) = land(points, i, pose, camera, first) else {
-            continue;
+    each_residual!(points, pose, camera, fields, |c, r, _| out[c].push(r.abs()));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::pyramid::Plane;
+    use super::*;
+    use nalgebra::{Matrix6, Vector6};
+
+    /// A field of a smooth function over a `h × w` level.
+    fn field(h: usize, w: usize, f: impl Fn(f64, f64) -> f64) -> Field {
+        let value = (0..h * w)
+            .map(|i| f((i % w) as f64, (i / w) as f64))
+            .collect();
+        let mut out = Field::default();
+        out.fill(&Plane { value, h, w });
+        out
+    }
+
+    #[test]
+    fn the_normal_equations_are_the_sum_of_every_residuals_outer_product() {
+        let camera = Intrinsics {
+            fx: 40.0,
+            fy: 41.0,
+            cx: 23.5,
+            cy: 19.0,
         };
-        for (c, term) in terms(points, i, &at, fields).into_iter().enumerate() {
-            if let Some((r, _)) = term {
-                out[c].push(r.abs());
+        let depth = field(40, 48, |x, y| {
+            0.5 + 0.01 * x - 0.004 * y + 0.05 * (0.3 * x).sin()
+        });
+        let intensity = field(40, 48, |x, y| 100.0 + 40.0 * (0.2 * x + 0.1 * y).cos());
+        let fields = Fields {
+            depth: Some(&depth),
+            intensity: Some(&intensity),
+        };
+        let mut points = Points::default();
+        for k in 0..203 {
+            let (u, v) = (2.0 + (k % 43) as f64, 2.0 + (k / 43) as f64 * 7.0);
+            let z = 1.5 + 0.1 * (k as f64 * 0.37).sin();
+            let p = [
+                (u - camera.cx) / camera.fx * z,
+                (v - camera.cy) / camera.fy * z,
+                z,
+            ];
+            points.push(p, 90.0 + (k % 17) as f64);
+        }
+        let pose = Pose::identity().then(&Vector6::new(0.01, -0.02, 0.03, 0.01, 0.02, -0.01));
+        let inverse = [3.0, 0.05];
+        // The oracle: each residual's w jjᵀ, w e j and w e², added one by one.
+        let (mut h, mut b, mut squares, mut n) = (Matrix6::zeros(), Vector6::zeros(), 0.0, 0);
+        let mut plain_squares = 0.0;
+        for i in 0..points.len() {
+            let Some(at) = land(&points, i, &pose, &camera, &depth) else {
+                continue;
+            };
+            for (c, term) in terms(&points, i, &at, fields).into_iter().enumerate() {
+                let Some((r, j)) = term else { continue };
+                let (e, j) = (r * inverse[c], Vector6::from(j) * inverse[c]);
+                let w = huber_weight(e);
+                h += w * j * j.transpose();
+                b += w * e * j;
+                squares += w * e * e;
+                plain_squares += e * e;
+                n += 1;
             }
         }
+        assert!(n > 300, "{n} residuals");
+        let normal = normal_equations(&points, &pose, &camera, fields, inverse);
+        assert_eq!(normal.n, n);
+        let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-12 * scale;
+        let scale = h.abs().max();
+        for r in 0..6 {
+            for c in 0..6 {
+                assert!(close(normal.h[r][c], h[(r, c)], scale), "h[{r}][{c}]");
+            }
+            assert!(close(normal.b[r], b[r], b.abs().max()), "b[{r}]");
+        }
+        assert!(close(normal.squares, squares, squares));
+        // Some residuals are beyond Huber's constant, so the weights take part.
+        assert!(plain_squares > squares * 1.01, "{plain_squares} {squares}");
     }
 }
