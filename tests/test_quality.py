@@ -91,7 +91,7 @@ def test_the_raw_video_ranks_last(scores: dict[str, quality.Quality]) -> None:
 @pytest.mark.slow
 def test_the_tracked_path_scores_as_the_true_one(scores: dict[str, quality.Quality]) -> None:
     """The raw clip's SIFT path gives what its exact homographies give."""
-    exact = quality.path_quality(between(SMOOTH + JITTER))
+    exact = quality.path_quality(between(SMOOTH + JITTER), shape=(H, W))
     raw = scores["raw"]
     assert raw.shake_px == pytest.approx(exact["shake_px"], rel=0.1)
     assert raw.shake_deg == pytest.approx(exact["shake_deg"], rel=0.1)
@@ -127,6 +127,10 @@ def test_a_known_shift_leaves_its_share_uncovered(shaky: list[np.ndarray]) -> No
 # --- the path's metrics on exact paths ----------------------------------------------------------
 
 
+# The frames of the exact paths: (height, width).
+FRAME = (480, 640)
+
+
 def translations(x: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
     """Inter-frame homographies whose path (DIFRINT's product) translates by (x[k], y[k])."""
     y = np.zeros_like(x) if y is None else y
@@ -150,16 +154,51 @@ def test_the_shake_is_the_rms_above_the_low_band() -> None:
     k = np.arange(n) - (n - 1) / 2
     low = 30 * np.cos(2 * np.pi * 2 * k / n)  # in the low band
     high = 1.5 * np.cos(2 * np.pi * 10 * k / n)  # above it
-    q = quality.path_quality(translations(low + high, 40 + low))
+    q = quality.path_quality(translations(low + high, 40 + low), shape=FRAME)
     assert q["shake_px"] == pytest.approx(1.5 / math.sqrt(2), rel=1e-9)
-    q = quality.path_quality(rotations(low / 10 + high / 10))
+    q = quality.path_quality(rotations(low / 10 + high / 10), shape=FRAME)
     assert q["shake_deg"] == pytest.approx(0.15 / math.sqrt(2), rel=1e-6)
     assert q["ss_rotation"] < 1
     # Only the low band: the score is 1 and there is no shake.
-    q = quality.path_quality(translations(40 + low, 40 + low))
+    q = quality.path_quality(translations(40 + low, 40 + low), shape=FRAME)
     assert q["ss_translation"] == pytest.approx(1.0) and q["shake_px"] == pytest.approx(0.0, abs=1e-9)
-    q = quality.path_quality(rotations(low / 10))
+    q = quality.path_quality(rotations(low / 10), shape=FRAME)
     assert q["ss_rotation"] == pytest.approx(1.0) and q["shake_deg"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_shake_reads_the_path_about_the_frames_centre() -> None:
+    """A camera turned about its optical axis through the frame's centre (a roll) moves the centre
+    by nothing, and one tilted about a horizontal axis (a pitch) turns the image about it by
+    nothing: each shake is the other motion's alone. Read from the top-left corner, as the
+    stability score reads the path, a 1° roll moves that corner by 7 px, and a tilt turns the
+    image by 0.6 of its angle."""
+    h, w = FRAME
+    f = 520.0
+    k = np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1]])
+    n = 64
+    shake = 0.8 * np.cos(2 * np.pi * 11 * (np.arange(n) - (n - 1) / 2) / n)  # degrees, above the low band
+
+    def turned(axis: int) -> np.ndarray:
+        """The inter-frame homographies ``K R_{k+1} R_kᵀ K⁻¹`` of a camera turned about ``axis``."""
+        out = []
+        for a, b in zip(np.radians(shake[:-1]), np.radians(shake[1:])):
+            step = b - a
+            r = np.eye(3)
+            i, j = [(1, 2), (0, 2), (0, 1)][axis]
+            r[i, i] = r[j, j] = np.cos(step)
+            r[i, j], r[j, i] = -np.sin(step), np.sin(step)
+            out.append(k @ r @ np.linalg.inv(k))
+        return np.array(out)
+
+    roll = quality.path_quality(turned(2), shape=FRAME)
+    assert roll["shake_px"] < 1e-9
+    assert roll["shake_deg"] == pytest.approx(0.8 / math.sqrt(2), rel=0.05)
+    pitch = quality.path_quality(turned(0), shape=FRAME)
+    assert pitch["shake_deg"] < 1e-9
+    # A tilt of 0.8° shifts the centre by f tan(0.8°) = 7.3 px.
+    assert pitch["shake_px"] == pytest.approx(f * np.tan(np.radians(0.8)) / math.sqrt(2), rel=0.05)
+    # The scores read from the corner: the roll moves it, so its translation is no longer still.
+    assert roll["ss_translation"] < 1
 
 
 def test_detrending_ignores_where_the_path_ends() -> None:
@@ -168,7 +207,9 @@ def test_detrending_ignores_where_the_path_ends() -> None:
     n = 60
     k = np.arange(n)
     pan = 100 + 3 * k + 5 * np.sin(2 * np.pi * 3 * k / (n - 1))
-    q = quality.path_quality(translations(pan) @ rotations(0.05 * k + 0.5 * np.sin(2 * np.pi * 2 * k / (n - 1))))
+    q = quality.path_quality(
+        translations(pan) @ rotations(0.05 * k + 0.5 * np.sin(2 * np.pi * 2 * k / (n - 1))), shape=FRAME
+    )
     assert q["ss"] < 0.95
     assert q["ssd"] > 0.995
     assert q["ss"] == min(q["ss_translation"], q["ss_rotation"])
@@ -182,27 +223,30 @@ def test_windowed_shake_is_the_shake_whatever_the_length() -> None:
     sway = 40 * np.sin(2 * np.pi * k / 60)
     shake = 1.5 * np.cos(2 * np.pi * k / 6)
     path = translations(100 + sway + shake, 50 + 0 * sway)
-    assert quality.path_quality(path)["shake_px"] > 20
-    px, deg = quality.windowed_shake(path, 61)
+    assert quality.path_quality(path, shape=FRAME)["shake_px"] > 20
+    px, deg = quality.windowed_shake(path, 61, shape=FRAME)
     assert px == pytest.approx(1.5 / math.sqrt(2), rel=0.1) and deg == 0.0
-    assert quality.windowed_shake(translations(100 + sway), 61)[0] < 0.3
+    assert quality.windowed_shake(translations(100 + sway), 61, shape=FRAME)[0] < 0.3
     # A single window is the whole path's score.
-    assert quality.windowed_shake(path[:61], 61)[0] == quality.path_quality(path[:61])["shake_px"]
+    assert (
+        quality.windowed_shake(path[:61], 61, shape=FRAME)[0]
+        == quality.path_quality(path[:61], shape=FRAME)["shake_px"]
+    )
 
 
 @pytest.mark.parametrize(("window", "error"), [(11, ValueError), (601, ValueError), (60.0, TypeError)])
 def test_windowed_shake_rejects_a_bad_window(window: object, error: type[Exception]) -> None:
     with pytest.raises(error, match="window"):
-        quality.windowed_shake(np.tile(np.eye(3), (600, 1, 1)), window)  # type: ignore[arg-type]
+        quality.windowed_shake(np.tile(np.eye(3), (600, 1, 1)), window, shape=FRAME)  # type: ignore[arg-type]
 
 
 def test_windowed_shake_refuses_what_path_quality_refuses() -> None:
     with pytest.raises(ValueError, match=r"\(M, 3, 3\)"):
-        quality.windowed_shake(np.zeros((20, 2, 3)), 12)
+        quality.windowed_shake(np.zeros((20, 2, 3)), 12, shape=FRAME)
 
 
 def test_a_motionless_path_is_perfectly_stable() -> None:
-    q = quality.path_quality(np.tile(np.eye(3), (20, 1, 1)))
+    q = quality.path_quality(np.tile(np.eye(3), (20, 1, 1)), shape=FRAME)
     assert (q["ss"], q["ssd"], q["shake_px"], q["shake_deg"]) == (1.0, 1.0, 0.0, 0.0)
 
 
@@ -212,7 +256,7 @@ def test_a_motionless_path_is_perfectly_stable() -> None:
 )
 def test_path_quality_rejects_bad_paths(homographies: np.ndarray, message: str) -> None:
     with pytest.raises(ValueError, match=message):
-        quality.path_quality(homographies)
+        quality.path_quality(homographies, shape=FRAME)
 
 
 # --- the uncovered share ------------------------------------------------------------------------
@@ -321,7 +365,7 @@ def test_the_real_clip_scores_as_a_shaky_hand_held_camera() -> None:
     assert sift.cropping_ratio == pytest.approx(1.0) and sift.uncovered == pytest.approx(0.0, abs=1e-9)
     homographies, failed = quality.track(images, tracker="klt", return_failed=True)
     assert homographies.shape == (19, 3, 3) and not failed.any()
-    klt = quality.path_quality(homographies)
+    klt = quality.path_quality(homographies, shape=images[0].shape[:2])
     assert klt["ss"] == pytest.approx(sift.ss, abs=0.05)
     assert klt["shake_px"] == pytest.approx(sift.shake_px, rel=0.3)
 

@@ -589,11 +589,11 @@ class _Scores:
         and the zoom, a similarity: its cropping ratio is 1 / zoom and its distortion 1."""
         from .quality import MIN_PATH, path_quality
 
-        homographies = self.path.homographies
-        if len(homographies) < MIN_PATH:
+        homographies, shape = self.path.homographies, self.path.shape
+        if len(homographies) < MIN_PATH or shape is None:
             return None
         _, after = self.itf()
-        path = path_quality(homographies)
+        path = path_quality(homographies, shape=shape)
         return Quality(
             frames=len(self.uncovered),
             ss=path["ss"],

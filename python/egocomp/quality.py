@@ -97,10 +97,11 @@ class Quality:
         removed, the lower of the two: a path that ends away from its start scores as its shake,
         not as the jump the FFT sees when it wraps around.
     shake_px : float
-        Residual shake of the translation, px: the RMS of the detrended x and y paths above the
-        low band (FFT indices 6 and up), combined as ``sqrt(mean(hx**2 + hy**2))``.
+        Residual shake of the translation, px: the RMS of the detrended x and y paths of the
+        frame's centre above the low band (FFT indices 6 and up), combined as
+        ``sqrt(mean(hx**2 + hy**2))``.
     shake_deg : float
-        Residual shake of the rotation path, degrees, the same way.
+        Residual shake of the rotation about the frame's centre, degrees, the same way.
     cropping_ratio : float or None
         Mean over the frames of ``1 / scale`` of the homography from the input frame to the
         output frame, at most 1; None without the input.
@@ -321,9 +322,11 @@ class PathTracker:
         self._previous: Any = None
         self._homographies: list[np.ndarray] = []
         self._failed: list[bool] = []
+        self._shape: tuple[int, int] | None = None
 
     def add(self, gray: np.ndarray) -> None:
         """The next frame, gray uint8 (H, W)."""
+        self._shape = gray.shape[:2]
         features = self._method.features(gray)
         if self._previous is not None:
             matrix = self._method.homography(self._previous, features)
@@ -340,6 +343,11 @@ class PathTracker:
     def failed(self) -> np.ndarray:
         """(N − 1,) bool: the pairs that were not tracked."""
         return np.array(self._failed, bool)
+
+    @property
+    def shape(self) -> tuple[int, int] | None:
+        """The last frame's (height, width), None before the first."""
+        return self._shape
 
 
 # --- the path's metrics -------------------------------------------------------------------------
@@ -370,19 +378,27 @@ def _high_band(signal: np.ndarray) -> np.ndarray:
     return np.fft.irfft(spectrum, len(signal))
 
 
-def path_quality(homographies: np.ndarray | Sequence[np.ndarray]) -> dict[str, float]:
+def path_quality(homographies: np.ndarray | Sequence[np.ndarray], *, shape: Sequence[int]) -> dict[str, float]:
     """The stability scores and residual shake of a camera path.
 
     The path is the product of the inter-frame homographies in DIFRINT's order,
-    ``P_k = H_0 @ H_1 @ ... @ H_k``; its 1-D signals are the translation ``||(P[0, 2], P[1, 2])||``
-    (px) and the rotation ``atan2(−P[0, 1], P[1, 1])`` (degrees), one sample a homography: the
-    angle of the image's y axis, which for a similarity is the scripts' ``atan2(P[1, 0], P[0, 0])``
-    and which the perspective a pan and a tilt accumulate bends far less.
+    ``P_k = H_0 @ H_1 @ ... @ H_k``. The scores read two 1-D signals from it as the published
+    scripts do, in pixel coordinates: the translation ``||(P[0, 2], P[1, 2])||`` (px) and the
+    rotation ``atan2(−P[0, 1], P[1, 1])`` (degrees), one sample a homography: the angle of the
+    image's y axis, which for a similarity is the scripts' ``atan2(P[1, 0], P[0, 0])`` and which the
+    perspective a pan and a tilt accumulate bends far less. The shake reads the path about the
+    frame's centre, ``Q_k = C⁻¹ P_k C`` with ``C`` the shift to the centre: the centre's
+    displacement ``(Q[0, 2], Q[1, 2]) / Q[2, 2]`` (px) and ``atan2(−Q[0, 1], Q[1, 1])``, so that a
+    roll about the centre moves nothing and a tilt or a pan about it turns nothing (read from the
+    corner, a roll of 1° moves the origin by 7 px of a 640×480 frame, and a tilt turns it by 0.6 of
+    its angle).
 
     Parameters
     ----------
     homographies : array_like of shape (N - 1, 3, 3)
         Inter-frame homographies, frame ``k`` to ``k + 1`` (:func:`track`); at least 12.
+    shape : (int, int)
+        The frames' (height, width): where their centre is.
 
     Returns
     -------
@@ -393,7 +409,8 @@ def path_quality(homographies: np.ndarray | Sequence[np.ndarray]) -> dict[str, f
     Raises
     ------
     ValueError
-        ``homographies`` is not of shape (M, 3, 3), has fewer than 12, or is not finite.
+        ``homographies`` is not of shape (M, 3, 3), has fewer than 12, or is not finite, or
+        ``shape`` is not (H, W) with both at least 2.
     """
     stack = np.asarray(homographies, np.float64)
     if stack.ndim != 3 or stack.shape[1:] != (3, 3):
@@ -404,27 +421,33 @@ def path_quality(homographies: np.ndarray | Sequence[np.ndarray]) -> dict[str, f
         )
     if not np.all(np.isfinite(stack)):
         raise ValueError("homographies must be finite")
+    h, w = _size(shape, "shape")
     path = np.empty_like(stack)
     accumulated = np.eye(3)
     for k, matrix in enumerate(stack):
         accumulated = accumulated @ matrix
         path[k] = accumulated
-    x, y = path[:, 0, 2], path[:, 1, 2]
-    translation = np.hypot(x, y)
+    translation = np.hypot(path[:, 0, 2], path[:, 1, 2])
     rotation = np.degrees(np.arctan2(-path[:, 0, 1], path[:, 1, 1]))
     ss_translation, ss_rotation = _stability(translation), _stability(rotation)
-    hx, hy = _high_band(_detrend(x)), _high_band(_detrend(y))
+    centre = np.array([[1.0, 0.0, (w - 1) / 2], [0.0, 1.0, (h - 1) / 2], [0.0, 0.0, 1.0]])
+    about = np.linalg.inv(centre) @ path @ centre
+    about /= about[:, 2:3, 2:3]
+    hx, hy = _high_band(_detrend(about[:, 0, 2])), _high_band(_detrend(about[:, 1, 2]))
+    turn = np.degrees(np.arctan2(-about[:, 0, 1], about[:, 1, 1]))
     return {
         "ss": min(ss_translation, ss_rotation),
         "ss_translation": ss_translation,
         "ss_rotation": ss_rotation,
         "ssd": min(_stability(_detrend(translation)), _stability(_detrend(rotation))),
         "shake_px": float(np.sqrt(np.mean(hx**2 + hy**2))),
-        "shake_deg": float(np.sqrt(np.mean(_high_band(_detrend(rotation)) ** 2))),
+        "shake_deg": float(np.sqrt(np.mean(_high_band(_detrend(turn)) ** 2))),
     }
 
 
-def windowed_shake(homographies: np.ndarray | Sequence[np.ndarray], window: int) -> tuple[float, float]:
+def windowed_shake(
+    homographies: np.ndarray | Sequence[np.ndarray], window: int, *, shape: Sequence[int]
+) -> tuple[float, float]:
     """The residual shake of a camera path over windows of a fixed length: the mean, over every run
     of ``window`` consecutive inter-frame homographies (``window + 1`` frames), of
     :func:`path_quality`'s ``shake_px`` and ``shake_deg`` of that run alone.
@@ -440,6 +463,8 @@ def windowed_shake(homographies: np.ndarray | Sequence[np.ndarray], window: int)
         Inter-frame homographies (:func:`track`).
     window : int
         Homographies a window, at least 12 and at most their number.
+    shape : (int, int)
+        The frames' (height, width), as for :func:`path_quality`.
 
     Returns
     -------
@@ -458,7 +483,7 @@ def windowed_shake(homographies: np.ndarray | Sequence[np.ndarray], window: int)
     integer("window", window, low=MIN_PATH, high=None)
     if window > n:
         raise ValueError(f"window must be at most the {n} homographies, got {window}")
-    runs = [path_quality(stack[k : k + window]) for k in range(n - window + 1)]
+    runs = [path_quality(stack[k : k + window], shape=shape) for k in range(n - window + 1)]
     return float(np.mean([r["shake_px"] for r in runs])), float(np.mean([r["shake_deg"] for r in runs]))
 
 
@@ -635,6 +660,7 @@ def score(video: Video, input: Video | None = None, *, tracker: str = "sift", ma
     uncovered: list[float] = []
     psnrs: list[float] = []
     previous: tuple[Any, np.ndarray, np.ndarray, np.ndarray] | None = None  # features, gray, mask, frame
+    shape = (0, 0)
     k = 0
     while max_frames is None or k < max_frames:
         frame = next(outputs, None)
@@ -645,6 +671,7 @@ def score(video: Video, input: Video | None = None, *, tracker: str = "sift", ma
                 raise ValueError(f"{fewer} has {k} frames and {more} more: they must have one each")
             break
         gray = to_gray(frame, f"video frame {k}")
+        shape = gray.shape[:2]
         features = method.features(gray)
         mask = np.ones(gray.shape, bool)
         if source is not None:
@@ -677,7 +704,7 @@ def score(video: Video, input: Video | None = None, *, tracker: str = "sift", ma
         k += 1
     if k < MIN_PATH + 1:
         raise ValueError(f"the stability score needs at least {MIN_PATH + 1} frames, got {k}")
-    path = path_quality(np.array(homographies))
+    path = path_quality(np.array(homographies), shape=shape)
     return Quality(
         frames=k,
         **path,
