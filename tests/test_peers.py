@@ -13,9 +13,12 @@ import pytest
 from egocomp.io import VideoWriter
 from egocomp.io.files import VideoFrames
 from egocomp.lab import evaluation, peers, stabilization
+from vidgear.gears.stabilizer.asw import ASWStabilizer
 
 # VidGear gives frames only once its 25-frame window is full; vidstab needs more than its 30.
 FRAMES = 40
+# VidGear 0.3.9 and later flush their window at the end, so only the first frame is dropped.
+VIDGEAR_DROPS = 1 if hasattr(ASWStabilizer, "flush") else peers.VIDGEAR_RADIUS
 QUICK = stabilization.QUICK_FRAMES
 SIZE = (160, 120)  # W x H
 
@@ -63,8 +66,9 @@ def test_each_peer_writes_a_video_of_the_documented_frames(raw, tmp_path, name):
     peer = peers.PEERS[name]
     run = peer.run(raw, tmp_path / f"out{peer.suffix}")
     vidgear = name.startswith("VidGear")
-    # VidGear drops its first frame and the last smoothing_radius - 1; the others keep every one.
-    assert run.frames_out == FRAMES - (peers.VIDGEAR_RADIUS if vidgear else 0)
+    # VidGear drops its first frame (and without flush() the last smoothing_radius - 1); the others
+    # keep every one.
+    assert run.frames_out == FRAMES - (VIDGEAR_DROPS if vidgear else 0)
     assert run.first == (1 if vidgear else 0)
     frames = [f.image for f in VideoFrames(run.output)]
     assert len(frames) == run.frames_out and frames[0].shape == (SIZE[1], SIZE[0], 3)
@@ -84,7 +88,7 @@ def test_vidgears_output_frame_j_is_input_frame_j_plus_1(tmp_path):
     peers.raw_video(frames, tmp_path / "raw.mkv")
     run = peers.PEERS["VidGear"].run(tmp_path / "raw.mkv", tmp_path / "out.mp4")
     marks = [round(float(np.median(f.image[2:10, 2:10])) / 8) for f in VideoFrames(run.output)]
-    assert marks == list(range(run.first, run.first + run.frames_out)) == list(range(1, 6))
+    assert marks == list(range(run.first, run.first + run.frames_out)) == list(range(1, 31 - VIDGEAR_DROPS))
 
 
 def test_an_ffmpeg_filter_option_cannot_hold_the_output_name(raw, tmp_path):
@@ -136,7 +140,7 @@ def test_the_lab_command_writes_every_method_side_by_side(gait, tmp_path):
     assert first == 1 and end - first < stabilization.QUICK_SCORED
     assert {r["shared"]["frames"] for r in doc["rows"]} == {end - first}
     vidgear = next(r for r in doc["rows"] if r["method"] == "VidGear")
-    assert vidgear["shared"] == vidgear["quality"]  # its whole output is that stretch
+    assert vidgear["frames_out"] == QUICK - VIDGEAR_DROPS
     shared_table = table[table.index("On the input frames every output shows:") + 2 :]
     assert [line.split(" | ")[0].lstrip("| ") for line in shared_table[2 : 2 + len(methods)]] == methods
     # On those frames the shake is also averaged over windows of the quick run's duration.
@@ -145,6 +149,14 @@ def test_the_lab_command_writes_every_method_side_by_side(gait, tmp_path):
     assert all(r["windows"]["shake_px"] >= 0 and r["windows"]["shake_deg"] >= 0 for r in doc["rows"])
     windows_table = table[table.index(f"The shake over every window of {frames} of those frames, the mean:") + 2 :]
     assert [line.split(" | ")[0].lstrip("| ") for line in windows_table[2 : 2 + len(methods)]] == methods
+    # The rows encoded again: as many shakes as encodings, and they move, though no one could see why.
+    encoded = {r["method"]: r["encodings"] for r in doc["rows"] if r["encodings"] is not None}
+    assert list(encoded) == list(stabilization.ENCODED_ROWS)
+    for shakes in encoded.values():
+        assert len(shakes["shake_px"]) == len(shakes["shake_deg"]) == stabilization.QUICK_ENCODINGS
+        assert all(v >= 0 for v in shakes["shake_px"] + shakes["shake_deg"])
+    assert any(len(set(shakes["shake_px"])) > 1 for shakes in encoded.values())
+    assert set(doc["versions"]) == {"OpenCV", "VidGear", "vidstab", "FFmpeg"} and all(doc["versions"].values())
 
 
 def _row(first: int, frames_out: int, frames_in: int = 100) -> stabilization.Row:

@@ -641,6 +641,34 @@ def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
             ),
             "",
         ]
+    encoded = [r for r in doc["rows"] if r.get("encodings") is not None]
+    if encoded:
+        count = len(encoded[0]["encodings"]["shake_px"])
+
+        def spread(values: list[float]) -> str:
+            return f"{sum(values) / len(values):.2f} ({min(values):.2f}–{max(values):.2f})"
+
+        same_frames += [
+            "## How far the measurement moves",
+            "",
+            f"The frames scored above of {len(encoded)} rows, encoded {count} times more as the outputs are, each time "
+            f"after {doc['encoding_pixels']} of a frame's values are moved by one level (out of 921 600 at 640×480; no "
+            "one can see it): the residual shake of each encoding, scored against the same input frames, its mean and "
+            "its lowest and highest. The encoding carries the change into every block of the frame, and the SIFT "
+            "tracker's RANSAC fit into its path: a difference between two rows smaller than their spread here is the "
+            "measurement's, not the stabilisers'.",
+            "",
+            *table(
+                ["method", "shake px", "shake °"],
+                [
+                    [r["method"], spread(r["encodings"]["shake_px"]), spread(r["encodings"]["shake_deg"])]
+                    for r in encoded
+                ],
+                ["---", "--:", "--:"],
+            ),
+            "",
+        ]
+    versions = ", ".join(f"{name} {version or 'not installed'}" for name, version in doc["versions"].items())
     lines = [
         "# Stabilising recordings: egocomp beside its peers",
         "",
@@ -657,7 +685,8 @@ def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         "- **SSd**: the same score once the line from each path's first sample to its last is taken out, so that a "
         "path that ends away from where it began scores by its shake and not by that drift.",
         "- **shake px** and **shake °**: what is left of the shake, the RMS of that detrended path above the "
-        "score's low band, in pixels (translation) and degrees (rotation); lower is steadier.",
+        "score's low band, read about the frame's centre, in pixels (the centre's translation) and degrees (the "
+        "turn about it); lower is steadier.",
         "- **CR**, the cropping ratio: how much each output frame zooms into its input frame, 1 / scale, "
         "averaged; 1 is no zoom.",
         "- **distortion**: the worst frame's ratio of the two eigenvalues of that input-to-output map's linear "
@@ -708,8 +737,10 @@ def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         *settings,
         "- vid.stab's passes get the frames as yuv420p (it works on planar YUV). VidGear's `crop_n_zoom` crops only "
         "with a `border_size`, so it takes the value of VidGear's own examples; VidGear returns nothing while its "
-        "window fills and has no way to flush it. vidstab 1.7.4 predates OpenCV 5 and its headless builds: "
-        "`egocomp.lab.peers.opencv5_for_vidstab` lets it run on them without changing what it computes.",
+        "window fills (its first frame is lost), and from 0.3.9 its `flush()` gives the rest at the end. vidstab "
+        "predates OpenCV 5 and its headless builds: `egocomp.lab.peers.opencv5_for_vidstab` lets it run on them "
+        "without changing what it computes.",
+        f"- **Versions**: {versions}.",
     ]
     write(out / "stabilize.md", lines)
 

@@ -19,9 +19,10 @@ The peers, in :data:`PEERS`:
   ``smoothing_radius`` :data:`VIDGEAR_RADIUS`, with and without ``crop_n_zoom``. VidGear crops only
   with a ``border_size``, so the crop takes :data:`VIDGEAR_BORDER`, the value of VidGear's own
   examples. Frames are read with OpenCV and fed to ``stabilize()`` until the video ends, then
-  ``clean()`` (VidGear's documented loop); the video is written by egocomp's ``VideoWriter``.
-  VidGear returns None while its window fills and keeps no way to flush it: its output lacks the
-  first frame and the last ``smoothing_radius − 1`` (output frame *j* shows input frame *j* + 1).
+  the frames ``flush()`` yields (VidGear 0.3.9 and later) and ``clean()`` (VidGear's documented
+  loop); the video is written by egocomp's ``VideoWriter``. VidGear returns None while its window
+  fills, so its output lacks the first frame (output frame *j* shows input frame *j* + 1), and,
+  before 0.3.9, which has no ``flush()``, the last ``smoothing_radius − 1`` too.
 - **vidstab** (``vidstab.VidStab``, the ``vidstab`` package): ``VidStab().stabilize(input_path,
   output_path)`` at its defaults (GFTT key points, ``smoothing_window=30``, a black border of 0 px),
   written as its default MJPG in AVI; it needs a video longer than its window. vidstab 1.7.4
@@ -337,6 +338,9 @@ def _stabilize_vidgear(input: Path, output: Path, *, crop_n_zoom: bool) -> None:
                 if stabilized is not None:
                     writer.write(stabilized)
                     frames_out += 1
+            for stabilized in getattr(stabilizer, "flush", lambda: ())():
+                writer.write(stabilized)
+                frames_out += 1
             stabilizer.clean()
             if frames_out == 0:
                 raise PeerError(

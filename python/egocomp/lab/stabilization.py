@@ -108,6 +108,19 @@ MEASUREMENTS = (
     f"raw, zoomed {MEASURED_ZOOM:g}× (the default crop's zoom)",
     f"raw, zoomed {MEASURED_ZOOM:g}× and encoded",
 )
+# The rows whose frames are encoded again to show how far the measurement alone moves (Row.encodings):
+# ENCODINGS times, each after ENCODING_PIXELS pixels a frame (of 921 600 values at 640x480) are changed
+# by one level, which no one can see; --quick's encodings.
+ENCODED_ROWS = (
+    RAW,
+    "egocomp default (L1 path, crop 0.8)",
+    "egocomp --mode live (receding horizon, 0.5 s)",
+    "vid.stab defaults",
+    "VidGear",
+)
+ENCODINGS = 5
+QUICK_ENCODINGS = 2
+ENCODING_PIXELS = 40
 # The table's columns: a heading, and the Quality field with its format (None: the time).
 COLUMNS: tuple[tuple[str, str | None, str], ...] = (
     ("SS", "ss", ".3f"),
@@ -149,6 +162,11 @@ class Row:
         The same over :func:`shared_span`, the input frames every scored output shows, when some
         output shows fewer than all: a peer that drops frames is then also compared on the same
         stretch of the recording as the rest.
+    encodings : dict or None
+        For the rows of :data:`ENCODED_ROWS`: the residual shake of the frames of :attr:`shared`
+        (else of :attr:`quality`), each time they are encoded again as the outputs are after a few
+        pixels change by one level (:func:`_encodings`): ``shake_px`` and ``shake_deg``, one value an
+        encoding. How far they spread is how far the measurement alone moves a score.
     windows : dict or None
         The residual shake over every window of a fixed duration
         (:func:`egocomp.quality.windowed_shake`) of those frames (the shared stretch, else the
@@ -170,6 +188,7 @@ class Row:
     quality: dict[str, Any] | None = None
     shared: dict[str, Any] | None = None
     windows: dict[str, Any] | None = None
+    encodings: dict[str, list[float]] | None = None
     error: str | None = None
     note: str | None = None
 
@@ -235,6 +254,7 @@ def run(
     scored_frames: int | None = None,
     intrinsics: str | None = None,
     window: float = WINDOW_SECONDS,
+    encodings: int = ENCODINGS,
 ) -> tuple[list[Row], dict[str, Any]]:
     """Every method on one recording, timed ``repeats`` times in turn and scored once.
 
@@ -256,6 +276,8 @@ def run(
         :data:`TRUTH_RUNS` are made with it.
     window : float
         The duration, in seconds, of the windows of :attr:`Row.windows`.
+    encodings : int
+        The encodings of :attr:`Row.encodings` (0: none).
 
     Returns
     -------
@@ -348,8 +370,11 @@ def run(
             shown = _images(video, span[0] - row.first, span[1] - span[0])
             row.shared = score(shown, input=stretch, tracker="sift").to_dict()
         if len(shown) > length:
-            px, deg = windowed_shake(track(shown, tracker="sift"), length)
+            px, deg = windowed_shake(track(shown, tracker="sift"), length, shape=shown[0].shape[:2])
             row.windows = {"frames": length + 1, "shake_px": px, "shake_deg": deg}
+        if encodings and row.method in ENCODED_ROWS:
+            inputs = stretch if stretch is not None else _images(raw, row.first, len(shown))
+            row.encodings = _encodings(shown, inputs, encodings, videos / "encoding.mp4", fps)
     about = {
         "recording": str(recording),
         "frames": frames,
@@ -362,6 +387,9 @@ def run(
         "scored_frames": scored_frames,
         "intrinsics": intrinsics,
         "window_seconds": window,
+        "encodings": encodings,
+        "encoding_pixels": ENCODING_PIXELS,
+        "versions": _versions(),
     }
     return rows, about
 
@@ -431,6 +459,49 @@ def _truth_videos(
                 writer.write(compensate(image, fix, zoom=smoother.zoom))
         settings = f"the true in-plane motions at the images' instants through {mode!r}, {peers.OUTPUT_VIDEO}"
         out[name] = (settings, path)
+    return out
+
+
+def _encodings(
+    frames: Sequence[np.ndarray], reference: Sequence[np.ndarray], count: int, path: Path, fps: float
+) -> dict[str, list[float]]:
+    """The residual shake of ``frames`` scored against ``reference`` after each of ``count``
+    encodings as the outputs are (:data:`egocomp.lab.peers.OUTPUT_VIDEO`, into ``path``), the
+    ``k``-th after :data:`ENCODING_PIXELS` values a frame, drawn by a generator seeded ``k``, are
+    moved by one level: a change no one can see, which the encoding and the tracker can still
+    amplify."""
+    px, deg = [], []
+    for k in range(count):
+        rng = np.random.default_rng(k)
+        with VideoWriter(path, fps=fps, crf=peers.CRF) as writer:
+            for frame in frames:
+                changed = frame.copy()
+                flat = changed.reshape(-1)
+                where = rng.integers(0, flat.size, ENCODING_PIXELS)
+                flat[where] = np.clip(flat[where].astype(np.int16) + rng.choice((-1, 1), ENCODING_PIXELS), 0, 255)
+                writer.write(changed)
+        q = score(path, input=list(reference), tracker="sift")
+        px.append(q.shake_px)
+        deg.append(q.shake_deg)
+    path.unlink(missing_ok=True)
+    return {"shake_px": px, "shake_deg": deg}
+
+
+def _versions() -> dict[str, str | None]:
+    """The versions of what scores and what is scored beside egocomp: OpenCV, VidGear, vidstab and
+    FFmpeg (None for one that is not installed)."""
+    from importlib import metadata
+
+    out: dict[str, str | None] = {}
+    for name, package in (("OpenCV", "opencv-python-headless"), ("VidGear", "vidgear"), ("vidstab", "vidstab")):
+        try:
+            out[name] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    ffmpeg = shutil.which("ffmpeg")
+    done = None if ffmpeg is None else subprocess.run([ffmpeg, "-version"], capture_output=True, text=True)
+    words = [] if done is None or done.returncode else done.stdout.split()
+    out["FFmpeg"] = words[2] if words[:2] == ["ffmpeg", "version"] and len(words) > 2 else None
     return out
 
 
@@ -516,7 +587,23 @@ def markdown(rows: Sequence[Row]) -> str:
             "| --- | --: | --: |",
             *(f"| {method} | {w['shake_px']:.2f} | {w['shake_deg']:.2f} |" for method, w in windowed),
         ]
+    encoded = [(r.method, r.encodings) for r in rows if r.encodings is not None]
+    if encoded:
+        lines += [
+            "",
+            f"The shake of those frames encoded again {len(encoded[0][1]['shake_px'])} times, each after "
+            f"{ENCODING_PIXELS} pixels a frame change by one level: the mean, and the lowest and highest:",
+            "",
+            "| method | shake px | shake ° |",
+            "| --- | --: | --: |",
+            *(f"| {method} | {_spread(e['shake_px'])} | {_spread(e['shake_deg'])} |" for method, e in encoded),
+        ]
     return "\n".join(lines + ([""] + notes if notes else []))
+
+
+def _spread(values: Sequence[float]) -> str:
+    """``mean (lowest–highest)``, to two decimals."""
+    return f"{np.mean(values):.2f} ({min(values):.2f}–{max(values):.2f})"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -534,6 +621,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--repeats", type=int, default=1, help="timed runs of each method (default: %(default)s)")
     parser.add_argument(
+        "--encodings",
+        type=int,
+        help=f"encodings of {len(ENCODED_ROWS)} rows' frames that show how far the measurement moves "
+        f"(default: {ENCODINGS}, {QUICK_ENCODINGS} with --quick; 0: none)",
+    )
+    parser.add_argument(
         "--intrinsics",
         metavar="FX,FY,CX,CY",
         help="the recording's depth camera (or a preset such as tum-fr1): the rotation model's rows run too",
@@ -541,6 +634,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error(f"--repeats must be at least 1, got {args.repeats}")
+    if args.encodings is not None and args.encodings < 0:
+        parser.error(f"--encodings must be at least 0, got {args.encodings}")
+    encodings = args.encodings if args.encodings is not None else QUICK_ENCODINGS if args.quick else ENCODINGS
     try:
         recording = args.recording if args.recording is not None else data_dir() / "tum_fr1_rpy"
         rows, about = run(
@@ -551,6 +647,7 @@ def main(argv: list[str] | None = None) -> int:
             max_frames=QUICK_FRAMES if args.quick else None,
             scored_frames=QUICK_SCORED if args.quick else None,
             window=QUICK_WINDOW_SECONDS if args.quick else WINDOW_SECONDS,
+            encodings=encodings,
         )
     except (FileNotFoundError, ValueError) as exc:
         print(f"python -m egocomp.lab.stabilization: {exc}", file=sys.stderr)
