@@ -361,13 +361,33 @@ def test_the_real_clip_scores_as_a_shaky_hand_held_camera() -> None:
     images = [image for (_, _, image), _ in zip(open_recording(CLIP), range(20))]
     sift = quality.score(images, images)
     assert sift.frames == 20 and sift.failed_pairs == 0 and sift.failed_frames == 0
-    assert 0.5 < sift.ss < 0.99 and sift.shake_px > 1 and sift.shake_deg > 0.1
+    # Its first 0.6 s mostly turn: about the centre that is under 1 px and 0.26° of shake.
+    assert 0.5 < sift.ss < 0.99 and sift.shake_px > 0.5 and sift.shake_deg > 0.1
     assert sift.cropping_ratio == pytest.approx(1.0) and sift.uncovered == pytest.approx(0.0, abs=1e-9)
     homographies, failed = quality.track(images, tracker="klt", return_failed=True)
     assert homographies.shape == (19, 3, 3) and not failed.any()
     klt = quality.path_quality(homographies, shape=images[0].shape[:2])
     assert klt["ss"] == pytest.approx(sift.ss, abs=0.05)
     assert klt["shake_px"] == pytest.approx(sift.shake_px, rel=0.3)
+
+
+@pytest.mark.slow
+def test_the_whole_real_clips_shake_is_a_hand_held_cameras() -> None:
+    """Over the shared clip's 120 frames the camera turns tens of degrees and the tracked
+    homographies' products drift far from any one camera's map (their [2, 2] goes through 0 about
+    the centre): the shake still reads a hand's, pixels and a degree or less, as it reads from the
+    corner."""
+    images = [image for _, _, image in open_recording(CLIP)]
+    homographies = quality.track(images, tracker="klt")
+    q = quality.path_quality(homographies, shape=images[0].shape[:2])
+    assert 2 < q["shake_px"] < 30 and 0.1 < q["shake_deg"] < 2, q
+
+
+def test_a_homography_that_sends_the_centre_to_infinity_is_refused() -> None:
+    path = np.tile(np.eye(3), (20, 1, 1))
+    path[7, 2, :2] = (-1 / 319.5, 0.0)  # w = 0 at x = 319.5, the centre's column
+    with pytest.raises(ValueError, match="homography 7 maps the frame's centre"):
+        quality.path_quality(path, shape=FRAME)
 
 
 @pytest.mark.slow

@@ -387,9 +387,10 @@ def path_quality(homographies: np.ndarray | Sequence[np.ndarray], *, shape: Sequ
     rotation ``atan2(−P[0, 1], P[1, 1])`` (degrees), one sample a homography: the angle of the
     image's y axis, which for a similarity is the scripts' ``atan2(P[1, 0], P[0, 0])`` and which the
     perspective a pan and a tilt accumulate bends far less. The shake reads the path about the
-    frame's centre, ``Q_k = C⁻¹ P_k C`` with ``C`` the shift to the centre: the centre's
-    displacement ``(Q[0, 2], Q[1, 2]) / Q[2, 2]`` (px) and ``atan2(−Q[0, 1], Q[1, 1])``, so that a
-    roll about the centre moves nothing and a tilt or a pan about it turns nothing (read from the
+    frame's centre: the same product of the homographies each expressed there, ``C⁻¹ H_k C`` with
+    ``C`` the shift from the corner to the centre, scaled so that its ``[2, 2]`` is 1, read as the
+    scores read theirs: ``(Q[0, 2], Q[1, 2])`` (px) and ``atan2(−Q[0, 1], Q[1, 1])``. So a roll
+    about the centre moves nothing and a tilt or a pan about it turns nothing (read from the
     corner, a roll of 1° moves the origin by 7 px of a 640×480 frame, and a tilt turns it by 0.6 of
     its angle).
 
@@ -409,8 +410,9 @@ def path_quality(homographies: np.ndarray | Sequence[np.ndarray], *, shape: Sequ
     Raises
     ------
     ValueError
-        ``homographies`` is not of shape (M, 3, 3), has fewer than 12, or is not finite, or
-        ``shape`` is not (H, W) with both at least 2.
+        ``homographies`` is not of shape (M, 3, 3), has fewer than 12, or is not finite; one maps
+        the frame's centre to or beyond the line at infinity; or ``shape`` is not (H, W) with both
+        at least 2.
     """
     stack = np.asarray(homographies, np.float64)
     if stack.ndim != 3 or stack.shape[1:] != (3, 3):
@@ -422,17 +424,15 @@ def path_quality(homographies: np.ndarray | Sequence[np.ndarray], *, shape: Sequ
     if not np.all(np.isfinite(stack)):
         raise ValueError("homographies must be finite")
     h, w = _size(shape, "shape")
-    path = np.empty_like(stack)
-    accumulated = np.eye(3)
-    for k, matrix in enumerate(stack):
-        accumulated = accumulated @ matrix
-        path[k] = accumulated
+    centre = np.array([[1.0, 0.0, (w - 1) / 2], [0.0, 1.0, (h - 1) / 2], [0.0, 0.0, 1.0]])
+    centred = np.linalg.inv(centre) @ stack @ centre
+    beyond = np.flatnonzero(centred[:, 2, 2] * np.sign(stack[:, 2, 2]) <= 0)
+    if len(beyond):
+        raise ValueError(f"homography {beyond[0]} maps the frame's centre to or beyond the line at infinity")
+    path, about = _product(stack), _product(centred / centred[:, 2:3, 2:3])
     translation = np.hypot(path[:, 0, 2], path[:, 1, 2])
     rotation = np.degrees(np.arctan2(-path[:, 0, 1], path[:, 1, 1]))
     ss_translation, ss_rotation = _stability(translation), _stability(rotation)
-    centre = np.array([[1.0, 0.0, (w - 1) / 2], [0.0, 1.0, (h - 1) / 2], [0.0, 0.0, 1.0]])
-    about = np.linalg.inv(centre) @ path @ centre
-    about /= about[:, 2:3, 2:3]
     hx, hy = _high_band(_detrend(about[:, 0, 2])), _high_band(_detrend(about[:, 1, 2]))
     turn = np.degrees(np.arctan2(-about[:, 0, 1], about[:, 1, 1]))
     return {
@@ -443,6 +443,16 @@ def path_quality(homographies: np.ndarray | Sequence[np.ndarray], *, shape: Sequ
         "shake_px": float(np.sqrt(np.mean(hx**2 + hy**2))),
         "shake_deg": float(np.sqrt(np.mean(_high_band(_detrend(turn)) ** 2))),
     }
+
+
+def _product(stack: np.ndarray) -> np.ndarray:
+    """The running products ``M_0 @ M_1 @ ... @ M_k`` of a stack of 3x3 matrices."""
+    out = np.empty_like(stack)
+    accumulated = np.eye(3)
+    for k, matrix in enumerate(stack):
+        accumulated = accumulated @ matrix
+        out[k] = accumulated
+    return out
 
 
 def windowed_shake(
