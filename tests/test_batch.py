@@ -102,7 +102,7 @@ def test_a_killed_worker_loses_no_recording_and_leaves_no_partial_output(client,
     os.kill(pid, signal.SIGKILL)
     worker.join(timeout=120)
     assert not worker.is_alive()
-    assert [r["status"] for r in rows] == ["done"] * 3
+    assert [r["status"] for r in rows] == ["done"] * 3, rows
     out = tmp_path / "out"
     assert sorted(p.name for p in out.iterdir()) == ["stack", "summary.csv", "summary.parquet", "tum", "tum_fr1_rpy"]
     motions = (out / "tum_fr1_rpy" / "motions.csv").read_text().splitlines()

@@ -423,10 +423,23 @@ class _Given(quality._Sift):
 def test_a_homography_that_is_no_camera_motion_is_not_tracked(matrix: np.ndarray, tracked: bool) -> None:
     grid = np.stack(np.meshgrid(np.linspace(20, W - 20, 6), np.linspace(20, H - 20, 5)), -1).reshape(-1, 2)
     moved = cv2.perspectiveTransform(grid[None].astype(np.float64), matrix)[0]
-    found = _Given().homography(grid.astype(np.float32), moved.astype(np.float32))
+    found = _Given().homography(grid.astype(np.float32), moved.astype(np.float32), (H, W))
     assert (found is not None) == tracked
     if tracked:
         np.testing.assert_allclose(found / found[2, 2], matrix, atol=1e-4)
+
+
+def test_a_homography_that_sends_the_frames_centre_to_infinity_is_not_tracked() -> None:
+    """Matches on the left of the frame only, and a fit that is finite over them but sends the
+    frame's centre (x = 127.5) beyond infinity (x = 100 goes there): the shake's path could not be
+    read about it."""
+    grid = np.stack(np.meshgrid(np.linspace(10, 90, 5), np.linspace(20, H - 20, 5)), -1).reshape(-1, 2)
+    matrix = np.array([[1.0, 0, 0], [0, 1, 0], [-1 / 100, 0, 1]])
+    moved = cv2.perspectiveTransform(grid[None].astype(np.float64), matrix)[0]
+    given = _Given()
+    assert given.homography(grid.astype(np.float32), moved.astype(np.float32), (H, W)) is None
+    # The same matches in a frame half as wide, whose centre the fit keeps in front: tracked.
+    assert given.homography(grid.astype(np.float32), moved.astype(np.float32), (H, W // 2)) is not None
 
 
 @pytest.mark.slow

@@ -162,26 +162,29 @@ class _Tracker(abc.ABC):
     def matches(self, a: Any, b: Any) -> tuple[np.ndarray, np.ndarray]:
         """Matched points (K, 2), float32, in frame ``a`` and in frame ``b``."""
 
-    def homography(self, a: Any, b: Any) -> np.ndarray | None:
-        """The homography from the frame of features ``a`` to that of ``b``; None when there are
-        10 matches or fewer, RANSAC finds none, or the one it finds is no camera's motion."""
+    def homography(self, a: Any, b: Any, shape: Sequence[int]) -> np.ndarray | None:
+        """The homography from the frame of features ``a`` to that of ``b``, frames of ``shape``
+        (H, W); None when there are 10 matches or fewer, RANSAC finds none, or the one it finds
+        is no camera's motion."""
         source, target = self.matches(a, b)
         if len(source) <= MIN_MATCHES:
             return None
         matrix, _ = self._cv2.findHomography(source, target, self._cv2.RANSAC, RANSAC_PX)
-        if matrix is None or not _is_camera_motion(matrix, source):
+        if matrix is None or not _is_camera_motion(matrix, source, shape):
             return None
         return np.asarray(matrix, np.float64)
 
 
-def _is_camera_motion(matrix: np.ndarray, points: np.ndarray) -> bool:
+def _is_camera_motion(matrix: np.ndarray, points: np.ndarray, shape: Sequence[int]) -> bool:
     """Whether a homography (scaled so that ``H[2, 2] = 1``, as ``cv2.findHomography`` gives it)
-    maps the area its matches cover as a camera's motion between two views of the scene in front
-    of it does: with ``w > 0`` at the corners of their bounding box (no point crosses the line at
-    infinity) and ``det(H) > 0`` (the frame is not mirrored). A RANSAC fit to a few matches of a
-    blurred frame can fail either."""
+    maps the area its matches cover, and the centre of frames of ``shape``, as a camera's motion
+    between two views of the scene in front of it does: with ``w > 0`` at the corners of their
+    bounding box and at the centre (no point crosses the line at infinity) and ``det(H) > 0`` (the
+    frame is not mirrored). A RANSAC fit to a few matches of a blurred frame, or of matches on one
+    side of a frame, can fail either."""
     (x0, y0), (x1, y1) = points.min(axis=0), points.max(axis=0)
-    corners = np.array([[x0, y0], [x1, y0], [x0, y1], [x1, y1]], np.float64)
+    centre = ((shape[1] - 1) / 2, (shape[0] - 1) / 2)
+    corners = np.array([[x0, y0], [x1, y0], [x0, y1], [x1, y1], centre], np.float64)
     w = (corners @ matrix[2, :2] + matrix[2, 2]) * np.sign(matrix[2, 2])
     return bool(np.all(w > 0) and np.linalg.det(matrix) * np.sign(matrix[2, 2]) > 0)
 
@@ -329,7 +332,7 @@ class PathTracker:
         self._shape = gray.shape[:2]
         features = self._method.features(gray)
         if self._previous is not None:
-            matrix = self._method.homography(self._previous, features)
+            matrix = self._method.homography(self._previous, features, gray.shape)
             self._failed.append(matrix is None)
             self._homographies.append(np.eye(3) if matrix is None else matrix)
         self._previous = features
@@ -688,7 +691,7 @@ def score(video: Video, input: Video | None = None, *, tracker: str = "sift", ma
             source_gray = to_gray(source, f"input frame {k}")
             # The same image gives the same features: do not detect them twice.
             same = source_gray.shape == gray.shape and np.array_equal(source_gray, gray)
-            matrix = method.homography(features if same else method.features(source_gray), features)
+            matrix = method.homography(features if same else method.features(source_gray), features, gray.shape)
             if matrix is None:
                 failed_frames += 1
             else:
@@ -700,7 +703,7 @@ def score(video: Video, input: Video | None = None, *, tracker: str = "sift", ma
             prev_features, prev_gray, prev_mask, prev_frame = previous
             if prev_gray.shape != gray.shape:
                 raise ValueError(f"video frame {k} is {gray.shape}, frame {k - 1} {prev_gray.shape}")
-            inter = method.homography(prev_features, features)
+            inter = method.homography(prev_features, features, gray.shape)
             failed_pairs += inter is None
             homographies.append(np.eye(3) if inter is None else inter)
             reference, current = (np.asarray(prev_frame), np.asarray(source if source is not None else frame))
