@@ -643,17 +643,16 @@ def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         ]
     encoded = [r for r in doc["rows"] if r.get("encodings") is not None]
     if encoded:
-        count = len(encoded[0]["encodings"]["shake_px"])
+        from egocomp.lab.stabilization import spread
 
-        def spread(values: list[float]) -> str:
-            return f"{sum(values) / len(values):.2f} ({min(values):.2f}–{max(values):.2f})"
+        count = len(encoded[0]["encodings"]["shake_px"])
 
         same_frames += [
             "## How far the measurement moves",
             "",
             f"The frames scored above of {len(encoded)} rows, encoded {count} times more as the outputs are, each time "
             f"after {doc['encoding_pixels']} of a frame's values are moved by one level (out of 921 600 at 640×480; no "
-            "one can see it): the residual shake of each encoding, scored against the same input frames, its mean and "
+            "one can see it): the residual shake of each encoding, its mean and "
             "its lowest and highest. The encoding carries the change into every block of the frame, and the SIFT "
             "tracker's RANSAC fit into its path: a difference between two rows smaller than their spread here is the "
             "measurement's, not the stabilisers'.",

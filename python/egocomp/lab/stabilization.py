@@ -52,7 +52,7 @@ from ..data import data_dir
 from ..io import Recording, VideoWriter, open_recording
 from ..io.files import VideoFrames
 from ..motion import Motion
-from ..quality import MIN_PATH, score, track, windowed_shake
+from ..quality import MIN_PATH, path_quality, score, track, windowed_shake
 from ..trajectory import L1Path, Mode, live
 from . import groundtruth, peers
 from .real import Camera, load_recording, metres
@@ -70,6 +70,7 @@ __all__ = [
     "markdown",
     "run",
     "shared_span",
+    "spread",
 ]
 
 # egocomp's rows: a name, and the extra arguments of `egocomp stabilize RECORDING -o OUT -q`.
@@ -373,8 +374,7 @@ def run(
             px, deg = windowed_shake(track(shown, tracker="sift"), length, shape=shown[0].shape[:2])
             row.windows = {"frames": length + 1, "shake_px": px, "shake_deg": deg}
         if encodings and row.method in ENCODED_ROWS:
-            inputs = stretch if stretch is not None else _images(raw, row.first, len(shown))
-            row.encodings = _encodings(shown, inputs, encodings, videos / "encoding.mp4", fps)
+            row.encodings = _encodings(shown, encodings, videos / "encoding.mp4", fps)
     about = {
         "recording": str(recording),
         "frames": frames,
@@ -462,14 +462,12 @@ def _truth_videos(
     return out
 
 
-def _encodings(
-    frames: Sequence[np.ndarray], reference: Sequence[np.ndarray], count: int, path: Path, fps: float
-) -> dict[str, list[float]]:
-    """The residual shake of ``frames`` scored against ``reference`` after each of ``count``
-    encodings as the outputs are (:data:`egocomp.lab.peers.OUTPUT_VIDEO`, into ``path``), the
-    ``k``-th after :data:`ENCODING_PIXELS` values a frame, drawn by a generator seeded ``k``, are
-    moved by one level: a change no one can see, which the encoding and the tracker can still
-    amplify."""
+def _encodings(frames: Sequence[np.ndarray], count: int, path: Path, fps: float) -> dict[str, list[float]]:
+    """The residual shake of ``frames`` after each of ``count`` encodings as the outputs are
+    (:data:`egocomp.lab.peers.OUTPUT_VIDEO`, into ``path``), the ``k``-th after
+    :data:`ENCODING_PIXELS` values a frame, drawn by a generator seeded ``k``, are moved by one
+    level: a change no one can see, which the encoding and the tracker can still amplify. The
+    shake is the tracked path's alone, so the input frames take no part."""
     px, deg = [], []
     for k in range(count):
         rng = np.random.default_rng(k)
@@ -480,9 +478,9 @@ def _encodings(
                 where = rng.integers(0, flat.size, ENCODING_PIXELS)
                 flat[where] = np.clip(flat[where].astype(np.int16) + rng.choice((-1, 1), ENCODING_PIXELS), 0, 255)
                 writer.write(changed)
-        q = score(path, input=list(reference), tracker="sift")
-        px.append(q.shake_px)
-        deg.append(q.shake_deg)
+        shake = path_quality(track(path, tracker="sift"), shape=frames[0].shape[:2])
+        px.append(shake["shake_px"])
+        deg.append(shake["shake_deg"])
     path.unlink(missing_ok=True)
     return {"shake_px": px, "shake_deg": deg}
 
@@ -596,13 +594,13 @@ def markdown(rows: Sequence[Row]) -> str:
             "",
             "| method | shake px | shake ° |",
             "| --- | --: | --: |",
-            *(f"| {method} | {_spread(e['shake_px'])} | {_spread(e['shake_deg'])} |" for method, e in encoded),
+            *(f"| {method} | {spread(e['shake_px'])} | {spread(e['shake_deg'])} |" for method, e in encoded),
         ]
     return "\n".join(lines + ([""] + notes if notes else []))
 
 
-def _spread(values: Sequence[float]) -> str:
-    """``mean (lowest–highest)``, to two decimals."""
+def spread(values: Sequence[float]) -> str:
+    """``mean (lowest–highest)``, to two decimals: how the page gives :attr:`Row.encodings`."""
     return f"{np.mean(values):.2f} ({min(values):.2f}–{max(values):.2f})"
 
 
