@@ -20,6 +20,7 @@ from egocomp.io import open_recording
 
 CLIP = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tum_fr1_rpy"
 H, W, N = 192, 256, 30
+H_CLIP, W_CLIP = 480, 640  # the shared clip's frames
 ZOOM = 1.25
 SHIFT = 20
 
@@ -148,22 +149,63 @@ def rotations(angle: np.ndarray) -> np.ndarray:
     return h
 
 
+def sines(n: int, m: int) -> np.ndarray:
+    """The m-th component of the sine series of n samples, ``sin(π m k / (n − 1))``: 0 at both ends."""
+    return np.sin(np.pi * m * np.arange(n) / (n - 1))
+
+
 def test_the_shake_is_the_rms_above_the_low_band() -> None:
     n = 64
-    # Cosines about the middle sample end where they start, so detrending only removes a constant.
-    k = np.arange(n) - (n - 1) / 2
-    low = 30 * np.cos(2 * np.pi * 2 * k / n)  # in the low band
-    high = 1.5 * np.cos(2 * np.pi * 10 * k / n)  # above it
+    low = 30 * sines(n, 4)  # periods of half the path: in the low band
+    high = 1.5 * sines(n, 20)  # a tenth of it: above
+    rms = math.sqrt((n - 1) / (2 * n))  # of a sine series' component over its n samples
     q = quality.path_quality(translations(low + high, 40 + low), shape=FRAME)
-    assert q["shake_px"] == pytest.approx(1.5 / math.sqrt(2), rel=1e-9)
+    assert q["shake_px"] == pytest.approx(1.5 * rms, rel=1e-9)
     q = quality.path_quality(rotations(low / 10 + high / 10), shape=FRAME)
-    assert q["shake_deg"] == pytest.approx(0.15 / math.sqrt(2), rel=1e-6)
+    assert q["shake_deg"] == pytest.approx(0.15 * rms, rel=1e-9)
     assert q["ss_rotation"] < 1
-    # Only the low band: the score is 1 and there is no shake.
-    q = quality.path_quality(translations(40 + low, 40 + low), shape=FRAME)
-    assert q["ss_translation"] == pytest.approx(1.0) and q["shake_px"] == pytest.approx(0.0, abs=1e-9)
+    # Only the low band: there is no shake; and, of the FFT's low band, the score is 1.
+    q = quality.path_quality(translations(40 + low, low), shape=FRAME)
+    assert q["shake_px"] == pytest.approx(0.0, abs=1e-9)
     q = quality.path_quality(rotations(low / 10), shape=FRAME)
-    assert q["ss_rotation"] == pytest.approx(1.0) and q["shake_deg"] == pytest.approx(0.0, abs=1e-9)
+    assert q["shake_deg"] == pytest.approx(0.0, abs=1e-9)
+    q = quality.path_quality(translations(40 + 30 * np.cos(2 * np.pi * 2 * np.arange(n) / n)), shape=FRAME)
+    assert q["ss_translation"] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(
+    "smooth",
+    [
+        600 * sines(118, 1),  # one swing out and back, ending at twice the speed it starts at
+        30 * np.arange(118.0) ** 2 / (2 * 117),  # a pan that speeds up from 0 to 30 px a frame
+        1e-3 * (np.arange(118.0) - 40) ** 3,
+    ],
+    ids=["swing", "speeding-up", "cubic"],
+)
+def test_a_smooth_motion_is_no_shake_however_it_ends(smooth: np.ndarray) -> None:
+    """A path that ends at another speed than it starts at is, to the FFT of the detrended path, a
+    kink where it wraps around, and its harmonics fill the high band: these smooth motions read
+    2.5-6 px of shake that way. Through the odd extension about the ends they read almost none,
+    and a shake on top reads as it does alone."""
+    assert quality.path_quality(translations(smooth), shape=FRAME)["shake_px"] < 0.4
+    bob = 5 * np.sin(2 * np.pi * np.arange(118) / 15)  # a walker's bob at 2 Hz
+    alone = quality.path_quality(translations(bob), shape=FRAME)["shake_px"]
+    assert alone == pytest.approx(5 / math.sqrt(2), rel=0.03)
+    assert quality.path_quality(translations(smooth + bob), shape=FRAME)["shake_px"] == pytest.approx(alone, rel=0.1)
+
+
+def test_a_rolling_shutters_shear_is_no_turn() -> None:
+    """A rolling shutter exposes a panning camera's rows one after another, so each row lands a
+    little further along: the pan slants the image's columns (x' = x + d + s y) and leaves its rows
+    as they are. The shake reads the turn of the rows, so the slant turns nothing."""
+    n = 64
+    pan = 20 * np.arange(n) + 10 * sines(n, 16)
+    h = translations(pan)
+    slant = 0.02 * np.diff(pan, prepend=0.0) / 20  # 1.1° at 20 px a frame, about the centre's row
+    h[:, 0, 1], h[:, 0, 2] = slant, h[:, 0, 2] - slant * (FRAME[0] - 1) / 2
+    q = quality.path_quality(h, shape=FRAME)
+    assert q["shake_deg"] < 1e-9
+    assert q["shake_px"] == pytest.approx(10 * math.sqrt((n - 1) / (2 * n)), rel=0.01)
 
 
 def test_the_shake_reads_the_path_about_the_frames_centre() -> None:
@@ -361,8 +403,9 @@ def test_the_real_clip_scores_as_a_shaky_hand_held_camera() -> None:
     images = [image for (_, _, image), _ in zip(open_recording(CLIP), range(20))]
     sift = quality.score(images, images)
     assert sift.frames == 20 and sift.failed_pairs == 0 and sift.failed_frames == 0
-    # Its first 0.6 s mostly turn: about the centre that is under 1 px and 0.26° of shake.
-    assert 0.5 < sift.ss < 0.99 and sift.shake_px > 0.5 and sift.shake_deg > 0.1
+    # Its first 0.6 s mostly turn: about the centre the motion capture's path has 0.92 px and
+    # 0.083° of shake.
+    assert 0.5 < sift.ss < 0.99 and 0.5 < sift.shake_px < 1.5 and 0.04 < sift.shake_deg < 0.15
     assert sift.cropping_ratio == pytest.approx(1.0) and sift.uncovered == pytest.approx(0.0, abs=1e-9)
     homographies, failed = quality.track(images, tracker="klt", return_failed=True)
     assert homographies.shape == (19, 3, 3) and not failed.any()
@@ -372,15 +415,33 @@ def test_the_real_clip_scores_as_a_shaky_hand_held_camera() -> None:
 
 
 @pytest.mark.slow
-def test_the_whole_real_clips_shake_is_a_hand_held_cameras() -> None:
-    """Over the shared clip's 120 frames the camera turns tens of degrees and the tracked
-    homographies' products drift far from any one camera's map (their [2, 2] goes through 0 about
-    the centre): the shake still reads a hand's, pixels and a degree or less, as it reads from the
-    corner."""
-    images = [image for _, _, image in open_recording(CLIP)]
-    homographies = quality.track(images, tracker="klt")
-    q = quality.path_quality(homographies, shape=images[0].shape[:2])
-    assert 2 < q["shake_px"] < 30 and 0.1 < q["shake_deg"] < 2, q
+def test_the_whole_real_clips_shake_is_the_one_the_motion_capture_saw(data_dir: Path) -> None:
+    """Over the shared clip's 120 frames the camera turns tens of degrees about its three axes. The
+    path tracked in the frames themselves, read as the shake reads it, moves as the ground truth's
+    in-plane path does (each pair's motion fitted to the motion capture's pose, at the image's
+    instants): in its high band the two correlate above 0.85 in x, y and turn, and the shakes agree
+    to a fifth. Read from the image's y axis, as the stability score reads its rotation, the turn
+    correlates at 0.55: a rolling shutter slants the columns of a panning camera's frames."""
+    from egocomp.lab import groundtruth, real
+
+    clip = real.load_recording(data_dir / "tum_fr1_rpy")
+    camera = real.Camera(517.3, 516.5, 318.6, 255.3)  # TUM's fr1 depth camera
+    pairs = [(k, k + 1) for k in range(len(clip.depth) - 1)]
+    fits = groundtruth.truths(clip.truth, pairs, lambda k: real.metres(clip.depth[k], camera), camera, "image")
+    truth = np.array([np.vstack([f.motion.matrix, (0, 0, 1)]) for f in fits if f is not None])
+    assert len(truth) == len(pairs)
+    tracked = quality.track([image for _, _, image in open_recording(data_dir / "tum_fr1_rpy")], tracker="klt")
+    shape = (H_CLIP, W_CLIP)
+    a, b = quality.path_quality(tracked, shape=shape), quality.path_quality(truth, shape=shape)
+    assert a["shake_px"] == pytest.approx(b["shake_px"], rel=0.2) and 5 < b["shake_px"] < 30, (a, b)
+    assert a["shake_deg"] == pytest.approx(b["shake_deg"], rel=0.2) and 0.1 < b["shake_deg"] < 2, (a, b)
+    (path, turn), (true_path, true_turn) = (quality._in_plane_path(m, *shape) for m in (tracked, truth))
+
+    def band(signal: np.ndarray) -> np.ndarray:
+        return quality._high_band(quality._detrend(signal))
+
+    for mine, theirs in ((path[:, 0, 2], true_path[:, 0, 2]), (path[:, 1, 2], true_path[:, 1, 2]), (turn, true_turn)):
+        assert np.corrcoef(band(mine), band(theirs))[0, 1] > 0.85
 
 
 def test_a_homography_that_sends_the_centre_to_infinity_is_refused() -> None:

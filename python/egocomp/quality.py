@@ -98,8 +98,8 @@ class Quality:
         not as the jump the FFT sees when it wraps around.
     shake_px : float
         Residual shake of the translation, px: the RMS of the detrended x and y paths of the
-        frame's centre above the low band (FFT indices 6 and up), combined as
-        ``sqrt(mean(hx**2 + hy**2))``.
+        frame's centre at periods of at most a sixth of the path (its sine series' components 12
+        and up, the FFT's 6 and up), combined as ``sqrt(mean(hx**2 + hy**2))``.
     shake_deg : float
         Residual shake of the rotation about the frame's centre, degrees, the same way.
     cropping_ratio : float or None
@@ -374,11 +374,16 @@ def _detrend(signal: np.ndarray) -> np.ndarray:
 
 
 def _high_band(signal: np.ndarray) -> np.ndarray:
-    """The part of the signal at FFT indices 6 and up: what the stability score's low band
-    (indices 1-5) and the DC do not hold."""
-    spectrum = np.fft.rfft(signal)
-    spectrum[: LOW_BAND + 1] = 0
-    return np.fft.irfft(spectrum, len(signal))
+    """The part of a detrended signal (0 at both ends) at periods of at most a sixth of its span,
+    what the stability score's low band (FFT indices 1-5) and the DC do not hold: its sine series'
+    components 12 and up, taken as the FFT of its odd extension about both ends. That extension
+    keeps the signal's value and slope where it wraps around, so a smooth motion that ends at a
+    speed it did not start at leaves no tail of harmonics (the FFT of the signal itself would see
+    a kink there)."""
+    odd = np.concatenate([signal, -signal[-2:0:-1]])
+    spectrum = np.fft.rfft(odd)
+    spectrum[: 2 * (LOW_BAND + 1)] = 0
+    return np.fft.irfft(spectrum, len(odd))[: len(signal)]
 
 
 def path_quality(homographies: np.ndarray | Sequence[np.ndarray], *, shape: Sequence[int]) -> dict[str, float]:
@@ -389,13 +394,19 @@ def path_quality(homographies: np.ndarray | Sequence[np.ndarray], *, shape: Sequ
     scripts do, in pixel coordinates: the translation ``||(P[0, 2], P[1, 2])||`` (px) and the
     rotation ``atan2(−P[0, 1], P[1, 1])`` (degrees), one sample a homography: the angle of the
     image's y axis, which for a similarity is the scripts' ``atan2(P[1, 0], P[0, 0])`` and which the
-    perspective a pan and a tilt accumulate bends far less. The shake reads the path about the
-    frame's centre: the same product of the homographies each expressed there, ``C⁻¹ H_k C`` with
-    ``C`` the shift from the corner to the centre, scaled so that its ``[2, 2]`` is 1, read as the
-    scores read theirs: ``(Q[0, 2], Q[1, 2])`` (px) and ``atan2(−Q[0, 1], Q[1, 1])``. So a roll
-    about the centre moves nothing and a tilt or a pan about it turns nothing (read from the
-    corner, a roll of 1° moves the origin by 7 px of a 640×480 frame, and a tilt turns it by 0.6 of
-    its angle).
+    perspective a pan and a tilt accumulate bends far less.
+
+    The shake reads the path the frame's centre takes. Each homography, expressed about the centre
+    (``C⁻¹ H_k C``, ``C`` the shift from the corner to the centre, scaled so that its ``[2, 2]`` is
+    1), gives the rigid motion that moves the centre where it moves it and turns the image's x axis
+    as it turns it there (the first column of its Jacobian at the centre). The path is the product
+    of those motions in the same order, and the shake reads its centre's translation (px) and its
+    accumulated turn (degrees). So a roll about the centre moves nothing, a tilt or a pan about it
+    turns nothing, and neither does the shear a rolling shutter adds to a pan, which slants the
+    image's columns but not its rows: on the shared clip the turn of each pair so read agrees with
+    the motion capture's roll to 0.13° RMS, the y axis's to 0.54°. The products of the homographies
+    themselves drift far from any one camera's map over a long clip (their ``[2, 2]`` goes through 0
+    about the centre), those of rigid motions do not.
 
     Parameters
     ----------
@@ -427,25 +438,48 @@ def path_quality(homographies: np.ndarray | Sequence[np.ndarray], *, shape: Sequ
     if not np.all(np.isfinite(stack)):
         raise ValueError("homographies must be finite")
     h, w = _size(shape, "shape")
-    centre = np.array([[1.0, 0.0, (w - 1) / 2], [0.0, 1.0, (h - 1) / 2], [0.0, 0.0, 1.0]])
-    centred = np.linalg.inv(centre) @ stack @ centre
-    beyond = np.flatnonzero(centred[:, 2, 2] * np.sign(stack[:, 2, 2]) <= 0)
-    if len(beyond):
-        raise ValueError(f"homography {beyond[0]} maps the frame's centre to or beyond the line at infinity")
-    path, about = _product(stack), _product(centred / centred[:, 2:3, 2:3])
+    path = _product(stack)
     translation = np.hypot(path[:, 0, 2], path[:, 1, 2])
     rotation = np.degrees(np.arctan2(-path[:, 0, 1], path[:, 1, 1]))
     ss_translation, ss_rotation = _stability(translation), _stability(rotation)
+    about, turn = _in_plane_path(stack, h, w)
     hx, hy = _high_band(_detrend(about[:, 0, 2])), _high_band(_detrend(about[:, 1, 2]))
-    turn = np.degrees(np.arctan2(-about[:, 0, 1], about[:, 1, 1]))
+    turn = _high_band(_detrend(np.degrees(turn)))
     return {
         "ss": min(ss_translation, ss_rotation),
         "ss_translation": ss_translation,
         "ss_rotation": ss_rotation,
         "ssd": min(_stability(_detrend(translation)), _stability(_detrend(rotation))),
         "shake_px": float(np.sqrt(np.mean(hx**2 + hy**2))),
-        "shake_deg": float(np.sqrt(np.mean(_high_band(_detrend(turn)) ** 2))),
+        "shake_deg": float(np.sqrt(np.mean(turn**2))),
     }
+
+
+def _in_plane_path(stack: np.ndarray, h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
+    """The camera path of a stack of inter-frame homographies as the product of each one's
+    in-plane motion at the frame's centre (:func:`path_quality`), and its accumulated turn in
+    radians.
+
+    Raises
+    ------
+    ValueError
+        A homography maps the centre to or beyond the line at infinity.
+    """
+    centre = np.array([[1.0, 0.0, (w - 1) / 2], [0.0, 1.0, (h - 1) / 2], [0.0, 0.0, 1.0]])
+    q = np.linalg.inv(centre) @ stack @ centre
+    beyond = np.flatnonzero(q[:, 2, 2] * np.sign(stack[:, 2, 2]) <= 0)
+    if len(beyond):
+        raise ValueError(f"homography {beyond[0]} maps the frame's centre to or beyond the line at infinity")
+    q = q / q[:, 2:3, 2:3]
+    # Where the centre goes, and the direction the image's x axis leaves it in: the first column
+    # of the homography's Jacobian there, (q[0, 0] − q[0, 2] q[2, 0], q[1, 0] − q[1, 2] q[2, 0]).
+    turn = np.arctan2(q[:, 1, 0] - q[:, 1, 2] * q[:, 2, 0], q[:, 0, 0] - q[:, 0, 2] * q[:, 2, 0])
+    steps = np.zeros_like(q)
+    steps[:, 0, 0] = steps[:, 1, 1] = np.cos(turn)
+    steps[:, 1, 0], steps[:, 0, 1] = np.sin(turn), -np.sin(turn)
+    steps[:, :2, 2] = q[:, :2, 2]
+    steps[:, 2, 2] = 1.0
+    return _product(steps), np.cumsum(turn)
 
 
 def _product(stack: np.ndarray) -> np.ndarray:
