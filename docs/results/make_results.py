@@ -683,9 +683,9 @@ def stabilize(work: Path, out: Path, *, quick: bool, reuse: bool) -> None:
         "in its lowest frequencies, 0–1, higher is steadier; the lower of the translation's and the rotation's.",
         "- **SSd**: the same score once the line from each path's first sample to its last is taken out, so that a "
         "path that ends away from where it began scores by its shake and not by that drift.",
-        "- **shake px** and **shake °**: what is left of the shake, the RMS of that detrended path above the "
-        "score's low band, read about the frame's centre, in pixels (the centre's translation) and degrees (the "
-        "turn about it); lower is steadier.",
+        "- **shake px** and **shake °**: what is left of the shake: the path the frame's centre takes, detrended, "
+        "its RMS at periods under a sixth of the stretch, in pixels (the centre's translation) and degrees (the "
+        "turn of the image's rows about it); lower is steadier.",
         "- **CR**, the cropping ratio: how much each output frame zooms into its input frame, 1 / scale, "
         "averaged; 1 is no zoom.",
         "- **distortion**: the worst frame's ratio of the two eigenvalues of that input-to-output map's linear "
