@@ -277,6 +277,31 @@ def test_the_receding_horizon_decides_within_its_latency():
     assert [at - k for k, at in enumerate(out_at)][:45] == [15, 14, 13, 12, 11] * 9
 
 
+@pytest.mark.parametrize(
+    "mode",
+    [paths.live(), paths.L1Path(), paths.Causal(25, crop=0.8), paths.Centred(25), paths.Lock(reanchor=0.3)],
+    ids=["live", "l1", "causal-crop", "centred", "lock"],
+)
+def test_a_stream_of_any_length_takes_the_same_memory(mode):
+    """A robot's stabiliser runs for hours: a smoother holds only the frames its mode still reads,
+    where holding every frame's motion would take a few
+    hundred bytes a frame, some 300 MB over a day's eight hours at 30 fps."""
+    import weakref
+
+    camera = paths.trajectory(shaky_walk(1200))
+    smoother = mode.smoother(SHAPE)
+    pushed = []
+    for x, y, a in camera:  # each a motion the stream makes for its frame and holds no longer
+        motion = egocomp.Motion(a, x, y, shape=SHAPE)
+        pushed.append(weakref.ref(motion))
+        smoother.push(motion)
+    held = [k for k, ref in enumerate(pushed) if ref() is not None]
+    # The newest frames only: those not yet decided (up to the latency), and what the mode reads
+    # of the decided ones (the centred window's radius, the L1 windows' three).
+    bound = 2 * mode.latency + paths.FIXED + 1
+    assert len(held) <= bound and (not held or held[0] >= len(camera) - bound), held
+
+
 @pytest.mark.parametrize("speed", [1.5, 3.0])
 def test_the_live_horizon_foresees_a_steady_pan_and_keeps_its_margin(speed):
     pan = [egocomp.Motion(0.0, speed * k, 0.0, shape=SHAPE) for k in range(120)]

@@ -228,7 +228,8 @@ class Smoother:
 
     :meth:`push` takes each frame's cumulative motion and returns the corrections that are now
     decided, the earliest frames first; :meth:`finish` returns the rest at the stream's end. Every
-    frame pushed gets exactly one correction, in order.
+    frame pushed gets exactly one correction, in order. A smoother holds only the frames its mode
+    still reads, so a stream of any length takes the same memory.
 
     Attributes
     ----------
@@ -242,8 +243,24 @@ class Smoother:
     def __init__(self, shape: tuple[int, int], camera: Intrinsics | None = None) -> None:
         self.shape = shape
         self.model: _Plane | _Gimbal = _Plane(shape) if camera is None else _Gimbal(shape, camera)
-        self._cumulative: list[Motion] = []
+        self._cumulative: list[Motion] = []  # the frames from frame self._first on
+        self._first = 0
         self._done = 0
+
+    @property
+    def _pushed(self) -> int:
+        """The frames pushed so far."""
+        return self._first + len(self._cumulative)
+
+    def _since(self, k: int) -> list[Motion]:
+        """The cumulative motions from frame ``k`` (one still held) to the newest."""
+        return self._cumulative[k - self._first :]
+
+    def _forget(self, k: int) -> None:
+        """Drop the frames before frame ``k``: the mode reads none of them again."""
+        if k > self._first:
+            del self._cumulative[: k - self._first]
+            self._first = k
 
     def push(self, cumulative: Motion) -> list[Motion]:
         """This frame's cumulative motion; the corrections now decided."""
@@ -257,8 +274,11 @@ class Smoother:
     def _release(self, *, final: bool) -> list[Motion]:
         raise NotImplementedError
 
-    def _emit(self, fixes: list[Motion]) -> list[Motion]:
+    def _emit(self, fixes: list[Motion], *, keep: int = 0) -> list[Motion]:
+        """Give ``fixes``, the next frames' corrections, and forget all but the last ``keep``
+        frames before the first frame still undecided."""
         self._done += len(fixes)
+        self._forget(self._done - keep)
         return fixes
 
 
@@ -325,7 +345,7 @@ class _Locked(Smoother):
     def _release(self, *, final: bool) -> list[Motion]:
         out: list[Motion] = []
         model = self.model
-        for c in self._cumulative[self._done :]:
+        for c in self._since(self._done):
             fix = model.correction(c, self.anchor)
             if self.reanchor is not None and model.uncovered(fix) > self.reanchor:
                 self.anchor = model.value(c)
@@ -356,24 +376,26 @@ class _CentredSmoother(Smoother):
     def __init__(self, shape: tuple[int, int], camera: Intrinsics | None, radius: int) -> None:
         super().__init__(shape, camera)
         self.radius = radius
-        origin = self.model.origin()
-        self._path = np.zeros((64, *origin.shape))  # the trajectory so far, grown by doubling
+        self._values: list[np.ndarray] = []  # the path's value at each frame held
 
     def _release(self, *, final: bool) -> list[Motion]:
-        n = len(self._cumulative)
-        if n > len(self._path):
-            self._path = np.concatenate([self._path, np.zeros_like(self._path)])
-        if n:
-            self._path[n - 1] = self.model.value(self._cumulative[-1])
-        path = self._path[:n]
+        if len(self._values) < len(self._cumulative):
+            self._values.append(self.model.value(self._cumulative[-1]))
+        n, first = self._pushed, self._first
         last = n if final else n - self.radius
+        if last <= self._done:
+            return []
+        # Frame k reads frames k − radius … k + radius, and the first frames' line while
+        # k < radius: once k is past that, the frames before k − radius are never read again.
+        path = np.array(self._values)
         model = self.model
-        return self._emit(
-            [
-                model.correction(self._cumulative[k], model.centred(path, self.radius, k))
-                for k in range(self._done, last)
-            ]
-        )
+        fixes = [
+            model.correction(self._cumulative[k - first], model.centred(path, self.radius, k - first))
+            for k in range(self._done, last)
+        ]
+        out = self._emit(fixes, keep=self.radius)
+        del self._values[: len(self._values) - len(self._cumulative)]
+        return out
 
 
 @dataclass(frozen=True)
@@ -419,7 +441,7 @@ class _CausalSmoother(Smoother):
     def _release(self, *, final: bool) -> list[Motion]:
         out: list[Motion] = []
         model = self.model
-        for c in self._cumulative[self._done :]:
+        for c in self._since(self._done):
             value = model.value(c)
             self.smoothed = value if self.smoothed is None else model.follow(self.smoothed, value, self.radius)
             fix = model.correction(c, self.smoothed)
@@ -809,28 +831,28 @@ class _L1Smoother(Smoother):
         self.mode = mode
         self.crop: float | None = None if mode.crop == "auto" else float(mode.crop)
         self.zoom = 1.0 if self.crop is None else 1.0 / self.crop
-        self.decided: list[Motion] = []
+        self.held: list[Motion] = []  # the corrections of the last FIXED frames decided
 
     def _release(self, *, final: bool) -> list[Motion]:
         out: list[Motion] = []
         mode = self.mode
         while True:
-            pending = len(self._cumulative) - len(self.decided)
+            decided = self._done + len(out)
+            pending = self._pushed - decided
             if pending == 0 or (not final and pending < mode.lookahead + mode.step):
                 break
-            start = max(0, len(self.decided) - FIXED)
-            cumulative = self._cumulative[start:]
+            fixed = self.held
+            cumulative = self._since(decided - len(fixed))
             if self.crop is None:
                 self.crop = _auto_crop(self.model, cumulative, mode.steadiness)
                 self.zoom = 1.0 / self.crop
-            fixed = self.decided[start:]
             ahead = [] if final else _predicted(cumulative, mode.forecast)
             fixes = self.model.solve(cumulative + ahead, self.crop, fixed, mode.weights, meet=bool(ahead))
             take = pending if final and pending <= mode.lookahead + mode.step else mode.step
             new = fixes[len(fixed) : len(fixed) + take]
-            self.decided += new
+            self.held = (fixed + new)[-FIXED:]
             out += new
-        return self._emit(out)
+        return self._emit(out, keep=FIXED)  # the next window starts FIXED frames back
 
 
 def _predicted(cumulative: Sequence[Motion], frames: int) -> list[Motion]:
