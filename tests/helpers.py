@@ -71,8 +71,9 @@ def warp_depth(depth: np.ndarray, rotation_deg: float, tx: float = 0.0, ty: floa
 
 def high_band(signal: np.ndarray, first: int) -> np.ndarray:
     """``signal`` (along axis 0) less the line from its first sample to its last, with its Fourier
-    components below index ``first`` taken out: the shake a smooth path leaves, as the residual
-    shake of :mod:`egocomp.quality` measures it, written plainly."""
+    components below index ``first`` taken out: the shake a smooth path leaves, written plainly.
+    :mod:`egocomp.quality` takes its band from the sine series instead; the two agree on a path
+    that starts and ends at one speed."""
     n = len(signal)
     line = signal[0] + np.multiply.outer(np.arange(n) / (n - 1), signal[-1] - signal[0])
     spectrum = np.fft.rfft(signal - line, axis=0)
