@@ -442,16 +442,15 @@ def path_quality(homographies: np.ndarray | Sequence[np.ndarray], *, shape: Sequ
     translation = np.hypot(path[:, 0, 2], path[:, 1, 2])
     rotation = np.degrees(np.arctan2(-path[:, 0, 1], path[:, 1, 1]))
     ss_translation, ss_rotation = _stability(translation), _stability(rotation)
-    about, turn = _in_plane_path(stack, h, w)
-    hx, hy = _high_band(_detrend(about[:, 0, 2])), _high_band(_detrend(about[:, 1, 2]))
-    turn = _high_band(_detrend(np.degrees(turn)))
+    about, turned = _in_plane_path(stack, h, w)
+    hx, hy, ht = (_high_band(_detrend(s)) for s in (about[:, 0, 2], about[:, 1, 2], np.degrees(turned)))
     return {
         "ss": min(ss_translation, ss_rotation),
         "ss_translation": ss_translation,
         "ss_rotation": ss_rotation,
         "ssd": min(_stability(_detrend(translation)), _stability(_detrend(rotation))),
         "shake_px": float(np.sqrt(np.mean(hx**2 + hy**2))),
-        "shake_deg": float(np.sqrt(np.mean(turn**2))),
+        "shake_deg": float(np.sqrt(np.mean(ht**2))),
     }
 
 
