@@ -475,7 +475,7 @@ CONFIG_FIELDS = {
     "refine_prior": _flag(True),
     "refine_never_worse": _flag(True),
     "refine_image": _flag(True),
-    "pose_max_pixels": Field(INTEGER, st.just(0) | st.integers(256, 2**40), (20000, 0, 256), (1, 255, -1)),
+    "pose_max_pixels": Field(INTEGER, st.just(0) | st.integers(256, 2**40), (80000, 0, 256), (1, 255, -1)),
     "pose_depth": _flag(True),
     "pose_lift": _flag(True),
     "parallel_threshold": Field(INTEGER, st.integers(1, 8) | st.sampled_from([2**63 - 1]), (2, 1, 2**63 - 1), (0, -2)),

@@ -182,14 +182,15 @@ def test_a_motion_beyond_the_alignments_reach_is_found_from_the_in_plane_start(c
 
 
 def test_in_a_stream_the_last_pose_aligns_the_in_plane_estimate_is_not_made(clip):
-    # Each pair of the clip from the last pair's pose (the first from a repeated frame's, the
-    # identity): the alignment stays within its reach, so the in-plane start is never made, and
-    # the motions are those of the odometry without it, to the bit.
+    # Each pair of the clip from frame 2 on, from the last pair's pose (the first from a repeated
+    # frame's, the identity, which the first pair's 21 px are within reach of): the alignment
+    # stays within its reach, so the in-plane start is never made, and the motions are those of
+    # the odometry without it, to the bit.
     motions = {}
     for lift in (True, False):
         stream = egocomp.Estimator(egocomp.EstimatorConfig(pose_lift=lift), intrinsics=CAMERA)
-        stream.estimate(clip.depth[0], clip.depth[0])
-        motions[lift] = [stream.estimate(p, c) for p, c in zip(clip.depth[:30], clip.depth[1:31])]
+        stream.estimate(clip.depth[2], clip.depth[2])
+        motions[lift] = [stream.estimate(p, c) for p, c in zip(clip.depth[2:32], clip.depth[3:33])]
     assert all(m.ok for m in motions[True])
     assert motions[True] == motions[False]
     assert all(np.array_equal(a.pose, b.pose) for a, b in zip(motions[True], motions[False]))

@@ -169,9 +169,10 @@ class EstimatorConfig:
     pose_max_pixels : int
         With intrinsics (:class:`~egocomp.Estimator`'s ``intrinsics``): the 6-DoF odometry's
         finest level is the frame halved (2×2 means of the valid pixels) until it has at most this
-        many pixels, and two coarser levels carry the start to it. 0 aligns the frame itself; else
-        at least 256. The default, 20000, is 160×120 of a 640×480 frame: a finer level costs four
-        times as much for an accuracy the sensor's noise bounds (``docs/results/groundtruth.md``).
+        many pixels, and three coarser levels carry the start to it. 0 aligns the frame itself;
+        else at least 256. The default, 80000, is 320×240 of a 640×480 frame. The coarsest level
+        aligns all its pixels, each finer one a few thousand of them: the range's spread evenly,
+        the image's steepest (``docs/results/groundtruth.md``).
     pose_depth : bool
         The 6-DoF odometry's geometric term: inverse range compared where each point lands. Off,
         only the photometric term aligns (a pair without images then fails with

@@ -140,7 +140,7 @@ pub struct Params {
 impl Default for Params {
     fn default() -> Self {
         Params {
-            max_pixels: 20_000,
+            max_pixels: 80_000,
             depth: true,
             lift: true,
         }
@@ -160,10 +160,16 @@ impl Params {
     }
 }
 
-/// Levels aligned: the finest and up to this many coarser, each halving the frame while both
-/// sides stay at least [`MIN_SIDE`] pixels. Each coarser level doubles the reach of the
-/// Gauss–Newton iterations (a pixel of the coarsest is eight of the finest).
-const LEVELS: usize = 3;
+/// Levels aligned: the finest and up to three coarser, each halving the frame while both sides
+/// stay at least [`MIN_SIDE`] pixels. Each coarser level doubles the reach of the Gauss–Newton
+/// iterations (a pixel of the coarsest is eight of the finest).
+const LEVELS: usize = 4;
+
+/// The most points of a level finer than the coarsest ([`Odometry::points_of`]):
+/// a few thousand, as OpenCV's RGB-D odometry keeps a share of each level's pixels and direct
+/// methods (DSO, LSD-SLAM) keep the pixels with a gradient, so that a fine level costs a pass
+/// over its pixels, not an iteration's work on each of them.
+const STEEPEST: usize = 4096;
 
 /// The smallest side of a level aligned.
 const MIN_SIDE: usize = 16;
@@ -329,8 +335,8 @@ pub struct Odometry {
     photometric: bool,
     points: Points,
     residuals: [Vec<f64>; 2],
-    /// Per channel, the squared gradient of each pixel of the level whose points are made.
-    gradients: [Vec<f64>; 2],
+    /// The squared intensity gradient of each pixel of the level whose points are made.
+    gradients: Vec<f64>,
     sums: Vec<(f64, u32)>,
     inverses: Vec<f64>,
     intensity_sums: Vec<(u64, u64)>,
@@ -569,33 +575,51 @@ impl Odometry {
 
     /// The previous frame's points at level `k`: each pixel with an inverse range, back-projected
     /// with the level's intrinsics, with its intensity (NaN without the channel). At a level
-    /// finer than the coarsest only the pixels whose gradient in either channel is at least that
-    /// channel's median take part: a residual's information grows with the square of its
-    /// gradient, so the flatter half of the pixels adds cost, not accuracy, once the coarser
-    /// levels (which keep every pixel, for their reach) have brought the pose close.
+    /// finer than the coarsest (which keeps every pixel, for its reach) a subset takes part, at
+    /// most [`STEEPEST`] points, shared evenly between the range and, with the image, its
+    /// intensity:
+    /// - every s-th pixel with a reading, spread evenly over the frame: an inverse range
+    ///   residual informs the pose through the surface's position as much as through its slope,
+    ///   and the range's steepest pixels are its edges, where a sample mixes two surfaces; the
+    ///   spread keeps every part of the frame in both terms;
+    /// - the intensity's steepest pixels, those whose gradient is at least its median and among
+    ///   its share's largest: a photometric residual's information grows with the square of its
+    ///   gradient.
     fn points_of(&mut self, k: usize, camera: &Intrinsics) {
         let camera = camera.halved(self.finest + k as u32);
         let select = k + 1 < self.levels;
-        let channels = 1 + usize::from(self.photometric);
-        let mut medians = [f64::INFINITY; 2];
-        if select {
-            let channel = self.gradients.iter_mut().zip(&mut self.residuals);
-            for (c, (gradients, squares)) in channel.enumerate().take(channels) {
-                gradient_squares_into(&self.planes[0][c][k], gradients);
-                squares.clear();
-                squares.extend(gradients.iter().copied().filter(|g| !g.is_nan()));
-                medians[c] = median(squares);
-            }
-        }
         let depth = &self.planes[0][0][k];
         let intensity = self.photometric.then(|| &self.planes[0][1][k]);
-        let steep = |c: usize, i: usize| self.gradients[c][i] >= medians[c];
+        let share = STEEPEST / (1 + usize::from(self.photometric));
+        // Every `stride`-th reading is a point.
+        let stride = if select {
+            let readings = depth.value.iter().filter(|&&rho| rho > 0.0).count();
+            readings.div_ceil(share).max(1)
+        } else {
+            1
+        };
+        let mut least = f64::NEG_INFINITY;
+        if let Some(plane) = intensity.filter(|_| select) {
+            let (gradients, squares) = (&mut self.gradients, &mut self.residuals[1]);
+            gradient_squares_into(plane, gradients);
+            squares.clear();
+            squares.extend(gradients.iter().copied().filter(|g| !g.is_nan()));
+            least = median(squares);
+            if squares.len() > share {
+                let n = squares.len();
+                least = least.max(*squares.select_nth_unstable_by(n - share, f64::total_cmp).1);
+            }
+        }
+        let steep = |i: usize| select && intensity.is_some() && self.gradients[i] >= least;
         self.points.clear();
+        let mut reading = 0;
         for (i, &rho) in depth.value.iter().enumerate() {
             if rho.is_nan() || rho <= 0.0 {
                 continue;
             }
-            if select && !(steep(0, i) || (channels > 1 && steep(1, i))) {
+            reading += 1;
+            let spread = (reading - 1) % stride == 0;
+            if !(spread || steep(i)) {
                 continue;
             }
             let (x, y) = ((i % depth.w) as f64, (i / depth.w) as f64);
