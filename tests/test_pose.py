@@ -160,6 +160,8 @@ def test_the_pose_with_the_image_turns_closer_to_the_ground_truth(clip):
     assert pose[:, 0].mean() < depth_only[:, 0].mean() and pose[:, 0].mean() < plane[:, 0].mean()
     # ECC's on these pairs, at the image instants: 0.170° mean, 1.11 px in y.
     assert pose[:, 0].mean() <= 0.170 and pose[:, 2].mean() <= 1.11, pose.mean(axis=0)
+    # OpenCV's RGB-D odometry with the image, at the image instants: 0.096° mean, 0.072° median.
+    assert pose[:, 0].mean() <= 0.096 and np.median(pose[:, 0]) <= 0.072, pose.mean(axis=0)
 
 
 def test_a_motion_beyond_the_alignments_reach_is_found_from_the_in_plane_start(clip):
