@@ -591,9 +591,11 @@ impl Odometry {
         let depth = &self.planes[0][0][k];
         let intensity = self.photometric.then(|| &self.planes[0][1][k]);
         let share = STEEPEST / (1 + usize::from(self.photometric));
-        // Every `stride`-th reading is a point.
+        // A pixel has a reading where its inverse range is > 0 (not NaN); every `stride`-th
+        // reading is a point.
+        let reads = |rho: f64| rho > 0.0;
         let stride = if select {
-            let readings = depth.value.iter().filter(|&&rho| rho > 0.0).count();
+            let readings = depth.value.iter().filter(|&&rho| reads(rho)).count();
             readings.div_ceil(share).max(1)
         } else {
             1
@@ -614,11 +616,11 @@ impl Odometry {
         self.points.clear();
         let mut reading = 0;
         for (i, &rho) in depth.value.iter().enumerate() {
-            if rho.is_nan() || rho <= 0.0 {
+            if !reads(rho) {
                 continue;
             }
+            let spread = reading % stride == 0;
             reading += 1;
-            let spread = (reading - 1) % stride == 0;
             if !(spread || steep(i)) {
                 continue;
             }
