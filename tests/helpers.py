@@ -3,10 +3,12 @@ motion."""
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
 import cv2
+import egocomp
 import numpy as np
 import pytest
 from egocomp.data import DATA_ENV
@@ -67,6 +69,35 @@ def warp_depth(depth: np.ndarray, rotation_deg: float, tx: float = 0.0, ty: floa
     return cv2.warpAffine(
         depth, motion_matrix((h, w), rotation_deg, tx, ty), (w, h), flags=cv2.INTER_NEAREST, borderValue=0
     )
+
+
+def pose(rotation_deg: tuple[float, float, float] = (0, 0, 0), translation: tuple[float, float, float] = (0, 0, 0)):
+    """A 4×4 rigid transform: rotations about x, then y, then z (degrees), then a translation (m)."""
+    ax, ay, az = np.radians(rotation_deg)
+    rx = np.array([[1, 0, 0], [0, math.cos(ax), -math.sin(ax)], [0, math.sin(ax), math.cos(ax)]])
+    ry = np.array([[math.cos(ay), 0, math.sin(ay)], [0, 1, 0], [-math.sin(ay), 0, math.cos(ay)]])
+    rz = np.array([[math.cos(az), -math.sin(az), 0], [math.sin(az), math.cos(az), 0], [0, 0, 1]])
+    m = np.eye(4)
+    m[:3, :3] = rz @ ry @ rx
+    m[:3, 3] = translation
+    return m
+
+
+def moved_depth(depth: np.ndarray, rt: np.ndarray, camera: egocomp.Intrinsics, scale: float = 5000.0) -> np.ndarray:
+    """The range frame (as read, ``scale`` a metre) that a camera moved by ``rt`` (a :func:`pose`:
+    previous to current camera coordinates, metres) sees of ``depth``'s readings: each moved and
+    projected to its nearest pixel, the nearest kept where several land, 0 where none does."""
+    v, u = np.nonzero(depth)
+    z = depth[v, u] / scale
+    p = np.stack([(u - camera.cx) / camera.fx * z, (v - camera.cy) / camera.fy * z, z])
+    q = rt[:3, :3] @ p + rt[:3, 3:4]
+    x = np.rint(camera.fx * q[0] / q[2] + camera.cx).astype(int)
+    y = np.rint(camera.fy * q[1] / q[2] + camera.cy).astype(int)
+    h, w = depth.shape
+    seen = (q[2] > 0) & (x >= 0) & (x < w) & (y >= 0) & (y < h)
+    nearest = np.full(depth.shape, np.inf)
+    np.minimum.at(nearest, (y[seen], x[seen]), q[2][seen])
+    return np.where(np.isfinite(nearest), np.rint(nearest * scale), 0).astype(depth.dtype)
 
 
 def high_band(signal: np.ndarray, first: int) -> np.ndarray:

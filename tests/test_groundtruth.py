@@ -14,6 +14,7 @@ import pytest
 from egocomp.io import read_depth
 from egocomp.lab import groundtruth as gt
 from egocomp.lab import real
+from helpers import pose
 
 FREIBURG1 = real.Camera(517.3, 516.5, 318.6, 255.3)  # the shared data's README
 # fx = fy: a roll about the optical axis is then exactly an in-plane rotation about the principal
@@ -25,18 +26,6 @@ SQUARE = real.Camera(525.0, 525.0, 330.0, 230.0)
 def depth_m(data_dir) -> np.ndarray:
     """A real range frame in metres (TUM RGB-D, 19% of its pixels without a reading)."""
     return real.metres(read_depth(data_dir / "tum_frame" / "depth.png"), SQUARE)
-
-
-def pose(rotation_deg: tuple[float, float, float] = (0, 0, 0), translation: tuple[float, float, float] = (0, 0, 0)):
-    """A 4×4 rigid transform: rotations about x, then y, then z (degrees), then a translation (m)."""
-    ax, ay, az = np.radians(rotation_deg)
-    rx = np.array([[1, 0, 0], [0, math.cos(ax), -math.sin(ax)], [0, math.sin(ax), math.cos(ax)]])
-    ry = np.array([[math.cos(ay), 0, math.sin(ay)], [0, 1, 0], [-math.sin(ay), 0, math.cos(ay)]])
-    rz = np.array([[math.cos(az), -math.sin(az), 0], [math.sin(az), math.cos(az), 0], [0, 0, 1]])
-    m = np.eye(4)
-    m[:3, :3] = rz @ ry @ rx
-    m[:3, 3] = translation
-    return m
 
 
 def warp(depth_m: np.ndarray, rt: np.ndarray, camera: real.Camera) -> tuple[np.ndarray, np.ndarray]:

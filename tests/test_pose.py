@@ -11,7 +11,7 @@ import egocomp
 import numpy as np
 import pytest
 from egocomp.lab import groundtruth, real
-from helpers import warp_depth
+from helpers import moved_depth, pose
 
 CAMERA = egocomp.Intrinsics(517.3, 516.5, 318.6, 255.3)
 CLIP = "tum_fr1_rpy"
@@ -148,39 +148,50 @@ def _errors(clip, image: bool) -> tuple[np.ndarray, np.ndarray]:
 
 def test_the_depth_only_pose_turns_as_the_ground_truth_does_on_the_real_clip(clip):
     pose, plane = _errors(clip, image=False)
-    # OpenCV's depth-only RGB-D odometry on these pairs: 0.192° mean, 0.107° median.
+    # OpenCV's depth-only RGB-D odometry on these pairs: 0.192° mean, 0.107° median, 1.57 px in y.
     assert pose[:, 0].mean() <= 0.192 and np.median(pose[:, 0]) <= 0.107, pose.mean(axis=0)
-    # Closer to the truth than the in-plane default in rotation and y.
-    assert pose[:, 0].mean() < plane[:, 0].mean() and pose[:, 2].mean() < plane[:, 2].mean()
+    assert pose[:, 2].mean() <= 1.57, pose.mean(axis=0)
+    # Closer to the truth than the in-plane default in rotation and x.
+    assert pose[:, 0].mean() < plane[:, 0].mean() and pose[:, 1].mean() < plane[:, 1].mean()
 
 
 def test_the_pose_with_the_image_turns_closer_to_the_ground_truth(clip):
     pose, plane = _errors(clip, image=True)
     depth_only, _ = _errors(clip, image=False)
     assert pose[:, 0].mean() < depth_only[:, 0].mean() and pose[:, 0].mean() < plane[:, 0].mean()
-    # ECC's on these pairs, at the image instants: 0.170° mean, 1.11 px in y.
+    # ECC's on these pairs, at the image instants: 0.170° mean, 1.11 px in y, 68 gross (over
+    # 0.5° or 2 px).
     assert pose[:, 0].mean() <= 0.170 and pose[:, 2].mean() <= 1.11, pose.mean(axis=0)
-    # OpenCV's RGB-D odometry with the image, at the image instants: 0.096° mean, 0.072° median.
+    gross = (pose[:, 0] > groundtruth.GROSS_DEG) | (pose[:, 1:] > groundtruth.GROSS_PX).any(axis=1)
+    assert gross.sum() <= 68, gross.sum()
+    # OpenCV's RGB-D odometry with the image, at the image instants: 0.096° mean, 0.072° median,
+    # 2.62 px in x.
     assert pose[:, 0].mean() <= 0.096 and np.median(pose[:, 0]) <= 0.072, pose.mean(axis=0)
+    assert pose[:, 1].mean() <= 2.62, pose.mean(axis=0)
 
 
 def test_a_motion_beyond_the_alignments_reach_is_found_from_the_in_plane_start(clip):
-    # A third of the frame's width in one pair: far beyond what Gauss-Newton reaches from the last
-    # pose (the identity, from the first pair). From there the alignment goes astray (or moves
-    # most of the points out of view, which is refused); the in-plane estimate, tried as a start
-    # then, finds the motion.
+    # A turn of about 20° in one pair, two fifths of the frame's width: far beyond what Gauss-Newton
+    # reaches from the last pose (the identity, from the first pair). From there the alignment goes
+    # astray (or moves most of the points out of view, which is refused); the in-plane estimate,
+    # tried as a start then, finds the motion.
     frame = clip.depth[0]
-    for tx, rotation in ((200.0, 0.0), (250.0, 0.0), (-200.0, 10.0)):
-        far = warp_depth(frame, rotation, tx=tx)
+    camera = real.Camera(CAMERA.fx, CAMERA.fy, CAMERA.cx, CAMERA.cy)
+    for turn in ((0.0, 20.0, 0.0), (0.0, -20.0, 10.0), (5.0, -22.0, 3.0)):
+        rt = pose(turn)
+        far = moved_depth(frame, rt, CAMERA)
+        truth = groundtruth.fit_in_plane(rt, real.metres(frame, camera), camera).motion
         found = {}
         for lift in (True, False):
             stream = egocomp.Estimator(egocomp.EstimatorConfig(pose_lift=lift), intrinsics=CAMERA)
             assert stream.estimate(frame, frame).ok
             found[lift] = stream.estimate(frame, far)
         m = found[True]
-        assert m.ok and abs(m.tx - tx) < 0.15 * abs(tx) and abs(m.rotation_deg - rotation) < 4.0, m
+        assert m.ok and abs(m.rotation_deg - truth.rotation_deg) < 0.1, (m, truth)
+        assert abs(m.tx - truth.tx) < 1.0 and abs(m.ty - truth.ty) < 1.0, (m, truth)
         astray = found[False]
-        assert not astray.ok or abs(astray.tx - tx) > 0.25 * abs(tx) or abs(astray.rotation_deg - rotation) > 20, astray
+        off = np.hypot(astray.tx - truth.tx, astray.ty - truth.ty)
+        assert not astray.ok or off > 20.0 or abs(astray.rotation_deg - truth.rotation_deg) > 5.0, astray
 
 
 def test_in_a_stream_the_last_pose_aligns_the_in_plane_estimate_is_not_made(clip):

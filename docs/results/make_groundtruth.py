@@ -1,7 +1,7 @@
 """Write ``docs/results/groundtruth.md``: the shared clip's methods scored against its ground-truth
 poses, as ``egocomp evaluate --real`` scores them.
 
-    python docs/results/make_groundtruth.py            # about 10 min
+    python docs/results/make_groundtruth.py            # about 3 min
     python docs/results/make_groundtruth.py --reuse    # the page from the last run's output
     python docs/results/make_groundtruth.py --quick    # a smoke run, into docs/_build/results-quick
 

@@ -174,7 +174,8 @@ class EstimatorConfig:
         aligns all its pixels, each finer one a few thousand of them: the range's spread evenly,
         the image's steepest (``docs/results/groundtruth.md``).
     pose_depth : bool
-        The 6-DoF odometry's geometric term: inverse range compared where each point lands. Off,
+        The 6-DoF odometry's geometric term: inverse range compared where each point lands (at the
+        finest level, not across a range discontinuity, where a sample mixes two surfaces). Off,
         only the photometric term aligns (a pair without images then fails with
         ``Failure.TOO_FEW_POINTS``). Default on.
     pose_lift : bool

@@ -296,7 +296,7 @@ mod tests {
             .map(|i| f((i % w) as f64, (i / w) as f64))
             .collect();
         let mut out = Field::default();
-        out.fill(&Plane { value, h, w });
+        out.fill(&Plane { value, h, w }, None);
         out
     }
 

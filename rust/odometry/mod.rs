@@ -171,6 +171,14 @@ const LEVELS: usize = 4;
 /// over its pixels, not an iteration's work on each of them.
 const STEEPEST: usize = 4096;
 
+/// A range discontinuity at the finest level: neighbouring pixels whose inverse ranges differ by
+/// more than this fraction (a surface 5 % nearer or farther, 7 cm at 1.4 m, the depth difference
+/// OpenCV's RGB-D odometry allows a correspondence). No geometric residual is sampled across one
+/// ([`pyramid::Field::fill`]); a surface slanted up to 80° from the view changes by well under
+/// this between pixels of a 320 × 240 level. The coarser levels keep their edges: their block
+/// means smooth a step over their larger pixels, and their reach rests on it.
+const DISCONTINUITY: f64 = 0.05;
+
 /// The smallest side of a level aligned.
 const MIN_SIDE: usize = 16;
 
@@ -548,8 +556,9 @@ impl Odometry {
             if fields.len() < levels {
                 fields.resize_with(levels, Field::default);
             }
-            for (field, plane) in fields.iter_mut().zip(&self.planes[1][c]).take(levels) {
-                field.fill(plane);
+            let planes = self.planes[1][c].iter().take(levels);
+            for (k, (field, plane)) in fields.iter_mut().zip(planes).enumerate() {
+                field.fill(plane, (c == 0 && k == 0).then_some(DISCONTINUITY));
             }
         }
         self.keep(frames, shape);

@@ -168,8 +168,8 @@ pub(super) fn intensity_into(
 
 /// One level of the current frame's channel: each pixel's value and its central differences
 /// along x and y, `[v, ∂v/∂x, ∂v/∂y, 0]`, NaN in all three where the pixel or one of its four
-/// neighbours is invalid or it is on the border. The four sit together so that one bilinear
-/// sample reads all three.
+/// neighbours is invalid or it is on the border (or, with a discontinuity, across one: see
+/// [`Field::fill`]). The four sit together so that one bilinear sample reads all three.
 #[derive(Clone, Debug, Default)]
 pub(super) struct Field {
     pub(super) data: Vec<[f64; 4]>,
@@ -178,8 +178,11 @@ pub(super) struct Field {
 }
 
 impl Field {
-    /// The field of `plane`, its buffer reused.
-    pub(super) fn fill(&mut self, plane: &Plane) {
+    /// The field of `plane`, its buffer reused. With a `discontinuity`, a pixel one of whose four
+    /// neighbours differs from it by more than that fraction of its value is NaN too: a sample
+    /// there mixes two surfaces, and its central difference is the jump between them, a
+    /// linearisation that holds within a pixel.
+    pub(super) fn fill(&mut self, plane: &Plane, discontinuity: Option<f64>) {
         let (h, w) = (plane.h, plane.w);
         let v = &plane.value;
         self.data.clear();
@@ -190,7 +193,15 @@ impl Field {
                 let cell = if inner {
                     let i = y * w + x;
                     let (gx, gy) = ((v[i + 1] - v[i - 1]) / 2.0, (v[i + w] - v[i - w]) / 2.0);
-                    if (v[i] + gx + gy).is_nan() {
+                    let across = discontinuity.is_some_and(|d| {
+                        let (c, far) = (v[i], d * v[i].abs());
+                        // `|`, not `||`: four compares, no branches.
+                        ((v[i - 1] - c).abs() > far)
+                            | ((v[i + 1] - c).abs() > far)
+                            | ((v[i - w] - c).abs() > far)
+                            | ((v[i + w] - c).abs() > far)
+                    });
+                    if across || (v[i] + gx + gy).is_nan() {
                         [f64::NAN; 4]
                     } else {
                         [v[i], gx, gy, 0.0]
@@ -285,11 +296,35 @@ mod tests {
             .map(|i| 3.0 * (i % w) as f64 - 2.0 * (i / w) as f64)
             .collect();
         let mut field = Field::default();
-        field.fill(&Plane { value, h, w });
+        field.fill(&Plane { value, h, w }, None);
         let s = field.sample(&field.taps(2.25, 3.5).unwrap());
         assert!((s[0] - (3.0 * 2.25 - 2.0 * 3.5)).abs() < 1e-12);
         assert!((s[1] - 3.0).abs() < 1e-12 && (s[2] + 2.0).abs() < 1e-12);
         assert!(field.taps(0.5, 2.0).is_none());
         assert!(field.taps(2.0, 4.5).is_none());
+    }
+
+    #[test]
+    fn a_discontinuity_leaves_no_sample_across_it_and_a_slope_keeps_all() {
+        // Inverse range of a surface sloping along x, a step of 20 % beyond column 4.
+        let (h, w) = (5, 9);
+        let value: Vec<f64> = (0..h * w)
+            .map(|i| {
+                let x = (i % w) as f64;
+                (1.0 + 0.01 * x) * if x > 4.0 { 1.2 } else { 1.0 }
+            })
+            .collect();
+        let plane = Plane { value, h, w };
+        let mut field = Field::default();
+        field.fill(&plane, Some(0.05));
+        for y in 1..h - 1 {
+            for x in 1..w - 1 {
+                let across = x == 4 || x == 5;
+                let cell = field.data[y * w + x];
+                assert_eq!(cell[0].is_nan(), across, "({x}, {y})");
+            }
+        }
+        field.fill(&plane, None);
+        assert!(!field.data[2 * w + 4][0].is_nan());
     }
 }

@@ -217,11 +217,11 @@ fn synthetic_motions_of_a_real_frame_are_recovered_with_and_without_the_image() 
                 .unwrap();
             let (estimate, in_plane, uncertainty) = aligned(outcome);
             let (turn, step) = pose_error(&estimate, &truth);
-            // Range edges, where no interpolation is the surface, bias the pose by a few hundredths
-            // of a degree.
-            assert!(turn < 0.04, "{truth:?}, image {with_image}: {turn}° off");
+            // Sampled across the range's edges, where no interpolation is the surface, the
+            // geometric residuals would bias the pose by a few hundredths of a degree.
+            assert!(turn < 0.02, "{truth:?}, image {with_image}: {turn}° off");
             assert!(
-                step < 5.0,
+                step < 2.0,
                 "{truth:?}, image {with_image}: {step} units (1/5000 m) off"
             );
             let mut grid = Vec::new();
