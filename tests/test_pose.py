@@ -130,6 +130,13 @@ def test_a_stabilizer_estimates_with_its_intrinsics(clip):
 def _errors(clip, image: bool) -> tuple[np.ndarray, np.ndarray]:
     """The stride-1 errors (rotation °, x px, y px) of an estimator with intrinsics held for the
     clip, and of the in-plane default's, against the truth at the instants the method reads."""
+    (pose, _), (plane, _) = _estimates(clip, image)
+    return np.abs(pose), np.abs(plane)
+
+
+def _estimates(clip, image: bool) -> list[tuple[np.ndarray, list[egocomp.Motion]]]:
+    """The stride-1 deviations from the truth of an estimator with intrinsics held for the clip,
+    then of the in-plane default, each with its motions."""
     pairs = [(k, k + 1) for k in range(len(clip.depth) - 1)]
     camera = real.Camera(CAMERA.fx, CAMERA.fy, CAMERA.cx, CAMERA.cy)
     fits = groundtruth.truths(
@@ -142,8 +149,8 @@ def _errors(clip, image: bool) -> tuple[np.ndarray, np.ndarray]:
         images = (lambda i, j: {"prev_image": clip.gray[i], "curr_image": clip.gray[j]}) if image else None
         motions = [stream.estimate(clip.depth[i], clip.depth[j], **(images(i, j) if images else {})) for i, j in pairs]
         assert all(m.ok for m in motions)
-        out.append(np.abs(groundtruth.errors(motions, truth)))
-    return out[0], out[1]
+        out.append((groundtruth.errors(motions, truth), motions))
+    return out
 
 
 def test_the_depth_only_pose_turns_as_the_ground_truth_does_on_the_real_clip(clip):
@@ -168,6 +175,14 @@ def test_the_pose_with_the_image_turns_closer_to_the_ground_truth(clip):
     # 2.62 px in x.
     assert pose[:, 0].mean() <= 0.096 and np.median(pose[:, 0]) <= 0.072, pose.mean(axis=0)
     assert pose[:, 1].mean() <= 2.62, pose.mean(axis=0)
+
+
+@pytest.mark.parametrize("image", [False, True])
+def test_the_pose_confidence_ranks_its_errors_against_the_ground_truth(clip, image):
+    (deviations, motions), _ = _estimates(clip, image)
+    # Spearman's ρ of the confidence against the error: -0.45 from depth, -0.25 with the image (the
+    # ground-truth page). Below -0.2 over 119 pairs, p < 0.03.
+    assert groundtruth.confidence_rank(motions, deviations) < -0.2
 
 
 def test_a_motion_beyond_the_alignments_reach_is_found_from_the_in_plane_start(clip):
