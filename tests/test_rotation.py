@@ -159,12 +159,12 @@ def test_the_causal_rotation_follows_the_geodesic():
     np.testing.assert_allclose(virtual, rotation((0, 1, 1), 25.0 / 4) @ a, atol=1e-9)
 
 
-def shaky_turns(n: int = 90) -> list[Motion]:
+def shaky_turns(n: int = 90, scale: float = 1.0) -> list[Motion]:
     rng = np.random.default_rng(5)
     k = np.arange(n)
-    pitch = 0.8 * np.sin(1.9 * k) + rng.normal(0, 0.3, n)
-    yaw = 0.05 * k + 1.2 * np.sin(2.7 * k) + rng.normal(0, 0.3, n)
-    roll = 0.6 * np.cos(2.3 * k) + rng.normal(0, 0.2, n)
+    pitch = scale * (0.8 * np.sin(1.9 * k) + rng.normal(0, 0.3, n))
+    yaw = scale * (0.05 * k + 1.2 * np.sin(2.7 * k) + rng.normal(0, 0.3, n))
+    roll = scale * (0.6 * np.cos(2.3 * k) + rng.normal(0, 0.2, n))
     return [
         turned(rotation((0, 1, 0), y) @ rotation((1, 0, 0), p) @ rotation((0, 0, 1), r))
         for p, y, r in zip(pitch, yaw, roll)
@@ -193,6 +193,46 @@ def test_the_rotation_path_keeps_the_crop_window_inside_and_removes_the_shake(mo
     virtual = np.array([paths._log(f.pose[:3, :3].T @ c.pose[:3, :3]) for f, c in zip(fixes, cumulative)])
     for axis in range(3):
         assert high_band_rms(virtual[:, axis]) < 0.6 * high_band_rms(real[:, axis])
+
+
+def test_a_relinearisation_the_solver_cannot_solve_keeps_the_last_path(monkeypatch):
+    cumulative = shaky_turns(scale=2.0)  # turns whose first linearised windows do not all fit
+    once = paths.solve_l1_rotation(cumulative, SHAPE, 0.8, CAMERA)  # the sequence as it runs
+    monkeypatch.setattr(paths, "LINEARISATIONS", 1)
+    first = paths.solve_l1_rotation(cumulative, SHAPE, 0.8, CAMERA)  # its first programme alone
+    solve, calls = paths._l1_path, []
+
+    def only_the_first(*args):  # the later programmes have no solution
+        calls.append(args)
+        return solve(*args) if len(calls) == 1 else None
+
+    monkeypatch.setattr(paths, "LINEARISATIONS", 3)
+    monkeypatch.setattr(paths, "_l1_path", only_the_first)
+    kept = paths.solve_l1_rotation(cumulative, SHAPE, 0.8, CAMERA)
+    assert len(calls) == 2  # the first path's windows did not all fit, so it was linearised again
+    assert all(np.array_equal(a.pose, b.pose) for a, b in zip(kept, first)) and len(kept) == len(first)
+    # The first path, clamped, is no following of the camera, and the full sequence refines it.
+    assert max(np.linalg.norm(paths._log(f.pose[:3, :3])) for f in kept) > 0.01
+    assert not all(np.array_equal(a.pose, b.pose) for a, b in zip(once, first))
+
+
+def test_a_held_correction_at_the_crop_windows_edge_leaves_the_rest_to_solve():
+    # The next window of the L1 path holds its first frames' corrections as the last one left them;
+    # one clamped to the frame's edge must not leave the window's programme without a solution.
+    cumulative = shaky_turns()
+    gimbal = paths._Gimbal(SHAPE, CAMERA)
+    edge = gimbal.clamped(gimbal.rotation(rotation((0.3, 1.0, 0.1), 30.0)), 0.8)
+    assert 1.0 < math.degrees(np.linalg.norm(paths._log(edge.pose[:3, :3]))) < 30.0
+    fixes = paths.solve_l1_rotation(cumulative, SHAPE, 0.8, CAMERA, fixed=[edge])
+    assert fixes[0] is edge and len(fixes) == len(cumulative)
+    ones = np.full(SHAPE, 255, np.uint8)
+    for fix in fixes:
+        assert compensate(ones, fix, model="rotation", image_intrinsics=CAMERA, zoom=1.25).min() == 255
+    # Solved, not the camera followed: the virtual camera turns less at high frequency than the real.
+    real = np.array([paths._log(c.pose[:3, :3]) for c in cumulative])
+    virtual = np.array([paths._log(f.pose[:3, :3].T @ c.pose[:3, :3]) for f, c in zip(fixes, cumulative)])
+    for axis in range(3):
+        assert high_band_rms(virtual[5:, axis]) < 0.6 * high_band_rms(real[5:, axis])
 
 
 def test_the_live_rotation_horizon_foresees_a_steady_turn():

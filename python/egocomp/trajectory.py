@@ -1011,8 +1011,8 @@ def solve_l1_rotation(
     ``f_x (−x y, 1 + x², −y)`` and ``f_y (−(1 + y²), x y, x)``), and kept inside the frame's pixel
     centres. The variables are the c in pixels (pitch and yaw times the focal lengths, roll times
     the half-diagonal), each bounded by :data:`MAX_ROTATION`. The corner constraints are linearised
-    again about each solution (:data:`LINEARISATIONS`), and a correction whose exact window still
-    leaves the frame is scaled along its geodesic until it fits.
+    again about each solution (:data:`LINEARISATIONS`; one with no solution keeps the last), and a
+    correction whose exact window still leaves the frame is scaled along its geodesic until it fits.
 
     Parameters
     ----------
@@ -1065,7 +1065,9 @@ def solve_l1_rotation(
     # about the solution, until its exact windows fit (a sequential linear programme).
     around = np.zeros((n, 3))
     around[: len(held)] = held
-    v = None
+    # A programme with no solution ends the sequence: the last path found stands, clamped where its
+    # windows leave the frame; with none, the stretch follows the camera.
+    fit = None
     for _ in range(LINEARISATIONS):
         limits, g = _window_limits(model, crop, around, scale)
         v = _l1_path(d1, k1, limits, g, (held * scale).ravel(), weights, solved)
@@ -1076,7 +1078,7 @@ def solve_l1_rotation(
         if fit.all():
             break
     out = list(fixed)
-    if v is None:
+    if fit is None:
         return out + [model.rotation(np.eye(3)) for _ in range(free)]
     rotations = _exps(around[len(held) :])
     for r, ok in zip(rotations, fit):
@@ -1173,6 +1175,10 @@ def _l1_path(
     limits, g_held = limits.hold(held)
     k_all, g = k_all + k_held, g - g_held
     residuals, limits = residuals.first(3 * free), limits.first(3 * free)
+    # A limit on held variables alone is a constant, met already (each held frame was solved, or
+    # clamped, to keep its window inside): it limits nothing, and the round-off by which a held
+    # window can touch a margin would leave the programme with no solution.
+    limits, g = limits.used_rows(g)
     if free == 0:
         return np.zeros((0, 3))
     # The programme is min Σ cost |R v + k| s.t. G v ≤ g. HiGHS solves its dual,
@@ -1237,6 +1243,13 @@ class _Sparse:
         """The matrix of the first ``columns`` columns: the others held at 0."""
         kept = self.col < columns
         return _Sparse(self.row[kept], self.col[kept], self.value[kept], self.rows)
+
+    def used_rows(self, bounds: np.ndarray) -> tuple[_Sparse, np.ndarray]:
+        """The rows with an entry, numbered in order, and their ``bounds`` (one a row)."""
+        used = np.zeros(self.rows, bool)
+        used[self.row] = True
+        number = np.cumsum(used) - 1
+        return _Sparse(number[self.row], self.col, self.value, int(used.sum())), bounds[used]
 
     def hold(self, values: np.ndarray) -> tuple[_Sparse, np.ndarray]:
         """The first ``len(values)`` columns held at ``values``: the matrix of the other columns
