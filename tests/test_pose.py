@@ -14,6 +14,7 @@ from egocomp.lab import groundtruth, real
 from helpers import moved_depth, pose
 
 CAMERA = egocomp.Intrinsics(517.3, 516.5, 318.6, 255.3)
+LAB_CAMERA = real.Camera(CAMERA.fx, CAMERA.fy, CAMERA.cx, CAMERA.cy)  # the same, as the lab scores with it
 CLIP = "tum_fr1_rpy"
 
 
@@ -72,7 +73,7 @@ def test_a_pair_that_cannot_be_estimated_is_a_failed_motion_not_an_exception(cli
 
 def test_the_in_plane_motion_is_the_pose_projected_as_the_ground_truth_is(clip):
     # Float frames in metres, so that the pose's translation is in metres as the truth's is.
-    metres = [real.metres(d, real.Camera(CAMERA.fx, CAMERA.fy, CAMERA.cx, CAMERA.cy)) for d in clip.depth[:4]]
+    metres = [real.metres(d, LAB_CAMERA) for d in clip.depth[:4]]
     estimator = egocomp.Estimator(intrinsics=CAMERA)
     for prev, curr in zip(metres, metres[1:]):
         motion = estimator.estimate(prev, curr)
@@ -127,20 +128,12 @@ def test_a_stabilizer_estimates_with_its_intrinsics(clip):
     assert moved.estimator.intrinsics is None
 
 
-def _errors(clip, image: bool) -> tuple[np.ndarray, np.ndarray]:
-    """The stride-1 errors (rotation °, x px, y px) of an estimator with intrinsics held for the
-    clip, and of the in-plane default's, against the truth at the instants the method reads."""
-    (pose, _), (plane, _) = _estimates(clip, image)
-    return np.abs(pose), np.abs(plane)
-
-
 def _estimates(clip, image: bool) -> list[tuple[np.ndarray, list[egocomp.Motion]]]:
-    """The stride-1 deviations from the truth of an estimator with intrinsics held for the clip,
-    then of the in-plane default, each with its motions."""
+    """The stride-1 deviations from the truth at the instants the method reads, each with its
+    motions: of an estimator with intrinsics held for the clip, then of the in-plane default."""
     pairs = [(k, k + 1) for k in range(len(clip.depth) - 1)]
-    camera = real.Camera(CAMERA.fx, CAMERA.fy, CAMERA.cx, CAMERA.cy)
     fits = groundtruth.truths(
-        clip.truth, pairs, lambda k: real.metres(clip.depth[k], camera), camera, "image" if image else "depth"
+        clip.truth, pairs, lambda k: real.metres(clip.depth[k], LAB_CAMERA), LAB_CAMERA, "image" if image else "depth"
     )
     truth = [f.motion for f in fits]
     out = []
@@ -153,8 +146,21 @@ def _estimates(clip, image: bool) -> list[tuple[np.ndarray, list[egocomp.Motion]
     return out
 
 
-def test_the_depth_only_pose_turns_as_the_ground_truth_does_on_the_real_clip(clip):
-    pose, plane = _errors(clip, image=False)
+@pytest.fixture(scope="module")
+def estimates(clip) -> dict[bool, list[tuple[np.ndarray, list[egocomp.Motion]]]]:
+    """:func:`_estimates` from the depth alone (False) and with the image (True), made once for the
+    module's tests."""
+    return {image: _estimates(clip, image) for image in (False, True)}
+
+
+def _errors(estimates, image: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The absolute errors (rotation °, x px, y px) of the pose and of the in-plane default."""
+    (pose, _), (plane, _) = estimates[image]
+    return np.abs(pose), np.abs(plane)
+
+
+def test_the_depth_only_pose_turns_as_the_ground_truth_does_on_the_real_clip(estimates):
+    pose, plane = _errors(estimates, image=False)
     # OpenCV's depth-only RGB-D odometry on these pairs: 0.192° mean, 0.107° median, 1.57 px in y.
     assert pose[:, 0].mean() <= 0.192 and np.median(pose[:, 0]) <= 0.107, pose.mean(axis=0)
     assert pose[:, 2].mean() <= 1.57, pose.mean(axis=0)
@@ -162,9 +168,9 @@ def test_the_depth_only_pose_turns_as_the_ground_truth_does_on_the_real_clip(cli
     assert pose[:, 0].mean() < plane[:, 0].mean() and pose[:, 1].mean() < plane[:, 1].mean()
 
 
-def test_the_pose_with_the_image_turns_closer_to_the_ground_truth(clip):
-    pose, plane = _errors(clip, image=True)
-    depth_only, _ = _errors(clip, image=False)
+def test_the_pose_with_the_image_turns_closer_to_the_ground_truth(estimates):
+    pose, plane = _errors(estimates, image=True)
+    depth_only, _ = _errors(estimates, image=False)
     assert pose[:, 0].mean() < depth_only[:, 0].mean() and pose[:, 0].mean() < plane[:, 0].mean()
     # ECC's on these pairs, at the image instants: 0.170° mean, 1.11 px in y, 68 gross (over
     # 0.5° or 2 px).
@@ -178,8 +184,8 @@ def test_the_pose_with_the_image_turns_closer_to_the_ground_truth(clip):
 
 
 @pytest.mark.parametrize("image", [False, True])
-def test_the_pose_confidence_ranks_its_errors_against_the_ground_truth(clip, image):
-    (deviations, motions), _ = _estimates(clip, image)
+def test_the_pose_confidence_ranks_its_errors_against_the_ground_truth(estimates, image):
+    (deviations, motions), _ = estimates[image]
     # Spearman's ρ of the confidence against the error: -0.45 from depth, -0.25 with the image (the
     # ground-truth page). Below -0.2 over 119 pairs, p < 0.03.
     assert groundtruth.confidence_rank(motions, deviations) < -0.2
@@ -191,11 +197,10 @@ def test_a_motion_beyond_the_alignments_reach_is_found_from_the_in_plane_start(c
     # astray (or moves most of the points out of view, which is refused); the in-plane estimate,
     # tried as a start then, finds the motion.
     frame = clip.depth[0]
-    camera = real.Camera(CAMERA.fx, CAMERA.fy, CAMERA.cx, CAMERA.cy)
     for turn in ((0.0, 20.0, 0.0), (0.0, -20.0, 10.0), (5.0, -22.0, 3.0)):
         rt = pose(turn)
         far = moved_depth(frame, rt, CAMERA)
-        truth = groundtruth.fit_in_plane(rt, real.metres(frame, camera), camera).motion
+        truth = groundtruth.fit_in_plane(rt, real.metres(frame, LAB_CAMERA), LAB_CAMERA).motion
         found = {}
         for lift in (True, False):
             stream = egocomp.Estimator(egocomp.EstimatorConfig(pose_lift=lift), intrinsics=CAMERA)
