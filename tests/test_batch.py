@@ -89,21 +89,23 @@ def test_a_killed_worker_loses_no_recording_and_leaves_no_partial_output(client,
         target=lambda: rows.extend(batch.run(recordings, tmp_path / "out", client, mode=trajectory.Lock()))
     )
     worker.start()
+    out = tmp_path / "out"
     deadline = time.monotonic() + 60
     victim = None
+    # Into the task: its worker known and its partial output begun (a kill that came after the
+    # task had written its output would find it up to date on the rerun, and test nothing).
     while victim is None and time.monotonic() < deadline:
+        started = any(out.glob(".tum_fr1_rpy.partial-*"))
         for address, keys in client.processing().items():
-            if any("stabilize-tum_fr1_rpy" in k for k in keys):
+            if started and any("stabilize-tum_fr1_rpy" in k for k in keys):
                 victim = address
-        time.sleep(0.05)
+        time.sleep(0.01)
     assert victim is not None, "the clip's task never started"
-    time.sleep(0.5)  # into the task
     pid = client.run(os.getpid, workers=[victim])[victim]
     os.kill(pid, signal.SIGKILL)
     worker.join(timeout=120)
     assert not worker.is_alive()
     assert [r["status"] for r in rows] == ["done"] * 3, rows
-    out = tmp_path / "out"
     assert sorted(p.name for p in out.iterdir()) == ["stack", "summary.csv", "summary.parquet", "tum", "tum_fr1_rpy"]
     motions = (out / "tum_fr1_rpy" / "motions.csv").read_text().splitlines()
     assert len(motions) == 121  # a header and every frame: whole
